@@ -1,0 +1,3 @@
+"""Active tendon controllers: sensor operators, hydraulic servomechanism, safety limits, lifecycle
+tendon node and activation supervisor.
+"""

@@ -1,0 +1,31 @@
+"""Install bridge_monitor as an ament_python package (console scripts go to lib/bridge_monitor/)."""
+
+from setuptools import find_packages, setup
+
+PACKAGE = "bridge_monitor"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+    ],
+    package_data={},
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="Bridge control developers",
+    maintainer_email="bridge-control@example.org",
+    description=(
+        "Monitor for the controlled bridge: running statistics, control power, "
+        "output-only identification, flutter margin; bag recorder, player and reports."
+    ),
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "identify = bridge_monitor.identify_cli:main",
+            "bridge-identify = bridge_monitor.identify_cli:main",
+        ],
+    },
+)
