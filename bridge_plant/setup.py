@@ -12,7 +12,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
     ],
-    package_data={},
+    package_data={PACKAGE: ["presets/*.yaml", "scenarios/*.yaml", "scenarios/*.csv"]},
     install_requires=["setuptools"],
     zip_safe=False,
     maintainer="Bridge control developers",
@@ -24,6 +24,12 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "analyze = bridge_plant.analyze_cli:main",
+            "bridge-analyze = bridge_plant.analyze_cli:main",
+            "plant = bridge_plant.plant_node:main",
+            "run = bridge_plant.runner:main",
+            "sim = bridge_plant.sim_cli:main",
+            "bridge-sim = bridge_plant.sim_cli:main",
         ],
     },
 )

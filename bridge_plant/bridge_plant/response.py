@@ -1,0 +1,371 @@
+"""Frequency-domain buffeting response and control power (thesis chapters V-VI, eqs 61-132).
+
+Mode 1 only. The generalized coordinates x = [g (m), f (rad)] answer the generalized loads
+b = [F (N), M (N m)] through H(jw) = [[M Q11, M Q12], [I Q21, I Q22]]^-1 (eq 65), with the
+self-excited coefficients at w* = w_f (DESIGN section 5). With the two-sided load spectra of
+`bridge_plant.wind.buffeting_psd` (S_FM = 0), S_xx = H S_bb H^* (eq 78) and every variance is
+int_-inf^inf S dw = 2 int_0^inf Re S dw.
+
+Per cable c (a_left, a_right, b_left, b_right at x_c = l/3, 2l/3 and side s_c = +1/-1):
+anchorage motion nu_c = sin(pi x_c/l) (g + s_c B/2 f) (thesis sign: positive stretches the
+stay, i.e. downward), ram S_c = G(jw) nu_c with G = R1 R0i L_i(jw)/(R1 + jw) (eq 38), tension
+change dT_c = (E0 A0/l0)(nu_c sin(phi) + S_c) (eq 106), instantaneous power
+Phi_c = -(T0 + dT_c) dS_c/dt (eq 107). The mean of sum_c Phi_c is eq 132; its variance
+follows exactly from the Gaussian covariance of (nu, S, dS/dt) (Isserlis), and is dominated
+by the T0 dS/dt term.
+
+Integration: composite Gauss-Legendre on panels that are geometrically refined around every
+pole of the closed loop (scale |Re p| around |Im p|), plus log-spaced panels over the band
+and a mapped tail to infinity, so a resonance with damping ratio 1e-5 is resolved without
+an adaptive loop (see test_response.py for the convergence and SDOF tests).
+
+Plain module: no ROS import.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from bridge_controller.servo import servo_transfer
+from bridge_plant.aero import aero_coefficients
+from bridge_plant.bridge import Bridge
+from bridge_plant.flutter import check_sensor, poles, servo_gains
+from bridge_plant.wind import buffeting_psd
+
+#: Cable ids in the order used by every per-cable array: (station x/l, side sign).
+CABLES: tuple[tuple[str, float, float], ...] = (
+    ("a_left", 1.0 / 3.0, +1.0),
+    ("a_right", 1.0 / 3.0, -1.0),
+    ("b_left", 2.0 / 3.0, +1.0),
+    ("b_right", 2.0 / 3.0, -1.0),
+)
+HORSEPOWER_W = 745.69987
+
+
+def servo_response(
+    bridge: Bridge, omega_radps: np.ndarray, sensor: str, eps: float, tau: float
+) -> np.ndarray:
+    """G(jw) = S/nu = h/g = q/f of the servo (eq 38/128), complex, dimensionless; 0 if none."""
+    w = np.asarray(omega_radps, dtype=float)
+    if check_sensor(sensor) == "none" or eps == 0.0:
+        return np.zeros(w.shape, dtype=complex)
+    r1, r0 = servo_gains(bridge, sensor, eps, tau)
+    return servo_transfer(1j * w, r1, r0, sensor)
+
+
+def transfer_matrix(
+    bridge: Bridge,
+    u_mps: float,
+    omega_radps: np.ndarray,
+    sensor: str = "none",
+    eps: float = 0.0,
+    tau: float = 0.0,
+    omega_star_radps: float | None = None,
+) -> np.ndarray:
+    """H(jw), shape (N, 2, 2): [g (m), f (rad)] per [F (N), M (N m)] (eqs 63-66).
+
+    H[:, 0, 0] in m/N, H[:, 0, 1] in m/(N m), H[:, 1, 0] in rad/N, H[:, 1, 1] in rad/(N m).
+    """
+    w = np.atleast_1d(np.asarray(omega_radps, dtype=float))
+    ws = bridge.omega_f_radps if omega_star_radps is None else omega_star_radps
+    ae = aero_coefficients(bridge, u_mps, ws)
+    jw = 1j * w
+    G = servo_response(bridge, w, sensor, eps, tau)
+    q11 = -(w**2) + (2 * bridge.zeta_g * bridge.omega_g_radps - ae.H1) * jw \
+        + bridge.omega_g_radps**2 + bridge.gamma_g * G
+    q12 = -jw * ae.H2 - ae.H3
+    q21 = -jw * ae.A1
+    q22 = -(w**2) + (2 * bridge.zeta_f * bridge.omega_f_radps - ae.A2) * jw \
+        + bridge.omega_f_radps**2 - ae.A3 + bridge.gamma_f * G
+    M = bridge.generalized_mass_kg
+    I_ = bridge.generalized_inertia_kgm2
+    delta = q11 * q22 - q12 * q21  # eq 67
+    H = np.empty((w.size, 2, 2), dtype=complex)
+    H[:, 0, 0] = q22 / (M * delta)
+    H[:, 0, 1] = -q12 / (I_ * delta)
+    H[:, 1, 0] = -q21 / (M * delta)
+    H[:, 1, 1] = q11 / (I_ * delta)
+    return H
+
+
+def cable_transfer(
+    bridge: Bridge,
+    u_mps: float,
+    omega_radps: np.ndarray,
+    sensor: str = "none",
+    eps: float = 0.0,
+    tau: float = 0.0,
+) -> dict[str, np.ndarray]:
+    """Per-cable transfer functions from [F, M] (arrays (N, 4, 2), cables in CABLES order).
+
+    Keys: 'nu' anchorage motion (m per N, m per N m; thesis sign, + stretches the stay),
+    'ram' ram displacement S (m per ...), 'ram_rate' dS/dt (m/s per ...), 'tension' dT (N per
+    ...). Also 'H' (N, 2, 2) and 'servo' G(jw) (N,).
+    """
+    w = np.atleast_1d(np.asarray(omega_radps, dtype=float))
+    H = transfer_matrix(bridge, u_mps, w, sensor, eps, tau)
+    G = servo_response(bridge, w, sensor, eps, tau)
+    half_b = bridge.width_m / 2.0
+    rows = np.array([[math.sin(math.pi * xr), math.sin(math.pi * xr) * s * half_b]
+                     for _, xr, s in CABLES])  # nu_c = rows @ [g, f]
+    nu = np.einsum("cj,njk->nck", rows, H)
+    ram = G[:, None, None] * nu
+    k = bridge.stay_stiffness_npm
+    return {
+        "H": H,
+        "servo": G,
+        "nu": nu,
+        "ram": ram,
+        "ram_rate": (1j * w)[:, None, None] * ram,
+        "tension": k * (math.sin(bridge.stay_angle_rad) * nu + ram),
+    }
+
+
+def output_psd(transfer: np.ndarray, s_ff: np.ndarray, s_mm: np.ndarray) -> np.ndarray:
+    """Two-sided cross-spectral matrix T S_bb T^H of outputs y = T b, S_FM = 0 (eq 78).
+
+    transfer: (N, k, 2) per [F, M] (e.g. from cable_transfer or transfer_matrix); s_ff,
+    s_mm: (N,) two-sided load spectra (wind.buffeting_psd). Returns (N, k, k) complex, in
+    (output unit)^2 per rad/s; var(y_i) = int_-inf^inf Re S_ii dw.
+    """
+    sb = np.stack([s_ff, s_mm], axis=1)
+    return np.einsum("nik,nk,njk->nij", transfer, sb, np.conj(transfer))
+
+
+def modal_psd(
+    bridge: Bridge,
+    u_mps: float,
+    omega_radps: np.ndarray,
+    sensor: str = "none",
+    eps: float = 0.0,
+    tau: float = 0.0,
+) -> dict[str, np.ndarray]:
+    """Two-sided spectra of the modal coordinates (eq 94) and of the loads, per rad/s.
+
+    Keys: 'S_gg' (m^2 s), 'S_ff' (rad^2 s), 'S_gf' (complex, m rad s), 'S_FF' (N^2 s),
+    'S_MM' (N^2 m^2 s). For comparing a time-domain run's Welch estimate: a one-sided
+    estimate per Hz equals 4 pi times these.
+    """
+    w = np.atleast_1d(np.asarray(omega_radps, dtype=float))
+    H = transfer_matrix(bridge, u_mps, w, sensor, eps, tau)
+    sff, smm = buffeting_psd(bridge, u_mps, w)
+    S = output_psd(H, sff, smm)
+    return {"S_gg": S[:, 0, 0].real, "S_ff": S[:, 1, 1].real, "S_gf": S[:, 0, 1],
+            "S_FF": sff, "S_MM": smm}
+
+
+# ---- integration ------------------------------------------------------------------------------
+_GL_CACHE: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _gauss(n: int) -> tuple[np.ndarray, np.ndarray]:
+    if n not in _GL_CACHE:
+        _GL_CACHE[n] = np.polynomial.legendre.leggauss(n)
+    return _GL_CACHE[n]
+
+
+def frequency_grid(
+    pole_list: np.ndarray,
+    omega_min: float = 1e-3,
+    omega_max: float = 500.0,
+    order: int = 10,
+    refine: float = 1.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes and weights (rad/s) for int_0^inf f(w) dw, refined at the poles.
+
+    Panels: log-spaced over [omega_min, omega_max] (about 12*refine per decade), [0,
+    omega_min], edges at |Im p| +- |Re p| * (0, 1/4, 1/2, 1, 2, 4, ... ) for every pole p,
+    and the tail [omega_max, inf) mapped by w = omega_max / t. Gauss-Legendre of `order` on
+    each panel.
+    """
+    ndec = math.log10(omega_max / omega_min)
+    edges = [0.0, *np.geomspace(omega_min, omega_max, max(2, int(12 * refine * ndec)) + 1)]
+    steps = 2.0 ** np.arange(-2, 30, 1.0 / max(refine, 1e-9))
+    for p in np.atleast_1d(pole_list):
+        wp, sp = abs(p.imag), abs(p.real)
+        if sp == 0.0:
+            sp = 1e-12 * max(wp, 1.0)
+        for d in np.concatenate([[0.0], steps]) * sp:
+            for e in (wp - d, wp + d):
+                if omega_min < e < omega_max:
+                    edges.append(e)
+            if d > 4 * max(wp, omega_min):
+                break
+    edges = np.unique(np.asarray(edges))
+    x, wts = _gauss(order)
+    a, b = edges[:-1], edges[1:]
+    half = 0.5 * (b - a)
+    nodes = (0.5 * (a + b))[:, None] + half[:, None] * x[None, :]
+    weights = half[:, None] * wts[None, :]
+    # Tail: int_wmax^inf f(w) dw = int_0^1 f(wmax/t) wmax/t^2 dt, on 4 geometric panels.
+    t_edges = np.array([0.0, 0.125, 0.25, 0.5, 1.0])
+    ta, tb = t_edges[:-1], t_edges[1:]
+    th = 0.5 * (tb - ta)
+    tn = (0.5 * (ta + tb))[:, None] + th[:, None] * x[None, :]
+    tw = th[:, None] * wts[None, :]
+    tail_nodes = omega_max / tn
+    tail_w = tw * omega_max / tn**2
+    return (np.concatenate([nodes.ravel(), tail_nodes.ravel()]),
+            np.concatenate([weights.ravel(), tail_w.ravel()]))
+
+
+def integrate_spectrum(
+    f: Callable[[np.ndarray], np.ndarray], pole_list: np.ndarray, **grid_kw: float
+) -> np.ndarray:
+    """int_0^inf f(w) dw for vectorized f (returns shape (N, ...)), on frequency_grid."""
+    nodes, weights = frequency_grid(pole_list, **grid_kw)
+    vals = f(nodes)
+    return np.tensordot(weights, vals, axes=(0, 0))
+
+
+# ---- response -------------------------------------------------------------------------------
+@dataclass
+class ResponseResult:
+    """Statistics of the stationary response at wind u (mean deck-height wind, m/s).
+
+    sigma_z_m: RMS of Z1 = W + B/2 theta at station x_m (eq 101; equal to Z2's when S_gf = 0).
+    Powers are totals over the 4 cables: mean_power_w is eq 132; rms_power_w the RMS (about
+    zero) of the instantaneous power sum_c -T_c dS_c/dt; peak_power_w a Gaussian (Davenport)
+    expected peak |Phi| over peak_duration_s, valid because the power is dominated by the
+    linear term -T0 sum dS/dt (quadratic_variance_fraction says how much is not).
+    """
+
+    bridge: str
+    u_mps: float
+    sensor: str
+    eps: float
+    tau: float
+    x_m: float
+    stable: bool
+    sigma_z_m: float
+    sigma_z1_m: float
+    sigma_z2_m: float
+    sigma_w_m: float
+    sigma_theta_rad: float
+    sigma_ram_m: float
+    sigma_ram_rate_mps: float
+    max_sigma_dT_over_T0: float
+    mean_power_w: float
+    mean_power_check_w: float
+    rms_power_w: float
+    peak_power_w: float
+    peak_duration_s: float
+    quadratic_variance_fraction: float
+    reduced_velocity: float
+    within_data: bool
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict."""
+        return asdict(self)
+
+
+def _nan_result(bridge: Bridge, u: float, sensor: str, eps: float, tau: float, x: float,
+                ur: float, within: bool, duration: float) -> ResponseResult:
+    n = math.nan
+    return ResponseResult(bridge.name, u, sensor, eps, tau, x, False, n, n, n, n, n, n, n, n, n,
+                          n, n, n, duration, n, ur, within)
+
+
+def response(
+    bridge: Bridge,
+    u_mps: float,
+    sensor: str = "none",
+    eps: float = 0.0,
+    tau: float = 0.0,
+    x_m: float | None = None,
+    peak_duration_s: float = 600.0,
+    order: int = 10,
+    refine: float = 1.0,
+) -> ResponseResult:
+    """Stationary buffeting response and control power at wind u (m/s); eqs 94-103, 132.
+
+    x_m: station (default midspan l/2). Above flutter (a closed-loop pole with Re >= 0) the
+    stationary response does not exist: the result has stable=False and NaNs.
+    """
+    check_sensor(sensor)
+    sensor_eff = "none" if sensor == "none" or eps == 0.0 else sensor
+    x = bridge.span_m / 2.0 if x_m is None else float(x_m)
+    if not 0.0 <= x <= bridge.span_m:
+        raise ValueError(f"station x must lie in [0, {bridge.span_m}] m, got {x}")
+    ae = aero_coefficients(bridge, u_mps, bridge.omega_f_radps)
+    pl = poles(bridge, u_mps, sensor_eff, eps, tau)
+    if np.max(pl.real) >= 0.0:
+        return _nan_result(bridge, u_mps, sensor, eps, tau, x, ae.reduced_velocity,
+                           ae.within_data, peak_duration_s)
+    nodes, weights = frequency_grid(pl, order=order, refine=refine)
+    ct = cable_transfer(bridge, u_mps, nodes, sensor_eff, eps, tau)
+    sff, smm = buffeting_psd(bridge, u_mps, nodes)
+    H = ct["H"]
+    # Generalized-coordinate spectra (two-sided), eq 94.
+    s_gg = np.abs(H[:, 0, 0]) ** 2 * sff + np.abs(H[:, 0, 1]) ** 2 * smm
+    s_ff = np.abs(H[:, 1, 0]) ** 2 * sff + np.abs(H[:, 1, 1]) ** 2 * smm
+    s_gf = H[:, 0, 0] * np.conj(H[:, 1, 0]) * sff + H[:, 0, 1] * np.conj(H[:, 1, 1]) * smm
+    B = bridge.width_m
+    shape2 = math.sin(math.pi * x / bridge.span_m) ** 2
+
+    def var(spec: np.ndarray) -> float:
+        return float(2.0 * np.dot(weights, spec.real))
+
+    v_gg, v_ff, v_gf = var(s_gg), var(s_ff), var(s_gf)
+    sig_z1 = math.sqrt(max(shape2 * (v_gg + B**2 / 4 * v_ff + B * v_gf), 0.0))  # eq 101
+    sig_z2 = math.sqrt(max(shape2 * (v_gg + B**2 / 4 * v_ff - B * v_gf), 0.0))  # eq 103
+    # Mean power, eq 132 (n2 = Im G).
+    n2 = ct["servo"].imag
+    M, I_ = bridge.generalized_mass_kg, bridge.generalized_inertia_kgm2
+    mean_132 = float(2.0 * np.dot(weights, nodes * n2 * (
+        M * bridge.gamma_g * s_gg + I_ * bridge.gamma_f * s_ff)))
+    # Covariance of z = [nu_c, S_c, dS_c/dt] (12 components), exact Gaussian power moments.
+    T = np.concatenate([ct["nu"], ct["ram"], ct["ram_rate"]], axis=1)  # (N, 12, 2)
+    sb = np.stack([sff, smm], axis=1)  # (N, 2)
+    C = 2.0 * np.einsum("n,nik,nk,njk->ij", weights, T, sb, np.conj(T)).real
+    nc = len(CABLES)
+    k_st = bridge.stay_stiffness_npm
+    sphi = math.sin(bridge.stay_angle_rad)
+    c_lin = np.zeros(3 * nc)
+    c_lin[2 * nc:] = -bridge.dead_load_tension_n
+    A = np.zeros((3 * nc, 3 * nc))
+    for c in range(nc):
+        i_nu, i_s, i_sd = c, nc + c, 2 * nc + c
+        A[i_nu, i_sd] = A[i_sd, i_nu] = -0.5 * k_st * sphi
+        A[i_s, i_sd] = A[i_sd, i_s] = -0.5 * k_st
+    mean_q = float(np.trace(A @ C))
+    var_lin = float(c_lin @ C @ c_lin)
+    var_quad = float(2.0 * np.trace(A @ C @ A @ C))
+    var_p = var_lin + var_quad
+    rms_p = math.sqrt(mean_q**2 + var_p)
+    # Davenport peak factor from the zero-upcrossing rate of the linear (T0) term.
+    lin = np.einsum("i,nik->nk", c_lin, T)  # (N, 2)
+    m0 = float(2.0 * np.dot(weights, np.sum(np.abs(lin) ** 2 * sb, axis=1)))
+    m2 = float(2.0 * np.dot(weights, nodes**2 * np.sum(np.abs(lin) ** 2 * sb, axis=1)))
+    if m0 > 0.0 and m2 > 0.0:
+        nu0 = math.sqrt(m2 / m0) / (2.0 * math.pi)
+        arg = max(2.0 * math.log(max(nu0 * peak_duration_s, 1.0 + 1e-12)), 1e-12)
+        gpk = math.sqrt(arg) + 0.5772 / math.sqrt(arg)
+    else:
+        gpk = 0.0
+    peak = abs(mean_q) + gpk * math.sqrt(var_p)
+    var_ram = np.diag(C)[nc:2 * nc]
+    var_rate = np.diag(C)[2 * nc:]
+    # Tension change dT_c = k (nu_c sin phi + S_c).
+    sig_dt = [
+        math.sqrt(max(k_st**2 * (sphi**2 * C[c, c] + 2 * sphi * C[c, nc + c]
+                                 + C[nc + c, nc + c]), 0.0))
+        for c in range(nc)
+    ]
+    return ResponseResult(
+        bridge=bridge.name, u_mps=u_mps, sensor=sensor, eps=eps, tau=tau, x_m=x, stable=True,
+        sigma_z_m=max(sig_z1, sig_z2), sigma_z1_m=sig_z1, sigma_z2_m=sig_z2,
+        sigma_w_m=math.sqrt(max(shape2 * v_gg, 0.0)),
+        sigma_theta_rad=math.sqrt(max(shape2 * v_ff, 0.0)),
+        sigma_ram_m=float(np.sqrt(np.max(var_ram))),
+        sigma_ram_rate_mps=float(np.sqrt(np.max(var_rate))),
+        max_sigma_dT_over_T0=max(sig_dt) / bridge.dead_load_tension_n,
+        mean_power_w=mean_132, mean_power_check_w=mean_q, rms_power_w=rms_p,
+        peak_power_w=peak, peak_duration_s=peak_duration_s,
+        quadratic_variance_fraction=var_quad / var_p if var_p > 0 else 0.0,
+        reduced_velocity=ae.reduced_velocity, within_data=ae.within_data,
+    )
