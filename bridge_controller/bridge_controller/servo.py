@@ -15,6 +15,7 @@ tendon controllers both take the servo from here, so there is one implementation
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import numpy as np
@@ -131,6 +132,8 @@ class DiscreteServo:
         self.hold = hold
         self.s = 0.0
         self._u_prev: float | None = None
+        self._x_cached = math.nan
+        self._coef_cached = (1.0, 0.0, 0.0)
 
     def set_gains(self, r1: float, r0: float) -> None:
         """Change R1 (1/s) and R0i; the ram state is kept (bumpless)."""
@@ -158,7 +161,11 @@ class DiscreteServo:
             raise ValueError(f"servo step needs dt > 0 s, got {dt_s}")
         if self._u_prev is None:
             return self.start(u)
-        a, b_now, b_prev = _exp_coefficients(self.r1 * dt_s)
+        x = self.r1 * dt_s
+        if x != self._x_cached:  # regular sampling: computed once
+            self._coef_cached = _exp_coefficients(x)
+            self._x_cached = x
+        a, b_now, b_prev = self._coef_cached
         if self.hold == "foh":
             forcing = b_prev * self._u_prev + b_now * u
         else:

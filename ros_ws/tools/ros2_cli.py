@@ -16,11 +16,13 @@ from pathlib import Path
 VERBS = {
     "run": "Run a package specific executable",
     "pkg": "Various package related sub-commands (list, prefix, executables)",
-    "bag": "Record, play and inspect rosbag2 bags (record, play, info)",
+    "bag": "Record, play and inspect rosbag2 bags (record, play, info, reindex)",
 }
 #: `ros2 bag VERB` -> (package, executable) of the project's bag tools.
 BAG_TOOLS = {"record": ("bridge_monitor", "record"), "play": ("bridge_monitor", "play"),
-             "info": ("bridge_monitor", "bag_info")}
+             "info": ("bridge_monitor", "bag_info"), "reindex": ("bridge_monitor", "bag_info")}
+#: Extra arguments a `ros2 bag VERB` adds to its executable (reindex = info --recover).
+BAG_EXTRA_ARGS = {"reindex": ["--recover"]}
 
 
 def fail(msg: str, code: int = 1) -> int:
@@ -117,10 +119,10 @@ def cmd_pkg(args: list[str]) -> int:
 def cmd_bag(args: list[str]) -> int:
     sub = args[0] if args else ""
     if sub not in BAG_TOOLS:
-        return fail("usage: ros2 bag {record | play | info} ...  (backed by bridge_monitor's "
-                    "recorder and player)", 2)
+        return fail("usage: ros2 bag {record | play | info | reindex} ...  (backed by "
+                    "bridge_monitor's recorder and player)", 2)
     package, exe = BAG_TOOLS[sub]
-    return cmd_run([package, exe, *args[1:]])
+    return cmd_run([package, exe, *BAG_EXTRA_ARGS.get(sub, []), *args[1:]])
 
 
 def main(argv: list[str]) -> int:

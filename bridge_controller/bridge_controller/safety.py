@@ -1,0 +1,250 @@
+"""Safety layer of a tendon controller: gain check, sample validation, limits, neutral ramp.
+
+- ``check_gains_stable``: eq 135's stable region per sensor type (eps >= 0 always; tau >= 0 for
+  acceleration and velocity sensors, tau <= 0 for the displacement sensor), raised as
+  ``UnstableGainsError`` (a ValueError) with a message naming the rule.
+- ``SampleValidator``: rejects and counts non-finite, out-of-order and duplicate samples.
+- ``RamLimits``: stroke (m), velocity (m/s) and stay-slack limits on the ram command. The slack
+  limit keeps the predicted tension change |dT| <= slack_fraction T0 (appendix 1, eq 1-7: the
+  analysis holds only while the stay stays in tension). dT comes from the measured tension when
+  the sample has it, otherwise from the stay model dT = k (nu sin(phi) + S) (eq 106).
+- ``NeutralRamp``: a smooth, finite-duration return of the ram to S = 0 (half-cosine in time,
+  zero velocity at both ends, peak velocity within the velocity limit).
+
+Plain Python: no rclpy, no messages.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from .servo import nondimensional_from_gains, sensor_order
+
+
+class UnstableGainsError(ValueError):
+    """Gains outside the stable region of thesis eq 135 for the sensor type."""
+
+
+def check_gains_stable(
+    sensor: str, r1: float, r0: float, omega_f_radps: float | None = None
+) -> None:
+    """Raise UnstableGainsError unless (R1, R0i) lie in eq 135's stable region for `sensor`.
+
+    Eq 135: eps >= 0 and tau >= 0 for acceleration and velocity sensors; eps >= 0 and tau <= 0
+    for the displacement sensor. eps = R1/w_f and tau = R0i w_f^2 (eq 134) have the signs of R1
+    and R0i, so the test needs no w_f; when w_f is given the message quotes eps and tau.
+    """
+    sensor_order(sensor)  # unknown sensor -> ValueError naming the valid ones
+    if not (math.isfinite(r1) and math.isfinite(r0)):
+        raise UnstableGainsError(f"gains must be finite, got R1={r1}, R0i={r0}")
+    if omega_f_radps:
+        eps, tau = nondimensional_from_gains(r1, r0, omega_f_radps)
+        quoted = f"eps={eps:g}, tau={tau:g} (R1={r1:g} 1/s, R0i={r0:g})"
+    else:
+        quoted = f"R1={r1:g} 1/s, R0i={r0:g}"
+    if r1 < 0.0:
+        raise UnstableGainsError(
+            f"unstable gains for the {sensor} sensor: {quoted}; eq 135 needs eps >= 0"
+        )
+    if sensor == "displacement" and r0 > 0.0:
+        raise UnstableGainsError(
+            f"unstable gains for the displacement sensor: {quoted}; eq 135 needs tau <= 0"
+        )
+    if sensor != "displacement" and r0 < 0.0:
+        raise UnstableGainsError(
+            f"unstable gains for the {sensor} sensor: {quoted}; eq 135 needs tau >= 0"
+        )
+
+
+@dataclass
+class SampleCounters:
+    """Counts of samples seen by a tendon controller."""
+
+    accepted: int = 0
+    nonfinite: int = 0
+    out_of_order: int = 0
+    duplicate: int = 0
+    missing: int = 0  # the sensor's required quantity was absent (None)
+
+    @property
+    def rejected(self) -> int:
+        """All rejected samples."""
+        return self.nonfinite + self.out_of_order + self.duplicate + self.missing
+
+
+class SampleValidator:
+    """Accept a sample only if its stamp is finite and later than the last accepted one, and its
+    used values are finite; count every rejection by reason."""
+
+    def __init__(self) -> None:
+        self.counters = SampleCounters()
+        self.last_stamp_s: float | None = None
+
+    def reset(self) -> None:
+        """Forget the last stamp (counters are kept)."""
+        self.last_stamp_s = None
+
+    def check(self, t_s: float, values: dict[str, float | None], required: str) -> str | None:
+        """Return None if the sample is valid (and record its stamp) or the rejection reason.
+
+        values maps quantity names to values (None = not provided); `required` must be present.
+        Every provided value must be finite.
+        """
+        c = self.counters
+        if values.get(required) is None:
+            c.missing += 1
+            return "missing"
+        if not math.isfinite(t_s) or any(
+            v is not None and not math.isfinite(v) for v in values.values()
+        ):
+            c.nonfinite += 1
+            return "nonfinite"
+        if self.last_stamp_s is not None:
+            if t_s == self.last_stamp_s:
+                c.duplicate += 1
+                return "duplicate"
+            if t_s < self.last_stamp_s:
+                c.out_of_order += 1
+                return "out_of_order"
+        self.last_stamp_s = t_s
+        c.accepted += 1
+        return None
+
+
+@dataclass
+class SlackModel:
+    """The stay's tension model for slack protection (appendix 1, eqs 1-1 to 1-7, 106).
+
+    t0_n: dead-load tension T0 (N); stiffness_npm: axial stiffness E0 A0 / l0 (N/m);
+    sin_phi: sine of the stay angle; slack_fraction: keep |dT| <= slack_fraction T0.
+    Disabled when t0_n or stiffness_npm is not positive.
+    """
+
+    t0_n: float = 0.0
+    stiffness_npm: float = 0.0
+    sin_phi: float = 1.0
+    slack_fraction: float = 0.8
+
+    @property
+    def enabled(self) -> bool:
+        """True when T0 and the stay stiffness are configured."""
+        return self.t0_n > 0.0 and self.stiffness_npm > 0.0
+
+    def bounds(
+        self, tension_n: float | None, ram_at_measurement_m: float, nu_m: float | None
+    ) -> tuple[float, float, float] | None:
+        """Ram displacement range (S_lo, S_hi) in m keeping |dT| <= fraction T0, and dT now (N).
+
+        With a measured tension T: dT(S) = (T - T0) + k (S - S_meas), S_meas being the ram
+        position when T was measured. Without: dT(S) = k (nu sin(phi) + S). Returns None when
+        disabled or when neither tension nor nu is available.
+        """
+        if not self.enabled:
+            return None
+        k = self.stiffness_npm
+        if tension_n is not None:
+            dt_now = tension_n - self.t0_n
+            base = dt_now - k * ram_at_measurement_m  # dT(S) = base + k S
+        elif nu_m is not None:
+            base = k * nu_m * self.sin_phi
+            dt_now = base + k * ram_at_measurement_m
+        else:
+            return None
+        limit = self.slack_fraction * self.t0_n
+        return (-limit - base) / k, (limit - base) / k, dt_now
+
+
+@dataclass
+class RamLimits:
+    """Hardware limits of the ram: |S| <= stroke_m (m), |dS/dt| <= velocity_mps (m/s)."""
+
+    stroke_m: float = 0.5
+    velocity_mps: float = 0.5
+    slack: SlackModel = field(default_factory=SlackModel)
+
+    def __post_init__(self) -> None:
+        if not (self.stroke_m > 0.0 and self.velocity_mps > 0.0):
+            raise ValueError(
+                f"ram limits must be positive: stroke {self.stroke_m} m, "
+                f"velocity {self.velocity_mps} m/s"
+            )
+        if not 0.0 < self.slack.slack_fraction <= 1.0:
+            raise ValueError(f"slack_fraction must be in (0, 1], got {self.slack.slack_fraction}")
+
+    def clamp(
+        self,
+        s_m: float,
+        s_prev_m: float | None,
+        dt_s: float | None,
+        slack_bounds: tuple[float, float] | None,
+    ) -> tuple[float, set[str], float, float]:
+        """Limit a candidate ram position; return (S, reasons, lo, hi).
+
+        Priority (lowest first, each later one overrides): slack range, then the rate limit from
+        the previous position, then the stroke (the hard end stops). lo/hi are the final
+        admissible range used (for zeroing an outward velocity at a bound).
+        """
+        reasons: set[str] = set()
+        lo, hi = -self.stroke_m, self.stroke_m
+        lo_why = hi_why = "stroke"
+        if slack_bounds is not None:
+            if slack_bounds[0] > lo:
+                lo, lo_why = min(slack_bounds[0], self.stroke_m), "slack"
+            if slack_bounds[1] < hi:
+                hi, hi_why = max(slack_bounds[1], -self.stroke_m), "slack"
+        if s_m > hi:
+            reasons.add(hi_why)
+        elif s_m < lo:
+            reasons.add(lo_why)
+        s = min(max(s_m, lo), hi)
+        if s_prev_m is not None and dt_s is not None:
+            step = self.velocity_mps * dt_s
+            if abs(s - s_prev_m) > step:
+                reasons.add("velocity")
+                s = s_prev_m + math.copysign(step, s - s_prev_m)
+        if abs(s) > self.stroke_m:  # only if the limits were tightened while beyond them
+            reasons.add("stroke")
+            s = math.copysign(self.stroke_m, s)
+        return s, reasons, lo, hi
+
+    def clamp_velocity(self, v_mps: float, s_m: float, lo: float, hi: float) -> tuple[float, bool]:
+        """Limit the ram velocity to the velocity limit and to zero outward at a bound."""
+        limited = False
+        if abs(v_mps) > self.velocity_mps:
+            v_mps = math.copysign(self.velocity_mps, v_mps)
+            limited = True
+        if (s_m >= hi and v_mps > 0.0) or (s_m <= lo and v_mps < 0.0):
+            v_mps, limited = 0.0, True
+        return v_mps, limited
+
+
+class NeutralRamp:
+    """Half-cosine return of the ram from S0 to 0 over D = max(min_duration, pi |S0| / (2 vmax)).
+
+    S(t) = S0 (1 + cos(pi (t - t0)/D)) / 2 and dS/dt = -S0 pi sin(pi (t - t0)/D) / (2 D): the
+    position is continuous, the velocity starts and ends at zero and never exceeds vmax.
+    """
+
+    def __init__(
+        self, t0_s: float, s0_m: float, velocity_limit_mps: float, min_duration_s: float
+    ) -> None:
+        self.t0_s = t0_s
+        self.s0_m = s0_m
+        self.duration_s = max(
+            min_duration_s, math.pi * abs(s0_m) / (2.0 * velocity_limit_mps), 1e-9
+        )
+
+    def done(self, t_s: float) -> bool:
+        """True once the ram has reached neutral."""
+        return t_s - self.t0_s >= self.duration_s
+
+    def __call__(self, t_s: float) -> tuple[float, float]:
+        """(S in m, dS/dt in m/s) at time t_s (s)."""
+        x = (t_s - self.t0_s) / self.duration_s
+        if x >= 1.0:
+            return 0.0, 0.0
+        x = max(x, 0.0)
+        s = self.s0_m * 0.5 * (1.0 + math.cos(math.pi * x))
+        v = -self.s0_m * math.pi * math.sin(math.pi * x) / (2.0 * self.duration_s)
+        return s, v

@@ -1,0 +1,297 @@
+"""Supervisor node: activates the four tendon lifecycle nodes in a storm, deactivates after.
+
+    ros2 run bridge_controller supervisor --ros-args -p activate_above_mps:=30.0
+
+- subscribes ``/bridge/wind`` (bridge_msgs/WindState) and feeds ``mean_speed_mps`` to an
+  ActivationPolicy (sliding mean over ``mean_window_s``, hysteresis between
+  ``activate_above_mps`` and ``deactivate_below_mps``);
+- operator override: services ``~/activate``, ``~/deactivate`` and ``~/automatic``
+  (std_srvs/Trigger), or the parameter ``operator_mode`` (auto | on | off);
+- drives the tendons through their lifecycle services (``/<tendon>/get_state`` and
+  ``/<tendon>/change_state``, lifecycle_msgs): configures unconfigured ones (if
+  ``configure_unconfigured``), activates or deactivates them to match the wanted state, and
+  re-checks every ``reconcile_period_s`` so late starters and failed calls are caught up;
+- logs every decision and every tendon transition, and reports them on ``/diagnostics``.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from lifecycle_msgs.msg import State as LcState
+from lifecycle_msgs.msg import Transition as LcTransition
+from lifecycle_msgs.srv import ChangeState, GetState
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from .activation import OPERATOR_MODES, ActivationPolicy, Decision
+from .params import CABLES
+
+STATE_NAMES = {
+    LcState.PRIMARY_STATE_UNKNOWN: "unknown",
+    LcState.PRIMARY_STATE_UNCONFIGURED: "unconfigured",
+    LcState.PRIMARY_STATE_INACTIVE: "inactive",
+    LcState.PRIMARY_STATE_ACTIVE: "active",
+    LcState.PRIMARY_STATE_FINALIZED: "finalized",
+}
+
+
+def _range(lo: float, hi: float, text: str) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        description=text,
+        floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi, step=0.0)],
+    )
+
+
+class SupervisorNode(Node):
+    """Activation supervisor for the tendon nodes (see the module docstring)."""
+
+    def __init__(self, node_name: str = "tendon_supervisor", **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        self.declare_parameter(
+            "tendon_nodes",
+            [f"tendon_{c}" for c in CABLES],
+            ParameterDescriptor(description="names (with namespace) of the tendon nodes"),
+        )
+        self.declare_parameter("wind_topic", "/bridge/wind",
+                               ParameterDescriptor(description="WindState topic", read_only=True))
+        self.declare_parameter("wind_qos", "reliable", ParameterDescriptor(
+            description="wind input reliability: reliable | best_effort", read_only=True))
+        self.declare_parameter("activate_above_mps", 30.0,
+                               _range(0.0, 200.0, "activate when the mean wind exceeds this, m/s"))
+        self.declare_parameter("deactivate_below_mps", 25.0,
+                               _range(0.0, 200.0, "deactivate when it falls below this, m/s"))
+        self.declare_parameter("mean_window_s", 10.0,
+                               _range(0.0, 3600.0, "sliding window of the mean wind, s"))
+        self.declare_parameter("operator_mode", "auto", ParameterDescriptor(
+            description="auto (wind policy) | on | off (operator override)"))
+        self.declare_parameter("configure_unconfigured", True, ParameterDescriptor(
+            description="configure tendon nodes found unconfigured"))
+        self.declare_parameter("reconcile_period_s", 1.0, _range(
+            0.01, 3600.0, "period of the tendon state check, s"))
+        self.declare_parameter("diagnostics_period_s", 1.0, _range(0.01, 3600.0,
+                               "/diagnostics period, s"))
+        p = self._p
+        self.policy = ActivationPolicy(
+            p("activate_above_mps"), p("deactivate_below_mps"), p("mean_window_s")
+        )
+        mode = p("operator_mode")
+        if mode not in OPERATOR_MODES:
+            raise ValueError(f"operator_mode={mode!r}: expected one of {', '.join(OPERATOR_MODES)}")
+        self.policy.operator = mode
+        self.policy.active = mode == "on"
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._after_set_parameters)
+
+        from bridge_msgs.msg import WindState
+
+        rel = (ReliabilityPolicy.BEST_EFFORT if p("wind_qos") == "best_effort"
+               else ReliabilityPolicy.RELIABLE)
+        self.create_subscription(WindState, p("wind_topic"), self._on_wind,
+                                 QoSProfile(depth=100, reliability=rel))
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.tendon_states: dict[str, str] = {}
+        self.transitions_log: list[str] = []
+        self._tendon_clients: dict[str, tuple[Any, Any]] = {}
+        self._pending: set[str] = set()
+        self._set_tendons(p("tendon_nodes"))
+        try:
+            from std_srvs.srv import Trigger
+        except ImportError:  # parameter override still works
+            self.get_logger().warning("std_srvs not installed: use the operator_mode parameter")
+        else:
+            self.create_service(Trigger, "~/activate", self._srv("on"))
+            self.create_service(Trigger, "~/deactivate", self._srv("off"))
+            self.create_service(Trigger, "~/automatic", self._srv("auto"))
+        self.create_timer(p("reconcile_period_s"), self.reconcile)
+        self.create_timer(p("diagnostics_period_s"), self._publish_diagnostics)
+
+    def _p(self, name: str) -> Any:
+        return self.get_parameter(name).value
+
+    def _set_tendons(self, names: list[str]) -> None:
+        self._tendon_clients = {}
+        for name in names:
+            base = name if name.startswith("/") else f"/{name}"
+            self._tendon_clients[name] = (
+                self.create_client(GetState, f"{base}/get_state"),
+                self.create_client(ChangeState, f"{base}/change_state"),
+            )
+            self.tendon_states.setdefault(name, "unknown")
+
+    # -- parameters ---------------------------------------------------------------------------
+    def _on_set_parameters(self, params: list) -> SetParametersResult:
+        vals = {n: self._p(n) for n in ("activate_above_mps", "deactivate_below_mps",
+                                        "mean_window_s", "operator_mode")}
+        for prm in params:
+            vals[prm.name] = prm.value
+        if vals["operator_mode"] not in OPERATOR_MODES:
+            return SetParametersResult(
+                successful=False,
+                reason=f"operator_mode: expected one of {', '.join(OPERATOR_MODES)}",
+            )
+        try:
+            ActivationPolicy(vals["activate_above_mps"], vals["deactivate_below_mps"],
+                             vals["mean_window_s"])
+        except ValueError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    def _after_set_parameters(self, params: list) -> None:
+        names = {prm.name for prm in params}
+        self.policy.set_thresholds(self._p("activate_above_mps"),
+                                   self._p("deactivate_below_mps"), self._p("mean_window_s"))
+        if "tendon_nodes" in names:
+            self._set_tendons(self._p("tendon_nodes"))
+        if "operator_mode" in names:
+            self._apply(self.policy.set_operator(self._p("operator_mode"), self._now()))
+
+    # -- inputs ----------------------------------------------------------------------------------
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds / 1e9
+
+    def _on_wind(self, msg) -> None:
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self._apply(self.policy.update(t, msg.mean_speed_mps))
+
+    def _srv(self, mode: str):
+        def handle(request, response):
+            decision = self.policy.set_operator(mode, self._now())
+            self._apply(decision)
+            response.success = True
+            state = "active" if self.policy.active else "inactive"
+            response.message = f"operator mode {mode}: tendons wanted {state}"
+            return response
+
+        return handle
+
+    def _apply(self, decision: Decision | None) -> None:
+        if decision is None:
+            return
+        word = "ACTIVATE" if decision.active else "DEACTIVATE"
+        self._log(f"{word} tendons at t={decision.t_s:.3f} s: {decision.reason}")
+        self.reconcile()
+        self._publish_diagnostics()
+
+    def _log(self, text: str) -> None:
+        self.transitions_log.append(text)
+        self.get_logger().info(text)
+
+    # -- lifecycle driving ---------------------------------------------------------------------
+    def reconcile(self) -> None:
+        """Ask every tendon for its state and move it towards the wanted one."""
+        for name, (get_c, _) in self._tendon_clients.items():
+            if name in self._pending or not get_c.service_is_ready():
+                continue
+            self._pending.add(name)
+            fut = get_c.call_async(GetState.Request())
+            fut.add_done_callback(lambda f, n=name: self._on_state(n, f))
+
+    def _on_state(self, name: str, fut) -> None:
+        self._pending.discard(name)
+        res = fut.result()
+        if res is None:
+            return
+        label = STATE_NAMES.get(res.current_state.id, res.current_state.label)
+        self.tendon_states[name] = label
+        want = self.policy.active
+        if label == "unconfigured" and self._p("configure_unconfigured"):
+            self._change(name, LcTransition.TRANSITION_CONFIGURE, "configure")
+        elif want and label == "inactive":
+            self._change(name, LcTransition.TRANSITION_ACTIVATE, "activate")
+        elif not want and label == "active":
+            self._change(name, LcTransition.TRANSITION_DEACTIVATE, "deactivate")
+
+    def _change(self, name: str, transition_id: int, word: str) -> None:
+        _, change_c = self._tendon_clients[name]
+        if not change_c.service_is_ready():
+            return
+        self._pending.add(name)
+        req = ChangeState.Request()
+        req.transition.id = transition_id
+        fut = change_c.call_async(req)
+        fut.add_done_callback(lambda f: self._on_changed(name, word, f))
+
+    def _on_changed(self, name: str, word: str, fut) -> None:
+        self._pending.discard(name)
+        res = fut.result()
+        ok = res is not None and res.success
+        self._log(f"{name}: {word} {'done' if ok else 'FAILED'}")
+        if ok:
+            self.tendon_states[name] = {"configure": "inactive", "activate": "active",
+                                        "deactivate": "inactive"}[word]
+            # chain: a freshly configured tendon may need activating straight away
+            if word == "configure" and self.policy.active:
+                self._change(name, LcTransition.TRANSITION_ACTIVATE, "activate")
+        self._publish_diagnostics()
+
+    # -- diagnostics ---------------------------------------------------------------------------
+    def diagnostic_status(self) -> DiagnosticStatus:
+        """The supervisor's DiagnosticStatus now."""
+        pol = self.policy
+        st = DiagnosticStatus(name=f"{self.get_name()}: tendon activation",
+                              hardware_id="tendon_supervisor")
+        want = "active" if pol.active else "inactive"
+        behind = [n for n, s in self.tendon_states.items() if s != want]
+        st.level = DiagnosticStatus.WARN if behind else DiagnosticStatus.OK
+        mean = pol.mean_mps
+        wind = "no wind data" if mean is None else f"mean wind {mean:.2f} m/s"
+        st.message = f"tendons wanted {want} ({pol.operator}, {wind})"
+        if behind:
+            st.message += f"; not yet: {', '.join(behind)}"
+        values = {
+            "wanted": want,
+            "operator_mode": pol.operator,
+            "mean_wind_mps": "nan" if mean is None else f"{mean:.6g}",
+            "activate_above_mps": f"{pol.activate_above_mps:g}",
+            "deactivate_below_mps": f"{pol.deactivate_below_mps:g}",
+            "decisions": str(len(pol.decisions)),
+            "wind_rejected": str(pol.rejected),
+        }
+        if self.transitions_log:
+            values["last_event"] = self.transitions_log[-1]
+        values.update({f"state/{n}": s for n, s in self.tendon_states.items()})
+        st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        return st
+
+    def _publish_diagnostics(self) -> None:
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [self.diagnostic_status()]
+        self._diag_pub.publish(arr)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point of ``ros2 run bridge_controller supervisor``."""
+    argv = sys.argv if args is None else args
+    rclpy.init(args=argv)
+    node = None
+    executor = SingleThreadedExecutor()
+    code = 0
+    try:
+        try:
+            node = SupervisorNode()
+        except Exception as err:  # invalid parameter value
+            print(f"supervisor: {err}", file=sys.stderr)
+            code = 2
+            return
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        if code:
+            sys.exit(code)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,378 @@
+"""Tendon node: one lifecycle node per stay cable, a thin adapter around TendonController.
+
+    ros2 run bridge_controller tendon --ros-args -p cable:=a_left
+    ros2 run bridge_controller tendon --ros-args -r __node:=tendon_a_left \\
+        --params-file <share>/bridge_controller/config/tendons.yaml
+
+Interfaces (names relative to the node; remap to point it at a real sensor):
+
+- subscribes ``/bridge/anchorage/<cable>`` (bridge_msgs/AnchorageState), or with
+  ``input_type:=imu`` a sensor_msgs/Imu whose ``linear_acceleration.<imu_axis>`` times
+  ``imu_sign`` is the upward acceleration (minus ``imu_gravity_mps2`` if the driver leaves
+  gravity in); QoS reliability from ``input_qos`` (reliable; best_effort for drivers);
+- publishes ``/bridge/tendon/<cable>/command`` (bridge_msgs/TendonCommand): one command per
+  accepted sample, its header stamp = the sample's stamp, plus watchdog commands while faulted;
+- publishes ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), periodically and on every mode
+  change.
+
+Lifecycle: unconfigured -> configure (controller built from the parameters; refused with a clear
+message for gains outside eq 135) -> inactive (ram at neutral: commands with mode INACTIVE and
+S = 0, or the smooth return to neutral after a deactivation) -> activate (servo) -> ... The
+commands are published in the inactive state as well, so a lockstep plant always gets its answer.
+``auto_configure`` (default true) configures at start; ``auto_activate`` also activates.
+
+Parameters are declared from bridge_controller.params.PARAMETERS with descriptors and ranges;
+an on-set callback checks every change (including eq 135 for the gains) against a trial
+configuration and refuses it with the reason, and changes that pass are applied to the running
+controller. Signs and timing: see bridge_controller.tendon.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.lifecycle import Node as LifecycleNode
+from rclpy.lifecycle import State, TransitionCallbackReturn
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from .params import PARAMETERS, SPECS, check_value, config_from_params
+from .servo import nondimensional_from_gains
+from .tendon import Command, Mode, TendonController, Transition
+from .timebase import NS_PER_S, split_stamp, stamp_to_s
+
+LEVEL = {
+    Mode.INACTIVE: DiagnosticStatus.OK,
+    Mode.ACTIVE: DiagnosticStatus.OK,
+    Mode.HOLD: DiagnosticStatus.WARN,
+    Mode.FAULT: DiagnosticStatus.ERROR,
+}
+
+
+def _descriptor(spec) -> ParameterDescriptor:
+    desc = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+    if spec.choices is not None:
+        desc.additional_constraints = "one of: " + ", ".join(repr(c) for c in spec.choices)
+    if spec.range is not None:
+        lo, hi = spec.range
+        if isinstance(spec.default, bool):
+            pass
+        elif isinstance(spec.default, int):
+            desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]
+        else:
+            desc.floating_point_range = [
+                FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)
+            ]
+    return desc
+
+
+def cable_from_args(argv: list[str]) -> str | None:
+    """The value of a ``-p cable:=X`` (or ``--param cable:=X``) argument, if any."""
+    for i, arg in enumerate(argv[:-1]):
+        if arg in ("-p", "--param") and argv[i + 1].startswith("cable:="):
+            return argv[i + 1].split(":=", 1)[1]
+    return None
+
+
+class TendonNode(LifecycleNode):
+    """Lifecycle node for one tendon (see the module docstring)."""
+
+    def __init__(self, node_name: str = "tendon", **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        for spec in PARAMETERS:
+            self.declare_parameter(spec.name, spec.default, _descriptor(spec))
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._after_set_parameters)
+        self.controller: TendonController | None = None
+        self.cable: str = self.get_parameter("cable").value
+        self._sub = None
+        self._pub = None
+        self._diag_pub = None
+        self._tendon_timers: list = []
+        self._last_published_stamp: float | None = None
+        self.published = 0
+        self.configure_error: str | None = None
+
+    # -- parameters -------------------------------------------------------------------------
+    def _values(self) -> dict[str, Any]:
+        return {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}
+
+    def _on_set_parameters(self, params: list) -> SetParametersResult:
+        values = self._values()
+        try:
+            for p in params:
+                if p.name not in SPECS:
+                    continue
+                check_value(p.name, p.value)
+                if p.name == "imu_sign" and p.value not in (-1.0, 1.0):
+                    raise ValueError(f"imu_sign={p.value!r}: expected +1.0 or -1.0")
+                values[p.name] = p.value
+            trial = config_from_params(values)
+            if self.controller is not None:
+                # what reconfigure would refuse, refused here (state unchanged)
+                fixed = ("sensor", "hold", "derive_from", "derivative_filter_s")
+                bad = [n for n in fixed if getattr(trial, n) != getattr(self.controller.config, n)]
+                if bad:
+                    raise ValueError(f"cannot change {', '.join(bad)} while configured")
+        except ValueError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    def _after_set_parameters(self, params: list) -> None:
+        if self.controller is None:
+            return
+        self.controller.reconfigure(config_from_params(self._values()))
+        names = ", ".join(f"{p.name}={p.value!r}" for p in params)
+        self.get_logger().info(f"parameters changed: {names}")
+        self._publish_diagnostics()
+
+    # -- lifecycle ----------------------------------------------------------------------------
+    def on_configure(self, state: State) -> TransitionCallbackReturn:
+        values = self._values()
+        try:
+            cfg = config_from_params(values)
+        except ValueError as err:
+            self.configure_error = str(err)
+            self.get_logger().error(f"configure refused: {err}")
+            return TransitionCallbackReturn.FAILURE
+        self.configure_error = None
+        self.cable = values["cable"]
+        self.controller = TendonController(cfg, self.cable, on_transition=self._on_transition)
+        reliability = (
+            ReliabilityPolicy.BEST_EFFORT
+            if values["input_qos"] == "best_effort"
+            else ReliabilityPolicy.RELIABLE
+        )
+        qos_in = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=values["input_depth"], reliability=reliability
+        )
+        qos_out = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                             reliability=ReliabilityPolicy.RELIABLE)
+        in_topic = values["input_topic"] or f"/bridge/anchorage/{self.cable}"
+        out_topic = values["command_topic"] or f"/bridge/tendon/{self.cable}/command"
+        from bridge_msgs.msg import AnchorageState, TendonCommand
+
+        self._TendonCommand = TendonCommand
+        self._pub = self.create_publisher(TendonCommand, out_topic, qos_out)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        if values["input_type"] == "imu":
+            from sensor_msgs.msg import Imu
+
+            self._sub = self.create_subscription(Imu, in_topic, self._on_imu, qos_in)
+        else:
+            self._sub = self.create_subscription(
+                AnchorageState, in_topic, self._on_anchorage, qos_in
+            )
+        self._imu_axis = values["imu_axis"]
+        self._imu_sign = float(values["imu_sign"])
+        self._imu_gravity = float(values["imu_gravity_mps2"])
+        self._tendon_timers = [
+            self.create_timer(values["watchdog_period_s"], self._on_watchdog),
+            self.create_timer(values["diagnostics_period_s"], self._publish_diagnostics),
+        ]
+        self.get_logger().info(
+            f"configured: cable {self.cable}, {cfg.sensor} sensor, R1={cfg.gains()[0]:.6g} 1/s, "
+            f"R0i={cfg.gains()[1]:.6g}, input {in_topic} ({values['input_type']}, "
+            f"{values['input_qos']}), output {out_topic}"
+        )
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: State) -> TransitionCallbackReturn:
+        self.controller.activate(self._now())
+        self._publish_diagnostics()
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: State) -> TransitionCallbackReturn:
+        self.controller.deactivate()
+        self._publish_diagnostics()
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: State) -> TransitionCallbackReturn:
+        self._teardown()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: State) -> TransitionCallbackReturn:
+        self._teardown()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state: State) -> TransitionCallbackReturn:
+        self._teardown()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _teardown(self) -> None:
+        for timer in self._tendon_timers:
+            self.destroy_timer(timer)
+        self._tendon_timers = []
+        if self._sub is not None:
+            self.destroy_subscription(self._sub)
+        for pub in (self._pub, self._diag_pub):
+            if pub is not None:
+                self.destroy_publisher(pub)
+        self._sub = self._pub = self._diag_pub = None
+        self.controller = None
+
+    # -- data path ------------------------------------------------------------------------------
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds / 1e9
+
+    def _on_anchorage(self, msg) -> None:
+        tension = msg.stay_tension_n
+        if not self.get_parameter("use_measured_tension").value or math.isnan(tension):
+            tension = None  # NaN = no load cell: slack protection uses the stay model
+        self._handle(msg.header, msg.displacement_m, msg.velocity_mps, msg.acceleration_mps2,
+                     tension)
+
+    def _on_imu(self, msg) -> None:
+        a = getattr(msg.linear_acceleration, self._imu_axis)
+        self._handle(msg.header, None, None, self._imu_sign * a - self._imu_gravity, None)
+
+    def _handle(self, header, z: float | None, v: float | None, a: float | None,
+                tension: float | None) -> None:
+        if self.controller is None:
+            return
+        t = stamp_to_s(header.stamp.sec * NS_PER_S + header.stamp.nanosec)
+        cmd = self.controller.update(t, z, v, a, tension, received_s=self._now())
+        if cmd.accepted or cmd.reject_reason in ("nonfinite", "missing"):
+            self._publish(cmd, header.stamp)
+
+    def _on_watchdog(self) -> None:
+        if self.controller is None:
+            return
+        cmd = self.controller.check(self._now())
+        if cmd is not None:
+            self._publish(cmd, None)
+
+    def _publish(self, cmd: Command, stamp) -> None:
+        msg = self._TendonCommand()
+        if stamp is not None:
+            msg.header.stamp = stamp  # exactly the sample's stamp
+        else:
+            sec, nanosec = split_stamp(round(cmd.stamp_s * NS_PER_S))
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+        msg.header.frame_id = f"tendon_{self.cable}"
+        msg.cable_id = self.cable
+        msg.ram_displacement_m = float(cmd.ram_displacement_m)
+        msg.ram_velocity_mps = float(cmd.ram_velocity_mps)
+        msg.mode = int(cmd.mode)
+        self._pub.publish(msg)
+        self.published += 1
+
+    # -- diagnostics ------------------------------------------------------------------------------
+    def _on_transition(self, tr: Transition) -> None:
+        text = f"{tr.old.name} -> {tr.new.name} at t={tr.t_s:.3f} s: {tr.reason}"
+        if tr.new == Mode.FAULT:
+            self.get_logger().error(text)
+        elif tr.new == Mode.HOLD:
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().info(text)
+        self._publish_diagnostics()
+
+    def diagnostic_status(self) -> DiagnosticStatus:
+        """The node's DiagnosticStatus now."""
+        ctl = self.controller
+        st = DiagnosticStatus(name=f"{self.get_name()}: tendon {self.cable}",
+                              hardware_id=f"tendon_{self.cable}")
+        if ctl is None:
+            st.level, st.message = DiagnosticStatus.STALE, "unconfigured"
+            return st
+        c = ctl.counters
+        st.level = LEVEL[ctl.mode]
+        st.message = ctl.mode.name
+        if ctl.mode == Mode.FAULT and ctl.transitions:
+            st.message = f"FAULT: {ctl.transitions[-1].reason}"
+        elif ctl.stats.slack_warnings and st.level == DiagnosticStatus.OK:
+            st.level = DiagnosticStatus.WARN
+            st.message = f"{ctl.mode.name}; stay near slack ({ctl.stats.slack_warnings} samples)"
+        r1, r0 = ctl.gains
+        wf = ctl.config.omega_f_radps
+        values = {
+            "mode": ctl.mode.name,
+            "active_requested": str(ctl.active_requested),
+            "sensor": ctl.config.sensor,
+            "R1_per_s": f"{r1:.9g}",
+            "R0i": f"{r0:.9g}",
+            "samples_accepted": str(c.accepted),
+            "samples_rejected": str(c.rejected),
+            "rejected_nonfinite": str(c.nonfinite),
+            "rejected_missing": str(c.missing),
+            "rejected_duplicate": str(c.duplicate),
+            "rejected_out_of_order": str(c.out_of_order),
+            "faults": str(ctl.stats.faults),
+            "limited_stroke": str(ctl.stats.limited["stroke"]),
+            "limited_velocity": str(ctl.stats.limited["velocity"]),
+            "limited_slack": str(ctl.stats.limited["slack"]),
+            "slack_warnings": str(ctl.stats.slack_warnings),
+            "max_abs_tension_delta_n": f"{ctl.stats.max_abs_tension_delta_n:.6g}",
+            "commands_published": str(self.published),
+        }
+        if wf:
+            eps, tau = nondimensional_from_gains(r1, r0, wf)
+            values["eps"], values["tau"] = f"{eps:.9g}", f"{tau:.9g}"
+        if ctl.last_command is not None:
+            values["ram_displacement_m"] = f"{ctl.last_command.ram_displacement_m:.6g}"
+            values["last_stamp_s"] = f"{ctl.last_command.stamp_s:.9f}"
+        if ctl.transitions:
+            tr = ctl.transitions[-1]
+            values["last_transition"] = f"{tr.old.name}->{tr.new.name} ({tr.reason})"
+        st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        return st
+
+    def _publish_diagnostics(self) -> None:
+        if self._diag_pub is None:
+            return
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [self.diagnostic_status()]
+        self._diag_pub.publish(arr)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point of ``ros2 run bridge_controller tendon``."""
+    argv = sys.argv if args is None else args
+    rclpy.init(args=argv)
+    cable = cable_from_args(argv)
+    name = f"tendon_{cable}" if cable else "tendon"
+    node = None
+    executor = SingleThreadedExecutor()
+    code = 0
+    try:
+        try:
+            node = TendonNode(name)
+        except Exception as err:  # invalid parameter value on the command line or in the file
+            print(f"tendon: {err}", file=sys.stderr)
+            code = 2
+            return
+        if node.get_parameter("auto_configure").value:
+            node.trigger_configure()
+            if node.controller is None:
+                print(f"tendon: configuration refused: {node.configure_error}", file=sys.stderr)
+                code = 2
+                return
+            if node.get_parameter("auto_activate").value:
+                node.trigger_activate()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        if code:
+            sys.exit(code)
+
+
+if __name__ == "__main__":
+    main()

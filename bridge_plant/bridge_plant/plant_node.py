@@ -1,0 +1,416 @@
+"""Plant node: the simulated bridge on the ROS graph (a thin adapter of timedomain.Plant).
+
+Publishes, per sample k (stamp t_k = sample_stamp_ns(k, rate)):
+  /bridge/anchorage/<cable>   bridge_msgs/AnchorageState   (4 cables)
+  /bridge/deck/midspan        bridge_msgs/DeckState
+  /bridge/wind                bridge_msgs/WindState
+  /clock                      rosgraph_msgs/Clock
+and /diagnostics once per wall second. Subscribes /bridge/tendon/<cable>/command.
+
+Clock modes (DESIGN section 4):
+  lockstep  publish sample k, wait for the commands that answer stamp t_k from every tendon
+            that is running (has a publisher on its command topic), then advance. A tendon that
+            does not answer within command_timeout_s is reported and its last command held.
+  realtime  step on a wall timer at the rate, holding the latest command of each tendon
+            (zero-order hold); command age (sensor-to-ram latency) is measured.
+
+Exit codes: 0 run finished (duration reached or stopped), 2 bad parameters, 3 the response
+diverged (flutter) and the plant stopped; nothing non-finite is ever published.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+)
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from bridge_controller.timebase import sample_stamp_ns, split_stamp, stamp_to_s
+from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
+from bridge_plant.bridge import PresetError, load_bridge
+from bridge_plant.timedomain import CABLES, Plant, WindSchedule, WindScheduleError
+
+#: Reliable, deep enough that no lockstep message is ever dropped.
+GRAPH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                       reliability=ReliabilityPolicy.RELIABLE)
+EXIT_BAD_PARAMETERS = 2
+EXIT_DIVERGED = 3
+
+
+class ParameterError(ValueError):
+    """A parameter value the plant cannot run with (message says which and why)."""
+
+
+def anchorage_topic(cable: str) -> str:
+    return f"/bridge/anchorage/{cable}"
+
+
+def command_topic(cable: str) -> str:
+    return f"/bridge/tendon/{cable}/command"
+
+
+@dataclass
+class PlantConfig:
+    """The plant node's parameters, validated."""
+
+    preset: str
+    wind_mps: float
+    wind_schedule: str
+    seed: int
+    rate_hz: float
+    clock_mode: str
+    duration_s: float
+    command_timeout_s: float
+    startup_wait_s: float
+
+
+def _descriptor(text: str, *, lo: float | None = None, hi: float | None = None,
+                integer: bool = False) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=text, read_only=True)
+    if lo is not None and integer:
+        d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+    elif lo is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+    return d
+
+
+class PlantNode(Node):
+    """Publishes the simulated bridge's sensors and applies the tendons' ram commands."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("bridge_plant", **kwargs)
+        self.config = self._declare_parameters()
+        cfg = self.config
+        try:
+            bridge = load_bridge(cfg.preset)
+            wind = (WindSchedule.from_file(cfg.wind_schedule) if cfg.wind_schedule
+                    else WindSchedule.constant(cfg.wind_mps))
+        except (PresetError, WindScheduleError, OSError) as exc:
+            raise ParameterError(str(exc)) from exc
+        self.bridge = bridge
+        self.plant = Plant(bridge, rate_hz=cfg.rate_hz, seed=cfg.seed, wind=wind)
+        self.pub_anchorage = {c: self.create_publisher(AnchorageState, anchorage_topic(c),
+                                                       GRAPH_QOS) for c in CABLES}
+        self.pub_deck = self.create_publisher(DeckState, "/bridge/deck/midspan", GRAPH_QOS)
+        self.pub_wind = self.create_publisher(WindState, "/bridge/wind", GRAPH_QOS)
+        self.pub_clock = self.create_publisher(Clock, "/clock", GRAPH_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.latest: dict[str, TendonCommand | None] = dict.fromkeys(CABLES)
+        self.ram = dict.fromkeys(CABLES, 0.0)
+        for cable in CABLES:
+            self.create_subscription(TendonCommand, command_topic(cable),
+                                     lambda msg, c=cable: self._on_command(c, msg), GRAPH_QOS)
+        self.timeouts = dict.fromkeys(CABLES, 0)
+        self.rejected = dict.fromkeys(CABLES, 0)
+        self.stamp_ns = 0
+        self.published_at: deque[tuple[int, float]] = deque(maxlen=4096)
+        self.latency_s: list[float] = []
+        self.missed_steps = 0
+        self.finished = False
+        self.exit_code = 0
+        self._last_diag = 0.0
+        self._waiting: list[str] = []
+        self._startup_deadline: float | None = None
+        self.get_logger().info(
+            f"plant: preset {bridge.name}, {cfg.clock_mode} at {cfg.rate_hz:g} Hz, seed "
+            f"{cfg.seed}, wind {'schedule ' + cfg.wind_schedule if cfg.wind_schedule else f'{cfg.wind_mps:g} m/s'}, "  # noqa: E501
+            f"duration {cfg.duration_s:g} s (0 = until stopped)")
+
+    # -- parameters ------------------------------------------------------------------------
+    def _declare_parameters(self) -> PlantConfig:
+        p = self.declare_parameter
+        preset = p("preset", "flexible", _descriptor(
+            "bridge preset: sitka, flexible, or a path to a preset YAML file")).value
+        wind = p("wind_mps", 45.0, _descriptor(
+            "constant mean wind at deck height, m/s (ignored with wind_schedule)",
+            lo=0.0, hi=150.0)).value
+        schedule = p("wind_schedule", "", _descriptor(
+            "file of (time s, mean wind m/s at deck height) rows; empty = constant wind")).value
+        seed = p("seed", 1, _descriptor("buffeting seed", lo=0, hi=2**31 - 1,
+                                        integer=True)).value
+        rate = p("rate_hz", 200.0, _descriptor("sample rate, Hz", lo=1.0, hi=5000.0)).value
+        mode = p("clock_mode", "lockstep", _descriptor(
+            "lockstep (wait for the tendons' answers each step) or realtime (wall timer)")).value
+        duration = p("duration_s", 0.0, _descriptor(
+            "simulated duration, s; 0 runs until stopped", lo=0.0, hi=1e7)).value
+        timeout = p("command_timeout_s", 2.0, _descriptor(
+            "lockstep: how long to wait for a tendon's answer before holding its last "
+            "command, s", lo=0.001, hi=600.0)).value
+        startup = p("startup_wait_s", 10.0, _descriptor(
+            "lockstep: how long to wait at start for the four tendons to appear, s",
+            lo=0.0, hi=600.0)).value
+        if mode not in ("lockstep", "realtime"):
+            raise ParameterError(
+                f"clock_mode must be 'lockstep' or 'realtime', got {mode!r}")
+        return PlantConfig(str(preset), float(wind), str(schedule), int(seed), float(rate),
+                           str(mode), float(duration), float(timeout), float(startup))
+
+    # -- commands --------------------------------------------------------------------------
+    def _on_command(self, cable: str, msg: TendonCommand) -> None:
+        s = msg.ram_displacement_m
+        if not math.isfinite(s):
+            self.rejected[cable] += 1
+            return
+        self.latest[cable] = msg
+        self.ram[cable] = s
+        if self.config.clock_mode == "lockstep":
+            self._lockstep_answer(cable)
+        else:
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            for published_stamp, wall in reversed(self.published_at):
+                if published_stamp == stamp:
+                    self.latency_s.append(time.monotonic() - wall)
+                    break
+
+    def running_tendons(self) -> list[str]:
+        """Tendons with a publisher on their command topic (the ones to wait for)."""
+        return [c for c in CABLES if self.count_publishers(command_topic(c)) > 0]
+
+    def answered(self, cable: str) -> bool:
+        msg = self.latest[cable]
+        if msg is None:
+            return False
+        return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec == self.stamp_ns
+
+    # -- publishing ------------------------------------------------------------------------
+    def publish_sample(self) -> None:
+        """Publish the sensors of the plant's current sample (stamp t_k) and /clock."""
+        out = self.plant.outputs()
+        self.stamp_ns = sample_stamp_ns(out.k, self.config.rate_hz)
+        sec, nanosec = split_stamp(self.stamp_ns)
+        clock = Clock()
+        clock.clock.sec, clock.clock.nanosec = sec, nanosec
+        self.pub_clock.publish(clock)
+        for cable in CABLES:
+            a = out.anchorage[cable]
+            msg = AnchorageState()
+            msg.header.stamp = clock.clock
+            msg.header.frame_id = f"anchorage_{cable}"
+            msg.cable_id = cable
+            msg.displacement_m = a.displacement_m
+            msg.velocity_mps = a.velocity_mps
+            msg.acceleration_mps2 = a.acceleration_mps2
+            msg.stay_tension_n = a.tension_n
+            msg.slack = a.slack
+            self.pub_anchorage[cable].publish(msg)
+        deck = DeckState()
+        deck.header.stamp = clock.clock
+        deck.header.frame_id = "deck_midspan"
+        deck.station_x_m = 0.5 * self.bridge.span_m
+        deck.z_left_m, deck.z_right_m = out.z_left_m, out.z_right_m
+        deck.z_left_velocity_mps, deck.z_right_velocity_mps = out.vz_left_mps, out.vz_right_mps
+        self.pub_deck.publish(deck)
+        wind = WindState()
+        wind.header.stamp = clock.clock
+        wind.header.frame_id = "wind"
+        wind.height_m = self.bridge.deck_height_m
+        wind.mean_speed_mps = out.wind_mean_mps
+        wind.u_fluctuation_mps = out.wind_u_mps
+        wind.w_fluctuation_mps = out.wind_w_mps
+        self.pub_wind.publish(wind)
+        if self.config.clock_mode == "realtime":
+            self.published_at.append((self.stamp_ns, time.monotonic()))
+
+    def advance(self) -> bool:
+        """Step the plant with the rams in effect; False (and a report) on divergence."""
+        if self.plant.step(dict(self.ram)):
+            return True
+        div = self.plant.divergence
+        self.get_logger().error(
+            f"the response diverged (flutter) at t = {div.t_s:.3f} s, mean wind "
+            f"{div.wind_mps:.2f} m/s: {div.reason}; the plant stopped")
+        self.exit_code = EXIT_DIVERGED
+        self.finished = True
+        self.publish_diagnostics(force=True)
+        return False
+
+    def duration_reached(self) -> bool:
+        d = self.config.duration_s
+        return d > 0.0 and self.plant.t_s >= d - 0.5 / self.config.rate_hz
+
+    def publish_diagnostics(self, force: bool = False) -> None:
+        now = time.monotonic()
+        if not force and now - self._last_diag < 1.0:
+            return
+        self._last_diag = now
+        status = DiagnosticStatus(name="bridge_plant: plant", hardware_id="simulated_bridge")
+        div = self.plant.divergence
+        slack = self.plant.slack.total
+        if div is not None:
+            status.level = DiagnosticStatus.ERROR
+            status.message = (f"diverged (flutter) at t={div.t_s:.3f} s, wind "
+                              f"{div.wind_mps:.2f} m/s")
+        elif any(self.timeouts.values()) or slack:
+            status.level = DiagnosticStatus.WARN
+            status.message = (f"{sum(self.timeouts.values())} command timeouts, "
+                              f"{slack} stay-slack samples")
+        else:
+            status.level = DiagnosticStatus.OK
+            status.message = "running"
+        values = {
+            "clock_mode": self.config.clock_mode, "sample": str(self.plant.k),
+            "sim_time_s": f"{self.plant.t_s:.3f}",
+            "mean_wind_mps": f"{self.plant.wind(self.plant.t_s):.3f}",
+            "mean_power_w": f"{self.plant.mean_power_w:.3f}",
+            "slack_samples": str(slack), "missed_steps": str(self.missed_steps),
+        }
+        for c in CABLES:
+            values[f"timeouts_{c}"] = str(self.timeouts[c])
+            values[f"rejected_commands_{c}"] = str(self.rejected[c])
+        if self.latency_s:
+            lat = np.asarray(self.latency_s)
+            values["command_age_p50_ms"] = f"{1e3 * np.percentile(lat, 50):.3f}"
+            values["command_age_p99_ms"] = f"{1e3 * np.percentile(lat, 99):.3f}"
+            values["command_age_max_ms"] = f"{1e3 * lat.max():.3f}"
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(arr)
+
+    # -- lockstep (event driven, so that other nodes can share the executor) ----------------
+    def start_lockstep(self) -> None:
+        """Wait up to startup_wait_s for the tendons, then publish sample 0 and go."""
+        self._startup_deadline = time.monotonic() + self.config.startup_wait_s
+        self._waiting = []
+        self._deadline = math.inf
+        self._lockstep_timer = self.create_timer(0.02, self._lockstep_poll)
+
+    def _tendons_connected(self) -> bool:
+        return all(self.count_publishers(command_topic(c)) > 0
+                   and self.count_subscribers(anchorage_topic(c)) > 0 for c in CABLES)
+
+    def _lockstep_poll(self) -> None:
+        """Timer: the startup wait, then the command timeout of the current sample."""
+        if self.finished:
+            return
+        if self._startup_deadline is not None:
+            if not self._tendons_connected() and time.monotonic() < self._startup_deadline:
+                return
+            self._startup_deadline = None
+            missing = [c for c in CABLES if self.count_publishers(command_topic(c)) == 0]
+            if missing:
+                self.get_logger().warn(
+                    f"running without tendon(s) {', '.join(missing)}: rams held at neutral")
+            self._publish_and_wait()
+            return
+        if self._waiting and time.monotonic() >= self._deadline:
+            for c in self._waiting:
+                self.timeouts[c] += 1
+            self.get_logger().warn(
+                f"no command from {', '.join(self._waiting)} within "
+                f"{self.config.command_timeout_s:g} s for t = {stamp_to_s(self.stamp_ns):.3f} s;"
+                " holding the last command", throttle_duration_sec=5.0)
+            self._waiting = []
+            self._advance_lockstep()
+
+    def _publish_and_wait(self) -> None:
+        """Publish the current sample; advance at once if no tendon is running."""
+        while not self.finished:
+            self.publish_sample()
+            self._waiting = [c for c in self.running_tendons() if not self.answered(c)]
+            if self._waiting:
+                self._deadline = time.monotonic() + self.config.command_timeout_s
+                return
+            if not self._step_lockstep():
+                return
+
+    def _step_lockstep(self) -> bool:
+        """Advance one sample; False when the run is over."""
+        if self.duration_reached():
+            self.finished = True
+        elif self.advance():
+            self.publish_diagnostics()
+            return True
+        self.publish_diagnostics(force=True)
+        return False
+
+    def _advance_lockstep(self) -> None:
+        if self._step_lockstep():
+            self._publish_and_wait()
+
+    def _lockstep_answer(self, cable: str) -> None:
+        """A command arrived: advance once every running tendon has answered this sample."""
+        if cable in self._waiting and self.answered(cable):
+            self._waiting.remove(cable)
+            if not self._waiting:
+                self._advance_lockstep()
+
+    def start(self) -> None:
+        """Start stepping in the configured clock mode (spin the node's executor after)."""
+        if self.config.clock_mode == "lockstep":
+            self.start_lockstep()
+        else:
+            self.start_realtime()
+
+    # -- realtime --------------------------------------------------------------------------
+    def start_realtime(self) -> None:
+        period = 1.0 / self.config.rate_hz
+        self._next_tick = time.monotonic() + period
+        self.publish_sample()
+        self.create_timer(period, self._tick)
+
+    def _tick(self) -> None:
+        if self.finished:
+            return
+        now = time.monotonic()
+        period = 1.0 / self.config.rate_hz
+        late = now - self._next_tick
+        if late > period:
+            self.missed_steps += int(late // period)
+        self._next_tick += period * max(1, 1 + int(late // period))
+        if self.duration_reached() or not self.advance():
+            self.finished = True
+            self.publish_diagnostics(force=True)
+            return
+        self.publish_sample()
+        self.publish_diagnostics()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of `ros2 run bridge_plant plant`."""
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    code = 0
+    node: PlantNode | None = None
+    try:
+        try:
+            node = PlantNode()
+        except (ParameterError, ParameterException) as exc:
+            # rclpy refuses out-of-range or mistyped values with ParameterException
+            print(f"plant: error: {exc}", file=sys.stderr)
+            return EXIT_BAD_PARAMETERS
+        executor = SingleThreadedExecutor(context=node.context)
+        executor.add_node(node)
+        node.start()
+        while rclpy.ok(context=node.context) and not node.finished:
+            executor.spin_once(timeout_sec=0.1)
+        code = node.exit_code
+        if node.finished and code == 0:
+            node.get_logger().info(f"finished at t = {node.plant.t_s:.3f} s")
+    except KeyboardInterrupt:
+        pass
+    except ExternalShutdownException:
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,370 @@
+"""Graph runner: start a scenario's nodes, supervise them, show a live status line, stop cleanly.
+
+    bridge-run [SCENARIO] [--out DIR] [--duration S] [--no-record] [--no-report] [--quiet]
+    ros2 run bridge_plant run [SCENARIO] ...
+
+SCENARIO is a scenario file or the name of a built-in one (default: ``storm``, the main job).
+Every node's output goes to ``RUN/logs/<node>.log``; the bag to ``RUN/bag``; the report to
+``RUN/report``. Exit code 0 only for a clean run: the main node ended with one of the scenario's
+clean exit codes, no other node died, and the bag was closed. A node that dies is reported with
+the tail of its log. Ctrl-C stops everything cleanly (the bag is closed) and exits 130.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+from typing import IO
+
+from bridge_plant.scenario import NodeSpec, Scenario, ScenarioError, load_scenario
+
+#: Nodes stopped first to last; the recorder is stopped after the nodes it records.
+STOP_ORDER_LAST = ("recorder",)
+TENDON_MODE_LETTER = {0: "i", 1: "A", 2: "H", 3: "F"}
+
+
+class RunError(RuntimeError):
+    """The run could not go on; the message says which node and why."""
+
+
+def executable_path(package: str, executable: str) -> Path:
+    """``<prefix>/lib/PACKAGE/EXECUTABLE`` from the ament index, as ros2 run resolves it."""
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        if not prefix:
+            continue
+        marker = Path(prefix, "share", "ament_index", "resource_index", "packages", package)
+        if marker.is_file():
+            path = Path(prefix, "lib", package, executable)
+            if path.is_file() and os.access(path, os.X_OK):
+                return path
+            raise RunError(f"package {package!r} has no executable {executable!r} ({path})")
+    raise RunError(f"package {package!r} not found on AMENT_PREFIX_PATH: source ros_ws/activate")
+
+
+def tail(path: Path, lines: int = 20) -> str:
+    try:
+        return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
+    except OSError:
+        return "(no log)"
+
+
+@dataclass
+class Running:
+    """A started node process and its log."""
+
+    name: str
+    proc: subprocess.Popen
+    log_path: Path
+    log: IO[str]
+
+
+class StatusWatcher:
+    """Subscribes to what the status line shows: monitor status, clock, wind, tendon modes."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.qos import qos_profile_sensor_data
+        from rosgraph_msgs.msg import Clock
+
+        from bridge_msgs.msg import MonitorStatus, TendonCommand, WindState
+
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, signal_handler_options=rclpy.SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("bridge_run_status", context=self.context,
+                                      start_parameter_services=False)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.sim_time_s = 0.0
+        self.wind_mps = float("nan")
+        self.status = None
+        self.modes: dict[str, int] = {}
+        qos = qos_profile_sensor_data
+        self.node.create_subscription(Clock, "/clock", self._on_clock, qos)
+        self.node.create_subscription(WindState, "/bridge/wind", self._on_wind, qos)
+        self.node.create_subscription(MonitorStatus, "/bridge/monitor/status",
+                                      self._on_status, 10)
+        for cable in ("a_left", "a_right", "b_left", "b_right"):
+            self.node.create_subscription(
+                TendonCommand, f"/bridge/tendon/{cable}/command",
+                lambda m, c=cable: self.modes.__setitem__(c, m.mode), qos)
+
+    def _on_clock(self, msg) -> None:
+        self.sim_time_s = msg.clock.sec + msg.clock.nanosec * 1e-9
+
+    def _on_wind(self, msg) -> None:
+        self.wind_mps = msg.mean_speed_mps
+
+    def _on_status(self, msg) -> None:
+        self.status = msg
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while True:
+            remaining = end - time.monotonic()
+            if remaining <= 0:
+                return
+            self.executor.spin_once(timeout_sec=remaining)
+
+    def node_names(self) -> set[str]:
+        return {name for name, _ns in self.node.get_node_names_and_namespaces()}
+
+    def line(self, duration_s: float) -> str:
+        """One status line: progress, simulated time, wind, sigma_Z, power, margins, modes."""
+        t = self.sim_time_s
+        if duration_s > 0:
+            frac = min(1.0, t / duration_s)
+            bar = "#" * int(20 * frac) + "-" * (20 - int(20 * frac))
+            head = f"[{bar}] {t:7.1f}/{duration_s:.0f} s"
+        else:
+            head = f"t {t:7.1f} s"
+        parts = [head, f"wind {self.wind_mps:5.1f} m/s"]
+        s = self.status
+        if s is not None:
+            sigma = max(s.sigma_z_left_m, s.sigma_z_right_m)
+            parts += [f"sigmaZ {sigma:6.3f} m", f"P {s.total_mean_power_hp:5.2f} hp",
+                      f"ZW {s.zw_margin:+.2e}"]
+            parts.append(f"Uf {s.predicted_flutter_speed_mps:5.1f}"
+                         f"+-{s.predicted_flutter_speed_std_mps:.1f} m/s"
+                         if s.prediction_valid else "Uf  n/a")
+        modes = "".join(TENDON_MODE_LETTER.get(self.modes.get(c, -1), ".")
+                        for c in ("a_left", "a_right", "b_left", "b_right"))
+        parts.append(f"tendons {modes}")
+        return "  ".join(parts)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.try_shutdown(context=self.context)
+
+
+class GraphRunner:
+    """Starts, supervises and stops the processes of one scenario run."""
+
+    def __init__(self, scenario: Scenario, run_dir: Path, record: bool, report: bool,
+                 quiet: bool, out: IO[str] = sys.stdout) -> None:
+        self.scenario = scenario
+        self.run_dir = run_dir
+        self.record = record
+        self.report = report
+        self.quiet = quiet
+        self.out = out
+        self.tty = out.isatty()
+        self.running: list[Running] = []
+        self.bag_dir = run_dir / "bag"
+        self.report_dir = run_dir / "report"
+        self.logs = run_dir / "logs"
+
+    # -- commands --------------------------------------------------------------------------
+    def commands(self) -> list[tuple[str, list[str]]]:
+        """(name, argv) of every process to start, the recorder first."""
+        cmds: list[tuple[str, list[str]]] = []
+        if self.record:
+            rec = executable_path("bridge_monitor", "record")
+            cmds.append(("recorder", [str(rec), "-o", str(self.bag_dir), "--ros-args",
+                                      "-r", "__node:=recorder"]))
+        sc = self.scenario
+        if sc.grouping == "single_process":
+            spec = self.run_dir / "group.json"
+            spec.write_text(json.dumps([{"name": n.name, "node_class": n.node_class,
+                                         "args": n.ros_args()} for n in sc.nodes], indent=1))
+            cmds.append((sc.main, [sys.executable, "-m", "bridge_plant.node_group",
+                                   str(spec), "--main", sc.main]))
+        else:
+            for node in sc.nodes:
+                cmds.append((node.name, self._node_argv(node)))
+        return cmds
+
+    @staticmethod
+    def _node_argv(node: NodeSpec) -> list[str]:
+        return [str(executable_path(node.package, node.executable)), *node.arguments,
+                *node.ros_args()]
+
+    # -- lifecycle -------------------------------------------------------------------------
+    def start(self) -> None:
+        self.logs.mkdir(parents=True, exist_ok=True)
+        for name, argv in self.commands():
+            log_path = self.logs / f"{name}.log"
+            log = open(log_path, "w")  # noqa: SIM115 - closed in stop()
+            log.write("$ " + " ".join(argv) + "\n")
+            log.flush()
+            proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT,
+                                    stdin=subprocess.DEVNULL, start_new_session=True)
+            self.running.append(Running(name, proc, log_path, log))
+            if name == "recorder":
+                time.sleep(0.5)  # let the recorder subscribe before the plant starts
+
+    def check_children(self, main: str) -> int | None:
+        """Return the main node's exit code once it ended; raise if another node died."""
+        for r in self.running:
+            code = r.proc.poll()
+            if code is None:
+                continue
+            if r.name == main:
+                return code
+            raise RunError(f"node {r.name} exited with code {code} before the run ended; "
+                           f"last lines of its log ({r.log_path}):\n{tail(r.log_path)}")
+        return None
+
+    def stop(self) -> list[str]:
+        """SIGINT every node still running (the recorder last), then SIGTERM, then SIGKILL."""
+        problems = []
+        order = sorted(self.running, key=lambda r: r.name in STOP_ORDER_LAST)
+        for r in order:
+            if r.proc.poll() is None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(r.proc.pid, signal.SIGINT)
+                for sig, wait in ((signal.SIGINT, 15.0), (signal.SIGTERM, 5.0),
+                                  (signal.SIGKILL, 5.0)):
+                    if sig != signal.SIGINT:
+                        try:
+                            os.killpg(r.proc.pid, sig)
+                        except ProcessLookupError:
+                            break
+                        problems.append(f"{r.name} did not stop on the previous signal; "
+                                        f"sent {sig.name}")
+                    try:
+                        r.proc.wait(timeout=wait)
+                        break
+                    except subprocess.TimeoutExpired:
+                        continue
+            if r.name == "recorder" and r.proc.returncode not in (0, -signal.SIGINT, None):
+                problems.append(f"the recorder ended with code {r.proc.returncode}; last "
+                                f"lines of its log ({r.log_path}):\n{tail(r.log_path)}")
+            r.log.close()
+        return problems
+
+    # -- the run ---------------------------------------------------------------------------
+    def run(self) -> int:
+        sc = self.scenario
+        self.say(f"run {sc.name}: {len(sc.nodes)} nodes ({sc.grouping}); output in "
+                 f"{self.run_dir}")
+        watcher = StatusWatcher()
+        code = 1
+        interrupted = False
+        try:
+            self.start()
+            self.wait_for_graph(watcher)
+            main_code = self.supervise(watcher)
+            if main_code in sc.clean_exit_codes:
+                code = 0
+            else:
+                self.say(f"error: main node {sc.main} ended with code {main_code} (clean: "
+                         f"{sc.clean_exit_codes}); last lines of its log:\n"
+                         f"{tail(self.logs / (sc.main + '.log'))}")
+        except RunError as exc:
+            self.say(f"error: {exc}")
+        except KeyboardInterrupt:
+            interrupted = True
+            self.say("interrupted: stopping the graph")
+        finally:
+            if self.tty and not self.quiet:
+                self.out.write("\n")
+            problems = self.stop()
+            watcher.close()
+        for p in problems:
+            self.say(f"warning: {p}")
+        if any("recorder ended" in p for p in problems):
+            code = 1
+        self.finish_outputs()
+        return 130 if interrupted else code
+
+    def wait_for_graph(self, watcher: StatusWatcher) -> None:
+        """Wait until every node of the scenario has joined the graph."""
+        expected = {n.name for n in self.scenario.nodes}
+        if self.record:
+            expected.add("recorder")
+        deadline = time.monotonic() + self.scenario.startup_timeout_s
+        while True:
+            self.check_children(main="")
+            missing = expected - watcher.node_names()
+            if not missing:
+                self.say("graph connected")
+                return
+            if time.monotonic() > deadline:
+                raise RunError(f"node(s) {sorted(missing)} did not join the graph within "
+                               f"{self.scenario.startup_timeout_s:g} s; see {self.logs}")
+            watcher.spin(0.1)
+
+    def supervise(self, watcher: StatusWatcher) -> int:
+        last_print = 0.0
+        while True:
+            code = self.check_children(self.scenario.main)
+            if code is not None:
+                if not self.quiet:
+                    self.print_status(watcher.line(self.scenario.duration_s), final=True)
+                return code
+            watcher.spin(0.1)
+            now = time.monotonic()
+            period = 0.25 if self.tty else 10.0
+            if not self.quiet and now - last_print >= period:
+                last_print = now
+                self.print_status(watcher.line(self.scenario.duration_s))
+
+    def print_status(self, line: str, final: bool = False) -> None:
+        if self.tty:
+            self.out.write("\r" + line[:200].ljust(120))
+        elif not final:
+            self.out.write(line + "\n")
+        self.out.flush()
+
+    def finish_outputs(self) -> None:
+        if self.record and self.bag_dir.exists():
+            self.say(f"bag: {self.bag_dir}")
+            if self.report:
+                try:
+                    exe = executable_path("bridge_monitor", "report")
+                except RunError as exc:
+                    self.say(f"no report: {exc}")
+                    return
+                proc = subprocess.run([str(exe), str(self.bag_dir), "-o", str(self.report_dir)],
+                                      capture_output=True, text=True)
+                if proc.returncode == 0:
+                    self.say(f"report: {self.report_dir}")
+                else:
+                    self.say(f"warning: the report failed: {proc.stderr.strip()[-500:]}")
+
+    def say(self, msg: str) -> None:
+        self.out.write(f"[bridge-run] {msg}\n")
+        self.out.flush()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="bridge-run", description="Run a scenario on the ROS graph (default: the storm).")
+    parser.add_argument("scenario", nargs="?", default="storm",
+                        help="scenario file or built-in name (default: storm)")
+    parser.add_argument("--out", default="out/runs", help="folder for run folders (out/runs)")
+    parser.add_argument("--no-record", action="store_true", help="do not record a bag")
+    parser.add_argument("--no-report", action="store_true", help="do not write the report")
+    parser.add_argument("--quiet", action="store_true", help="no live status line")
+    args = parser.parse_args(argv)
+    try:
+        scenario = load_scenario(args.scenario)
+    except ScenarioError as exc:
+        print(f"bridge-run: error: {exc}", file=sys.stderr)
+        return 2
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    run_dir = Path(args.out) / f"{scenario.name}-{stamp}"
+    n = 1
+    while run_dir.exists():
+        n += 1
+        run_dir = Path(args.out) / f"{scenario.name}-{stamp}-{n}"
+    run_dir.mkdir(parents=True)
+    runner = GraphRunner(scenario, run_dir.resolve(), record=scenario.record and not
+                         args.no_record, report=scenario.report and not args.no_report,
+                         quiet=args.quiet)
+    return runner.run()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

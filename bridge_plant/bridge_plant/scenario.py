@@ -1,0 +1,241 @@
+"""Scenario files of the graph runner: which nodes to start, with what parameters and remaps.
+
+A scenario is a YAML mapping (plain module, no rclpy):
+
+    name: storm                      # used for the run folder
+    description: free text
+    duration_s: 120                  # simulated seconds (for the progress bar)
+    grouping: processes              # one OS process per node, or single_process
+    main: plant                      # the run ends when this node exits
+    clean_exit_codes: [0]            # exit codes of the main node that make a clean run
+    startup_timeout_s: 30            # wall time for every node to join the graph
+    record: true                     # record the graph (bridge_monitor record) into the run
+    report: true                     # write bridge-report's plots and summary at the end
+    nodes:
+      plant:
+        package: bridge_plant
+        executable: plant
+        node_class: bridge_plant.plant_node:PlantNode     # needed for single_process
+        parameters: {preset: flexible, wind_schedule: pkg://bridge_plant/scenarios/storm.csv}
+        params_files: [pkg://bridge_controller/config/tendons.yaml]
+        remaps: {/bridge/wind: /sensors/anemometer}
+        arguments: []                # extra command-line arguments before --ros-args
+
+``pkg://PACKAGE/PATH`` names a file installed under the package's share folder (or, for
+bridge_plant, inside its Python package). Relative paths are taken from the scenario's folder.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+NODE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+GROUPINGS = ("processes", "single_process")
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot run; the message names the key and what was expected."""
+
+
+@dataclass
+class NodeSpec:
+    """One node of a scenario."""
+
+    name: str
+    package: str
+    executable: str
+    node_class: str | None = None
+    parameters: dict[str, Any] = field(default_factory=dict)
+    params_files: list[str] = field(default_factory=list)
+    remaps: dict[str, str] = field(default_factory=dict)
+    arguments: list[str] = field(default_factory=list)
+
+    def ros_args(self) -> list[str]:
+        """``--ros-args`` part of the command line: node name, parameter files, values, remaps."""
+        args = ["--ros-args", "-r", f"__node:={self.name}"]
+        for path in self.params_files:
+            args += ["--params-file", path]
+        for key, value in self.parameters.items():
+            args += ["-p", f"{key}:={format_value(value)}"]
+        for old, new in self.remaps.items():
+            args += ["-r", f"{old}:={new}"]
+        return args
+
+
+@dataclass
+class Scenario:
+    """A validated scenario."""
+
+    name: str
+    description: str
+    duration_s: float
+    grouping: str
+    main: str
+    clean_exit_codes: list[int]
+    startup_timeout_s: float
+    record: bool
+    report: bool
+    nodes: list[NodeSpec]
+    path: Path | None = None
+
+
+def format_value(value: Any) -> str:
+    """A parameter value as ROS's ``-p name:=value`` parses it (YAML)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(format_value(v) for v in value) + "]"
+    if isinstance(value, str):
+        # quote strings YAML would read as something else (numbers, booleans, empty)
+        plain = yaml.safe_load(value) if value else None
+        return value if isinstance(plain, str) else f"'{value}'"
+    return str(value)
+
+
+def share_dir(package: str) -> Path | None:
+    """The package's share folder from the ament index (AMENT_PREFIX_PATH), if installed."""
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        marker = Path(prefix, "share", "ament_index", "resource_index", "packages", package)
+        if prefix and marker.is_file():
+            return Path(prefix, "share", package)
+    return None
+
+
+def resolve_path(value: str, base: Path | None) -> str:
+    """Resolve ``pkg://PACKAGE/PATH`` and relative paths (to the scenario's folder)."""
+    if value.startswith("pkg://"):
+        package, _, rel = value[len("pkg://"):].partition("/")
+        candidates = []
+        share = share_dir(package)
+        if share is not None:
+            candidates.append(share / rel)
+        with contextlib.suppress(ModuleNotFoundError):
+            candidates.append(Path(str(resources.files(package))) / rel)
+        for cand in candidates:
+            if cand.exists():
+                return str(cand)
+        raise ScenarioError(f"{value}: no such file in package {package!r} "
+                            f"(looked in {', '.join(map(str, candidates)) or 'nowhere'})")
+    path = Path(value)
+    if not path.is_absolute() and base is not None:
+        path = base / path
+    return str(path)
+
+
+def _require(data: dict, key: str, kind: type | tuple, where: str) -> Any:
+    if key not in data:
+        raise ScenarioError(f"{where}: missing key {key!r}")
+    value = data[key]
+    if not isinstance(value, kind) or (kind is not bool and isinstance(value, bool)
+                                       and kind in (int, float, (int, float))):
+        expected = kind.__name__ if isinstance(kind, type) else " or ".join(
+            k.__name__ for k in kind)
+        raise ScenarioError(f"{where}: {key!r} must be {expected}, got {value!r}")
+    return value
+
+
+def _optional(data: dict, key: str, kind: type | tuple, default: Any, where: str) -> Any:
+    return _require(data, key, kind, where) if key in data else default
+
+
+def _resolve_parameter_paths(params: dict[str, Any], base: Path | None) -> dict[str, Any]:
+    return {k: resolve_path(v, base) if isinstance(v, str) and v.startswith("pkg://") else v
+            for k, v in params.items()}
+
+
+def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
+    """Validate a parsed scenario; raise ScenarioError naming the key at fault."""
+    where = str(path) if path else "scenario"
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{where}: a scenario is a YAML mapping, got {type(data).__name__}")
+    base = path.parent if path else None
+    known = {"name", "description", "duration_s", "grouping", "main", "clean_exit_codes",
+             "startup_timeout_s", "record", "report", "nodes"}
+    unknown = {k for k in data if k not in known and not str(k).startswith("x-")}
+    if unknown:
+        raise ScenarioError(f"{where}: unknown key(s) {sorted(unknown)} (keys for YAML anchors "
+                            "start with x-)")
+    name = _require(data, "name", str, where)
+    nodes_data = _require(data, "nodes", dict, where)
+    if not nodes_data:
+        raise ScenarioError(f"{where}: 'nodes' is empty: name at least one node")
+    nodes = []
+    for node_name, spec in nodes_data.items():
+        w = f"{where}: nodes.{node_name}"
+        if not isinstance(node_name, str) or not NODE_NAME.match(node_name):
+            raise ScenarioError(f"{w}: node names are letters, digits and _ (a letter first)")
+        if not isinstance(spec, dict):
+            raise ScenarioError(f"{w}: expected a mapping with package and executable")
+        unknown = set(spec) - {"package", "executable", "node_class", "parameters",
+                               "params_files", "remaps", "arguments"}
+        if unknown:
+            raise ScenarioError(f"{w}: unknown key(s) {sorted(unknown)}")
+        params = _optional(spec, "parameters", dict, {}, w)
+        files = [resolve_path(f, base) for f in _optional(spec, "params_files", list, [], w)]
+        for f in files:
+            if not Path(f).is_file():
+                raise ScenarioError(f"{w}: params file {f} does not exist")
+        nodes.append(NodeSpec(
+            name=node_name, package=_require(spec, "package", str, w),
+            executable=_require(spec, "executable", str, w),
+            node_class=_optional(spec, "node_class", str, None, w),
+            parameters=_resolve_parameter_paths(params, base), params_files=files,
+            remaps={str(k): str(v) for k, v in _optional(spec, "remaps", dict, {}, w).items()},
+            arguments=[str(a) for a in _optional(spec, "arguments", list, [], w)],
+        ))
+    names = [n.name for n in nodes]
+    main = _optional(data, "main", str, names[0], where)
+    if main not in names:
+        raise ScenarioError(f"{where}: main node {main!r} is not one of the nodes {names}")
+    grouping = _optional(data, "grouping", str, "processes", where)
+    if grouping not in GROUPINGS:
+        raise ScenarioError(f"{where}: grouping must be one of {GROUPINGS}, got {grouping!r}")
+    if grouping == "single_process":
+        missing = [n.name for n in nodes if not n.node_class]
+        if missing:
+            raise ScenarioError(f"{where}: single_process grouping needs node_class for "
+                                f"{missing}")
+    duration = float(_optional(data, "duration_s", (int, float), 0.0, where))
+    startup = float(_optional(data, "startup_timeout_s", (int, float), 30.0, where))
+    if duration < 0 or startup <= 0:
+        raise ScenarioError(f"{where}: duration_s must be >= 0 and startup_timeout_s > 0")
+    codes = _optional(data, "clean_exit_codes", list, [0], where)
+    return Scenario(
+        name=name, description=str(data.get("description", "")), duration_s=duration,
+        grouping=grouping, main=main, clean_exit_codes=[int(c) for c in codes],
+        startup_timeout_s=startup, record=bool(_optional(data, "record", bool, True, where)),
+        report=bool(_optional(data, "report", bool, True, where)), nodes=nodes, path=path,
+    )
+
+
+def builtin_scenarios() -> dict[str, Path]:
+    """Scenario files shipped with bridge_plant, by name (file stem)."""
+    folder = Path(str(resources.files("bridge_plant"))) / "scenarios"
+    return {p.stem: p for p in sorted(folder.glob("*.yaml"))}
+
+
+def load_scenario(name_or_path: str) -> Scenario:
+    """Load a built-in scenario by name or a scenario file by path."""
+    path = Path(name_or_path)
+    if not path.is_file():
+        builtin = builtin_scenarios()
+        if name_or_path in builtin:
+            path = builtin[name_or_path]
+        else:
+            raise ScenarioError(f"scenario {name_or_path!r}: no such file, and not a built-in "
+                                f"scenario ({', '.join(builtin) or 'none'})")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{path}: not valid YAML: {exc}") from exc
+    return scenario_from_mapping(data, path.resolve())

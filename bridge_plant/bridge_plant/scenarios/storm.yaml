@@ -1,0 +1,70 @@
+# The main job: a storm on Bridge 2 with active tendon control.
+#
+#   bridge-run storm          (also: ros2 run bridge_plant run storm)
+#
+# Bridge 2 (flexible) in a storm whose mean wind builds from 30 m/s past the uncontrolled flutter speed (46.02 m/s) to 55 m/s. The supervisor activates the four tendons (acceleration feedback, eps = 0.1, tau = 10) when the mean wind passes 35 m/s.
+name: storm
+description: >-
+  Bridge 2 (flexible) in a storm whose mean wind builds from 30 m/s past the uncontrolled flutter speed (46.02 m/s) to 55 m/s. The supervisor activates the four tendons (acceleration feedback, eps = 0.1, tau = 10) when the mean wind passes 35 m/s.
+duration_s: 360
+grouping: processes
+main: plant
+clean_exit_codes: [0]
+startup_timeout_s: 60
+record: true
+report: true
+# Shared by the four tendons (on top of bridge_controller's tendons.yaml): Bridge 2's stays
+# and torsional frequency, the thesis's acceleration-feedback gains.
+x-tendon-params: &tendon_params
+  use_sim_time: true
+  sensor: acceleration
+  eps: 0.1
+  tau: 10.0
+  omega_f_radps: 5.6863
+nodes:
+  plant:
+    package: bridge_plant
+    executable: plant
+    node_class: bridge_plant.plant_node:PlantNode
+    parameters:
+      preset: flexible
+      wind_schedule: pkg://bridge_plant/scenarios/storm_wind.csv
+      seed: 1
+      rate_hz: 200.0
+      clock_mode: lockstep
+      duration_s: 360.0
+      command_timeout_s: 5.0
+      startup_wait_s: 30.0
+  supervisor:
+    package: bridge_controller
+    executable: supervisor
+    node_class: bridge_controller.supervisor_node:SupervisorNode
+    parameters:
+      use_sim_time: true
+      activate_above_mps: 35.0
+      deactivate_below_mps: 32.0
+      mean_window_s: 10.0
+  tendon_a_left:
+    package: bridge_controller
+    executable: tendon
+    node_class: bridge_controller.tendon_node:TendonNode
+    params_files: [pkg://bridge_controller/config/tendons.yaml]
+    parameters: *tendon_params
+  tendon_a_right:
+    package: bridge_controller
+    executable: tendon
+    node_class: bridge_controller.tendon_node:TendonNode
+    params_files: [pkg://bridge_controller/config/tendons.yaml]
+    parameters: *tendon_params
+  tendon_b_left:
+    package: bridge_controller
+    executable: tendon
+    node_class: bridge_controller.tendon_node:TendonNode
+    params_files: [pkg://bridge_controller/config/tendons.yaml]
+    parameters: *tendon_params
+  tendon_b_right:
+    package: bridge_controller
+    executable: tendon
+    node_class: bridge_controller.tendon_node:TendonNode
+    params_files: [pkg://bridge_controller/config/tendons.yaml]
+    parameters: *tendon_params

@@ -1,0 +1,29 @@
+# The same storm without control: flutter is detected and the run stops.
+#
+#   bridge-run storm_uncontrolled          (also: ros2 run bridge_plant run storm_uncontrolled)
+#
+# Bridge 2 (flexible) in the storm of the main job, with no tendon control. Above the flutter speed (46.02 m/s) the torsional response grows; the plant detects the divergence, reports the time and wind speed, and stops cleanly (exit code 3, counted as the clean end of this run).
+name: storm_uncontrolled
+description: >-
+  Bridge 2 (flexible) in the storm of the main job, with no tendon control. Above the flutter speed (46.02 m/s) the torsional response grows; the plant detects the divergence, reports the time and wind speed, and stops cleanly (exit code 3, counted as the clean end of this run).
+duration_s: 900
+grouping: processes
+main: plant
+clean_exit_codes: [3]
+startup_timeout_s: 60
+record: true
+report: true
+nodes:
+  plant:
+    package: bridge_plant
+    executable: plant
+    node_class: bridge_plant.plant_node:PlantNode
+    parameters:
+      preset: flexible
+      wind_schedule: pkg://bridge_plant/scenarios/storm_wind.csv
+      seed: 1
+      rate_hz: 200.0
+      clock_mode: lockstep
+      duration_s: 900.0
+      command_timeout_s: 5.0
+      startup_wait_s: 30.0

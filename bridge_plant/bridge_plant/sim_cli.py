@@ -1,0 +1,140 @@
+"""`bridge-sim` (also `ros2 run bridge_plant sim`): batch runs of the plant, no ROS.
+
+Examples:
+  bridge-sim --bridge sitka --wind 45 --duration 600 --json
+  bridge-sim --bridge flexible --wind-schedule storm.csv --sensor acceleration --eps 0.1 --tau 10
+
+User mistakes give one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from bridge_plant.bridge import PresetError, load_bridge
+from bridge_plant.simulator import run_simulation, tty_progress
+from bridge_plant.timedomain import WindSchedule, WindScheduleError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(2)
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (v > 0 and math.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return v
+
+
+def _nonneg(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (v >= 0 and math.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"must be a number >= 0, got {text}")
+    return v
+
+
+def _finite(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The bridge-sim argument parser."""
+    p = _Parser(
+        prog="bridge-sim",
+        description="Simulate the cable-stayed bridge in buffeting wind (time domain, no ROS).",
+    )
+    p.add_argument("--bridge", default="sitka",
+                   help="preset name (sitka = thesis Bridge 1, flexible = Bridge 2) or YAML path")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--wind", type=_nonneg, default=None,
+                   help="constant mean wind at deck height, m/s (default 45)")
+    g.add_argument("--wind-schedule", metavar="FILE", default=None,
+                   help="CSV or YAML of (time_s, speed_mps), linearly interpolated")
+    p.add_argument("--sensor", default="none",
+                   choices=("none", "displacement", "velocity", "acceleration"),
+                   help="tendon feedback sensor (none = passive stays)")
+    p.add_argument("--tendon", choices=("controller", "ideal"), default="controller",
+                   help="controller = bridge_controller's TendonController (with its safety "
+                        "limits); ideal = linear servo law only (what the theory assumes)")
+    p.add_argument("--eps", type=_nonneg, default=0.1, help="loop gain eps = R1/w_f (eq 134)")
+    p.add_argument("--tau", type=_finite, default=10.0, help="feedback gain tau = R0 w_f^2")
+    p.add_argument("--duration", type=_positive, default=600.0, help="simulated seconds")
+    p.add_argument("--warmup", type=_nonneg, default=0.0,
+                   help="seconds excluded from the statistics (transient)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the buffeting")
+    p.add_argument("--rate", type=_positive, default=200.0, help="sample rate, Hz")
+    p.add_argument("--engine", choices=("auto", "step", "block"), default="auto",
+                   help="step = per-sample (bit-exact with the lockstep node); block = fast, "
+                        "passive only; auto = block when passive")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit code (0, or 2 for user mistakes)."""
+    args = build_parser().parse_args(argv)
+    prog = "bridge-sim"
+    try:
+        bridge = load_bridge(args.bridge)
+        if args.wind_schedule is not None:
+            wind = WindSchedule.from_file(args.wind_schedule)
+        else:
+            wind = WindSchedule.constant(45.0 if args.wind is None else args.wind)
+    except (PresetError, WindScheduleError) as exc:
+        sys.stderr.write(f"{prog}: error: {exc}\n")
+        return 2
+    if args.warmup >= args.duration:
+        sys.stderr.write(f"{prog}: error: --warmup ({args.warmup} s) must be < --duration\n")
+        return 2
+    if args.engine == "block" and args.sensor != "none":
+        sys.stderr.write(f"{prog}: error: --engine block needs --sensor none\n")
+        return 2
+    try:
+        res, _ = run_simulation(
+            bridge, wind, args.duration, sensor=args.sensor, eps=args.eps, tau=args.tau,
+            seed=args.seed, rate_hz=args.rate, warmup_s=args.warmup, engine=args.engine,
+            tendon_kind=args.tendon, progress=tty_progress(sys.stderr),
+        )
+    except ValueError as exc:
+        sys.stderr.write(f"{prog}: error: {exc}\n")
+        return 2
+    if args.json:
+        print(json.dumps(res.to_dict(), indent=2))
+    else:
+        ctl = ("passive" if res.sensor == "none"
+               else f"{res.sensor} eps={res.eps} tau={res.tau} ({res.tendon} tendons)")
+        print(f"bridge {res.bridge}, {ctl}, wind {res.wind_start_mps:g}->{res.wind_end_mps:g} m/s, "
+              f"{res.simulated_s:g} s at {res.rate_hz:g} Hz ({res.engine} engine)")
+        print(f"sigma_z(l/2) = {res.sigma_z_m:.5g} m (left {res.sigma_z_left_m:.5g}, right "
+              f"{res.sigma_z_right_m:.5g}) over {res.window_s:g} s")
+        print(f"mean ram power = {res.mean_power_w:.5g} W ({res.mean_power_hp:.4g} hp); "
+              f"rms {res.rms_power_w:.5g} W, peak {res.peak_power_w:.5g} W")
+        print(f"slack events (|dT| >= T0): {res.slack_events} {res.slack_count}")
+        if res.diverged:
+            print(f"DIVERGED at t = {res.divergence_t_s:.3f} s, wind "
+                  f"{res.divergence_wind_mps:.3f} m/s: {res.divergence_reason}")
+        print(f"wall {res.wall_s:.3f} s ({res.simulated_s / max(res.wall_s, 1e-9):.0f} "
+              "simulated s per wall s)")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,377 @@
+"""In-process simulator: the time-domain plant driven in one loop with tendon models, no ROS.
+
+Loop per sample k (the same order as the lockstep graph, DESIGN section 4): the plant's
+outputs of sample k go to each cable's tendon model, whose answers (ram displacements) are
+held over [t_k, t_k+1) by `Plant.step`. Statistics are taken over the window
+[warmup_s, end]: sigma_z_m is the RMS over both sides of the midspan displacement standard
+deviations (sigma_Z1 = sigma_Z2 in the thesis, eq 138), mean_power_w the window mean of
+-sum_c T_c dS_c/dt (eq 132's quantity, computed exactly for the held rams, see timedomain).
+
+Tendon models follow the `TendonModel` protocol. `make_tendons` builds them: the controller
+package's per-cable class (bridge_controller.tendon.TendonController through its
+SimulatorTendon adapter, kind "controller", the default), or the stand-ins `PassiveTendon`
+(ram fixed at 0, sensor none) and `IdealServoTendon` (the linear servo law of
+bridge_controller.servo, eqs 12-15, integrated exactly per sample, kind "ideal").
+
+Engines: "step" calls Plant.step every sample (the bit-exact reference, equal number for
+number to a lockstep plant node); "block" (passive rams only) propagates whole blocks with
+Plant.run_passive (equal to rounding, much faster); "auto" = block when all tendons are
+passive, else step.
+
+Plain module: no ROS import.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from bridge_plant.bridge import Bridge
+from bridge_plant.timedomain import CABLES, Plant, WindSchedule, as_schedule
+
+
+@runtime_checkable
+class TendonModel(Protocol):
+    """One cable's controller: anchorage quantities in (REP-103, z up) -> ram displacement.
+
+    update(t_s, displacement_m, velocity_mps, acceleration_mps2, tension_n) returns the ram
+    displacement S (m, positive adds stay elongation = tension) to hold until the next
+    sample. Inputs are those of sample t_s (s) at this cable's anchorage.
+    """
+
+    def update(
+        self,
+        t_s: float,
+        displacement_m: float,
+        velocity_mps: float,
+        acceleration_mps2: float,
+        tension_n: float,
+    ) -> float: ...
+
+
+class PassiveTendon:
+    """Stand-in: ram fixed at neutral (S = 0)."""
+
+    passive = True
+
+    def update(
+        self,
+        t_s: float,
+        displacement_m: float,
+        velocity_mps: float,
+        acceleration_mps2: float,
+        tension_n: float,
+    ) -> float:
+        """Always 0 m."""
+        return 0.0
+
+
+class IdealServoTendon:
+    """Stand-in: the hydraulic servo dS/dt + R1 S = R1 R0i L_i[nu] (eqs 12-15) per cable.
+
+    nu is the thesis's anchorage motion (down positive) = -displacement (REP-103 up).
+    L_i[nu] is read from the sample (displacement, velocity or acceleration) and held over
+    the interval; the servo ODE is integrated exactly over it, and the value returned (held
+    by the plant over [t_k, t_k+1)) is the exact mean of S(t) over that interval, which
+    halves the delay of holding the end value. Gains from eps, tau (eq 134) through
+    bridge_controller.servo.gains_from_nondimensional.
+    """
+
+    passive = False
+
+    def __init__(self, sensor: str, eps: float, tau: float, omega_f_radps: float,
+                 dt_s: float) -> None:
+        from bridge_controller import servo
+
+        self.order = servo.sensor_order(sensor)
+        self.r1, self.r0 = servo.gains_from_nondimensional(eps, tau, omega_f_radps)
+        self.dt_s = float(dt_s)
+        a = self.r1 * self.dt_s
+        self._decay = math.exp(-a)
+        # mean over the interval of (1 - e^{-R1 t}) and of e^{-R1 t}
+        self._mean_decay = (-math.expm1(-a) / a) if a > 0 else 1.0
+        self.s_m = 0.0
+
+    def update(
+        self,
+        t_s: float,
+        displacement_m: float,
+        velocity_mps: float,
+        acceleration_mps2: float,
+        tension_n: float,
+    ) -> float:
+        """Advance the servo one interval; return the interval-mean ram displacement (m)."""
+        sig = (-displacement_m, -velocity_mps, -acceleration_mps2)[self.order]
+        target = self.r0 * sig  # steady-state S for the held input
+        s0 = self.s_m
+        mean = target + (s0 - target) * self._mean_decay
+        self.s_m = target + (s0 - target) * self._decay
+        return mean
+
+
+TENDON_KINDS: tuple[str, ...] = ("controller", "ideal")
+
+
+def make_tendons(
+    bridge: Bridge, sensor: str, eps: float, tau: float, rate_hz: float,
+    kind: str = "controller",
+) -> list[TendonModel]:
+    """Four tendon models (CABLES order) for sensor none|displacement|velocity|acceleration.
+
+    kind "controller": bridge_controller.tendon.TendonController (the controller package's
+    per-cable class, with its default safety limits and slack protection from this bridge's
+    T0, stay stiffness and angle) behind its SimulatorTendon adapter, activated from t = 0;
+    kind "ideal": the IdealServoTendon stand-in (linear servo law, no limits), the one that
+    the frequency-domain theory describes. sensor "none": PassiveTendon (S = 0).
+    """
+    if kind not in TENDON_KINDS:
+        raise ValueError(f"unknown tendon kind {kind!r}: expected one of {TENDON_KINDS}")
+    if sensor == "none":
+        return [PassiveTendon() for _ in CABLES]
+    if kind == "ideal":
+        return [
+            IdealServoTendon(sensor, eps, tau, bridge.omega_f_radps, 1.0 / rate_hz)
+            for _ in CABLES
+        ]
+    from bridge_controller.tendon import SimulatorTendon, TendonConfig, TendonController
+
+    out: list[TendonModel] = []
+    for name in CABLES:
+        cfg = TendonConfig(
+            sensor=sensor, eps=eps, tau=tau, omega_f_radps=bridge.omega_f_radps,
+            t0_n=bridge.dead_load_tension_n, stay_stiffness_npm=bridge.stay_stiffness_npm,
+            sin_phi=math.sin(bridge.stay_angle_rad),
+        )
+        out.append(SimulatorTendon(TendonController(cfg, name=name), active=True))
+    return out
+
+
+@dataclass
+class SimResult:
+    """Summary of one run (SI units); the CLI's --json is asdict(SimResult)."""
+
+    bridge: str
+    sensor: str
+    eps: float | None
+    tau: float | None
+    seed: int
+    rate_hz: float
+    engine: str
+    tendon: str
+    sigma_z_m: float
+    sigma_z_left_m: float
+    sigma_z_right_m: float
+    mean_power_w: float
+    mean_power_hp: float
+    rms_power_w: float
+    peak_power_w: float
+    simulated_s: float
+    window_s: float
+    warmup_s: float
+    steps: int
+    wall_s: float
+    diverged: bool
+    divergence_t_s: float | None
+    divergence_wind_mps: float | None
+    divergence_reason: str | None
+    wind_start_mps: float
+    wind_end_mps: float
+    slack_events: int
+    slack_count: dict[str, int] = field(default_factory=dict)
+    slack_first_t_s: dict[str, float | None] = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """Plain dict (JSON-ready)."""
+        return asdict(self)
+
+
+class _Stats:
+    """Running sums of z_left, z_right over the window."""
+
+    def __init__(self) -> None:
+        self.n = 0
+        self.s = np.zeros(2)
+        self.ss = np.zeros(2)
+
+    def add_block(self, z: np.ndarray) -> None:
+        if z.size:
+            self.n += z.shape[0]
+            self.s += z.sum(axis=0)
+            self.ss += (z * z).sum(axis=0)
+
+    def sigma(self) -> np.ndarray:
+        if self.n < 2:
+            return np.zeros(2)
+        m = self.s / self.n
+        return np.sqrt(np.clip(self.ss / self.n - m * m, 0.0, None))
+
+
+def run_simulation(
+    bridge: Bridge,
+    wind: WindSchedule | float,
+    duration_s: float,
+    sensor: str = "none",
+    eps: float = 0.1,
+    tau: float = 10.0,
+    seed: int = 0,
+    rate_hz: float = 200.0,
+    warmup_s: float = 0.0,
+    engine: str = "auto",
+    tendon_kind: str = "controller",
+    tendons: Sequence[TendonModel] | None = None,
+    progress: Callable[[float, float], None] | None = None,
+    plant_kwargs: dict | None = None,
+    record: bool = False,
+) -> tuple[SimResult, dict | None]:
+    """Run the plant for duration_s simulated seconds; return (summary, records or None).
+
+    record=True also returns {'t_s', 'y'} arrays (outputs of every sample after the first,
+    rows as in timedomain.ModalModel.output_matrices). progress(done_s, total_s) is called
+    at most every 0.1 wall seconds and once at the end.
+    """
+    if not duration_s > 0.0:
+        raise ValueError(f"duration must be > 0 s, got {duration_s}")
+    if not 0.0 <= warmup_s < duration_s:
+        raise ValueError(f"warmup must be in [0, duration), got {warmup_s}")
+    if engine not in ("auto", "step", "block"):
+        raise ValueError(f"engine must be auto, step or block, got {engine!r}")
+    sched = as_schedule(wind)
+    tendons_given = tendons
+    plant = Plant(bridge, rate_hz=rate_hz, seed=seed, wind=sched, **(plant_kwargs or {}))
+    if tendons is None:
+        tendons = make_tendons(bridge, sensor, eps, tau, rate_hz, tendon_kind)
+    if len(tendons) != 4:
+        raise ValueError("need four tendon models (a_left, a_right, b_left, b_right)")
+    passive = all(getattr(t, "passive", False) for t in tendons)
+    if engine == "block" and not passive:
+        raise ValueError("engine 'block' needs passive tendons (sensor none)")
+    use_block = engine == "block" or (engine == "auto" and passive)
+    n_steps = int(round(duration_s * rate_hz))
+    n_warm = int(round(warmup_s * rate_hz))
+    stats = _Stats()
+    recs: list[np.ndarray] = []
+    energy_at_warm = 0.0
+    wall0 = time.perf_counter()
+    last_report = wall0
+    chunk = max(1, int(rate_hz * 10))
+    done = 0
+    if use_block:
+        while done < n_steps and not plant.diverged:
+            m = min(chunk, n_steps - done)
+            Y = plant.run_passive(m)
+            lo = max(0, n_warm - done)
+            stats.add_block(Y[lo:, 16:18])
+            if record:
+                recs.append(Y)
+            done += Y.shape[0]
+            now = time.perf_counter()
+            if progress is not None and now - last_report > 0.1:
+                progress(done / rate_hz, n_steps / rate_hz)
+                last_report = now
+    else:
+        t0 = plant.t0_n
+        tl = list(tendons)
+        buf = np.empty((min(chunk, n_steps), 20))
+        while done < n_steps and not plant.diverged:
+            m = min(chunk, n_steps - done)
+            j = 0
+            for j in range(m):
+                if done + j == n_warm:
+                    energy_at_warm = plant.energy_j
+                if passive:  # known passive stand-ins: S stays 0 (same numbers, no calls)
+                    ok = plant.step()
+                else:
+                    y = plant.y_list
+                    t = plant.t_s
+                    s = np.array([
+                        tl[c].update(t, y[c], y[4 + c], y[8 + c], t0 + y[12 + c])
+                        for c in range(4)
+                    ])
+                    ok = plant.step(s)
+                if not ok:
+                    j -= 1
+                    break
+                buf[j] = plant.y
+            else:
+                j = m - 1
+            Y = buf[: j + 1]
+            lo = max(0, n_warm - done)
+            stats.add_block(Y[lo:, 16:18])
+            if record:
+                recs.append(Y.copy())
+            done += j + 1
+            now = time.perf_counter()
+            if progress is not None and now - last_report > 0.1:
+                progress(done / rate_hz, n_steps / rate_hz)
+                last_report = now
+    wall = time.perf_counter() - wall0
+    if progress is not None:
+        progress(done / rate_hz, n_steps / rate_hz)
+    sig = stats.sigma()
+    window_s = max(0.0, (done - n_warm) / rate_hz)
+    mean_power = (plant.energy_j - energy_at_warm) / window_s if window_s > 0 else 0.0
+    div = plant.divergence
+    res = SimResult(
+        bridge=bridge.name,
+        sensor=sensor if not passive else "none",
+        eps=None if passive else eps,
+        tau=None if passive else tau,
+        seed=seed,
+        rate_hz=rate_hz,
+        engine="block" if use_block else "step",
+        tendon="passive" if passive else (tendon_kind if tendons_given is None else "custom"),
+        sigma_z_m=float(math.sqrt(0.5 * (sig[0] ** 2 + sig[1] ** 2))),
+        sigma_z_left_m=float(sig[0]),
+        sigma_z_right_m=float(sig[1]),
+        mean_power_w=float(mean_power),
+        mean_power_hp=float(mean_power / 745.6999),
+        rms_power_w=plant.rms_power_w,
+        peak_power_w=plant.peak_power_w,
+        simulated_s=done / rate_hz,
+        window_s=window_s,
+        warmup_s=warmup_s,
+        steps=done,
+        wall_s=wall,
+        diverged=div is not None,
+        divergence_t_s=None if div is None else div.t_s,
+        divergence_wind_mps=None if div is None else div.wind_mps,
+        divergence_reason=None if div is None else div.reason,
+        wind_start_mps=sched(0.0),
+        wind_end_mps=sched(done / rate_hz),
+        slack_events=plant.slack.total,
+        slack_count=dict(plant.slack.count),
+        slack_first_t_s=dict(plant.slack.first_t_s),
+    )
+    out = None
+    if record:
+        y = np.vstack(recs) if recs else np.zeros((0, 20))
+        out = {"t_s": (np.arange(y.shape[0]) + 1) / rate_hz, "y": y}
+    return res, out
+
+
+def tty_progress(stream=sys.stderr) -> Callable[[float, float], None] | None:
+    """A progress-bar callback writing to stream if it is a terminal, else None."""
+    if not (hasattr(stream, "isatty") and stream.isatty()):
+        return None
+    start = time.perf_counter()
+
+    def show(done_s: float, total_s: float) -> None:
+        frac = 0.0 if total_s <= 0 else min(1.0, done_s / total_s)
+        n = int(frac * 30)
+        el = time.perf_counter() - start
+        rate = done_s / el if el > 0 else 0.0
+        stream.write(
+            f"\r[{'#' * n}{'.' * (30 - n)}] {100 * frac:5.1f}% {done_s:9.1f}/{total_s:.1f} s "
+            f"simulated ({rate:7.0f} sim-s/s)"
+        )
+        if frac >= 1.0:
+            stream.write("\n")
+        stream.flush()
+
+    return show

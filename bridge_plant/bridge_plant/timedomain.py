@@ -1,0 +1,876 @@
+"""Time-domain plant: modal deck model with physical stays, exact ZOH discretization.
+
+Model (thesis chapters II-III, appendices 1-2; DESIGN section 5)
+-----------------------------------------------------------------
+Modal coordinates q = [g_1..g_N, f_1..f_N] (bending g in m, torsion f in rad) for the modes
+n of `modes` with X_n = Y_n = sin(n pi x / l) (eq 30). The deck alone (no stays) has the
+bare-deck generalized stiffness M_n wbar_gn^2, I_n wbar_fn^2 (eq 29), M_n = m l/2,
+I_n = I_s l/2 (eq 34). Mode 1's bare frequencies are eq 27 solved for wbar (Bridge
+properties); for n > 1 eq 29 with the sine modes gives wbar_gn = n^2 wbar_g1 (EI, 4th order)
+and wbar_fn = n wbar_f1 (GJ, 2nd order).
+
+Stays are FOUR separate elastic members (appendix 1), cable c at x_c in {a, l - a},
+side s_c = +1 (left, z1 = W + (B/2) theta) or -1 (right, z2 = W - (B/2) theta). With the
+thesis's sign (W, nu positive DOWN, which stretches the stay):
+
+    nu_c  = W(x_c) + s_c (B/2) theta(x_c) = Phi_c q              (eq 1-12)
+    dT_c  = (E0 A0 / l0) (nu_c sin(phi) + S_c)                   (eqs 1-3, 1-4)
+    T_c   = T0 + dT_c                                            (eq 1-2)
+
+The stay pulls the deck up along the stay: vertical force on the deck (positive down)
+-T_c sin(phi). Its dead-load part -T0 sin(phi), together with the deck's weight and the
+static deflection, is the static equilibrium about which q is measured (T0 is by definition
+the stay tension in that state), so the dynamic point load is P_c = -dT_c sin(phi) (eq 1-6).
+Projected on the modes by virtual work (delta nu_c = Phi_c delta q):
+
+    Q_stay = Phi^T P = -k sin^2(phi) Phi^T Phi q - k sin(phi) Phi^T S,   k = E0 A0/l0.
+
+Nothing here assumes a = l/3 or that modes decouple: the eq-27 frequencies and the eq-32/33
+decoupling (Gamma_g, Gamma_f of eq 41) come out of Phi (tested).
+
+Finding about the presets: with the reconstructed stays (l0 = 54.95 m, phi = 33.7 deg) the
+stays alone give more than the thesis's w_g^2, w_f^2, so eq 27 makes the bare-deck wbar^2
+NEGATIVE (Bridge 1: -33.4 and -32.7 rad^2/s^2). The model uses them as they are: the linear
+dynamics only see deck + stays = M w^2 (positive), which is exactly the thesis's system,
+but a negative bare-deck stiffness is not physical, and with eq 29 it makes every mode
+n >= 2 unstable, so ModalModel refuses modes > 1 for these presets.
+
+Damping: C_n = 2 J w_n M_n with the WITH-stays w_n (eq 28). Self-excited loads (eqs 3-4,
+2-8, 2-9) projected on the sine modes (G_kn = l/2 delta_kn, eq 2-26):
+Q_se,g_n = M (H1 g_n' + H2 f_n' + H3 f_n), Q_se,f_n = I (A1 g_n' + A2 f_n' + A3 f_n), with the
+eq-35 coefficients at the current mean wind and w* = w_f (DESIGN section 5), the same w* for
+every mode as in eqs 2-8/2-9. Buffeting: generalized loads F_n, M_n (eq 24) as inputs.
+
+Discretization: x = [q, q'], continuous x' = A x + B u with u = [S_1..S_4, F_1..F_N,
+M_1..M_N]; exact zero-order hold [[Ad, Bd], [0, I]] = expm([[A, B], [0, 0]] dt). The mean
+wind is quantized to `wind_quantum_mps` (default 0.01 m/s) for the aerodynamic terms and the
+discretization is cached per quantized wind value (LRU), so a slowly varying storm
+re-discretizes only when the wind moves by one quantum.
+
+Sample k (time t_k = k dt) holds the state x_k, the loads F_k held over [t_k, t_k+1) and the
+ram displacement in effect at t_k (the command that was applied over the previous interval:
+the ram is a zero-order hold). Outputs at sample k (acceleration from the equations of motion
+at that sample, tension T0 + dT) use exactly these; `step(S)` then holds S over
+[t_k, t_k+1). Outputs follow REP-103 (z up): displacement_m = -nu, velocity, acceleration,
+z_left_m = -(W + B/2 theta)(l/2), z_right_m = -(W - B/2 theta)(l/2). Ram displacement S
+keeps its thesis meaning (positive adds stay elongation, i.e. tension).
+
+Ram power: the ram moves the stay end in a step from S_old to S_new at t_k with nu fixed, so
+its energy is exactly -integral T dS = -(T(S_old) + T(S_new))/2 (S_new - S_old) (eq 104,
+Phi = -T dS/dt); mean power = accumulated energy / simulated time.
+
+Validity: every sample where |dT| >= T0 on a stay is a slack event (eq 1-7), counted per stay
+with its first time. Divergence: when any anchorage or midspan displacement exceeds
+`divergence_limit_m` (or is not finite) the step is not committed, `divergence` records time
+and wind, and the plant refuses to step further; no NaN or inf is ever output.
+
+Plain module: no ROS import.
+"""
+
+from __future__ import annotations
+
+import bisect
+import csv
+import math
+from collections import OrderedDict
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+import yaml
+
+from bridge_plant.aero import aero_coefficients
+from bridge_plant.bridge import Bridge
+
+#: Cable ids (DESIGN section 4): station a at x = l/3, station b at x = 2l/3.
+CABLES: tuple[str, ...] = ("a_left", "a_right", "b_left", "b_right")
+
+
+class WindScheduleError(ValueError):
+    """A wind schedule is malformed (one-line message for the CLI)."""
+
+
+@dataclass(frozen=True)
+class WindSchedule:
+    """Mean wind speed at deck height (m/s) against time (s), linearly interpolated.
+
+    Before the first and after the last point the end values hold. A single point is a
+    constant wind.
+    """
+
+    times_s: tuple[float, ...]
+    speeds_mps: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        t, u = self.times_s, self.speeds_mps
+        if len(t) == 0 or len(t) != len(u):
+            raise WindScheduleError("wind schedule: need equal, non-empty time and speed lists")
+        if not all(math.isfinite(x) for x in (*t, *u)):
+            raise WindScheduleError("wind schedule: times and speeds must be finite numbers")
+        if any(b <= a for a, b in zip(t, t[1:], strict=False)):
+            raise WindScheduleError("wind schedule: times must be strictly increasing")
+        if any(x < 0.0 for x in u):
+            raise WindScheduleError("wind schedule: speeds must be >= 0 m/s")
+        object.__setattr__(self, "_constant", len(set(u)) == 1)
+
+    @classmethod
+    def constant(cls, speed_mps: float) -> WindSchedule:
+        """A constant mean wind (m/s)."""
+        return cls((0.0,), (float(speed_mps),))
+
+    @property
+    def is_constant(self) -> bool:
+        """True when the speed never changes."""
+        return self._constant  # type: ignore[attr-defined]
+
+    @property
+    def max_speed_mps(self) -> float:
+        """Largest scheduled speed, m/s."""
+        return max(self.speeds_mps)
+
+    def __call__(self, t_s: float) -> float:
+        """Mean wind speed (m/s) at time t_s (s)."""
+        t, u = self.times_s, self.speeds_mps
+        if self._constant or t_s <= t[0]:  # type: ignore[attr-defined]
+            return u[0]
+        if t_s >= t[-1]:
+            return u[-1]
+        i = bisect.bisect_right(t, t_s) - 1
+        w = (t_s - t[i]) / (t[i + 1] - t[i])
+        return u[i] + w * (u[i + 1] - u[i])
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> WindSchedule:
+        """Read a schedule: CSV (columns time_s, speed_mps; header optional) or YAML.
+
+        YAML forms: a list of {time_s, speed_mps} mappings, a list of [time, speed] pairs, or
+        a mapping {time_s: [...], speed_mps: [...]}. Raises WindScheduleError.
+        """
+        p = Path(path)
+        if not p.is_file():
+            raise WindScheduleError(f"wind schedule {str(p)!r}: no such file")
+        text = p.read_text(encoding="utf-8")
+        pairs: list[tuple[float, float]] = []
+        try:
+            if p.suffix.lower() in (".yaml", ".yml"):
+                data = yaml.safe_load(text)
+                if isinstance(data, dict) and "time_s" in data and "speed_mps" in data:
+                    pairs = list(zip(data["time_s"], data["speed_mps"], strict=True))
+                elif isinstance(data, list):
+                    for row in data:
+                        if isinstance(row, dict):
+                            pairs.append((row["time_s"], row["speed_mps"]))
+                        else:
+                            a, b = row
+                            pairs.append((a, b))
+                else:
+                    raise WindScheduleError(
+                        f"wind schedule {str(p)!r}: expected a list of {{time_s, speed_mps}} "
+                        "or a mapping {time_s: [...], speed_mps: [...]}"
+                    )
+            else:
+                for n, row in enumerate(csv.reader(text.splitlines()), start=1):
+                    cells = [c.strip() for c in row if c.strip()]
+                    if not cells or cells[0].startswith("#"):
+                        continue
+                    if len(cells) < 2:
+                        raise WindScheduleError(
+                            f"wind schedule {str(p)!r} line {n}: need 'time_s, speed_mps'"
+                        )
+                    try:
+                        pairs.append((float(cells[0]), float(cells[1])))
+                    except ValueError:
+                        if pairs or n > 1:
+                            raise WindScheduleError(
+                                f"wind schedule {str(p)!r} line {n}: not numbers: {row!r}"
+                            ) from None
+                        # first line: header
+            vals = [(float(a), float(b)) for a, b in pairs]
+        except WindScheduleError:
+            raise
+        except (KeyError, TypeError, ValueError, yaml.YAMLError) as exc:
+            raise WindScheduleError(
+                f"wind schedule {str(p)!r}: cannot read ({type(exc).__name__}: {exc})"
+            ) from None
+        if not vals:
+            raise WindScheduleError(f"wind schedule {str(p)!r}: no (time_s, speed_mps) rows")
+        return cls(tuple(a for a, _ in vals), tuple(b for _, b in vals))
+
+
+def as_schedule(wind: WindSchedule | float) -> WindSchedule:
+    """A WindSchedule from a schedule or a constant speed (m/s)."""
+    if isinstance(wind, WindSchedule):
+        return wind
+    return WindSchedule.constant(float(wind))
+
+
+# ------------------------------------------------------------------------------------------
+# Continuous-time model
+# ------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Stay:
+    """One stay: cable id, anchorage x (m) and side (+1 left, -1 right)."""
+
+    name: str
+    x_m: float
+    side: int
+
+
+class ModalModel:
+    """Continuous-time modal deck + four physical stays (see module docstring).
+
+    Attributes (SI): modes, n_q = 2N, Phi (4, 2N) anchorage displacement (thesis sign, down)
+    per unit q, mass (2N,) generalized masses, k0 (2N, 2N) bare-deck stiffness, k_stay
+    (2N, 2N), b_ram (2N, 4) generalized force per m of ram, damping (2N, 2N).
+    """
+
+    def __init__(
+        self,
+        bridge: Bridge,
+        modes: Sequence[int] = (1,),
+        omega_star_radps: float | None = None,
+    ) -> None:
+        modes = tuple(int(n) for n in modes)
+        if not modes or any(n < 1 for n in modes) or len(set(modes)) != len(modes):
+            raise ValueError(f"modes must be distinct positive integers, got {modes}")
+        self.bridge = bridge
+        self.modes = modes
+        N = len(modes)
+        self.n_modes = N
+        self.n_q = 2 * N
+        b = bridge
+        l_m, B = b.span_m, b.width_m
+        a = b.anchorage_x_m
+        self.stays = (
+            Stay("a_left", a, +1),
+            Stay("a_right", a, -1),
+            Stay("b_left", l_m - a, +1),
+            Stay("b_right", l_m - a, -1),
+        )
+        self.omega_star_radps = float(
+            b.omega_f_radps if omega_star_radps is None else omega_star_radps
+        )
+        n_arr = np.array(modes, dtype=float)
+        # Mode shapes at the anchorages: Phi maps q -> nu (thesis sign, down positive).
+        phi_mat = np.zeros((4, self.n_q))
+        for c, st in enumerate(self.stays):
+            shape = np.sin(n_arr * math.pi * st.x_m / l_m)
+            phi_mat[c, :N] = shape
+            phi_mat[c, N:] = st.side * (B / 2.0) * shape
+        self.Phi = phi_mat
+        # Midspan W and theta per unit q; side displacements z1 = W + B/2 th, z2 = W - B/2 th.
+        mid = np.sin(n_arr * math.pi / 2.0)
+        zmid = np.zeros((2, self.n_q))
+        zmid[0, :N] = mid
+        zmid[0, N:] = (B / 2.0) * mid
+        zmid[1, :N] = mid
+        zmid[1, N:] = -(B / 2.0) * mid
+        self.Zmid = zmid
+        M, I = b.generalized_mass_kg, b.generalized_inertia_kgm2
+        self.mass = np.concatenate([np.full(N, M), np.full(N, I)])
+        # Bare-deck stiffness (eq 29 with sine modes, mode 1 from eq 27).
+        wg2 = b.omega_g_bare_sq_radps2 * n_arr**4
+        wf2 = b.omega_f_bare_sq_radps2 * n_arr**2
+        self.omega_bare_sq = np.concatenate([wg2, wf2])
+        self.k0 = np.diag(self.mass * self.omega_bare_sq)
+        k = b.stay_stiffness_npm
+        sphi = math.sin(b.stay_angle_rad)
+        self.k_axial = k
+        self.sin_phi = sphi
+        self.k_stay = k * sphi**2 * phi_mat.T @ phi_mat
+        self.b_ram = -k * sphi * phi_mat.T
+        k_struct = self.k0 + self.k_stay
+        self.omega_with_stays = np.sqrt(np.clip(np.diag(k_struct) / self.mass, 0.0, None))
+        if np.any(np.linalg.eigvalsh(np.diag(self.mass**-0.5) @ k_struct
+                                     @ np.diag(self.mass**-0.5)) <= 0.0):
+            raise ValueError(
+                f"modes {modes}: deck + stay stiffness is not positive definite (the bare-deck "
+                "frequencies implied by eq 27 and eq 29 make a higher mode unstable); use fewer "
+                "modes"
+            )
+        zeta = np.concatenate([np.full(N, b.zeta_g), np.full(N, b.zeta_f)])
+        self.damping = np.diag(2.0 * zeta * self.omega_with_stays * self.mass)
+        self.n_in = 4 + self.n_q  # rams, then F_1..F_N, M_1..M_N
+
+    # -- aerodynamics ---------------------------------------------------------------------
+    def aero_matrices(self, u_mps: float) -> tuple[np.ndarray, np.ndarray]:
+        """Generalized self-excited (damping, stiffness) matrices (2N, 2N) at mean wind u.
+
+        Q_se = C_se q' + K_se q (forces, N and N m); eq-35 coefficients at w* (rad/s), applied
+        at every u >= 0 exactly as the analysis does (bridge_plant.aero: a table with A2*(0) != 0
+        gives a small aerodynamic term even in still air).
+        """
+        N = self.n_modes
+        c_se = np.zeros((self.n_q, self.n_q))
+        k_se = np.zeros((self.n_q, self.n_q))
+        co = aero_coefficients(self.bridge, u_mps, self.omega_star_radps)
+        M, I = self.mass[0], self.mass[N]
+        for i in range(N):
+            g, f = i, N + i
+            c_se[g, g] = M * co.H1
+            c_se[g, f] = M * co.H2
+            k_se[g, f] = M * co.H3
+            c_se[f, g] = I * co.A1
+            c_se[f, f] = I * co.A2
+            k_se[f, f] = I * co.A3
+        return c_se, k_se
+
+    def continuous(self, u_mps: float) -> tuple[np.ndarray, np.ndarray]:
+        """(A, B) of x' = A x + B u at mean wind u (m/s); x = [q, q'], u = [S, F, M]."""
+        n = self.n_q
+        c_se, k_se = self.aero_matrices(u_mps)
+        minv = 1.0 / self.mass
+        A = np.zeros((2 * n, 2 * n))
+        A[:n, n:] = np.eye(n)
+        A[n:, :n] = -minv[:, None] * (self.k0 + self.k_stay - k_se)
+        A[n:, n:] = -minv[:, None] * (self.damping - c_se)
+        Bm = np.zeros((2 * n, self.n_in))
+        Bm[n:, :4] = minv[:, None] * self.b_ram
+        Bm[n:, 4:] = np.diag(minv)
+        return A, Bm
+
+    def output_matrices(self, u_mps: float) -> tuple[np.ndarray, np.ndarray]:
+        """(C, D) of the output vector y = C x + D u (REP-103 signs; see OUTPUT_ROWS).
+
+        Rows: 0-3 anchorage displacement (m, up), 4-7 velocity (m/s), 8-11 acceleration
+        (m/s^2), 12-15 tension change dT (N), 16-17 midspan z_left, z_right (m, up),
+        18-19 their velocities (m/s).
+        """
+        n = self.n_q
+        A, Bm = self.continuous(u_mps)
+        nx = 2 * n
+        C = np.zeros((20, nx))
+        D = np.zeros((20, self.n_in))
+        C[0:4, :n] = -self.Phi
+        C[4:8, n:] = -self.Phi
+        C[8:12, :] = -self.Phi @ A[n:, :]
+        D[8:12, :] = -self.Phi @ Bm[n:, :]
+        C[12:16, :n] = self.k_axial * self.sin_phi * self.Phi
+        D[12:16, :4] = self.k_axial * np.eye(4)
+        C[16:18, :n] = -self.Zmid
+        C[18:20, n:] = -self.Zmid
+        return C, D
+
+
+#: Row slices of the output vector of ModalModel.output_matrices.
+ROW_DISP = slice(0, 4)
+ROW_VEL = slice(4, 8)
+ROW_ACC = slice(8, 12)
+ROW_DT = slice(12, 16)
+ROW_Z = slice(16, 18)
+ROW_VZ = slice(18, 20)
+
+
+def zoh_discretize(A: np.ndarray, Bm: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretization: Ad = e^(A dt), Bd = int_0^dt e^(A s) ds B.
+
+    Evaluated through the eigen-decomposition A = V diag(lam) V^-1 (Ad = V e^(lam dt) V^-1,
+    Bd = V diag((e^(lam dt) - 1)/lam) V^-1 B; rounding-level equal to the augmented matrix
+    exponential, tested) because it is ~20x cheaper than scipy.linalg.expm on these small
+    matrices when the BLAS thread pool is contended; falls back to expm of the augmented
+    matrix [[A, B], [0, 0]] dt when V is ill-conditioned (near-defective A).
+    """
+    lam, V = np.linalg.eig(A)
+    if np.linalg.cond(V) < 1e6:
+        Vi = np.linalg.inv(V)
+        z = lam * dt_s
+        e = np.exp(z)
+        small = np.abs(z) < 1e-6
+        zs = np.where(small, 1.0, z)
+        phi1 = np.where(small, dt_s * (1.0 + z / 2.0 + z * z / 6.0), (e - 1.0) / zs * dt_s)
+        Ad = ((V * e) @ Vi).real
+        Bd = ((V * phi1) @ (Vi @ Bm)).real
+        return Ad, Bd
+    return zoh_discretize_expm(A, Bm, dt_s)
+
+
+def zoh_discretize_expm(
+    A: np.ndarray, Bm: np.ndarray, dt_s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-order-hold discretization (Ad, Bd) via one augmented matrix exponential."""
+    nx, nu = Bm.shape
+    big = np.zeros((nx + nu, nx + nu))
+    big[:nx, :nx] = A
+    big[:nx, nx:] = Bm
+    e = scipy.linalg.expm(big * dt_s)
+    return e[:nx, :nx].copy(), e[:nx, nx:].copy()
+
+
+@dataclass
+class _Discrete:
+    """Cached per-wind matrices."""
+
+    u_mps: float
+    Ad: np.ndarray
+    Bd: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    ABd: np.ndarray  # [Ad Bd], acting on [x; u]
+    CD: np.ndarray  # [C D], acting on [x; u]
+    _eig: tuple | None = None
+
+
+# ------------------------------------------------------------------------------------------
+# Outputs
+# ------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class AnchorageSample:
+    """One anchorage at one sample (REP-103: z up; SI)."""
+
+    displacement_m: float
+    velocity_mps: float
+    acceleration_mps2: float
+    tension_n: float  # T0 + dT
+    ram_displacement_m: float  # S in effect at this sample (positive adds tension)
+    slack: bool  # |dT| >= T0 at this sample
+
+
+@dataclass(frozen=True)
+class PlantOutputs:
+    """Everything an instrumented bridge reports at sample k (time t_s)."""
+
+    k: int
+    t_s: float
+    wind_mean_mps: float  # scheduled mean wind at deck height
+    wind_model_mps: float  # quantized value used by the aerodynamic terms
+    wind_u_mps: float  # longitudinal fluctuation u' at midspan, deck height
+    wind_w_mps: float  # vertical fluctuation w' (see buffeting module for what it is)
+    anchorage: dict[str, AnchorageSample]
+    z_left_m: float
+    z_right_m: float
+    vz_left_mps: float
+    vz_right_mps: float
+    g_m: tuple[float, ...]  # modal bending coordinates (thesis sign, down)
+    f_rad: tuple[float, ...]  # modal torsion coordinates
+
+
+@dataclass(frozen=True)
+class Divergence:
+    """Why and when the plant stopped."""
+
+    t_s: float
+    k: int
+    wind_mps: float
+    reason: str
+
+
+@dataclass
+class SlackReport:
+    """Slack events (|dT| >= T0) per stay: sample count and first time (s)."""
+
+    count: dict[str, int] = field(default_factory=lambda: dict.fromkeys(CABLES, 0))
+    first_t_s: dict[str, float | None] = field(
+        default_factory=lambda: dict.fromkeys(CABLES, None)
+    )
+
+    @property
+    def total(self) -> int:
+        """Total number of (sample, stay) slack events."""
+        return sum(self.count.values())
+
+
+# ------------------------------------------------------------------------------------------
+# Plant
+# ------------------------------------------------------------------------------------------
+
+
+class Plant:
+    """The simulated bridge, stepped one sample at a time (deterministic for a seed).
+
+    plant = Plant(bridge, rate_hz=200, seed=1, wind=45.0)   # or wind=WindSchedule(...)
+    out = plant.outputs()             # sample k
+    plant.step({"a_left": 0.0, ...})  # hold these ram displacements (m) over [t_k, t_k+1)
+
+    `buffeting=False` (or a custom source with `.take() -> array` of 2N + 2 values per
+    sample: F_1..F_N, M_1..M_N, u', w') disables or replaces the synthesized loads.
+    `initial_state` (length 4N: q then q') starts from a non-zero state (free vibration).
+    """
+
+    def __init__(
+        self,
+        bridge: Bridge,
+        rate_hz: float = 200.0,
+        seed: int = 0,
+        wind: WindSchedule | float = 0.0,
+        modes: Sequence[int] = (1,),
+        buffeting: bool | object = True,
+        divergence_limit_m: float = 10.0,
+        wind_quantum_mps: float = 0.01,
+        initial_state: Sequence[float] | None = None,
+        cache_size: int = 256,
+    ) -> None:
+        if not (rate_hz > 0.0 and math.isfinite(rate_hz)):
+            raise ValueError(f"rate must be a positive number of Hz, got {rate_hz}")
+        if not divergence_limit_m > 0.0:
+            raise ValueError(f"divergence limit must be > 0 m, got {divergence_limit_m}")
+        if not wind_quantum_mps > 0.0:
+            raise ValueError(f"wind quantum must be > 0 m/s, got {wind_quantum_mps}")
+        self.bridge = bridge
+        self.model = ModalModel(bridge, modes)
+        self._lim_rows = np.array([0, 1, 2, 3, 16, 17])
+        self.rate_hz = float(rate_hz)
+        self.dt_s = 1.0 / self.rate_hz
+        self.seed = int(seed)
+        self.wind = as_schedule(wind)
+        self._wind_const = self.wind.is_constant
+        self.divergence_limit_m = float(divergence_limit_m)
+        self.wind_quantum_mps = float(wind_quantum_mps)
+        self._cache: OrderedDict[int, _Discrete] = OrderedDict()
+        self._cache_size = int(cache_size)
+        nx = 2 * self.model.n_q
+        self._nx = nx
+        # [x; u] buffers (current sample and scratch), u = [S in effect, F, M of sample k]
+        self._xu = np.zeros(nx + self.model.n_in)
+        self._xu2 = np.zeros(nx + self.model.n_in)
+        if initial_state is not None:
+            x0 = np.asarray(initial_state, dtype=float)
+            if x0.shape != (nx,):
+                raise ValueError(f"initial_state must have {nx} values, got {x0.shape}")
+            self._xu[:nx] = x0
+        self.k = 0
+        self.t0_n = float(bridge.dead_load_tension_n)
+        n_load = self.model.n_q + 2
+        if buffeting is True:
+            from bridge_plant.buffeting import BuffetingSynthesizer
+
+            self.loads = BuffetingSynthesizer(
+                bridge, self.rate_hz, self.seed, self.wind, modes=self.model.modes,
+                wind_quantum_mps=self.wind_quantum_mps,
+            )
+        elif buffeting is False or buffeting is None:
+            self.loads = _ZeroLoads(n_load)
+        else:
+            self.loads = buffeting
+        self.energy_j = 0.0
+        self.peak_power_w = 0.0
+        self._power_sq_sum = 0.0
+        self.slack = SlackReport()
+        self.divergence: Divergence | None = None
+        self._nq = self.model.n_q
+        self._load_row = np.asarray(self.loads.take(), dtype=float)
+        self._xu[nx + 4 :] = self._load_row[: self._nq]
+        self._disc = self._discrete_for(self.wind(0.0))
+        self.y = self._disc.CD @ self._xu
+        #: self.y as a list of python floats (rows as in ModalModel.output_matrices)
+        self.y_list: list[float] = self.y.tolist()
+        self._check_slack(self.y, 0.0)
+
+    @property
+    def x(self) -> np.ndarray:
+        """State [q, q'] of sample k (thesis signs; a copy)."""
+        return self._xu[: self._nx].copy()
+
+    @property
+    def ram(self) -> np.ndarray:
+        """Ram displacements S (m) in effect at sample k, CABLES order (a copy)."""
+        return self._xu[self._nx : self._nx + 4].copy()
+
+    # -- discretization cache --------------------------------------------------------------
+    def _quantize(self, u_mps: float) -> int:
+        return int(round(u_mps / self.wind_quantum_mps))
+
+    def _discrete_for(self, u_mps: float) -> _Discrete:
+        key = self._quantize(u_mps)
+        d = self._cache.get(key)
+        if d is None:
+            uq = key * self.wind_quantum_mps
+            A, Bm = self.model.continuous(uq)
+            Ad, Bd = zoh_discretize(A, Bm, self.dt_s)
+            C, D = self.model.output_matrices(uq)
+            d = _Discrete(uq, Ad, Bd, C, D, np.hstack([Ad, Bd]), np.hstack([C, D]))
+            self._cache[key] = d
+            if len(self._cache) > self._cache_size:
+                self._cache.popitem(last=False)
+        else:
+            self._cache.move_to_end(key)
+        return d
+
+    def discrete_matrices(self, u_mps: float) -> tuple[np.ndarray, np.ndarray]:
+        """(Ad, Bd) used at mean wind u (m/s) (after quantization)."""
+        d = self._discrete_for(u_mps)
+        return d.Ad, d.Bd
+
+    # -- state -----------------------------------------------------------------------------
+    @property
+    def t_s(self) -> float:
+        """Time of the current sample, s."""
+        return self.k * self.dt_s
+
+    @property
+    def diverged(self) -> bool:
+        """True once the response exceeded the divergence limit (plant stopped)."""
+        return self.divergence is not None
+
+    @property
+    def mean_power_w(self) -> float:
+        """Mean ram power so far, sum over the 4 cables of -T dS/dt (W)."""
+        return self.energy_j / self.t_s if self.k > 0 else 0.0
+
+    @property
+    def rms_power_w(self) -> float:
+        """RMS of the per-step instantaneous power -sum T dS/dt (W)."""
+        return math.sqrt(self._power_sq_sum / self.k) if self.k > 0 else 0.0
+
+    def ram_vector(self, ram: Mapping[str, float] | Sequence[float] | None) -> np.ndarray:
+        """Ram displacements (m) as an array in CABLES order.
+
+        None or a cable missing from a mapping holds that cable's current ram (the last
+        command: what a lockstep node does for a tendon that is not running or timed out).
+        Raises KeyError for an unknown cable id, ValueError for non-finite values.
+        """
+        current = self._xu[self._nx : self._nx + 4]
+        if ram is None:
+            return current.copy()
+        if isinstance(ram, Mapping):
+            unknown = set(ram) - set(CABLES)
+            if unknown:
+                raise KeyError(f"unknown cable(s) {sorted(unknown)}; expected {CABLES}")
+            s = np.array([float(ram[c]) if c in ram else float(current[i])
+                          for i, c in enumerate(CABLES)])
+        else:
+            s = np.asarray(ram, dtype=float)
+            if s.shape != (4,):
+                raise ValueError(f"ram displacements: expected 4 values, got {s.shape}")
+        if not np.all(np.isfinite(s)):
+            raise ValueError("ram displacements must be finite")
+        return s
+
+    # -- stepping --------------------------------------------------------------------------
+    def step(self, ram: Mapping[str, float] | Sequence[float] | np.ndarray | None = None) -> bool:
+        """Hold ram displacements (m; dict cable->S or 4 values) over [t_k, t_k+1), advance.
+
+        ram=None (or a cable missing from the dict) holds the previous command. A numpy
+        array of 4 values is taken as is (fast path, not validated). Returns True when the
+        step was taken, False when the plant has diverged (the state stays at the last good
+        sample and `divergence` says when and why).
+        """
+        if self.divergence is not None:
+            return False
+        nx = self._nx
+        xu, xu2 = self._xu, self._xu2
+        if ram is not None:
+            s_new = ram if isinstance(ram, np.ndarray) else self.ram_vector(ram)
+            s_old = xu[nx : nx + 4]
+            ds = s_new - s_old
+            if ds.any():
+                # T at the jump (nu fixed) is linear in S: exact work of the ram step.
+                t_old = self.t0_n + self.y[ROW_DT]
+                e = -float(np.dot(t_old + (0.5 * self.model.k_axial) * ds, ds))
+                self.energy_j += e
+                p = abs(e) * self.rate_hz
+                self._power_sq_sum += p * p
+                if p > self.peak_power_w:
+                    self.peak_power_w = p
+                xu[nx : nx + 4] = s_new
+        d = self._disc
+        xu2[:nx] = d.ABd @ xu
+        xu2[nx : nx + 4] = xu[nx : nx + 4]
+        row = self.loads.take()
+        xu2[nx + 4 :] = row[: self._nq]
+        k1 = self.k + 1
+        d_next = d if self._wind_const else self._discrete_for(self.wind(k1 * self.dt_s))
+        y = d_next.CD @ xu2
+        lim = self.divergence_limit_m
+        yl = y.tolist()  # python floats: cheaper checks than numpy calls on 20 values
+        disp = (yl[0], yl[1], yl[2], yl[3], yl[16], yl[17])
+        finite = math.isfinite(sum(yl))
+        if not (finite and max(disp) < lim and min(disp) > -lim):
+            t_next = k1 * self.dt_s
+            self.divergence = Divergence(
+                t_s=t_next,
+                k=k1,
+                wind_mps=self.wind(t_next),
+                reason=f"response exceeded {lim:g} m (divergence/flutter)"
+                if finite else "non-finite response",
+            )
+            # the last good sample stays; the loads consumed are not rewound (plant stopped)
+            return False
+        self._xu, self._xu2 = xu2, xu
+        self._load_row = row
+        self._disc = d_next
+        self.y = y
+        self.y_list = yl
+        self.k = k1
+        dts = yl[12:16]
+        if max(dts) >= self.t0_n or min(dts) <= -self.t0_n:
+            self._check_slack(y, k1 * self.dt_s)
+        return True
+
+    def _check_slack(self, y: np.ndarray, t_s: float) -> None:
+        dt = y[ROW_DT]
+        if np.any(np.abs(dt) >= self.t0_n):
+            for c, name in enumerate(CABLES):
+                if abs(dt[c]) >= self.t0_n:
+                    self.slack.count[name] += 1
+                    if self.slack.first_t_s[name] is None:
+                        self.slack.first_t_s[name] = t_s
+
+    # -- outputs ---------------------------------------------------------------------------
+    def outputs(self) -> PlantOutputs:
+        """The instrumented-bridge outputs of the current sample k (REP-103 signs)."""
+        y = self.y
+        N = self.model.n_modes
+        anch = {}
+        for c, name in enumerate(CABLES):
+            dt = float(y[12 + c])
+            anch[name] = AnchorageSample(
+                displacement_m=float(y[c]),
+                velocity_mps=float(y[4 + c]),
+                acceleration_mps2=float(y[8 + c]),
+                tension_n=self.t0_n + dt,
+                ram_displacement_m=float(self._xu[self._nx + c]),
+                slack=abs(dt) >= self.t0_n,
+            )
+        row = self._load_row
+        return PlantOutputs(
+            k=self.k,
+            t_s=self.t_s,
+            wind_mean_mps=self.wind(self.t_s),
+            wind_model_mps=self._disc.u_mps,
+            wind_u_mps=float(row[self.model.n_q]),
+            wind_w_mps=float(row[self.model.n_q + 1]),
+            anchorage=anch,
+            z_left_m=float(y[16]),
+            z_right_m=float(y[17]),
+            vz_left_mps=float(y[18]),
+            vz_right_mps=float(y[19]),
+            g_m=tuple(float(v) for v in self._xu[:N]),
+            f_rad=tuple(float(v) for v in self._xu[N : 2 * N]),
+        )
+
+    @property
+    def loads_now(self) -> np.ndarray:
+        """Generalized loads F_1..F_N, M_1..M_N (N, N m) and u', w' (m/s) of sample k."""
+        return self._load_row.copy()
+
+    # -- fast path for passive rams ----------------------------------------------------------
+    def run_passive(self, n_steps: int, ram: Sequence[float] | None = None) -> np.ndarray:
+        """Advance n_steps with the rams held fixed; return the outputs of samples k+1..
+
+        Same model and discretization as `step`, evaluated block-wise: each run of samples
+        with one quantized wind is propagated in the eigenbasis of Ad with
+        scipy.signal.lfilter (exact up to rounding, ~1e-12 relative; `step` is the
+        bit-exact reference). Returns an array (n_done, 20) of output vectors (rows as in
+        ModalModel.output_matrices); n_done < n_steps when the response diverged.
+        """
+        s = np.zeros(4) if ram is None else np.asarray(ram, dtype=float)
+        if self.divergence is not None or n_steps <= 0:
+            return np.zeros((0, 20))
+        if np.any(s != self.ram):  # a ram jump: take it with the exact stepper
+            self.step(s)
+            if self.divergence is not None:
+                return np.zeros((0, 20))
+            first = self.y[None, :].copy()
+            return np.vstack([first, self.run_passive(n_steps - 1, s)])
+        n_q = self.model.n_q
+        rows = np.asarray(self.loads.take_many(n_steps), dtype=float)
+        # inputs of samples k .. k+n-1 (loads of sample k already in self._u)
+        U = np.empty((n_steps, self.model.n_in))
+        U[:, :4] = s
+        U[0, 4:] = self._xu[self._nx + 4 :]
+        U[1:, 4:] = rows[:-1, :n_q]
+        times = (self.k + np.arange(n_steps + 1)) * self.dt_s
+        if self.wind.is_constant:
+            keys = np.full(n_steps + 1, self._quantize(self.wind(0.0)))
+        else:
+            keys = np.array([self._quantize(self.wind(t)) for t in times])
+        X = np.empty((n_steps + 1, self._nx))
+        X[0] = self._xu[: self._nx]
+        i = 0
+        while i < n_steps:
+            j = i + 1
+            while j < n_steps and keys[j] == keys[i]:
+                j += 1
+            d = self._discrete_for(keys[i] * self.wind_quantum_mps)
+            X[i + 1 : j + 1] = _propagate(d, X[i], U[i:j])
+            i = j
+        # outputs of samples k+1 .. k+n (each with its own wind's C, D)
+        U_out = np.empty_like(U)
+        U_out[:, :4] = s
+        U_out[:, 4:] = rows[:, :n_q]
+        Y = np.empty((n_steps, 20))
+        i = 0
+        while i < n_steps:
+            j = i + 1
+            while j < n_steps and keys[j + 1] == keys[i + 1]:
+                j += 1
+            d = self._discrete_for(keys[i + 1] * self.wind_quantum_mps)
+            Y[i:j] = X[i + 1 : j + 1] @ d.C.T + U_out[i:j] @ d.D.T
+            i = j
+        lim = self.divergence_limit_m
+        bad = ~(
+            (np.abs(Y[:, 0:4]).max(axis=1) < lim)
+            & (np.abs(Y[:, 16:18]).max(axis=1) < lim)
+            & np.all(np.isfinite(Y), axis=1)
+        )
+        n_ok = n_steps
+        if np.any(bad):
+            n_ok = int(np.argmax(bad))
+            t_bad = times[n_ok + 1]
+            self.divergence = Divergence(
+                t_bad, self.k + n_ok + 1, self.wind(t_bad),
+                f"response exceeded {lim:g} m (divergence/flutter)",
+            )
+        Y = Y[:n_ok]
+        if n_ok > 0:
+            slack = np.abs(Y[:, 12:16]) >= self.t0_n
+            if np.any(slack):
+                for c, name in enumerate(CABLES):
+                    hits = np.flatnonzero(slack[:, c])
+                    if hits.size:
+                        self.slack.count[name] += int(hits.size)
+                        if self.slack.first_t_s[name] is None:
+                            self.slack.first_t_s[name] = float(times[hits[0] + 1])
+            self._xu[: self._nx] = X[n_ok]
+            self._xu[self._nx :] = U_out[n_ok - 1]
+            self.k += n_ok
+            self._load_row = rows[n_ok - 1]
+            self._disc = self._discrete_for(self.wind(self.t_s))
+            self.y = Y[-1].copy()
+            self.y_list = self.y.tolist()
+        return Y
+
+
+def _propagate(d: _Discrete, x0: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """States x_1..x_n of x_{k+1} = Ad x_k + Bd u_k via the eigenbasis and lfilter."""
+    if d._eig is None:
+        lam, V = np.linalg.eig(d.Ad)
+        if np.linalg.cond(V) > 1e8:
+            d._eig = ()
+        else:
+            Vinv = np.linalg.inv(V)
+            d._eig = (lam, V, Vinv, Vinv @ d.Bd)
+    if not d._eig:  # defective: plain recursion
+        out = np.empty((U.shape[0], x0.size))
+        x = x0
+        for i in range(U.shape[0]):
+            x = d.Ad @ x + d.Bd @ U[i]
+            out[i] = x
+        return out
+    lam, V, Vinv, VB = d._eig
+    z0 = Vinv @ x0
+    W = U @ VB.T  # (n, nx) complex forcing of each eigen-coordinate
+    Z = np.empty(W.shape, dtype=complex)
+    for m in range(lam.size):
+        Z[:, m], _ = scipy.signal.lfilter([1.0], [1.0, -lam[m]], W[:, m], zi=[lam[m] * z0[m]])
+    return (Z @ V.T).real
+
+
+class _ZeroLoads:
+    """No buffeting: zero loads and zero wind fluctuations."""
+
+    def __init__(self, n: int) -> None:
+        self._row = np.zeros(n)
+
+    def take(self) -> np.ndarray:
+        return self._row
+
+    def take_many(self, n: int) -> np.ndarray:
+        return np.zeros((n, self._row.size))

@@ -1,0 +1,144 @@
+"""The plant node in lockstep equals the in-process Plant number for number; it refuses bad
+parameters, and it stops cleanly (exit 3, nothing non-finite published) when the deck flutters."""
+
+from __future__ import annotations
+
+import math
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+
+from bridge_controller.timebase import sample_stamp_ns
+from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand
+from bridge_plant.bridge import load_bridge
+from bridge_plant.plant_node import GRAPH_QOS, anchorage_topic, command_topic
+from bridge_plant.timedomain import CABLES, Plant
+
+pytestmark = pytest.mark.ros
+
+
+def start_plant(*params: str) -> subprocess.Popen:
+    args = [sys.executable, "-m", "bridge_plant.plant_node", "--ros-args"]
+    for p in params:
+        args += ["-p", p]
+    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def stop(proc: subprocess.Popen) -> tuple[str, str]:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    try:
+        return proc.communicate(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        return proc.communicate()
+
+
+def ram_schedule(k: int) -> float:
+    """A ram displacement (m) that moves, so the command path is exercised too."""
+    return 0.002 * math.sin(0.05 * k)
+
+
+def test_lockstep_node_equals_in_process_plant() -> None:
+    steps, rate, seed, wind = 300, 200.0, 7, 40.0
+    proc = start_plant("preset:=flexible", f"seed:={seed}", f"rate_hz:={rate}",
+                       f"wind_mps:={wind}", f"duration_s:={steps / rate}",
+                       "startup_wait_s:=5.0", "command_timeout_s:=5.0")
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    anchorage: dict[str, dict[int, AnchorageState]] = {c: {} for c in CABLES}
+    decks: dict[int, DeckState] = {}
+    try:
+        node = rclpy.create_node("fake_tendons", context=context)
+        pubs = {c: node.create_publisher(TendonCommand, command_topic(c), GRAPH_QOS)
+                for c in CABLES}
+
+        def on_sample(cable: str, msg: AnchorageState) -> None:
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            k = round(stamp * rate / 1e9)
+            anchorage[cable][k] = msg
+            cmd = TendonCommand(cable_id=cable, mode=TendonCommand.MODE_ACTIVE)
+            cmd.header.stamp = msg.header.stamp
+            cmd.ram_displacement_m = ram_schedule(k) if cable == "a_left" else 0.0
+            pubs[cable].publish(cmd)
+
+        for c in CABLES:
+            node.create_subscription(AnchorageState, anchorage_topic(c),
+                                     lambda m, c=c: on_sample(c, m), GRAPH_QOS)
+        node.create_subscription(DeckState, "/bridge/deck/midspan", lambda m: decks.setdefault(
+            round((m.header.stamp.sec * 1e9 + m.header.stamp.nanosec) * rate / 1e9), m),
+            GRAPH_QOS)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        deadline = time.monotonic() + 120
+        while proc.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        for _ in range(20):
+            executor.spin_once(timeout_sec=0.01)
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+        out, err = stop(proc)
+    assert proc.returncode == 0, err
+    assert "timeout" not in err.lower() or "no command" not in err, err
+
+    plant = Plant(load_bridge("flexible"), rate_hz=rate, seed=seed, wind=wind)
+    for k in range(steps):
+        ref = plant.outputs()
+        for c in CABLES:
+            msg = anchorage[c][k]
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            assert stamp == sample_stamp_ns(k, rate)
+            a = ref.anchorage[c]
+            got = (msg.displacement_m, msg.velocity_mps, msg.acceleration_mps2,
+                   msg.stay_tension_n)
+            assert got == (a.displacement_m, a.velocity_mps, a.acceleration_mps2,
+                           a.tension_n), (k, c)
+        assert (decks[k].z_left_m, decks[k].z_right_m) == (ref.z_left_m, ref.z_right_m)
+        plant.step({"a_left": ram_schedule(k), "a_right": 0.0, "b_left": 0.0, "b_right": 0.0})
+
+
+@pytest.mark.parametrize("param, needle", [
+    ("clock_mode:=fast", "clock_mode must be"),
+    ("rate_hz:=-5.0", "rate_hz"),
+    ("preset:=no_such_bridge", "no_such_bridge"),
+])
+def test_bad_parameters_are_refused_in_one_line(param: str, needle: str) -> None:
+    proc = start_plant(param)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in err
+
+
+def test_flutter_is_detected_and_the_plant_stops_cleanly() -> None:
+    """Flexible bridge at 60 m/s without control is above its flutter speed (46 m/s)."""
+    proc = start_plant("preset:=flexible", "wind_mps:=60.0", "duration_s:=3000.0",
+                       "startup_wait_s:=0.0")
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    values: list[float] = []
+    try:
+        node = rclpy.create_node("watch_flutter", context=context)
+        node.create_subscription(DeckState, "/bridge/deck/midspan",
+                                 lambda m: values.extend([m.z_left_m, m.z_right_m,
+                                                          m.z_left_velocity_mps]), GRAPH_QOS)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        deadline = time.monotonic() + 240
+        while proc.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+        out, err = stop(proc)
+    assert proc.returncode == 3, err
+    assert "diverged (flutter)" in err and "60.00 m/s" in err
+    assert values and all(math.isfinite(v) for v in values)

@@ -1,0 +1,96 @@
+"""Lockstep ROS graph (plant node + four tendon nodes, one process) equals the in-process
+simulator with this package's tendons, number for number (issue 5 item 5, last clause)."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+from bridge_controller.params import CABLES, simulator_tendons
+from bridge_controller.tendon_node import TendonNode
+from bridge_controller.timebase import NS_PER_S, stamp_to_s
+from bridge_msgs.msg import TendonCommand
+from bridge_plant.bridge import load_bridge
+from bridge_plant.plant_node import PlantNode
+from bridge_plant.simulator import run_simulation
+
+pytestmark = pytest.mark.ros
+
+
+
+@pytest.mark.parametrize("sensor,eps,tau", [("acceleration", 0.1, 10.0), ("velocity", 0.5, 0.3)])
+def test_lockstep_graph_equals_in_process_simulator(sensor, eps, tau) -> None:
+    preset, seed, rate, wind, steps = "flexible", 3, 200.0, 45.0, 400
+    bridge = load_bridge(preset)
+    over = {"sensor": sensor, "eps": eps, "tau": tau, "omega_f_radps": bridge.omega_f_radps,
+            "t0_n": bridge.dead_load_tension_n, "stay_stiffness_npm": bridge.stay_stiffness_npm}
+    # in-process
+    tendons = simulator_tendons(over)
+    log: dict[str, list] = {c: [] for c in CABLES}
+    for c, t in zip(CABLES, tendons, strict=True):
+        orig = t.update
+
+        def rec(*a, _o=orig, _c=c, _t=t):
+            s = _o(*a)
+            log[_c].append((_t.last_command.stamp_s, s, _t.last_command.ram_velocity_mps))
+            return s
+        t.update = rec
+    res, _ = run_simulation(bridge, wind, steps / rate, seed=seed, rate_hz=rate,
+                            engine="step", tendons=tendons)
+    # ROS, lockstep
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    nodes = []
+    try:
+        plant = PlantNode(context=ctx, parameter_overrides=[
+            Parameter("preset", value=preset), Parameter("seed", value=seed),
+            Parameter("rate_hz", value=rate), Parameter("wind_mps", value=wind),
+            Parameter("duration_s", value=steps / rate), Parameter("startup_wait_s", value=10.0),
+            Parameter("command_timeout_s", value=10.0)])
+        nodes.append(plant)
+        for c in CABLES:
+            n = TendonNode(f"tendon_{c}", context=ctx, parameter_overrides=[
+                Parameter("cable", value=c), Parameter("use_sim_time", value=True),
+                *[Parameter(k, value=float(v) if not isinstance(v, str) else v)
+                  for k, v in over.items()]])
+            n.trigger_configure()
+            n.trigger_activate()
+            nodes.append(n)
+        got: dict[str, list] = {c: [] for c in CABLES}
+        h = rclpy.create_node("cmd_listener", context=ctx)
+        nodes.append(h)
+        for c in CABLES:
+            h.create_subscription(TendonCommand, f"/bridge/tendon/{c}/command",
+                                  lambda m, c=c: got[c].append(m), 1000)
+        for n in nodes:
+            ex.add_node(n)
+        plant.start()
+        t_end = time.monotonic() + 120.0
+        while not plant.finished and time.monotonic() < t_end:
+            ex.spin_once(timeout_sec=0.05)
+        assert plant.finished and plant.exit_code == 0
+        assert sum(plant.timeouts.values()) == 0
+        for c in CABLES:
+            ros = [(stamp_to_s(m.header.stamp.sec * NS_PER_S + m.header.stamp.nanosec),
+                    m.ram_displacement_m,
+                    m.ram_velocity_mps) for m in got[c] if m.mode == TendonCommand.MODE_ACTIVE]
+            sim = log[c]
+            assert len(sim) == steps and len(ros) >= steps  # + the answer to the last sample
+            assert [r[1:] for r in ros[:steps]] == [s[1:] for s in sim], c  # bit for bit
+            assert [r[0] for r in ros[:steps]] == [s[0] for s in sim]
+            assert any(r[1] != 0.0 for r in ros)
+        # the ram work, hence the mean power, is the same
+        assert plant.plant.energy_j / plant.plant.t_s == pytest.approx(res.mean_power_w,
+                                                                       rel=1e-12)
+        assert plant.plant.t_s == pytest.approx(res.simulated_s)
+    finally:
+        for n in reversed(nodes):
+            ex.remove_node(n)
+            n.destroy_node()
+        ex.shutdown()
+        rclpy.shutdown(context=ctx)
