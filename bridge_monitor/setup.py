@@ -26,6 +26,10 @@ setup(
         "console_scripts": [
             "identify = bridge_monitor.identify_cli:main",
             "bridge-identify = bridge_monitor.identify_cli:main",
+            "monitor = bridge_monitor.monitor_node:main",
+            "record = bridge_monitor.recorder_node:main",
+            "play = bridge_monitor.player_node:main",
+            "bag_info = bridge_monitor.bag_info:main",
         ],
     },
 )

@@ -1,0 +1,212 @@
+"""Monitor node: a thin rclpy adapter around bridge_monitor.monitor_core.MonitorCore.
+
+    ros2 run bridge_monitor monitor [--ros-args -p window_s:=600.0 -p bridge:=flexible]
+
+Subscribes ``/bridge/deck/midspan`` (DeckState), ``/bridge/wind`` (WindState),
+``/bridge/anchorage/<cable>`` (AnchorageState) and ``/bridge/tendon/<cable>/command``
+(TendonCommand) for the four cables; publishes ``/bridge/monitor/status`` (MonitorStatus) and
+``/diagnostics`` (DiagnosticArray: inputs, deck motion, stays, flutter margin) at
+``publish_rate_hz``. Input QoS reliability is the ``input_qos`` parameter (reliable, or
+best_effort for sensor drivers). All statistics use the samples' header stamps; staleness uses
+the node clock (sim time under use_sim_time).
+
+Parameters are declared with ranges; the structural ones (window, rates, bridge) are read-only
+after start, the thresholds can be changed at run time and are validated together by an on-set
+callback (MonitorConfig.validate).
+
+Run with OPENBLAS_NUM_THREADS=1: the identification's matrices are small and a multi-threaded
+BLAS on a busy machine is several times slower (bridge_monitor/benchmarks).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from bridge_monitor.monitor_core import MonitorConfig, MonitorCore
+from bridge_monitor.power import CABLES
+
+#: name -> (default, (lo, hi) or None, read_only, description)
+PARAMS: dict[str, tuple[Any, tuple[float, float] | None, bool, str]] = {
+    "bridge": ("flexible", None, True, "bridge preset (sitka, flexible or YAML path)"),
+    "expected_bending_hz": (0.0, (0.0, 20.0), True, "expected bending frequency, Hz (0: preset)"),
+    "expected_torsion_hz": (0.0, (0.0, 20.0), True, "expected torsion frequency, Hz (0: preset)"),
+    "window_s": (600.0, (10.0, 7200.0), True, "sliding window, s"),
+    "identify_period_s": (1.0, (0.1, 3600.0), True, "identification period, s"),
+    "deck_rate_hz": (200.0, (1.0, 5000.0), True, "deck topic sample rate, Hz"),
+    "target_fs_hz": (10.0, (1.0, 100.0), True, "decimated identification rate, Hz"),
+    "publish_rate_hz": (1.0, (0.01, 100.0), True, "status and diagnostics rate, Hz"),
+    "sigma_z_warn_m": (0.3, (1e-6, 100.0), False, "WARN above this sigma_Z, m"),
+    "sigma_z_error_m": (0.6, (1e-6, 100.0), False, "ERROR above this sigma_Z, m"),
+    "hurwitz_warn": (0.02, (0.0, 1.0), False, "WARN below this normalized Hurwitz margin"),
+    "flutter_warn_fraction": (0.85, (0.01, 1.0), False,
+                              "WARN when mean wind exceeds this fraction of predicted flutter"),
+    "stale_timeout_s": (2.0, (0.01, 3600.0), False, "input older than this is STALE, s"),
+    "input_qos": ("reliable", None, True, "reliable or best_effort"),
+    "input_depth": (1000, None, True, "input queue depth"),
+}
+RUNTIME = ("sigma_z_warn_m", "sigma_z_error_m", "hurwitz_warn", "flutter_warn_fraction",
+           "stale_timeout_s")
+
+
+def _stamp_s(msg: Any) -> float:
+    st = msg.header.stamp
+    return (st.sec * 1_000_000_000 + st.nanosec) / 1e9
+
+
+class MonitorNode(Node):
+    """The monitor (see the module docstring)."""
+
+    def __init__(self, node_name: str = "monitor", **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        for name, (default, rng, ro, text) in PARAMS.items():
+            desc = ParameterDescriptor(description=text, read_only=ro)
+            if rng is not None:
+                desc.floating_point_range = [
+                    FloatingPointRange(from_value=rng[0], to_value=rng[1], step=0.0)
+                ]
+            self.declare_parameter(name, default, desc)
+        v = {n: self.get_parameter(n).value for n in PARAMS}
+        if v["input_qos"] not in ("reliable", "best_effort"):
+            raise ValueError(f"input_qos={v['input_qos']!r}: expected reliable or best_effort")
+        expected = {"bending": v["expected_bending_hz"], "torsion": v["expected_torsion_hz"]}
+        if min(expected.values()) <= 0.0:
+            from bridge_plant.bridge import load_bridge
+
+            b = load_bridge(v["bridge"])
+            expected = {"bending": b.omega_g_radps / (2 * math.pi),
+                        "torsion": b.omega_f_radps / (2 * math.pi)}
+        cfg = MonitorConfig(
+            expected_hz=expected,
+            deck_rate_hz=v["deck_rate_hz"],
+            window_s=v["window_s"],
+            identify_period_s=v["identify_period_s"],
+            target_fs_hz=v["target_fs_hz"],
+            **{n: v[n] for n in RUNTIME},
+        )
+        self.core = MonitorCore(cfg)  # validates
+        self.add_on_set_parameters_callback(self._on_set)
+
+        from bridge_msgs.msg import (
+            AnchorageState,
+            DeckState,
+            MonitorStatus,
+            TendonCommand,
+            WindState,
+        )
+
+        self._MonitorStatus = MonitorStatus
+        rel = (ReliabilityPolicy.BEST_EFFORT if v["input_qos"] == "best_effort"
+               else ReliabilityPolicy.RELIABLE)
+        qin = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(v["input_depth"]),
+                         reliability=rel)
+        self.create_subscription(DeckState, "/bridge/deck/midspan", self._on_deck, qin)
+        self.create_subscription(WindState, "/bridge/wind", self._on_wind, qin)
+        for cab in CABLES:
+            self.create_subscription(AnchorageState, f"/bridge/anchorage/{cab}",
+                                     lambda m, c=cab: self._on_anchorage(c, m), qin)
+            self.create_subscription(TendonCommand, f"/bridge/tendon/{cab}/command",
+                                     lambda m, c=cab: self._on_command(c, m), qin)
+        qout = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                          reliability=ReliabilityPolicy.RELIABLE)
+        self._pub = self.create_publisher(MonitorStatus, "/bridge/monitor/status", qout)
+        self._diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(1.0 / v["publish_rate_hz"], self.publish)
+        self.get_logger().info(
+            f"monitor: window {cfg.window_s} s, identification every {cfg.identify_period_s} s, "
+            f"expected {expected['bending']:.4f} / {expected['torsion']:.4f} Hz"
+        )
+
+    # -- parameters ---------------------------------------------------------------------------
+    def _on_set(self, params: list) -> SetParametersResult:
+        changes = {p.name: p.value for p in params if p.name in RUNTIME}
+        if not changes:
+            return SetParametersResult(successful=True)
+        trial = dataclasses.replace(self.core.cfg, **changes)
+        try:
+            trial.validate()
+        except ValueError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        self.core.cfg = trial
+        return SetParametersResult(successful=True)
+
+    # -- inputs -------------------------------------------------------------------------------
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds / 1e9
+
+    def _on_deck(self, m: Any) -> None:
+        self.core.add_deck(_stamp_s(m), m.z_left_m, m.z_right_m, now_s=self._now())
+
+    def _on_wind(self, m: Any) -> None:
+        self.core.add_wind(_stamp_s(m), m.mean_speed_mps + m.u_fluctuation_mps, now_s=self._now())
+
+    def _on_anchorage(self, cable: str, m: Any) -> None:
+        self.core.add_anchorage(cable, _stamp_s(m), m.stay_tension_n, m.slack, now_s=self._now())
+
+    def _on_command(self, cable: str, m: Any) -> None:
+        self.core.add_command(cable, _stamp_s(m), m.ram_velocity_mps, now_s=self._now())
+
+    # -- outputs ------------------------------------------------------------------------------
+    def publish(self) -> None:
+        """Publish MonitorStatus and the diagnostics."""
+        st = self.core.status()
+        msg = self._MonitorStatus()
+        t = self.core.deck.t_last_s
+        if math.isfinite(t):
+            ns = round(t * 1e9)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+        msg.header.frame_id = "bridge"
+        for key, value in st.items():
+            setattr(msg, key, value)  # MonitorStatus.level (byte) is an int in Python
+        self._pub.publish(msg)
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        for d in self.core.diagnostics(now_s=self._now()):
+            s = DiagnosticStatus()
+            s.level = bytes([d.level])
+            s.name = f"monitor: {d.name}"
+            s.hardware_id = "bridge"
+            s.message = d.message
+            s.values = [KeyValue(key=k, value=val) for k, val in d.values.items()]
+            arr.status.append(s)
+        self._diag.publish(arr)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point of ``ros2 run bridge_monitor monitor``."""
+    argv = sys.argv if args is None else args
+    rclpy.init(args=argv)
+    node = None
+    executor = SingleThreadedExecutor()
+    code = 0
+    try:
+        try:
+            node = MonitorNode()
+        except Exception as err:  # invalid parameters (one clear line, exit code 2)
+            print(f"monitor: {err}", file=sys.stderr)
+            code = 2
+            return
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        if code:
+            sys.exit(code)
+
+
+if __name__ == "__main__":
+    main()

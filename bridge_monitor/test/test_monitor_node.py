@@ -1,0 +1,92 @@
+"""Monitor node adapter: messages in, MonitorStatus and /diagnostics out (needs ROS 2)."""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+try:
+    from bridge_msgs.msg import AnchorageState, DeckState, MonitorStatus, TendonCommand, WindState
+except ImportError:  # pragma: no cover
+    pytest.skip("bridge_msgs is not built", allow_module_level=True)
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+
+from bridge_monitor.monitor_node import MonitorNode  # noqa: E402
+from bridge_monitor.power import CABLES  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture()
+def ctx():
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.try_shutdown(context=context)
+
+
+def _stamp(msg, t):
+    ns = round(t * 1e9)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+    return msg
+
+
+def test_status_and_diagnostics_from_messages(ctx):
+    node = MonitorNode(
+        context=ctx,
+        parameter_overrides=[
+            Parameter("window_s", value=20.0),
+            Parameter("deck_rate_hz", value=50.0),
+            Parameter("identify_period_s", value=100.0),
+            Parameter("sigma_z_warn_m", value=0.05),
+        ],
+    )
+    probe = rclpy.create_node("probe", context=ctx)
+    got_status, got_diag = [], []
+    probe.create_subscription(MonitorStatus, "/bridge/monitor/status", got_status.append, 10)
+    probe.create_subscription(DiagnosticArray, "/diagnostics", got_diag.append, 10)
+    ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    ex.add_node(probe)
+    try:
+        zl = 0.1 * np.sin(np.arange(500) * 0.3)
+        for k in range(500):
+            t = (k + 1) / 50.0
+            node._on_deck(_stamp(DeckState(z_left_m=zl[k], z_right_m=-zl[k]), t))
+            node._on_wind(_stamp(WindState(mean_speed_mps=30.0, u_fluctuation_mps=1.0), t))
+            for cab in CABLES:
+                node._on_anchorage(cab, _stamp(AnchorageState(cable_id=cab, stay_tension_n=2e6,
+                                                              slack=False), t))
+                node._on_command(cab, _stamp(TendonCommand(cable_id=cab,
+                                                           ram_velocity_mps=-1e-3), t))
+        # rejected at run time: warn above error
+        res = node.set_parameters([Parameter("sigma_z_warn_m", value=10.0)])
+        assert not res[0].successful and "sigma_z" in res[0].reason
+        for _ in range(50):
+            node.publish()
+            ex.spin_once(timeout_sec=0.1)
+            if got_status and got_diag:
+                break
+        assert got_status and got_diag
+        st = got_status[-1]
+        assert st.header.stamp.sec == 10
+        assert st.mean_wind_mps == pytest.approx(31.0)
+        assert st.sigma_z_left_m == pytest.approx(np.std(zl[-1000:]), rel=1e-6)
+        assert st.total_mean_power_w == pytest.approx(4 * 2e6 * 1e-3)
+        assert st.total_mean_power_hp == pytest.approx(8000 / 745.69987)
+        assert list(st.cable_ids) == list(CABLES)
+        assert not st.prediction_valid and math.isnan(st.predicted_flutter_speed_mps)
+        names = {s.name: s.level for s in got_diag[-1].status}
+        assert names["monitor: deck motion"] == bytes([1])  # WARN: sigma above 0.05 m
+        assert names["monitor: stays"] == bytes([0])
+    finally:
+        ex.shutdown()
+        probe.destroy_node()
+        node.destroy_node()

@@ -1,0 +1,56 @@
+"""Control power -T dS/dt per tendon and total, in W and hp (issue 6 item 2)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bridge_monitor.power import WATTS_PER_HP, PowerMonitor, power_summary, watts_to_hp
+
+
+def test_hp_conversion_is_mechanical_horsepower():
+    # 550 ft lbf/s with ft = 0.3048 m and lbf = 4.4482216152605 N
+    assert pytest.approx(550 * 0.3048 * 4.4482216152605, rel=1e-8) == WATTS_PER_HP
+    assert watts_to_hp(745.69987) == pytest.approx(1.0)
+
+
+def test_dead_load_term_averages_out_but_dominates_rms():
+    # T = T0 + dT cos, dS/dt = v cos: mean power -dT v/2, RMS ~ T0 v / sqrt(2)
+    fs, t_end = 200.0, 100.0
+    t = np.arange(int(t_end * fs)) / fs
+    w = 2 * np.pi * 0.9
+    t0, dt_amp, v = 2.77e6, 1e5, 1e-3
+    tension = (t0 + dt_amp * np.cos(w * t))[:, None] * np.ones(4)
+    vel = (v * np.cos(w * t))[:, None] * np.ones(4)
+    ps = power_summary(tension, vel)
+    assert ps.mean_w == pytest.approx(np.full(4, -dt_amp * v / 2), rel=1e-3)
+    assert ps.total_mean_w == pytest.approx(-4 * dt_amp * v / 2, rel=1e-3)
+    assert ps.rms_w[0] == pytest.approx(t0 * v / np.sqrt(2), rel=2e-3)
+    assert ps.peak_w[0] == pytest.approx((t0 + dt_amp) * v, rel=1e-3)
+    assert ps.total_mean_hp == pytest.approx(ps.total_mean_w / WATTS_PER_HP)
+
+
+def test_running_power_matches_batch_over_the_window():
+    rng = np.random.default_rng(2)
+    n, fs, window = 6000, 200.0, 10.0
+    t = np.arange(n) / fs
+    tension = 2.77e6 + 1e5 * rng.standard_normal((n, 4))
+    vel = 1e-3 * rng.standard_normal((n, 4))
+    pm = PowerMonitor(window, 4)
+    for k in range(n):
+        pm.add(t[k], tension[k], vel[k])
+    sel = t > t[-1] - window
+    ref = power_summary(tension[sel], vel[sel])
+    got = pm.stats()
+    assert got.count == ref.count
+    np.testing.assert_allclose(got.mean_w, ref.mean_w, rtol=1e-9)
+    np.testing.assert_allclose(got.rms_w, ref.rms_w, rtol=1e-9)
+    np.testing.assert_allclose(got.peak_w, ref.peak_w, rtol=1e-12)
+    assert got.total_mean_w == pytest.approx(ref.total_mean_w, rel=1e-9, abs=1e-9 * ref.total_rms_w)
+    assert got.total_peak_w == pytest.approx(ref.total_peak_w, rel=1e-12)
+
+
+def test_sign_positive_when_ram_pulls_against_tension():
+    # shortening the stay side (dS/dt < 0) under tension: the ram delivers power
+    ps = power_summary(np.full((10, 4), 1e6), np.full((10, 4), -1e-3))
+    assert np.all(ps.mean_w > 0)

@@ -1,0 +1,79 @@
+"""Flutter-speed prediction from the decay-rate trend, and its explicit "no prediction"."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bridge_monitor.prediction import FlutterPredictor, fit_zero_crossing
+
+
+def _beta(u, uf=46.0, beta0=0.12):
+    """A decay rate linear in wind speed, zero at uf (1/s)."""
+    return beta0 * (1 - u / uf)
+
+
+def test_exact_line_gives_exact_zero():
+    u = np.array([20.0, 25.0, 30.0, 35.0])
+    fit = fit_zero_crossing(u, _beta(u), np.full(4, 0.01))
+    assert fit.x0 == pytest.approx(46.0, rel=1e-12)
+    # no scatter: the std comes from the stated errors alone (delta method), and scales with them
+    fit2 = fit_zero_crossing(u, _beta(u), np.full(4, 0.02))
+    assert fit.x0_std > 0 and fit2.x0_std == pytest.approx(2 * fit.x0_std, rel=1e-9)
+
+
+def test_noisy_points_give_calibrated_prediction():
+    # over many storms the error / reported std is about standard normal
+    rng = np.random.default_rng(0)
+    z = []
+    for _ in range(400):
+        u = np.linspace(20, 40, 6)
+        sig = np.full(6, 0.008)
+        p = FlutterPredictor(min_spacing_s=1.0)
+        for k, uk in enumerate(u):
+            p.add(float(k), float(uk), float(_beta(uk) + sig[k] * rng.standard_normal()), 0.008)
+        r = p.predict()
+        if r.available:
+            z.append((r.speed_mps - 46.0) / r.speed_std_mps)
+    z = np.array(z)
+    assert z.size > 300
+    assert abs(np.median(z)) < 0.2
+    assert 0.7 < np.std(np.clip(z, -5, 5)) < 1.4
+
+
+def test_no_prediction_reasons():
+    p = FlutterPredictor(min_spacing_s=600.0)
+    assert not p.predict().available
+    assert p.predict().reason.startswith("need")
+    # points closer than the spacing are not accepted (overlapping windows)
+    assert p.add(600.0, 20.0, _beta(20.0), 0.005)
+    assert not p.add(900.0, 21.0, _beta(21.0), 0.005)
+    for k, u in enumerate((21.0, 21.5, 22.0)):
+        p.add(1200.0 + 600 * k, u, _beta(u), 0.005)
+    assert p.predict().reason == "wind range too narrow"
+    # flat damping: no trend toward flutter
+    q = FlutterPredictor(min_spacing_s=1.0)
+    for k, u in enumerate((20.0, 25.0, 30.0, 35.0)):
+        q.add(float(k), u, 0.1, 0.005)
+    assert q.predict().reason == "damping not falling with wind"
+    # slow fall: zero far beyond the observed winds
+    r = FlutterPredictor(min_spacing_s=1.0)
+    for k, u in enumerate((20.0, 25.0, 30.0, 35.0)):
+        r.add(float(k), u, _beta(u, uf=200.0), 1e-4)
+    assert r.predict().reason == "extrapolation too far"
+    # large error bars: too uncertain (even though the points lie on the line)
+    s = FlutterPredictor(min_spacing_s=1.0, min_slope_sigmas=0.0)
+    for k, u in enumerate((20.0, 24.0, 28.0, 32.0)):
+        s.add(float(k), u, _beta(u), 0.03)
+    assert s.predict().reason == "prediction too uncertain"
+    s2 = FlutterPredictor(min_spacing_s=1.0, min_slope_sigmas=0.0)
+    for k, u in enumerate((20.0, 24.0, 28.0, 32.0)):
+        s2.add(float(k), u, _beta(u), 0.003)
+    assert s2.predict().speed_mps == pytest.approx(46.0)
+
+
+def test_non_finite_points_are_refused():
+    p = FlutterPredictor()
+    assert not p.add(0.0, 20.0, float("nan"), 0.01)
+    assert not p.add(0.0, 20.0, 0.1, float("nan"))
+    assert p.n_points == 0
