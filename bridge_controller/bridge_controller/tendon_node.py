@@ -137,6 +137,19 @@ class TendonNode(LifecycleNode):
         self._publish_diagnostics()
 
     # -- lifecycle ----------------------------------------------------------------------------
+    def start(self) -> None:
+        """Configure (auto_configure) and activate (auto_activate) as the parameters ask.
+
+        Called by main() and by a node group. Raises ValueError with the reason when the
+        configuration is refused.
+        """
+        if self.get_parameter("auto_configure").value:
+            self.trigger_configure()
+            if self.controller is None:
+                raise ValueError(f"configuration refused: {self.configure_error}")
+            if self.get_parameter("auto_activate").value:
+                self.trigger_activate()
+
     def on_configure(self, state: State) -> TransitionCallbackReturn:
         values = self._values()
         try:
@@ -337,8 +350,10 @@ class TendonNode(LifecycleNode):
         self._diag_pub.publish(arr)
 
 
+
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run bridge_controller tendon``."""
+    # (TendonNode.start does the auto_configure / auto_activate steps; a node_group calls it.)
     argv = sys.argv if args is None else args
     rclpy.init(args=argv)
     cable = cable_from_args(argv)
@@ -353,14 +368,12 @@ def main(args: list[str] | None = None) -> None:
             print(f"tendon: {err}", file=sys.stderr)
             code = 2
             return
-        if node.get_parameter("auto_configure").value:
-            node.trigger_configure()
-            if node.controller is None:
-                print(f"tendon: configuration refused: {node.configure_error}", file=sys.stderr)
-                code = 2
-                return
-            if node.get_parameter("auto_activate").value:
-                node.trigger_activate()
+        try:
+            node.start()
+        except ValueError as err:
+            print(f"tendon: {err}", file=sys.stderr)
+            code = 2
+            return
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -43,7 +44,12 @@ def main(argv: list[str] | None = None) -> int:
             except (ParameterException, ValueError) as exc:
                 print(f"node_group: error: node {spec['name']}: {exc}", file=sys.stderr)
                 return 2
-        executor = SingleThreadedExecutor()
+        if os.environ.get("BRIDGE_EXECUTOR") == "events":
+            from rclpy.experimental import EventsExecutor
+
+            executor = EventsExecutor()
+        else:
+            executor = SingleThreadedExecutor()
         for node in nodes.values():
             executor.add_node(node)
         for node in nodes.values():

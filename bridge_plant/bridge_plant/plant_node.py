@@ -239,6 +239,12 @@ class PlantNode(Node):
         self.publish_diagnostics(force=True)
         return False
 
+    def finish(self) -> None:
+        """End of the run (duration reached): log, report, and let the spinner stop."""
+        self.finished = True
+        self.get_logger().info(f"finished at t = {self.plant.t_s:.3f} s")
+        self.publish_diagnostics(force=True)
+
     def duration_reached(self) -> bool:
         d = self.config.duration_s
         return d > 0.0 and self.plant.t_s >= d - 0.5 / self.config.rate_hz
@@ -332,7 +338,7 @@ class PlantNode(Node):
     def _step_lockstep(self) -> bool:
         """Advance one sample; False when the run is over."""
         if self.duration_reached():
-            self.finished = True
+            self.finish()
         elif self.advance():
             self.publish_diagnostics()
             return True
@@ -373,9 +379,10 @@ class PlantNode(Node):
         if late > period:
             self.missed_steps += int(late // period)
         self._next_tick += period * max(1, 1 + int(late // period))
-        if self.duration_reached() or not self.advance():
-            self.finished = True
-            self.publish_diagnostics(force=True)
+        if self.duration_reached():
+            self.finish()
+            return
+        if not self.advance():
             return
         self.publish_sample()
         self.publish_diagnostics()
@@ -399,8 +406,6 @@ def main(argv: list[str] | None = None) -> int:
         while rclpy.ok(context=node.context) and not node.finished:
             executor.spin_once(timeout_sec=0.1)
         code = node.exit_code
-        if node.finished and code == 0:
-            node.get_logger().info(f"finished at t = {node.plant.t_s:.3f} s")
     except KeyboardInterrupt:
         pass
     except ExternalShutdownException:

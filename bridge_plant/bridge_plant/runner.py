@@ -29,7 +29,20 @@ from bridge_plant.scenario import NodeSpec, Scenario, ScenarioError, load_scenar
 
 #: Nodes stopped first to last; the recorder is stopped after the nodes it records.
 STOP_ORDER_LAST = ("recorder",)
-TENDON_MODE_LETTER = {0: "i", 1: "A", 2: "H", 3: "F"}
+
+
+def _die_with_parent() -> None:
+    """In the child: get SIGTERM if the runner dies (Linux prctl PR_SET_PDEATHSIG)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)
+    except OSError:
+        pass
+
+
+def _raise_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
 
 
 class RunError(RuntimeError):
@@ -68,14 +81,16 @@ class Running:
 
 
 class StatusWatcher:
-    """Subscribes to what the status line shows: monitor status, clock, wind, tendon modes."""
+    """Follows the run through low-rate topics only: the monitor's status and /diagnostics.
+
+    (Subscribing to the 200 Hz sensor topics here would cost the graph CPU it needs.)
+    """
 
     def __init__(self) -> None:
         import rclpy
-        from rclpy.qos import qos_profile_sensor_data
-        from rosgraph_msgs.msg import Clock
+        from diagnostic_msgs.msg import DiagnosticArray
 
-        from bridge_msgs.msg import MonitorStatus, TendonCommand, WindState
+        from bridge_msgs.msg import MonitorStatus
 
         self.rclpy = rclpy
         self.context = rclpy.Context()
@@ -87,25 +102,25 @@ class StatusWatcher:
         self.sim_time_s = 0.0
         self.wind_mps = float("nan")
         self.status = None
-        self.modes: dict[str, int] = {}
-        qos = qos_profile_sensor_data
-        self.node.create_subscription(Clock, "/clock", self._on_clock, qos)
-        self.node.create_subscription(WindState, "/bridge/wind", self._on_wind, qos)
+        self.modes: dict[str, str] = {}
         self.node.create_subscription(MonitorStatus, "/bridge/monitor/status",
                                       self._on_status, 10)
-        for cable in ("a_left", "a_right", "b_left", "b_right"):
-            self.node.create_subscription(
-                TendonCommand, f"/bridge/tendon/{cable}/command",
-                lambda m, c=cable: self.modes.__setitem__(c, m.mode), qos)
-
-    def _on_clock(self, msg) -> None:
-        self.sim_time_s = msg.clock.sec + msg.clock.nanosec * 1e-9
-
-    def _on_wind(self, msg) -> None:
-        self.wind_mps = msg.mean_speed_mps
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 50)
 
     def _on_status(self, msg) -> None:
         self.status = msg
+        self.sim_time_s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.wind_mps = msg.mean_wind_mps
+
+    def _on_diagnostics(self, msg) -> None:
+        for st in msg.status:
+            values = {kv.key: kv.value for kv in st.values}
+            if "sim_time_s" in values and st.name.startswith("bridge_plant"):
+                self.sim_time_s = max(self.sim_time_s, float(values["sim_time_s"]))
+                self.wind_mps = float(values.get("mean_wind_mps", self.wind_mps))
+            mode = values.get("mode")
+            if st.hardware_id.startswith("tendon_") and mode:
+                self.modes[st.hardware_id[len("tendon_"):]] = mode
 
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -136,8 +151,8 @@ class StatusWatcher:
             parts.append(f"Uf {s.predicted_flutter_speed_mps:5.1f}"
                          f"+-{s.predicted_flutter_speed_std_mps:.1f} m/s"
                          if s.prediction_valid else "Uf  n/a")
-        modes = "".join(TENDON_MODE_LETTER.get(self.modes.get(c, -1), ".")
-                        for c in ("a_left", "a_right", "b_left", "b_right"))
+        modes = "".join(self.modes.get(c, ".")[:1] for c in
+                        ("a_left", "a_right", "b_left", "b_right"))
         parts.append(f"tendons {modes}")
         return "  ".join(parts)
 
@@ -163,6 +178,8 @@ class GraphRunner:
         self.bag_dir = run_dir / "bag"
         self.report_dir = run_dir / "report"
         self.logs = run_dir / "logs"
+        # The nodes' matrices are small: one BLAS thread each beats oversubscribing the cores.
+        self.child_env = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", **os.environ}
 
     # -- commands --------------------------------------------------------------------------
     def commands(self) -> list[tuple[str, list[str]]]:
@@ -198,7 +215,8 @@ class GraphRunner:
             log.write("$ " + " ".join(argv) + "\n")
             log.flush()
             proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT,
-                                    stdin=subprocess.DEVNULL, start_new_session=True)
+                                    stdin=subprocess.DEVNULL, start_new_session=True,
+                                    env=self.child_env, preexec_fn=_die_with_parent)
             self.running.append(Running(name, proc, log_path, log))
             if name == "recorder":
                 time.sleep(0.5)  # let the recorder subscribe before the plant starts
@@ -360,6 +378,7 @@ def main(argv: list[str] | None = None) -> int:
         n += 1
         run_dir = Path(args.out) / f"{scenario.name}-{stamp}-{n}"
     run_dir.mkdir(parents=True)
+    signal.signal(signal.SIGTERM, _raise_interrupt)  # stop the graph cleanly on SIGTERM too
     runner = GraphRunner(scenario, run_dir.resolve(), record=scenario.record and not
                          args.no_record, report=scenario.report and not args.no_report,
                          quiet=args.quiet)

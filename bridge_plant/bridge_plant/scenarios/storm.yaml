@@ -68,3 +68,13 @@ nodes:
     node_class: bridge_controller.tendon_node:TendonNode
     params_files: [pkg://bridge_controller/config/tendons.yaml]
     parameters: *tendon_params
+  monitor:
+    package: bridge_monitor
+    executable: monitor
+    node_class: bridge_monitor.monitor_node:MonitorNode
+    parameters:
+      use_sim_time: true
+      bridge: flexible
+      window_s: 60.0
+      identify_period_s: 5.0
+      deck_rate_hz: 200.0

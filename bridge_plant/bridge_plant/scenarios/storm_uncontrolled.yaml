@@ -27,3 +27,13 @@ nodes:
       duration_s: 900.0
       command_timeout_s: 5.0
       startup_wait_s: 30.0
+  monitor:
+    package: bridge_monitor
+    executable: monitor
+    node_class: bridge_monitor.monitor_node:MonitorNode
+    parameters:
+      use_sim_time: true
+      bridge: flexible
+      window_s: 60.0
+      identify_period_s: 5.0
+      deck_rate_hz: 200.0

@@ -1,0 +1,307 @@
+"""Bag recorder node: `ros2 run bridge_monitor record [-o DIR] [topics...] [--all] ...`.
+
+Records topics to a rosbag2 bag (metadata.yaml + MCAP, see bag_io) the way `ros2 bag record`
+does: subscriptions are raw (the CDR bytes go straight to the bag), topics are discovered by a
+periodic graph query, and each subscription's QoS matches its publishers (reliable when every
+publisher is reliable, best effort otherwise; transient local when every publisher is), with a
+deep keep-last history so that nothing is lost in lockstep. Default topics: everything under
+/bridge, plus /diagnostics and /clock. SIGINT and SIGTERM close the bag properly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import re
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+from rclpy.signals import SignalHandlerOptions
+
+from bridge_monitor import bag_io
+
+#: Topics recorded when none are named: prefixes (a topic matches itself or anything under it).
+DEFAULT_TOPICS = ("/bridge", "/diagnostics", "/clock")
+#: Keep-last depth of every subscription: deep enough that no lockstep burst overflows it.
+DEFAULT_DEPTH = 10000
+
+
+def message_class(msgtype: str) -> type:
+    """The rclpy message class of 'pkg/msg/Name' (rosidl-generated Python module)."""
+    pkg, sub, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{sub}"), name)
+
+
+class TopicFilter:
+    """Which topics to record, as `ros2 bag record` chooses them.
+
+    Named topics (exact), or --all, or --regex; else the default prefixes (a topic matches a
+    prefix when it equals it or lies under it). --exclude-regex removes matches from any choice.
+    Hidden topics (a path element starting with '_') are left out unless named.
+    """
+
+    def __init__(self, topics: Sequence[str] = (), record_all: bool = False,
+                 regex: str | None = None, exclude: str | None = None) -> None:
+        self.topics = set(topics)
+        self.record_all = record_all
+        self.regex = re.compile(regex) if regex else None
+        self.exclude = re.compile(exclude) if exclude else None
+
+    def __call__(self, topic: str) -> bool:
+        if topic in self.topics:
+            return not (self.exclude and self.exclude.search(topic))
+        if any(part.startswith("_") for part in topic.split("/")):
+            return False
+        if self.record_all:
+            chosen = True
+        elif self.regex is not None:
+            chosen = bool(self.regex.search(topic))
+        elif self.topics:
+            chosen = False
+        else:
+            chosen = any(topic == p or topic.startswith(p + "/") for p in DEFAULT_TOPICS)
+        return chosen and not (self.exclude and self.exclude.search(topic))
+
+
+def to_bag_qos(profile: QoSProfile) -> Any:
+    """The rosbags Qos record of an rclpy QoS profile (stored as offered_qos_profiles)."""
+    return bag_io.make_qos(reliable=profile.reliability == ReliabilityPolicy.RELIABLE,
+                           transient_local=profile.durability == DurabilityPolicy.TRANSIENT_LOCAL,
+                           depth=max(1, profile.depth))
+
+
+class Recorder(Node):
+    """Subscribes (raw) to the chosen topics as they appear and writes them to a bag."""
+
+    def __init__(self, writer: bag_io.BagWriter, wanted: TopicFilter,
+                 depth: int = DEFAULT_DEPTH, polling_interval_s: float = 0.1,
+                 use_sim_time: bool = False, verbose: bool = True,
+                 graph_topics: bool = False, context: rclpy.Context | None = None) -> None:
+        super().__init__("bag_recorder", context=context)
+        if use_sim_time:
+            self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+        self.writer = writer
+        self.wanted = wanted
+        self.depth = depth
+        self.use_sim_time = use_sim_time
+        self.verbose = verbose
+        self.subs: dict[str, Any] = {}
+        self.pub_counts: dict[str, int] = {}
+        self.skipped: set[str] = set()
+        if graph_topics:
+            self.subscribe_graph_topics()
+        self.discover()
+        # Wall-clock timers: under use_sim_time a stalled /clock must not stop discovery.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(polling_interval_s, self.discover, clock=steady)
+        self.create_timer(writer.chunk_interval_s / 2, writer.flush, clock=steady)
+
+    def subscribe_graph_topics(self) -> None:
+        """Subscribe at once, reliably, to the graph's topics (DESIGN section 4) with their
+        known types, so that nothing a run publishes at its start is missed."""
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.depth,
+                         reliability=ReliabilityPolicy.RELIABLE)
+        for pattern, msgtype in bag_io.GRAPH_TOPIC_TYPES.items():
+            cables = bag_io.CABLE_IDS if "<cable>" in pattern else ("",)
+            for cable in cables:
+                topic = pattern.replace("<cable>", cable)
+                if self.wanted(topic):
+                    self.subscribe(topic, msgtype, qos, [bag_io.make_qos()])
+
+    def subscribe(self, topic: str, msgtype: str, qos: QoSProfile, offered: list[Any]) -> None:
+        """Add the topic to the bag and subscribe to it raw (skipped with a warning if its
+        type is not installed or has no definition)."""
+        try:
+            cls = message_class(msgtype)
+            self.writer.add_topic(topic, msgtype, offered)
+        except (ImportError, AttributeError, ValueError, bag_io.BagError) as exc:
+            self.get_logger().warning(f"not recording {topic} ({msgtype}): {exc}")
+            self.skipped.add(topic)
+            return
+        self.subs[topic] = self.create_subscription(
+            cls, topic, lambda data, info, t=topic: self.on_message(t, data, info), qos,
+            raw=True)
+        if self.verbose:
+            kind = "reliable" if qos.reliability == ReliabilityPolicy.RELIABLE else "best effort"
+            print(f"Subscribed to topic '{topic}' ({msgtype}, {kind})", flush=True)
+
+    def subscription_qos(self, topic: str) -> QoSProfile | None:
+        """QoS that matches every current publisher of topic (None: no publisher yet)."""
+        infos = self.get_publishers_info_by_topic(topic)
+        if not infos:
+            return None
+        reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+        latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                      for i in infos)
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=self.depth,
+            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+    def discover(self) -> None:
+        """Subscribe to every wanted topic that has appeared since the last query."""
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.subs:
+                self.check_new_publishers(topic)
+                continue
+            if topic in self.skipped:
+                continue
+            if not self.wanted(topic):
+                continue
+            msgtype = types[0]
+            qos = self.subscription_qos(topic)
+            if qos is None:
+                continue  # only subscribers so far: wait for a publisher to learn its QoS
+            offered = [to_bag_qos(i.qos_profile) for i in self.get_publishers_info_by_topic(topic)]
+            self.subscribe(topic, msgtype, qos, offered)
+
+    def check_new_publishers(self, topic: str) -> None:
+        """Warn when a best-effort publisher joins a topic recorded reliably (its data is lost,
+        as with ros2 bag record: the QoS is chosen when the topic is first subscribed)."""
+        count = self.count_publishers(topic)
+        if count == self.pub_counts.get(topic, count):
+            self.pub_counts[topic] = count
+            return
+        self.pub_counts[topic] = count
+        sub_reliable = self.subs[topic].qos_profile.reliability == ReliabilityPolicy.RELIABLE
+        if sub_reliable and any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+                                for i in self.get_publishers_info_by_topic(topic)):
+            self.get_logger().warning(
+                f"a best-effort publisher joined {topic}, which is recorded reliably: its "
+                "messages are not recorded (restart the recorder to record it best effort)")
+
+    def on_message(self, topic: str, data: bytes, info: Any) -> None:
+        if self.use_sim_time:
+            stamp = self.get_clock().now().nanoseconds
+        else:
+            stamp = info.get("received_timestamp") or time.time_ns()
+        self.writer.write(topic, stamp, data)
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    p = bag_io.ArgumentParser(
+        prog="ros2 bag record",
+        description="Record topics to a rosbag2 bag (MCAP). Default topics: everything under "
+                    "/bridge, /diagnostics, /clock.")
+    p.add_argument("topics", nargs="*", help="topics to record (exact names)")
+    p.add_argument("-a", "--all", action="store_true",
+                   help="record every topic (hidden ones excepted)")
+    p.add_argument("-e", "--regex", help="record topics matching this regular expression")
+    p.add_argument("-x", "--exclude-regex", help="leave out topics matching this expression")
+    p.add_argument("-o", "--output", help="bag folder to create (default rosbag2_YYYY_MM_DD-"
+                   "HH_MM_SS); never overwritten")
+    p.add_argument("-s", "--storage", default="mcap", help="storage id (only mcap)")
+    p.add_argument("-b", "--max-bag-size", type=int, default=0, metavar="BYTES",
+                   help="split into a new file at this size, bytes (0 = no split)")
+    p.add_argument("-d", "--max-bag-duration", type=float, default=0.0, metavar="S",
+                   help="split into a new file after this much bag time, s (0 = no split)")
+    p.add_argument("--qos-depth", type=int, default=DEFAULT_DEPTH,
+                   help=f"keep-last depth of each subscription (default {DEFAULT_DEPTH})")
+    p.add_argument("-p", "--polling-interval", type=float, default=100.0, metavar="MS",
+                   help="topic discovery period, ms (default 100)")
+    p.add_argument("--graph-topics", action="store_true",
+                   help="subscribe at once (reliable) to the bridge graph's topics with their "
+                        "known types, not waiting for publishers: a run's start is not missed")
+    p.add_argument("--use-sim-time", action="store_true",
+                   help="stamp messages with /clock time instead of the receive wall time")
+    p.add_argument("--chunk-size", type=int, default=bag_io.CHUNK_SIZE_BYTES, metavar="BYTES",
+                   help="MCAP chunk size, bytes: the most a hard kill loses at high rates")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    args = p.parse_args(argv)
+    if args.storage != "mcap":
+        p.error(f"storage '{args.storage}' is not supported (only mcap)")
+    if args.all and (args.topics or args.regex):
+        p.error("give topics or a --regex, or --all, not both")
+    for expr in (args.regex, args.exclude_regex):
+        try:
+            re.compile(expr or "")
+        except re.error as exc:
+            p.error(f"bad regular expression '{expr}': {exc}")
+    if args.max_bag_size < 0 or args.max_bag_duration < 0 or args.qos_depth < 1:
+        p.error("--max-bag-size and --max-bag-duration must be >= 0, --qos-depth >= 1")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
+    args = parse_args(argv[:len(argv) - len(ros_args)])
+    out = Path(args.output or datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S"))
+    try:
+        writer = bag_io.BagWriter(out, max_bag_size_bytes=args.max_bag_size,
+                                  max_bag_duration_s=args.max_bag_duration,
+                                  chunk_size_bytes=args.chunk_size)
+        writer.open()
+    except (bag_io.BagError, OSError) as exc:
+        print(f"ros2 bag record: error: {exc}", file=sys.stderr)
+        return 2
+
+    stop = {"signal": 0}
+
+    def on_signal(signum: int, _frame: object) -> None:
+        stop["signal"] = signum
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    context = rclpy.Context()
+    rclpy.init(args=["ros2_bag_record", *ros_args], context=context,
+               signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    try:
+        wanted = TopicFilter(args.topics, args.all, args.regex, args.exclude_regex)
+        node = Recorder(writer, wanted, depth=args.qos_depth,
+                        polling_interval_s=args.polling_interval / 1000.0,
+                        use_sim_time=args.use_sim_time, verbose=not args.quiet,
+                        graph_topics=args.graph_topics, context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        if not args.quiet:
+            print(f"Recording to '{out}'...", flush=True)
+        tty = sys.stderr.isatty() and not args.quiet
+        last = time.monotonic()
+        while not stop["signal"] and context.ok():
+            executor.spin_once(timeout_sec=0.1)
+            if tty and time.monotonic() - last > 1.0:
+                last = time.monotonic()
+                print(f"\r{writer.message_count} messages on {len(node.subs)} topics",
+                      end="", file=sys.stderr, flush=True)
+        # Drain what is already queued in the subscriptions: until 0.5 s pass with nothing new
+        # (at most 10 s).
+        hard_end = time.monotonic() + 10.0
+        quiet_since, seen = time.monotonic(), writer.message_count
+        while context.ok() and time.monotonic() - quiet_since < 0.5 \
+                and time.monotonic() < hard_end:
+            executor.spin_once(timeout_sec=0.05)
+            if writer.message_count != seen:
+                quiet_since, seen = time.monotonic(), writer.message_count
+        executor.shutdown()
+    finally:
+        writer.close()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if not args.quiet:
+        print(f"\nWrote {writer.message_count} messages on {len(writer.topics)} topics to "
+              f"'{out}'", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

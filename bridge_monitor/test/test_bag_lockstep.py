@@ -1,0 +1,125 @@
+"""A lockstep closed-loop run (plant node + four tendon nodes) recorded by `ros2 bag record`.
+
+The recorder runs as its own process with its default topics; the graph runs in the test
+process, where a probe counts every message published on the graph's topics. Recorded count =
+published count on every topic, and the recorded commands decode to the ones the probe saw.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+
+from bridge_monitor import bag_io
+
+pytestmark = pytest.mark.ros
+ROS2 = Path(__file__).resolve().parents[2] / "ros_ws" / "bin" / "ros2"
+KEEP_ALL = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL,
+                      reliability=ReliabilityPolicy.RELIABLE)
+
+
+def test_lockstep_run_recorded_count_equals_published(tmp_path: Path) -> None:
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rosgraph_msgs.msg import Clock
+
+    from bridge_controller.params import CABLES
+    from bridge_controller.tendon_node import TendonNode
+    from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
+    from bridge_plant.bridge import load_bridge
+    from bridge_plant.plant_node import PlantNode
+
+    topics = {f"/bridge/anchorage/{c}": AnchorageState for c in CABLES}
+    topics.update({f"/bridge/tendon/{c}/command": TendonCommand for c in CABLES})
+    topics.update({"/bridge/deck/midspan": DeckState, "/bridge/wind": WindState,
+                   "/clock": Clock, "/diagnostics": DiagnosticArray})
+    out = tmp_path / "lockstep"
+    rec = subprocess.Popen([str(ROS2), "bag", "record", "-o", str(out)],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    subscribed: set[str] = set()
+    ready = threading.Event()
+
+    def watch() -> None:
+        for line in rec.stdout:
+            if line.startswith("Subscribed to topic '"):
+                subscribed.add(line.split("'")[1])
+                if subscribed >= topics.keys():
+                    ready.set()
+
+    threading.Thread(target=watch, daemon=True).start()
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    nodes = []
+    seen: dict[str, list[object]] = {t: [] for t in topics}
+    try:
+        bridge = load_bridge("flexible")
+        steps, rate = 200, 200.0
+        plant = PlantNode(context=ctx, parameter_overrides=[
+            Parameter("preset", value="flexible"), Parameter("seed", value=5),
+            Parameter("rate_hz", value=rate), Parameter("wind_mps", value=45.0),
+            Parameter("duration_s", value=steps / rate), Parameter("startup_wait_s", value=20.0),
+            Parameter("command_timeout_s", value=10.0)])
+        nodes.append(plant)
+        gains = {"sensor": "acceleration", "eps": 0.1, "tau": 10.0,
+                 "omega_f_radps": bridge.omega_f_radps, "t0_n": bridge.dead_load_tension_n,
+                 "stay_stiffness_npm": bridge.stay_stiffness_npm}
+        for c in CABLES:
+            n = TendonNode(f"tendon_{c}", context=ctx, parameter_overrides=[
+                Parameter("cable", value=c), Parameter("use_sim_time", value=True),
+                *[Parameter(k, value=float(v) if not isinstance(v, str) else v)
+                  for k, v in gains.items()]])
+            n.trigger_configure()
+            n.trigger_activate()
+            nodes.append(n)
+        probe = rclpy.create_node("lockstep_probe", context=ctx)
+        nodes.append(probe)
+        for topic, cls in topics.items():
+            probe.create_subscription(cls, topic, lambda m, t=topic: seen[t].append(m), KEEP_ALL)
+        for n in nodes:
+            ex.add_node(n)
+        end = time.monotonic() + 30.0
+        while not ready.is_set() and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        assert ready.is_set(), f"recorder subscribed only to {sorted(subscribed)}"
+        plant.start()
+        end = time.monotonic() + 120.0
+        while not plant.finished and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        assert plant.finished and plant.exit_code == 0
+        assert sum(plant.timeouts.values()) == 0
+        settle = time.monotonic() + 1.0  # the last answers and the probe's queue
+        while time.monotonic() < settle:
+            ex.spin_once(timeout_sec=0.05)
+    finally:
+        if rec.poll() is None:
+            rec.send_signal(signal.SIGINT)
+        try:
+            code = rec.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            rec.kill()
+            rec.wait()
+            code = None
+        for n in reversed(nodes):
+            ex.remove_node(n)
+            n.destroy_node()
+        ex.shutdown()
+        rclpy.shutdown(context=ctx)
+    assert code == 0
+    counts = {t.name: t.count for t in bag_io.summarize(out).topics}
+    assert len(seen["/bridge/anchorage/a_left"]) >= steps
+    for topic in topics:
+        assert counts.get(topic, 0) == len(seen[topic]), topic
+    recorded = [deserialize_message(m.data, TendonCommand)
+                for m in bag_io.iter_messages(out, ["/bridge/tendon/b_right/command"])]
+    assert recorded == seen["/bridge/tendon/b_right/command"]
+    assert any(m.ram_displacement_m != 0.0 for m in recorded)
