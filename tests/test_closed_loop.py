@@ -25,10 +25,10 @@ import math
 import numpy as np
 import pytest
 
+from bridge_controller.params import simulator_tendons
 from bridge_plant import response
 from bridge_plant.bridge import load_bridge
 from bridge_plant.figures import FIG15_GAINS
-from bridge_controller.params import simulator_tendons
 from bridge_plant.flutter import poles
 from bridge_plant.simulator import run_simulation
 from bridge_plant.wind import buffeting_psd
@@ -60,7 +60,8 @@ def statistics(bridge, u: float, sensor: str, eps: float, tau: float) -> dict[st
     var_product_1s = 2 * math.pi * 2.0 * float(weights @ integrand)
     var_sum_s = 2.0 * float(weights @ ss.sum(axis=(1, 2)).real)
     theory = response.response(bridge, u, sensor, eps, tau)
-    return {"sigma_z_m": theory.sigma_z1_m, "sigma_dT_over_T0": theory.max_sigma_dT_over_T0, "rel_sd_sigma_1s": rel_sd_sigma_1s,
+    return {"sigma_z_m": theory.sigma_z1_m, "sigma_dT_over_T0": theory.max_sigma_dT_over_T0,
+            "rel_sd_sigma_1s": rel_sd_sigma_1s,
             "mean_power_w": theory.mean_power_w, "var_product_1s": var_product_1s,
             "var_sum_s": var_sum_s, "slowest_decay": float(np.min(np.abs(pl.real)))}
 
