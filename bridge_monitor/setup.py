@@ -30,6 +30,8 @@ setup(
             "record = bridge_monitor.recorder_node:main",
             "play = bridge_monitor.player_node:main",
             "bag_info = bridge_monitor.bag_info:main",
+            "report = bridge_monitor.report:main",
+            "bridge-report = bridge_monitor.report:main",
         ],
     },
 )

@@ -1,11 +1,19 @@
 """Run several nodes of a scenario in one OS process, on one executor.
 
-    python -m bridge_plant.node_group GROUP.json --main NAME
+    python -m bridge_plant.node_group GROUP.json --main NAME [--executor events|single_threaded]
+        [--record BAG_DIR]
 
 GROUP.json lists {"name", "node_class": "module:Class", "args": [--ros-args ...]}. Each class
 is built with ``cli_args`` (its name, parameters and remaps); a node with a ``start()`` method
-is started after all are built. The process ends when the main node's ``finished`` attribute
-becomes true (or on SIGINT), with the main node's ``exit_code``.
+is started after all are built. With --record, bridge_monitor's recorder runs on the same
+executor (so a lockstep graph can never outrun it) and its bag is closed at the end, also on
+SIGINT or SIGTERM. The process ends when the main node's ``finished`` attribute becomes true,
+with the main node's ``exit_code``.
+
+The EventsExecutor (rclpy.experimental) is about three times faster here than the
+single-threaded one for a lockstep graph; only spin_once is used with it. The recorder's raw
+subscriptions need the single-threaded executor: it gets its own, drained between graph
+callbacks.
 """
 
 from __future__ import annotations
@@ -14,12 +22,17 @@ import argparse
 import importlib
 import json
 import os
+import signal
 import sys
+import time
 from pathlib import Path
 
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+#: Graph callbacks between two drains of the recorder (events executor with --record).
+DRAIN_EVERY = 64
 
 
 def load_class(path: str) -> type:
@@ -31,12 +44,26 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="bridge_plant.node_group")
     parser.add_argument("spec", type=Path)
     parser.add_argument("--main", required=True)
+    parser.add_argument("--executor", choices=("events", "single_threaded"),
+                        default=os.environ.get("BRIDGE_EXECUTOR", "single_threaded"))
+    parser.add_argument("--record", type=Path, help="record the graph into this new bag folder")
     args = parser.parse_args(argv)
     specs = json.loads(args.spec.read_text())
+    signal.signal(signal.SIGTERM, _raise_interrupt)
     rclpy.init()
     nodes = {}
+    writer = None
     code = 0
     try:
+        recorder = None
+        if args.record is not None:
+            from bridge_monitor import bag_io
+            from bridge_monitor.recorder_node import Recorder, TopicFilter
+
+            writer = bag_io.BagWriter(args.record)
+            writer.open()
+            recorder = Recorder(writer, TopicFilter(), graph_topics=True)
+            nodes["recorder"] = recorder
         for spec in specs:
             cls = load_class(spec["node_class"])
             try:
@@ -44,28 +71,66 @@ def main(argv: list[str] | None = None) -> int:
             except (ParameterException, ValueError) as exc:
                 print(f"node_group: error: node {spec['name']}: {exc}", file=sys.stderr)
                 return 2
-        if os.environ.get("BRIDGE_EXECUTOR") == "events":
+        # The recorder gets a single-threaded executor of its own (its raw subscriptions do not
+        # work on the EventsExecutor), drained in the same loop, so that it always keeps up.
+        rec_executor = None
+        if recorder is not None:
+            rec_executor = SingleThreadedExecutor()
+            rec_executor.add_node(recorder)
+        if args.executor == "events":
             from rclpy.experimental import EventsExecutor
 
             executor = EventsExecutor()
         else:
             executor = SingleThreadedExecutor()
         for node in nodes.values():
-            executor.add_node(node)
+            if rec_executor is None or node is not recorder:
+                executor.add_node(node)
         for node in nodes.values():
             if hasattr(node, "start"):
                 node.start()
         main_node = nodes[args.main]
         while rclpy.ok() and not getattr(main_node, "finished", False):
-            executor.spin_once(timeout_sec=0.1)
+            free = getattr(main_node, "free_running", False)
+            for _ in range(DRAIN_EVERY):
+                executor.spin_once(timeout_sec=0.0 if free else 0.1)
+            if free:
+                main_node.free_run_batch()
+            if rec_executor is not None:
+                drain_recorder(rec_executor, writer, 0.002 if free else 0.0005)
         code = int(getattr(main_node, "exit_code", 0))
+        if writer is not None:  # what is still queued for the recorder
+            end = time.monotonic() + 1.0
+            while rclpy.ok() and time.monotonic() < end:
+                rec_executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if writer is not None:
+            writer.close()
         for node in nodes.values():
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def drain_recorder(executor: SingleThreadedExecutor, writer: object, idle_s: float) -> None:
+    """Run the recorder's callbacks until nothing new arrives for idle_s seconds.
+
+    (Messages reach the recorder through DDS a little after they are published, so an instant
+    "nothing ready" does not mean that nothing is on its way.)
+    """
+    while True:
+        before = writer.message_count
+        executor.spin_once(timeout_sec=idle_s)
+        if writer.message_count == before:
+            executor.spin_once(timeout_sec=idle_s)  # a timer may have taken that turn
+            if writer.message_count == before:
+                return
+
+
+def _raise_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
 
 
 if __name__ == "__main__":

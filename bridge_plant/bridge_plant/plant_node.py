@@ -48,6 +48,8 @@ from bridge_plant.timedomain import CABLES, Plant, WindSchedule, WindScheduleErr
 #: Reliable, deep enough that no lockstep message is ever dropped.
 GRAPH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                        reliability=ReliabilityPolicy.RELIABLE)
+#: Samples per callback while the plant runs without tendons.
+FREE_RUN_BATCH = 50
 EXIT_BAD_PARAMETERS = 2
 EXIT_DIVERGED = 3
 
@@ -126,6 +128,7 @@ class PlantNode(Node):
         self._last_diag = 0.0
         self._waiting: list[str] = []
         self._startup_deadline: float | None = None
+        self._free_running = False
         self.get_logger().info(
             f"plant: preset {bridge.name}, {cfg.clock_mode} at {cfg.rate_hz:g} Hz, seed "
             f"{cfg.seed}, wind {'schedule ' + cfg.wind_schedule if cfg.wind_schedule else f'{cfg.wind_mps:g} m/s'}, "  # noqa: E501
@@ -190,6 +193,9 @@ class PlantNode(Node):
     # -- publishing ------------------------------------------------------------------------
     def publish_sample(self) -> None:
         """Publish the sensors of the plant's current sample (stamp t_k) and /clock."""
+        # realtime command age is measured from here, the sensor sampling instant (not from
+        # after the seven publishes, which would leave their cost out of the latency)
+        sampled_at = time.monotonic()
         out = self.plant.outputs()
         self.stamp_ns = sample_stamp_ns(out.k, self.config.rate_hz)
         sec, nanosec = split_stamp(self.stamp_ns)
@@ -224,7 +230,7 @@ class PlantNode(Node):
         wind.w_fluctuation_mps = out.wind_w_mps
         self.pub_wind.publish(wind)
         if self.config.clock_mode == "realtime":
-            self.published_at.append((self.stamp_ns, time.monotonic()))
+            self.published_at.append((self.stamp_ns, sampled_at))
 
     def advance(self) -> bool:
         """Step the plant with the rams in effect; False (and a report) on divergence."""
@@ -325,14 +331,34 @@ class PlantNode(Node):
             self._advance_lockstep()
 
     def _publish_and_wait(self) -> None:
-        """Publish the current sample; advance at once if no tendon is running."""
-        while not self.finished:
-            self.publish_sample()
-            self._waiting = [c for c in self.running_tendons() if not self.answered(c)]
-            if self._waiting:
-                self._deadline = time.monotonic() + self.config.command_timeout_s
+        """Publish the current sample and wait for the running tendons' answers.
+
+        With no tendon running the plant is `free_running`: whoever spins it then calls
+        free_run_batch() between spins (main() here, or a node group), so that the executor
+        (and a recorder beside it) gets its turn between batches. (Zero-period timers and
+        guard conditions do not work on rclpy's EventsExecutor, so the plant cannot schedule
+        itself that fast.)
+        """
+        self.publish_sample()
+        self._waiting = [c for c in self.running_tendons() if not self.answered(c)]
+        self._free_running = not self._waiting
+        if self._waiting:
+            self._deadline = time.monotonic() + self.config.command_timeout_s
+
+    @property
+    def free_running(self) -> bool:
+        """True while the plant steps without waiting for any tendon."""
+        return self._free_running and not self.finished
+
+    def free_run_batch(self) -> None:
+        """Advance up to FREE_RUN_BATCH samples while no tendon is running."""
+        if not self.free_running:
+            return
+        for _ in range(FREE_RUN_BATCH):
+            if self.finished or not self._step_lockstep():
                 return
-            if not self._step_lockstep():
+            self._publish_and_wait()
+            if not self._free_running:  # a tendon appeared: wait for its answers again
                 return
 
     def _step_lockstep(self) -> bool:
@@ -404,7 +430,8 @@ def main(argv: list[str] | None = None) -> int:
         executor.add_node(node)
         node.start()
         while rclpy.ok(context=node.context) and not node.finished:
-            executor.spin_once(timeout_sec=0.1)
+            executor.spin_once(timeout_sec=0.0 if node.free_running else 0.1)
+            node.free_run_batch()
         code = node.exit_code
     except KeyboardInterrupt:
         pass

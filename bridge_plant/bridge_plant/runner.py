@@ -185,20 +185,23 @@ class GraphRunner:
     def commands(self) -> list[tuple[str, list[str]]]:
         """(name, argv) of every process to start, the recorder first."""
         cmds: list[tuple[str, list[str]]] = []
-        if self.record:
-            rec = executable_path("bridge_monitor", "record")
-            cmds.append(("recorder", [str(rec), "-o", str(self.bag_dir), "--ros-args",
-                                      "-r", "__node:=recorder"]))
         sc = self.scenario
         if sc.grouping == "single_process":
             spec = self.run_dir / "group.json"
             spec.write_text(json.dumps([{"name": n.name, "node_class": n.node_class,
                                          "args": n.ros_args()} for n in sc.nodes], indent=1))
-            cmds.append((sc.main, [sys.executable, "-m", "bridge_plant.node_group",
-                                   str(spec), "--main", sc.main]))
-        else:
-            for node in sc.nodes:
-                cmds.append((node.name, self._node_argv(node)))
+            argv = [sys.executable, "-m", "bridge_plant.node_group", str(spec), "--main",
+                    sc.main, "--executor", sc.executor]
+            if self.record:  # the recorder shares the graph's executor
+                argv += ["--record", str(self.bag_dir)]
+            cmds.append((sc.main, argv))
+            return cmds
+        if self.record:
+            rec = executable_path("bridge_monitor", "record")
+            cmds.append(("recorder", [str(rec), "-o", str(self.bag_dir), "--graph-topics",
+                                      "--ros-args", "-r", "__node:=recorder"]))
+        for node in sc.nodes:
+            cmds.append((node.name, self._node_argv(node)))
         return cmds
 
     @staticmethod
@@ -219,7 +222,18 @@ class GraphRunner:
                                     env=self.child_env, preexec_fn=_die_with_parent)
             self.running.append(Running(name, proc, log_path, log))
             if name == "recorder":
-                time.sleep(0.5)  # let the recorder subscribe before the plant starts
+                self._wait_for_log(log_path, "Recording to", 30.0)
+
+    def _wait_for_log(self, path: Path, needle: str, timeout_s: float) -> None:
+        """Wait until a node's log shows a line (the recorder's 'Recording to')."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if needle in path.read_text(errors="replace"):
+                return
+            self.check_children(main="")
+            time.sleep(0.05)
+        raise RunError(f"{path.stem} did not report {needle!r} within {timeout_s:g} s; "
+                       f"last lines of its log ({path}):\n{tail(path)}")
 
     def check_children(self, main: str) -> int | None:
         """Return the main node's exit code once it ended; raise if another node died."""
@@ -300,7 +314,8 @@ class GraphRunner:
         """Wait until every node of the scenario has joined the graph."""
         expected = {n.name for n in self.scenario.nodes}
         if self.record:
-            expected.add("recorder")
+            expected.add("bag_recorder" if self.scenario.grouping == "single_process"
+                         else "recorder")
         deadline = time.monotonic() + self.scenario.startup_timeout_s
         while True:
             self.check_children(main="")

@@ -6,6 +6,8 @@ A scenario is a YAML mapping (plain module, no rclpy):
     description: free text
     duration_s: 120                  # simulated seconds (for the progress bar)
     grouping: processes              # one OS process per node, or single_process
+    executor: events                 # single_process: events (rclpy.experimental) or
+                                     # single_threaded
     main: plant                      # the run ends when this node exits
     clean_exit_codes: [0]            # exit codes of the main node that make a clean run
     startup_timeout_s: 30            # wall time for every node to join the graph
@@ -39,6 +41,7 @@ import yaml
 
 NODE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 GROUPINGS = ("processes", "single_process")
+EXECUTORS = ("events", "single_threaded")
 
 
 class ScenarioError(ValueError):
@@ -84,6 +87,7 @@ class Scenario:
     record: bool
     report: bool
     nodes: list[NodeSpec]
+    executor: str = "single_threaded"
     path: Path | None = None
 
 
@@ -159,7 +163,8 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
     if not isinstance(data, dict):
         raise ScenarioError(f"{where}: a scenario is a YAML mapping, got {type(data).__name__}")
     base = path.parent if path else None
-    known = {"name", "description", "duration_s", "grouping", "main", "clean_exit_codes",
+    known = {"name", "description", "duration_s", "grouping", "executor", "main",
+             "clean_exit_codes",
              "startup_timeout_s", "record", "report", "nodes"}
     unknown = {k for k in data if k not in known and not str(k).startswith("x-")}
     if unknown:
@@ -205,6 +210,9 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
         if missing:
             raise ScenarioError(f"{where}: single_process grouping needs node_class for "
                                 f"{missing}")
+    executor = _optional(data, "executor", str, "single_threaded", where)
+    if executor not in EXECUTORS:
+        raise ScenarioError(f"{where}: executor must be one of {EXECUTORS}, got {executor!r}")
     duration = float(_optional(data, "duration_s", (int, float), 0.0, where))
     startup = float(_optional(data, "startup_timeout_s", (int, float), 30.0, where))
     if duration < 0 or startup <= 0:
@@ -215,6 +223,7 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
         grouping=grouping, main=main, clean_exit_codes=[int(c) for c in codes],
         startup_timeout_s=startup, record=bool(_optional(data, "record", bool, True, where)),
         report=bool(_optional(data, "report", bool, True, where)), nodes=nodes, path=path,
+        executor=executor,
     )
 
 

@@ -3,6 +3,8 @@
 Examples:
   bridge-sim --bridge sitka --wind 45 --duration 600 --json
   bridge-sim --bridge flexible --wind-schedule storm.csv --sensor acceleration --eps 0.1 --tau 10
+  bridge-sim --bridge flexible --wind 40 --duration 60 --sensor acceleration --bag run1
+    (--bag writes the run as a rosbag2 MCAP bag of the lockstep graph's topics: sim_bag)
 
 User mistakes give one line on stderr and exit code 2.
 """
@@ -85,6 +87,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="step = per-sample (bit-exact with the lockstep node); block = fast, "
                         "passive only; auto = block when passive")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    p.add_argument("--bag", metavar="DIR", default=None,
+                   help="also write the run as a rosbag2 (MCAP) bag folder DIR (must not exist) "
+                        "with the lockstep graph's topics, types and stamps (step engine)")
+    p.add_argument("--bag-monitor-period", type=_nonneg, default=1.0, metavar="S",
+                   help="with --bag: period of /bridge/monitor/status, s of sample time "
+                        "(0 = no status topic; default 1)")
+    p.add_argument("--bag-monitor-window", type=_positive, default=600.0, metavar="S",
+                   help="with --bag: the monitor's sliding window, s (default 600)")
     return p
 
 
@@ -107,17 +117,38 @@ def main(argv: list[str] | None = None) -> int:
     if args.engine == "block" and args.sensor != "none":
         sys.stderr.write(f"{prog}: error: --engine block needs --sensor none\n")
         return 2
+    if args.bag is not None and args.engine == "block":
+        sys.stderr.write(f"{prog}: error: --bag needs the step engine (every sample)\n")
+        return 2
+    bag = None
     try:
-        res, _ = run_simulation(
-            bridge, wind, args.duration, sensor=args.sensor, eps=args.eps, tau=args.tau,
-            seed=args.seed, rate_hz=args.rate, warmup_s=args.warmup, engine=args.engine,
-            tendon_kind=args.tendon, progress=tty_progress(sys.stderr),
-        )
+        if args.bag is not None:
+            from bridge_plant.sim_bag import SimBagError, run_to_bag
+
+            try:
+                res, bag = run_to_bag(
+                    bridge, wind, args.duration, args.bag, sensor=args.sensor, eps=args.eps,
+                    tau=args.tau, seed=args.seed, rate_hz=args.rate, warmup_s=args.warmup,
+                    tendon_kind=args.tendon, monitor_period_s=args.bag_monitor_period,
+                    monitor_window_s=args.bag_monitor_window, progress=tty_progress(sys.stderr))
+            except SimBagError as exc:
+                sys.stderr.write(f"{prog}: error: {exc}\n")
+                return 2
+        else:
+            res, _ = run_simulation(
+                bridge, wind, args.duration, sensor=args.sensor, eps=args.eps, tau=args.tau,
+                seed=args.seed, rate_hz=args.rate, warmup_s=args.warmup, engine=args.engine,
+                tendon_kind=args.tendon, progress=tty_progress(sys.stderr),
+            )
     except ValueError as exc:
         sys.stderr.write(f"{prog}: error: {exc}\n")
         return 2
     if args.json:
-        print(json.dumps(res.to_dict(), indent=2))
+        out = res.to_dict()
+        if bag is not None:
+            out["bag"] = {"path": str(bag.path), "message_count": bag.message_count,
+                          "size_bytes": bag.size_bytes, "counts": bag.counts}
+        print(json.dumps(out, indent=2))
     else:
         ctl = ("passive" if res.sensor == "none"
                else f"{res.sensor} eps={res.eps} tau={res.tau} ({res.tendon} tendons)")
@@ -133,6 +164,9 @@ def main(argv: list[str] | None = None) -> int:
                   f"{res.divergence_wind_mps:.3f} m/s: {res.divergence_reason}")
         print(f"wall {res.wall_s:.3f} s ({res.simulated_s / max(res.wall_s, 1e-9):.0f} "
               "simulated s per wall s)")
+        if bag is not None:
+            print(f"bag {bag.path}: {bag.message_count} messages, {bag.size_bytes / 1e6:.1f} MB "
+                  f"({bag.samples} samples)")
     return 0
 
 

@@ -2,12 +2,13 @@
 #
 #   bridge-run storm          (also: ros2 run bridge_plant run storm)
 #
-# Bridge 2 (flexible) in a storm whose mean wind builds from 30 m/s past the uncontrolled flutter speed (46.02 m/s) to 55 m/s. The supervisor activates the four tendons (acceleration feedback, eps = 0.1, tau = 10) when the mean wind passes 35 m/s.
+# Bridge 2 (flexible) in a storm whose mean wind builds from 30 m/s past the uncontrolled flutter speed (46.02 m/s, at t = 148 s) to 55 m/s (t = 220 s). The supervisor activates the four tendons (acceleration feedback, eps = 0.1, tau = 10) when the mean wind passes 35 m/s.
 name: storm
 description: >-
-  Bridge 2 (flexible) in a storm whose mean wind builds from 30 m/s past the uncontrolled flutter speed (46.02 m/s) to 55 m/s. The supervisor activates the four tendons (acceleration feedback, eps = 0.1, tau = 10) when the mean wind passes 35 m/s.
-duration_s: 360
-grouping: processes
+  Bridge 2 (flexible) in a storm whose mean wind builds from 30 m/s past the uncontrolled flutter speed (46.02 m/s, at t = 148 s) to 55 m/s (t = 220 s). The supervisor activates the four tendons (acceleration feedback, eps = 0.1, tau = 10) when the mean wind passes 35 m/s.
+duration_s: 300
+grouping: single_process
+executor: events
 main: plant
 clean_exit_codes: [0]
 startup_timeout_s: 60
@@ -30,9 +31,9 @@ nodes:
       preset: flexible
       wind_schedule: pkg://bridge_plant/scenarios/storm_wind.csv
       seed: 1
-      rate_hz: 200.0
+      rate_hz: 100.0
       clock_mode: lockstep
-      duration_s: 360.0
+      duration_s: 300.0
       command_timeout_s: 5.0
       startup_wait_s: 30.0
   supervisor:
@@ -77,4 +78,4 @@ nodes:
       bridge: flexible
       window_s: 60.0
       identify_period_s: 5.0
-      deck_rate_hz: 200.0
+      deck_rate_hz: 100.0

@@ -7,7 +7,8 @@ name: storm_uncontrolled
 description: >-
   Bridge 2 (flexible) in the storm of the main job, with no tendon control. Above the flutter speed (46.02 m/s) the torsional response grows; the plant detects the divergence, reports the time and wind speed, and stops cleanly (exit code 3, counted as the clean end of this run).
 duration_s: 900
-grouping: processes
+grouping: single_process
+executor: events
 main: plant
 clean_exit_codes: [3]
 startup_timeout_s: 60
@@ -22,11 +23,11 @@ nodes:
       preset: flexible
       wind_schedule: pkg://bridge_plant/scenarios/storm_wind.csv
       seed: 1
-      rate_hz: 200.0
+      rate_hz: 100.0
       clock_mode: lockstep
       duration_s: 900.0
       command_timeout_s: 5.0
-      startup_wait_s: 30.0
+      startup_wait_s: 0.0
   monitor:
     package: bridge_monitor
     executable: monitor
@@ -36,4 +37,4 @@ nodes:
       bridge: flexible
       window_s: 60.0
       identify_period_s: 5.0
-      deck_rate_hz: 200.0
+      deck_rate_hz: 100.0

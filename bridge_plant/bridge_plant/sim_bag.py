@@ -1,0 +1,516 @@
+"""Write an in-process simulator run as a rosbag2 (MCAP) bag of the lockstep graph's topics.
+
+`run_to_bag` drives the time-domain plant and the tendon models in the order of the lockstep
+graph (DESIGN section 4) and of `simulator.run_simulation`'s step engine, and writes, per
+sample k (stamp t_k = bridge_controller.timebase.sample_stamp_ns(k, rate)):
+
+  /clock                              rosgraph_msgs/Clock
+  /bridge/anchorage/<cable>           bridge_msgs/AnchorageState   (4 cables)
+  /bridge/deck/midspan                bridge_msgs/DeckState
+  /bridge/wind                        bridge_msgs/WindState
+  /bridge/tendon/<cable>/command      bridge_msgs/TendonCommand    (4, stamped with t_k)
+
+for k = 0 .. n (the lockstep plant publishes sample n and the tendons answer it before the run
+ends; after a divergence, up to the last good sample), plus
+  /bridge/monitor/status              bridge_msgs/MonitorStatus (every monitor_period_s of
+                                      sample time, computed with bridge_monitor's MonitorCore)
+  /diagnostics                        diagnostic_msgs/DiagnosticArray (the plant's status once
+                                      per simulated second and at the end: ERROR on divergence;
+                                      the monitor's entries with each MonitorStatus)
+Every bag record's log time is the message's sample stamp (what a recorder stamping with /clock
+writes). Control topics are never decimated: a replay needs every sample.
+
+Passive runs (sensor none) write the commands an inactive tendon node publishes: S = 0,
+dS/dt = 0, mode INACTIVE. Controller tendons write their Command (S, dS/dt, mode) as the tendon
+node does. The "ideal" stand-ins have no velocity output: their dS/dt is the held ram's mean
+velocity over the previous interval, (S_k - S_k-1) * rate, with mode ACTIVE.
+
+Bags are written with bridge_monitor.bag_io (imported when a bag is written: bridge_plant does
+not depend on bridge_monitor at import time). The five per-sample message types have
+fixed-size CDR layouts once their strings (frame ids, cable ids) are fixed per topic, so they are
+packed with precompiled `struct` formats, each checked at start against bag_io's (rosbags')
+serializer; that is what makes a 600 s run at 200 Hz (1.3 M messages) affordable.
+
+No rclpy import.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bridge_controller.timebase import sample_stamp_ns, split_stamp
+from bridge_plant.bridge import Bridge
+from bridge_plant.simulator import SimResult, _Stats, make_tendons
+from bridge_plant.timedomain import CABLES, Plant, PlantOutputs, WindSchedule, as_schedule
+
+#: TendonCommand.mode values (bridge_msgs/TendonCommand constants).
+MODE_INACTIVE, MODE_ACTIVE, MODE_HOLD, MODE_FAULT = 0, 1, 2, 3
+#: diagnostic_msgs/DiagnosticStatus levels.
+DIAG_OK, DIAG_WARN, DIAG_ERROR = 0, 1, 2
+#: Name of the plant's diagnostic status (as the plant node publishes it).
+PLANT_DIAG_NAME = "bridge_plant: plant"
+#: How often the plant's diagnostics are written, s of sample time (the node: once a wall second).
+PLANT_DIAG_PERIOD_S = 1.0
+
+
+class SimBagError(Exception):
+    """The bag cannot be written (exists already, bridge_monitor missing, ...): one line."""
+
+
+def _bag_io() -> Any:
+    """bridge_monitor.bag_io, imported lazily (bridge_monitor depends on bridge_plant)."""
+    try:
+        from bridge_monitor import bag_io
+    except ImportError as exc:
+        raise SimBagError(
+            f"writing a bag needs the bridge_monitor package ({exc}); build the workspace "
+            "(ros_ws/bootstrap) and source ros_ws/activate") from None
+    return bag_io
+
+
+# --------------------------------------------------------------------------------------------
+# Fixed-layout CDR packing
+
+_BASE = {"bool": "?", "byte": "B", "char": "B", "uint8": "B", "int8": "b", "uint16": "H",
+         "int16": "h", "uint32": "I", "int32": "i", "uint64": "Q", "int64": "q",
+         "float32": "f", "float64": "d"}
+
+
+class FixedCdr:
+    """CDR (little endian) packer of one message type whose strings are fixed.
+
+    strings: every string field's value by dotted path (e.g. {'header.frame_id': 'wind'}); the
+    other fields (numbers and bools, by dotted path in definition order: `fields`) are given to
+    `pack` positionally. Sequences are not supported (use bag_io.serialize for those). The
+    layout is checked against bag_io.serialize on a probe message at construction.
+    """
+
+    def __init__(self, msgtype: str, strings: Mapping[str, str]) -> None:
+        bag_io = _bag_io()
+        self.msgtype = msgtype
+        self._store = bag_io.typestore()
+        fmt = ["<4s"]  # encapsulation header: CDR little endian
+        self._args: list[Any] = [b"\x00\x01\x00\x00"]
+        self._slots: list[int] = []
+        self.fields: list[str] = []
+        self._types: list[str] = []
+        self._pos = 0  # offset from the start of the CDR payload (after the 4 bytes)
+        self._strings = dict(strings)
+        self._used: set[str] = set()
+        self._walk(msgtype, "", fmt)
+        unused = set(self._strings) - self._used
+        if unused:
+            raise ValueError(f"{msgtype} has no string field(s) {sorted(unused)}")
+        self._struct = struct.Struct("".join(fmt))
+        self._check(bag_io)
+
+    def _align(self, size: int, fmt: list[str]) -> None:
+        pad = -self._pos % size
+        if pad:
+            fmt.append(f"{pad}x")
+            self._pos += pad
+
+    def _walk(self, msgtype: str, prefix: str, fmt: list[str]) -> None:
+        from rosbags.interfaces import Nodetype
+
+        _, fields = self._store.fielddefs[msgtype]
+        for name, (nodetype, arg) in fields:
+            path = f"{prefix}{name}"
+            if nodetype == Nodetype.NAME:
+                self._walk(arg, path + ".", fmt)
+            elif nodetype == Nodetype.BASE and arg[0] == "string":
+                if path not in self._strings:
+                    raise ValueError(f"{msgtype}: string field {path} needs a fixed value")
+                data = self._strings[path].encode() + b"\x00"
+                self._used.add(path)
+                self._align(4, fmt)
+                fmt.append(f"I{len(data)}s")
+                self._args += [len(data), data]
+                self._pos += 4 + len(data)
+            elif nodetype == Nodetype.BASE and arg[0] in _BASE:
+                code = _BASE[arg[0]]
+                size = struct.calcsize(code)
+                self._align(min(size, 8), fmt)
+                fmt.append(code)
+                self._slots.append(len(self._args))
+                self._args.append(None)
+                self.fields.append(path)
+                self._types.append(arg[0])
+                self._pos += size
+            else:
+                raise ValueError(f"{msgtype}: field {path} is not fixed-size")
+
+    def pack(self, *values: Any) -> bytes:
+        """CDR bytes of the message with the non-string fields `values` (order of `fields`)."""
+        args = self._args.copy()
+        for i, v in zip(self._slots, values, strict=True):
+            args[i] = v
+        return self._struct.pack(*args)
+
+    def _check(self, bag_io: Any) -> None:
+        probe = []
+        for i, t in enumerate(self._types):
+            if t == "bool":
+                probe.append(True)
+            elif t.startswith("float"):
+                probe.append(0.5 + i)
+            else:
+                probe.append(1 + i)
+        nested: dict[str, Any] = {}
+        for path, value in list(zip(self.fields, probe, strict=True)) + list(
+                self._strings.items()):
+            parts = path.split(".")
+            d = nested
+            for p in parts[:-1]:
+                d = d.setdefault(p, {})
+            d[parts[-1]] = value
+        ref = bag_io.serialize(self.msgtype, nested, self._store)
+        if ref != self.pack(*probe):  # pragma: no cover - a layout bug, not a user mistake
+            raise AssertionError(f"FixedCdr layout of {self.msgtype} differs from rosbags'")
+
+
+# --------------------------------------------------------------------------------------------
+# Writer
+
+
+@dataclass
+class BagWriteReport:
+    """What was written: bag folder, message counts per topic, size (bytes), wall time (s)."""
+
+    path: Path
+    counts: dict[str, int] = field(default_factory=dict)
+    size_bytes: int = 0
+    samples: int = 0
+    wall_s: float = 0.0
+
+    @property
+    def message_count(self) -> int:
+        return sum(self.counts.values())
+
+
+def anchorage_topic(cable: str) -> str:
+    return f"/bridge/anchorage/{cable}"
+
+
+def command_topic(cable: str) -> str:
+    return f"/bridge/tendon/{cable}/command"
+
+
+class SimBagWriter:
+    """The graph's messages of a plant run, written from plain numbers (see module docstring).
+
+    Use as a context manager. `write_sample(out, stamp_ns)` writes the plant's outputs of one
+    sample, `write_commands(stamp_ns, [(S, dS/dt, mode)] * 4)` the tendons' answers,
+    `write_status(stamp_ns, fields)` a MonitorStatus (dict of fields), `write_diagnostics`.
+    """
+
+    def __init__(self, path: str | Path, bridge: Bridge) -> None:
+        bag_io = _bag_io()
+        self._bag_io = bag_io
+        self.path = Path(path)
+        self.bridge = bridge
+        try:
+            self.writer = bag_io.BagWriter(self.path)
+        except bag_io.BagError as exc:
+            raise SimBagError(str(exc)) from None
+        self.station_x_m = 0.5 * bridge.span_m
+        self.height_m = bridge.deck_height_m
+        self._clock = FixedCdr("rosgraph_msgs/msg/Clock", {})
+        self._anch = {c: FixedCdr("bridge_msgs/msg/AnchorageState",
+                                  {"header.frame_id": f"anchorage_{c}", "cable_id": c})
+                      for c in CABLES}
+        self._deck = FixedCdr("bridge_msgs/msg/DeckState", {"header.frame_id": "deck_midspan"})
+        self._wind = FixedCdr("bridge_msgs/msg/WindState", {"header.frame_id": "wind"})
+        self._cmd = {c: FixedCdr("bridge_msgs/msg/TendonCommand",
+                                 {"header.frame_id": f"tendon_{c}", "cable_id": c})
+                     for c in CABLES}
+        self.samples = 0
+
+    def __enter__(self) -> SimBagWriter:
+        self.open()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def open(self) -> None:
+        """Create the bag and declare the per-sample topics (in the graph's publishing order)."""
+        bag_io = self._bag_io
+        try:
+            self.writer.open()
+        except bag_io.BagError as exc:
+            raise SimBagError(str(exc)) from None
+        except OSError as exc:
+            raise SimBagError(f"cannot create bag {self.path}: {exc.strerror or exc}") from None
+        qos = [bag_io.make_qos()]
+        self.writer.add_topic("/clock", "rosgraph_msgs/msg/Clock", qos)
+        for c in CABLES:
+            self.writer.add_topic(anchorage_topic(c), "bridge_msgs/msg/AnchorageState", qos)
+        self.writer.add_topic("/bridge/deck/midspan", "bridge_msgs/msg/DeckState", qos)
+        self.writer.add_topic("/bridge/wind", "bridge_msgs/msg/WindState", qos)
+        for c in CABLES:
+            self.writer.add_topic(command_topic(c), "bridge_msgs/msg/TendonCommand", qos)
+
+    def close(self) -> None:
+        """Finish the bag (MCAP summary, metadata.yaml). Idempotent."""
+        self.writer.close()
+
+    def write_sample(self, out: PlantOutputs, stamp_ns: int) -> None:
+        """/clock, the four anchorages, the deck and the wind of one plant sample."""
+        sec, nsec = split_stamp(stamp_ns)
+        w = self.writer.write
+        w("/clock", stamp_ns, self._clock.pack(sec, nsec))
+        for c in CABLES:
+            a = out.anchorage[c]
+            w(anchorage_topic(c), stamp_ns, self._anch[c].pack(
+                sec, nsec, a.displacement_m, a.velocity_mps, a.acceleration_mps2, a.tension_n,
+                a.slack))
+        w("/bridge/deck/midspan", stamp_ns, self._deck.pack(
+            sec, nsec, self.station_x_m, out.z_left_m, out.z_right_m, out.vz_left_mps,
+            out.vz_right_mps))
+        w("/bridge/wind", stamp_ns, self._wind.pack(
+            sec, nsec, self.height_m, out.wind_mean_mps, out.wind_u_mps, out.wind_w_mps))
+        self.samples += 1
+
+    def write_commands(self, stamp_ns: int, commands: list[tuple[float, float, int]]) -> None:
+        """The four tendons' answers (S m, dS/dt m/s, mode) to the sample stamped stamp_ns."""
+        sec, nsec = split_stamp(stamp_ns)
+        for c, (s, v, mode) in zip(CABLES, commands, strict=True):
+            self.writer.write(command_topic(c), stamp_ns,
+                              self._cmd[c].pack(sec, nsec, s, v, mode))
+
+    def write_status(self, stamp_ns: int, fields: Mapping[str, Any]) -> None:
+        """A MonitorStatus (fields as MonitorCore.status() returns them) stamped stamp_ns."""
+        values = dict(fields)
+        values["header"] = {"stamp": stamp_ns, "frame_id": "bridge"}
+        self.writer.write_message("/bridge/monitor/status", "bridge_msgs/msg/MonitorStatus",
+                                  stamp_ns, values)
+
+    def write_diagnostics(self, stamp_ns: int,
+                          statuses: list[tuple[int, str, str, str, dict[str, str]]]) -> None:
+        """A DiagnosticArray of (level, name, message, hardware_id, values) stamped stamp_ns."""
+        arr = {"header": {"stamp": stamp_ns, "frame_id": ""},
+               "status": [{"level": lvl, "name": name, "message": msg, "hardware_id": hw,
+                           "values": [{"key": k, "value": v} for k, v in vals.items()]}
+                          for lvl, name, msg, hw, vals in statuses]}
+        self.writer.write_message("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray",
+                                  stamp_ns, arr)
+
+    def report(self) -> BagWriteReport:
+        """Counts per topic and the bag size (after close)."""
+        counts = {t: e.count for t, e in self.writer.topics.items()}
+        size = sum(p.stat().st_size for p in self.path.glob("*.mcap")) if self.path.is_dir() \
+            else 0
+        return BagWriteReport(self.path, counts, size, self.samples)
+
+
+# --------------------------------------------------------------------------------------------
+# The run
+
+
+def _plant_diagnostic(plant: Plant) -> tuple[int, str, str, str, dict[str, str]]:
+    """The plant's diagnostic status (the plant node's levels and messages)."""
+    div = plant.divergence
+    slack = plant.slack.total
+    if div is not None:
+        level, msg = DIAG_ERROR, (f"diverged (flutter) at t={div.t_s:.3f} s, wind "
+                                  f"{div.wind_mps:.2f} m/s")
+    elif slack:
+        level, msg = DIAG_WARN, f"0 command timeouts, {slack} stay-slack samples"
+    else:
+        level, msg = DIAG_OK, "running"
+    values = {"clock_mode": "in-process", "sample": str(plant.k),
+              "sim_time_s": f"{plant.t_s:.3f}",
+              "mean_wind_mps": f"{plant.wind(plant.t_s):.3f}",
+              "mean_power_w": f"{plant.mean_power_w:.3f}", "slack_samples": str(slack)}
+    return level, PLANT_DIAG_NAME, msg, "simulated_bridge", values
+
+
+class _Monitor:
+    """bridge_monitor's MonitorCore fed with the samples, as the monitor node feeds it."""
+
+    def __init__(self, bridge: Bridge, rate_hz: float, period_s: float, window_s: float) -> None:
+        try:
+            from bridge_monitor.monitor_core import MonitorConfig, MonitorCore
+        except ImportError as exc:
+            raise SimBagError(f"the MonitorStatus topic needs bridge_monitor ({exc})") from None
+        expected = {"bending": bridge.omega_g_radps / (2 * math.pi),
+                    "torsion": bridge.omega_f_radps / (2 * math.pi)}
+        self.core = MonitorCore(MonitorConfig(
+            expected_hz=expected, deck_rate_hz=rate_hz, window_s=window_s))  # node defaults
+        self.period_ns = round(period_s * 1e9)
+        self.next_ns = self.period_ns
+
+    def add(self, t_s: float, out: PlantOutputs, cmds: list[tuple[float, float, int]]) -> None:
+        core = self.core
+        for c in CABLES:
+            a = out.anchorage[c]
+            core.add_anchorage(c, t_s, a.tension_n, a.slack)
+        core.add_deck(t_s, out.z_left_m, out.z_right_m)
+        core.add_wind(t_s, out.wind_mean_mps + out.wind_u_mps)
+        for c, (_, v, _) in zip(CABLES, cmds, strict=True):
+            core.add_command(c, t_s, v)
+
+    def due(self, stamp_ns: int) -> bool:
+        if stamp_ns >= self.next_ns:
+            self.next_ns += self.period_ns * max(1, (stamp_ns - self.next_ns) // self.period_ns
+                                                 + 1)
+            return True
+        return False
+
+    def diagnostics(self) -> list[tuple[int, str, str, str, dict[str, str]]]:
+        return [(d.level, f"monitor: {d.name}", d.message, "bridge", dict(d.values))
+                for d in self.core.diagnostics()]
+
+
+def run_to_bag(
+    bridge: Bridge,
+    wind: WindSchedule | float,
+    duration_s: float,
+    bag: str | Path,
+    sensor: str = "none",
+    eps: float = 0.1,
+    tau: float = 10.0,
+    seed: int = 0,
+    rate_hz: float = 200.0,
+    warmup_s: float = 0.0,
+    tendon_kind: str = "controller",
+    monitor_period_s: float = 1.0,
+    monitor_window_s: float = 600.0,
+    progress: Callable[[float, float], None] | None = None,
+) -> tuple[SimResult, BagWriteReport]:
+    """Simulate duration_s seconds (step engine) and write every sample to the bag folder `bag`.
+
+    Same plant, tendons, statistics and SimResult as `simulator.run_simulation(...,
+    engine="step")` with the same arguments (tested number for number).
+    monitor_period_s: sample-time period of /bridge/monitor/status (s); 0 writes no status.
+    monitor_window_s: the monitor's sliding window (s). Raises SimBagError when the bag cannot
+    be written (e.g. it exists), ValueError for bad run parameters.
+    """
+    if not duration_s > 0.0:
+        raise ValueError(f"duration must be > 0 s, got {duration_s}")
+    if not 0.0 <= warmup_s < duration_s:
+        raise ValueError(f"warmup must be in [0, duration), got {warmup_s}")
+    if not (monitor_period_s >= 0.0 and math.isfinite(monitor_period_s)):
+        raise ValueError(f"monitor period must be >= 0 s, got {monitor_period_s}")
+    sched = as_schedule(wind)
+    plant = Plant(bridge, rate_hz=rate_hz, seed=seed, wind=sched)
+    tendons = make_tendons(bridge, sensor, eps, tau, rate_hz, tendon_kind)
+    passive = all(getattr(t, "passive", False) for t in tendons)
+    monitor = (_Monitor(bridge, rate_hz, monitor_period_s, monitor_window_s)
+               if monitor_period_s > 0 else None)
+    n_steps = int(round(duration_s * rate_hz))
+    n_warm = int(round(warmup_s * rate_hz))
+    diag_ns = round(PLANT_DIAG_PERIOD_S * 1e9)
+    next_diag = 0
+    stats = _Stats()
+    chunk = max(1, int(rate_hz * 10))
+    zbuf: list[list[float]] = []
+    energy_at_warm = 0.0
+    t0 = plant.t0_n
+    s_prev = [0.0] * 4
+    zero_cmds = [(0.0, 0.0, MODE_INACTIVE)] * 4
+    writer = SimBagWriter(bag, bridge)
+    wall0 = time.perf_counter()
+    last_report = wall0
+    with writer:
+        k = 0
+        while True:
+            out = plant.outputs()
+            stamp = sample_stamp_ns(k, rate_hz)
+            writer.write_sample(out, stamp)
+            # the tendons answer sample k (also the last one, as in the lockstep graph)
+            if passive:
+                cmds = zero_cmds
+            else:
+                y = plant.y_list
+                t = plant.t_s
+                cmds = []
+                for c, tend in enumerate(tendons):
+                    s = tend.update(t, y[c], y[4 + c], y[8 + c], t0 + y[12 + c])
+                    last = getattr(tend, "last_command", None)
+                    if last is not None:
+                        cmds.append((s, last.ram_velocity_mps, int(last.mode)))
+                    else:  # the ideal stand-in: held-ram mean velocity
+                        cmds.append((s, (s - s_prev[c]) * rate_hz, MODE_ACTIVE))
+                    s_prev[c] = s
+            writer.write_commands(stamp, cmds)
+            if monitor is not None:
+                monitor.add(out.t_s, out, cmds)
+                if monitor.due(stamp):
+                    writer.write_status(stamp, monitor.core.status())
+                    writer.write_diagnostics(stamp, monitor.diagnostics())
+            if stamp >= next_diag:
+                writer.write_diagnostics(stamp, [_plant_diagnostic(plant)])
+                next_diag += diag_ns
+            if k == n_steps:
+                break
+            if k == n_warm:
+                energy_at_warm = plant.energy_j
+            ok = plant.step() if passive else plant.step(np.array([c[0] for c in cmds]))
+            if not ok:
+                break
+            k += 1
+            if k > n_warm:
+                zbuf.append(plant.y_list[16:18])
+            if k % chunk == 0 and zbuf:  # the simulator's blocks: the same sums
+                stats.add_block(np.array(zbuf))
+                zbuf = []
+            now = time.perf_counter()
+            if progress is not None and now - last_report > 0.1:
+                progress(k / rate_hz, n_steps / rate_hz)
+                last_report = now
+        # the end: the plant's final diagnostics (ERROR after a divergence), as the node's
+        writer.write_diagnostics(sample_stamp_ns(k, rate_hz), [_plant_diagnostic(plant)])
+    if zbuf:
+        stats.add_block(np.array(zbuf))
+    wall = time.perf_counter() - wall0
+    if progress is not None:
+        progress(k / rate_hz, n_steps / rate_hz)
+    rep = writer.report()
+    rep.wall_s = wall
+    done = k
+    sig = stats.sigma()
+    window_s = max(0.0, (done - n_warm) / rate_hz)
+    mean_power = (plant.energy_j - energy_at_warm) / window_s if window_s > 0 else 0.0
+    div = plant.divergence
+    res = SimResult(
+        bridge=bridge.name,
+        sensor=sensor if not passive else "none",
+        eps=None if passive else eps,
+        tau=None if passive else tau,
+        seed=seed,
+        rate_hz=rate_hz,
+        engine="step",
+        tendon="passive" if passive else tendon_kind,
+        sigma_z_m=float(math.sqrt(0.5 * (sig[0] ** 2 + sig[1] ** 2))),
+        sigma_z_left_m=float(sig[0]),
+        sigma_z_right_m=float(sig[1]),
+        mean_power_w=float(mean_power),
+        mean_power_hp=float(mean_power / 745.6999),
+        rms_power_w=plant.rms_power_w,
+        peak_power_w=plant.peak_power_w,
+        simulated_s=done / rate_hz,
+        window_s=window_s,
+        warmup_s=warmup_s,
+        steps=done,
+        wall_s=wall,
+        diverged=div is not None,
+        divergence_t_s=None if div is None else div.t_s,
+        divergence_wind_mps=None if div is None else div.wind_mps,
+        divergence_reason=None if div is None else div.reason,
+        wind_start_mps=sched(0.0),
+        wind_end_mps=sched(done / rate_hz),
+        slack_events=plant.slack.total,
+        slack_count=dict(plant.slack.count),
+        slack_first_t_s=dict(plant.slack.first_t_s),
+    )
+    return res, rep

@@ -1,0 +1,257 @@
+"""bridge-sim --bag: the in-process run as a rosbag2 MCAP bag of the lockstep graph's topics.
+
+Checks: the bag opens with rosbags' own readers (definitions embedded), holds the graph's topics
+with their types and one message per sample, stamped sample_stamp_ns(k); its messages equal
+the plant's and the tendons' outputs of an independent in-process run with the same seed, all
+fields; the run's summary equals run_simulation's; existing bags are refused; divergence ends
+the bag with the plant's ERROR diagnostics.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import random
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+
+from bridge_controller.timebase import sample_stamp_ns
+from bridge_plant import sim_cli
+from bridge_plant.bridge import load_bridge
+from bridge_plant.sim_bag import FixedCdr, SimBagError, run_to_bag
+from bridge_plant.simulator import make_tendons, run_simulation
+from bridge_plant.timedomain import CABLES, Plant
+
+RATE = 100.0
+DURATION = 20.0
+SEED = 2
+WIND = 40.0
+N = int(DURATION * RATE) + 1  # samples 0..n, as the lockstep plant publishes them
+
+PER_SAMPLE = {
+    "/clock": "rosgraph_msgs/msg/Clock",
+    "/bridge/deck/midspan": "bridge_msgs/msg/DeckState",
+    "/bridge/wind": "bridge_msgs/msg/WindState",
+    **{f"/bridge/anchorage/{c}": "bridge_msgs/msg/AnchorageState" for c in CABLES},
+    **{f"/bridge/tendon/{c}/command": "bridge_msgs/msg/TendonCommand" for c in CABLES},
+}
+
+
+@pytest.fixture(scope="module")
+def bridge():
+    return load_bridge("flexible")
+
+
+@pytest.fixture(scope="module")
+def controlled(tmp_path_factory, bridge):
+    """A 20 s closed-loop run at 100 Hz written as a bag: (bag path, SimResult, report)."""
+    path = tmp_path_factory.mktemp("simbag") / "run"
+    res, rep = run_to_bag(bridge, WIND, DURATION, path, sensor="acceleration", eps=0.1,
+                          tau=10.0, seed=SEED, rate_hz=RATE, monitor_period_s=1.0)
+    return path, res, rep
+
+
+def _read_all(path):
+    """{topic: [(log time ns, message)]} read with rosbags' AnyReader (embedded definitions)."""
+    out: dict[str, list] = {}
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for conn, ts, raw in reader.messages():
+            out.setdefault(conn.topic, []).append((ts, reader.deserialize(raw, conn.msgtype)))
+    return out
+
+
+@pytest.fixture(scope="module")
+def messages(controlled):
+    return _read_all(controlled[0])
+
+
+def _stamp(msg) -> int:
+    st = msg.clock if hasattr(msg, "clock") else msg.header.stamp
+    return st.sec * 1_000_000_000 + st.nanosec
+
+
+def test_bag_topics_types_counts(controlled):
+    path, res, rep = controlled
+    assert (path / "metadata.yaml").is_file() and list(path.glob("*.mcap"))
+    with Reader(path) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    for topic, msgtype in PER_SAMPLE.items():
+        assert types[topic] == msgtype
+        assert counts[topic] == N, topic
+    assert types["/bridge/monitor/status"] == "bridge_msgs/msg/MonitorStatus"
+    assert counts["/bridge/monitor/status"] == int(DURATION)  # every 1 s of sample time
+    assert types["/diagnostics"] == "diagnostic_msgs/msg/DiagnosticArray"
+    assert rep.counts == counts and rep.samples == N
+    assert res.steps == N - 1 and not res.diverged
+
+
+def test_stamps_are_sample_stamps(messages):
+    expected = [sample_stamp_ns(k, RATE) for k in range(N)]
+    for topic in PER_SAMPLE:
+        rows = messages[topic]
+        assert [ts for ts, _ in rows] == expected, topic  # bag log time
+        assert [_stamp(m) for _, m in rows] == expected, topic  # header stamp
+
+
+def test_frames_and_ids(messages, bridge):
+    for c in CABLES:
+        a = messages[f"/bridge/anchorage/{c}"][0][1]
+        assert (a.header.frame_id, a.cable_id) == (f"anchorage_{c}", c)
+        cmd = messages[f"/bridge/tendon/{c}/command"][0][1]
+        assert (cmd.header.frame_id, cmd.cable_id) == (f"tendon_{c}", c)
+    deck = messages["/bridge/deck/midspan"][0][1]
+    assert deck.header.frame_id == "deck_midspan"
+    assert deck.station_x_m == 0.5 * bridge.span_m
+    wind = messages["/bridge/wind"][0][1]
+    assert wind.header.frame_id == "wind" and wind.height_m == bridge.deck_height_m
+    status = messages["/bridge/monitor/status"][-1][1]
+    assert status.header.frame_id == "bridge" and _stamp(status) == sample_stamp_ns(N - 1, RATE)
+
+
+def test_messages_equal_independent_in_process_run(messages, bridge):
+    """First samples, every field, against a Plant + tendons stepped here with the same seed."""
+    plant = Plant(bridge, rate_hz=RATE, seed=SEED, wind=WIND)
+    tendons = make_tendons(bridge, "acceleration", 0.1, 10.0, RATE)
+    for k in range(25):
+        out = plant.outputs()
+        for c in CABLES:
+            a = messages[f"/bridge/anchorage/{c}"][k][1]
+            ref = out.anchorage[c]
+            assert (a.displacement_m, a.velocity_mps, a.acceleration_mps2, a.stay_tension_n,
+                    a.slack) == (ref.displacement_m, ref.velocity_mps, ref.acceleration_mps2,
+                                 ref.tension_n, ref.slack)
+        d = messages["/bridge/deck/midspan"][k][1]
+        assert (d.z_left_m, d.z_right_m, d.z_left_velocity_mps, d.z_right_velocity_mps) == (
+            out.z_left_m, out.z_right_m, out.vz_left_mps, out.vz_right_mps)
+        w = messages["/bridge/wind"][k][1]
+        assert (w.mean_speed_mps, w.u_fluctuation_mps, w.w_fluctuation_mps) == (
+            out.wind_mean_mps, out.wind_u_mps, out.wind_w_mps)
+        s = []
+        for i, c in enumerate(CABLES):
+            a = out.anchorage[c]
+            s.append(tendons[i].update(out.t_s, a.displacement_m, a.velocity_mps,
+                                       a.acceleration_mps2, a.tension_n))
+            cmd = messages[f"/bridge/tendon/{c}/command"][k][1]
+            last = tendons[i].last_command
+            assert (cmd.ram_displacement_m, cmd.ram_velocity_mps, cmd.mode) == (
+                last.ram_displacement_m, last.ram_velocity_mps, int(last.mode))
+        assert plant.step(np.array(s))
+    # the controllers act: the rams move and report mode ACTIVE
+    cmds = [m for _, m in messages["/bridge/tendon/a_left/command"]]
+    assert all(m.mode == 1 for m in cmds)
+    assert max(abs(m.ram_displacement_m) for m in cmds) > 0
+
+
+def test_whole_run_equals_run_simulation(messages, controlled, bridge):
+    """Every sample's outputs equal run_simulation's record (step engine), and its summary."""
+    _, res, _ = controlled
+    ref, rec = run_simulation(bridge, WIND, DURATION, sensor="acceleration", eps=0.1, tau=10.0,
+                              seed=SEED, rate_hz=RATE, engine="step", record=True)
+    y = rec["y"]  # samples 1..n
+    assert y.shape[0] == N - 1
+    for i, c in enumerate(CABLES):
+        rows = [m for _, m in messages[f"/bridge/anchorage/{c}"][1:]]
+        assert np.array_equal([m.displacement_m for m in rows], y[:, i])
+        assert np.array_equal([m.acceleration_mps2 for m in rows], y[:, 8 + i])
+        assert np.array_equal([m.stay_tension_n for m in rows], bridge.dead_load_tension_n
+                              + y[:, 12 + i])
+    deck = [m for _, m in messages["/bridge/deck/midspan"][1:]]
+    assert np.array_equal([m.z_left_m for m in deck], y[:, 16])
+    assert np.array_equal([m.z_right_velocity_mps for m in deck], y[:, 19])
+    a, b = ref.to_dict(), res.to_dict()
+    a.pop("wall_s")
+    b.pop("wall_s")
+    assert a == b
+
+
+def test_status_from_monitor_core(messages):
+    """MonitorStatus sigma_Z equals the std of the bag's deck samples up to its stamp."""
+    deck = messages["/bridge/deck/midspan"]
+    t = np.array([_stamp(m) for _, m in deck])
+    z = np.array([[m.z_left_m, m.z_right_m] for _, m in deck])
+    for _, st in messages["/bridge/monitor/status"]:
+        sel = t <= _stamp(st)  # the 600 s window holds every sample so far
+        ref = z[sel].std(axis=0)
+        assert math.isclose(st.sigma_z_left_m, ref[0], rel_tol=1e-9)
+        assert math.isclose(st.sigma_z_right_m, ref[1], rel_tol=1e-9)
+        assert list(st.cable_ids) == list(CABLES)
+
+
+def test_passive_run_writes_inactive_commands(tmp_path, bridge):
+    res, rep = run_to_bag(bridge, 30.0, 2.0, tmp_path / "p", seed=4, rate_hz=50.0,
+                          monitor_period_s=0.0)
+    ref, _ = run_simulation(bridge, 30.0, 2.0, seed=4, rate_hz=50.0, engine="step")
+    a, b = ref.to_dict(), res.to_dict()
+    a.pop("wall_s")
+    b.pop("wall_s")
+    assert a == b
+    msgs = _read_all(tmp_path / "p")
+    assert "/bridge/monitor/status" not in msgs
+    for c in CABLES:
+        cmds = [m for _, m in msgs[f"/bridge/tendon/{c}/command"]]
+        assert len(cmds) == 101
+        assert all((m.ram_displacement_m, m.ram_velocity_mps, m.mode) == (0.0, 0.0, 0)
+                   for m in cmds)
+
+
+def test_divergence_ends_bag_with_plant_error(tmp_path, bridge):
+    res, rep = run_to_bag(bridge, 120.0, 60.0, tmp_path / "d", seed=1, rate_hz=50.0,
+                          monitor_period_s=0.0)
+    assert res.diverged
+    msgs = _read_all(tmp_path / "d")
+    n_good = res.steps + 1  # samples 0..k published before the failed step
+    for topic in PER_SAMPLE:
+        assert len(msgs[topic]) == n_good, topic
+    last = msgs["/diagnostics"][-1][1].status[0]
+    assert last.name.startswith("bridge_plant") and last.level == 2
+    assert "diverged" in last.message
+
+
+def test_existing_bag_is_refused(tmp_path, bridge, capsys):
+    (tmp_path / "x").mkdir()
+    with pytest.raises(SimBagError, match="exists"):
+        run_to_bag(bridge, 30.0, 1.0, tmp_path / "x", rate_hz=20.0)
+    code = sim_cli.main(["--duration", "1", "--rate", "20", "--bag", str(tmp_path / "x")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and "exists" in err
+    code = sim_cli.main(["--duration", "1", "--engine", "block", "--bag", str(tmp_path / "y")])
+    assert code == 2 and not (tmp_path / "y").exists()
+
+
+def test_cli_bag_json(tmp_path, capsys):
+    code = sim_cli.main(["--bridge", "flexible", "--wind", "35", "--duration", "2", "--rate",
+                         "50", "--sensor", "velocity", "--bag", str(tmp_path / "c"), "--json",
+                         "--bag-monitor-period", "0.5"])
+    assert code == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["engine"] == "step" and out["steps"] == 100
+    assert out["bag"]["counts"]["/bridge/wind"] == 101
+    assert out["bag"]["counts"]["/bridge/monitor/status"] == 4
+    with Reader(tmp_path / "c") as reader:
+        assert reader.message_count == out["bag"]["message_count"]
+
+
+def test_fixed_cdr_matches_rosbags_serializer():
+    from bridge_monitor import bag_io
+
+    rng = random.Random(5)
+    packer = FixedCdr("bridge_msgs/msg/AnchorageState",
+                      {"header.frame_id": "anchorage_b_right", "cable_id": "b_right"})
+    assert packer.fields == ["header.stamp.sec", "header.stamp.nanosec", "displacement_m",
+                             "velocity_mps", "acceleration_mps2", "stay_tension_n", "slack"]
+    for _ in range(50):
+        vals = [rng.randrange(0, 2**31), rng.randrange(0, 10**9)] + [
+            rng.uniform(-1e7, 1e7) for _ in range(4)] + [rng.random() < 0.5]
+        ref = bag_io.serialize("bridge_msgs/msg/AnchorageState", {
+            "header": {"stamp": {"sec": vals[0], "nanosec": vals[1]},
+                       "frame_id": "anchorage_b_right"},
+            "cable_id": "b_right", "displacement_m": vals[2], "velocity_mps": vals[3],
+            "acceleration_mps2": vals[4], "stay_tension_n": vals[5], "slack": vals[6]})
+        assert packer.pack(*vals) == ref
+    with pytest.raises(ValueError, match="fixed value"):
+        FixedCdr("bridge_msgs/msg/TendonCommand", {"cable_id": "a_left"})

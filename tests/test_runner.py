@@ -1,0 +1,145 @@
+"""The graph runner (issue 8 item 1) on short scenarios: a clean controlled run with its bag, a
+flutter divergence that ends the run cleanly, a node that dies, and Ctrl-C."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from bridge_monitor import bag_io
+from bridge_plant.scenario import ScenarioError, load_scenario
+
+pytestmark = pytest.mark.ros
+RUN = Path(__file__).resolve().parents[1] / "ros_ws" / "bin" / "bridge-run"
+TENDON_PARAMS = {"use_sim_time": True, "sensor": "acceleration", "eps": 0.1, "tau": 10.0,
+                 "omega_f_radps": 5.6863}
+
+
+def tendon(**extra) -> dict:
+    return {"package": "bridge_controller", "executable": "tendon",
+            "node_class": "bridge_controller.tendon_node:TendonNode",
+            "params_files": ["pkg://bridge_controller/config/tendons.yaml"],
+            "parameters": {**TENDON_PARAMS, **extra}}
+
+
+def plant(duration_s: float, wind_mps: float, **extra) -> dict:
+    return {"package": "bridge_plant", "executable": "plant",
+            "node_class": "bridge_plant.plant_node:PlantNode",
+            "parameters": {"preset": "flexible", "wind_mps": wind_mps, "rate_hz": 100.0,
+                           "duration_s": duration_s, "seed": 3, "startup_wait_s": 20.0,
+                           **extra}}
+
+
+def write_scenario(path: Path, **fields) -> Path:
+    path.write_text(yaml.safe_dump(fields))
+    return path
+
+
+def run(scenario: Path, out: Path, *args: str, timeout: float = 240.0):
+    return subprocess.run([str(RUN), str(scenario), "--out", str(out), "--quiet", *args],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def processes_mentioning(text: str) -> list[int]:
+    """PIDs whose command line contains text (from /proc)."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                if text in (entry / "cmdline").read_bytes().decode(errors="replace"):
+                    pids.append(int(entry.name))
+            except OSError:
+                continue
+    return pids
+
+
+def only_run_dir(out: Path) -> Path:
+    (run_dir,) = list(out.iterdir())
+    return run_dir
+
+
+def test_controlled_run_is_clean_and_recorded(tmp_path: Path) -> None:
+    nodes = {"plant": plant(8.0, 45.0),
+             "supervisor": {"package": "bridge_controller", "executable": "supervisor",
+                            "node_class": "bridge_controller.supervisor_node:SupervisorNode",
+                            "parameters": {"use_sim_time": True, "activate_above_mps": 30.0,
+                                           "deactivate_below_mps": 25.0,
+                                           "mean_window_s": 1.0}}}
+    nodes.update({f"tendon_{c}": tendon() for c in ("a_left", "a_right", "b_left", "b_right")})
+    sc = write_scenario(tmp_path / "short.yaml", name="short", duration_s=8.0,
+                        grouping="single_process", executor="events", main="plant",
+                        record=True, report=False, nodes=nodes)
+    out = run(sc, tmp_path / "runs")
+    assert out.returncode == 0, out.stdout + out.stderr
+    run_dir = only_run_dir(tmp_path / "runs")
+    assert f"bag: {run_dir / 'bag'}" in out.stdout
+    summary = bag_io.summarize(run_dir / "bag")
+    counts = {t.name: t.count for t in summary.topics}
+    assert counts["/bridge/deck/midspan"] == 801  # samples 0..800, every one recorded
+    assert counts["/bridge/tendon/b_right/command"] == 801
+    commands = [m for m in bag_io.iter_messages(run_dir / "bag",
+                                                 topics=["/bridge/tendon/a_left/command"])]
+    modes = [bag_io.deserialize(m.msgtype, m.data).mode for m in commands]
+    assert modes[-1] == 1, "the supervisor activated the tendons"  # TendonCommand.MODE_ACTIVE
+
+
+def test_flutter_divergence_ends_the_run_cleanly(tmp_path: Path) -> None:
+    sc = write_scenario(tmp_path / "flutter.yaml", name="flutter", duration_s=600.0,
+                        grouping="processes", main="plant", clean_exit_codes=[3],
+                        record=True, report=False,
+                        nodes={"plant": plant(600.0, 75.0, startup_wait_s=0.0)})
+    out = run(sc, tmp_path / "runs")
+    assert out.returncode == 0, out.stdout + out.stderr
+    log = (only_run_dir(tmp_path / "runs") / "logs" / "plant.log").read_text()
+    assert "diverged (flutter)" in log and "75.00 m/s" in log
+
+
+def test_a_node_that_dies_fails_the_run_with_its_log(tmp_path: Path) -> None:
+    nodes = {"plant": plant(30.0, 30.0), "tendon_a_left": tendon(eps=-1.0)}
+    sc = write_scenario(tmp_path / "broken.yaml", name="broken", grouping="processes",
+                        main="plant", record=False, report=False, nodes=nodes)
+    out = run(sc, tmp_path / "runs")
+    assert out.returncode == 1
+    assert "node tendon_a_left exited with code 2" in out.stdout
+    assert "last lines of its log" in out.stdout
+
+
+def test_ctrl_c_stops_the_graph_and_closes_the_bag(tmp_path: Path) -> None:
+    sc = write_scenario(tmp_path / "long.yaml", name="long", grouping="single_process",
+                        executor="events", main="plant", record=True, report=False,
+                        nodes={"plant": plant(3000.0, 30.0, startup_wait_s=0.0)})
+    proc = subprocess.Popen([str(RUN), str(sc), "--out", str(tmp_path / "runs"), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            runs = list((tmp_path / "runs").glob("*/bag/*.mcap"))
+            if runs and runs[0].stat().st_size > 300_000:
+                break
+            time.sleep(0.5)
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, out
+    bag = only_run_dir(tmp_path / "runs") / "bag"
+    bag_io.check_bag(bag)
+    assert bag_io.summarize(bag).message_count > 1000
+    assert not processes_mentioning(str(tmp_path)), "a node of the run outlived the runner"
+
+
+def test_scenario_errors_name_the_key(tmp_path: Path) -> None:
+    bad = write_scenario(tmp_path / "bad.yaml", name="x", nodes={"p": {"package": "bridge_plant"}})
+    with pytest.raises(ScenarioError, match="nodes.p: missing key 'executable'"):
+        load_scenario(str(bad))
+    out = run(bad, tmp_path / "runs")
+    assert out.returncode == 2 and "missing key 'executable'" in out.stderr
+    assert "Traceback" not in out.stderr
+    for name in ("storm", "storm_uncontrolled"):
+        assert load_scenario(name).main == "plant"
