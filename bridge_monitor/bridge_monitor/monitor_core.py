@@ -8,10 +8,19 @@ ERROR, STALE. The monitor node only converts messages to these calls and back.
 
 Signs: inputs are REP-103 (z up) as in the messages; the statistics do not depend on the sign.
 Times are the samples' stamps (s), so replaying a bag gives the same result as the live run.
+
+Determinism (issue 7 item 4b): samples of one stamp arrive on ten topics in an order the
+middleware does not fix. `StampOrderedFeed` buffers them and applies them to the core in stamp
+order (ties: anchorages, deck, wind, commands, cables in CABLES order, as the in-process
+simulator feeds the core) once the newest deck stamp is `reorder_lag_s` past them, and yields a
+status record whenever a deck stamp enters a new publish period. The status records then depend
+only on the samples, not on their arrival order or the receiver's clock: a bag replayed into a
+fresh monitor gives the same MonitorStatus messages as the live run.
 """
 
 from __future__ import annotations
 
+import heapq
 import math
 from dataclasses import dataclass, field
 
@@ -108,12 +117,28 @@ class MonitorCore:
         self._slack_now = dict.fromkeys(CABLES, False)
         self._slack_seen_t = dict.fromkeys(CABLES, -math.inf)
         self._pending: dict[float, dict[str, float]] = {}
+        #: newest arrival per input in the caller's clock (now_s; the stamp if none given)
         self.last_seen: dict[str, float] = {}
+        #: newest sample stamp per input (s)
+        self.last_stamp: dict[str, float] = {}
+
+    def _seen(self, key: str, t_s: float, now_s: float | None) -> None:
+        self.last_stamp[key] = t_s
+        if not self.arrivals_recorded_by_caller:
+            self.touch(key, t_s if now_s is None else now_s)
+
+    #: True while a StampOrderedFeed applies buffered samples: it recorded their arrival
+    #: (touch) when they came in, so add_* leave last_seen alone.
+    arrivals_recorded_by_caller = False
+
+    def touch(self, key: str, now_s: float) -> None:
+        """Record that input `key` (e.g. 'deck', 'command/a_left') arrived at now_s."""
+        self.last_seen[key] = now_s
 
     # -- inputs ----------------------------------------------------------------------------
     def add_deck(self, t_s: float, z_left_m: float, z_right_m: float, now_s: float | None = None):
         """Midspan edge deflections (m) at stamp t_s; runs identification when it is due."""
-        self.last_seen["deck"] = t_s if now_s is None else now_s
+        self._seen("deck", t_s, now_s)
         self.deck.add(t_s, np.array([z_left_m, z_right_m]))
         if self._t_first_deck is None:
             self._t_first_deck = t_s
@@ -124,14 +149,14 @@ class MonitorCore:
 
     def add_wind(self, t_s: float, speed_mps: float, now_s: float | None = None) -> None:
         """Wind speed at deck height (m/s: mean + along-wind fluctuation) at stamp t_s."""
-        self.last_seen["wind"] = t_s if now_s is None else now_s
+        self._seen("wind", t_s, now_s)
         self.wind.add(t_s, speed_mps)
 
     def add_anchorage(
         self, cable: str, t_s: float, tension_n: float, slack: bool, now_s: float | None = None
     ) -> None:
         """Stay tension (N) and slack flag of one cable at stamp t_s."""
-        self.last_seen[f"anchorage/{cable}"] = t_s if now_s is None else now_s
+        self._seen(f"anchorage/{cable}", t_s, now_s)
         self._tension[cable] = tension_n
         self._slack_now[cable] = bool(slack)
         if slack:
@@ -141,7 +166,7 @@ class MonitorCore:
         self, cable: str, t_s: float, ram_velocity_mps: float, now_s: float | None = None
     ) -> None:
         """Ram velocity (m/s) commanded for the sample stamped t_s; power when all four are in."""
-        self.last_seen[f"command/{cable}"] = t_s if now_s is None else now_s
+        self._seen(f"command/{cable}", t_s, now_s)
         key = round(t_s, 9)
         row = self._pending.setdefault(key, {})
         row[cable] = ram_velocity_mps
@@ -231,17 +256,22 @@ class MonitorCore:
         """Diagnostic entries: inputs, deck motion, stays, flutter margin.
 
         now_s: the caller's clock in the unit of the `now_s` given to the inputs (or of the
-        stamps); None uses the newest deck stamp.
+        stamps): input ages are arrival ages in that clock. None: ages in sample time, the
+        newest deck stamp minus each input's newest stamp (what status() uses, so that its
+        level does not depend on when the samples arrived).
         """
         cfg = self.cfg
-        now = now_s if now_s is not None else self.last_seen.get("deck", -math.inf)
+        if now_s is not None:
+            now, seen = now_s, self.last_seen
+        else:
+            seen = self.last_stamp
+            now = seen.get("deck", -math.inf)
         out = []
         # inputs
         expected = ["deck", "wind"] + [f"anchorage/{c}" for c in CABLES]
         expected += [f"command/{c}" for c in CABLES]
-        missing = [k for k in expected if k not in self.last_seen]
-        stale = [k for k in expected if k in self.last_seen
-                 and now - self.last_seen[k] > cfg.stale_timeout_s]
+        missing = [k for k in expected if k not in seen]
+        stale = [k for k in expected if k in seen and now - seen[k] > cfg.stale_timeout_s]
         if "deck" in missing or "deck" in stale:
             out.append(Diagnostic("inputs", STALE, "no recent deck samples"))
         elif stale:
@@ -289,3 +319,121 @@ class MonitorCore:
                 msg = "ok" if p.available else f"ok (no prediction: {p.reason})"
                 out.append(Diagnostic("flutter margin", OK, msg, vals))
         return out
+
+
+#: Order of the inputs of one stamp when they are applied (the in-process simulator's order).
+INPUT_RANK = {"anchorage": 0, "deck": 1, "wind": 2, "command": 3}
+_CABLE_RANK = {c: i for i, c in enumerate(CABLES)}
+
+
+class StampOrderedFeed:
+    """Deterministic front end of a MonitorCore: samples in any order, statuses by the data.
+
+    ``add(kind, stamp_ns, values, cable, now_s)`` buffers one sample (kind: anchorage, deck,
+    wind, command; values: the arguments of the core's add_<kind> after the stamp) and returns
+    the status records that became due, as ``(stamp_ns, status dict)``. A sample is applied
+    to the core when the newest deck stamp is at least ``reorder_lag_s`` later (so samples of
+    one stamp on different topics are all in, whatever their arrival order), in the order
+    (stamp, INPUT_RANK, CABLES). After the last sample of a stamp that holds a deck sample in a
+    new publish period (stamp_ns // period_ns grew; the first deck sample only starts the
+    count), the core's status is taken, stamped with that deck sample's stamp.
+    A sample older than what was already applied ("late": the lag was too short) is applied
+    at once and counted in ``late``. ``flush()`` applies everything still buffered.
+    """
+
+    def __init__(self, core: MonitorCore, publish_period_s: float,
+                 reorder_lag_s: float = 0.1) -> None:
+        if not (publish_period_s > 0 and reorder_lag_s >= 0):
+            raise ValueError("publish period must be > 0 and reorder lag >= 0")
+        self.core = core
+        self.period_ns = max(1, round(publish_period_s * 1e9))
+        self.lag_ns = round(reorder_lag_s * 1e9)
+        self._heap: list[tuple] = []
+        self._seq = 0
+        self._newest_deck_ns: int | None = None
+        self._applied_ns: int | None = None  # stamp of the newest applied sample
+        self._group_ns: int | None = None  # stamp of the group being applied
+        self._group_deck = False
+        self._period_index: int | None = None
+        self.late = 0
+        #: samples given to add()
+        self.received = 0
+
+    def add(self, kind: str, stamp_ns: int, values: tuple, cable: str | None = None,
+            now_s: float | None = None) -> list[tuple[int, dict]]:
+        """Buffer one sample; return the statuses that became due (stamp_ns, fields)."""
+        self.received += 1
+        key = kind if cable is None else f"{kind}/{cable}"
+        self.core.touch(key, stamp_ns / 1e9 if now_s is None else now_s)
+        item = (stamp_ns, INPUT_RANK[kind], _CABLE_RANK.get(cable, -1), self._seq, kind,
+                cable, values)
+        self._seq += 1
+        out: list[tuple[int, dict]] = []
+        if self._applied_ns is not None and stamp_ns < self._applied_ns:
+            self.late += 1
+            self._apply_to_core(item)
+            return out
+        heapq.heappush(self._heap, item)
+        if kind == "deck" and (self._newest_deck_ns is None or stamp_ns > self._newest_deck_ns):
+            self._newest_deck_ns = stamp_ns
+        if self._newest_deck_ns is not None:
+            self._release(self._newest_deck_ns - self.lag_ns, out)
+        return out
+
+    def flush(self) -> list[tuple[int, dict]]:
+        """Apply every buffered sample (end of data); return the statuses that became due."""
+        out: list[tuple[int, dict]] = []
+        if self._heap:
+            self._release(max(i[0] for i in self._heap), out)
+        self._close_group(out)
+        return out
+
+    def _release(self, watermark_ns: int, out: list) -> None:
+        while self._heap and self._heap[0][0] <= watermark_ns:
+            item = heapq.heappop(self._heap)
+            if self._group_ns is not None and item[0] != self._group_ns:
+                self._close_group(out)
+            self._apply(item, out)
+        # every sample of the current group is in once the watermark has passed its stamp
+        if self._group_ns is not None and self._group_ns < watermark_ns:
+            self._close_group(out)
+
+    def _apply(self, item: tuple, out: list) -> None:
+        self._apply_to_core(item)
+        stamp_ns, kind = item[0], item[4]
+        self._applied_ns = stamp_ns if self._applied_ns is None else max(self._applied_ns,
+                                                                         stamp_ns)
+        if self._group_ns != stamp_ns:
+            self._group_ns, self._group_deck = stamp_ns, False
+        self._group_deck = self._group_deck or kind == "deck"
+
+    def _apply_to_core(self, item: tuple) -> None:
+        stamp_ns, _, _, _, kind, cable, values = item
+        t_s = stamp_ns / 1e9
+        core = self.core
+        core.arrivals_recorded_by_caller = True
+        try:
+            if kind == "deck":
+                core.add_deck(t_s, *values)
+            elif kind == "wind":
+                core.add_wind(t_s, *values)
+            elif kind == "anchorage":
+                core.add_anchorage(cable, t_s, *values)
+            else:
+                core.add_command(cable, t_s, *values)
+        finally:
+            core.arrivals_recorded_by_caller = False
+
+    def _close_group(self, out: list) -> None:
+        if self._group_ns is None:
+            return
+        stamp_ns, deck = self._group_ns, self._group_deck
+        self._group_ns, self._group_deck = None, False
+        if not deck:
+            return
+        index = stamp_ns // self.period_ns
+        if self._period_index is None:
+            self._period_index = index
+        elif index > self._period_index:
+            self._period_index = index
+            out.append((stamp_ns, self.core.status()))

@@ -7,8 +7,15 @@ Subscribes ``/bridge/deck/midspan`` (DeckState), ``/bridge/wind`` (WindState),
 (TendonCommand) for the four cables; publishes ``/bridge/monitor/status`` (MonitorStatus) and
 ``/diagnostics`` (DiagnosticArray: inputs, deck motion, stays, flutter margin) at
 ``publish_rate_hz``. Input QoS reliability is the ``input_qos`` parameter (reliable, or
-best_effort for sensor drivers). All statistics use the samples' header stamps; staleness uses
-the node clock (sim time under use_sim_time).
+best_effort for sensor drivers). All statistics use the samples' header stamps; staleness in
+/diagnostics uses the node clock (sim time under use_sim_time).
+
+MonitorStatus is driven by the data, not by a timer, so that a replayed bag gives the same
+messages as the live run (monitor_core.StampOrderedFeed): samples are applied in stamp order
+once the newest deck stamp is ``reorder_lag_s`` past them, and a status is published when a
+deck sample's stamp enters a new period of 1/``publish_rate_hz`` (in stamp time), stamped
+with that sample's stamp; its level and message use sample-time ages. /diagnostics stays on a
+node-clock timer at ``publish_rate_hz`` (it must report inputs that stop arriving).
 
 Parameters are declared with ranges; the structural ones (window, rates, bridge) are read-only
 after start, the thresholds can be changed at run time and are validated together by an on-set
@@ -32,7 +39,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from bridge_monitor.monitor_core import MonitorConfig, MonitorCore
+from bridge_monitor.monitor_core import MonitorConfig, MonitorCore, StampOrderedFeed
 from bridge_monitor.power import CABLES
 
 #: name -> (default, (lo, hi) or None, read_only, description)
@@ -51,6 +58,9 @@ PARAMS: dict[str, tuple[Any, tuple[float, float] | None, bool, str]] = {
     "flutter_warn_fraction": (0.85, (0.01, 1.0), False,
                               "WARN when mean wind exceeds this fraction of predicted flutter"),
     "stale_timeout_s": (2.0, (0.01, 3600.0), False, "input older than this is STALE, s"),
+    "reorder_lag_s": (0.1, (0.0, 60.0), True,
+                      "samples are applied in stamp order this long (stamp time) after "
+                      "the newest deck sample, s"),
     "input_qos": ("reliable", None, True, "reliable or best_effort"),
     "input_depth": (1000, None, True, "input queue depth"),
 }
@@ -58,9 +68,9 @@ RUNTIME = ("sigma_z_warn_m", "sigma_z_error_m", "hurwitz_warn", "flutter_warn_fr
            "stale_timeout_s")
 
 
-def _stamp_s(msg: Any) -> float:
+def _stamp_ns(msg: Any) -> int:
     st = msg.header.stamp
-    return (st.sec * 1_000_000_000 + st.nanosec) / 1e9
+    return st.sec * 1_000_000_000 + st.nanosec
 
 
 class MonitorNode(Node):
@@ -94,6 +104,8 @@ class MonitorNode(Node):
             **{n: v[n] for n in RUNTIME},
         )
         self.core = MonitorCore(cfg)  # validates
+        self.feed = StampOrderedFeed(self.core, 1.0 / v["publish_rate_hz"], v["reorder_lag_s"])
+        self.statuses_published = 0
         self.add_on_set_parameters_callback(self._on_set)
 
         from bridge_msgs.msg import (
@@ -120,7 +132,7 @@ class MonitorNode(Node):
                           reliability=ReliabilityPolicy.RELIABLE)
         self._pub = self.create_publisher(MonitorStatus, "/bridge/monitor/status", qout)
         self._diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_timer(1.0 / v["publish_rate_hz"], self.publish)
+        self.create_timer(1.0 / v["publish_rate_hz"], self.publish_diagnostics)
         self.get_logger().info(
             f"monitor: window {cfg.window_s} s, identification every {cfg.identify_period_s} s, "
             f"expected {expected['bending']:.4f} / {expected['torsion']:.4f} Hz"
@@ -144,30 +156,43 @@ class MonitorNode(Node):
         return self.get_clock().now().nanoseconds / 1e9
 
     def _on_deck(self, m: Any) -> None:
-        self.core.add_deck(_stamp_s(m), m.z_left_m, m.z_right_m, now_s=self._now())
+        self._publish(self.feed.add("deck", _stamp_ns(m), (m.z_left_m, m.z_right_m),
+                                    now_s=self._now()))
 
     def _on_wind(self, m: Any) -> None:
-        self.core.add_wind(_stamp_s(m), m.mean_speed_mps + m.u_fluctuation_mps, now_s=self._now())
+        self._publish(self.feed.add("wind", _stamp_ns(m),
+                                    (m.mean_speed_mps + m.u_fluctuation_mps,),
+                                    now_s=self._now()))
 
     def _on_anchorage(self, cable: str, m: Any) -> None:
-        self.core.add_anchorage(cable, _stamp_s(m), m.stay_tension_n, m.slack, now_s=self._now())
+        self._publish(self.feed.add("anchorage", _stamp_ns(m), (m.stay_tension_n, m.slack),
+                                    cable, now_s=self._now()))
 
     def _on_command(self, cable: str, m: Any) -> None:
-        self.core.add_command(cable, _stamp_s(m), m.ram_velocity_mps, now_s=self._now())
+        self._publish(self.feed.add("command", _stamp_ns(m), (m.ram_velocity_mps,), cable,
+                                    now_s=self._now()))
 
     # -- outputs ------------------------------------------------------------------------------
-    def publish(self) -> None:
-        """Publish MonitorStatus and the diagnostics."""
-        st = self.core.status()
+    def flush(self) -> None:
+        """Apply every buffered sample and publish the statuses that become due (end of data)."""
+        self._publish(self.feed.flush())
+
+    def status_message(self, stamp_ns: int, st: dict) -> Any:
+        """A MonitorStatus from the core's status fields, stamped stamp_ns."""
         msg = self._MonitorStatus()
-        t = self.core.deck.t_last_s
-        if math.isfinite(t):
-            ns = round(t * 1e9)
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
         msg.header.frame_id = "bridge"
         for key, value in st.items():
             setattr(msg, key, value)  # MonitorStatus.level (byte) is an int in Python
-        self._pub.publish(msg)
+        return msg
+
+    def _publish(self, due: list[tuple[int, dict]]) -> None:
+        for stamp_ns, st in due:
+            self._pub.publish(self.status_message(stamp_ns, st))
+            self.statuses_published += 1
+
+    def publish_diagnostics(self) -> None:
+        """Publish the diagnostics (input ages in the node clock)."""
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         for d in self.core.diagnostics(now_s=self._now()):

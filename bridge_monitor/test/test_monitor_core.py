@@ -95,3 +95,64 @@ def test_config_validation():
     with pytest.raises(ValueError, match="sigma_z"):
         MonitorConfig(expected_hz={"bending": 1.0}, sigma_z_warn_m=1.0,
                       sigma_z_error_m=0.5).validate()
+
+
+def test_stamp_ordered_feed_is_independent_of_arrival_order():
+    """Samples of a stamp arriving in any order (skew < reorder lag) give the same statuses,
+    equal to the core fed in stamp order and read at each new publish period."""
+    from bridge_monitor.monitor_core import StampOrderedFeed
+
+    cfg = MonitorConfig(expected_hz={"bending": F_B, "torsion": F_T}, deck_rate_hz=FS,
+                        window_s=130.0, identify_period_s=20.0)  # 1200 decimated samples
+    rng = np.random.default_rng(7)
+    a, b, c = modal_system([F_B, F_T], [0.02, 0.01], np.eye(2))
+    wy = 0.01 * simulate(a, b, c, FS, 150.0, seed=5)
+    n = wy.shape[0]
+    t_ns = [(k + 1) * 50_000_000 for k in range(n)]  # 20 Hz
+    samples = []
+    for k in range(n):
+        zl, zr = wy[k, 0] + 0.5 * wy[k, 1], wy[k, 0] - 0.5 * wy[k, 1]
+        samples.append(("wind", t_ns[k], (30.0 + rng.standard_normal(),), None))
+        for cab in CABLES:
+            samples.append(("anchorage", t_ns[k], (2.7e6 + 1e4 * rng.standard_normal(),
+                                                   False), cab))
+        samples.append(("deck", t_ns[k], (zl, zr), None))
+        for cab in CABLES:
+            samples.append(("command", t_ns[k], (1e-3 * rng.standard_normal(),), cab))
+    # reference: the core fed in stamp order (ranked), status at each new 1 s period
+    ref_core, ref = MonitorCore(cfg), []
+    rank = {"anchorage": 0, "deck": 1, "wind": 2, "command": 3}
+    for k in range(n):
+        group = sorted((s for s in samples[10 * k:10 * k + 10]),
+                       key=lambda s: (rank[s[0]], CABLES.index(s[3]) if s[3] else -1))
+        for kind, ts, vals, cab in group:
+            getattr(ref_core, f"add_{kind}")(*((cab,) if cab else ()), ts / 1e9, *vals)
+        if k and t_ns[k] // (5 * 10**9) > t_ns[k - 1] // (5 * 10**9):
+            ref.append((t_ns[k], ref_core.status()))
+
+    def run(order):
+        feed = StampOrderedFeed(MonitorCore(cfg), 5.0, reorder_lag_s=0.2)
+        out = []
+        for i in order:
+            out += feed.add(samples[i][0], samples[i][1], samples[i][2], samples[i][3])
+        return out + feed.flush(), feed.late
+
+    in_order, late0 = run(range(len(samples)))
+    # shuffled within blocks of three stamps (skew up to 0.15 s < the 0.2 s lag)
+    order = []
+    for b in range(0, len(samples), 30):
+        block = list(range(b, min(b + 30, len(samples))))
+        rng.shuffle(block)
+        order += block
+    shuffled, late1 = run(order)
+    assert late0 == late1 == 0
+    assert len(in_order) == len(ref) == 30
+    assert [s[0] for s in in_order] == [s[0] for s in ref]
+    for (_, a), (_, b), (_, c) in zip(in_order, shuffled, ref, strict=True):
+        assert a.keys() == c.keys()
+        for key in a:
+            np.testing.assert_equal(a[key], b[key], err_msg=key)
+            np.testing.assert_equal(a[key], c[key], err_msg=key)
+    last = in_order[-1][1]
+    assert last["total_mean_power_w"] != 0.0 and last["sigma_z_left_m"] > 0.0
+    assert last["mode_names"] and math.isfinite(last["hurwitz_margin"])  # identification ran

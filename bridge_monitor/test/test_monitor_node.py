@@ -69,12 +69,19 @@ def test_status_and_diagnostics_from_messages(ctx):
         # rejected at run time: warn above error
         res = node.set_parameters([Parameter("sigma_z_warn_m", value=10.0)])
         assert not res[0].successful and "sigma_z" in res[0].reason
+        # statuses are driven by the data: one per 1 s of stamps (the first deck sample only
+        # starts the count), the last ones once the buffered samples are flushed
+        assert node.statuses_published == 9  # 1.0 .. 9.0 s; 10.0 s is within the lag
+        node.flush()
+        assert node.statuses_published == 10
         for _ in range(50):
-            node.publish()
+            node.publish_diagnostics()
             ex.spin_once(timeout_sec=0.1)
-            if got_status and got_diag:
+            if len(got_status) == 10 and got_diag:
                 break
-        assert got_status and got_diag
+        assert len(got_status) == 10 and got_diag
+        assert [(s.header.stamp.sec, s.header.stamp.nanosec) for s in got_status] == [
+            (k, 0) for k in range(1, 11)]
         st = got_status[-1]
         assert st.header.stamp.sec == 10
         assert st.mean_wind_mps == pytest.approx(31.0)

@@ -235,6 +235,12 @@ class GraphRunner:
         raise RunError(f"{path.stem} did not report {needle!r} within {timeout_s:g} s; "
                        f"last lines of its log ({path}):\n{tail(path)}")
 
+    def last_problem_line(self, name: str) -> str:
+        """The last ERROR line of a node's log (e.g. the plant's flutter report), if any."""
+        lines = [ln for ln in tail(self.logs / f"{name}.log", 200).splitlines()
+                 if "[ERROR]" in ln]
+        return lines[-1].split("]: ", 1)[-1] if lines else ""
+
     def check_children(self, main: str) -> int | None:
         """Return the main node's exit code once it ended; raise if another node died."""
         for r in self.running:
@@ -287,6 +293,9 @@ class GraphRunner:
             self.start()
             self.wait_for_graph(watcher)
             main_code = self.supervise(watcher)
+            ending = self.last_problem_line(sc.main)
+            if ending:
+                self.say(f"{sc.main}: {ending}")
             if main_code in sc.clean_exit_codes:
                 code = 0
             else:

@@ -76,6 +76,6 @@ nodes:
     parameters:
       use_sim_time: true
       bridge: flexible
-      window_s: 60.0
+      window_s: 150.0  # identification needs >= 120 s of data
       identify_period_s: 5.0
       deck_rate_hz: 100.0
