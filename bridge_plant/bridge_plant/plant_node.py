@@ -46,10 +46,11 @@ from bridge_plant.bridge import PresetError, load_bridge
 from bridge_plant.timedomain import CABLES, Plant, WindSchedule, WindScheduleError
 
 #: Reliable, deep enough that no lockstep message is ever dropped.
-GRAPH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+GRAPH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                        reliability=ReliabilityPolicy.RELIABLE)
-#: Samples per callback while the plant runs without tendons.
-FREE_RUN_BATCH = 50
+#: Samples per batch while the plant runs without tendons: small, so that the subscribers in
+#: the same process (monitor, recorder) take each batch before the next one.
+FREE_RUN_BATCH = 4
 EXIT_BAD_PARAMETERS = 2
 EXIT_DIVERGED = 3
 
