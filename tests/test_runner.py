@@ -141,5 +141,5 @@ def test_scenario_errors_name_the_key(tmp_path: Path) -> None:
     out = run(bad, tmp_path / "runs")
     assert out.returncode == 2 and "missing key 'executable'" in out.stderr
     assert "Traceback" not in out.stderr
-    for name in ("storm", "storm_uncontrolled"):
+    for name in ("storm", "storm_uncontrolled", "storm_slow_uncontrolled"):
         assert load_scenario(name).main == "plant"

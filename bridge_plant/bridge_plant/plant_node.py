@@ -50,7 +50,7 @@ GRAPH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                        reliability=ReliabilityPolicy.RELIABLE)
 #: Samples per batch while the plant runs without tendons: small, so that the subscribers in
 #: the same process (monitor, recorder) take each batch before the next one.
-FREE_RUN_BATCH = 4
+FREE_RUN_BATCH = 8
 EXIT_BAD_PARAMETERS = 2
 EXIT_DIVERGED = 3
 

@@ -2,11 +2,11 @@
 #
 #   bridge-run storm_uncontrolled          (also: ros2 run bridge_plant run storm_uncontrolled)
 #
-# Bridge 2 (flexible) in a storm like the main job's but building more slowly (30 to 55 m/s over 20 minutes), with no tendon control. Above the flutter speed (46.02 m/s) the torsional response grows; the plant detects the divergence, reports the time and wind speed, and stops cleanly (exit code 3, counted as the clean end of this run).
+# Bridge 2 (flexible) in the storm of the main job, with no tendon control. Above the flutter speed (46.02 m/s) the torsional response grows; the plant detects the divergence, reports the time and wind speed, and stops cleanly (exit code 3, counted as the clean end of this run).
 name: storm_uncontrolled
 description: >-
-  Bridge 2 (flexible) in a storm like the main job's but building more slowly (30 to 55 m/s over 20 minutes), with no tendon control. Above the flutter speed (46.02 m/s) the torsional response grows; the plant detects the divergence, reports the time and wind speed, and stops cleanly (exit code 3, counted as the clean end of this run).
-duration_s: 1800
+  Bridge 2 (flexible) in the storm of the main job, with no tendon control. Above the flutter speed (46.02 m/s) the torsional response grows; the plant detects the divergence, reports the time and wind speed, and stops cleanly (exit code 3, counted as the clean end of this run).
+duration_s: 900
 grouping: single_process
 executor: events
 main: plant
@@ -21,11 +21,11 @@ nodes:
     node_class: bridge_plant.plant_node:PlantNode
     parameters:
       preset: flexible
-      wind_schedule: pkg://bridge_plant/scenarios/storm_slow_wind.csv
+      wind_schedule: pkg://bridge_plant/scenarios/storm_wind.csv
       seed: 1
       rate_hz: 100.0
       clock_mode: lockstep
-      duration_s: 1800.0
+      duration_s: 900.0
       command_timeout_s: 5.0
       startup_wait_s: 0.0
   monitor:

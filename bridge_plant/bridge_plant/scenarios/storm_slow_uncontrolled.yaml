@@ -1,0 +1,41 @@
+# A slowly building storm without control: the monitor's flutter margin falls through zero
+# before the deck flutters; the plant detects the divergence and the run stops.
+#
+#   bridge-run storm_slow_uncontrolled          (also: ros2 run bridge_plant run storm_slow_uncontrolled)
+#
+# Bridge 2 (flexible) in a storm like the main job's but building more slowly (30 to 55 m/s over 20 minutes), with no tendon control. Above the flutter speed (46.02 m/s) the torsional response grows; the plant detects the divergence, reports the time and wind speed, and stops cleanly (exit code 3, counted as the clean end of this run).
+name: storm_slow_uncontrolled
+description: >-
+  Bridge 2 (flexible) in a storm like the main job's but building more slowly (30 to 55 m/s over 20 minutes), with no tendon control. Above the flutter speed (46.02 m/s) the torsional response grows; the plant detects the divergence, reports the time and wind speed, and stops cleanly (exit code 3, counted as the clean end of this run).
+duration_s: 1800
+grouping: single_process
+executor: events
+main: plant
+clean_exit_codes: [3]
+startup_timeout_s: 60
+record: true
+report: true
+nodes:
+  plant:
+    package: bridge_plant
+    executable: plant
+    node_class: bridge_plant.plant_node:PlantNode
+    parameters:
+      preset: flexible
+      wind_schedule: pkg://bridge_plant/scenarios/storm_slow_wind.csv
+      seed: 1
+      rate_hz: 100.0
+      clock_mode: lockstep
+      duration_s: 1800.0
+      command_timeout_s: 5.0
+      startup_wait_s: 0.0
+  monitor:
+    package: bridge_monitor
+    executable: monitor
+    node_class: bridge_monitor.monitor_node:MonitorNode
+    parameters:
+      use_sim_time: true
+      bridge: flexible
+      window_s: 150.0  # identification needs >= 120 s of data
+      identify_period_s: 5.0
+      deck_rate_hz: 100.0
