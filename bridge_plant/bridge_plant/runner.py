@@ -327,7 +327,8 @@ class GraphRunner:
                          else "recorder")
         deadline = time.monotonic() + self.scenario.startup_timeout_s
         while True:
-            self.check_children(main="")
+            if self.check_children(main=self.scenario.main) is not None:
+                return  # the main node already ended (e.g. an early flutter): supervise() tells
             missing = expected - watcher.node_names()
             if not missing:
                 self.say("graph connected")
