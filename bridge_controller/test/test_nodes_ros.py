@@ -12,11 +12,8 @@ from collections.abc import Callable
 import pytest
 
 pytestmark = pytest.mark.ros
-rclpy = pytest.importorskip("rclpy")
-bridge_msgs_msg = pytest.importorskip("bridge_msgs.msg")
-if not hasattr(bridge_msgs_msg, "AnchorageState"):  # the source folder, not the built package
-    pytest.skip("bridge_msgs is not built (source ros_ws/activate)", allow_module_level=True)
-
+# No skipping: without the built workspace these imports fail, and so does the run.
+import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.lifecycle import TransitionCallbackReturn  # noqa: E402
@@ -24,6 +21,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 
+import bridge_msgs.msg as bridge_msgs_msg  # noqa: E402
 from bridge_controller.params import config_from_params  # noqa: E402
 from bridge_controller.supervisor_node import SupervisorNode  # noqa: E402
 from bridge_controller.tendon import Mode, TendonController  # noqa: E402

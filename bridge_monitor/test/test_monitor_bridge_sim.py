@@ -24,10 +24,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-flutter = pytest.importorskip("bridge_plant.flutter")
-simulator = pytest.importorskip("bridge_plant.simulator")
 from bridge_monitor import identification as idf  # noqa: E402
 from bridge_monitor.identify_cli import Record, analyze_record  # noqa: E402
+from bridge_plant import flutter, simulator  # noqa: E402
 from bridge_plant.bridge import load_bridge  # noqa: E402
 from bridge_plant.timedomain import WindSchedule  # noqa: E402
 

@@ -111,9 +111,7 @@ def _typestore():
 
 
 def test_reads_a_rosbag2_bag(tmp_path):
-    pytest.importorskip("rosbags")
-    if not (MSG_DIR / "DeckState.msg").exists():
-        pytest.skip("bridge_msgs not present")
+    assert (MSG_DIR / "DeckState.msg").exists(), f"no bridge_msgs definitions in {MSG_DIR}"
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     ts = _typestore()

@@ -7,17 +7,13 @@ import os
 
 import numpy as np
 import pytest
-
-rclpy = pytest.importorskip("rclpy")
-try:
-    from bridge_msgs.msg import AnchorageState, DeckState, MonitorStatus, TendonCommand, WindState
-except ImportError:  # pragma: no cover
-    pytest.skip("bridge_msgs is not built", allow_module_level=True)
+import rclpy
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
 from bridge_monitor.monitor_node import MonitorNode  # noqa: E402
 from bridge_monitor.power import CABLES  # noqa: E402
+from bridge_msgs.msg import AnchorageState, DeckState, MonitorStatus, TendonCommand, WindState
 
 pytestmark = pytest.mark.ros
 
