@@ -142,3 +142,51 @@ def test_flutter_is_detected_and_the_plant_stops_cleanly() -> None:
     assert proc.returncode == 3, err
     assert "diverged (flutter)" in err and "60.00 m/s" in err
     assert values and all(math.isfinite(v) for v in values)
+
+
+def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> None:
+    """realtime at 100 Hz for 2 s with one answering tendon: about 200 samples, and the plant
+    reports the sensor-to-ram latency (command age) on /diagnostics."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    proc = start_plant("preset:=flexible", "clock_mode:=realtime", "rate_hz:=100.0",
+                       "duration_s:=2.0", "wind_mps:=30.0")
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    stamps: list[int] = []
+    diag: dict[str, str] = {}
+    try:
+        node = rclpy.create_node("fake_realtime_tendon", context=context)
+        pub = node.create_publisher(TendonCommand, command_topic("a_left"), GRAPH_QOS)
+
+        def answer(msg: AnchorageState) -> None:
+            stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+            cmd = TendonCommand(cable_id="a_left", mode=TendonCommand.MODE_ACTIVE)
+            cmd.header.stamp = msg.header.stamp
+            pub.publish(cmd)
+
+        def on_diag(msg: DiagnosticArray) -> None:
+            for st in msg.status:
+                if st.name.startswith("bridge_plant"):
+                    diag.update({kv.key: kv.value for kv in st.values})
+
+        node.create_subscription(AnchorageState, anchorage_topic("a_left"), answer, GRAPH_QOS)
+        node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 50)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        deadline = time.monotonic() + 60
+        while proc.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        for _ in range(50):
+            executor.spin_once(timeout_sec=0.01)
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+        out, err = stop(proc)
+    assert proc.returncode == 0, err
+    assert 150 <= len(stamps) <= 202, len(stamps)  # the wall clock paces it, not the tendon
+    assert stamps == sorted(stamps)
+    assert float(diag["command_age_p50_ms"]) > 0.0
+    assert float(diag["command_age_max_ms"]) >= float(diag["command_age_p99_ms"])
+    assert diag["missed_steps"].isdigit()  # reported (a count; its size is the benchmark's)
