@@ -48,7 +48,7 @@ import numpy as np
 
 from bridge_controller.timebase import sample_stamp_ns, split_stamp
 from bridge_plant.bridge import Bridge
-from bridge_plant.simulator import SimResult, _Stats, make_tendons
+from bridge_plant.simulator import SimResult, _Stats, make_tendons, summarize_run
 from bridge_plant.timedomain import CABLES, Plant, PlantOutputs, WindSchedule, as_schedule
 
 #: TendonCommand.mode values (bridge_msgs/TendonCommand constants).
@@ -478,39 +478,8 @@ def run_to_bag(
     rep = writer.report()
     rep.wall_s = wall
     done = k
-    sig = stats.sigma()
-    window_s = max(0.0, (done - n_warm) / rate_hz)
-    mean_power = (plant.energy_j - energy_at_warm) / window_s if window_s > 0 else 0.0
-    div = plant.divergence
-    res = SimResult(
-        bridge=bridge.name,
-        sensor=sensor if not passive else "none",
-        eps=None if passive else eps,
-        tau=None if passive else tau,
-        seed=seed,
-        rate_hz=rate_hz,
-        engine="step",
-        tendon="passive" if passive else tendon_kind,
-        sigma_z_m=float(math.sqrt(0.5 * (sig[0] ** 2 + sig[1] ** 2))),
-        sigma_z_left_m=float(sig[0]),
-        sigma_z_right_m=float(sig[1]),
-        mean_power_w=float(mean_power),
-        mean_power_hp=float(mean_power / 745.6999),
-        rms_power_w=plant.rms_power_w,
-        peak_power_w=plant.peak_power_w,
-        simulated_s=done / rate_hz,
-        window_s=window_s,
-        warmup_s=warmup_s,
-        steps=done,
-        wall_s=wall,
-        diverged=div is not None,
-        divergence_t_s=None if div is None else div.t_s,
-        divergence_wind_mps=None if div is None else div.wind_mps,
-        divergence_reason=None if div is None else div.reason,
-        wind_start_mps=sched(0.0),
-        wind_end_mps=sched(done / rate_hz),
-        slack_events=plant.slack.total,
-        slack_count=dict(plant.slack.count),
-        slack_first_t_s=dict(plant.slack.first_t_s),
-    )
+    res = summarize_run(
+        bridge, plant, stats, sensor=sensor, eps=eps, tau=tau, seed=seed, rate_hz=rate_hz,
+        engine="step", tendon=tendon_kind, done=done, n_warm=n_warm,
+        energy_at_warm=energy_at_warm, warmup_s=warmup_s, wall_s=wall, passive=passive)
     return res, rep

@@ -212,6 +212,51 @@ class _Stats:
         return np.sqrt(np.clip(self.ss / self.n - m * m, 0.0, None))
 
 
+
+def summarize_run(
+    bridge: Bridge, plant: Plant, stats: _Stats, *, sensor: str, eps: float, tau: float,
+    seed: int, rate_hz: float, engine: str, tendon: str, done: int, n_warm: int,
+    energy_at_warm: float, warmup_s: float, wall_s: float, passive: bool,
+) -> SimResult:
+    """The SimResult of a finished run (statistics over the samples after the warm-up)."""
+    sig = stats.sigma()
+    window_s = max(0.0, (done - n_warm) / rate_hz)
+    mean_power = (plant.energy_j - energy_at_warm) / window_s if window_s > 0 else 0.0
+    div = plant.divergence
+    sched = plant.wind
+    return SimResult(
+        bridge=bridge.name,
+        sensor=sensor if not passive else "none",
+        eps=None if passive else eps,
+        tau=None if passive else tau,
+        seed=seed,
+        rate_hz=rate_hz,
+        engine=engine,
+        tendon="passive" if passive else tendon,
+        sigma_z_m=float(math.sqrt(0.5 * (sig[0] ** 2 + sig[1] ** 2))),
+        sigma_z_left_m=float(sig[0]),
+        sigma_z_right_m=float(sig[1]),
+        mean_power_w=float(mean_power),
+        mean_power_hp=float(mean_power / 745.6999),
+        rms_power_w=plant.rms_power_w,
+        peak_power_w=plant.peak_power_w,
+        simulated_s=done / rate_hz,
+        window_s=window_s,
+        warmup_s=warmup_s,
+        steps=done,
+        wall_s=wall_s,
+        diverged=div is not None,
+        divergence_t_s=None if div is None else div.t_s,
+        divergence_wind_mps=None if div is None else div.wind_mps,
+        divergence_reason=None if div is None else div.reason,
+        wind_start_mps=sched(0.0),
+        wind_end_mps=sched(done / rate_hz),
+        slack_events=plant.slack.total,
+        slack_count=dict(plant.slack.count),
+        slack_first_t_s=dict(plant.slack.first_t_s),
+    )
+
+
 def run_simulation(
     bridge: Bridge,
     wind: WindSchedule | float,
@@ -313,41 +358,11 @@ def run_simulation(
     wall = time.perf_counter() - wall0
     if progress is not None:
         progress(done / rate_hz, n_steps / rate_hz)
-    sig = stats.sigma()
-    window_s = max(0.0, (done - n_warm) / rate_hz)
-    mean_power = (plant.energy_j - energy_at_warm) / window_s if window_s > 0 else 0.0
-    div = plant.divergence
-    res = SimResult(
-        bridge=bridge.name,
-        sensor=sensor if not passive else "none",
-        eps=None if passive else eps,
-        tau=None if passive else tau,
-        seed=seed,
-        rate_hz=rate_hz,
+    res = summarize_run(
+        bridge, plant, stats, sensor=sensor, eps=eps, tau=tau, seed=seed, rate_hz=rate_hz,
         engine="block" if use_block else "step",
-        tendon="passive" if passive else (tendon_kind if tendons_given is None else "custom"),
-        sigma_z_m=float(math.sqrt(0.5 * (sig[0] ** 2 + sig[1] ** 2))),
-        sigma_z_left_m=float(sig[0]),
-        sigma_z_right_m=float(sig[1]),
-        mean_power_w=float(mean_power),
-        mean_power_hp=float(mean_power / 745.6999),
-        rms_power_w=plant.rms_power_w,
-        peak_power_w=plant.peak_power_w,
-        simulated_s=done / rate_hz,
-        window_s=window_s,
-        warmup_s=warmup_s,
-        steps=done,
-        wall_s=wall,
-        diverged=div is not None,
-        divergence_t_s=None if div is None else div.t_s,
-        divergence_wind_mps=None if div is None else div.wind_mps,
-        divergence_reason=None if div is None else div.reason,
-        wind_start_mps=sched(0.0),
-        wind_end_mps=sched(done / rate_hz),
-        slack_events=plant.slack.total,
-        slack_count=dict(plant.slack.count),
-        slack_first_t_s=dict(plant.slack.first_t_s),
-    )
+        tendon=tendon_kind if tendons_given is None else "custom", done=done, n_warm=n_warm,
+        energy_at_warm=energy_at_warm, warmup_s=warmup_s, wall_s=wall, passive=passive)
     out = None
     if record:
         y = np.vstack(recs) if recs else np.zeros((0, 20))
