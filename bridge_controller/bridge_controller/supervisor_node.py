@@ -16,20 +16,18 @@
 
 from __future__ import annotations
 
-import sys
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lifecycle_msgs.msg import State as LcState
 from lifecycle_msgs.msg import Transition as LcTransition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from .activation import OPERATOR_MODES, ActivationPolicy, Decision
+from .node_main import spin_node
 from .params import CABLES
 
 STATE_NAMES = {
@@ -268,30 +266,7 @@ class SupervisorNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run bridge_controller supervisor``."""
-    argv = sys.argv if args is None else args
-    rclpy.init(args=argv)
-    node = None
-    executor = SingleThreadedExecutor()
-    code = 0
-    try:
-        try:
-            node = SupervisorNode()
-        except Exception as err:  # invalid parameter value
-            print(f"supervisor: {err}", file=sys.stderr)
-            code = 2
-            return
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        if code:
-            sys.exit(code)
-
+    spin_node(SupervisorNode, "supervisor", args)
 
 if __name__ == "__main__":
     main()

@@ -33,7 +33,6 @@ import math
 import sys
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -41,11 +40,11 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.lifecycle import Node as LifecycleNode
 from rclpy.lifecycle import State, TransitionCallbackReturn
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from .node_main import spin_node
 from .params import PARAMETERS, SPECS, check_value, config_from_params
 from .servo import nondimensional_from_gains
 from .tendon import Command, Mode, TendonController, Transition
@@ -352,40 +351,10 @@ class TendonNode(LifecycleNode):
 
 
 def main(args: list[str] | None = None) -> None:
-    """Entry point of ``ros2 run bridge_controller tendon``."""
-    # (TendonNode.start does the auto_configure / auto_activate steps; a node_group calls it.)
+    """Entry point of ``ros2 run bridge_controller tendon`` (start() configures / activates)."""
     argv = sys.argv if args is None else args
-    rclpy.init(args=argv)
     cable = cable_from_args(argv)
-    name = f"tendon_{cable}" if cable else "tendon"
-    node = None
-    executor = SingleThreadedExecutor()
-    code = 0
-    try:
-        try:
-            node = TendonNode(name)
-        except Exception as err:  # invalid parameter value on the command line or in the file
-            print(f"tendon: {err}", file=sys.stderr)
-            code = 2
-            return
-        try:
-            node.start()
-        except ValueError as err:
-            print(f"tendon: {err}", file=sys.stderr)
-            code = 2
-            return
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        if code:
-            sys.exit(code)
-
+    spin_node(lambda: TendonNode(f"tendon_{cable}" if cable else "tendon"), "tendon", argv)
 
 if __name__ == "__main__":
     main()

@@ -29,16 +29,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from bridge_controller.node_main import spin_node
 from bridge_monitor.monitor_core import MonitorConfig, MonitorCore, StampOrderedFeed
 from bridge_monitor.power import CABLES
 
@@ -208,30 +206,7 @@ class MonitorNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run bridge_monitor monitor``."""
-    argv = sys.argv if args is None else args
-    rclpy.init(args=argv)
-    node = None
-    executor = SingleThreadedExecutor()
-    code = 0
-    try:
-        try:
-            node = MonitorNode()
-        except Exception as err:  # invalid parameters (one clear line, exit code 2)
-            print(f"monitor: {err}", file=sys.stderr)
-            code = 2
-            return
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        if code:
-            sys.exit(code)
-
+    spin_node(MonitorNode, "monitor", args)
 
 if __name__ == "__main__":
     main()

@@ -1,0 +1,50 @@
+"""The entry-point body shared by the project's spinning nodes (tendon, supervisor, monitor).
+
+Imports rclpy, so it is for node modules only (the plain modules never import it).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from typing import Any
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+
+def spin_node(make_node: Callable[[], Any], label: str, args: list[str] | None = None) -> None:
+    """Init rclpy, build the node, start() it if it has one, spin until Ctrl-C, shut down.
+
+    A node refused at construction (an invalid parameter) or at start() (a ValueError, e.g.
+    gains outside eq 135) prints one line ``LABEL: reason`` and exits with code 2.
+    """
+    rclpy.init(args=sys.argv if args is None else args)
+    node = None
+    executor = SingleThreadedExecutor()
+    code = 0
+    try:
+        try:
+            node = make_node()
+        except Exception as err:  # invalid parameter value on the command line or in a file
+            print(f"{label}: {err}", file=sys.stderr)
+            code = 2
+            return
+        if hasattr(node, "start"):
+            try:
+                node.start()
+            except ValueError as err:
+                print(f"{label}: {err}", file=sys.stderr)
+                code = 2
+                return
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        if code:
+            sys.exit(code)
