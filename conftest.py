@@ -7,40 +7,19 @@ runs on one machine never see each other's topics. Child processes inherit both 
 
 from __future__ import annotations
 
-import fcntl
 import os
-import tempfile
+import sys
 from pathlib import Path
 
 import pytest
 
-#: Domain ids safe with the default Fast DDS port mapping (0-101 on Linux); 0 is left to users.
-_DOMAINS = range(1, 102)
-_lock_file = None
-
-
-def _claim_domain() -> int:
-    """Lock the first free domain id on this machine and keep the lock until the session ends."""
-    global _lock_file
-    lock_dir = Path(tempfile.gettempdir()) / "bridge_ros_domains"
-    lock_dir.mkdir(exist_ok=True)
-    start = os.getpid() % len(_DOMAINS)
-    for i in range(len(_DOMAINS)):
-        domain = _DOMAINS[(start + i) % len(_DOMAINS)]
-        fh = open(lock_dir / f"{domain}.lock", "w")  # noqa: SIM115 - held for the session
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            fh.close()
-            continue
-        _lock_file = fh
-        return domain
-    raise RuntimeError("no free ROS_DOMAIN_ID in 1..101: too many test sessions on this machine")
+sys.path.insert(0, str(Path(__file__).resolve().parent / "tests"))
+from support.ros_domain import claim_domain  # noqa: E402
 
 
 def pytest_configure(config: pytest.Config) -> None:
     if "BRIDGE_TEST_DOMAIN_ID" not in os.environ:
-        os.environ["BRIDGE_TEST_DOMAIN_ID"] = str(_claim_domain())
+        os.environ["BRIDGE_TEST_DOMAIN_ID"] = str(claim_domain())
     os.environ["ROS_DOMAIN_ID"] = os.environ["BRIDGE_TEST_DOMAIN_ID"]
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.setdefault("MPLBACKEND", "Agg")

@@ -31,7 +31,7 @@ from bridge_plant.scenario import NodeSpec, Scenario, ScenarioError, load_scenar
 STOP_ORDER_LAST = ("recorder",)
 
 
-def _die_with_parent() -> None:
+def die_with_parent() -> None:
     """In the child: get SIGTERM if the runner dies (Linux prctl PR_SET_PDEATHSIG)."""
     try:
         import ctypes
@@ -219,7 +219,7 @@ class GraphRunner:
             log.flush()
             proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT,
                                     stdin=subprocess.DEVNULL, start_new_session=True,
-                                    env=self.child_env, preexec_fn=_die_with_parent)
+                                    env=self.child_env, preexec_fn=die_with_parent)
             self.running.append(Running(name, proc, log_path, log))
             if name == "recorder":
                 self._wait_for_log(log_path, "Recording to", 30.0)

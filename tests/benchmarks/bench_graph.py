@@ -34,7 +34,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import datetime
-import fcntl
 import json
 import os
 import platform
@@ -49,7 +48,12 @@ from typing import Any
 
 import numpy as np
 
+from bridge_plant.runner import die_with_parent
+
 HERE = Path(__file__).resolve()
+sys.path.insert(0, str(HERE.parents[1]))  # tests/, for support.ros_domain
+from support.ros_domain import claim_domain  # noqa: E402
+
 RATE_HZ = 200.0
 WIND_MPS = 45.0
 #: Tendon gains of the storm scenario (acceleration feedback, thesis eps = 0.1, tau = 10).
@@ -57,36 +61,9 @@ SENSOR, EPS, TAU = "acceleration", 0.1, 10.0
 #: Realtime: seconds left out at the start of each run (connections' first messages).
 WARM_S = 1.0
 CHILD_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
-_lock = None
 
 
 # -- isolation and process hygiene -----------------------------------------------------------
-def claim_domain() -> int:
-    """Lock a free ROS_DOMAIN_ID (same lock files as the test sessions' conftest)."""
-    global _lock
-    lock_dir = Path(tempfile.gettempdir()) / "bridge_ros_domains"
-    lock_dir.mkdir(exist_ok=True)
-    for i in range(101):
-        domain = 1 + (os.getpid() + i) % 101
-        fh = open(lock_dir / f"{domain}.lock", "w")  # noqa: SIM115 - held for the run
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            fh.close()
-            continue
-        _lock = fh
-        return domain
-    raise RuntimeError("no free ROS_DOMAIN_ID in 1..101")
-
-
-def _die_with_parent() -> None:
-    """In a child: SIGTERM when this script dies (Linux prctl PR_SET_PDEATHSIG)."""
-    with contextlib.suppress(OSError):
-        import ctypes
-
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)
-
-
 class Children:
     """Processes started by this script; stop() ends them all (SIGINT, SIGTERM, SIGKILL)."""
 
@@ -101,7 +78,7 @@ class Children:
         env = {**os.environ, **CHILD_ENV}
         p = subprocess.Popen(argv, stdout=kw.pop("stdout", fh), stderr=subprocess.STDOUT,
                              stdin=subprocess.DEVNULL, start_new_session=True, env=env,
-                             preexec_fn=_die_with_parent, **kw)
+                             preexec_fn=die_with_parent, **kw)
         fh.close()
         self.procs.append(p)
         self.logs.append(log)
