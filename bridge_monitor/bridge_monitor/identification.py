@@ -19,13 +19,16 @@ Pipeline (all plain numpy/scipy, no ROS):
    C = O_n[:l]; the eigenvalues mu of A give continuous-time poles lambda = ln(mu) fs and mode
    shapes phi = C psi.
 4. Pole picking. At each model order in `orders`, the candidate poles (positive imaginary part,
-   damping ratio in (-0.3, 0.5), stable: matched at the neighbouring order within 1 % in
-   frequency, 0.01 or 30 % in damping ratio, MAC > 0.9) are classified bending or torsion by
-   the energy of their mode shape in the channels of each kind, and the one nearest (in log
-   frequency, within `rel_tol`) to the expected bending / torsion frequency is taken. The
-   estimate is the median frequency and damping ratio over the orders where the mode was
-   found (it must be found at half of them or more: a pole that is not stable across orders
-   is not reported).
+   damping ratio in (-0.3, 0.5), stable: matched at the neighbouring order within
+   max(1 %, zeta/2) in frequency, 0.01 or 30 % in damping ratio, MAC > 0.9; the zeta/2 term
+   lets a broad, well damped peak wander with the order as much as its own half-bandwidth)
+   are classified bending or torsion by the energy of their mode shape in the channels of
+   each kind; among those within `rel_tol` of the expected bending / torsion frequency the
+   one with the largest modal contribution to the output covariances is taken (`strength`
+   of `ssi_poles`: a spurious pole fitted to the noise beside a broad peak contributes
+   little, but may lie nearer the expected frequency). The estimate is the median frequency
+   and damping ratio over the orders where the mode was found (it must be found at half of
+   them or more: a pole that is not stable across orders is not reported).
 5. Uncertainty: delete-one-block jackknife. The window is split into `n_blocks` contiguous
    blocks; the Hankel sums are accumulated per block, so the estimate with block b left out
    uses (T_total - T_b)/(n_total - n_b) at the cost of one more SVD. The jackknife variance
@@ -120,6 +123,22 @@ def decimation_factor(fs_in_hz: float, target_fs_hz: float) -> int:
     return max(1, int(round(fs_in_hz / target_fs_hz)))
 
 
+def damping_ratio_crb_std(frequency_hz: float, damping_ratio: float, duration_s: float) -> float:
+    """Cramer-Rao lower bound on the std of any unbiased damping-ratio estimate (-).
+
+    One mode x'' + 2 zeta w x' + w^2 x = white noise, observed noise-free for duration_s
+    seconds. Whittle's Fisher information I = T/(4 pi) int (d ln S/d zeta)^2 dw over the
+    real line, with S = 1/|w_n^2 - w^2 + 2j zeta w_n w|^2, is T w_n / zeta for light
+    damping, so std >= sqrt(zeta / (w_n T)). It is the statistical floor of output-only
+    damping identification: e.g. 0.0027 for Bridge 2's bending mode at 43 m/s (zeta 0.030,
+    0.536 Hz) from 20 minutes. A smooth excitation spectrum does not change it to first
+    order (a slowly varying factor of S drops out of d ln S/d zeta). The test compares the
+    closed form with the integral.
+    """
+    wn = 2.0 * np.pi * float(frequency_hz)
+    return float(np.sqrt(abs(float(damping_ratio)) / (wn * float(duration_s))))
+
+
 # ----------------------------------------------------------------------------------------------
 # SSI-COV core
 # ----------------------------------------------------------------------------------------------
@@ -164,28 +183,35 @@ class OrderPoles:
     order: int
     poles: np.ndarray
     shapes: np.ndarray  # (l, n_poles), complex, each column scaled to unit norm
+    strength: np.ndarray  # (n_poles,) modal contribution to the output covariance (see ssi_poles)
 
 
 def ssi_poles(
     hankel: np.ndarray, n_channels: int, fs_hz: float, orders: Sequence[int]
 ) -> list[OrderPoles]:
     """Poles and mode shapes at each model order from a block Hankel covariance matrix."""
-    u, s, _ = np.linalg.svd(hankel)
+    u, s, vt = np.linalg.svd(hankel)
     nl = int(n_channels)
     out = []
     for n in orders:
         if n > s.size or n < 2:
             continue
         o = u[:, :n] * np.sqrt(s[:n])
+        g = np.sqrt(s[:n])[:, None] * vt[:n, :nl]  # G = E[x_{t+1} y_t^T], first block of Gamma
         a, *_ = np.linalg.lstsq(o[:-nl], o[nl:], rcond=None)
         mu, psi = np.linalg.eig(a)
+        gm = np.linalg.solve(psi, g)  # modal G, one row per eigenvalue
         keep = mu.imag > 1e-12
-        mu, psi = mu[keep], psi[:, keep]
+        mu, psi, gm = mu[keep], psi[:, keep], gm[keep]
         lam = np.log(mu) * fs_hz
         phi = o[:nl] @ psi
         norms = np.linalg.norm(phi, axis=0)
+        # |phi_j| |g_j| / |1 - |mu_j|^2|: the lag-sum of the mode's term in R_k (a spurious
+        # pole fitted to noise has a small one)
+        decay = np.maximum(np.abs(1.0 - np.abs(mu) ** 2), 1e-6)
+        strength = norms * np.linalg.norm(gm, axis=1) / decay
         norms[norms == 0.0] = 1.0
-        out.append(OrderPoles(order=n, poles=lam, shapes=phi / norms))
+        out.append(OrderPoles(order=n, poles=lam, shapes=phi / norms, strength=strength))
     return out
 
 
@@ -270,8 +296,9 @@ class SSIConfig:
         n_blocks: blocks of the jackknife (0 or 1: no uncertainty).
         min_kind_fraction: minimum mode-shape energy fraction in the channels of a kind.
         damping_range: admissible damping ratios of a candidate pole.
-        stab_freq, stab_damp_abs, stab_damp_rel, stab_mac: stabilization criteria between
-            neighbouring orders (relative frequency change, damping-ratio change below
+        stab_freq, stab_freq_per_zeta, stab_damp_abs, stab_damp_rel, stab_mac: stabilization
+            criteria between neighbouring orders (relative frequency change below
+            max(stab_freq, stab_freq_per_zeta * zeta), damping-ratio change below
             max(abs, rel * zeta), mode-shape MAC above stab_mac).
     """
 
@@ -284,6 +311,7 @@ class SSIConfig:
     min_kind_fraction: float = 0.5
     damping_range: tuple[float, float] = (-0.3, 0.5)
     stab_freq: float = 0.01
+    stab_freq_per_zeta: float = 0.5
     stab_damp_abs: float = 0.01
     stab_damp_rel: float = 0.3
     stab_mac: float = 0.9
@@ -299,7 +327,7 @@ def _stable_mask(op: OrderPoles, other: OrderPoles, cfg: SSIConfig) -> np.ndarra
     z2 = (-other.poles.real / np.abs(other.poles))[None, :]
     mac = np.abs(op.shapes.conj().T @ other.shapes) ** 2  # shapes have unit norm
     ok = (
-        (np.abs(f1 - f2) < cfg.stab_freq * f1)
+        (np.abs(f1 - f2) < np.maximum(cfg.stab_freq, cfg.stab_freq_per_zeta * np.abs(z1)) * f1)
         & (np.abs(z1 - z2) < np.maximum(cfg.stab_damp_abs, cfg.stab_damp_rel * np.abs(z1)))
         & (mac > cfg.stab_mac)
     )
@@ -309,11 +337,11 @@ def _stable_mask(op: OrderPoles, other: OrderPoles, cfg: SSIConfig) -> np.ndarra
 def _pick(
     order_poles: list[OrderPoles], cfg: SSIConfig
 ) -> dict[str, tuple[float, float, int, float]]:
-    """Median (freq Hz, damping) over orders of the stable pole nearest each expected frequency.
+    """Median (freq Hz, damping) over orders of the strongest stable pole near each expected one.
 
     A pole is stable when the neighbouring model order (the next one; the previous one for
-    the highest order) has a pole within `stab_freq` in frequency, `stab_damp_*` in damping
-    ratio and with a mode-shape MAC above `stab_mac`.
+    the highest order) has a pole within max(`stab_freq`, `stab_freq_per_zeta` zeta) in
+    frequency, `stab_damp_*` in damping ratio and with a mode-shape MAC above `stab_mac`.
     """
     picks: dict[str, list[tuple[float, float]]] = {k: [] for k in cfg.expected_hz}
     n_orders = len(order_poles)
@@ -332,7 +360,7 @@ def _pick(
             dist = np.abs(np.log(f / f_exp))
             cand = ok & (dist < np.log1p(cfg.rel_tol)) & (fr[kind] >= cfg.min_kind_fraction)
             if np.any(cand):
-                j = np.flatnonzero(cand)[np.argmin(dist[cand])]
+                j = np.flatnonzero(cand)[np.argmax(op.strength[cand])]
                 picks[kind].append((f[j], z[j]))
     out = {}
     for kind, lst in picks.items():

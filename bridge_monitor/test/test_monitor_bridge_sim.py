@@ -5,13 +5,16 @@ gives 20 minutes of midspan z_left, z_right; the monitor identifies the dominant
 torsion modes from them alone and is compared with bridge_plant.flutter.poles, the exact roots
 of the characteristic polynomial at the same mean wind (w* = w_f, as in the simulation).
 
-Damping accuracy: 20 minutes of data carry a statistical damping error. For the torsion mode
-(zeta 0.0015-0.02) it is far below 0.005, but for the bending mode (zeta 0.02-0.05, broad
-peak in strongly coloured buffeting) the RMS error over independent records was measured at
-about 0.0016 (20 m/s), 0.0036 (35 m/s) and 0.0045 (43 m/s), with single records up to
-0.008; no SSI setting tried did better (the Cramer-Rao scale sqrt(zeta / (w T)) is 0.0025).
-So a per-record check of 0.005 would fail by chance; the bending check allows max(0.005,
-3 jackknife std), and a slow ensemble test checks the RMS error and the error bars.
+Damping accuracy: 20 minutes of data carry a statistical damping error, bounded below for
+any unbiased estimator by the Cramer-Rao bound sqrt(zeta / (w_n T))
+(`identification.damping_ratio_crb_std`).
+- Torsion (zeta 0.0015-0.013): the bound is 0.0005-0.0014, well below 0.005 (one record in
+  ten missed 0.005 at 20 m/s, by 0.00007).
+- Bending (zeta 0.019-0.030): the bound is 0.0022-0.0027, so 0.005 is 1.8-2.3 bound-sigmas.
+  Even an efficient estimator misses it in 2-7 % of records; SSI-COV (RMS error 1.3-1.6
+  times the bound, measured over 30-60 records) misses it in about 10-17 % at 35-43 m/s.
+So the per-record bending check allows max(0.005, 3 jackknife std), and a slow ensemble test
+checks the RMS error against the bound and the honesty of the error bars.
 
 Rates: uncontrolled runs at the plant's default 200 Hz (block engine, fast); the controlled
 run steps the tendon models in Python, so it runs at 100 Hz (the ram's zero-order hold then
@@ -85,21 +88,31 @@ def test_uncontrolled_modes_match_exact_roots(bridge, u_mps, seed):
 @pytest.mark.slow
 @pytest.mark.parametrize("u_mps", [20.0, 35.0, 43.0])
 def test_uncontrolled_damping_error_over_an_ensemble(bridge, u_mps):
-    # 6 independent 20-minute records: RMS damping error and the honesty of the error bars
+    # 10 independent 20-minute records: RMS damping error against the Cramer-Rao bound of
+    # the exact roots, and the honesty of the error bars
     theory = _theory_modes(bridge, u_mps)
     err = {"bending": [], "torsion": []}
     std = {"bending": [], "torsion": []}
-    for seed in range(6):
+    for seed in range(10):
         res = _identify_sim(bridge, u_mps, 500 + seed)
         for i, kind in enumerate(("bending", "torsion")):
             err[kind].append(res.modes[kind].damping_ratio - theory[i][1])
             std[kind].append(res.modes[kind].damping_ratio_std)
-    rms = {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in err.items()}
-    assert rms["torsion"] < 0.005
-    assert rms["bending"] < 0.0075  # about 0.0045 measured at 35-43 m/s (report)
-    for kind in err:
-        ratio = rms[kind] / float(np.sqrt(np.mean(np.square(std[kind]))))
+    for i, kind in enumerate(("bending", "torsion")):
+        e = np.asarray(err[kind])
+        rms = float(np.sqrt(np.mean(e**2)))
+        crb = idf.damping_ratio_crb_std(*theory[i], 1200.0)
+        assert rms < 2.0 * crb, (kind, rms, crb)
+        ratio = rms / float(np.sqrt(np.mean(np.square(std[kind]))))
         assert 0.3 < ratio < 2.0, (kind, ratio)
+
+
+def test_broad_bending_peak_is_found_when_its_frequency_wanders_with_the_order(bridge):
+    # a record (43 m/s) whose bending pole moves by 1.2 % between model orders and has a
+    # spurious, negatively damped pole nearer the expected frequency: the bending mode is
+    # still reported (stability tolerance max(1 %, zeta/2); strongest pole picked)
+    res = _identify_sim(bridge, 43.0, 2059)
+    _check_modes(res, _theory_modes(bridge, 43.0))
 
 
 def test_margin_sign_and_trend_follow_the_wind(bridge):
@@ -114,11 +127,16 @@ def test_margin_sign_and_trend_follow_the_wind(bridge):
 
 
 def test_controlled_modes_match_exact_roots(bridge):
-    # a mild displacement-feedback controller (eps = 1, tau = -0.3) that keeps both modes
-    # identifiable (the legend gains damp them to zeta ~ 0.2-0.7: no longer resonant peaks)
-    u, sensor, eps, tau = 35.0, "displacement", 1.0, -0.3
+    # velocity feedback eps = 0.05, tau = 3 at 35 m/s: it raises the flutter speed from 46.0 to
+    # 54.8 m/s and both frequencies by 7.5 % (the legend gains damp the modes to zeta ~
+    # 0.5-0.6: no resonant peaks left to identify from the output alone)
+    u, sensor, eps, tau = 35.0, "velocity", 0.05, 3.0
+    theory = _theory_modes(bridge, u, sensor, eps, tau)
     res = _identify_sim(bridge, u, 301, rate_hz=100.0, sensor=sensor, eps=eps, tau=tau)
-    _check_modes(res, _theory_modes(bridge, u, sensor, eps, tau))
+    _check_modes(res, theory)
+    # the identification sees the control: the uncontrolled frequencies are > 5 % away
+    for kind, (f0, _) in zip(("bending", "torsion"), _theory_modes(bridge, u), strict=True):
+        assert res.modes[kind].frequency_hz / f0 - 1 > 0.05, (kind, res.modes[kind], f0)
 
 
 def _storm(bridge, seed):

@@ -107,3 +107,35 @@ def test_streaming_identifier_matches_batch_identify():
     assert r1 is not None
     assert r1.modes["torsion"].frequency_hz == pytest.approx(r2.modes["torsion"].frequency_hz)
     assert r1.zw_margin == pytest.approx(r2.zw_margin)
+
+
+@pytest.mark.parametrize("zeta", [0.03, 0.005])
+def test_damping_crb_closed_form_equals_whittle_information(zeta):
+    # I = T/(4 pi) int (d ln S / d zeta)^2 dw over the real line, S = 1/|D(w)|^2
+    from scipy import integrate
+
+    wn, t = 2 * np.pi * F_B, 1200.0
+
+    def dlns(w):
+        d = wn**2 - w**2 + 2j * zeta * wn * w
+        return -2.0 * np.real(2j * wn * w / d)
+
+    pts = [wn * (1 - 5 * zeta), wn, wn * (1 + 5 * zeta)]
+    half, _ = integrate.quad(lambda w: dlns(w) ** 2, 0.0, 20 * wn, points=pts, limit=400)
+    info = t / (4 * np.pi) * 2 * half  # the integrand is even in w
+    assert idf.damping_ratio_crb_std(F_B, zeta, t) == pytest.approx(info**-0.5, rel=0.03)
+
+
+def test_ssi_damping_error_is_near_the_cramer_rao_bound():
+    # known-truth records: the RMS damping error over independent 20-minute records lies
+    # between the bound (no estimator is better) and twice it
+    zetas = [0.03, 0.005]
+    err = {0: [], 1: []}
+    for seed in range(40, 52):
+        res = _identify(_record(zetas, seed))
+        for k, kind in enumerate(("bending", "torsion")):
+            err[k].append(res.modes[kind].damping_ratio - zetas[k])
+    for k, f in ((0, F_B), (1, F_T)):
+        rms = float(np.sqrt(np.mean(np.square(err[k]))))
+        crb = idf.damping_ratio_crb_std(f, zetas[k], 1200.0)
+        assert 0.6 * crb < rms < 2.0 * crb, (k, rms, crb)
