@@ -38,18 +38,15 @@ from __future__ import annotations
 
 import math
 import struct
-import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from bridge_controller.timebase import sample_stamp_ns, split_stamp
 from bridge_plant.bridge import Bridge
-from bridge_plant.simulator import SimResult, _Stats, make_tendons, summarize_run
-from bridge_plant.timedomain import CABLES, Plant, PlantOutputs, WindSchedule, as_schedule
+from bridge_plant.simulator import SimResult, check_run_arguments, run_simulation
+from bridge_plant.timedomain import CABLES, Plant, PlantOutputs, WindSchedule
 
 #: TendonCommand.mode values (bridge_msgs/TendonCommand constants).
 MODE_INACTIVE, MODE_ACTIVE, MODE_HOLD, MODE_FAULT = 0, 1, 2, 3
@@ -395,91 +392,57 @@ def run_to_bag(
     monitor_window_s: the monitor's sliding window (s). Raises SimBagError when the bag cannot
     be written (e.g. it exists), ValueError for bad run parameters.
     """
-    if not duration_s > 0.0:
-        raise ValueError(f"duration must be > 0 s, got {duration_s}")
-    if not 0.0 <= warmup_s < duration_s:
-        raise ValueError(f"warmup must be in [0, duration), got {warmup_s}")
+    check_run_arguments(duration_s, warmup_s)  # before the bag is created
     if not (monitor_period_s >= 0.0 and math.isfinite(monitor_period_s)):
         raise ValueError(f"monitor period must be >= 0 s, got {monitor_period_s}")
-    sched = as_schedule(wind)
-    plant = Plant(bridge, rate_hz=rate_hz, seed=seed, wind=sched)
-    tendons = make_tendons(bridge, sensor, eps, tau, rate_hz, tendon_kind)
-    passive = all(getattr(t, "passive", False) for t in tendons)
     monitor = (_Monitor(bridge, rate_hz, monitor_period_s, monitor_window_s)
                if monitor_period_s > 0 else None)
-    n_steps = int(round(duration_s * rate_hz))
-    n_warm = int(round(warmup_s * rate_hz))
     diag_ns = round(PLANT_DIAG_PERIOD_S * 1e9)
     next_diag = 0
-    stats = _Stats()
-    chunk = max(1, int(rate_hz * 10))
-    zbuf: list[list[float]] = []
-    energy_at_warm = 0.0
-    t0 = plant.t0_n
     s_prev = [0.0] * 4
     zero_cmds = [(0.0, 0.0, MODE_INACTIVE)] * 4
+    last: dict[str, Any] = {}
     writer = SimBagWriter(bag, bridge)
-    wall0 = time.perf_counter()
-    last_report = wall0
+
+    def write(k: int, plant: Plant, tendons: Sequence[Any], strokes: list[float]) -> None:
+        nonlocal next_diag
+        out = plant.outputs()
+        stamp = sample_stamp_ns(k, rate_hz)
+        writer.write_sample(out, stamp)
+        if "passive" not in last:
+            last["passive"] = all(getattr(t, "passive", False) for t in tendons)
+        if last["passive"]:
+            cmds = zero_cmds
+        else:
+            cmds = []
+            for c, tend in enumerate(tendons):
+                s = strokes[c]
+                command = getattr(tend, "last_command", None)
+                if command is not None:
+                    cmds.append((s, command.ram_velocity_mps, int(command.mode)))
+                else:  # the ideal stand-in: held-ram mean velocity
+                    cmds.append((s, (s - s_prev[c]) * rate_hz, MODE_ACTIVE))
+                s_prev[c] = s
+        writer.write_commands(stamp, cmds)
+        if monitor is not None:
+            monitor.add(out.t_s, out, cmds)
+            if monitor.due(stamp):
+                writer.write_status(stamp, monitor.core.status())
+                writer.write_diagnostics(stamp, monitor.diagnostics())
+        if stamp >= next_diag:
+            writer.write_diagnostics(stamp, [_plant_diagnostic(plant)])
+            next_diag += diag_ns
+        last["plant"] = plant
+
     with writer:
-        k = 0
-        while True:
-            out = plant.outputs()
-            stamp = sample_stamp_ns(k, rate_hz)
-            writer.write_sample(out, stamp)
-            # the tendons answer sample k (also the last one, as in the lockstep graph)
-            if passive:
-                cmds = zero_cmds
-            else:
-                y = plant.y_list
-                t = plant.t_s
-                cmds = []
-                for c, tend in enumerate(tendons):
-                    s = tend.update(t, y[c], y[4 + c], y[8 + c], t0 + y[12 + c])
-                    last = getattr(tend, "last_command", None)
-                    if last is not None:
-                        cmds.append((s, last.ram_velocity_mps, int(last.mode)))
-                    else:  # the ideal stand-in: held-ram mean velocity
-                        cmds.append((s, (s - s_prev[c]) * rate_hz, MODE_ACTIVE))
-                    s_prev[c] = s
-            writer.write_commands(stamp, cmds)
-            if monitor is not None:
-                monitor.add(out.t_s, out, cmds)
-                if monitor.due(stamp):
-                    writer.write_status(stamp, monitor.core.status())
-                    writer.write_diagnostics(stamp, monitor.diagnostics())
-            if stamp >= next_diag:
-                writer.write_diagnostics(stamp, [_plant_diagnostic(plant)])
-                next_diag += diag_ns
-            if k == n_steps:
-                break
-            if k == n_warm:
-                energy_at_warm = plant.energy_j
-            ok = plant.step() if passive else plant.step(np.array([c[0] for c in cmds]))
-            if not ok:
-                break
-            k += 1
-            if k > n_warm:
-                zbuf.append(plant.y_list[16:18])
-            if k % chunk == 0 and zbuf:  # the simulator's blocks: the same sums
-                stats.add_block(np.array(zbuf))
-                zbuf = []
-            now = time.perf_counter()
-            if progress is not None and now - last_report > 0.1:
-                progress(k / rate_hz, n_steps / rate_hz)
-                last_report = now
+        res, _ = run_simulation(
+            bridge, wind, duration_s, sensor=sensor, eps=eps, tau=tau, seed=seed,
+            rate_hz=rate_hz, warmup_s=warmup_s, engine="step", tendon_kind=tendon_kind,
+            progress=progress, on_sample=write)
         # the end: the plant's final diagnostics (ERROR after a divergence), as the node's
-        writer.write_diagnostics(sample_stamp_ns(k, rate_hz), [_plant_diagnostic(plant)])
-    if zbuf:
-        stats.add_block(np.array(zbuf))
-    wall = time.perf_counter() - wall0
-    if progress is not None:
-        progress(k / rate_hz, n_steps / rate_hz)
+        if "plant" in last:
+            stamp = sample_stamp_ns(res.steps, rate_hz)
+            writer.write_diagnostics(stamp, [_plant_diagnostic(last["plant"])])
     rep = writer.report()
-    rep.wall_s = wall
-    done = k
-    res = summarize_run(
-        bridge, plant, stats, sensor=sensor, eps=eps, tau=tau, seed=seed, rate_hz=rate_hz,
-        engine="step", tendon=tendon_kind, done=done, n_warm=n_warm,
-        energy_at_warm=energy_at_warm, warmup_s=warmup_s, wall_s=wall, passive=passive)
+    rep.wall_s = res.wall_s
     return res, rep

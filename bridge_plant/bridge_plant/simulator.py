@@ -257,6 +257,27 @@ def summarize_run(
     )
 
 
+#: on_sample(k, plant, tendons, strokes_m) of `run_simulation`.
+SampleHook = Callable[[int, Plant, Sequence[TendonModel], list[float]], None]
+
+
+def check_run_arguments(duration_s: float, warmup_s: float) -> None:
+    """Raise ValueError unless duration_s > 0 and 0 <= warmup_s < duration_s (s)."""
+    if not duration_s > 0.0:
+        raise ValueError(f"duration must be > 0 s, got {duration_s}")
+    if not 0.0 <= warmup_s < duration_s:
+        raise ValueError(f"warmup must be in [0, duration), got {warmup_s}")
+
+
+def _tendon_strokes(tendons: Sequence[TendonModel], plant: Plant, t0_n: float) -> list[float]:
+    """Each tendon's ram stroke S (m) answering the plant's current sample."""
+    y = plant.y_list
+    t = plant.t_s
+    return [
+        tendons[c].update(t, y[c], y[4 + c], y[8 + c], t0_n + y[12 + c]) for c in range(4)
+    ]
+
+
 def run_simulation(
     bridge: Bridge,
     wind: WindSchedule | float,
@@ -273,17 +294,20 @@ def run_simulation(
     progress: Callable[[float, float], None] | None = None,
     plant_kwargs: dict | None = None,
     record: bool = False,
+    on_sample: SampleHook | None = None,
 ) -> tuple[SimResult, dict | None]:
     """Run the plant for duration_s simulated seconds; return (summary, records or None).
 
     record=True also returns {'t_s', 'y'} arrays (outputs of every sample after the first,
     rows as in timedomain.ModalModel.output_matrices). progress(done_s, total_s) is called
     at most every 0.1 wall seconds and once at the end.
+
+    on_sample(k, plant, tendons, s) is called for every sample k = 0 .. n (step engine only)
+    once the tendons have answered it with ram strokes s (m; zeros for passive tendons, which
+    are not called), before the plant steps on; also for the last sample, as the tendon nodes
+    of the lockstep graph answer it. After a divergence the last call is the last good sample.
     """
-    if not duration_s > 0.0:
-        raise ValueError(f"duration must be > 0 s, got {duration_s}")
-    if not 0.0 <= warmup_s < duration_s:
-        raise ValueError(f"warmup must be in [0, duration), got {warmup_s}")
+    check_run_arguments(duration_s, warmup_s)
     if engine not in ("auto", "step", "block"):
         raise ValueError(f"engine must be auto, step or block, got {engine!r}")
     sched = as_schedule(wind)
@@ -297,6 +321,10 @@ def run_simulation(
     if engine == "block" and not passive:
         raise ValueError("engine 'block' needs passive tendons (sensor none)")
     use_block = engine == "block" or (engine == "auto" and passive)
+    if use_block and on_sample is not None:
+        if engine == "block":
+            raise ValueError("engine 'block' cannot call on_sample: use engine 'step'")
+        use_block = False
     n_steps = int(round(duration_s * rate_hz))
     n_warm = int(round(warmup_s * rate_hz))
     stats = _Stats()
@@ -322,6 +350,7 @@ def run_simulation(
     else:
         t0 = plant.t0_n
         tl = list(tendons)
+        zero = [0.0] * 4
         buf = np.empty((min(chunk, n_steps), 20))
         while done < n_steps and not plant.diverged:
             m = min(chunk, n_steps - done)
@@ -329,17 +358,11 @@ def run_simulation(
             for j in range(m):
                 if done + j == n_warm:
                     energy_at_warm = plant.energy_j
-                if passive:  # known passive stand-ins: S stays 0 (same numbers, no calls)
-                    ok = plant.step()
-                else:
-                    y = plant.y_list
-                    t = plant.t_s
-                    s = np.array([
-                        tl[c].update(t, y[c], y[4 + c], y[8 + c], t0 + y[12 + c])
-                        for c in range(4)
-                    ])
-                    ok = plant.step(s)
-                if not ok:
+                # known passive stand-ins: S stays 0 (same numbers, no calls)
+                s = zero if passive else _tendon_strokes(tl, plant, t0)
+                if on_sample is not None:
+                    on_sample(done + j, plant, tl, s)
+                if not (plant.step() if passive else plant.step(np.array(s))):
                     j -= 1
                     break
                 buf[j] = plant.y
@@ -355,6 +378,8 @@ def run_simulation(
             if progress is not None and now - last_report > 0.1:
                 progress(done / rate_hz, n_steps / rate_hz)
                 last_report = now
+        if on_sample is not None and not plant.diverged:
+            on_sample(done, plant, tl, zero if passive else _tendon_strokes(tl, plant, t0))
     wall = time.perf_counter() - wall0
     if progress is not None:
         progress(done / rate_hz, n_steps / rate_hz)

@@ -1,0 +1,42 @@
+# The flutter watch: an hour-long storm without control, watched by the monitor with its
+# default 600 s window. The monitor predicts the flutter speed from the falling torsional
+# damping before the wind gets there; the plant detects the divergence and the run stops.
+#
+#   bridge-run storm_watch_uncontrolled          (also: ros2 run bridge_plant run storm_watch_uncontrolled)
+#
+# Takes about 20 minutes of wall time here (lockstep, as fast as the graph runs).
+name: storm_watch_uncontrolled
+description: >-
+  Bridge 2 (flexible) in a storm building from 20 to 50 m/s over 60 minutes, with no tendon control, watched by the monitor with its default 600 s window: the predicted flutter speed (from the trend of the identified torsional decay rate in independent windows) becomes available before the wind reaches 90 % of the flutter speed (41.4 m/s at t = 2570 s). Above 46.02 m/s the torsional response grows; the plant detects the divergence and stops cleanly (exit code 3, counted as the clean end of this run).
+duration_s: 4000
+grouping: single_process
+executor: events
+main: plant
+clean_exit_codes: [3]
+startup_timeout_s: 60
+record: true
+report: true
+nodes:
+  plant:
+    package: bridge_plant
+    executable: plant
+    node_class: bridge_plant.plant_node:PlantNode
+    parameters:
+      preset: flexible
+      wind_schedule: pkg://bridge_plant/scenarios/storm_watch_wind.csv
+      seed: 1
+      rate_hz: 100.0
+      clock_mode: lockstep
+      duration_s: 4000.0
+      command_timeout_s: 5.0
+      startup_wait_s: 0.0
+  monitor:
+    package: bridge_monitor
+    executable: monitor
+    node_class: bridge_monitor.monitor_node:MonitorNode
+    parameters:
+      use_sim_time: true
+      bridge: flexible
+      window_s: 600.0
+      identify_period_s: 10.0
+      deck_rate_hz: 100.0
