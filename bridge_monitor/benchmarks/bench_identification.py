@@ -30,25 +30,9 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import time
 
-
-def _blas_threads_from_argv() -> None:
-    """Pin BLAS threads before numpy is imported (see the module docstring)."""
-    n = "1"
-    for i, a in enumerate(sys.argv):
-        if a == "--blas-threads" and i + 1 < len(sys.argv):
-            n = sys.argv[i + 1]
-        elif a.startswith("--blas-threads="):
-            n = a.split("=", 1)[1]
-    if n != "0":
-        for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-            os.environ[var] = n
-
-
-_blas_threads_from_argv()
-
+import blas_threads  # noqa: E402, F401  (pins BLAS threads before numpy is imported)
 import numpy as np  # noqa: E402
 
 from bridge_monitor import identification as idf  # noqa: E402

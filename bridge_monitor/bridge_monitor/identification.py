@@ -46,7 +46,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import signal
+from scipy import linalg, signal
 
 from bridge_monitor import margins
 
@@ -193,12 +193,20 @@ def ssi_poles(
     u, s, vt = np.linalg.svd(hankel)
     nl = int(n_channels)
     out = []
-    for n in orders:
-        if n > s.size or n < 2:
-            continue
-        o = u[:, :n] * np.sqrt(s[:n])
-        g = np.sqrt(s[:n])[:, None] * vt[:n, :nl]  # G = E[x_{t+1} y_t^T], first block of Gamma
-        a, *_ = np.linalg.lstsq(o[:-nl], o[nl:], rcond=None)
+    valid = [n for n in orders if 2 <= n <= s.size]
+    if not valid:
+        return out
+    nmax = max(valid)
+    sq = np.sqrt(s[:nmax])
+    # shift invariance O_n[:-l] A = O_n[l:] with O_n = U_n S_n^(1/2), for every order from one
+    # QR: the QR of U[:-l, :n] is the leading part of that of U[:-l, :nmax], so
+    # A_n = S_n^(-1/2) R_n^(-1) (Q^T U[l:])_n S_n^(1/2)
+    q, r = np.linalg.qr(u[:-nl, :nmax])
+    qd = q.T @ u[nl:, :nmax]
+    for n in valid:
+        o = u[:, :n] * sq[:n]
+        g = sq[:n, None] * vt[:n, :nl]  # G = E[x_{t+1} y_t^T], first block of Gamma
+        a = linalg.solve_triangular(r[:n, :n], qd[:n, :n]) * (sq[None, :n] / sq[:n, None])
         mu, psi = np.linalg.eig(a)
         gm = np.linalg.solve(psi, g)  # modal G, one row per eigenvalue
         keep = mu.imag > 1e-12
