@@ -2,10 +2,12 @@
 
 With only H1* and A2* the aerodynamic damping is about linear in wind speed, so the torsional
 decay rate beta_f = zeta_f w_f (1/s) falls about linearly with the window's mean wind U and
-vanishes at the flutter speed. As the storm builds, `FlutterPredictor` collects points
-(U_k, beta_k, sigma_k) from windows that do not overlap (a new point is accepted only when its
-window ends at least `min_spacing_s` after the last accepted one: the default, the window
-length, keeps the points statistically independent), fits beta = a + b U by weighted least
+vanishes at the flutter speed. As the storm builds, `FlutterPredictor` keeps every window's
+result (U_k, beta_k, sigma_k) and fits the points of windows that do not overlap, anchored at
+the newest: the newest window, then the newest one ending at least `min_spacing_s` before it,
+and so on back (the default spacing, the window length, keeps the points statistically
+independent; anchoring at the newest window lets each update use the latest data instead of
+waiting a whole window for the next independent point). It fits beta = a + b U by weighted least
 squares (weights 1/sigma_k^2 with sigma_k the jackknife std, floored; the parameter covariance
 is scaled up by the reduced chi-square when the scatter exceeds the stated errors) and reports
 U_f = -a/b with its delta-method standard deviation
@@ -26,6 +28,7 @@ the quantity's unit).
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 
 import numpy as np
@@ -81,13 +84,15 @@ class FlutterPredictor:
     """Collects (mean wind, torsional decay rate) points and extrapolates to zero decay rate.
 
     Args:
-        min_spacing_s: minimum time between accepted window ends (s); use the window length.
+        min_spacing_s: minimum time between the ends of the fitted windows (s); use the window
+            length.
         min_points: points needed for a prediction.
         min_span_fraction: required (U_max - U_min) / U_max.
         min_slope_sigmas: the slope must be below -min_slope_sigmas * its std.
         max_extrapolation: the prediction must be <= this times the largest observed wind.
         max_relative_std: the prediction's std must be <= this times the prediction.
         sigma_floor: lower bound on a point's std (1/s) so one lucky window cannot dominate.
+        max_history: window results kept (the oldest are dropped beyond it).
     """
 
     def __init__(
@@ -99,6 +104,7 @@ class FlutterPredictor:
         max_extrapolation: float = 1.5,
         max_relative_std: float = 0.2,
         sigma_floor: float = 1e-4,
+        max_history: int = 100_000,
     ) -> None:
         self.min_spacing_s = float(min_spacing_s)
         self.min_points = int(min_points)
@@ -107,43 +113,59 @@ class FlutterPredictor:
         self.max_extrapolation = float(max_extrapolation)
         self.max_relative_std = float(max_relative_std)
         self.sigma_floor = float(sigma_floor)
+        self.max_history = int(max_history)
         self._t: list[float] = []
         self._u: list[float] = []
         self._beta: list[float] = []
         self._sig: list[float] = []
 
+    def _chain(self) -> list[int]:
+        """Indices (oldest first) of the non-overlapping windows anchored at the newest one."""
+        idx: list[int] = []
+        j = len(self._t) - 1
+        while j >= 0:
+            idx.append(j)
+            j = bisect.bisect_right(self._t, self._t[j] - self.min_spacing_s, 0, j) - 1
+        return idx[::-1]
+
     @property
     def n_points(self) -> int:
-        """Accepted points."""
-        return len(self._u)
+        """Points the fit uses (non-overlapping windows back from the newest)."""
+        return len(self._chain())
 
     def points(self) -> np.ndarray:
-        """Accepted points as rows (t_end_s, mean_wind_mps, decay_rate, decay_rate_std)."""
-        return np.array([self._t, self._u, self._beta, self._sig]).T.reshape(-1, 4)
+        """The fit's points as rows (t_end_s, mean_wind_mps, decay_rate, decay_rate_std)."""
+        c = self._chain()
+        cols = [self._t, self._u, self._beta, self._sig]
+        return np.array([[col[i] for i in c] for col in cols]).T.reshape(-1, 4)
 
     def add(self, t_end_s: float, mean_wind_mps: float, decay_rate: float, std: float) -> bool:
-        """Offer a window's result; return True if it was accepted as a new point."""
+        """Offer a window's result; return True if it was kept (finite, newer than the last)."""
         vals = (t_end_s, mean_wind_mps, decay_rate, std)
         if not all(np.isfinite(v) for v in vals):
             return False
-        if self._t and t_end_s < self._t[-1] + self.min_spacing_s:
+        if self._t and t_end_s <= self._t[-1]:
             return False
         self._t.append(float(t_end_s))
         self._u.append(float(mean_wind_mps))
         self._beta.append(float(decay_rate))
         self._sig.append(max(float(std), self.sigma_floor))
+        if len(self._t) > self.max_history:
+            for col in (self._t, self._u, self._beta, self._sig):
+                del col[: len(col) - self.max_history]
         return True
 
     def predict(self) -> FlutterPrediction:
         """Predicted flutter speed from the accepted points (see the module docstring)."""
-        n = self.n_points
+        pts = self.points()
+        n = pts.shape[0]
         if n < self.min_points:
             return FlutterPrediction(None, None, n, f"need {self.min_points} windows, have {n}")
-        u = np.array(self._u)
+        u = pts[:, 1]
         umax = float(u.max())
         if umax <= 0.0 or (umax - u.min()) < self.min_span_fraction * umax:
             return FlutterPrediction(None, None, n, "wind range too narrow")
-        fit = fit_zero_crossing(u, np.array(self._beta), np.array(self._sig))
+        fit = fit_zero_crossing(u, pts[:, 2], pts[:, 3])
         sb = float(np.sqrt(fit.cov[1, 1]))
         base = {"n_points": n, "slope": fit.b, "intercept": fit.a}
         if not fit.b < -self.min_slope_sigmas * sb:

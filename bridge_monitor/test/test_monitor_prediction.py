@@ -45,9 +45,11 @@ def test_no_prediction_reasons():
     p = FlutterPredictor(min_spacing_s=600.0)
     assert not p.predict().available
     assert p.predict().reason.startswith("need")
-    # points closer than the spacing are not accepted (overlapping windows)
+    # overlapping windows are kept but not fitted together: the fit anchors at the newest
     assert p.add(600.0, 20.0, _beta(20.0), 0.005)
-    assert not p.add(900.0, 21.0, _beta(21.0), 0.005)
+    assert p.add(900.0, 21.0, _beta(21.0), 0.005)
+    assert p.n_points == 1
+    assert not p.add(900.0, 21.0, _beta(21.0), 0.005)  # not newer than the last
     for k, u in enumerate((21.0, 21.5, 22.0)):
         p.add(1200.0 + 600 * k, u, _beta(u), 0.005)
     assert p.predict().reason == "wind range too narrow"
@@ -77,3 +79,21 @@ def test_non_finite_points_are_refused():
     assert not p.add(0.0, 20.0, float("nan"), 0.01)
     assert not p.add(0.0, 20.0, 0.1, float("nan"))
     assert p.n_points == 0
+
+
+def test_fit_uses_non_overlapping_windows_back_from_the_newest():
+    # results every 60 s of 600 s windows: the fitted points are the newest window and those
+    # ending 600 s or more before the previous fitted one, so every update uses the newest data
+    p = FlutterPredictor(min_spacing_s=600.0)
+    for k in range(40):
+        t = 300.0 + 60.0 * k
+        u = 20.0 + 0.01 * t
+        p.add(t, u, _beta(u), 0.002)
+        pts = p.points()
+        assert pts[-1, 0] == t
+        assert np.all(np.diff(pts[:, 0]) >= 600.0)
+        # no window that could be added without overlapping was left out
+        assert pts[0, 0] < 300.0 + 600.0
+    assert p.n_points == 4  # 2640, 2040, 1440, 840
+    np.testing.assert_allclose(p.points()[:, 0], [840.0, 1440.0, 2040.0, 2640.0])
+    assert p.predict().speed_mps == pytest.approx(46.0)
