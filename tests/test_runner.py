@@ -6,6 +6,7 @@ from __future__ import annotations
 import signal
 import subprocess
 import time
+from importlib.resources import files
 from pathlib import Path
 
 import pytest
@@ -141,5 +142,8 @@ def test_scenario_errors_name_the_key(tmp_path: Path) -> None:
     out = run(bad, tmp_path / "runs")
     assert out.returncode == 2 and "missing key 'executable'" in out.stderr
     assert "Traceback" not in out.stderr
-    for name in ("storm", "storm_uncontrolled", "storm_slow_uncontrolled"):
-        assert load_scenario(name).main == "plant"
+    shipped = sorted(f.name[:-5] for f in files("bridge_plant").joinpath("scenarios").iterdir()
+                     if f.name.endswith(".yaml"))
+    assert "storm" in shipped and "storm_watch_uncontrolled" in shipped
+    for name in shipped:  # every shipped scenario loads (its files and parameters resolve)
+        assert load_scenario(name).main == "plant", name

@@ -145,8 +145,10 @@ def test_flutter_is_detected_and_the_plant_stops_cleanly() -> None:
 
 
 def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> None:
-    """realtime at 100 Hz for 2 s with one answering tendon: about 200 samples, and the plant
-    reports the sensor-to-ram latency (command age) on /diagnostics."""
+    """realtime at 100 Hz for 2 s with one answering tendon: the samples arrive at the wall
+    clock's pace, to the end of the run, and the plant reports the sensor-to-ram latency
+    (command age) on /diagnostics. The plant does not wait for subscribers in realtime mode
+    (sensors don't), so on a loaded machine the first samples may go before discovery ends."""
     from diagnostic_msgs.msg import DiagnosticArray
 
     proc = start_plant("preset:=flexible", "clock_mode:=realtime", "rate_hz:=100.0",
@@ -154,12 +156,14 @@ def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> Non
     context = rclpy.Context()
     rclpy.init(context=context)
     stamps: list[int] = []
+    arrivals: list[float] = []
     diag: dict[str, str] = {}
     try:
         node = rclpy.create_node("fake_realtime_tendon", context=context)
         pub = node.create_publisher(TendonCommand, command_topic("a_left"), GRAPH_QOS)
 
         def answer(msg: AnchorageState) -> None:
+            arrivals.append(time.monotonic())
             stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
             cmd = TendonCommand(cable_id="a_left", mode=TendonCommand.MODE_ACTIVE)
             cmd.header.stamp = msg.header.stamp
@@ -185,8 +189,11 @@ def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> Non
         rclpy.shutdown(context=context)
         out, err = stop(proc)
     assert proc.returncode == 0, err
-    assert 150 <= len(stamps) <= 202, len(stamps)  # the wall clock paces it, not the tendon
-    assert stamps == sorted(stamps)
+    assert 20 <= len(stamps) <= 202, len(stamps)
+    assert stamps == sorted(stamps) and stamps[-1] >= 1_900_000_000, stamps[-1]
+    # the wall clock paces it, not the tendon (lockstep would run as fast as the answers come)
+    pace = (stamps[-1] - stamps[0]) * 1e-9 / (arrivals[-1] - arrivals[0])
+    assert 0.7 < pace < 1.3, pace
     assert float(diag["command_age_p50_ms"]) > 0.0
     assert float(diag["command_age_max_ms"]) >= float(diag["command_age_p99_ms"])
     assert diag["missed_steps"].isdigit()  # reported (a count; its size is the benchmark's)
