@@ -4,10 +4,14 @@
 #
 #   bridge-run storm_watch_uncontrolled          (also: ros2 run bridge_plant run storm_watch_uncontrolled)
 #
-# Takes about 20 minutes of wall time here (lockstep, as fast as the graph runs).
+# Takes about 17-20 minutes of wall time here (lockstep, as fast as the graph runs). Measured
+# (seed 1, 2026-12-14): the first prediction at t = 2100 s (37.5 m/s), 40.2 +- 3.8 m/s; at
+# 90 % of the flutter speed (t = 2570 s) 42.4 +- 3.6 m/s (-7.9 %); from there to 46.02 m/s,
+# 89 % of the 1 Hz status messages within 10 % (worst -16 %); the ZW margin crosses zero at
+# t = 3309 s (window-mean wind 45.2 m/s); the plant stops at t = 3637.7 s.
 name: storm_watch_uncontrolled
 description: >-
-  Bridge 2 (flexible) in a storm building from 20 to 50 m/s over 60 minutes, with no tendon control, watched by the monitor with its default 600 s window: the predicted flutter speed (from the trend of the identified torsional decay rate in independent windows) becomes available before the wind reaches 90 % of the flutter speed (41.4 m/s at t = 2570 s). Above 46.02 m/s the torsional response grows; the plant detects the divergence and stops cleanly (exit code 3, counted as the clean end of this run).
+  Bridge 2 (flexible) in a storm building from 20 to 50 m/s over 60 minutes, with no tendon control, watched by the monitor with its default 600 s window: the predicted flutter speed (from the trend of the identified torsional decay rate in independent windows) becomes available before the wind reaches 90 % of the flutter speed (41.4 m/s at t = 2570 s), with a standard deviation of a few m/s. Above 46.02 m/s the torsional response grows; the plant detects the divergence and stops cleanly (exit code 3, counted as the clean end of this run).
 duration_s: 4000
 grouping: single_process
 executor: events
