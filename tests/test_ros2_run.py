@@ -99,3 +99,31 @@ def test_unknown_verb_names_the_verbs_it_has() -> None:
     assert "'topic' is not available" in out.stderr
     for verb in ("run", "pkg", "bag"):
         assert verb in out.stderr
+
+
+def _fake_path(tmp_path: Path, name: str, script: str) -> Path:
+    d = tmp_path / name
+    d.mkdir()
+    (d / "ros2").write_text(script)
+    (d / "ros2").chmod(0o755)
+    return d
+
+
+def test_hands_over_to_a_real_ros2cli_on_path(tmp_path: Path) -> None:
+    real = _fake_path(tmp_path, "real", "#!/bin/sh\necho \"real ros2cli: $*\"\n")
+    env = dict(os.environ, PATH=f"{real}:{os.environ['PATH']}")
+    env.pop("BRIDGE_ROS2_STANDIN", None)
+    out = subprocess.run([str(ROS2), "topic", "list"], env=env, capture_output=True, text=True,
+                         timeout=30)
+    assert out.returncode == 0 and out.stdout.strip() == "real ros2cli: topic list"
+
+
+def test_another_checkouts_stand_in_on_path_is_not_a_ros2cli(tmp_path: Path) -> None:
+    # two clones' ros_ws/bin on PATH (one activated, another's bin called): without the check
+    # each handed over to the other, forever
+    other = _fake_path(tmp_path, "other_clone_bin", ROS2.read_text())
+    env = dict(os.environ, PATH=f"{other}:{ROS2.parent}:{os.environ['PATH']}")
+    env.pop("BRIDGE_ROS2_STANDIN", None)
+    out = subprocess.run([str(ROS2), "topic", "list"], env=env, capture_output=True, text=True,
+                         timeout=30)
+    assert out.returncode == 2 and "'topic' is not available" in out.stderr
