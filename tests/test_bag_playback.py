@@ -19,7 +19,6 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import struct
 import subprocess
@@ -42,6 +41,7 @@ from bridge_controller.tendon_node import TendonNode
 from bridge_controller.timebase import NS_PER_S
 from bridge_monitor import bag_io
 from bridge_monitor.monitor_node import MonitorNode
+from support.fastdds_shm import cleanup_shm, shm_names
 
 pytestmark = pytest.mark.ros
 
@@ -267,31 +267,6 @@ def test_b_lockstep_bag_replayed_into_fresh_monitor_gives_identical_status(locks
     assert msgs[-1].window_filled_s == pytest.approx(5.5 + 1 / RATE_HZ)
 
 
-def _shm_names() -> set[str]:
-    try:
-        return set(os.listdir("/dev/shm"))
-    except FileNotFoundError:
-        return set()
-
-
-def _clean_shm(before: set[str]) -> None:
-    """Remove Fast DDS /dev/shm files created since `before` that no live process maps (what a
-    SIGKILLed process leaves behind)."""
-    new = [n for n in _shm_names() - before if "fastrtps_" in n]
-    in_use: set[str] = set()
-    for pid in filter(str.isdigit, os.listdir("/proc")) if new else ():
-        try:
-            maps = Path(f"/proc/{pid}/maps").read_text()
-            fds = [os.readlink(f"/proc/{pid}/fd/{fd}") for fd in os.listdir(f"/proc/{pid}/fd")]
-        except OSError:
-            continue
-        in_use.update(n for n in new if f"/dev/shm/{n}" in maps or f"/dev/shm/{n}" in fds)
-    for name in set(new) - in_use:
-        if name.endswith(("_el", "_sl")) and name[:-3] in in_use:
-            continue  # the lock file of a segment still in use
-        (Path("/dev/shm") / name).unlink(missing_ok=True)
-
-
 def _stop(proc: subprocess.Popen) -> bool:
     """SIGINT, then SIGKILL after 10 s; True if it had to be killed."""
     if proc.poll() is not None:
@@ -345,7 +320,7 @@ def test_c_imu_fixture_played_drives_remapped_tendons(tmp_path):
         for (_, r), (_, a) in zip(readings[c], truth[c], strict=True):
             assert fixture.IMU_SIGN[c] * r - fixture.GRAVITY_MPS2 == pytest.approx(a, abs=1e-12)
     g = Graph()
-    shm_before = _shm_names()
+    shm_before = shm_names()
     player, killed = None, False
     try:
         tendons = []
@@ -372,7 +347,7 @@ def test_c_imu_fixture_played_drives_remapped_tendons(tmp_path):
             killed = _stop(player)
         g.close()
         if killed:
-            _clean_shm(shm_before)
+            cleanup_shm(shm_before)
     for c, node in zip(CABLES, tendons, strict=True):
         assert node.get_parameter("input_type").value == "imu"
         cmds = got[c]

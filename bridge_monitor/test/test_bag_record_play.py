@@ -7,7 +7,6 @@ process publishes (or subscribes) with its own rclpy Context. Processes are stop
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -28,6 +27,7 @@ pytestmark = pytest.mark.ros
 REPO = Path(__file__).resolve().parents[2]
 ROS2 = REPO / "ros_ws" / "bin" / "ros2"
 sys.path.insert(0, str(REPO / "tests"))
+from support.fastdds_shm import cleanup_shm, shm_names  # noqa: E402
 from support.msg_samples import fill, message_class  # noqa: E402
 
 BRIDGE_TOPICS = {
@@ -113,34 +113,6 @@ def stop(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 20.0
         proc.kill()
         proc.wait()
         raise AssertionError(f"process did not stop on signal {sig}") from None
-
-
-def shm_names() -> set[str]:
-    try:
-        return set(os.listdir("/dev/shm"))
-    except FileNotFoundError:
-        return set()
-
-
-def cleanup_shm(before: set[str]) -> None:
-    """Remove Fast DDS /dev/shm files created since `before` that no live process maps."""
-    new = [n for n in shm_names() - before if "fastrtps_" in n]
-    if not new:
-        return
-    in_use: set[str] = set()
-    for pid in filter(str.isdigit, os.listdir("/proc")):
-        try:
-            maps = Path(f"/proc/{pid}/maps").read_text()
-            fds = [os.readlink(f"/proc/{pid}/fd/{fd}") for fd in os.listdir(f"/proc/{pid}/fd")]
-        except OSError:
-            continue
-        in_use.update(n for n in new if f"/dev/shm/{n}" in maps or f"/dev/shm/{n}" in fds)
-    for name in set(new) - in_use:
-        # A lock file whose segment is still in use stays too.
-        if name.endswith(("_el", "_sl")) and name[:-3] in in_use:
-            continue
-        with_path = Path("/dev/shm") / name
-        with_path.unlink(missing_ok=True)
 
 
 _sizes: dict[Path, tuple[int, float]] = {}
