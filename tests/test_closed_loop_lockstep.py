@@ -3,20 +3,16 @@ simulator with this package's tendons, number for number (issue 5 item 5, last c
 
 from __future__ import annotations
 
-import time
-
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
 
 from bridge_controller.params import CABLES, simulator_tendons
-from bridge_controller.tendon_node import TendonNode
 from bridge_controller.timebase import NS_PER_S, stamp_to_s
 from bridge_msgs.msg import TendonCommand
 from bridge_plant.bridge import load_bridge
-from bridge_plant.plant_node import PlantNode
 from bridge_plant.simulator import run_simulation
+from support.lockstep_graph import lockstep_nodes, run_to_end, tendon_gains
 
 pytestmark = pytest.mark.ros
 
@@ -26,8 +22,7 @@ pytestmark = pytest.mark.ros
 def test_lockstep_graph_equals_in_process_simulator(sensor, eps, tau) -> None:
     preset, seed, rate, wind, steps = "flexible", 3, 200.0, 45.0, 400
     bridge = load_bridge(preset)
-    over = {"sensor": sensor, "eps": eps, "tau": tau, "omega_f_radps": bridge.omega_f_radps,
-            "t0_n": bridge.dead_load_tension_n, "stay_stiffness_npm": bridge.stay_stiffness_npm}
+    over = tendon_gains(bridge, sensor, eps, tau)
     # in-process
     tendons = simulator_tendons(over)
     log: dict[str, list] = {c: [] for c in CABLES}
@@ -47,20 +42,8 @@ def test_lockstep_graph_equals_in_process_simulator(sensor, eps, tau) -> None:
     ex = SingleThreadedExecutor(context=ctx)
     nodes = []
     try:
-        plant = PlantNode(context=ctx, parameter_overrides=[
-            Parameter("preset", value=preset), Parameter("seed", value=seed),
-            Parameter("rate_hz", value=rate), Parameter("wind_mps", value=wind),
-            Parameter("duration_s", value=steps / rate), Parameter("startup_wait_s", value=10.0),
-            Parameter("command_timeout_s", value=10.0)])
-        nodes.append(plant)
-        for c in CABLES:
-            n = TendonNode(f"tendon_{c}", context=ctx, parameter_overrides=[
-                Parameter("cable", value=c), Parameter("use_sim_time", value=True),
-                *[Parameter(k, value=float(v) if not isinstance(v, str) else v)
-                  for k, v in over.items()]])
-            n.trigger_configure()
-            n.trigger_activate()
-            nodes.append(n)
+        plant, tendon_nodes = lockstep_nodes(ctx, preset, seed, rate, wind, steps, over)
+        nodes += [plant, *tendon_nodes]
         got: dict[str, list] = {c: [] for c in CABLES}
         h = rclpy.create_node("cmd_listener", context=ctx)
         nodes.append(h)
@@ -69,12 +52,7 @@ def test_lockstep_graph_equals_in_process_simulator(sensor, eps, tau) -> None:
                                   lambda m, c=c: got[c].append(m), 1000)
         for n in nodes:
             ex.add_node(n)
-        plant.start()
-        t_end = time.monotonic() + 120.0
-        while not plant.finished and time.monotonic() < t_end:
-            ex.spin_once(timeout_sec=0.05)
-        assert plant.finished and plant.exit_code == 0
-        assert sum(plant.timeouts.values()) == 0
+        run_to_end(ex, plant)
         for c in CABLES:
             ros = [(stamp_to_s(m.header.stamp.sec * NS_PER_S + m.header.stamp.nanosec),
                     m.ram_displacement_m,

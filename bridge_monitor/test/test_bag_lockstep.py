@@ -16,7 +16,6 @@ from pathlib import Path
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
@@ -33,10 +32,9 @@ def test_lockstep_run_recorded_count_equals_published(tmp_path: Path) -> None:
     from rosgraph_msgs.msg import Clock
 
     from bridge_controller.params import CABLES
-    from bridge_controller.tendon_node import TendonNode
     from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
     from bridge_plant.bridge import load_bridge
-    from bridge_plant.plant_node import PlantNode
+    from support.lockstep_graph import lockstep_nodes, run_to_end, tendon_gains
 
     topics = {f"/bridge/anchorage/{c}": AnchorageState for c in CABLES}
     topics.update({f"/bridge/tendon/{c}/command": TendonCommand for c in CABLES})
@@ -64,23 +62,10 @@ def test_lockstep_run_recorded_count_equals_published(tmp_path: Path) -> None:
     try:
         bridge = load_bridge("flexible")
         steps, rate = 200, 200.0
-        plant = PlantNode(context=ctx, parameter_overrides=[
-            Parameter("preset", value="flexible"), Parameter("seed", value=5),
-            Parameter("rate_hz", value=rate), Parameter("wind_mps", value=45.0),
-            Parameter("duration_s", value=steps / rate), Parameter("startup_wait_s", value=20.0),
-            Parameter("command_timeout_s", value=10.0)])
-        nodes.append(plant)
-        gains = {"sensor": "acceleration", "eps": 0.1, "tau": 10.0,
-                 "omega_f_radps": bridge.omega_f_radps, "t0_n": bridge.dead_load_tension_n,
-                 "stay_stiffness_npm": bridge.stay_stiffness_npm}
-        for c in CABLES:
-            n = TendonNode(f"tendon_{c}", context=ctx, parameter_overrides=[
-                Parameter("cable", value=c), Parameter("use_sim_time", value=True),
-                *[Parameter(k, value=float(v) if not isinstance(v, str) else v)
-                  for k, v in gains.items()]])
-            n.trigger_configure()
-            n.trigger_activate()
-            nodes.append(n)
+        plant, tendons = lockstep_nodes(ctx, "flexible", 5, rate, 45.0, steps,
+                                        tendon_gains(bridge, "acceleration", 0.1, 10.0),
+                                        startup_wait_s=20.0)
+        nodes += [plant, *tendons]
         probe = rclpy.create_node("lockstep_probe", context=ctx)
         nodes.append(probe)
         for topic, cls in topics.items():
@@ -91,12 +76,7 @@ def test_lockstep_run_recorded_count_equals_published(tmp_path: Path) -> None:
         while not ready.is_set() and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
         assert ready.is_set(), f"recorder subscribed only to {sorted(subscribed)}"
-        plant.start()
-        end = time.monotonic() + 120.0
-        while not plant.finished and time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.05)
-        assert plant.finished and plant.exit_code == 0
-        assert sum(plant.timeouts.values()) == 0
+        run_to_end(ex, plant)
         settle = time.monotonic() + 1.0  # the last answers and the probe's queue
         while time.monotonic() < settle:
             ex.spin_once(timeout_sec=0.05)
