@@ -39,6 +39,21 @@ def stop(proc: subprocess.Popen) -> tuple[str, str]:
         return proc.communicate()
 
 
+def spin_while_running(node, context, proc: subprocess.Popen, timeout_s: float,
+                       period_s: float = 0.05, drain: int = 0) -> None:
+    """Spin `node` while the plant process runs (at most timeout_s), then `drain` more spins of
+    10 ms for the last messages; then shut the executor down and destroy the node."""
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    deadline = time.monotonic() + timeout_s
+    while proc.poll() is None and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=period_s)
+    for _ in range(drain):
+        executor.spin_once(timeout_sec=0.01)
+    executor.shutdown()
+    node.destroy_node()
+
+
 def ram_schedule(k: int) -> float:
     """A ram displacement (m) that moves, so the command path is exercised too."""
     return 0.002 * math.sin(0.05 * k)
@@ -73,15 +88,7 @@ def test_lockstep_node_equals_in_process_plant() -> None:
         node.create_subscription(DeckState, "/bridge/deck/midspan", lambda m: decks.setdefault(
             round((m.header.stamp.sec * 1e9 + m.header.stamp.nanosec) * rate / 1e9), m),
             GRAPH_QOS)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        deadline = time.monotonic() + 120
-        while proc.poll() is None and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
-        for _ in range(20):
-            executor.spin_once(timeout_sec=0.01)
-        executor.shutdown()
-        node.destroy_node()
+        spin_while_running(node, context, proc, 120, drain=20)
     finally:
         rclpy.shutdown(context=context)
         out, err = stop(proc)
@@ -129,13 +136,7 @@ def test_flutter_is_detected_and_the_plant_stops_cleanly() -> None:
         node.create_subscription(DeckState, "/bridge/deck/midspan",
                                  lambda m: values.extend([m.z_left_m, m.z_right_m,
                                                           m.z_left_velocity_mps]), GRAPH_QOS)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        deadline = time.monotonic() + 240
-        while proc.poll() is None and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
-        executor.shutdown()
-        node.destroy_node()
+        spin_while_running(node, context, proc, 240)
     finally:
         rclpy.shutdown(context=context)
         out, err = stop(proc)
@@ -176,15 +177,7 @@ def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> Non
 
         node.create_subscription(AnchorageState, anchorage_topic("a_left"), answer, GRAPH_QOS)
         node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 50)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        deadline = time.monotonic() + 60
-        while proc.poll() is None and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.01)
-        for _ in range(50):
-            executor.spin_once(timeout_sec=0.01)
-        executor.shutdown()
-        node.destroy_node()
+        spin_while_running(node, context, proc, 60, period_s=0.01, drain=50)
     finally:
         rclpy.shutdown(context=context)
         out, err = stop(proc)
