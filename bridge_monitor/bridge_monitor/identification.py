@@ -204,7 +204,7 @@ def ssi_poles(
     q, r = np.linalg.qr(u[:-nl, :nmax])
     qd = q.T @ u[nl:, :nmax]
     for n in valid:
-        o = u[:, :n] * sq[:n]
+        c = u[:nl, :n] * sq[:n]  # C = first block row of O_n
         g = sq[:n, None] * vt[:n, :nl]  # G = E[x_{t+1} y_t^T], first block of Gamma
         a = linalg.solve_triangular(r[:n, :n], qd[:n, :n]) * (sq[None, :n] / sq[:n, None])
         mu, psi = np.linalg.eig(a)
@@ -212,7 +212,7 @@ def ssi_poles(
         keep = mu.imag > 1e-12
         mu, psi, gm = mu[keep], psi[:, keep], gm[keep]
         lam = np.log(mu) * fs_hz
-        phi = o[:nl] @ psi
+        phi = c @ psi
         norms = np.linalg.norm(phi, axis=0)
         # |phi_j| |g_j| / |1 - |mu_j|^2|: the lag-sum of the mode's term in R_k (a spurious
         # pole fitted to noise has a small one)
