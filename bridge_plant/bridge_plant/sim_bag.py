@@ -401,17 +401,18 @@ def run_to_bag(
     next_diag = 0
     s_prev = [0.0] * 4
     zero_cmds = [(0.0, 0.0, MODE_INACTIVE)] * 4
-    last: dict[str, Any] = {}
+    passive: bool | None = None  # known at the first sample
+    last_plant: Plant | None = None  # the plant of the last sample written
     writer = SimBagWriter(bag, bridge)
 
     def write(k: int, plant: Plant, tendons: Sequence[Any], strokes: list[float]) -> None:
-        nonlocal next_diag
+        nonlocal next_diag, passive, last_plant
         out = plant.outputs()
         stamp = sample_stamp_ns(k, rate_hz)
         writer.write_sample(out, stamp)
-        if "passive" not in last:
-            last["passive"] = all(getattr(t, "passive", False) for t in tendons)
-        if last["passive"]:
+        if passive is None:
+            passive = all(getattr(t, "passive", False) for t in tendons)
+        if passive:
             cmds = zero_cmds
         else:
             cmds = []
@@ -432,7 +433,7 @@ def run_to_bag(
         if stamp >= next_diag:
             writer.write_diagnostics(stamp, [_plant_diagnostic(plant)])
             next_diag += diag_ns
-        last["plant"] = plant
+        last_plant = plant
 
     with writer:
         res, _ = run_simulation(
@@ -440,9 +441,9 @@ def run_to_bag(
             rate_hz=rate_hz, warmup_s=warmup_s, engine="step", tendon_kind=tendon_kind,
             progress=progress, on_sample=write)
         # the end: the plant's final diagnostics (ERROR after a divergence), as the node's
-        if "plant" in last:
+        if last_plant is not None:
             stamp = sample_stamp_ns(res.steps, rate_hz)
-            writer.write_diagnostics(stamp, [_plant_diagnostic(last["plant"])])
+            writer.write_diagnostics(stamp, [_plant_diagnostic(last_plant)])
     rep = writer.report()
     rep.wall_s = res.wall_s
     return res, rep
