@@ -43,6 +43,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from .dither import DitherConfig, Multisine, fade
 from .safety import (
     NeutralRamp,
     RamLimits,
@@ -76,7 +77,8 @@ class Command:
     accepted: the sample was valid; reject_reason: why not ('nonfinite', 'missing',
     'duplicate', 'out_of_order'). limited: the limits that acted ('stroke', 'velocity',
     'slack'). tension_delta_n: dT of the stay at stamp_s (measured or modelled, N), None if
-    unknown. slack_warning: |dT| exceeded the configured fraction of T0.
+    unknown. slack_warning: |dT| exceeded the configured fraction of T0. dither_m: the part of
+    ram_displacement_m that is the probe dither (m, after the limits; 0 when off).
     """
 
     stamp_s: float
@@ -88,6 +90,7 @@ class Command:
     limited: frozenset[str] = frozenset()
     tension_delta_n: float | None = None
     slack_warning: bool = False
+    dither_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -113,7 +116,8 @@ class TendonConfig:
     Safety: stroke_m, velocity_mps; slack protection from t0_n (T0, N), stay_stiffness_npm
     (E0 A0 / l0, N/m), sin_phi and slack_fraction (keep |dT| <= fraction T0; disabled if t0_n
     or stay_stiffness_npm is 0); watchdog_timeout_s; neutral_ramp_s (shortest return to
-    neutral); recovery_samples (valid samples that end a FAULT).
+    neutral); recovery_samples (valid samples that end a FAULT). dither: the probe
+    excitation added to the command while ACTIVE (dither.py; off by default).
     """
 
     sensor: str = "acceleration"
@@ -135,6 +139,7 @@ class TendonConfig:
     watchdog_timeout_s: float = 0.5
     neutral_ramp_s: float = 2.0
     recovery_samples: int = 3
+    dither: DitherConfig = field(default_factory=DitherConfig)
 
     def gains(self) -> tuple[float, float]:
         """(R1 in 1/s, R0i) from whichever form was given; ValueError if none or both."""
@@ -174,6 +179,7 @@ class TendonConfig:
         if self.recovery_samples < 1:
             raise ValueError(f"recovery_samples must be >= 1, got {self.recovery_samples}")
         SensorOperator(self.sensor, self.derive_from, self.derivative_filter_s)
+        self.dither.validate()
         return r1, r0
 
 
@@ -235,6 +241,8 @@ class TendonController:
             ),
         )
         self.validator = SampleValidator()
+        self.dither = Multisine(config.dither, name or "a_left")
+        self._dither_t0: float | None = None
         self.transitions: deque[Transition] = deque(maxlen=100)
         self.stats = _Stats()
         self.last_command: Command | None = None
@@ -304,6 +312,10 @@ class TendonController:
         )
         self.servo.set_gains(r1, r0)
         self.limits = limits
+        if config.dither != self.config.dither:
+            self.dither = Multisine(config.dither, self.name or "a_left")
+            if self._dither_t0 is not None:
+                self._dither_t0 = self._now_stamp()  # fade the new dither in
         self.config = config
 
     # -- lifecycle ------------------------------------------------------------------------
@@ -399,6 +411,7 @@ class TendonController:
                 s_cand = self.servo.start(u)
                 s_prev, dt = None, None
                 self._servo_running = True
+                self._dither_t0 = t_s
             s, limited, lo, hi = self.limits.clamp(
                 s_cand, s_prev, dt, None if bounds is None else (bounds[0], bounds[1])
             )
@@ -408,10 +421,13 @@ class TendonController:
                 limited.add("velocity")
             if self.config.ram_output == "interval_mean" and s_prev is not None:
                 s = self._held_value(s, u, lo, hi)
+            s, v, dither = self._add_dither(t_s, s, v, lo, hi)
         else:
             s, v = self._neutral(t_s)
+            dither = 0.0
         return self._emit(
-            Command(t_s, s, v, self._mode, True, None, frozenset(limited), dT, self._slack(dT))
+            Command(t_s, s, v, self._mode, True, None, frozenset(limited), dT, self._slack(dT),
+                    dither)
         )
 
     def check(self, now_s: float) -> Command | None:
@@ -481,9 +497,33 @@ class TendonController:
         mean = target + (s_m - target) * (-math.expm1(-x) / x if x > 0.0 else 1.0)
         mean = min(max(mean, lo), hi)
         if self._ram.stamp_s is not None:
+            # the rate limit from the servo's own part of the last command (the dither is
+            # added, and limited, after this)
+            prev = self._ram.s_m - (self.last_command.dither_m if self.last_command else 0.0)
             step = self.limits.velocity_mps * dt
-            mean = min(max(mean, self._ram.s_m - step), self._ram.s_m + step)
+            mean = min(max(mean, prev - step), prev + step)
         return min(max(mean, -self.limits.stroke_m), self.limits.stroke_m)
+
+    def _add_dither(
+        self, t_s: float, s_m: float, v_mps: float, lo: float, hi: float
+    ) -> tuple[float, float, float]:
+        """(S, dS/dt, dither part of S) with the faded-in dither added to the servo's S and
+        limited like it (stroke, slack bounds, velocity step from the ram's last command)."""
+        if not self.config.dither.enabled or self._dither_t0 is None:
+            return s_m, v_mps, 0.0
+        g = fade(t_s - self._dither_t0, self.config.dither.fade_s)
+        dt = self._dt_last
+        if self.config.ram_output == "interval_mean" and dt is not None:
+            d = g * self.dither.interval_mean(t_s, dt)
+        else:
+            d = g * self.dither.value(t_s)
+        total = min(max(s_m + d, lo, -self.limits.stroke_m), hi, self.limits.stroke_m)
+        if self._ram.stamp_s is not None and dt is not None:
+            step = self.limits.velocity_mps * dt
+            total = min(max(total, self._ram.s_m - step), self._ram.s_m + step)
+        v = v_mps + g * self.dither.velocity(t_s)
+        v = min(max(v, -self.limits.velocity_mps), self.limits.velocity_mps)
+        return total, v, total - s_m
 
     def _neutral(self, t_s: float) -> tuple[float, float]:
         if self._ramp is None:

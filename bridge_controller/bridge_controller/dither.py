@@ -1,0 +1,178 @@
+"""Probe excitation: a known, periodic dither added to the tendons' ram commands.
+
+Why: under the tendons' feedback the deck's ram-to-motion path cannot be identified from the
+closed loop's own signals (a noise-free, low-order feedback law makes the data
+uninformative; Ljung, System Identification, 2nd ed., ch. 13). A known external excitation at
+the actuators makes it informative, as in the NASA AFW / S4T flutter-suppression tests and the
+X-56A's orthogonal multisines (DESIGN section 9).
+
+Signal: two multisines of period `period_s`, one per deck mode of the first sine mode shape,
+each on the cable pattern that moves only that mode:
+
+- bending: all four rams in phase (W at both stations, no rotation);
+- torsion: left rams +, right rams - (rotation, no net W).
+
+Both stations a and b get the same value, the pattern of mode 1 (sin(pi x/l) is the same at
+l/3 and 2l/3); mode 2 (opposite at the two stations) and mode 3 (zero at both) are not
+excited. The lines are the harmonics k / period_s inside each band; the bands may not
+overlap, so the two multisines are orthogonal in frequency as well as in space. Phases are
+Schroeder's, phi_k = -pi k (k - 1) / K, for a low crest factor; every line of a band has the
+same amplitude, sqrt(2 / K) times the band's RMS, so that each multisine has the stated RMS
+(m). The dither fades in with a raised cosine over `fade_s` from the tendon's activation, so
+that switching it on is smooth. A window of any whole number of periods holds every line in
+whole cycles: its DFT at the lines separates them without leakage.
+
+Plain Python + numpy: no rclpy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Side sign of each cable in the torsion pattern (left +1, right -1).
+SIDE_SIGN: dict[str, float] = {"left": 1.0, "right": -1.0}
+
+#: The patterns, in the order of `Multisine.channels`.
+PATTERNS: tuple[str, ...] = ("bending", "torsion")
+
+
+def side_sign(cable: str) -> float:
+    """+1 for a left cable, -1 for a right one (cable ids are <station>_<side>)."""
+    side = cable.rsplit("_", 1)[-1]
+    if side not in SIDE_SIGN:
+        raise ValueError(f"cable id {cable!r} does not end in _left or _right")
+    return SIDE_SIGN[side]
+
+
+def band_lines(period_s: float, band_hz: tuple[float, float]) -> np.ndarray:
+    """Harmonic numbers k with k / period_s inside [lo, hi] Hz (k >= 1)."""
+    lo, hi = band_hz
+    k0 = max(1, math.ceil(lo * period_s - 1e-9))
+    k1 = math.floor(hi * period_s + 1e-9)
+    return np.arange(k0, k1 + 1, dtype=int)
+
+
+@dataclass(frozen=True)
+class DitherConfig:
+    """Settings of the probe dither (SI units; amplitude 0 = off).
+
+    Attributes:
+        bending_rms_m, torsion_rms_m: RMS of each multisine at one ram (m).
+        period_s: period of both multisines (s); the line spacing is 1 / period_s (Hz).
+        bending_band_hz, torsion_band_hz: (lo, hi) band of each multisine (Hz).
+        fade_s: raised-cosine fade-in from activation (s).
+    """
+
+    bending_rms_m: float = 0.0
+    torsion_rms_m: float = 0.0
+    period_s: float = 50.0
+    bending_band_hz: tuple[float, float] = (0.0, 0.0)
+    torsion_band_hz: tuple[float, float] = (0.0, 0.0)
+    fade_s: float = 10.0
+
+    @property
+    def enabled(self) -> bool:
+        """True when either multisine has a positive amplitude."""
+        return self.bending_rms_m > 0.0 or self.torsion_rms_m > 0.0
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad setting."""
+        for name in ("bending_rms_m", "torsion_rms_m", "fade_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"dither {name} must be >= 0, got {v}")
+        if not self.enabled:
+            return
+        if not (math.isfinite(self.period_s) and self.period_s > 0.0):
+            raise ValueError(f"dither period_s must be > 0, got {self.period_s}")
+        for pattern, rms in zip(PATTERNS, (self.bending_rms_m, self.torsion_rms_m), strict=True):
+            if rms <= 0.0:
+                continue
+            lo, hi = getattr(self, f"{pattern}_band_hz")
+            if not (0.0 < lo <= hi):
+                raise ValueError(f"dither {pattern} band must satisfy 0 < lo <= hi Hz")
+            if band_lines(self.period_s, (lo, hi)).size == 0:
+                raise ValueError(
+                    f"dither {pattern} band [{lo:g}, {hi:g}] Hz holds no harmonic of "
+                    f"1/{self.period_s:g} s: widen it or lengthen period_s"
+                )
+        if self.bending_rms_m > 0.0 and self.torsion_rms_m > 0.0:
+            b, t = self.bending_band_hz, self.torsion_band_hz
+            if not (b[1] < t[0] or t[1] < b[0]):
+                raise ValueError("dither bending and torsion bands overlap: they must not")
+
+
+class Multisine:
+    """The two multisines of a DitherConfig, evaluated for one cable (m, m/s)."""
+
+    def __init__(self, config: DitherConfig, cable: str) -> None:
+        config.validate()
+        self.config = config
+        self.sign = side_sign(cable)
+        freqs, amps, phases, weights = [], [], [], []
+        for pattern, rms, w in (
+            ("bending", config.bending_rms_m, 1.0),
+            ("torsion", config.torsion_rms_m, self.sign),
+        ):
+            if rms <= 0.0:
+                continue
+            k = band_lines(config.period_s, getattr(config, f"{pattern}_band_hz"))
+            n = k.size
+            j = np.arange(1, n + 1)
+            freqs.append(k / config.period_s)
+            amps.append(np.full(n, rms * math.sqrt(2.0 / n)))
+            phases.append(-math.pi * j * (j - 1) / n)
+            weights.append(np.full(n, w))
+        cat = (lambda xs: np.concatenate(xs)) if freqs else (lambda xs: np.zeros(0))
+        self.freqs_hz = cat(freqs)
+        self._w = 2.0 * math.pi * self.freqs_hz
+        self._a = cat(amps) * cat(weights)
+        self._phi = cat(phases)
+
+    def value(self, t_s: float) -> float:
+        """Dither displacement at time t_s (s since the multisine's origin), m."""
+        if self._w.size == 0:
+            return 0.0
+        return float(np.dot(self._a, np.cos(self._w * t_s + self._phi)))
+
+    def interval_mean(self, t_s: float, dt_s: float) -> float:
+        """Mean of the dither over [t_s, t_s + dt_s] (m): the value a held ram should take."""
+        if self._w.size == 0:
+            return 0.0
+        if dt_s <= 0.0:
+            return self.value(t_s)
+        arg0 = self._w * t_s + self._phi
+        arg1 = arg0 + self._w * dt_s
+        return float(np.dot(self._a, (np.sin(arg1) - np.sin(arg0)) / (self._w * dt_s)))
+
+    def velocity(self, t_s: float) -> float:
+        """Time derivative of the dither at t_s, m/s."""
+        if self._w.size == 0:
+            return 0.0
+        return float(-np.dot(self._a * self._w, np.sin(self._w * t_s + self._phi)))
+
+
+def fade(t_since_s: float, fade_s: float) -> float:
+    """Raised-cosine fade-in factor in [0, 1] at t_since_s after the start (s)."""
+    if fade_s <= 0.0 or t_since_s >= fade_s:
+        return 1.0
+    if t_since_s <= 0.0:
+        return 0.0
+    return 0.5 - 0.5 * math.cos(math.pi * t_since_s / fade_s)
+
+
+def default_bands(
+    bending_hz: float, torsion_hz: float, half_width: float = 0.15
+) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Bands of +-half_width (fraction) around the bending and torsion frequencies (Hz),
+    shrunk towards each mode where they would overlap."""
+    b = (bending_hz * (1 - half_width), bending_hz * (1 + half_width))
+    t = (torsion_hz * (1 - half_width), torsion_hz * (1 + half_width))
+    if b[1] >= t[0]:
+        mid = math.sqrt(bending_hz * torsion_hz)
+        b = (b[0], min(b[1], 0.99 * mid))
+        t = (max(t[0], 1.01 * mid), t[1])
+    return b, t

@@ -1,0 +1,380 @@
+"""Identification of the open-loop deck under the tendons' feedback, from a known dither.
+
+Method: frequency-domain errors-in-variables maximum likelihood with a periodic excitation
+(Pintelon & Schoukens, System Identification: A Frequency Domain Approach, 2nd ed. 2012,
+ch. 7-10). The tendons add a known periodic multisine to their ram commands
+(bridge_controller.dither); the buffeting is unmeasured and the loop is closed. At a dither
+line w_k the DFT of every period p of the window gives the ram input U_p(k) and the
+anchorage output Y_p(k) of each deck mode; their means over the M periods carry the
+response to the dither, and their sample (co)variances over the periods estimate the noise
+on both, *including* the part the feedback puts on the input. The estimator minimizes
+
+    V(theta) = sum_k |Ybar_k - G_k(theta) Ubar_k|^2 / var_k(theta),
+    var_k = (s2_Y - 2 Re(s_YU conj(G_k)) + |G_k|^2 s2_U) / M,
+
+which is consistent in closed loop because the reference (the dither) is uncorrelated with
+the buffeting, and the noise model is non-parametric (no noise model to get wrong, which is
+what makes the direct prediction-error method fragile under feedback; Forssell & Ljung,
+Automatica 35, 1999). Variances are pooled over neighbouring lines (the closed loop's noise
+spectra are smooth), so that a window of only a few periods still gives them.
+
+Model: per deck mode (bending and torsion of the first sine mode, the shape the dither
+excites), the ram-to-anchorage path is one degree of freedom,
+G(s) = c / (s^2 + 2 zeta w_n s + w_n^2), with the ram a zero-order hold at the sample
+rate (the plant holds each command over its interval), so G_k is evaluated exactly as the
+ZOH discretization at z = exp(j w_k dt). Modal signals: u_b = mean of the four rams,
+u_t = mean of side_sign x ram; y_b, y_t the same combinations of the anchorage displacements
+(m, REP-103 up). Both stations get the same weight: mode 1 has the same shape at l/3 and
+2l/3 (and mode 2, opposite there, cancels out).
+
+Uncertainty: the Gauss-Newton covariance of theta at the minimum (the residuals are
+normalized by their standard deviations, so (J^T J)^-1, scaled up by the reduced chi-square
+when the fit is worse than the noise says), mapped to frequency and damping ratio.
+
+The identified open loop is then closed with each tendon's actual law
+(`closed_loop_poles`): the "control on" poles. Plain numpy/scipy: no ROS.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import linalg, optimize
+
+from bridge_monitor import margins
+
+MODES = ("bending", "torsion")
+
+
+# ----------------------------------------------------------------------------------------------
+# modal combinations of the four cables
+# ----------------------------------------------------------------------------------------------
+def modal_weights(cables: Sequence[str]) -> np.ndarray:
+    """(2, n_cables) weights: row 0 the bending mean, row 1 the torsion (side-signed) mean."""
+    signs = []
+    for c in cables:
+        side = c.rsplit("_", 1)[-1]
+        if side not in ("left", "right"):
+            raise ValueError(f"cable id {c!r} does not end in _left or _right")
+        signs.append(1.0 if side == "left" else -1.0)
+    n = len(cables)
+    return np.vstack([np.full(n, 1.0 / n), np.array(signs) / n])
+
+
+# ----------------------------------------------------------------------------------------------
+# the tendons' control law, as the monitor learns it
+# ----------------------------------------------------------------------------------------------
+SENSOR_ORDER = {"displacement": 0, "velocity": 1, "acceleration": 2}
+
+
+@dataclass(frozen=True)
+class TendonLaw:
+    """One tendon's law: S' = -R1 S + R1 R0 L[nu], L = d^k/dt^k, nu = -z_up (thesis eqs 12-15).
+
+    active: the tendon is in closed-loop control (mode ACTIVE or HOLD); an inactive or faulted
+    tendon holds its ram at neutral and contributes no feedback.
+    """
+
+    sensor: str
+    r1_per_s: float
+    r0: float
+    active: bool = True
+
+    @property
+    def order(self) -> int:
+        """k of L = s^k."""
+        return SENSOR_ORDER[self.sensor]
+
+
+# ----------------------------------------------------------------------------------------------
+# the one-degree-of-freedom model and its ZOH frequency response
+# ----------------------------------------------------------------------------------------------
+def sdof_zoh_response(
+    wn_radps: float, zeta: float, gain: float, omega_radps: np.ndarray, dt_s: float
+) -> np.ndarray:
+    """G(e^{j w dt}) of c/(s^2 + 2 zeta wn s + wn^2) behind a zero-order hold of period dt_s."""
+    a = np.array([[0.0, 1.0], [-wn_radps * wn_radps, -2.0 * zeta * wn_radps]])
+    m = np.zeros((3, 3))
+    m[:2, :2] = a
+    m[1, 2] = gain
+    e = linalg.expm(m * dt_s)
+    ad, bd = e[:2, :2], e[:2, 2]
+    z = np.exp(1j * np.asarray(omega_radps, dtype=float) * dt_s)
+    # C (zI - Ad)^-1 Bd with C = [1, 0], closed form for 2x2
+    det = (z - ad[0, 0]) * (z - ad[1, 1]) - ad[0, 1] * ad[1, 0]
+    return ((z - ad[1, 1]) * bd[0] + ad[0, 1] * bd[1]) / det
+
+
+# ----------------------------------------------------------------------------------------------
+# per-period DFTs at the dither lines, streaming
+# ----------------------------------------------------------------------------------------------
+class PeriodDFT:
+    """DFT at fixed lines over consecutive periods [p P, (p+1) P) of the sample clock.
+
+    add(t_s, x) takes samples (n,) times and (n, n_channels) values in time order; a
+    period whose sample count is complete (round(P fs)) is kept, one with a gap is dropped
+    (counted in `dropped`). `periods` holds the newest `max_periods` complete ones as
+    (period index, (n_channels, n_lines) complex). The DFT uses the absolute time
+    exp(-j w t), so a line's phase is comparable across periods and channels.
+    """
+
+    def __init__(
+        self, freqs_hz: np.ndarray, period_s: float, fs_hz: float, n_channels: int, max_periods: int
+    ) -> None:
+        self.w = 2.0 * math.pi * np.asarray(freqs_hz, dtype=float)
+        self.period_s = float(period_s)
+        self.fs_hz = float(fs_hz)
+        self.n_expected = int(round(period_s * fs_hz))
+        self.n_channels = int(n_channels)
+        self.periods: deque[tuple[int, np.ndarray]] = deque(maxlen=max(1, int(max_periods)))
+        self.dropped = 0
+        self._index: int | None = None
+        self._acc = np.zeros((self.n_channels, self.w.size), dtype=complex)
+        self._count = 0
+
+    def add(self, t_s: np.ndarray, x: np.ndarray) -> None:
+        """Accumulate samples (times in s, values (n, n_channels))."""
+        t = np.asarray(t_s, dtype=float).ravel()
+        x = np.asarray(x, dtype=float).reshape(t.size, self.n_channels)
+        if t.size == 0:
+            return
+        idx = np.floor(t / self.period_s + 1e-9).astype(np.int64)
+        start = 0
+        while start < t.size:
+            p = int(idx[start])
+            stop = start + int(np.searchsorted(idx[start:], p, side="right"))
+            if self._index != p:
+                self._close()
+                self._index = p
+            e = np.exp(-1j * np.outer(t[start:stop], self.w))  # (n, lines)
+            self._acc += x[start:stop].T @ e
+            self._count += stop - start
+            start = stop
+
+    def _close(self) -> None:
+        if self._index is not None:
+            if self._count == self.n_expected:
+                self.periods.append((self._index, self._acc.copy()))
+            elif self._count:
+                self.dropped += 1
+        self._acc[:] = 0.0
+        self._count = 0
+
+    def reset(self) -> None:
+        """Forget every period (e.g. when the excitation changed)."""
+        self.periods.clear()
+        self._index = None
+        self._acc[:] = 0.0
+        self._count = 0
+
+
+# ----------------------------------------------------------------------------------------------
+# the estimator
+# ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ModeFit:
+    """An identified open-loop mode: natural frequency (Hz), damping ratio (-), modal gain c
+    ((m/s^2) per m of ram), their standard deviations, and the fit's reduced chi-square."""
+
+    frequency_hz: float
+    damping_ratio: float
+    gain: float
+    frequency_std_hz: float
+    damping_ratio_std: float
+    gain_std: float
+    chi2: float
+    n_lines: int
+    n_periods: int
+
+    @property
+    def pole(self) -> complex:
+        """Upper-half-plane pole (rad/s)."""
+        return complex(
+            margins.poles_from_modes(np.array([self.frequency_hz]), np.array([self.damping_ratio]))[
+                0
+            ]
+        )
+
+
+def _pooled(v: np.ndarray, half: int) -> np.ndarray:
+    """Moving average over +-half neighbouring lines (edges use the lines available)."""
+    if half <= 0 or v.size <= 1:
+        return v
+    c = np.concatenate([[0.0], np.cumsum(v)])
+    i = np.arange(v.size)
+    lo = np.clip(i - half, 0, v.size)
+    hi = np.clip(i + half + 1, 0, v.size)
+    return (c[hi] - c[lo]) / (hi - lo)
+
+
+def fit_mode(
+    u: np.ndarray,
+    y: np.ndarray,
+    omega_radps: np.ndarray,
+    dt_s: float,
+    wn_guess_radps: float,
+    pool_half_width: int = 2,
+) -> ModeFit | None:
+    """Fit one mode's G from per-period DFTs u, y (M periods, n lines) at lines omega (rad/s).
+
+    Returns None when there are fewer than 2 periods or 3 lines, or the fit fails.
+    """
+    u = np.asarray(u, dtype=complex)
+    y = np.asarray(y, dtype=complex)
+    m, n = u.shape
+    if m < 2 or n < 3:
+        return None
+    ub, yb = u.mean(axis=0), y.mean(axis=0)
+    du, dy = u - ub, y - yb
+    s2u = _pooled(np.sum(np.abs(du) ** 2, axis=0) / (m - 1), pool_half_width)
+    s2y = _pooled(np.sum(np.abs(dy) ** 2, axis=0) / (m - 1), pool_half_width)
+    syu_re = _pooled(np.sum(dy * du.conj(), axis=0).real / (m - 1), pool_half_width)
+    syu_im = _pooled(np.sum(dy * du.conj(), axis=0).imag / (m - 1), pool_half_width)
+    syu = syu_re + 1j * syu_im
+    w = np.asarray(omega_radps, dtype=float)
+
+    def model(theta: np.ndarray) -> np.ndarray:
+        wn = math.exp(theta[0])
+        return sdof_zoh_response(wn, theta[1], theta[2], w, dt_s)
+
+    def residuals(theta: np.ndarray) -> np.ndarray:
+        g = model(theta)
+        var = (s2y - 2.0 * (syu * g.conj()).real + np.abs(g) ** 2 * s2u) / m
+        r = (yb - g * ub) / np.sqrt(np.maximum(var, 1e-300))
+        return np.concatenate([r.real, r.imag])
+
+    # start: the gain by linear least squares for each of a few (wn, zeta) guesses
+    best = None
+    for wn0 in wn_guess_radps * np.array([0.97, 1.0, 1.03]):
+        for z0 in (0.005, 0.03):
+            g1 = sdof_zoh_response(wn0, z0, 1.0, w, dt_s) * ub
+            c0 = float(np.real(np.vdot(g1, yb)) / max(np.vdot(g1, g1).real, 1e-300))
+            th0 = np.array([math.log(wn0), z0, c0])
+            cost = float(np.sum(residuals(th0) ** 2))
+            if best is None or cost < best[0]:
+                best = (cost, th0)
+    assert best is not None
+    try:
+        sol = optimize.least_squares(
+            residuals, best[1], method="lm", x_scale=np.array([0.01, 0.01, abs(best[1][2]) + 1e-12])
+        )
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    if not sol.success or not np.all(np.isfinite(sol.x)):
+        return None
+    theta = sol.x
+    dof = max(1, 2 * n - 3)
+    chi2 = float(np.sum(sol.fun**2)) / dof
+    try:
+        cov = np.linalg.inv(sol.jac.T @ sol.jac) * max(1.0, chi2)
+    except np.linalg.LinAlgError:
+        return None
+    wn = math.exp(theta[0])
+    f_std = wn * math.sqrt(max(cov[0, 0], 0.0)) / (2.0 * math.pi)
+    return ModeFit(
+        frequency_hz=wn / (2.0 * math.pi),
+        damping_ratio=float(theta[1]),
+        gain=float(theta[2]),
+        frequency_std_hz=f_std,
+        damping_ratio_std=math.sqrt(max(cov[1, 1], 0.0)),
+        gain_std=math.sqrt(max(cov[2, 2], 0.0)),
+        chi2=chi2,
+        n_lines=n,
+        n_periods=m,
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# closing the identified open loop with the tendons' laws
+# ----------------------------------------------------------------------------------------------
+def closed_loop_matrix(
+    modes: Mapping[str, tuple[float, float, float]],
+    laws: Mapping[str, TendonLaw],
+    cables: Sequence[str],
+) -> np.ndarray:
+    """State matrix of the identified deck closed with each cable's law (continuous time).
+
+    modes: {"bending"|"torsion": (wn rad/s, zeta, gain c)} with y_m'' + 2 zeta wn y_m' +
+    wn^2 y_m = c u_m for the modal output y_m and input u_m (modal_weights). The anchorage
+    output of cable i is y_b + sign_i y_t (the inverse of the modal means); the rams' inputs
+    are u = W S. States: [y_m, y_m'] per mode, then one ram state S_i per active tendon:
+    S_i' = -R1 S_i + R1 R0 L[nu_i], nu_i = -(anchorage output i), L = d^k/dt^k from the
+    modal equations (the ram enters the acceleration, so an acceleration law is a state
+    equation in S, not an algebraic loop).
+    """
+    wts = modal_weights(cables)  # (2, n)
+    kinds = [k for k in MODES if k in modes]
+    nm = len(kinds)
+    n_c = len(cables)
+    # anchorage outputs from modal outputs: y_i = sum_m out[i, m] y_m
+    out = np.zeros((n_c, nm))
+    for j, kind in enumerate(kinds):
+        row = MODES.index(kind)
+        out[:, j] = wts[row] * n_c  # 1 for bending, +-1 for torsion
+    active = [i for i, c in enumerate(cables) if laws.get(c) is not None and laws[c].active]
+    na = len(active)
+    nx = 2 * nm + na
+    a = np.zeros((nx, nx))
+    # modal equations: rows of displacement / velocity / acceleration of y_m in terms of x
+    disp = np.zeros((nm, nx))
+    vel = np.zeros((nm, nx))
+    acc = np.zeros((nm, nx))
+    for j, kind in enumerate(kinds):
+        wn, zeta, c = modes[kind]
+        disp[j, 2 * j] = 1.0
+        vel[j, 2 * j + 1] = 1.0
+        acc[j, 2 * j] = -wn * wn
+        acc[j, 2 * j + 1] = -2.0 * zeta * wn
+        row = MODES.index(kind)
+        for q, i in enumerate(active):
+            acc[j, 2 * nm + q] += c * wts[row, i]
+        a[2 * j, 2 * j + 1] = 1.0
+        a[2 * j + 1] = acc[j]
+    deriv = (disp, vel, acc)
+    for q, i in enumerate(active):
+        law = laws[cables[i]]
+        l_nu = -(out[i] @ deriv[law.order])  # L[nu_i] as a row over x
+        a[2 * nm + q] = law.r1_per_s * law.r0 * l_nu
+        a[2 * nm + q, 2 * nm + q] -= law.r1_per_s
+    return a
+
+
+def closed_loop_poles(
+    modes: Mapping[str, tuple[float, float, float]],
+    laws: Mapping[str, TendonLaw],
+    cables: Sequence[str],
+) -> np.ndarray:
+    """Eigenvalues (rad/s) of `closed_loop_matrix`, sorted by decreasing real part."""
+    ev = np.linalg.eigvals(closed_loop_matrix(modes, laws, cables))
+    return ev[np.argsort(-ev.real)]
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Flutter margins of a set of poles (see bridge_monitor.margins)."""
+
+    zw_margin: float
+    hurwitz_margin: float
+    polynomial: np.ndarray
+
+
+def margins_of_poles(poles: np.ndarray) -> Margins:
+    """ZW margin of the two least-damped complex pairs (their pair for ZW) and the normalized
+    last Hurwitz determinant of the polynomial of all the poles."""
+    p = np.asarray(poles, dtype=complex)
+    coeffs = np.real(np.poly(p))
+    hur = margins.normalized_last_hurwitz(coeffs)
+    upper = p[p.imag > 1e-9]
+    if upper.size >= 2:
+        pair = upper[np.argsort(-upper.real)][:2]
+        pair = pair[np.argsort(np.abs(pair))]
+        zw = margins.zw_margin_from_poles(pair[0], pair[1])
+    elif upper.size == 1:
+        zw = float(-upper[0].real)  # one oscillatory mode: its decay rate (1/s) stands in
+    else:
+        zw = float(-np.max(p.real))
+    return Margins(float(zw), float(hur), coeffs)
