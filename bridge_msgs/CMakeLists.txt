@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/DeckState.msg"
   "msg/WindState.msg"
   "msg/MonitorStatus.msg"
+  "msg/TendonLaw.msg"
   DEPENDENCIES std_msgs
 )
 

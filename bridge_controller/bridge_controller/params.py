@@ -20,6 +20,7 @@ from typing import Any
 
 import yaml
 
+from .dither import DitherConfig, default_bands
 from .tendon import SimulatorTendon, TendonConfig, TendonController
 
 CABLES: tuple[str, ...] = ("a_left", "a_right", "b_left", "b_right")
@@ -97,6 +98,21 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("neutral_ramp_s", 2.0, "shortest return of the ram to neutral, s",
               range=(1e-3, 3600.0)),
     ParamSpec("recovery_samples", 3, "valid samples that end a FAULT", range=(1, 100000)),
+    ParamSpec("dither_bending_rms_m", 0.0, "probe dither: RMS of the bending multisine at "
+              "this ram (all rams in phase), m; 0 = off", range=(0.0, 0.1)),
+    ParamSpec("dither_torsion_rms_m", 0.0, "probe dither: RMS of the torsion multisine at "
+              "this ram (left +, right -), m; 0 = off", range=(0.0, 0.1)),
+    ParamSpec("dither_period_s", 50.0, "probe dither period (line spacing 1/period), s",
+              range=(1.0, 3600.0)),
+    ParamSpec("dither_bending_lo_hz", 0.728, "bending dither band low edge, Hz",
+              range=(0.0, 100.0)),
+    ParamSpec("dither_bending_hi_hz", 0.890, "bending dither band high edge, Hz",
+              range=(0.0, 100.0)),
+    ParamSpec("dither_torsion_lo_hz", 1.285, "torsion dither band low edge, Hz",
+              range=(0.0, 100.0)),
+    ParamSpec("dither_torsion_hi_hz", 1.449, "torsion dither band high edge, Hz",
+              range=(0.0, 100.0)),
+    ParamSpec("dither_fade_s", 10.0, "dither fade-in after activation, s", range=(0.0, 3600.0)),
     ParamSpec("watchdog_period_s", 0.05, "watchdog timer period (node clock), s",
               range=(1e-3, 60.0), read_only=True),
     ParamSpec("diagnostics_period_s", 1.0, "/diagnostics period, s", range=(0.01, 3600.0),
@@ -153,6 +169,14 @@ def config_from_params(values: Mapping[str, Any]) -> TendonConfig:
     else:
         kw.update(r1_per_s=merged["r1_per_s"], r0=merged["r0"],
                   omega_f_radps=merged["omega_f_radps"])
+    kw["dither"] = DitherConfig(
+        bending_rms_m=merged["dither_bending_rms_m"],
+        torsion_rms_m=merged["dither_torsion_rms_m"],
+        period_s=merged["dither_period_s"],
+        bending_band_hz=(merged["dither_bending_lo_hz"], merged["dither_bending_hi_hz"]),
+        torsion_band_hz=(merged["dither_torsion_lo_hz"], merged["dither_torsion_hi_hz"]),
+        fade_s=merged["dither_fade_s"],
+    )
     cfg = TendonConfig(**kw)
     cfg.validate()
     return cfg
@@ -214,3 +238,19 @@ def simulator_tendons(
     """
     cfgs = tendon_configs(path, overrides)
     return [SimulatorTendon(TendonController(cfgs[c], c), active=active) for c in CABLES]
+
+
+def dither_parameters(
+    bending_hz: float, torsion_hz: float, bending_rms_m: float = 0.003,
+    torsion_rms_m: float = 0.006, period_s: float = 50.0,
+) -> dict[str, float]:
+    """Tendon parameters of the default probe dither for a bridge's mode-1 frequencies (Hz):
+    bands +-10 % around bending and +-6 % around torsion (the torsion band narrow, where its
+    information on the near-flutter damping is; see dither.py)."""
+    b, _ = default_bands(bending_hz, torsion_hz, 0.10)
+    _, t = default_bands(bending_hz, torsion_hz, 0.06)
+    return {
+        "dither_bending_rms_m": bending_rms_m, "dither_torsion_rms_m": torsion_rms_m,
+        "dither_period_s": period_s, "dither_bending_lo_hz": b[0], "dither_bending_hi_hz": b[1],
+        "dither_torsion_lo_hz": t[0], "dither_torsion_hi_hz": t[1],
+    }

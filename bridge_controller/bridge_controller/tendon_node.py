@@ -44,7 +44,7 @@ from rclpy.lifecycle import Node as LifecycleNode
 from rclpy.lifecycle import State, TransitionCallbackReturn
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .node_main import spin_node
+from .node_main import LAW_QOS, spin_node
 from .params import PARAMETERS, SPECS, check_value, config_from_params
 from .servo import nondimensional_from_gains
 from .tendon import Command, Mode, TendonController, Transition
@@ -96,6 +96,7 @@ class TendonNode(LifecycleNode):
         self.cable: str = self.get_parameter("cable").value
         self._sub = None
         self._pub = None
+        self._law_pub = None
         self._diag_pub = None
         self._tendon_timers: list = []
         self._last_published_stamp: float | None = None
@@ -131,6 +132,7 @@ class TendonNode(LifecycleNode):
         if self.controller is None:
             return
         self.controller.reconfigure(config_from_params(self._values()))
+        self._publish_law()
         names = ", ".join(f"{p.name}={p.value!r}" for p in params)
         self.get_logger().info(f"parameters changed: {names}")
         self._publish_diagnostics()
@@ -172,10 +174,13 @@ class TendonNode(LifecycleNode):
                              reliability=ReliabilityPolicy.RELIABLE)
         in_topic = values["input_topic"] or f"/bridge/anchorage/{self.cable}"
         out_topic = values["command_topic"] or f"/bridge/tendon/{self.cable}/command"
-        from bridge_msgs.msg import AnchorageState, TendonCommand
+        from bridge_msgs.msg import AnchorageState, TendonCommand, TendonLaw
 
         self._TendonCommand = TendonCommand
         self._pub = self.create_publisher(TendonCommand, out_topic, qos_out)
+        self._law_pub = self.create_publisher(
+            TendonLaw, out_topic.rsplit("/", 1)[0] + "/law", LAW_QOS)
+        self._publish_law()
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         if values["input_type"] == "imu":
             from sensor_msgs.msg import Imu
@@ -227,10 +232,10 @@ class TendonNode(LifecycleNode):
         self._tendon_timers = []
         if self._sub is not None:
             self.destroy_subscription(self._sub)
-        for pub in (self._pub, self._diag_pub):
+        for pub in (self._pub, self._diag_pub, self._law_pub):
             if pub is not None:
                 self.destroy_publisher(pub)
-        self._sub = self._pub = self._diag_pub = None
+        self._sub = self._pub = self._diag_pub = self._law_pub = None
         self.controller = None
 
     # -- data path ------------------------------------------------------------------------------
@@ -276,8 +281,32 @@ class TendonNode(LifecycleNode):
         msg.ram_displacement_m = float(cmd.ram_displacement_m)
         msg.ram_velocity_mps = float(cmd.ram_velocity_mps)
         msg.mode = int(cmd.mode)
+        msg.dither_m = float(cmd.dither_m)
         self._pub.publish(msg)
         self.published += 1
+
+    def _publish_law(self) -> None:
+        """Latch the tendon's law and dither (bridge_msgs/TendonLaw) for the monitor."""
+        if self.controller is None or self._law_pub is None:
+            return
+        from bridge_msgs.msg import TendonLaw
+
+        cfg = self.controller.config
+        r1, r0 = self.controller.gains
+        msg = TendonLaw()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = f"tendon_{self.cable}"
+        msg.cable_id = self.cable
+        msg.sensor = cfg.sensor
+        msg.r1_per_s = float(r1)
+        msg.r0 = float(r0)
+        d = cfg.dither
+        msg.dither_period_s = float(d.period_s)
+        msg.dither_bending_rms_m = float(d.bending_rms_m)
+        msg.dither_torsion_rms_m = float(d.torsion_rms_m)
+        msg.dither_bending_band_hz = [float(x) for x in d.bending_band_hz]
+        msg.dither_torsion_band_hz = [float(x) for x in d.torsion_band_hz]
+        self._law_pub.publish(msg)
 
     # -- diagnostics ------------------------------------------------------------------------------
     def _on_transition(self, tr: Transition) -> None:

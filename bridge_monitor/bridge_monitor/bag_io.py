@@ -854,6 +854,7 @@ def _digest(msgtype: str) -> str:
 GRAPH_TOPIC_TYPES = {
     "/bridge/anchorage/<cable>": "bridge_msgs/msg/AnchorageState",
     "/bridge/tendon/<cable>/command": "bridge_msgs/msg/TendonCommand",
+    "/bridge/tendon/<cable>/law": "bridge_msgs/msg/TendonLaw",
     "/bridge/deck/midspan": "bridge_msgs/msg/DeckState",
     "/bridge/wind": "bridge_msgs/msg/WindState",
     "/bridge/monitor/status": "bridge_msgs/msg/MonitorStatus",

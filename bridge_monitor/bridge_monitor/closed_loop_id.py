@@ -49,6 +49,9 @@ from bridge_monitor import margins
 
 MODES = ("bending", "torsion")
 
+#: Whole dither periods a fit needs (the noise variances come from their spread).
+MIN_PERIODS = 3
+
 
 # ----------------------------------------------------------------------------------------------
 # modal combinations of the four cables
@@ -258,9 +261,12 @@ def fit_mode(
             if best is None or cost < best[0]:
                 best = (cost, th0)
     assert best is not None
+    lo = np.array([math.log(wn_guess_radps / 1.3), -0.2, -np.inf])
+    hi = np.array([math.log(wn_guess_radps * 1.3), 0.6, np.inf])
     try:
         sol = optimize.least_squares(
-            residuals, best[1], method="lm", x_scale=np.array([0.01, 0.01, abs(best[1][2]) + 1e-12])
+            residuals, np.clip(best[1], lo + 1e-9, hi - 1e-9), bounds=(lo, hi), method="trf",
+            x_scale=np.array([0.01, 0.01, abs(best[1][2]) + 1e-12]),
         )
     except (ValueError, np.linalg.LinAlgError):
         return None
@@ -378,3 +384,206 @@ def margins_of_poles(poles: np.ndarray) -> Margins:
     else:
         zw = float(-np.max(p.real))
     return Margins(float(zw), float(hur), coeffs)
+
+
+# ----------------------------------------------------------------------------------------------
+# streaming identifier over the monitor's window
+# ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class DitherSpec:
+    """The tendons' dither as the monitor learns it (bridge_msgs/TendonLaw; SI units)."""
+
+    period_s: float
+    bending_rms_m: float
+    torsion_rms_m: float
+    bending_band_hz: tuple[float, float]
+    torsion_band_hz: tuple[float, float]
+
+    def lines_hz(self, mode: str) -> np.ndarray:
+        """Frequencies (Hz) of the lines of one mode's multisine (empty when it is off)."""
+        from bridge_controller.dither import band_lines
+
+        rms = self.bending_rms_m if mode == "bending" else self.torsion_rms_m
+        if rms <= 0.0 or self.period_s <= 0.0:
+            return np.zeros(0)
+        band = self.bending_band_hz if mode == "bending" else self.torsion_band_hz
+        return band_lines(self.period_s, band) / self.period_s
+
+
+@dataclass(frozen=True)
+class OpenLoopResult:
+    """What one update found: the open-loop modes and why a mode is missing."""
+
+    modes: dict[str, ModeFit]
+    reason: str  # "ok" or why a mode is missing
+    n_periods: int
+
+
+class ClosedLoopIdentifier:
+    """Open-loop modes from the rams (inputs) and the anchorage displacements (outputs).
+
+    add(t_s, rams_m, anchorage_m) takes the four rams' commanded displacements (m, the value
+    held from t_s on) and the four anchorage displacements (m, up) of one sample stamp, in
+    CABLES order; update() fits each dithered mode over the newest whole periods of the
+    window (see the module docstring).
+    """
+
+    def __init__(self, cables: Sequence[str], fs_hz: float, window_s: float,
+                 expected_hz: Mapping[str, float], batch: int = 200) -> None:
+        self.cables = tuple(cables)
+        self.weights = modal_weights(self.cables)
+        self.fs_hz = float(fs_hz)
+        self.window_s = float(window_s)
+        self.expected_hz = dict(expected_hz)
+        self.batch = int(batch)
+        self.spec: DitherSpec | None = None
+        self._dft: dict[str, PeriodDFT] = {}
+        self._t: list[float] = []
+        self._x: list[np.ndarray] = []
+
+    def set_dither(self, spec: DitherSpec | None) -> None:
+        """Use this dither's lines from now on (a change restarts the periods)."""
+        if spec == self.spec:
+            return
+        self.spec = spec
+        self._dft = {}
+        self._t, self._x = [], []
+        if spec is None:
+            return
+        n_periods = int(math.floor(self.window_s / spec.period_s + 1e-9))
+        for mode in MODES:
+            f = spec.lines_hz(mode)
+            if f.size:
+                self._dft[mode] = PeriodDFT(f, spec.period_s, self.fs_hz, 2, n_periods)
+
+    def add(self, t_s: float, rams_m: Sequence[float], anchorage_m: Sequence[float]) -> None:
+        """One sample stamp's rams and anchorage displacements (m), CABLES order."""
+        if not self._dft:
+            return
+        u = self.weights @ np.asarray(rams_m, dtype=float)
+        y = self.weights @ np.asarray(anchorage_m, dtype=float)
+        self._t.append(t_s)
+        self._x.append(np.concatenate([u, y]))
+        if len(self._t) >= self.batch:
+            self._flush()
+
+    def _flush(self) -> None:
+        if not self._t:
+            return
+        t = np.array(self._t)
+        x = np.array(self._x)
+        for j, mode in enumerate(MODES):
+            if mode in self._dft:
+                self._dft[mode].add(t, x[:, [j, 2 + j]])
+        self._t, self._x = [], []
+
+    @property
+    def n_periods(self) -> int:
+        """Complete periods held (the fewest over the dithered modes)."""
+        return min((len(d.periods) for d in self._dft.values()), default=0)
+
+    def update(self) -> OpenLoopResult:
+        """Fit every dithered mode over the periods held."""
+        if self.spec is None or not self._dft:
+            return OpenLoopResult({}, "no dither on the tendons' commands", 0)
+        self._flush()
+        fits: dict[str, ModeFit] = {}
+        missing: list[str] = []
+        for mode, dft in self._dft.items():
+            if len(dft.periods) < MIN_PERIODS:
+                missing.append(f"{mode}: {len(dft.periods)} of {MIN_PERIODS} dither periods")
+                continue
+            blocks = np.array([p[1] for p in dft.periods])  # (M, 2, lines)
+            fit = fit_mode(blocks[:, 0], blocks[:, 1], dft.w, 1.0 / self.fs_hz,
+                           2.0 * math.pi * self.expected_hz[mode])
+            if fit is None or not _inside(fit, self.expected_hz[mode]):
+                missing.append(f"{mode}: no fit")
+                continue
+            fits[mode] = fit
+        reason = "ok" if not missing else "; ".join(missing)
+        return OpenLoopResult(fits, reason, self.n_periods)
+
+
+def _inside(fit: ModeFit, expected_hz: float) -> bool:
+    """The fit did not stop on a bound of fit_mode's search box (a failed fit)."""
+    r = fit.frequency_hz / expected_hz
+    return 1 / 1.3 + 1e-6 < r < 1.3 - 1e-6 and -0.2 + 1e-6 < fit.damping_ratio < 0.6 - 1e-6
+
+
+# ----------------------------------------------------------------------------------------------
+# the flutter speed with control on, from the open-loop trend
+# ----------------------------------------------------------------------------------------------
+def closed_loop_flutter_speed(
+    modes_at: Mapping[str, tuple[float, float, float]],
+    torsion_line: tuple[float, float],
+    laws: Mapping[str, TendonLaw],
+    cables: Sequence[str],
+    u_from_mps: float,
+    u_to_mps: float,
+    n_grid: int = 200,
+) -> float | None:
+    """Lowest wind in [u_from, u_to] (m/s) at which the closed loop is unstable, or None.
+
+    modes_at: the identified open-loop modes {mode: (wn rad/s, zeta, gain)}; torsion_line:
+    (a 1/s, b 1/m) of the open-loop torsional decay rate beta(U) = a + b U (the prediction's
+    trend). The torsion mode's damping follows the trend (zeta = beta / wn); the bending mode
+    and the gains stay as identified. Bisection refines the first unstable grid point.
+    """
+    a, b = torsion_line
+    wn_t = modes_at["torsion"][0]
+
+    def unstable(u: float) -> bool:
+        m = dict(modes_at)
+        m["torsion"] = (wn_t, (a + b * u) / wn_t, modes_at["torsion"][2])
+        return bool(np.max(closed_loop_poles(m, laws, cables).real) > 0.0)
+
+    grid = np.linspace(u_from_mps, u_to_mps, n_grid)
+    prev = None
+    for u in grid:
+        if unstable(float(u)):
+            if prev is None:
+                return float(u)
+            lo, hi = prev, float(u)
+            for _ in range(40):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (lo, mid) if unstable(mid) else (mid, hi)
+            return hi
+        prev = float(u)
+    return None
+
+
+def law_from_fields(f: Mapping) -> tuple[TendonLaw, DitherSpec | None]:
+    """(TendonLaw, DitherSpec or None) from the fields of a bridge_msgs/TendonLaw (a mapping
+    or a message read with getattr; see `law_fields`)."""
+    law = TendonLaw(str(f["sensor"]), float(f["r1_per_s"]), float(f["r0"]))
+    b, t = float(f["dither_bending_rms_m"]), float(f["dither_torsion_rms_m"])
+    if b <= 0.0 and t <= 0.0:
+        return law, None
+    spec = DitherSpec(
+        float(f["dither_period_s"]), b, t,
+        tuple(float(x) for x in f["dither_bending_band_hz"]),  # type: ignore[arg-type]
+        tuple(float(x) for x in f["dither_torsion_band_hz"]),  # type: ignore[arg-type]
+    )
+    return law, spec
+
+
+#: The fields of bridge_msgs/TendonLaw that `law_from_fields` reads.
+LAW_FIELDS = ("sensor", "r1_per_s", "r0", "dither_period_s", "dither_bending_rms_m",
+              "dither_torsion_rms_m", "dither_bending_band_hz", "dither_torsion_band_hz")
+
+
+def law_fields(msg: object) -> dict:
+    """The LAW_FIELDS of a TendonLaw message as a dict."""
+    return {k: getattr(msg, k) for k in LAW_FIELDS}
+
+
+def law_from_tendon_config(cfg: object) -> tuple[TendonLaw, DitherSpec | None]:
+    """The law and dither of a bridge_controller.tendon.TendonConfig (in-process runs)."""
+    r1, r0 = cfg.gains()  # type: ignore[attr-defined]
+    d = cfg.dither  # type: ignore[attr-defined]
+    return law_from_fields({
+        "sensor": cfg.sensor, "r1_per_s": r1, "r0": r0,  # type: ignore[attr-defined]
+        "dither_period_s": d.period_s, "dither_bending_rms_m": d.bending_rms_m,
+        "dither_torsion_rms_m": d.torsion_rms_m, "dither_bending_band_hz": d.bending_band_hz,
+        "dither_torsion_band_hz": d.torsion_band_hz,
+    })

@@ -26,6 +26,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bridge_monitor import margins
+from bridge_monitor.closed_loop_id import (
+    ClosedLoopIdentifier,
+    DitherSpec,
+    OpenLoopResult,
+    TendonLaw,
+    closed_loop_flutter_speed,
+    closed_loop_poles,
+    margins_of_poles,
+)
 from bridge_monitor.identification import IdentificationResult, SSIConfig, StreamingIdentifier
 from bridge_monitor.power import CABLES, PowerMonitor
 from bridge_monitor.prediction import FlutterPrediction, FlutterPredictor
@@ -51,6 +61,9 @@ class MonitorConfig:
             predicted flutter speed (ERROR above 1).
         stale_timeout_s: an input older than this (wall or sample time of the caller) is STALE.
         min_fill_fraction: identification starts when this fraction of the window is filled.
+        control_lost_warn_hurwitz: WARN when the control-lost (open-loop) normalized Hurwitz
+            margin is below this (ERROR at or below zero: the deck would flutter if control
+            were lost).
     """
 
     expected_hz: dict[str, float]
@@ -64,6 +77,7 @@ class MonitorConfig:
     flutter_warn_fraction: float = 0.85
     stale_timeout_s: float = 2.0
     min_fill_fraction: float = 0.5
+    control_lost_warn_hurwitz: float = 0.02
 
     def validate(self) -> None:
         """Raise ValueError naming the first inconsistent setting."""
@@ -117,6 +131,18 @@ class MonitorCore:
         self._slack_now = dict.fromkeys(CABLES, False)
         self._slack_seen_t = dict.fromkeys(CABLES, -math.inf)
         self._pending: dict[float, dict[str, float]] = {}
+        # control lost / control on
+        self.cl_ident = ClosedLoopIdentifier(CABLES, cfg.deck_rate_hz, cfg.window_s,
+                                             cfg.expected_hz)
+        self.ol_predictor = FlutterPredictor(min_spacing_s=cfg.window_s)
+        self.ol_prediction: FlutterPrediction = self.ol_predictor.predict()
+        self.ol_result: OpenLoopResult | None = None
+        self.laws: dict[str, TendonLaw] = {}
+        self.dither: dict[str, DitherSpec] = {}
+        self.tendon_mode: dict[str, int] = {}
+        self._cl_rows: dict[float, dict[str, tuple[float, float]]] = {}
+        self._disp = dict.fromkeys(CABLES, math.nan)
+        self.control = _ControlView()
         #: newest arrival per input in the caller's clock (now_s; the stamp if none given)
         self.last_seen: dict[str, float] = {}
         #: newest sample stamp per input (s)
@@ -153,20 +179,27 @@ class MonitorCore:
         self.wind.add(t_s, speed_mps)
 
     def add_anchorage(
-        self, cable: str, t_s: float, tension_n: float, slack: bool, now_s: float | None = None
+        self, cable: str, t_s: float, tension_n: float, slack: bool,
+        displacement_m: float = math.nan, now_s: float | None = None,
     ) -> None:
-        """Stay tension (N) and slack flag of one cable at stamp t_s."""
+        """Stay tension (N), slack flag and anchorage displacement (m, up) at stamp t_s."""
         self._seen(f"anchorage/{cable}", t_s, now_s)
+        self._disp[cable] = displacement_m
         self._tension[cable] = tension_n
         self._slack_now[cable] = bool(slack)
         if slack:
             self._slack_seen_t[cable] = t_s
 
     def add_command(
-        self, cable: str, t_s: float, ram_velocity_mps: float, now_s: float | None = None
+        self, cable: str, t_s: float, ram_velocity_mps: float,
+        ram_displacement_m: float = math.nan, mode: int = -1, now_s: float | None = None,
     ) -> None:
-        """Ram velocity (m/s) commanded for the sample stamped t_s; power when all four are in."""
+        """Ram velocity (m/s), displacement (m) and mode (TendonCommand.MODE_*, -1 unknown)
+        commanded for the sample stamped t_s; power when all four are in."""
         self._seen(f"command/{cable}", t_s, now_s)
+        if mode >= 0:
+            self.tendon_mode[cable] = int(mode)
+        self._add_closed_loop_sample(cable, t_s, ram_displacement_m)
         key = round(t_s, 9)
         row = self._pending.setdefault(key, {})
         row[cable] = ram_velocity_mps
@@ -196,6 +229,111 @@ class MonitorCore:
                 u = float(self.wind.mean()[0])
                 self.predictor.add(t_s, u, res.torsion_decay_rate, beta_std)
         self.prediction = self.predictor.predict()
+        self._identify_open_loop(t_s)
+
+    # -- control lost / control on ---------------------------------------------------------
+    def set_law(self, cable: str, law: TendonLaw, dither: DitherSpec | None) -> None:
+        """A tendon's control law and dither (from its TendonLaw topic)."""
+        self.laws[cable] = law
+        if dither is not None:
+            self.dither[cable] = dither
+        else:
+            self.dither.pop(cable, None)
+        specs = [self.dither[c] for c in CABLES if c in self.dither]
+        self.cl_ident.set_dither(specs[0] if specs else None)
+
+    def _add_closed_loop_sample(self, cable: str, t_s: float, ram_m: float) -> None:
+        if self.cl_ident.spec is None or not math.isfinite(ram_m):
+            return
+        key = round(t_s, 9)
+        row = self._cl_rows.setdefault(key, {})
+        row[cable] = (ram_m, self._disp[cable])
+        if len(row) == len(CABLES):
+            del self._cl_rows[key]
+            rams = [row[c][0] for c in CABLES]
+            disp = [row[c][1] for c in CABLES]
+            if all(math.isfinite(d) for d in disp):
+                self.cl_ident.add(t_s, rams, disp)
+        if len(self._cl_rows) > 64:
+            for k in sorted(self._cl_rows)[: len(self._cl_rows) - 64]:
+                del self._cl_rows[k]
+
+    def active_laws(self) -> dict[str, TendonLaw]:
+        """Each known law with its active flag from the latest command mode (ACTIVE, HOLD)."""
+        out = {}
+        for c, law in self.laws.items():
+            on = self.tendon_mode.get(c, 0) in (1, 2)
+            out[c] = TendonLaw(law.sensor, law.r1_per_s, law.r0, on)
+        return out
+
+    def _identify_open_loop(self, t_s: float) -> None:
+        laws = self.active_laws()
+        any_active = any(law.active for law in laws.values())
+        view = _ControlView()
+        u = float(self.wind.mean()[0]) if self.wind.count else math.nan
+        if any_active and self.cl_ident.spec is not None:
+            res = self.cl_ident.update()
+            self.ol_result = res
+            view.source = "closed-loop identification (tendon dither)"
+            view.modes = {k: (f.frequency_hz, f.damping_ratio, f.frequency_std_hz,
+                              f.damping_ratio_std) for k, f in res.modes.items()}
+            view.lost_reason = res.reason
+            t = res.modes.get("torsion")
+            if t is not None and math.isfinite(u):
+                wn = 2.0 * math.pi * t.frequency_hz
+                self.ol_predictor.add(t_s, u, t.damping_ratio * wn, t.damping_ratio_std * wn)
+            gains = {k: (2.0 * math.pi * f.frequency_hz, f.damping_ratio, f.gain)
+                     for k, f in res.modes.items()}
+        elif not any_active:
+            r = self.result
+            view.source = "output-only identification (control off)"
+            gains = {}
+            if r is not None:
+                view.modes = {k: (m.frequency_hz, m.damping_ratio, m.frequency_std_hz,
+                                  m.damping_ratio_std) for k, m in r.modes.items()}
+                view.lost_reason = "ok" if len(r.modes) == 2 else "a mode is missing"
+                if r.torsion_decay_rate is not None and r.torsion_decay_rate_std is not None \
+                        and math.isfinite(u):
+                    self.ol_predictor.add(t_s, u, r.torsion_decay_rate, r.torsion_decay_rate_std)
+            else:
+                view.lost_reason = "no identification yet"
+            view.on_reason = "control off"
+        else:
+            view.source = "none"
+            view.lost_reason = "tendons active without a dither: the open loop is not observable"
+            view.on_reason = view.lost_reason
+            gains = {}
+        self.ol_prediction = self.ol_predictor.predict()
+        if len(view.modes) == 2:
+            poles = margins.poles_from_modes(
+                np.array([view.modes[k][0] for k in ("bending", "torsion")]),
+                np.array([view.modes[k][1] for k in ("bending", "torsion")]))
+            m = margins_of_poles(np.concatenate([poles, poles.conj()]))
+            view.lost_zw, view.lost_hurwitz = m.zw_margin, m.hurwitz_margin
+        p = self.ol_prediction
+        view.lost_prediction = p
+        if any_active and len(gains) == 2:
+            poles_cl = closed_loop_poles(gains, laws, CABLES)
+            m = margins_of_poles(poles_cl)
+            view.on_zw, view.on_hurwitz = m.zw_margin, m.hurwitz_margin
+            upper = poles_cl[poles_cl.imag > 1e-9]
+            view.closed_modes = sorted(margins.modal_from_pole(complex(q)) for q in upper)
+            view.on_reason = "ok"
+            if p.slope is not None and p.intercept is not None and p.max_wind_mps is not None:
+                hi = self.ol_predictor.max_extrapolation * p.max_wind_mps
+                lo = u if math.isfinite(u) else 0.0
+                uf = closed_loop_flutter_speed(gains, (p.intercept, p.slope), laws, CABLES,
+                                               lo, hi)
+                if uf is None:
+                    view.on_reason = f"closed loop stable to {hi:.0f} m/s"
+                else:
+                    view.on_speed = uf
+                    view.on_speed_std = _speed_std(gains, p, laws, lo, hi, uf)
+            else:
+                view.on_reason = f"no open-loop trend yet ({p.reason})"
+        elif any_active and view.on_reason == "":
+            view.on_reason = view.lost_reason
+        self.control = view
 
     # -- outputs ---------------------------------------------------------------------------
     def status(self) -> dict:
@@ -248,6 +386,7 @@ class MonitorCore:
             "prediction_valid": p.available,
             "predicted_flutter_speed_mps": p.speed_mps if p.available else nan,
             "predicted_flutter_speed_std_mps": p.speed_std_mps if p.available else nan,
+            **self.control.fields(),
             "level": worst.level,
             "message": f"{worst.name}: {worst.message}",
         }
@@ -318,7 +457,97 @@ class MonitorCore:
             else:
                 msg = "ok" if p.available else f"ok (no prediction: {p.reason})"
                 out.append(Diagnostic("flutter margin", OK, msg, vals))
+        out.append(self._control_lost_diagnostic(u_now=(float(self.wind.mean()[0])
+                                                        if self.wind.count else math.nan)))
         return out
+
+    def _control_lost_diagnostic(self, u_now: float) -> Diagnostic:
+        v = self.control
+        wind = f"mean wind {u_now:.1f} m/s" if math.isfinite(u_now) else "mean wind unknown"
+        vals = {"source": v.source, "zw_margin": f"{v.lost_zw:.6g}",
+                "hurwitz_margin": f"{v.lost_hurwitz:.6g}"}
+        p = v.lost_prediction
+        if p is not None and p.available:
+            vals["predicted_flutter_speed_mps"] = f"{p.speed_mps:.4g}"
+        if not math.isfinite(v.lost_hurwitz):
+            return Diagnostic("control-lost margin", STALE, v.lost_reason or "no data", vals)
+        # the torsion damping and its std say whether a negative margin is significant
+        zeta, zeta_std = v.modes.get("torsion", (0.0, 0.0, 0.0, 0.0))[1::2]
+        vals["torsion_damping_ratio"] = f"{zeta:.4g} +- {zeta_std:.2g}"
+        if (v.lost_hurwitz <= 0.0 or v.lost_zw <= 0.0) and zeta + 2.0 * zeta_std < 0.0:
+            return Diagnostic("control-lost margin", ERROR,
+                              f"the deck would flutter if control were lost ({wind})", vals)
+        if v.lost_hurwitz < self.cfg.control_lost_warn_hurwitz or zeta - 2.0 * zeta_std <= 0.0:
+            return Diagnostic("control-lost margin", WARN,
+                              f"close to flutter if control were lost ({wind})", vals)
+        return Diagnostic("control-lost margin", OK, f"ok ({wind})", vals)
+
+
+def _speed_std(gains: dict, p: FlutterPrediction, laws: dict, lo: float, hi: float,
+               uf: float, n: int = 24) -> float:
+    """Std (m/s) of the control-on flutter speed over draws of the open-loop trend line."""
+    if p.cov is None or p.intercept is None or p.slope is None:
+        return math.nan
+    va, cab, vb = p.cov
+    cov = np.array([[va, cab], [cab, vb]])
+    rng = np.random.default_rng(12345)  # fixed: the status depends only on the data
+    draws = rng.multivariate_normal([p.intercept, p.slope], cov, size=n, check_valid="ignore")
+    speeds = []
+    for a, b in draws:
+        s = closed_loop_flutter_speed(gains, (float(a), float(b)), laws, CABLES, lo,
+                                      max(hi, 2.0 * uf), n_grid=60)
+        if s is not None:
+            speeds.append(s)
+    return float(np.std(speeds)) if len(speeds) >= 3 else math.nan
+
+
+@dataclass
+class _ControlView:
+    """The control-lost and control-on results of the latest update (MonitorStatus fields)."""
+
+    source: str = "none"
+    modes: dict[str, tuple[float, float, float, float]] = field(default_factory=dict)
+    lost_zw: float = math.nan
+    lost_hurwitz: float = math.nan
+    lost_prediction: FlutterPrediction | None = None
+    lost_reason: str = "no identification yet"
+    closed_modes: list[tuple[float, float]] = field(default_factory=list)
+    on_zw: float = math.nan
+    on_hurwitz: float = math.nan
+    on_speed: float = math.nan
+    on_speed_std: float = math.nan
+    on_reason: str = ""
+
+    def fields(self) -> dict:
+        """The control_lost_* / control_on_* fields of MonitorStatus."""
+        names = [k for k in ("bending", "torsion") if k in self.modes]
+        p = self.lost_prediction
+        lost_ok = p is not None and p.available
+        lost_reason = self.lost_reason
+        if lost_reason == "ok" and not lost_ok and p is not None:
+            lost_reason = f"no prediction: {p.reason}"
+        return {
+            "control_lost_source": self.source,
+            "open_loop_mode_names": names,
+            "open_loop_mode_frequency_hz": [self.modes[k][0] for k in names],
+            "open_loop_mode_damping_ratio": [self.modes[k][1] for k in names],
+            "open_loop_mode_frequency_std_hz": [self.modes[k][2] for k in names],
+            "open_loop_mode_damping_ratio_std": [self.modes[k][3] for k in names],
+            "control_lost_zw_margin": self.lost_zw,
+            "control_lost_hurwitz_margin": self.lost_hurwitz,
+            "control_lost_prediction_valid": lost_ok,
+            "control_lost_flutter_speed_mps": p.speed_mps if lost_ok else math.nan,
+            "control_lost_flutter_speed_std_mps": p.speed_std_mps if lost_ok else math.nan,
+            "control_lost_reason": lost_reason,
+            "closed_loop_mode_frequency_hz": [m[0] for m in self.closed_modes],
+            "closed_loop_mode_damping_ratio": [m[1] for m in self.closed_modes],
+            "control_on_zw_margin": self.on_zw,
+            "control_on_hurwitz_margin": self.on_hurwitz,
+            "control_on_prediction_valid": math.isfinite(self.on_speed),
+            "control_on_flutter_speed_mps": self.on_speed,
+            "control_on_flutter_speed_std_mps": self.on_speed_std,
+            "control_on_reason": self.on_reason or "no identification yet",
+        }
 
 
 #: Order of the inputs of one stamp when they are applied (the in-process simulator's order).

@@ -36,7 +36,8 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParam
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from bridge_controller.node_main import spin_node
+from bridge_controller.node_main import LAW_QOS, spin_node
+from bridge_monitor.closed_loop_id import law_fields, law_from_fields
 from bridge_monitor.monitor_core import MonitorConfig, MonitorCore, StampOrderedFeed
 from bridge_monitor.power import CABLES
 
@@ -111,6 +112,7 @@ class MonitorNode(Node):
             DeckState,
             MonitorStatus,
             TendonCommand,
+            TendonLaw,
             WindState,
         )
 
@@ -126,6 +128,8 @@ class MonitorNode(Node):
                                      lambda m, c=cab: self._on_anchorage(c, m), qin)
             self.create_subscription(TendonCommand, f"/bridge/tendon/{cab}/command",
                                      lambda m, c=cab: self._on_command(c, m), qin)
+            self.create_subscription(TendonLaw, f"/bridge/tendon/{cab}/law",
+                                     lambda m, c=cab: self._on_law(c, m), LAW_QOS)
         qout = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                           reliability=ReliabilityPolicy.RELIABLE)
         self._pub = self.create_publisher(MonitorStatus, "/bridge/monitor/status", qout)
@@ -163,12 +167,20 @@ class MonitorNode(Node):
                                     now_s=self._now()))
 
     def _on_anchorage(self, cable: str, m: Any) -> None:
-        self._publish(self.feed.add("anchorage", _stamp_ns(m), (m.stay_tension_n, m.slack),
+        self._publish(self.feed.add("anchorage", _stamp_ns(m),
+                                    (m.stay_tension_n, m.slack, m.displacement_m),
                                     cable, now_s=self._now()))
 
     def _on_command(self, cable: str, m: Any) -> None:
-        self._publish(self.feed.add("command", _stamp_ns(m), (m.ram_velocity_mps,), cable,
+        self._publish(self.feed.add("command", _stamp_ns(m),
+                                    (m.ram_velocity_mps, m.ram_displacement_m, m.mode), cable,
                                     now_s=self._now()))
+
+    def _on_law(self, cable: str, m: Any) -> None:
+        law, dither = law_from_fields(law_fields(m))
+        self.core.set_law(cable, law, dither)
+        self.get_logger().info(f"law of {cable}: {law.sensor}, R1 {law.r1_per_s:.4g} 1/s, "
+                               f"R0 {law.r0:.4g}, dither {'on' if dither else 'off'}")
 
     # -- outputs ------------------------------------------------------------------------------
     def flush(self) -> None:

@@ -56,6 +56,7 @@ N_EVAL = 400
 #: Most points per line on a plot (min/max envelope beyond that).
 MAX_PLOT_POINTS = 4000
 PNG_FILES = ("wind.png", "deck.png", "sigma_z.png", "power.png", "flutter.png",
+             "margins_vs_wind.png",
              "tendon_modes.png")
 
 
@@ -170,6 +171,21 @@ def _wanted(topic: str, msgtype: str) -> bool:
         and msgtype.split("/")[0] in ("bridge_msgs", "diagnostic_msgs")
 
 
+def _control_fields(msg: Any) -> dict[str, float]:
+    """The control-lost / control-on margins and flutter speeds of a MonitorStatus (NaN where
+    not valid, or in a bag written before they existed)."""
+    nan = math.nan
+    out = {}
+    for side in ("lost", "on"):
+        valid = bool(getattr(msg, f"control_{side}_prediction_valid", False))
+        out[f"{side}_hurwitz"] = float(getattr(msg, f"control_{side}_hurwitz_margin", nan))
+        out[f"{side}_speed"] = float(getattr(msg, f"control_{side}_flutter_speed_mps", nan)) \
+            if valid else nan
+        out[f"{side}_speed_std"] = float(
+            getattr(msg, f"control_{side}_flutter_speed_std_mps", nan)) if valid else nan
+    return out
+
+
 def _take(data: BagData, topic: str, log_ns: int, msg: Any) -> None:
     if topic == "/bridge/deck/midspan":
         data.deck.add(_stamp_ns(msg), z_left=msg.z_left_m, z_right=msg.z_right_m)
@@ -184,7 +200,7 @@ def _take(data: BagData, topic: str, log_ns: int, msg: Any) -> None:
             hurwitz=msg.hurwitz_margin,
             speed=msg.predicted_flutter_speed_mps if msg.prediction_valid else math.nan,
             speed_std=msg.predicted_flutter_speed_std_mps if msg.prediction_valid
-            else math.nan, level=msg.level)
+            else math.nan, level=msg.level, **_control_fields(msg))
         by_cable = dict(zip(msg.cable_ids, np.asarray(msg.tendon_mean_power_w).tolist(),
                             strict=False))
         data.status_power.append([by_cable.get(c, math.nan) for c in CABLES])
@@ -435,8 +451,24 @@ def _final_status(data: BagData) -> dict | None:
         "modes": {n: {"frequency_hz": _finite(f), "damping_ratio": _finite(z)}
                   for n, f, z in zip(s["mode_names"], s["mode_frequency_hz"],
                                      s["mode_damping_ratio"], strict=False)},
+        "control_lost": _side_summary(s, "lost"),
+        "control_on": _side_summary(s, "on"),
         "level": LEVEL_NAMES.get(int(s["level"]), str(s["level"])),
         "message": s["message"],
+    }
+
+
+def _side_summary(s: dict, side: str) -> dict:
+    """Final control-lost or control-on margins, flutter speed and reason of a status dict."""
+    key = f"control_{side}"
+    valid = bool(s.get(f"{key}_prediction_valid", False))
+    return {
+        "zw_margin": _finite(s.get(f"{key}_zw_margin")),
+        "hurwitz_margin": _finite(s.get(f"{key}_hurwitz_margin")),
+        "flutter_speed_mps": _finite(s.get(f"{key}_flutter_speed_mps")) if valid else None,
+        "flutter_speed_std_mps": _finite(s.get(f"{key}_flutter_speed_std_mps")) if valid
+        else None,
+        "reason": s.get(f"{key}_reason", "not in this bag"),
     }
 
 
@@ -583,6 +615,35 @@ def write_plots(data: BagData, summary: dict, series: dict, out: Path) -> list[P
     a1.set_title("Flutter margin and predicted flutter speed")
     save(fig, "flutter.png")
 
+    # both margins and flutter speeds against the mean wind
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    drawn = False
+    if len(s):
+        u = s.col("mean_wind")
+        for side, label, style in (("lost", "control lost (open loop)", "C3"),
+                                   ("on", "control on (closed loop)", "C0")):
+            h = s.col(f"{side}_hurwitz")
+            if np.any(np.isfinite(h)):
+                a1.plot(u, h, ".", ms=3, color=style, label=label)
+                drawn = True
+            v, e = s.col(f"{side}_speed"), s.col(f"{side}_speed_std")
+            if np.any(np.isfinite(v)):
+                a2.errorbar(u, v, yerr=e, fmt=".", ms=3, color=style, alpha=0.6, label=label)
+        a1.axhline(0.0, color="k", lw=0.8)
+        if np.any(np.isfinite(u)):
+            lim = [np.nanmin(u), np.nanmax(u)]
+            a2.plot(lim, lim, "k--", lw=0.8, label="mean wind")
+    if drawn:
+        a1.legend(loc="best")
+        a2.legend(loc="best")
+    else:
+        _no_data(a1, "no data (no control-lost / control-on margins)")
+    a1.set_ylabel("normalized Hurwitz margin (-)")
+    a2.set_ylabel("predicted flutter speed (m/s)")
+    a2.set_xlabel("window mean wind (m/s)")
+    a1.set_title("Flutter margins with control lost and with control on")
+    save(fig, "margins_vs_wind.png")
+
     # tendon modes
     fig, ax = plt.subplots(figsize=(9, 3.5))
     drawn = False
@@ -650,6 +711,12 @@ def summary_markdown(s: dict) -> str:
         lines.append(f"- final monitor status (t = {fs['t_s']:.1f} s): ZW margin "
                      f"{_f(fs['zw_margin'])}, Hurwitz margin {_f(fs['hurwitz_margin'])}, "
                      f"predicted flutter speed {pred}; {fs['level']}: {fs['message']}")
+        for side, label in (("control_lost", "control lost"), ("control_on", "control on")):
+            c = fs[side]
+            speed = (f"{_f(c['flutter_speed_mps'])} +- {_f(c['flutter_speed_std_mps'])} m/s"
+                     if c["flutter_speed_mps"] is not None else f"n/a ({c['reason']})")
+            lines.append(f"- {label}: Hurwitz margin {_f(c['hurwitz_margin'])}, ZW margin "
+                         f"{_f(c['zw_margin'])}, predicted flutter speed {speed}")
     else:
         lines.append("- monitor status: no data (no /bridge/monitor/status)")
     dv = s["divergence"]

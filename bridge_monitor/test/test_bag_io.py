@@ -71,7 +71,8 @@ def test_type_hash_matches_the_built_interface() -> None:
     assert prefix is not None, "bridge_msgs is not built (no ament prefix with its share/)"
     store = bag_io.typestore()
     jsons = sorted((prefix / "share" / "bridge_msgs" / "msg").glob("*.json"))
-    assert len(jsons) == 5
+    sources = Path(__file__).resolve().parents[2].glob("bridge_msgs/msg/*.msg")
+    assert len(jsons) == len(list(sources))
     for path in jsons:
         data = json.loads(path.read_text())
         expected = data["type_hashes"][0]["hash_string"]

@@ -146,7 +146,8 @@ def test_reads_a_rosbag2_bag(tmp_path):
                                     slack=False)
                 w.write(ca[c], ns, ts.serialize_cdr(m, anc_t))
                 m = ts.types[cmd_t](header=hdr, cable_id=c, ram_displacement_m=0.0,
-                                    ram_velocity_mps=rec.ram_velocity_mps[k, j], mode=1)
+                                    ram_velocity_mps=rec.ram_velocity_mps[k, j], mode=1,
+                                    dither_m=0.0)
                 w.write(cc[c], ns, ts.serialize_cdr(m, cmd_t))
     got = identify_cli.read_input(str(bag))
     np.testing.assert_allclose(got.t_s, rec.t_s, rtol=0, atol=1e-9)

@@ -228,7 +228,7 @@ def test_final_margins_and_prediction_from_status(tmp_path, bridge):
         for k in range(61):
             stamp = sample_stamp_ns(k, 20.0)
             w.write_sample(plant.outputs(), stamp)
-            w.write_commands(stamp, [(0.0, 0.0, 1 if k >= 30 else 0)] * 4)
+            w.write_commands(stamp, [(0.0, 0.0, 1 if k >= 30 else 0, 0.0)] * 4)
             if k and k % 20 == 0:
                 st = {"window_s": 3.0, "sigma_z_left_m": 0.01 * k, "sigma_z_right_m": 0.02,
                       "cable_ids": list(CABLES), "tendon_mean_power_w": [1.0, 2.0, 3.0, 4.0],

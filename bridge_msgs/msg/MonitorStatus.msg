@@ -61,6 +61,43 @@ bool prediction_valid
 float64 predicted_flutter_speed_mps
 float64 predicted_flutter_speed_std_mps
 
+# The fields above come from output-only identification of the deck as it is: the closed loop
+# while the tendons control it. The two groups below answer the operator's questions under
+# control (bridge_monitor.closed_loop_id):
+#
+# Control lost: the open-loop deck (rams at neutral), identified through the tendons' probe
+# dither while they control the deck, or output-only while no tendon is active. Modes in order
+# bending, torsion: natural frequency (Hz), damping ratio (-) and their standard uncertainties.
+# Margins as zw_margin / hurwitz_margin above; the predicted flutter speed (m/s, at deck height)
+# and its std from the trend of the open-loop torsional decay rate against mean wind.
+# control_lost_source: how the open loop was obtained; control_lost_reason: "ok" or why a value
+# is missing (NaN).
+string control_lost_source
+string[] open_loop_mode_names
+float64[] open_loop_mode_frequency_hz
+float64[] open_loop_mode_damping_ratio
+float64[] open_loop_mode_frequency_std_hz
+float64[] open_loop_mode_damping_ratio_std
+float64 control_lost_zw_margin
+float64 control_lost_hurwitz_margin
+bool control_lost_prediction_valid
+float64 control_lost_flutter_speed_mps
+float64 control_lost_flutter_speed_std_mps
+string control_lost_reason
+
+# Control on: the identified open loop closed with each tendon's own law (learned from its
+# TendonLaw topic and the modes of its commands). Closed-loop oscillatory poles (frequency Hz,
+# damping ratio -), margins of the closed-loop polynomial, and the wind speed (m/s) at which
+# the closed loop would lose stability if the open-loop trend continued (with its std).
+float64[] closed_loop_mode_frequency_hz
+float64[] closed_loop_mode_damping_ratio
+float64 control_on_zw_margin
+float64 control_on_hurwitz_margin
+bool control_on_prediction_valid
+float64 control_on_flutter_speed_mps
+float64 control_on_flutter_speed_std_mps
+string control_on_reason
+
 # Overall status level (OK, WARN, ERROR, STALE) and a short human-readable reason.
 uint8 level
 string message

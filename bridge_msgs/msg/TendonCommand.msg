@@ -24,3 +24,8 @@ float64 ram_velocity_mps
 
 # One of the MODE_* constants.
 uint8 mode
+
+# The probe dither's part of ram_displacement_m, m (0 when the dither is off or the tendon is not
+# ACTIVE): a known periodic excitation that lets the monitor identify the deck under control
+# (bridge_controller.dither; its settings are on the tendon's law topic, bridge_msgs/TendonLaw).
+float64 dither_m

@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import os
 import signal
 import subprocess
@@ -23,7 +24,7 @@ import time
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 from bridge_plant.scenario import NodeSpec, Scenario, ScenarioError, load_scenario
 
@@ -146,11 +147,8 @@ class StatusWatcher:
         s = self.status
         if s is not None:
             sigma = max(s.sigma_z_left_m, s.sigma_z_right_m)
-            parts += [f"sigmaZ {sigma:6.3f} m", f"P {s.total_mean_power_hp:5.2f} hp",
-                      f"ZW {s.zw_margin:+.2e}"]
-            parts.append(f"Uf {s.predicted_flutter_speed_mps:5.1f}"
-                         f"+-{s.predicted_flutter_speed_std_mps:.1f} m/s"
-                         if s.prediction_valid else "Uf  n/a")
+            parts += [f"sigmaZ {sigma:6.3f} m", f"P {s.total_mean_power_hp:5.2f} hp"]
+            parts += margin_summary(s)
         modes = "".join(self.modes.get(c, ".")[:1] for c in
                         ("a_left", "a_right", "b_left", "b_right"))
         parts.append(f"tendons {modes}")
@@ -160,6 +158,40 @@ class StatusWatcher:
         self.executor.shutdown()
         self.node.destroy_node()
         self.rclpy.try_shutdown(context=self.context)
+
+
+def _short_reason(reason: str) -> str:
+    """A few words of a monitor reason, for the live line."""
+    if "period" in reason or "no identification" in reason or "windows, have" in reason:
+        return "filling"
+    if reason.startswith("closed loop stable to"):
+        return "stable"
+    if "control off" in reason:
+        return "control off"
+    return "no trend" if "trend" in reason or "prediction" in reason else "n/a"
+
+
+def _speed(valid: bool, speed: float, std: float, reason: str) -> str:
+    if valid and math.isfinite(speed):
+        return f"{speed:4.1f}+-{std:.1f}" if math.isfinite(std) else f"{speed:4.1f}"
+    if reason.startswith("closed loop stable to"):
+        return ">" + reason.split()[-2]
+    return f"n/a ({_short_reason(reason)})"
+
+
+def margin_summary(s: Any) -> list[str]:
+    """Live-line parts of a MonitorStatus: the control-lost and control-on normalized Hurwitz
+    margins and flutter speeds (m/s); n/a with a short reason, never nan."""
+    def margin(v: float, reason: str) -> str:
+        return f"{v:+.3f}" if math.isfinite(v) else f"n/a ({_short_reason(reason)})"
+
+    lost = (f"lost H {margin(s.control_lost_hurwitz_margin, s.control_lost_reason)} Uf "
+            + _speed(s.control_lost_prediction_valid, s.control_lost_flutter_speed_mps,
+                     s.control_lost_flutter_speed_std_mps, s.control_lost_reason))
+    on = (f"on H {margin(s.control_on_hurwitz_margin, s.control_on_reason)} Uf "
+          + _speed(s.control_on_prediction_valid, s.control_on_flutter_speed_mps,
+                   s.control_on_flutter_speed_std_mps, s.control_on_reason))
+    return [lost, on]
 
 
 class GraphRunner:

@@ -205,7 +205,7 @@ class SimBagWriter:
     """The graph's messages of a plant run, written from plain numbers (see module docstring).
 
     Use as a context manager. `write_sample(out, stamp_ns)` writes the plant's outputs of one
-    sample, `write_commands(stamp_ns, [(S, dS/dt, mode)] * 4)` the tendons' answers,
+    sample, `write_commands(stamp_ns, [(S, dS/dt, mode, dither)] * 4)` the tendons' answers,
     `write_status(stamp_ns, fields)` a MonitorStatus (dict of fields), `write_diagnostics`.
     """
 
@@ -277,12 +277,14 @@ class SimBagWriter:
             sec, nsec, self.height_m, out.wind_mean_mps, out.wind_u_mps, out.wind_w_mps))
         self.samples += 1
 
-    def write_commands(self, stamp_ns: int, commands: list[tuple[float, float, int]]) -> None:
-        """The four tendons' answers (S m, dS/dt m/s, mode) to the sample stamped stamp_ns."""
+    def write_commands(self, stamp_ns: int,
+                       commands: list[tuple[float, float, int, float]]) -> None:
+        """The four tendons' answers (S m, dS/dt m/s, mode, dither m) to the sample stamped
+        stamp_ns."""
         sec, nsec = split_stamp(stamp_ns)
-        for c, (s, v, mode) in zip(CABLES, commands, strict=True):
+        for c, (s, v, mode, dither) in zip(CABLES, commands, strict=True):
             self.writer.write(command_topic(c), stamp_ns,
-                              self._cmd[c].pack(sec, nsec, s, v, mode))
+                              self._cmd[c].pack(sec, nsec, s, v, mode, dither))
 
     def write_status(self, stamp_ns: int, fields: Mapping[str, Any]) -> None:
         """A MonitorStatus (fields as MonitorCore.status() returns them) stamped stamp_ns."""
@@ -346,15 +348,25 @@ class _Monitor:
         self.period_ns = round(period_s * 1e9)
         self.next_ns = self.period_ns
 
-    def add(self, t_s: float, out: PlantOutputs, cmds: list[tuple[float, float, int]]) -> None:
+    def set_laws(self, tendons: Sequence[Any]) -> None:
+        """Give the core each controller tendon's law (the node graph's TendonLaw topics)."""
+        from bridge_monitor.closed_loop_id import law_from_tendon_config
+
+        for c, tend in zip(CABLES, tendons, strict=True):
+            controller = getattr(tend, "controller", None)
+            if controller is not None:
+                self.core.set_law(c, *law_from_tendon_config(controller.config))
+
+    def add(self, t_s: float, out: PlantOutputs,
+            cmds: list[tuple[float, float, int, float]]) -> None:
         core = self.core
         for c in CABLES:
             a = out.anchorage[c]
-            core.add_anchorage(c, t_s, a.tension_n, a.slack)
+            core.add_anchorage(c, t_s, a.tension_n, a.slack, a.displacement_m)
         core.add_deck(t_s, out.z_left_m, out.z_right_m)
         core.add_wind(t_s, out.wind_mean_mps + out.wind_u_mps)
-        for c, (_, v, _) in zip(CABLES, cmds, strict=True):
-            core.add_command(c, t_s, v)
+        for c, (s, v, mode, _) in zip(CABLES, cmds, strict=True):
+            core.add_command(c, t_s, v, s, mode)
 
     def due(self, stamp_ns: int) -> bool:
         if stamp_ns >= self.next_ns:
@@ -380,6 +392,7 @@ def run_to_bag(
     rate_hz: float = 200.0,
     warmup_s: float = 0.0,
     tendon_kind: str = "controller",
+    dither: bool = False,
     monitor_period_s: float = 1.0,
     monitor_window_s: float = 600.0,
     progress: Callable[[float, float], None] | None = None,
@@ -400,7 +413,7 @@ def run_to_bag(
     diag_ns = round(PLANT_DIAG_PERIOD_S * 1e9)
     next_diag = 0
     s_prev = [0.0] * 4
-    zero_cmds = [(0.0, 0.0, MODE_INACTIVE)] * 4
+    zero_cmds = [(0.0, 0.0, MODE_INACTIVE, 0.0)] * 4
     passive: bool | None = None  # known at the first sample
     last_plant: Plant | None = None  # the plant of the last sample written
     writer = SimBagWriter(bag, bridge)
@@ -412,6 +425,8 @@ def run_to_bag(
         writer.write_sample(out, stamp)
         if passive is None:
             passive = all(getattr(t, "passive", False) for t in tendons)
+            if monitor is not None and not passive:
+                monitor.set_laws(tendons)
         if passive:
             cmds = zero_cmds
         else:
@@ -420,9 +435,10 @@ def run_to_bag(
                 s = strokes[c]
                 command = getattr(tend, "last_command", None)
                 if command is not None:
-                    cmds.append((s, command.ram_velocity_mps, int(command.mode)))
+                    cmds.append((s, command.ram_velocity_mps, int(command.mode),
+                                 getattr(command, "dither_m", 0.0)))
                 else:  # the ideal stand-in: held-ram mean velocity
-                    cmds.append((s, (s - s_prev[c]) * rate_hz, MODE_ACTIVE))
+                    cmds.append((s, (s - s_prev[c]) * rate_hz, MODE_ACTIVE, 0.0))
                 s_prev[c] = s
         writer.write_commands(stamp, cmds)
         if monitor is not None:
@@ -439,7 +455,7 @@ def run_to_bag(
         res, _ = run_simulation(
             bridge, wind, duration_s, sensor=sensor, eps=eps, tau=tau, seed=seed,
             rate_hz=rate_hz, warmup_s=warmup_s, engine="step", tendon_kind=tendon_kind,
-            progress=progress, on_sample=write)
+            progress=progress, on_sample=write, dither=dither)
         # the end: the plant's final diagnostics (ERROR after a divergence), as the node's
         if last_plant is not None:
             stamp = sample_stamp_ns(res.steps, rate_hz)

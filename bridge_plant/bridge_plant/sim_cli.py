@@ -78,6 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "limits); ideal = linear servo law only (what the theory assumes)")
     p.add_argument("--eps", type=_nonneg, default=0.1, help="loop gain eps = R1/w_f (eq 134)")
     p.add_argument("--tau", type=_finite, default=10.0, help="feedback gain tau = R0 w_f^2")
+    p.add_argument("--dither", action="store_true",
+                   help="the tendons add the default probe dither (bending 3 mm, torsion 6 mm "
+                        "RMS multisines around the bridge's mode-1 frequencies; needs --sensor)")
     p.add_argument("--duration", type=_positive, default=600.0, help="simulated seconds")
     p.add_argument("--warmup", type=_nonneg, default=0.0,
                    help="seconds excluded from the statistics (transient)")
@@ -117,6 +120,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.engine == "block" and args.sensor != "none":
         sys.stderr.write(f"{prog}: error: --engine block needs --sensor none\n")
         return 2
+    if args.dither and (args.sensor == "none" or args.tendon != "controller"):
+        sys.stderr.write(f"{prog}: error: --dither needs --sensor and the controller tendons\n")
+        return 2
     if args.bag is not None and args.engine == "block":
         sys.stderr.write(f"{prog}: error: --bag needs the step engine (every sample)\n")
         return 2
@@ -129,7 +135,8 @@ def main(argv: list[str] | None = None) -> int:
                 res, bag = run_to_bag(
                     bridge, wind, args.duration, args.bag, sensor=args.sensor, eps=args.eps,
                     tau=args.tau, seed=args.seed, rate_hz=args.rate, warmup_s=args.warmup,
-                    tendon_kind=args.tendon, monitor_period_s=args.bag_monitor_period,
+                    tendon_kind=args.tendon, dither=args.dither,
+                    monitor_period_s=args.bag_monitor_period,
                     monitor_window_s=args.bag_monitor_window, progress=tty_progress(sys.stderr))
             except SimBagError as exc:
                 sys.stderr.write(f"{prog}: error: {exc}\n")
@@ -138,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
             res, _ = run_simulation(
                 bridge, wind, args.duration, sensor=args.sensor, eps=args.eps, tau=args.tau,
                 seed=args.seed, rate_hz=args.rate, warmup_s=args.warmup, engine=args.engine,
-                tendon_kind=args.tendon, progress=tty_progress(sys.stderr),
+                tendon_kind=args.tendon, progress=tty_progress(sys.stderr), dither=args.dither,
             )
     except ValueError as exc:
         sys.stderr.write(f"{prog}: error: {exc}\n")

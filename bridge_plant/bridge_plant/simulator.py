@@ -120,7 +120,7 @@ TENDON_KINDS: tuple[str, ...] = ("controller", "ideal")
 
 def make_tendons(
     bridge: Bridge, sensor: str, eps: float, tau: float, rate_hz: float,
-    kind: str = "controller",
+    kind: str = "controller", dither: bool = False,
 ) -> list[TendonModel]:
     """Four tendon models (CABLES order) for sensor none|displacement|velocity|acceleration.
 
@@ -129,9 +129,13 @@ def make_tendons(
     T0, stay stiffness and angle) behind its SimulatorTendon adapter, activated from t = 0;
     kind "ideal": the IdealServoTendon stand-in (linear servo law, no limits), the one that
     the frequency-domain theory describes. sensor "none": PassiveTendon (S = 0).
+    dither: the controller tendons add the default probe dither for this bridge's mode-1
+    frequencies (bridge_controller.params.dither_parameters).
     """
     if kind not in TENDON_KINDS:
         raise ValueError(f"unknown tendon kind {kind!r}: expected one of {TENDON_KINDS}")
+    if dither and (sensor == "none" or kind != "controller"):
+        raise ValueError("the dither needs controller tendons with a sensor (not none/ideal)")
     if sensor == "none":
         return [PassiveTendon() for _ in CABLES]
     if kind == "ideal":
@@ -139,8 +143,14 @@ def make_tendons(
             IdealServoTendon(sensor, eps, tau, bridge.omega_f_radps, 1.0 / rate_hz)
             for _ in CABLES
         ]
+    from bridge_controller.params import config_from_params, dither_parameters
     from bridge_controller.tendon import SimulatorTendon, TendonConfig, TendonController
 
+    dither_cfg = None
+    if dither:
+        hz = 1.0 / (2.0 * math.pi)
+        dither_cfg = config_from_params(
+            dither_parameters(bridge.omega_g_radps * hz, bridge.omega_f_radps * hz)).dither
     out: list[TendonModel] = []
     for name in CABLES:
         cfg = TendonConfig(
@@ -148,6 +158,8 @@ def make_tendons(
             t0_n=bridge.dead_load_tension_n, stay_stiffness_npm=bridge.stay_stiffness_npm,
             sin_phi=math.sin(bridge.stay_angle_rad),
         )
+        if dither_cfg is not None:
+            cfg.dither = dither_cfg
         out.append(SimulatorTendon(TendonController(cfg, name=name), active=True))
     return out
 
@@ -295,6 +307,7 @@ def run_simulation(
     plant_kwargs: dict | None = None,
     record: bool = False,
     on_sample: SampleHook | None = None,
+    dither: bool = False,
 ) -> tuple[SimResult, dict | None]:
     """Run the plant for duration_s simulated seconds; return (summary, records or None).
 
@@ -314,7 +327,7 @@ def run_simulation(
     tendons_given = tendons
     plant = Plant(bridge, rate_hz=rate_hz, seed=seed, wind=sched, **(plant_kwargs or {}))
     if tendons is None:
-        tendons = make_tendons(bridge, sensor, eps, tau, rate_hz, tendon_kind)
+        tendons = make_tendons(bridge, sensor, eps, tau, rate_hz, tendon_kind, dither)
     if len(tendons) != 4:
         raise ValueError("need four tendon models (a_left, a_right, b_left, b_right)")
     passive = all(getattr(t, "passive", False) for t in tendons)

@@ -22,6 +22,16 @@ x-tendon-params: &tendon_params
   eps: 0.1
   tau: 10.0
   omega_f_radps: 5.6863
+  # Probe dither (bridge_controller.dither), so that the monitor identifies the open-loop deck
+  # under control: bridge_controller.params.dither_parameters for Bridge 2's 0.536 / 0.905 Hz
+  # (bending +-10 %, torsion +-6 %; 3 and 6 mm RMS; 50 s period, three periods per 150 s window).
+  dither_bending_rms_m: 0.003
+  dither_torsion_rms_m: 0.006
+  dither_period_s: 50.0
+  dither_bending_lo_hz: 0.4820
+  dither_bending_hi_hz: 0.5892
+  dither_torsion_lo_hz: 0.8507
+  dither_torsion_hi_hz: 0.9593
 nodes:
   plant:
     package: bridge_plant

@@ -1,0 +1,106 @@
+"""The hour-long storm under control, in process: does the monitor see the open-loop flutter?
+
+Bridge 2 in the storm of `storm_watch_controlled` (20 to 50 m/s over an hour, the wind of
+storm_watch_wind.csv), the four tendons under the main job's acceleration feedback (eps 0.1,
+tau 10) with the default probe dither from the start, at 100 Hz. The in-process simulator feeds
+bridge_monitor's MonitorCore as the monitor node does (600 s window, identification every
+--period s). Prints, against the analysis (uncontrolled flutter at 46.02 m/s):
+
+- the control-lost predicted flutter speed when the window-mean wind reaches 90 % of it, and
+  the first time a prediction is within 10 %;
+- when the control-lost diagnostic first goes ERROR, against the time the window-mean wind
+  passes 46.02 m/s;
+- whether the controlled deck stayed stable (no divergence), and sigma_Z and power.
+
+A measurement, not a test. Run (about 3-6 minutes):
+
+    source ros_ws/activate
+    python bridge_monitor/benchmarks/storm_watch_controlled.py [--seed 1] [--period 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import blas_threads  # noqa: F401  (pins BLAS threads before numpy is imported)
+import numpy as np
+
+from bridge_monitor.monitor_core import ERROR, MonitorConfig, MonitorCore
+from bridge_monitor.power import CABLES
+from bridge_monitor.sim_experiment import controlled_record, expected_hz
+from bridge_plant import flutter
+from bridge_plant.bridge import load_bridge
+from bridge_plant.scenario import resolve_path
+from bridge_plant.timedomain import WindSchedule
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--duration", type=float, default=3700.0, help="simulated s")
+    p.add_argument("--period", type=float, default=10.0, help="identification period, s")
+    p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads (0: keep)")
+    args = p.parse_args()
+    b = load_bridge("flexible")
+    u_f = flutter.flutter(b).flutter_speed_mps
+    wind = WindSchedule.from_file(resolve_path("pkg://bridge_plant/scenarios/"
+                                               "storm_watch_wind.csv", None))
+    t0 = time.perf_counter()
+    rec = controlled_record(b, wind, args.duration, "acceleration", 0.1, 10.0, args.seed)
+    t_sim = time.perf_counter() - t0
+    core = MonitorCore(MonitorConfig(expected_hz=expected_hz(b), deck_rate_hz=100.0,
+                                     window_s=600.0, identify_period_s=args.period))
+    for c in CABLES:
+        core.set_law(c, rec.laws[c], rec.dither)
+    rows = []
+    next_status = 10.0
+    for k, t in enumerate(rec.t_s):
+        y, s = rec.anchorage_m[k], rec.rams_m[k]
+        for j, c in enumerate(CABLES):
+            core.add_anchorage(c, t, b.dead_load_tension_n, False, y[j])
+        core.add_deck(t, y[0], y[1])  # a_left / a_right stand in for the midspan edges
+        core.add_wind(t, rec.wind_mps[k])
+        for j, c in enumerate(CABLES):
+            core.add_command(c, t, 0.0, s[j], 1)
+        if t >= next_status:
+            next_status += 10.0
+            st = core.status()
+            lost = next(d for d in core.diagnostics() if d.name == "control-lost margin")
+            rows.append((t, st["mean_wind_mps"], st["control_lost_flutter_speed_mps"],
+                         st["control_lost_flutter_speed_std_mps"], lost.level,
+                         st["control_on_hurwitz_margin"], st["control_on_flutter_speed_mps"]))
+    t_all = time.perf_counter() - t0
+    a = np.array(rows, dtype=float)
+    res = rec.result
+    print(f"simulated {res.simulated_s:.0f} s in {t_sim:.0f} s, monitor {t_all - t_sim:.0f} s; "
+          f"diverged: {res.diverged}; sigma_Z {res.sigma_z_m:.4f} m, "
+          f"mean power {res.mean_power_hp:.2f} hp")
+    print(f"uncontrolled flutter speed (theory) {u_f:.2f} m/s")
+    i90 = int(np.argmax(a[:, 1] >= 0.9 * u_f))
+    print(f"window-mean wind reaches 90 % ({0.9 * u_f:.2f} m/s) at t = {a[i90, 0]:.0f} s: "
+          f"control-lost prediction {a[i90, 2]:.2f} +- {a[i90, 3]:.2f} m/s "
+          f"({100 * (a[i90, 2] / u_f - 1):+.1f} %)")
+    ok = np.abs(a[:, 2] / u_f - 1) <= 0.10
+    if ok.any():
+        print(f"first prediction within 10 %: t = {a[np.argmax(ok), 0]:.0f} s, "
+              f"wind {a[np.argmax(ok), 1]:.2f} m/s")
+    after = a[i90:]
+    fin = np.isfinite(after[:, 2])
+    if fin.any():
+        within = np.abs(after[fin, 2] / u_f - 1) <= 0.10
+        print(f"from 90 % on: a prediction in {100 * fin.mean():.0f} % of the statuses, "
+              f"{100 * within.mean():.0f} % of them within 10 %")
+    cross = a[np.argmax(a[:, 1] >= u_f), 0] if (a[:, 1] >= u_f).any() else None
+    err = a[a[:, 4] == ERROR]
+    first_err = err[0, 0] if err.size else None
+    print(f"window-mean wind passes {u_f:.2f} m/s at t = {cross} s; first control-lost ERROR at "
+          f"t = {first_err} s" + (f" ({first_err - cross:+.0f} s)" if cross and first_err else ""))
+    on = a[np.isfinite(a[:, 5]), 5]
+    if on.size:
+        print(f"control-on Hurwitz margin: min {on.min():.3f}, final {on[-1]:.3f}; control-on "
+              f"flutter speed (final) {a[-1, 6]:.1f} m/s")
+
+
+if __name__ == "__main__":
+    main()

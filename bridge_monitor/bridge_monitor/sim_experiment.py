@@ -1,0 +1,96 @@
+"""Simulated identification experiments under control, for the tests and the benchmarks.
+
+`controlled_record` runs the in-process simulator (bridge_plant.simulator) with the controller
+package's four tendons, their probe dither on, and records what the monitor receives: every
+sample's four ram commands (m), four anchorage displacements (m, up), and the wind (m/s).
+`theory_modes` gives the analysis's exact roots (bridge_plant.flutter) per mode, open and
+closed loop, to compare with. Plain module: no ROS.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from bridge_controller.params import config_from_params, dither_parameters
+from bridge_controller.tendon import SimulatorTendon, TendonController
+from bridge_monitor.closed_loop_id import (
+    ClosedLoopIdentifier,
+    DitherSpec,
+    OpenLoopResult,
+    TendonLaw,
+    law_from_tendon_config,
+)
+from bridge_monitor.power import CABLES
+from bridge_plant import flutter
+from bridge_plant.bridge import Bridge
+from bridge_plant.simulator import SimResult, run_simulation
+from bridge_plant.timedomain import WindSchedule
+
+
+def expected_hz(bridge: Bridge) -> dict[str, float]:
+    """Mode-1 bending and torsion frequencies of the bridge (Hz)."""
+    return {"bending": bridge.omega_g_radps / (2 * math.pi),
+            "torsion": bridge.omega_f_radps / (2 * math.pi)}
+
+
+@dataclass
+class ControlledRecord:
+    """A record as the monitor sees it (SI units; rows are samples)."""
+
+    t_s: np.ndarray
+    rams_m: np.ndarray  # (n, 4) commanded ram displacement, CABLES order
+    anchorage_m: np.ndarray  # (n, 4) anchorage displacement, up
+    wind_mps: np.ndarray  # (n,) mean + along-wind fluctuation at deck height
+    laws: dict[str, TendonLaw]
+    dither: DitherSpec | None
+    result: SimResult
+
+
+def controlled_record(
+    bridge: Bridge, wind: float | WindSchedule, duration_s: float, sensor: str, eps: float,
+    tau: float, seed: int, rate_hz: float = 100.0, dither: dict | None = None,
+) -> ControlledRecord:
+    """Simulate duration_s seconds under the law (sensor, eps, tau) with the dither
+    (tendon parameters; default: `dither_parameters` for this bridge)."""
+    hz = expected_hz(bridge)
+    params = dict(sensor=sensor, eps=eps, tau=tau, omega_f_radps=bridge.omega_f_radps,
+                  t0_n=bridge.dead_load_tension_n, stay_stiffness_npm=bridge.stay_stiffness_npm,
+                  sin_phi=math.sin(bridge.stay_angle_rad),
+                  **(dither if dither is not None
+                     else dither_parameters(hz["bending"], hz["torsion"])))
+    cfg = config_from_params(params)
+    tendons = [SimulatorTendon(TendonController(cfg, c)) for c in CABLES]
+    t, rams, anch, wind_v = [], [], [], []
+
+    def hook(k, plant, tl, s):
+        out = plant.outputs()
+        t.append(plant.t_s)
+        rams.append(list(s))
+        anch.append([out.anchorage[c].displacement_m for c in CABLES])
+        wind_v.append(out.wind_mean_mps + out.wind_u_mps)
+
+    res, _ = run_simulation(bridge, wind, duration_s, tendons=tendons, seed=seed,
+                            rate_hz=rate_hz, on_sample=hook)
+    law, spec = law_from_tendon_config(cfg)
+    return ControlledRecord(np.array(t), np.array(rams), np.array(anch), np.array(wind_v),
+                            dict.fromkeys(CABLES, law), spec, res)
+
+
+def identify_record(rec: ControlledRecord, bridge: Bridge, window_s: float,
+                    rate_hz: float = 100.0) -> OpenLoopResult:
+    """The open-loop modes from the newest whole dither periods within window_s."""
+    ident = ClosedLoopIdentifier(CABLES, rate_hz, window_s, expected_hz(bridge))
+    ident.set_dither(rec.dither)
+    for k in range(rec.t_s.size):
+        ident.add(float(rec.t_s[k]), rec.rams_m[k], rec.anchorage_m[k])
+    return ident.update()
+
+
+def theory_modes(bridge: Bridge, u_mps: float, sensor: str = "none", eps: float = 0.0,
+                 tau: float = 0.0) -> list[tuple[float, float]]:
+    """(frequency Hz, damping ratio) of the theory's oscillatory roots, by frequency."""
+    p = flutter.poles(bridge, u_mps, sensor, eps, tau)
+    return sorted((abs(q) / (2 * math.pi), -q.real / abs(q)) for q in p if q.imag > 1e-9)

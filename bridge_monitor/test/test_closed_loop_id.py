@@ -1,0 +1,119 @@
+"""Closed-loop identification: the ZOH model, closing the loop, and one seeded record."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from bridge_controller.servo import gains_from_nondimensional
+from bridge_monitor.closed_loop_id import (
+    TendonLaw,
+    closed_loop_poles,
+    modal_weights,
+    sdof_zoh_response,
+)
+from bridge_monitor.monitor_core import MonitorConfig, MonitorCore
+from bridge_monitor.power import CABLES
+from bridge_monitor.sim_experiment import (
+    controlled_record,
+    expected_hz,
+    identify_record,
+    theory_modes,
+)
+from bridge_plant import flutter
+from bridge_plant.bridge import load_bridge
+
+
+def test_modal_weights_separate_bending_and_torsion() -> None:
+    w = modal_weights(CABLES)
+    np.testing.assert_allclose(w @ np.ones(4), [1.0, 0.0])
+    np.testing.assert_allclose(w @ np.array([1.0, -1.0, 1.0, -1.0]), [0.0, 1.0])
+
+
+def test_zoh_response_equals_scipy_discretization() -> None:
+    wn, zeta, c, dt = 5.7, 0.02, 190.0, 0.01
+    sysd = signal.cont2discrete(([c], [1.0, 2 * zeta * wn, wn * wn]), dt, method="zoh")
+    w = 2 * np.pi * np.array([0.5, 0.9, 1.3])
+    _, h = signal.freqz(np.ravel(sysd[0]), sysd[1], worN=w * dt)
+    np.testing.assert_allclose(sdof_zoh_response(wn, zeta, c, w, dt), h, rtol=1e-9)
+
+
+@pytest.mark.parametrize(("sensor", "eps", "tau"), [("acceleration", 0.1, 10.0),
+                                                     ("velocity", 0.05, 3.0)])
+def test_closing_the_open_loop_gives_the_thesis_characteristic_roots(sensor, eps, tau) -> None:
+    """The exact open loop (theory poles, the thesis's Gamma gains) closed with the law has the
+    roots of D(s)(R1 + s)^2 (eqs 40-44), an independent formulation."""
+    br = load_bridge("flexible")
+    u = 40.0
+    open_poles = flutter.poles(br, u)
+    modes = {}
+    for p in open_poles[open_poles.imag > 0]:
+        wn, zeta = abs(p), -p.real / abs(p)
+        kind = "torsion" if abs(wn - br.omega_f_radps) < abs(wn - br.omega_g_radps) else "bending"
+        modes[kind] = (wn, zeta, br.gamma_g if kind == "bending" else br.gamma_f)
+    r1, r0 = gains_from_nondimensional(eps, tau, br.omega_f_radps)
+    laws = {c: TendonLaw(sensor, r1, r0) for c in CABLES}
+    got = closed_loop_poles(modes, laws, CABLES)
+    theory = flutter.poles(br, u, sensor, eps, tau)
+    for p in theory:
+        assert np.min(np.abs(got - p)) < 1e-6 * max(1.0, abs(p)), (p, got)
+    # the two ram patterns that move mode 2 (opposite at the stations) only decay at -R1
+    extra = [g for g in got if np.min(np.abs(theory - g)) > 1e-6 * max(1.0, abs(g))]
+    np.testing.assert_allclose(extra, [-r1, -r1], rtol=1e-9)
+
+
+def test_an_inactive_tendon_takes_no_part_in_the_loop() -> None:
+    modes = {"bending": (3.4, 0.03, 100.0), "torsion": (5.7, 0.002, 190.0)}
+    laws = {c: TendonLaw("acceleration", 0.57, 0.31, active=False) for c in CABLES}
+    got = closed_loop_poles(modes, laws, CABLES)
+    assert got.size == 4  # only the deck's own poles
+    np.testing.assert_allclose(sorted(abs(got)), [3.4, 3.4, 5.7, 5.7], rtol=1e-12)
+
+
+def test_open_loop_torsion_identified_under_the_main_jobs_control() -> None:
+    """Bridge 2 at 43 m/s (93 % of the flutter speed) under acceleration feedback eps 0.1,
+    tau 10 with the default dither, one 650 s record (seed 3): the open-loop torsion mode is
+    found within 2 % in frequency and max(0.005, 2 std) in damping of the theory's roots."""
+    br = load_bridge("flexible")
+    rec = controlled_record(br, 43.0, 650.0, "acceleration", 0.1, 10.0, seed=3)
+    result = identify_record(rec, br, 600.0)
+    assert result.n_periods >= 12
+    t = result.modes["torsion"]
+    f_th, zeta_th = theory_modes(br, 43.0)[1]
+    assert abs(t.frequency_hz / f_th - 1.0) < 0.02
+    assert abs(t.damping_ratio - zeta_th) <= max(0.005, 2 * t.damping_ratio_std)
+    assert 0.0 < t.damping_ratio_std < 0.02
+
+
+def test_monitor_core_reports_both_margins_under_control() -> None:
+    """MonitorCore fed as the node feeds it, 40 m/s under the main job's law: the control-lost
+    and control-on fields are computed, the closed loop is stable, nothing is NaN."""
+    br = load_bridge("flexible")
+    rec = controlled_record(br, 40.0, 360.0, "acceleration", 0.1, 10.0, seed=2)
+    expected = expected_hz(br)
+    core = MonitorCore(MonitorConfig(expected_hz=expected, deck_rate_hz=100.0, window_s=300.0,
+                                     identify_period_s=10.0))
+    for c in CABLES:
+        core.set_law(c, rec.laws[c], rec.dither)
+    for k, t in enumerate(rec.t_s):
+        y, s = rec.anchorage_m[k], rec.rams_m[k]
+        for j, c in enumerate(CABLES):
+            core.add_anchorage(c, t, 2.77e6, False, y[j])
+        core.add_deck(t, y[0], y[1])
+        core.add_wind(t, rec.wind_mps[k])
+        for j, c in enumerate(CABLES):
+            core.add_command(c, t, 0.0, s[j], 1)
+    st = core.status()
+    assert st["control_lost_source"].startswith("closed-loop identification")
+    assert st["open_loop_mode_names"] == ["bending", "torsion"], st["control_lost_reason"]
+    f_t = st["open_loop_mode_frequency_hz"][1]
+    assert abs(f_t / expected["torsion"] - 1.0) < 0.05
+    assert math.isfinite(st["control_lost_hurwitz_margin"])
+    assert st["control_on_hurwitz_margin"] > 0.0
+    assert st["control_on_zw_margin"] > 0.0
+    assert st["control_on_reason"]  # a reason, since one window cannot give a trend
+    names = [d.name for d in core.diagnostics()]
+    assert "control-lost margin" in names
