@@ -17,8 +17,10 @@ ends; after a divergence, up to the last good sample), plus
   /diagnostics                        diagnostic_msgs/DiagnosticArray (the plant's status once
                                       per simulated second and at the end: ERROR on divergence;
                                       the monitor's entries with each MonitorStatus)
-Every bag record's log time is the message's sample stamp (what a recorder stamping with /clock
-writes). Control topics are never decimated: a replay needs every sample.
+The sensor topics carry the plant's measured outputs (`Plant.outputs()`: with `sensor_noise`
+on, what the noisy sensors report, as the plant node publishes them; the monitor is fed the
+same). Every bag record's log time is the message's sample stamp (what a recorder stamping
+with /clock writes). Control topics are never decimated: a replay needs every sample.
 
 Passive runs (sensor none) write the commands an inactive tendon node publishes: S = 0,
 dS/dt = 0, mode INACTIVE. Controller tendons write their Command (S, dS/dt, mode) as the tendon
@@ -45,6 +47,7 @@ from typing import Any
 
 from bridge_controller.timebase import sample_stamp_ns, split_stamp
 from bridge_plant.bridge import Bridge
+from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.simulator import SimResult, check_run_arguments, run_simulation
 from bridge_plant.timedomain import CABLES, Plant, PlantOutputs, WindSchedule
 
@@ -383,13 +386,15 @@ def run_to_bag(
     monitor_period_s: float = 1.0,
     monitor_window_s: float = 600.0,
     progress: Callable[[float, float], None] | None = None,
+    sensor_noise: SensorNoiseConfig | None = None,
 ) -> tuple[SimResult, BagWriteReport]:
     """Simulate duration_s seconds (step engine) and write every sample to the bag folder `bag`.
 
     Same plant, tendons, statistics and SimResult as `simulator.run_simulation(...,
     engine="step")` with the same arguments (tested number for number).
     monitor_period_s: sample-time period of /bridge/monitor/status (s); 0 writes no status.
-    monitor_window_s: the monitor's sliding window (s). Raises SimBagError when the bag cannot
+    monitor_window_s: the monitor's sliding window (s). sensor_noise: the plant's sensor noise
+    (None = off). Raises SimBagError when the bag cannot
     be written (e.g. it exists), ValueError for bad run parameters.
     """
     check_run_arguments(duration_s, warmup_s)  # before the bag is created
@@ -439,7 +444,7 @@ def run_to_bag(
         res, _ = run_simulation(
             bridge, wind, duration_s, sensor=sensor, eps=eps, tau=tau, seed=seed,
             rate_hz=rate_hz, warmup_s=warmup_s, engine="step", tendon_kind=tendon_kind,
-            progress=progress, on_sample=write)
+            progress=progress, on_sample=write, sensor_noise=sensor_noise)
         # the end: the plant's final diagnostics (ERROR after a divergence), as the node's
         if last_plant is not None:
             stamp = sample_stamp_ns(res.steps, rate_hz)

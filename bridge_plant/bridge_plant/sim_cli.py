@@ -17,6 +17,7 @@ import math
 import sys
 
 from bridge_plant.bridge import PresetError, load_bridge
+from bridge_plant.sensors import PRESETS, SensorNoiseConfig
 from bridge_plant.simulator import run_simulation, tty_progress
 from bridge_plant.timedomain import WindSchedule, WindScheduleError
 
@@ -86,6 +87,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--engine", choices=("auto", "step", "block"), default="auto",
                    help="step = per-sample (bit-exact with the lockstep node); block = fast, "
                         "passive only; auto = block when passive")
+    p.add_argument("--sensor-noise", choices=PRESETS, default="off",
+                   help="noise of the plant's sensors (what the tendons see and the bag "
+                        "records; sigma_z is the true response): off, or typical structural "
+                        "instruments (bridge_plant.sensors; default off)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.add_argument("--bag", metavar="DIR", default=None,
                    help="also write the run as a rosbag2 (MCAP) bag folder DIR (must not exist) "
@@ -120,6 +125,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.bag is not None and args.engine == "block":
         sys.stderr.write(f"{prog}: error: --bag needs the step engine (every sample)\n")
         return 2
+    noise = SensorNoiseConfig.preset(args.sensor_noise)
     bag = None
     try:
         if args.bag is not None:
@@ -130,7 +136,8 @@ def main(argv: list[str] | None = None) -> int:
                     bridge, wind, args.duration, args.bag, sensor=args.sensor, eps=args.eps,
                     tau=args.tau, seed=args.seed, rate_hz=args.rate, warmup_s=args.warmup,
                     tendon_kind=args.tendon, monitor_period_s=args.bag_monitor_period,
-                    monitor_window_s=args.bag_monitor_window, progress=tty_progress(sys.stderr))
+                    monitor_window_s=args.bag_monitor_window, progress=tty_progress(sys.stderr),
+                    sensor_noise=noise)
             except SimBagError as exc:
                 sys.stderr.write(f"{prog}: error: {exc}\n")
                 return 2
@@ -138,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
             res, _ = run_simulation(
                 bridge, wind, args.duration, sensor=args.sensor, eps=args.eps, tau=args.tau,
                 seed=args.seed, rate_hz=args.rate, warmup_s=args.warmup, engine=args.engine,
-                tendon_kind=args.tendon, progress=tty_progress(sys.stderr),
+                tendon_kind=args.tendon, progress=tty_progress(sys.stderr), sensor_noise=noise,
             )
     except ValueError as exc:
         sys.stderr.write(f"{prog}: error: {exc}\n")
@@ -153,7 +160,8 @@ def main(argv: list[str] | None = None) -> int:
         ctl = ("passive" if res.sensor == "none"
                else f"{res.sensor} eps={res.eps} tau={res.tau} ({res.tendon} tendons)")
         print(f"bridge {res.bridge}, {ctl}, wind {res.wind_start_mps:g}->{res.wind_end_mps:g} m/s, "
-              f"{res.simulated_s:g} s at {res.rate_hz:g} Hz ({res.engine} engine)")
+              f"{res.simulated_s:g} s at {res.rate_hz:g} Hz ({res.engine} engine), "
+              f"sensor noise {res.sensor_noise}")
         print(f"sigma_z(l/2) = {res.sigma_z_m:.5g} m (left {res.sigma_z_left_m:.5g}, right "
               f"{res.sigma_z_right_m:.5g}) over {res.window_s:g} s")
         print(f"mean ram power = {res.mean_power_w:.5g} W ({res.mean_power_hp:.4g} hp); "

@@ -7,6 +7,10 @@ held over [t_k, t_k+1) by `Plant.step`. Statistics are taken over the window
 deviations (sigma_Z1 = sigma_Z2 in the thesis, eq 138), mean_power_w the window mean of
 -sum_c T_c dS_c/dt (eq 132's quantity, computed exactly for the held rams, see timedomain).
 
+Sensor noise (`sensor_noise`, bridge_plant.sensors; off by default): the tendon models and the
+records get the plant's MEASURED outputs (what the sensors report); sigma_Z, the power, slack
+and divergence come from the TRUE outputs (the physics). With the noise off both are the same.
+
 Tendon models follow the `TendonModel` protocol. `make_tendons` builds them: the controller
 package's per-cable class (bridge_controller.tendon.TendonController through its
 SimulatorTendon adapter, kind "controller", the default), or the stand-ins `PassiveTendon`
@@ -33,6 +37,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from bridge_plant.bridge import Bridge
+from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.timedomain import CABLES, Plant, WindSchedule, as_schedule
 
 
@@ -185,6 +190,7 @@ class SimResult:
     slack_events: int
     slack_count: dict[str, int] = field(default_factory=dict)
     slack_first_t_s: dict[str, float | None] = field(default_factory=dict)
+    sensor_noise: str = "off"  # SensorNoiseConfig.label of the plant's sensors
 
     def to_dict(self) -> dict:
         """Plain dict (JSON-ready)."""
@@ -254,6 +260,7 @@ def summarize_run(
         slack_events=plant.slack.total,
         slack_count=dict(plant.slack.count),
         slack_first_t_s=dict(plant.slack.first_t_s),
+        sensor_noise=plant.sensor_noise.label,
     )
 
 
@@ -270,8 +277,8 @@ def check_run_arguments(duration_s: float, warmup_s: float) -> None:
 
 
 def _tendon_strokes(tendons: Sequence[TendonModel], plant: Plant, t0_n: float) -> list[float]:
-    """Each tendon's ram stroke S (m) answering the plant's current sample."""
-    y = plant.y_list
+    """Each tendon's ram stroke S (m) answering the plant's current (measured) sample."""
+    y = plant.y_measured_list
     t = plant.t_s
     return [
         tendons[c].update(t, y[c], y[4 + c], y[8 + c], t0_n + y[12 + c]) for c in range(4)
@@ -295,12 +302,15 @@ def run_simulation(
     plant_kwargs: dict | None = None,
     record: bool = False,
     on_sample: SampleHook | None = None,
+    sensor_noise: SensorNoiseConfig | None = None,
 ) -> tuple[SimResult, dict | None]:
     """Run the plant for duration_s simulated seconds; return (summary, records or None).
 
-    record=True also returns {'t_s', 'y'} arrays (outputs of every sample after the first,
-    rows as in timedomain.ModalModel.output_matrices). progress(done_s, total_s) is called
-    at most every 0.1 wall seconds and once at the end.
+    record=True also returns {'t_s', 'y', 'y_true'} arrays: the measured (what the sensors
+    report) and the true outputs of every sample after the first, rows as in
+    timedomain.ModalModel.output_matrices ('y_true' IS 'y' with the sensor noise off).
+    progress(done_s, total_s) is called at most every 0.1 wall seconds and once at the end.
+    sensor_noise: the plant's sensor noise (None = off; see the module docstring).
 
     on_sample(k, plant, tendons, s) is called for every sample k = 0 .. n (step engine only)
     once the tendons have answered it with ram strokes s (m; zeros for passive tendons, which
@@ -312,7 +322,8 @@ def run_simulation(
         raise ValueError(f"engine must be auto, step or block, got {engine!r}")
     sched = as_schedule(wind)
     tendons_given = tendons
-    plant = Plant(bridge, rate_hz=rate_hz, seed=seed, wind=sched, **(plant_kwargs or {}))
+    plant = Plant(bridge, rate_hz=rate_hz, seed=seed, wind=sched, sensor_noise=sensor_noise,
+                  **(plant_kwargs or {}))
     if tendons is None:
         tendons = make_tendons(bridge, sensor, eps, tau, rate_hz, tendon_kind)
     if len(tendons) != 4:
@@ -328,7 +339,9 @@ def run_simulation(
     n_steps = int(round(duration_s * rate_hz))
     n_warm = int(round(warmup_s * rate_hz))
     stats = _Stats()
-    recs: list[np.ndarray] = []
+    recs: list[np.ndarray] = []  # true outputs
+    recs_m: list[np.ndarray] = []  # measured outputs (only with the noise on)
+    noisy = plant.noisy
     energy_at_warm = 0.0
     wall0 = time.perf_counter()
     last_report = wall0
@@ -337,11 +350,13 @@ def run_simulation(
     if use_block:
         while done < n_steps and not plant.diverged:
             m = min(chunk, n_steps - done)
-            Y = plant.run_passive(m)
+            Y, Ym = plant.run_passive_measured(m)
             lo = max(0, n_warm - done)
             stats.add_block(Y[lo:, 16:18])
             if record:
                 recs.append(Y)
+                if noisy:
+                    recs_m.append(Ym)
             done += Y.shape[0]
             now = time.perf_counter()
             if progress is not None and now - last_report > 0.1:
@@ -352,6 +367,7 @@ def run_simulation(
         tl = list(tendons)
         zero = [0.0] * 4
         buf = np.empty((min(chunk, n_steps), 20))
+        buf_m = np.empty_like(buf) if record and noisy else None
         while done < n_steps and not plant.diverged:
             m = min(chunk, n_steps - done)
             j = 0
@@ -366,6 +382,8 @@ def run_simulation(
                     j -= 1
                     break
                 buf[j] = plant.y
+                if buf_m is not None:
+                    buf_m[j] = plant.y_measured
             else:
                 j = m - 1
             Y = buf[: j + 1]
@@ -373,6 +391,8 @@ def run_simulation(
             stats.add_block(Y[lo:, 16:18])
             if record:
                 recs.append(Y.copy())
+                if buf_m is not None:
+                    recs_m.append(buf_m[: j + 1].copy())
             done += j + 1
             now = time.perf_counter()
             if progress is not None and now - last_report > 0.1:
@@ -391,7 +411,8 @@ def run_simulation(
     out = None
     if record:
         y = np.vstack(recs) if recs else np.zeros((0, 20))
-        out = {"t_s": (np.arange(y.shape[0]) + 1) / rate_hz, "y": y}
+        y_m = (np.vstack(recs_m) if recs_m else np.zeros((0, 20))) if noisy else y
+        out = {"t_s": (np.arange(y.shape[0]) + 1) / rate_hz, "y": y_m, "y_true": y}
     return res, out
 
 

@@ -59,6 +59,16 @@ Ram power: the ram moves the stay end in a step from S_old to S_new at t_k with 
 its energy is exactly -integral T dS = -(T(S_old) + T(S_new))/2 (S_new - S_old) (eq 104,
 Phi = -T dS/dt); mean power = accumulated energy / simulated time.
 
+Measured and true outputs: `y` (and `y_list`) are the TRUE outputs of sample k, derived from
+the state; they drive everything physical or statistical: the ram work and power, slack
+events, divergence detection, and the simulator's sigma_Z. `y_measured` (`y_measured_list`)
+are what the sensors report: the true outputs through the optional `sensor_noise` model
+(bridge_plant.sensors: white noise, bias, quantization per channel; its own random stream, so
+the buffeting and the true response of a passive run do not change when it is turned on).
+Everything a sensor would report reads them: `outputs()` (what the plant node publishes and
+the simulated bag records), the tendon models and the simulator's records. With the noise off
+(the default) `y_measured` IS `y`, so every number is what it was without the model.
+
 Validity: every sample where |dT| >= T0 on a stay is a slack event (eq 1-7), counted per stay
 with its first time. Divergence: when any anchorage or midspan displacement exceeds
 `divergence_limit_m` (or is not finite) the step is not committed, `divergence` records time
@@ -84,6 +94,7 @@ import yaml
 
 from bridge_plant.aero import aero_coefficients
 from bridge_plant.bridge import Bridge
+from bridge_plant.sensors import SensorNoise, SensorNoiseConfig
 
 #: Cable ids (DESIGN section 4): station a at x = l/3, station b at x = 2l/3.
 CABLES: tuple[str, ...] = ("a_left", "a_right", "b_left", "b_right")
@@ -364,6 +375,15 @@ ROW_ACC = slice(8, 12)
 ROW_DT = slice(12, 16)
 ROW_Z = slice(16, 18)
 ROW_VZ = slice(18, 20)
+#: Output rows of each sensor channel kind (bridge_plant.sensors.CHANNELS).
+CHANNEL_ROWS: dict[str, slice] = {
+    "anchorage_displacement": ROW_DISP,
+    "anchorage_velocity": ROW_VEL,
+    "anchorage_acceleration": ROW_ACC,
+    "stay_tension": ROW_DT,
+    "deck_displacement": ROW_Z,
+    "deck_velocity": ROW_VZ,
+}
 
 
 def zoh_discretize(A: np.ndarray, Bm: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -491,6 +511,8 @@ class Plant:
     `buffeting=False` (or a custom source with `.take() -> array` of 2N + 2 values per
     sample: F_1..F_N, M_1..M_N, u', w') disables or replaces the synthesized loads.
     `initial_state` (length 4N: q then q') starts from a non-zero state (free vibration).
+    `sensor_noise` (default off) is the noise of the measured outputs (module docstring:
+    `y` true, `y_measured` and `outputs()` measured); its stream is seeded from `seed`.
     """
 
     def __init__(
@@ -505,6 +527,7 @@ class Plant:
         wind_quantum_mps: float = 0.01,
         initial_state: Sequence[float] | None = None,
         cache_size: int = 256,
+        sensor_noise: SensorNoiseConfig | None = None,
     ) -> None:
         if not (rate_hz > 0.0 and math.isfinite(rate_hz)):
             raise ValueError(f"rate must be a positive number of Hz, got {rate_hz}")
@@ -557,9 +580,14 @@ class Plant:
         self._load_row = np.asarray(self.loads.take(), dtype=float)
         self._xu[nx + 4 :] = self._load_row[: self._nq]
         self._disc = self._discrete_for(self.wind(0.0))
+        self.sensor_noise = SensorNoiseConfig.off() if sensor_noise is None else sensor_noise
+        self._noise = (None if self.sensor_noise.is_off else SensorNoise(
+            self.sensor_noise, self.rate_hz, self.seed, CHANNEL_ROWS, 20))
+        #: true outputs of sample k (rows as in ModalModel.output_matrices)
         self.y = self._disc.CD @ self._xu
-        #: self.y as a list of python floats (rows as in ModalModel.output_matrices)
+        #: self.y as a list of python floats
         self.y_list: list[float] = self.y.tolist()
+        self._measure()
         self._check_slack(self.y, 0.0)
 
     @property
@@ -602,6 +630,22 @@ class Plant:
     def t_s(self) -> float:
         """Time of the current sample, s."""
         return self.k * self.dt_s
+
+    @property
+    def noisy(self) -> bool:
+        """True when the measured outputs differ from the true ones (sensor noise on)."""
+        return self._noise is not None
+
+    def _measure(self) -> None:
+        """Set y_measured (and its list) from y: the sensors' reading of the current sample."""
+        if self._noise is None:
+            #: measured outputs of sample k (what the sensors report; IS self.y without noise)
+            self.y_measured = self.y
+            #: self.y_measured as a list of python floats
+            self.y_measured_list = self.y_list
+        else:
+            self.y_measured = self._noise.measure(self.y)
+            self.y_measured_list = self.y_measured.tolist()
 
     @property
     def diverged(self) -> bool:
@@ -697,6 +741,7 @@ class Plant:
         self._disc = d_next
         self.y = y
         self.y_list = yl
+        self._measure()
         self.k = k1
         dts = yl[12:16]
         if max(dts) >= self.t0_n or min(dts) <= -self.t0_n:
@@ -713,20 +758,25 @@ class Plant:
                         self.slack.first_t_s[name] = t_s
 
     # -- outputs ---------------------------------------------------------------------------
-    def outputs(self) -> PlantOutputs:
-        """The instrumented-bridge outputs of the current sample k (REP-103 signs)."""
-        y = self.y
+    def outputs(self, measured: bool = True) -> PlantOutputs:
+        """The instrumented-bridge outputs of the current sample k (REP-103 signs).
+
+        measured=True (what the sensors report, y_measured) or False (the true outputs, y).
+        The slack flag is the model's validity flag on the true tension either way; the ram
+        displacement, modal coordinates and wind are the plant's own (not sensor channels).
+        """
+        y = self.y_measured if measured else self.y
+        y_true = self.y
         N = self.model.n_modes
         anch = {}
         for c, name in enumerate(CABLES):
-            dt = float(y[12 + c])
             anch[name] = AnchorageSample(
                 displacement_m=float(y[c]),
                 velocity_mps=float(y[4 + c]),
                 acceleration_mps2=float(y[8 + c]),
-                tension_n=self.t0_n + dt,
+                tension_n=self.t0_n + float(y[12 + c]),
                 ram_displacement_m=float(self._xu[self._nx + c]),
-                slack=abs(dt) >= self.t0_n,
+                slack=abs(float(y_true[12 + c])) >= self.t0_n,
             )
         row = self._load_row
         return PlantOutputs(
@@ -752,7 +802,49 @@ class Plant:
 
     # -- fast path for passive rams ----------------------------------------------------------
     def run_passive(self, n_steps: int, ram: Sequence[float] | None = None) -> np.ndarray:
-        """Advance n_steps with the rams held fixed; return the outputs of samples k+1..
+        """Advance n_steps with the rams held fixed; return the TRUE outputs of samples k+1..
+
+        An array (n_done, 20) (rows as in ModalModel.output_matrices), n_done < n_steps when
+        the response diverged; evaluated block-wise, equal to `step` up to rounding (see
+        `_run_passive_block`). It is the first array of `run_passive_measured`, which draws
+        the sensor noise of these samples either way.
+        """
+        return self.run_passive_measured(n_steps, ram)[0]
+
+    def run_passive_measured(
+        self, n_steps: int, ram: Sequence[float] | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Advance n_steps with the rams held fixed; return (true, measured) outputs of k+1..
+
+        The measured array IS the true one with the sensor noise off; with it on, the noise of
+        these samples is drawn in sample order, the numbers `step` would draw.
+        """
+        s = np.zeros(4) if ram is None else np.asarray(ram, dtype=float)
+        if self.divergence is not None or n_steps <= 0:
+            empty = np.zeros((0, 20))
+            return empty, empty
+        if np.any(s != self.ram):  # a ram jump: take it with the exact stepper
+            self.step(s)
+            if self.divergence is not None:
+                empty = np.zeros((0, 20))
+                return empty, empty
+            first = self.y[None, :].copy()
+            first_m = self.y_measured[None, :].copy()
+            Y, Ym = self.run_passive_measured(n_steps - 1, s)
+            Y = np.vstack([first, Y])
+            return Y, (Y if self._noise is None else np.vstack([first_m, Ym]))
+        Y = self._run_passive_block(n_steps, s)
+        if self._noise is None:
+            self._measure()  # y_measured is the new y
+            return Y, Y
+        Ym = self._noise.measure(Y)
+        if Ym.shape[0]:
+            self.y_measured = Ym[-1].copy()
+            self.y_measured_list = self.y_measured.tolist()
+        return Y, Ym
+
+    def _run_passive_block(self, n_steps: int, s: np.ndarray) -> np.ndarray:
+        """The true outputs of run_passive for rams s equal to the current ones (n_steps > 0).
 
         Same model and discretization as `step`, evaluated block-wise: each run of samples
         with one quantized wind is propagated in the eigenbasis of Ad with
@@ -760,15 +852,6 @@ class Plant:
         bit-exact reference). Returns an array (n_done, 20) of output vectors (rows as in
         ModalModel.output_matrices); n_done < n_steps when the response diverged.
         """
-        s = np.zeros(4) if ram is None else np.asarray(ram, dtype=float)
-        if self.divergence is not None or n_steps <= 0:
-            return np.zeros((0, 20))
-        if np.any(s != self.ram):  # a ram jump: take it with the exact stepper
-            self.step(s)
-            if self.divergence is not None:
-                return np.zeros((0, 20))
-            first = self.y[None, :].copy()
-            return np.vstack([first, self.run_passive(n_steps - 1, s)])
         n_q = self.model.n_q
         rows = np.asarray(self.loads.take_many(n_steps), dtype=float)
         # inputs of samples k .. k+n-1 (loads of sample k already in self._u)
