@@ -14,6 +14,13 @@ Clock modes (DESIGN section 4):
   realtime  step on a wall timer at the rate, holding the latest command of each tendon
             (zero-order hold); command age (sensor-to-ram latency) is measured.
 
+Sensor noise (bridge_plant.sensors): `sensor_noise` off|typical picks a preset (default off);
+`noise.<channel>.density|bias|quantum` (channels: anchorage_displacement, anchorage_velocity,
+anchorage_acceleration, stay_tension, deck_displacement, deck_velocity; SI units, density per
+sqrt(Hz)) override its values one by one (their defaults are the preset's). The anchorage and
+deck topics carry the measured (noisy) values; the physics, slack flag and diagnostics the
+true ones.
+
 Exit codes: 0 run finished (duration reached or stopped), 2 bad parameters, 3 the response
 diverged (flutter) and the plant stopped; nothing non-finite is ever published.
 """
@@ -43,6 +50,15 @@ from rosgraph_msgs.msg import Clock
 from bridge_controller.timebase import sample_stamp_ns, split_stamp, stamp_to_s
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
 from bridge_plant.bridge import PresetError, load_bridge
+from bridge_plant.sensors import (
+    CHANNEL_UNITS,
+    CHANNELS,
+    FIELDS,
+    PRESETS,
+    SensorNoiseConfig,
+    SensorNoiseError,
+    check_value,
+)
 from bridge_plant.timedomain import CABLES, Plant, WindSchedule, WindScheduleError
 
 #: Reliable, deep enough that no lockstep message is ever dropped.
@@ -67,6 +83,11 @@ def command_topic(cable: str) -> str:
     return f"/bridge/tendon/{cable}/command"
 
 
+def noise_parameter(channel: str, field: str) -> str:
+    """The plant node's parameter name of one sensor-noise value."""
+    return f"noise.{channel}.{field}"
+
+
 @dataclass
 class PlantConfig:
     """The plant node's parameters, validated."""
@@ -80,6 +101,7 @@ class PlantConfig:
     duration_s: float
     command_timeout_s: float
     startup_wait_s: float
+    sensor_noise: SensorNoiseConfig
 
 
 def _descriptor(text: str, *, lo: float | None = None, hi: float | None = None,
@@ -106,7 +128,8 @@ class PlantNode(Node):
         except (PresetError, WindScheduleError, OSError) as exc:
             raise ParameterError(str(exc)) from exc
         self.bridge = bridge
-        self.plant = Plant(bridge, rate_hz=cfg.rate_hz, seed=cfg.seed, wind=wind)
+        self.plant = Plant(bridge, rate_hz=cfg.rate_hz, seed=cfg.seed, wind=wind,
+                           sensor_noise=cfg.sensor_noise)
         self.pub_anchorage = {c: self.create_publisher(AnchorageState, anchorage_topic(c),
                                                        GRAPH_QOS) for c in CABLES}
         self.pub_deck = self.create_publisher(DeckState, "/bridge/deck/midspan", GRAPH_QOS)
@@ -133,7 +156,8 @@ class PlantNode(Node):
         self.get_logger().info(
             f"plant: preset {bridge.name}, {cfg.clock_mode} at {cfg.rate_hz:g} Hz, seed "
             f"{cfg.seed}, wind {'schedule ' + cfg.wind_schedule if cfg.wind_schedule else f'{cfg.wind_mps:g} m/s'}, "  # noqa: E501
-            f"duration {cfg.duration_s:g} s (0 = until stopped)")
+            f"duration {cfg.duration_s:g} s (0 = until stopped), sensor noise "
+            f"{cfg.sensor_noise.label}")
 
     # -- parameters ------------------------------------------------------------------------
     def _declare_parameters(self) -> PlantConfig:
@@ -161,8 +185,36 @@ class PlantNode(Node):
         if mode not in ("lockstep", "realtime"):
             raise ParameterError(
                 f"clock_mode must be 'lockstep' or 'realtime', got {mode!r}")
+        noise = self._declare_noise_parameters()
         return PlantConfig(str(preset), float(wind), str(schedule), int(seed), float(rate),
-                           str(mode), float(duration), float(timeout), float(startup))
+                           str(mode), float(duration), float(timeout), float(startup), noise)
+
+    def _declare_noise_parameters(self) -> SensorNoiseConfig:
+        """`sensor_noise` (preset) and the per-channel `noise.<channel>.<field>` values."""
+        desc = _descriptor(
+            f"sensor noise preset: {' or '.join(PRESETS)} (typical: datasheet-class structural "
+            "instruments, bridge_plant.sensors); noise.<channel>.<field> override it")
+        desc.dynamic_typing = True  # YAML (and so `-p sensor_noise:=off`) reads off as false
+        name = self.declare_parameter("sensor_noise", "off", desc).value
+        if name is False:
+            name = "off"
+        try:
+            base = SensorNoiseConfig.preset(name if isinstance(name, str) else repr(name))
+        except SensorNoiseError as exc:
+            raise ParameterError(f"sensor_noise: {exc}") from None
+        values: dict[tuple[str, str], float] = {}
+        for ch in CHANNELS:
+            unit = CHANNEL_UNITS[ch]
+            for field, what, per in FIELDS:
+                pname = noise_parameter(ch, field)
+                v = self.declare_parameter(pname, getattr(base.channel(ch), field), _descriptor(
+                    f"{ch} sensor: {what}, {unit}{per} (default: the sensor_noise preset's)",
+                )).value
+                try:
+                    values[(ch, field)] = check_value(pname, field, v)
+                except SensorNoiseError as exc:
+                    raise ParameterError(str(exc)) from None
+        return base.with_values(values)
 
     # -- commands --------------------------------------------------------------------------
     def _on_command(self, cable: str, msg: TendonCommand) -> None:

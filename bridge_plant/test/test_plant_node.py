@@ -1,5 +1,6 @@
-"""The plant node in lockstep equals the in-process Plant number for number; it refuses bad
-parameters, and it stops cleanly (exit 3, nothing non-finite published) when the deck flutters."""
+"""The plant node in lockstep equals the in-process Plant number for number (with the sensor
+noise off and on); it refuses bad parameters, and it stops cleanly (exit 3, nothing non-finite
+published) when the deck flutters."""
 
 from __future__ import annotations
 
@@ -16,7 +17,8 @@ from rclpy.executors import SingleThreadedExecutor
 from bridge_controller.timebase import sample_stamp_ns
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand
 from bridge_plant.bridge import load_bridge
-from bridge_plant.plant_node import GRAPH_QOS, anchorage_topic, command_topic
+from bridge_plant.plant_node import GRAPH_QOS, PlantNode, anchorage_topic, command_topic
+from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.timedomain import CABLES, Plant
 
 pytestmark = pytest.mark.ros
@@ -59,11 +61,12 @@ def ram_schedule(k: int) -> float:
     return 0.002 * math.sin(0.05 * k)
 
 
-def test_lockstep_node_equals_in_process_plant() -> None:
+@pytest.mark.parametrize("noise", ["off", "typical"])
+def test_lockstep_node_equals_in_process_plant(noise: str) -> None:
     steps, rate, seed, wind = 300, 200.0, 7, 40.0
     proc = start_plant("preset:=flexible", f"seed:={seed}", f"rate_hz:={rate}",
                        f"wind_mps:={wind}", f"duration_s:={steps / rate}",
-                       "startup_wait_s:=5.0", "command_timeout_s:=5.0")
+                       "startup_wait_s:=5.0", "command_timeout_s:=5.0", f"sensor_noise:={noise}")
     context = rclpy.Context()
     rclpy.init(context=context)
     anchorage: dict[str, dict[int, AnchorageState]] = {c: {} for c in CABLES}
@@ -95,9 +98,12 @@ def test_lockstep_node_equals_in_process_plant() -> None:
     assert proc.returncode == 0, err
     assert "timeout" not in err.lower() or "no command" not in err, err
 
-    plant = Plant(load_bridge("flexible"), rate_hz=rate, seed=seed, wind=wind)
+    plant = Plant(load_bridge("flexible"), rate_hz=rate, seed=seed, wind=wind,
+                  sensor_noise=SensorNoiseConfig.preset(noise))
+    noisy = 0
     for k in range(steps):
         ref = plant.outputs()
+        noisy += ref != plant.outputs(measured=False)
         for c in CABLES:
             msg = anchorage[c][k]
             stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
@@ -109,12 +115,16 @@ def test_lockstep_node_equals_in_process_plant() -> None:
                            a.tension_n), (k, c)
         assert (decks[k].z_left_m, decks[k].z_right_m) == (ref.z_left_m, ref.z_right_m)
         plant.step({"a_left": ram_schedule(k), "a_right": 0.0, "b_left": 0.0, "b_right": 0.0})
+    assert noisy == (steps if noise == "typical" else 0)  # the node published measured values
 
 
 @pytest.mark.parametrize("param, needle", [
     ("clock_mode:=fast", "clock_mode must be"),
     ("rate_hz:=-5.0", "rate_hz"),
     ("preset:=no_such_bridge", "no_such_bridge"),
+    ("sensor_noise:=loud", "sensor_noise"),
+    ("noise.anchorage_acceleration.density:=-1.0", "noise.anchorage_acceleration.density"),
+    ("noise.stay_tension.bias:=.inf", "noise.stay_tension.bias"),
 ])
 def test_bad_parameters_are_refused_in_one_line(param: str, needle: str) -> None:
     proc = start_plant(param)
@@ -122,6 +132,31 @@ def test_bad_parameters_are_refused_in_one_line(param: str, needle: str) -> None
     assert proc.returncode == 2
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len(lines) == 1 and needle in lines[0] and "Traceback" not in err
+
+
+def test_noise_parameters_override_the_preset() -> None:
+    """sensor_noise picks the preset; noise.<channel>.<field> replace its values one by one."""
+    from rclpy.parameter import Parameter
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = PlantNode(context=context, parameter_overrides=[
+            Parameter("sensor_noise", value="typical"),
+            Parameter("noise.stay_tension.quantum", value=10.0),
+            Parameter("noise.deck_velocity.bias", value=-2e-4)])
+        want = SensorNoiseConfig.typical().with_values(
+            {("stay_tension", "quantum"): 10.0, ("deck_velocity", "bias"): -2e-4})
+        assert node.config.sensor_noise == want and node.plant.sensor_noise == want
+        assert node.get_parameter("noise.anchorage_acceleration.density").value == (
+            SensorNoiseConfig.typical().anchorage_acceleration.density)
+        node.destroy_node()
+        node = PlantNode(context=context)  # default: off
+        assert node.plant.sensor_noise.is_off and not node.plant.noisy
+        assert node.get_parameter("noise.anchorage_displacement.density").value == 0.0
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
 
 
 def test_flutter_is_detected_and_the_plant_stops_cleanly() -> None:

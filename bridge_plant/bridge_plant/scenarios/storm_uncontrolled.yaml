@@ -24,6 +24,8 @@ nodes:
       wind_schedule: pkg://bridge_plant/scenarios/storm_wind.csv
       seed: 1
       rate_hz: 100.0
+      # sensors with datasheet-class noise, bias and quantization (bridge_plant.sensors)
+      sensor_noise: typical
       clock_mode: lockstep
       duration_s: 900.0
       command_timeout_s: 5.0

@@ -8,7 +8,8 @@
 # (seed 1, 2026-12-14): the first prediction at t = 2100 s (37.5 m/s), 40.2 +- 3.8 m/s; at
 # 90 % of the flutter speed (t = 2570 s) 42.4 +- 3.6 m/s (-7.9 %); from there to 46.02 m/s,
 # 89 % of the 1 Hz status messages within 10 % (worst -16 %); the ZW margin crosses zero at
-# t = 3309 s (window-mean wind 45.2 m/s); the plant stops at t = 3637.7 s.
+# t = 3309 s (window-mean wind 45.2 m/s); the plant stops at t = 3637.7 s. (Measured before
+# the sensor noise was turned on; the plant's stop does not change with it, the true response.)
 name: storm_watch_uncontrolled
 description: >-
   Bridge 2 (flexible) in a storm building from 20 to 50 m/s over 60 minutes, with no tendon control, watched by the monitor with its default 600 s window: the predicted flutter speed (from the trend of the identified torsional decay rate in independent windows) becomes available before the wind reaches 90 % of the flutter speed (41.4 m/s at t = 2570 s), with a standard deviation of a few m/s. Above 46.02 m/s the torsional response grows; the plant detects the divergence and stops cleanly (exit code 3, counted as the clean end of this run).
@@ -30,6 +31,8 @@ nodes:
       wind_schedule: pkg://bridge_plant/scenarios/storm_watch_wind.csv
       seed: 1
       rate_hz: 100.0
+      # sensors with datasheet-class noise, bias and quantization (bridge_plant.sensors)
+      sensor_noise: typical
       clock_mode: lockstep
       duration_s: 4000.0
       command_timeout_s: 5.0
