@@ -22,6 +22,7 @@ from rosbags.typesys import Stores, get_typestore
 from bridge_controller.timebase import sample_stamp_ns
 from bridge_plant import sim_cli
 from bridge_plant.bridge import load_bridge
+from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.sim_bag import FixedCdr, SimBagError, run_to_bag
 from bridge_plant.simulator import make_tendons, run_simulation
 from bridge_plant.timedomain import CABLES, Plant
@@ -197,6 +198,29 @@ def test_passive_run_writes_inactive_commands(tmp_path, bridge):
         assert len(cmds) == 101
         assert all((m.ram_displacement_m, m.ram_velocity_mps, m.mode) == (0.0, 0.0, 0)
                    for m in cmds)
+
+
+def test_noisy_run_writes_the_measured_values(tmp_path, bridge):
+    """With the sensor noise on, the bag's sensor topics are an independent Plant's measured
+    outputs (noise of the same seed), and its summary has the true sigma_Z of the quiet run."""
+    res, _ = run_to_bag(bridge, 30.0, 1.0, tmp_path / "n", seed=4, rate_hz=50.0,
+                        monitor_period_s=0.0, sensor_noise=SensorNoiseConfig.typical())
+    quiet, _ = run_simulation(bridge, 30.0, 1.0, seed=4, rate_hz=50.0, engine="step")
+    assert res.sensor_noise == "typical" and res.sigma_z_m == quiet.sigma_z_m
+    msgs = _read_all(tmp_path / "n")
+    plant = Plant(bridge, rate_hz=50.0, seed=4, wind=30.0,
+                  sensor_noise=SensorNoiseConfig.typical())
+    for k in range(51):
+        out = plant.outputs()
+        for c in CABLES:
+            a = msgs[f"/bridge/anchorage/{c}"][k][1]
+            ref = out.anchorage[c]
+            assert (a.displacement_m, a.velocity_mps, a.acceleration_mps2, a.stay_tension_n) == (
+                ref.displacement_m, ref.velocity_mps, ref.acceleration_mps2, ref.tension_n)
+        d = msgs["/bridge/deck/midspan"][k][1]
+        assert (d.z_left_m, d.z_right_velocity_mps) == (out.z_left_m, out.vz_right_mps)
+        assert out != plant.outputs(measured=False)
+        plant.step()
 
 
 def test_divergence_ends_bag_with_plant_error(tmp_path, bridge):
