@@ -336,3 +336,37 @@ def test_bad_samples_on_the_wire(ros: Ros) -> None:
     assert (c.nonfinite, c.duplicate) == (1, 1)
     values = {kv.key: kv.value for kv in node.diagnostic_status().values}
     assert values["rejected_duplicate"] == "1" and values["rejected_nonfinite"] == "1"
+
+
+def test_dithered_commands_carry_the_dither_and_a_late_subscriber_gets_the_law(ros: Ros) -> None:
+    """With the dither on, every ACTIVE command says how much of it is dither (as the plain
+    controller computes it), and the law is latched: a subscriber created after the node was
+    configured still receives it, with the gains and the dither settings."""
+    from bridge_controller.node_main import LAW_QOS
+
+    dither = {"dither_bending_rms_m": 0.002, "dither_torsion_rms_m": 0.004,
+              "dither_fade_s": 0.0, "dither_period_s": 50.0}
+    node, tin, tout = tendon(ros, sensor="acceleration", eps=0.3, tau=5.0, **dither)
+    assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+    assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+    laws: list = []
+    h = ros.helper()
+    h.create_subscription(bridge_msgs_msg.TendonLaw, tout.rsplit("/", 1)[0] + "/law",
+                          laws.append, LAW_QOS)
+    assert wait_for(lambda: len(laws) == 1)
+    law = laws[0]
+    r1, r0 = node.controller.gains
+    assert (law.sensor, law.r1_per_s, law.r0) == ("acceleration", r1, r0)
+    assert (law.dither_bending_rms_m, law.dither_torsion_rms_m) == (0.002, 0.004)
+    assert list(law.dither_torsion_band_hz) == [1.285, 1.449]
+    msgs = [sample(100_000_000_000 + k * 10_000_000, 0.0, 0.0, 0.0) for k in range(40)]
+    answers = lockstep(ros, tin, tout, msgs)
+    ref = TendonController(config_from_params(
+        {"sensor": "acceleration", "eps": 0.3, "tau": 5.0, "watchdog_timeout_s": 5.0,
+         **dither}), "a_left")
+    ref.activate()
+    for m, c in zip(msgs, answers, strict=True):
+        t = stamp_to_s(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec)
+        r = ref.update(t, 0.0, 0.0, 0.0, None)
+        assert c.dither_m == r.dither_m
+    assert max(abs(c.dither_m) for c in answers) > 1e-4

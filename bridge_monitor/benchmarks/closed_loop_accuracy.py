@@ -1,7 +1,7 @@
 """Ensemble accuracy of the closed-loop identification under the tendons' control.
 
 For each mean wind and control law, independent records (seeds --seed0 ..) of Bridge 2 at
-100 Hz with the default probe dither, identified over the last --window seconds with
+100 Hz with the probe dither of each law (LAWS), identified over the last --window seconds with
 `bridge_monitor.closed_loop_id`, against the analysis's exact roots: open loop (sensor none)
 and closed loop (the law). Prints per mode the RMS frequency error (%), the RMS damping-ratio
 error, the RMS reported std (the Gauss-Newton estimate of the Cramer-Rao bound of the
@@ -23,12 +23,22 @@ import sys
 import blas_threads  # noqa: F401  (pins BLAS threads before numpy is imported)
 import numpy as np
 
+from bridge_controller.params import dither_parameters
 from bridge_monitor.closed_loop_id import closed_loop_poles, margins
 from bridge_monitor.power import CABLES
-from bridge_monitor.sim_experiment import controlled_record, identify_record, theory_modes
+from bridge_monitor.sim_experiment import (
+    controlled_record,
+    expected_hz,
+    identify_record,
+    theory_modes,
+)
 from bridge_plant.bridge import load_bridge
 
-LAWS = {"acceleration": ("acceleration", 0.1, 10.0), "velocity": ("velocity", 0.05, 3.0)}
+#: law name: (sensor, eps, tau, bending and torsion dither RMS in m). The dither is shaped per
+#: law: under the velocity law the loop does not cancel it, so 1/30 of the amplitude costs
+#: the same sigma_Z (see dither_cost.py).
+LAWS = {"acceleration": ("acceleration", 0.1, 10.0, 0.003, 0.006),
+        "velocity": ("velocity", 0.05, 3.0, 0.0001, 0.0002)}
 
 
 def main() -> None:
@@ -46,7 +56,9 @@ def main() -> None:
           f"{'rms std':>8} {'> tol':>5} {'miss':>4}   closed loop: {'worst f %':>9} "
           f"{'worst dz':>8}")
     for law_name in args.laws.split(","):
-        sensor, eps, tau = LAWS[law_name]
+        sensor, eps, tau, rms_b, rms_t = LAWS[law_name]
+        hz = expected_hz(b)
+        dither = dither_parameters(hz["bending"], hz["torsion"], rms_b, rms_t)
         for u in winds:
             th = dict(zip(("bending", "torsion"), theory_modes(b, u), strict=True))
             th_cl = theory_modes(b, u, sensor, eps, tau)
@@ -54,7 +66,7 @@ def main() -> None:
             cl_f, cl_z = [], []
             for r in range(args.records):
                 rec = controlled_record(b, u, args.window + 50.0, sensor, eps, tau,
-                                        args.seed0 + r)
+                                        args.seed0 + r, dither=dither)
                 res = identify_record(rec, b, args.window)
                 for k in th:
                     fe, ze, zs, miss = errs[k]

@@ -26,6 +26,7 @@ from bridge_monitor.closed_loop_id import (
 from bridge_monitor.power import CABLES
 from bridge_plant import flutter
 from bridge_plant.bridge import Bridge
+from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.simulator import SimResult, run_simulation
 from bridge_plant.timedomain import WindSchedule
 
@@ -52,9 +53,12 @@ class ControlledRecord:
 def controlled_record(
     bridge: Bridge, wind: float | WindSchedule, duration_s: float, sensor: str, eps: float,
     tau: float, seed: int, rate_hz: float = 100.0, dither: dict | None = None,
+    sensor_noise: SensorNoiseConfig | None = None,
 ) -> ControlledRecord:
     """Simulate duration_s seconds under the law (sensor, eps, tau) with the dither
-    (tendon parameters; default: `dither_parameters` for this bridge)."""
+    (tendon parameters; default: `dither_parameters` for this bridge) and the sensors' noise
+    (default: the typical sensors of bridge_plant.sensors; the tendons and the record see
+    the measured values)."""
     hz = expected_hz(bridge)
     params = dict(sensor=sensor, eps=eps, tau=tau, omega_f_radps=bridge.omega_f_radps,
                   t0_n=bridge.dead_load_tension_n, stay_stiffness_npm=bridge.stay_stiffness_npm,
@@ -72,8 +76,9 @@ def controlled_record(
         anch.append([out.anchorage[c].displacement_m for c in CABLES])
         wind_v.append(out.wind_mean_mps + out.wind_u_mps)
 
+    noise = SensorNoiseConfig.typical() if sensor_noise is None else sensor_noise
     res, _ = run_simulation(bridge, wind, duration_s, tendons=tendons, seed=seed,
-                            rate_hz=rate_hz, on_sample=hook)
+                            rate_hz=rate_hz, on_sample=hook, sensor_noise=noise)
     law, spec = law_from_tendon_config(cfg)
     return ControlledRecord(np.array(t), np.array(rams), np.array(anch), np.array(wind_v),
                             dict.fromkeys(CABLES, law), spec, res)

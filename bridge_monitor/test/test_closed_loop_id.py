@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
+from bridge_controller.params import dither_parameters
 from bridge_controller.servo import gains_from_nondimensional
 from bridge_monitor.closed_loop_id import (
     TendonLaw,
@@ -86,6 +87,21 @@ def test_open_loop_torsion_identified_under_the_main_jobs_control() -> None:
     assert abs(t.frequency_hz / f_th - 1.0) < 0.02
     assert abs(t.damping_ratio - zeta_th) <= max(0.005, 2 * t.damping_ratio_std)
     assert 0.0 < t.damping_ratio_std < 0.02
+
+
+def test_open_loop_torsion_identified_under_velocity_feedback() -> None:
+    """Bridge 2 at 38 m/s under velocity feedback eps 0.05, tau 3 (the closed loop keeps its
+    resonances, so the loop does not cancel the dither: 0.1 / 0.2 mm RMS, 1/30 of the main
+    job's, cost the same sigma_Z), one 650 s record (seed 300): torsion within 2 % and
+    max(0.005, 2 std) of the theory's open-loop root."""
+    br = load_bridge("flexible")
+    hz = expected_hz(br)
+    rec = controlled_record(br, 38.0, 650.0, "velocity", 0.05, 3.0, seed=300,
+                            dither=dither_parameters(hz["bending"], hz["torsion"], 1e-4, 2e-4))
+    t = identify_record(rec, br, 600.0).modes["torsion"]
+    f_th, zeta_th = theory_modes(br, 38.0)[1]
+    assert abs(t.frequency_hz / f_th - 1.0) < 0.02
+    assert abs(t.damping_ratio - zeta_th) <= max(0.005, 2 * t.damping_ratio_std)
 
 
 def test_monitor_core_reports_both_margins_under_control() -> None:

@@ -1,0 +1,88 @@
+"""The probe dither: lines, patterns, RMS, smooth start, limits and validation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bridge_controller.dither import DitherConfig, Multisine, band_lines, fade
+from bridge_controller.params import config_from_params
+from bridge_controller.tendon import TendonController
+
+CFG = DitherConfig(0.003, 0.006, 50.0, (0.48, 0.59), (0.85, 0.96), 10.0)
+
+
+def test_lines_are_the_harmonics_inside_each_band() -> None:
+    np.testing.assert_array_equal(band_lines(50.0, (0.48, 0.59)), np.arange(24, 30))
+    m = Multisine(CFG, "a_left")
+    np.testing.assert_allclose(m.freqs_hz[:6], np.arange(24, 30) / 50.0)
+
+
+def test_patterns_and_rms_over_one_period() -> None:
+    """Left and right rams share the bending multisine and have opposite torsion ones; each
+    has the stated RMS over a whole period."""
+    t = np.arange(0.0, 50.0, 0.01)
+    left = np.array([Multisine(CFG, "a_left").value(x) for x in t])
+    right = np.array([Multisine(CFG, "b_right").value(x) for x in t])
+    bending, torsion = 0.5 * (left + right), 0.5 * (left - right)
+    assert math.sqrt(np.mean(bending**2)) == pytest.approx(0.003, rel=1e-6)
+    assert math.sqrt(np.mean(torsion**2)) == pytest.approx(0.006, rel=1e-6)
+    np.testing.assert_allclose(left, [Multisine(CFG, "b_left").value(x) for x in t])
+
+
+def test_interval_mean_and_velocity_agree_with_the_value() -> None:
+    m = Multisine(CFG, "a_right")
+    t, dt = 12.345, 0.01
+    fine = np.linspace(t, t + dt, 2001)
+    assert m.interval_mean(t, dt) == pytest.approx(np.mean([m.value(x) for x in fine]),
+                                                   rel=1e-6)
+    assert m.velocity(t) == pytest.approx((m.value(t + 1e-6) - m.value(t - 1e-6)) / 2e-6,
+                                          rel=1e-5)
+
+
+def test_fade_is_smooth_from_zero_to_one() -> None:
+    assert fade(0.0, 10.0) == 0.0 and fade(10.0, 10.0) == 1.0
+    assert fade(5.0, 10.0) == pytest.approx(0.5)
+    assert fade(0.01, 10.0) < 1e-5  # zero slope at the start
+
+
+@pytest.mark.parametrize(("cfg", "text"), [
+    (DitherConfig(-0.001, 0.0), "bending_rms_m"),
+    (DitherConfig(0.001, 0.001, 50.0, (0.5, 0.7), (0.6, 0.9)), "overlap"),
+    (DitherConfig(0.001, 0.0, 10.0, (0.51, 0.55)), "no harmonic"),
+])
+def test_bad_settings_are_refused_naming_what_is_wrong(cfg, text) -> None:
+    with pytest.raises(ValueError, match=text):
+        cfg.validate()
+
+
+def test_the_dither_rides_on_the_servo_and_stays_inside_the_limits() -> None:
+    """With a zero input the command is the dither alone; a tight stroke clamps it and the
+    dither field reports what was applied; the velocity limit holds between commands."""
+    params = {"sensor": "acceleration", "eps": 0.3, "tau": 5.0, "t0_n": 0.0,
+              "dither_bending_rms_m": 0.003, "dither_torsion_rms_m": 0.006, "dither_fade_s": 0.0,
+              "dither_period_s": 50.0}
+    c = TendonController(config_from_params(params), "a_left")
+    c.activate()
+    cmds = [c.update(k * 0.01, 0.0, 0.0, 0.0) for k in range(3000)]
+    s = np.array([x.ram_displacement_m for x in cmds[1:]])
+    d = np.array([x.dither_m for x in cmds[1:]])
+    np.testing.assert_allclose(s, d, atol=1e-12)
+    assert 0.004 < np.std(d) < 0.009
+    tight = TendonController(config_from_params({**params, "stroke_m": 0.005,
+                                                 "velocity_mps": 0.05}), "a_left")
+    tight.activate()
+    cmds = [tight.update(k * 0.01, 0.0, 0.0, 0.0) for k in range(3000)]
+    s = np.array([x.ram_displacement_m for x in cmds])
+    assert np.max(np.abs(s)) <= 0.005 + 1e-12
+    assert np.max(np.abs(np.diff(s))) <= 0.05 * 0.01 + 1e-12
+    np.testing.assert_allclose(s, [x.dither_m for x in cmds], atol=1e-12)
+
+
+def test_no_dither_while_inactive() -> None:
+    params = {"dither_bending_rms_m": 0.003, "dither_torsion_rms_m": 0.006}
+    c = TendonController(config_from_params(params), "a_left")
+    cmds = [c.update(k * 0.01, 0.0, 0.0, 0.0) for k in range(200)]
+    assert all(x.dither_m == 0.0 and x.ram_displacement_m == 0.0 for x in cmds)

@@ -1,0 +1,62 @@
+"""What the probe dither costs: sigma_Z and mean control power with and without it.
+
+In process (bridge_plant.simulator, the controller package's tendons, typical sensor noise),
+Bridge 2 under the main job's law (acceleration feedback, eps 0.1, tau 10) at 100 Hz: the main
+job's storm (storm_wind.csv, 300 s, statistics after --warmup s) and constant winds, each seed
+with and without the default dither (`bridge-sim --dither`). Prints sigma_Z (m), the mean power
+(hp) and the ratios. A measurement, not a test. Run (about 2 minutes):
+
+    source ros_ws/activate
+    python bridge_monitor/benchmarks/dither_cost.py [--seeds 1,2,3] [--winds 38,43]
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import blas_threads  # noqa: F401  (pins BLAS threads before numpy is imported)
+import numpy as np
+
+from bridge_plant.bridge import load_bridge
+from bridge_plant.scenario import resolve_path
+from bridge_plant.sensors import SensorNoiseConfig
+from bridge_plant.simulator import run_simulation
+from bridge_plant.timedomain import WindSchedule
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--seeds", default="1,2,3", help="seeds (comma separated)")
+    p.add_argument("--winds", default="38,43", help="constant winds, m/s (comma separated)")
+    p.add_argument("--warmup", type=float, default=60.0, help="statistics after this, s")
+    p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads (0: keep)")
+    args = p.parse_args()
+    b = load_bridge("flexible")
+    storm = WindSchedule.from_file(resolve_path("pkg://bridge_plant/scenarios/storm_wind.csv",
+                                                None))
+    cases = [("main job storm, 300 s", storm, 300.0)]
+    cases += [(f"{w} m/s, 600 s", float(w), 600.0) for w in args.winds.split(",")]
+    print(f"{'case':24} {'seed':>4} {'sigma_Z off':>11} {'on':>8} {'ratio':>6} "
+          f"{'P off hp':>8} {'on':>6} {'diff hp':>7}")
+    for label, wind, duration in cases:
+        ratios, dps = [], []
+        for seed in (int(s) for s in args.seeds.split(",")):
+            out = []
+            for dither in (False, True):
+                res, _ = run_simulation(b, wind, duration, sensor="acceleration", eps=0.1,
+                                        tau=10.0, seed=seed, rate_hz=100.0,
+                                        warmup_s=args.warmup, dither=dither,
+                                        sensor_noise=SensorNoiseConfig.typical())
+                out.append(res)
+            r = out[1].sigma_z_m / out[0].sigma_z_m
+            dp = out[1].mean_power_hp - out[0].mean_power_hp
+            ratios.append(r)
+            dps.append(dp)
+            print(f"{label:24} {seed:4d} {out[0].sigma_z_m:11.4f} {out[1].sigma_z_m:8.4f} "
+                  f"{r:6.3f} {out[0].mean_power_hp:8.2f} {out[1].mean_power_hp:6.2f} {dp:+7.2f}")
+        print(f"{label:24} mean sigma_Z ratio {np.mean(ratios):.3f}, "
+              f"mean power change {np.mean(dps):+.2f} hp")
+
+
+if __name__ == "__main__":
+    main()
