@@ -862,6 +862,9 @@ GRAPH_TOPIC_TYPES = {
     "/clock": "rosgraph_msgs/msg/Clock",
 }
 CABLE_IDS = ("a_left", "a_right", "b_left", "b_right")
+#: Graph topics published latched (transient-local durability): a recorder subscribes to
+#: them the same way, so that it still gets what was published before it subscribed.
+LATCHED_TOPIC_PATTERNS = frozenset({"/bridge/tendon/<cable>/law"})
 
 
 def graph_topic_type(topic: str) -> str:

@@ -467,6 +467,18 @@ class ClosedLoopIdentifier:
         if len(self._t) >= self.batch:
             self._flush()
 
+    def add_many(self, t_s: np.ndarray, rams_m: np.ndarray, anchorage_m: np.ndarray) -> None:
+        """Many sample stamps at once: times (n,), rams and anchorages (n, 4), CABLES order."""
+        if not self._dft:
+            return
+        self._flush()
+        u = np.asarray(rams_m, dtype=float) @ self.weights.T
+        y = np.asarray(anchorage_m, dtype=float) @ self.weights.T
+        for j, mode in enumerate(MODES):
+            if mode in self._dft:
+                self._dft[mode].add(np.asarray(t_s, dtype=float),
+                                    np.column_stack([u[:, j], y[:, j]]))
+
     def _flush(self) -> None:
         if not self._t:
             return

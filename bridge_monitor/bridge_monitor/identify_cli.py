@@ -22,11 +22,18 @@ import json
 import math
 import os
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from bridge_monitor.closed_loop_id import (
+    ClosedLoopIdentifier,
+    TendonLaw,
+    law_fields,
+    law_from_fields,
+)
+from bridge_monitor.control_margins import ControlView, control_view
 from bridge_monitor.identification import (
     Decimator,
     SSIConfig,
@@ -57,6 +64,12 @@ class Record:
     wind_mps: np.ndarray
     tension_n: np.ndarray | None = None
     ram_velocity_mps: np.ndarray | None = None
+    #: closed-loop identification inputs: ram displacements and anchorage displacements (m),
+    #: (n, 4) on the deck time base, the tendons' modes (n, 4), and each tendon's law
+    rams_m: np.ndarray | None = None
+    anchorage_m: np.ndarray | None = None
+    tendon_modes: np.ndarray | None = None
+    laws: dict = field(default_factory=dict)
 
     def validate(self) -> None:
         """Raise UserError on inconsistent shapes or too few samples."""
@@ -124,6 +137,7 @@ def analyze_record(
     td = t[::q][: yd.shape[0]]
     fs_d = fs / q
 
+    closed = _ClosedLoopWindows(rec, expected_hz, fs, window_s)
     windows = []
     # window ends step back from the last sample; the first window starts at the record's start
     # (the first sample stands for the interval (t_0 - dt, t_0])
@@ -178,6 +192,8 @@ def analyze_record(
             entry["total_mean_power_hp"] = ps.total_mean_hp
             entry["total_rms_power_w"] = ps.total_rms_w
             entry["total_peak_power_w"] = ps.total_peak_w
+        if closed.enabled:
+            entry.update(closed.window(lo, hi, float(t_end), u_mean))
         windows.append(entry)
         if progress:
             print(f"\rwindow {k + 1}/{t_ends.size}", end="", file=sys.stderr, flush=True)
@@ -191,6 +207,77 @@ def analyze_record(
         "expected_hz": dict(expected_hz),
         "windows": windows,
     }
+
+
+class _ClosedLoopWindows:
+    """The control-lost (open_loop) and control-on (closed_loop) results of each window, from
+    the rams and anchorages when the bag holds tendon commands with a dither and the laws."""
+
+    def __init__(self, rec: Record, expected_hz: dict[str, float], fs_hz: float,
+                 window_s: float) -> None:
+        self.rec = rec
+        self.expected_hz = dict(expected_hz)
+        self.fs_hz = fs_hz
+        self.window_s = window_s
+        specs = [d for _, d in rec.laws.values() if d is not None]
+        self.spec = specs[0] if specs else None
+        self.enabled = (rec.rams_m is not None and rec.anchorage_m is not None
+                        and self.spec is not None)
+        self.predictor = FlutterPredictor(min_spacing_s=window_s)
+
+    def window(self, lo: int, hi: int, t_end: float, u_mean: float) -> dict:
+        """{"open_loop": {...}, "closed_loop": {...}} of the samples lo:hi."""
+        rec = self.rec
+        assert rec.rams_m is not None and rec.anchorage_m is not None
+        ident = ClosedLoopIdentifier(CABLES, self.fs_hz, self.window_s, self.expected_hz)
+        ident.set_dither(self.spec)
+        ident.add_many(rec.t_s[lo:hi], rec.rams_m[lo:hi], rec.anchorage_m[lo:hi])
+        res = ident.update()
+        modes_now = rec.tendon_modes[hi - 1] if rec.tendon_modes is not None else None
+        laws = {c: TendonLaw(law.sensor, law.r1_per_s, law.r0,
+                             modes_now is None or int(modes_now[j]) in (1, 2))
+                for j, c in enumerate(CABLES) if c in rec.laws
+                for law in [rec.laws[c][0]]}
+        any_active = any(law.active for law in laws.values())
+        view = ControlView(source="closed-loop identification (tendon dither)",
+                           lost_reason=res.reason)
+        view.modes = {k: (f.frequency_hz, f.damping_ratio, f.frequency_std_hz,
+                          f.damping_ratio_std) for k, f in res.modes.items()}
+        t = res.modes.get("torsion")
+        if t is not None:
+            wn = 2.0 * math.pi * t.frequency_hz
+            self.predictor.add(t_end, u_mean, t.damping_ratio * wn, t.damping_ratio_std * wn)
+        gains = {k: (2.0 * math.pi * f.frequency_hz, f.damping_ratio, f.gain)
+                 for k, f in res.modes.items()}
+        v = control_view(view, gains, laws, CABLES, self.predictor.predict(), u_mean,
+                         self.predictor.max_extrapolation, any_active).fields()
+        open_modes = [{"name": n, "frequency_hz": f, "damping_ratio": z, "frequency_std_hz": fs,
+                       "damping_ratio_std": zs}
+                      for n, f, z, fs, zs in zip(v["open_loop_mode_names"],
+                                                 v["open_loop_mode_frequency_hz"],
+                                                 v["open_loop_mode_damping_ratio"],
+                                                 v["open_loop_mode_frequency_std_hz"],
+                                                 v["open_loop_mode_damping_ratio_std"],
+                                                 strict=True)]
+        closed_modes = [{"frequency_hz": f, "damping_ratio": z}
+                        for f, z in zip(v["closed_loop_mode_frequency_hz"],
+                                        v["closed_loop_mode_damping_ratio"], strict=True)]
+
+        def side(key: str, modes: list) -> dict:
+            valid = v[f"control_{key}_prediction_valid"]
+            return {
+                "modes": modes,
+                "zw_margin": _finite_or_none(v[f"control_{key}_zw_margin"]),
+                "hurwitz_margin": _finite_or_none(v[f"control_{key}_hurwitz_margin"]),
+                "predicted_flutter_speed_mps":
+                    _finite_or_none(v[f"control_{key}_flutter_speed_mps"]) if valid else None,
+                "predicted_flutter_speed_std_mps":
+                    _finite_or_none(v[f"control_{key}_flutter_speed_std_mps"]) if valid
+                    else None,
+                "reason": v[f"control_{key}_reason"],
+            }
+
+        return {"open_loop": side("lost", open_modes), "closed_loop": side("on", closed_modes)}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -239,6 +326,9 @@ def read_bag(path: Path) -> Record:
     wind: list[tuple[float, float]] = []
     tens: dict[str, list[tuple[float, float]]] = {c: [] for c in CABLES}
     ram: dict[str, list[tuple[float, float]]] = {c: [] for c in CABLES}
+    ram_s: dict[str, list[tuple[float, float, float]]] = {c: [] for c in CABLES}
+    anch: dict[str, list[tuple[float, float]]] = {c: [] for c in CABLES}
+    laws: dict = {}
     try:
         with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
             for conn, _ts, raw in reader.messages():
@@ -253,10 +343,17 @@ def read_bag(path: Path) -> Record:
                     m = reader.deserialize(raw, conn.msgtype)
                     if m.cable_id in tens:
                         tens[m.cable_id].append((_stamp_s(m), m.stay_tension_n))
+                        anch[m.cable_id].append((_stamp_s(m), m.displacement_m))
                 elif topic.startswith("/bridge/tendon/") and topic.endswith("/command"):
                     m = reader.deserialize(raw, conn.msgtype)
                     if m.cable_id in ram:
                         ram[m.cable_id].append((_stamp_s(m), m.ram_velocity_mps))
+                        ram_s[m.cable_id].append((_stamp_s(m), m.ram_displacement_m,
+                                                  float(m.mode)))
+                elif topic.startswith("/bridge/tendon/") and topic.endswith("/law"):
+                    m = reader.deserialize(raw, conn.msgtype)
+                    if m.cable_id in ram:
+                        laws[m.cable_id] = law_from_fields(law_fields(m))
     except UserError:
         raise
     except Exception as exc:  # rosbags raises several types for unreadable bags
@@ -277,7 +374,25 @@ def read_bag(path: Path) -> Record:
     if all(tens[c] for c in CABLES) and all(ram[c] for c in CABLES):
         tension = np.column_stack([on_t(tens[c]) for c in CABLES])
         velocity = np.column_stack([on_t(ram[c]) for c in CABLES])
-    return Record(t, d[:, 1], d[:, 2], w, tension, velocity)
+    rams = anchorage = modes = None
+    if all(ram_s[c] for c in CABLES) and all(anch[c] for c in CABLES):
+        # the closed-loop path needs the samples themselves at the deck stamps (no interpolation)
+        rams = np.column_stack([_at_stamps(t, ram_s[c], 1) for c in CABLES])
+        modes = np.column_stack([_at_stamps(t, ram_s[c], 2) for c in CABLES])
+        anchorage = np.column_stack([_at_stamps(t, anch[c], 1) for c in CABLES])
+        if not (np.all(np.isfinite(rams)) and np.all(np.isfinite(anchorage))):
+            rams = anchorage = modes = None
+    return Record(t, d[:, 1], d[:, 2], w, tension, velocity, rams, anchorage, modes, laws)
+
+
+def _at_stamps(t: np.ndarray, samples: list[tuple], col: int) -> np.ndarray:
+    """Column col of the samples whose stamps equal t (NaN where a stamp has none)."""
+    a = np.array(sorted(samples), dtype=float)
+    idx = np.searchsorted(a[:, 0], t)
+    idx = np.clip(idx, 0, a.shape[0] - 1)
+    out = a[idx, col]
+    out[np.abs(a[idx, 0] - t) > 1e-6] = np.nan
+    return out
 
 
 def read_input(path_str: str) -> Record:

@@ -26,16 +26,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bridge_monitor import margins
 from bridge_monitor.closed_loop_id import (
     ClosedLoopIdentifier,
     DitherSpec,
     OpenLoopResult,
     TendonLaw,
-    closed_loop_flutter_speed,
-    closed_loop_poles,
-    margins_of_poles,
 )
+from bridge_monitor.control_margins import ControlView, control_view
 from bridge_monitor.identification import IdentificationResult, SSIConfig, StreamingIdentifier
 from bridge_monitor.power import CABLES, PowerMonitor
 from bridge_monitor.prediction import FlutterPrediction, FlutterPredictor
@@ -142,7 +139,7 @@ class MonitorCore:
         self.tendon_mode: dict[str, int] = {}
         self._cl_rows: dict[float, dict[str, tuple[float, float]]] = {}
         self._disp = dict.fromkeys(CABLES, math.nan)
-        self.control = _ControlView()
+        self.control = ControlView()
         #: newest arrival per input in the caller's clock (now_s; the stamp if none given)
         self.last_seen: dict[str, float] = {}
         #: newest sample stamp per input (s)
@@ -269,7 +266,7 @@ class MonitorCore:
     def _identify_open_loop(self, t_s: float) -> None:
         laws = self.active_laws()
         any_active = any(law.active for law in laws.values())
-        view = _ControlView()
+        view = ControlView()
         u = float(self.wind.mean()[0]) if self.wind.count else math.nan
         if any_active and self.cl_ident.spec is not None:
             res = self.cl_ident.update()
@@ -304,36 +301,8 @@ class MonitorCore:
             view.on_reason = view.lost_reason
             gains = {}
         self.ol_prediction = self.ol_predictor.predict()
-        if len(view.modes) == 2:
-            poles = margins.poles_from_modes(
-                np.array([view.modes[k][0] for k in ("bending", "torsion")]),
-                np.array([view.modes[k][1] for k in ("bending", "torsion")]))
-            m = margins_of_poles(np.concatenate([poles, poles.conj()]))
-            view.lost_zw, view.lost_hurwitz = m.zw_margin, m.hurwitz_margin
-        p = self.ol_prediction
-        view.lost_prediction = p
-        if any_active and len(gains) == 2:
-            poles_cl = closed_loop_poles(gains, laws, CABLES)
-            m = margins_of_poles(poles_cl)
-            view.on_zw, view.on_hurwitz = m.zw_margin, m.hurwitz_margin
-            upper = poles_cl[poles_cl.imag > 1e-9]
-            view.closed_modes = sorted(margins.modal_from_pole(complex(q)) for q in upper)
-            view.on_reason = "ok"
-            if p.slope is not None and p.intercept is not None and p.max_wind_mps is not None:
-                hi = self.ol_predictor.max_extrapolation * p.max_wind_mps
-                lo = u if math.isfinite(u) else 0.0
-                uf = closed_loop_flutter_speed(gains, (p.intercept, p.slope), laws, CABLES,
-                                               lo, hi)
-                if uf is None:
-                    view.on_reason = f"closed loop stable to {hi:.0f} m/s"
-                else:
-                    view.on_speed = uf
-                    view.on_speed_std = _speed_std(gains, p, laws, lo, hi, uf)
-            else:
-                view.on_reason = f"no open-loop trend yet ({p.reason})"
-        elif any_active and view.on_reason == "":
-            view.on_reason = view.lost_reason
-        self.control = view
+        self.control = control_view(view, gains, laws, CABLES, self.ol_prediction, u,
+                                    self.ol_predictor.max_extrapolation, any_active)
 
     # -- outputs ---------------------------------------------------------------------------
     def status(self) -> dict:
@@ -481,73 +450,6 @@ class MonitorCore:
             return Diagnostic("control-lost margin", WARN,
                               f"close to flutter if control were lost ({wind})", vals)
         return Diagnostic("control-lost margin", OK, f"ok ({wind})", vals)
-
-
-def _speed_std(gains: dict, p: FlutterPrediction, laws: dict, lo: float, hi: float,
-               uf: float, n: int = 24) -> float:
-    """Std (m/s) of the control-on flutter speed over draws of the open-loop trend line."""
-    if p.cov is None or p.intercept is None or p.slope is None:
-        return math.nan
-    va, cab, vb = p.cov
-    cov = np.array([[va, cab], [cab, vb]])
-    rng = np.random.default_rng(12345)  # fixed: the status depends only on the data
-    draws = rng.multivariate_normal([p.intercept, p.slope], cov, size=n, check_valid="ignore")
-    speeds = []
-    for a, b in draws:
-        s = closed_loop_flutter_speed(gains, (float(a), float(b)), laws, CABLES, lo,
-                                      max(hi, 2.0 * uf), n_grid=60)
-        if s is not None:
-            speeds.append(s)
-    return float(np.std(speeds)) if len(speeds) >= 3 else math.nan
-
-
-@dataclass
-class _ControlView:
-    """The control-lost and control-on results of the latest update (MonitorStatus fields)."""
-
-    source: str = "none"
-    modes: dict[str, tuple[float, float, float, float]] = field(default_factory=dict)
-    lost_zw: float = math.nan
-    lost_hurwitz: float = math.nan
-    lost_prediction: FlutterPrediction | None = None
-    lost_reason: str = "no identification yet"
-    closed_modes: list[tuple[float, float]] = field(default_factory=list)
-    on_zw: float = math.nan
-    on_hurwitz: float = math.nan
-    on_speed: float = math.nan
-    on_speed_std: float = math.nan
-    on_reason: str = ""
-
-    def fields(self) -> dict:
-        """The control_lost_* / control_on_* fields of MonitorStatus."""
-        names = [k for k in ("bending", "torsion") if k in self.modes]
-        p = self.lost_prediction
-        lost_ok = p is not None and p.available
-        lost_reason = self.lost_reason
-        if lost_reason == "ok" and not lost_ok and p is not None:
-            lost_reason = f"no prediction: {p.reason}"
-        return {
-            "control_lost_source": self.source,
-            "open_loop_mode_names": names,
-            "open_loop_mode_frequency_hz": [self.modes[k][0] for k in names],
-            "open_loop_mode_damping_ratio": [self.modes[k][1] for k in names],
-            "open_loop_mode_frequency_std_hz": [self.modes[k][2] for k in names],
-            "open_loop_mode_damping_ratio_std": [self.modes[k][3] for k in names],
-            "control_lost_zw_margin": self.lost_zw,
-            "control_lost_hurwitz_margin": self.lost_hurwitz,
-            "control_lost_prediction_valid": lost_ok,
-            "control_lost_flutter_speed_mps": p.speed_mps if lost_ok else math.nan,
-            "control_lost_flutter_speed_std_mps": p.speed_std_mps if lost_ok else math.nan,
-            "control_lost_reason": lost_reason,
-            "closed_loop_mode_frequency_hz": [m[0] for m in self.closed_modes],
-            "closed_loop_mode_damping_ratio": [m[1] for m in self.closed_modes],
-            "control_on_zw_margin": self.on_zw,
-            "control_on_hurwitz_margin": self.on_hurwitz,
-            "control_on_prediction_valid": math.isfinite(self.on_speed),
-            "control_on_flutter_speed_mps": self.on_speed,
-            "control_on_flutter_speed_std_mps": self.on_speed_std,
-            "control_on_reason": self.on_reason or "no identification yet",
-        }
 
 
 #: Order of the inputs of one stamp when they are applied (the in-process simulator's order).

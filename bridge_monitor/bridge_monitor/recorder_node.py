@@ -115,14 +115,18 @@ class Recorder(Node):
     def subscribe_graph_topics(self) -> None:
         """Subscribe at once, reliably, to the graph's topics (DESIGN section 4) with their
         known types, so that nothing a run publishes at its start is missed."""
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.depth,
-                         reliability=ReliabilityPolicy.RELIABLE)
         for pattern, msgtype in bag_io.GRAPH_TOPIC_TYPES.items():
+            latched = pattern in bag_io.LATCHED_TOPIC_PATTERNS
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.depth,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                             else DurabilityPolicy.VOLATILE)
             cables = bag_io.CABLE_IDS if "<cable>" in pattern else ("",)
             for cable in cables:
                 topic = pattern.replace("<cable>", cable)
                 if self.wanted(topic):
-                    self.subscribe(topic, msgtype, qos, [bag_io.make_qos()])
+                    self.subscribe(topic, msgtype, qos,
+                                   [bag_io.make_qos(transient_local=latched)])
 
     def subscribe(self, topic: str, msgtype: str, qos: QoSProfile, offered: list[Any]) -> None:
         """Add the topic to the bag and subscribe to it raw (skipped with a warning if its

@@ -89,8 +89,7 @@ def identify_record(rec: ControlledRecord, bridge: Bridge, window_s: float,
     """The open-loop modes from the newest whole dither periods within window_s."""
     ident = ClosedLoopIdentifier(CABLES, rate_hz, window_s, expected_hz(bridge))
     ident.set_dither(rec.dither)
-    for k in range(rec.t_s.size):
-        ident.add(float(rec.t_s[k]), rec.rams_m[k], rec.anchorage_m[k])
+    ident.add_many(rec.t_s, rec.rams_m, rec.anchorage_m)
     return ident.update()
 
 

@@ -168,6 +168,8 @@ def _short_reason(reason: str) -> str:
         return "stable"
     if "control off" in reason:
         return "control off"
+    if "no fit" in reason:
+        return "no fit"
     return "no trend" if "trend" in reason or "prediction" in reason else "n/a"
 
 

@@ -45,6 +45,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from bridge_controller.timebase import sample_stamp_ns, split_stamp
 from bridge_plant.bridge import Bridge
 from bridge_plant.sensors import SensorNoiseConfig
@@ -296,6 +298,14 @@ class SimBagWriter:
         self.writer.write_message("/bridge/monitor/status", "bridge_msgs/msg/MonitorStatus",
                                   stamp_ns, values)
 
+    def write_law(self, stamp_ns: int, cable: str, fields: Mapping[str, Any]) -> None:
+        """A tendon's TendonLaw (fields without header and cable_id), latched as the node's."""
+        values = {**fields, "header": {"stamp": stamp_ns, "frame_id": f"tendon_{cable}"},
+                  "cable_id": cable}
+        self.writer.write_message(f"/bridge/tendon/{cable}/law", "bridge_msgs/msg/TendonLaw",
+                                  stamp_ns, values,
+                                  qos=[self._bag_io.make_qos(transient_local=True)])
+
     def write_diagnostics(self, stamp_ns: int,
                           statuses: list[tuple[int, str, str, str, dict[str, str]]]) -> None:
         """A DiagnosticArray of (level, name, message, hardware_id, values) stamped stamp_ns."""
@@ -334,6 +344,23 @@ def _plant_diagnostic(plant: Plant) -> tuple[int, str, str, str, dict[str, str]]
               "mean_wind_mps": f"{plant.wind(plant.t_s):.3f}",
               "mean_power_w": f"{plant.mean_power_w:.3f}", "slack_samples": str(slack)}
     return level, PLANT_DIAG_NAME, msg, "simulated_bridge", values
+
+
+def _write_laws(writer: SimBagWriter, stamp_ns: int, tendons: Sequence[Any]) -> None:
+    """Each controller tendon's law and dither, as its node latches them on .../law."""
+    for c, tend in zip(CABLES, tendons, strict=True):
+        controller = getattr(tend, "controller", None)
+        if controller is None:
+            continue
+        cfg = controller.config
+        r1, r0 = controller.gains
+        d = cfg.dither
+        writer.write_law(stamp_ns, c, {
+            "sensor": cfg.sensor, "r1_per_s": float(r1), "r0": float(r0),
+            "dither_period_s": float(d.period_s), "dither_bending_rms_m": float(d.bending_rms_m),
+            "dither_torsion_rms_m": float(d.torsion_rms_m),
+            "dither_bending_band_hz": np.array(d.bending_band_hz, dtype=float),
+            "dither_torsion_band_hz": np.array(d.torsion_band_hz, dtype=float)})
 
 
 class _Monitor:
@@ -430,8 +457,10 @@ def run_to_bag(
         writer.write_sample(out, stamp)
         if passive is None:
             passive = all(getattr(t, "passive", False) for t in tendons)
-            if monitor is not None and not passive:
-                monitor.set_laws(tendons)
+            if not passive:
+                _write_laws(writer, stamp, tendons)
+                if monitor is not None:
+                    monitor.set_laws(tendons)
         if passive:
             cmds = zero_cmds
         else:
