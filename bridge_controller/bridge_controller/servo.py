@@ -53,16 +53,22 @@ def nondimensional_from_gains(r1: float, r0: float, omega_f_radps: float) -> tup
     return r1 / omega_f_radps, r0 * omega_f_radps**2
 
 
-def servo_polynomials(r1: float, r0: float, sensor: str) -> tuple[np.ndarray, np.ndarray]:
+def servo_polynomials(
+    r1: float | np.ndarray, r0: float | np.ndarray, sensor: str
+) -> tuple[np.ndarray, np.ndarray]:
     """Numerator and denominator of G(s) = R1 R0i s**k / (s + R1), highest power first.
 
     Coefficient arrays follow numpy.polynomial's *poly1d* ordering (as numpy.polyval and
-    scipy.signal use): num = [R1 R0i, 0, ..., 0] (k zeros), den = [1, R1].
+    scipy.signal use): num = [R1 R0i, 0, ..., 0] (k zeros), den = [1, R1]. r1 (1/s) and r0
+    may be arrays (broadcast together): the coefficients are then the last axis, shapes
+    (..., k + 1) and (..., 2), one row per gain pair.
     """
     k = sensor_order(sensor)
-    num = np.zeros(k + 1)
-    num[0] = r1 * r0
-    den = np.array([1.0, r1])
+    gain = np.asarray(r1, dtype=float) * np.asarray(r0, dtype=float)
+    r1b = np.broadcast_to(np.asarray(r1, dtype=float), gain.shape)
+    num = np.zeros(gain.shape + (k + 1,))
+    num[..., 0] = gain
+    den = np.stack([np.ones(gain.shape), r1b], axis=-1)
     return num, den
 
 

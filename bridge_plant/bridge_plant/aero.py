@@ -229,17 +229,22 @@ def aero_coefficients(bridge: Bridge, u_mps: float, omega_star_radps: float) -> 
 
 
 def aero_coefficient_arrays(
-    bridge: Bridge, u_mps: np.ndarray, omega_star_radps: float
+    bridge: Bridge, u_mps: np.ndarray, omega_star_radps: float | np.ndarray
 ) -> dict[str, np.ndarray]:
-    """Vectorized eq 35 over wind speeds u (m/s): arrays H1, H2, H3, A1, A2, A3, ur, within."""
-    u = np.atleast_1d(np.asarray(u_mps, dtype=float))
-    if omega_star_radps <= 0.0:
+    """Vectorized eq 35 over wind speeds u (m/s): arrays H1, H2, H3, A1, A2, A3, ur, within.
+
+    omega_star_radps (rad/s) is a scalar or an array broadcast against u (one w* per row, as
+    the batched flutter iteration needs); the result is 1-D, one entry per broadcast row.
+    """
+    w = np.asarray(omega_star_radps, dtype=float)
+    if np.any(w <= 0.0):
         raise ValueError(f"omega_star must be positive (rad/s), got {omega_star_radps}")
+    u, w = np.broadcast_arrays(np.atleast_1d(np.asarray(u_mps, dtype=float)), w)
+    u, w = u.ravel(), w.ravel()
     B = bridge.width_m
     rho = bridge.air_density_kgpm3
     m = bridge.mass_per_length_kgpm
     Is = bridge.inertia_per_length_kgm
-    w = omega_star_radps
     ur = 2.0 * math.pi * u / (B * w)
     vals, within = bridge.flutter_derivatives.interpolate(ur)
     col = {n: vals[:, i] for i, n in enumerate(DERIVATIVE_NAMES)}

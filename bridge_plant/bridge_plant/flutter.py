@@ -75,10 +75,22 @@ def _const(c: float | np.ndarray, rows: int) -> np.ndarray:
 
 
 def _char_poly_batch(
-    bridge: Bridge, u: np.ndarray, omega_star: float, sensor: str, eps: float, tau: float
+    bridge: Bridge,
+    u: np.ndarray,
+    omega_star: float | np.ndarray,
+    sensor: str,
+    eps: float | np.ndarray,
+    tau: float | np.ndarray,
 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Coefficient rows (N, 5 or 7), monic, for winds u; and the aero arrays used."""
-    ae = aero_coefficient_arrays(bridge, u, omega_star)
+    """Coefficient rows (N, 5 or 7), monic, for winds u; and the aero arrays used.
+
+    u (m/s), omega_star (rad/s), eps and tau broadcast together to N rows (one gain pair and
+    one w* per row, as the batched design search needs; scalars for one law over many winds).
+    """
+    u_b, w_b, e_b, t_b = np.broadcast_arrays(
+        np.atleast_1d(np.asarray(u, dtype=float)), np.asarray(omega_star, dtype=float),
+        np.asarray(eps, dtype=float), np.asarray(tau, dtype=float))
+    ae = aero_coefficient_arrays(bridge, u_b.ravel(), w_b.ravel())
     n = ae["H1"].size
     one = np.ones((n, 1))
     cg = 2.0 * bridge.zeta_g * bridge.omega_g_radps - ae["H1"]
@@ -91,10 +103,8 @@ def _char_poly_batch(
     q21 = np.column_stack([-ae["A1"], np.zeros(n)])
     if sensor == "none":
         return _padd(_pmul(pg, pf), -_pmul(q12, q21)), ae
-    r1, r0 = servo_gains(bridge, sensor, eps, tau)
-    num, den = servo_polynomials(r1, r0, sensor)
-    num_b = np.tile(num, (n, 1))
-    den_b = np.tile(den, (n, 1))
+    r1, r0 = servo_gains(bridge, sensor, e_b.ravel(), t_b.ravel())
+    num_b, den_b = servo_polynomials(r1, r0, sensor)
     q11d = _padd(_pmul(pg, den_b), bridge.gamma_g * num_b)
     q22d = _padd(_pmul(pf, den_b), bridge.gamma_f * num_b)
     coupling = _pmul(_pmul(q12, q21), _pmul(den_b, den_b))
@@ -387,3 +397,162 @@ def stability_map(
             c, _ = _char_poly_batch(bridge, np.array([u_mps]), w, sens, float(e), float(t))
             out[i, j] = spectral_abscissa(c)[0] < 0.0
     return out
+
+
+# ---- batched stability and flutter (the design search) ---------------------------------------
+def routh_stable_batch(coeffs: np.ndarray) -> np.ndarray:
+    """Strict stability (all roots Re < 0) of each coefficient row (M, n+1), by Routh's array.
+
+    Elementwise over the rows (no eigenvalues): True when every a_k > 0 (eqs 52, 58) and every
+    entry of the first column of the Routh array is > 0, i.e. every Hurwitz determinant
+    T_k > 0 (eqs 53, 59; the first column is T_k / T_(k-1)). A zero entry (a root on the
+    imaginary axis) counts as not stable, as spectral_abscissa >= 0 does in `flutter`.
+    """
+    c = np.atleast_2d(np.asarray(coeffs, dtype=float))
+    c = c / c[:, :1]
+    n = c.shape[1] - 1
+    width = n // 2 + 1
+    prev = np.zeros((c.shape[0], width))
+    cur = np.zeros((c.shape[0], width))
+    prev[:, : c[:, 0::2].shape[1]] = c[:, 0::2]
+    cur[:, : c[:, 1::2].shape[1]] = c[:, 1::2]
+    ok = np.all(c[:, 1:] > 0.0, axis=1)
+    for _ in range(n - 1):
+        first = cur[:, 0]
+        ok &= first > 0.0
+        safe = np.where(first > 0.0, first, 1.0)[:, None]
+        new = np.zeros_like(cur)
+        new[:, :-1] = (safe * prev[:, 1:] - prev[:, :1] * cur[:, 1:]) / safe
+        prev, cur = cur, new
+    return ok & (cur[:, 0] > 0.0)
+
+
+@dataclass
+class FlutterBatch:
+    """`flutter` over many gain pairs of one sensor (arrays of one entry per pair).
+
+    flutter_speed_mps: NaN when no crossing exists up to u_max_mps, 0.0 when unstable
+    without wind (as FlutterResult's None and 0.0); flutter_frequency_radps NaN then too.
+    """
+
+    sensor: str
+    eps: np.ndarray
+    tau: np.ndarray
+    flutter_speed_mps: np.ndarray
+    flutter_frequency_radps: np.ndarray
+    reduced_velocity: np.ndarray
+    within_data: np.ndarray
+    converged: np.ndarray
+    stable_without_wind: np.ndarray
+    u_max_mps: float
+
+
+def _first_crossing_batch(
+    bridge: Bridge, w_star: np.ndarray, sensor: str, eps: np.ndarray, tau: np.ndarray,
+    u_max: float, n_scan: int, bisections: int = 44,
+) -> np.ndarray:
+    """_first_crossing for many rows: lowest u where Routh's test fails; NaN if none."""
+    us = np.linspace(0.0, u_max, n_scan + 1)
+    m = w_star.size
+    coeffs, _ = _char_poly_batch(bridge, np.tile(us, m), np.repeat(w_star, us.size), sensor,
+                                 np.repeat(eps, us.size), np.repeat(tau, us.size))
+    unstable = ~routh_stable_batch(coeffs).reshape(m, us.size)
+    has = unstable.any(axis=1)
+    k = np.argmax(unstable, axis=1)
+    out = np.full(m, math.nan)
+    out[has & (k == 0)] = 0.0
+    idx = np.nonzero(has & (k > 0))[0]
+    lo, hi = us[k[idx] - 1], us[k[idx]]
+    for _ in range(bisections):  # (u_max/n_scan) / 2^44 ~ 1e-13 m/s: brentq's xtol is 1e-9
+        mid = 0.5 * (lo + hi)
+        c, _ = _char_poly_batch(bridge, mid, w_star[idx], sensor, eps[idx], tau[idx])
+        st = routh_stable_batch(c)
+        lo, hi = np.where(st, mid, lo), np.where(st, hi, mid)
+    out[idx] = hi
+    return out
+
+
+def _crossing_frequency_batch(
+    bridge: Bridge, u: np.ndarray, w_star: np.ndarray, sensor: str, eps: np.ndarray,
+    tau: np.ndarray,
+) -> np.ndarray:
+    """_crossing_frequency for many rows: |Im| of the root of largest real part (rad/s)."""
+    c, _ = _char_poly_batch(bridge, u, w_star, sensor, eps, tau)
+    c = c / c[:, :1]
+    n = c.shape[1] - 1
+    comp = np.zeros((c.shape[0], n, n))
+    comp[:, 0, :] = -c[:, 1:]
+    comp[:, np.arange(1, n), np.arange(0, n - 1)] = 1.0
+    r = np.linalg.eigvals(comp)
+    return np.abs(r[np.arange(r.shape[0]), np.argmax(r.real, axis=1)].imag)
+
+
+def flutter_batch(
+    bridge: Bridge,
+    sensor: str,
+    eps: np.ndarray,
+    tau: np.ndarray,
+    u_max_mps: float = 300.0,
+    tol: float = 1e-7,
+    max_iter: int = 40,
+    n_scan: int = 300,
+    chunk: int = 400,
+) -> FlutterBatch:
+    """The chapter-IV iteration of `flutter`, run for every (eps, tau) pair at once.
+
+    Same steps, start (w* = (w_g + w_f)/2), scan grid and stopping rule as `flutter`; the
+    crossing is bracketed by Routh's test (routh_stable_batch) and bisected instead of
+    brentq on the spectral abscissa, so the speeds agree with `flutter` to ~1e-9 m/s (a test
+    shows it). Needs a controlled sensor and eps > 0 (eps = 0 is the uncontrolled bridge:
+    call `flutter`). chunk: gain pairs per vectorized pass (memory ~ chunk * n_scan rows).
+    """
+    check_sensor(sensor)
+    e_all = np.atleast_1d(np.asarray(eps, dtype=float))
+    t_all = np.broadcast_to(np.asarray(tau, dtype=float), e_all.shape).copy()
+    if sensor == "none" or np.any(e_all <= 0.0):
+        raise ValueError("flutter_batch needs a sensor and eps > 0 (use flutter for eps = 0)")
+    n = e_all.size
+    speed = np.full(n, math.nan)
+    freq = np.full(n, math.nan)
+    conv = np.zeros(n, dtype=bool)
+    stable0 = np.zeros(n, dtype=bool)
+    w0 = 0.5 * (bridge.omega_g_radps + bridge.omega_f_radps)
+    for a in range(0, n, chunk):
+        sl = slice(a, min(n, a + chunk))
+        e, t = e_all[sl], t_all[sl]
+        m = e.size
+        w = np.full(m, w0)
+        c0, _ = _char_poly_batch(bridge, 0.0, w, sensor, e, t)
+        st0 = routh_stable_batch(c0)
+        sp, fr, cv = np.full(m, math.nan), np.full(m, math.nan), np.zeros(m, dtype=bool)
+        sp[~st0], cv[~st0] = 0.0, True  # as `flutter`: unstable without wind, "converged"
+        u_prev = np.full(m, math.nan)
+        active = np.nonzero(st0)[0]
+        for _it in range(max_iter):
+            if active.size == 0:
+                break
+            u_f = _first_crossing_batch(bridge, w[active], sensor, e[active], t[active],
+                                        u_max_mps, n_scan)
+            none = np.isnan(u_f)
+            # no crossing: FlutterResult(None) - speed stays NaN, not converged
+            go = active[~none]
+            u_go = u_f[~none]
+            w_new = _crossing_frequency_batch(bridge, u_go, w[go], sensor, e[go], t[go])
+            div = w_new <= 0.0
+            sp[go[div]], fr[go[div]] = u_go[div], 0.0
+            keep = ~div
+            go, u_go, w_new = go[keep], u_go[keep], w_new[keep]
+            done = (np.abs(w_new - w[go]) <= tol * w[go]) & np.isfinite(u_prev[go]) & (
+                np.abs(u_go - u_prev[go]) <= tol * np.maximum(u_go, 1.0))
+            u_prev[go], w[go] = u_go, w_new
+            sp[go], fr[go] = u_go, w_new
+            cv[go[done]] = True
+            active = go[~done]
+        speed[sl], freq[sl], conv[sl], stable0[sl] = sp, fr, cv, st0
+    ur = 2.0 * math.pi * speed / (bridge.width_m * freq)
+    fd = bridge.flutter_derivatives
+    within = np.isfinite(ur) & (ur >= fd.ur_min) & (ur <= fd.ur_max)
+    within |= ~stable0  # unstable without wind: FlutterResult says within_data=True
+    ur = np.where(stable0, ur, 0.0)
+    return FlutterBatch(sensor, e_all, t_all, speed, freq, ur, within, conv, stable0,
+                        float(u_max_mps))

@@ -31,9 +31,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from bridge_controller.servo import servo_transfer
-from bridge_plant.aero import aero_coefficients
+from bridge_plant.aero import AeroCoefficients, aero_coefficients
 from bridge_plant.bridge import Bridge
-from bridge_plant.flutter import check_sensor, poles, servo_gains
+from bridge_plant.flutter import _char_poly_batch, check_sensor, poles, servo_gains
 from bridge_plant.wind import buffeting_psd
 
 #: Cable ids in the order used by every per-cable array: (station x/l, side sign).
@@ -73,8 +73,14 @@ def transfer_matrix(
     w = np.atleast_1d(np.asarray(omega_radps, dtype=float))
     ws = bridge.omega_f_radps if omega_star_radps is None else omega_star_radps
     ae = aero_coefficients(bridge, u_mps, ws)
+    return _transfer_with_servo(bridge, ae, w, servo_response(bridge, w, sensor, eps, tau))
+
+
+def _transfer_with_servo(
+    bridge: Bridge, ae: AeroCoefficients, w: np.ndarray, G: np.ndarray
+) -> np.ndarray:
+    """H(jw) of eqs 63-67 for servo values G (same shape as w, any shape): w.shape + (2, 2)."""
     jw = 1j * w
-    G = servo_response(bridge, w, sensor, eps, tau)
     q11 = -(w**2) + (2 * bridge.zeta_g * bridge.omega_g_radps - ae.H1) * jw \
         + bridge.omega_g_radps**2 + bridge.gamma_g * G
     q12 = -jw * ae.H2 - ae.H3
@@ -84,11 +90,11 @@ def transfer_matrix(
     M = bridge.generalized_mass_kg
     I_ = bridge.generalized_inertia_kgm2
     delta = q11 * q22 - q12 * q21  # eq 67
-    H = np.empty((w.size, 2, 2), dtype=complex)
-    H[:, 0, 0] = q22 / (M * delta)
-    H[:, 0, 1] = -q12 / (I_ * delta)
-    H[:, 1, 0] = -q21 / (M * delta)
-    H[:, 1, 1] = q11 / (I_ * delta)
+    H = np.empty(w.shape + (2, 2), dtype=complex)
+    H[..., 0, 0] = q22 / (M * delta)
+    H[..., 0, 1] = -q12 / (I_ * delta)
+    H[..., 1, 0] = -q21 / (M * delta)
+    H[..., 1, 1] = q11 / (I_ * delta)
     return H
 
 
@@ -263,6 +269,30 @@ class ResponseResult:
         return asdict(self)
 
 
+def _modal_spectra(
+    H: np.ndarray, sff: np.ndarray, smm: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Two-sided S_gg (m^2 s), S_ff (rad^2 s), S_gf (complex, m rad s) of eq 94 from H
+    (..., 2, 2) and the load spectra (...) (S_FM = 0)."""
+    s_gg = np.abs(H[..., 0, 0]) ** 2 * sff + np.abs(H[..., 0, 1]) ** 2 * smm
+    s_ff = np.abs(H[..., 1, 0]) ** 2 * sff + np.abs(H[..., 1, 1]) ** 2 * smm
+    s_gf = H[..., 0, 0] * np.conj(H[..., 1, 0]) * sff + H[..., 0, 1] * np.conj(H[..., 1, 1]) * smm
+    return s_gg, s_ff, s_gf
+
+
+def _davenport_peak_factor(
+    m0: float | np.ndarray, m2: float | np.ndarray, duration_s: float
+) -> np.ndarray:
+    """Davenport's expected-peak factor over duration_s (s) of a Gaussian process with
+    spectral moments m0, m2 (zero-upcrossing rate sqrt(m2/m0)/(2 pi)); 0 where m0 or m2 = 0."""
+    m0 = np.asarray(m0, dtype=float)
+    m2 = np.asarray(m2, dtype=float)
+    ok = (m0 > 0.0) & (m2 > 0.0)
+    nu0 = np.sqrt(np.where(ok, m2, 1.0) / np.where(ok, m0, 1.0)) / (2.0 * math.pi)
+    arg = np.maximum(2.0 * np.log(np.maximum(nu0 * duration_s, 1.0 + 1e-12)), 1e-12)
+    return np.where(ok, np.sqrt(arg) + 0.5772 / np.sqrt(arg), 0.0)
+
+
 def _nan_result(bridge: Bridge, u: float, sensor: str, eps: float, tau: float, x: float,
                 ur: float, within: bool, duration: float) -> ResponseResult:
     n = math.nan
@@ -299,11 +329,7 @@ def response(
     nodes, weights = frequency_grid(pl, order=order, refine=refine)
     ct = cable_transfer(bridge, u_mps, nodes, sensor_eff, eps, tau)
     sff, smm = buffeting_psd(bridge, u_mps, nodes)
-    H = ct["H"]
-    # Generalized-coordinate spectra (two-sided), eq 94.
-    s_gg = np.abs(H[:, 0, 0]) ** 2 * sff + np.abs(H[:, 0, 1]) ** 2 * smm
-    s_ff = np.abs(H[:, 1, 0]) ** 2 * sff + np.abs(H[:, 1, 1]) ** 2 * smm
-    s_gf = H[:, 0, 0] * np.conj(H[:, 1, 0]) * sff + H[:, 0, 1] * np.conj(H[:, 1, 1]) * smm
+    s_gg, s_ff, s_gf = _modal_spectra(ct["H"], sff, smm)
     B = bridge.width_m
     shape2 = math.sin(math.pi * x / bridge.span_m) ** 2
 
@@ -341,13 +367,7 @@ def response(
     lin = np.einsum("i,nik->nk", c_lin, T)  # (N, 2)
     m0 = float(2.0 * np.dot(weights, np.sum(np.abs(lin) ** 2 * sb, axis=1)))
     m2 = float(2.0 * np.dot(weights, nodes**2 * np.sum(np.abs(lin) ** 2 * sb, axis=1)))
-    if m0 > 0.0 and m2 > 0.0:
-        nu0 = math.sqrt(m2 / m0) / (2.0 * math.pi)
-        arg = max(2.0 * math.log(max(nu0 * peak_duration_s, 1.0 + 1e-12)), 1e-12)
-        gpk = math.sqrt(arg) + 0.5772 / math.sqrt(arg)
-    else:
-        gpk = 0.0
-    peak = abs(mean_q) + gpk * math.sqrt(var_p)
+    peak = abs(mean_q) + float(_davenport_peak_factor(m0, m2, peak_duration_s)) * math.sqrt(var_p)
     var_ram = np.diag(C)[nc:2 * nc]
     var_rate = np.diag(C)[2 * nc:]
     # Tension change dT_c = k (nu_c sin phi + S_c).
@@ -369,3 +389,137 @@ def response(
         quadratic_variance_fraction=var_quad / var_p if var_p > 0 else 0.0,
         reduced_velocity=ae.reduced_velocity, within_data=ae.within_data,
     )
+
+
+# ---- batched response (the design search) ----------------------------------------------------
+#: Keys of response_batch's result (ResponseResult fields, as arrays).
+BATCH_KEYS: tuple[str, ...] = (
+    "stable", "sigma_z_m", "sigma_z1_m", "sigma_z2_m", "sigma_w_m", "sigma_theta_rad",
+    "sigma_ram_m", "sigma_ram_rate_mps", "max_sigma_dT_over_T0", "mean_power_w",
+    "mean_power_check_w", "rms_power_w", "peak_power_w", "quadratic_variance_fraction",
+)
+
+
+def response_batch(
+    bridge: Bridge,
+    u_mps: float,
+    sensor: str,
+    eps: np.ndarray,
+    tau: np.ndarray,
+    x_m: float | None = None,
+    peak_duration_s: float = 600.0,
+    order: int = 10,
+    refine: float = 1.0,
+    chunk: int = 256,
+) -> dict[str, np.ndarray]:
+    """`response` for many gain pairs (eps, tau arrays) of one controlled sensor at wind u.
+
+    Returns arrays keyed by BATCH_KEYS (one entry per pair; NaN where unstable). Same
+    physics and the same pole-refined grid per pair as `response` (each pair's grid padded
+    with zero weights to the chunk's longest); the 12x12 covariance of [nu, S, dS/dt] is
+    assembled from the six 2x2 integrals 2 int a_i conj(a_j) S_x dw of the modal spectral
+    matrix S_x with a in {1, G, jw G}, since every cable quantity is one of those times a
+    fixed row of [g, f]. A test shows it equals `response` to rounding.
+    """
+    check_sensor(sensor)
+    e_all = np.atleast_1d(np.asarray(eps, dtype=float))
+    t_all = np.broadcast_to(np.asarray(tau, dtype=float), e_all.shape)
+    if sensor == "none" or np.any(e_all == 0.0):
+        raise ValueError("response_batch needs a sensor and eps != 0 (use response for none)")
+    x = bridge.span_m / 2.0 if x_m is None else float(x_m)
+    if not 0.0 <= x <= bridge.span_m:
+        raise ValueError(f"station x must lie in [0, {bridge.span_m}] m, got {x}")
+    n = e_all.size
+    out = {k: np.full(n, math.nan) for k in BATCH_KEYS}
+    out["stable"] = np.zeros(n, dtype=bool)
+    ae = aero_coefficients(bridge, u_mps, bridge.omega_f_radps)
+    coeffs, _ = _char_poly_batch(bridge, u_mps, bridge.omega_f_radps, sensor, e_all, t_all)
+    c = coeffs / coeffs[:, :1]
+    deg = c.shape[1] - 1
+    comp = np.zeros((n, deg, deg))
+    comp[:, 0, :] = -c[:, 1:]
+    comp[:, np.arange(1, deg), np.arange(0, deg - 1)] = 1.0
+    roots = np.linalg.eigvals(comp)
+    stable = roots.real.max(axis=1) < 0.0
+    out["stable"] = stable
+    idx_all = np.nonzero(stable)[0]
+    for a in range(0, idx_all.size, chunk):
+        idx = idx_all[a : a + chunk]
+        grids = [frequency_grid(roots[i], order=order, refine=refine) for i in idx]
+        k_max = max(g[0].size for g in grids)
+        nodes = np.ones((idx.size, k_max))
+        weights = np.zeros((idx.size, k_max))
+        for j, (nd, wt) in enumerate(grids):
+            nodes[j, : nd.size], weights[j, : nd.size] = nd, wt
+        r1, r0 = servo_gains(bridge, sensor, e_all[idx], t_all[idx])
+        G = servo_transfer(1j * nodes, r1[:, None], r0[:, None], sensor)
+        res = _batch_statistics(bridge, ae, nodes, weights, G, u_mps, x, peak_duration_s)
+        for k, v in res.items():
+            out[k][idx] = v
+    return out
+
+
+def _batch_statistics(
+    bridge: Bridge, ae: AeroCoefficients, nodes: np.ndarray, weights: np.ndarray,
+    G: np.ndarray, u_mps: float, x: float, peak_duration_s: float,
+) -> dict[str, np.ndarray]:
+    """response's statistics for rows of (nodes, weights, servo G), each (D, K)."""
+    H = _transfer_with_servo(bridge, ae, nodes, G)
+    sff, smm = buffeting_psd(bridge, u_mps, nodes)
+    s_gg, s_ff, s_gf = _modal_spectra(H, sff, smm)
+    sx = np.stack([np.stack([s_gg, s_gf], -1), np.stack([np.conj(s_gf), s_ff], -1)], -2)
+    alpha = np.stack([np.ones_like(G), G, 1j * nodes * G], axis=1)  # (D, 3, K)
+    wsx = 2.0 * weights[:, :, None, None] * sx  # (D, K, 2, 2)
+    # I[d, a, b] = 2 int alpha_a conj(alpha_b) S_x dw, (D, 3, 3, 2, 2)
+    integ = np.einsum("dak,dbk,dkpq->dabpq", alpha, np.conj(alpha), wsx)
+    half_b = bridge.width_m / 2.0
+    rows = np.array([[math.sin(math.pi * xr), math.sin(math.pi * xr) * s * half_b]
+                     for _, xr, s in CABLES])  # nu_c = rows @ [g, f]
+    nc = len(CABLES)
+    C = np.einsum("cp,dabpq,eq->dacbe", rows, integ, rows).real.reshape(-1, 3 * nc, 3 * nc)
+    B = bridge.width_m
+    shape2 = math.sin(math.pi * x / bridge.span_m) ** 2
+    v_gg, v_ff = integ[:, 0, 0, 0, 0].real, integ[:, 0, 0, 1, 1].real
+    v_gf = integ[:, 0, 0, 0, 1].real
+    sig_z1 = np.sqrt(np.maximum(shape2 * (v_gg + B**2 / 4 * v_ff + B * v_gf), 0.0))  # eq 101
+    sig_z2 = np.sqrt(np.maximum(shape2 * (v_gg + B**2 / 4 * v_ff - B * v_gf), 0.0))  # eq 103
+    M, I_ = bridge.generalized_mass_kg, bridge.generalized_inertia_kgm2
+    mean_132 = 2.0 * np.sum(weights * nodes * G.imag * (
+        M * bridge.gamma_g * s_gg + I_ * bridge.gamma_f * s_ff), axis=1)  # eq 132
+    k_st = bridge.stay_stiffness_npm
+    sphi = math.sin(bridge.stay_angle_rad)
+    t0 = bridge.dead_load_tension_n
+    c_lin = np.zeros(3 * nc)
+    c_lin[2 * nc:] = -t0
+    A = np.zeros((3 * nc, 3 * nc))
+    for cab in range(nc):
+        A[cab, 2 * nc + cab] = A[2 * nc + cab, cab] = -0.5 * k_st * sphi
+        A[nc + cab, 2 * nc + cab] = A[2 * nc + cab, nc + cab] = -0.5 * k_st
+    AC = np.einsum("ij,djk->dik", A, C)
+    mean_q = np.einsum("dii->d", AC)
+    var_lin = np.einsum("i,dij,j->d", c_lin, C, c_lin)
+    var_quad = 2.0 * np.einsum("dij,dji->d", AC, AC)
+    var_p = var_lin + var_quad
+    # Linear (T0) term -T0 sum_c dS_c/dt = -T0 (jw G) sigma . [g, f]: moments m0, m2.
+    sig_row = rows.sum(axis=0)
+    lin_spec = np.einsum("p,dkpq,q->dk", sig_row, sx, sig_row).real * t0**2 * np.abs(
+        nodes * G) ** 2
+    m0 = 2.0 * np.sum(weights * lin_spec, axis=1)
+    m2 = 2.0 * np.sum(weights * nodes**2 * lin_spec, axis=1)
+    diag = np.einsum("dii->di", C)
+    i_nu, i_s = np.arange(nc), nc + np.arange(nc)
+    var_dt = k_st**2 * (sphi**2 * diag[:, i_nu] + 2 * sphi * C[:, i_nu, i_s] + diag[:, i_s])
+    return {
+        "sigma_z_m": np.maximum(sig_z1, sig_z2), "sigma_z1_m": sig_z1, "sigma_z2_m": sig_z2,
+        "sigma_w_m": np.sqrt(np.maximum(shape2 * v_gg, 0.0)),
+        "sigma_theta_rad": np.sqrt(np.maximum(shape2 * v_ff, 0.0)),
+        "sigma_ram_m": np.sqrt(diag[:, nc : 2 * nc].max(axis=1)),
+        "sigma_ram_rate_mps": np.sqrt(diag[:, 2 * nc :].max(axis=1)),
+        "max_sigma_dT_over_T0": np.sqrt(np.maximum(var_dt, 0.0)).max(axis=1) / t0,
+        "mean_power_w": mean_132, "mean_power_check_w": mean_q,
+        "rms_power_w": np.sqrt(mean_q**2 + var_p),
+        "peak_power_w": np.abs(mean_q)
+        + _davenport_peak_factor(m0, m2, peak_duration_s) * np.sqrt(var_p),
+        "quadratic_variance_fraction": np.where(var_p > 0, var_quad / np.where(
+            var_p > 0, var_p, 1.0), 0.0),
+    }
