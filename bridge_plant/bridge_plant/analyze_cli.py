@@ -5,8 +5,12 @@ Subcommands:
   response  sigma_Z, sigma_W, sigma_theta and control power at one wind speed
   sweep     response and stability over a range of wind speeds
   figures   the thesis's figures 7-26 as PNG files plus the chapter-VII comparison table
+  design    the control law (sensor, eps, tau) of least mean power that meets a reduction of
+            sigma_Z, a flutter speed and ram, stay and power limits; its Pareto front, the
+            thesis's gains on it and its worst case over the reconstruction's uncertainty
 
 User mistakes (bad option, unknown preset, invalid preset value) print one line and exit 2.
+design exits 1 when no law meets the constraints (the answer line names the binding one).
 Plain module: no ROS import.
 """
 
@@ -69,6 +73,110 @@ def _wind_list(text: str) -> list[float]:
     return vals
 
 
+def _fraction(text: str) -> float:
+    v = _finite(text)
+    if not 0.0 <= v < 1.0:
+        raise argparse.ArgumentTypeError(f"expected a fraction in [0, 1), got {text}")
+    return v
+
+
+def _positive(text: str) -> float:
+    v = _finite(text)
+    if v <= 0.0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text}")
+    return v
+
+
+def _count(text: str) -> int:
+    v = _finite(text)
+    if v < 0 or v != int(v):
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text}")
+    return int(v)
+
+
+def _span(text: str) -> tuple[float, float]:
+    """'lo:hi' with 0 < lo <= hi."""
+    try:
+        lo, hi = (float(p) for p in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 'lo:hi', got {text!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo <= hi):
+        raise argparse.ArgumentTypeError(f"expected 0 < lo <= hi, got {text!r}")
+    return lo, hi
+
+
+def _sensor_list(text: str) -> tuple[str, ...]:
+    from bridge_plant.design import DESIGN_SENSORS
+
+    names = tuple(p.strip() for p in text.split(",") if p.strip())
+    bad = [n for n in names if n not in DESIGN_SENSORS]
+    if not names or bad:
+        raise argparse.ArgumentTypeError(
+            f"expected a comma list of {', '.join(DESIGN_SENSORS)}, got {text!r}")
+    return names
+
+
+def _add_design_parser(sub: Any) -> None:
+    d = sub.add_parser("design", help="least-power control law meeting response and flutter "
+                                      "targets, its Pareto front and robustness")
+    d.add_argument("--bridge", default="sitka",
+                   help="preset name (sitka = thesis Bridge 1, flexible = Bridge 2) or a YAML "
+                        "path (default sitka)")
+    for flag, kind, default, text in (
+        ("--wind", _positive, 45.0, "design wind, mean at deck height, m/s (default 45)"),
+        ("--min-reduction", _fraction, 0.5,
+         "least reduction of sigma_Z(l/2) against no control, a fraction (default 0.5)"),
+        ("--min-flutter-speed", _finite, 70.0, "least controlled flutter speed, m/s (default 70)"),
+        ("--max-power-hp", _positive, 20.0,
+         "largest mean control power (eq 132, four cables), hp (default 20)"),
+        ("--max-rms-power-hp", _positive, None,
+         "largest RMS of the instantaneous power (sizes the pump), hp (default: no limit)"),
+        ("--stroke-m", _positive, None,
+         "ram stroke limit |S|, m (default: the tendon parameter file's, 0.3)"),
+        ("--ram-velocity-mps", _positive, None,
+         "ram velocity limit, m/s (default: the tendon parameter file's, 0.5)"),
+        ("--peak-factor", _finite, 4.0, "peak / RMS applied to ram stroke and velocity "
+         "(default 4)"),
+        ("--max-sigma-dt-ratio", _positive, None,
+         "largest sigma_dT / T0 of a stay (default: the tendons' slack_fraction 0.8 / peak "
+         "factor)"),
+        ("--u-max", _positive, 300.0, "highest wind of the flutter search, m/s (default 300)"),
+    ):
+        d.add_argument(flag, type=kind, default=default, help=text)
+    d.add_argument("--sensors", type=_sensor_list,
+                   default=("acceleration", "velocity", "displacement"),
+                   help="comma list of sensor types to search (default all three)")
+    d.add_argument("--n-eps", type=_count, default=40, help="eps values (default 40)")
+    d.add_argument("--n-tau", type=_count, default=50, help="tau values (default 50)")
+    d.add_argument("--eps-range", type=_span, default=(0.01, 2.0),
+                   help="eps range lo:hi, geometric (default 0.01:2)")
+    d.add_argument("--tau-range", type=_span, default=(1e-3, 30.0),
+                   help="|tau| range lo:hi, geometric; tau's sign per eq 135 (default 0.001:30)")
+    d.add_argument("--robust", action="store_true",
+                   help="pick the least worst-case-power law that meets the constraints over "
+                        "the whole uncertainty box")
+    d.add_argument("--jf-range", type=_span, default=(0.005, 0.02),
+                   help="uncertainty box: torsional damping ratio J_f lo:hi (default "
+                        "0.005:0.02)")
+    d.add_argument("--a2-slope-range", type=_span, default=(0.75, 1.25),
+                   help="uncertainty box: factor on the slope of A2* lo:hi (default 0.75:1.25)")
+    d.add_argument("--stay-stiffness-range", type=_span, default=(0.9, 1.1),
+                   help="uncertainty box: factor on the stay stiffness E0 A0/l0 lo:hi "
+                        "(default 0.9:1.1)")
+    d.add_argument("--box-samples", type=_count, default=8,
+                   help="interior points of the box besides its 8 corners (default 8)")
+    d.add_argument("--figure", metavar="FILE", default=None,
+                   help="write the Pareto-front figure (PNG)")
+    d.add_argument("--write-scenario", metavar="FILE", default=None,
+                   help="write a bridge-run scenario with the chosen law (the robust one with "
+                        "--robust) at the design wind")
+    d.add_argument("--scenario-duration", type=_positive, default=600.0,
+                   help="simulated duration of the written scenario, s (default 600)")
+    d.add_argument("--json", action="store_true", help="print JSON instead of text")
+    d.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="show progress on stderr (default: when stderr is a terminal)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for tests and docs)."""
     common = _Parser(add_help=False)
@@ -101,6 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="show progress (default: when stderr is a terminal)")
     g.add_argument("--quick", action="store_true",
                    help="coarse grids: a fast smoke run, not the figures")
+    _add_design_parser(sub)
     return p
 
 
@@ -230,11 +339,87 @@ def _cmd_figures(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_design(args: argparse.Namespace) -> int:
+    from bridge_plant import design as dz
+
+    b = load_bridge(args.bridge)
+    show = sys.stderr.isatty() if args.progress is None else args.progress
+
+    def progress(msg: str) -> None:
+        if show:
+            sys.stderr.write(f"{PROG}: {msg}\n")
+            sys.stderr.flush()
+
+    c = dz.Constraints(
+        wind_mps=args.wind, min_reduction=args.min_reduction,
+        min_flutter_speed_mps=args.min_flutter_speed, max_power_hp=args.max_power_hp,
+        max_rms_power_hp=args.max_rms_power_hp, stroke_m=args.stroke_m,
+        velocity_mps=args.ram_velocity_mps, peak_factor=args.peak_factor,
+        max_sigma_dt_over_t0=args.max_sigma_dt_ratio, u_max_mps=args.u_max)
+    grid = dz.DesignGrid(args.n_eps, args.n_tau, args.eps_range, args.tau_range)
+    box = dz.UncertaintyBox(args.jf_range, args.a2_slope_range, args.stay_stiffness_range,
+                            args.box_samples)
+    res = dz.search(b, c, args.sensors, grid, box, robust=args.robust, progress=progress)
+    rep = res.report
+    law = res.robust if args.robust else res.chosen
+    if args.figure:
+        rep["figure"] = str(dz.front_figure(res, args.figure))
+    if args.write_scenario and law is not None:
+        cr = c.resolved()
+        sc = dz.design_scenario(args.bridge, b, law, cr, duration_s=args.scenario_duration)
+        rep["scenario"] = str(dz.write_scenario(args.write_scenario, sc))
+    if args.json:
+        print(json.dumps(_clean(rep), indent=2))
+        return 0 if law is not None else 1
+    _print_design(rep, args)
+    return 0 if law is not None else 1
+
+
+def _print_design(rep: dict, args: argparse.Namespace) -> None:
+    c, base, tm = rep["constraints"], rep["uncontrolled"], rep["timing"]
+    print(f"bridge {rep['bridge']} at {c['wind_mps']:g} m/s: sigma_Z0 = "
+          f"{base['sigma_z_m']:.4g} m, uncontrolled flutter at "
+          f"{_fmt(base['flutter_speed_mps'], '.2f')} m/s")
+    print(f"searched {tm['laws']} laws ({', '.join(rep['sensors'])}) in {tm['evaluate_s']:.1f} s "
+          f"({tm['laws_per_s']:.0f} laws/s): {rep['feasible_count']} feasible, "
+          f"{rep['admissible_count']} admissible for the front")
+    head = "design" if rep["design"] is not None else "answer"
+    print(f"{head}: {rep['message']}")
+    if rep["design"] is not None:
+        m = rep["design"]["margins"]
+        print(f"  nearest its limit at the optimum: {rep['binding_constraint']} "
+              f"(margins: {', '.join(f'{k} {v:+.3g}' for k, v in m.items() if v != math.inf)})")
+    for s, f in rep["fronts"].items():
+        if f:
+            print(f"front {s}: {len(f)} laws, reduction {100 * f[0]['reduction']:.1f}-"
+                  f"{100 * f[-1]['reduction']:.1f} % for {f[0]['mean_power_hp']:.3g}-"
+                  f"{f[-1]['mean_power_hp']:.3g} hp")
+        else:
+            print(f"front {s}: no admissible law")
+    for mk in rep["thesis_gains"]:
+        print(f"thesis {mk['sensor']} eps = {mk['eps']:g}, tau = {mk['tau']:g}: reduction "
+              f"{100 * mk['reduction']:.1f} %, {mk['mean_power_w'] / HORSEPOWER_W:.3g} hp: "
+              f"{mk['position']}")
+    unc = rep["uncertainty"]
+    if "message" in unc:
+        state = "meets" if unc["design_robust"] else "does NOT meet"
+        print(f"uncertainty box ({unc['points']} points): the design {state} the constraints "
+              f"everywhere; {unc['message']}")
+    if "robust_search" in unc:
+        print(unc["robust_search"]["message"])
+    if "figure" in rep:
+        print(f"figure: {rep['figure']}")
+    if "scenario" in rep:
+        print(f"scenario: {rep['scenario']} (run it with: bridge-run {rep['scenario']})")
+    elif args.write_scenario:
+        print("no scenario written: no law to write")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit code (0 ok, 2 user error)."""
     args = build_parser().parse_args(argv)
     handlers = {"flutter": _cmd_flutter, "response": _cmd_response, "sweep": _cmd_sweep,
-                "figures": _cmd_figures}
+                "figures": _cmd_figures, "design": _cmd_design}
     try:
         return handlers[args.command](args)
     except (PresetError, ValueError) as exc:
