@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
 
 from bridge_controller.params import simulator_tendons
@@ -30,40 +29,14 @@ from bridge_plant import response
 from bridge_plant.bridge import load_bridge
 from bridge_plant.figures import FIG15_GAINS
 from bridge_plant.flutter import poles
+from bridge_plant.response import estimator_spreads as statistics
 from bridge_plant.simulator import run_simulation
-from bridge_plant.wind import buffeting_psd
 
 U = 45.0
 RATE = 200.0
 TARGET_REL_SD = 0.025
 MAX_RECORD_S = 900.0
 CASES = [(name, *gains) for name in ("sitka", "flexible") for gains in FIG15_GAINS[name]]
-
-
-def statistics(bridge, u: float, sensor: str, eps: float, tau: float) -> dict[str, float]:
-    """Theory sigma_Z1, mean power and the per-second spreads of their estimates."""
-    pl = poles(bridge, u, sensor, eps, tau)
-    w, weights = response.frequency_grid(pl)
-    ct = response.cable_transfer(bridge, u, w, sensor, eps, tau)
-    sff, smm = buffeting_psd(bridge, u, w)
-    modal = response.modal_psd(bridge, u, w, sensor, eps, tau)
-    B = bridge.width_m
-    s_z = modal["S_gg"] + B**2 / 4 * modal["S_ff"] + B * modal["S_gf"].real
-    var_z = 2.0 * float(weights @ s_z)
-    rel_sd_sigma_1s = math.sqrt(4 * math.pi * 2.0 * float(weights @ s_z**2)) / (2 * var_z)
-    stacked = np.concatenate([ct["tension"], ct["ram_rate"], ct["ram"]], axis=1)
-    S = response.output_psd(stacked, sff, smm)
-    tt, rr, ss = S[:, 0:4, 0:4], S[:, 4:8, 4:8], S[:, 8:12, 8:12]
-    tr, rt = S[:, 0:4, 4:8], S[:, 4:8, 0:4]
-    integrand = (np.einsum("ncd,ncd->n", tt, np.conj(rr))
-                 + np.einsum("ncd,ndc->n", tr, np.conj(rt))).real
-    var_product_1s = 2 * math.pi * 2.0 * float(weights @ integrand)
-    var_sum_s = 2.0 * float(weights @ ss.sum(axis=(1, 2)).real)
-    theory = response.response(bridge, u, sensor, eps, tau)
-    return {"sigma_z_m": theory.sigma_z1_m, "sigma_dT_over_T0": theory.max_sigma_dT_over_T0,
-            "rel_sd_sigma_1s": rel_sd_sigma_1s,
-            "mean_power_w": theory.mean_power_w, "var_product_1s": var_product_1s,
-            "var_sum_s": var_sum_s, "slowest_decay": float(np.min(np.abs(pl.real)))}
 
 
 @pytest.mark.parametrize("name,sensor,eps,tau", CASES)
@@ -91,7 +64,7 @@ def test_controlled_sigma_and_power_match_the_analysis(name, sensor, eps, tau) -
     assert abs(err) < 4 * rel_sd, (f"{name} {sensor}: sigma_Z {res.sigma_z_left_m:.5g} vs "
                                    f"{st['sigma_z_m']:.5g} ({err:+.2%}, sd {rel_sd:.2%})")
     t0 = bridge.dead_load_tension_n
-    power_sd = math.sqrt(st["var_product_1s"] / T + 2 * (t0 / T) ** 2 * st["var_sum_s"])
+    power_sd = response.power_sd_w(st, t0, T)
     perr = res.mean_power_w - st["mean_power_w"]
     assert abs(perr) < 4 * power_sd, (f"{name} {sensor}: power {res.mean_power_w:.1f} W vs "
                                       f"{st['mean_power_w']:.1f} W (sd {power_sd:.1f} W)")

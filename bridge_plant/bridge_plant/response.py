@@ -523,3 +523,53 @@ def _batch_statistics(
         "quadratic_variance_fraction": np.where(var_p > 0, var_quad / np.where(
             var_p > 0, var_p, 1.0), 0.0),
     }
+
+
+# ---- statistical error of a finite record ----
+def estimator_spreads(
+    bridge: Bridge, u: float, sensor: str, eps: float, tau: float
+) -> dict[str, float]:
+    """Theory sigma_Z1 and mean power at wind u, and the per-second spreads of their estimates
+    from a record of a Gaussian simulation (for tolerances of the time-domain comparisons).
+
+    - sigma_Z: the sample variance over T s of a Gaussian process with two-sided PSD S_Z has
+      Var = (4 pi / T) int S_Z^2 dw, so sigma-hat has relative sd
+      rel_sd_sigma_1s / sqrt(T) with rel_sd_sigma_1s = sqrt(4 pi int S_Z^2 dw) / (2 sigma^2).
+    - mean power (sum over cables of -T dS/dt): the product part sum_c dT_c dS_c/dt averages
+      with Var = var_product_1s / T, var_product_1s = 2 pi sum_cd int [S_TcTd conj(S_ScSd')
+      + S_TcSd' conj(S_ScTd')] dw (Isserlis); the dead-load part T0 sum_c dS_c/dt averages to
+      T0 sum_c (S_c(T) - S_c(0)) / T, of variance 2 (T0 / T)^2 var_sum_s (var_sum_s =
+      var(sum_c S_c), m^2). So the power's sd is sqrt(var_product_1s / T + 2 (T0/T)^2
+      var_sum_s) W.
+
+    Also sigma_dT_over_T0 (the largest stay's) and slowest_decay (min |Re p|, 1/s) for the
+    warm-up.
+    """
+    pl = poles(bridge, u, sensor, eps, tau)
+    w, weights = frequency_grid(pl)
+    ct = cable_transfer(bridge, u, w, sensor, eps, tau)
+    sff, smm = buffeting_psd(bridge, u, w)
+    modal = modal_psd(bridge, u, w, sensor, eps, tau)
+    B = bridge.width_m
+    s_z = modal["S_gg"] + B**2 / 4 * modal["S_ff"] + B * modal["S_gf"].real
+    var_z = 2.0 * float(weights @ s_z)
+    rel_sd_sigma_1s = math.sqrt(4 * math.pi * 2.0 * float(weights @ s_z**2)) / (2 * var_z)
+    stacked = np.concatenate([ct["tension"], ct["ram_rate"], ct["ram"]], axis=1)
+    S = output_psd(stacked, sff, smm)
+    tt, rr, ss = S[:, 0:4, 0:4], S[:, 4:8, 4:8], S[:, 8:12, 8:12]
+    tr, rt = S[:, 0:4, 4:8], S[:, 4:8, 0:4]
+    integrand = (np.einsum("ncd,ncd->n", tt, np.conj(rr))
+                 + np.einsum("ncd,ndc->n", tr, np.conj(rt))).real
+    var_product_1s = 2 * math.pi * 2.0 * float(weights @ integrand)
+    var_sum_s = 2.0 * float(weights @ ss.sum(axis=(1, 2)).real)
+    theory = response(bridge, u, sensor, eps, tau)
+    return {"sigma_z_m": theory.sigma_z1_m, "sigma_dT_over_T0": theory.max_sigma_dT_over_T0,
+            "rel_sd_sigma_1s": rel_sd_sigma_1s,
+            "mean_power_w": theory.mean_power_w, "var_product_1s": var_product_1s,
+            "var_sum_s": var_sum_s, "slowest_decay": float(np.min(np.abs(pl.real)))}
+
+
+def power_sd_w(spreads: dict[str, float], t0_n: float, record_s: float) -> float:
+    """sd (W) of a record's mean power over record_s s (see estimator_spreads)."""
+    return math.sqrt(spreads["var_product_1s"] / record_s
+                     + 2 * (t0_n / record_s) ** 2 * spreads["var_sum_s"])

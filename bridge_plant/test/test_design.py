@@ -1,0 +1,390 @@
+"""Control design (issue 18): the batched analysis equals the scalar one, returned laws honour
+the constraints (checked here with the scalar analysis, independently of the search), the
+least-power claim holds against a brute-force grid, infeasible and bad inputs are answered in
+one line, and the chosen law runs in the simulator as predicted."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from bridge_controller.params import config_from_params, simulator_tendons
+from bridge_controller.safety import check_gains_stable
+from bridge_plant import design as dz
+from bridge_plant.analyze_cli import main
+from bridge_plant.bridge import load_bridge
+from bridge_plant.flutter import (
+    _char_poly_batch,
+    flutter,
+    flutter_batch,
+    routh_stable_batch,
+    servo_gains,
+    spectral_abscissa,
+)
+from bridge_plant.response import (
+    BATCH_KEYS,
+    HORSEPOWER_W,
+    estimator_spreads,
+    power_sd_w,
+    response,
+    response_batch,
+)
+from bridge_plant.scenario import load_scenario
+from bridge_plant.simulator import run_simulation
+
+TAU_RANGE = {"acceleration": (0.0, 25.0), "velocity": (0.0, 25.0), "displacement": (-25.0, 0.0)}
+#: A small search: Bridge 2, an RMS-power limit so that the optimum is not on the grid's edge.
+SMALL = dz.DesignGrid(n_eps=5, n_tau=6, eps_range=(0.05, 1.5), tau_range=(0.3, 20.0))
+SMALL_C = dz.Constraints(max_rms_power_hp=60.0)
+
+
+@pytest.fixture(scope="module")
+def b2():
+    return load_bridge("flexible")
+
+
+def _laws(sensor: str, n: int = 6) -> tuple[np.ndarray, np.ndarray]:
+    e = np.geomspace(0.01, 2.0, n)
+    t = np.linspace(*TAU_RANGE[sensor], n)
+    E, T = np.meshgrid(e, t, indexing="ij")
+    return E.ravel(), T.ravel()
+
+
+# ---- the vectorized path equals the scalar functions ----
+@pytest.mark.parametrize("sensor", dz.DESIGN_SENSORS)
+def test_flutter_batch_equals_flutter(b2, sensor) -> None:
+    eps, tau = _laws(sensor)
+    fb = flutter_batch(b2, sensor, eps, tau)
+    for i, (e, t) in enumerate(zip(eps, tau, strict=True)):
+        r = flutter(b2, sensor, float(e), float(t))
+        if r.flutter_speed_mps is None:
+            assert math.isnan(fb.flutter_speed_mps[i])
+            continue
+        assert fb.flutter_speed_mps[i] == pytest.approx(r.flutter_speed_mps, rel=1e-8, abs=1e-8)
+        if r.flutter_frequency_radps is not None:
+            assert fb.flutter_frequency_radps[i] == pytest.approx(
+                r.flutter_frequency_radps, rel=1e-8
+            )
+        assert bool(fb.within_data[i]) == r.within_data
+        assert bool(fb.converged[i]) == r.converged
+    # the set covers flutter, no flutter and unstable-without-wind laws
+    assert np.isnan(fb.flutter_speed_mps).any() or sensor == "displacement"
+    assert (fb.flutter_speed_mps > 0).any()
+
+
+@pytest.mark.parametrize("sensor", dz.DESIGN_SENSORS)
+def test_response_batch_equals_response(b2, sensor) -> None:
+    eps, tau = _laws(sensor, 5)
+    tau = np.where(tau == 0.0, 0.5 if sensor != "displacement" else -0.5, tau)
+    rb = response_batch(b2, 45.0, sensor, eps, tau)
+    assert rb["stable"].any()
+    for i, (e, t) in enumerate(zip(eps, tau, strict=True)):
+        r = response(b2, 45.0, sensor, float(e), float(t))
+        assert bool(rb["stable"][i]) == r.stable
+        if not r.stable:
+            assert math.isnan(rb["sigma_z_m"][i])
+            continue
+        for k in BATCH_KEYS[1:]:
+            assert rb[k][i] == pytest.approx(getattr(r, k), rel=1e-9, abs=1e-300), k
+
+
+def test_routh_equals_the_sign_of_the_spectral_abscissa(b2) -> None:
+    rng = np.random.default_rng(3)
+    roots = rng.normal(size=(4000, 6)) * 2 + 1j * rng.normal(size=(4000, 6))
+    roots = np.concatenate([roots[:, :3], np.conj(roots[:, :3])], axis=1)  # real polynomials
+    roots.real -= rng.uniform(0.0, 2.0, size=(4000, 1))
+    coeffs = np.array([np.poly(r).real for r in roots])
+    ab = spectral_abscissa(coeffs)
+    clear = np.abs(ab) > 1e-6
+    assert 0.2 < np.mean(ab[clear] < 0) < 0.8
+    np.testing.assert_array_equal(routh_stable_batch(coeffs)[clear], ab[clear] < 0)
+    us = np.linspace(0.0, 120.0, 241)
+    for sensor in dz.DESIGN_SENSORS:
+        eps, tau = _laws(sensor, 4)
+        c, _ = _char_poly_batch(
+            b2,
+            np.tile(us, eps.size),
+            b2.omega_f_radps,
+            sensor,
+            np.repeat(eps, us.size),
+            np.repeat(tau, us.size),
+        )
+        ab = spectral_abscissa(c)
+        clear = np.abs(ab) > 1e-9
+        np.testing.assert_array_equal(routh_stable_batch(c)[clear], ab[clear] < 0)
+
+
+def test_pareto_front_is_the_non_dominated_set() -> None:
+    rng = np.random.default_rng(5)
+    red, pw = rng.random(300), rng.random(300)
+    front = set(dz.pareto_front(red, pw).tolist())
+    for i in range(300):
+        dominated = np.any((red >= red[i]) & (pw <= pw[i]) & ((red > red[i]) | (pw < pw[i])))
+        assert (i in front) == (not dominated)
+
+
+# ---- constraints, independently of the search ----
+def violations(
+    bridge, sensor: str, eps: float, tau: float, c: dz.Constraints, sigma0: float
+) -> list[str]:
+    """The constraints a law breaks, from the scalar analysis (not the search's margins)."""
+    out = []
+    try:
+        check_gains_stable(sensor, *servo_gains(bridge, sensor, eps, tau))
+    except ValueError:
+        out.append("eq135")
+    r = response(bridge, c.wind_mps, sensor, eps, tau)
+    if not r.stable:
+        return [*out, "stability"]
+    f = flutter(bridge, sensor, eps, tau, u_max_mps=c.u_max_mps)
+    checks = {
+        "reduction": 1.0 - r.sigma_z_m / sigma0 >= c.min_reduction,
+        "flutter": f.flutter_speed_mps is None or f.flutter_speed_mps >= c.min_flutter_speed_mps,
+        "power": r.mean_power_w <= c.max_power_hp * HORSEPOWER_W,
+        "rms_power": c.max_rms_power_hp is None
+        or r.rms_power_w <= c.max_rms_power_hp * HORSEPOWER_W,
+        "stroke": c.peak_factor * r.sigma_ram_m <= c.stroke_m,
+        "velocity": c.peak_factor * r.sigma_ram_rate_mps <= c.velocity_mps,
+        "slack": r.max_sigma_dT_over_T0 <= c.max_sigma_dt_over_t0,
+    }
+    return out + [k for k, ok in checks.items() if not ok]
+
+
+@pytest.fixture(scope="module")
+def small_result(b2):
+    return dz.search(
+        b2, SMALL_C, ("acceleration", "velocity"), SMALL, dz.UncertaintyBox(samples=2), robust=True
+    )
+
+
+def test_returned_laws_honour_every_constraint(b2, small_result) -> None:
+    c = SMALL_C.resolved()
+    s0 = response(b2, c.wind_mps).sigma_z_m
+    d = small_result.chosen
+    assert d is not None
+    assert violations(b2, d.sensor, d.eps, d.tau, c, s0) == []
+    rep = small_result.report["design"]
+    assert rep["sigma_z_m"] == response(b2, c.wind_mps, d.sensor, d.eps, d.tau).sigma_z_m
+    rob = small_result.robust
+    assert rob is not None
+    assert violations(b2, rob.sensor, rob.eps, rob.tau, c, s0) == []
+    for pt in dz.UncertaintyBox(samples=2).points():  # robust: at every box point
+        assert violations(dz.perturbed(b2, pt), rob.sensor, rob.eps, rob.tau, c, s0) == [], pt
+    unc = small_result.report["uncertainty"]
+    assert unc["binding"] in dz.CONSTRAINTS
+    assert unc["robust_search"]["binding"] in dz.CONSTRAINTS
+
+
+def test_least_power_against_brute_force(b2, small_result) -> None:
+    c = SMALL_C.resolved()
+    s0 = response(b2, c.wind_mps).sigma_z_m
+    best = None
+    for sensor in ("acceleration", "velocity"):
+        eps, tau = SMALL.gains(sensor)
+        for e, t in zip(eps, tau, strict=True):
+            if not violations(b2, sensor, float(e), float(t), c, s0):
+                p = response(b2, c.wind_mps, sensor, float(e), float(t)).mean_power_w
+                if best is None or p < best[0]:
+                    best = (p, sensor, float(e), float(t))
+    d = small_result.chosen
+    assert best is not None
+    assert (d.sensor, d.eps, d.tau) == best[1:]
+    assert d.mean_power_w == pytest.approx(best[0], rel=1e-12)
+    assert small_result.report["grid_edge"] == []  # the RMS limit keeps it inside the grid
+
+
+def test_box_points_and_perturbation(b2) -> None:
+    box = dz.UncertaintyBox(samples=5)
+    pts = box.points()
+    assert len(pts) == 13
+    assert {(p["zeta_f"], p["a2_slope_factor"]) for p in pts[:8]} == {
+        (0.005, 0.75),
+        (0.005, 1.25),
+        (0.02, 0.75),
+        (0.02, 1.25),
+    }
+    for p in pts[8:]:
+        assert 0.005 < p["zeta_f"] < 0.02 and 0.9 < p["stay_stiffness_factor"] < 1.1
+    pt = {"zeta_f": 0.006, "a2_slope_factor": 1.2, "stay_stiffness_factor": 1.1}
+    pb = dz.perturbed(b2, pt)
+    assert pb.stay_stiffness_npm == pytest.approx(1.1 * b2.stay_stiffness_npm)
+    # uncontrolled flutter is torsional (eq 133): A2*(Ur) = 2 J_f I_s / (rho B^4), w* ~ w_f
+    a2 = pb.flutter_derivatives
+    ur = np.linspace(0.0, 10.0, 100001)
+    vals, _ = a2.interpolate(ur)
+    ur_f = ur[np.argmin(np.abs(vals[:, 5] - pb.torsional_flutter_a2_star()))]
+    u_expected = ur_f * b2.width_m * b2.omega_f_radps / (2 * math.pi)
+    assert flutter(pb).flutter_speed_mps == pytest.approx(u_expected, rel=0.01)
+    assert flutter(pb).flutter_speed_mps < flutter(b2).flutter_speed_mps
+
+
+def test_thesis_gains_placed_against_the_front(small_result) -> None:
+    rep = small_result.report
+    marks = rep["thesis_gains"]
+    assert {m["sensor"] for m in marks} == {"acceleration", "velocity"}
+    for m in marks:
+        front = rep["fronts"][m["sensor"]]
+        dominated = any(
+            p["reduction"] >= m["reduction"]
+            and p["mean_power_w"] <= m["mean_power_w"]
+            and (p["reduction"] > m["reduction"] or p["mean_power_w"] < m["mean_power_w"])
+            for p in front
+        )
+        assert m["on_front"] == (not dominated)
+        if dominated:
+            assert m["power_excess_w"] > 0 or m["reduction_shortfall"] > 0
+
+
+def test_infeasible_names_the_binding_constraint(b2, capsys) -> None:
+    res = dz.search(b2, dz.Constraints(max_power_hp=0.05), ("acceleration",), SMALL)
+    assert res.chosen is None
+    assert res.report["binding_constraint"] == "power"
+    assert res.report["message"].startswith("no feasible law")
+    rc, out, err = _run(
+        capsys,
+        "design",
+        "--bridge",
+        "flexible",
+        "--sensors",
+        "acceleration",
+        "--n-eps",
+        "3",
+        "--n-tau",
+        "3",
+        "--min-reduction",
+        "0.99",
+    )
+    assert rc == 1
+    answer = [ln for ln in out.splitlines() if ln.startswith("answer: ")]
+    assert len(answer) == 1 and "reduction is binding" in answer[0]
+
+
+def _run(capsys, *argv: str) -> tuple[int, str, str]:
+    try:
+        rc = main(list(argv))
+    except SystemExit as exc:
+        rc = exc.code
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ("--min-reduction", "1.5"),
+        ("--wind", "-1"),
+        ("--sensors", "none"),
+        ("--max-power-hp", "0"),
+        ("--peak-factor", "0.5"),
+        ("--min-flutter-speed", "-5"),
+        ("--eps-range", "2:1"),
+        ("--n-eps", "2.5"),
+        ("--jf-range", "0:0.1"),
+        ("--max-sigma-dt-ratio", "2"),
+        ("--wind", "60"),
+        ("--bridge", "nosuch"),
+    ],
+)
+def test_bad_constraint_values_refused_in_one_line(capsys, argv) -> None:
+    rc, out, err = _run(
+        capsys, "design", "--bridge", "flexible", "--n-eps", "2", "--n-tau", "2", *argv
+    )
+    assert rc == 2
+    assert err.count("\n") == 1 and err.startswith("bridge-analyze: error: ")
+    assert "Traceback" not in err and out == ""
+
+
+def test_design_json_and_scenario(capsys, tmp_path) -> None:
+    path = tmp_path / "law.yaml"
+    fig = tmp_path / "front.png"
+    rc, out, _ = _run(
+        capsys,
+        "design",
+        "--bridge",
+        "flexible",
+        "--n-eps",
+        "4",
+        "--n-tau",
+        "4",
+        "--sensors",
+        "acceleration,velocity",
+        "--json",
+        "--write-scenario",
+        str(path),
+        "--figure",
+        str(fig),
+        "--box-samples",
+        "1",
+    )
+    assert rc == 0
+    d = json.loads(out)
+    law = d["design"]
+    for key in (
+        "sensor",
+        "eps",
+        "tau",
+        "sigma_z_m",
+        "reduction",
+        "flutter_speed_mps",
+        "mean_power_w",
+    ):
+        assert key in law
+    assert set(d["fronts"]) == {"acceleration", "velocity"}
+    assert fig.stat().st_size > 10000
+    sc = load_scenario(str(path))
+    assert "supervisor" not in [n.name for n in sc.nodes]
+    params = dz.scenario_tendon_parameters(path)
+    assert (params["sensor"], params["eps"], params["tau"]) == (
+        law["sensor"],
+        law["eps"],
+        law["tau"],
+    )
+    cfg = config_from_params(params)  # the tendon's own validation (ranges, eq 135)
+    assert cfg.stroke_m == d["constraints"]["stroke_m"]
+    plant = next(n for n in sc.nodes if n.name == "plant")
+    assert plant.parameters["wind_mps"] == 45.0 and "wind_schedule" not in plant.parameters
+
+
+# ---- from design to run ----
+RATE = 200.0
+RECORD_S = 1800.0
+
+
+def test_chosen_law_runs_as_predicted_in_the_simulator(b2, small_result, tmp_path) -> None:
+    """The chosen law, through the written scenario's tendon parameters, in the in-process
+    simulator (one seed, the bridge_controller tendons at 200 Hz): sigma_Z and mean power
+    within 4 standard deviations of the prediction's statistical error for a RECORD_S record
+    (response.estimator_spreads; about 5 % for sigma_Z and 4 % for power here: the closed loop
+    has slow real poles near -0.1 1/s, so sigma_Z converges slowly)."""
+    c = SMALL_C.resolved()
+    d = small_result.chosen
+    path = dz.write_scenario(tmp_path / "law.yaml", dz.design_scenario("flexible", b2, d, c))
+    params = dz.scenario_tendon_parameters(path)
+    st = estimator_spreads(b2, c.wind_mps, d.sensor, d.eps, d.tau)
+    assert st["sigma_z_m"] == pytest.approx(d.sigma_z_m, rel=0.05)  # Z1 vs max(Z1, Z2)
+    warm = min(200.0, 10.0 / st["slowest_decay"])
+    tendons = simulator_tendons(params)
+    res, _ = run_simulation(
+        b2,
+        c.wind_mps,
+        warm + RECORD_S,
+        d.sensor,
+        d.eps,
+        d.tau,
+        seed=18,
+        rate_hz=RATE,
+        warmup_s=warm,
+        tendons=tendons,
+    )
+    assert not res.diverged
+    assert sum(t.controller.stats.limited["slack"] for t in tendons) == 0
+    rel_sd = st["rel_sd_sigma_1s"] / math.sqrt(res.window_s)
+    err = res.sigma_z_left_m / st["sigma_z_m"] - 1.0
+    assert abs(err) < 4 * rel_sd, f"sigma_Z {err:+.2%} (sd {rel_sd:.2%})"
+    psd = power_sd_w(st, b2.dead_load_tension_n, res.window_s)
+    assert abs(res.mean_power_w - d.mean_power_w) < 4 * psd, (
+        f"power {res.mean_power_w:.1f} W vs {d.mean_power_w:.1f} W (sd {psd:.1f} W)"
+    )
