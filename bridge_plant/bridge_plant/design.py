@@ -819,6 +819,7 @@ def _one_line(d: Design, c: Constraints) -> str:
         f"no flutter up to {c.u_max_mps:g} m/s"
         if d.flutter_speed_mps is None
         else f"flutter at {d.flutter_speed_mps:.1f} m/s"
+        + ("" if d.flutter_within_data else " (beyond the derivative data, extrapolated)")
     )
     return (
         f"{d.sensor} eps = {d.eps:.4g}, tau = {d.tau:.4g}: sigma_Z {d.sigma_z_m:.4g} m "

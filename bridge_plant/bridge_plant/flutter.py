@@ -449,7 +449,7 @@ class FlutterBatch:
 
 def _first_crossing_batch(
     bridge: Bridge, w_star: np.ndarray, sensor: str, eps: np.ndarray, tau: np.ndarray,
-    u_max: float, n_scan: int, bisections: int = 44,
+    u_max: float, n_scan: int, bisections: int = 32,
 ) -> np.ndarray:
     """_first_crossing for many rows: lowest u where Routh's test fails; NaN if none."""
     us = np.linspace(0.0, u_max, n_scan + 1)
@@ -463,7 +463,7 @@ def _first_crossing_batch(
     out[has & (k == 0)] = 0.0
     idx = np.nonzero(has & (k > 0))[0]
     lo, hi = us[k[idx] - 1], us[k[idx]]
-    for _ in range(bisections):  # (u_max/n_scan) / 2^44 ~ 1e-13 m/s: brentq's xtol is 1e-9
+    for _ in range(bisections):  # (u_max/n_scan) / 2^32 ~ 2e-10 m/s: brentq has xtol 1e-9
         mid = 0.5 * (lo + hi)
         c, _ = _char_poly_batch(bridge, mid, w_star[idx], sensor, eps[idx], tau[idx])
         st = routh_stable_batch(c)
