@@ -243,15 +243,20 @@ def printed_coefficients(
     return np.array([1.0, *a])
 
 
-def spectral_abscissa(coeffs: np.ndarray) -> np.ndarray:
-    """max Re(root) for each coefficient row (N, n+1): via batched companion eigenvalues."""
+def companion_roots(coeffs: np.ndarray) -> np.ndarray:
+    """Roots (N, n), complex, of each coefficient row (N, n+1): batched companion eigenvalues."""
     c = np.atleast_2d(np.asarray(coeffs, dtype=float))
     c = c / c[:, :1]
     n = c.shape[1] - 1
     comp = np.zeros((c.shape[0], n, n))
     comp[:, 0, :] = -c[:, 1:]
     comp[:, np.arange(1, n), np.arange(0, n - 1)] = 1.0
-    return np.linalg.eigvals(comp).real.max(axis=1)
+    return np.linalg.eigvals(comp)
+
+
+def spectral_abscissa(coeffs: np.ndarray) -> np.ndarray:
+    """max Re(root) for each coefficient row (N, n+1): via batched companion eigenvalues."""
+    return companion_roots(coeffs).real.max(axis=1)
 
 
 @dataclass
@@ -478,12 +483,7 @@ def _crossing_frequency_batch(
 ) -> np.ndarray:
     """_crossing_frequency for many rows: |Im| of the root of largest real part (rad/s)."""
     c, _ = _char_poly_batch(bridge, u, w_star, sensor, eps, tau)
-    c = c / c[:, :1]
-    n = c.shape[1] - 1
-    comp = np.zeros((c.shape[0], n, n))
-    comp[:, 0, :] = -c[:, 1:]
-    comp[:, np.arange(1, n), np.arange(0, n - 1)] = 1.0
-    r = np.linalg.eigvals(comp)
+    r = companion_roots(c)
     return np.abs(r[np.arange(r.shape[0]), np.argmax(r.real, axis=1)].imag)
 
 

@@ -33,7 +33,13 @@ import numpy as np
 from bridge_controller.servo import servo_transfer
 from bridge_plant.aero import AeroCoefficients, aero_coefficients
 from bridge_plant.bridge import Bridge
-from bridge_plant.flutter import _char_poly_batch, check_sensor, poles, servo_gains
+from bridge_plant.flutter import (
+    _char_poly_batch,
+    check_sensor,
+    companion_roots,
+    poles,
+    servo_gains,
+)
 from bridge_plant.wind import buffeting_psd
 
 #: Cable ids in the order used by every per-cable array: (station x/l, side sign).
@@ -434,12 +440,7 @@ def response_batch(
     out["stable"] = np.zeros(n, dtype=bool)
     ae = aero_coefficients(bridge, u_mps, bridge.omega_f_radps)
     coeffs, _ = _char_poly_batch(bridge, u_mps, bridge.omega_f_radps, sensor, e_all, t_all)
-    c = coeffs / coeffs[:, :1]
-    deg = c.shape[1] - 1
-    comp = np.zeros((n, deg, deg))
-    comp[:, 0, :] = -c[:, 1:]
-    comp[:, np.arange(1, deg), np.arange(0, deg - 1)] = 1.0
-    roots = np.linalg.eigvals(comp)
+    roots = companion_roots(coeffs)
     stable = roots.real.max(axis=1) < 0.0
     out["stable"] = stable
     idx_all = np.nonzero(stable)[0]
