@@ -244,7 +244,8 @@ def margins(d: dict[str, np.ndarray], c: Constraints) -> None:
     with np.errstate(invalid="ignore"):
         k = c.peak_factor
         m = {
-            "stability": np.where(d["eq135"] & d["stable"], 1.0, -1.0),
+            # pass/fail: +inf or -inf (an unstable law has no other metric: NaN -> -inf)
+            "stability": np.where(d["eq135"] & d["stable"], np.inf, -np.inf),
             "reduction": d["reduction"] - c.min_reduction,
             "flutter": (d["flutter_speed_mps"] - c.min_flutter_speed_mps)
             / max(c.min_flutter_speed_mps, 1e-9),

@@ -178,6 +178,21 @@ def test_returned_laws_honour_every_constraint(b2, small_result) -> None:
     assert unc["robust_search"]["binding"] in dz.CONSTRAINTS
 
 
+def test_robust_search_without_a_robust_law_names_the_binding_constraint(b2) -> None:
+    """Stays at 2-3 % of their stiffness: the control coupling all but vanishes in the box."""
+    box = dz.UncertaintyBox(stay_stiffness_factor=(0.02, 0.03), samples=0)
+    res = dz.search(b2, SMALL_C, ("acceleration", "velocity"), SMALL, box, robust=True)
+    assert res.chosen is not None and res.robust is None
+    rob = res.report["uncertainty"]["robust_search"]
+    assert rob["robust_count"] == 0 and rob["binding"] in dz.CONSTRAINTS
+    assert rob["message"].startswith("no law meets the constraints over the whole box")
+    unc = res.report["uncertainty"]
+    assert unc["design_robust"] is False
+    assert unc["message"].startswith(f"the uncertainty makes {unc['binding']} binding")
+    worst = unc["design_worst_case"][unc["binding"]]
+    assert worst["worst_margin"] < 0 and worst["at"]["stay_stiffness_factor"] <= 0.03
+
+
 def test_least_power_against_brute_force(b2, small_result) -> None:
     c = SMALL_C.resolved()
     s0 = response(b2, c.wind_mps).sigma_z_m
@@ -194,6 +209,8 @@ def test_least_power_against_brute_force(b2, small_result) -> None:
     assert (d.sensor, d.eps, d.tau) == best[1:]
     assert d.mean_power_w == pytest.approx(best[0], rel=1e-12)
     assert small_result.report["grid_edge"] == []  # the RMS limit keeps it inside the grid
+    edge = dz.search(b2, dz.Constraints(), ("velocity",), dz.DesignGrid(4, 4)).report
+    assert edge["grid_edge"] and "grid's edge" in edge["message"]
 
 
 def test_box_points_and_perturbation(b2) -> None:
