@@ -452,21 +452,50 @@ class FlutterBatch:
     u_max_mps: float
 
 
+def _first_unstable_index(
+    bridge: Bridge, us: np.ndarray, w_star: np.ndarray, sensor: str, eps: np.ndarray,
+    tau: np.ndarray, start: np.ndarray, stop: np.ndarray,
+) -> np.ndarray:
+    """Per row, the first scan index in [start, stop) where Routh's test fails; -1 if none."""
+    counts = stop - start
+    rows = np.nonzero(counts > 0)[0]
+    out = np.full(w_star.size, -1)
+    if rows.size == 0:
+        return out
+    cnt = counts[rows]
+    offsets = np.concatenate([[0], np.cumsum(cnt)[:-1]])
+    r = np.repeat(rows, cnt)
+    pt = np.repeat(start[rows], cnt) + np.arange(cnt.sum()) - np.repeat(offsets, cnt)
+    coeffs, _ = _char_poly_batch(bridge, us[pt], w_star[r], sensor, eps[r], tau[r])
+    big = us.size
+    cand = np.where(routh_stable_batch(coeffs), big, pt)
+    first = np.minimum.reduceat(cand, offsets)
+    out[rows] = np.where(first < big, first, -1)
+    return out
+
+
 def _first_crossing_batch(
     bridge: Bridge, w_star: np.ndarray, sensor: str, eps: np.ndarray, tau: np.ndarray,
-    u_max: float, n_scan: int, bisections: int = 32,
-) -> np.ndarray:
-    """_first_crossing for many rows: lowest u where Routh's test fails; NaN if none."""
+    u_max: float, n_scan: int, hint: np.ndarray | None = None, bisections: int = 32,
+) -> tuple[np.ndarray, np.ndarray]:
+    """_first_crossing for many rows: (lowest u where Routh's test fails, NaN if none; its
+    scan index, -1 if none).
+
+    The scan is `flutter`'s (n_scan + 1 winds from 0 to u_max). With hint (each row's scan
+    index of the previous crossing) it runs in two stages, indices 0..hint+2 and then the
+    rest for the rows without a failure there: the same first index, fewer polynomials.
+    """
     us = np.linspace(0.0, u_max, n_scan + 1)
     m = w_star.size
-    coeffs, _ = _char_poly_batch(bridge, np.tile(us, m), np.repeat(w_star, us.size), sensor,
-                                 np.repeat(eps, us.size), np.repeat(tau, us.size))
-    unstable = ~routh_stable_batch(coeffs).reshape(m, us.size)
-    has = unstable.any(axis=1)
-    k = np.argmax(unstable, axis=1)
+    stop1 = np.full(m, us.size) if hint is None else np.minimum(hint + 3, us.size)
+    k = _first_unstable_index(bridge, us, w_star, sensor, eps, tau, np.zeros(m, int), stop1)
+    rest = np.nonzero(k < 0)[0]
+    if rest.size:
+        k[rest] = _first_unstable_index(bridge, us, w_star[rest], sensor, eps[rest], tau[rest],
+                                        stop1[rest], np.full(rest.size, us.size))
     out = np.full(m, math.nan)
-    out[has & (k == 0)] = 0.0
-    idx = np.nonzero(has & (k > 0))[0]
+    out[k == 0] = 0.0
+    idx = np.nonzero(k > 0)[0]
     lo, hi = us[k[idx] - 1], us[k[idx]]
     for _ in range(bisections):  # (u_max/n_scan) / 2^32 ~ 2e-10 m/s: brentq has xtol 1e-9
         mid = 0.5 * (lo + hi)
@@ -474,7 +503,7 @@ def _first_crossing_batch(
         st = routh_stable_batch(c)
         lo, hi = np.where(st, mid, lo), np.where(st, hi, mid)
     out[idx] = hi
-    return out
+    return out, k
 
 
 def _crossing_frequency_batch(
@@ -527,12 +556,14 @@ def flutter_batch(
         sp, fr, cv = np.full(m, math.nan), np.full(m, math.nan), np.zeros(m, dtype=bool)
         sp[~st0], cv[~st0] = 0.0, True  # as `flutter`: unstable without wind, "converged"
         u_prev = np.full(m, math.nan)
+        hint = np.full(m, -1)
         active = np.nonzero(st0)[0]
         for _it in range(max_iter):
             if active.size == 0:
                 break
-            u_f = _first_crossing_batch(bridge, w[active], sensor, e[active], t[active],
-                                        u_max_mps, n_scan)
+            u_f, k_f = _first_crossing_batch(bridge, w[active], sensor, e[active], t[active],
+                                             u_max_mps, n_scan, hint[active] if _it else None)
+            hint[active] = k_f
             none = np.isnan(u_f)
             # no crossing: FlutterResult(None) - speed stays NaN, not converged
             go = active[~none]
