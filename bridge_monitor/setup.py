@@ -11,8 +11,10 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/layouts", ["layouts/bridge_live.json"]),
     ],
-    package_data={},
+    # the live view's operator page (static files, vendored plotting library)
+    package_data={PACKAGE: ["live_page/*.*", "live_page/vendor/*"]},
     install_requires=["setuptools"],
     zip_safe=False,
     maintainer="Bridge control developers",
@@ -29,6 +31,7 @@ setup(
             "monitor = bridge_monitor.monitor_node:main",
             "record = bridge_monitor.recorder_node:main",
             "play = bridge_monitor.player_node:main",
+            "live = bridge_monitor.live_node:main",
             "bag_info = bridge_monitor.bag_info:main",
             "report = bridge_monitor.report:main",
             "bridge-report = bridge_monitor.report:main",

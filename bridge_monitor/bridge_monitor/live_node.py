@@ -1,0 +1,304 @@
+"""Live view node: the running graph relayed to Foxglove, and the operator's page (issue 17).
+
+    ros2 run bridge_monitor live [--ros-args -p port:=8765 -p host:=127.0.0.1 -p page_port:=8766]
+
+A thin rclpy adapter around bridge_monitor.live_core:
+
+- a Foxglove WebSocket server (foxglove-sdk) on ws://HOST:PORT that advertises one channel per
+  relayed topic (schema: the ROS 2 message definition, ``ros2msg``; encoding ``cdr``) and
+  forwards each message's CDR bytes exactly as received (raw subscriptions: nothing is decoded
+  or re-encoded on the way), so the Foxglove app lists, plots and inspects them;
+- an HTTP server on http://HOST:PAGE_PORT/ with the operator's page (static files shipped in
+  the package, bridge_monitor/live_page/, plotting library vendored: no internet needed) and
+  its data: ``/api/summary`` (live_core.LiveSummary, JSON) and ``/api/stats`` (relay counts).
+
+A slow or vanished client never blocks the relay: the SDK's log() only queues into each
+client's outbox of ``backlog`` messages and drops that client's oldest data message when the
+outbox is full. The node counts, per client, the messages offered to it (``/api/stats`` and
+/diagnostics, ``offered_client_<id>``); what a client received subtracted from it is what it
+lost. The node's subscriptions are best effort by default (``qos``), so the graph's reliable
+publishers never wait for the relay. It binds to 127.0.0.1 unless ``host`` says otherwise;
+port 0 takes a free port (the log line and /api/stats say which).
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from http import HTTPStatus
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import foxglove
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+
+from bridge_controller.node_main import spin_node
+from bridge_monitor.live_core import (
+    SUMMARY_TYPES,
+    ChannelSpec,
+    LiveSummary,
+    RelayStats,
+    channel_table,
+    default_topics,
+)
+from bridge_monitor.recorder_node import message_class
+
+#: The page's static files (index.html, live.js, live.css, vendor/).
+PAGE_DIR = Path(str(resources.files("bridge_monitor"))) / "live_page"
+CONTENT_TYPES = {
+    ".html": "text/html; charset=utf-8",
+    ".js": "text/javascript; charset=utf-8",
+    ".css": "text/css; charset=utf-8",
+    ".json": "application/json",
+    ".png": "image/png",
+    ".txt": "text/plain; charset=utf-8",
+}
+
+
+def _int_desc(text: str, lo: int, hi: int) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=text, read_only=True)
+    d.integer_range = [IntegerRange(from_value=lo, to_value=hi, step=1)]
+    return d
+
+
+def _float_desc(text: str, lo: float, hi: float) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=text, read_only=True)
+    d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+    return d
+
+
+class _Listener:
+    """foxglove ServerListener: subscriptions feed RelayStats (called on the SDK's threads)."""
+
+    def __init__(self, stats: RelayStats) -> None:
+        self.stats = stats
+
+    def on_subscribe(self, client: Any, channel: Any) -> None:
+        self.stats.subscribe(client.id, channel.id)
+
+    def on_unsubscribe(self, client: Any, channel: Any) -> None:
+        self.stats.unsubscribe(client.id, channel.id)
+
+
+class LiveNode(Node):
+    """Relays the graph's topics to Foxglove clients and serves the operator's page."""
+
+    def __init__(self, node_name: str = "live", **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        p = self.declare_parameter
+        host = p(
+            "host",
+            "127.0.0.1",
+            ParameterDescriptor(
+                description="address the servers bind to (127.0.0.1: this machine only; 0.0.0.0: "
+                "every interface)",
+                read_only=True,
+            ),
+        ).value
+        port = p(
+            "port", 8765, _int_desc("Foxglove WebSocket port (0: any free port)", 0, 65535)
+        ).value
+        page_port = p(
+            "page_port",
+            8766,
+            _int_desc("operator page HTTP port (0: any free port, -1: no page)", -1, 65535),
+        ).value
+        topics = p(
+            "topics",
+            default_topics(),
+            ParameterDescriptor(
+                description="topics relayed (the graph's topics by default)", read_only=True
+            ),
+        ).value
+        backlog = p(
+            "backlog",
+            1024,
+            _int_desc(
+                "outbox per client, messages (the oldest is dropped when full)", 1, 1_000_000
+            ),
+        ).value
+        history_s = p(
+            "history_s",
+            60.0,
+            _float_desc("length of the page's scrolling plots, s (stamp time)", 1.0, 3600.0),
+        ).value
+        deck_rate = p(
+            "deck_rate_hz",
+            20.0,
+            _float_desc("deck samples per second kept for the page's deck plot, Hz", 0.1, 1000.0),
+        ).value
+        qos_name = p(
+            "qos",
+            "best_effort",
+            ParameterDescriptor(
+                description="subscription reliability: best_effort (never slows the graph's "
+                "publishers) or reliable",
+                read_only=True,
+            ),
+        ).value
+        depth = p("depth", 100, _int_desc("subscription queue depth", 1, 100_000)).value
+        if qos_name not in ("best_effort", "reliable"):
+            raise ValueError(f"qos={qos_name!r}: expected best_effort or reliable")
+        self.specs: list[ChannelSpec] = channel_table(list(topics))
+        self.summary = LiveSummary(history_s=history_s, deck_rate_hz=deck_rate)
+        self.stats = RelayStats()
+        self.fg_context = foxglove.Context()
+        self.server = foxglove.start_server(
+            name="bridge live",
+            host=host,
+            port=port,
+            context=self.fg_context,
+            server_listener=_Listener(self.stats),
+            message_backlog_size=backlog,
+        )
+        self.port = self.server.port
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=depth,
+            reliability=ReliabilityPolicy.RELIABLE
+            if qos_name == "reliable"
+            else ReliabilityPolicy.BEST_EFFORT,
+        )
+        self.channels: dict[str, foxglove.Channel] = {}
+        for spec in self.specs:
+            channel = foxglove.Channel(
+                spec.topic,
+                message_encoding=spec.message_encoding,
+                context=self.fg_context,
+                schema=foxglove.Schema(
+                    name=spec.msgtype, encoding=spec.schema_encoding, data=spec.schema.encode()
+                ),
+            )
+            self.channels[spec.topic] = channel
+            cls = message_class(spec.msgtype)
+            decode = cls if spec.msgtype in SUMMARY_TYPES else None
+            self.create_subscription(
+                cls,
+                spec.topic,
+                lambda data, ch=channel, t=spec.msgtype, c=decode: self._relay(ch, t, c, data),
+                qos,
+                raw=True,
+            )
+        self.page_port: int | None = None
+        self._http: ThreadingHTTPServer | None = None
+        if page_port >= 0:
+            self._http = ThreadingHTTPServer((host, page_port), _page_handler(self))
+            self._http.daemon_threads = True
+            self.page_port = self._http.server_address[1]
+            threading.Thread(target=self._http.serve_forever, name="live_page", daemon=True).start()
+        self._diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(
+            1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
+        page = f", page on http://{host}:{self.page_port}/" if self.page_port is not None else ""
+        self.get_logger().info(
+            f"live: Foxglove WebSocket server on ws://{host}:{self.port} relaying "
+            f"{len(self.specs)} topics{page}"
+        )
+
+    # -- relay --------------------------------------------------------------------------------
+    def _relay(self, channel: Any, msgtype: str, decode: type | None, data: bytes) -> None:
+        """Forward one message's CDR bytes; decode it for the page if the summary reads it."""
+        now_ns = time.time_ns()
+        channel.log(data, log_time=now_ns)
+        self.stats.logged(channel.id())
+        if decode is not None:
+            self.summary.update(msgtype, deserialize_message(data, decode), now_ns * 1e-9)
+
+    def stats_document(self) -> dict[str, Any]:
+        """The relay's counts as JSON-ready dict (served at /api/stats)."""
+        return {
+            "port": self.port,
+            "page_port": self.page_port,
+            "channels": {s.topic: self.channels[s.topic].id() for s in self.specs},
+            **self.stats.as_dict(),
+        }
+
+    def publish_diagnostics(self) -> None:
+        """One DiagnosticStatus 'live: relay' with the relay's counts, on /diagnostics."""
+        st = self.stats.as_dict()
+        s = DiagnosticStatus()
+        s.level = DiagnosticStatus.OK
+        s.name = "live: relay"
+        s.hardware_id = "live"
+        s.message = (
+            f"{len(st['subscribed_clients'])} client(s) subscribed, "
+            f"{st['relayed']} messages relayed"
+        )
+        s.values = [
+            KeyValue(key="port", value=str(self.port)),
+            KeyValue(key="relayed", value=str(st["relayed"])),
+        ]
+        s.values += [
+            KeyValue(key=f"offered_client_{c}", value=str(n))
+            for c, n in sorted(st["offered_by_client"].items())
+        ]
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [s]
+        self._diag.publish(arr)
+
+    def destroy_node(self) -> None:
+        """Stop the page and the WebSocket server, then the node."""
+        if self._http is not None:
+            self._http.shutdown()
+            self._http.server_close()
+            self._http = None
+        self.server.stop()
+        super().destroy_node()
+
+
+def _page_handler(node: LiveNode) -> type[BaseHTTPRequestHandler]:
+    """An HTTP handler class serving the page's files and its two JSON documents."""
+
+    class Handler(BaseHTTPRequestHandler):
+        def do_GET(self) -> None:  # noqa: N802 - http.server's name
+            path = self.path.split("?", 1)[0]
+            if path == "/api/summary":
+                return self._send_json(node.summary.snapshot(time.time()))
+            if path == "/api/stats":
+                return self._send_json(node.stats_document())
+            rel = "index.html" if path in ("", "/") else path.lstrip("/")
+            target = (PAGE_DIR / rel).resolve()
+            if PAGE_DIR.resolve() not in target.parents or not target.is_file():
+                return self.send_error(HTTPStatus.NOT_FOUND)
+            body = target.read_bytes()
+            self.send_response(HTTPStatus.OK)
+            self.send_header(
+                "Content-Type", CONTENT_TYPES.get(target.suffix, "application/octet-stream")
+            )
+            self.send_header("Content-Length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+            return None
+
+        def _send_json(self, doc: dict[str, Any]) -> None:
+            body = json.dumps(doc, allow_nan=False).encode()
+            self.send_response(HTTPStatus.OK)
+            self.send_header("Content-Type", "application/json")
+            self.send_header("Cache-Control", "no-store")
+            self.send_header("Content-Length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+
+        def log_message(self, format: str, *args: Any) -> None:  # noqa: A002 - base signature
+            return  # no access log on the node's output
+
+    return Handler
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point of ``ros2 run bridge_monitor live``."""
+    spin_node(LiveNode, "live", args)
+
+
+if __name__ == "__main__":
+    main()
