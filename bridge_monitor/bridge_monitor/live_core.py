@@ -197,7 +197,7 @@ class LiveSummary:
                 self.t_s = t
                 if self.deck and t < self.deck[-1][0]:
                     self.deck.clear()  # the stamps went back: a new run (or a replayed bag)
-                if not self.deck or t - self.deck[-1][0] >= self.deck_period_s:
+                if not self.deck or t - self.deck[-1][0] >= self.deck_period_s - 1e-6:
                     self.deck.append((t, float(msg.z_left_m), float(msg.z_right_m)))
                     _trim(self.deck, t - self.history_s)
             elif msgtype == "bridge_msgs/msg/WindState":

@@ -1,0 +1,240 @@
+"""The live view's relay through a real Foxglove protocol client (issue 17 item 4).
+
+`ros2 run bridge_monitor live` runs in its own process; this process publishes the graph's
+topics and talks to the server with tests/support/foxglove_client (websockets), as the Foxglove
+app would: every relayed message decodes to the message published, a client that connects
+mid-run gets the channels, a vanished client leaves the server relaying, a bad request gets a
+protocol error, and a client that stops reading loses messages (counted) without holding up
+the relay or the other clients.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from rclpy.serialization import deserialize_message
+
+from bridge_monitor.live_core import channel_table
+from support.foxglove_client import FoxgloveClient, start_live
+from support.graph_publisher import GraphPublisher
+
+pytestmark = pytest.mark.ros
+
+
+def wait_for(client: FoxgloveClient, graph: GraphPublisher, topic: str, msg, cid: int) -> bool:
+    """Pump client until a message on channel cid decodes to msg (published on topic)."""
+    cls = graph.classes[topic]
+    return client.until(
+        lambda: any(deserialize_message(m.payload, cls) == msg for m in client.by_channel(cid)), 10
+    )
+
+
+@pytest.fixture(scope="module")
+def graph():
+    pub = GraphPublisher()
+    yield pub
+    pub.close()
+
+
+@pytest.fixture(scope="module")
+def live(graph):
+    proc = start_live("qos:=reliable")
+    graph.wait_matched()
+    yield proc
+    code = proc.stop()
+    assert code == 0, "".join(proc.log)[-2000:]
+
+
+def test_channels_carry_ros2_schemas_and_cdr(live):
+    client = FoxgloveClient.open(live.port)
+    try:
+        ids = client.wait_channels(s.topic for s in channel_table())
+        for spec in channel_table():
+            ch = client.channels[ids[spec.topic]]
+            assert ch["schemaName"] == spec.msgtype
+            assert ch["schemaEncoding"] == "ros2msg" and ch["encoding"] == "cdr"
+            assert ch["schema"] == spec.schema
+        status = client.channels[ids["/bridge/monitor/status"]]["schema"]
+        assert "float64 zw_margin" in status and "MSG: std_msgs/Header" in status
+    finally:
+        client.close()
+
+
+def test_every_relayed_message_decodes_to_the_published_one(live, graph):
+    client = FoxgloveClient.open(live.port)
+    try:
+        ids = client.wait_channels(graph.pubs)
+        client.subscribe(ids.values())
+        client.until(lambda: len(live.get("/api/stats")["subscribed_clients"]) > 0, 10)
+        time.sleep(0.5)  # the subscription reaches the server before the first message
+        sent: dict[str, list] = {t: [] for t in graph.pubs}
+        for seed in range(1, 21):
+            for topic, msg in graph.publish_samples(seed).items():
+                sent[topic].append(msg)
+            time.sleep(0.01)
+        client.until(lambda: len(client.messages) >= 20 * len(ids), 20)
+        client.drain(idle_s=1.0)
+        for topic, cid in ids.items():
+            decoded = [
+                deserialize_message(m.payload, graph.classes[topic]) for m in client.by_channel(cid)
+            ]
+            assert all(m.log_time_ns > 0 for m in client.by_channel(cid))
+            # (CDR padding bytes are not defined, so messages are compared decoded)
+            mine = [d for d in decoded if d in sent[topic]]
+            assert len(mine) == len(sent[topic]), f"{topic}: {len(mine)} of 20 relayed"
+            assert all(m in mine for m in sent[topic]), topic
+            # /diagnostics also carries the live node's own status; nothing else is extra
+            extra = [d for d in decoded if d not in sent[topic]]
+            assert (
+                all(s.name == "live: relay" for d in extra for s in d.status)
+                if topic == "/diagnostics"
+                else not extra
+            ), topic
+    finally:
+        client.close()
+
+
+def test_client_connecting_mid_run_gets_the_channels_and_data(live, graph):
+    for seed in range(30, 40):  # the graph runs before the client comes
+        graph.publish_samples(seed)
+    client = FoxgloveClient.open(live.port)
+    try:
+        assert client.until(lambda: client.server_info != {}, 10)
+        ids = client.wait_channels(graph.pubs)
+        client.subscribe([ids["/bridge/deck/midspan"]])
+        time.sleep(0.5)
+        deck = graph.publish("/bridge/deck/midspan", graph.sample("/bridge/deck/midspan", 41))
+        assert wait_for(client, graph, "/bridge/deck/midspan", deck, ids["/bridge/deck/midspan"])
+        assert not client.by_channel(ids["/bridge/wind"]), "relayed an unsubscribed channel"
+    finally:
+        client.close()
+
+
+def test_vanished_client_leaves_the_server_relaying(live, graph):
+    gone = FoxgloveClient.open(live.port)
+    ids = gone.wait_channels(graph.pubs)
+    gone.subscribe(ids.values())
+    time.sleep(0.3)
+    graph.publish_samples(50)
+    gone.vanish()  # no close frame: the TCP connection is reset
+    for seed in range(51, 61):
+        graph.publish_samples(seed)
+    time.sleep(0.5)
+    assert live.proc.poll() is None, "".join(live.log)[-2000:]
+    other = FoxgloveClient.open(live.port)
+    try:
+        ids = other.wait_channels(graph.pubs)
+        other.subscribe([ids["/bridge/wind"]])
+        time.sleep(0.5)
+        wind = graph.publish("/bridge/wind", graph.sample("/bridge/wind", 62))
+        assert wait_for(other, graph, "/bridge/wind", wind, ids["/bridge/wind"])
+        assert live.get("/api/stats")["relayed"] > 0
+    finally:
+        other.close()
+
+
+def test_bad_requests_get_protocol_errors_not_a_crash(live, graph):
+    client = FoxgloveClient.open(live.port)
+    try:
+        ids = client.wait_channels(graph.pubs)
+        bad = [
+            "this is not JSON",
+            {"op": "noSuchOperation"},
+            {"op": "subscribe", "subscriptions": [{"id": 1, "channelId": 99999}]},
+            {"op": "subscribe"},
+        ]
+        for k, request in enumerate(bad, 1):
+            client.send(request)
+            assert client.until(lambda n=k: len(client.statuses) >= n, 10), request
+        assert all(s["level"] == 2 for s in client.statuses), client.statuses
+        assert "99999" in client.statuses[2]["message"]
+        # the same connection still works, and so does the server
+        client.subscribe([ids["/bridge/wind"]])
+        time.sleep(0.5)
+        wind = graph.publish("/bridge/wind", graph.sample("/bridge/wind", 70))
+        assert wait_for(client, graph, "/bridge/wind", wind, ids["/bridge/wind"])
+        assert live.proc.poll() is None
+    finally:
+        client.close()
+
+
+def test_slow_client_drops_for_itself_only_counted(tmp_path):
+    """A client process frozen with SIGSTOP (4 KB receive buffer) while the graph floods: its
+    outbox (backlog 16) drops the oldest messages, the relay and a second client go on; what
+    the relay offered it minus what it received, once thawed, is what it lost."""
+    graph = GraphPublisher(["/bridge/monitor/status", "/bridge/wind"], name="live_test_flood")
+    live = start_live(
+        "backlog:=16",
+        "qos:=reliable",
+        "depth:=10000",
+        "topics:=[/bridge/monitor/status, /bridge/wind]",
+    )
+    slow = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "support.foxglove_client",
+            "--port",
+            str(live.port),
+            "--rcvbuf",
+            "4096",
+            "/bridge/monitor/status",
+        ],
+        cwd=Path(__file__).parent,
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        graph.wait_matched()
+        assert slow.stdout.readline().strip() == "subscribed"
+        stats = live.get("/api/stats")
+        for _ in range(100):
+            if stats["subscribed_clients"]:
+                break
+            time.sleep(0.1)
+            stats = live.get("/api/stats")
+        slow_id = str(stats["subscribed_clients"][0])
+        fast = FoxgloveClient.open(live.port)
+        ids = fast.wait_channels(graph.pubs)
+        fast.subscribe([ids["/bridge/wind"]])
+        time.sleep(0.5)
+        os.kill(slow.pid, signal.SIGSTOP)  # the slow client reads nothing from here on
+        n = 20000  # more than the kernel's socket buffers hold (a few MB)
+        samples = [graph.sample("/bridge/monitor/status", seed) for seed in range(100)]
+        for seed in range(n):
+            graph.publish("/bridge/monitor/status", samples[seed % 100])
+            if seed % 100 == 0:
+                time.sleep(0.01)  # at the pace the relay takes (else the graph's queue drops)
+            if seed % 500 == 0:
+                graph.publish("/bridge/wind", graph.sample("/bridge/wind", seed))
+                fast.pump(0.01)
+        last_wind = graph.publish("/bridge/wind", graph.sample("/bridge/wind", n))
+        assert wait_for(fast, graph, "/bridge/wind", last_wind, ids["/bridge/wind"]), (
+            "the fast client waited for the frozen one"
+        )
+        time.sleep(1.0)
+        offered = live.get("/api/stats")["offered_by_client"][slow_id]
+        os.kill(slow.pid, signal.SIGCONT)
+        time.sleep(1.0)
+        out, _ = slow.communicate("report\n", timeout=60)
+        received = json.loads(out.strip().splitlines()[-1])["received"]["/bridge/monitor/status"]
+        dropped = offered - received
+        print(f"\nfrozen client: offered {offered}, received {received}, dropped {dropped}")
+        assert offered > n // 2, "the relay lost most messages of its own"
+        assert 0 < received < offered and dropped > 0
+        assert live.proc.poll() is None
+        fast.close()
+    finally:
+        if slow.poll() is None:
+            os.kill(slow.pid, signal.SIGCONT)
+            slow.kill()
+        assert live.stop() == 0, "".join(live.log)[-2000:]
+        graph.close()
