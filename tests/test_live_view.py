@@ -36,6 +36,20 @@ def wait_for(client: FoxgloveClient, graph: GraphPublisher, topic: str, msg, cid
     )
 
 
+@pytest.fixture
+def connect(live):
+    """Open Foxglove clients to the live node; all are closed at the test's end."""
+    opened: list[FoxgloveClient] = []
+
+    def open_client() -> FoxgloveClient:
+        opened.append(FoxgloveClient.open(live.port))
+        return opened[-1]
+
+    yield open_client
+    for c in opened:
+        c.close()
+
+
 @pytest.fixture(scope="module")
 def graph():
     pub = GraphPublisher()
@@ -52,73 +66,64 @@ def live(graph):
     assert code == 0, "".join(proc.log)[-2000:]
 
 
-def test_channels_carry_ros2_schemas_and_cdr(live):
-    client = FoxgloveClient.open(live.port)
-    try:
-        ids = client.wait_channels(s.topic for s in channel_table())
-        for spec in channel_table():
-            ch = client.channels[ids[spec.topic]]
-            assert ch["schemaName"] == spec.msgtype
-            assert ch["schemaEncoding"] == "ros2msg" and ch["encoding"] == "cdr"
-            assert ch["schema"] == spec.schema
-        status = client.channels[ids["/bridge/monitor/status"]]["schema"]
-        assert "float64 zw_margin" in status and "MSG: std_msgs/Header" in status
-    finally:
-        client.close()
+def test_channels_carry_ros2_schemas_and_cdr(connect):
+    client = connect()
+    ids = client.wait_channels(s.topic for s in channel_table())
+    for spec in channel_table():
+        ch = client.channels[ids[spec.topic]]
+        assert ch["schemaName"] == spec.msgtype
+        assert ch["schemaEncoding"] == "ros2msg" and ch["encoding"] == "cdr"
+        assert ch["schema"] == spec.schema
+    status = client.channels[ids["/bridge/monitor/status"]]["schema"]
+    assert "float64 zw_margin" in status and "MSG: std_msgs/Header" in status
 
 
-def test_every_relayed_message_decodes_to_the_published_one(live, graph):
-    client = FoxgloveClient.open(live.port)
-    try:
-        ids = client.wait_channels(graph.pubs)
-        client.subscribe(ids.values())
-        client.until(lambda: len(live.get("/api/stats")["subscribed_clients"]) > 0, 10)
-        time.sleep(0.5)  # the subscription reaches the server before the first message
-        sent: dict[str, list] = {t: [] for t in graph.pubs}
-        for seed in range(1, 21):
-            for topic, msg in graph.publish_samples(seed).items():
-                sent[topic].append(msg)
-            time.sleep(0.01)
-        client.until(lambda: len(client.messages) >= 20 * len(ids), 20)
-        client.drain(idle_s=1.0)
-        for topic, cid in ids.items():
-            decoded = [
-                deserialize_message(m.payload, graph.classes[topic]) for m in client.by_channel(cid)
-            ]
-            assert all(m.log_time_ns > 0 for m in client.by_channel(cid))
-            # (CDR padding bytes are not defined, so messages are compared decoded)
-            mine = [d for d in decoded if d in sent[topic]]
-            assert len(mine) == len(sent[topic]), f"{topic}: {len(mine)} of 20 relayed"
-            assert all(m in mine for m in sent[topic]), topic
-            # /diagnostics also carries the live node's own status; nothing else is extra
-            extra = [d for d in decoded if d not in sent[topic]]
-            assert (
-                all(s.name == "live: relay" for d in extra for s in d.status)
-                if topic == "/diagnostics"
-                else not extra
-            ), topic
-    finally:
-        client.close()
+def test_every_relayed_message_decodes_to_the_published_one(live, graph, connect):
+    client = connect()
+    ids = client.wait_channels(graph.pubs)
+    client.subscribe(ids.values())
+    client.until(lambda: len(live.get("/api/stats")["subscribed_clients"]) > 0, 10)
+    time.sleep(0.5)  # the subscription reaches the server before the first message
+    sent: dict[str, list] = {t: [] for t in graph.pubs}
+    for seed in range(1, 21):
+        for topic, msg in graph.publish_samples(seed).items():
+            sent[topic].append(msg)
+        time.sleep(0.01)
+    client.until(lambda: len(client.messages) >= 20 * len(ids), 20)
+    client.drain(idle_s=1.0)
+    for topic, cid in ids.items():
+        decoded = [
+            deserialize_message(m.payload, graph.classes[topic]) for m in client.by_channel(cid)
+        ]
+        assert all(m.log_time_ns > 0 for m in client.by_channel(cid))
+        # (CDR padding bytes are not defined, so messages are compared decoded)
+        mine = [d for d in decoded if d in sent[topic]]
+        assert len(mine) == len(sent[topic]), f"{topic}: {len(mine)} of 20 relayed"
+        assert all(m in mine for m in sent[topic]), topic
+        # /diagnostics also carries the live node's own status; nothing else is extra
+        extra = [d for d in decoded if d not in sent[topic]]
+        assert (
+            all(s.name == "live: relay" for d in extra for s in d.status)
+            if topic == "/diagnostics"
+            else not extra
+        ), topic
 
 
-def test_client_connecting_mid_run_gets_the_channels_and_data(live, graph):
+def test_client_connecting_mid_run_gets_the_channels_and_data(graph, connect):
     for seed in range(30, 40):  # the graph runs before the client comes
         graph.publish_samples(seed)
-    client = FoxgloveClient.open(live.port)
-    try:
-        assert client.until(lambda: client.server_info != {}, 10)
-        ids = client.wait_channels(graph.pubs)
-        client.subscribe([ids["/bridge/deck/midspan"]])
-        time.sleep(0.5)
-        deck = graph.publish("/bridge/deck/midspan", graph.sample("/bridge/deck/midspan", 41))
-        assert wait_for(client, graph, "/bridge/deck/midspan", deck, ids["/bridge/deck/midspan"])
-        assert not client.by_channel(ids["/bridge/wind"]), "relayed an unsubscribed channel"
-    finally:
-        client.close()
+    client = connect()
+    assert client.until(lambda: client.server_info != {}, 10)
+    ids = client.wait_channels(graph.pubs)
+    client.subscribe([ids["/bridge/deck/midspan"]])
+    time.sleep(0.5)
+    deck = graph.publish("/bridge/deck/midspan", graph.sample("/bridge/deck/midspan", 41))
+    assert wait_for(client, graph, "/bridge/deck/midspan", deck, ids["/bridge/deck/midspan"])
+    assert not client.by_channel(ids["/bridge/wind"]), "relayed an unsubscribed channel"
 
 
-def test_vanished_client_leaves_the_server_relaying(live, graph):
-    gone = FoxgloveClient.open(live.port)
+def test_vanished_client_leaves_the_server_relaying(live, graph, connect):
+    gone = connect()
     ids = gone.wait_channels(graph.pubs)
     gone.subscribe(ids.values())
     time.sleep(0.3)
@@ -128,44 +133,38 @@ def test_vanished_client_leaves_the_server_relaying(live, graph):
         graph.publish_samples(seed)
     time.sleep(0.5)
     assert live.proc.poll() is None, "".join(live.log)[-2000:]
-    other = FoxgloveClient.open(live.port)
-    try:
-        ids = other.wait_channels(graph.pubs)
-        other.subscribe([ids["/bridge/wind"]])
-        time.sleep(0.5)
-        wind = graph.publish("/bridge/wind", graph.sample("/bridge/wind", 62))
-        assert wait_for(other, graph, "/bridge/wind", wind, ids["/bridge/wind"])
-        assert live.get("/api/stats")["relayed"] > 0
-    finally:
-        other.close()
+    other = connect()
+    ids = other.wait_channels(graph.pubs)
+    other.subscribe([ids["/bridge/wind"]])
+    time.sleep(0.5)
+    wind = graph.publish("/bridge/wind", graph.sample("/bridge/wind", 62))
+    assert wait_for(other, graph, "/bridge/wind", wind, ids["/bridge/wind"])
+    assert live.get("/api/stats")["relayed"] > 0
 
 
-def test_bad_requests_get_protocol_errors_not_a_crash(live, graph):
-    client = FoxgloveClient.open(live.port)
-    try:
-        ids = client.wait_channels(graph.pubs)
-        bad = [
-            "this is not JSON",
-            {"op": "noSuchOperation"},
-            {"op": "subscribe", "subscriptions": [{"id": 1, "channelId": 99999}]},
-            {"op": "subscribe"},
-        ]
-        for k, request in enumerate(bad, 1):
-            client.send(request)
-            assert client.until(lambda n=k: len(client.statuses) >= n, 10), request
-        assert all(s["level"] == 2 for s in client.statuses), client.statuses
-        assert "99999" in client.statuses[2]["message"]
-        # the same connection still works, and so does the server
-        client.subscribe([ids["/bridge/wind"]])
-        time.sleep(0.5)
-        wind = graph.publish("/bridge/wind", graph.sample("/bridge/wind", 70))
-        assert wait_for(client, graph, "/bridge/wind", wind, ids["/bridge/wind"])
-        assert live.proc.poll() is None
-    finally:
-        client.close()
+def test_bad_requests_get_protocol_errors_not_a_crash(live, graph, connect):
+    client = connect()
+    ids = client.wait_channels(graph.pubs)
+    bad = [
+        "this is not JSON",
+        {"op": "noSuchOperation"},
+        {"op": "subscribe", "subscriptions": [{"id": 1, "channelId": 99999}]},
+        {"op": "subscribe"},
+    ]
+    for k, request in enumerate(bad, 1):
+        client.send(request)
+        assert client.until(lambda n=k: len(client.statuses) >= n, 10), request
+    assert all(s["level"] == 2 for s in client.statuses), client.statuses
+    assert "99999" in client.statuses[2]["message"]
+    # the same connection still works, and so does the server
+    client.subscribe([ids["/bridge/wind"]])
+    time.sleep(0.5)
+    wind = graph.publish("/bridge/wind", graph.sample("/bridge/wind", 70))
+    assert wait_for(client, graph, "/bridge/wind", wind, ids["/bridge/wind"])
+    assert live.proc.poll() is None
 
 
-def test_slow_client_drops_for_itself_only_counted(tmp_path):
+def test_slow_client_drops_for_itself_only_counted():
     """A client process frozen with SIGSTOP (4 KB receive buffer) while the graph floods: its
     outbox (backlog 16) drops the oldest messages, the relay and a second client go on; what
     the relay offered it minus what it received, once thawed, is what it lost."""
