@@ -31,10 +31,10 @@ function rows(tbody, entries) {
   tbody.textContent = "";
   for (const [name, raw, text] of entries) {
     const tr = document.createElement("tr");
-    tr.dataset.field = name;
     const th = document.createElement("th");
     th.textContent = name;
     const td = document.createElement("td");
+    td.dataset.field = name;
     setValue(td, raw, text);
     tr.append(th, td);
     tbody.append(tr);
