@@ -195,14 +195,22 @@ class GraphRunner:
             if self.record:  # the recorder shares the graph's executor
                 argv += ["--record", str(self.bag_dir)]
             cmds.append((sc.main, argv))
-            return cmds
+            return cmds + self._live_commands()
         if self.record:
             rec = executable_path("bridge_monitor", "record")
             cmds.append(("recorder", [str(rec), "-o", str(self.bag_dir), "--graph-topics",
                                       "--ros-args", "-r", "__node:=recorder"]))
         for node in sc.nodes:
             cmds.append((node.name, self._node_argv(node)))
-        return cmds
+        return cmds + self._live_commands()
+
+    def _live_commands(self) -> list[tuple[str, list[str]]]:
+        """The live view (bridge_monitor live), in a process of its own, if the scenario has
+        it: relaying then costs the graph's own process nothing."""
+        if self.scenario.live is None:
+            return []
+        spec = NodeSpec("live", "bridge_monitor", "live", parameters=self.scenario.live)
+        return [("live", self._node_argv(spec))]
 
     @staticmethod
     def _node_argv(node: NodeSpec) -> list[str]:
@@ -286,6 +294,10 @@ class GraphRunner:
         sc = self.scenario
         self.say(f"run {sc.name}: {len(sc.nodes)} nodes ({sc.grouping}); output in "
                  f"{self.run_dir}")
+        if sc.live is not None:
+            host = sc.live.get("host", "127.0.0.1")
+            self.say(f"live view: Foxglove ws://{host}:{sc.live.get('port', 8765)}, page "
+                     f"http://{host}:{sc.live.get('page_port', 8766)}/")
         watcher = StatusWatcher()
         code = 1
         interrupted = False
@@ -321,7 +333,8 @@ class GraphRunner:
 
     def wait_for_graph(self, watcher: StatusWatcher) -> None:
         """Wait until every node of the scenario has joined the graph."""
-        expected = {n.name for n in self.scenario.nodes}
+        expected = {n.name for n in self.scenario.nodes} | (
+            {"live"} if self.scenario.live is not None else set())
         if self.record:
             expected.add("bag_recorder" if self.scenario.grouping == "single_process"
                          else "recorder")
@@ -390,12 +403,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-record", action="store_true", help="do not record a bag")
     parser.add_argument("--no-report", action="store_true", help="do not write the report")
     parser.add_argument("--quiet", action="store_true", help="no live status line")
+    parser.add_argument("--live", action="store_true",
+                        help="also start the live view: Foxglove on ws://127.0.0.1:8765, the "
+                             "operator page on http://127.0.0.1:8766/ (the scenario's live: "
+                             "section sets its parameters)")
     args = parser.parse_args(argv)
     try:
         scenario = load_scenario(args.scenario)
     except ScenarioError as exc:
         print(f"bridge-run: error: {exc}", file=sys.stderr)
         return 2
+    if args.live and scenario.live is None:
+        scenario.live = {}
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir = Path(args.out) / f"{scenario.name}-{stamp}"
     n = 1

@@ -13,6 +13,9 @@ A scenario is a YAML mapping (plain module, no rclpy):
     startup_timeout_s: 30            # wall time for every node to join the graph
     record: true                     # record the graph (bridge_monitor record) into the run
     report: true                     # write bridge-report's plots and summary at the end
+    live: {port: 8765}               # also start the live view (bridge_monitor live) in a
+                                     # process of its own, with these parameters (true: the
+                                     # defaults; absent or false: no live view)
     nodes:
       plant:
         package: bridge_plant
@@ -89,6 +92,8 @@ class Scenario:
     nodes: list[NodeSpec]
     executor: str = "single_threaded"
     path: Path | None = None
+    #: Parameters of the live view node (bridge_monitor live); None: not started.
+    live: dict[str, Any] | None = None
 
 
 def format_value(value: Any) -> str:
@@ -165,7 +170,7 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
     base = path.parent if path else None
     known = {"name", "description", "duration_s", "grouping", "executor", "main",
              "clean_exit_codes",
-             "startup_timeout_s", "record", "report", "nodes"}
+             "startup_timeout_s", "record", "report", "nodes", "live"}
     unknown = {k for k in data if k not in known and not str(k).startswith("x-")}
     if unknown:
         raise ScenarioError(f"{where}: unknown key(s) {sorted(unknown)} (keys for YAML anchors "
@@ -218,12 +223,13 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
     if duration < 0 or startup <= 0:
         raise ScenarioError(f"{where}: duration_s must be >= 0 and startup_timeout_s > 0")
     codes = _optional(data, "clean_exit_codes", list, [0], where)
+    live = _optional(data, "live", (bool, dict), False, where)
     return Scenario(
         name=name, description=str(data.get("description", "")), duration_s=duration,
         grouping=grouping, main=main, clean_exit_codes=[int(c) for c in codes],
         startup_timeout_s=startup, record=bool(_optional(data, "record", bool, True, where)),
         report=bool(_optional(data, "report", bool, True, where)), nodes=nodes, path=path,
-        executor=executor,
+        executor=executor, live=({} if live is True else dict(live) if live else None),
     )
 
 
