@@ -45,6 +45,8 @@ SUMMARY_TYPES = (
     "bridge_msgs/msg/MonitorStatus",
     "diagnostic_msgs/msg/DiagnosticArray",
 )
+#: Of those, the low-rate ones, decoded always (the others at the page's rate).
+ALWAYS_DECODED = ("bridge_msgs/msg/MonitorStatus", "diagnostic_msgs/msg/DiagnosticArray")
 
 
 def default_topics() -> list[str]:

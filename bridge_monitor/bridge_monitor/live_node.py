@@ -24,8 +24,10 @@ port 0 takes a free port (the log line and /api/stats say which).
 from __future__ import annotations
 
 import json
+import math
 import threading
 import time
+from dataclasses import dataclass
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
@@ -33,15 +35,18 @@ from pathlib import Path
 from typing import Any
 
 import foxglove
+import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from bridge_controller.node_main import spin_node
 from bridge_monitor.live_core import (
+    ALWAYS_DECODED,
     SUMMARY_TYPES,
     ChannelSpec,
     LiveSummary,
@@ -86,6 +91,22 @@ class _Listener:
 
     def on_unsubscribe(self, client: Any, channel: Any) -> None:
         self.stats.unsubscribe(client.id, channel.id)
+
+
+def _never(_msg: Any) -> None:
+    """The relay subscriptions' callback: never called (their node is not spun)."""
+
+
+@dataclass
+class _Relay:
+    """One relayed topic: its subscription, channel, type, and the class to decode it with
+    for the page (None: not decoded), last decoded at decoded_s (reception time, s)."""
+
+    sub: Any
+    channel: Any
+    msgtype: str
+    decode: type | None
+    decoded_s: float = -math.inf
 
 
 class LiveNode(Node):
@@ -144,7 +165,18 @@ class LiveNode(Node):
                 read_only=True,
             ),
         ).value
-        depth = p("depth", 100, _int_desc("subscription queue depth", 1, 100_000)).value
+        depth = p(
+            "depth",
+            1000,
+            _int_desc(
+                "subscription queue depth, messages (what may wait between two drains)", 1, 100_000
+            ),
+        ).value
+        drain_s = p(
+            "drain_period_s",
+            0.02,
+            _float_desc("period of the relay's batches, s (the most a message waits)", 0.001, 1.0),
+        ).value
         if qos_name not in ("best_effort", "reliable"):
             raise ValueError(f"qos={qos_name!r}: expected best_effort or reliable")
         self.specs: list[ChannelSpec] = channel_table(list(topics))
@@ -168,6 +200,13 @@ class LiveNode(Node):
             else ReliabilityPolicy.BEST_EFFORT,
         )
         self.channels: dict[str, foxglove.Channel] = {}
+        # The subscriptions live on a node that no executor spins: drain() takes their
+        # messages in batches (an executor's callback per message costs ~10x more).
+        self._relay_node = rclpy.create_node(
+            f"{self.get_name()}_relay", context=self.context, start_parameter_services=False
+        )
+        self._relays: list[_Relay] = []
+        self._decode_period_s = 1.0 / deck_rate
         for spec in self.specs:
             channel = foxglove.Channel(
                 spec.topic,
@@ -179,14 +218,10 @@ class LiveNode(Node):
             )
             self.channels[spec.topic] = channel
             cls = message_class(spec.msgtype)
+            sub = self._relay_node.create_subscription(cls, spec.topic, _never, qos, raw=True)
             decode = cls if spec.msgtype in SUMMARY_TYPES else None
-            self.create_subscription(
-                cls,
-                spec.topic,
-                lambda data, ch=channel, t=spec.msgtype, c=decode: self._relay(ch, t, c, data),
-                qos,
-                raw=True,
-            )
+            self._relays.append(_Relay(sub, channel, spec.msgtype, decode))
+        self.create_timer(drain_s, self.drain, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.page_port: int | None = None
         self._http: ThreadingHTTPServer | None = None
         if page_port >= 0:
@@ -205,13 +240,30 @@ class LiveNode(Node):
         )
 
     # -- relay --------------------------------------------------------------------------------
-    def _relay(self, channel: Any, msgtype: str, decode: type | None, data: bytes) -> None:
-        """Forward one message's CDR bytes; decode it for the page if the summary reads it."""
-        now_ns = time.time_ns()
-        channel.log(data, log_time=now_ns)
-        self.stats.logged(channel.id())
-        if decode is not None:
-            self.summary.update(msgtype, deserialize_message(data, decode), now_ns * 1e-9)
+    def drain(self) -> None:
+        """Relay every message waiting in the subscriptions: CDR bytes forwarded as taken,
+        stamped with their reception time; the summary's types decoded, the high-rate ones
+        (all but MonitorStatus and DiagnosticArray) at most every 1/deck_rate_hz per topic."""
+        for r in self._relays:
+            while True:
+                try:
+                    with r.sub.handle:
+                        got = r.sub.handle.take_message(r.sub.msg_type, True)
+                except InvalidHandle:
+                    return  # shutting down
+                if got is None:
+                    break
+                data, info = got
+                t_ns = info.get("received_timestamp") or time.time_ns()
+                r.channel.log(data, log_time=t_ns)
+                self.stats.logged(r.channel.id())
+                if r.decode is None:
+                    continue
+                t_s = t_ns * 1e-9
+                if r.msgtype not in ALWAYS_DECODED and t_s - r.decoded_s < self._decode_period_s:
+                    continue
+                r.decoded_s = t_s
+                self.summary.update(r.msgtype, deserialize_message(data, r.decode), t_s)
 
     def stats_document(self) -> dict[str, Any]:
         """The relay's counts as JSON-ready dict (served at /api/stats)."""
@@ -253,6 +305,7 @@ class LiveNode(Node):
             self._http.server_close()
             self._http = None
         self.server.stop()
+        self._relay_node.destroy_node()
         super().destroy_node()
 
 
