@@ -17,7 +17,11 @@ client's outbox of ``backlog`` messages and drops that client's oldest data mess
 outbox is full. The node counts, per client, the messages offered to it (``/api/stats`` and
 /diagnostics, ``offered_client_<id>``); what a client received subtracted from it is what it
 lost. The node's subscriptions are best effort by default (``qos``), so the graph's reliable
-publishers never wait for the relay. It binds to 127.0.0.1 unless ``host`` says otherwise;
+publishers never wait for the relay. They sit on a second node (``<name>_relay``) that no
+executor spins: a timer drains them in batches every ``drain_period_s`` (20 ms), which costs a
+small fraction of an executor callback per message (tests/benchmarks/bench_live.py). Messages
+are stamped with their reception time; the page's high-rate types are decoded at
+``deck_rate_hz``. It binds to 127.0.0.1 unless ``host`` says otherwise;
 port 0 takes a free port (the log line and /api/stats say which).
 """
 
@@ -68,16 +72,39 @@ CONTENT_TYPES = {
 }
 
 
-def _int_desc(text: str, lo: int, hi: int) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=text, read_only=True)
-    d.integer_range = [IntegerRange(from_value=lo, to_value=hi, step=1)]
-    return d
-
-
-def _float_desc(text: str, lo: float, hi: float) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=text, read_only=True)
-    d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
-    return d
+#: name -> (default, (lo, hi) or None, description); all read-only after start.
+PARAMS: dict[str, tuple[Any, tuple[float, float] | None, str]] = {
+    "host": (
+        "127.0.0.1",
+        None,
+        "address the servers bind to (127.0.0.1: this machine only; 0.0.0.0: every interface)",
+    ),
+    "port": (8765, (0, 65535), "Foxglove WebSocket port (0: any free port)"),
+    "page_port": (8766, (-1, 65535), "operator page HTTP port (0: any free port, -1: no page)"),
+    "topics": (default_topics(), None, "topics relayed (the graph's topics by default)"),
+    "backlog": (
+        1024,
+        (1, 1_000_000),
+        "outbox per client, messages (the oldest is dropped when it is full)",
+    ),
+    "history_s": (60.0, (1.0, 3600.0), "length of the page's scrolling plots, s (stamp time)"),
+    "deck_rate_hz": (20.0, (0.1, 1000.0), "deck samples per second kept for the page, Hz"),
+    "qos": (
+        "best_effort",
+        None,
+        "subscription reliability: best_effort (never slows the graph's publishers) or reliable",
+    ),
+    "depth": (
+        1000,
+        (1, 100_000),
+        "subscription queue depth, messages (what may wait between two drains)",
+    ),
+    "drain_period_s": (
+        0.02,
+        (0.001, 1.0),
+        "period of the relay's batches, s (the most a message waits)",
+    ),
+}
 
 
 class _Listener:
@@ -114,69 +141,15 @@ class LiveNode(Node):
 
     def __init__(self, node_name: str = "live", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        p = self.declare_parameter
-        host = p(
-            "host",
-            "127.0.0.1",
-            ParameterDescriptor(
-                description="address the servers bind to (127.0.0.1: this machine only; 0.0.0.0: "
-                "every interface)",
-                read_only=True,
-            ),
-        ).value
-        port = p(
-            "port", 8765, _int_desc("Foxglove WebSocket port (0: any free port)", 0, 65535)
-        ).value
-        page_port = p(
-            "page_port",
-            8766,
-            _int_desc("operator page HTTP port (0: any free port, -1: no page)", -1, 65535),
-        ).value
-        topics = p(
-            "topics",
-            default_topics(),
-            ParameterDescriptor(
-                description="topics relayed (the graph's topics by default)", read_only=True
-            ),
-        ).value
-        backlog = p(
-            "backlog",
-            1024,
-            _int_desc(
-                "outbox per client, messages (the oldest is dropped when full)", 1, 1_000_000
-            ),
-        ).value
-        history_s = p(
-            "history_s",
-            60.0,
-            _float_desc("length of the page's scrolling plots, s (stamp time)", 1.0, 3600.0),
-        ).value
-        deck_rate = p(
-            "deck_rate_hz",
-            20.0,
-            _float_desc("deck samples per second kept for the page's deck plot, Hz", 0.1, 1000.0),
-        ).value
-        qos_name = p(
-            "qos",
-            "best_effort",
-            ParameterDescriptor(
-                description="subscription reliability: best_effort (never slows the graph's "
-                "publishers) or reliable",
-                read_only=True,
-            ),
-        ).value
-        depth = p(
-            "depth",
-            1000,
-            _int_desc(
-                "subscription queue depth, messages (what may wait between two drains)", 1, 100_000
-            ),
-        ).value
-        drain_s = p(
-            "drain_period_s",
-            0.02,
-            _float_desc("period of the relay's batches, s (the most a message waits)", 0.001, 1.0),
-        ).value
+        v = self._declare_parameters()
+        host, port, page_port, qos_name = v["host"], v["port"], v["page_port"], v["qos"]
+        backlog, deck_rate, depth, drain_s = (
+            v["backlog"],
+            v["deck_rate_hz"],
+            v["depth"],
+            v["drain_period_s"],
+        )
+        history_s, topics = v["history_s"], v["topics"]
         if qos_name not in ("best_effort", "reliable"):
             raise ValueError(f"qos={qos_name!r}: expected best_effort or reliable")
         self.specs: list[ChannelSpec] = channel_table(list(topics))
@@ -238,6 +211,21 @@ class LiveNode(Node):
             f"live: Foxglove WebSocket server on ws://{host}:{self.port} relaying "
             f"{len(self.specs)} topics{page}"
         )
+
+    def _declare_parameters(self) -> dict[str, Any]:
+        """Declare PARAMS with descriptors (ranges); their values by name."""
+        for name, (default, rng, text) in PARAMS.items():
+            d = ParameterDescriptor(description=text, read_only=True)
+            if rng is not None and isinstance(default, int):
+                d.integer_range = [
+                    IntegerRange(from_value=int(rng[0]), to_value=int(rng[1]), step=1)
+                ]
+            elif rng is not None:
+                d.floating_point_range = [
+                    FloatingPointRange(from_value=rng[0], to_value=rng[1], step=0.0)
+                ]
+            self.declare_parameter(name, default, d)
+        return {n: self.get_parameter(n).value for n in PARAMS}
 
     # -- relay --------------------------------------------------------------------------------
     def drain(self) -> None:
