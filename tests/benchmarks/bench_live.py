@@ -8,7 +8,8 @@ Sensor-to-ram latency is measured as bench_graph.py measures it (Bench.realtime:
 clock_mode realtime in this process, four tendon processes, the plant's own command-age record
 after a warm-up), alternately without and with the live view: `ros2 run bridge_monitor live` in
 its own process (default parameters, free ports) and one Foxglove client in another process
-(tests/support/foxglove_client) subscribed to every relayed channel and reading all of it. The
+(tests/support/foxglove_client) subscribed to every relayed channel of the graph (all but
+/diagnostics) and reading all of it. The
 runs interleave (off, on, off, on, ...) so that a change in the machine's load hits both alike.
 Prints one row per run, then the mean and spread of p50 / p99 per condition, and what the
 client received against what the relay offered it (their difference is its dropped count).
@@ -36,6 +37,10 @@ from bridge_monitor.live_core import default_topics  # noqa: E402
 from support.foxglove_client import start_live  # noqa: E402
 from support.ros_domain import claim_domain  # noqa: E402
 
+#: What the client subscribes to: the graph's topics but /diagnostics, which the live node
+#: itself goes on publishing after the graph stopped (so offered - received counts losses).
+GRAPH_TOPICS = [t for t in default_topics() if t != "/diagnostics"]
+
 
 def with_live(bench: Bench, rate_hz: float, seconds: float, kind: str) -> dict[str, Any]:
     """One realtime run with the live node and one reading client beside the graph."""
@@ -47,7 +52,7 @@ def with_live(bench: Bench, rate_hz: float, seconds: float, kind: str) -> dict[s
             "support.foxglove_client",
             "--port",
             str(live.port),
-            *default_topics(),
+            *GRAPH_TOPICS,
         ],
         cwd=HERE.parents[1],
         stdin=subprocess.PIPE,
@@ -60,8 +65,8 @@ def with_live(bench: Bench, rate_hz: float, seconds: float, kind: str) -> dict[s
             raise RuntimeError("the Foxglove client did not subscribe")
         res = bench.realtime(rate_hz, seconds, kind)
         time.sleep(1.0)
-        stats = live.get("/api/stats")
         out, _ = client.communicate("report\n", timeout=60)
+        stats = live.get("/api/stats")  # the graph stopped: nothing more is offered
         received = sum(json.loads(out.strip().splitlines()[-1])["received"].values())
         (offered,) = stats["offered_by_client"].values()
         res.update(
@@ -79,8 +84,10 @@ def with_live(bench: Bench, rate_hz: float, seconds: float, kind: str) -> dict[s
 
 
 def summary(runs: list[dict[str, Any]], key: str) -> str:
+    """mean ± sd (median) over runs of a latency figure, ms."""
     a = np.asarray([r[key] for r in runs], dtype=float) / 1000.0
-    return f"{a.mean():.3f} ± {a.std(ddof=1) if a.size > 1 else 0.0:.3f}"
+    sd = a.std(ddof=1) if a.size > 1 else 0.0
+    return f"{a.mean():.3f} ± {sd:.3f} ({np.median(a):.3f})"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -139,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
         )
     off = [r for r in runs if not r["live"]]
     on = [r for r in runs if r["live"]]
-    print("\n| live view | runs | p50 ms (mean ± sd) | p99 ms (mean ± sd) |")
+    print("\n| live view | runs | p50 ms, mean ± sd (median) | p99 ms, mean ± sd (median) |")
     print("|---|---|---|---|")
     for label, rs in (("off", off), ("on + 1 client", on)):
         print(f"| {label} | {len(rs)} | {summary(rs, 'p50_us')} | {summary(rs, 'p99_us')} |")
