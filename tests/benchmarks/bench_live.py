@@ -37,6 +37,13 @@ from bridge_monitor.live_core import default_topics  # noqa: E402
 from support.foxglove_client import start_live  # noqa: E402
 from support.ros_domain import claim_domain  # noqa: E402
 
+
+def cpu_s(pid: int) -> float:
+    """CPU time (user + system, s) a process has used so far (/proc/PID/stat)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 #: What the client subscribes to: the graph's topics but /diagnostics, which the live node
 #: itself goes on publishing after the graph stopped (so offered - received counts losses).
 GRAPH_TOPICS = [t for t in default_topics() if t != "/diagnostics"]
@@ -63,7 +70,10 @@ def with_live(bench: Bench, rate_hz: float, seconds: float, kind: str) -> dict[s
         assert client.stdout is not None
         if client.stdout.readline().strip() != "subscribed":
             raise RuntimeError("the Foxglove client did not subscribe")
+        pids = (live.proc.pid, client.pid)
+        cpu0, t0 = sum(map(cpu_s, pids)), time.monotonic()
         res = bench.realtime(rate_hz, seconds, kind)
+        cpu_share = (sum(map(cpu_s, pids)) - cpu0) / (time.monotonic() - t0)
         time.sleep(1.0)
         out, _ = client.communicate("report\n", timeout=60)
         stats = live.get("/api/stats")  # the graph stopped: nothing more is offered
@@ -71,6 +81,7 @@ def with_live(bench: Bench, rate_hz: float, seconds: float, kind: str) -> dict[s
         (offered,) = stats["offered_by_client"].values()
         res.update(
             live=True,
+            cpu_share=cpu_share,
             relayed=stats["relayed"],
             client_offered=offered,
             client_received=received,
@@ -130,14 +141,15 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(
         "| run | live view | p50 ms | p99 ms | max ms | missed steps | client offered | "
-        "received | dropped |"
+        "received | dropped | live node + client CPU, % of a core |"
     )
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for k, r in enumerate(runs, 1):
         extra = (
-            f"{r['client_offered']} | {r['client_received']} | {r['client_dropped']}"
+            f"{r['client_offered']} | {r['client_received']} | {r['client_dropped']} | "
+            f"{100 * r['cpu_share']:.1f}"
             if r["live"]
-            else "- | - | -"
+            else "- | - | - | -"
         )
         print(
             f"| {k} | {'on' if r['live'] else 'off'} | {r['p50_us'] / 1000:.3f} | "
