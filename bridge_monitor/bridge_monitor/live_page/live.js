@@ -77,7 +77,7 @@ function render(doc) {
   const names = Object.keys(fields).sort();
   rows(document.querySelector("#margins tbody"),
        names.filter((n) => n.includes("margin")).map((n) =>
-         [n, fields[n], `${fmt(fields[n], 4)} ${unitOf(n)}`.trim()]));
+         [n, fields[n], fields[n] === null ? "n/a" : `${fmt(fields[n], 4)} ${unitOf(n)}`.trim()]));
   rows(document.querySelector("#flutter-speeds tbody"),
        names.filter((n) => n.includes("flutter_speed") && !n.includes("_std")).map((n) => {
          const std = fields[n.replace(/_mps$/, "_std_mps")];
