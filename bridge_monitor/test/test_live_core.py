@@ -265,3 +265,24 @@ def test_layout_file_is_the_built_layout_and_names_real_topics_and_fields():
         return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
 
     assert sorted(leaves(committed["layout"])) == sorted(panels)
+
+
+def test_bags_carry_the_live_channels_topics_and_schemas(tmp_path):
+    """The layout works on a bag because the bag's channels are the relay's: same topics,
+    schema names, schema texts (ros2msg) and encoding (cdr)."""
+    from mcap.reader import make_reader
+
+    with bag_io.BagWriter(tmp_path / "bag") as w:
+        for spec in channel_table():
+            bag_io.write_graph_message(w, spec.topic, 1.0, {})
+    (mcap_file,) = (tmp_path / "bag").glob("*.mcap")
+    with open(mcap_file, "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    bag = {
+        c.topic: (summary.schemas[c.schema_id], c.message_encoding)
+        for c in summary.channels.values()
+    }
+    for spec in channel_table():
+        schema, encoding = bag[spec.topic]
+        assert (schema.name, schema.encoding, encoding) == (spec.msgtype, "ros2msg", "cdr")
+        assert schema.data.decode() == spec.schema
