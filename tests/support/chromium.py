@@ -2,7 +2,7 @@
 
 ensure_chromium() returns the path of Debian's ``chromium``; where it is missing and we are
 root (CI and the developers' machines), it installs it first with apt-get (one line says so;
-about a minute and some 300 MB on a fresh machine). dump_dom() loads a URL, lets its scripts
+11 s and 290 MB installed on this kind of machine). dump_dom() loads a URL, lets its scripts
 run for a virtual-time budget and returns the DOM as rendered; screenshot() saves a PNG.
 """
 
@@ -94,3 +94,11 @@ def screenshot(
             f"chromium --screenshot {url} failed ({proc.returncode}): {proc.stderr.strip()[-800:]}"
         )
     return out
+
+
+if __name__ == "__main__":
+    # ros_ws/test runs this before pytest, so that the install line shows on the terminal
+    try:
+        ensure_chromium()
+    except ChromiumMissingError as exc:
+        print(f"[tests] {exc}")
