@@ -22,6 +22,7 @@ import pytest
 from rclpy.serialization import deserialize_message
 
 from bridge_monitor.live_core import channel_table
+from bridge_monitor.live_node import PAGE_DIR
 from support.foxglove_client import FoxgloveClient, start_live
 from support.graph_publisher import GraphPublisher
 
@@ -237,3 +238,25 @@ def test_slow_client_drops_for_itself_only_counted():
             slow.kill()
         assert live.stop() == 0, "".join(live.log)[-2000:]
         graph.close()
+
+
+def test_page_server_serves_its_files_only(live):
+    import http.client
+
+    def get(path: str) -> tuple[int, bytes]:
+        conn = http.client.HTTPConnection("127.0.0.1", live.page_port, timeout=10)
+        conn.request("GET", path)
+        r = conn.getresponse()
+        return r.status, r.read()
+
+    vendored = PAGE_DIR / "vendor" / "uPlot.iife.min.js"
+    assert get("/vendor/uPlot.iife.min.js") == (200, vendored.read_bytes())
+    status, body = get("/")
+    assert status == 200 and b"vendor/uPlot.iife.min.js" in body and b"http" not in body
+    for bad in (
+        "/../live_node.py",
+        "/vendor/../../live_core.py",
+        "/%2e%2e/setup.py",
+        "/no_such_file.js",
+    ):
+        assert get(bad)[0] == 404, bad

@@ -307,10 +307,10 @@ def _page_handler(node: LiveNode) -> type[BaseHTTPRequestHandler]:
                 return self._send_json(node.summary.snapshot(time.time()))
             if path == "/api/stats":
                 return self._send_json(node.stats_document())
-            rel = "index.html" if path in ("", "/") else path.lstrip("/")
-            target = (PAGE_DIR / rel).resolve()
-            if PAGE_DIR.resolve() not in target.parents or not target.is_file():
-                return self.send_error(HTTPStatus.NOT_FOUND)
+            rel = Path("index.html" if path in ("", "/") else path.lstrip("/"))
+            target = PAGE_DIR / rel
+            if rel.is_absolute() or ".." in rel.parts or not target.is_file():
+                return self.send_error(HTTPStatus.NOT_FOUND)  # only the page's own files
             body = target.read_bytes()
             self.send_response(HTTPStatus.OK)
             self.send_header(
