@@ -25,13 +25,16 @@ class GraphPublisher:
     """Publishers of topics (default: every relayed topic) with their graph types."""
 
     def __init__(
-        self, topics: Iterable[str] | None = None, name: str = "live_test_publisher"
+        self,
+        topics: Iterable[str] | None = None,
+        name: str = "live_test_publisher",
+        depth: int = 1000,
     ) -> None:
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node(name, context=self.context)
         qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE
+            history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE
         )
         specs = channel_table(list(topics) if topics is not None else None)
         self.types = {s.topic: s.msgtype for s in specs}
