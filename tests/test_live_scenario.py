@@ -47,6 +47,7 @@ def test_live_section_starts_the_live_node_in_its_own_process(tmp_path, grouping
         ("-p", "port:=0"),
     ]
     assert load_scenario(str(scenario(tmp_path / "t.yaml", True))).live == {}
+    assert load_scenario(str(scenario(tmp_path / "e.yaml", {}))).live == {}
     assert load_scenario(str(scenario(tmp_path / "f.yaml", False))).live is None
     with pytest.raises(ScenarioError, match="'live'"):
         load_scenario(str(scenario(tmp_path / "bad.yaml", 3)))

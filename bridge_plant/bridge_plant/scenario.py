@@ -229,7 +229,7 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
         grouping=grouping, main=main, clean_exit_codes=[int(c) for c in codes],
         startup_timeout_s=startup, record=bool(_optional(data, "record", bool, True, where)),
         report=bool(_optional(data, "report", bool, True, where)), nodes=nodes, path=path,
-        executor=executor, live=({} if live is True else dict(live) if live else None),
+        executor=executor, live=None if live is False else {} if live is True else dict(live),
     )
 
 
