@@ -1,0 +1,345 @@
+"""Live view node: the running graph relayed to Foxglove, and the operator's page (issue 17).
+
+    ros2 run bridge_monitor live [--ros-args -p port:=8765 -p host:=127.0.0.1 -p page_port:=8766]
+
+A thin rclpy adapter around bridge_monitor.live_core:
+
+- a Foxglove WebSocket server (foxglove-sdk) on ws://HOST:PORT that advertises one channel per
+  relayed topic (schema: the ROS 2 message definition, ``ros2msg``; encoding ``cdr``) and
+  forwards each message's CDR bytes exactly as received (raw subscriptions: nothing is decoded
+  or re-encoded on the way), so the Foxglove app lists, plots and inspects them;
+- an HTTP server on http://HOST:PAGE_PORT/ with the operator's page (static files shipped in
+  the package, bridge_monitor/live_page/, plotting library vendored: no internet needed) and
+  its data: ``/api/summary`` (live_core.LiveSummary, JSON) and ``/api/stats`` (relay counts).
+
+A slow or vanished client never blocks the relay: the SDK's log() only queues into each
+client's outbox of ``backlog`` messages and drops that client's oldest data message when the
+outbox is full. The node counts, per client, the messages offered to it (``/api/stats`` and
+/diagnostics, ``offered_client_<id>``); what a client received subtracted from it is what it
+lost. The node's subscriptions are best effort by default (``qos``), so the graph's reliable
+publishers never wait for the relay. They sit on a second node (``<name>_relay``) that no
+executor spins: a timer drains them in batches every ``drain_period_s`` (20 ms), which costs a
+small fraction of an executor callback per message (tests/benchmarks/bench_live.py). Messages
+are stamped with their reception time; the page's high-rate types are decoded at
+``deck_rate_hz``. It binds to 127.0.0.1 unless ``host`` says otherwise;
+port 0 takes a free port (the log line and /api/stats say which).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from dataclasses import dataclass
+from http import HTTPStatus
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import foxglove
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidHandle
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+
+from bridge_controller.node_main import spin_node
+from bridge_monitor.live_core import (
+    ALWAYS_DECODED,
+    SUMMARY_TYPES,
+    ChannelSpec,
+    LiveSummary,
+    RelayStats,
+    channel_table,
+    default_topics,
+)
+from bridge_monitor.recorder_node import message_class
+
+#: The page's static files (index.html, live.js, live.css, vendor/).
+PAGE_DIR = Path(str(resources.files("bridge_monitor"))) / "live_page"
+CONTENT_TYPES = {
+    ".html": "text/html; charset=utf-8",
+    ".js": "text/javascript; charset=utf-8",
+    ".css": "text/css; charset=utf-8",
+    ".json": "application/json",
+    ".png": "image/png",
+    ".txt": "text/plain; charset=utf-8",
+}
+
+
+#: name -> (default, (lo, hi) or None, description); all read-only after start.
+PARAMS: dict[str, tuple[Any, tuple[float, float] | None, str]] = {
+    "host": (
+        "127.0.0.1",
+        None,
+        "address the servers bind to (127.0.0.1: this machine only; 0.0.0.0: every interface)",
+    ),
+    "port": (8765, (0, 65535), "Foxglove WebSocket port (0: any free port)"),
+    "page_port": (8766, (-1, 65535), "operator page HTTP port (0: any free port, -1: no page)"),
+    "topics": (default_topics(), None, "topics relayed (the graph's topics by default)"),
+    "backlog": (
+        1024,
+        (1, 1_000_000),
+        "outbox per client, messages (the oldest is dropped when it is full)",
+    ),
+    "history_s": (60.0, (1.0, 3600.0), "length of the page's scrolling plots, s (stamp time)"),
+    "deck_rate_hz": (20.0, (0.1, 1000.0), "deck samples per second kept for the page, Hz"),
+    "qos": (
+        "best_effort",
+        None,
+        "subscription reliability: best_effort (never slows the graph's publishers) or reliable",
+    ),
+    "depth": (
+        1000,
+        (1, 100_000),
+        "subscription queue depth, messages (what may wait between two drains)",
+    ),
+    "drain_period_s": (
+        0.02,
+        (0.001, 1.0),
+        "period of the relay's batches, s (the most a message waits)",
+    ),
+}
+
+
+class _Listener:
+    """foxglove ServerListener: subscriptions feed RelayStats (called on the SDK's threads)."""
+
+    def __init__(self, stats: RelayStats) -> None:
+        self.stats = stats
+
+    def on_subscribe(self, client: Any, channel: Any) -> None:
+        self.stats.subscribe(client.id, channel.id)
+
+    def on_unsubscribe(self, client: Any, channel: Any) -> None:
+        self.stats.unsubscribe(client.id, channel.id)
+
+
+def _never(_msg: Any) -> None:
+    """The relay subscriptions' callback: never called (their node is not spun)."""
+
+
+@dataclass
+class _Relay:
+    """One relayed topic: its subscription, channel, type, and the class to decode it with
+    for the page (None: not decoded), last decoded at decoded_s (reception time, s)."""
+
+    sub: Any
+    channel: Any
+    msgtype: str
+    decode: type | None
+    decoded_s: float = -math.inf
+
+
+class LiveNode(Node):
+    """Relays the graph's topics to Foxglove clients and serves the operator's page."""
+
+    def __init__(self, node_name: str = "live", **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        v = self._declare_parameters()
+        host, port, page_port, qos_name = v["host"], v["port"], v["page_port"], v["qos"]
+        backlog, deck_rate, depth, drain_s = (
+            v["backlog"],
+            v["deck_rate_hz"],
+            v["depth"],
+            v["drain_period_s"],
+        )
+        history_s, topics = v["history_s"], v["topics"]
+        if qos_name not in ("best_effort", "reliable"):
+            raise ValueError(f"qos={qos_name!r}: expected best_effort or reliable")
+        self.specs: list[ChannelSpec] = channel_table(list(topics))
+        self.summary = LiveSummary(history_s=history_s, deck_rate_hz=deck_rate)
+        self.stats = RelayStats()
+        self.fg_context = foxglove.Context()
+        self.server = foxglove.start_server(
+            name="bridge live",
+            host=host,
+            port=port,
+            context=self.fg_context,
+            server_listener=_Listener(self.stats),
+            message_backlog_size=backlog,
+        )
+        self.port = self.server.port
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=depth,
+            reliability=ReliabilityPolicy.RELIABLE
+            if qos_name == "reliable"
+            else ReliabilityPolicy.BEST_EFFORT,
+        )
+        self.channels: dict[str, foxglove.Channel] = {}
+        # The subscriptions live on a node that no executor spins: drain() takes their
+        # messages in batches (an executor's callback per message costs ~10x more).
+        self._relay_node = rclpy.create_node(
+            f"{self.get_name()}_relay", context=self.context, start_parameter_services=False
+        )
+        self._relays: list[_Relay] = []
+        self._decode_period_s = 1.0 / deck_rate
+        for spec in self.specs:
+            channel = foxglove.Channel(
+                spec.topic,
+                message_encoding=spec.message_encoding,
+                context=self.fg_context,
+                schema=foxglove.Schema(
+                    name=spec.msgtype, encoding=spec.schema_encoding, data=spec.schema.encode()
+                ),
+            )
+            self.channels[spec.topic] = channel
+            cls = message_class(spec.msgtype)
+            sub = self._relay_node.create_subscription(cls, spec.topic, _never, qos, raw=True)
+            decode = cls if spec.msgtype in SUMMARY_TYPES else None
+            self._relays.append(_Relay(sub, channel, spec.msgtype, decode))
+        self.create_timer(drain_s, self.drain, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.page_port: int | None = None
+        self._http: ThreadingHTTPServer | None = None
+        if page_port >= 0:
+            self._http = ThreadingHTTPServer((host, page_port), _page_handler(self))
+            self._http.daemon_threads = True
+            self.page_port = self._http.server_address[1]
+            threading.Thread(target=self._http.serve_forever, name="live_page", daemon=True).start()
+        self._diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(
+            1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
+        page = f", page on http://{host}:{self.page_port}/" if self.page_port is not None else ""
+        self.get_logger().info(
+            f"live: Foxglove WebSocket server on ws://{host}:{self.port} relaying "
+            f"{len(self.specs)} topics{page}"
+        )
+
+    def _declare_parameters(self) -> dict[str, Any]:
+        """Declare PARAMS with descriptors (ranges); their values by name."""
+        for name, (default, rng, text) in PARAMS.items():
+            d = ParameterDescriptor(description=text, read_only=True)
+            if rng is not None and isinstance(default, int):
+                d.integer_range = [
+                    IntegerRange(from_value=int(rng[0]), to_value=int(rng[1]), step=1)
+                ]
+            elif rng is not None:
+                d.floating_point_range = [
+                    FloatingPointRange(from_value=rng[0], to_value=rng[1], step=0.0)
+                ]
+            self.declare_parameter(name, default, d)
+        return {n: self.get_parameter(n).value for n in PARAMS}
+
+    # -- relay --------------------------------------------------------------------------------
+    def drain(self) -> None:
+        """Relay every message waiting in the subscriptions: CDR bytes forwarded as taken,
+        stamped with their reception time; the summary's types decoded, the high-rate ones
+        (all but MonitorStatus and DiagnosticArray) at most every 1/deck_rate_hz per topic."""
+        for r in self._relays:
+            while True:
+                try:
+                    with r.sub.handle:
+                        got = r.sub.handle.take_message(r.sub.msg_type, True)
+                except InvalidHandle:
+                    return  # shutting down
+                if got is None:
+                    break
+                data, info = got
+                t_ns = info.get("received_timestamp") or time.time_ns()
+                r.channel.log(data, log_time=t_ns)
+                self.stats.logged(r.channel.id())
+                if r.decode is None:
+                    continue
+                t_s = t_ns * 1e-9
+                if r.msgtype not in ALWAYS_DECODED and t_s - r.decoded_s < self._decode_period_s:
+                    continue
+                r.decoded_s = t_s
+                self.summary.update(r.msgtype, deserialize_message(data, r.decode), t_s)
+
+    def stats_document(self) -> dict[str, Any]:
+        """The relay's counts as JSON-ready dict (served at /api/stats)."""
+        return {
+            "port": self.port,
+            "page_port": self.page_port,
+            "channels": {s.topic: self.channels[s.topic].id() for s in self.specs},
+            **self.stats.as_dict(),
+        }
+
+    def publish_diagnostics(self) -> None:
+        """One DiagnosticStatus 'live: relay' with the relay's counts, on /diagnostics."""
+        st = self.stats.as_dict()
+        s = DiagnosticStatus()
+        s.level = DiagnosticStatus.OK
+        s.name = "live: relay"
+        s.hardware_id = "live"
+        s.message = (
+            f"{len(st['subscribed_clients'])} client(s) subscribed, "
+            f"{st['relayed']} messages relayed"
+        )
+        s.values = [
+            KeyValue(key="port", value=str(self.port)),
+            KeyValue(key="relayed", value=str(st["relayed"])),
+        ]
+        s.values += [
+            KeyValue(key=f"offered_client_{c}", value=str(n))
+            for c, n in sorted(st["offered_by_client"].items())
+        ]
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [s]
+        self._diag.publish(arr)
+
+    def destroy_node(self) -> None:
+        """Stop the page and the WebSocket server, then the node."""
+        if self._http is not None:
+            self._http.shutdown()
+            self._http.server_close()
+            self._http = None
+        self.server.stop()
+        self._relay_node.destroy_node()
+        super().destroy_node()
+
+
+def _page_handler(node: LiveNode) -> type[BaseHTTPRequestHandler]:
+    """An HTTP handler class serving the page's files and its two JSON documents."""
+
+    class Handler(BaseHTTPRequestHandler):
+        def do_GET(self) -> None:  # noqa: N802 - http.server's name
+            path = self.path.split("?", 1)[0]
+            if path == "/api/summary":
+                return self._send_json(node.summary.snapshot(time.time()))
+            if path == "/api/stats":
+                return self._send_json(node.stats_document())
+            rel = Path("index.html" if path in ("", "/") else path.lstrip("/"))
+            target = PAGE_DIR / rel
+            if rel.is_absolute() or ".." in rel.parts or not target.is_file():
+                return self.send_error(HTTPStatus.NOT_FOUND)  # only the page's own files
+            body = target.read_bytes()
+            self.send_response(HTTPStatus.OK)
+            self.send_header(
+                "Content-Type", CONTENT_TYPES.get(target.suffix, "application/octet-stream")
+            )
+            self.send_header("Content-Length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+            return None
+
+        def _send_json(self, doc: dict[str, Any]) -> None:
+            body = json.dumps(doc, allow_nan=False).encode()
+            self.send_response(HTTPStatus.OK)
+            self.send_header("Content-Type", "application/json")
+            self.send_header("Cache-Control", "no-store")
+            self.send_header("Content-Length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+
+        def log_message(self, format: str, *args: Any) -> None:  # noqa: A002 - base signature
+            return  # no access log on the node's output
+
+    return Handler
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point of ``ros2 run bridge_monitor live``."""
+    spin_node(LiveNode, "live", args)
+
+
+if __name__ == "__main__":
+    main()
