@@ -440,12 +440,14 @@ class ClosedLoopIdentifier:
         self._dft: dict[str, PeriodDFT] = {}
         self._t: list[float] = []
         self._x: list[np.ndarray] = []
+        self._cached: tuple[tuple, OpenLoopResult] | None = None
 
     def set_dither(self, spec: DitherSpec | None) -> None:
         """Use this dither's lines from now on (a change restarts the periods)."""
         if spec == self.spec:
             return
         self.spec = spec
+        self._cached = None
         self._dft = {}
         self._t, self._x = [], []
         if spec is None:
@@ -499,6 +501,11 @@ class ClosedLoopIdentifier:
         if self.spec is None or not self._dft:
             return OpenLoopResult({}, "no dither on the tendons' commands", 0)
         self._flush()
+        # the fit depends only on the whole periods held: refit when a new one is complete
+        key = tuple((m, d.periods[-1][0] if d.periods else None, len(d.periods))
+                    for m, d in self._dft.items())
+        if self._cached is not None and self._cached[0] == key:
+            return self._cached[1]
         fits: dict[str, ModeFit] = {}
         missing: list[str] = []
         for mode, dft in self._dft.items():
@@ -513,7 +520,9 @@ class ClosedLoopIdentifier:
                 continue
             fits[mode] = fit
         reason = "ok" if not missing else "; ".join(missing)
-        return OpenLoopResult(fits, reason, self.n_periods)
+        result = OpenLoopResult(fits, reason, self.n_periods)
+        self._cached = (key, result)
+        return result
 
 
 def _inside(fit: ModeFit, expected_hz: float) -> bool:

@@ -265,7 +265,8 @@ class MonitorCore:
 
     def _identify_open_loop(self, t_s: float) -> None:
         laws = self.active_laws()
-        any_active = any(law.active for law in laws.values())
+        # from the commands' modes (stamp-ordered), not from which laws have arrived
+        any_active = any(m in (1, 2) for m in self.tendon_mode.values())
         view = ControlView()
         u = float(self.wind.mean()[0]) if self.wind.count else math.nan
         if any_active and self.cl_ident.spec is not None:
