@@ -45,9 +45,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import linalg, optimize
 
+from bridge_controller.dither import PATTERNS, band_lines, side_sign
+from bridge_controller.servo import sensor_order
+from bridge_controller.tendon import TendonConfig
 from bridge_monitor import margins
 
-MODES = ("bending", "torsion")
+#: The deck modes identified, in the dither's pattern order.
+MODES = PATTERNS
 
 #: Whole dither periods a fit needs (the noise variances come from their spread).
 MIN_PERIODS = 3
@@ -58,22 +62,14 @@ MIN_PERIODS = 3
 # ----------------------------------------------------------------------------------------------
 def modal_weights(cables: Sequence[str]) -> np.ndarray:
     """(2, n_cables) weights: row 0 the bending mean, row 1 the torsion (side-signed) mean."""
-    signs = []
-    for c in cables:
-        side = c.rsplit("_", 1)[-1]
-        if side not in ("left", "right"):
-            raise ValueError(f"cable id {c!r} does not end in _left or _right")
-        signs.append(1.0 if side == "left" else -1.0)
+    signs = np.array([side_sign(c) for c in cables])
     n = len(cables)
-    return np.vstack([np.full(n, 1.0 / n), np.array(signs) / n])
+    return np.vstack([np.full(n, 1.0 / n), signs / n])
 
 
 # ----------------------------------------------------------------------------------------------
 # the tendons' control law, as the monitor learns it
 # ----------------------------------------------------------------------------------------------
-SENSOR_ORDER = {"displacement": 0, "velocity": 1, "acceleration": 2}
-
-
 @dataclass(frozen=True)
 class TendonLaw:
     """One tendon's law: S' = -R1 S + R1 R0 L[nu], L = d^k/dt^k, nu = -z_up (thesis eqs 12-15).
@@ -90,7 +86,7 @@ class TendonLaw:
     @property
     def order(self) -> int:
         """k of L = s^k."""
-        return SENSOR_ORDER[self.sensor]
+        return sensor_order(self.sensor)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -401,8 +397,6 @@ class DitherSpec:
 
     def lines_hz(self, mode: str) -> np.ndarray:
         """Frequencies (Hz) of the lines of one mode's multisine (empty when it is off)."""
-        from bridge_controller.dither import band_lines
-
         rms = self.bending_rms_m if mode == "bending" else self.torsion_rms_m
         if rms <= 0.0 or self.period_s <= 0.0:
             return np.zeros(0)
@@ -598,12 +592,12 @@ def law_fields(msg: object) -> dict:
     return {k: getattr(msg, k) for k in LAW_FIELDS}
 
 
-def law_from_tendon_config(cfg: object) -> tuple[TendonLaw, DitherSpec | None]:
-    """The law and dither of a bridge_controller.tendon.TendonConfig (in-process runs)."""
-    r1, r0 = cfg.gains()  # type: ignore[attr-defined]
-    d = cfg.dither  # type: ignore[attr-defined]
+def law_from_tendon_config(cfg: TendonConfig) -> tuple[TendonLaw, DitherSpec | None]:
+    """The law and dither of a tendon's configuration (in-process runs)."""
+    r1, r0 = cfg.gains()
+    d = cfg.dither
     return law_from_fields({
-        "sensor": cfg.sensor, "r1_per_s": r1, "r0": r0,  # type: ignore[attr-defined]
+        "sensor": cfg.sensor, "r1_per_s": r1, "r0": r0,
         "dither_period_s": d.period_s, "dither_bending_rms_m": d.bending_rms_m,
         "dither_torsion_rms_m": d.torsion_rms_m, "dither_bending_band_hz": d.bending_band_hz,
         "dither_torsion_band_hz": d.torsion_band_hz,

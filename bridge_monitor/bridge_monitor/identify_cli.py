@@ -41,6 +41,7 @@ from bridge_monitor.identification import (
     deck_channels,
     identify,
 )
+from bridge_monitor.monitor_core import CONTROLLING
 from bridge_monitor.power import CABLES, power_summary
 from bridge_monitor.prediction import FlutterPredictor
 
@@ -235,7 +236,7 @@ class _ClosedLoopWindows:
         res = ident.update()
         modes_now = rec.tendon_modes[hi - 1] if rec.tendon_modes is not None else None
         laws = {c: TendonLaw(law.sensor, law.r1_per_s, law.r0,
-                             modes_now is None or int(modes_now[j]) in (1, 2))
+                             modes_now is None or int(modes_now[j]) in CONTROLLING)
                 for j, c in enumerate(CABLES) if c in rec.laws
                 for law in [rec.laws[c][0]]}
         any_active = any(law.active for law in laws.values())

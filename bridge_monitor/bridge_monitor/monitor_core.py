@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bridge_controller.tendon import Mode
 from bridge_monitor.closed_loop_id import (
     ClosedLoopIdentifier,
     DitherSpec,
@@ -39,6 +40,8 @@ from bridge_monitor.prediction import FlutterPrediction, FlutterPredictor
 from bridge_monitor.running_stats import SlidingWindowStats
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
+#: Tendon modes in which the tendon's law acts on the deck (HOLD keeps the ram still, briefly).
+CONTROLLING = (Mode.ACTIVE, Mode.HOLD)
 LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR", STALE: "STALE"}
 
 
@@ -259,14 +262,14 @@ class MonitorCore:
         """Each known law with its active flag from the latest command mode (ACTIVE, HOLD)."""
         out = {}
         for c, law in self.laws.items():
-            on = self.tendon_mode.get(c, 0) in (1, 2)
+            on = self.tendon_mode.get(c, Mode.INACTIVE) in CONTROLLING
             out[c] = TendonLaw(law.sensor, law.r1_per_s, law.r0, on)
         return out
 
     def _identify_open_loop(self, t_s: float) -> None:
         laws = self.active_laws()
         # from the commands' modes (stamp-ordered), not from which laws have arrived
-        any_active = any(m in (1, 2) for m in self.tendon_mode.values())
+        any_active = any(m in CONTROLLING for m in self.tendon_mode.values())
         view = ControlView()
         u = float(self.wind.mean()[0]) if self.wind.count else math.nan
         if any_active and self.cl_ident.spec is not None:
