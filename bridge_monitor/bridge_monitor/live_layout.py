@@ -94,6 +94,8 @@ def layout() -> dict[str, Any]:
             [
                 (f"{STATUS}.zw_margin", "zw_margin, (rad/s)^4"),
                 (f"{STATUS}.hurwitz_margin", "hurwitz_margin"),
+                (f"{STATUS}.control_lost_hurwitz_margin", "Hurwitz, control lost"),
+                (f"{STATUS}.control_on_hurwitz_margin", "Hurwitz, control on"),
             ],
             "",
         ),
@@ -101,6 +103,8 @@ def layout() -> dict[str, Any]:
             "predicted flutter speed and mean wind, m/s",
             [
                 (f"{STATUS}.predicted_flutter_speed_mps", "predicted flutter speed"),
+                (f"{STATUS}.control_lost_flutter_speed_mps", "flutter speed, control lost"),
+                (f"{STATUS}.control_on_flutter_speed_mps", "flutter speed, control on"),
                 (f"{STATUS}.mean_wind_mps", "mean wind"),
             ],
             "m/s",
