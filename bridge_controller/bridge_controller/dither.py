@@ -14,8 +14,9 @@ each on the cable pattern that moves only that mode:
 
 Both stations a and b get the same value, the pattern of mode 1 (sin(pi x/l) is the same at
 l/3 and 2l/3); mode 2 (opposite at the two stations) and mode 3 (zero at both) are not
-excited. The lines are the harmonics k / period_s inside each band; the bands may not
-overlap, so the two multisines are orthogonal in frequency as well as in space. Phases are
+excited. The lines are the harmonics k / period_s inside each band. The two multisines are
+orthogonal in space (the modal combinations of the rams separate them exactly), and also in
+frequency where their bands do not overlap (the default bands do not). Phases are
 Schroeder's, phi_k = -pi k (k - 1) / K, for a low crest factor; every line of a band has the
 same amplitude, sqrt(2 / K) times the band's RMS, so that each multisine has the stated RMS
 (m). The dither fades in with a raised cosine over `fade_s` from the tendon's activation, so
@@ -99,10 +100,6 @@ class DitherConfig:
                     f"dither {pattern} band [{lo:g}, {hi:g}] Hz holds no harmonic of "
                     f"1/{self.period_s:g} s: widen it or lengthen period_s"
                 )
-        if self.bending_rms_m > 0.0 and self.torsion_rms_m > 0.0:
-            b, t = self.bending_band_hz, self.torsion_band_hz
-            if not (b[1] < t[0] or t[1] < b[0]):
-                raise ValueError("dither bending and torsion bands overlap: they must not")
 
 
 class Multisine:

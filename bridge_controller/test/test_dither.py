@@ -50,7 +50,6 @@ def test_fade_is_smooth_from_zero_to_one() -> None:
 
 @pytest.mark.parametrize(("cfg", "text"), [
     (DitherConfig(-0.001, 0.0), "bending_rms_m"),
-    (DitherConfig(0.001, 0.001, 50.0, (0.5, 0.7), (0.6, 0.9)), "overlap"),
     (DitherConfig(0.001, 0.0, 10.0, (0.51, 0.55)), "no harmonic"),
 ])
 def test_bad_settings_are_refused_naming_what_is_wrong(cfg, text) -> None:

@@ -48,6 +48,9 @@ def main() -> None:
     p.add_argument("--records", type=int, default=8, help="records per wind and law")
     p.add_argument("--seed0", type=int, default=100, help="seed of the first record")
     p.add_argument("--window", type=float, default=600.0, help="identification window, s")
+    p.add_argument("--low-hz", type=float, default=None,
+                   help="lower both dither bands' low edges to this (Hz): lines below the "
+                        "resonances inform the deck's static compliance (closed-loop poles)")
     p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads (0: keep)")
     args = p.parse_args()
     winds = [float(w) for w in args.winds.split(",")]
@@ -59,6 +62,8 @@ def main() -> None:
         sensor, eps, tau, rms_b, rms_t = LAWS[law_name]
         hz = expected_hz(b)
         dither = dither_parameters(hz["bending"], hz["torsion"], rms_b, rms_t)
+        if args.low_hz is not None:
+            dither.update(dither_bending_lo_hz=args.low_hz, dither_torsion_lo_hz=args.low_hz)
         for u in winds:
             th = dict(zip(("bending", "torsion"), theory_modes(b, u), strict=True))
             th_cl = theory_modes(b, u, sensor, eps, tau)

@@ -17,6 +17,8 @@ import argparse
 import blas_threads  # noqa: F401  (pins BLAS threads before numpy is imported)
 import numpy as np
 
+from bridge_controller.params import dither_parameters
+from bridge_monitor.sim_experiment import controlled_record, expected_hz
 from bridge_plant.bridge import load_bridge
 from bridge_plant.scenario import resolve_path
 from bridge_plant.sensors import SensorNoiseConfig
@@ -29,9 +31,12 @@ def main() -> None:
     p.add_argument("--seeds", default="1,2,3", help="seeds (comma separated)")
     p.add_argument("--winds", default="38,43", help="constant winds, m/s (comma separated)")
     p.add_argument("--warmup", type=float, default=60.0, help="statistics after this, s")
+    p.add_argument("--low-hz", type=float, default=None,
+                   help="lower both dither bands' low edges to this (Hz)")
     p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads (0: keep)")
     args = p.parse_args()
     b = load_bridge("flexible")
+    hz = expected_hz(b)
     storm = WindSchedule.from_file(resolve_path("pkg://bridge_plant/scenarios/storm_wind.csv",
                                                 None))
     cases = [("main job storm, 300 s", storm, 300.0)]
@@ -43,10 +48,17 @@ def main() -> None:
         for seed in (int(s) for s in args.seeds.split(",")):
             out = []
             for dither in (False, True):
-                res, _ = run_simulation(b, wind, duration, sensor="acceleration", eps=0.1,
-                                        tau=10.0, seed=seed, rate_hz=100.0,
-                                        warmup_s=args.warmup, dither=dither,
-                                        sensor_noise=SensorNoiseConfig.typical())
+                if args.low_hz is None:
+                    res, _ = run_simulation(b, wind, duration, sensor="acceleration", eps=0.1,
+                                            tau=10.0, seed=seed, rate_hz=100.0,
+                                            warmup_s=args.warmup, dither=dither,
+                                            sensor_noise=SensorNoiseConfig.typical())
+                else:  # the default dither with both bands reaching down to --low-hz
+                    d = dither_parameters(hz["bending"], hz["torsion"],
+                                          *((0.003, 0.006) if dither else (0.0, 0.0)))
+                    d.update(dither_bending_lo_hz=args.low_hz, dither_torsion_lo_hz=args.low_hz)
+                    res = controlled_record(b, wind, duration, "acceleration", 0.1, 10.0, seed,
+                                            dither=d, warmup_s=args.warmup).result
                 out.append(res)
             r = out[1].sigma_z_m / out[0].sigma_z_m
             dp = out[1].mean_power_hp - out[0].mean_power_hp

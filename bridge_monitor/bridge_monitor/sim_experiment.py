@@ -53,12 +53,12 @@ class ControlledRecord:
 def controlled_record(
     bridge: Bridge, wind: float | WindSchedule, duration_s: float, sensor: str, eps: float,
     tau: float, seed: int, rate_hz: float = 100.0, dither: dict | None = None,
-    sensor_noise: SensorNoiseConfig | None = None,
+    sensor_noise: SensorNoiseConfig | None = None, warmup_s: float = 0.0,
 ) -> ControlledRecord:
     """Simulate duration_s seconds under the law (sensor, eps, tau) with the dither
     (tendon parameters; default: `dither_parameters` for this bridge) and the sensors' noise
     (default: the typical sensors of bridge_plant.sensors; the tendons and the record see
-    the measured values)."""
+    the measured values); the result's statistics are taken after warmup_s."""
     hz = expected_hz(bridge)
     params = dict(sensor=sensor, eps=eps, tau=tau, omega_f_radps=bridge.omega_f_radps,
                   t0_n=bridge.dead_load_tension_n, stay_stiffness_npm=bridge.stay_stiffness_npm,
@@ -78,7 +78,8 @@ def controlled_record(
 
     noise = SensorNoiseConfig.typical() if sensor_noise is None else sensor_noise
     res, _ = run_simulation(bridge, wind, duration_s, tendons=tendons, seed=seed,
-                            rate_hz=rate_hz, on_sample=hook, sensor_noise=noise)
+                            rate_hz=rate_hz, on_sample=hook, sensor_noise=noise,
+                            warmup_s=warmup_s)
     law, spec = law_from_tendon_config(cfg)
     return ControlledRecord(np.array(t), np.array(rams), np.array(anch), np.array(wind_v),
                             dict.fromkeys(CABLES, law), spec, res)
