@@ -218,10 +218,12 @@ class MonitorCore:
         filled = self.ident.n_available / max(1.0, self.cfg.window_s * self.ident.fs_hz)
         if filled < self.cfg.min_fill_fraction:
             return
-        try:
-            res = self.ident.update()
-        except (ValueError, np.linalg.LinAlgError):
-            res = None
+        res = None
+        if not self.dithering:
+            try:
+                res = self.ident.update()
+            except (ValueError, np.linalg.LinAlgError):
+                res = None
         self.result = res
         if res is not None and res.torsion_decay_rate is not None and self.wind.count:
             beta_std = res.torsion_decay_rate_std
@@ -257,6 +259,14 @@ class MonitorCore:
         if len(self._cl_rows) > 64:
             for k in sorted(self._cl_rows)[: len(self._cl_rows) - 64]:
                 del self._cl_rows[k]
+
+    @property
+    def dithering(self) -> bool:
+        """True while a tendon controls the deck with the probe dither on: its multisine
+        lines are deterministic excitation, which output-only identification would take for
+        lightly damped modes, so that path is off then (the closed-loop path replaces it)."""
+        return self.cl_ident.spec is not None and any(
+            m in CONTROLLING for m in self.tendon_mode.values())
 
     def active_laws(self) -> dict[str, TendonLaw]:
         """Each known law with its active flag from the latest command mode (ACTIVE, HOLD)."""
@@ -414,7 +424,10 @@ class MonitorCore:
             out.append(Diagnostic("stays", OK, "no slack"))
         # flutter margin
         r, p = self.result, self.prediction
-        if r is None or r.hurwitz_margin is None:
+        if self.dithering:
+            out.append(Diagnostic("flutter margin", OK, "output-only identification off while "
+                                  "the tendons dither (see the control-lost margin)"))
+        elif r is None or r.hurwitz_margin is None:
             out.append(Diagnostic("flutter margin", STALE, "no identification yet"))
         else:
             u = float(self.wind.mean()[0]) if self.wind.count else math.nan

@@ -131,8 +131,11 @@ def test_monitor_core_reports_both_margins_under_control() -> None:
     assert st["control_on_hurwitz_margin"] > 0.0
     assert st["control_on_zw_margin"] > 0.0
     assert st["control_on_reason"]  # a reason, since one window cannot give a trend
-    names = [d.name for d in core.diagnostics()]
-    assert "control-lost margin" in names
+    diags = {d.name: d for d in core.diagnostics()}
+    assert "control-lost margin" in diags
+    # the dither's lines would pass for lightly damped modes: output-only is off meanwhile
+    assert math.isnan(st["zw_margin"]) and st["mode_names"] == []
+    assert diags["flutter margin"].level == 0 and "dither" in diags["flutter margin"].message
 
 
 def test_bridge_identify_reads_the_closed_loop_inputs_and_reports_both_sides(tmp_path) -> None:
