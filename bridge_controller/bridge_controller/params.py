@@ -254,3 +254,16 @@ def dither_parameters(
         "dither_period_s": period_s, "dither_bending_lo_hz": b[0], "dither_bending_hi_hz": b[1],
         "dither_torsion_lo_hz": t[0], "dither_torsion_hi_hz": t[1],
     }
+
+
+def tendon_law_fields(config: TendonConfig, r1_per_s: float, r0: float) -> dict[str, Any]:
+    """The fields of a bridge_msgs/TendonLaw (without header and cable_id) for a tendon with
+    this configuration and the gains (R1 in 1/s, R0i) its servo uses."""
+    d = config.dither
+    return {
+        "sensor": config.sensor, "r1_per_s": float(r1_per_s), "r0": float(r0),
+        "dither_period_s": float(d.period_s), "dither_bending_rms_m": float(d.bending_rms_m),
+        "dither_torsion_rms_m": float(d.torsion_rms_m),
+        "dither_bending_band_hz": [float(x) for x in d.bending_band_hz],
+        "dither_torsion_band_hz": [float(x) for x in d.torsion_band_hz],
+    }

@@ -45,7 +45,7 @@ from rclpy.lifecycle import State, TransitionCallbackReturn
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .node_main import LAW_QOS, spin_node
-from .params import PARAMETERS, SPECS, check_value, config_from_params
+from .params import PARAMETERS, SPECS, check_value, config_from_params, tendon_law_fields
 from .servo import nondimensional_from_gains
 from .tendon import Command, Mode, TendonController, Transition
 from .timebase import NS_PER_S, split_stamp, stamp_to_s
@@ -291,21 +291,13 @@ class TendonNode(LifecycleNode):
             return
         from bridge_msgs.msg import TendonLaw
 
-        cfg = self.controller.config
-        r1, r0 = self.controller.gains
         msg = TendonLaw()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = f"tendon_{self.cable}"
         msg.cable_id = self.cable
-        msg.sensor = cfg.sensor
-        msg.r1_per_s = float(r1)
-        msg.r0 = float(r0)
-        d = cfg.dither
-        msg.dither_period_s = float(d.period_s)
-        msg.dither_bending_rms_m = float(d.bending_rms_m)
-        msg.dither_torsion_rms_m = float(d.torsion_rms_m)
-        msg.dither_bending_band_hz = [float(x) for x in d.bending_band_hz]
-        msg.dither_torsion_band_hz = [float(x) for x in d.torsion_band_hz]
+        for key, value in tendon_law_fields(self.controller.config,
+                                            *self.controller.gains).items():
+            setattr(msg, key, value)
         self._law_pub.publish(msg)
 
     # -- diagnostics ------------------------------------------------------------------------------

@@ -46,6 +46,7 @@ import numpy as np
 from scipy import linalg, optimize
 
 from bridge_controller.dither import PATTERNS, band_lines, side_sign
+from bridge_controller.params import tendon_law_fields
 from bridge_controller.servo import sensor_order
 from bridge_controller.tendon import TendonConfig
 from bridge_monitor import margins
@@ -163,13 +164,6 @@ class PeriodDFT:
         self._acc[:] = 0.0
         self._count = 0
 
-    def reset(self) -> None:
-        """Forget every period (e.g. when the excitation changed)."""
-        self.periods.clear()
-        self._index = None
-        self._acc[:] = 0.0
-        self._count = 0
-
 
 # ----------------------------------------------------------------------------------------------
 # the estimator
@@ -188,15 +182,6 @@ class ModeFit:
     chi2: float
     n_lines: int
     n_periods: int
-
-    @property
-    def pole(self) -> complex:
-        """Upper-half-plane pole (rad/s)."""
-        return complex(
-            margins.poles_from_modes(np.array([self.frequency_hz]), np.array([self.damping_ratio]))[
-                0
-            ]
-        )
 
 
 def _pooled(v: np.ndarray, half: int) -> np.ndarray:
@@ -594,11 +579,4 @@ def law_fields(msg: object) -> dict:
 
 def law_from_tendon_config(cfg: TendonConfig) -> tuple[TendonLaw, DitherSpec | None]:
     """The law and dither of a tendon's configuration (in-process runs)."""
-    r1, r0 = cfg.gains()
-    d = cfg.dither
-    return law_from_fields({
-        "sensor": cfg.sensor, "r1_per_s": r1, "r0": r0,
-        "dither_period_s": d.period_s, "dither_bending_rms_m": d.bending_rms_m,
-        "dither_torsion_rms_m": d.torsion_rms_m, "dither_bending_band_hz": d.bending_band_hz,
-        "dither_torsion_band_hz": d.torsion_band_hz,
-    })
+    return law_from_fields(tendon_law_fields(cfg, *cfg.gains()))

@@ -30,7 +30,6 @@ from bridge_controller.tendon import Mode
 from bridge_monitor.closed_loop_id import (
     ClosedLoopIdentifier,
     DitherSpec,
-    OpenLoopResult,
     TendonLaw,
 )
 from bridge_monitor.control_margins import ControlView, control_view
@@ -136,7 +135,6 @@ class MonitorCore:
                                              cfg.expected_hz)
         self.ol_predictor = FlutterPredictor(min_spacing_s=cfg.window_s)
         self.ol_prediction: FlutterPrediction = self.ol_predictor.predict()
-        self.ol_result: OpenLoopResult | None = None
         self.laws: dict[str, TendonLaw] = {}
         self.dither: dict[str, DitherSpec] = {}
         self.tendon_mode: dict[str, int] = {}
@@ -284,7 +282,6 @@ class MonitorCore:
         u = float(self.wind.mean()[0]) if self.wind.count else math.nan
         if any_active and self.cl_ident.spec is not None:
             res = self.cl_ident.update()
-            self.ol_result = res
             view.source = "closed-loop identification (tendon dither)"
             view.modes = {k: (f.frequency_hz, f.damping_ratio, f.frequency_std_hz,
                               f.damping_ratio_std) for k, f in res.modes.items()}

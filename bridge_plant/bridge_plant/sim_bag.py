@@ -348,19 +348,16 @@ def _plant_diagnostic(plant: Plant) -> tuple[int, str, str, str, dict[str, str]]
 
 def _write_laws(writer: SimBagWriter, stamp_ns: int, tendons: Sequence[Any]) -> None:
     """Each controller tendon's law and dither, as its node latches them on .../law."""
+    from bridge_controller.params import tendon_law_fields
+
     for c, tend in zip(CABLES, tendons, strict=True):
         controller = getattr(tend, "controller", None)
         if controller is None:
             continue
-        cfg = controller.config
-        r1, r0 = controller.gains
-        d = cfg.dither
-        writer.write_law(stamp_ns, c, {
-            "sensor": cfg.sensor, "r1_per_s": float(r1), "r0": float(r0),
-            "dither_period_s": float(d.period_s), "dither_bending_rms_m": float(d.bending_rms_m),
-            "dither_torsion_rms_m": float(d.torsion_rms_m),
-            "dither_bending_band_hz": np.array(d.bending_band_hz, dtype=float),
-            "dither_torsion_band_hz": np.array(d.torsion_band_hz, dtype=float)})
+        fields = tendon_law_fields(controller.config, *controller.gains)
+        for key in ("dither_bending_band_hz", "dither_torsion_band_hz"):
+            fields[key] = np.array(fields[key])  # a fixed-size array field for rosbags
+        writer.write_law(stamp_ns, c, fields)
 
 
 class _Monitor:
