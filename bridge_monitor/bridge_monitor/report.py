@@ -617,7 +617,7 @@ def write_plots(data: BagData, summary: dict, series: dict, out: Path) -> list[P
 
     # both margins and flutter speeds against the mean wind
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
-    drawn = False
+    drawn = speeds = False
     if len(s):
         u = s.col("mean_wind")
         for side, label, style in (("lost", "control lost (open loop)", "C3"),
@@ -629,6 +629,7 @@ def write_plots(data: BagData, summary: dict, series: dict, out: Path) -> list[P
             v, e = s.col(f"{side}_speed"), s.col(f"{side}_speed_std")
             if np.any(np.isfinite(v)):
                 a2.errorbar(u, v, yerr=e, fmt=".", ms=3, color=style, alpha=0.6, label=label)
+                speeds = True
         a1.axhline(0.0, color="k", lw=0.8)
         if np.any(np.isfinite(u)):
             lim = [np.nanmin(u), np.nanmax(u)]
@@ -638,6 +639,8 @@ def write_plots(data: BagData, summary: dict, series: dict, out: Path) -> list[P
         a2.legend(loc="best")
     else:
         _no_data(a1, "no data (no control-lost / control-on margins)")
+    if not speeds:
+        _no_data(a2, "no predicted flutter speed yet (the trend needs four independent windows)")
     a1.set_ylabel("normalized Hurwitz margin (-)")
     a2.set_ylabel("predicted flutter speed (m/s)")
     a2.set_xlabel("window mean wind (m/s)")
