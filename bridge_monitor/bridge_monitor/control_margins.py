@@ -26,12 +26,32 @@ import numpy as np
 
 from bridge_monitor import margins
 from bridge_monitor.closed_loop_id import (
+    OpenLoopResult,
     TendonLaw,
     closed_loop_flutter_speed,
     closed_loop_poles,
     margins_of_poles,
 )
-from bridge_monitor.prediction import FlutterPrediction
+from bridge_monitor.prediction import FlutterPrediction, FlutterPredictor
+
+
+def closed_loop_identified(
+    res: OpenLoopResult, predictor: FlutterPredictor, t_s: float, u_mps: float
+) -> tuple[ControlView, dict[str, tuple[float, float, float]]]:
+    """The control-lost view of a closed-loop identification, and the identified open loop
+    {mode: (wn rad/s, zeta, gain)}; the torsional decay rate (1/s) goes to the predictor as a
+    point at (t_s, mean wind u_mps) when both are known."""
+    view = ControlView(source="closed-loop identification (tendon dither)",
+                       lost_reason=res.reason)
+    view.modes = {k: (f.frequency_hz, f.damping_ratio, f.frequency_std_hz, f.damping_ratio_std)
+                  for k, f in res.modes.items()}
+    t = res.modes.get("torsion")
+    if t is not None and math.isfinite(u_mps):
+        wn = 2.0 * math.pi * t.frequency_hz
+        predictor.add(t_s, u_mps, t.damping_ratio * wn, t.damping_ratio_std * wn)
+    gains = {k: (2.0 * math.pi * f.frequency_hz, f.damping_ratio, f.gain)
+             for k, f in res.modes.items()}
+    return view, gains
 
 
 def control_view(

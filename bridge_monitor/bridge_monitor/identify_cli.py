@@ -33,7 +33,7 @@ from bridge_monitor.closed_loop_id import (
     law_fields,
     law_from_fields,
 )
-from bridge_monitor.control_margins import ControlView, control_view
+from bridge_monitor.control_margins import closed_loop_identified, control_view
 from bridge_monitor.identification import (
     Decimator,
     SSIConfig,
@@ -240,16 +240,7 @@ class _ClosedLoopWindows:
                 for j, c in enumerate(CABLES) if c in rec.laws
                 for law in [rec.laws[c][0]]}
         any_active = any(law.active for law in laws.values())
-        view = ControlView(source="closed-loop identification (tendon dither)",
-                           lost_reason=res.reason)
-        view.modes = {k: (f.frequency_hz, f.damping_ratio, f.frequency_std_hz,
-                          f.damping_ratio_std) for k, f in res.modes.items()}
-        t = res.modes.get("torsion")
-        if t is not None:
-            wn = 2.0 * math.pi * t.frequency_hz
-            self.predictor.add(t_end, u_mean, t.damping_ratio * wn, t.damping_ratio_std * wn)
-        gains = {k: (2.0 * math.pi * f.frequency_hz, f.damping_ratio, f.gain)
-                 for k, f in res.modes.items()}
+        view, gains = closed_loop_identified(res, self.predictor, t_end, u_mean)
         v = control_view(view, gains, laws, CABLES, self.predictor.predict(), u_mean,
                          self.predictor.max_extrapolation, any_active).fields()
         open_modes = [{"name": n, "frequency_hz": f, "damping_ratio": z, "frequency_std_hz": fs,

@@ -32,7 +32,7 @@ from bridge_monitor.closed_loop_id import (
     DitherSpec,
     TendonLaw,
 )
-from bridge_monitor.control_margins import ControlView, control_view
+from bridge_monitor.control_margins import ControlView, closed_loop_identified, control_view
 from bridge_monitor.identification import IdentificationResult, SSIConfig, StreamingIdentifier
 from bridge_monitor.power import CABLES, PowerMonitor
 from bridge_monitor.prediction import FlutterPrediction, FlutterPredictor
@@ -281,17 +281,8 @@ class MonitorCore:
         view = ControlView()
         u = float(self.wind.mean()[0]) if self.wind.count else math.nan
         if any_active and self.cl_ident.spec is not None:
-            res = self.cl_ident.update()
-            view.source = "closed-loop identification (tendon dither)"
-            view.modes = {k: (f.frequency_hz, f.damping_ratio, f.frequency_std_hz,
-                              f.damping_ratio_std) for k, f in res.modes.items()}
-            view.lost_reason = res.reason
-            t = res.modes.get("torsion")
-            if t is not None and math.isfinite(u):
-                wn = 2.0 * math.pi * t.frequency_hz
-                self.ol_predictor.add(t_s, u, t.damping_ratio * wn, t.damping_ratio_std * wn)
-            gains = {k: (2.0 * math.pi * f.frequency_hz, f.damping_ratio, f.gain)
-                     for k, f in res.modes.items()}
+            view, gains = closed_loop_identified(self.cl_ident.update(), self.ol_predictor,
+                                                 t_s, u)
         elif not any_active:
             r = self.result
             view.source = "output-only identification (control off)"
