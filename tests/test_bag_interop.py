@@ -130,8 +130,14 @@ def test_bags_decode_in_rosbags_and_mcap_without_project_code(tmp_path: Path) ->
     assert len(list(bag.glob("*.mcap"))) > 1  # several split files
     (tmp_path / "check.py").write_text(CHECK)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    proc = subprocess.run([sys.executable, "-I", str(tmp_path / "check.py"), str(bag)],
-                          capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-I", str(tmp_path / "check.py"), str(bag)],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tmp_path,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     decoded = json.loads(proc.stdout)
     for reader in ("rosbags", "mcap"):

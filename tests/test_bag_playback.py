@@ -51,11 +51,17 @@ FIXTURES = HERE / "fixtures"
 sys.path.insert(0, str(FIXTURES))
 import make_imu_fixture as fixture  # noqa: E402
 
-KEEP_ALL = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL,
-                      reliability=ReliabilityPolicy.RELIABLE)
+KEEP_ALL = QoSProfile(
+    depth=1, history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE
+)
 PRESET, SEED, RATE_HZ, WIND_MPS, STEPS = "flexible", 7, 200.0, 45.0, 1200  # 6 s of bridge time
-MONITOR = {"window_s": 10.0, "identify_period_s": 1.0, "publish_rate_hz": 2.0,
-           "deck_rate_hz": RATE_HZ, "bridge": PRESET}
+MONITOR = {
+    "window_s": 10.0,
+    "identify_period_s": 1.0,
+    "publish_rate_hz": 2.0,
+    "deck_rate_hz": RATE_HZ,
+    "bridge": PRESET,
+}
 
 ANCHORAGE = [f"/bridge/anchorage/{c}" for c in CABLES]
 COMMAND = [f"/bridge/tendon/{c}/command" for c in CABLES]
@@ -70,8 +76,14 @@ def _types():
 
     types = {t: AnchorageState for t in ANCHORAGE}
     types.update({t: TendonCommand for t in COMMAND})
-    types.update({"/bridge/deck/midspan": DeckState, "/bridge/wind": WindState,
-                  STATUS: MonitorStatus, "/clock": Clock})
+    types.update(
+        {
+            "/bridge/deck/midspan": DeckState,
+            "/bridge/wind": WindState,
+            STATUS: MonitorStatus,
+            "/clock": Clock,
+        }
+    )
     return types
 
 
@@ -83,23 +95,36 @@ def _stamp_ns(cdr: bytes) -> int:
 
 
 def _tendon_params() -> dict[str, float | str]:
-    return {k: float(v) if not isinstance(v, str) else v
-            for k, v in fixture.tendon_overrides().items()}
+    return {
+        k: float(v) if not isinstance(v, str) else v for k, v in fixture.tendon_overrides().items()
+    }
 
 
 def _tendon_node(cable: str, ctx, **kwargs) -> TendonNode:
-    node = TendonNode(f"tendon_{cable}", context=ctx, parameter_overrides=[
-        Parameter("cable", value=cable), Parameter("use_sim_time", value=True),
-        *[Parameter(k, value=v) for k, v in _tendon_params().items()]], **kwargs)
+    node = TendonNode(
+        f"tendon_{cable}",
+        context=ctx,
+        parameter_overrides=[
+            Parameter("cable", value=cable),
+            Parameter("use_sim_time", value=True),
+            *[Parameter(k, value=v) for k, v in _tendon_params().items()],
+        ],
+        **kwargs,
+    )
     node.trigger_configure()
     node.trigger_activate()
     return node
 
 
 def _monitor_node(ctx) -> MonitorNode:
-    return MonitorNode(context=ctx, parameter_overrides=[
-        Parameter("use_sim_time", value=True), Parameter("input_depth", value=20000),
-        *[Parameter(k, value=v) for k, v in MONITOR.items()]])
+    return MonitorNode(
+        context=ctx,
+        parameter_overrides=[
+            Parameter("use_sim_time", value=True),
+            Parameter("input_depth", value=20000),
+            *[Parameter(k, value=v) for k, v in MONITOR.items()],
+        ],
+    )
 
 
 class Graph:
@@ -140,23 +165,32 @@ def _raw_probe(g: Graph, name: str, topics: list[str]) -> dict[str, list[bytes]]
     return got
 
 
-def _replay(g: Graph, bag: Path, topics: list[str], settled: Callable[[int], bool],
-            batch_stamps: int = 1, timeout_s: float = 60.0) -> int:
+def _replay(
+    g: Graph,
+    bag: Path,
+    topics: list[str],
+    settled: Callable[[int], bool],
+    batch_stamps: int = 1,
+    timeout_s: float = 60.0,
+) -> int:
     """Publish a bag's messages on `topics` (+ /clock first at each stamp) from an in-process
     player node, batch_stamps stamps at a time; after each batch spin until settled(n) holds
     for n = messages published so far (not counting /clock). Returns n."""
     types = _types()
     player = g.add(rclpy.create_node("replay", context=g.ctx))
     pubs = {t: player.create_publisher(types[t], t, KEEP_ALL) for t in [*topics, "/clock"]}
-    g.spin_until(lambda: all(p.get_subscription_count() > 0 for p in pubs.values()), 20.0,
-                 "replay subscribers")
+    g.spin_until(
+        lambda: all(p.get_subscription_count() > 0 for p in pubs.values()),
+        20.0,
+        "replay subscribers",
+    )
     by_stamp: dict[int, list[bag_io.BagMessage]] = defaultdict(list)
     for m in bag_io.iter_messages(bag, [*topics, "/clock"]):
         by_stamp[m.timestamp_ns].append(m)
     n = 0
     stamps = sorted(by_stamp)
     for i in range(0, len(stamps), batch_stamps):
-        for stamp in stamps[i:i + batch_stamps]:
+        for stamp in stamps[i : i + batch_stamps]:
             group = sorted(by_stamp[stamp], key=lambda m: m.topic != "/clock")  # clock first
             for m in group:
                 pubs[m.topic].publish(m.data)
@@ -175,11 +209,20 @@ def lockstep_bag(tmp_path_factory) -> dict:
     g = Graph()
     t0 = time.monotonic()
     try:
-        plant = g.add(PlantNode(context=g.ctx, parameter_overrides=[
-            Parameter("preset", value=PRESET), Parameter("seed", value=SEED),
-            Parameter("rate_hz", value=RATE_HZ), Parameter("wind_mps", value=WIND_MPS),
-            Parameter("duration_s", value=STEPS / RATE_HZ),
-            Parameter("startup_wait_s", value=20.0), Parameter("command_timeout_s", value=10.0)]))
+        plant = g.add(
+            PlantNode(
+                context=g.ctx,
+                parameter_overrides=[
+                    Parameter("preset", value=PRESET),
+                    Parameter("seed", value=SEED),
+                    Parameter("rate_hz", value=RATE_HZ),
+                    Parameter("wind_mps", value=WIND_MPS),
+                    Parameter("duration_s", value=STEPS / RATE_HZ),
+                    Parameter("startup_wait_s", value=20.0),
+                    Parameter("command_timeout_s", value=10.0),
+                ],
+            )
+        )
         for c in CABLES:
             g.add(_tendon_node(c, g.ctx))
         monitor = g.add(_monitor_node(g.ctx))
@@ -187,22 +230,38 @@ def lockstep_bag(tmp_path_factory) -> dict:
         writer.open()
         recorder = g.add(rclpy.create_node("bag_recorder", context=g.ctx))
         for topic, cls in types.items():
-            writer.add_topic(topic, f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}",
-                             [bag_io.make_qos()])
+            writer.add_topic(
+                topic, f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}", [bag_io.make_qos()]
+            )
             recorder.create_subscription(
-                cls, topic, lambda data, t=topic: writer.write(t, _stamp_ns(data), data),
-                KEEP_ALL, raw=True)
-        g.spin_until(lambda: all(plant.count_subscribers(t) >= 3 for t in ANCHORAGE)
-                     and all(recorder.count_publishers(t) >= 1 for t in types), 20.0,
-                     "graph discovery")
+                cls,
+                topic,
+                lambda data, t=topic: writer.write(t, _stamp_ns(data), data),
+                KEEP_ALL,
+                raw=True,
+            )
+        g.spin_until(
+            lambda: (
+                all(plant.count_subscribers(t) >= 3 for t in ANCHORAGE)
+                and all(recorder.count_publishers(t) >= 1 for t in types)
+            ),
+            20.0,
+            "graph discovery",
+        )
         plant.start()
         g.spin_until(lambda: plant.finished, 120.0, "the lockstep run")
         assert plant.exit_code == 0 and sum(plant.timeouts.values()) == 0
         # the last answers and the monitor's statuses still in flight
-        g.spin_until(lambda: writer.topics[COMMAND[-1]].count
-                     >= writer.topics[ANCHORAGE[-1]].count, 10.0, "the last commands")
-        g.spin_until(lambda: writer.topics[STATUS].count >= monitor.statuses_published, 10.0,
-                     "the last statuses")
+        g.spin_until(
+            lambda: writer.topics[COMMAND[-1]].count >= writer.topics[ANCHORAGE[-1]].count,
+            10.0,
+            "the last commands",
+        )
+        g.spin_until(
+            lambda: writer.topics[STATUS].count >= monitor.statuses_published,
+            10.0,
+            "the last statuses",
+        )
         late = monitor.feed.late
         writer.close()
     finally:
@@ -225,15 +284,15 @@ def test_a_lockstep_bag_replayed_into_fresh_tendons_gives_identical_commands(loc
         tendons = [g.add(_tendon_node(c, g.ctx)) for c in CABLES]
         got = _raw_probe(g, "replay_probe", COMMAND)
         # lockstep replay: the next stamp once every tendon answered this one
-        _replay(g, bag, ANCHORAGE,
-                lambda n: sum(len(v) for v in got.values()) >= n)
+        _replay(g, bag, ANCHORAGE, lambda n: sum(len(v) for v in got.values()) >= n)
         assert all(t.published == counts[a] for t, a in zip(tendons, ANCHORAGE, strict=True))
     finally:
         g.close()
     for topic in COMMAND:
         recorded = _recorded(bag, topic)
-        assert len(recorded) == counts[topic.replace("tendon", "anchorage")
-                                       .removesuffix("/command")]
+        assert (
+            len(recorded) == counts[topic.replace("tendon", "anchorage").removesuffix("/command")]
+        )
         assert got[topic] == recorded, topic  # every field of every sample, byte for byte
         cmds = [deserialize_message(d, TendonCommand) for d in recorded]
         assert all(c.mode == TendonCommand.MODE_ACTIVE for c in cmds)
@@ -253,10 +312,8 @@ def test_b_lockstep_bag_replayed_into_fresh_monitor_gives_identical_status(locks
     try:
         monitor = g.add(_monitor_node(g.ctx))
         got = _raw_probe(g, "status_probe", [STATUS])
-        n = _replay(g, bag, MONITOR_INPUTS, lambda n: monitor.feed.received >= n,
-                    batch_stamps=5)
-        g.spin_until(lambda: len(got[STATUS]) >= monitor.statuses_published, 10.0,
-                     "the statuses")
+        n = _replay(g, bag, MONITOR_INPUTS, lambda n: monitor.feed.received >= n, batch_stamps=5)
+        g.spin_until(lambda: len(got[STATUS]) >= monitor.statuses_published, 10.0, "the statuses")
         assert monitor.feed.received == n and monitor.feed.late == 0
     finally:
         g.close()
@@ -283,12 +340,29 @@ def _stop(proc: subprocess.Popen) -> bool:
 
 def _imu_tendon_args(cable: str) -> list[str]:
     """Command-line arguments pointing a tendon at its anchorage's IMU driver topic."""
-    args = ["--ros-args", "-r", f"/bridge/anchorage/{cable}:={fixture.imu_topic(cable)}",
-            "-p", f"cable:={cable}", "-p", "input_type:=imu", "-p", "input_qos:=best_effort",
-            "-p", "imu_axis:=z", "-p", f"imu_sign:={fixture.IMU_SIGN[cable]!r}",
-            "-p", f"imu_gravity_mps2:={fixture.GRAVITY_MPS2!r}",
-            "-p", "t0_n:=0.0",  # no load cell and no displacement: slack protection off
-            "-p", "use_sim_time:=true", "-p", "auto_activate:=true"]
+    args = [
+        "--ros-args",
+        "-r",
+        f"/bridge/anchorage/{cable}:={fixture.imu_topic(cable)}",
+        "-p",
+        f"cable:={cable}",
+        "-p",
+        "input_type:=imu",
+        "-p",
+        "input_qos:=best_effort",
+        "-p",
+        "imu_axis:=z",
+        "-p",
+        f"imu_sign:={fixture.IMU_SIGN[cable]!r}",
+        "-p",
+        f"imu_gravity_mps2:={fixture.GRAVITY_MPS2!r}",
+        "-p",
+        "t0_n:=0.0",  # no load cell and no displacement: slack protection off
+        "-p",
+        "use_sim_time:=true",
+        "-p",
+        "auto_activate:=true",
+    ]
     for k, v in _tendon_params().items():
         if k != "t0_n":
             args += ["-p", f"{k}:={v!r}" if isinstance(v, float) else f"{k}:={v}"]
@@ -303,16 +377,19 @@ def test_c_imu_fixture_played_drives_remapped_tendons(tmp_path):
     assert size < 1_000_000
     summary = bag_io.summarize(bag)
     assert {t.name: t.msgtype for t in summary.topics} == {
-        fixture.imu_topic(c): "sensor_msgs/msg/Imu" for c in CABLES}
-    assert all(q.reliability == bag_io.QosReliability.BEST_EFFORT
-               for t in summary.topics for q in t.qos)
+        fixture.imu_topic(c): "sensor_msgs/msg/Imu" for c in CABLES
+    }
+    assert all(
+        q.reliability == bag_io.QosReliability.BEST_EFFORT for t in summary.topics for q in t.qos
+    )
     # decoded with rosbags (not rclpy): the readings and what the tendons must compute
     readings: dict[str, list[tuple[int, float]]] = {c: [] for c in CABLES}
     cable_of = {fixture.imu_topic(c): c for c in CABLES}
     for topic, _, msg in bag_io.read_messages(bag):
         st = msg.header.stamp
-        readings[cable_of[topic]].append((st.sec * NS_PER_S + st.nanosec,
-                                          msg.linear_acceleration.z))
+        readings[cable_of[topic]].append(
+            (st.sec * NS_PER_S + st.nanosec, msg.linear_acceleration.z)
+        )
     # the fixture is physical: sign and gravity undone, the simulator's accelerations
     truth = fixture.simulate_accelerations()
     for c in CABLES:
@@ -331,17 +408,24 @@ def test_c_imu_fixture_played_drives_remapped_tendons(tmp_path):
         got: dict[str, list] = {c: [] for c in CABLES}
         probe = g.add(rclpy.create_node("imu_probe", context=g.ctx))
         for c in CABLES:
-            probe.create_subscription(TendonCommand, f"/bridge/tendon/{c}/command",
-                                      got[c].append, KEEP_ALL)
+            probe.create_subscription(
+                TendonCommand, f"/bridge/tendon/{c}/command", got[c].append, KEEP_ALL
+            )
         # the project's player, as a user runs it: real timing, /clock at 200 Hz of bag time
         player = subprocess.Popen(
-            [str(ROS2), "bag", "play", str(bag), "--clock", "200", "--wait-for-subscribers",
-             "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            [str(ROS2), "bag", "play", str(bag), "--clock", "200", "--wait-for-subscribers", "-q"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         g.spin_until(lambda: player.poll() is not None, 60.0, "the player")
         assert player.returncode == 0, player.stderr.read()
         n = len(readings[CABLES[0]])
-        g.spin_until(lambda: all(len(got[c]) >= t.published for c, t in
-                                 zip(CABLES, tendons, strict=True)), 5.0, "the commands")
+        g.spin_until(
+            lambda: all(len(got[c]) >= t.published for c, t in zip(CABLES, tendons, strict=True)),
+            5.0,
+            "the commands",
+        )
     finally:
         if player is not None:
             killed = _stop(player)
@@ -362,7 +446,10 @@ def test_c_imu_fixture_played_drives_remapped_tendons(tmp_path):
             a_up = fixture.IMU_SIGN[c] * by_stamp[stamp] - fixture.GRAVITY_MPS2
             want = plain.update(stamp / NS_PER_S, None, None, a_up)
             assert (m.ram_displacement_m, m.ram_velocity_mps, m.mode) == (
-                want.ram_displacement_m, want.ram_velocity_mps, int(want.mode)), (c, stamp)
+                want.ram_displacement_m,
+                want.ram_velocity_mps,
+                int(want.mode),
+            ), (c, stamp)
             assert m.cable_id == c and m.header.frame_id == f"tendon_{c}"
         assert all(m.mode == TendonCommand.MODE_ACTIVE for m in cmds)
         assert sum(m.ram_displacement_m != 0.0 for m in cmds) > 0.9 * len(cmds)

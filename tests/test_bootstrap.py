@@ -52,9 +52,28 @@ def test_unreachable_registry_is_named(tmp_path: Path) -> None:
     """A real pip run against an index nobody serves, classified by the bootstrap."""
     env = dict(os.environ, PIP_CONFIG_FILE=os.devnull, PIP_NO_INPUT="1")
     proc = subprocess.run(
-        [sys.executable, "-m", "pip", "download", "--no-deps", "--isolated", "-d", str(tmp_path),
-         "--index-url", "http://127.0.0.1:9/simple", "--retries", "1", "--timeout", "2",
-         "bridge-no-such-package"], capture_output=True, text=True, env=env, timeout=120)
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "download",
+            "--no-deps",
+            "--isolated",
+            "-d",
+            str(tmp_path),
+            "--index-url",
+            "http://127.0.0.1:9/simple",
+            "--retries",
+            "1",
+            "--timeout",
+            "2",
+            "bridge-no-such-package",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
     assert proc.returncode != 0
     message = load_bootstrap().pip_failure_message(proc.stdout + proc.stderr, tmp_path / "x.log")
     assert message.startswith("cannot reach the package registry")
@@ -67,22 +86,31 @@ def test_failed_package_build_names_package_and_log(tmp_path: Path) -> None:
     (pkg / "resource").mkdir(parents=True)
     (pkg / "resource" / "broken_probe").write_text("")
     (pkg / "setup.cfg").write_text("")
-    (pkg / "package.xml").write_text(textwrap.dedent("""\
+    (pkg / "package.xml").write_text(
+        textwrap.dedent("""\
         <?xml version="1.0"?>
         <package format="3">
           <name>broken_probe</name><version>0.0.1</version><description>x</description>
           <maintainer email="probe@example.org">t</maintainer><license>Apache-2.0</license>
           <export><build_type>ament_python</build_type></export>
         </package>
-        """))
-    (pkg / "setup.py").write_text(textwrap.dedent("""\
+        """)
+    )
+    (pkg / "setup.py").write_text(
+        textwrap.dedent("""\
         from setuptools import setup
         setup(name="broken_probe", version="0.0.1", packages=[],
               data_files=[("share/broken_probe", ["package.xml", "file_that_is_missing.txt"])])
-        """))
+        """)
+    )
     with pytest.raises(bootstrap.BootstrapError) as err:
-        bootstrap.colcon_build(force=True, packages=[pkg], build=tmp_path / "build",
-                               install=tmp_path / "install", log=tmp_path / "log")
+        bootstrap.colcon_build(
+            force=True,
+            packages=[pkg],
+            build=tmp_path / "build",
+            install=tmp_path / "install",
+            log=tmp_path / "log",
+        )
     text = str(err.value)
     assert "colcon build failed for package(s): broken_probe" in text
     assert str(tmp_path / "log") in text and "stdout_stderr.log" in text

@@ -45,12 +45,29 @@ def test_controlled_sigma_and_power_match_the_analysis(name, sensor, eps, tau) -
     st = statistics(bridge, U, sensor, eps, tau)
     record = min(MAX_RECORD_S, (st["rel_sd_sigma_1s"] / TARGET_REL_SD) ** 2)
     warm = min(200.0, 10.0 / st["slowest_decay"])
-    tendons = simulator_tendons({
-        "sensor": sensor, "eps": eps, "tau": tau, "omega_f_radps": bridge.omega_f_radps,
-        "t0_n": bridge.dead_load_tension_n, "stay_stiffness_npm": bridge.stay_stiffness_npm,
-        "sin_phi": math.sin(bridge.stay_angle_rad)})
-    res, _ = run_simulation(bridge, U, warm + record, sensor, eps, tau, seed=11, rate_hz=RATE,
-                            warmup_s=warm, tendons=tendons)
+    tendons = simulator_tendons(
+        {
+            "sensor": sensor,
+            "eps": eps,
+            "tau": tau,
+            "omega_f_radps": bridge.omega_f_radps,
+            "t0_n": bridge.dead_load_tension_n,
+            "stay_stiffness_npm": bridge.stay_stiffness_npm,
+            "sin_phi": math.sin(bridge.stay_angle_rad),
+        }
+    )
+    res, _ = run_simulation(
+        bridge,
+        U,
+        warm + record,
+        sensor,
+        eps,
+        tau,
+        seed=11,
+        rate_hz=RATE,
+        warmup_s=warm,
+        tendons=tendons,
+    )
     assert not res.diverged
     slack_fraction = tendons[0].controller.config.slack_fraction
     clamped = sum(t.controller.stats.limited["slack"] for t in tendons)
@@ -61,13 +78,17 @@ def test_controlled_sigma_and_power_match_the_analysis(name, sensor, eps, tau) -
     T = res.window_s
     rel_sd = st["rel_sd_sigma_1s"] / math.sqrt(T)
     err = res.sigma_z_left_m / st["sigma_z_m"] - 1.0
-    assert abs(err) < 4 * rel_sd, (f"{name} {sensor}: sigma_Z {res.sigma_z_left_m:.5g} vs "
-                                   f"{st['sigma_z_m']:.5g} ({err:+.2%}, sd {rel_sd:.2%})")
+    assert abs(err) < 4 * rel_sd, (
+        f"{name} {sensor}: sigma_Z {res.sigma_z_left_m:.5g} vs "
+        f"{st['sigma_z_m']:.5g} ({err:+.2%}, sd {rel_sd:.2%})"
+    )
     t0 = bridge.dead_load_tension_n
     power_sd = response.power_sd_w(st, t0, T)
     perr = res.mean_power_w - st["mean_power_w"]
-    assert abs(perr) < 4 * power_sd, (f"{name} {sensor}: power {res.mean_power_w:.1f} W vs "
-                                      f"{st['mean_power_w']:.1f} W (sd {power_sd:.1f} W)")
+    assert abs(perr) < 4 * power_sd, (
+        f"{name} {sensor}: power {res.mean_power_w:.1f} W vs "
+        f"{st['mean_power_w']:.1f} W (sd {power_sd:.1f} W)"
+    )
 
 
 def test_control_is_stable_above_the_uncontrolled_flutter_speed() -> None:
@@ -77,8 +98,18 @@ def test_control_is_stable_above_the_uncontrolled_flutter_speed() -> None:
     assert max(poles(bridge, 55.0, "acceleration", 0.1, 10.0).real) < 0
     passive, _ = run_simulation(bridge, 55.0, 600.0, seed=5, rate_hz=RATE)
     assert passive.diverged
-    res, _ = run_simulation(bridge, 55.0, 300.0, "acceleration", 0.1, 10.0, seed=5,
-                            rate_hz=RATE, warmup_s=60.0, tendon_kind="controller")
+    res, _ = run_simulation(
+        bridge,
+        55.0,
+        300.0,
+        "acceleration",
+        0.1,
+        10.0,
+        seed=5,
+        rate_hz=RATE,
+        warmup_s=60.0,
+        tendon_kind="controller",
+    )
     assert not res.diverged
     theory = response.response(bridge, 55.0, "acceleration", 0.1, 10.0)
     assert res.sigma_z_left_m == pytest.approx(theory.sigma_z1_m, rel=0.25)

@@ -17,7 +17,6 @@ from support.lockstep_graph import lockstep_nodes, run_to_end, tendon_gains
 pytestmark = pytest.mark.ros
 
 
-
 @pytest.mark.parametrize("sensor,eps,tau", [("acceleration", 0.1, 10.0), ("velocity", 0.5, 0.3)])
 def test_lockstep_graph_equals_in_process_simulator(sensor, eps, tau) -> None:
     preset, seed, rate, wind, steps = "flexible", 3, 200.0, 45.0, 400
@@ -33,9 +32,11 @@ def test_lockstep_graph_equals_in_process_simulator(sensor, eps, tau) -> None:
             s = _o(*a)
             log[_c].append((_t.last_command.stamp_s, s, _t.last_command.ram_velocity_mps))
             return s
+
         t.update = rec
-    res, _ = run_simulation(bridge, wind, steps / rate, seed=seed, rate_hz=rate,
-                            engine="step", tendons=tendons)
+    res, _ = run_simulation(
+        bridge, wind, steps / rate, seed=seed, rate_hz=rate, engine="step", tendons=tendons
+    )
     # ROS, lockstep
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
@@ -48,23 +49,29 @@ def test_lockstep_graph_equals_in_process_simulator(sensor, eps, tau) -> None:
         h = rclpy.create_node("cmd_listener", context=ctx)
         nodes.append(h)
         for c in CABLES:
-            h.create_subscription(TendonCommand, f"/bridge/tendon/{c}/command",
-                                  lambda m, c=c: got[c].append(m), 1000)
+            h.create_subscription(
+                TendonCommand, f"/bridge/tendon/{c}/command", lambda m, c=c: got[c].append(m), 1000
+            )
         for n in nodes:
             ex.add_node(n)
         run_to_end(ex, plant)
         for c in CABLES:
-            ros = [(stamp_to_s(m.header.stamp.sec * NS_PER_S + m.header.stamp.nanosec),
+            ros = [
+                (
+                    stamp_to_s(m.header.stamp.sec * NS_PER_S + m.header.stamp.nanosec),
                     m.ram_displacement_m,
-                    m.ram_velocity_mps) for m in got[c] if m.mode == TendonCommand.MODE_ACTIVE]
+                    m.ram_velocity_mps,
+                )
+                for m in got[c]
+                if m.mode == TendonCommand.MODE_ACTIVE
+            ]
             sim = log[c]
             assert len(sim) == steps and len(ros) >= steps  # + the answer to the last sample
             assert [r[1:] for r in ros[:steps]] == [s[1:] for s in sim], c  # bit for bit
             assert [r[0] for r in ros[:steps]] == [s[0] for s in sim]
             assert any(r[1] != 0.0 for r in ros)
         # the ram work, hence the mean power, is the same
-        assert plant.plant.energy_j / plant.plant.t_s == pytest.approx(res.mean_power_w,
-                                                                       rel=1e-12)
+        assert plant.plant.energy_j / plant.plant.t_s == pytest.approx(res.mean_power_w, rel=1e-12)
         assert plant.plant.t_s == pytest.approx(res.simulated_s)
     finally:
         for n in reversed(nodes):

@@ -36,8 +36,12 @@ def test_every_message_type_crosses_processes() -> None:
         node = rclpy.create_node("bridge_msgs_roundtrip_check", context=context)
         qos = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE)
         for name in MESSAGE_TYPES:
-            node.create_subscription(message_class(name), f"/roundtrip/{name}",
-                                     lambda msg, n=name: received.setdefault(n, msg), qos)
+            node.create_subscription(
+                message_class(name),
+                f"/roundtrip/{name}",
+                lambda msg, n=name: received.setdefault(n, msg),
+                qos,
+            )
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         deadline = time.monotonic() + 30.0

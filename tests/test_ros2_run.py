@@ -28,33 +28,54 @@ def probe_prefix(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (src / "resource").mkdir()
     (src / "resource" / PKG).write_text("")
     (src / PKG / "__init__.py").write_text("")
-    (src / PKG / "echo.py").write_text(textwrap.dedent("""\
+    (src / PKG / "echo.py").write_text(
+        textwrap.dedent("""\
         import sys
 
 
         def main():
             print("ARGS=" + "|".join(sys.argv[1:]))
-        """))
-    (src / "package.xml").write_text(textwrap.dedent(f"""\
+        """)
+    )
+    (src / "package.xml").write_text(
+        textwrap.dedent(f"""\
         <?xml version="1.0"?>
         <package format="3">
           <name>{PKG}</name><version>0.0.1</version><description>probe</description>
           <maintainer email="probe@example.org">t</maintainer><license>Apache-2.0</license>
           <export><build_type>ament_python</build_type></export>
         </package>
-        """))
+        """)
+    )
     (src / "setup.cfg").write_text(
-        f"[develop]\nscript_dir=$base/lib/{PKG}\n[install]\ninstall_scripts=$base/lib/{PKG}\n")
-    (src / "setup.py").write_text(textwrap.dedent(f"""\
+        f"[develop]\nscript_dir=$base/lib/{PKG}\n[install]\ninstall_scripts=$base/lib/{PKG}\n"
+    )
+    (src / "setup.py").write_text(
+        textwrap.dedent(f"""\
         from setuptools import setup
         setup(name="{PKG}", version="0.0.1", packages=["{PKG}"],
               data_files=[("share/ament_index/resource_index/packages", ["resource/{PKG}"]),
                           ("share/{PKG}", ["package.xml"])],
               entry_points={{"console_scripts": ["echo = {PKG}.echo:main"]}})
-        """))
-    subprocess.run(["colcon", "--log-base", str(ws / "log"), "build", "--base-paths",
-                    str(ws / "src"), "--build-base", str(ws / "build"), "--install-base",
-                    str(ws / "install")], cwd=ws, check=True, capture_output=True)
+        """)
+    )
+    subprocess.run(
+        [
+            "colcon",
+            "--log-base",
+            str(ws / "log"),
+            "build",
+            "--base-paths",
+            str(ws / "src"),
+            "--build-base",
+            str(ws / "build"),
+            "--install-base",
+            str(ws / "install"),
+        ],
+        cwd=ws,
+        check=True,
+        capture_output=True,
+    )
     return ws / "install" / PKG
 
 
@@ -63,14 +84,17 @@ def run_ros2(args: list[str], prefix: Path | None) -> subprocess.CompletedProces
     env = dict(os.environ, BRIDGE_ROS2_STANDIN="1")
     overlay = f". {shlex.quote(str(prefix.parent / 'setup.bash'))} && " if prefix else ""
     command = overlay + " ".join(shlex.quote(a) for a in [str(ROS2), *args])
-    return subprocess.run(["bash", "-c", command], env=env, capture_output=True, text=True,
-                          timeout=60)
+    return subprocess.run(
+        ["bash", "-c", command], env=env, capture_output=True, text=True, timeout=60
+    )
 
 
 def test_runs_installed_executable_with_ros_args(probe_prefix: Path) -> None:
     assert (probe_prefix / "lib" / PKG / "echo").is_file()
-    out = run_ros2(["run", PKG, "echo", "plain", "--ros-args", "-p", "rate:=200.0",
-                    "-r", "__node:=x"], probe_prefix)
+    out = run_ros2(
+        ["run", PKG, "echo", "plain", "--ros-args", "-p", "rate:=200.0", "-r", "__node:=x"],
+        probe_prefix,
+    )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ARGS=plain|--ros-args|-p|rate:=200.0|-r|__node:=x"
 
@@ -110,11 +134,12 @@ def _fake_path(tmp_path: Path, name: str, script: str) -> Path:
 
 
 def test_hands_over_to_a_real_ros2cli_on_path(tmp_path: Path) -> None:
-    real = _fake_path(tmp_path, "real", "#!/bin/sh\necho \"real ros2cli: $*\"\n")
+    real = _fake_path(tmp_path, "real", '#!/bin/sh\necho "real ros2cli: $*"\n')
     env = dict(os.environ, PATH=f"{real}:{os.environ['PATH']}")
     env.pop("BRIDGE_ROS2_STANDIN", None)
-    out = subprocess.run([str(ROS2), "topic", "list"], env=env, capture_output=True, text=True,
-                         timeout=30)
+    out = subprocess.run(
+        [str(ROS2), "topic", "list"], env=env, capture_output=True, text=True, timeout=30
+    )
     assert out.returncode == 0 and out.stdout.strip() == "real ros2cli: topic list"
 
 
@@ -124,6 +149,7 @@ def test_another_checkouts_stand_in_on_path_is_not_a_ros2cli(tmp_path: Path) -> 
     other = _fake_path(tmp_path, "other_clone_bin", ROS2.read_text())
     env = dict(os.environ, PATH=f"{other}:{ROS2.parent}:{os.environ['PATH']}")
     env.pop("BRIDGE_ROS2_STANDIN", None)
-    out = subprocess.run([str(ROS2), "topic", "list"], env=env, capture_output=True, text=True,
-                         timeout=30)
+    out = subprocess.run(
+        [str(ROS2), "topic", "list"], env=env, capture_output=True, text=True, timeout=30
+    )
     assert out.returncode == 2 and "'topic' is not available" in out.stderr

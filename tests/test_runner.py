@@ -17,23 +17,40 @@ from bridge_plant.scenario import ScenarioError, load_scenario
 
 pytestmark = pytest.mark.ros
 RUN = Path(__file__).resolve().parents[1] / "ros_ws" / "bin" / "bridge-run"
-TENDON_PARAMS = {"use_sim_time": True, "sensor": "acceleration", "eps": 0.1, "tau": 10.0,
-                 "omega_f_radps": 5.6863}
+TENDON_PARAMS = {
+    "use_sim_time": True,
+    "sensor": "acceleration",
+    "eps": 0.1,
+    "tau": 10.0,
+    "omega_f_radps": 5.6863,
+}
 
 
 def tendon(**extra) -> dict:
-    return {"package": "bridge_controller", "executable": "tendon",
-            "node_class": "bridge_controller.tendon_node:TendonNode",
-            "params_files": ["pkg://bridge_controller/config/tendons.yaml"],
-            "parameters": {**TENDON_PARAMS, **extra}}
+    return {
+        "package": "bridge_controller",
+        "executable": "tendon",
+        "node_class": "bridge_controller.tendon_node:TendonNode",
+        "params_files": ["pkg://bridge_controller/config/tendons.yaml"],
+        "parameters": {**TENDON_PARAMS, **extra},
+    }
 
 
 def plant(duration_s: float, wind_mps: float, **extra) -> dict:
-    return {"package": "bridge_plant", "executable": "plant",
-            "node_class": "bridge_plant.plant_node:PlantNode",
-            "parameters": {"preset": "flexible", "wind_mps": wind_mps, "rate_hz": 100.0,
-                           "duration_s": duration_s, "seed": 3, "startup_wait_s": 20.0,
-                           **extra}}
+    return {
+        "package": "bridge_plant",
+        "executable": "plant",
+        "node_class": "bridge_plant.plant_node:PlantNode",
+        "parameters": {
+            "preset": "flexible",
+            "wind_mps": wind_mps,
+            "rate_hz": 100.0,
+            "duration_s": duration_s,
+            "seed": 3,
+            "startup_wait_s": 20.0,
+            **extra,
+        },
+    }
 
 
 def write_scenario(path: Path, **fields) -> Path:
@@ -42,8 +59,12 @@ def write_scenario(path: Path, **fields) -> Path:
 
 
 def run(scenario: Path, out: Path, *args: str, timeout: float = 240.0):
-    return subprocess.run([str(RUN), str(scenario), "--out", str(out), "--quiet", *args],
-                          capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [str(RUN), str(scenario), "--out", str(out), "--quiet", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 def processes_mentioning(text: str) -> list[int]:
@@ -65,16 +86,32 @@ def only_run_dir(out: Path) -> Path:
 
 
 def test_controlled_run_is_clean_and_recorded(tmp_path: Path) -> None:
-    nodes = {"plant": plant(8.0, 45.0),
-             "supervisor": {"package": "bridge_controller", "executable": "supervisor",
-                            "node_class": "bridge_controller.supervisor_node:SupervisorNode",
-                            "parameters": {"use_sim_time": True, "activate_above_mps": 30.0,
-                                           "deactivate_below_mps": 25.0,
-                                           "mean_window_s": 1.0}}}
+    nodes = {
+        "plant": plant(8.0, 45.0),
+        "supervisor": {
+            "package": "bridge_controller",
+            "executable": "supervisor",
+            "node_class": "bridge_controller.supervisor_node:SupervisorNode",
+            "parameters": {
+                "use_sim_time": True,
+                "activate_above_mps": 30.0,
+                "deactivate_below_mps": 25.0,
+                "mean_window_s": 1.0,
+            },
+        },
+    }
     nodes.update({f"tendon_{c}": tendon() for c in ("a_left", "a_right", "b_left", "b_right")})
-    sc = write_scenario(tmp_path / "short.yaml", name="short", duration_s=8.0,
-                        grouping="single_process", executor="events", main="plant",
-                        record=True, report=False, nodes=nodes)
+    sc = write_scenario(
+        tmp_path / "short.yaml",
+        name="short",
+        duration_s=8.0,
+        grouping="single_process",
+        executor="events",
+        main="plant",
+        record=True,
+        report=False,
+        nodes=nodes,
+    )
     out = run(sc, tmp_path / "runs")
     assert out.returncode == 0, out.stdout + out.stderr
     run_dir = only_run_dir(tmp_path / "runs")
@@ -83,17 +120,25 @@ def test_controlled_run_is_clean_and_recorded(tmp_path: Path) -> None:
     counts = {t.name: t.count for t in summary.topics}
     assert counts["/bridge/deck/midspan"] == 801  # samples 0..800, every one recorded
     assert counts["/bridge/tendon/b_right/command"] == 801
-    commands = [m for m in bag_io.iter_messages(run_dir / "bag",
-                                                 topics=["/bridge/tendon/a_left/command"])]
+    commands = [
+        m for m in bag_io.iter_messages(run_dir / "bag", topics=["/bridge/tendon/a_left/command"])
+    ]
     modes = [bag_io.deserialize(m.msgtype, m.data).mode for m in commands]
     assert modes[-1] == 1, "the supervisor activated the tendons"  # TendonCommand.MODE_ACTIVE
 
 
 def test_flutter_divergence_ends_the_run_cleanly(tmp_path: Path) -> None:
-    sc = write_scenario(tmp_path / "flutter.yaml", name="flutter", duration_s=600.0,
-                        grouping="processes", main="plant", clean_exit_codes=[3],
-                        record=True, report=False,
-                        nodes={"plant": plant(600.0, 75.0, startup_wait_s=0.0)})
+    sc = write_scenario(
+        tmp_path / "flutter.yaml",
+        name="flutter",
+        duration_s=600.0,
+        grouping="processes",
+        main="plant",
+        clean_exit_codes=[3],
+        record=True,
+        report=False,
+        nodes={"plant": plant(600.0, 75.0, startup_wait_s=0.0)},
+    )
     out = run(sc, tmp_path / "runs")
     assert out.returncode == 0, out.stdout + out.stderr
     log = (only_run_dir(tmp_path / "runs") / "logs" / "plant.log").read_text()
@@ -102,8 +147,15 @@ def test_flutter_divergence_ends_the_run_cleanly(tmp_path: Path) -> None:
 
 def test_a_node_that_dies_fails_the_run_with_its_log(tmp_path: Path) -> None:
     nodes = {"plant": plant(30.0, 30.0), "tendon_a_left": tendon(eps=-1.0)}
-    sc = write_scenario(tmp_path / "broken.yaml", name="broken", grouping="processes",
-                        main="plant", record=False, report=False, nodes=nodes)
+    sc = write_scenario(
+        tmp_path / "broken.yaml",
+        name="broken",
+        grouping="processes",
+        main="plant",
+        record=False,
+        report=False,
+        nodes=nodes,
+    )
     out = run(sc, tmp_path / "runs")
     assert out.returncode == 1
     assert "node tendon_a_left exited with code 2" in out.stdout
@@ -111,11 +163,22 @@ def test_a_node_that_dies_fails_the_run_with_its_log(tmp_path: Path) -> None:
 
 
 def test_ctrl_c_stops_the_graph_and_closes_the_bag(tmp_path: Path) -> None:
-    sc = write_scenario(tmp_path / "long.yaml", name="long", grouping="single_process",
-                        executor="events", main="plant", record=True, report=False,
-                        nodes={"plant": plant(3000.0, 30.0, startup_wait_s=0.0)})
-    proc = subprocess.Popen([str(RUN), str(sc), "--out", str(tmp_path / "runs"), "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    sc = write_scenario(
+        tmp_path / "long.yaml",
+        name="long",
+        grouping="single_process",
+        executor="events",
+        main="plant",
+        record=True,
+        report=False,
+        nodes={"plant": plant(3000.0, 30.0, startup_wait_s=0.0)},
+    )
+    proc = subprocess.Popen(
+        [str(RUN), str(sc), "--out", str(tmp_path / "runs"), "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
@@ -142,8 +205,11 @@ def test_scenario_errors_name_the_key(tmp_path: Path) -> None:
     out = run(bad, tmp_path / "runs")
     assert out.returncode == 2 and "missing key 'executable'" in out.stderr
     assert "Traceback" not in out.stderr
-    shipped = sorted(f.name[:-5] for f in files("bridge_plant").joinpath("scenarios").iterdir()
-                     if f.name.endswith(".yaml"))
+    shipped = sorted(
+        f.name[:-5]
+        for f in files("bridge_plant").joinpath("scenarios").iterdir()
+        if f.name.endswith(".yaml")
+    )
     assert "storm" in shipped and "storm_watch_uncontrolled" in shipped
     for name in shipped:  # every shipped scenario loads (its files and parameters resolve)
         assert load_scenario(name).main == "plant", name

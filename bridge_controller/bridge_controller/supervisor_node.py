@@ -56,24 +56,47 @@ class SupervisorNode(Node):
             [f"tendon_{c}" for c in CABLES],
             ParameterDescriptor(description="names (with namespace) of the tendon nodes"),
         )
-        self.declare_parameter("wind_topic", "/bridge/wind",
-                               ParameterDescriptor(description="WindState topic", read_only=True))
-        self.declare_parameter("wind_qos", "reliable", ParameterDescriptor(
-            description="wind input reliability: reliable | best_effort", read_only=True))
-        self.declare_parameter("activate_above_mps", 30.0,
-                               _range(0.0, 200.0, "activate when the mean wind exceeds this, m/s"))
-        self.declare_parameter("deactivate_below_mps", 25.0,
-                               _range(0.0, 200.0, "deactivate when it falls below this, m/s"))
-        self.declare_parameter("mean_window_s", 10.0,
-                               _range(0.0, 3600.0, "sliding window of the mean wind, s"))
-        self.declare_parameter("operator_mode", "auto", ParameterDescriptor(
-            description="auto (wind policy) | on | off (operator override)"))
-        self.declare_parameter("configure_unconfigured", True, ParameterDescriptor(
-            description="configure tendon nodes found unconfigured"))
-        self.declare_parameter("reconcile_period_s", 1.0, _range(
-            0.01, 3600.0, "period of the tendon state check, s"))
-        self.declare_parameter("diagnostics_period_s", 1.0, _range(0.01, 3600.0,
-                               "/diagnostics period, s"))
+        self.declare_parameter(
+            "wind_topic",
+            "/bridge/wind",
+            ParameterDescriptor(description="WindState topic", read_only=True),
+        )
+        self.declare_parameter(
+            "wind_qos",
+            "reliable",
+            ParameterDescriptor(
+                description="wind input reliability: reliable | best_effort", read_only=True
+            ),
+        )
+        self.declare_parameter(
+            "activate_above_mps",
+            30.0,
+            _range(0.0, 200.0, "activate when the mean wind exceeds this, m/s"),
+        )
+        self.declare_parameter(
+            "deactivate_below_mps",
+            25.0,
+            _range(0.0, 200.0, "deactivate when it falls below this, m/s"),
+        )
+        self.declare_parameter(
+            "mean_window_s", 10.0, _range(0.0, 3600.0, "sliding window of the mean wind, s")
+        )
+        self.declare_parameter(
+            "operator_mode",
+            "auto",
+            ParameterDescriptor(description="auto (wind policy) | on | off (operator override)"),
+        )
+        self.declare_parameter(
+            "configure_unconfigured",
+            True,
+            ParameterDescriptor(description="configure tendon nodes found unconfigured"),
+        )
+        self.declare_parameter(
+            "reconcile_period_s", 1.0, _range(0.01, 3600.0, "period of the tendon state check, s")
+        )
+        self.declare_parameter(
+            "diagnostics_period_s", 1.0, _range(0.01, 3600.0, "/diagnostics period, s")
+        )
         p = self._p
         self.policy = ActivationPolicy(
             p("activate_above_mps"), p("deactivate_below_mps"), p("mean_window_s")
@@ -88,10 +111,14 @@ class SupervisorNode(Node):
 
         from bridge_msgs.msg import WindState
 
-        rel = (ReliabilityPolicy.BEST_EFFORT if p("wind_qos") == "best_effort"
-               else ReliabilityPolicy.RELIABLE)
-        self.create_subscription(WindState, p("wind_topic"), self._on_wind,
-                                 QoSProfile(depth=100, reliability=rel))
+        rel = (
+            ReliabilityPolicy.BEST_EFFORT
+            if p("wind_qos") == "best_effort"
+            else ReliabilityPolicy.RELIABLE
+        )
+        self.create_subscription(
+            WindState, p("wind_topic"), self._on_wind, QoSProfile(depth=100, reliability=rel)
+        )
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.tendon_states: dict[str, str] = {}
         self.transitions_log: list[str] = []
@@ -124,8 +151,15 @@ class SupervisorNode(Node):
 
     # -- parameters ---------------------------------------------------------------------------
     def _on_set_parameters(self, params: list) -> SetParametersResult:
-        vals = {n: self._p(n) for n in ("activate_above_mps", "deactivate_below_mps",
-                                        "mean_window_s", "operator_mode")}
+        vals = {
+            n: self._p(n)
+            for n in (
+                "activate_above_mps",
+                "deactivate_below_mps",
+                "mean_window_s",
+                "operator_mode",
+            )
+        }
         for prm in params:
             vals[prm.name] = prm.value
         if vals["operator_mode"] not in OPERATOR_MODES:
@@ -134,16 +168,18 @@ class SupervisorNode(Node):
                 reason=f"operator_mode: expected one of {', '.join(OPERATOR_MODES)}",
             )
         try:
-            ActivationPolicy(vals["activate_above_mps"], vals["deactivate_below_mps"],
-                             vals["mean_window_s"])
+            ActivationPolicy(
+                vals["activate_above_mps"], vals["deactivate_below_mps"], vals["mean_window_s"]
+            )
         except ValueError as err:
             return SetParametersResult(successful=False, reason=str(err))
         return SetParametersResult(successful=True)
 
     def _after_set_parameters(self, params: list) -> None:
         names = {prm.name for prm in params}
-        self.policy.set_thresholds(self._p("activate_above_mps"),
-                                   self._p("deactivate_below_mps"), self._p("mean_window_s"))
+        self.policy.set_thresholds(
+            self._p("activate_above_mps"), self._p("deactivate_below_mps"), self._p("mean_window_s")
+        )
         if "tendon_nodes" in names:
             self._set_tendons(self._p("tendon_nodes"))
         if "operator_mode" in names:
@@ -221,8 +257,11 @@ class SupervisorNode(Node):
         ok = res is not None and res.success
         self._log(f"{name}: {word} {'done' if ok else 'FAILED'}")
         if ok:
-            self.tendon_states[name] = {"configure": "inactive", "activate": "active",
-                                        "deactivate": "inactive"}[word]
+            self.tendon_states[name] = {
+                "configure": "inactive",
+                "activate": "active",
+                "deactivate": "inactive",
+            }[word]
             # chain: a freshly configured tendon may need activating straight away
             if word == "configure" and self.policy.active:
                 self._change(name, LcTransition.TRANSITION_ACTIVATE, "activate")
@@ -232,8 +271,9 @@ class SupervisorNode(Node):
     def diagnostic_status(self) -> DiagnosticStatus:
         """The supervisor's DiagnosticStatus now."""
         pol = self.policy
-        st = DiagnosticStatus(name=f"{self.get_name()}: tendon activation",
-                              hardware_id="tendon_supervisor")
+        st = DiagnosticStatus(
+            name=f"{self.get_name()}: tendon activation", hardware_id="tendon_supervisor"
+        )
         want = "active" if pol.active else "inactive"
         behind = [n for n, s in self.tendon_states.items() if s != want]
         st.level = DiagnosticStatus.WARN if behind else DiagnosticStatus.OK
@@ -267,6 +307,7 @@ class SupervisorNode(Node):
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run bridge_controller supervisor``."""
     spin_node(SupervisorNode, "supervisor", args)
+
 
 if __name__ == "__main__":
     main()

@@ -426,8 +426,9 @@ class TendonController:
             s, v = self._neutral(t_s)
             dither = 0.0
         return self._emit(
-            Command(t_s, s, v, self._mode, True, None, frozenset(limited), dT, self._slack(dT),
-                    dither)
+            Command(
+                t_s, s, v, self._mode, True, None, frozenset(limited), dT, self._slack(dT), dither
+            )
         )
 
     def check(self, now_s: float) -> Command | None:

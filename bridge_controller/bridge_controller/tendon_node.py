@@ -170,8 +170,9 @@ class TendonNode(LifecycleNode):
         qos_in = QoSProfile(
             history=HistoryPolicy.KEEP_LAST, depth=values["input_depth"], reliability=reliability
         )
-        qos_out = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                             reliability=ReliabilityPolicy.RELIABLE)
+        qos_out = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE
+        )
         in_topic = values["input_topic"] or f"/bridge/anchorage/{self.cable}"
         out_topic = values["command_topic"] or f"/bridge/tendon/{self.cable}/command"
         from bridge_msgs.msg import AnchorageState, TendonCommand, TendonLaw
@@ -179,7 +180,8 @@ class TendonNode(LifecycleNode):
         self._TendonCommand = TendonCommand
         self._pub = self.create_publisher(TendonCommand, out_topic, qos_out)
         self._law_pub = self.create_publisher(
-            TendonLaw, out_topic.rsplit("/", 1)[0] + "/law", LAW_QOS)
+            TendonLaw, out_topic.rsplit("/", 1)[0] + "/law", LAW_QOS
+        )
         self._publish_law()
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         if values["input_type"] == "imu":
@@ -246,15 +248,17 @@ class TendonNode(LifecycleNode):
         tension = msg.stay_tension_n
         if not self.get_parameter("use_measured_tension").value or math.isnan(tension):
             tension = None  # NaN = no load cell: slack protection uses the stay model
-        self._handle(msg.header, msg.displacement_m, msg.velocity_mps, msg.acceleration_mps2,
-                     tension)
+        self._handle(
+            msg.header, msg.displacement_m, msg.velocity_mps, msg.acceleration_mps2, tension
+        )
 
     def _on_imu(self, msg) -> None:
         a = getattr(msg.linear_acceleration, self._imu_axis)
         self._handle(msg.header, None, None, self._imu_sign * a - self._imu_gravity, None)
 
-    def _handle(self, header, z: float | None, v: float | None, a: float | None,
-                tension: float | None) -> None:
+    def _handle(
+        self, header, z: float | None, v: float | None, a: float | None, tension: float | None
+    ) -> None:
         if self.controller is None:
             return
         t = stamp_to_s(header.stamp.sec * NS_PER_S + header.stamp.nanosec)
@@ -295,8 +299,7 @@ class TendonNode(LifecycleNode):
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = f"tendon_{self.cable}"
         msg.cable_id = self.cable
-        for key, value in tendon_law_fields(self.controller.config,
-                                            *self.controller.gains).items():
+        for key, value in tendon_law_fields(self.controller.config, *self.controller.gains).items():
             setattr(msg, key, value)
         self._law_pub.publish(msg)
 
@@ -314,8 +317,9 @@ class TendonNode(LifecycleNode):
     def diagnostic_status(self) -> DiagnosticStatus:
         """The node's DiagnosticStatus now."""
         ctl = self.controller
-        st = DiagnosticStatus(name=f"{self.get_name()}: tendon {self.cable}",
-                              hardware_id=f"tendon_{self.cable}")
+        st = DiagnosticStatus(
+            name=f"{self.get_name()}: tendon {self.cable}", hardware_id=f"tendon_{self.cable}"
+        )
         if ctl is None:
             st.level, st.message = DiagnosticStatus.STALE, "unconfigured"
             return st
@@ -370,12 +374,12 @@ class TendonNode(LifecycleNode):
         self._diag_pub.publish(arr)
 
 
-
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run bridge_controller tendon`` (start() configures / activates)."""
     argv = sys.argv if args is None else args
     cable = cable_from_args(argv)
     spin_node(lambda: TendonNode(f"tendon_{cable}" if cable else "tendon"), "tendon", argv)
+
 
 if __name__ == "__main__":
     main()

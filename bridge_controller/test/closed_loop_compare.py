@@ -38,10 +38,18 @@ def main() -> None:
     bridge = load_bridge(args.bridge)
     th = response(bridge, args.wind, args.sensor, args.eps, args.tau)
     print(f"analysis: sigma_Z = {th.sigma_z_m:.5f} m, mean power = {th.mean_power_w:.1f} W")
-    over = {"sensor": args.sensor, "eps": args.eps, "tau": args.tau,
-            "omega_f_radps": bridge.omega_f_radps, "stroke_m": 10.0, "velocity_mps": 100.0,
-            "t0_n": bridge.dead_load_tension_n, "stay_stiffness_npm": bridge.stay_stiffness_npm,
-            "slack_fraction": 1.0, "watchdog_timeout_s": 10.0}
+    over = {
+        "sensor": args.sensor,
+        "eps": args.eps,
+        "tau": args.tau,
+        "omega_f_radps": bridge.omega_f_radps,
+        "stroke_m": 10.0,
+        "velocity_mps": 100.0,
+        "t0_n": bridge.dead_load_tension_n,
+        "stay_stiffness_npm": bridge.stay_stiffness_npm,
+        "slack_fraction": 1.0,
+        "watchdog_timeout_s": 10.0,
+    }
     walls = {}
     for label in ("stand-in", "TendonController"):
         sig, pw, wall = [], [], 0.0
@@ -51,23 +59,35 @@ def main() -> None:
             else:
                 tendons = simulator_tendons(over)
             t0 = time.perf_counter()
-            res, _ = run_simulation(bridge, args.wind, args.duration, seed=seed,
-                                    rate_hz=args.rate, warmup_s=args.warmup, engine="step",
-                                    tendons=tendons, sensor=args.sensor, eps=args.eps,
-                                    tau=args.tau)
+            res, _ = run_simulation(
+                bridge,
+                args.wind,
+                args.duration,
+                seed=seed,
+                rate_hz=args.rate,
+                warmup_s=args.warmup,
+                engine="step",
+                tendons=tendons,
+                sensor=args.sensor,
+                eps=args.eps,
+                tau=args.tau,
+            )
             wall += time.perf_counter() - t0
             sig.append(res.sigma_z_m)
             pw.append(res.mean_power_w)
         walls[label] = wall
         spread = statistics.stdev(sig) if len(sig) > 1 else float("nan")
-        print(f"{label:17s}: sigma_Z = {statistics.mean(sig):.5f} m (seed spread {spread:.5f}),"
-              f" mean power = {statistics.mean(pw):.1f} W "
-              f"[{', '.join(f'{p:.1f}' for p in pw)}], "
-              f"wall {wall / (len(args.seeds) * args.duration) * 1e3:.1f} ms per simulated s")
-    print(f"wall-time ratio TendonController / stand-in: "
-          f"{walls['TendonController'] / walls['stand-in']:.2f}")
+        print(
+            f"{label:17s}: sigma_Z = {statistics.mean(sig):.5f} m (seed spread {spread:.5f}),"
+            f" mean power = {statistics.mean(pw):.1f} W "
+            f"[{', '.join(f'{p:.1f}' for p in pw)}], "
+            f"wall {wall / (len(args.seeds) * args.duration) * 1e3:.1f} ms per simulated s"
+        )
+    print(
+        f"wall-time ratio TendonController / stand-in: "
+        f"{walls['TendonController'] / walls['stand-in']:.2f}"
+    )
 
 
 if __name__ == "__main__":
     main()
-

@@ -36,10 +36,8 @@ def test_interval_mean_and_velocity_agree_with_the_value() -> None:
     m = Multisine(CFG, "a_right")
     t, dt = 12.345, 0.01
     fine = np.linspace(t, t + dt, 2001)
-    assert m.interval_mean(t, dt) == pytest.approx(np.mean([m.value(x) for x in fine]),
-                                                   rel=1e-6)
-    assert m.velocity(t) == pytest.approx((m.value(t + 1e-6) - m.value(t - 1e-6)) / 2e-6,
-                                          rel=1e-5)
+    assert m.interval_mean(t, dt) == pytest.approx(np.mean([m.value(x) for x in fine]), rel=1e-6)
+    assert m.velocity(t) == pytest.approx((m.value(t + 1e-6) - m.value(t - 1e-6)) / 2e-6, rel=1e-5)
 
 
 def test_fade_is_smooth_from_zero_to_one() -> None:
@@ -48,10 +46,13 @@ def test_fade_is_smooth_from_zero_to_one() -> None:
     assert fade(0.01, 10.0) < 1e-5  # zero slope at the start
 
 
-@pytest.mark.parametrize(("cfg", "text"), [
-    (DitherConfig(-0.001, 0.0), "bending_rms_m"),
-    (DitherConfig(0.001, 0.0, 10.0, (0.51, 0.55)), "no harmonic"),
-])
+@pytest.mark.parametrize(
+    ("cfg", "text"),
+    [
+        (DitherConfig(-0.001, 0.0), "bending_rms_m"),
+        (DitherConfig(0.001, 0.0, 10.0, (0.51, 0.55)), "no harmonic"),
+    ],
+)
 def test_bad_settings_are_refused_naming_what_is_wrong(cfg, text) -> None:
     with pytest.raises(ValueError, match=text):
         cfg.validate()
@@ -60,9 +61,16 @@ def test_bad_settings_are_refused_naming_what_is_wrong(cfg, text) -> None:
 def test_the_dither_rides_on_the_servo_and_stays_inside_the_limits() -> None:
     """With a zero input the command is the dither alone; a tight stroke clamps it and the
     dither field reports what was applied; the velocity limit holds between commands."""
-    params = {"sensor": "acceleration", "eps": 0.3, "tau": 5.0, "t0_n": 0.0,
-              "dither_bending_rms_m": 0.003, "dither_torsion_rms_m": 0.006, "dither_fade_s": 0.0,
-              "dither_period_s": 50.0}
+    params = {
+        "sensor": "acceleration",
+        "eps": 0.3,
+        "tau": 5.0,
+        "t0_n": 0.0,
+        "dither_bending_rms_m": 0.003,
+        "dither_torsion_rms_m": 0.006,
+        "dither_fade_s": 0.0,
+        "dither_period_s": 50.0,
+    }
     c = TendonController(config_from_params(params), "a_left")
     c.activate()
     cmds = [c.update(k * 0.01, 0.0, 0.0, 0.0) for k in range(3000)]
@@ -70,8 +78,9 @@ def test_the_dither_rides_on_the_servo_and_stays_inside_the_limits() -> None:
     d = np.array([x.dither_m for x in cmds[1:]])
     np.testing.assert_allclose(s, d, atol=1e-12)
     assert 0.004 < np.std(d) < 0.009
-    tight = TendonController(config_from_params({**params, "stroke_m": 0.005,
-                                                 "velocity_mps": 0.05}), "a_left")
+    tight = TendonController(
+        config_from_params({**params, "stroke_m": 0.005, "velocity_mps": 0.05}), "a_left"
+    )
     tight.activate()
     cmds = [tight.update(k * 0.01, 0.0, 0.0, 0.0) for k in range(3000)]
     s = np.array([x.ram_displacement_m for x in cmds])

@@ -90,8 +90,9 @@ def tendon(ros: Ros, **params) -> tuple[TendonNode, str, str]:
     topics = {"input_topic": f"/t{n}/anchorage", "command_topic": f"/t{n}/command"}
     values = {"cable": "a_left", "watchdog_timeout_s": 5.0, **topics, **params}
     overrides = [Parameter(k, value=v) for k, v in values.items()]
-    node = ros.add(TendonNode(f"tendon_test_{n}", context=ros.context,
-                              parameter_overrides=overrides))
+    node = ros.add(
+        TendonNode(f"tendon_test_{n}", context=ros.context, parameter_overrides=overrides)
+    )
     return node, topics["input_topic"], topics["command_topic"]
 
 
@@ -110,17 +111,22 @@ def lockstep(ros: Ros, in_topic: str, out_topic: str, msgs: list, qos=None) -> l
     got: list = []
     h.create_subscription(TendonCommand, out_topic, got.append, 1000)
     pub = h.create_publisher(AnchorageState, in_topic, qos or 1000)
-    assert wait_for(lambda: pub.get_subscription_count() > 0 and len(
-        h.get_publishers_info_by_topic(out_topic)) > 0)
+    assert wait_for(
+        lambda: (
+            pub.get_subscription_count() > 0 and len(h.get_publishers_info_by_topic(out_topic)) > 0
+        )
+    )
     time.sleep(0.2)
     answers = []
     for m in msgs:
         pub.publish(m)
         stamp = (m.header.stamp.sec, m.header.stamp.nanosec)
-        assert wait_for(lambda s=stamp: any(
-            (c.header.stamp.sec, c.header.stamp.nanosec) == s for c in got), 5.0)
-        answers.append(next(c for c in got if (c.header.stamp.sec, c.header.stamp.nanosec)
-                            == stamp))
+        assert wait_for(
+            lambda s=stamp: any((c.header.stamp.sec, c.header.stamp.nanosec) == s for c in got), 5.0
+        )
+        answers.append(
+            next(c for c in got if (c.header.stamp.sec, c.header.stamp.nanosec) == stamp)
+        )
     return answers
 
 
@@ -128,18 +134,31 @@ def test_tendon_node_answers_every_stamp_like_the_plain_controller(ros: Ros) -> 
     node, tin, tout = tendon(ros, sensor="acceleration", eps=0.3, tau=5.0)
     assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
     assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
-    msgs = [sample(100_000_000_000 + k * 5_000_000, 0.01 * math.sin(k / 7), 0.0,
-                   math.sin(k / 5), 2.772e6 + 1e4 * math.cos(k / 3)) for k in range(60)]
+    msgs = [
+        sample(
+            100_000_000_000 + k * 5_000_000,
+            0.01 * math.sin(k / 7),
+            0.0,
+            math.sin(k / 5),
+            2.772e6 + 1e4 * math.cos(k / 3),
+        )
+        for k in range(60)
+    ]
     answers = lockstep(ros, tin, tout, msgs)
-    ref = TendonController(config_from_params(
-        {"sensor": "acceleration", "eps": 0.3, "tau": 5.0, "watchdog_timeout_s": 5.0}))
+    ref = TendonController(
+        config_from_params(
+            {"sensor": "acceleration", "eps": 0.3, "tau": 5.0, "watchdog_timeout_s": 5.0}
+        )
+    )
     ref.activate()
     for m, c in zip(msgs, answers, strict=True):
         t = stamp_to_s(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec)
-        r = ref.update(t, m.displacement_m, m.velocity_mps, m.acceleration_mps2,
-                       m.stay_tension_n)
+        r = ref.update(t, m.displacement_m, m.velocity_mps, m.acceleration_mps2, m.stay_tension_n)
         assert (c.ram_displacement_m, c.ram_velocity_mps, c.mode) == (
-            r.ram_displacement_m, r.ram_velocity_mps, int(r.mode))
+            r.ram_displacement_m,
+            r.ram_velocity_mps,
+            int(r.mode),
+        )
         assert c.cable_id == "a_left" and c.header.frame_id == "tendon_a_left"
     assert any(c.ram_displacement_m != 0.0 for c in answers)
 
@@ -149,8 +168,9 @@ def test_inactive_node_answers_with_neutral_ram(ros: Ros) -> None:
     node.trigger_configure()
     msgs = [sample(1_000_000_000 + k * 10_000_000, 0.0, 0.3, 0.0) for k in range(10)]
     answers = lockstep(ros, tin, tout, msgs)
-    assert all(c.mode == TendonCommand.MODE_INACTIVE and c.ram_displacement_m == 0.0
-               for c in answers)
+    assert all(
+        c.mode == TendonCommand.MODE_INACTIVE and c.ram_displacement_m == 0.0 for c in answers
+    )
 
 
 def test_parameters_validated_at_start_and_on_change(ros: Ros) -> None:
@@ -165,8 +185,13 @@ def test_parameters_validated_at_start_and_on_change(ros: Ros) -> None:
     assert not res.successful
     res = node.set_parameters([Parameter("sensor", value="velocity")])[0]  # read-only
     assert not res.successful
-    res = node.set_parameters([Parameter("gain_form", value="direct"),
-                               Parameter("r1_per_s", value=2.0), Parameter("r0", value=0.25)])
+    res = node.set_parameters(
+        [
+            Parameter("gain_form", value="direct"),
+            Parameter("r1_per_s", value=2.0),
+            Parameter("r0", value=0.25),
+        ]
+    )
     assert all(r.successful for r in res)
     assert node.controller.gains == (2.0, 0.25)
     assert node.set_parameters([Parameter("stroke_m", value=0.1)])[0].successful
@@ -174,8 +199,9 @@ def test_parameters_validated_at_start_and_on_change(ros: Ros) -> None:
 
 
 def test_imu_input_axis_and_sign(ros: Ros) -> None:
-    node, tin, tout = tendon(ros, input_type="imu", imu_axis="x", imu_sign=-1.0,
-                             sensor="acceleration", eps=0.3, tau=5.0)
+    node, tin, tout = tendon(
+        ros, input_type="imu", imu_axis="x", imu_sign=-1.0, sensor="acceleration", eps=0.3, tau=5.0
+    )
     node.trigger_configure()
     node.trigger_activate()
     h = ros.helper()
@@ -184,8 +210,7 @@ def test_imu_input_axis_and_sign(ros: Ros) -> None:
     pub = h.create_publisher(Imu, tin, 100)
     assert wait_for(lambda: pub.get_subscription_count() > 0)
     time.sleep(0.2)
-    ref = TendonController(config_from_params({"sensor": "acceleration", "eps": 0.3,
-                                               "tau": 5.0}))
+    ref = TendonController(config_from_params({"sensor": "acceleration", "eps": 0.3, "tau": 5.0}))
     ref.activate()
     expected = []
     for k in range(20):
@@ -201,8 +226,13 @@ def test_imu_input_axis_and_sign(ros: Ros) -> None:
 
 
 def test_best_effort_input_and_watchdog_on_diagnostics(ros: Ros) -> None:
-    node, tin, tout = tendon(ros, input_qos="best_effort", watchdog_timeout_s=0.3,
-                             watchdog_period_s=0.05, diagnostics_period_s=0.1)
+    node, tin, tout = tendon(
+        ros,
+        input_qos="best_effort",
+        watchdog_timeout_s=0.3,
+        watchdog_period_s=0.05,
+        diagnostics_period_s=0.1,
+    )
     node.trigger_configure()
     node.trigger_activate()
     h = ros.helper()
@@ -221,8 +251,11 @@ def test_best_effort_input_and_watchdog_on_diagnostics(ros: Ros) -> None:
     # the sensor goes silent: FAULT on the command topic and on /diagnostics
 
     def faulted() -> bool:
-        return any(s.level == DiagnosticStatus.ERROR and node.get_name() in s.name
-                   for d in diags for s in d.status)
+        return any(
+            s.level == DiagnosticStatus.ERROR and node.get_name() in s.name
+            for d in diags
+            for s in d.status
+        )
 
     assert wait_for(faulted, 5.0)
     assert node.controller.mode == Mode.FAULT
@@ -240,11 +273,20 @@ def test_supervisor_activates_on_wind_with_hysteresis_and_on_operator_call(ros: 
     tendons = [tendon(ros, watchdog_timeout_s=100.0)[0] for _ in range(2)]
     names = [t.get_name() for t in tendons]
     n = next(_ids)
-    sup = ros.add(SupervisorNode(f"sup_{n}", context=ros.context, parameter_overrides=[
-        Parameter("tendon_nodes", value=names), Parameter("wind_topic", value=f"/w{n}"),
-        Parameter("activate_above_mps", value=30.0), Parameter("deactivate_below_mps",
-                                                               value=25.0),
-        Parameter("mean_window_s", value=0.0), Parameter("reconcile_period_s", value=0.1)]))
+    sup = ros.add(
+        SupervisorNode(
+            f"sup_{n}",
+            context=ros.context,
+            parameter_overrides=[
+                Parameter("tendon_nodes", value=names),
+                Parameter("wind_topic", value=f"/w{n}"),
+                Parameter("activate_above_mps", value=30.0),
+                Parameter("deactivate_below_mps", value=25.0),
+                Parameter("mean_window_s", value=0.0),
+                Parameter("reconcile_period_s", value=0.1),
+            ],
+        )
+    )
     h = ros.helper()
     pub = h.create_publisher(WindState, f"/w{n}", 10)
     # unconfigured tendons get configured, then stay inactive in light wind
@@ -284,8 +326,7 @@ def test_use_sim_time_watchdog_follows_the_simulation_clock(ros: Ros) -> None:
     watchdog; silence while simulated time runs does."""
     from rosgraph_msgs.msg import Clock
 
-    node, tin, tout = tendon(ros, watchdog_timeout_s=0.3, watchdog_period_s=0.05,
-                             use_sim_time=True)
+    node, tin, tout = tendon(ros, watchdog_timeout_s=0.3, watchdog_period_s=0.05, use_sim_time=True)
     node.trigger_configure()
     h = ros.helper()
     clock = h.create_publisher(Clock, "/clock", 10)
@@ -331,7 +372,8 @@ def test_bad_samples_on_the_wire(ros: Ros) -> None:
     assert wait_for(lambda: len(got) >= 1)
     time.sleep(0.2)
     assert [(c.header.stamp.nanosec, c.mode) for c in got] == [
-        (60_000_000, TendonCommand.MODE_ACTIVE)]
+        (60_000_000, TendonCommand.MODE_ACTIVE)
+    ]
     c = node.controller.counters
     assert (c.nonfinite, c.duplicate) == (1, 1)
     values = {kv.key: kv.value for kv in node.diagnostic_status().values}
@@ -344,15 +386,20 @@ def test_dithered_commands_carry_the_dither_and_a_late_subscriber_gets_the_law(r
     configured still receives it, with the gains and the dither settings."""
     from bridge_controller.node_main import LAW_QOS
 
-    dither = {"dither_bending_rms_m": 0.002, "dither_torsion_rms_m": 0.004,
-              "dither_fade_s": 0.0, "dither_period_s": 50.0}
+    dither = {
+        "dither_bending_rms_m": 0.002,
+        "dither_torsion_rms_m": 0.004,
+        "dither_fade_s": 0.0,
+        "dither_period_s": 50.0,
+    }
     node, tin, tout = tendon(ros, sensor="acceleration", eps=0.3, tau=5.0, **dither)
     assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
     assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
     laws: list = []
     h = ros.helper()
-    h.create_subscription(bridge_msgs_msg.TendonLaw, tout.rsplit("/", 1)[0] + "/law",
-                          laws.append, LAW_QOS)
+    h.create_subscription(
+        bridge_msgs_msg.TendonLaw, tout.rsplit("/", 1)[0] + "/law", laws.append, LAW_QOS
+    )
     assert wait_for(lambda: len(laws) == 1)
     law = laws[0]
     r1, r0 = node.controller.gains
@@ -361,9 +408,12 @@ def test_dithered_commands_carry_the_dither_and_a_late_subscriber_gets_the_law(r
     assert list(law.dither_torsion_band_hz) == [1.285, 1.449]
     msgs = [sample(100_000_000_000 + k * 10_000_000, 0.0, 0.0, 0.0) for k in range(40)]
     answers = lockstep(ros, tin, tout, msgs)
-    ref = TendonController(config_from_params(
-        {"sensor": "acceleration", "eps": 0.3, "tau": 5.0, "watchdog_timeout_s": 5.0,
-         **dither}), "a_left")
+    ref = TendonController(
+        config_from_params(
+            {"sensor": "acceleration", "eps": 0.3, "tau": 5.0, "watchdog_timeout_s": 5.0, **dither}
+        ),
+        "a_left",
+    )
     ref.activate()
     for m, c in zip(msgs, answers, strict=True):
         t = stamp_to_s(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec)

@@ -77,8 +77,15 @@ def test_nonfinite_gains_refused() -> None:
 # -- stroke, velocity, anti-windup ----------------------------------------------------------
 def test_stroke_limit_with_anti_windup() -> None:
     """A long saturating input keeps |S| at the stroke; on reversal the ram leaves it at once."""
-    ctl = _controller(sensor="displacement", r1_per_s=5.0, r0=-2.0, eps=None, tau=None,
-                      stroke_m=0.05, velocity_mps=10.0)
+    ctl = _controller(
+        sensor="displacement",
+        r1_per_s=5.0,
+        r0=-2.0,
+        eps=None,
+        tau=None,
+        stroke_m=0.05,
+        velocity_mps=10.0,
+    )
     dt = 0.01
     t = np.arange(400) * dt
     z = np.where(t < 2.0, 0.2, -0.2)  # nu = -z: -0.2 then +0.2; S target R0 nu = +0.4 / -0.4
@@ -95,8 +102,15 @@ def test_stroke_limit_with_anti_windup() -> None:
 
 
 def test_velocity_limit() -> None:
-    ctl = _controller(sensor="displacement", r1_per_s=50.0, r0=-1.0, eps=None, tau=None,
-                      stroke_m=1.0, velocity_mps=0.1)
+    ctl = _controller(
+        sensor="displacement",
+        r1_per_s=50.0,
+        r0=-1.0,
+        eps=None,
+        tau=None,
+        stroke_m=1.0,
+        velocity_mps=0.1,
+    )
     dt = 0.01
     t = np.arange(400) * dt
     z = np.where(t < 0.2, 0.0, -0.3)  # step: nu = 0.3 m, target S = -0.3 m
@@ -111,9 +125,19 @@ def test_velocity_limit() -> None:
 
 # -- stay slack ------------------------------------------------------------------------------
 def _slack_controller(fraction: float) -> TendonController:
-    return _controller(sensor="displacement", r1_per_s=20.0, r0=-3.0, eps=None, tau=None,
-                       stroke_m=0.5, velocity_mps=5.0, t0_n=T0, stay_stiffness_npm=K_STAY,
-                       sin_phi=SIN_PHI, slack_fraction=fraction)
+    return _controller(
+        sensor="displacement",
+        r1_per_s=20.0,
+        r0=-3.0,
+        eps=None,
+        tau=None,
+        stroke_m=0.5,
+        velocity_mps=5.0,
+        t0_n=T0,
+        stay_stiffness_npm=K_STAY,
+        sin_phi=SIN_PHI,
+        slack_fraction=fraction,
+    )
 
 
 def test_slack_protection_from_measured_tension() -> None:
@@ -178,7 +202,12 @@ def test_nonfinite_out_of_order_duplicate_rejected_and_counted() -> None:
     ]
     assert c0.accepted and c1.accepted
     assert [b.reject_reason for b in bad] == [
-        "nonfinite", "nonfinite", "nonfinite", "nonfinite", "duplicate", "out_of_order"
+        "nonfinite",
+        "nonfinite",
+        "nonfinite",
+        "nonfinite",
+        "duplicate",
+        "out_of_order",
     ]
     assert ctl.mode == Mode.HOLD
     assert all(b.ram_velocity_mps == 0.0 for b in bad[:2])
@@ -200,9 +229,17 @@ def test_unused_channel_may_be_nan() -> None:
 
 # -- watchdog --------------------------------------------------------------------------------
 def test_watchdog_fault_smooth_return_and_recovery() -> None:
-    ctl = _controller(sensor="displacement", r1_per_s=5.0, r0=-1.0, eps=None, tau=None,
-                      velocity_mps=0.05, watchdog_timeout_s=0.2, neutral_ramp_s=0.5,
-                      recovery_samples=3)
+    ctl = _controller(
+        sensor="displacement",
+        r1_per_s=5.0,
+        r0=-1.0,
+        eps=None,
+        tau=None,
+        velocity_mps=0.05,
+        watchdog_timeout_s=0.2,
+        neutral_ramp_s=0.5,
+        recovery_samples=3,
+    )
     dt = 0.01
     for k in range(400):
         cmd = ctl.update(k * dt, -0.1, 0.0, 0.0)  # nu = 0.1 -> S -> -0.1

@@ -67,8 +67,14 @@ def test_derived_velocity_sensor_matches_loop_transfer() -> None:
     """A velocity sensor fed displacement only: S/nu -> servo_transfer / (1 + jw Tf)."""
     tf, w, dt = 0.02, 8.0, 0.001
     cfg = TendonConfig(
-        sensor="velocity", r1_per_s=4.0, r0=0.3, derive_from="displacement",
-        derivative_filter_s=tf, stroke_m=1e3, velocity_mps=1e3, ram_output="state",
+        sensor="velocity",
+        r1_per_s=4.0,
+        r0=0.3,
+        derive_from="displacement",
+        derivative_filter_s=tf,
+        stroke_m=1e3,
+        velocity_mps=1e3,
+        ram_output="state",
     )
     ctl = TendonController(cfg)
     ctl.activate()

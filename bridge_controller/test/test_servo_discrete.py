@@ -81,8 +81,15 @@ def _steady_state_response(
 ) -> complex:
     """Drive a TendonController with nu = cos(w t) (REP-103 inputs); fit S = Re(H e^{jwt})."""
     ctl = TendonController(
-        TendonConfig(sensor=sensor, r1_per_s=r1, r0=r0, hold=hold, stroke_m=1e3,
-                     velocity_mps=1e3, ram_output=output)
+        TendonConfig(
+            sensor=sensor,
+            r1_per_s=r1,
+            r0=r0,
+            hold=hold,
+            stroke_m=1e3,
+            velocity_mps=1e3,
+            ram_output=output,
+        )
     )
     ctl.activate()
     n_settle = int(math.ceil(30.0 / r1 / dt))
@@ -91,9 +98,7 @@ def _steady_state_response(
     nu = np.cos(w * t)
     dnu = -w * np.sin(w * t)
     ddnu = -(w**2) * np.cos(w * t)
-    s = np.array(
-        [ctl.update(t[k], -nu[k], -dnu[k], -ddnu[k]).ram_displacement_m for k in range(n)]
-    )
+    s = np.array([ctl.update(t[k], -nu[k], -dnu[k], -ddnu[k]).ram_displacement_m for k in range(n)])
     tt, ss = t[n_settle:], s[n_settle:]
     basis = np.column_stack([np.cos(w * tt), -np.sin(w * tt)])
     (re, im), *_ = np.linalg.lstsq(basis, ss, rcond=None)

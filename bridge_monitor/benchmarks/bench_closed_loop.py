@@ -50,8 +50,9 @@ def time_closed_loop(rec, hz, window_s: float, n_updates: int) -> np.ndarray:
 
 
 def time_output_only(rec, hz, window_s: float, n_updates: int) -> np.ndarray:
-    ident = StreamingIdentifier(RATE_HZ, SSIConfig(expected_hz=dict(hz)), window_s=window_s,
-                                target_fs_hz=10.0)
+    ident = StreamingIdentifier(
+        RATE_HZ, SSIConfig(expected_hz=dict(hz)), window_s=window_s, target_fs_hz=10.0
+    )
     y = deck_channels(rec.anchorage_m[:, 0], rec.anchorage_m[:, 1])
     n_fill = int(window_s * RATE_HZ)
     ident.add(float(rec.t_s[0]), y[:n_fill])
@@ -59,7 +60,7 @@ def time_output_only(rec, hz, window_s: float, n_updates: int) -> np.ndarray:
     for k in range(n_updates):
         lo = n_fill + k * int(RATE_HZ)
         t0 = time.perf_counter()
-        ident.add(float(rec.t_s[lo]), y[lo:lo + int(RATE_HZ)])
+        ident.add(float(rec.t_s[lo]), y[lo : lo + int(RATE_HZ)])
         ident.update()
         out.append(time.perf_counter() - t0)
     return np.array(out)
@@ -76,18 +77,25 @@ def main() -> None:
     rows = []
     for period in (50.0, 100.0):
         d = dither_parameters(hz["bending"], hz["torsion"], period_s=period)
-        rec = controlled_record(b, 40.0, 600.0 + args.updates + 5, "acceleration", 0.1, 10.0,
-                                seed=1, dither=d)
-        rows.append((f"closed loop, {period:.0f} s period", time_closed_loop(
-            rec, hz, 600.0, args.updates)))
+        rec = controlled_record(
+            b, 40.0, 600.0 + args.updates + 5, "acceleration", 0.1, 10.0, seed=1, dither=d
+        )
+        rows.append(
+            (f"closed loop, {period:.0f} s period", time_closed_loop(rec, hz, 600.0, args.updates))
+        )
         if period == 50.0:
-            rows.append(("output-only SSI (same record)", time_output_only(
-                rec, hz, 600.0, args.updates)))
-    print(f"{'update (600 s window, 100 Hz)':34} {'median ms':>9} {'max ms':>7} "
-          f"{'mean ms':>7} {'% core at 1 Hz':>14}")
+            rows.append(
+                ("output-only SSI (same record)", time_output_only(rec, hz, 600.0, args.updates))
+            )
+    print(
+        f"{'update (600 s window, 100 Hz)':34} {'median ms':>9} {'max ms':>7} "
+        f"{'mean ms':>7} {'% core at 1 Hz':>14}"
+    )
     for label, t in rows:
-        print(f"{label:34} {1e3 * np.median(t):9.1f} {1e3 * np.max(t):7.1f} "
-              f"{1e3 * np.mean(t):7.2f} {100 * np.mean(t):14.2f}")
+        print(
+            f"{label:34} {1e3 * np.median(t):9.1f} {1e3 * np.max(t):7.1f} "
+            f"{1e3 * np.mean(t):7.2f} {100 * np.mean(t):14.2f}"
+        )
     print(f"load average at end: {os.getloadavg()[0]:.1f}")
 
 

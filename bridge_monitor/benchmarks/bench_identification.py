@@ -93,7 +93,7 @@ def main() -> None:
         idf.identify(yd, FS / q, cfg)
 
     st = idf.StreamingIdentifier(FS, cfg, window_s=WINDOW_S, target_fs_hz=10.0)
-    st.add(0.0, y[: n_win])
+    st.add(0.0, y[:n_win])
     pos = [n_win]
 
     def streaming() -> None:
@@ -130,8 +130,9 @@ def main() -> None:
             stats.add(t1 + (k + 1) / FS, x3[k])
         stats.std()
 
-    core = MonitorCore(MonitorConfig(expected_hz=exp, deck_rate_hz=FS, window_s=WINDOW_S,
-                                     identify_period_s=1e9))  # inputs only, no identification
+    core = MonitorCore(
+        MonitorConfig(expected_hz=exp, deck_rate_hz=FS, window_s=WINDOW_S, identify_period_s=1e9)
+    )  # inputs only, no identification
     k_core = [0]
 
     def core_inputs() -> None:
@@ -156,21 +157,33 @@ def main() -> None:
     t_core = _best(core_inputs, max(3, args.repeat // 4)) / n_add
 
     print(f"BLAS threads: {os.environ.get('OPENBLAS_NUM_THREADS', 'default')}")
-    print(f"record: {what}; window {WINDOW_S:.0f} s at {FS:.0f} Hz -> {st.fs_hz:.0f} Hz "
-          f"({yd.shape[0]} decimated samples, 2 channels), block rows {cfg.block_rows}, "
-          f"orders {list(cfg.orders)}, jackknife blocks {cfg.n_blocks}")
-    print(f"baseline (decimate whole window + identify): {1e3 * t_base:8.2f} ms/update "
-          f"= {100 * t_base:5.1f} % of a core at 1 Hz")
-    print(f"streaming update (1 s of input + identify):  {1e3 * t_stream:8.2f} ms/update "
-          f"= {100 * t_stream:5.1f} % of a core at 1 Hz  ({t_base / t_stream:.2f}x faster)")
-    print(f"  Hankel block sums (covariances):           {1e3 * t_hank:8.2f} ms "
-          f"({100 * t_hank / t_stream:4.1f} % of the update)")
+    print(
+        f"record: {what}; window {WINDOW_S:.0f} s at {FS:.0f} Hz -> {st.fs_hz:.0f} Hz "
+        f"({yd.shape[0]} decimated samples, 2 channels), block rows {cfg.block_rows}, "
+        f"orders {list(cfg.orders)}, jackknife blocks {cfg.n_blocks}"
+    )
+    print(
+        f"baseline (decimate whole window + identify): {1e3 * t_base:8.2f} ms/update "
+        f"= {100 * t_base:5.1f} % of a core at 1 Hz"
+    )
+    print(
+        f"streaming update (1 s of input + identify):  {1e3 * t_stream:8.2f} ms/update "
+        f"= {100 * t_stream:5.1f} % of a core at 1 Hz  ({t_base / t_stream:.2f}x faster)"
+    )
+    print(
+        f"  Hankel block sums (covariances):           {1e3 * t_hank:8.2f} ms "
+        f"({100 * t_hank / t_stream:4.1f} % of the update)"
+    )
     print(f"  one SSI over all orders + pick:            {1e3 * t_ssi:8.2f} ms")
     print(f"  identify with jackknife ({cfg.n_blocks + 1} SSI runs):       {1e3 * t_jack:8.2f} ms")
-    print(f"running statistics: {1e6 * t_stats:.2f} us/sample = {100 * t_stats * FS:.2f} % of "
-          f"a core at {FS:.0f} Hz")
-    print(f"monitor inputs per deck sample (deck, wind, 4 anchorages, 4 commands): "
-          f"{1e6 * t_core:.1f} us = {100 * t_core * FS:.2f} % of a core at {FS:.0f} Hz")
+    print(
+        f"running statistics: {1e6 * t_stats:.2f} us/sample = {100 * t_stats * FS:.2f} % of "
+        f"a core at {FS:.0f} Hz"
+    )
+    print(
+        f"monitor inputs per deck sample (deck, wind, 4 anchorages, 4 commands): "
+        f"{1e6 * t_core:.1f} us = {100 * t_core * FS:.2f} % of a core at {FS:.0f} Hz"
+    )
     goal = "met" if t_stream < 0.1 else "NOT met"
     print(f"goal (1 Hz updates < 10 % of one core): {goal}")
 

@@ -37,8 +37,10 @@ from bridge_plant.bridge import load_bridge
 #: law name: (sensor, eps, tau, bending and torsion dither RMS in m). The dither is shaped per
 #: law: under the velocity law the loop does not cancel it, so 1/30 of the amplitude costs
 #: the same sigma_Z (see dither_cost.py).
-LAWS = {"acceleration": ("acceleration", 0.1, 10.0, 0.003, 0.006),
-        "velocity": ("velocity", 0.05, 3.0, 0.0001, 0.0002)}
+LAWS = {
+    "acceleration": ("acceleration", 0.1, 10.0, 0.003, 0.006),
+    "velocity": ("velocity", 0.05, 3.0, 0.0001, 0.0002),
+}
 
 
 def main() -> None:
@@ -48,16 +50,22 @@ def main() -> None:
     p.add_argument("--records", type=int, default=8, help="records per wind and law")
     p.add_argument("--seed0", type=int, default=100, help="seed of the first record")
     p.add_argument("--window", type=float, default=600.0, help="identification window, s")
-    p.add_argument("--low-hz", type=float, default=None,
-                   help="lower both dither bands' low edges to this (Hz): lines below the "
-                        "resonances inform the deck's static compliance (closed-loop poles)")
+    p.add_argument(
+        "--low-hz",
+        type=float,
+        default=None,
+        help="lower both dither bands' low edges to this (Hz): lines below the "
+        "resonances inform the deck's static compliance (closed-loop poles)",
+    )
     p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads (0: keep)")
     args = p.parse_args()
     winds = [float(w) for w in args.winds.split(",")]
     b = load_bridge("flexible")
-    print(f"{'law':12} {'U m/s':>5} {'mode':8} {'f err %':>8} {'zeta':>7} {'rms err':>8} "
-          f"{'rms std':>8} {'> tol':>5} {'miss':>4}   closed loop: {'worst f %':>9} "
-          f"{'worst dz':>8}")
+    print(
+        f"{'law':12} {'U m/s':>5} {'mode':8} {'f err %':>8} {'zeta':>7} {'rms err':>8} "
+        f"{'rms std':>8} {'> tol':>5} {'miss':>4}   closed loop: {'worst f %':>9} "
+        f"{'worst dz':>8}"
+    )
     for law_name in args.laws.split(","):
         sensor, eps, tau, rms_b, rms_t = LAWS[law_name]
         hz = expected_hz(b)
@@ -70,8 +78,9 @@ def main() -> None:
             errs = {k: ([], [], [], 0) for k in th}
             cl_f, cl_z = [], []
             for r in range(args.records):
-                rec = controlled_record(b, u, args.window + 50.0, sensor, eps, tau,
-                                        args.seed0 + r, dither=dither)
+                rec = controlled_record(
+                    b, u, args.window + 50.0, sensor, eps, tau, args.seed0 + r, dither=dither
+                )
                 res = identify_record(rec, b, args.window)
                 for k in th:
                     fe, ze, zs, miss = errs[k]
@@ -83,11 +92,13 @@ def main() -> None:
                     ze.append(m.damping_ratio - th[k][1])
                     zs.append(m.damping_ratio_std)
                 if len(res.modes) == 2:
-                    g = {k: (2 * math.pi * m.frequency_hz, m.damping_ratio, m.gain)
-                         for k, m in res.modes.items()}
+                    g = {
+                        k: (2 * math.pi * m.frequency_hz, m.damping_ratio, m.gain)
+                        for k, m in res.modes.items()
+                    }
                     cl = closed_loop_poles(g, rec.laws, CABLES)
                     got = sorted(margins.modal_from_pole(complex(q)) for q in cl if q.imag > 1e-9)
-                    for (f0, z0) in th_cl:
+                    for f0, z0 in th_cl:
                         j = int(np.argmin([abs(f - f0) for f, _ in got]))
                         cl_f.append(got[j][0] / f0 - 1.0)
                         cl_z.append(got[j][1] - z0)
@@ -99,11 +110,16 @@ def main() -> None:
                     continue
                 fe_, ze_, zs_ = np.array(fe), np.array(ze), np.array(zs)
                 over = int(np.sum(np.abs(ze_) > np.maximum(0.005, 2 * zs_)))
-                worst = (f"{100 * np.max(np.abs(cl_f)):9.1f} {np.max(np.abs(cl_z)):8.3f}"
-                         if cl_f else "      n/a      n/a")
-                print(f"{law_name:12} {u:5.1f} {k:8} {100 * np.sqrt(np.mean(fe_**2)):8.2f} "
-                      f"{th[k][1]:7.4f} {np.sqrt(np.mean(ze_**2)):8.4f} "
-                      f"{np.sqrt(np.mean(zs_**2)):8.4f} {over:5d} {miss:4d}   {'':13}{worst}")
+                worst = (
+                    f"{100 * np.max(np.abs(cl_f)):9.1f} {np.max(np.abs(cl_z)):8.3f}"
+                    if cl_f
+                    else "      n/a      n/a"
+                )
+                print(
+                    f"{law_name:12} {u:5.1f} {k:8} {100 * np.sqrt(np.mean(fe_**2)):8.2f} "
+                    f"{th[k][1]:7.4f} {np.sqrt(np.mean(ze_**2)):8.4f} "
+                    f"{np.sqrt(np.mean(zs_**2)):8.4f} {over:5d} {miss:4d}   {'':13}{worst}"
+                )
 
 
 if __name__ == "__main__":

@@ -203,8 +203,16 @@ class Pyoma:
         """SSI-cov poles at orders 0..ORDMAX; lean: MPC, MPD and CoV hard criteria off."""
         ss = self.SingleSetup(y - y.mean(axis=0), fs=FS)
         kw = {"hc": HC_LEAN} if lean else {}
-        alg = self.SSI(name="ssicov", method="cov", br=BR, ordmax=ORDMAX, step=step,
-                       calc_unc=calc_unc, nb=NB_UNC, **kw)
+        alg = self.SSI(
+            name="ssicov",
+            method="cov",
+            br=BR,
+            ordmax=ORDMAX,
+            step=step,
+            calc_unc=calc_unc,
+            nb=NB_UNC,
+            **kw,
+        )
         ss.add_algorithms(alg)
         ss.run_by_name("ssicov")
         return ss, alg
@@ -225,15 +233,18 @@ class Pyoma:
         return out
 
     def find_min(self, ss, alg, exp: dict[str, float]) -> dict:
-        ss.mpe("ssicov", sel_freq=[exp["bending"], exp["torsion"]], order_in="find_min",
-               rtol=FIND_MIN_RTOL_HZ)
+        ss.mpe(
+            "ssicov",
+            sel_freq=[exp["bending"], exp["torsion"]],
+            order_in="find_min",
+            rtol=FIND_MIN_RTOL_HZ,
+        )
         r = alg.result
         return self._nearest(r.Fn, r.Xi, r.Xi_std, exp)
 
     def cluster(self, alg, exp: dict[str, float]) -> dict:
         alg.clusterings = {}
-        alg.add_clustering(self.Clustering(name="auto", quick="hier_avg",
-                                           freqlim=CLUSTER_FREQLIM))
+        alg.add_clustering(self.Clustering(name="auto", quick="hier_avg", freqlim=CLUSTER_FREQLIM))
         alg.run_clustering("auto")
         cr = alg.result.clustering_results["auto"]
         return self._nearest(cr.Fn, cr.Xi, cr.Xi_std, exp)
@@ -264,23 +275,29 @@ def main() -> None:
     single_setup, ssi, clustering, t_imp, mod = _import_pyoma2()
     np.random.seed(0)  # hier_avg's GMM pre-clustering draws from numpy's global generator
     po = Pyoma(single_setup, ssi, clustering)
-    print(f"BLAS threads: {os.environ.get('OPENBLAS_NUM_THREADS', 'default')}; numpy "
-          f"{np.__version__} from {os.path.dirname(np.__file__)}")
+    print(
+        f"BLAS threads: {os.environ.get('OPENBLAS_NUM_THREADS', 'default')}; numpy "
+        f"{np.__version__} from {os.path.dirname(np.__file__)}"
+    )
     print(_footprint(mod))
-    print(f"pyoma2 import time (pyoma2.setup, pyoma2.algorithms, first import): "
-          f"{1e3 * t_imp:.0f} ms")
+    print(
+        f"pyoma2 import time (pyoma2.setup, pyoma2.algorithms, first import): {1e3 * t_imp:.0f} ms"
+    )
 
     # ------------------------------------------------------------------ cost on a 600 s window
     y0, truth0, exp = _simulate(speeds[0], 100)  # also the first ensemble record
-    win = y0[-int(WINDOW_S * FS):]
-    print(f"\n== cost of one update: {win.shape[0]} samples x {win.shape[1]} channels at "
-          f"{FS:.0f} Hz ({WINDOW_S:.0f} s, Bridge 2 at {speeds[0]:g} m/s), median of "
-          f"{args.repeat} ==")
+    win = y0[-int(WINDOW_S * FS) :]
+    print(
+        f"\n== cost of one update: {win.shape[0]} samples x {win.shape[1]} channels at "
+        f"{FS:.0f} Hz ({WINDOW_S:.0f} s, Bridge 2 at {speeds[0]:g} m/s), median of "
+        f"{args.repeat} =="
+    )
 
     def p_fmin(step: int, unc: bool, lean: bool = False):
         def f() -> None:
             ss, alg = po.run(win, step, unc, lean)
             po.find_min(ss, alg, exp)
+
         return f
 
     def p_clus() -> None:
@@ -300,17 +317,25 @@ def main() -> None:
     times = [(name, _median_time(fn, args.repeat)) for name, fn in cases]
     t_ref = times[0][1]
     for name, t in times:
-        print(f"  {name:56s} {1e3 * t:8.1f} ms = {100 * t:6.1f} % of a core at 1 Hz  "
-              f"({t / t_ref:5.2f}x project)")
+        print(
+            f"  {name:56s} {1e3 * t:8.1f} ms = {100 * t:6.1f} % of a core at 1 Hz  "
+            f"({t / t_ref:5.2f}x project)"
+        )
 
     # ------------------------------------------------------------------ accuracy ensemble
     methods = ["project", "pyoma2 find_min", "pyoma2 cluster"]
-    print(f"\n== accuracy: {args.seeds} independent {DURATION_S / 60:.0f}-minute records per "
-          f"mean wind, identified over the whole record ({int(DURATION_S * FS)} samples) ==")
-    print(f"   project: SSIConfig defaults + jackknife std; pyoma2: br {BR}, ordmax {ORDMAX}, "
-          f"step 1, calc_unc nb {NB_UNC};")
-    print(f"   find_min rtol {FIND_MIN_RTOL_HZ} Hz; cluster: hier_avg, freqlim {CLUSTER_FREQLIM} "
-          "Hz, nearest cluster")
+    print(
+        f"\n== accuracy: {args.seeds} independent {DURATION_S / 60:.0f}-minute records per "
+        f"mean wind, identified over the whole record ({int(DURATION_S * FS)} samples) =="
+    )
+    print(
+        f"   project: SSIConfig defaults + jackknife std; pyoma2: br {BR}, ordmax {ORDMAX}, "
+        f"step 1, calc_unc nb {NB_UNC};"
+    )
+    print(
+        f"   find_min rtol {FIND_MIN_RTOL_HZ} Hz; cluster: hier_avg, freqlim {CLUSTER_FREQLIM} "
+        "Hz, nearest cluster"
+    )
     t_acc = time.perf_counter()
     for iu, u in enumerate(speeds):
         res = {m: {k: [] for k in idf.KINDS} for m in methods}
@@ -336,13 +361,17 @@ def main() -> None:
                         res[m][k].append(got[m][k])
                     else:
                         miss[m][k] += 1
-        print(f"\n-- U = {u:g} m/s: truth bending {truth['bending'][0]:.4f} Hz zeta "
-              f"{truth['bending'][1]:.4f}, torsion {truth['torsion'][0]:.4f} Hz zeta "
-              f"{truth['torsion'][1]:.4f}; Cramer-Rao std of zeta over {DURATION_S:.0f} s: "
-              f"bending {idf.damping_ratio_crb_std(*truth['bending'], DURATION_S):.4f}, "
-              f"torsion {idf.damping_ratio_crb_std(*truth['torsion'], DURATION_S):.4f}")
-        print(f"   {'method':17s} {'mode':8s} {'found':>5s} {'RMS dzeta':>10s} {'bias':>8s} "
-              f"{'RMS df/f':>9s} {'RMS std':>8s} {'err/std':>8s}")
+        print(
+            f"\n-- U = {u:g} m/s: truth bending {truth['bending'][0]:.4f} Hz zeta "
+            f"{truth['bending'][1]:.4f}, torsion {truth['torsion'][0]:.4f} Hz zeta "
+            f"{truth['torsion'][1]:.4f}; Cramer-Rao std of zeta over {DURATION_S:.0f} s: "
+            f"bending {idf.damping_ratio_crb_std(*truth['bending'], DURATION_S):.4f}, "
+            f"torsion {idf.damping_ratio_crb_std(*truth['torsion'], DURATION_S):.4f}"
+        )
+        print(
+            f"   {'method':17s} {'mode':8s} {'found':>5s} {'RMS dzeta':>10s} {'bias':>8s} "
+            f"{'RMS df/f':>9s} {'RMS std':>8s} {'err/std':>8s}"
+        )
         for m in methods:
             for k in idf.KINDS:
                 arr = np.array(res[m][k]).reshape(-1, 3)
@@ -353,10 +382,14 @@ def main() -> None:
                 rs = _rms(sd[np.isfinite(sd)]) if np.isfinite(sd).any() else float("nan")
                 ratio = _rms(dz) / rs if np.isfinite(rs) and rs > 0 else float("nan")
                 bias = float(np.mean(dz)) if dz.size else float("nan")
-                print(f"   {m:17s} {k:8s} {arr.shape[0]:3d}/{arr.shape[0] + miss[m][k]:<2d}"
-                      f"{_rms(dz):10.4f} {bias:8.4f} {_rms(df):9.4f} {rs:8.4f} {ratio:8.2f}")
-    print(f"\n(accuracy loop: {time.perf_counter() - t_acc:.0f} s for "
-          f"{len(speeds) * args.seeds} records)")
+                print(
+                    f"   {m:17s} {k:8s} {arr.shape[0]:3d}/{arr.shape[0] + miss[m][k]:<2d}"
+                    f"{_rms(dz):10.4f} {bias:8.4f} {_rms(df):9.4f} {rs:8.4f} {ratio:8.2f}"
+                )
+    print(
+        f"\n(accuracy loop: {time.perf_counter() - t_acc:.0f} s for "
+        f"{len(speeds) * args.seeds} records)"
+    )
 
 
 if __name__ == "__main__":

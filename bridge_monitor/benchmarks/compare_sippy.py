@@ -106,8 +106,12 @@ class Tally:
     cost_s: list[float] = field(default_factory=list)
     failed: int = 0  # the library raised (counted as missed too)
 
-    def add(self, est: dict[str, tuple[float, float]] | None, truth: dict[str, tuple[float, float]],
-            cost_s: float) -> None:
+    def add(
+        self,
+        est: dict[str, tuple[float, float]] | None,
+        truth: dict[str, tuple[float, float]],
+        cost_s: float,
+    ) -> None:
         self.cost_s.append(cost_s)
         if est is None:
             self.failed += 1
@@ -136,8 +140,11 @@ def _import_sippy(lib_path: str | None):
     try:
         import sippy_unipi
     except ImportError as e:
-        print(f"sippy_unipi is not importable ({e}); install it into a separate folder and pass "
-              "--lib-path (see this script's docstring)", file=sys.stderr)
+        print(
+            f"sippy_unipi is not importable ({e}); install it into a separate folder and pass "
+            "--lib-path (see this script's docstring)",
+            file=sys.stderr,
+        )
         sys.exit(2)
     from importlib.metadata import version
 
@@ -153,7 +160,7 @@ def modal_io(rec: ControlledRecord, fs: float, window_s: float) -> tuple[np.ndar
     w = modal_weights(CABLES)
     x = np.hstack([rec.rams_m @ w.T, rec.anchorage_m @ w.T])
     xd = Decimator(FS_IN, int(round(FS_IN / fs)), 4).process(x)
-    xd = xd[-int(round(window_s * fs)):]
+    xd = xd[-int(round(window_s * fs)) :]
     xd = xd - xd.mean(axis=0)
     return xd[:, :2], xd[:, 2:]
 
@@ -174,8 +181,9 @@ def pick_modes(a: np.ndarray, fs: float, exp: dict[str, float]) -> dict[str, tup
     return out
 
 
-def project_estimate(rec: ControlledRecord, b: Bridge, window_s: float
-                     ) -> tuple[dict[str, tuple[float, float]], dict[str, float], float, float]:
+def project_estimate(
+    rec: ControlledRecord, b: Bridge, window_s: float
+) -> tuple[dict[str, tuple[float, float]], dict[str, float], float, float]:
     """(modes, reported damping std per mode, fit-only cost s, whole identify_record cost s)."""
     t0 = time.perf_counter()
     r = identify_record(rec, b, window_s)
@@ -186,20 +194,33 @@ def project_estimate(rec: ControlledRecord, b: Bridge, window_s: float
     t0 = time.perf_counter()
     ident.update()
     fit = time.perf_counter() - t0
-    return ({m: (f.frequency_hz, f.damping_ratio) for m, f in r.modes.items()},
-            {m: f.damping_ratio_std for m, f in r.modes.items()}, fit, whole)
+    return (
+        {m: (f.frequency_hz, f.damping_ratio) for m, f in r.modes.items()},
+        {m: f.damping_ratio_std for m, f in r.modes.items()},
+        fit,
+        whole,
+    )
 
 
-def sippy_estimate(sippy, method: str, order: int, u: np.ndarray, y: np.ndarray, fs: float,
-                   f: int, p: int, exp: dict[str, float]
-                   ) -> tuple[dict[str, tuple[float, float]] | None, float]:
+def sippy_estimate(
+    sippy,
+    method: str,
+    order: int,
+    u: np.ndarray,
+    y: np.ndarray,
+    fs: float,
+    f: int,
+    p: int,
+    exp: dict[str, float],
+) -> tuple[dict[str, tuple[float, float]] | None, float]:
     """(modes, cost s); modes None when the library raised (e.g. an SVD that did not converge)."""
     sink = io.StringIO()
     t0 = time.perf_counter()
     try:
         with contextlib.redirect_stdout(sink):
-            model = sippy.system_identification(y, u, method, SS_fixed_order=order, SS_f=f,
-                                                SS_p=p, tsample=1.0 / fs)
+            model = sippy.system_identification(
+                y, u, method, SS_fixed_order=order, SS_f=f, SS_p=p, tsample=1.0 / fs
+            )
     except (np.linalg.LinAlgError, ValueError):
         return None, time.perf_counter() - t0
     cost = time.perf_counter() - t0
@@ -229,8 +250,10 @@ def main() -> None:
     exp = expected_hz(b)
     print(f"sippy_unipi {ver} from {sippy.__file__}")
     print(f"load average at start {os.getloadavg()[0]:.1f}")
-    print(f"{args.records} records per wind, {args.duration:.0f} s, window {args.window:.0f} s; "
-          f"SIPPY at {args.fs:g} Hz, f = {args.f}, p = {args.p}")
+    print(
+        f"{args.records} records per wind, {args.duration:.0f} s, window {args.window:.0f} s; "
+        f"SIPPY at {args.fs:g} Hz, f = {args.f}, p = {args.p}"
+    )
 
     results: dict[float, dict[str, Tally]] = {}
     whole_s: list[float] = []
@@ -262,27 +285,34 @@ def main() -> None:
         results[wind] = tallies
 
     print(f"load average at end {os.getloadavg()[0]:.1f}")
-    fit_ms = 1e3 * statistics.median(
-        c for t in results.values() for c in t["project"].cost_s)
-    print(f"\nproject cost: fit (update) {fit_ms:.1f} ms, whole identify_record "
-          f"{1e3 * statistics.median(whole_s):.1f} ms (medians over all records); its reported "
-          f"damping std, RMS over all records: torsion {_rms(z_std['torsion']):.4f}, "
-          f"bending {_rms(z_std['bending']):.4f}")
-    print(f"{'U':>4} {'method':14} {'f err % b':>9} {'f err % t':>9} {'dz tors':>8} "
-          f"{'dz bend':>8} {'mean zt':>8} {'mean zb':>8} {'miss b/t':>8} {'fail':>4} {'ms':>8} "
-          f"{'x fit':>6}")
+    fit_ms = 1e3 * statistics.median(c for t in results.values() for c in t["project"].cost_s)
+    print(
+        f"\nproject cost: fit (update) {fit_ms:.1f} ms, whole identify_record "
+        f"{1e3 * statistics.median(whole_s):.1f} ms (medians over all records); its reported "
+        f"damping std, RMS over all records: torsion {_rms(z_std['torsion']):.4f}, "
+        f"bending {_rms(z_std['bending']):.4f}"
+    )
+    print(
+        f"{'U':>4} {'method':14} {'f err % b':>9} {'f err % t':>9} {'dz tors':>8} "
+        f"{'dz bend':>8} {'mean zt':>8} {'mean zb':>8} {'miss b/t':>8} {'fail':>4} {'ms':>8} "
+        f"{'x fit':>6}"
+    )
     for wind, tallies in results.items():
         th = theory_modes(b, wind)
-        print(f"{wind:4.0f} theory: bending {th[0][0]:.4f} Hz zeta {th[0][1]:.4f}, "
-              f"torsion {th[1][0]:.4f} Hz zeta {th[1][1]:.4f}")
+        print(
+            f"{wind:4.0f} theory: bending {th[0][0]:.4f} Hz zeta {th[0][1]:.4f}, "
+            f"torsion {th[1][0]:.4f} Hz zeta {th[1][1]:.4f}"
+        )
         for name, t in tallies.items():
             ms = 1e3 * statistics.median(t.cost_s)
-            print(f"{wind:4.0f} {name:14} {_rms(t.f_err_pct['bending']):9.2f} "
-                  f"{_rms(t.f_err_pct['torsion']):9.2f} {_rms(t.z_err['torsion']):8.4f} "
-                  f"{_rms(t.z_err['bending']):8.4f} {_mean(t.z_est['torsion']):8.4f} "
-                  f"{_mean(t.z_est['bending']):8.4f} "
-                  f"{t.missed['bending']:>4}/{t.missed['torsion']:<3} {t.failed:4} {ms:8.1f} "
-                  f"{ms / fit_ms:6.1f}")
+            print(
+                f"{wind:4.0f} {name:14} {_rms(t.f_err_pct['bending']):9.2f} "
+                f"{_rms(t.f_err_pct['torsion']):9.2f} {_rms(t.z_err['torsion']):8.4f} "
+                f"{_rms(t.z_err['bending']):8.4f} {_mean(t.z_est['torsion']):8.4f} "
+                f"{_mean(t.z_est['bending']):8.4f} "
+                f"{t.missed['bending']:>4}/{t.missed['torsion']:<3} {t.failed:4} {ms:8.1f} "
+                f"{ms / fit_ms:6.1f}"
+            )
 
 
 if __name__ == "__main__":

@@ -31,43 +31,70 @@ def main() -> None:
     p.add_argument("--seeds", default="1,2,3", help="seeds (comma separated)")
     p.add_argument("--winds", default="38,43", help="constant winds, m/s (comma separated)")
     p.add_argument("--warmup", type=float, default=60.0, help="statistics after this, s")
-    p.add_argument("--low-hz", type=float, default=None,
-                   help="lower both dither bands' low edges to this (Hz)")
+    p.add_argument(
+        "--low-hz", type=float, default=None, help="lower both dither bands' low edges to this (Hz)"
+    )
     p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads (0: keep)")
     args = p.parse_args()
     b = load_bridge("flexible")
     hz = expected_hz(b)
-    storm = WindSchedule.from_file(resolve_path("pkg://bridge_plant/scenarios/storm_wind.csv",
-                                                None))
+    storm = WindSchedule.from_file(
+        resolve_path("pkg://bridge_plant/scenarios/storm_wind.csv", None)
+    )
     cases = [("main job storm, 300 s", storm, 300.0)]
     cases += [(f"{w} m/s, 600 s", float(w), 600.0) for w in args.winds.split(",")]
-    print(f"{'case':24} {'seed':>4} {'sigma_Z off':>11} {'on':>8} {'ratio':>6} "
-          f"{'P off hp':>8} {'on':>6} {'diff hp':>7}")
+    print(
+        f"{'case':24} {'seed':>4} {'sigma_Z off':>11} {'on':>8} {'ratio':>6} "
+        f"{'P off hp':>8} {'on':>6} {'diff hp':>7}"
+    )
     for label, wind, duration in cases:
         ratios, dps = [], []
         for seed in (int(s) for s in args.seeds.split(",")):
             out = []
             for dither in (False, True):
                 if args.low_hz is None:
-                    res, _ = run_simulation(b, wind, duration, sensor="acceleration", eps=0.1,
-                                            tau=10.0, seed=seed, rate_hz=100.0,
-                                            warmup_s=args.warmup, dither=dither,
-                                            sensor_noise=SensorNoiseConfig.typical())
+                    res, _ = run_simulation(
+                        b,
+                        wind,
+                        duration,
+                        sensor="acceleration",
+                        eps=0.1,
+                        tau=10.0,
+                        seed=seed,
+                        rate_hz=100.0,
+                        warmup_s=args.warmup,
+                        dither=dither,
+                        sensor_noise=SensorNoiseConfig.typical(),
+                    )
                 else:  # the default dither with both bands reaching down to --low-hz
-                    d = dither_parameters(hz["bending"], hz["torsion"],
-                                          *((0.003, 0.006) if dither else (0.0, 0.0)))
+                    d = dither_parameters(
+                        hz["bending"], hz["torsion"], *((0.003, 0.006) if dither else (0.0, 0.0))
+                    )
                     d.update(dither_bending_lo_hz=args.low_hz, dither_torsion_lo_hz=args.low_hz)
-                    res = controlled_record(b, wind, duration, "acceleration", 0.1, 10.0, seed,
-                                            dither=d, warmup_s=args.warmup).result
+                    res = controlled_record(
+                        b,
+                        wind,
+                        duration,
+                        "acceleration",
+                        0.1,
+                        10.0,
+                        seed,
+                        dither=d,
+                        warmup_s=args.warmup,
+                    ).result
                 out.append(res)
             r = out[1].sigma_z_m / out[0].sigma_z_m
             dp = out[1].mean_power_hp - out[0].mean_power_hp
             ratios.append(r)
             dps.append(dp)
-            print(f"{label:24} {seed:4d} {out[0].sigma_z_m:11.4f} {out[1].sigma_z_m:8.4f} "
-                  f"{r:6.3f} {out[0].mean_power_hp:8.2f} {out[1].mean_power_hp:6.2f} {dp:+7.2f}")
-        print(f"{label:24} mean sigma_Z ratio {np.mean(ratios):.3f}, "
-              f"mean power change {np.mean(dps):+.2f} hp")
+            print(
+                f"{label:24} {seed:4d} {out[0].sigma_z_m:11.4f} {out[1].sigma_z_m:8.4f} "
+                f"{r:6.3f} {out[0].mean_power_hp:8.2f} {out[1].mean_power_hp:6.2f} {dp:+7.2f}"
+            )
+        print(
+            f"{label:24} mean sigma_Z ratio {np.mean(ratios):.3f}, "
+            f"mean power change {np.mean(dps):+.2f} hp"
+        )
 
 
 if __name__ == "__main__":

@@ -50,20 +50,27 @@ def main() -> None:
     expected = {"bending": b.omega_g_radps / (2 * np.pi), "torsion": b.omega_f_radps / (2 * np.pi)}
     cfg = idf.SSIConfig(expected_hz=expected)
     q = idf.decimation_factor(RATE_HZ, 10.0)
-    print(f"Bridge 2, {args.records} records of {DURATION_S:.0f} s per wind, seeds from "
-          f"{args.seed0}; tolerance {args.tolerance}")
-    print(f"{'U m/s':>6} {'mode':8} {'zeta':>7} {'RMS dz':>7} {'mean dz':>8} {'CRB':>7} "
-          f"{'RMS/CRB':>7} {'jk std':>7} {'RMS df/f':>8} {'>tol':>6} {'missed':>6}")
+    print(
+        f"Bridge 2, {args.records} records of {DURATION_S:.0f} s per wind, seeds from "
+        f"{args.seed0}; tolerance {args.tolerance}"
+    )
+    print(
+        f"{'U m/s':>6} {'mode':8} {'zeta':>7} {'RMS dz':>7} {'mean dz':>8} {'CRB':>7} "
+        f"{'RMS/CRB':>7} {'jk std':>7} {'RMS df/f':>8} {'>tol':>6} {'missed':>6}"
+    )
     for u in winds:
-        theory = [(w / (2 * np.pi), z) for w, z in
-                  flutter.modal_frequency_damping(flutter.poles(b, u, "none", 0.0, 0.0))]
+        theory = [
+            (w / (2 * np.pi), z)
+            for w, z in flutter.modal_frequency_damping(flutter.poles(b, u, "none", 0.0, 0.0))
+        ]
         err = {k: [] for k in ("bending", "torsion")}
         ferr = {k: [] for k in err}
         std = {k: [] for k in err}
         missed = dict.fromkeys(err, 0)
         for s in range(args.records):
-            _, rec = simulator.run_simulation(b, u, DURATION_S, seed=args.seed0 + s,
-                                              rate_hz=RATE_HZ, record=True)
+            _, rec = simulator.run_simulation(
+                b, u, DURATION_S, seed=args.seed0 + s, rate_hz=RATE_HZ, record=True
+            )
             y = idf.deck_channels(rec["y"][:, 16], rec["y"][:, 17])
             res = idf.identify(idf.Decimator(RATE_HZ, q, 2).process(y), RATE_HZ / q, cfg)
             for i, kind in enumerate(err):
@@ -79,11 +86,14 @@ def main() -> None:
             f_hz, z = theory[i]
             crb = idf.damping_ratio_crb_std(f_hz, z, DURATION_S)
             rms = float(np.sqrt(np.mean(e**2))) if e.size else float("nan")
-            print(f"{u:6.1f} {kind:8} {z:7.4f} {rms:7.4f} {np.mean(e):+8.4f} {crb:7.4f} "
-                  f"{rms / crb:7.2f} {np.sqrt(np.mean(np.square(std[kind]))):7.4f} "
-                  f"{np.sqrt(np.mean(np.square(ferr[kind]))):8.4f} "
-                  f"{int(np.sum(np.abs(e) > args.tolerance)):>3}/{e.size:<2} "
-                  f"{missed[kind]:>6}", flush=True)
+            print(
+                f"{u:6.1f} {kind:8} {z:7.4f} {rms:7.4f} {np.mean(e):+8.4f} {crb:7.4f} "
+                f"{rms / crb:7.2f} {np.sqrt(np.mean(np.square(std[kind]))):7.4f} "
+                f"{np.sqrt(np.mean(np.square(ferr[kind]))):8.4f} "
+                f"{int(np.sum(np.abs(e) > args.tolerance)):>3}/{e.size:<2} "
+                f"{missed[kind]:>6}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -44,13 +44,20 @@ def main() -> None:
     args = p.parse_args()
     b = load_bridge("flexible")
     u_f = flutter.flutter(b).flutter_speed_mps
-    wind = WindSchedule.from_file(resolve_path("pkg://bridge_plant/scenarios/"
-                                               "storm_watch_wind.csv", None))
+    wind = WindSchedule.from_file(
+        resolve_path("pkg://bridge_plant/scenarios/storm_watch_wind.csv", None)
+    )
     t0 = time.perf_counter()
     rec = controlled_record(b, wind, args.duration, "acceleration", 0.1, 10.0, args.seed)
     t_sim = time.perf_counter() - t0
-    core = MonitorCore(MonitorConfig(expected_hz=expected_hz(b), deck_rate_hz=100.0,
-                                     window_s=600.0, identify_period_s=args.period))
+    core = MonitorCore(
+        MonitorConfig(
+            expected_hz=expected_hz(b),
+            deck_rate_hz=100.0,
+            window_s=600.0,
+            identify_period_s=args.period,
+        )
+    )
     for c in CABLES:
         core.set_law(c, rec.laws[c], rec.dither)
     rows = []
@@ -67,39 +74,59 @@ def main() -> None:
             next_status += 10.0
             st = core.status()
             lost = next(d for d in core.diagnostics() if d.name == "control-lost margin")
-            rows.append((t, st["mean_wind_mps"], st["control_lost_flutter_speed_mps"],
-                         st["control_lost_flutter_speed_std_mps"], lost.level,
-                         st["control_on_hurwitz_margin"], st["control_on_flutter_speed_mps"]))
+            rows.append(
+                (
+                    t,
+                    st["mean_wind_mps"],
+                    st["control_lost_flutter_speed_mps"],
+                    st["control_lost_flutter_speed_std_mps"],
+                    lost.level,
+                    st["control_on_hurwitz_margin"],
+                    st["control_on_flutter_speed_mps"],
+                )
+            )
     t_all = time.perf_counter() - t0
     a = np.array(rows, dtype=float)
     res = rec.result
-    print(f"simulated {res.simulated_s:.0f} s in {t_sim:.0f} s, monitor {t_all - t_sim:.0f} s; "
-          f"diverged: {res.diverged}; sigma_Z {res.sigma_z_m:.4f} m, "
-          f"mean power {res.mean_power_hp:.2f} hp")
+    print(
+        f"simulated {res.simulated_s:.0f} s in {t_sim:.0f} s, monitor {t_all - t_sim:.0f} s; "
+        f"diverged: {res.diverged}; sigma_Z {res.sigma_z_m:.4f} m, "
+        f"mean power {res.mean_power_hp:.2f} hp"
+    )
     print(f"uncontrolled flutter speed (theory) {u_f:.2f} m/s")
     i90 = int(np.argmax(a[:, 1] >= 0.9 * u_f))
-    print(f"window-mean wind reaches 90 % ({0.9 * u_f:.2f} m/s) at t = {a[i90, 0]:.0f} s: "
-          f"control-lost prediction {a[i90, 2]:.2f} +- {a[i90, 3]:.2f} m/s "
-          f"({100 * (a[i90, 2] / u_f - 1):+.1f} %)")
+    print(
+        f"window-mean wind reaches 90 % ({0.9 * u_f:.2f} m/s) at t = {a[i90, 0]:.0f} s: "
+        f"control-lost prediction {a[i90, 2]:.2f} +- {a[i90, 3]:.2f} m/s "
+        f"({100 * (a[i90, 2] / u_f - 1):+.1f} %)"
+    )
     ok = np.abs(a[:, 2] / u_f - 1) <= 0.10
     if ok.any():
-        print(f"first prediction within 10 %: t = {a[np.argmax(ok), 0]:.0f} s, "
-              f"wind {a[np.argmax(ok), 1]:.2f} m/s")
+        print(
+            f"first prediction within 10 %: t = {a[np.argmax(ok), 0]:.0f} s, "
+            f"wind {a[np.argmax(ok), 1]:.2f} m/s"
+        )
     after = a[i90:]
     fin = np.isfinite(after[:, 2])
     if fin.any():
         within = np.abs(after[fin, 2] / u_f - 1) <= 0.10
-        print(f"from 90 % on: a prediction in {100 * fin.mean():.0f} % of the statuses, "
-              f"{100 * within.mean():.0f} % of them within 10 %")
+        print(
+            f"from 90 % on: a prediction in {100 * fin.mean():.0f} % of the statuses, "
+            f"{100 * within.mean():.0f} % of them within 10 %"
+        )
     cross = a[np.argmax(a[:, 1] >= u_f), 0] if (a[:, 1] >= u_f).any() else None
     err = a[a[:, 4] == ERROR]
     first_err = err[0, 0] if err.size else None
-    print(f"window-mean wind passes {u_f:.2f} m/s at t = {cross} s; first control-lost ERROR at "
-          f"t = {first_err} s" + (f" ({first_err - cross:+.0f} s)" if cross and first_err else ""))
+    print(
+        f"window-mean wind passes {u_f:.2f} m/s at t = {cross} s; first control-lost ERROR at "
+        f"t = {first_err} s" + (f" ({first_err - cross:+.0f} s)" if cross and first_err else "")
+    )
     on = a[np.isfinite(a[:, 5]), 5]
     if on.size:
-        print(f"control-on Hurwitz margin: min {on.min():.3f}, final {on[-1]:.3f}; control-on "
-              f"flutter speed (final) {a[-1, 6]:.1f} m/s")
+        print(
+            f"control-on Hurwitz margin: min {on.min():.3f}, final {on[-1]:.3f}; control-on "
+            f"flutter speed (final) {a[-1, 6]:.1f} m/s"
+        )
 
 
 if __name__ == "__main__":

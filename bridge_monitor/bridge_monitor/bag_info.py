@@ -47,8 +47,10 @@ def format_summary(s: bag_io.BagSummary) -> str:
     cwidth = max((len(str(t.count)) for t in s.topics), default=1)
     for k, t in enumerate(s.topics):
         head = "Topic information: " if k == 0 else " " * label
-        lines.append(f"{head}Topic: {t.name:<{width}} | Type: {t.msgtype:<{twidth}} | "
-                     f"Count: {t.count:>{cwidth}} | Serialization Format: cdr")
+        lines.append(
+            f"{head}Topic: {t.name:<{width}} | Type: {t.msgtype:<{twidth}} | "
+            f"Count: {t.count:>{cwidth}} | Serialization Format: cdr"
+        )
     if not s.topics:
         lines.append("Topic information: ")
     return "\n".join(lines)
@@ -56,19 +58,28 @@ def format_summary(s: bag_io.BagSummary) -> str:
 
 def summary_dict(s: bag_io.BagSummary) -> dict:
     """The summary as JSON-ready data (times in ns and s)."""
-    return {"path": str(s.path), "files": s.files, "size_bytes": s.size_bytes,
-            "storage_id": s.storage_id, "ros_distro": s.ros_distro,
-            "start_ns": s.start_ns, "end_ns": s.end_ns, "duration_s": s.duration_s,
-            "message_count": s.message_count,
-            "topics": [{"name": t.name, "type": t.msgtype, "count": t.count}
-                       for t in s.topics]}
+    return {
+        "path": str(s.path),
+        "files": s.files,
+        "size_bytes": s.size_bytes,
+        "storage_id": s.storage_id,
+        "ros_distro": s.ros_distro,
+        "start_ns": s.start_ns,
+        "end_ns": s.end_ns,
+        "duration_s": s.duration_s,
+        "message_count": s.message_count,
+        "topics": [{"name": t.name, "type": t.msgtype, "count": t.count} for t in s.topics],
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
     p = bag_io.ArgumentParser(prog="ros2 bag info", description=__doc__.splitlines()[0])
     p.add_argument("bag", help="bag folder (with metadata.yaml)")
-    p.add_argument("--recover", action="store_true",
-                   help="first recover a bag whose recorder was killed (ros2 bag reindex)")
+    p.add_argument(
+        "--recover",
+        action="store_true",
+        help="first recover a bag whose recorder was killed (ros2 bag reindex)",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     args = p.parse_args(sys.argv[1:] if argv is None else argv)
     try:

@@ -115,8 +115,10 @@ def typestore() -> Typestore:
     store = get_typestore(Stores.ROS2_JAZZY)
     dirs = _bridge_msgs_dirs()
     if not dirs:
-        raise BagError("bridge_msgs message definitions not found (AMENT_PREFIX_PATH share/ "
-                       "bridge_msgs/msg or the source tree's bridge_msgs/msg)")
+        raise BagError(
+            "bridge_msgs message definitions not found (AMENT_PREFIX_PATH share/ "
+            "bridge_msgs/msg or the source tree's bridge_msgs/msg)"
+        )
     types: dict[str, Any] = {}
     for path in sorted(dirs[0].glob("*.msg")):
         types.update(get_types_from_msg(path.read_text(), f"bridge_msgs/msg/{path.stem}"))
@@ -156,10 +158,21 @@ def _nested_types(desc: tuple) -> list[str]:
 
 
 _DEFAULTS = {"bool": False, "string": "", "wstring": "", "float32": 0.0, "float64": 0.0}
-_NUMPY = {"bool": np.bool_, "int8": np.int8, "uint8": np.uint8, "byte": np.uint8,
-          "char": np.uint8, "int16": np.int16, "uint16": np.uint16, "int32": np.int32,
-          "uint32": np.uint32, "int64": np.int64, "uint64": np.uint64, "float32": np.float32,
-          "float64": np.float64}
+_NUMPY = {
+    "bool": np.bool_,
+    "int8": np.int8,
+    "uint8": np.uint8,
+    "byte": np.uint8,
+    "char": np.uint8,
+    "int16": np.int16,
+    "uint16": np.uint16,
+    "int32": np.int32,
+    "uint32": np.uint32,
+    "int64": np.int64,
+    "uint64": np.uint64,
+    "float32": np.float32,
+    "float64": np.float64,
+}
 
 
 def time_from_ns(t_ns: int) -> dict[str, int]:
@@ -173,8 +186,9 @@ def time_from_s(t_s: float) -> dict[str, int]:
     return time_from_ns(round(t_s * 1e9))
 
 
-def build_message(msgtype: str, values: Mapping[str, Any] | None = None,
-                  store: Typestore | None = None) -> Any:
+def build_message(
+    msgtype: str, values: Mapping[str, Any] | None = None, store: Typestore | None = None
+) -> Any:
     """A rosbags message object of msgtype from a dict of field values (missing = default).
 
     Nested messages are dicts (or message objects); a builtin_interfaces/Time may also be given as
@@ -249,8 +263,7 @@ def to_dict(msg: Any) -> Any:
     """A rosbags message object as plain dicts/lists/numbers (arrays become lists)."""
     msgtype = getattr(msg, "__msgtype__", None)
     if msgtype is not None:  # fields only, not the constants
-        return {name: to_dict(getattr(msg, name))
-                for name, _ in typestore().fielddefs[msgtype][1]}
+        return {name: to_dict(getattr(msg, name)) for name, _ in typestore().fielddefs[msgtype][1]}
     if isinstance(msg, np.ndarray):
         return msg.tolist()
     if isinstance(msg, list | tuple):
@@ -261,10 +274,17 @@ def to_dict(msg: Any) -> Any:
 def make_qos(reliable: bool = True, transient_local: bool = False, depth: int = 1000) -> Qos:
     """A rosbags Qos record (what metadata.yaml stores as offered_qos_profiles)."""
     never = QosTime(9223372036, 854775807)  # rmw's infinite duration, as rosbag2 writes it
-    return Qos(QosHistory.KEEP_LAST, depth,
-               QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
-               QosDurability.TRANSIENT_LOCAL if transient_local else QosDurability.VOLATILE,
-               never, never, QosLiveliness.AUTOMATIC, never, False)
+    return Qos(
+        QosHistory.KEEP_LAST,
+        depth,
+        QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+        QosDurability.TRANSIENT_LOCAL if transient_local else QosDurability.VOLATILE,
+        never,
+        never,
+        QosLiveliness.AUTOMATIC,
+        never,
+        False,
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -301,8 +321,15 @@ class _McapFile(McapWriter):
         chunk = self.chunk
         data = chunk.bio.getvalue()
         rec = BytesIO()
-        rec.write(struct.pack("<QQQI", chunk.message_start_time, chunk.message_end_time,
-                              len(data), zlib.crc32(data)))  # the CRC lets readers spot damage
+        rec.write(
+            struct.pack(
+                "<QQQI",
+                chunk.message_start_time,
+                chunk.message_end_time,
+                len(data),
+                zlib.crc32(data),
+            )
+        )  # the CRC lets readers spot damage
         write_string(rec, self.compression)
         rec.write(struct.pack("<Q", len(data)))
         rec.write(data)
@@ -318,8 +345,16 @@ class _McapFile(McapWriter):
                 rec.write(struct.pack("<QQ", ts, offset))
             write_record(self.bio, 0x07, rec)
         rec = BytesIO()
-        rec.write(struct.pack("<QQQQI", chunk.message_start_time, chunk.message_end_time,
-                              chunk_start, chunk_end - chunk_start, len(offsets) * 10))
+        rec.write(
+            struct.pack(
+                "<QQQQI",
+                chunk.message_start_time,
+                chunk.message_end_time,
+                chunk_start,
+                chunk_end - chunk_start,
+                len(offsets) * 10,
+            )
+        )
         for cid, offset in offsets:
             rec.write(struct.pack("<HQ", cid, offset))
         rec.write(struct.pack("<Q", self.bio.tell() - chunk_end))
@@ -380,23 +415,36 @@ class BagWriter:
     split; ``chunk_size_bytes`` and ``chunk_interval_s`` bound what a hard kill can lose.
     """
 
-    def __init__(self, path: str | os.PathLike, *, max_bag_size_bytes: int = 0,
-                 max_bag_duration_s: float = 0.0, chunk_size_bytes: int = CHUNK_SIZE_BYTES,
-                 chunk_interval_s: float = CHUNK_INTERVAL_S,
-                 store: Typestore | None = None) -> None:
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        *,
+        max_bag_size_bytes: int = 0,
+        max_bag_duration_s: float = 0.0,
+        chunk_size_bytes: int = CHUNK_SIZE_BYTES,
+        chunk_interval_s: float = CHUNK_INTERVAL_S,
+        store: Typestore | None = None,
+    ) -> None:
         self.path = Path(path)
         if self.path.exists():
-            raise BagExistsError(f"output bag {self.path} exists already; not overwriting "
-                                 "(choose another name or delete it)")
+            raise BagExistsError(
+                f"output bag {self.path} exists already; not overwriting "
+                "(choose another name or delete it)"
+            )
         if max_bag_size_bytes < 0 or max_bag_duration_s < 0:
             raise BagError("split limits must be >= 0")
-        self._init_state(max_bag_size_bytes, max_bag_duration_s, chunk_size_bytes,
-                         chunk_interval_s, store)
+        self._init_state(
+            max_bag_size_bytes, max_bag_duration_s, chunk_size_bytes, chunk_interval_s, store
+        )
 
-    def _init_state(self, max_bag_size_bytes: int = 0, max_bag_duration_s: float = 0.0,
-                    chunk_size_bytes: int = CHUNK_SIZE_BYTES,
-                    chunk_interval_s: float = CHUNK_INTERVAL_S,
-                    store: Typestore | None = None) -> None:
+    def _init_state(
+        self,
+        max_bag_size_bytes: int = 0,
+        max_bag_duration_s: float = 0.0,
+        chunk_size_bytes: int = CHUNK_SIZE_BYTES,
+        chunk_interval_s: float = CHUNK_INTERVAL_S,
+        store: Typestore | None = None,
+    ) -> None:
         self.max_bag_size_bytes = int(max_bag_size_bytes)
         self.max_bag_duration_ns = round(max_bag_duration_s * 1e9)
         self.chunk_size_bytes = int(chunk_size_bytes)
@@ -429,8 +477,9 @@ class BagWriter:
         try:
             self.path.mkdir(parents=True)
         except FileExistsError:
-            raise BagExistsError(f"output bag {self.path} exists already; not overwriting") \
-                from None
+            raise BagExistsError(
+                f"output bag {self.path} exists already; not overwriting"
+            ) from None
         self._open_file()
 
     def _open_file(self) -> None:
@@ -444,8 +493,14 @@ class BagWriter:
                 added.add(topic.connection.msgtype)
             self._file.add_connection(topic.connection, topic.qos_text)
 
-    def add_topic(self, topic: str, msgtype: str, qos: Sequence[Qos] = (),
-                  msgdef: str | None = None, rihs01: str | None = None) -> None:
+    def add_topic(
+        self,
+        topic: str,
+        msgtype: str,
+        qos: Sequence[Qos] = (),
+        msgdef: str | None = None,
+        rihs01: str | None = None,
+    ) -> None:
         """Declare a topic (type 'pkg/msg/Name'); its definition is embedded in the bag.
 
         The definition comes from msgdef (ros2msg text) if given, else from the typestore (the
@@ -455,8 +510,10 @@ class BagWriter:
             raise BagError("bag is not open")
         if topic in self.topics:
             if self.topics[topic].connection.msgtype != msgtype:
-                raise BagError(f"topic {topic} already recorded with type "
-                               f"{self.topics[topic].connection.msgtype}, not {msgtype}")
+                raise BagError(
+                    f"topic {topic} already recorded with type "
+                    f"{self.topics[topic].connection.msgtype}, not {msgtype}"
+                )
             return
         if msgdef is None or rihs01 is None:
             if not ensure_type(msgtype, self.store):
@@ -464,9 +521,15 @@ class BagWriter:
             msgdef = self.store.generate_msgdef(msgtype, ros_version=2)[0]
             rihs01 = self.store.hash_rihs01(msgtype)
         connection = Connection(
-            id=len(self.topics) + 1, topic=topic, msgtype=msgtype,
-            msgdef=MessageDefinition(MessageDefinitionFormat.MSG, msgdef), digest=rihs01,
-            msgcount=0, ext=ConnectionExtRosbag2("cdr", list(qos)), owner=self)
+            id=len(self.topics) + 1,
+            topic=topic,
+            msgtype=msgtype,
+            msgdef=MessageDefinition(MessageDefinitionFormat.MSG, msgdef),
+            digest=rihs01,
+            msgcount=0,
+            ext=ConnectionExtRosbag2("cdr", list(qos)),
+            owner=self,
+        )
         stream = StringIO()
         self._yaml.dump(dump_qos_v9(list(qos)), stream)
         self.topics[topic] = _Topic(connection, stream.getvalue().strip())
@@ -483,10 +546,9 @@ class BagWriter:
             raise BagError(f"topic {topic} was not added")
         stats = self.files[-1]
         if stats.count and (
-                (self.max_bag_duration_ns and timestamp_ns - stats.start_ns
-                 >= self.max_bag_duration_ns)
-                or (self.max_bag_size_bytes and self._file.size_bytes()
-                    >= self.max_bag_size_bytes)):
+            (self.max_bag_duration_ns and timestamp_ns - stats.start_ns >= self.max_bag_duration_ns)
+            or (self.max_bag_size_bytes and self._file.size_bytes() >= self.max_bag_size_bytes)
+        ):
             self._close_file()
             self._open_file()
             stats = self.files[-1]
@@ -499,8 +561,14 @@ class BagWriter:
         if time.monotonic() - self._file.chunk_opened >= self.chunk_interval_s:
             self._file.close_chunk()
 
-    def write_message(self, topic: str, msgtype: str, timestamp_ns: int, msg: Any,
-                      qos: Sequence[Qos] | None = None) -> None:
+    def write_message(
+        self,
+        topic: str,
+        msgtype: str,
+        timestamp_ns: int,
+        msg: Any,
+        qos: Sequence[Qos] | None = None,
+    ) -> None:
         """Serialize msg (rosbags object or dict of fields) and write it; adds the topic."""
         if topic not in self.topics:
             self.add_topic(topic, msgtype, [make_qos()] if qos is None else qos)
@@ -508,8 +576,11 @@ class BagWriter:
 
     def flush(self, force: bool = False) -> None:
         """Close the open chunk if it is older than chunk_interval_s (or force): kill-safe."""
-        if self._file is not None and self._file.pending() and (
-                force or time.monotonic() - self._file.chunk_opened >= self.chunk_interval_s):
+        if (
+            self._file is not None
+            and self._file.pending()
+            and (force or time.monotonic() - self._file.chunk_opened >= self.chunk_interval_s)
+        ):
             self._file.close_chunk()
 
     def _metadata(self, files: list[_FileStats]) -> dict:
@@ -524,19 +595,29 @@ class BagWriter:
             "starting_time": {"nanoseconds_since_epoch": start},
             "message_count": sum(f.count for f in files),
             "topics_with_message_count": [
-                {"topic_metadata": {
-                    "name": t.connection.topic, "type": t.connection.msgtype,
-                    "serialization_format": "cdr",
-                    "offered_qos_profiles": dump_qos_v9(t.connection.ext.offered_qos_profiles),
-                    "type_description_hash": t.connection.digest},
-                 "message_count": t.count}
-                for t in self.topics.values()],
+                {
+                    "topic_metadata": {
+                        "name": t.connection.topic,
+                        "type": t.connection.msgtype,
+                        "serialization_format": "cdr",
+                        "offered_qos_profiles": dump_qos_v9(t.connection.ext.offered_qos_profiles),
+                        "type_description_hash": t.connection.digest,
+                    },
+                    "message_count": t.count,
+                }
+                for t in self.topics.values()
+            ],
             "compression_format": "",
             "compression_mode": "",
-            "files": [{"path": f.path,
-                       "starting_time": {"nanoseconds_since_epoch": f.start_ns if f.count else 0},
-                       "duration": {"nanoseconds": max(0, f.end_ns - f.start_ns)},
-                       "message_count": f.count} for f in files],
+            "files": [
+                {
+                    "path": f.path,
+                    "starting_time": {"nanoseconds_since_epoch": f.start_ns if f.count else 0},
+                    "duration": {"nanoseconds": max(0, f.end_ns - f.start_ns)},
+                    "message_count": f.count,
+                }
+                for f in files
+            ],
             "custom_data": None,
             "ros_distro": "jazzy",
         }
@@ -612,12 +693,13 @@ def _check_bag_path(path: Path) -> None:
     if not path.exists():
         raise BagError(f"no bag at {path}")
     if not path.is_dir():
-        raise BagError(f"{path} is not a bag folder (a rosbag2 bag is a folder with "
-                       "metadata.yaml)")
+        raise BagError(f"{path} is not a bag folder (a rosbag2 bag is a folder with metadata.yaml)")
     if not (path / "metadata.yaml").is_file():
         if any(path.glob("*.mcap")):
-            raise BagError(f"bag {path} has no metadata.yaml: the recording did not finish "
-                           f"(killed?); recover what was written with: ros2 bag reindex {path}")
+            raise BagError(
+                f"bag {path} has no metadata.yaml: the recording did not finish "
+                f"(killed?); recover what was written with: ros2 bag reindex {path}"
+            )
         raise BagError(f"{path} is not a bag: no metadata.yaml")
 
 
@@ -635,7 +717,8 @@ def open_reader(path: str | os.PathLike) -> Reader:
 
 def _bag_info_yaml(path: Path) -> dict:
     return YAML(typ="safe").load((path / "metadata.yaml").read_text())[
-        "rosbag2_bagfile_information"]
+        "rosbag2_bagfile_information"
+    ]
 
 
 def _storage_files(path: Path) -> list[Path]:
@@ -689,20 +772,24 @@ def summarize(path: str | os.PathLike) -> BagSummary:
         files = [f.name for f in _storage_files(path)]
         count = reader.message_count
         return BagSummary(
-            path=path, files=files,
+            path=path,
+            files=files,
             size_bytes=sum((path / f).stat().st_size for f in files),
             storage_id=str(info.get("storage_identifier", "")),
             ros_distro=str(info.get("ros_distro", "") or ""),
             # rosbags reports end_time one ns past the last message
             start_ns=reader.start_time if count else 0,
             end_ns=reader.end_time - 1 if count else 0,
-            message_count=reader.message_count, topics=list(counts.values()))
+            message_count=reader.message_count,
+            topics=list(counts.values()),
+        )
     finally:
         reader.close()
 
 
-def iter_messages(path: str | os.PathLike, topics: Iterable[str] | None = None,
-                  start_offset_s: float = 0.0) -> Iterator[BagMessage]:
+def iter_messages(
+    path: str | os.PathLike, topics: Iterable[str] | None = None, start_offset_s: float = 0.0
+) -> Iterator[BagMessage]:
     """The bag's messages in time order, optionally only some topics and from an offset (s).
 
     Raises BagError when the bag is missing, truncated or corrupt (also part-way through).
@@ -726,13 +813,15 @@ def iter_messages(path: str | os.PathLike, topics: Iterable[str] | None = None,
         reader.close()
 
 
-def read_messages(path: str | os.PathLike, topics: Iterable[str] | None = None,
-                  decode: bool = True) -> list[tuple[str, int, Any]]:
+def read_messages(
+    path: str | os.PathLike, topics: Iterable[str] | None = None, decode: bool = True
+) -> list[tuple[str, int, Any]]:
     """All (topic, timestamp_ns, message) of a bag; message is a rosbags object if decode."""
     store = typestore()
-    return [(m.topic, m.timestamp_ns,
-             deserialize(m.msgtype, m.data, store) if decode else m.data)
-            for m in iter_messages(path, topics)]
+    return [
+        (m.topic, m.timestamp_ns, deserialize(m.msgtype, m.data, store) if decode else m.data)
+        for m in iter_messages(path, topics)
+    ]
 
 
 # --------------------------------------------------------------------------------------------
@@ -802,20 +891,27 @@ def recover_bag(path: str | os.PathLike) -> BagSummary:
                 if record.topic not in writer.topics:
                     qos_text = record.metadata.get("offered_qos_profiles", "")
                     conn = Connection(
-                        id=len(writer.topics) + 1, topic=record.topic, msgtype=schema.name,
-                        msgdef=MessageDefinition(MessageDefinitionFormat.MSG,
-                                                 schema.data.decode()),
-                        digest=_digest(schema.name), msgcount=0,
-                        ext=ConnectionExtRosbag2(record.message_encoding or "cdr",
-                                                 parse_qos(qos_text) if qos_text else []),
-                        owner=writer)
+                        id=len(writer.topics) + 1,
+                        topic=record.topic,
+                        msgtype=schema.name,
+                        msgdef=MessageDefinition(MessageDefinitionFormat.MSG, schema.data.decode()),
+                        digest=_digest(schema.name),
+                        msgcount=0,
+                        ext=ConnectionExtRosbag2(
+                            record.message_encoding or "cdr",
+                            parse_qos(qos_text) if qos_text else [],
+                        ),
+                        owner=writer,
+                    )
                     writer.topics[record.topic] = _Topic(conn, qos_text)
             elif isinstance(record, Message) and record.channel_id in topic_of:
                 topic = writer.topics[topic_of[record.channel_id]]
                 if out is not None:
                     if topic.connection.topic not in in_out:
-                        if all(topic.connection.msgtype != writer.topics[t].connection.msgtype
-                               for t in in_out):
+                        if all(
+                            topic.connection.msgtype != writer.topics[t].connection.msgtype
+                            for t in in_out
+                        ):
                             out.add_msgtype(topic.connection)
                         out.add_connection(topic.connection, topic.qos_text)
                         in_out.add(topic.connection.topic)
@@ -846,7 +942,6 @@ def _digest(msgtype: str) -> str:
     return store.hash_rihs01(msgtype) if ensure_type(msgtype, store) else ""
 
 
-
 # --------------------------------------------------------------------------------------------
 # The graph's topics (DESIGN section 4), for writers without ROS (the in-process simulator)
 
@@ -875,8 +970,11 @@ def graph_topic_type(topic: str) -> str:
                 return msgtype
             continue
         head, tail = pattern.split("<cable>")
-        if topic.startswith(head) and topic.endswith(tail) \
-                and topic[len(head):len(topic) - len(tail)] in CABLE_IDS:
+        if (
+            topic.startswith(head)
+            and topic.endswith(tail)
+            and topic[len(head) : len(topic) - len(tail)] in CABLE_IDS
+        ):
             return msgtype
     raise BagError(f"{topic} is not one of the graph's topics")
 
@@ -886,8 +984,12 @@ def header(t_s: float, frame_id: str) -> dict[str, Any]:
     return {"stamp": time_from_s(t_s), "frame_id": frame_id}
 
 
-def write_graph_message(writer: BagWriter, topic: str, t_s: float, fields: Mapping[str, Any],
-                        ) -> None:
+def write_graph_message(
+    writer: BagWriter,
+    topic: str,
+    t_s: float,
+    fields: Mapping[str, Any],
+) -> None:
     """Write one graph message from plain numbers, stamped with bag time t_s (s).
 
     fields are the message's fields as a dict (a 'header' is made from t_s and the topic's usual
@@ -911,5 +1013,8 @@ def _frame_id(topic: str) -> str:
         return f"anchorage_{parts[2]}"
     if parts[:2] == ["bridge", "tendon"]:
         return f"tendon_{parts[2]}"
-    return {"/bridge/deck/midspan": "deck_midspan", "/bridge/wind": "wind",
-            "/bridge/monitor/status": "bridge"}.get(topic, "")
+    return {
+        "/bridge/deck/midspan": "deck_midspan",
+        "/bridge/wind": "wind",
+        "/bridge/monitor/status": "bridge",
+    }.get(topic, "")

@@ -246,7 +246,10 @@ def fit_mode(
     hi = np.array([math.log(wn_guess_radps * 1.3), 0.6, np.inf])
     try:
         sol = optimize.least_squares(
-            residuals, np.clip(best[1], lo + 1e-9, hi - 1e-9), bounds=(lo, hi), method="trf",
+            residuals,
+            np.clip(best[1], lo + 1e-9, hi - 1e-9),
+            bounds=(lo, hi),
+            method="trf",
             x_scale=np.array([0.01, 0.01, abs(best[1][2]) + 1e-12]),
         )
     except (ValueError, np.linalg.LinAlgError):
@@ -407,8 +410,14 @@ class ClosedLoopIdentifier:
     window (see the module docstring).
     """
 
-    def __init__(self, cables: Sequence[str], fs_hz: float, window_s: float,
-                 expected_hz: Mapping[str, float], batch: int = 200) -> None:
+    def __init__(
+        self,
+        cables: Sequence[str],
+        fs_hz: float,
+        window_s: float,
+        expected_hz: Mapping[str, float],
+        batch: int = 200,
+    ) -> None:
         self.cables = tuple(cables)
         self.weights = modal_weights(self.cables)
         self.fs_hz = float(fs_hz)
@@ -457,8 +466,9 @@ class ClosedLoopIdentifier:
         y = np.asarray(anchorage_m, dtype=float) @ self.weights.T
         for j, mode in enumerate(MODES):
             if mode in self._dft:
-                self._dft[mode].add(np.asarray(t_s, dtype=float),
-                                    np.column_stack([u[:, j], y[:, j]]))
+                self._dft[mode].add(
+                    np.asarray(t_s, dtype=float), np.column_stack([u[:, j], y[:, j]])
+                )
 
     def _flush(self) -> None:
         if not self._t:
@@ -481,8 +491,10 @@ class ClosedLoopIdentifier:
             return OpenLoopResult({}, "no dither on the tendons' commands", 0)
         self._flush()
         # the fit depends only on the whole periods held: refit when a new one is complete
-        key = tuple((m, d.periods[-1][0] if d.periods else None, len(d.periods))
-                    for m, d in self._dft.items())
+        key = tuple(
+            (m, d.periods[-1][0] if d.periods else None, len(d.periods))
+            for m, d in self._dft.items()
+        )
         if self._cached is not None and self._cached[0] == key:
             return self._cached[1]
         fits: dict[str, ModeFit] = {}
@@ -492,8 +504,13 @@ class ClosedLoopIdentifier:
                 missing.append(f"{mode}: {len(dft.periods)} of {MIN_PERIODS} dither periods")
                 continue
             blocks = np.array([p[1] for p in dft.periods])  # (M, 2, lines)
-            fit = fit_mode(blocks[:, 0], blocks[:, 1], dft.w, 1.0 / self.fs_hz,
-                           2.0 * math.pi * self.expected_hz[mode])
+            fit = fit_mode(
+                blocks[:, 0],
+                blocks[:, 1],
+                dft.w,
+                1.0 / self.fs_hz,
+                2.0 * math.pi * self.expected_hz[mode],
+            )
             if fit is None or not _inside(fit, self.expected_hz[mode]):
                 missing.append(f"{mode}: no fit")
                 continue
@@ -560,7 +577,9 @@ def law_from_fields(f: Mapping) -> tuple[TendonLaw, DitherSpec | None]:
     if b <= 0.0 and t <= 0.0:
         return law, None
     spec = DitherSpec(
-        float(f["dither_period_s"]), b, t,
+        float(f["dither_period_s"]),
+        b,
+        t,
         tuple(float(x) for x in f["dither_bending_band_hz"]),  # type: ignore[arg-type]
         tuple(float(x) for x in f["dither_torsion_band_hz"]),  # type: ignore[arg-type]
     )
@@ -568,8 +587,16 @@ def law_from_fields(f: Mapping) -> tuple[TendonLaw, DitherSpec | None]:
 
 
 #: The fields of bridge_msgs/TendonLaw that `law_from_fields` reads.
-LAW_FIELDS = ("sensor", "r1_per_s", "r0", "dither_period_s", "dither_bending_rms_m",
-              "dither_torsion_rms_m", "dither_bending_band_hz", "dither_torsion_band_hz")
+LAW_FIELDS = (
+    "sensor",
+    "r1_per_s",
+    "r0",
+    "dither_period_s",
+    "dither_bending_rms_m",
+    "dither_torsion_rms_m",
+    "dither_bending_band_hz",
+    "dither_torsion_band_hz",
+)
 
 
 def law_fields(msg: object) -> dict:

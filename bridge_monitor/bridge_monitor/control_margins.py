@@ -41,16 +41,18 @@ def closed_loop_identified(
     """The control-lost view of a closed-loop identification, and the identified open loop
     {mode: (wn rad/s, zeta, gain)}; the torsional decay rate (1/s) goes to the predictor as a
     point at (t_s, mean wind u_mps) when both are known."""
-    view = ControlView(source="closed-loop identification (tendon dither)",
-                       lost_reason=res.reason)
-    view.modes = {k: (f.frequency_hz, f.damping_ratio, f.frequency_std_hz, f.damping_ratio_std)
-                  for k, f in res.modes.items()}
+    view = ControlView(source="closed-loop identification (tendon dither)", lost_reason=res.reason)
+    view.modes = {
+        k: (f.frequency_hz, f.damping_ratio, f.frequency_std_hz, f.damping_ratio_std)
+        for k, f in res.modes.items()
+    }
     t = res.modes.get("torsion")
     if t is not None and math.isfinite(u_mps):
         wn = 2.0 * math.pi * t.frequency_hz
         predictor.add(t_s, u_mps, t.damping_ratio * wn, t.damping_ratio_std * wn)
-    gains = {k: (2.0 * math.pi * f.frequency_hz, f.damping_ratio, f.gain)
-             for k, f in res.modes.items()}
+    gains = {
+        k: (2.0 * math.pi * f.frequency_hz, f.damping_ratio, f.gain) for k, f in res.modes.items()
+    }
     return view, gains
 
 
@@ -70,7 +72,8 @@ def control_view(
     if len(view.modes) == 2:
         poles = margins.poles_from_modes(
             np.array([view.modes[k][0] for k in ("bending", "torsion")]),
-            np.array([view.modes[k][1] for k in ("bending", "torsion")]))
+            np.array([view.modes[k][1] for k in ("bending", "torsion")]),
+        )
         m = margins_of_poles(np.concatenate([poles, poles.conj()]))
         view.lost_zw, view.lost_hurwitz = m.zw_margin, m.hurwitz_margin
     p = prediction
@@ -98,8 +101,16 @@ def control_view(
     return view
 
 
-def _speed_std(gains: dict, p: FlutterPrediction, laws: dict, cables: Sequence[str], lo: float,
-               hi: float, uf: float, n: int = 24) -> float:
+def _speed_std(
+    gains: dict,
+    p: FlutterPrediction,
+    laws: dict,
+    cables: Sequence[str],
+    lo: float,
+    hi: float,
+    uf: float,
+    n: int = 24,
+) -> float:
     """Std (m/s) of the control-on flutter speed over draws of the open-loop trend line."""
     if p.cov is None or p.intercept is None or p.slope is None:
         return math.nan
@@ -109,8 +120,9 @@ def _speed_std(gains: dict, p: FlutterPrediction, laws: dict, cables: Sequence[s
     draws = rng.multivariate_normal([p.intercept, p.slope], cov, size=n, check_valid="ignore")
     speeds = []
     for a, b in draws:
-        s = closed_loop_flutter_speed(gains, (float(a), float(b)), laws, cables, lo,
-                                      max(hi, 2.0 * uf), n_grid=60)
+        s = closed_loop_flutter_speed(
+            gains, (float(a), float(b)), laws, cables, lo, max(hi, 2.0 * uf), n_grid=60
+        )
         if s is not None:
             speeds.append(s)
     return float(np.std(speeds)) if len(speeds) >= 3 else math.nan
@@ -163,5 +175,3 @@ class ControlView:
             "control_on_flutter_speed_std_mps": self.on_speed_std,
             "control_on_reason": self.on_reason or "no identification yet",
         }
-
-

@@ -214,16 +214,18 @@ class _ClosedLoopWindows:
     """The control-lost (open_loop) and control-on (closed_loop) results of each window, from
     the rams and anchorages when the bag holds tendon commands with a dither and the laws."""
 
-    def __init__(self, rec: Record, expected_hz: dict[str, float], fs_hz: float,
-                 window_s: float) -> None:
+    def __init__(
+        self, rec: Record, expected_hz: dict[str, float], fs_hz: float, window_s: float
+    ) -> None:
         self.rec = rec
         self.expected_hz = dict(expected_hz)
         self.fs_hz = fs_hz
         self.window_s = window_s
         specs = [d for _, d in rec.laws.values() if d is not None]
         self.spec = specs[0] if specs else None
-        self.enabled = (rec.rams_m is not None and rec.anchorage_m is not None
-                        and self.spec is not None)
+        self.enabled = (
+            rec.rams_m is not None and rec.anchorage_m is not None and self.spec is not None
+        )
         self.predictor = FlutterPredictor(min_spacing_s=window_s)
 
     def window(self, lo: int, hi: int, t_end: float, u_mean: float) -> dict:
@@ -235,25 +237,52 @@ class _ClosedLoopWindows:
         ident.add_many(rec.t_s[lo:hi], rec.rams_m[lo:hi], rec.anchorage_m[lo:hi])
         res = ident.update()
         modes_now = rec.tendon_modes[hi - 1] if rec.tendon_modes is not None else None
-        laws = {c: TendonLaw(law.sensor, law.r1_per_s, law.r0,
-                             modes_now is None or int(modes_now[j]) in CONTROLLING)
-                for j, c in enumerate(CABLES) if c in rec.laws
-                for law in [rec.laws[c][0]]}
+        laws = {
+            c: TendonLaw(
+                law.sensor,
+                law.r1_per_s,
+                law.r0,
+                modes_now is None or int(modes_now[j]) in CONTROLLING,
+            )
+            for j, c in enumerate(CABLES)
+            if c in rec.laws
+            for law in [rec.laws[c][0]]
+        }
         any_active = any(law.active for law in laws.values())
         view, gains = closed_loop_identified(res, self.predictor, t_end, u_mean)
-        v = control_view(view, gains, laws, CABLES, self.predictor.predict(), u_mean,
-                         self.predictor.max_extrapolation, any_active).fields()
-        open_modes = [{"name": n, "frequency_hz": f, "damping_ratio": z, "frequency_std_hz": fs,
-                       "damping_ratio_std": zs}
-                      for n, f, z, fs, zs in zip(v["open_loop_mode_names"],
-                                                 v["open_loop_mode_frequency_hz"],
-                                                 v["open_loop_mode_damping_ratio"],
-                                                 v["open_loop_mode_frequency_std_hz"],
-                                                 v["open_loop_mode_damping_ratio_std"],
-                                                 strict=True)]
-        closed_modes = [{"frequency_hz": f, "damping_ratio": z}
-                        for f, z in zip(v["closed_loop_mode_frequency_hz"],
-                                        v["closed_loop_mode_damping_ratio"], strict=True)]
+        v = control_view(
+            view,
+            gains,
+            laws,
+            CABLES,
+            self.predictor.predict(),
+            u_mean,
+            self.predictor.max_extrapolation,
+            any_active,
+        ).fields()
+        open_modes = [
+            {
+                "name": n,
+                "frequency_hz": f,
+                "damping_ratio": z,
+                "frequency_std_hz": fs,
+                "damping_ratio_std": zs,
+            }
+            for n, f, z, fs, zs in zip(
+                v["open_loop_mode_names"],
+                v["open_loop_mode_frequency_hz"],
+                v["open_loop_mode_damping_ratio"],
+                v["open_loop_mode_frequency_std_hz"],
+                v["open_loop_mode_damping_ratio_std"],
+                strict=True,
+            )
+        ]
+        closed_modes = [
+            {"frequency_hz": f, "damping_ratio": z}
+            for f, z in zip(
+                v["closed_loop_mode_frequency_hz"], v["closed_loop_mode_damping_ratio"], strict=True
+            )
+        ]
 
         def side(key: str, modes: list) -> dict:
             valid = v[f"control_{key}_prediction_valid"]
@@ -261,11 +290,16 @@ class _ClosedLoopWindows:
                 "modes": modes,
                 "zw_margin": _finite_or_none(v[f"control_{key}_zw_margin"]),
                 "hurwitz_margin": _finite_or_none(v[f"control_{key}_hurwitz_margin"]),
-                "predicted_flutter_speed_mps":
-                    _finite_or_none(v[f"control_{key}_flutter_speed_mps"]) if valid else None,
-                "predicted_flutter_speed_std_mps":
-                    _finite_or_none(v[f"control_{key}_flutter_speed_std_mps"]) if valid
-                    else None,
+                "predicted_flutter_speed_mps": _finite_or_none(
+                    v[f"control_{key}_flutter_speed_mps"]
+                )
+                if valid
+                else None,
+                "predicted_flutter_speed_std_mps": _finite_or_none(
+                    v[f"control_{key}_flutter_speed_std_mps"]
+                )
+                if valid
+                else None,
                 "reason": v[f"control_{key}_reason"],
             }
 
@@ -279,6 +313,7 @@ def read_npz(path: Path) -> Record:
     """Record from a .npz file with arrays named as the fields of `Record`."""
     try:
         with np.load(path) as d:
+
             def get(k: str, required: bool = True) -> np.ndarray | None:
                 if k in d:
                     return np.asarray(d[k], dtype=float)
@@ -340,8 +375,7 @@ def read_bag(path: Path) -> Record:
                     m = reader.deserialize(raw, conn.msgtype)
                     if m.cable_id in ram:
                         ram[m.cable_id].append((_stamp_s(m), m.ram_velocity_mps))
-                        ram_s[m.cable_id].append((_stamp_s(m), m.ram_displacement_m,
-                                                  float(m.mode)))
+                        ram_s[m.cable_id].append((_stamp_s(m), m.ram_displacement_m, float(m.mode)))
                 elif topic.startswith("/bridge/tendon/") and topic.endswith("/law"):
                     m = reader.deserialize(raw, conn.msgtype)
                     if m.cable_id in ram:

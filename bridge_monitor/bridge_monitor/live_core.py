@@ -31,8 +31,9 @@ from bridge_monitor import bag_io
 
 #: Topics relayed when none are named: the graph's topics (DESIGN section 4) but /clock and the
 #: tendons' latched law topics (configuration, not live data).
-DEFAULT_PATTERNS = tuple(p for p in bag_io.GRAPH_TOPIC_TYPES
-                         if p != "/clock" and p not in bag_io.LATCHED_TOPIC_PATTERNS)
+DEFAULT_PATTERNS = tuple(
+    p for p in bag_io.GRAPH_TOPIC_TYPES if p != "/clock" and p not in bag_io.LATCHED_TOPIC_PATTERNS
+)
 #: Diagnostic levels (diagnostic_msgs/DiagnosticStatus and MonitorStatus), by value.
 LEVEL_NAMES = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
 #: Severity order used for "the worst": OK < WARN < STALE < ERROR.

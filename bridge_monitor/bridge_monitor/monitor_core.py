@@ -131,8 +131,9 @@ class MonitorCore:
         self._slack_seen_t = dict.fromkeys(CABLES, -math.inf)
         self._pending: dict[float, dict[str, float]] = {}
         # control lost / control on
-        self.cl_ident = ClosedLoopIdentifier(CABLES, cfg.deck_rate_hz, cfg.window_s,
-                                             cfg.expected_hz)
+        self.cl_ident = ClosedLoopIdentifier(
+            CABLES, cfg.deck_rate_hz, cfg.window_s, cfg.expected_hz
+        )
         self.ol_predictor = FlutterPredictor(min_spacing_s=cfg.window_s)
         self.ol_prediction: FlutterPrediction = self.ol_predictor.predict()
         self.laws: dict[str, TendonLaw] = {}
@@ -177,8 +178,13 @@ class MonitorCore:
         self.wind.add(t_s, speed_mps)
 
     def add_anchorage(
-        self, cable: str, t_s: float, tension_n: float, slack: bool,
-        displacement_m: float = math.nan, now_s: float | None = None,
+        self,
+        cable: str,
+        t_s: float,
+        tension_n: float,
+        slack: bool,
+        displacement_m: float = math.nan,
+        now_s: float | None = None,
     ) -> None:
         """Stay tension (N), slack flag and anchorage displacement (m, up) at stamp t_s."""
         self._seen(f"anchorage/{cable}", t_s, now_s)
@@ -189,8 +195,13 @@ class MonitorCore:
             self._slack_seen_t[cable] = t_s
 
     def add_command(
-        self, cable: str, t_s: float, ram_velocity_mps: float,
-        ram_displacement_m: float = math.nan, mode: int = -1, now_s: float | None = None,
+        self,
+        cable: str,
+        t_s: float,
+        ram_velocity_mps: float,
+        ram_displacement_m: float = math.nan,
+        mode: int = -1,
+        now_s: float | None = None,
     ) -> None:
         """Ram velocity (m/s), displacement (m) and mode (TendonCommand.MODE_*, -1 unknown)
         commanded for the sample stamped t_s; power when all four are in."""
@@ -264,7 +275,8 @@ class MonitorCore:
         lines are deterministic excitation, which output-only identification would take for
         lightly damped modes, so that path is off then (the closed-loop path replaces it)."""
         return self.cl_ident.spec is not None and any(
-            m in CONTROLLING for m in self.tendon_mode.values())
+            m in CONTROLLING for m in self.tendon_mode.values()
+        )
 
     def active_laws(self) -> dict[str, TendonLaw]:
         """Each known law with its active flag from the latest command mode (ACTIVE, HOLD)."""
@@ -281,18 +293,22 @@ class MonitorCore:
         view = ControlView()
         u = float(self.wind.mean()[0]) if self.wind.count else math.nan
         if any_active and self.cl_ident.spec is not None:
-            view, gains = closed_loop_identified(self.cl_ident.update(), self.ol_predictor,
-                                                 t_s, u)
+            view, gains = closed_loop_identified(self.cl_ident.update(), self.ol_predictor, t_s, u)
         elif not any_active:
             r = self.result
             view.source = "output-only identification (control off)"
             gains = {}
             if r is not None:
-                view.modes = {k: (m.frequency_hz, m.damping_ratio, m.frequency_std_hz,
-                                  m.damping_ratio_std) for k, m in r.modes.items()}
+                view.modes = {
+                    k: (m.frequency_hz, m.damping_ratio, m.frequency_std_hz, m.damping_ratio_std)
+                    for k, m in r.modes.items()
+                }
                 view.lost_reason = "ok" if len(r.modes) == 2 else "a mode is missing"
-                if r.torsion_decay_rate is not None and r.torsion_decay_rate_std is not None \
-                        and math.isfinite(u):
+                if (
+                    r.torsion_decay_rate is not None
+                    and r.torsion_decay_rate_std is not None
+                    and math.isfinite(u)
+                ):
                     self.ol_predictor.add(t_s, u, r.torsion_decay_rate, r.torsion_decay_rate_std)
             else:
                 view.lost_reason = "no identification yet"
@@ -303,8 +319,16 @@ class MonitorCore:
             view.on_reason = view.lost_reason
             gains = {}
         self.ol_prediction = self.ol_predictor.predict()
-        self.control = control_view(view, gains, laws, CABLES, self.ol_prediction, u,
-                                    self.ol_predictor.max_extrapolation, any_active)
+        self.control = control_view(
+            view,
+            gains,
+            laws,
+            CABLES,
+            self.ol_prediction,
+            u,
+            self.ol_predictor.max_extrapolation,
+            any_active,
+        )
 
     # -- outputs ---------------------------------------------------------------------------
     def status(self) -> dict:
@@ -350,7 +374,8 @@ class MonitorCore:
             "mode_damping_ratio": z,
             "mode_frequency_std_hz": fs,
             "mode_damping_ratio_std": zs,
-            "polynomial_coefficients": [] if r is None or r.polynomial is None
+            "polynomial_coefficients": []
+            if r is None or r.polynomial is None
             else r.polynomial.tolist(),
             "zw_margin": nan if r is None or r.zw_margin is None else r.zw_margin,
             "hurwitz_margin": nan if r is None or r.hurwitz_margin is None else r.hurwitz_margin,
@@ -398,8 +423,9 @@ class MonitorCore:
         else:
             s = float(np.max(self.deck.std()))
             lvl = ERROR if s > cfg.sigma_z_error_m else WARN if s > cfg.sigma_z_warn_m else OK
-            out.append(Diagnostic("deck motion", lvl, f"sigma_Z {s:.4f} m",
-                                  {"sigma_z_m": f"{s:.6g}"}))
+            out.append(
+                Diagnostic("deck motion", lvl, f"sigma_Z {s:.4f} m", {"sigma_z_m": f"{s:.6g}"})
+            )
         # stays
         t_last = self.deck.t_last_s
         now_slack = [c for c in CABLES if self._slack_now[c]]
@@ -413,8 +439,14 @@ class MonitorCore:
         # flutter margin
         r, p = self.result, self.prediction
         if self.dithering:
-            out.append(Diagnostic("flutter margin", OK, "output-only identification off while "
-                                  "the tendons dither (see the control-lost margin)"))
+            out.append(
+                Diagnostic(
+                    "flutter margin",
+                    OK,
+                    "output-only identification off while "
+                    "the tendons dither (see the control-lost margin)",
+                )
+            )
         elif r is None or r.hurwitz_margin is None:
             out.append(Diagnostic("flutter margin", STALE, "no identification yet"))
         else:
@@ -431,15 +463,21 @@ class MonitorCore:
             else:
                 msg = "ok" if p.available else f"ok (no prediction: {p.reason})"
                 out.append(Diagnostic("flutter margin", OK, msg, vals))
-        out.append(self._control_lost_diagnostic(u_now=(float(self.wind.mean()[0])
-                                                        if self.wind.count else math.nan)))
+        out.append(
+            self._control_lost_diagnostic(
+                u_now=(float(self.wind.mean()[0]) if self.wind.count else math.nan)
+            )
+        )
         return out
 
     def _control_lost_diagnostic(self, u_now: float) -> Diagnostic:
         v = self.control
         wind = f"mean wind {u_now:.1f} m/s" if math.isfinite(u_now) else "mean wind unknown"
-        vals = {"source": v.source, "zw_margin": f"{v.lost_zw:.6g}",
-                "hurwitz_margin": f"{v.lost_hurwitz:.6g}"}
+        vals = {
+            "source": v.source,
+            "zw_margin": f"{v.lost_zw:.6g}",
+            "hurwitz_margin": f"{v.lost_hurwitz:.6g}",
+        }
         p = v.lost_prediction
         if p is not None and p.available:
             vals["predicted_flutter_speed_mps"] = f"{p.speed_mps:.4g}"
@@ -449,11 +487,16 @@ class MonitorCore:
         zeta, zeta_std = v.modes.get("torsion", (0.0, 0.0, 0.0, 0.0))[1::2]
         vals["torsion_damping_ratio"] = f"{zeta:.4g} +- {zeta_std:.2g}"
         if (v.lost_hurwitz <= 0.0 or v.lost_zw <= 0.0) and zeta + 2.0 * zeta_std < 0.0:
-            return Diagnostic("control-lost margin", ERROR,
-                              f"the deck would flutter if control were lost ({wind})", vals)
+            return Diagnostic(
+                "control-lost margin",
+                ERROR,
+                f"the deck would flutter if control were lost ({wind})",
+                vals,
+            )
         if v.lost_hurwitz < self.cfg.control_lost_warn_hurwitz or zeta - 2.0 * zeta_std <= 0.0:
-            return Diagnostic("control-lost margin", WARN,
-                              f"close to flutter if control were lost ({wind})", vals)
+            return Diagnostic(
+                "control-lost margin", WARN, f"close to flutter if control were lost ({wind})", vals
+            )
         return Diagnostic("control-lost margin", OK, f"ok ({wind})", vals)
 
 
@@ -477,8 +520,9 @@ class StampOrderedFeed:
     at once and counted in ``late``. ``flush()`` applies everything still buffered.
     """
 
-    def __init__(self, core: MonitorCore, publish_period_s: float,
-                 reorder_lag_s: float = 0.1) -> None:
+    def __init__(
+        self, core: MonitorCore, publish_period_s: float, reorder_lag_s: float = 0.1
+    ) -> None:
         if not (publish_period_s > 0 and reorder_lag_s >= 0):
             raise ValueError("publish period must be > 0 and reorder lag >= 0")
         self.core = core
@@ -495,14 +539,27 @@ class StampOrderedFeed:
         #: samples given to add()
         self.received = 0
 
-    def add(self, kind: str, stamp_ns: int, values: tuple, cable: str | None = None,
-            now_s: float | None = None) -> list[tuple[int, dict]]:
+    def add(
+        self,
+        kind: str,
+        stamp_ns: int,
+        values: tuple,
+        cable: str | None = None,
+        now_s: float | None = None,
+    ) -> list[tuple[int, dict]]:
         """Buffer one sample; return the statuses that became due (stamp_ns, fields)."""
         self.received += 1
         key = kind if cable is None else f"{kind}/{cable}"
         self.core.touch(key, stamp_ns / 1e9 if now_s is None else now_s)
-        item = (stamp_ns, INPUT_RANK[kind], _CABLE_RANK.get(cable, -1), self._seq, kind,
-                cable, values)
+        item = (
+            stamp_ns,
+            INPUT_RANK[kind],
+            _CABLE_RANK.get(cable, -1),
+            self._seq,
+            kind,
+            cable,
+            values,
+        )
         self._seq += 1
         out: list[tuple[int, dict]] = []
         if self._applied_ns is not None and stamp_ns < self._applied_ns:
@@ -537,8 +594,7 @@ class StampOrderedFeed:
     def _apply(self, item: tuple, out: list) -> None:
         self._apply_to_core(item)
         stamp_ns, kind = item[0], item[4]
-        self._applied_ns = stamp_ns if self._applied_ns is None else max(self._applied_ns,
-                                                                         stamp_ns)
+        self._applied_ns = stamp_ns if self._applied_ns is None else max(self._applied_ns, stamp_ns)
         if self._group_ns != stamp_ns:
             self._group_ns, self._group_deck = stamp_ns, False
         self._group_deck = self._group_deck or kind == "deck"

@@ -54,17 +54,29 @@ PARAMS: dict[str, tuple[Any, tuple[float, float] | None, bool, str]] = {
     "sigma_z_warn_m": (0.3, (1e-6, 100.0), False, "WARN above this sigma_Z, m"),
     "sigma_z_error_m": (0.6, (1e-6, 100.0), False, "ERROR above this sigma_Z, m"),
     "hurwitz_warn": (0.02, (0.0, 1.0), False, "WARN below this normalized Hurwitz margin"),
-    "flutter_warn_fraction": (0.85, (0.01, 1.0), False,
-                              "WARN when mean wind exceeds this fraction of predicted flutter"),
+    "flutter_warn_fraction": (
+        0.85,
+        (0.01, 1.0),
+        False,
+        "WARN when mean wind exceeds this fraction of predicted flutter",
+    ),
     "stale_timeout_s": (2.0, (0.01, 3600.0), False, "input older than this is STALE, s"),
-    "reorder_lag_s": (0.1, (0.0, 60.0), True,
-                      "samples are applied in stamp order this long (stamp time) after "
-                      "the newest deck sample, s"),
+    "reorder_lag_s": (
+        0.1,
+        (0.0, 60.0),
+        True,
+        "samples are applied in stamp order this long (stamp time) after the newest deck sample, s",
+    ),
     "input_qos": ("reliable", None, True, "reliable or best_effort"),
     "input_depth": (1000, None, True, "input queue depth"),
 }
-RUNTIME = ("sigma_z_warn_m", "sigma_z_error_m", "hurwitz_warn", "flutter_warn_fraction",
-           "stale_timeout_s")
+RUNTIME = (
+    "sigma_z_warn_m",
+    "sigma_z_error_m",
+    "hurwitz_warn",
+    "flutter_warn_fraction",
+    "stale_timeout_s",
+)
 
 
 def _stamp_ns(msg: Any) -> int:
@@ -92,8 +104,10 @@ class MonitorNode(Node):
             from bridge_plant.bridge import load_bridge
 
             b = load_bridge(v["bridge"])
-            expected = {"bending": b.omega_g_radps / (2 * math.pi),
-                        "torsion": b.omega_f_radps / (2 * math.pi)}
+            expected = {
+                "bending": b.omega_g_radps / (2 * math.pi),
+                "torsion": b.omega_f_radps / (2 * math.pi),
+            }
         cfg = MonitorConfig(
             expected_hz=expected,
             deck_rate_hz=v["deck_rate_hz"],
@@ -117,21 +131,35 @@ class MonitorNode(Node):
         )
 
         self._MonitorStatus = MonitorStatus
-        rel = (ReliabilityPolicy.BEST_EFFORT if v["input_qos"] == "best_effort"
-               else ReliabilityPolicy.RELIABLE)
-        qin = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(v["input_depth"]),
-                         reliability=rel)
+        rel = (
+            ReliabilityPolicy.BEST_EFFORT
+            if v["input_qos"] == "best_effort"
+            else ReliabilityPolicy.RELIABLE
+        )
+        qin = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=int(v["input_depth"]), reliability=rel
+        )
         self.create_subscription(DeckState, "/bridge/deck/midspan", self._on_deck, qin)
         self.create_subscription(WindState, "/bridge/wind", self._on_wind, qin)
         for cab in CABLES:
-            self.create_subscription(AnchorageState, f"/bridge/anchorage/{cab}",
-                                     lambda m, c=cab: self._on_anchorage(c, m), qin)
-            self.create_subscription(TendonCommand, f"/bridge/tendon/{cab}/command",
-                                     lambda m, c=cab: self._on_command(c, m), qin)
-            self.create_subscription(TendonLaw, f"/bridge/tendon/{cab}/law",
-                                     lambda m, c=cab: self._on_law(c, m), LAW_QOS)
-        qout = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                          reliability=ReliabilityPolicy.RELIABLE)
+            self.create_subscription(
+                AnchorageState,
+                f"/bridge/anchorage/{cab}",
+                lambda m, c=cab: self._on_anchorage(c, m),
+                qin,
+            )
+            self.create_subscription(
+                TendonCommand,
+                f"/bridge/tendon/{cab}/command",
+                lambda m, c=cab: self._on_command(c, m),
+                qin,
+            )
+            self.create_subscription(
+                TendonLaw, f"/bridge/tendon/{cab}/law", lambda m, c=cab: self._on_law(c, m), LAW_QOS
+            )
+        qout = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
+        )
         self._pub = self.create_publisher(MonitorStatus, "/bridge/monitor/status", qout)
         self._diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(1.0 / v["publish_rate_hz"], self.publish_diagnostics)
@@ -158,29 +186,46 @@ class MonitorNode(Node):
         return self.get_clock().now().nanoseconds / 1e9
 
     def _on_deck(self, m: Any) -> None:
-        self._publish(self.feed.add("deck", _stamp_ns(m), (m.z_left_m, m.z_right_m),
-                                    now_s=self._now()))
+        self._publish(
+            self.feed.add("deck", _stamp_ns(m), (m.z_left_m, m.z_right_m), now_s=self._now())
+        )
 
     def _on_wind(self, m: Any) -> None:
-        self._publish(self.feed.add("wind", _stamp_ns(m),
-                                    (m.mean_speed_mps + m.u_fluctuation_mps,),
-                                    now_s=self._now()))
+        self._publish(
+            self.feed.add(
+                "wind", _stamp_ns(m), (m.mean_speed_mps + m.u_fluctuation_mps,), now_s=self._now()
+            )
+        )
 
     def _on_anchorage(self, cable: str, m: Any) -> None:
-        self._publish(self.feed.add("anchorage", _stamp_ns(m),
-                                    (m.stay_tension_n, m.slack, m.displacement_m),
-                                    cable, now_s=self._now()))
+        self._publish(
+            self.feed.add(
+                "anchorage",
+                _stamp_ns(m),
+                (m.stay_tension_n, m.slack, m.displacement_m),
+                cable,
+                now_s=self._now(),
+            )
+        )
 
     def _on_command(self, cable: str, m: Any) -> None:
-        self._publish(self.feed.add("command", _stamp_ns(m),
-                                    (m.ram_velocity_mps, m.ram_displacement_m, m.mode), cable,
-                                    now_s=self._now()))
+        self._publish(
+            self.feed.add(
+                "command",
+                _stamp_ns(m),
+                (m.ram_velocity_mps, m.ram_displacement_m, m.mode),
+                cable,
+                now_s=self._now(),
+            )
+        )
 
     def _on_law(self, cable: str, m: Any) -> None:
         law, dither = law_from_fields(law_fields(m))
         self.core.set_law(cable, law, dither)
-        self.get_logger().info(f"law of {cable}: {law.sensor}, R1 {law.r1_per_s:.4g} 1/s, "
-                               f"R0 {law.r0:.4g}, dither {'on' if dither else 'off'}")
+        self.get_logger().info(
+            f"law of {cable}: {law.sensor}, R1 {law.r1_per_s:.4g} 1/s, "
+            f"R0 {law.r0:.4g}, dither {'on' if dither else 'off'}"
+        )
 
     # -- outputs ------------------------------------------------------------------------------
     def flush(self) -> None:
@@ -219,6 +264,7 @@ class MonitorNode(Node):
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run bridge_monitor monitor``."""
     spin_node(MonitorNode, "monitor", args)
+
 
 if __name__ == "__main__":
     main()

@@ -48,43 +48,94 @@ def publisher_qos(qos_list: list[Any], depth: int, fast: bool) -> QoSProfile:
     readers instead of overwriting what they have not acknowledged.
     """
     reliable = not qos_list or all(q.reliability != QosReliability.BEST_EFFORT for q in qos_list)
-    latched = bool(qos_list) and all(q.durability == QosDurability.TRANSIENT_LOCAL
-                                     for q in qos_list)
+    latched = bool(qos_list) and all(
+        q.durability == QosDurability.TRANSIENT_LOCAL for q in qos_list
+    )
     keep_all = fast and reliable
     return QoSProfile(
         history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
         depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
-    p = bag_io.ArgumentParser(prog="ros2 bag play",
-                                description="Play back a rosbag2 bag (MCAP) made by record.")
+    p = bag_io.ArgumentParser(
+        prog="ros2 bag play", description="Play back a rosbag2 bag (MCAP) made by record."
+    )
     p.add_argument("bag", help="bag folder (with metadata.yaml)")
-    p.add_argument("-r", "--rate", type=float, default=1.0,
-                   help="rate factor on the recorded timing; 0 = as fast as possible "
-                        "(with /clock)")
-    p.add_argument("--topics", nargs="+", default=None, metavar="TOPIC",
-                   help="play only these topics (bag names, before remapping)")
-    p.add_argument("-m", "--remap", nargs="+", default=[], metavar="OLD:=NEW",
-                   help="publish topic OLD under the name NEW")
-    p.add_argument("--start-offset", type=float, default=0.0, metavar="S",
-                   help="start this many seconds after the bag's first message")
+    p.add_argument(
+        "-r",
+        "--rate",
+        type=float,
+        default=1.0,
+        help="rate factor on the recorded timing; 0 = as fast as possible (with /clock)",
+    )
+    p.add_argument(
+        "--topics",
+        nargs="+",
+        default=None,
+        metavar="TOPIC",
+        help="play only these topics (bag names, before remapping)",
+    )
+    p.add_argument(
+        "-m",
+        "--remap",
+        nargs="+",
+        default=[],
+        metavar="OLD:=NEW",
+        help="publish topic OLD under the name NEW",
+    )
+    p.add_argument(
+        "--start-offset",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="start this many seconds after the bag's first message",
+    )
     p.add_argument("-l", "--loop", action="store_true", help="play again and again")
-    p.add_argument("--clock", type=float, nargs="?", const=40.0, default=None, metavar="HZ",
-                   help="publish /clock at HZ (default 40) in bag time; with --rate 0 it is "
-                        "published before every message")
-    p.add_argument("-d", "--delay", type=float, default=0.0, metavar="S",
-                   help="sleep this long before playing, s")
-    p.add_argument("--wait-for-subscribers", action="store_true",
-                   help="wait until every played topic has a subscriber (up to --wait-timeout)")
-    p.add_argument("--wait-timeout", type=float, default=10.0, metavar="S",
-                   help="longest wait for subscribers and for acknowledgements at the end, s")
-    p.add_argument("--qos-depth", type=int, default=1000,
-                   help="keep-last depth of the publishers (default 1000)")
-    p.add_argument("--no-check", action="store_true",
-                   help="skip reading the whole bag (chunk CRCs) before playing")
+    p.add_argument(
+        "--clock",
+        type=float,
+        nargs="?",
+        const=40.0,
+        default=None,
+        metavar="HZ",
+        help="publish /clock at HZ (default 40) in bag time; with --rate 0 it is "
+        "published before every message",
+    )
+    p.add_argument(
+        "-d",
+        "--delay",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="sleep this long before playing, s",
+    )
+    p.add_argument(
+        "--wait-for-subscribers",
+        action="store_true",
+        help="wait until every played topic has a subscriber (up to --wait-timeout)",
+    )
+    p.add_argument(
+        "--wait-timeout",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="longest wait for subscribers and for acknowledgements at the end, s",
+    )
+    p.add_argument(
+        "--qos-depth",
+        type=int,
+        default=1000,
+        help="keep-last depth of the publishers (default 1000)",
+    )
+    p.add_argument(
+        "--no-check",
+        action="store_true",
+        help="skip reading the whole bag (chunk CRCs) before playing",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     args = p.parse_args(argv)
     if args.rate < 0:
@@ -123,18 +174,25 @@ class Player:
             try:
                 cls = message_class(t.msgtype)
             except (ImportError, AttributeError, ValueError):
-                raise bag_io.BagError(f"message type {t.msgtype} of {name} is not installed "
-                                      "(its Python typesupport is missing)") from None
+                raise bag_io.BagError(
+                    f"message type {t.msgtype} of {name} is not installed "
+                    "(its Python typesupport is missing)"
+                ) from None
             qos = publisher_qos(t.qos, args.qos_depth, self.fast)
             self.pubs[name] = node.create_publisher(cls, args.remaps.get(name, name), qos)
         self.clock_pub = None
         if self.clock_on:
             from rosgraph_msgs.msg import Clock
+
             self.clock_pub = node.create_publisher(
-                Clock, args.remaps.get(CLOCK_TOPIC, CLOCK_TOPIC),
-                QoSProfile(depth=args.qos_depth, reliability=ReliabilityPolicy.RELIABLE,
-                           history=HistoryPolicy.KEEP_ALL if self.fast
-                           else HistoryPolicy.KEEP_LAST))
+                Clock,
+                args.remaps.get(CLOCK_TOPIC, CLOCK_TOPIC),
+                QoSProfile(
+                    depth=args.qos_depth,
+                    reliability=ReliabilityPolicy.RELIABLE,
+                    history=HistoryPolicy.KEEP_ALL if self.fast else HistoryPolicy.KEEP_LAST,
+                ),
+            )
         self.stopped = False
         self.last_clock_ns = -1
         self.tty = sys.stderr.isatty() and not args.quiet
@@ -143,6 +201,7 @@ class Player:
     def publish_clock(self, t_ns: int) -> None:
         from builtin_interfaces.msg import Time
         from rosgraph_msgs.msg import Clock
+
         sec, nanosec = divmod(int(t_ns), 1_000_000_000)
         self.publish(self.clock_pub, Clock(clock=Time(sec=sec, nanosec=nanosec)))
         self.last_clock_ns = t_ns
@@ -167,7 +226,8 @@ class Player:
                 if now > end:
                     raise bag_io.BagError(
                         f"a subscriber of {pub.topic_name} took nothing for "
-                        f"{self.args.wait_timeout} s (--wait-timeout)") from None
+                        f"{self.args.wait_timeout} s (--wait-timeout)"
+                    ) from None
                 time.sleep(0.002)
 
     def wait_for_subscribers(self) -> bool:
@@ -187,8 +247,7 @@ class Player:
         count = 0
         if self.clock_on:
             self.publish_clock(start_ns)
-        for m in bag_io.iter_messages(self.summary.path, list(self.pubs),
-                                      self.args.start_offset):
+        for m in bag_io.iter_messages(self.summary.path, list(self.pubs), self.args.start_offset):
             if self.stopped:
                 break
             if not self.fast:
@@ -211,8 +270,12 @@ class Player:
             if self.tty and time.monotonic() - self.last_progress >= 1.0:
                 self.last_progress = time.monotonic()
                 done = (m.timestamp_ns - self.summary.start_ns) / 1e9
-                print(f"\r{done:.1f} / {self.summary.duration_s:.1f} s of bag time, "
-                      f"{count} messages", end="", file=sys.stderr, flush=True)
+                print(
+                    f"\r{done:.1f} / {self.summary.duration_s:.1f} s of bag time, {count} messages",
+                    end="",
+                    file=sys.stderr,
+                    flush=True,
+                )
         if self.tty:
             print(file=sys.stderr)
         return count
@@ -226,8 +289,8 @@ class Player:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
-    args = parse_args(argv[:len(argv) - len(ros_args)])
+    ros_args = argv[argv.index("--ros-args") :] if "--ros-args" in argv else []
+    args = parse_args(argv[: len(argv) - len(ros_args)])
     try:
         summary = bag_io.summarize(args.bag)
         if not args.no_check:
@@ -238,8 +301,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ros2 bag play: error: {exc}", file=sys.stderr)
         return 2
     context = rclpy.Context()
-    rclpy.init(args=["ros2_bag_play", *ros_args], context=context,
-               signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(
+        args=["ros2_bag_play", *ros_args],
+        context=context,
+        signal_handler_options=SignalHandlerOptions.NO,
+    )
     node = rclpy.create_node("rosbag2_player", context=context)
     player = None
     stop = {"requested": False}
@@ -258,8 +324,10 @@ def main(argv: list[str] | None = None) -> int:
         while time.monotonic() < delay_end and not player.stopped:
             time.sleep(max(0.0, min(0.05, delay_end - time.monotonic())))
         if args.wait_for_subscribers and not player.wait_for_subscribers():
-            print("ros2 bag play: warning: not every topic has a subscriber; playing anyway",
-                  file=sys.stderr)
+            print(
+                "ros2 bag play: warning: not every topic has a subscriber; playing anyway",
+                file=sys.stderr,
+            )
         total = 0
         while True:
             total += player.run_once()

@@ -169,8 +169,13 @@ class FlutterPredictor:
             return FlutterPrediction(None, None, n, "wind range too narrow")
         fit = fit_zero_crossing(u, pts[:, 2], pts[:, 3])
         sb = float(np.sqrt(fit.cov[1, 1]))
-        base = {"n_points": n, "slope": fit.b, "intercept": fit.a, "max_wind_mps": umax,
-                "cov": (float(fit.cov[0, 0]), float(fit.cov[0, 1]), float(fit.cov[1, 1]))}
+        base = {
+            "n_points": n,
+            "slope": fit.b,
+            "intercept": fit.a,
+            "max_wind_mps": umax,
+            "cov": (float(fit.cov[0, 0]), float(fit.cov[0, 1]), float(fit.cov[1, 1])),
+        }
         if not fit.b < -self.min_slope_sigmas * sb:
             return FlutterPrediction(None, None, reason="damping not falling with wind", **base)
         if fit.x0 > self.max_extrapolation * umax:

@@ -56,8 +56,13 @@ class TopicFilter:
     Hidden topics (a path element starting with '_') are left out unless named.
     """
 
-    def __init__(self, topics: Sequence[str] = (), record_all: bool = False,
-                 regex: str | None = None, exclude: str | None = None) -> None:
+    def __init__(
+        self,
+        topics: Sequence[str] = (),
+        record_all: bool = False,
+        regex: str | None = None,
+        exclude: str | None = None,
+    ) -> None:
         self.topics = set(topics)
         self.record_all = record_all
         self.regex = re.compile(regex) if regex else None
@@ -81,18 +86,27 @@ class TopicFilter:
 
 def to_bag_qos(profile: QoSProfile) -> Any:
     """The rosbags Qos record of an rclpy QoS profile (stored as offered_qos_profiles)."""
-    return bag_io.make_qos(reliable=profile.reliability == ReliabilityPolicy.RELIABLE,
-                           transient_local=profile.durability == DurabilityPolicy.TRANSIENT_LOCAL,
-                           depth=max(1, profile.depth))
+    return bag_io.make_qos(
+        reliable=profile.reliability == ReliabilityPolicy.RELIABLE,
+        transient_local=profile.durability == DurabilityPolicy.TRANSIENT_LOCAL,
+        depth=max(1, profile.depth),
+    )
 
 
 class Recorder(Node):
     """Subscribes (raw) to the chosen topics as they appear and writes them to a bag."""
 
-    def __init__(self, writer: bag_io.BagWriter, wanted: TopicFilter,
-                 depth: int = DEFAULT_DEPTH, polling_interval_s: float = 0.1,
-                 use_sim_time: bool = False, verbose: bool = True,
-                 graph_topics: bool = False, context: rclpy.Context | None = None) -> None:
+    def __init__(
+        self,
+        writer: bag_io.BagWriter,
+        wanted: TopicFilter,
+        depth: int = DEFAULT_DEPTH,
+        polling_interval_s: float = 0.1,
+        use_sim_time: bool = False,
+        verbose: bool = True,
+        graph_topics: bool = False,
+        context: rclpy.Context | None = None,
+    ) -> None:
         super().__init__("bag_recorder", context=context)
         if use_sim_time:
             self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
@@ -117,16 +131,19 @@ class Recorder(Node):
         known types, so that nothing a run publishes at its start is missed."""
         for pattern, msgtype in bag_io.GRAPH_TOPIC_TYPES.items():
             latched = pattern in bag_io.LATCHED_TOPIC_PATTERNS
-            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.depth,
-                             reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
-                             else DurabilityPolicy.VOLATILE)
+            qos = QoSProfile(
+                history=HistoryPolicy.KEEP_LAST,
+                depth=self.depth,
+                reliability=ReliabilityPolicy.RELIABLE,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL
+                if latched
+                else DurabilityPolicy.VOLATILE,
+            )
             cables = bag_io.CABLE_IDS if "<cable>" in pattern else ("",)
             for cable in cables:
                 topic = pattern.replace("<cable>", cable)
                 if self.wanted(topic):
-                    self.subscribe(topic, msgtype, qos,
-                                   [bag_io.make_qos(transient_local=latched)])
+                    self.subscribe(topic, msgtype, qos, [bag_io.make_qos(transient_local=latched)])
 
     def subscribe(self, topic: str, msgtype: str, qos: QoSProfile, offered: list[Any]) -> None:
         """Add the topic to the bag and subscribe to it raw (skipped with a warning if its
@@ -139,8 +156,8 @@ class Recorder(Node):
             self.skipped.add(topic)
             return
         self.subs[topic] = self.create_subscription(
-            cls, topic, lambda data, info, t=topic: self.on_message(t, data, info), qos,
-            raw=True)
+            cls, topic, lambda data, info, t=topic: self.on_message(t, data, info), qos, raw=True
+        )
         if self.verbose:
             kind = "reliable" if qos.reliability == ReliabilityPolicy.RELIABLE else "best effort"
             print(f"Subscribed to topic '{topic}' ({msgtype}, {kind})", flush=True)
@@ -151,12 +168,13 @@ class Recorder(Node):
         if not infos:
             return None
         reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
-        latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
-                      for i in infos)
+        latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
         return QoSProfile(
-            history=HistoryPolicy.KEEP_LAST, depth=self.depth,
+            history=HistoryPolicy.KEEP_LAST,
+            depth=self.depth,
             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+        )
 
     def discover(self) -> None:
         """Subscribe to every wanted topic that has appeared since the last query."""
@@ -184,11 +202,14 @@ class Recorder(Node):
             return
         self.pub_counts[topic] = count
         sub_reliable = self.subs[topic].qos_profile.reliability == ReliabilityPolicy.RELIABLE
-        if sub_reliable and any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
-                                for i in self.get_publishers_info_by_topic(topic)):
+        if sub_reliable and any(
+            i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+            for i in self.get_publishers_info_by_topic(topic)
+        ):
             self.get_logger().warning(
                 f"a best-effort publisher joined {topic}, which is recorded reliably: its "
-                "messages are not recorded (restart the recorder to record it best effort)")
+                "messages are not recorded (restart the recorder to record it best effort)"
+            )
 
     def on_message(self, topic: str, data: bytes, info: Any) -> None:
         if self.use_sim_time:
@@ -202,30 +223,68 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p = bag_io.ArgumentParser(
         prog="ros2 bag record",
         description="Record topics to a rosbag2 bag (MCAP). Default topics: everything under "
-                    "/bridge, /diagnostics, /clock.")
+        "/bridge, /diagnostics, /clock.",
+    )
     p.add_argument("topics", nargs="*", help="topics to record (exact names)")
-    p.add_argument("-a", "--all", action="store_true",
-                   help="record every topic (hidden ones excepted)")
+    p.add_argument(
+        "-a", "--all", action="store_true", help="record every topic (hidden ones excepted)"
+    )
     p.add_argument("-e", "--regex", help="record topics matching this regular expression")
     p.add_argument("-x", "--exclude-regex", help="leave out topics matching this expression")
-    p.add_argument("-o", "--output", help="bag folder to create (default rosbag2_YYYY_MM_DD-"
-                   "HH_MM_SS); never overwritten")
+    p.add_argument(
+        "-o",
+        "--output",
+        help="bag folder to create (default rosbag2_YYYY_MM_DD-HH_MM_SS); never overwritten",
+    )
     p.add_argument("-s", "--storage", default="mcap", help="storage id (only mcap)")
-    p.add_argument("-b", "--max-bag-size", type=int, default=0, metavar="BYTES",
-                   help="split into a new file at this size, bytes (0 = no split)")
-    p.add_argument("-d", "--max-bag-duration", type=float, default=0.0, metavar="S",
-                   help="split into a new file after this much bag time, s (0 = no split)")
-    p.add_argument("--qos-depth", type=int, default=DEFAULT_DEPTH,
-                   help=f"keep-last depth of each subscription (default {DEFAULT_DEPTH})")
-    p.add_argument("-p", "--polling-interval", type=float, default=100.0, metavar="MS",
-                   help="topic discovery period, ms (default 100)")
-    p.add_argument("--graph-topics", action="store_true",
-                   help="subscribe at once (reliable) to the bridge graph's topics with their "
-                        "known types, not waiting for publishers: a run's start is not missed")
-    p.add_argument("--use-sim-time", action="store_true",
-                   help="stamp messages with /clock time instead of the receive wall time")
-    p.add_argument("--chunk-size", type=int, default=bag_io.CHUNK_SIZE_BYTES, metavar="BYTES",
-                   help="MCAP chunk size, bytes: the most a hard kill loses at high rates")
+    p.add_argument(
+        "-b",
+        "--max-bag-size",
+        type=int,
+        default=0,
+        metavar="BYTES",
+        help="split into a new file at this size, bytes (0 = no split)",
+    )
+    p.add_argument(
+        "-d",
+        "--max-bag-duration",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="split into a new file after this much bag time, s (0 = no split)",
+    )
+    p.add_argument(
+        "--qos-depth",
+        type=int,
+        default=DEFAULT_DEPTH,
+        help=f"keep-last depth of each subscription (default {DEFAULT_DEPTH})",
+    )
+    p.add_argument(
+        "-p",
+        "--polling-interval",
+        type=float,
+        default=100.0,
+        metavar="MS",
+        help="topic discovery period, ms (default 100)",
+    )
+    p.add_argument(
+        "--graph-topics",
+        action="store_true",
+        help="subscribe at once (reliable) to the bridge graph's topics with their "
+        "known types, not waiting for publishers: a run's start is not missed",
+    )
+    p.add_argument(
+        "--use-sim-time",
+        action="store_true",
+        help="stamp messages with /clock time instead of the receive wall time",
+    )
+    p.add_argument(
+        "--chunk-size",
+        type=int,
+        default=bag_io.CHUNK_SIZE_BYTES,
+        metavar="BYTES",
+        help="MCAP chunk size, bytes: the most a hard kill loses at high rates",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     args = p.parse_args(argv)
     if args.storage != "mcap":
@@ -244,13 +303,16 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
-    args = parse_args(argv[:len(argv) - len(ros_args)])
+    ros_args = argv[argv.index("--ros-args") :] if "--ros-args" in argv else []
+    args = parse_args(argv[: len(argv) - len(ros_args)])
     out = Path(args.output or datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S"))
     try:
-        writer = bag_io.BagWriter(out, max_bag_size_bytes=args.max_bag_size,
-                                  max_bag_duration_s=args.max_bag_duration,
-                                  chunk_size_bytes=args.chunk_size)
+        writer = bag_io.BagWriter(
+            out,
+            max_bag_size_bytes=args.max_bag_size,
+            max_bag_duration_s=args.max_bag_duration,
+            chunk_size_bytes=args.chunk_size,
+        )
         writer.open()
     except (bag_io.BagError, OSError) as exc:
         print(f"ros2 bag record: error: {exc}", file=sys.stderr)
@@ -263,15 +325,24 @@ def main(argv: list[str] | None = None) -> int:
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     context = rclpy.Context()
-    rclpy.init(args=["ros2_bag_record", *ros_args], context=context,
-               signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(
+        args=["ros2_bag_record", *ros_args],
+        context=context,
+        signal_handler_options=SignalHandlerOptions.NO,
+    )
     node = None
     try:
         wanted = TopicFilter(args.topics, args.all, args.regex, args.exclude_regex)
-        node = Recorder(writer, wanted, depth=args.qos_depth,
-                        polling_interval_s=args.polling_interval / 1000.0,
-                        use_sim_time=args.use_sim_time, verbose=not args.quiet,
-                        graph_topics=args.graph_topics, context=context)
+        node = Recorder(
+            writer,
+            wanted,
+            depth=args.qos_depth,
+            polling_interval_s=args.polling_interval / 1000.0,
+            use_sim_time=args.use_sim_time,
+            verbose=not args.quiet,
+            graph_topics=args.graph_topics,
+            context=context,
+        )
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         if not args.quiet:
@@ -282,14 +353,17 @@ def main(argv: list[str] | None = None) -> int:
             executor.spin_once(timeout_sec=0.1)
             if tty and time.monotonic() - last > 1.0:
                 last = time.monotonic()
-                print(f"\r{writer.message_count} messages on {len(node.subs)} topics",
-                      end="", file=sys.stderr, flush=True)
+                print(
+                    f"\r{writer.message_count} messages on {len(node.subs)} topics",
+                    end="",
+                    file=sys.stderr,
+                    flush=True,
+                )
         # Drain what is already queued in the subscriptions: until 0.5 s pass with nothing new
         # (at most 10 s).
         hard_end = time.monotonic() + 10.0
         quiet_since, seen = time.monotonic(), writer.message_count
-        while context.ok() and time.monotonic() - quiet_since < 0.5 \
-                and time.monotonic() < hard_end:
+        while context.ok() and time.monotonic() - quiet_since < 0.5 and time.monotonic() < hard_end:
             executor.spin_once(timeout_sec=0.05)
             if writer.message_count != seen:
                 quiet_since, seen = time.monotonic(), writer.message_count
@@ -302,8 +376,10 @@ def main(argv: list[str] | None = None) -> int:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     if not args.quiet:
-        print(f"\nWrote {writer.message_count} messages on {len(writer.topics)} topics to "
-              f"'{out}'", flush=True)
+        print(
+            f"\nWrote {writer.message_count} messages on {len(writer.topics)} topics to '{out}'",
+            flush=True,
+        )
     return 0
 
 

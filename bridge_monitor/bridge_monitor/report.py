@@ -55,9 +55,15 @@ DEFAULT_WINDOW_S = 60.0
 N_EVAL = 400
 #: Most points per line on a plot (min/max envelope beyond that).
 MAX_PLOT_POINTS = 4000
-PNG_FILES = ("wind.png", "deck.png", "sigma_z.png", "power.png", "flutter.png",
-             "margins_vs_wind.png",
-             "tendon_modes.png")
+PNG_FILES = (
+    "wind.png",
+    "deck.png",
+    "sigma_z.png",
+    "power.png",
+    "flutter.png",
+    "margins_vs_wind.png",
+    "tendon_modes.png",
+)
 
 
 class ReportError(Exception):
@@ -117,13 +123,12 @@ class BagData:
 
 def _topic_cable(topic: str, head: str, tail: str = "") -> str | None:
     if topic.startswith(head) and topic.endswith(tail):
-        cable = topic[len(head):len(topic) - len(tail)] if tail else topic[len(head):]
+        cable = topic[len(head) : len(topic) - len(tail)] if tail else topic[len(head) :]
         return cable if cable in CABLES else None
     return None
 
 
-def read_bag(path: str | Path,
-             progress: Callable[[int, int], None] | None = None) -> BagData:
+def read_bag(path: str | Path, progress: Callable[[int, int], None] | None = None) -> BagData:
     """Read the graph's topics of a bag in one pass. Raises ReportError (one line)."""
     path = Path(path)
     try:
@@ -137,8 +142,10 @@ def read_bag(path: str | Path,
             data.topic_types[conn.topic] = conn.msgtype
         conns = [c for c in reader.connections if _wanted(c.topic, c.msgtype)]
         if not any(c.topic.startswith("/bridge/") for c in conns):
-            raise ReportError(f"bag {path} has none of the bridge topics (/bridge/deck/midspan, "
-                              "/bridge/wind, /bridge/anchorage/<cable>, ...)")
+            raise ReportError(
+                f"bag {path} has none of the bridge topics (/bridge/deck/midspan, "
+                "/bridge/wind, /bridge/anchorage/<cable>, ...)"
+            )
         total = sum(c.msgcount for c in conns)
         store = bag_io.typestore()
         for done, (conn, log_ns, raw) in enumerate(reader.messages(connections=conns), 1):
@@ -164,11 +171,11 @@ def _one_line(exc: BaseException) -> str:
 
 
 def _wanted(topic: str, msgtype: str) -> bool:
-    return (topic in ("/bridge/wind", "/bridge/deck/midspan", "/bridge/monitor/status",
-                      "/diagnostics")
-            or _topic_cable(topic, "/bridge/anchorage/") is not None
-            or _topic_cable(topic, "/bridge/tendon/", "/command") is not None) \
-        and msgtype.split("/")[0] in ("bridge_msgs", "diagnostic_msgs")
+    return (
+        topic in ("/bridge/wind", "/bridge/deck/midspan", "/bridge/monitor/status", "/diagnostics")
+        or _topic_cable(topic, "/bridge/anchorage/") is not None
+        or _topic_cable(topic, "/bridge/tendon/", "/command") is not None
+    ) and msgtype.split("/")[0] in ("bridge_msgs", "diagnostic_msgs")
 
 
 def _control_fields(msg: Any) -> dict[str, float]:
@@ -179,10 +186,12 @@ def _control_fields(msg: Any) -> dict[str, float]:
     for side in ("lost", "on"):
         valid = bool(getattr(msg, f"control_{side}_prediction_valid", False))
         out[f"{side}_hurwitz"] = float(getattr(msg, f"control_{side}_hurwitz_margin", nan))
-        out[f"{side}_speed"] = float(getattr(msg, f"control_{side}_flutter_speed_mps", nan)) \
-            if valid else nan
-        out[f"{side}_speed_std"] = float(
-            getattr(msg, f"control_{side}_flutter_speed_std_mps", nan)) if valid else nan
+        out[f"{side}_speed"] = (
+            float(getattr(msg, f"control_{side}_flutter_speed_mps", nan)) if valid else nan
+        )
+        out[f"{side}_speed_std"] = (
+            float(getattr(msg, f"control_{side}_flutter_speed_std_mps", nan)) if valid else nan
+        )
     return out
 
 
@@ -190,19 +199,30 @@ def _take(data: BagData, topic: str, log_ns: int, msg: Any) -> None:
     if topic == "/bridge/deck/midspan":
         data.deck.add(_stamp_ns(msg), z_left=msg.z_left_m, z_right=msg.z_right_m)
     elif topic == "/bridge/wind":
-        data.wind.add(_stamp_ns(msg), mean=msg.mean_speed_mps, u=msg.u_fluctuation_mps,
-                      w=msg.w_fluctuation_mps)
+        data.wind.add(
+            _stamp_ns(msg),
+            mean=msg.mean_speed_mps,
+            u=msg.u_fluctuation_mps,
+            w=msg.w_fluctuation_mps,
+        )
     elif topic == "/bridge/monitor/status":
         data.status.add(
-            _stamp_ns(msg), sigma_left=msg.sigma_z_left_m, sigma_right=msg.sigma_z_right_m,
-            mean_wind=msg.mean_wind_mps, total_mean_power=msg.total_mean_power_w,
-            total_peak_power=msg.total_peak_power_w, zw=msg.zw_margin,
+            _stamp_ns(msg),
+            sigma_left=msg.sigma_z_left_m,
+            sigma_right=msg.sigma_z_right_m,
+            mean_wind=msg.mean_wind_mps,
+            total_mean_power=msg.total_mean_power_w,
+            total_peak_power=msg.total_peak_power_w,
+            zw=msg.zw_margin,
             hurwitz=msg.hurwitz_margin,
             speed=msg.predicted_flutter_speed_mps if msg.prediction_valid else math.nan,
-            speed_std=msg.predicted_flutter_speed_std_mps if msg.prediction_valid
-            else math.nan, level=msg.level, **_control_fields(msg))
-        by_cable = dict(zip(msg.cable_ids, np.asarray(msg.tendon_mean_power_w).tolist(),
-                            strict=False))
+            speed_std=msg.predicted_flutter_speed_std_mps if msg.prediction_valid else math.nan,
+            level=msg.level,
+            **_control_fields(msg),
+        )
+        by_cable = dict(
+            zip(msg.cable_ids, np.asarray(msg.tendon_mean_power_w).tolist(), strict=False)
+        )
         data.status_power.append([by_cable.get(c, math.nan) for c in CABLES])
         data.status_last = bag_io.to_dict(msg)
     elif topic == "/diagnostics":
@@ -211,11 +231,13 @@ def _take(data: BagData, topic: str, log_ns: int, msg: Any) -> None:
             if int(st.level) != 0:
                 data.diagnostics.append((log_ns, int(st.level), st.name, st.message))
     elif (c := _topic_cable(topic, "/bridge/anchorage/")) is not None:
-        data.anchorage[c].add(_stamp_ns(msg), tension=msg.stay_tension_n,
-                              slack=float(bool(msg.slack)))
+        data.anchorage[c].add(
+            _stamp_ns(msg), tension=msg.stay_tension_n, slack=float(bool(msg.slack))
+        )
     elif (c := _topic_cable(topic, "/bridge/tendon/", "/command")) is not None:
-        data.command[c].add(_stamp_ns(msg), s=msg.ram_displacement_m, v=msg.ram_velocity_mps,
-                            mode=float(msg.mode))
+        data.command[c].add(
+            _stamp_ns(msg), s=msg.ram_displacement_m, v=msg.ram_velocity_mps, mode=float(msg.mode)
+        )
 
 
 # --------------------------------------------------------------------------------------------
@@ -256,8 +278,9 @@ def aligned_power(data: BagData) -> tuple[np.ndarray, np.ndarray, np.ndarray] | 
         if not len(a) or not len(cmd):
             return None
         tens = dict(zip(a.stamp_ns, a.cols["tension"], strict=True))
-        per.append({s: (tens[s], v) for s, v in zip(cmd.stamp_ns, cmd.cols["v"], strict=True)
-                    if s in tens})
+        per.append(
+            {s: (tens[s], v) for s, v in zip(cmd.stamp_ns, cmd.cols["v"], strict=True) if s in tens}
+        )
     stamps = sorted(set.intersection(*(set(p) for p in per)))
     if not stamps:
         return None
@@ -268,12 +291,17 @@ def aligned_power(data: BagData) -> tuple[np.ndarray, np.ndarray, np.ndarray] | 
     return t, tension[ok], vel[ok]
 
 
-def power_series(data: BagData, window_s: float, aligned: tuple | None
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
+def power_series(
+    data: BagData, window_s: float, aligned: tuple | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
     """(t_s, per-tendon window mean (n, 4) W, total window mean (n,) W, source)."""
     if len(data.status):
-        return (data.status.t_s, np.asarray(data.status_power, dtype=float),
-                data.status.col("total_mean_power"), "/bridge/monitor/status")
+        return (
+            data.status.t_s,
+            np.asarray(data.status_power, dtype=float),
+            data.status.col("total_mean_power"),
+            "/bridge/monitor/status",
+        )
     if aligned is None:
         return np.zeros(0), np.zeros((0, 4)), np.zeros(0), "no data"
     t, tension, vel = aligned
@@ -281,8 +309,12 @@ def power_series(data: BagData, window_s: float, aligned: tuple | None
     rows = np.column_stack([p, p.sum(axis=1)])
     ends = eval_times(t)
     means = np.array([batch_window_stats(t, rows, te, window_s)[0] for te in ends])
-    return ends, means[:, :4], means[:, 4], \
-        f"computed from stay tension and ram velocity over {window_s:g} s windows"
+    return (
+        ends,
+        means[:, :4],
+        means[:, 4],
+        f"computed from stay tension and ram velocity over {window_s:g} s windows",
+    )
 
 
 def _finite(x: float | None) -> float | None:
@@ -329,16 +361,21 @@ def divergence_info(data: BagData) -> dict:
         "plant_errors": plant_errors,
         "topics_ended_early": ended_early,
         "deck_gaps": gaps,
-        "other_errors": [{"name": n, "message": m, "first_bag_time_s": t}
-                         for (n, m), t in sorted(other_errors.items(), key=lambda kv: kv[1])],
+        "other_errors": [
+            {"name": n, "message": m, "first_bag_time_s": t}
+            for (n, m), t in sorted(other_errors.items(), key=lambda kv: kv[1])
+        ],
     }
 
 
 def build_summary(data: BagData, window_s: float) -> tuple[dict, dict]:
     """(summary dict, series for the plots)."""
     d = data.deck
-    all_t = [s.stamp_ns for s in (data.deck, data.wind, *data.anchorage.values(),
-                                  *data.command.values()) if len(s)]
+    all_t = [
+        s.stamp_ns
+        for s in (data.deck, data.wind, *data.anchorage.values(), *data.command.values())
+        if len(s)
+    ]
     t_first = min(s[0] for s in all_t) / 1e9 if all_t else None
     t_last = max(s[-1] for s in all_t) / 1e9 if all_t else None
     summary: dict[str, Any] = {
@@ -350,27 +387,41 @@ def build_summary(data: BagData, window_s: float) -> tuple[dict, dict]:
         "samples_per_topic": dict(sorted(data.topic_counts.items())),
     }
     wm, wu = data.wind.col("mean"), data.wind.col("u")
-    summary["wind"] = None if not wm.size else {
-        "mean_min_mps": float(wm.min()), "mean_max_mps": float(wm.max()),
-        "mean_start_mps": float(wm[0]), "mean_end_mps": float(wm[-1]),
-        "total_min_mps": float((wm + wu).min()), "total_max_mps": float((wm + wu).max()),
-    }
+    summary["wind"] = (
+        None
+        if not wm.size
+        else {
+            "mean_min_mps": float(wm.min()),
+            "mean_max_mps": float(wm.max()),
+            "mean_start_mps": float(wm[0]),
+            "mean_end_mps": float(wm[-1]),
+            "total_min_mps": float((wm + wu).min()),
+            "total_max_mps": float((wm + wu).max()),
+        }
+    )
     ts, sig, src = sigma_series(data, window_s)
     if sig.size and np.any(np.isfinite(sig)):
         flat = np.where(np.isfinite(sig), sig, -np.inf)
         i = int(np.argmax(flat.max(axis=1)))
         summary["sigma_z"] = {
-            "source": src, "window_s": None if src.startswith("/") else window_s,
-            "max_m": float(flat[i].max()), "max_t_s": float(ts[i]),
-            "max_left_m": float(np.nanmax(sig[:, 0])), "max_right_m": float(np.nanmax(sig[:, 1])),
-            "final_left_m": _finite(sig[-1, 0]), "final_right_m": _finite(sig[-1, 1]),
+            "source": src,
+            "window_s": None if src.startswith("/") else window_s,
+            "max_m": float(flat[i].max()),
+            "max_t_s": float(ts[i]),
+            "max_left_m": float(np.nanmax(sig[:, 0])),
+            "max_right_m": float(np.nanmax(sig[:, 1])),
+            "final_left_m": _finite(sig[-1, 0]),
+            "final_right_m": _finite(sig[-1, 1]),
         }
     else:
         summary["sigma_z"] = None
     if d.stamp_ns:
         z = np.column_stack([d.col("z_left"), d.col("z_right")])
-        summary["deck"] = {"std_left_m": float(z[:, 0].std()), "std_right_m": float(z[:, 1].std()),
-                           "max_abs_m": float(np.abs(z).max())}
+        summary["deck"] = {
+            "std_left_m": float(z[:, 0].std()),
+            "std_right_m": float(z[:, 1].std()),
+            "max_abs_m": float(np.abs(z).max()),
+        }
     else:
         summary["deck"] = None
     aligned = aligned_power(data)
@@ -383,15 +434,15 @@ def build_summary(data: BagData, window_s: float) -> tuple[dict, dict]:
         summary["power"]["window_source"] = psrc
         fin = ptot[np.isfinite(ptot)]
         summary["power"]["max_window_mean_total_w"] = float(fin.max()) if fin.size else None
-    slack = {c: int(np.sum(data.anchorage[c].col("slack"))) for c in CABLES
-             if len(data.anchorage[c])}
+    slack = {
+        c: int(np.sum(data.anchorage[c].col("slack"))) for c in CABLES if len(data.anchorage[c])
+    }
     first = {}
     for c in slack:
         s = data.anchorage[c].col("slack")
         hit = np.flatnonzero(s > 0)
         first[c] = float(data.anchorage[c].t_s[hit[0]]) if hit.size else None
-    summary["slack"] = {"samples": slack, "total": int(sum(slack.values())),
-                        "first_t_s": first}
+    summary["slack"] = {"samples": slack, "total": int(sum(slack.values())), "first_t_s": first}
     summary["tendon_modes"] = _modes_summary(data)
     summary["final_status"] = _final_status(data)
     summary["divergence"] = divergence_info(data)
@@ -425,11 +476,13 @@ def _modes_summary(data: BagData) -> dict:
         changes = np.flatnonzero(np.diff(modes)) + 1
         out[c] = {
             "final": MODE_NAMES.get(int(modes[-1]), str(modes[-1])),
-            "samples": {MODE_NAMES.get(int(m), str(m)): int(np.sum(modes == m))
-                        for m in np.unique(modes)},
-            "changes": [{"t_s": float(cmd.t_s[i]),
-                         "to": MODE_NAMES.get(int(modes[i]), str(modes[i]))}
-                        for i in changes[:50]],
+            "samples": {
+                MODE_NAMES.get(int(m), str(m)): int(np.sum(modes == m)) for m in np.unique(modes)
+            },
+            "changes": [
+                {"t_s": float(cmd.t_s[i]), "to": MODE_NAMES.get(int(modes[i]), str(modes[i]))}
+                for i in changes[:50]
+            ],
         }
     return out
 
@@ -441,16 +494,20 @@ def _final_status(data: BagData) -> dict | None:
     st = s["header"]["stamp"]
     return {
         "t_s": st["sec"] + 1e-9 * st["nanosec"],
-        "window_s": s["window_s"], "window_filled_s": s["window_filled_s"],
+        "window_s": s["window_s"],
+        "window_filled_s": s["window_filled_s"],
         "mean_wind_mps": _finite(s["mean_wind_mps"]),
         "zw_margin": _finite(s["zw_margin"]),
         "hurwitz_margin": _finite(s["hurwitz_margin"]),
         "prediction_valid": bool(s["prediction_valid"]),
         "predicted_flutter_speed_mps": _finite(s["predicted_flutter_speed_mps"]),
         "predicted_flutter_speed_std_mps": _finite(s["predicted_flutter_speed_std_mps"]),
-        "modes": {n: {"frequency_hz": _finite(f), "damping_ratio": _finite(z)}
-                  for n, f, z in zip(s["mode_names"], s["mode_frequency_hz"],
-                                     s["mode_damping_ratio"], strict=False)},
+        "modes": {
+            n: {"frequency_hz": _finite(f), "damping_ratio": _finite(z)}
+            for n, f, z in zip(
+                s["mode_names"], s["mode_frequency_hz"], s["mode_damping_ratio"], strict=False
+            )
+        },
         "control_lost": _side_summary(s, "lost"),
         "control_on": _side_summary(s, "on"),
         "level": LEVEL_NAMES.get(int(s["level"]), str(s["level"])),
@@ -466,8 +523,7 @@ def _side_summary(s: dict, side: str) -> dict:
         "zw_margin": _finite(s.get(f"{key}_zw_margin")),
         "hurwitz_margin": _finite(s.get(f"{key}_hurwitz_margin")),
         "flutter_speed_mps": _finite(s.get(f"{key}_flutter_speed_mps")) if valid else None,
-        "flutter_speed_std_mps": _finite(s.get(f"{key}_flutter_speed_std_mps")) if valid
-        else None,
+        "flutter_speed_std_mps": _finite(s.get(f"{key}_flutter_speed_std_mps")) if valid else None,
         "reason": s.get(f"{key}_reason", "not in this bag"),
     }
 
@@ -476,8 +532,9 @@ def _side_summary(s: dict, side: str) -> dict:
 # Plots
 
 
-def _envelope(t: np.ndarray, x: np.ndarray, n: int = MAX_PLOT_POINTS
-              ) -> tuple[np.ndarray, np.ndarray]:
+def _envelope(
+    t: np.ndarray, x: np.ndarray, n: int = MAX_PLOT_POINTS
+) -> tuple[np.ndarray, np.ndarray]:
     """At most ~n points that keep each bin's min and max (for plotting long records)."""
     if t.size <= n:
         return t, x
@@ -496,8 +553,9 @@ def _envelope(t: np.ndarray, x: np.ndarray, n: int = MAX_PLOT_POINTS
 
 
 def _no_data(ax: Any, text: str = "no data") -> None:
-    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=14,
-            color="0.4")
+    ax.text(
+        0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=14, color="0.4"
+    )
 
 
 def write_plots(data: BagData, summary: dict, series: dict, out: Path) -> list[Path]:
@@ -521,8 +579,7 @@ def write_plots(data: BagData, summary: dict, series: dict, out: Path) -> list[P
     w = data.wind
     if len(w):
         t = w.t_s
-        a1.plot(*_envelope(t, w.col("mean") + w.col("u")), lw=0.5, color="0.6",
-                label="mean + u'")
+        a1.plot(*_envelope(t, w.col("mean") + w.col("u")), lw=0.5, color="0.6", label="mean + u'")
         a1.plot(t, w.col("mean"), lw=1.5, label="mean")
         a2.plot(*_envelope(t, w.col("u")), lw=0.5, label="u' (along-wind)")
         a2.plot(*_envelope(t, w.col("w")), lw=0.5, label="w' (vertical)")
@@ -587,8 +644,10 @@ def write_plots(data: BagData, summary: dict, series: dict, out: Path) -> list[P
     s = data.status
     if len(s):
         t = s.t_s
-        for ax, key, label in ((a1, "zw", "ZW margin F ((rad/s)^4)"),
-                               (a2, "hurwitz", "Hurwitz margin (-)")):
+        for ax, key, label in (
+            (a1, "zw", "ZW margin F ((rad/s)^4)"),
+            (a2, "hurwitz", "Hurwitz margin (-)"),
+        ):
             y = s.col(key)
             if np.any(np.isfinite(y)):
                 ax.plot(t, y, ".-", ms=3)
@@ -620,8 +679,10 @@ def write_plots(data: BagData, summary: dict, series: dict, out: Path) -> list[P
     drawn = speeds = False
     if len(s):
         u = s.col("mean_wind")
-        for side, label, style in (("lost", "control lost (open loop)", "C3"),
-                                   ("on", "control on (closed loop)", "C0")):
+        for side, label, style in (
+            ("lost", "control lost (open loop)", "C3"),
+            ("on", "control on (closed loop)", "C0"),
+        ):
             h = s.col(f"{side}_hurwitz")
             if np.any(np.isfinite(h)):
                 a1.plot(u, h, ".", ms=3, color=style, label=label)
@@ -682,44 +743,63 @@ def _f(x: Any, spec: str = ".4g") -> str:
 def summary_markdown(s: dict) -> str:
     """The summary as a short markdown page."""
     lines = [f"# Run report: {s['bag']}", ""]
-    lines += [f"- duration: {_f(s['duration_s'], '.3f')} s (stamps {_f(s['start_s'], '.3f')} to "
-              f"{_f(s['end_s'], '.3f')} s), deck rate {_f(s['deck_rate_hz'], '.5g')} Hz"]
+    lines += [
+        f"- duration: {_f(s['duration_s'], '.3f')} s (stamps {_f(s['start_s'], '.3f')} to "
+        f"{_f(s['end_s'], '.3f')} s), deck rate {_f(s['deck_rate_hz'], '.5g')} Hz"
+    ]
     w = s["wind"]
     if w:
-        lines.append(f"- mean wind {w['mean_min_mps']:.2f} to {w['mean_max_mps']:.2f} m/s "
-                     f"(with u': {w['total_min_mps']:.2f} to {w['total_max_mps']:.2f} m/s)")
+        lines.append(
+            f"- mean wind {w['mean_min_mps']:.2f} to {w['mean_max_mps']:.2f} m/s "
+            f"(with u': {w['total_min_mps']:.2f} to {w['total_max_mps']:.2f} m/s)"
+        )
     sz = s["sigma_z"]
     if sz:
-        lines.append(f"- max sigma_Z {sz['max_m']:.5g} m at t = {sz['max_t_s']:.1f} s "
-                     f"(left {sz['max_left_m']:.5g}, right {sz['max_right_m']:.5g}; "
-                     f"{sz['source']})")
+        lines.append(
+            f"- max sigma_Z {sz['max_m']:.5g} m at t = {sz['max_t_s']:.1f} s "
+            f"(left {sz['max_left_m']:.5g}, right {sz['max_right_m']:.5g}; "
+            f"{sz['source']})"
+        )
     p = s["power"]
     if p:
-        lines.append(f"- control power over the record: mean {p['total_mean_w']:.5g} W "
-                     f"({p['total_mean_hp']:.4g} hp), RMS {p['total_rms_w']:.5g} W, peak "
-                     f"{p['total_peak_w']:.5g} W ({p['total_peak_hp']:.4g} hp)")
+        lines.append(
+            f"- control power over the record: mean {p['total_mean_w']:.5g} W "
+            f"({p['total_mean_hp']:.4g} hp), RMS {p['total_rms_w']:.5g} W, peak "
+            f"{p['total_peak_w']:.5g} W ({p['total_peak_hp']:.4g} hp)"
+        )
     else:
         lines.append("- control power: no data")
     sl = s["slack"]
     lines.append(f"- slack samples (|dT| >= T0): {sl['total']} {sl['samples']}")
     modes = s["tendon_modes"]
     if modes:
-        lines.append("- tendon modes (final): " + ", ".join(
-            f"{c} {m['final']}" for c, m in modes.items()))
+        lines.append(
+            "- tendon modes (final): " + ", ".join(f"{c} {m['final']}" for c, m in modes.items())
+        )
     fs = s["final_status"]
     if fs:
-        pred = (f"{_f(fs['predicted_flutter_speed_mps'])} +- "
-                f"{_f(fs['predicted_flutter_speed_std_mps'])} m/s"
-                if fs["prediction_valid"] else "no valid prediction")
-        lines.append(f"- final monitor status (t = {fs['t_s']:.1f} s): ZW margin "
-                     f"{_f(fs['zw_margin'])}, Hurwitz margin {_f(fs['hurwitz_margin'])}, "
-                     f"predicted flutter speed {pred}; {fs['level']}: {fs['message']}")
+        pred = (
+            f"{_f(fs['predicted_flutter_speed_mps'])} +- "
+            f"{_f(fs['predicted_flutter_speed_std_mps'])} m/s"
+            if fs["prediction_valid"]
+            else "no valid prediction"
+        )
+        lines.append(
+            f"- final monitor status (t = {fs['t_s']:.1f} s): ZW margin "
+            f"{_f(fs['zw_margin'])}, Hurwitz margin {_f(fs['hurwitz_margin'])}, "
+            f"predicted flutter speed {pred}; {fs['level']}: {fs['message']}"
+        )
         for side, label in (("control_lost", "control lost"), ("control_on", "control on")):
             c = fs[side]
-            speed = (f"{_f(c['flutter_speed_mps'])} +- {_f(c['flutter_speed_std_mps'])} m/s"
-                     if c["flutter_speed_mps"] is not None else f"n/a ({c['reason']})")
-            lines.append(f"- {label}: Hurwitz margin {_f(c['hurwitz_margin'])}, ZW margin "
-                         f"{_f(c['zw_margin'])}, predicted flutter speed {speed}")
+            speed = (
+                f"{_f(c['flutter_speed_mps'])} +- {_f(c['flutter_speed_std_mps'])} m/s"
+                if c["flutter_speed_mps"] is not None
+                else f"n/a ({c['reason']})"
+            )
+            lines.append(
+                f"- {label}: Hurwitz margin {_f(c['hurwitz_margin'])}, ZW margin "
+                f"{_f(c['zw_margin'])}, predicted flutter speed {speed}"
+            )
     else:
         lines.append("- monitor status: no data (no /bridge/monitor/status)")
     dv = s["divergence"]
@@ -760,8 +840,10 @@ def output_dir(bag: Path, out: str | None, force: bool) -> Path:
         if p.exists() and not p.is_dir():
             raise ReportError(f"output {p} exists and is not a folder")
         if p.is_dir() and any(p.iterdir()) and not force:
-            raise ReportError(f"output folder {p} exists and is not empty (use --force to "
-                              "overwrite the report files in it, or another -o)")
+            raise ReportError(
+                f"output folder {p} exists and is not empty (use --force to "
+                "overwrite the report files in it, or another -o)"
+            )
         p.mkdir(parents=True, exist_ok=True)
         return p
     base = bag.resolve().parent / f"{bag.resolve().name}_report"
@@ -773,9 +855,13 @@ def output_dir(bag: Path, out: str | None, force: bool) -> Path:
     return p
 
 
-def make_report(bag: str | Path, out: str | None = None, window_s: float = DEFAULT_WINDOW_S,
-                force: bool = False, progress: Callable[[int, int], None] | None = None,
-                ) -> tuple[dict, Path, list[Path]]:
+def make_report(
+    bag: str | Path,
+    out: str | None = None,
+    window_s: float = DEFAULT_WINDOW_S,
+    force: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[dict, Path, list[Path]]:
     """Read bag, write the plots and summaries; return (summary, folder, files written)."""
     if not (window_s > 0 and math.isfinite(window_s)):
         raise ReportError(f"--window must be a positive number of seconds, got {window_s}")
@@ -813,17 +899,32 @@ def _tty_progress(stream: Any = sys.stderr) -> Callable[[int, int], None] | None
 
 def build_parser() -> bag_io.ArgumentParser:
     """The bridge-report argument parser (usage errors: one line, exit 2)."""
-    p = bag_io.ArgumentParser(prog=PROG, description=(
-        "Plots (PNG) and a summary (JSON, markdown) of a recorded bridge run."))
+    p = bag_io.ArgumentParser(
+        prog=PROG,
+        description=("Plots (PNG) and a summary (JSON, markdown) of a recorded bridge run."),
+    )
     p.add_argument("bag", help="rosbag2 bag folder")
-    p.add_argument("-o", "--output", default=None, metavar="DIR",
-                   help="output folder (default: <BAG>_report, numbered if it exists)")
+    p.add_argument(
+        "-o",
+        "--output",
+        default=None,
+        metavar="DIR",
+        help="output folder (default: <BAG>_report, numbered if it exists)",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
-    p.add_argument("--window", type=float, default=DEFAULT_WINDOW_S, metavar="S",
-                   help="window of sigma_Z and power computed from the raw topics when the bag "
-                        f"has no monitor status, s (default {DEFAULT_WINDOW_S:g})")
-    p.add_argument("--force", action="store_true",
-                   help="write into an existing output folder, overwriting the report files")
+    p.add_argument(
+        "--window",
+        type=float,
+        default=DEFAULT_WINDOW_S,
+        metavar="S",
+        help="window of sigma_Z and power computed from the raw topics when the bag "
+        f"has no monitor status, s (default {DEFAULT_WINDOW_S:g})",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="write into an existing output folder, overwriting the report files",
+    )
     return p
 
 
@@ -831,8 +932,9 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of bridge-report / `ros2 run bridge_monitor report`."""
     args = build_parser().parse_args(argv)
     try:
-        summary, folder, files = make_report(args.bag, args.output, args.window, args.force,
-                                             _tty_progress())
+        summary, folder, files = make_report(
+            args.bag, args.output, args.window, args.force, _tty_progress()
+        )
     except ReportError as exc:
         sys.stderr.write(f"{PROG}: error: {exc}\n")
         return 2

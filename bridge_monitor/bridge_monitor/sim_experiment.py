@@ -33,8 +33,10 @@ from bridge_plant.timedomain import WindSchedule
 
 def expected_hz(bridge: Bridge) -> dict[str, float]:
     """Mode-1 bending and torsion frequencies of the bridge (Hz)."""
-    return {"bending": bridge.omega_g_radps / (2 * math.pi),
-            "torsion": bridge.omega_f_radps / (2 * math.pi)}
+    return {
+        "bending": bridge.omega_g_radps / (2 * math.pi),
+        "torsion": bridge.omega_f_radps / (2 * math.pi),
+    }
 
 
 @dataclass
@@ -51,20 +53,33 @@ class ControlledRecord:
 
 
 def controlled_record(
-    bridge: Bridge, wind: float | WindSchedule, duration_s: float, sensor: str, eps: float,
-    tau: float, seed: int, rate_hz: float = 100.0, dither: dict | None = None,
-    sensor_noise: SensorNoiseConfig | None = None, warmup_s: float = 0.0,
+    bridge: Bridge,
+    wind: float | WindSchedule,
+    duration_s: float,
+    sensor: str,
+    eps: float,
+    tau: float,
+    seed: int,
+    rate_hz: float = 100.0,
+    dither: dict | None = None,
+    sensor_noise: SensorNoiseConfig | None = None,
+    warmup_s: float = 0.0,
 ) -> ControlledRecord:
     """Simulate duration_s seconds under the law (sensor, eps, tau) with the dither
     (tendon parameters; default: `dither_parameters` for this bridge) and the sensors' noise
     (default: the typical sensors of bridge_plant.sensors; the tendons and the record see
     the measured values); the result's statistics are taken after warmup_s."""
     hz = expected_hz(bridge)
-    params = dict(sensor=sensor, eps=eps, tau=tau, omega_f_radps=bridge.omega_f_radps,
-                  t0_n=bridge.dead_load_tension_n, stay_stiffness_npm=bridge.stay_stiffness_npm,
-                  sin_phi=math.sin(bridge.stay_angle_rad),
-                  **(dither if dither is not None
-                     else dither_parameters(hz["bending"], hz["torsion"])))
+    params = dict(
+        sensor=sensor,
+        eps=eps,
+        tau=tau,
+        omega_f_radps=bridge.omega_f_radps,
+        t0_n=bridge.dead_load_tension_n,
+        stay_stiffness_npm=bridge.stay_stiffness_npm,
+        sin_phi=math.sin(bridge.stay_angle_rad),
+        **(dither if dither is not None else dither_parameters(hz["bending"], hz["torsion"])),
+    )
     cfg = config_from_params(params)
     tendons = [SimulatorTendon(TendonController(cfg, c)) for c in CABLES]
     t, rams, anch, wind_v = [], [], [], []
@@ -77,16 +92,32 @@ def controlled_record(
         wind_v.append(out.wind_mean_mps + out.wind_u_mps)
 
     noise = SensorNoiseConfig.typical() if sensor_noise is None else sensor_noise
-    res, _ = run_simulation(bridge, wind, duration_s, tendons=tendons, seed=seed,
-                            rate_hz=rate_hz, on_sample=hook, sensor_noise=noise,
-                            warmup_s=warmup_s)
+    res, _ = run_simulation(
+        bridge,
+        wind,
+        duration_s,
+        tendons=tendons,
+        seed=seed,
+        rate_hz=rate_hz,
+        on_sample=hook,
+        sensor_noise=noise,
+        warmup_s=warmup_s,
+    )
     law, spec = law_from_tendon_config(cfg)
-    return ControlledRecord(np.array(t), np.array(rams), np.array(anch), np.array(wind_v),
-                            dict.fromkeys(CABLES, law), spec, res)
+    return ControlledRecord(
+        np.array(t),
+        np.array(rams),
+        np.array(anch),
+        np.array(wind_v),
+        dict.fromkeys(CABLES, law),
+        spec,
+        res,
+    )
 
 
-def identify_record(rec: ControlledRecord, bridge: Bridge, window_s: float,
-                    rate_hz: float = 100.0) -> OpenLoopResult:
+def identify_record(
+    rec: ControlledRecord, bridge: Bridge, window_s: float, rate_hz: float = 100.0
+) -> OpenLoopResult:
     """The open-loop modes from the newest whole dither periods within window_s."""
     ident = ClosedLoopIdentifier(CABLES, rate_hz, window_s, expected_hz(bridge))
     ident.set_dither(rec.dither)
@@ -94,8 +125,9 @@ def identify_record(rec: ControlledRecord, bridge: Bridge, window_s: float,
     return ident.update()
 
 
-def theory_modes(bridge: Bridge, u_mps: float, sensor: str = "none", eps: float = 0.0,
-                 tau: float = 0.0) -> list[tuple[float, float]]:
+def theory_modes(
+    bridge: Bridge, u_mps: float, sensor: str = "none", eps: float = 0.0, tau: float = 0.0
+) -> list[tuple[float, float]]:
     """(frequency Hz, damping ratio) of the theory's oscillatory roots, by frequency."""
     p = flutter.poles(bridge, u_mps, sensor, eps, tau)
     return sorted((abs(q) / (2 * math.pi), -q.real / abs(q)) for q in p if q.imag > 1e-9)

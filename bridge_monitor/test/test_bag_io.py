@@ -23,9 +23,15 @@ STATUS = "bridge_msgs/msg/MonitorStatus"
 
 
 def anchorage(k: int) -> dict:
-    return {"header": {"stamp": 1.0 + k * 1e-3, "frame_id": "anchorage_a_left"},
-            "cable_id": "a_left", "displacement_m": -0.001 * k, "velocity_mps": 0.5,
-            "acceleration_mps2": 1.5, "stay_tension_n": 2.77e6 + k, "slack": k % 2 == 1}
+    return {
+        "header": {"stamp": 1.0 + k * 1e-3, "frame_id": "anchorage_a_left"},
+        "cable_id": "a_left",
+        "displacement_m": -0.001 * k,
+        "velocity_mps": 0.5,
+        "acceleration_mps2": 1.5,
+        "stay_tension_n": 2.77e6 + k,
+        "slack": k % 2 == 1,
+    }
 
 
 def write_sample_bag(path: Path, n: int = 200, **kwargs: object) -> None:
@@ -40,18 +46,29 @@ def test_round_trip_values_and_metadata(tmp_path: Path) -> None:
     bag = tmp_path / "run"
     write_sample_bag(bag, 50)
     with bag_io.BagWriter(tmp_path / "status") as w:
-        w.write_message("/bridge/monitor/status", STATUS, 5, {
-            "cable_ids": ["a_left", "b_left"], "tendon_mean_power_w": np.array([1.5, -2.5]),
-            "polynomial_coefficients": [1.0, 0.2, 30.0], "level": 1, "message": "warn"})
+        w.write_message(
+            "/bridge/monitor/status",
+            STATUS,
+            5,
+            {
+                "cable_ids": ["a_left", "b_left"],
+                "tendon_mean_power_w": np.array([1.5, -2.5]),
+                "polynomial_coefficients": [1.0, 0.2, 30.0],
+                "level": 1,
+                "message": "warn",
+            },
+        )
     meta = (bag / "metadata.yaml").read_text()
     assert "version: 9" in meta and "storage_identifier: mcap" in meta
     msgs = bag_io.read_messages(bag, ["/bridge/anchorage/a_left"])
     assert len(msgs) == 50
     topic, t, msg = msgs[7]
     assert (topic, t) == ("/bridge/anchorage/a_left", 1_070_000_000)
-    assert bag_io.to_dict(msg) == {**anchorage(7), "header": {
-        "stamp": {"sec": 1, "nanosec": 7_000_000}, "frame_id": "anchorage_a_left"}}
-    (_, _, status), = bag_io.read_messages(tmp_path / "status")
+    assert bag_io.to_dict(msg) == {
+        **anchorage(7),
+        "header": {"stamp": {"sec": 1, "nanosec": 7_000_000}, "frame_id": "anchorage_a_left"},
+    }
+    ((_, _, status),) = bag_io.read_messages(tmp_path / "status")
     assert status.cable_ids == ["a_left", "b_left"]
     assert status.tendon_mean_power_w.tolist() == [1.5, -2.5]
     assert status.polynomial_coefficients.tolist() == [1.0, 0.2, 30.0]
@@ -60,14 +77,22 @@ def test_round_trip_values_and_metadata(tmp_path: Path) -> None:
     assert summary.message_count == 100
     assert (summary.start_ns, summary.end_ns) == (1_000_000_000, 1_490_000_000)
     assert {t.name: (t.msgtype, t.count) for t in summary.topics} == {
-        "/bridge/anchorage/a_left": (ANCHORAGE, 50), "/clock": ("rosgraph_msgs/msg/Clock", 50)}
+        "/bridge/anchorage/a_left": (ANCHORAGE, 50),
+        "/clock": ("rosgraph_msgs/msg/Clock", 50),
+    }
 
 
 @pytest.mark.ros
 def test_type_hash_matches_the_built_interface() -> None:
     """rosbags' RIHS01 hash of each bridge_msgs type equals the one rosidl generated."""
-    prefix = next((Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)
-                   if (Path(p) / "share" / "bridge_msgs" / "msg").is_dir()), None)
+    prefix = next(
+        (
+            Path(p)
+            for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)
+            if (Path(p) / "share" / "bridge_msgs" / "msg").is_dir()
+        ),
+        None,
+    )
     assert prefix is not None, "bridge_msgs is not built (no ament prefix with its share/)"
     store = bag_io.typestore()
     jsons = sorted((prefix / "share" / "bridge_msgs" / "msg").glob("*.json"))
@@ -156,8 +181,11 @@ KILLED_WRITER = textwrap.dedent("""\
 @pytest.mark.parametrize("split_bytes", [0, 50_000])
 def test_hard_kill_leaves_a_recoverable_prefix(tmp_path: Path, split_bytes: int) -> None:
     bag = tmp_path / "killed"
-    proc = subprocess.Popen([sys.executable, "-c", KILLED_WRITER, str(bag), str(PKG_ROOT),
-                             str(split_bytes)], stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", KILLED_WRITER, str(bag), str(PKG_ROOT), str(split_bytes)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         line = proc.stdout.readline()
         assert line.startswith("flushed"), line
@@ -174,8 +202,7 @@ def test_hard_kill_leaves_a_recoverable_prefix(tmp_path: Path, split_bytes: int)
         bag_io.summarize(bag)
     summary = bag_io.recover_bag(bag)
     assert summary.message_count >= 3000
-    values = [bag_io.to_dict(msg)["u_fluctuation_mps"]
-              for _, _, msg in bag_io.read_messages(bag)]
+    values = [bag_io.to_dict(msg)["u_fluctuation_mps"] for _, _, msg in bag_io.read_messages(bag)]
     assert values == [float(k) for k in range(len(values))]  # an unbroken prefix
     with Reader(bag) as reader:
         assert sum(1 for _ in reader.messages()) == summary.message_count
@@ -190,8 +217,9 @@ def test_bag_info_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Non
     out = capsys.readouterr().out
     assert "Storage id:        mcap" in out
     assert "Duration:          0.190000000s" in out
-    assert "Topic: /bridge/anchorage/a_left | Type: bridge_msgs/msg/AnchorageState | Count: 20" \
-        in out
+    assert (
+        "Topic: /bridge/anchorage/a_left | Type: bridge_msgs/msg/AnchorageState | Count: 20" in out
+    )
     assert bag_info.main([str(bag), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["message_count"] == 40 and info["duration_s"] == pytest.approx(0.19)
@@ -207,25 +235,48 @@ def test_simulator_writes_the_graph_topics_without_ros(tmp_path: Path) -> None:
             t = 0.01 * k
             bag_io.write_graph_message(w, "/clock", t, {})
             for cable in bag_io.CABLE_IDS:
-                bag_io.write_graph_message(w, f"/bridge/anchorage/{cable}", t, {
-                    "cable_id": cable, "displacement_m": -0.01 * k})
-                bag_io.write_graph_message(w, f"/bridge/tendon/{cable}/command", t, {
-                    "cable_id": cable, "ram_displacement_m": 0.001 * k, "mode": 1})
+                bag_io.write_graph_message(
+                    w,
+                    f"/bridge/anchorage/{cable}",
+                    t,
+                    {"cable_id": cable, "displacement_m": -0.01 * k},
+                )
+                bag_io.write_graph_message(
+                    w,
+                    f"/bridge/tendon/{cable}/command",
+                    t,
+                    {"cable_id": cable, "ram_displacement_m": 0.001 * k, "mode": 1},
+                )
             bag_io.write_graph_message(w, "/bridge/deck/midspan", t, {"z_left_m": 0.02})
             bag_io.write_graph_message(w, "/bridge/wind", t, {"mean_speed_mps": 45.0})
-            bag_io.write_graph_message(w, "/bridge/monitor/status", t, {
-                "cable_ids": list(bag_io.CABLE_IDS), "tendon_mean_power_w": [1.0, 2.0, 3.0, 4.0]})
-            bag_io.write_graph_message(w, "/diagnostics", t, {"status": [
-                {"level": 1, "name": "plant", "values": [{"key": "step", "value": str(k)}]}]})
+            bag_io.write_graph_message(
+                w,
+                "/bridge/monitor/status",
+                t,
+                {"cable_ids": list(bag_io.CABLE_IDS), "tendon_mean_power_w": [1.0, 2.0, 3.0, 4.0]},
+            )
+            bag_io.write_graph_message(
+                w,
+                "/diagnostics",
+                t,
+                {
+                    "status": [
+                        {"level": 1, "name": "plant", "values": [{"key": "step", "value": str(k)}]}
+                    ]
+                },
+            )
     summary = bag_io.summarize(bag)
     assert {t.name: t.msgtype for t in summary.topics} == {
         "/clock": "rosgraph_msgs/msg/Clock",
         **{f"/bridge/anchorage/{c}": ANCHORAGE for c in bag_io.CABLE_IDS},
-        **{f"/bridge/tendon/{c}/command": "bridge_msgs/msg/TendonCommand"
-           for c in bag_io.CABLE_IDS},
+        **{
+            f"/bridge/tendon/{c}/command": "bridge_msgs/msg/TendonCommand" for c in bag_io.CABLE_IDS
+        },
         "/bridge/deck/midspan": "bridge_msgs/msg/DeckState",
         "/bridge/wind": "bridge_msgs/msg/WindState",
-        "/bridge/monitor/status": STATUS, "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
+        "/bridge/monitor/status": STATUS,
+        "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    }
     assert all(t.count == 3 for t in summary.topics)
     msgs = bag_io.read_messages(bag)
     by_topic = {}

@@ -23,8 +23,9 @@ from bridge_monitor import bag_io
 
 pytestmark = pytest.mark.ros
 ROS2 = Path(__file__).resolve().parents[2] / "ros_ws" / "bin" / "ros2"
-KEEP_ALL = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL,
-                      reliability=ReliabilityPolicy.RELIABLE)
+KEEP_ALL = QoSProfile(
+    depth=1, history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE
+)
 
 
 def test_lockstep_run_recorded_count_equals_published(tmp_path: Path) -> None:
@@ -38,11 +39,21 @@ def test_lockstep_run_recorded_count_equals_published(tmp_path: Path) -> None:
 
     topics = {f"/bridge/anchorage/{c}": AnchorageState for c in CABLES}
     topics.update({f"/bridge/tendon/{c}/command": TendonCommand for c in CABLES})
-    topics.update({"/bridge/deck/midspan": DeckState, "/bridge/wind": WindState,
-                   "/clock": Clock, "/diagnostics": DiagnosticArray})
+    topics.update(
+        {
+            "/bridge/deck/midspan": DeckState,
+            "/bridge/wind": WindState,
+            "/clock": Clock,
+            "/diagnostics": DiagnosticArray,
+        }
+    )
     out = tmp_path / "lockstep"
-    rec = subprocess.Popen([str(ROS2), "bag", "record", "-o", str(out)],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    rec = subprocess.Popen(
+        [str(ROS2), "bag", "record", "-o", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     subscribed: set[str] = set()
     ready = threading.Event()
 
@@ -62,9 +73,16 @@ def test_lockstep_run_recorded_count_equals_published(tmp_path: Path) -> None:
     try:
         bridge = load_bridge("flexible")
         steps, rate = 200, 200.0
-        plant, tendons = lockstep_nodes(ctx, "flexible", 5, rate, 45.0, steps,
-                                        tendon_gains(bridge, "acceleration", 0.1, 10.0),
-                                        startup_wait_s=20.0)
+        plant, tendons = lockstep_nodes(
+            ctx,
+            "flexible",
+            5,
+            rate,
+            45.0,
+            steps,
+            tendon_gains(bridge, "acceleration", 0.1, 10.0),
+            startup_wait_s=20.0,
+        )
         nodes += [plant, *tendons]
         probe = rclpy.create_node("lockstep_probe", context=ctx)
         nodes.append(probe)
@@ -99,7 +117,9 @@ def test_lockstep_run_recorded_count_equals_published(tmp_path: Path) -> None:
     assert len(seen["/bridge/anchorage/a_left"]) >= steps
     for topic in topics:
         assert counts.get(topic, 0) == len(seen[topic]), topic
-    recorded = [deserialize_message(m.data, TendonCommand)
-                for m in bag_io.iter_messages(out, ["/bridge/tendon/b_right/command"])]
+    recorded = [
+        deserialize_message(m.data, TendonCommand)
+        for m in bag_io.iter_messages(out, ["/bridge/tendon/b_right/command"])
+    ]
     assert recorded == seen["/bridge/tendon/b_right/command"]
     assert any(m.ram_displacement_m != 0.0 for m in recorded)

@@ -36,8 +36,9 @@ BRIDGE_TOPICS = {
     "/bridge/deck/midspan": "DeckState",
     "/bridge/wind": "WindState",
 }
-RELIABLE_ALL = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL,
-                          reliability=ReliabilityPolicy.RELIABLE)
+RELIABLE_ALL = QoSProfile(
+    depth=1, history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE
+)
 
 
 # ------------------------------------------------------------------------------------ helpers
@@ -99,8 +100,9 @@ def wait_until(predicate: Callable[[], bool], timeout: float, what: str) -> None
 
 
 def ros2(*args: str, **kwargs: object) -> subprocess.Popen:
-    return subprocess.Popen([str(ROS2), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, **kwargs)
+    return subprocess.Popen(
+        [str(ROS2), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kwargs
+    )
 
 
 def stop(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 20.0) -> int:
@@ -138,8 +140,9 @@ def start_recorder(out: Path, *args: str) -> subprocess.Popen:
     return proc
 
 
-def read_lines_until(proc: subprocess.Popen, predicate: Callable[[list[str]], bool],
-                     timeout: float) -> list[str]:
+def read_lines_until(
+    proc: subprocess.Popen, predicate: Callable[[list[str]], bool], timeout: float
+) -> list[str]:
     """Lines of proc's stdout until predicate(lines) holds (in a thread, with a timeout)."""
     lines: list[str] = []
     done = threading.Event()
@@ -163,20 +166,31 @@ def decoded(blobs: list[bytes], name: str) -> list[object]:
     return [deserialize_message(b, cls) for b in blobs]
 
 
-def publish_burst(probe: Probe, n: int, extra: dict[str, tuple[type, QoSProfile]] | None = None,
-                  ) -> dict[str, list[bytes]]:
+def publish_burst(
+    probe: Probe,
+    n: int,
+    extra: dict[str, tuple[type, QoSProfile]] | None = None,
+) -> dict[str, list[bytes]]:
     """Publish n filled messages on each bridge topic (KEEP_ALL reliable) as fast as possible.
 
     Waits until the recorder matched every publisher; returns the CDR bytes sent per topic.
     """
     pubs = []
     for topic, name in BRIDGE_TOPICS.items():
-        pubs.append((topic, probe.node.create_publisher(message_class(name), topic, RELIABLE_ALL),
-                     fill(message_class(name)())))
+        pubs.append(
+            (
+                topic,
+                probe.node.create_publisher(message_class(name), topic, RELIABLE_ALL),
+                fill(message_class(name)()),
+            )
+        )
     for topic, (cls, qos) in (extra or {}).items():
         pubs.append((topic, probe.node.create_publisher(cls, topic, qos), fill(cls())))
-    wait_until(lambda: all(p.get_subscription_count() for t, p, _ in pubs
-                           if t.startswith("/bridge")), 20.0, "the recorder to subscribe")
+    wait_until(
+        lambda: all(p.get_subscription_count() for t, p, _ in pubs if t.startswith("/bridge")),
+        20.0,
+        "the recorder to subscribe",
+    )
     sent: dict[str, list[bytes]] = {t: [] for t, _, _ in pubs}
     for k in range(n):
         for topic, pub, msg in pubs:
@@ -192,8 +206,7 @@ def publish_burst(probe: Probe, n: int, extra: dict[str, tuple[type, QoSProfile]
 # ------------------------------------------------------------------------------------ recorder
 
 
-def test_recorder_records_every_message_and_stops_on_sigint(tmp_path: Path,
-                                                           probe: Probe) -> None:
+def test_recorder_records_every_message_and_stops_on_sigint(tmp_path: Path, probe: Probe) -> None:
     """2000 messages on each of 4 reliable bridge topics: recorded count = published count."""
     from sensor_msgs.msg import Imu
     from std_msgs.msg import String
@@ -201,14 +214,20 @@ def test_recorder_records_every_message_and_stops_on_sigint(tmp_path: Path,
     out = tmp_path / "burst"
     rec = start_recorder(out)
     try:
-        extra = {"/bridge/imu/a_left": (Imu, qos_profile_sensor_data),
-                 "/not_bridge/chatter": (String, RELIABLE_ALL)}
+        extra = {
+            "/bridge/imu/a_left": (Imu, qos_profile_sensor_data),
+            "/not_bridge/chatter": (String, RELIABLE_ALL),
+        }
         sent = publish_burst(probe, 2000, extra)
-        wait_until(lambda: probe.node.count_subscribers("/bridge/imu/a_left") > 0, 10,
-                   "the recorder to subscribe to the best-effort topic")
+        wait_until(
+            lambda: probe.node.count_subscribers("/bridge/imu/a_left") > 0,
+            10,
+            "the recorder to subscribe to the best-effort topic",
+        )
         # A best-effort publisher joining a reliably recorded topic is reported.
-        probe.node.create_publisher(message_class("WindState"), "/bridge/wind",
-                                    qos_profile_sensor_data)
+        probe.node.create_publisher(
+            message_class("WindState"), "/bridge/wind", qos_profile_sensor_data
+        )
         time.sleep(1.0)
     finally:
         assert stop(rec, signal.SIGINT) == 0
@@ -239,8 +258,9 @@ def test_recorder_sigterm_split_by_size_and_sim_time(tmp_path: Path, probe: Prob
     try:
         wait_until(lambda: clock.get_subscription_count() > 0, 20, "the recorder's time source")
         # The time source subscribes best effort: publish the (constant) clock repeatedly.
-        probe.node.create_timer(0.05, lambda: clock.publish(Clock(clock=Time(sec=500,
-                                                                             nanosec=250))))
+        probe.node.create_timer(
+            0.05, lambda: clock.publish(Clock(clock=Time(sec=500, nanosec=250)))
+        )
         time.sleep(1.0)
         publish_burst(probe, 1000)
         time.sleep(0.3)
@@ -316,16 +336,28 @@ def test_recorder_hard_kill_leaves_a_readable_prefix(tmp_path: Path, probe: Prob
 # ------------------------------------------------------------------------------------ player
 
 
-def make_bag(path: Path, n: int, dt_s: float, topics: tuple[str, ...] = ("/bridge/wind",),
-             t0_s: float = 100.0) -> None:
+def make_bag(
+    path: Path,
+    n: int,
+    dt_s: float,
+    topics: tuple[str, ...] = ("/bridge/wind",),
+    t0_s: float = 100.0,
+) -> None:
     """n WindState samples per topic, dt_s apart; u_fluctuation_mps = sample index."""
     with bag_io.BagWriter(path) as w:
         for k in range(n):
             t_ns = round((t0_s + k * dt_s) * 1e9)
             for topic in topics:
-                w.write_message(topic, "bridge_msgs/msg/WindState", t_ns, {
-                    "header": {"stamp": t_ns, "frame_id": "wind"}, "mean_speed_mps": 45.0,
-                    "u_fluctuation_mps": float(k)})
+                w.write_message(
+                    topic,
+                    "bridge_msgs/msg/WindState",
+                    t_ns,
+                    {
+                        "header": {"stamp": t_ns, "frame_id": "wind"},
+                        "mean_speed_mps": 45.0,
+                        "u_fluctuation_mps": float(k),
+                    },
+                )
 
 
 def play(*args: str) -> subprocess.Popen:
@@ -382,8 +414,16 @@ def test_player_topics_remap_start_offset_and_loop(tmp_path: Path, probe: Probe)
     make_bag(bag, 10, 0.02, ("/bridge/wind", "/bridge/other"))
     for topic in ("/sensors/wind", "/bridge/wind", "/bridge/other"):
         probe.subscribe(topic, WindState)
-    proc = play(str(bag), "--topics", "/bridge/wind", "--remap", "/bridge/wind:=/sensors/wind",
-                "--start-offset", "0.1", "--loop")
+    proc = play(
+        str(bag),
+        "--topics",
+        "/bridge/wind",
+        "--remap",
+        "/bridge/wind:=/sensors/wind",
+        "--start-offset",
+        "0.1",
+        "--loop",
+    )
     try:
         wait_until(lambda: probe.count("/sensors/wind") >= 15, 30, "looped messages")
     finally:
@@ -393,8 +433,9 @@ def test_player_topics_remap_start_offset_and_loop(tmp_path: Path, probe: Probe)
     assert probe.count("/bridge/wind") == 0 and probe.count("/bridge/other") == 0
 
 
-def test_player_errors_are_one_line_exit_2(tmp_path: Path,
-                                           capsys: pytest.CaptureFixture[str]) -> None:
+def test_player_errors_are_one_line_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from bridge_monitor import player_node
 
     bag = tmp_path / "bad"

@@ -42,8 +42,9 @@ def test_zoh_response_equals_scipy_discretization() -> None:
     np.testing.assert_allclose(sdof_zoh_response(wn, zeta, c, w, dt), h, rtol=1e-9)
 
 
-@pytest.mark.parametrize(("sensor", "eps", "tau"), [("acceleration", 0.1, 10.0),
-                                                     ("velocity", 0.05, 3.0)])
+@pytest.mark.parametrize(
+    ("sensor", "eps", "tau"), [("acceleration", 0.1, 10.0), ("velocity", 0.05, 3.0)]
+)
 def test_closing_the_open_loop_gives_the_thesis_characteristic_roots(sensor, eps, tau) -> None:
     """The exact open loop (theory poles, the thesis's Gamma gains) closed with the law has the
     roots of D(s)(R1 + s)^2 (eqs 40-44), an independent formulation."""
@@ -96,8 +97,16 @@ def test_open_loop_torsion_identified_under_velocity_feedback() -> None:
     max(0.005, 2 std) of the theory's open-loop root."""
     br = load_bridge("flexible")
     hz = expected_hz(br)
-    rec = controlled_record(br, 38.0, 650.0, "velocity", 0.05, 3.0, seed=300,
-                            dither=dither_parameters(hz["bending"], hz["torsion"], 1e-4, 2e-4))
+    rec = controlled_record(
+        br,
+        38.0,
+        650.0,
+        "velocity",
+        0.05,
+        3.0,
+        seed=300,
+        dither=dither_parameters(hz["bending"], hz["torsion"], 1e-4, 2e-4),
+    )
     t = identify_record(rec, br, 600.0).modes["torsion"]
     f_th, zeta_th = theory_modes(br, 38.0)[1]
     assert abs(t.frequency_hz / f_th - 1.0) < 0.02
@@ -110,8 +119,11 @@ def test_monitor_core_reports_both_margins_under_control() -> None:
     br = load_bridge("flexible")
     rec = controlled_record(br, 40.0, 360.0, "acceleration", 0.1, 10.0, seed=2)
     expected = expected_hz(br)
-    core = MonitorCore(MonitorConfig(expected_hz=expected, deck_rate_hz=100.0, window_s=300.0,
-                                     identify_period_s=10.0))
+    core = MonitorCore(
+        MonitorConfig(
+            expected_hz=expected, deck_rate_hz=100.0, window_s=300.0, identify_period_s=10.0
+        )
+    )
     for c in CABLES:
         core.set_law(c, rec.laws[c], rec.dither)
     for k, t in enumerate(rec.t_s):
@@ -146,8 +158,19 @@ def test_bridge_identify_reads_the_closed_loop_inputs_and_reports_both_sides(tmp
     from bridge_plant.sim_bag import run_to_bag
 
     br = load_bridge("flexible")
-    run_to_bag(br, 40.0, 160.0, tmp_path / "bag", sensor="acceleration", eps=0.1, tau=10.0,
-               seed=4, rate_hz=100.0, dither=True, monitor_period_s=0.0)
+    run_to_bag(
+        br,
+        40.0,
+        160.0,
+        tmp_path / "bag",
+        sensor="acceleration",
+        eps=0.1,
+        tau=10.0,
+        seed=4,
+        rate_hz=100.0,
+        dither=True,
+        monitor_period_s=0.0,
+    )
     rec = identify_cli.read_input(str(tmp_path / "bag"))
     assert rec.rams_m is not None and rec.anchorage_m is not None
     assert set(rec.laws) == set(CABLES)
@@ -158,6 +181,7 @@ def test_bridge_identify_reads_the_closed_loop_inputs_and_reports_both_sides(tmp
     w = out["windows"][-1]
     for side in ("open_loop", "closed_loop"):
         assert {"modes", "zw_margin", "hurwitz_margin", "predicted_flutter_speed_mps"} <= set(
-            w[side])
+            w[side]
+        )
     assert w["open_loop"]["predicted_flutter_speed_mps"] is None  # one window: no trend
     assert w["closed_loop"]["hurwitz_margin"] is None or w["closed_loop"]["hurwitz_margin"] > 0

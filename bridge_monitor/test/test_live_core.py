@@ -101,8 +101,15 @@ def test_status_fields_are_read_by_name_and_tolerate_absent_ones():
         "control_on_predicted_flutter_speed_std_mps": 2.0,
     }
     today = status_fields(status(1.0))
-    assert {k: today[k] for k in ("zw_margin", "hurwitz_margin", "predicted_flutter_speed_mps",
-                                  "predicted_flutter_speed_std_mps")} == {
+    assert {
+        k: today[k]
+        for k in (
+            "zw_margin",
+            "hurwitz_margin",
+            "predicted_flutter_speed_mps",
+            "predicted_flutter_speed_std_mps",
+        )
+    } == {
         "zw_margin": 5.0,
         "hurwitz_margin": None,
         "predicted_flutter_speed_mps": 47.5,
@@ -110,9 +117,14 @@ def test_status_fields_are_read_by_name_and_tolerate_absent_ones():
     }
     # every margin and flutter speed the message has is shown, the control-lost / control-on
     # ones included
-    assert {"control_lost_zw_margin", "control_lost_hurwitz_margin", "control_on_zw_margin",
-            "control_on_hurwitz_margin", "control_lost_flutter_speed_mps",
-            "control_on_flutter_speed_mps"} <= set(today)
+    assert {
+        "control_lost_zw_margin",
+        "control_lost_hurwitz_margin",
+        "control_on_zw_margin",
+        "control_on_hurwitz_margin",
+        "control_lost_flutter_speed_mps",
+        "control_on_flutter_speed_mps",
+    } <= set(today)
 
 
 def test_summary_of_a_status_and_its_json():

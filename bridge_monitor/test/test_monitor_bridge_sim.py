@@ -145,7 +145,12 @@ def _storm(bridge, seed):
     sched = WindSchedule((0.0, t_end), (20.0, 0.9 * uf))
     rate = 50.0
     _, rec = simulator.run_simulation(
-        bridge, sched, t_end, seed=seed, rate_hz=rate, record=True,
+        bridge,
+        sched,
+        t_end,
+        seed=seed,
+        rate_hz=rate,
+        record=True,
         plant_kwargs={"wind_quantum_mps": 0.05},
     )
     t = rec["t_s"]
@@ -191,11 +196,19 @@ def test_storm_ramp_through_the_streaming_monitor(bridge):
     uf, sched, out = _storm(bridge, seed=1)
     rate = 50.0
     _, rec = simulator.run_simulation(
-        bridge, sched, 3600.0, seed=1, rate_hz=rate, record=True,
+        bridge,
+        sched,
+        3600.0,
+        seed=1,
+        rate_hz=rate,
+        record=True,
         plant_kwargs={"wind_quantum_mps": 0.05},
     )
-    core = MonitorCore(MonitorConfig(expected_hz=_expected(bridge), deck_rate_hz=rate,
-                                     window_s=600.0, identify_period_s=60.0))
+    core = MonitorCore(
+        MonitorConfig(
+            expected_hz=_expected(bridge), deck_rate_hz=rate, window_s=600.0, identify_period_s=60.0
+        )
+    )
     t = rec["t_s"]
     z = rec["y"][:, 16:18]
     wind = np.interp(t, sched.times_s, sched.speeds_mps)

@@ -26,8 +26,12 @@ def fed():
     wind = 30.0 + rng.standard_normal(n)
     tension = 2.77e6 + 1e5 * rng.standard_normal((n, 4))
     vel = 1e-3 * rng.standard_normal((n, 4))
-    cfg = MonitorConfig(expected_hz={"bending": F_B, "torsion": F_T}, deck_rate_hz=FS,
-                        window_s=300.0, identify_period_s=50.0)
+    cfg = MonitorConfig(
+        expected_hz={"bending": F_B, "torsion": F_T},
+        deck_rate_hz=FS,
+        window_s=300.0,
+        identify_period_s=50.0,
+    )
     core = MonitorCore(cfg)
     for k in range(n):
         core.add_wind(t[k], wind[k])
@@ -70,8 +74,13 @@ def test_diagnostics_levels(fed):
 
 
 def test_slack_sigma_and_missing_inputs():
-    cfg = MonitorConfig(expected_hz={"bending": F_B, "torsion": F_T}, deck_rate_hz=FS,
-                        window_s=10.0, sigma_z_warn_m=0.1, sigma_z_error_m=0.5)
+    cfg = MonitorConfig(
+        expected_hz={"bending": F_B, "torsion": F_T},
+        deck_rate_hz=FS,
+        window_s=10.0,
+        sigma_z_warn_m=0.1,
+        sigma_z_error_m=0.5,
+    )
     core = MonitorCore(cfg)
     d = {x.name: x for x in core.diagnostics()}
     assert d["inputs"].level == STALE and d["flutter margin"].level == STALE
@@ -93,8 +102,9 @@ def test_slack_sigma_and_missing_inputs():
 
 def test_config_validation():
     with pytest.raises(ValueError, match="sigma_z"):
-        MonitorConfig(expected_hz={"bending": 1.0}, sigma_z_warn_m=1.0,
-                      sigma_z_error_m=0.5).validate()
+        MonitorConfig(
+            expected_hz={"bending": 1.0}, sigma_z_warn_m=1.0, sigma_z_error_m=0.5
+        ).validate()
 
 
 def test_stamp_ordered_feed_is_independent_of_arrival_order():
@@ -102,8 +112,12 @@ def test_stamp_ordered_feed_is_independent_of_arrival_order():
     equal to the core fed in stamp order and read at each new publish period."""
     from bridge_monitor.monitor_core import StampOrderedFeed
 
-    cfg = MonitorConfig(expected_hz={"bending": F_B, "torsion": F_T}, deck_rate_hz=FS,
-                        window_s=130.0, identify_period_s=20.0)  # 1200 decimated samples
+    cfg = MonitorConfig(
+        expected_hz={"bending": F_B, "torsion": F_T},
+        deck_rate_hz=FS,
+        window_s=130.0,
+        identify_period_s=20.0,
+    )  # 1200 decimated samples
     rng = np.random.default_rng(7)
     a, b, c = modal_system([F_B, F_T], [0.02, 0.01], np.eye(2))
     wy = 0.01 * simulate(a, b, c, FS, 150.0, seed=5)
@@ -114,8 +128,9 @@ def test_stamp_ordered_feed_is_independent_of_arrival_order():
         zl, zr = wy[k, 0] + 0.5 * wy[k, 1], wy[k, 0] - 0.5 * wy[k, 1]
         samples.append(("wind", t_ns[k], (30.0 + rng.standard_normal(),), None))
         for cab in CABLES:
-            samples.append(("anchorage", t_ns[k], (2.7e6 + 1e4 * rng.standard_normal(),
-                                                   False), cab))
+            samples.append(
+                ("anchorage", t_ns[k], (2.7e6 + 1e4 * rng.standard_normal(), False), cab)
+            )
         samples.append(("deck", t_ns[k], (zl, zr), None))
         for cab in CABLES:
             samples.append(("command", t_ns[k], (1e-3 * rng.standard_normal(),), cab))
@@ -123,8 +138,10 @@ def test_stamp_ordered_feed_is_independent_of_arrival_order():
     ref_core, ref = MonitorCore(cfg), []
     rank = {"anchorage": 0, "deck": 1, "wind": 2, "command": 3}
     for k in range(n):
-        group = sorted((s for s in samples[10 * k:10 * k + 10]),
-                       key=lambda s: (rank[s[0]], CABLES.index(s[3]) if s[3] else -1))
+        group = sorted(
+            (s for s in samples[10 * k : 10 * k + 10]),
+            key=lambda s: (rank[s[0]], CABLES.index(s[3]) if s[3] else -1),
+        )
         for kind, ts, vals, cab in group:
             getattr(ref_core, f"add_{kind}")(*((cab,) if cab else ()), ts / 1e9, *vals)
         if k and t_ns[k] // (5 * 10**9) > t_ns[k - 1] // (5 * 10**9):

@@ -39,23 +39,40 @@ def test_analyze_record_windows_and_keys():
     assert [x["t_end_s"] for x in w] == pytest.approx([600.0, 750.0, 900.0])
     for x in w:
         for key in (
-            "t_end_s", "mean_wind_mps", "sigma_z_m", "modes", "zw_margin", "hurwitz_margin",
+            "t_end_s",
+            "mean_wind_mps",
+            "sigma_z_m",
+            "modes",
+            "zw_margin",
+            "hurwitz_margin",
             "predicted_flutter_speed_mps",
         ):
             assert key in x
         assert [m["kind"] for m in x["modes"]] == ["bending", "torsion"]
         for m in x["modes"]:
-            assert set(m) >= {"frequency_hz", "damping_ratio", "frequency_std_hz",
-                              "damping_ratio_std"}
+            assert set(m) >= {
+                "frequency_hz",
+                "damping_ratio",
+                "frequency_std_hz",
+                "damping_ratio_std",
+            }
         assert x["predicted_flutter_speed_mps"] is None  # constant wind: no trend
         assert x["total_mean_power_w"] == pytest.approx(
-            float(np.mean(np.sum(-rec.tension_n * rec.ram_velocity_mps, axis=1)[
-                (rec.t_s > x["t_end_s"] - 600.0) & (rec.t_s <= x["t_end_s"])])), rel=1e-9)
+            float(
+                np.mean(
+                    np.sum(-rec.tension_n * rec.ram_velocity_mps, axis=1)[
+                        (rec.t_s > x["t_end_s"] - 600.0) & (rec.t_s <= x["t_end_s"])
+                    ]
+                )
+            ),
+            rel=1e-9,
+        )
     last = w[-1]
     sel = rec.t_s > 300.0
     assert last["mean_wind_mps"] == pytest.approx(rec.wind_mps[sel].mean(), rel=1e-12)
     assert last["sigma_z_m"] == pytest.approx(
-        max(rec.z_left_m[sel].std(), rec.z_right_m[sel].std()), rel=1e-12)
+        max(rec.z_left_m[sel].std(), rec.z_right_m[sel].std()), rel=1e-12
+    )
     f = {m["kind"]: m["frequency_hz"] for m in last["modes"]}
     assert f["bending"] == pytest.approx(F_B, rel=0.02)
     assert f["torsion"] == pytest.approx(F_T, rel=0.02)
@@ -64,8 +81,9 @@ def test_analyze_record_windows_and_keys():
 def test_cli_json_from_npz(tmp_path, capsys):
     rec = _record()
     path = tmp_path / "storm.npz"
-    np.savez(path, t_s=rec.t_s, z_left_m=rec.z_left_m, z_right_m=rec.z_right_m,
-             wind_mps=rec.wind_mps)
+    np.savez(
+        path, t_s=rec.t_s, z_left_m=rec.z_left_m, z_right_m=rec.z_right_m, wind_mps=rec.wind_mps
+    )
     assert main([str(path), "--json", "--window", "600", "--step", "300"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert len(data["windows"]) == 2
@@ -89,8 +107,9 @@ def test_cli_json_from_npz(tmp_path, capsys):
 def test_cli_user_errors_exit_2_with_one_line(tmp_path, capsys, args, fragment):
     rec = _record(duration_s=700.0)
     npz = tmp_path / "r.npz"
-    np.savez(npz, t_s=rec.t_s, z_left_m=rec.z_left_m, z_right_m=rec.z_right_m,
-             wind_mps=rec.wind_mps)
+    np.savez(
+        npz, t_s=rec.t_s, z_left_m=rec.z_left_m, z_right_m=rec.z_right_m, wind_mps=rec.wind_mps
+    )
     bad = tmp_path / "bad.npz"
     bad.write_text("not a zip")
     argv = [a.format(npz=npz, bad=bad) for a in args]
@@ -126,28 +145,53 @@ def test_reads_a_rosbag2_bag(tmp_path):
     with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
         cd = w.add_connection("/bridge/deck/midspan", deck_t, typestore=ts)
         cw = w.add_connection("/bridge/wind", wind_t, typestore=ts)
-        ca = {c: w.add_connection(f"/bridge/anchorage/{c}", anc_t, typestore=ts)
-              for c in identify_cli.CABLES}
-        cc = {c: w.add_connection(f"/bridge/tendon/{c}/command", cmd_t, typestore=ts)
-              for c in identify_cli.CABLES}
+        ca = {
+            c: w.add_connection(f"/bridge/anchorage/{c}", anc_t, typestore=ts)
+            for c in identify_cli.CABLES
+        }
+        cc = {
+            c: w.add_connection(f"/bridge/tendon/{c}/command", cmd_t, typestore=ts)
+            for c in identify_cli.CABLES
+        }
         for k, t in enumerate(rec.t_s):
             ns = int(round(t * 1e9))
             hdr = Header(stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id="")
-            m = ts.types[deck_t](header=hdr, station_x_m=68.58, z_left_m=rec.z_left_m[k],
-                                 z_right_m=rec.z_right_m[k], z_left_velocity_mps=0.0,
-                                 z_right_velocity_mps=0.0)
+            m = ts.types[deck_t](
+                header=hdr,
+                station_x_m=68.58,
+                z_left_m=rec.z_left_m[k],
+                z_right_m=rec.z_right_m[k],
+                z_left_velocity_mps=0.0,
+                z_right_velocity_mps=0.0,
+            )
             w.write(cd, ns, ts.serialize_cdr(m, deck_t))
-            m = ts.types[wind_t](header=hdr, height_m=16.0, mean_speed_mps=30.0,
-                                 u_fluctuation_mps=rec.wind_mps[k] - 30.0, w_fluctuation_mps=0.0)
+            m = ts.types[wind_t](
+                header=hdr,
+                height_m=16.0,
+                mean_speed_mps=30.0,
+                u_fluctuation_mps=rec.wind_mps[k] - 30.0,
+                w_fluctuation_mps=0.0,
+            )
             w.write(cw, ns, ts.serialize_cdr(m, wind_t))
             for j, c in enumerate(identify_cli.CABLES):
-                m = ts.types[anc_t](header=hdr, cable_id=c, displacement_m=0.0, velocity_mps=0.0,
-                                    acceleration_mps2=0.0, stay_tension_n=rec.tension_n[k, j],
-                                    slack=False)
+                m = ts.types[anc_t](
+                    header=hdr,
+                    cable_id=c,
+                    displacement_m=0.0,
+                    velocity_mps=0.0,
+                    acceleration_mps2=0.0,
+                    stay_tension_n=rec.tension_n[k, j],
+                    slack=False,
+                )
                 w.write(ca[c], ns, ts.serialize_cdr(m, anc_t))
-                m = ts.types[cmd_t](header=hdr, cable_id=c, ram_displacement_m=0.0,
-                                    ram_velocity_mps=rec.ram_velocity_mps[k, j], mode=1,
-                                    dither_m=0.0)
+                m = ts.types[cmd_t](
+                    header=hdr,
+                    cable_id=c,
+                    ram_displacement_m=0.0,
+                    ram_velocity_mps=rec.ram_velocity_mps[k, j],
+                    mode=1,
+                    dither_m=0.0,
+                )
                 w.write(cc[c], ns, ts.serialize_cdr(m, cmd_t))
     got = identify_cli.read_input(str(bag))
     np.testing.assert_allclose(got.t_s, rec.t_s, rtol=0, atol=1e-9)

@@ -58,10 +58,12 @@ def test_status_and_diagnostics_from_messages(ctx):
             node._on_deck(_stamp(DeckState(z_left_m=zl[k], z_right_m=-zl[k]), t))
             node._on_wind(_stamp(WindState(mean_speed_mps=30.0, u_fluctuation_mps=1.0), t))
             for cab in CABLES:
-                node._on_anchorage(cab, _stamp(AnchorageState(cable_id=cab, stay_tension_n=2e6,
-                                                              slack=False), t))
-                node._on_command(cab, _stamp(TendonCommand(cable_id=cab,
-                                                           ram_velocity_mps=-1e-3), t))
+                node._on_anchorage(
+                    cab, _stamp(AnchorageState(cable_id=cab, stay_tension_n=2e6, slack=False), t)
+                )
+                node._on_command(
+                    cab, _stamp(TendonCommand(cable_id=cab, ram_velocity_mps=-1e-3), t)
+                )
         # rejected at run time: warn above error
         res = node.set_parameters([Parameter("sigma_z_warn_m", value=10.0)])
         assert not res[0].successful and "sigma_z" in res[0].reason
@@ -77,7 +79,8 @@ def test_status_and_diagnostics_from_messages(ctx):
                 break
         assert len(got_status) == 10 and got_diag
         assert [(s.header.stamp.sec, s.header.stamp.nanosec) for s in got_status] == [
-            (k, 0) for k in range(1, 11)]
+            (k, 0) for k in range(1, 11)
+        ]
         st = got_status[-1]
         assert st.header.stamp.sec == 10
         assert st.mean_wind_mps == pytest.approx(31.0)

@@ -32,23 +32,40 @@ def bridge():
 def run(tmp_path_factory, bridge):
     """`bridge-sim --bag` equivalent: 20 s at 100 Hz, acceleration feedback, monitor status."""
     path = tmp_path_factory.mktemp("report") / "bag"
-    res, rep = run_to_bag(bridge, 40.0, 20.0, path, sensor="acceleration", eps=0.1, tau=10.0,
-                          seed=2, rate_hz=100.0, monitor_period_s=1.0)
+    res, rep = run_to_bag(
+        bridge,
+        40.0,
+        20.0,
+        path,
+        sensor="acceleration",
+        eps=0.1,
+        tau=10.0,
+        seed=2,
+        rate_hz=100.0,
+        monitor_period_s=1.0,
+    )
     return path, res, rep
 
 
 def _bag_arrays(path):
     """Deck, wind, tension, ram velocity and status arrays read with rosbags (reference)."""
-    out = {"deck": [], "wind": [], "status": [], "tension": {c: [] for c in CABLES},
-           "vel": {c: [] for c in CABLES}, "counts": {}}
+    out = {
+        "deck": [],
+        "wind": [],
+        "status": [],
+        "tension": {c: [] for c in CABLES},
+        "vel": {c: [] for c in CABLES},
+        "counts": {},
+    }
     with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         for conn in reader.connections:
             out["counts"][conn.topic] = conn.msgcount
         for conn, _, raw in reader.messages():
             m = reader.deserialize(raw, conn.msgtype)
             if conn.topic == "/bridge/deck/midspan":
-                out["deck"].append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
-                                    m.z_left_m, m.z_right_m))
+                out["deck"].append(
+                    (m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, m.z_left_m, m.z_right_m)
+                )
             elif conn.topic == "/bridge/wind":
                 out["wind"].append((m.mean_speed_mps, m.u_fluctuation_mps))
             elif conn.topic == "/bridge/monitor/status":
@@ -76,8 +93,17 @@ def test_every_file_and_key(made):
         assert data.startswith(PNG_MAGIC) and len(data) > 5000, name
     on_disk = json.loads((folder / "summary.json").read_text())
     assert on_disk == summary
-    for key in ("duration_s", "samples_per_topic", "wind", "sigma_z", "power", "slack",
-                "tendon_modes", "final_status", "divergence"):
+    for key in (
+        "duration_s",
+        "samples_per_topic",
+        "wind",
+        "sigma_z",
+        "power",
+        "slack",
+        "tendon_modes",
+        "final_status",
+        "divergence",
+    ):
         assert summary[key] is not None, key
     md = (folder / "summary.md").read_text()
     assert "max sigma_Z" in md and "hp" in md and "/bridge/deck/midspan" in md
@@ -96,8 +122,10 @@ def test_numbers_against_the_run(made, run):
     assert summary["wind"]["total_min_mps"] == total.min()
     # max sigma_Z: the monitor's window (600 s) holds every sample up to each status stamp
     t, z = ref["deck"][:, 0], ref["deck"][:, 1:]
-    sig = [z[t <= st.header.stamp.sec + 1e-9 * st.header.stamp.nanosec].std(axis=0)
-           for st in ref["status"]]
+    sig = [
+        z[t <= st.header.stamp.sec + 1e-9 * st.header.stamp.nanosec].std(axis=0)
+        for st in ref["status"]
+    ]
     assert summary["sigma_z"]["source"] == "/bridge/monitor/status"
     assert math.isclose(summary["sigma_z"]["max_m"], float(np.max(sig)), rel_tol=1e-9)
     # whole-record deck std; the simulator's sigma leaves out sample 0 (its window is
@@ -107,8 +135,7 @@ def test_numbers_against_the_run(made, run):
     assert math.isclose(z[1:, 0].std(), res.sigma_z_left_m, rel_tol=1e-9)
     assert math.isclose(z[1:, 1].std(), res.sigma_z_right_m, rel_tol=1e-9)
     # power: -T dS/dt of every sample, per tendon and total
-    p = np.column_stack([-np.array(ref["tension"][c]) * np.array(ref["vel"][c])
-                         for c in CABLES])
+    p = np.column_stack([-np.array(ref["tension"][c]) * np.array(ref["vel"][c]) for c in CABLES])
     pw = summary["power"]
     assert pw["samples"] == p.shape[0] == rep.samples
     for i, c in enumerate(CABLES):
@@ -134,8 +161,9 @@ def test_numbers_against_the_run(made, run):
 
 def test_computed_sigma_and_power_without_status(tmp_path, bridge):
     bag = tmp_path / "nostatus"
-    run_to_bag(bridge, 35.0, 6.0, bag, sensor="velocity", seed=3, rate_hz=50.0,
-               monitor_period_s=0.0)
+    run_to_bag(
+        bridge, 35.0, 6.0, bag, sensor="velocity", seed=3, rate_hz=50.0, monitor_period_s=0.0
+    )
     summary, folder, _ = report.make_report(bag, str(tmp_path / "r"), window_s=2.0)
     ref = _bag_arrays(bag)
     t, z = ref["deck"][:, 0], ref["deck"][:, 1:]
@@ -187,8 +215,7 @@ def test_default_folder_is_fresh(tmp_path, bridge):
     assert (first / "summary.json").is_file() and (second / "summary.json").is_file()
 
 
-@pytest.mark.parametrize("damage", ["missing", "not_a_bag", "corrupt_metadata",
-                                    "truncated_mcap"])
+@pytest.mark.parametrize("damage", ["missing", "not_a_bag", "corrupt_metadata", "truncated_mcap"])
 def test_bad_bag_is_one_line_exit_2(tmp_path, bridge, capsys, damage):
     bag = tmp_path / "b"
     if damage == "missing":
@@ -230,13 +257,22 @@ def test_final_margins_and_prediction_from_status(tmp_path, bridge):
             w.write_sample(plant.outputs(), stamp)
             w.write_commands(stamp, [(0.0, 0.0, 1 if k >= 30 else 0, 0.0)] * 4)
             if k and k % 20 == 0:
-                st = {"window_s": 3.0, "sigma_z_left_m": 0.01 * k, "sigma_z_right_m": 0.02,
-                      "cable_ids": list(CABLES), "tendon_mean_power_w": [1.0, 2.0, 3.0, 4.0],
-                      "total_mean_power_w": 10.0, "zw_margin": 5.0 - k / 10,
-                      "hurwitz_margin": 0.1 * k, "prediction_valid": k >= 40,
-                      "predicted_flutter_speed_mps": 48.0 + k / 20 if k >= 40 else math.nan,
-                      "predicted_flutter_speed_std_mps": 1.5 if k >= 40 else math.nan,
-                      "mean_wind_mps": 30.0, "level": 1, "message": "flutter margin: close"}
+                st = {
+                    "window_s": 3.0,
+                    "sigma_z_left_m": 0.01 * k,
+                    "sigma_z_right_m": 0.02,
+                    "cable_ids": list(CABLES),
+                    "tendon_mean_power_w": [1.0, 2.0, 3.0, 4.0],
+                    "total_mean_power_w": 10.0,
+                    "zw_margin": 5.0 - k / 10,
+                    "hurwitz_margin": 0.1 * k,
+                    "prediction_valid": k >= 40,
+                    "predicted_flutter_speed_mps": 48.0 + k / 20 if k >= 40 else math.nan,
+                    "predicted_flutter_speed_std_mps": 1.5 if k >= 40 else math.nan,
+                    "mean_wind_mps": 30.0,
+                    "level": 1,
+                    "message": "flutter margin: close",
+                }
                 w.write_status(stamp, st)
                 written.append(st)
             plant.step()

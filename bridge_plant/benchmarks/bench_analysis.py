@@ -52,16 +52,19 @@ def main(argv: list[str] | None = None) -> int:
     for label, fn in (
         ("flutter, Bridge 1, no control", lambda: flutter(b1)),
         ("flutter, Bridge 1, velocity eps=0.5 tau=0.3", lambda: flutter(b1, "velocity", 0.5, 0.3)),
-        ("flutter, Bridge 2, acceleration eps=0.5 tau=0.05",
-         lambda: flutter(b2, "acceleration", 0.5, 0.05)),
+        (
+            "flutter, Bridge 2, acceleration eps=0.5 tau=0.05",
+            lambda: flutter(b2, "acceleration", 0.5, 0.05),
+        ),
     ):
         rows.append((label, _time(fn, args.repeat), 0.050))
     for label, fn in (
         ("response, Bridge 1, 45 m/s, no control", lambda: response(b1, 45.0)),
-        ("response, Bridge 2, 45 m/s, acceleration eps=0.1 tau=10",
-         lambda: response(b2, 45.0, "acceleration", 0.1, 10.0)),
-        ("response, Bridge 2, 99.9 % of flutter speed",
-         lambda: response(b2, 0.999 * 46.0211)),
+        (
+            "response, Bridge 2, 45 m/s, acceleration eps=0.1 tau=10",
+            lambda: response(b2, 45.0, "acceleration", 0.1, 10.0),
+        ),
+        ("response, Bridge 2, 99.9 % of flutter speed", lambda: response(b2, 0.999 * 46.0211)),
     ):
         rows.append((label, _time(fn, args.repeat), 0.100))
 
@@ -73,8 +76,7 @@ def main(argv: list[str] | None = None) -> int:
             sff, smm = buffeting_psd(b2, u, np.array([w]))
             return float((np.abs(H[:, 1, 0]) ** 2 * sff + np.abs(H[:, 1, 1]) ** 2 * smm)[0])
 
-        return integrate.quad(s_ff, 0, 200, points=[b2.omega_f_radps], limit=500,
-                              epsrel=1e-8)[0]
+        return integrate.quad(s_ff, 0, 200, points=[b2.omega_f_radps], limit=500, epsrel=1e-8)[0]
 
     t_quad = _time(adaptive, max(3, args.repeat // 4))
     print(f"baseline: numpy.roots (degree 6)           {t_roots * 1e6:9.1f} us")
@@ -83,8 +85,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'case':58s} {'median':>10s} {'goal':>8s} {'x roots':>9s} {'x quad':>8s}")
     for label, t, goal in rows:
         flag = "ok" if t < goal else "SLOW"
-        print(f"{label:58s} {t * 1e3:8.2f} ms {goal * 1e3:5.0f} ms {t / t_roots:9.0f} "
-              f"{t / t_quad:8.2f}  {flag}")
+        print(
+            f"{label:58s} {t * 1e3:8.2f} ms {goal * 1e3:5.0f} ms {t / t_roots:9.0f} "
+            f"{t / t_quad:8.2f}  {flag}"
+        )
     if not args.skip_figures:
         with tempfile.TemporaryDirectory() as d:
             t0 = time.perf_counter()

@@ -106,20 +106,27 @@ def main() -> None:
     for label, kw in (
         ("bridge-sim passive, block engine", {"engine": "block"}),
         ("bridge-sim passive, step engine", {"engine": "step"}),
-        ("bridge-sim accel. ctrl, ideal tendons",
-         {"sensor": "acceleration", "eps": 0.1, "tau": 10.0, "tendon_kind": "ideal"}),
-        ("bridge-sim accel. ctrl, controller tendons",
-         {"sensor": "acceleration", "eps": 0.1, "tau": 10.0, "tendon_kind": "controller"}),
+        (
+            "bridge-sim accel. ctrl, ideal tendons",
+            {"sensor": "acceleration", "eps": 0.1, "tau": 10.0, "tendon_kind": "ideal"},
+        ),
+        (
+            "bridge-sim accel. ctrl, controller tendons",
+            {"sensor": "acceleration", "eps": 0.1, "tau": 10.0, "tendon_kind": "controller"},
+        ),
     ):
         dur = a.duration if "sensor" not in kw else min(a.duration, 120.0)
         rep = a.repeat if "sensor" not in kw else 1
-        t, res = _best(lambda kw=kw, dur=dur: run_simulation(b, a.wind, dur, seed=1,
-                                                              rate_hz=a.rate, **kw), rep)
+        t, res = _best(
+            lambda kw=kw, dur=dur: run_simulation(b, a.wind, dur, seed=1, rate_hz=a.rate, **kw), rep
+        )
         results.append((label, t * a.duration / dur, None))
     y_ref = y_dl[1 : n + 1]
     scale = np.max(np.abs(y_ref), axis=0)
-    print(f"# {a.bridge}, wind {a.wind:g} m/s, {a.rate:g} Hz, {a.duration:g} simulated s "
-          f"({n} steps), best of {a.repeat}")
+    print(
+        f"# {a.bridge}, wind {a.wind:g} m/s, {a.rate:g} Hz, {a.duration:g} simulated s "
+        f"({n} steps), best of {a.repeat}"
+    )
     print(f"{'engine':44s} {'sim-s/wall-s':>13s} {'ratio to dlsim':>15s} {'max rel diff':>13s}")
     for label, t, y in results:
         rate = a.duration / t

@@ -37,24 +37,30 @@ def main() -> None:
     b = load_bridge(a.bridge)
     kw = {"sensor": a.sensor, "seed": 1, "rate_hz": a.rate}
     n = int(round(a.duration * a.rate)) + 1
-    print(f"{a.bridge}, {a.sensor}, {a.duration:g} s at {a.rate:g} Hz = {n} samples; "
-          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    print(
+        f"{a.bridge}, {a.sensor}, {a.duration:g} s at {a.rate:g} Hz = {n} samples; "
+        f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
+    )
     t0 = time.perf_counter()
     run_simulation(b, a.wind, a.duration, engine="step", **kw)
     base = time.perf_counter() - t0
     print(f"{'in-process run (step engine)':42s} {base:8.2f} s   1.00x")
     with tempfile.TemporaryDirectory() as tmp:
         bag = None
-        for label, period in (("+ bag, no monitor status", 0.0),
-                              ("+ bag, monitor status every 1 s", 1.0)):
+        for label, period in (
+            ("+ bag, no monitor status", 0.0),
+            ("+ bag, monitor status every 1 s", 1.0),
+        ):
             bag = Path(tmp) / f"bag{period:g}"
             t0 = time.perf_counter()
             _, rep = run_to_bag(b, a.wind, a.duration, bag, monitor_period_s=period, **kw)
             wall = time.perf_counter() - t0
             extra = wall - base
-            print(f"{label:42s} {wall:8.2f} s {wall / base:6.2f}x   overhead "
-                  f"{1e6 * extra / n:6.0f} us/sample, {1e6 * extra / rep.message_count:5.1f} "
-                  f"us/message; {rep.message_count} messages, {rep.size_bytes / 1e6:.0f} MB")
+            print(
+                f"{label:42s} {wall:8.2f} s {wall / base:6.2f}x   overhead "
+                f"{1e6 * extra / n:6.0f} us/sample, {1e6 * extra / rep.message_count:5.1f} "
+                f"us/message; {rep.message_count} messages, {rep.size_bytes / 1e6:.0f} MB"
+            )
         t0 = time.perf_counter()
         report.make_report(bag, str(Path(tmp) / "report"))
         wall = time.perf_counter() - t0

@@ -146,8 +146,7 @@ class FlutterDerivatives:
                 col = _number_list(data[name], f"{where}.{name}")
                 if len(col) != len(ur):
                     raise ValueError(
-                        f"{where}.{name}: expected {len(ur)} numbers (one per 'ur'), "
-                        f"got {len(col)}"
+                        f"{where}.{name}: expected {len(ur)} numbers (one per 'ur'), got {len(col)}"
                     )
             else:
                 col = [0.0] * len(ur)

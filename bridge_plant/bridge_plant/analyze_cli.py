@@ -67,7 +67,8 @@ def _wind_list(text: str) -> list[float]:
             vals = [float(p) for p in text.split(",") if p.strip()]
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"expected 'u1,u2,...' or 'start:stop:step' in m/s, got {text!r}") from None
+            f"expected 'u1,u2,...' or 'start:stop:step' in m/s, got {text!r}"
+        ) from None
     if not vals or any(v < 0 or not math.isfinite(v) for v in vals):
         raise argparse.ArgumentTypeError(f"wind speeds must be finite and >= 0, got {text!r}")
     return vals
@@ -112,103 +113,209 @@ def _sensor_list(text: str) -> tuple[str, ...]:
     bad = [n for n in names if n not in DESIGN_SENSORS]
     if not names or bad:
         raise argparse.ArgumentTypeError(
-            f"expected a comma list of {', '.join(DESIGN_SENSORS)}, got {text!r}")
+            f"expected a comma list of {', '.join(DESIGN_SENSORS)}, got {text!r}"
+        )
     return names
 
 
 def _add_design_parser(sub: Any) -> None:
-    d = sub.add_parser("design", help="least-power control law meeting response and flutter "
-                                      "targets, its Pareto front and robustness")
-    d.add_argument("--bridge", default="sitka",
-                   help="preset name (sitka = thesis Bridge 1, flexible = Bridge 2) or a YAML "
-                        "path (default sitka)")
+    d = sub.add_parser(
+        "design",
+        help="least-power control law meeting response and flutter "
+        "targets, its Pareto front and robustness",
+    )
+    d.add_argument(
+        "--bridge",
+        default="sitka",
+        help="preset name (sitka = thesis Bridge 1, flexible = Bridge 2) or a YAML "
+        "path (default sitka)",
+    )
     for flag, kind, default, text in (
         ("--wind", _positive, 45.0, "design wind, mean at deck height, m/s (default 45)"),
-        ("--min-reduction", _fraction, 0.5,
-         "least reduction of sigma_Z(l/2) against no control, a fraction (default 0.5)"),
+        (
+            "--min-reduction",
+            _fraction,
+            0.5,
+            "least reduction of sigma_Z(l/2) against no control, a fraction (default 0.5)",
+        ),
         ("--min-flutter-speed", _finite, 70.0, "least controlled flutter speed, m/s (default 70)"),
-        ("--max-power-hp", _positive, 20.0,
-         "largest mean control power (eq 132, four cables), hp (default 20)"),
-        ("--max-rms-power-hp", _positive, None,
-         "largest RMS of the instantaneous power (sizes the pump), hp (default: no limit)"),
-        ("--stroke-m", _positive, None,
-         "ram stroke limit |S|, m (default: the tendon parameter file's, 0.3)"),
-        ("--ram-velocity-mps", _positive, None,
-         "ram velocity limit, m/s (default: the tendon parameter file's, 0.5)"),
-        ("--peak-factor", _finite, 4.0, "peak / RMS applied to ram stroke and velocity "
-         "(default 4)"),
-        ("--max-sigma-dt-ratio", _positive, None,
-         "largest sigma_dT / T0 of a stay (default: the tendons' slack_fraction 0.8 / peak "
-         "factor)"),
+        (
+            "--max-power-hp",
+            _positive,
+            20.0,
+            "largest mean control power (eq 132, four cables), hp (default 20)",
+        ),
+        (
+            "--max-rms-power-hp",
+            _positive,
+            None,
+            "largest RMS of the instantaneous power (sizes the pump), hp (default: no limit)",
+        ),
+        (
+            "--stroke-m",
+            _positive,
+            None,
+            "ram stroke limit |S|, m (default: the tendon parameter file's, 0.3)",
+        ),
+        (
+            "--ram-velocity-mps",
+            _positive,
+            None,
+            "ram velocity limit, m/s (default: the tendon parameter file's, 0.5)",
+        ),
+        (
+            "--peak-factor",
+            _finite,
+            4.0,
+            "peak / RMS applied to ram stroke and velocity (default 4)",
+        ),
+        (
+            "--max-sigma-dt-ratio",
+            _positive,
+            None,
+            "largest sigma_dT / T0 of a stay (default: the tendons' slack_fraction 0.8 / peak "
+            "factor)",
+        ),
         ("--u-max", _positive, 300.0, "highest wind of the flutter search, m/s (default 300)"),
     ):
         d.add_argument(flag, type=kind, default=default, help=text)
-    d.add_argument("--sensors", type=_sensor_list,
-                   default=("acceleration", "velocity", "displacement"),
-                   help="comma list of sensor types to search (default all three)")
+    d.add_argument(
+        "--sensors",
+        type=_sensor_list,
+        default=("acceleration", "velocity", "displacement"),
+        help="comma list of sensor types to search (default all three)",
+    )
     d.add_argument("--n-eps", type=_count, default=40, help="eps values (default 40)")
     d.add_argument("--n-tau", type=_count, default=50, help="tau values (default 50)")
-    d.add_argument("--eps-range", type=_span, default=(0.01, 2.0),
-                   help="eps range lo:hi, geometric (default 0.01:2)")
-    d.add_argument("--tau-range", type=_span, default=(1e-3, 30.0),
-                   help="|tau| range lo:hi, geometric; tau's sign per eq 135 (default 0.001:30)")
-    d.add_argument("--robust", action="store_true",
-                   help="pick the least worst-case-power law that meets the constraints over "
-                        "the whole uncertainty box")
-    d.add_argument("--jf-range", type=_span, default=(0.005, 0.02),
-                   help="uncertainty box: torsional damping ratio J_f lo:hi (default "
-                        "0.005:0.02)")
-    d.add_argument("--a2-slope-range", type=_span, default=(0.75, 1.25),
-                   help="uncertainty box: factor on the slope of A2* lo:hi (default 0.75:1.25)")
-    d.add_argument("--stay-stiffness-range", type=_span, default=(0.9, 1.1),
-                   help="uncertainty box: factor on the stay stiffness E0 A0/l0 lo:hi "
-                        "(default 0.9:1.1)")
-    d.add_argument("--box-samples", type=_count, default=8,
-                   help="interior points of the box besides its 8 corners (default 8)")
-    d.add_argument("--figure", metavar="FILE", default=None,
-                   help="write the Pareto-front figure (PNG)")
-    d.add_argument("--write-scenario", metavar="FILE", default=None,
-                   help="write a bridge-run scenario with the chosen law (the robust one with "
-                        "--robust) at the design wind")
-    d.add_argument("--scenario-duration", type=_positive, default=600.0,
-                   help="simulated duration of the written scenario, s (default 600)")
+    d.add_argument(
+        "--eps-range",
+        type=_span,
+        default=(0.01, 2.0),
+        help="eps range lo:hi, geometric (default 0.01:2)",
+    )
+    d.add_argument(
+        "--tau-range",
+        type=_span,
+        default=(1e-3, 30.0),
+        help="|tau| range lo:hi, geometric; tau's sign per eq 135 (default 0.001:30)",
+    )
+    d.add_argument(
+        "--robust",
+        action="store_true",
+        help="pick the least worst-case-power law that meets the constraints over "
+        "the whole uncertainty box",
+    )
+    d.add_argument(
+        "--jf-range",
+        type=_span,
+        default=(0.005, 0.02),
+        help="uncertainty box: torsional damping ratio J_f lo:hi (default 0.005:0.02)",
+    )
+    d.add_argument(
+        "--a2-slope-range",
+        type=_span,
+        default=(0.75, 1.25),
+        help="uncertainty box: factor on the slope of A2* lo:hi (default 0.75:1.25)",
+    )
+    d.add_argument(
+        "--stay-stiffness-range",
+        type=_span,
+        default=(0.9, 1.1),
+        help="uncertainty box: factor on the stay stiffness E0 A0/l0 lo:hi (default 0.9:1.1)",
+    )
+    d.add_argument(
+        "--box-samples",
+        type=_count,
+        default=8,
+        help="interior points of the box besides its 8 corners (default 8)",
+    )
+    d.add_argument(
+        "--figure", metavar="FILE", default=None, help="write the Pareto-front figure (PNG)"
+    )
+    d.add_argument(
+        "--write-scenario",
+        metavar="FILE",
+        default=None,
+        help="write a bridge-run scenario with the chosen law (the robust one with "
+        "--robust) at the design wind",
+    )
+    d.add_argument(
+        "--scenario-duration",
+        type=_positive,
+        default=600.0,
+        help="simulated duration of the written scenario, s (default 600)",
+    )
     d.add_argument("--json", action="store_true", help="print JSON instead of text")
-    d.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
-                   help="show progress on stderr (default: when stderr is a terminal)")
+    d.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="show progress on stderr (default: when stderr is a terminal)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for tests and docs)."""
     common = _Parser(add_help=False)
-    common.add_argument("--bridge", default="sitka",
-                        help="preset name (sitka = thesis Bridge 1, flexible = Bridge 2) or a "
-                             "YAML path (default sitka)")
-    common.add_argument("--sensor", default="none", choices=SENSORS,
-                        help="feedback sensor of the four tendons (default none)")
-    common.add_argument("--eps", type=_finite, default=0.1,
-                        help="nondimensional loop gain eps = R1/w_f (eq 134; default 0.1)")
-    common.add_argument("--tau", type=_finite, default=10.0,
-                        help="nondimensional feedback gain tau = R0 w_f^2 (eq 134; default 10)")
+    common.add_argument(
+        "--bridge",
+        default="sitka",
+        help="preset name (sitka = thesis Bridge 1, flexible = Bridge 2) or a "
+        "YAML path (default sitka)",
+    )
+    common.add_argument(
+        "--sensor",
+        default="none",
+        choices=SENSORS,
+        help="feedback sensor of the four tendons (default none)",
+    )
+    common.add_argument(
+        "--eps",
+        type=_finite,
+        default=0.1,
+        help="nondimensional loop gain eps = R1/w_f (eq 134; default 0.1)",
+    )
+    common.add_argument(
+        "--tau",
+        type=_finite,
+        default=10.0,
+        help="nondimensional feedback gain tau = R0 w_f^2 (eq 134; default 10)",
+    )
     common.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p = _Parser(prog=PROG, description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     f = sub.add_parser("flutter", parents=[common], help="flutter speed and frequency")
-    f.add_argument("--u-max", type=_wind, default=300.0,
-                   help="highest wind searched, m/s (default 300)")
+    f.add_argument(
+        "--u-max", type=_wind, default=300.0, help="highest wind searched, m/s (default 300)"
+    )
     r = sub.add_parser("response", parents=[common], help="response statistics at one wind")
-    r.add_argument("--wind", type=_wind, default=45.0,
-                   help="mean wind at deck height, m/s (default 45)")
-    r.add_argument("--station", type=_finite, default=None,
-                   help="station x along the span, m (default midspan l/2)")
+    r.add_argument(
+        "--wind", type=_wind, default=45.0, help="mean wind at deck height, m/s (default 45)"
+    )
+    r.add_argument(
+        "--station",
+        type=_finite,
+        default=None,
+        help="station x along the span, m (default midspan l/2)",
+    )
     s = sub.add_parser("sweep", parents=[common], help="response over wind speeds")
-    s.add_argument("--wind", type=_wind_list, default=_wind_list("5:80:5"),
-                   help="winds, 'u1,u2,..' or 'start:stop:step' m/s (default 5:80:5)")
+    s.add_argument(
+        "--wind",
+        type=_wind_list,
+        default=_wind_list("5:80:5"),
+        help="winds, 'u1,u2,..' or 'start:stop:step' m/s (default 5:80:5)",
+    )
     g = sub.add_parser("figures", help="thesis figures 7-26 and the comparison table")
     g.add_argument("dir", help="output directory (created if missing)")
-    g.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
-                   help="show progress (default: when stderr is a terminal)")
-    g.add_argument("--quick", action="store_true",
-                   help="coarse grids: a fast smoke run, not the figures")
+    g.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="show progress (default: when stderr is a terminal)",
+    )
+    g.add_argument(
+        "--quick", action="store_true", help="coarse grids: a fast smoke run, not the figures"
+    )
     _add_design_parser(sub)
     return p
 
@@ -247,12 +354,16 @@ def _cmd_flutter(args: argparse.Namespace) -> int:
         print(json.dumps(_clean(d), indent=2))
         return 0
     print(f"bridge {b.name}: w_g = {b.omega_g_radps:g} rad/s, w_f = {b.omega_f_radps:g} rad/s")
-    print(f"sensor {args.sensor}" + ("" if args.sensor == "none" else f", eps = {eps:g}, "
-                                     f"tau = {tau:g}"))
+    print(
+        f"sensor {args.sensor}"
+        + ("" if args.sensor == "none" else f", eps = {eps:g}, tau = {tau:g}")
+    )
     print(f"  flutter speed      {_fmt(r.flutter_speed_mps, '.3f')} m/s")
     print(f"  flutter frequency  {_fmt(r.flutter_frequency_radps, '.4f')} rad/s")
-    print(f"  reduced velocity   {_fmt(r.reduced_velocity, '.3f')}"
-          f"  ({'within' if r.within_data else 'BEYOND'} the flutter-derivative data)")
+    print(
+        f"  reduced velocity   {_fmt(r.reduced_velocity, '.3f')}"
+        f"  ({'within' if r.within_data else 'BEYOND'} the flutter-derivative data)"
+    )
     print(f"  iterations         {r.iterations} ({r.message})")
     return 0
 
@@ -264,14 +375,18 @@ def _resp_dict(r: Any) -> dict:
 
 
 def _print_response_table(rows: list[Any]) -> None:
-    print(f"{'u m/s':>6} {'stable':>6} {'sigma_Z m':>10} {'sigma_W m':>10} {'sig_th rad':>10} "
-          f"{'mean P W':>10} {'mean hp':>8} {'rms P W':>10} {'peak P W':>10} {'sdT/T0':>7}")
+    print(
+        f"{'u m/s':>6} {'stable':>6} {'sigma_Z m':>10} {'sigma_W m':>10} {'sig_th rad':>10} "
+        f"{'mean P W':>10} {'mean hp':>8} {'rms P W':>10} {'peak P W':>10} {'sdT/T0':>7}"
+    )
     for r in rows:
-        print(f"{r.u_mps:6.1f} {('yes' if r.stable else 'NO'):>6} {_fmt(r.sigma_z_m):>10} "
-              f"{_fmt(r.sigma_w_m):>10} {_fmt(r.sigma_theta_rad):>10} "
-              f"{_fmt(r.mean_power_w):>10} {_fmt(r.mean_power_w / HORSEPOWER_W, '.3f'):>8} "
-              f"{_fmt(r.rms_power_w):>10} {_fmt(r.peak_power_w):>10} "
-              f"{_fmt(r.max_sigma_dT_over_T0, '.3f'):>7}")
+        print(
+            f"{r.u_mps:6.1f} {('yes' if r.stable else 'NO'):>6} {_fmt(r.sigma_z_m):>10} "
+            f"{_fmt(r.sigma_w_m):>10} {_fmt(r.sigma_theta_rad):>10} "
+            f"{_fmt(r.mean_power_w):>10} {_fmt(r.mean_power_w / HORSEPOWER_W, '.3f'):>8} "
+            f"{_fmt(r.rms_power_w):>10} {_fmt(r.peak_power_w):>10} "
+            f"{_fmt(r.max_sigma_dT_over_T0, '.3f'):>7}"
+        )
 
 
 def _cmd_response(args: argparse.Namespace) -> int:
@@ -283,15 +398,19 @@ def _cmd_response(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(_clean(_resp_dict(r)), indent=2))
         return 0
-    print(f"bridge {b.name}, sensor {args.sensor}"
-          + ("" if args.sensor == "none" else f" (eps = {eps:g}, tau = {tau:g})")
-          + f", station x = {r.x_m:g} m")
+    print(
+        f"bridge {b.name}, sensor {args.sensor}"
+        + ("" if args.sensor == "none" else f" (eps = {eps:g}, tau = {tau:g})")
+        + f", station x = {r.x_m:g} m"
+    )
     _print_response_table([r])
     if not r.stable:
         print("unstable at this wind (above flutter): no stationary response")
     elif r.max_sigma_dT_over_T0 > 1 / 3:
-        print("warning: sigma of the stay-tension change exceeds T0/3: slack stays likely "
-              "(the linear analysis requires |dT| < T0, appendix 1 eq 1-7)")
+        print(
+            "warning: sigma of the stay-tension change exceeds T0/3: slack stays likely "
+            "(the linear analysis requires |dT| < T0, appendix 1 eq 1-7)"
+        )
     return 0
 
 
@@ -309,16 +428,24 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if tty:
         sys.stderr.write("\n")
     if args.json:
-        out = {"bridge": b.name, "sensor": args.sensor, "eps": eps, "tau": tau,
-               "flutter_speed_mps": fl.flutter_speed_mps,
-               "flutter_frequency_radps": fl.flutter_frequency_radps,
-               "reduced_velocity": fl.reduced_velocity, "within_data": fl.within_data,
-               "points": [_resp_dict(r) for r in rows]}
+        out = {
+            "bridge": b.name,
+            "sensor": args.sensor,
+            "eps": eps,
+            "tau": tau,
+            "flutter_speed_mps": fl.flutter_speed_mps,
+            "flutter_frequency_radps": fl.flutter_frequency_radps,
+            "reduced_velocity": fl.reduced_velocity,
+            "within_data": fl.within_data,
+            "points": [_resp_dict(r) for r in rows],
+        }
         print(json.dumps(_clean(out), indent=2))
         return 0
-    print(f"bridge {b.name}, sensor {args.sensor}"
-          + ("" if args.sensor == "none" else f" (eps = {eps:g}, tau = {tau:g})")
-          + f": flutter speed {_fmt(fl.flutter_speed_mps, '.2f')} m/s ({fl.message})")
+    print(
+        f"bridge {b.name}, sensor {args.sensor}"
+        + ("" if args.sensor == "none" else f" (eps = {eps:g}, tau = {tau:g})")
+        + f": flutter speed {_fmt(fl.flutter_speed_mps, '.2f')} m/s ({fl.message})"
+    )
     _print_response_table(rows)
     return 0
 
@@ -334,8 +461,10 @@ def _cmd_figures(args: argparse.Namespace) -> int:
             sys.stderr.flush()
 
     table = make_figures(args.dir, progress, quick=args.quick)
-    print(f"wrote figures 7-26, comparison.md and comparison.json to {args.dir} "
-          f"({len(table['rows'])} compared numbers)")
+    print(
+        f"wrote figures 7-26, comparison.md and comparison.json to {args.dir} "
+        f"({len(table['rows'])} compared numbers)"
+    )
     return 0
 
 
@@ -351,14 +480,21 @@ def _cmd_design(args: argparse.Namespace) -> int:
             sys.stderr.flush()
 
     c = dz.Constraints(
-        wind_mps=args.wind, min_reduction=args.min_reduction,
-        min_flutter_speed_mps=args.min_flutter_speed, max_power_hp=args.max_power_hp,
-        max_rms_power_hp=args.max_rms_power_hp, stroke_m=args.stroke_m,
-        velocity_mps=args.ram_velocity_mps, peak_factor=args.peak_factor,
-        max_sigma_dt_over_t0=args.max_sigma_dt_ratio, u_max_mps=args.u_max)
+        wind_mps=args.wind,
+        min_reduction=args.min_reduction,
+        min_flutter_speed_mps=args.min_flutter_speed,
+        max_power_hp=args.max_power_hp,
+        max_rms_power_hp=args.max_rms_power_hp,
+        stroke_m=args.stroke_m,
+        velocity_mps=args.ram_velocity_mps,
+        peak_factor=args.peak_factor,
+        max_sigma_dt_over_t0=args.max_sigma_dt_ratio,
+        u_max_mps=args.u_max,
+    )
     grid = dz.DesignGrid(args.n_eps, args.n_tau, args.eps_range, args.tau_range)
-    box = dz.UncertaintyBox(args.jf_range, args.a2_slope_range, args.stay_stiffness_range,
-                            args.box_samples)
+    box = dz.UncertaintyBox(
+        args.jf_range, args.a2_slope_range, args.stay_stiffness_range, args.box_samples
+    )
     res = dz.search(b, c, args.sensors, grid, box, robust=args.robust, progress=progress)
     rep = res.report
     law = res.robust if args.robust else res.chosen
@@ -377,34 +513,46 @@ def _cmd_design(args: argparse.Namespace) -> int:
 
 def _print_design(rep: dict, args: argparse.Namespace) -> None:
     c, base, tm = rep["constraints"], rep["uncontrolled"], rep["timing"]
-    print(f"bridge {rep['bridge']} at {c['wind_mps']:g} m/s: sigma_Z0 = "
-          f"{base['sigma_z_m']:.4g} m, uncontrolled flutter at "
-          f"{_fmt(base['flutter_speed_mps'], '.2f')} m/s")
-    print(f"searched {tm['laws']} laws ({', '.join(rep['sensors'])}) in {tm['evaluate_s']:.1f} s "
-          f"({tm['laws_per_s']:.0f} laws/s): {rep['feasible_count']} feasible, "
-          f"{rep['admissible_count']} admissible for the front")
+    print(
+        f"bridge {rep['bridge']} at {c['wind_mps']:g} m/s: sigma_Z0 = "
+        f"{base['sigma_z_m']:.4g} m, uncontrolled flutter at "
+        f"{_fmt(base['flutter_speed_mps'], '.2f')} m/s"
+    )
+    print(
+        f"searched {tm['laws']} laws ({', '.join(rep['sensors'])}) in {tm['evaluate_s']:.1f} s "
+        f"({tm['laws_per_s']:.0f} laws/s): {rep['feasible_count']} feasible, "
+        f"{rep['admissible_count']} admissible for the front"
+    )
     head = "design" if rep["design"] is not None else "answer"
     print(f"{head}: {rep['message']}")
     if rep["design"] is not None:
         m = rep["design"]["margins"]
-        print(f"  nearest its limit at the optimum: {rep['binding_constraint']} "
-              f"(margins: {', '.join(f'{k} {v:+.3g}' for k, v in m.items() if v != math.inf)})")
+        print(
+            f"  nearest its limit at the optimum: {rep['binding_constraint']} "
+            f"(margins: {', '.join(f'{k} {v:+.3g}' for k, v in m.items() if v != math.inf)})"
+        )
     for s, f in rep["fronts"].items():
         if f:
-            print(f"front {s}: {len(f)} laws, reduction {100 * f[0]['reduction']:.1f}-"
-                  f"{100 * f[-1]['reduction']:.1f} % for {f[0]['mean_power_hp']:.3g}-"
-                  f"{f[-1]['mean_power_hp']:.3g} hp")
+            print(
+                f"front {s}: {len(f)} laws, reduction {100 * f[0]['reduction']:.1f}-"
+                f"{100 * f[-1]['reduction']:.1f} % for {f[0]['mean_power_hp']:.3g}-"
+                f"{f[-1]['mean_power_hp']:.3g} hp"
+            )
         else:
             print(f"front {s}: no admissible law")
     for mk in rep["thesis_gains"]:
-        print(f"thesis {mk['sensor']} eps = {mk['eps']:g}, tau = {mk['tau']:g}: reduction "
-              f"{100 * mk['reduction']:.1f} %, {mk['mean_power_w'] / HORSEPOWER_W:.3g} hp: "
-              f"{mk['position']}")
+        print(
+            f"thesis {mk['sensor']} eps = {mk['eps']:g}, tau = {mk['tau']:g}: reduction "
+            f"{100 * mk['reduction']:.1f} %, {mk['mean_power_w'] / HORSEPOWER_W:.3g} hp: "
+            f"{mk['position']}"
+        )
     unc = rep["uncertainty"]
     if "message" in unc:
         state = "meets" if unc["design_robust"] else "does NOT meet"
-        print(f"uncertainty box ({unc['points']} points): the design {state} the constraints "
-              f"everywhere; {unc['message']}")
+        print(
+            f"uncertainty box ({unc['points']} points): the design {state} the constraints "
+            f"everywhere; {unc['message']}"
+        )
     if "robust_search" in unc:
         print(unc["robust_search"]["message"])
     if "figure" in rep:
@@ -418,8 +566,13 @@ def _print_design(rep: dict, args: argparse.Namespace) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit code (0 ok, 2 user error)."""
     args = build_parser().parse_args(argv)
-    handlers = {"flutter": _cmd_flutter, "response": _cmd_response, "sweep": _cmd_sweep,
-                "figures": _cmd_figures, "design": _cmd_design}
+    handlers = {
+        "flutter": _cmd_flutter,
+        "response": _cmd_response,
+        "sweep": _cmd_sweep,
+        "figures": _cmd_figures,
+        "design": _cmd_design,
+    }
     try:
         return handlers[args.command](args)
     except (PresetError, ValueError) as exc:

@@ -99,32 +99,44 @@ class Bridge:
     def gamma_g(self) -> float:
         """Gamma_g = (4/M)(E0 A0/l0) sin(phi) sin^2(pi/3) (eq 41), 1/s^2 per m of ram."""
         return (
-            4.0 / self.generalized_mass_kg * self.stay_stiffness_npm
-            * math.sin(self.stay_angle_rad) * math.sin(math.pi / 3.0) ** 2
+            4.0
+            / self.generalized_mass_kg
+            * self.stay_stiffness_npm
+            * math.sin(self.stay_angle_rad)
+            * math.sin(math.pi / 3.0) ** 2
         )
 
     @property
     def gamma_f(self) -> float:
         """Gamma_f = (B^2/I)(E0 A0/l0) sin(phi) sin^2(pi/3) (eq 41), 1/s^2 per rad of q."""
         return (
-            self.width_m**2 / self.generalized_inertia_kgm2 * self.stay_stiffness_npm
-            * math.sin(self.stay_angle_rad) * math.sin(math.pi / 3.0) ** 2
+            self.width_m**2
+            / self.generalized_inertia_kgm2
+            * self.stay_stiffness_npm
+            * math.sin(self.stay_angle_rad)
+            * math.sin(math.pi / 3.0) ** 2
         )
 
     @property
     def stay_contribution_g_radps2(self) -> float:
         """(2 E0A0/(M l0)) sin^2 phi [X^2(a) + X^2(l-a)] of eq 27 for mode 1, rad^2/s^2."""
         x2 = 2.0 * math.sin(math.pi / 3.0) ** 2
-        return 2.0 * self.stay_stiffness_npm / self.generalized_mass_kg * (
-            math.sin(self.stay_angle_rad) ** 2 * x2
+        return (
+            2.0
+            * self.stay_stiffness_npm
+            / self.generalized_mass_kg
+            * (math.sin(self.stay_angle_rad) ** 2 * x2)
         )
 
     @property
     def stay_contribution_f_radps2(self) -> float:
         """(B^2 E0A0/(2 I l0)) sin^2 phi [Y^2(a) + Y^2(l-a)] of eq 27 for mode 1, rad^2/s^2."""
         y2 = 2.0 * math.sin(math.pi / 3.0) ** 2
-        return self.width_m**2 * self.stay_stiffness_npm / (2.0 * self.generalized_inertia_kgm2) * (
-            math.sin(self.stay_angle_rad) ** 2 * y2
+        return (
+            self.width_m**2
+            * self.stay_stiffness_npm
+            / (2.0 * self.generalized_inertia_kgm2)
+            * (math.sin(self.stay_angle_rad) ** 2 * y2)
         )
 
     @property
@@ -156,8 +168,11 @@ class Bridge:
 
     def torsional_flutter_a2_star(self) -> float:
         """A2* at which 2 J_f w_f = A2 with w* = w_f (eq 133): 2 J_f I_s / (rho B^4)."""
-        return 2.0 * self.zeta_f * self.inertia_per_length_kgm / (
-            self.air_density_kgpm3 * self.width_m**4
+        return (
+            2.0
+            * self.zeta_f
+            * self.inertia_per_length_kgm
+            / (self.air_density_kgpm3 * self.width_m**4)
         )
 
 
@@ -239,9 +254,7 @@ def _number(v: Any, key: str) -> float:
                 hint = " (YAML reads 1e5 as text: write 1.0e+5)"
             except ValueError:
                 pass
-        raise PresetError(
-            f"key {key!r}: expected a number, got {type(v).__name__} {v!r}{hint}"
-        )
+        raise PresetError(f"key {key!r}: expected a number, got {type(v).__name__} {v!r}{hint}")
     x = float(v)
     if not math.isfinite(x):
         raise PresetError(f"key {key!r}: expected a finite number, got {v!r}")
@@ -267,8 +280,7 @@ def bridge_from_mapping(data: Any, label: str = "preset", base: Path | None = No
         entry = params[key]
         if not isinstance(entry, dict) or "value" not in entry:
             raise PresetError(
-                f"key {full!r}: expected a mapping {{value, unit: {unit}, source}}, "
-                f"got {entry!r}"
+                f"key {full!r}: expected a mapping {{value, unit: {unit}, source}}, got {entry!r}"
             )
         got_unit = entry.get("unit")
         if got_unit != unit:

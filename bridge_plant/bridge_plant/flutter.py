@@ -88,8 +88,11 @@ def _char_poly_batch(
     one w* per row, as the batched design search needs; scalars for one law over many winds).
     """
     u_b, w_b, e_b, t_b = np.broadcast_arrays(
-        np.atleast_1d(np.asarray(u, dtype=float)), np.asarray(omega_star, dtype=float),
-        np.asarray(eps, dtype=float), np.asarray(tau, dtype=float))
+        np.atleast_1d(np.asarray(u, dtype=float)),
+        np.asarray(omega_star, dtype=float),
+        np.asarray(eps, dtype=float),
+        np.asarray(tau, dtype=float),
+    )
     ae = aero_coefficient_arrays(bridge, u_b.ravel(), w_b.ravel())
     n = ae["H1"].size
     one = np.ones((n, 1))
@@ -181,8 +184,9 @@ def routh_hurwitz_stable(coeffs: np.ndarray) -> bool:
     return bool(np.all(c[1:] > 0) and np.all(hurwitz_determinants(c) > 0))
 
 
-def rho_coefficients(bridge: Bridge, H1: float, H2: float, H3: float, A1: float, A2: float,
-                     A3: float) -> tuple[float, float, float, float]:
+def rho_coefficients(
+    bridge: Bridge, H1: float, H2: float, H3: float, A1: float, A2: float, A3: float
+) -> tuple[float, float, float, float]:
     """rho_1..rho_4 of eq 50 (as printed; the uncontrolled polynomial of eq 57)."""
     cg = 2 * bridge.zeta_g * bridge.omega_g_radps - H1
     cf = 2 * bridge.zeta_f * bridge.omega_f_radps - A2
@@ -197,7 +201,11 @@ def rho_coefficients(bridge: Bridge, H1: float, H2: float, H3: float, A1: float,
 
 
 def printed_coefficients(
-    bridge: Bridge, u_mps: float, sensor: str, eps: float, tau: float,
+    bridge: Bridge,
+    u_mps: float,
+    sensor: str,
+    eps: float,
+    tau: float,
     omega_star_radps: float | None = None,
 ) -> np.ndarray:
     """[1, a1..a6] from eqs 47-51 AS PRINTED (as the OCR reads), for comparison in tests.
@@ -218,26 +226,32 @@ def printed_coefficients(
     d3 = (gg * (bridge.omega_f_radps**2 - A3) + gf * bridge.omega_g_radps**2) * r1 * r0
     d4 = gg * gf * r1**2 * r0**2
     if sensor == "acceleration":  # eq 47
-        a = [p1 + 2 * r1 + d1,
-             p2 + r1 * (2 * p1 + r1 + d1) + d2 + d4,
-             p3 + r1 * (2 * p2 + r1 + d2) + d3,
-             p4 + r1 * (2 * p3 + r1 * p2 + d3),
-             r1 * (2 * p4 + r1 * p3),
-             r1**2 * p4]
+        a = [
+            p1 + 2 * r1 + d1,
+            p2 + r1 * (2 * p1 + r1 + d1) + d2 + d4,
+            p3 + r1 * (2 * p2 + r1 + d2) + d3,
+            p4 + r1 * (2 * p3 + r1 * p2 + d3),
+            r1 * (2 * p4 + r1 * p3),
+            r1**2 * p4,
+        ]
     elif sensor == "velocity":  # eq 48
-        a = [p1 + 2 * r1,
-             p2 + d1 + r1 * (2 * p1 + r1),
-             p3 + d2 + r1 * (2 * p2 + r1 * p1 + d1),
-             p4 + d3 + d4 + r1 * (2 * p3 + r1 * p2 + d2),
-             r1 * (2 * p4 + r1 * p3 + d3),
-             r1**2 * p4]
+        a = [
+            p1 + 2 * r1,
+            p2 + d1 + r1 * (2 * p1 + r1),
+            p3 + d2 + r1 * (2 * p2 + r1 * p1 + d1),
+            p4 + d3 + d4 + r1 * (2 * p3 + r1 * p2 + d2),
+            r1 * (2 * p4 + r1 * p3 + d3),
+            r1**2 * p4,
+        ]
     elif sensor == "displacement":  # eq 49
-        a = [p1 + 2 * r1,
-             p2 + r1 * (2 * p1 + r1),
-             p3 + d1 + r1 * (2 * p2 + r1 * p1),
-             p4 + d2 + r1 * (2 * p3 + r1 * p2 + d1),
-             d3 + r1 * (2 * p4 + r1 * p3 + d2),
-             d4 + r1 * (r1 * p4 + d3)]
+        a = [
+            p1 + 2 * r1,
+            p2 + r1 * (2 * p1 + r1),
+            p3 + d1 + r1 * (2 * p2 + r1 * p1),
+            p4 + d2 + r1 * (2 * p3 + r1 * p2 + d1),
+            d3 + r1 * (2 * p4 + r1 * p3 + d2),
+            d4 + r1 * (r1 * p4 + d3),
+        ]
     else:  # eq 57
         a = [p1, p2, p3, p4]
     return np.array([1.0, *a])
@@ -289,7 +303,12 @@ class FlutterResult:
 
 
 def _first_crossing(
-    bridge: Bridge, w_star: float, sensor: str, eps: float, tau: float, u_max: float,
+    bridge: Bridge,
+    w_star: float,
+    sensor: str,
+    eps: float,
+    tau: float,
+    u_max: float,
     n_scan: int,
 ) -> float | None:
     """Lowest u in (0, u_max] where the spectral abscissa turns positive at fixed w*."""
@@ -339,16 +358,31 @@ def flutter(
     check_sensor(sensor)
     if sensor == "none" or eps == 0.0:  # eps = 0: no servo bandwidth = no control (ch. VII)
         sensor, eps, tau = "none", 0.0, 0.0
-    w = 0.5 * (bridge.omega_g_radps + bridge.omega_f_radps) if omega_start_radps is None \
+    w = (
+        0.5 * (bridge.omega_g_radps + bridge.omega_f_radps)
+        if omega_start_radps is None
         else float(omega_start_radps)
+    )
     ur_max = bridge.flutter_derivatives.ur_max
-    zero_wind = spectral_abscissa(
-        _char_poly_batch(bridge, np.array([0.0]), w, sensor, eps, tau)[0]
-    )[0] < 0.0
+    zero_wind = (
+        spectral_abscissa(_char_poly_batch(bridge, np.array([0.0]), w, sensor, eps, tau)[0])[0]
+        < 0.0
+    )
     if not zero_wind:
-        return FlutterResult(sensor, eps, tau, 0.0, None, 0.0, True, True, 0, False,
-                             u_max_mps, "unstable without wind: gains outside the stable "
-                             "region (eq 135)")
+        return FlutterResult(
+            sensor,
+            eps,
+            tau,
+            0.0,
+            None,
+            0.0,
+            True,
+            True,
+            0,
+            False,
+            u_max_mps,
+            "unstable without wind: gains outside the stable region (eq 135)",
+        )
     history: list[tuple[float, float]] = []
     u_prev = math.nan
     converged = False
@@ -358,16 +392,40 @@ def flutter(
             history.append((w, math.nan))
             u_data = ur_max * bridge.width_m * w / (2 * math.pi)
             return FlutterResult(
-                sensor, eps, tau, None, None, None, False, False, _it, True, u_max_mps,
+                sensor,
+                eps,
+                tau,
+                None,
+                None,
+                None,
+                False,
+                False,
+                _it,
+                True,
+                u_max_mps,
                 f"no flutter up to {u_max_mps:g} m/s at w* = {w:.4f} rad/s (the derivative "
                 f"data end at Ur = {ur_max:g}, u = {u_data:.1f} m/s; above that they are "
-                "extrapolated)", history)
+                "extrapolated)",
+                history,
+            )
         w_new = _crossing_frequency(bridge, u_f, w, sensor, eps, tau)
         history.append((w, u_f))
         if w_new <= 0.0:
-            return FlutterResult(sensor, eps, tau, u_f, 0.0, math.inf, False, False, _it,
-                                 True, u_max_mps, "divergence (real root crossing), not "
-                                 "flutter", history)
+            return FlutterResult(
+                sensor,
+                eps,
+                tau,
+                u_f,
+                0.0,
+                math.inf,
+                False,
+                False,
+                _it,
+                True,
+                u_max_mps,
+                "divergence (real root crossing), not flutter",
+                history,
+            )
         done = abs(w_new - w) <= tol * w and (
             math.isfinite(u_prev) and abs(u_f - u_prev) <= tol * max(u_f, 1.0)
         )
@@ -380,8 +438,21 @@ def flutter(
     msg = "converged" if converged else f"not converged after {max_iter} iterations"
     if not within:
         msg += f"; beyond the data (Ur = {ur:.3f} > {ur_max:g})"
-    return FlutterResult(sensor, eps, tau, u_prev, w, ur, within, converged, len(history),
-                         True, u_max_mps, msg, history)
+    return FlutterResult(
+        sensor,
+        eps,
+        tau,
+        u_prev,
+        w,
+        ur,
+        within,
+        converged,
+        len(history),
+        True,
+        u_max_mps,
+        msg,
+        history,
+    )
 
 
 def stability_map(
@@ -453,8 +524,14 @@ class FlutterBatch:
 
 
 def _first_unstable_index(
-    bridge: Bridge, us: np.ndarray, w_star: np.ndarray, sensor: str, eps: np.ndarray,
-    tau: np.ndarray, start: np.ndarray, stop: np.ndarray,
+    bridge: Bridge,
+    us: np.ndarray,
+    w_star: np.ndarray,
+    sensor: str,
+    eps: np.ndarray,
+    tau: np.ndarray,
+    start: np.ndarray,
+    stop: np.ndarray,
 ) -> np.ndarray:
     """Per row, the first scan index in [start, stop) where Routh's test fails; -1 if none."""
     counts = stop - start
@@ -475,8 +552,15 @@ def _first_unstable_index(
 
 
 def _first_crossing_batch(
-    bridge: Bridge, w_star: np.ndarray, sensor: str, eps: np.ndarray, tau: np.ndarray,
-    u_max: float, n_scan: int, hint: np.ndarray | None = None, bisections: int = 32,
+    bridge: Bridge,
+    w_star: np.ndarray,
+    sensor: str,
+    eps: np.ndarray,
+    tau: np.ndarray,
+    u_max: float,
+    n_scan: int,
+    hint: np.ndarray | None = None,
+    bisections: int = 32,
 ) -> tuple[np.ndarray, np.ndarray]:
     """_first_crossing for many rows: (lowest u where Routh's test fails, NaN if none; its
     scan index, -1 if none).
@@ -491,8 +575,16 @@ def _first_crossing_batch(
     k = _first_unstable_index(bridge, us, w_star, sensor, eps, tau, np.zeros(m, int), stop1)
     rest = np.nonzero(k < 0)[0]
     if rest.size:
-        k[rest] = _first_unstable_index(bridge, us, w_star[rest], sensor, eps[rest], tau[rest],
-                                        stop1[rest], np.full(rest.size, us.size))
+        k[rest] = _first_unstable_index(
+            bridge,
+            us,
+            w_star[rest],
+            sensor,
+            eps[rest],
+            tau[rest],
+            stop1[rest],
+            np.full(rest.size, us.size),
+        )
     out = np.full(m, math.nan)
     out[k == 0] = 0.0
     idx = np.nonzero(k > 0)[0]
@@ -507,7 +599,11 @@ def _first_crossing_batch(
 
 
 def _crossing_frequency_batch(
-    bridge: Bridge, u: np.ndarray, w_star: np.ndarray, sensor: str, eps: np.ndarray,
+    bridge: Bridge,
+    u: np.ndarray,
+    w_star: np.ndarray,
+    sensor: str,
+    eps: np.ndarray,
     tau: np.ndarray,
 ) -> np.ndarray:
     """_crossing_frequency for many rows: |Im| of the root of largest real part (rad/s)."""
@@ -561,8 +657,16 @@ def flutter_batch(
         for _it in range(max_iter):
             if active.size == 0:
                 break
-            u_f, k_f = _first_crossing_batch(bridge, w[active], sensor, e[active], t[active],
-                                             u_max_mps, n_scan, hint[active] if _it else None)
+            u_f, k_f = _first_crossing_batch(
+                bridge,
+                w[active],
+                sensor,
+                e[active],
+                t[active],
+                u_max_mps,
+                n_scan,
+                hint[active] if _it else None,
+            )
             hint[active] = k_f
             none = np.isnan(u_f)
             # no crossing: FlutterResult(None) - speed stays NaN, not converged
@@ -573,8 +677,11 @@ def flutter_batch(
             sp[go[div]], fr[go[div]] = u_go[div], 0.0
             keep = ~div
             go, u_go, w_new = go[keep], u_go[keep], w_new[keep]
-            done = (np.abs(w_new - w[go]) <= tol * w[go]) & np.isfinite(u_prev[go]) & (
-                np.abs(u_go - u_prev[go]) <= tol * np.maximum(u_go, 1.0))
+            done = (
+                (np.abs(w_new - w[go]) <= tol * w[go])
+                & np.isfinite(u_prev[go])
+                & (np.abs(u_go - u_prev[go]) <= tol * np.maximum(u_go, 1.0))
+            )
             u_prev[go], w[go] = u_go, w_new
             sp[go], fr[go] = u_go, w_new
             cv[go[done]] = True
@@ -585,5 +692,6 @@ def flutter_batch(
     within = np.isfinite(ur) & (ur >= fd.ur_min) & (ur <= fd.ur_max)
     within |= ~stable0  # unstable without wind: FlutterResult says within_data=True
     ur = np.where(stable0, ur, 0.0)
-    return FlutterBatch(sensor, e_all, t_all, speed, freq, ur, within, conv, stable0,
-                        float(u_max_mps))
+    return FlutterBatch(
+        sensor, e_all, t_all, speed, freq, ur, within, conv, stable0, float(u_max_mps)
+    )

@@ -44,8 +44,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="bridge_plant.node_group")
     parser.add_argument("spec", type=Path)
     parser.add_argument("--main", required=True)
-    parser.add_argument("--executor", choices=("events", "single_threaded"),
-                        default=os.environ.get("BRIDGE_EXECUTOR", "single_threaded"))
+    parser.add_argument(
+        "--executor",
+        choices=("events", "single_threaded"),
+        default=os.environ.get("BRIDGE_EXECUTOR", "single_threaded"),
+    )
     parser.add_argument("--record", type=Path, help="record the graph into this new bag folder")
     args = parser.parse_args(argv)
     specs = json.loads(args.spec.read_text())

@@ -62,8 +62,9 @@ from bridge_plant.sensors import (
 from bridge_plant.timedomain import CABLES, Plant, WindSchedule, WindScheduleError
 
 #: Reliable, deep enough that no lockstep message is ever dropped.
-GRAPH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                       reliability=ReliabilityPolicy.RELIABLE)
+GRAPH_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE
+)
 #: Samples per batch while the plant runs without tendons: small, so that the subscribers in
 #: the same process (monitor, recorder) take each batch before the next one.
 FREE_RUN_BATCH = 8
@@ -104,8 +105,9 @@ class PlantConfig:
     sensor_noise: SensorNoiseConfig
 
 
-def _descriptor(text: str, *, lo: float | None = None, hi: float | None = None,
-                integer: bool = False) -> ParameterDescriptor:
+def _descriptor(
+    text: str, *, lo: float | None = None, hi: float | None = None, integer: bool = False
+) -> ParameterDescriptor:
     d = ParameterDescriptor(description=text, read_only=True)
     if lo is not None and integer:
         d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
@@ -123,15 +125,20 @@ class PlantNode(Node):
         cfg = self.config
         try:
             bridge = load_bridge(cfg.preset)
-            wind = (WindSchedule.from_file(cfg.wind_schedule) if cfg.wind_schedule
-                    else WindSchedule.constant(cfg.wind_mps))
+            wind = (
+                WindSchedule.from_file(cfg.wind_schedule)
+                if cfg.wind_schedule
+                else WindSchedule.constant(cfg.wind_mps)
+            )
         except (PresetError, WindScheduleError, OSError) as exc:
             raise ParameterError(str(exc)) from exc
         self.bridge = bridge
-        self.plant = Plant(bridge, rate_hz=cfg.rate_hz, seed=cfg.seed, wind=wind,
-                           sensor_noise=cfg.sensor_noise)
-        self.pub_anchorage = {c: self.create_publisher(AnchorageState, anchorage_topic(c),
-                                                       GRAPH_QOS) for c in CABLES}
+        self.plant = Plant(
+            bridge, rate_hz=cfg.rate_hz, seed=cfg.seed, wind=wind, sensor_noise=cfg.sensor_noise
+        )
+        self.pub_anchorage = {
+            c: self.create_publisher(AnchorageState, anchorage_topic(c), GRAPH_QOS) for c in CABLES
+        }
         self.pub_deck = self.create_publisher(DeckState, "/bridge/deck/midspan", GRAPH_QOS)
         self.pub_wind = self.create_publisher(WindState, "/bridge/wind", GRAPH_QOS)
         self.pub_clock = self.create_publisher(Clock, "/clock", GRAPH_QOS)
@@ -139,8 +146,12 @@ class PlantNode(Node):
         self.latest: dict[str, TendonCommand | None] = dict.fromkeys(CABLES)
         self.ram = dict.fromkeys(CABLES, 0.0)
         for cable in CABLES:
-            self.create_subscription(TendonCommand, command_topic(cable),
-                                     lambda msg, c=cable: self._on_command(c, msg), GRAPH_QOS)
+            self.create_subscription(
+                TendonCommand,
+                command_topic(cable),
+                lambda msg, c=cable: self._on_command(c, msg),
+                GRAPH_QOS,
+            )
         self.timeouts = dict.fromkeys(CABLES, 0)
         self.rejected = dict.fromkeys(CABLES, 0)
         self.stamp_ns = 0
@@ -157,43 +168,88 @@ class PlantNode(Node):
             f"plant: preset {bridge.name}, {cfg.clock_mode} at {cfg.rate_hz:g} Hz, seed "
             f"{cfg.seed}, wind {'schedule ' + cfg.wind_schedule if cfg.wind_schedule else f'{cfg.wind_mps:g} m/s'}, "  # noqa: E501
             f"duration {cfg.duration_s:g} s (0 = until stopped), sensor noise "
-            f"{cfg.sensor_noise.label}")
+            f"{cfg.sensor_noise.label}"
+        )
 
     # -- parameters ------------------------------------------------------------------------
     def _declare_parameters(self) -> PlantConfig:
         p = self.declare_parameter
-        preset = p("preset", "flexible", _descriptor(
-            "bridge preset: sitka, flexible, or a path to a preset YAML file")).value
-        wind = p("wind_mps", 45.0, _descriptor(
-            "constant mean wind at deck height, m/s (ignored with wind_schedule)",
-            lo=0.0, hi=150.0)).value
-        schedule = p("wind_schedule", "", _descriptor(
-            "file of (time s, mean wind m/s at deck height) rows; empty = constant wind")).value
-        seed = p("seed", 1, _descriptor("buffeting seed", lo=0, hi=2**31 - 1,
-                                        integer=True)).value
+        preset = p(
+            "preset",
+            "flexible",
+            _descriptor("bridge preset: sitka, flexible, or a path to a preset YAML file"),
+        ).value
+        wind = p(
+            "wind_mps",
+            45.0,
+            _descriptor(
+                "constant mean wind at deck height, m/s (ignored with wind_schedule)",
+                lo=0.0,
+                hi=150.0,
+            ),
+        ).value
+        schedule = p(
+            "wind_schedule",
+            "",
+            _descriptor(
+                "file of (time s, mean wind m/s at deck height) rows; empty = constant wind"
+            ),
+        ).value
+        seed = p("seed", 1, _descriptor("buffeting seed", lo=0, hi=2**31 - 1, integer=True)).value
         rate = p("rate_hz", 200.0, _descriptor("sample rate, Hz", lo=1.0, hi=5000.0)).value
-        mode = p("clock_mode", "lockstep", _descriptor(
-            "lockstep (wait for the tendons' answers each step) or realtime (wall timer)")).value
-        duration = p("duration_s", 0.0, _descriptor(
-            "simulated duration, s; 0 runs until stopped", lo=0.0, hi=1e7)).value
-        timeout = p("command_timeout_s", 2.0, _descriptor(
-            "lockstep: how long to wait for a tendon's answer before holding its last "
-            "command, s", lo=0.001, hi=600.0)).value
-        startup = p("startup_wait_s", 10.0, _descriptor(
-            "lockstep: how long to wait at start for the four tendons to appear, s",
-            lo=0.0, hi=600.0)).value
+        mode = p(
+            "clock_mode",
+            "lockstep",
+            _descriptor(
+                "lockstep (wait for the tendons' answers each step) or realtime (wall timer)"
+            ),
+        ).value
+        duration = p(
+            "duration_s",
+            0.0,
+            _descriptor("simulated duration, s; 0 runs until stopped", lo=0.0, hi=1e7),
+        ).value
+        timeout = p(
+            "command_timeout_s",
+            2.0,
+            _descriptor(
+                "lockstep: how long to wait for a tendon's answer before holding its last "
+                "command, s",
+                lo=0.001,
+                hi=600.0,
+            ),
+        ).value
+        startup = p(
+            "startup_wait_s",
+            10.0,
+            _descriptor(
+                "lockstep: how long to wait at start for the four tendons to appear, s",
+                lo=0.0,
+                hi=600.0,
+            ),
+        ).value
         if mode not in ("lockstep", "realtime"):
-            raise ParameterError(
-                f"clock_mode must be 'lockstep' or 'realtime', got {mode!r}")
+            raise ParameterError(f"clock_mode must be 'lockstep' or 'realtime', got {mode!r}")
         noise = self._declare_noise_parameters()
-        return PlantConfig(str(preset), float(wind), str(schedule), int(seed), float(rate),
-                           str(mode), float(duration), float(timeout), float(startup), noise)
+        return PlantConfig(
+            str(preset),
+            float(wind),
+            str(schedule),
+            int(seed),
+            float(rate),
+            str(mode),
+            float(duration),
+            float(timeout),
+            float(startup),
+            noise,
+        )
 
     def _declare_noise_parameters(self) -> SensorNoiseConfig:
         """`sensor_noise` (preset) and the per-channel `noise.<channel>.<field>` values."""
         desc = _descriptor(
             f"sensor noise preset: {' or '.join(PRESETS)} (typical: datasheet-class structural "
-            "instruments, bridge_plant.sensors); noise.<channel>.<field> override it")
+            "instruments, bridge_plant.sensors); noise.<channel>.<field> override it"
+        )
         desc.dynamic_typing = True  # YAML (and so `-p sensor_noise:=off`) reads off as false
         name = self.declare_parameter("sensor_noise", "off", desc).value
         if name is False:
@@ -207,9 +263,13 @@ class PlantNode(Node):
             unit = CHANNEL_UNITS[ch]
             for field, what, per in FIELDS:
                 pname = noise_parameter(ch, field)
-                v = self.declare_parameter(pname, getattr(base.channel(ch), field), _descriptor(
-                    f"{ch} sensor: {what}, {unit}{per} (default: the sensor_noise preset's)",
-                )).value
+                v = self.declare_parameter(
+                    pname,
+                    getattr(base.channel(ch), field),
+                    _descriptor(
+                        f"{ch} sensor: {what}, {unit}{per} (default: the sensor_noise preset's)",
+                    ),
+                ).value
                 try:
                     values[(ch, field)] = check_value(pname, field, v)
                 except SensorNoiseError as exc:
@@ -292,7 +352,8 @@ class PlantNode(Node):
         div = self.plant.divergence
         self.get_logger().error(
             f"the response diverged (flutter) at t = {div.t_s:.3f} s, mean wind "
-            f"{div.wind_mps:.2f} m/s: {div.reason}; the plant stopped")
+            f"{div.wind_mps:.2f} m/s: {div.reason}; the plant stopped"
+        )
         self.exit_code = EXIT_DIVERGED
         self.finished = True
         self.publish_diagnostics(force=True)
@@ -318,21 +379,23 @@ class PlantNode(Node):
         slack = self.plant.slack.total
         if div is not None:
             status.level = DiagnosticStatus.ERROR
-            status.message = (f"diverged (flutter) at t={div.t_s:.3f} s, wind "
-                              f"{div.wind_mps:.2f} m/s")
+            status.message = f"diverged (flutter) at t={div.t_s:.3f} s, wind {div.wind_mps:.2f} m/s"
         elif any(self.timeouts.values()) or slack:
             status.level = DiagnosticStatus.WARN
-            status.message = (f"{sum(self.timeouts.values())} command timeouts, "
-                              f"{slack} stay-slack samples")
+            status.message = (
+                f"{sum(self.timeouts.values())} command timeouts, {slack} stay-slack samples"
+            )
         else:
             status.level = DiagnosticStatus.OK
             status.message = "running"
         values = {
-            "clock_mode": self.config.clock_mode, "sample": str(self.plant.k),
+            "clock_mode": self.config.clock_mode,
+            "sample": str(self.plant.k),
             "sim_time_s": f"{self.plant.t_s:.3f}",
             "mean_wind_mps": f"{self.plant.wind(self.plant.t_s):.3f}",
             "mean_power_w": f"{self.plant.mean_power_w:.3f}",
-            "slack_samples": str(slack), "missed_steps": str(self.missed_steps),
+            "slack_samples": str(slack),
+            "missed_steps": str(self.missed_steps),
         }
         for c in CABLES:
             values[f"timeouts_{c}"] = str(self.timeouts[c])
@@ -356,8 +419,11 @@ class PlantNode(Node):
         self._lockstep_timer = self.create_timer(0.02, self._lockstep_poll)
 
     def _tendons_connected(self) -> bool:
-        return all(self.count_publishers(command_topic(c)) > 0
-                   and self.count_subscribers(anchorage_topic(c)) > 0 for c in CABLES)
+        return all(
+            self.count_publishers(command_topic(c)) > 0
+            and self.count_subscribers(anchorage_topic(c)) > 0
+            for c in CABLES
+        )
 
     def _lockstep_poll(self) -> None:
         """Timer: the startup wait, then the command timeout of the current sample."""
@@ -370,7 +436,8 @@ class PlantNode(Node):
             missing = [c for c in CABLES if self.count_publishers(command_topic(c)) == 0]
             if missing:
                 self.get_logger().warn(
-                    f"running without tendon(s) {', '.join(missing)}: rams held at neutral")
+                    f"running without tendon(s) {', '.join(missing)}: rams held at neutral"
+                )
             self._publish_and_wait()
             return
         if self._waiting and time.monotonic() >= self._deadline:
@@ -379,7 +446,9 @@ class PlantNode(Node):
             self.get_logger().warn(
                 f"no command from {', '.join(self._waiting)} within "
                 f"{self.config.command_timeout_s:g} s for t = {stamp_to_s(self.stamp_ns):.3f} s;"
-                " holding the last command", throttle_duration_sec=5.0)
+                " holding the last command",
+                throttle_duration_sec=5.0,
+            )
             self._waiting = []
             self._advance_lockstep()
 

@@ -87,12 +87,21 @@ def _transfer_with_servo(
 ) -> np.ndarray:
     """H(jw) of eqs 63-67 for servo values G (same shape as w, any shape): w.shape + (2, 2)."""
     jw = 1j * w
-    q11 = -(w**2) + (2 * bridge.zeta_g * bridge.omega_g_radps - ae.H1) * jw \
-        + bridge.omega_g_radps**2 + bridge.gamma_g * G
+    q11 = (
+        -(w**2)
+        + (2 * bridge.zeta_g * bridge.omega_g_radps - ae.H1) * jw
+        + bridge.omega_g_radps**2
+        + bridge.gamma_g * G
+    )
     q12 = -jw * ae.H2 - ae.H3
     q21 = -jw * ae.A1
-    q22 = -(w**2) + (2 * bridge.zeta_f * bridge.omega_f_radps - ae.A2) * jw \
-        + bridge.omega_f_radps**2 - ae.A3 + bridge.gamma_f * G
+    q22 = (
+        -(w**2)
+        + (2 * bridge.zeta_f * bridge.omega_f_radps - ae.A2) * jw
+        + bridge.omega_f_radps**2
+        - ae.A3
+        + bridge.gamma_f * G
+    )
     M = bridge.generalized_mass_kg
     I_ = bridge.generalized_inertia_kgm2
     delta = q11 * q22 - q12 * q21  # eq 67
@@ -122,8 +131,9 @@ def cable_transfer(
     H = transfer_matrix(bridge, u_mps, w, sensor, eps, tau)
     G = servo_response(bridge, w, sensor, eps, tau)
     half_b = bridge.width_m / 2.0
-    rows = np.array([[math.sin(math.pi * xr), math.sin(math.pi * xr) * s * half_b]
-                     for _, xr, s in CABLES])  # nu_c = rows @ [g, f]
+    rows = np.array(
+        [[math.sin(math.pi * xr), math.sin(math.pi * xr) * s * half_b] for _, xr, s in CABLES]
+    )  # nu_c = rows @ [g, f]
     nu = np.einsum("cj,njk->nck", rows, H)
     ram = G[:, None, None] * nu
     k = bridge.stay_stiffness_npm
@@ -166,8 +176,13 @@ def modal_psd(
     H = transfer_matrix(bridge, u_mps, w, sensor, eps, tau)
     sff, smm = buffeting_psd(bridge, u_mps, w)
     S = output_psd(H, sff, smm)
-    return {"S_gg": S[:, 0, 0].real, "S_ff": S[:, 1, 1].real, "S_gf": S[:, 0, 1],
-            "S_FF": sff, "S_MM": smm}
+    return {
+        "S_gg": S[:, 0, 0].real,
+        "S_ff": S[:, 1, 1].real,
+        "S_gf": S[:, 0, 1],
+        "S_FF": sff,
+        "S_MM": smm,
+    }
 
 
 # ---- integration ------------------------------------------------------------------------------
@@ -221,8 +236,10 @@ def frequency_grid(
     tw = th[:, None] * wts[None, :]
     tail_nodes = omega_max / tn
     tail_w = tw * omega_max / tn**2
-    return (np.concatenate([nodes.ravel(), tail_nodes.ravel()]),
-            np.concatenate([weights.ravel(), tail_w.ravel()]))
+    return (
+        np.concatenate([nodes.ravel(), tail_nodes.ravel()]),
+        np.concatenate([weights.ravel(), tail_w.ravel()]),
+    )
 
 
 def integrate_spectrum(
@@ -299,11 +316,43 @@ def _davenport_peak_factor(
     return np.where(ok, np.sqrt(arg) + 0.5772 / np.sqrt(arg), 0.0)
 
 
-def _nan_result(bridge: Bridge, u: float, sensor: str, eps: float, tau: float, x: float,
-                ur: float, within: bool, duration: float) -> ResponseResult:
+def _nan_result(
+    bridge: Bridge,
+    u: float,
+    sensor: str,
+    eps: float,
+    tau: float,
+    x: float,
+    ur: float,
+    within: bool,
+    duration: float,
+) -> ResponseResult:
     n = math.nan
-    return ResponseResult(bridge.name, u, sensor, eps, tau, x, False, n, n, n, n, n, n, n, n, n,
-                          n, n, n, duration, n, ur, within)
+    return ResponseResult(
+        bridge.name,
+        u,
+        sensor,
+        eps,
+        tau,
+        x,
+        False,
+        n,
+        n,
+        n,
+        n,
+        n,
+        n,
+        n,
+        n,
+        n,
+        n,
+        n,
+        n,
+        duration,
+        n,
+        ur,
+        within,
+    )
 
 
 def response(
@@ -330,8 +379,9 @@ def response(
     ae = aero_coefficients(bridge, u_mps, bridge.omega_f_radps)
     pl = poles(bridge, u_mps, sensor_eff, eps, tau)
     if np.max(pl.real) >= 0.0:
-        return _nan_result(bridge, u_mps, sensor, eps, tau, x, ae.reduced_velocity,
-                           ae.within_data, peak_duration_s)
+        return _nan_result(
+            bridge, u_mps, sensor, eps, tau, x, ae.reduced_velocity, ae.within_data, peak_duration_s
+        )
     nodes, weights = frequency_grid(pl, order=order, refine=refine)
     ct = cable_transfer(bridge, u_mps, nodes, sensor_eff, eps, tau)
     sff, smm = buffeting_psd(bridge, u_mps, nodes)
@@ -348,8 +398,9 @@ def response(
     # Mean power, eq 132 (n2 = Im G).
     n2 = ct["servo"].imag
     M, I_ = bridge.generalized_mass_kg, bridge.generalized_inertia_kgm2
-    mean_132 = float(2.0 * np.dot(weights, nodes * n2 * (
-        M * bridge.gamma_g * s_gg + I_ * bridge.gamma_f * s_ff)))
+    mean_132 = float(
+        2.0 * np.dot(weights, nodes * n2 * (M * bridge.gamma_g * s_gg + I_ * bridge.gamma_f * s_ff))
+    )
     # Covariance of z = [nu_c, S_c, dS_c/dt] (12 components), exact Gaussian power moments.
     T = np.concatenate([ct["nu"], ct["ram"], ct["ram_rate"]], axis=1)  # (N, 12, 2)
     sb = np.stack([sff, smm], axis=1)  # (N, 2)
@@ -358,7 +409,7 @@ def response(
     k_st = bridge.stay_stiffness_npm
     sphi = math.sin(bridge.stay_angle_rad)
     c_lin = np.zeros(3 * nc)
-    c_lin[2 * nc:] = -bridge.dead_load_tension_n
+    c_lin[2 * nc :] = -bridge.dead_load_tension_n
     A = np.zeros((3 * nc, 3 * nc))
     for c in range(nc):
         i_nu, i_s, i_sd = c, nc + c, 2 * nc + c
@@ -374,35 +425,59 @@ def response(
     m0 = float(2.0 * np.dot(weights, np.sum(np.abs(lin) ** 2 * sb, axis=1)))
     m2 = float(2.0 * np.dot(weights, nodes**2 * np.sum(np.abs(lin) ** 2 * sb, axis=1)))
     peak = abs(mean_q) + float(_davenport_peak_factor(m0, m2, peak_duration_s)) * math.sqrt(var_p)
-    var_ram = np.diag(C)[nc:2 * nc]
-    var_rate = np.diag(C)[2 * nc:]
+    var_ram = np.diag(C)[nc : 2 * nc]
+    var_rate = np.diag(C)[2 * nc :]
     # Tension change dT_c = k (nu_c sin phi + S_c).
     sig_dt = [
-        math.sqrt(max(k_st**2 * (sphi**2 * C[c, c] + 2 * sphi * C[c, nc + c]
-                                 + C[nc + c, nc + c]), 0.0))
+        math.sqrt(
+            max(k_st**2 * (sphi**2 * C[c, c] + 2 * sphi * C[c, nc + c] + C[nc + c, nc + c]), 0.0)
+        )
         for c in range(nc)
     ]
     return ResponseResult(
-        bridge=bridge.name, u_mps=u_mps, sensor=sensor, eps=eps, tau=tau, x_m=x, stable=True,
-        sigma_z_m=max(sig_z1, sig_z2), sigma_z1_m=sig_z1, sigma_z2_m=sig_z2,
+        bridge=bridge.name,
+        u_mps=u_mps,
+        sensor=sensor,
+        eps=eps,
+        tau=tau,
+        x_m=x,
+        stable=True,
+        sigma_z_m=max(sig_z1, sig_z2),
+        sigma_z1_m=sig_z1,
+        sigma_z2_m=sig_z2,
         sigma_w_m=math.sqrt(max(shape2 * v_gg, 0.0)),
         sigma_theta_rad=math.sqrt(max(shape2 * v_ff, 0.0)),
         sigma_ram_m=float(np.sqrt(np.max(var_ram))),
         sigma_ram_rate_mps=float(np.sqrt(np.max(var_rate))),
         max_sigma_dT_over_T0=max(sig_dt) / bridge.dead_load_tension_n,
-        mean_power_w=mean_132, mean_power_check_w=mean_q, rms_power_w=rms_p,
-        peak_power_w=peak, peak_duration_s=peak_duration_s,
+        mean_power_w=mean_132,
+        mean_power_check_w=mean_q,
+        rms_power_w=rms_p,
+        peak_power_w=peak,
+        peak_duration_s=peak_duration_s,
         quadratic_variance_fraction=var_quad / var_p if var_p > 0 else 0.0,
-        reduced_velocity=ae.reduced_velocity, within_data=ae.within_data,
+        reduced_velocity=ae.reduced_velocity,
+        within_data=ae.within_data,
     )
 
 
 # ---- batched response (the design search) ----------------------------------------------------
 #: Keys of response_batch's result (ResponseResult fields, as arrays).
 BATCH_KEYS: tuple[str, ...] = (
-    "stable", "sigma_z_m", "sigma_z1_m", "sigma_z2_m", "sigma_w_m", "sigma_theta_rad",
-    "sigma_ram_m", "sigma_ram_rate_mps", "max_sigma_dT_over_T0", "mean_power_w",
-    "mean_power_check_w", "rms_power_w", "peak_power_w", "quadratic_variance_fraction",
+    "stable",
+    "sigma_z_m",
+    "sigma_z1_m",
+    "sigma_z2_m",
+    "sigma_w_m",
+    "sigma_theta_rad",
+    "sigma_ram_m",
+    "sigma_ram_rate_mps",
+    "max_sigma_dT_over_T0",
+    "mean_power_w",
+    "mean_power_check_w",
+    "rms_power_w",
+    "peak_power_w",
+    "quadratic_variance_fraction",
 )
 
 
@@ -461,8 +536,14 @@ def response_batch(
 
 
 def _batch_statistics(
-    bridge: Bridge, ae: AeroCoefficients, nodes: np.ndarray, weights: np.ndarray,
-    G: np.ndarray, u_mps: float, x: float, peak_duration_s: float,
+    bridge: Bridge,
+    ae: AeroCoefficients,
+    nodes: np.ndarray,
+    weights: np.ndarray,
+    G: np.ndarray,
+    u_mps: float,
+    x: float,
+    peak_duration_s: float,
 ) -> dict[str, np.ndarray]:
     """response's statistics for rows of (nodes, weights, servo G), each (D, K)."""
     H = _transfer_with_servo(bridge, ae, nodes, G)
@@ -474,8 +555,9 @@ def _batch_statistics(
     # I[d, a, b] = 2 int alpha_a conj(alpha_b) S_x dw, (D, 3, 3, 2, 2)
     integ = np.einsum("dak,dbk,dkpq->dabpq", alpha, np.conj(alpha), wsx)
     half_b = bridge.width_m / 2.0
-    rows = np.array([[math.sin(math.pi * xr), math.sin(math.pi * xr) * s * half_b]
-                     for _, xr, s in CABLES])  # nu_c = rows @ [g, f]
+    rows = np.array(
+        [[math.sin(math.pi * xr), math.sin(math.pi * xr) * s * half_b] for _, xr, s in CABLES]
+    )  # nu_c = rows @ [g, f]
     nc = len(CABLES)
     C = np.einsum("cp,dabpq,eq->dacbe", rows, integ, rows).real.reshape(-1, 3 * nc, 3 * nc)
     B = bridge.width_m
@@ -485,13 +567,14 @@ def _batch_statistics(
     sig_z1 = np.sqrt(np.maximum(shape2 * (v_gg + B**2 / 4 * v_ff + B * v_gf), 0.0))  # eq 101
     sig_z2 = np.sqrt(np.maximum(shape2 * (v_gg + B**2 / 4 * v_ff - B * v_gf), 0.0))  # eq 103
     M, I_ = bridge.generalized_mass_kg, bridge.generalized_inertia_kgm2
-    mean_132 = 2.0 * np.sum(weights * nodes * G.imag * (
-        M * bridge.gamma_g * s_gg + I_ * bridge.gamma_f * s_ff), axis=1)  # eq 132
+    mean_132 = 2.0 * np.sum(
+        weights * nodes * G.imag * (M * bridge.gamma_g * s_gg + I_ * bridge.gamma_f * s_ff), axis=1
+    )  # eq 132
     k_st = bridge.stay_stiffness_npm
     sphi = math.sin(bridge.stay_angle_rad)
     t0 = bridge.dead_load_tension_n
     c_lin = np.zeros(3 * nc)
-    c_lin[2 * nc:] = -t0
+    c_lin[2 * nc :] = -t0
     A = np.zeros((3 * nc, 3 * nc))
     for cab in range(nc):
         A[cab, 2 * nc + cab] = A[2 * nc + cab, cab] = -0.5 * k_st * sphi
@@ -503,26 +586,29 @@ def _batch_statistics(
     var_p = var_lin + var_quad
     # Linear (T0) term -T0 sum_c dS_c/dt = -T0 (jw G) sigma . [g, f]: moments m0, m2.
     sig_row = rows.sum(axis=0)
-    lin_spec = np.einsum("p,dkpq,q->dk", sig_row, sx, sig_row).real * t0**2 * np.abs(
-        nodes * G) ** 2
+    lin_spec = np.einsum("p,dkpq,q->dk", sig_row, sx, sig_row).real * t0**2 * np.abs(nodes * G) ** 2
     m0 = 2.0 * np.sum(weights * lin_spec, axis=1)
     m2 = 2.0 * np.sum(weights * nodes**2 * lin_spec, axis=1)
     diag = np.einsum("dii->di", C)
     i_nu, i_s = np.arange(nc), nc + np.arange(nc)
     var_dt = k_st**2 * (sphi**2 * diag[:, i_nu] + 2 * sphi * C[:, i_nu, i_s] + diag[:, i_s])
     return {
-        "sigma_z_m": np.maximum(sig_z1, sig_z2), "sigma_z1_m": sig_z1, "sigma_z2_m": sig_z2,
+        "sigma_z_m": np.maximum(sig_z1, sig_z2),
+        "sigma_z1_m": sig_z1,
+        "sigma_z2_m": sig_z2,
         "sigma_w_m": np.sqrt(np.maximum(shape2 * v_gg, 0.0)),
         "sigma_theta_rad": np.sqrt(np.maximum(shape2 * v_ff, 0.0)),
         "sigma_ram_m": np.sqrt(diag[:, nc : 2 * nc].max(axis=1)),
         "sigma_ram_rate_mps": np.sqrt(diag[:, 2 * nc :].max(axis=1)),
         "max_sigma_dT_over_T0": np.sqrt(np.maximum(var_dt, 0.0)).max(axis=1) / t0,
-        "mean_power_w": mean_132, "mean_power_check_w": mean_q,
+        "mean_power_w": mean_132,
+        "mean_power_check_w": mean_q,
         "rms_power_w": np.sqrt(mean_q**2 + var_p),
         "peak_power_w": np.abs(mean_q)
         + _davenport_peak_factor(m0, m2, peak_duration_s) * np.sqrt(var_p),
-        "quadratic_variance_fraction": np.where(var_p > 0, var_quad / np.where(
-            var_p > 0, var_p, 1.0), 0.0),
+        "quadratic_variance_fraction": np.where(
+            var_p > 0, var_quad / np.where(var_p > 0, var_p, 1.0), 0.0
+        ),
     }
 
 
@@ -559,18 +645,25 @@ def estimator_spreads(
     S = output_psd(stacked, sff, smm)
     tt, rr, ss = S[:, 0:4, 0:4], S[:, 4:8, 4:8], S[:, 8:12, 8:12]
     tr, rt = S[:, 0:4, 4:8], S[:, 4:8, 0:4]
-    integrand = (np.einsum("ncd,ncd->n", tt, np.conj(rr))
-                 + np.einsum("ncd,ndc->n", tr, np.conj(rt))).real
+    integrand = (
+        np.einsum("ncd,ncd->n", tt, np.conj(rr)) + np.einsum("ncd,ndc->n", tr, np.conj(rt))
+    ).real
     var_product_1s = 2 * math.pi * 2.0 * float(weights @ integrand)
     var_sum_s = 2.0 * float(weights @ ss.sum(axis=(1, 2)).real)
     theory = response(bridge, u, sensor, eps, tau)
-    return {"sigma_z_m": theory.sigma_z1_m, "sigma_dT_over_T0": theory.max_sigma_dT_over_T0,
-            "rel_sd_sigma_1s": rel_sd_sigma_1s,
-            "mean_power_w": theory.mean_power_w, "var_product_1s": var_product_1s,
-            "var_sum_s": var_sum_s, "slowest_decay": float(np.min(np.abs(pl.real)))}
+    return {
+        "sigma_z_m": theory.sigma_z1_m,
+        "sigma_dT_over_T0": theory.max_sigma_dT_over_T0,
+        "rel_sd_sigma_1s": rel_sd_sigma_1s,
+        "mean_power_w": theory.mean_power_w,
+        "var_product_1s": var_product_1s,
+        "var_sum_s": var_sum_s,
+        "slowest_decay": float(np.min(np.abs(pl.real))),
+    }
 
 
 def power_sd_w(spreads: dict[str, float], t0_n: float, record_s: float) -> float:
     """sd (W) of a record's mean power over record_s s (see estimator_spreads)."""
-    return math.sqrt(spreads["var_product_1s"] / record_s
-                     + 2 * (t0_n / record_s) ** 2 * spreads["var_sum_s"])
+    return math.sqrt(
+        spreads["var_product_1s"] / record_s + 2 * (t0_n / record_s) ** 2 * spreads["var_sum_s"]
+    )

@@ -96,16 +96,16 @@ class StatusWatcher:
         self.rclpy = rclpy
         self.context = rclpy.Context()
         rclpy.init(context=self.context, signal_handler_options=rclpy.SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("bridge_run_status", context=self.context,
-                                      start_parameter_services=False)
+        self.node = rclpy.create_node(
+            "bridge_run_status", context=self.context, start_parameter_services=False
+        )
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.sim_time_s = 0.0
         self.wind_mps = float("nan")
         self.status = None
         self.modes: dict[str, str] = {}
-        self.node.create_subscription(MonitorStatus, "/bridge/monitor/status",
-                                      self._on_status, 10)
+        self.node.create_subscription(MonitorStatus, "/bridge/monitor/status", self._on_status, 10)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 50)
 
     def _on_status(self, msg) -> None:
@@ -121,7 +121,7 @@ class StatusWatcher:
                 self.wind_mps = float(values.get("mean_wind_mps", self.wind_mps))
             mode = values.get("mode")
             if st.hardware_id.startswith("tendon_") and mode:
-                self.modes[st.hardware_id[len("tendon_"):]] = mode
+                self.modes[st.hardware_id[len("tendon_") :]] = mode
 
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -149,8 +149,9 @@ class StatusWatcher:
             sigma = max(s.sigma_z_left_m, s.sigma_z_right_m)
             parts += [f"sigmaZ {sigma:6.3f} m", f"P {s.total_mean_power_hp:5.2f} hp"]
             parts += margin_summary(s)
-        modes = "".join(self.modes.get(c, ".")[:1] for c in
-                        ("a_left", "a_right", "b_left", "b_right"))
+        modes = "".join(
+            self.modes.get(c, ".")[:1] for c in ("a_left", "a_right", "b_left", "b_right")
+        )
         parts.append(f"tendons {modes}")
         return "  ".join(parts)
 
@@ -184,23 +185,37 @@ def _speed(valid: bool, speed: float, std: float, reason: str) -> str:
 def margin_summary(s: Any) -> list[str]:
     """Live-line parts of a MonitorStatus: the control-lost and control-on normalized Hurwitz
     margins and flutter speeds (m/s); n/a with a short reason, never nan."""
+
     def margin(v: float, reason: str) -> str:
         return f"{v:+.3f}" if math.isfinite(v) else f"n/a ({_short_reason(reason)})"
 
-    lost = (f"lost H {margin(s.control_lost_hurwitz_margin, s.control_lost_reason)} Uf "
-            + _speed(s.control_lost_prediction_valid, s.control_lost_flutter_speed_mps,
-                     s.control_lost_flutter_speed_std_mps, s.control_lost_reason))
-    on = (f"on H {margin(s.control_on_hurwitz_margin, s.control_on_reason)} Uf "
-          + _speed(s.control_on_prediction_valid, s.control_on_flutter_speed_mps,
-                   s.control_on_flutter_speed_std_mps, s.control_on_reason))
+    lost = f"lost H {margin(s.control_lost_hurwitz_margin, s.control_lost_reason)} Uf " + _speed(
+        s.control_lost_prediction_valid,
+        s.control_lost_flutter_speed_mps,
+        s.control_lost_flutter_speed_std_mps,
+        s.control_lost_reason,
+    )
+    on = f"on H {margin(s.control_on_hurwitz_margin, s.control_on_reason)} Uf " + _speed(
+        s.control_on_prediction_valid,
+        s.control_on_flutter_speed_mps,
+        s.control_on_flutter_speed_std_mps,
+        s.control_on_reason,
+    )
     return [lost, on]
 
 
 class GraphRunner:
     """Starts, supervises and stops the processes of one scenario run."""
 
-    def __init__(self, scenario: Scenario, run_dir: Path, record: bool, report: bool,
-                 quiet: bool, out: IO[str] = sys.stdout) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        run_dir: Path,
+        record: bool,
+        report: bool,
+        quiet: bool,
+        out: IO[str] = sys.stdout,
+    ) -> None:
         self.scenario = scenario
         self.run_dir = run_dir
         self.record = record
@@ -222,18 +237,45 @@ class GraphRunner:
         sc = self.scenario
         if sc.grouping == "single_process":
             spec = self.run_dir / "group.json"
-            spec.write_text(json.dumps([{"name": n.name, "node_class": n.node_class,
-                                         "args": n.ros_args()} for n in sc.nodes], indent=1))
-            argv = [sys.executable, "-m", "bridge_plant.node_group", str(spec), "--main",
-                    sc.main, "--executor", sc.executor]
+            spec.write_text(
+                json.dumps(
+                    [
+                        {"name": n.name, "node_class": n.node_class, "args": n.ros_args()}
+                        for n in sc.nodes
+                    ],
+                    indent=1,
+                )
+            )
+            argv = [
+                sys.executable,
+                "-m",
+                "bridge_plant.node_group",
+                str(spec),
+                "--main",
+                sc.main,
+                "--executor",
+                sc.executor,
+            ]
             if self.record:  # the recorder shares the graph's executor
                 argv += ["--record", str(self.bag_dir)]
             cmds.append((sc.main, argv))
             return cmds + self._live_commands()
         if self.record:
             rec = executable_path("bridge_monitor", "record")
-            cmds.append(("recorder", [str(rec), "-o", str(self.bag_dir), "--graph-topics",
-                                      "--ros-args", "-r", "__node:=recorder"]))
+            cmds.append(
+                (
+                    "recorder",
+                    [
+                        str(rec),
+                        "-o",
+                        str(self.bag_dir),
+                        "--graph-topics",
+                        "--ros-args",
+                        "-r",
+                        "__node:=recorder",
+                    ],
+                )
+            )
         for node in sc.nodes:
             cmds.append((node.name, self._node_argv(node)))
         return cmds + self._live_commands()
@@ -248,8 +290,11 @@ class GraphRunner:
 
     @staticmethod
     def _node_argv(node: NodeSpec) -> list[str]:
-        return [str(executable_path(node.package, node.executable)), *node.arguments,
-                *node.ros_args()]
+        return [
+            str(executable_path(node.package, node.executable)),
+            *node.arguments,
+            *node.ros_args(),
+        ]
 
     # -- lifecycle -------------------------------------------------------------------------
     def start(self) -> None:
@@ -259,9 +304,15 @@ class GraphRunner:
             log = open(log_path, "w")  # noqa: SIM115 - closed in stop()
             log.write("$ " + " ".join(argv) + "\n")
             log.flush()
-            proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT,
-                                    stdin=subprocess.DEVNULL, start_new_session=True,
-                                    env=self.child_env, preexec_fn=die_with_parent)
+            proc = subprocess.Popen(
+                argv,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                start_new_session=True,
+                env=self.child_env,
+                preexec_fn=die_with_parent,
+            )
             self.running.append(Running(name, proc, log_path, log))
             if name == "recorder":
                 self._wait_for_log(log_path, "Recording to", 30.0)
@@ -274,13 +325,14 @@ class GraphRunner:
                 return
             self.check_children(main="")
             time.sleep(0.05)
-        raise RunError(f"{path.stem} did not report {needle!r} within {timeout_s:g} s; "
-                       f"last lines of its log ({path}):\n{tail(path)}")
+        raise RunError(
+            f"{path.stem} did not report {needle!r} within {timeout_s:g} s; "
+            f"last lines of its log ({path}):\n{tail(path)}"
+        )
 
     def last_problem_line(self, name: str) -> str:
         """The last ERROR line of a node's log (e.g. the plant's flutter report), if any."""
-        lines = [ln for ln in tail(self.logs / f"{name}.log", 200).splitlines()
-                 if "[ERROR]" in ln]
+        lines = [ln for ln in tail(self.logs / f"{name}.log", 200).splitlines() if "[ERROR]" in ln]
         return lines[-1].split("]: ", 1)[-1] if lines else ""
 
     def check_children(self, main: str) -> int | None:
@@ -291,8 +343,10 @@ class GraphRunner:
                 continue
             if r.name == main:
                 return code
-            raise RunError(f"node {r.name} exited with code {code} before the run ended; "
-                           f"last lines of its log ({r.log_path}):\n{tail(r.log_path)}")
+            raise RunError(
+                f"node {r.name} exited with code {code} before the run ended; "
+                f"last lines of its log ({r.log_path}):\n{tail(r.log_path)}"
+            )
         return None
 
     def stop(self) -> list[str]:
@@ -303,35 +357,42 @@ class GraphRunner:
             if r.proc.poll() is None:
                 with contextlib.suppress(ProcessLookupError):
                     os.killpg(r.proc.pid, signal.SIGINT)
-                for sig, wait in ((signal.SIGINT, 15.0), (signal.SIGTERM, 5.0),
-                                  (signal.SIGKILL, 5.0)):
+                for sig, wait in (
+                    (signal.SIGINT, 15.0),
+                    (signal.SIGTERM, 5.0),
+                    (signal.SIGKILL, 5.0),
+                ):
                     if sig != signal.SIGINT:
                         try:
                             os.killpg(r.proc.pid, sig)
                         except ProcessLookupError:
                             break
-                        problems.append(f"{r.name} did not stop on the previous signal; "
-                                        f"sent {sig.name}")
+                        problems.append(
+                            f"{r.name} did not stop on the previous signal; sent {sig.name}"
+                        )
                     try:
                         r.proc.wait(timeout=wait)
                         break
                     except subprocess.TimeoutExpired:
                         continue
             if r.name == "recorder" and r.proc.returncode not in (0, -signal.SIGINT, None):
-                problems.append(f"the recorder ended with code {r.proc.returncode}; last "
-                                f"lines of its log ({r.log_path}):\n{tail(r.log_path)}")
+                problems.append(
+                    f"the recorder ended with code {r.proc.returncode}; last "
+                    f"lines of its log ({r.log_path}):\n{tail(r.log_path)}"
+                )
             r.log.close()
         return problems
 
     # -- the run ---------------------------------------------------------------------------
     def run(self) -> int:
         sc = self.scenario
-        self.say(f"run {sc.name}: {len(sc.nodes)} nodes ({sc.grouping}); output in "
-                 f"{self.run_dir}")
+        self.say(f"run {sc.name}: {len(sc.nodes)} nodes ({sc.grouping}); output in {self.run_dir}")
         if sc.live is not None:
             host = sc.live.get("host", "127.0.0.1")
-            self.say(f"live view: Foxglove ws://{host}:{sc.live.get('port', 8765)}, page "
-                     f"http://{host}:{sc.live.get('page_port', 8766)}/")
+            self.say(
+                f"live view: Foxglove ws://{host}:{sc.live.get('port', 8765)}, page "
+                f"http://{host}:{sc.live.get('page_port', 8766)}/"
+            )
         watcher = StatusWatcher()
         code = 1
         interrupted = False
@@ -345,9 +406,11 @@ class GraphRunner:
             if main_code in sc.clean_exit_codes:
                 code = 0
             else:
-                self.say(f"error: main node {sc.main} ended with code {main_code} (clean: "
-                         f"{sc.clean_exit_codes}); last lines of its log:\n"
-                         f"{tail(self.logs / (sc.main + '.log'))}")
+                self.say(
+                    f"error: main node {sc.main} ended with code {main_code} (clean: "
+                    f"{sc.clean_exit_codes}); last lines of its log:\n"
+                    f"{tail(self.logs / (sc.main + '.log'))}"
+                )
         except RunError as exc:
             self.say(f"error: {exc}")
         except KeyboardInterrupt:
@@ -368,10 +431,12 @@ class GraphRunner:
     def wait_for_graph(self, watcher: StatusWatcher) -> None:
         """Wait until every node of the scenario has joined the graph."""
         expected = {n.name for n in self.scenario.nodes} | (
-            {"live"} if self.scenario.live is not None else set())
+            {"live"} if self.scenario.live is not None else set()
+        )
         if self.record:
-            expected.add("bag_recorder" if self.scenario.grouping == "single_process"
-                         else "recorder")
+            expected.add(
+                "bag_recorder" if self.scenario.grouping == "single_process" else "recorder"
+            )
         deadline = time.monotonic() + self.scenario.startup_timeout_s
         while True:
             if self.check_children(main=self.scenario.main) is not None:
@@ -381,8 +446,10 @@ class GraphRunner:
                 self.say("graph connected")
                 return
             if time.monotonic() > deadline:
-                raise RunError(f"node(s) {sorted(missing)} did not join the graph within "
-                               f"{self.scenario.startup_timeout_s:g} s; see {self.logs}")
+                raise RunError(
+                    f"node(s) {sorted(missing)} did not join the graph within "
+                    f"{self.scenario.startup_timeout_s:g} s; see {self.logs}"
+                )
             watcher.spin(0.1)
 
     def supervise(self, watcher: StatusWatcher) -> int:
@@ -416,8 +483,11 @@ class GraphRunner:
                 except RunError as exc:
                     self.say(f"no report: {exc}")
                     return
-                proc = subprocess.run([str(exe), str(self.bag_dir), "-o", str(self.report_dir)],
-                                      capture_output=True, text=True)
+                proc = subprocess.run(
+                    [str(exe), str(self.bag_dir), "-o", str(self.report_dir)],
+                    capture_output=True,
+                    text=True,
+                )
                 if proc.returncode == 0:
                     self.say(f"report: {self.report_dir}")
                 else:
@@ -430,17 +500,25 @@ class GraphRunner:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="bridge-run", description="Run a scenario on the ROS graph (default: the storm).")
-    parser.add_argument("scenario", nargs="?", default="storm",
-                        help="scenario file or built-in name (default: storm)")
+        prog="bridge-run", description="Run a scenario on the ROS graph (default: the storm)."
+    )
+    parser.add_argument(
+        "scenario",
+        nargs="?",
+        default="storm",
+        help="scenario file or built-in name (default: storm)",
+    )
     parser.add_argument("--out", default="out/runs", help="folder for run folders (out/runs)")
     parser.add_argument("--no-record", action="store_true", help="do not record a bag")
     parser.add_argument("--no-report", action="store_true", help="do not write the report")
     parser.add_argument("--quiet", action="store_true", help="no live status line")
-    parser.add_argument("--live", action="store_true",
-                        help="also start the live view: Foxglove on ws://127.0.0.1:8765, the "
-                             "operator page on http://127.0.0.1:8766/ (the scenario's live: "
-                             "section sets its parameters)")
+    parser.add_argument(
+        "--live",
+        action="store_true",
+        help="also start the live view: Foxglove on ws://127.0.0.1:8765, the "
+        "operator page on http://127.0.0.1:8766/ (the scenario's live: "
+        "section sets its parameters)",
+    )
     args = parser.parse_args(argv)
     try:
         scenario = load_scenario(args.scenario)
@@ -457,9 +535,13 @@ def main(argv: list[str] | None = None) -> int:
         run_dir = Path(args.out) / f"{scenario.name}-{stamp}-{n}"
     run_dir.mkdir(parents=True)
     signal.signal(signal.SIGTERM, _raise_interrupt)  # stop the graph cleanly on SIGTERM too
-    runner = GraphRunner(scenario, run_dir.resolve(), record=scenario.record and not
-                         args.no_record, report=scenario.report and not args.no_report,
-                         quiet=args.quiet)
+    runner = GraphRunner(
+        scenario,
+        run_dir.resolve(),
+        record=scenario.record and not args.no_record,
+        report=scenario.report and not args.no_report,
+        quiet=args.quiet,
+    )
     return runner.run()
 
 

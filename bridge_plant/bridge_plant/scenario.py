@@ -123,7 +123,7 @@ def share_dir(package: str) -> Path | None:
 def resolve_path(value: str, base: Path | None) -> str:
     """Resolve ``pkg://PACKAGE/PATH`` and relative paths (to the scenario's folder)."""
     if value.startswith("pkg://"):
-        package, _, rel = value[len("pkg://"):].partition("/")
+        package, _, rel = value[len("pkg://") :].partition("/")
         candidates = []
         share = share_dir(package)
         if share is not None:
@@ -133,8 +133,10 @@ def resolve_path(value: str, base: Path | None) -> str:
         for cand in candidates:
             if cand.exists():
                 return str(cand)
-        raise ScenarioError(f"{value}: no such file in package {package!r} "
-                            f"(looked in {', '.join(map(str, candidates)) or 'nowhere'})")
+        raise ScenarioError(
+            f"{value}: no such file in package {package!r} "
+            f"(looked in {', '.join(map(str, candidates)) or 'nowhere'})"
+        )
     path = Path(value)
     if not path.is_absolute() and base is not None:
         path = base / path
@@ -145,10 +147,12 @@ def _require(data: dict, key: str, kind: type | tuple, where: str) -> Any:
     if key not in data:
         raise ScenarioError(f"{where}: missing key {key!r}")
     value = data[key]
-    if not isinstance(value, kind) or (kind is not bool and isinstance(value, bool)
-                                       and kind in (int, float, (int, float))):
-        expected = kind.__name__ if isinstance(kind, type) else " or ".join(
-            k.__name__ for k in kind)
+    if not isinstance(value, kind) or (
+        kind is not bool and isinstance(value, bool) and kind in (int, float, (int, float))
+    ):
+        expected = (
+            kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
+        )
         raise ScenarioError(f"{where}: {key!r} must be {expected}, got {value!r}")
     return value
 
@@ -158,8 +162,10 @@ def _optional(data: dict, key: str, kind: type | tuple, default: Any, where: str
 
 
 def _resolve_parameter_paths(params: dict[str, Any], base: Path | None) -> dict[str, Any]:
-    return {k: resolve_path(v, base) if isinstance(v, str) and v.startswith("pkg://") else v
-            for k, v in params.items()}
+    return {
+        k: resolve_path(v, base) if isinstance(v, str) and v.startswith("pkg://") else v
+        for k, v in params.items()
+    }
 
 
 def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
@@ -168,13 +174,25 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
     if not isinstance(data, dict):
         raise ScenarioError(f"{where}: a scenario is a YAML mapping, got {type(data).__name__}")
     base = path.parent if path else None
-    known = {"name", "description", "duration_s", "grouping", "executor", "main",
-             "clean_exit_codes",
-             "startup_timeout_s", "record", "report", "nodes", "live"}
+    known = {
+        "name",
+        "description",
+        "duration_s",
+        "grouping",
+        "executor",
+        "main",
+        "clean_exit_codes",
+        "startup_timeout_s",
+        "record",
+        "report",
+        "nodes",
+        "live",
+    }
     unknown = {k for k in data if k not in known and not str(k).startswith("x-")}
     if unknown:
-        raise ScenarioError(f"{where}: unknown key(s) {sorted(unknown)} (keys for YAML anchors "
-                            "start with x-)")
+        raise ScenarioError(
+            f"{where}: unknown key(s) {sorted(unknown)} (keys for YAML anchors start with x-)"
+        )
     name = _require(data, "name", str, where)
     nodes_data = _require(data, "nodes", dict, where)
     if not nodes_data:
@@ -186,8 +204,15 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
             raise ScenarioError(f"{w}: node names are letters, digits and _ (a letter first)")
         if not isinstance(spec, dict):
             raise ScenarioError(f"{w}: expected a mapping with package and executable")
-        unknown = set(spec) - {"package", "executable", "node_class", "parameters",
-                               "params_files", "remaps", "arguments"}
+        unknown = set(spec) - {
+            "package",
+            "executable",
+            "node_class",
+            "parameters",
+            "params_files",
+            "remaps",
+            "arguments",
+        }
         if unknown:
             raise ScenarioError(f"{w}: unknown key(s) {sorted(unknown)}")
         params = _optional(spec, "parameters", dict, {}, w)
@@ -195,14 +220,18 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
         for f in files:
             if not Path(f).is_file():
                 raise ScenarioError(f"{w}: params file {f} does not exist")
-        nodes.append(NodeSpec(
-            name=node_name, package=_require(spec, "package", str, w),
-            executable=_require(spec, "executable", str, w),
-            node_class=_optional(spec, "node_class", str, None, w),
-            parameters=_resolve_parameter_paths(params, base), params_files=files,
-            remaps={str(k): str(v) for k, v in _optional(spec, "remaps", dict, {}, w).items()},
-            arguments=[str(a) for a in _optional(spec, "arguments", list, [], w)],
-        ))
+        nodes.append(
+            NodeSpec(
+                name=node_name,
+                package=_require(spec, "package", str, w),
+                executable=_require(spec, "executable", str, w),
+                node_class=_optional(spec, "node_class", str, None, w),
+                parameters=_resolve_parameter_paths(params, base),
+                params_files=files,
+                remaps={str(k): str(v) for k, v in _optional(spec, "remaps", dict, {}, w).items()},
+                arguments=[str(a) for a in _optional(spec, "arguments", list, [], w)],
+            )
+        )
     names = [n.name for n in nodes]
     main = _optional(data, "main", str, names[0], where)
     if main not in names:
@@ -213,8 +242,7 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
     if grouping == "single_process":
         missing = [n.name for n in nodes if not n.node_class]
         if missing:
-            raise ScenarioError(f"{where}: single_process grouping needs node_class for "
-                                f"{missing}")
+            raise ScenarioError(f"{where}: single_process grouping needs node_class for {missing}")
     executor = _optional(data, "executor", str, "single_threaded", where)
     if executor not in EXECUTORS:
         raise ScenarioError(f"{where}: executor must be one of {EXECUTORS}, got {executor!r}")
@@ -225,11 +253,19 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
     codes = _optional(data, "clean_exit_codes", list, [0], where)
     live = _optional(data, "live", (bool, dict), False, where)
     return Scenario(
-        name=name, description=str(data.get("description", "")), duration_s=duration,
-        grouping=grouping, main=main, clean_exit_codes=[int(c) for c in codes],
-        startup_timeout_s=startup, record=bool(_optional(data, "record", bool, True, where)),
-        report=bool(_optional(data, "report", bool, True, where)), nodes=nodes, path=path,
-        executor=executor, live=None if live is False else {} if live is True else dict(live),
+        name=name,
+        description=str(data.get("description", "")),
+        duration_s=duration,
+        grouping=grouping,
+        main=main,
+        clean_exit_codes=[int(c) for c in codes],
+        startup_timeout_s=startup,
+        record=bool(_optional(data, "record", bool, True, where)),
+        report=bool(_optional(data, "report", bool, True, where)),
+        nodes=nodes,
+        path=path,
+        executor=executor,
+        live=None if live is False else {} if live is True else dict(live),
     )
 
 
@@ -247,8 +283,10 @@ def load_scenario(name_or_path: str) -> Scenario:
         if name_or_path in builtin:
             path = builtin[name_or_path]
         else:
-            raise ScenarioError(f"scenario {name_or_path!r}: no such file, and not a built-in "
-                                f"scenario ({', '.join(builtin) or 'none'})")
+            raise ScenarioError(
+                f"scenario {name_or_path!r}: no such file, and not a built-in "
+                f"scenario ({', '.join(builtin) or 'none'})"
+            )
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:

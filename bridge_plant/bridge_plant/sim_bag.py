@@ -74,16 +74,29 @@ def _bag_io() -> Any:
     except ImportError as exc:
         raise SimBagError(
             f"writing a bag needs the bridge_monitor package ({exc}); build the workspace "
-            "(ros_ws/bootstrap) and source ros_ws/activate") from None
+            "(ros_ws/bootstrap) and source ros_ws/activate"
+        ) from None
     return bag_io
 
 
 # --------------------------------------------------------------------------------------------
 # Fixed-layout CDR packing
 
-_BASE = {"bool": "?", "byte": "B", "char": "B", "uint8": "B", "int8": "b", "uint16": "H",
-         "int16": "h", "uint32": "I", "int32": "i", "uint64": "Q", "int64": "q",
-         "float32": "f", "float64": "d"}
+_BASE = {
+    "bool": "?",
+    "byte": "B",
+    "char": "B",
+    "uint8": "B",
+    "int8": "b",
+    "uint16": "H",
+    "int16": "h",
+    "uint32": "I",
+    "int32": "i",
+    "uint64": "Q",
+    "int64": "q",
+    "float32": "f",
+    "float64": "d",
+}
 
 
 class FixedCdr:
@@ -167,8 +180,7 @@ class FixedCdr:
             else:
                 probe.append(1 + i)
         nested: dict[str, Any] = {}
-        for path, value in list(zip(self.fields, probe, strict=True)) + list(
-                self._strings.items()):
+        for path, value in list(zip(self.fields, probe, strict=True)) + list(self._strings.items()):
             parts = path.split(".")
             d = nested
             for p in parts[:-1]:
@@ -226,14 +238,21 @@ class SimBagWriter:
         self.station_x_m = 0.5 * bridge.span_m
         self.height_m = bridge.deck_height_m
         self._clock = FixedCdr("rosgraph_msgs/msg/Clock", {})
-        self._anch = {c: FixedCdr("bridge_msgs/msg/AnchorageState",
-                                  {"header.frame_id": f"anchorage_{c}", "cable_id": c})
-                      for c in CABLES}
+        self._anch = {
+            c: FixedCdr(
+                "bridge_msgs/msg/AnchorageState",
+                {"header.frame_id": f"anchorage_{c}", "cable_id": c},
+            )
+            for c in CABLES
+        }
         self._deck = FixedCdr("bridge_msgs/msg/DeckState", {"header.frame_id": "deck_midspan"})
         self._wind = FixedCdr("bridge_msgs/msg/WindState", {"header.frame_id": "wind"})
-        self._cmd = {c: FixedCdr("bridge_msgs/msg/TendonCommand",
-                                 {"header.frame_id": f"tendon_{c}", "cable_id": c})
-                     for c in CABLES}
+        self._cmd = {
+            c: FixedCdr(
+                "bridge_msgs/msg/TendonCommand", {"header.frame_id": f"tendon_{c}", "cable_id": c}
+            )
+            for c in CABLES
+        }
         self.samples = 0
 
     def __enter__(self) -> SimBagWriter:
@@ -272,55 +291,100 @@ class SimBagWriter:
         w("/clock", stamp_ns, self._clock.pack(sec, nsec))
         for c in CABLES:
             a = out.anchorage[c]
-            w(anchorage_topic(c), stamp_ns, self._anch[c].pack(
-                sec, nsec, a.displacement_m, a.velocity_mps, a.acceleration_mps2, a.tension_n,
-                a.slack))
-        w("/bridge/deck/midspan", stamp_ns, self._deck.pack(
-            sec, nsec, self.station_x_m, out.z_left_m, out.z_right_m, out.vz_left_mps,
-            out.vz_right_mps))
-        w("/bridge/wind", stamp_ns, self._wind.pack(
-            sec, nsec, self.height_m, out.wind_mean_mps, out.wind_u_mps, out.wind_w_mps))
+            w(
+                anchorage_topic(c),
+                stamp_ns,
+                self._anch[c].pack(
+                    sec,
+                    nsec,
+                    a.displacement_m,
+                    a.velocity_mps,
+                    a.acceleration_mps2,
+                    a.tension_n,
+                    a.slack,
+                ),
+            )
+        w(
+            "/bridge/deck/midspan",
+            stamp_ns,
+            self._deck.pack(
+                sec,
+                nsec,
+                self.station_x_m,
+                out.z_left_m,
+                out.z_right_m,
+                out.vz_left_mps,
+                out.vz_right_mps,
+            ),
+        )
+        w(
+            "/bridge/wind",
+            stamp_ns,
+            self._wind.pack(
+                sec, nsec, self.height_m, out.wind_mean_mps, out.wind_u_mps, out.wind_w_mps
+            ),
+        )
         self.samples += 1
 
-    def write_commands(self, stamp_ns: int,
-                       commands: list[tuple[float, float, int, float]]) -> None:
+    def write_commands(
+        self, stamp_ns: int, commands: list[tuple[float, float, int, float]]
+    ) -> None:
         """The four tendons' answers (S m, dS/dt m/s, mode, dither m) to the sample stamped
         stamp_ns."""
         sec, nsec = split_stamp(stamp_ns)
         for c, (s, v, mode, dither) in zip(CABLES, commands, strict=True):
-            self.writer.write(command_topic(c), stamp_ns,
-                              self._cmd[c].pack(sec, nsec, s, v, mode, dither))
+            self.writer.write(
+                command_topic(c), stamp_ns, self._cmd[c].pack(sec, nsec, s, v, mode, dither)
+            )
 
     def write_status(self, stamp_ns: int, fields: Mapping[str, Any]) -> None:
         """A MonitorStatus (fields as MonitorCore.status() returns them) stamped stamp_ns."""
         values = dict(fields)
         values["header"] = {"stamp": stamp_ns, "frame_id": "bridge"}
-        self.writer.write_message("/bridge/monitor/status", "bridge_msgs/msg/MonitorStatus",
-                                  stamp_ns, values)
+        self.writer.write_message(
+            "/bridge/monitor/status", "bridge_msgs/msg/MonitorStatus", stamp_ns, values
+        )
 
     def write_law(self, stamp_ns: int, cable: str, fields: Mapping[str, Any]) -> None:
         """A tendon's TendonLaw (fields without header and cable_id), latched as the node's."""
-        values = {**fields, "header": {"stamp": stamp_ns, "frame_id": f"tendon_{cable}"},
-                  "cable_id": cable}
-        self.writer.write_message(f"/bridge/tendon/{cable}/law", "bridge_msgs/msg/TendonLaw",
-                                  stamp_ns, values,
-                                  qos=[self._bag_io.make_qos(transient_local=True)])
+        values = {
+            **fields,
+            "header": {"stamp": stamp_ns, "frame_id": f"tendon_{cable}"},
+            "cable_id": cable,
+        }
+        self.writer.write_message(
+            f"/bridge/tendon/{cable}/law",
+            "bridge_msgs/msg/TendonLaw",
+            stamp_ns,
+            values,
+            qos=[self._bag_io.make_qos(transient_local=True)],
+        )
 
-    def write_diagnostics(self, stamp_ns: int,
-                          statuses: list[tuple[int, str, str, str, dict[str, str]]]) -> None:
+    def write_diagnostics(
+        self, stamp_ns: int, statuses: list[tuple[int, str, str, str, dict[str, str]]]
+    ) -> None:
         """A DiagnosticArray of (level, name, message, hardware_id, values) stamped stamp_ns."""
-        arr = {"header": {"stamp": stamp_ns, "frame_id": ""},
-               "status": [{"level": lvl, "name": name, "message": msg, "hardware_id": hw,
-                           "values": [{"key": k, "value": v} for k, v in vals.items()]}
-                          for lvl, name, msg, hw, vals in statuses]}
-        self.writer.write_message("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray",
-                                  stamp_ns, arr)
+        arr = {
+            "header": {"stamp": stamp_ns, "frame_id": ""},
+            "status": [
+                {
+                    "level": lvl,
+                    "name": name,
+                    "message": msg,
+                    "hardware_id": hw,
+                    "values": [{"key": k, "value": v} for k, v in vals.items()],
+                }
+                for lvl, name, msg, hw, vals in statuses
+            ],
+        }
+        self.writer.write_message(
+            "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", stamp_ns, arr
+        )
 
     def report(self) -> BagWriteReport:
         """Counts per topic and the bag size (after close)."""
         counts = {t: e.count for t, e in self.writer.topics.items()}
-        size = sum(p.stat().st_size for p in self.path.glob("*.mcap")) if self.path.is_dir() \
-            else 0
+        size = sum(p.stat().st_size for p in self.path.glob("*.mcap")) if self.path.is_dir() else 0
         return BagWriteReport(self.path, counts, size, self.samples)
 
 
@@ -333,16 +397,22 @@ def _plant_diagnostic(plant: Plant) -> tuple[int, str, str, str, dict[str, str]]
     div = plant.divergence
     slack = plant.slack.total
     if div is not None:
-        level, msg = DIAG_ERROR, (f"diverged (flutter) at t={div.t_s:.3f} s, wind "
-                                  f"{div.wind_mps:.2f} m/s")
+        level, msg = (
+            DIAG_ERROR,
+            (f"diverged (flutter) at t={div.t_s:.3f} s, wind {div.wind_mps:.2f} m/s"),
+        )
     elif slack:
         level, msg = DIAG_WARN, f"0 command timeouts, {slack} stay-slack samples"
     else:
         level, msg = DIAG_OK, "running"
-    values = {"clock_mode": "in-process", "sample": str(plant.k),
-              "sim_time_s": f"{plant.t_s:.3f}",
-              "mean_wind_mps": f"{plant.wind(plant.t_s):.3f}",
-              "mean_power_w": f"{plant.mean_power_w:.3f}", "slack_samples": str(slack)}
+    values = {
+        "clock_mode": "in-process",
+        "sample": str(plant.k),
+        "sim_time_s": f"{plant.t_s:.3f}",
+        "mean_wind_mps": f"{plant.wind(plant.t_s):.3f}",
+        "mean_power_w": f"{plant.mean_power_w:.3f}",
+        "slack_samples": str(slack),
+    }
     return level, PLANT_DIAG_NAME, msg, "simulated_bridge", values
 
 
@@ -368,10 +438,13 @@ class _Monitor:
             from bridge_monitor.monitor_core import MonitorConfig, MonitorCore
         except ImportError as exc:
             raise SimBagError(f"the MonitorStatus topic needs bridge_monitor ({exc})") from None
-        expected = {"bending": bridge.omega_g_radps / (2 * math.pi),
-                    "torsion": bridge.omega_f_radps / (2 * math.pi)}
-        self.core = MonitorCore(MonitorConfig(
-            expected_hz=expected, deck_rate_hz=rate_hz, window_s=window_s))  # node defaults
+        expected = {
+            "bending": bridge.omega_g_radps / (2 * math.pi),
+            "torsion": bridge.omega_f_radps / (2 * math.pi),
+        }
+        self.core = MonitorCore(
+            MonitorConfig(expected_hz=expected, deck_rate_hz=rate_hz, window_s=window_s)
+        )  # node defaults
         self.period_ns = round(period_s * 1e9)
         self.next_ns = self.period_ns
 
@@ -384,8 +457,9 @@ class _Monitor:
             if controller is not None:
                 self.core.set_law(c, *law_from_tendon_config(controller.config))
 
-    def add(self, t_s: float, out: PlantOutputs,
-            cmds: list[tuple[float, float, int, float]]) -> None:
+    def add(
+        self, t_s: float, out: PlantOutputs, cmds: list[tuple[float, float, int, float]]
+    ) -> None:
         core = self.core
         for c in CABLES:
             a = out.anchorage[c]
@@ -397,14 +471,15 @@ class _Monitor:
 
     def due(self, stamp_ns: int) -> bool:
         if stamp_ns >= self.next_ns:
-            self.next_ns += self.period_ns * max(1, (stamp_ns - self.next_ns) // self.period_ns
-                                                 + 1)
+            self.next_ns += self.period_ns * max(1, (stamp_ns - self.next_ns) // self.period_ns + 1)
             return True
         return False
 
     def diagnostics(self) -> list[tuple[int, str, str, str, dict[str, str]]]:
-        return [(d.level, f"monitor: {d.name}", d.message, "bridge", dict(d.values))
-                for d in self.core.diagnostics()]
+        return [
+            (d.level, f"monitor: {d.name}", d.message, "bridge", dict(d.values))
+            for d in self.core.diagnostics()
+        ]
 
 
 def run_to_bag(
@@ -437,8 +512,11 @@ def run_to_bag(
     check_run_arguments(duration_s, warmup_s)  # before the bag is created
     if not (monitor_period_s >= 0.0 and math.isfinite(monitor_period_s)):
         raise ValueError(f"monitor period must be >= 0 s, got {monitor_period_s}")
-    monitor = (_Monitor(bridge, rate_hz, monitor_period_s, monitor_window_s)
-               if monitor_period_s > 0 else None)
+    monitor = (
+        _Monitor(bridge, rate_hz, monitor_period_s, monitor_window_s)
+        if monitor_period_s > 0
+        else None
+    )
     diag_ns = round(PLANT_DIAG_PERIOD_S * 1e9)
     next_diag = 0
     s_prev = [0.0] * 4
@@ -466,8 +544,14 @@ def run_to_bag(
                 s = strokes[c]
                 command = getattr(tend, "last_command", None)
                 if command is not None:
-                    cmds.append((s, command.ram_velocity_mps, int(command.mode),
-                                 getattr(command, "dither_m", 0.0)))
+                    cmds.append(
+                        (
+                            s,
+                            command.ram_velocity_mps,
+                            int(command.mode),
+                            getattr(command, "dither_m", 0.0),
+                        )
+                    )
                 else:  # the ideal stand-in: held-ram mean velocity
                     cmds.append((s, (s - s_prev[c]) * rate_hz, MODE_ACTIVE, 0.0))
                 s_prev[c] = s
@@ -484,9 +568,22 @@ def run_to_bag(
 
     with writer:
         res, _ = run_simulation(
-            bridge, wind, duration_s, sensor=sensor, eps=eps, tau=tau, seed=seed,
-            rate_hz=rate_hz, warmup_s=warmup_s, engine="step", tendon_kind=tendon_kind,
-            progress=progress, on_sample=write, dither=dither, sensor_noise=sensor_noise)
+            bridge,
+            wind,
+            duration_s,
+            sensor=sensor,
+            eps=eps,
+            tau=tau,
+            seed=seed,
+            rate_hz=rate_hz,
+            warmup_s=warmup_s,
+            engine="step",
+            tendon_kind=tendon_kind,
+            progress=progress,
+            on_sample=write,
+            dither=dither,
+            sensor_noise=sensor_noise,
+        )
         # the end: the plant's final diagnostics (ERROR after a divergence), as the node's
         if last_plant is not None:
             stamp = sample_stamp_ns(res.steps, rate_hz)

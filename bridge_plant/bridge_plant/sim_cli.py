@@ -64,45 +64,92 @@ def build_parser() -> argparse.ArgumentParser:
         prog="bridge-sim",
         description="Simulate the cable-stayed bridge in buffeting wind (time domain, no ROS).",
     )
-    p.add_argument("--bridge", default="sitka",
-                   help="preset name (sitka = thesis Bridge 1, flexible = Bridge 2) or YAML path")
+    p.add_argument(
+        "--bridge",
+        default="sitka",
+        help="preset name (sitka = thesis Bridge 1, flexible = Bridge 2) or YAML path",
+    )
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--wind", type=_nonneg, default=None,
-                   help="constant mean wind at deck height, m/s (default 45)")
-    g.add_argument("--wind-schedule", metavar="FILE", default=None,
-                   help="CSV or YAML of (time_s, speed_mps), linearly interpolated")
-    p.add_argument("--sensor", default="none",
-                   choices=("none", "displacement", "velocity", "acceleration"),
-                   help="tendon feedback sensor (none = passive stays)")
-    p.add_argument("--tendon", choices=("controller", "ideal"), default="controller",
-                   help="controller = bridge_controller's TendonController (with its safety "
-                        "limits); ideal = linear servo law only (what the theory assumes)")
+    g.add_argument(
+        "--wind",
+        type=_nonneg,
+        default=None,
+        help="constant mean wind at deck height, m/s (default 45)",
+    )
+    g.add_argument(
+        "--wind-schedule",
+        metavar="FILE",
+        default=None,
+        help="CSV or YAML of (time_s, speed_mps), linearly interpolated",
+    )
+    p.add_argument(
+        "--sensor",
+        default="none",
+        choices=("none", "displacement", "velocity", "acceleration"),
+        help="tendon feedback sensor (none = passive stays)",
+    )
+    p.add_argument(
+        "--tendon",
+        choices=("controller", "ideal"),
+        default="controller",
+        help="controller = bridge_controller's TendonController (with its safety "
+        "limits); ideal = linear servo law only (what the theory assumes)",
+    )
     p.add_argument("--eps", type=_nonneg, default=0.1, help="loop gain eps = R1/w_f (eq 134)")
     p.add_argument("--tau", type=_finite, default=10.0, help="feedback gain tau = R0 w_f^2")
-    p.add_argument("--dither", action="store_true",
-                   help="the tendons add the default probe dither (bending 3 mm, torsion 6 mm "
-                        "RMS multisines around the bridge's mode-1 frequencies; needs --sensor)")
+    p.add_argument(
+        "--dither",
+        action="store_true",
+        help="the tendons add the default probe dither (bending 3 mm, torsion 6 mm "
+        "RMS multisines around the bridge's mode-1 frequencies; needs --sensor)",
+    )
     p.add_argument("--duration", type=_positive, default=600.0, help="simulated seconds")
-    p.add_argument("--warmup", type=_nonneg, default=0.0,
-                   help="seconds excluded from the statistics (transient)")
+    p.add_argument(
+        "--warmup",
+        type=_nonneg,
+        default=0.0,
+        help="seconds excluded from the statistics (transient)",
+    )
     p.add_argument("--seed", type=int, default=0, help="random seed of the buffeting")
     p.add_argument("--rate", type=_positive, default=200.0, help="sample rate, Hz")
-    p.add_argument("--engine", choices=("auto", "step", "block"), default="auto",
-                   help="step = per-sample (bit-exact with the lockstep node); block = fast, "
-                        "passive only; auto = block when passive")
-    p.add_argument("--sensor-noise", choices=PRESETS, default="off",
-                   help="noise of the plant's sensors (what the tendons see and the bag "
-                        "records; sigma_z is the true response): off, or typical structural "
-                        "instruments (bridge_plant.sensors; default off)")
+    p.add_argument(
+        "--engine",
+        choices=("auto", "step", "block"),
+        default="auto",
+        help="step = per-sample (bit-exact with the lockstep node); block = fast, "
+        "passive only; auto = block when passive",
+    )
+    p.add_argument(
+        "--sensor-noise",
+        choices=PRESETS,
+        default="off",
+        help="noise of the plant's sensors (what the tendons see and the bag "
+        "records; sigma_z is the true response): off, or typical structural "
+        "instruments (bridge_plant.sensors; default off)",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
-    p.add_argument("--bag", metavar="DIR", default=None,
-                   help="also write the run as a rosbag2 (MCAP) bag folder DIR (must not exist) "
-                        "with the lockstep graph's topics, types and stamps (step engine)")
-    p.add_argument("--bag-monitor-period", type=_nonneg, default=1.0, metavar="S",
-                   help="with --bag: period of /bridge/monitor/status, s of sample time "
-                        "(0 = no status topic; default 1)")
-    p.add_argument("--bag-monitor-window", type=_positive, default=600.0, metavar="S",
-                   help="with --bag: the monitor's sliding window, s (default 600)")
+    p.add_argument(
+        "--bag",
+        metavar="DIR",
+        default=None,
+        help="also write the run as a rosbag2 (MCAP) bag folder DIR (must not exist) "
+        "with the lockstep graph's topics, types and stamps (step engine)",
+    )
+    p.add_argument(
+        "--bag-monitor-period",
+        type=_nonneg,
+        default=1.0,
+        metavar="S",
+        help="with --bag: period of /bridge/monitor/status, s of sample time "
+        "(0 = no status topic; default 1)",
+    )
+    p.add_argument(
+        "--bag-monitor-window",
+        type=_positive,
+        default=600.0,
+        metavar="S",
+        help="with --bag: the monitor's sliding window, s (default 600)",
+    )
     return p
 
 
@@ -139,20 +186,41 @@ def main(argv: list[str] | None = None) -> int:
 
             try:
                 res, bag = run_to_bag(
-                    bridge, wind, args.duration, args.bag, sensor=args.sensor, eps=args.eps,
-                    tau=args.tau, seed=args.seed, rate_hz=args.rate, warmup_s=args.warmup,
-                    tendon_kind=args.tendon, dither=args.dither,
+                    bridge,
+                    wind,
+                    args.duration,
+                    args.bag,
+                    sensor=args.sensor,
+                    eps=args.eps,
+                    tau=args.tau,
+                    seed=args.seed,
+                    rate_hz=args.rate,
+                    warmup_s=args.warmup,
+                    tendon_kind=args.tendon,
+                    dither=args.dither,
                     monitor_period_s=args.bag_monitor_period,
-                    monitor_window_s=args.bag_monitor_window, progress=tty_progress(sys.stderr),
-                    sensor_noise=noise)
+                    monitor_window_s=args.bag_monitor_window,
+                    progress=tty_progress(sys.stderr),
+                    sensor_noise=noise,
+                )
             except SimBagError as exc:
                 sys.stderr.write(f"{prog}: error: {exc}\n")
                 return 2
         else:
             res, _ = run_simulation(
-                bridge, wind, args.duration, sensor=args.sensor, eps=args.eps, tau=args.tau,
-                seed=args.seed, rate_hz=args.rate, warmup_s=args.warmup, engine=args.engine,
-                tendon_kind=args.tendon, progress=tty_progress(sys.stderr), dither=args.dither,
+                bridge,
+                wind,
+                args.duration,
+                sensor=args.sensor,
+                eps=args.eps,
+                tau=args.tau,
+                seed=args.seed,
+                rate_hz=args.rate,
+                warmup_s=args.warmup,
+                engine=args.engine,
+                tendon_kind=args.tendon,
+                progress=tty_progress(sys.stderr),
+                dither=args.dither,
                 sensor_noise=noise,
             )
     except ValueError as exc:
@@ -161,28 +229,47 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         out = res.to_dict()
         if bag is not None:
-            out["bag"] = {"path": str(bag.path), "message_count": bag.message_count,
-                          "size_bytes": bag.size_bytes, "counts": bag.counts}
+            out["bag"] = {
+                "path": str(bag.path),
+                "message_count": bag.message_count,
+                "size_bytes": bag.size_bytes,
+                "counts": bag.counts,
+            }
         print(json.dumps(out, indent=2))
     else:
-        ctl = ("passive" if res.sensor == "none"
-               else f"{res.sensor} eps={res.eps} tau={res.tau} ({res.tendon} tendons)")
-        print(f"bridge {res.bridge}, {ctl}, wind {res.wind_start_mps:g}->{res.wind_end_mps:g} m/s, "
-              f"{res.simulated_s:g} s at {res.rate_hz:g} Hz ({res.engine} engine), "
-              f"sensor noise {res.sensor_noise}")
-        print(f"sigma_z(l/2) = {res.sigma_z_m:.5g} m (left {res.sigma_z_left_m:.5g}, right "
-              f"{res.sigma_z_right_m:.5g}) over {res.window_s:g} s")
-        print(f"mean ram power = {res.mean_power_w:.5g} W ({res.mean_power_hp:.4g} hp); "
-              f"rms {res.rms_power_w:.5g} W, peak {res.peak_power_w:.5g} W")
+        ctl = (
+            "passive"
+            if res.sensor == "none"
+            else f"{res.sensor} eps={res.eps} tau={res.tau} ({res.tendon} tendons)"
+        )
+        print(
+            f"bridge {res.bridge}, {ctl}, wind {res.wind_start_mps:g}->{res.wind_end_mps:g} m/s, "
+            f"{res.simulated_s:g} s at {res.rate_hz:g} Hz ({res.engine} engine), "
+            f"sensor noise {res.sensor_noise}"
+        )
+        print(
+            f"sigma_z(l/2) = {res.sigma_z_m:.5g} m (left {res.sigma_z_left_m:.5g}, right "
+            f"{res.sigma_z_right_m:.5g}) over {res.window_s:g} s"
+        )
+        print(
+            f"mean ram power = {res.mean_power_w:.5g} W ({res.mean_power_hp:.4g} hp); "
+            f"rms {res.rms_power_w:.5g} W, peak {res.peak_power_w:.5g} W"
+        )
         print(f"slack events (|dT| >= T0): {res.slack_events} {res.slack_count}")
         if res.diverged:
-            print(f"DIVERGED at t = {res.divergence_t_s:.3f} s, wind "
-                  f"{res.divergence_wind_mps:.3f} m/s: {res.divergence_reason}")
-        print(f"wall {res.wall_s:.3f} s ({res.simulated_s / max(res.wall_s, 1e-9):.0f} "
-              "simulated s per wall s)")
+            print(
+                f"DIVERGED at t = {res.divergence_t_s:.3f} s, wind "
+                f"{res.divergence_wind_mps:.3f} m/s: {res.divergence_reason}"
+            )
+        print(
+            f"wall {res.wall_s:.3f} s ({res.simulated_s / max(res.wall_s, 1e-9):.0f} "
+            "simulated s per wall s)"
+        )
         if bag is not None:
-            print(f"bag {bag.path}: {bag.message_count} messages, {bag.size_bytes / 1e6:.1f} MB "
-                  f"({bag.samples} samples)")
+            print(
+                f"bag {bag.path}: {bag.message_count} messages, {bag.size_bytes / 1e6:.1f} MB "
+                f"({bag.samples} samples)"
+            )
     return 0
 
 

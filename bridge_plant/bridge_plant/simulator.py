@@ -90,8 +90,9 @@ class IdealServoTendon:
 
     passive = False
 
-    def __init__(self, sensor: str, eps: float, tau: float, omega_f_radps: float,
-                 dt_s: float) -> None:
+    def __init__(
+        self, sensor: str, eps: float, tau: float, omega_f_radps: float, dt_s: float
+    ) -> None:
         from bridge_controller import servo
 
         self.order = servo.sensor_order(sensor)
@@ -124,8 +125,13 @@ TENDON_KINDS: tuple[str, ...] = ("controller", "ideal")
 
 
 def make_tendons(
-    bridge: Bridge, sensor: str, eps: float, tau: float, rate_hz: float,
-    kind: str = "controller", dither: bool = False,
+    bridge: Bridge,
+    sensor: str,
+    eps: float,
+    tau: float,
+    rate_hz: float,
+    kind: str = "controller",
+    dither: bool = False,
 ) -> list[TendonModel]:
     """Four tendon models (CABLES order) for sensor none|displacement|velocity|acceleration.
 
@@ -145,8 +151,7 @@ def make_tendons(
         return [PassiveTendon() for _ in CABLES]
     if kind == "ideal":
         return [
-            IdealServoTendon(sensor, eps, tau, bridge.omega_f_radps, 1.0 / rate_hz)
-            for _ in CABLES
+            IdealServoTendon(sensor, eps, tau, bridge.omega_f_radps, 1.0 / rate_hz) for _ in CABLES
         ]
     from bridge_controller.params import config_from_params, dither_parameters
     from bridge_controller.tendon import SimulatorTendon, TendonConfig, TendonController
@@ -155,12 +160,17 @@ def make_tendons(
     if dither:
         hz = 1.0 / (2.0 * math.pi)
         dither_cfg = config_from_params(
-            dither_parameters(bridge.omega_g_radps * hz, bridge.omega_f_radps * hz)).dither
+            dither_parameters(bridge.omega_g_radps * hz, bridge.omega_f_radps * hz)
+        ).dither
     out: list[TendonModel] = []
     for name in CABLES:
         cfg = TendonConfig(
-            sensor=sensor, eps=eps, tau=tau, omega_f_radps=bridge.omega_f_radps,
-            t0_n=bridge.dead_load_tension_n, stay_stiffness_npm=bridge.stay_stiffness_npm,
+            sensor=sensor,
+            eps=eps,
+            tau=tau,
+            omega_f_radps=bridge.omega_f_radps,
+            t0_n=bridge.dead_load_tension_n,
+            stay_stiffness_npm=bridge.stay_stiffness_npm,
             sin_phi=math.sin(bridge.stay_angle_rad),
         )
         if dither_cfg is not None:
@@ -230,11 +240,24 @@ class _Stats:
         return np.sqrt(np.clip(self.ss / self.n - m * m, 0.0, None))
 
 
-
 def summarize_run(
-    bridge: Bridge, plant: Plant, stats: _Stats, *, sensor: str, eps: float, tau: float,
-    seed: int, rate_hz: float, engine: str, tendon: str, done: int, n_warm: int,
-    energy_at_warm: float, warmup_s: float, wall_s: float, passive: bool,
+    bridge: Bridge,
+    plant: Plant,
+    stats: _Stats,
+    *,
+    sensor: str,
+    eps: float,
+    tau: float,
+    seed: int,
+    rate_hz: float,
+    engine: str,
+    tendon: str,
+    done: int,
+    n_warm: int,
+    energy_at_warm: float,
+    warmup_s: float,
+    wall_s: float,
+    passive: bool,
 ) -> SimResult:
     """The SimResult of a finished run (statistics over the samples after the warm-up)."""
     sig = stats.sigma()
@@ -292,9 +315,7 @@ def _tendon_strokes(tendons: Sequence[TendonModel], plant: Plant, t0_n: float) -
     """Each tendon's ram stroke S (m) answering the plant's current (measured) sample."""
     y = plant.y_measured_list
     t = plant.t_s
-    return [
-        tendons[c].update(t, y[c], y[4 + c], y[8 + c], t0_n + y[12 + c]) for c in range(4)
-    ]
+    return [tendons[c].update(t, y[c], y[4 + c], y[8 + c], t0_n + y[12 + c]) for c in range(4)]
 
 
 def run_simulation(
@@ -335,8 +356,14 @@ def run_simulation(
         raise ValueError(f"engine must be auto, step or block, got {engine!r}")
     sched = as_schedule(wind)
     tendons_given = tendons
-    plant = Plant(bridge, rate_hz=rate_hz, seed=seed, wind=sched, sensor_noise=sensor_noise,
-                  **(plant_kwargs or {}))
+    plant = Plant(
+        bridge,
+        rate_hz=rate_hz,
+        seed=seed,
+        wind=sched,
+        sensor_noise=sensor_noise,
+        **(plant_kwargs or {}),
+    )
     if tendons is None:
         tendons = make_tendons(bridge, sensor, eps, tau, rate_hz, tendon_kind, dither)
     if len(tendons) != 4:
@@ -417,10 +444,23 @@ def run_simulation(
     if progress is not None:
         progress(done / rate_hz, n_steps / rate_hz)
     res = summarize_run(
-        bridge, plant, stats, sensor=sensor, eps=eps, tau=tau, seed=seed, rate_hz=rate_hz,
+        bridge,
+        plant,
+        stats,
+        sensor=sensor,
+        eps=eps,
+        tau=tau,
+        seed=seed,
+        rate_hz=rate_hz,
         engine="block" if use_block else "step",
-        tendon=tendon_kind if tendons_given is None else "custom", done=done, n_warm=n_warm,
-        energy_at_warm=energy_at_warm, warmup_s=warmup_s, wall_s=wall, passive=passive)
+        tendon=tendon_kind if tendons_given is None else "custom",
+        done=done,
+        n_warm=n_warm,
+        energy_at_warm=energy_at_warm,
+        warmup_s=warmup_s,
+        wall_s=wall,
+        passive=passive,
+    )
     out = None
     if record:
         y = np.vstack(recs) if recs else np.zeros((0, 20))

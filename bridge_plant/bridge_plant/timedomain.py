@@ -297,8 +297,10 @@ class ModalModel:
         self.b_ram = -k * sphi * phi_mat.T
         k_struct = self.k0 + self.k_stay
         self.omega_with_stays = np.sqrt(np.clip(np.diag(k_struct) / self.mass, 0.0, None))
-        if np.any(np.linalg.eigvalsh(np.diag(self.mass**-0.5) @ k_struct
-                                     @ np.diag(self.mass**-0.5)) <= 0.0):
+        if np.any(
+            np.linalg.eigvalsh(np.diag(self.mass**-0.5) @ k_struct @ np.diag(self.mass**-0.5))
+            <= 0.0
+        ):
             raise ValueError(
                 f"modes {modes}: deck + stay stiffness is not positive definite (the bare-deck "
                 "frequencies implied by eq 27 and eq 29 make a higher mode unstable); use fewer "
@@ -486,9 +488,7 @@ class SlackReport:
     """Slack events (|dT| >= T0) per stay: sample count and first time (s)."""
 
     count: dict[str, int] = field(default_factory=lambda: dict.fromkeys(CABLES, 0))
-    first_t_s: dict[str, float | None] = field(
-        default_factory=lambda: dict.fromkeys(CABLES, None)
-    )
+    first_t_s: dict[str, float | None] = field(default_factory=lambda: dict.fromkeys(CABLES, None))
 
     @property
     def total(self) -> int:
@@ -564,7 +564,11 @@ class Plant:
             from bridge_plant.buffeting import BuffetingSynthesizer
 
             self.loads = BuffetingSynthesizer(
-                bridge, self.rate_hz, self.seed, self.wind, modes=self.model.modes,
+                bridge,
+                self.rate_hz,
+                self.seed,
+                self.wind,
+                modes=self.model.modes,
                 wind_quantum_mps=self.wind_quantum_mps,
             )
         elif buffeting is False or buffeting is None:
@@ -581,8 +585,11 @@ class Plant:
         self._xu[nx + 4 :] = self._load_row[: self._nq]
         self._disc = self._discrete_for(self.wind(0.0))
         self.sensor_noise = SensorNoiseConfig.off() if sensor_noise is None else sensor_noise
-        self._noise = (None if self.sensor_noise.is_off else SensorNoise(
-            self.sensor_noise, self.rate_hz, self.seed, CHANNEL_ROWS, 20))
+        self._noise = (
+            None
+            if self.sensor_noise.is_off
+            else SensorNoise(self.sensor_noise, self.rate_hz, self.seed, CHANNEL_ROWS, 20)
+        )
         #: true outputs of sample k (rows as in ModalModel.output_matrices)
         self.y = self._disc.CD @ self._xu
         #: self.y as a list of python floats
@@ -676,8 +683,9 @@ class Plant:
             unknown = set(ram) - set(CABLES)
             if unknown:
                 raise KeyError(f"unknown cable(s) {sorted(unknown)}; expected {CABLES}")
-            s = np.array([float(ram[c]) if c in ram else float(current[i])
-                          for i, c in enumerate(CABLES)])
+            s = np.array(
+                [float(ram[c]) if c in ram else float(current[i]) for i, c in enumerate(CABLES)]
+            )
         else:
             s = np.asarray(ram, dtype=float)
             if s.shape != (4,):
@@ -732,7 +740,8 @@ class Plant:
                 k=k1,
                 wind_mps=self.wind(t_next),
                 reason=f"response exceeded {lim:g} m (divergence/flutter)"
-                if finite else "non-finite response",
+                if finite
+                else "non-finite response",
             )
             # the last good sample stays; the loads consumed are not rewound (plant stopped)
             return False
@@ -898,7 +907,9 @@ class Plant:
             n_ok = int(np.argmax(bad))
             t_bad = times[n_ok + 1]
             self.divergence = Divergence(
-                t_bad, self.k + n_ok + 1, self.wind(t_bad),
+                t_bad,
+                self.k + n_ok + 1,
+                self.wind(t_bad),
                 f"response exceeded {lim:g} m (divergence/flutter)",
             )
         Y = Y[:n_ok]

@@ -49,7 +49,10 @@ def karman_beta_hz(bridge: Bridge, u_mps: float) -> float:
     p = bridge.power_law_p
     z1 = bridge.reference_height_z1_m
     return (
-        bridge.karman_k2 * p * bridge.surface_drag_k ** (-0.5) * (u1 / z1)
+        bridge.karman_k2
+        * p
+        * bridge.surface_drag_k ** (-0.5)
+        * (u1 / z1)
         * (bridge.deck_height_m / z1) ** (4.0 * p - 1.0)
     )
 
@@ -64,8 +67,12 @@ def su_plus(bridge: Bridge, u_mps: float, omega_radps: np.ndarray | float) -> np
     if u1 == 0.0:
         return np.zeros_like(w)
     wb = 2.0 * math.pi * karman_beta_hz(bridge, u_mps)
-    return 6.0 * bridge.karman_k1 * bridge.surface_drag_k * u1**2 / (
-        wb * (1.0 + (w / wb) ** 2) ** (5.0 / 6.0)
+    return (
+        6.0
+        * bridge.karman_k1
+        * bridge.surface_drag_k
+        * u1**2
+        / (wb * (1.0 + (w / wb) ** 2) ** (5.0 / 6.0))
     )
 
 
@@ -76,8 +83,12 @@ def sw_plus(bridge: Bridge, u_mps: float, omega_radps: np.ndarray | float) -> np
     if u1 == 0.0:
         return np.zeros_like(w)
     z = bridge.deck_height_m
-    return 6.0 * bridge.surface_drag_k * u1 * z / (
-        2.0 * math.pi * (1.0 + 2.0 * w * z / (math.pi * u1)) ** 2
+    return (
+        6.0
+        * bridge.surface_drag_k
+        * u1
+        * z
+        / (2.0 * math.pi * (1.0 + 2.0 * w * z / (math.pi * u1)) ** 2)
     )
 
 
@@ -134,9 +145,7 @@ def point_load_psd_plus(
     psi = bridge.angle_of_attack_psi_rad
     lbar = q * B * (bridge.static_lift_l0 + bridge.lift_slope_dcl_dpsi * psi)
     dl = q * B * bridge.lift_slope_dcl_dpsi
-    mbar = q * B**2 * (
-        bridge.static_moment_m0 + bridge.moment_slope_dcm_dpsi * psi
-    )
+    mbar = q * B**2 * (bridge.static_moment_m0 + bridge.moment_slope_dcm_dpsi * psi)
     dm = q * B**2 * bridge.moment_slope_dcm_dpsi
     g2 = admittance_sq(bridge, u_mps, w)
     su = su_plus(bridge, u_mps, w)

@@ -23,25 +23,35 @@ def test_flutter_json(capsys) -> None:
     rc, out, _ = _run(capsys, "flutter", "--bridge", "flexible", "--json")
     assert rc == 0
     d = json.loads(out)
-    for key in ("flutter_speed_mps", "flutter_frequency_radps", "reduced_velocity",
-                "within_data"):
+    for key in ("flutter_speed_mps", "flutter_frequency_radps", "reduced_velocity", "within_data"):
         assert key in d
     assert d["flutter_speed_mps"] == pytest.approx(46.02, abs=0.05)
     assert d["within_data"] is True
 
 
 def test_flutter_table_and_no_flutter_case(capsys) -> None:
-    rc, out, _ = _run(capsys, "flutter", "--sensor", "acceleration", "--eps", "0.1",
-                      "--tau", "10")
+    rc, out, _ = _run(capsys, "flutter", "--sensor", "acceleration", "--eps", "0.1", "--tau", "10")
     assert rc == 0 and "flutter speed" in out and "no flutter up to" in out
-    rc, out, _ = _run(capsys, "flutter", "--sensor", "acceleration", "--eps", "0.1",
-                      "--tau", "10", "--json")
+    rc, out, _ = _run(
+        capsys, "flutter", "--sensor", "acceleration", "--eps", "0.1", "--tau", "10", "--json"
+    )
     assert json.loads(out)["flutter_speed_mps"] is None
 
 
 def test_response_json(capsys) -> None:
-    rc, out, _ = _run(capsys, "response", "--sensor", "acceleration", "--eps", "0.1",
-                      "--tau", "10", "--wind", "45", "--json")
+    rc, out, _ = _run(
+        capsys,
+        "response",
+        "--sensor",
+        "acceleration",
+        "--eps",
+        "0.1",
+        "--tau",
+        "10",
+        "--wind",
+        "45",
+        "--json",
+    )
     assert rc == 0
     d = json.loads(out)
     for key in ("sigma_z_m", "mean_power_w", "rms_power_w"):
@@ -62,16 +72,19 @@ def test_sweep(capsys) -> None:
     assert rc == 0 and out.count("yes") == 3
 
 
-@pytest.mark.parametrize("argv", [
-    ("flutter", "--eps", "abc"),
-    ("flutter", "--sensor", "laser"),
-    ("flutter", "--bridge", "no_such_bridge"),
-    ("response", "--wind", "-3"),
-    ("response", "--station", "1000"),
-    ("sweep", "--wind", "30:10:5"),
-    ("bogus",),
-    (),
-])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ("flutter", "--eps", "abc"),
+        ("flutter", "--sensor", "laser"),
+        ("flutter", "--bridge", "no_such_bridge"),
+        ("response", "--wind", "-3"),
+        ("response", "--station", "1000"),
+        ("sweep", "--wind", "30:10:5"),
+        ("bogus",),
+        (),
+    ],
+)
 def test_user_errors_are_one_line_exit_2(capsys, argv) -> None:
     rc, out, err = _run(capsys, *argv)
     assert rc == 2

@@ -36,8 +36,9 @@ def test_filter_variance_equals_target_integral(name, u):
     """sum(h^2) of the FIR equals 2 int_0^Nyquist S dw of wind.buffeting_psd (0.2 %)."""
     b = load_bridge(name)
     syn = BuffetingSynthesizer(b, RATE, 0, u)
-    np.testing.assert_allclose(syn.synthesized_variances(u), target_variances(b, u, RATE),
-                               rtol=2e-3)
+    np.testing.assert_allclose(
+        syn.synthesized_variances(u), target_variances(b, u, RATE), rtol=2e-3
+    )
     # the channels' spectra ARE the analysis's functions
     w = np.array([0.5, 5.0, 9.0])
     sff, smm = buffeting_psd(b, u, w)

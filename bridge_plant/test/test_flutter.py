@@ -49,8 +49,13 @@ def _q_direct(b, u, s, sensor, eps, tau):
     r1, r0 = servo_gains(b, sensor, eps, tau)
     G = servo_transfer(s, r1, r0, sensor) if sensor != "none" else 0.0
     q11 = s**2 + (2 * b.zeta_g * b.omega_g_radps - ae.H1) * s + b.omega_g_radps**2 + b.gamma_g * G
-    q22 = (s**2 + (2 * b.zeta_f * b.omega_f_radps - ae.A2) * s + b.omega_f_radps**2 - ae.A3
-           + b.gamma_f * G)
+    q22 = (
+        s**2
+        + (2 * b.zeta_f * b.omega_f_radps - ae.A2) * s
+        + b.omega_f_radps**2
+        - ae.A3
+        + b.gamma_f * G
+    )
     d = q11 * q22 - (-(ae.H2 * s + ae.H3)) * (-ae.A1 * s)
     return d * (r1 + s) ** 2 if sensor != "none" else d
 
@@ -151,10 +156,13 @@ def test_poles_without_aerodynamics_are_the_structural_modes(b1) -> None:
     assert poles(b, 30.0, "acceleration", 0.1, 10.0).size == 6
 
 
-@pytest.mark.parametrize(("sensor", "taus"), (
-    ("acceleration", (0.0, 0.01, 0.02, 0.04, 0.06)),
-    ("velocity", (0.0, 0.05, 0.1, 0.2, 0.3, 0.5)),
-))
+@pytest.mark.parametrize(
+    ("sensor", "taus"),
+    (
+        ("acceleration", (0.0, 0.01, 0.02, 0.04, 0.06)),
+        ("velocity", (0.0, 0.05, 0.1, 0.2, 0.3, 0.5)),
+    ),
+)
 def test_flutter_speed_rises_with_tau(b1, b2, sensor, taus) -> None:
     for b in (b1, b2):
         res = [flutter(b, sensor, 0.5, t) for t in taus]

@@ -41,8 +41,9 @@ def stop(proc: subprocess.Popen) -> tuple[str, str]:
         return proc.communicate()
 
 
-def spin_while_running(node, context, proc: subprocess.Popen, timeout_s: float,
-                       period_s: float = 0.05, drain: int = 0) -> None:
+def spin_while_running(
+    node, context, proc: subprocess.Popen, timeout_s: float, period_s: float = 0.05, drain: int = 0
+) -> None:
     """Spin `node` while the plant process runs (at most timeout_s), then `drain` more spins of
     10 ms for the last messages; then shut the executor down and destroy the node."""
     executor = SingleThreadedExecutor(context=context)
@@ -64,17 +65,25 @@ def ram_schedule(k: int) -> float:
 @pytest.mark.parametrize("noise", ["off", "typical"])
 def test_lockstep_node_equals_in_process_plant(noise: str) -> None:
     steps, rate, seed, wind = 300, 200.0, 7, 40.0
-    proc = start_plant("preset:=flexible", f"seed:={seed}", f"rate_hz:={rate}",
-                       f"wind_mps:={wind}", f"duration_s:={steps / rate}",
-                       "startup_wait_s:=5.0", "command_timeout_s:=5.0", f"sensor_noise:={noise}")
+    proc = start_plant(
+        "preset:=flexible",
+        f"seed:={seed}",
+        f"rate_hz:={rate}",
+        f"wind_mps:={wind}",
+        f"duration_s:={steps / rate}",
+        "startup_wait_s:=5.0",
+        "command_timeout_s:=5.0",
+        f"sensor_noise:={noise}",
+    )
     context = rclpy.Context()
     rclpy.init(context=context)
     anchorage: dict[str, dict[int, AnchorageState]] = {c: {} for c in CABLES}
     decks: dict[int, DeckState] = {}
     try:
         node = rclpy.create_node("fake_tendons", context=context)
-        pubs = {c: node.create_publisher(TendonCommand, command_topic(c), GRAPH_QOS)
-                for c in CABLES}
+        pubs = {
+            c: node.create_publisher(TendonCommand, command_topic(c), GRAPH_QOS) for c in CABLES
+        }
 
         def on_sample(cable: str, msg: AnchorageState) -> None:
             stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
@@ -86,11 +95,17 @@ def test_lockstep_node_equals_in_process_plant(noise: str) -> None:
             pubs[cable].publish(cmd)
 
         for c in CABLES:
-            node.create_subscription(AnchorageState, anchorage_topic(c),
-                                     lambda m, c=c: on_sample(c, m), GRAPH_QOS)
-        node.create_subscription(DeckState, "/bridge/deck/midspan", lambda m: decks.setdefault(
-            round((m.header.stamp.sec * 1e9 + m.header.stamp.nanosec) * rate / 1e9), m),
-            GRAPH_QOS)
+            node.create_subscription(
+                AnchorageState, anchorage_topic(c), lambda m, c=c: on_sample(c, m), GRAPH_QOS
+            )
+        node.create_subscription(
+            DeckState,
+            "/bridge/deck/midspan",
+            lambda m: decks.setdefault(
+                round((m.header.stamp.sec * 1e9 + m.header.stamp.nanosec) * rate / 1e9), m
+            ),
+            GRAPH_QOS,
+        )
         spin_while_running(node, context, proc, 120, drain=20)
     finally:
         rclpy.shutdown(context=context)
@@ -98,8 +113,13 @@ def test_lockstep_node_equals_in_process_plant(noise: str) -> None:
     assert proc.returncode == 0, err
     assert "timeout" not in err.lower() or "no command" not in err, err
 
-    plant = Plant(load_bridge("flexible"), rate_hz=rate, seed=seed, wind=wind,
-                  sensor_noise=SensorNoiseConfig.preset(noise))
+    plant = Plant(
+        load_bridge("flexible"),
+        rate_hz=rate,
+        seed=seed,
+        wind=wind,
+        sensor_noise=SensorNoiseConfig.preset(noise),
+    )
     noisy = 0
     for k in range(steps):
         ref = plant.outputs()
@@ -109,23 +129,27 @@ def test_lockstep_node_equals_in_process_plant(noise: str) -> None:
             stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
             assert stamp == sample_stamp_ns(k, rate)
             a = ref.anchorage[c]
-            got = (msg.displacement_m, msg.velocity_mps, msg.acceleration_mps2,
-                   msg.stay_tension_n)
-            assert got == (a.displacement_m, a.velocity_mps, a.acceleration_mps2,
-                           a.tension_n), (k, c)
+            got = (msg.displacement_m, msg.velocity_mps, msg.acceleration_mps2, msg.stay_tension_n)
+            assert got == (a.displacement_m, a.velocity_mps, a.acceleration_mps2, a.tension_n), (
+                k,
+                c,
+            )
         assert (decks[k].z_left_m, decks[k].z_right_m) == (ref.z_left_m, ref.z_right_m)
         plant.step({"a_left": ram_schedule(k), "a_right": 0.0, "b_left": 0.0, "b_right": 0.0})
     assert noisy == (steps if noise == "typical" else 0)  # the node published measured values
 
 
-@pytest.mark.parametrize("param, needle", [
-    ("clock_mode:=fast", "clock_mode must be"),
-    ("rate_hz:=-5.0", "rate_hz"),
-    ("preset:=no_such_bridge", "no_such_bridge"),
-    ("sensor_noise:=loud", "sensor_noise"),
-    ("noise.anchorage_acceleration.density:=-1.0", "noise.anchorage_acceleration.density"),
-    ("noise.stay_tension.bias:=.inf", "noise.stay_tension.bias"),
-])
+@pytest.mark.parametrize(
+    "param, needle",
+    [
+        ("clock_mode:=fast", "clock_mode must be"),
+        ("rate_hz:=-5.0", "rate_hz"),
+        ("preset:=no_such_bridge", "no_such_bridge"),
+        ("sensor_noise:=loud", "sensor_noise"),
+        ("noise.anchorage_acceleration.density:=-1.0", "noise.anchorage_acceleration.density"),
+        ("noise.stay_tension.bias:=.inf", "noise.stay_tension.bias"),
+    ],
+)
 def test_bad_parameters_are_refused_in_one_line(param: str, needle: str) -> None:
     proc = start_plant(param)
     out, err = proc.communicate(timeout=60)
@@ -141,15 +165,21 @@ def test_noise_parameters_override_the_preset() -> None:
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
-        node = PlantNode(context=context, parameter_overrides=[
-            Parameter("sensor_noise", value="typical"),
-            Parameter("noise.stay_tension.quantum", value=10.0),
-            Parameter("noise.deck_velocity.bias", value=-2e-4)])
+        node = PlantNode(
+            context=context,
+            parameter_overrides=[
+                Parameter("sensor_noise", value="typical"),
+                Parameter("noise.stay_tension.quantum", value=10.0),
+                Parameter("noise.deck_velocity.bias", value=-2e-4),
+            ],
+        )
         want = SensorNoiseConfig.typical().with_values(
-            {("stay_tension", "quantum"): 10.0, ("deck_velocity", "bias"): -2e-4})
+            {("stay_tension", "quantum"): 10.0, ("deck_velocity", "bias"): -2e-4}
+        )
         assert node.config.sensor_noise == want and node.plant.sensor_noise == want
         assert node.get_parameter("noise.anchorage_acceleration.density").value == (
-            SensorNoiseConfig.typical().anchorage_acceleration.density)
+            SensorNoiseConfig.typical().anchorage_acceleration.density
+        )
         node.destroy_node()
         node = PlantNode(context=context)  # default: off
         assert node.plant.sensor_noise.is_off and not node.plant.noisy
@@ -161,16 +191,20 @@ def test_noise_parameters_override_the_preset() -> None:
 
 def test_flutter_is_detected_and_the_plant_stops_cleanly() -> None:
     """Flexible bridge at 60 m/s without control is above its flutter speed (46 m/s)."""
-    proc = start_plant("preset:=flexible", "wind_mps:=60.0", "duration_s:=3000.0",
-                       "startup_wait_s:=0.0")
+    proc = start_plant(
+        "preset:=flexible", "wind_mps:=60.0", "duration_s:=3000.0", "startup_wait_s:=0.0"
+    )
     context = rclpy.Context()
     rclpy.init(context=context)
     values: list[float] = []
     try:
         node = rclpy.create_node("watch_flutter", context=context)
-        node.create_subscription(DeckState, "/bridge/deck/midspan",
-                                 lambda m: values.extend([m.z_left_m, m.z_right_m,
-                                                          m.z_left_velocity_mps]), GRAPH_QOS)
+        node.create_subscription(
+            DeckState,
+            "/bridge/deck/midspan",
+            lambda m: values.extend([m.z_left_m, m.z_right_m, m.z_left_velocity_mps]),
+            GRAPH_QOS,
+        )
         spin_while_running(node, context, proc, 240)
     finally:
         rclpy.shutdown(context=context)
@@ -187,8 +221,13 @@ def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> Non
     (sensors don't), so on a loaded machine the first samples may go before discovery ends."""
     from diagnostic_msgs.msg import DiagnosticArray
 
-    proc = start_plant("preset:=flexible", "clock_mode:=realtime", "rate_hz:=100.0",
-                       "duration_s:=2.0", "wind_mps:=30.0")
+    proc = start_plant(
+        "preset:=flexible",
+        "clock_mode:=realtime",
+        "rate_hz:=100.0",
+        "duration_s:=2.0",
+        "wind_mps:=30.0",
+    )
     context = rclpy.Context()
     rclpy.init(context=context)
     stamps: list[int] = []

@@ -66,8 +66,18 @@ def test_integration_converges_near_flutter(b2) -> None:
     pts = sorted({abs(p.imag) for p in poles(b2, u) if abs(p.imag) > 0})
     width = max(abs(p.real) for p in poles(b2, u) if abs(abs(p.imag) - wf) < 0.1)
     pieces = [(0, wf - 50 * width), (wf - 50 * width, wf + 50 * width), (wf + 50 * width, 200)]
-    ref = sum(integrate.quad(s_ff, a, b, points=[x for x in pts if a < x < b] or None,
-                             limit=500, epsabs=0, epsrel=1e-10)[0] for a, b in pieces)
+    ref = sum(
+        integrate.quad(
+            s_ff,
+            a,
+            b,
+            points=[x for x in pts if a < x < b] or None,
+            limit=500,
+            epsabs=0,
+            epsrel=1e-10,
+        )[0]
+        for a, b in pieces
+    )
     ref_sigma = math.sqrt(2 * ref) * math.sin(math.pi / 2)
     assert fine.sigma_theta_rad == pytest.approx(ref_sigma, rel=1e-4)
 
@@ -126,8 +136,9 @@ def test_rms_power_t0_term_closed_form(b1) -> None:
     sff, smm = buffeting_psd(b, 45.0, w)
     H = ct["H"]
     s_gg = np.abs(H[:, 0, 0]) ** 2 * sff + np.abs(H[:, 0, 1]) ** 2 * smm
-    var_lin = 2 * integrate.trapezoid(12 * b.dead_load_tension_n**2
-                                      * np.abs(1j * w * ct["servo"]) ** 2 * s_gg, w)
+    var_lin = 2 * integrate.trapezoid(
+        12 * b.dead_load_tension_n**2 * np.abs(1j * w * ct["servo"]) ** 2 * s_gg, w
+    )
     expect = math.sqrt(var_lin / (1 - r.quadratic_variance_fraction) + r.mean_power_w**2)
     assert r.rms_power_w == pytest.approx(expect, rel=2e-3)
 
@@ -150,5 +161,4 @@ def test_modal_psd_integrates_to_the_response_variances(b1) -> None:
     S = modal_psd(b1, u, nodes, "velocity", 0.5, 8.0)
     r = response(b1, u, "velocity", 0.5, 8.0)
     assert math.sqrt(2 * np.dot(weights, S["S_gg"])) == pytest.approx(r.sigma_w_m, rel=1e-12)
-    assert math.sqrt(2 * np.dot(weights, S["S_ff"])) == pytest.approx(r.sigma_theta_rad,
-                                                                       rel=1e-12)
+    assert math.sqrt(2 * np.dot(weights, S["S_ff"])) == pytest.approx(r.sigma_theta_rad, rel=1e-12)

@@ -51,8 +51,18 @@ def bridge():
 def controlled(tmp_path_factory, bridge):
     """A 20 s closed-loop run at 100 Hz written as a bag: (bag path, SimResult, report)."""
     path = tmp_path_factory.mktemp("simbag") / "run"
-    res, rep = run_to_bag(bridge, WIND, DURATION, path, sensor="acceleration", eps=0.1,
-                          tau=10.0, seed=SEED, rate_hz=RATE, monitor_period_s=1.0)
+    res, rep = run_to_bag(
+        bridge,
+        WIND,
+        DURATION,
+        path,
+        sensor="acceleration",
+        eps=0.1,
+        tau=10.0,
+        seed=SEED,
+        rate_hz=RATE,
+        monitor_period_s=1.0,
+    )
     return path, res, rep
 
 
@@ -123,24 +133,47 @@ def test_messages_equal_independent_in_process_run(messages, bridge):
         for c in CABLES:
             a = messages[f"/bridge/anchorage/{c}"][k][1]
             ref = out.anchorage[c]
-            assert (a.displacement_m, a.velocity_mps, a.acceleration_mps2, a.stay_tension_n,
-                    a.slack) == (ref.displacement_m, ref.velocity_mps, ref.acceleration_mps2,
-                                 ref.tension_n, ref.slack)
+            assert (
+                a.displacement_m,
+                a.velocity_mps,
+                a.acceleration_mps2,
+                a.stay_tension_n,
+                a.slack,
+            ) == (
+                ref.displacement_m,
+                ref.velocity_mps,
+                ref.acceleration_mps2,
+                ref.tension_n,
+                ref.slack,
+            )
         d = messages["/bridge/deck/midspan"][k][1]
         assert (d.z_left_m, d.z_right_m, d.z_left_velocity_mps, d.z_right_velocity_mps) == (
-            out.z_left_m, out.z_right_m, out.vz_left_mps, out.vz_right_mps)
+            out.z_left_m,
+            out.z_right_m,
+            out.vz_left_mps,
+            out.vz_right_mps,
+        )
         w = messages["/bridge/wind"][k][1]
         assert (w.mean_speed_mps, w.u_fluctuation_mps, w.w_fluctuation_mps) == (
-            out.wind_mean_mps, out.wind_u_mps, out.wind_w_mps)
+            out.wind_mean_mps,
+            out.wind_u_mps,
+            out.wind_w_mps,
+        )
         s = []
         for i, c in enumerate(CABLES):
             a = out.anchorage[c]
-            s.append(tendons[i].update(out.t_s, a.displacement_m, a.velocity_mps,
-                                       a.acceleration_mps2, a.tension_n))
+            s.append(
+                tendons[i].update(
+                    out.t_s, a.displacement_m, a.velocity_mps, a.acceleration_mps2, a.tension_n
+                )
+            )
             cmd = messages[f"/bridge/tendon/{c}/command"][k][1]
             last = tendons[i].last_command
             assert (cmd.ram_displacement_m, cmd.ram_velocity_mps, cmd.mode) == (
-                last.ram_displacement_m, last.ram_velocity_mps, int(last.mode))
+                last.ram_displacement_m,
+                last.ram_velocity_mps,
+                int(last.mode),
+            )
         assert plant.step(np.array(s))
     # the controllers act: the rams move and report mode ACTIVE
     cmds = [m for _, m in messages["/bridge/tendon/a_left/command"]]
@@ -151,16 +184,27 @@ def test_messages_equal_independent_in_process_run(messages, bridge):
 def test_whole_run_equals_run_simulation(messages, controlled, bridge):
     """Every sample's outputs equal run_simulation's record (step engine), and its summary."""
     _, res, _ = controlled
-    ref, rec = run_simulation(bridge, WIND, DURATION, sensor="acceleration", eps=0.1, tau=10.0,
-                              seed=SEED, rate_hz=RATE, engine="step", record=True)
+    ref, rec = run_simulation(
+        bridge,
+        WIND,
+        DURATION,
+        sensor="acceleration",
+        eps=0.1,
+        tau=10.0,
+        seed=SEED,
+        rate_hz=RATE,
+        engine="step",
+        record=True,
+    )
     y = rec["y"]  # samples 1..n
     assert y.shape[0] == N - 1
     for i, c in enumerate(CABLES):
         rows = [m for _, m in messages[f"/bridge/anchorage/{c}"][1:]]
         assert np.array_equal([m.displacement_m for m in rows], y[:, i])
         assert np.array_equal([m.acceleration_mps2 for m in rows], y[:, 8 + i])
-        assert np.array_equal([m.stay_tension_n for m in rows], bridge.dead_load_tension_n
-                              + y[:, 12 + i])
+        assert np.array_equal(
+            [m.stay_tension_n for m in rows], bridge.dead_load_tension_n + y[:, 12 + i]
+        )
     deck = [m for _, m in messages["/bridge/deck/midspan"][1:]]
     assert np.array_equal([m.z_left_m for m in deck], y[:, 16])
     assert np.array_equal([m.z_right_velocity_mps for m in deck], y[:, 19])
@@ -184,8 +228,9 @@ def test_status_from_monitor_core(messages):
 
 
 def test_passive_run_writes_inactive_commands(tmp_path, bridge):
-    res, rep = run_to_bag(bridge, 30.0, 2.0, tmp_path / "p", seed=4, rate_hz=50.0,
-                          monitor_period_s=0.0)
+    res, rep = run_to_bag(
+        bridge, 30.0, 2.0, tmp_path / "p", seed=4, rate_hz=50.0, monitor_period_s=0.0
+    )
     ref, _ = run_simulation(bridge, 30.0, 2.0, seed=4, rate_hz=50.0, engine="step")
     a, b = ref.to_dict(), res.to_dict()
     a.pop("wall_s")
@@ -196,27 +241,39 @@ def test_passive_run_writes_inactive_commands(tmp_path, bridge):
     for c in CABLES:
         cmds = [m for _, m in msgs[f"/bridge/tendon/{c}/command"]]
         assert len(cmds) == 101
-        assert all((m.ram_displacement_m, m.ram_velocity_mps, m.mode) == (0.0, 0.0, 0)
-                   for m in cmds)
+        assert all(
+            (m.ram_displacement_m, m.ram_velocity_mps, m.mode) == (0.0, 0.0, 0) for m in cmds
+        )
 
 
 def test_noisy_run_writes_the_measured_values(tmp_path, bridge):
     """With the sensor noise on, the bag's sensor topics are an independent Plant's measured
     outputs (noise of the same seed), and its summary has the true sigma_Z of the quiet run."""
-    res, _ = run_to_bag(bridge, 30.0, 1.0, tmp_path / "n", seed=4, rate_hz=50.0,
-                        monitor_period_s=0.0, sensor_noise=SensorNoiseConfig.typical())
+    res, _ = run_to_bag(
+        bridge,
+        30.0,
+        1.0,
+        tmp_path / "n",
+        seed=4,
+        rate_hz=50.0,
+        monitor_period_s=0.0,
+        sensor_noise=SensorNoiseConfig.typical(),
+    )
     quiet, _ = run_simulation(bridge, 30.0, 1.0, seed=4, rate_hz=50.0, engine="step")
     assert res.sensor_noise == "typical" and res.sigma_z_m == quiet.sigma_z_m
     msgs = _read_all(tmp_path / "n")
-    plant = Plant(bridge, rate_hz=50.0, seed=4, wind=30.0,
-                  sensor_noise=SensorNoiseConfig.typical())
+    plant = Plant(bridge, rate_hz=50.0, seed=4, wind=30.0, sensor_noise=SensorNoiseConfig.typical())
     for k in range(51):
         out = plant.outputs()
         for c in CABLES:
             a = msgs[f"/bridge/anchorage/{c}"][k][1]
             ref = out.anchorage[c]
             assert (a.displacement_m, a.velocity_mps, a.acceleration_mps2, a.stay_tension_n) == (
-                ref.displacement_m, ref.velocity_mps, ref.acceleration_mps2, ref.tension_n)
+                ref.displacement_m,
+                ref.velocity_mps,
+                ref.acceleration_mps2,
+                ref.tension_n,
+            )
         d = msgs["/bridge/deck/midspan"][k][1]
         assert (d.z_left_m, d.z_right_velocity_mps) == (out.z_left_m, out.vz_right_mps)
         assert out != plant.outputs(measured=False)
@@ -224,8 +281,9 @@ def test_noisy_run_writes_the_measured_values(tmp_path, bridge):
 
 
 def test_divergence_ends_bag_with_plant_error(tmp_path, bridge):
-    res, rep = run_to_bag(bridge, 120.0, 60.0, tmp_path / "d", seed=1, rate_hz=50.0,
-                          monitor_period_s=0.0)
+    res, rep = run_to_bag(
+        bridge, 120.0, 60.0, tmp_path / "d", seed=1, rate_hz=50.0, monitor_period_s=0.0
+    )
     assert res.diverged
     msgs = _read_all(tmp_path / "d")
     n_good = res.steps + 1  # samples 0..k published before the failed step
@@ -248,9 +306,25 @@ def test_existing_bag_is_refused(tmp_path, bridge, capsys):
 
 
 def test_cli_bag_json(tmp_path, capsys):
-    code = sim_cli.main(["--bridge", "flexible", "--wind", "35", "--duration", "2", "--rate",
-                         "50", "--sensor", "velocity", "--bag", str(tmp_path / "c"), "--json",
-                         "--bag-monitor-period", "0.5"])
+    code = sim_cli.main(
+        [
+            "--bridge",
+            "flexible",
+            "--wind",
+            "35",
+            "--duration",
+            "2",
+            "--rate",
+            "50",
+            "--sensor",
+            "velocity",
+            "--bag",
+            str(tmp_path / "c"),
+            "--json",
+            "--bag-monitor-period",
+            "0.5",
+        ]
+    )
     assert code == 0
     out = json.loads(capsys.readouterr().out)
     assert out["engine"] == "step" and out["steps"] == 100
@@ -264,18 +338,40 @@ def test_fixed_cdr_matches_rosbags_serializer():
     from bridge_monitor import bag_io
 
     rng = random.Random(5)
-    packer = FixedCdr("bridge_msgs/msg/AnchorageState",
-                      {"header.frame_id": "anchorage_b_right", "cable_id": "b_right"})
-    assert packer.fields == ["header.stamp.sec", "header.stamp.nanosec", "displacement_m",
-                             "velocity_mps", "acceleration_mps2", "stay_tension_n", "slack"]
+    packer = FixedCdr(
+        "bridge_msgs/msg/AnchorageState",
+        {"header.frame_id": "anchorage_b_right", "cable_id": "b_right"},
+    )
+    assert packer.fields == [
+        "header.stamp.sec",
+        "header.stamp.nanosec",
+        "displacement_m",
+        "velocity_mps",
+        "acceleration_mps2",
+        "stay_tension_n",
+        "slack",
+    ]
     for _ in range(50):
-        vals = [rng.randrange(0, 2**31), rng.randrange(0, 10**9)] + [
-            rng.uniform(-1e7, 1e7) for _ in range(4)] + [rng.random() < 0.5]
-        ref = bag_io.serialize("bridge_msgs/msg/AnchorageState", {
-            "header": {"stamp": {"sec": vals[0], "nanosec": vals[1]},
-                       "frame_id": "anchorage_b_right"},
-            "cable_id": "b_right", "displacement_m": vals[2], "velocity_mps": vals[3],
-            "acceleration_mps2": vals[4], "stay_tension_n": vals[5], "slack": vals[6]})
+        vals = (
+            [rng.randrange(0, 2**31), rng.randrange(0, 10**9)]
+            + [rng.uniform(-1e7, 1e7) for _ in range(4)]
+            + [rng.random() < 0.5]
+        )
+        ref = bag_io.serialize(
+            "bridge_msgs/msg/AnchorageState",
+            {
+                "header": {
+                    "stamp": {"sec": vals[0], "nanosec": vals[1]},
+                    "frame_id": "anchorage_b_right",
+                },
+                "cable_id": "b_right",
+                "displacement_m": vals[2],
+                "velocity_mps": vals[3],
+                "acceleration_mps2": vals[4],
+                "stay_tension_n": vals[5],
+                "slack": vals[6],
+            },
+        )
         assert packer.pack(*vals) == ref
     with pytest.raises(ValueError, match="fixed value"):
         FixedCdr("bridge_msgs/msg/TendonCommand", {"cable_id": "a_left"})

@@ -94,21 +94,21 @@ def _closed_loop_matrix(bridge, u, sensor, eps, tau, rate):
         p = Plant(bridge, rate_hz=rate, wind=u, buffeting=False, initial_state=z[:4])
         p._xu[4:8] = z[8:12]  # ram in effect at sample 0
         p.y = p._disc.CD @ p._xu
-        tl = [IdealServoTendon(sensor, eps, tau, bridge.omega_f_radps, 1 / rate)
-              for _ in range(4)]
+        tl = [IdealServoTendon(sensor, eps, tau, bridge.omega_f_radps, 1 / rate) for _ in range(4)]
         for c in range(4):
             tl[c].s_m = z[4 + c]
         y = p.y.tolist()
-        s = np.array([tl[c].update(0.0, y[c], y[4 + c], y[8 + c], p.t0_n + y[12 + c])
-                      for c in range(4)])
+        s = np.array(
+            [tl[c].update(0.0, y[c], y[4 + c], y[8 + c], p.t0_n + y[12 + c]) for c in range(4)]
+        )
         p.step(s)
         M[:, i] = np.concatenate([p.x, [t.s_m for t in tl], p.ram]) / 1e-3
     return M
 
 
 @pytest.mark.parametrize(
-    "sensor,eps,tau", [("acceleration", 0.1, 10.0), ("velocity", 0.5, 8.0),
-                       ("displacement", 1.0, -15.0)]
+    "sensor,eps,tau",
+    [("acceleration", 0.1, 10.0), ("velocity", 0.5, 8.0), ("displacement", 1.0, -15.0)],
 )
 def test_closed_loop_converges_to_theory_polynomial(sensor, eps, tau):
     """Discrete closed-loop roots -> the 6 roots of eq 46 at first order in dt; the two
@@ -146,8 +146,17 @@ def test_tendon_protocol_and_power_sign():
         tl = make_tendons(b, "acceleration", 0.1, 10.0, 200.0, kind)
         assert len(tl) == 4 and all(isinstance(t, TendonModel) for t in tl)
     assert isinstance(make_tendons(b, "none", 0, 0, 200.0)[0], PassiveTendon)
-    res, _ = run_simulation(b, 45.0, 200.0, sensor="acceleration", eps=0.1, tau=10.0,
-                            warmup_s=50.0, seed=1, tendon_kind="ideal")
+    res, _ = run_simulation(
+        b,
+        45.0,
+        200.0,
+        sensor="acceleration",
+        eps=0.1,
+        tau=10.0,
+        warmup_s=50.0,
+        seed=1,
+        tendon_kind="ideal",
+    )
     theory = response.response(b, 45.0, "acceleration", 0.1, 10.0)
     assert res.mean_power_w > 0 and theory.mean_power_w > 0  # eq 132's sign
     assert res.sigma_z_m < 0.7 * response.response(b, 45.0).sigma_z_m  # control works
@@ -162,8 +171,7 @@ def test_ram_work_is_exact_for_a_ram_step():
     ds = 0.003
     p.step({"a_left": ds})
     k = b.stay_stiffness_npm
-    assert p.energy_j == pytest.approx(-(b.dead_load_tension_n * ds + 0.5 * k * ds * ds),
-                                       rel=1e-12)
+    assert p.energy_j == pytest.approx(-(b.dead_load_tension_n * ds + 0.5 * k * ds * ds), rel=1e-12)
 
 
 def test_divergence_is_reported_with_time_and_wind():
@@ -176,16 +184,42 @@ def test_divergence_is_reported_with_time_and_wind():
 def test_cli_json(capsys, tmp_path):
     sched = tmp_path / "storm.csv"
     sched.write_text("time_s,speed_mps\n0,20\n30,40\n")
-    rc = sim_main(["--bridge", "flexible", "--wind-schedule", str(sched), "--duration", "40",
-                   "--seed", "3", "--rate", "100", "--json"])
+    rc = sim_main(
+        [
+            "--bridge",
+            "flexible",
+            "--wind-schedule",
+            str(sched),
+            "--duration",
+            "40",
+            "--seed",
+            "3",
+            "--rate",
+            "100",
+            "--json",
+        ]
+    )
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     for key in ("sigma_z_m", "mean_power_w", "simulated_s", "steps", "wall_s", "diverged"):
         assert key in out
     assert out["steps"] == 4000 and out["simulated_s"] == pytest.approx(40.0)
     assert out["wind_end_mps"] == 40.0 and out["diverged"] is False
-    rc = sim_main(["--wind", "45", "--duration", "5", "--sensor", "velocity", "--eps", "0.5",
-                   "--tau", "8", "--json"])
+    rc = sim_main(
+        [
+            "--wind",
+            "45",
+            "--duration",
+            "5",
+            "--sensor",
+            "velocity",
+            "--eps",
+            "0.5",
+            "--tau",
+            "8",
+            "--json",
+        ]
+    )
     assert rc == 0 and json.loads(capsys.readouterr().out)["mean_power_w"] != 0.0
 
 

@@ -67,8 +67,9 @@ def test_eq27_frequencies_and_eq41_control_coupling(bridge):
     m = ModalModel(bridge)
     M, I = bridge.generalized_mass_kg, bridge.generalized_inertia_kgm2
     k_total = m.k0 + m.k_stay
-    np.testing.assert_allclose(np.sqrt(np.diag(k_total) / m.mass),
-                               [bridge.omega_g_radps, bridge.omega_f_radps], rtol=1e-12)
+    np.testing.assert_allclose(
+        np.sqrt(np.diag(k_total) / m.mass), [bridge.omega_g_radps, bridge.omega_f_radps], rtol=1e-12
+    )
     assert abs(k_total[0, 1]) < 1e-9 * k_total[0, 0]  # bending and torsion decoupled
     # symmetric rams S_c = h X(x_c) (u(a) = h X(a), eq 17): pure bending force -M Gamma_g h
     h = 0.01
@@ -153,8 +154,14 @@ def test_growth_above_flutter_and_clean_stop():
     th = poles(b, u)
     root = th[np.argmax(th.real)]
     assert root.real > 0
-    p = Plant(b, rate_hz=200.0, wind=u, buffeting=False, initial_state=[0, 1e-3, 0, 0],
-              divergence_limit_m=1.0)
+    p = Plant(
+        b,
+        rate_hz=200.0,
+        wind=u,
+        buffeting=False,
+        initial_state=[0, 1e-3, 0, 0],
+        divergence_limit_m=1.0,
+    )
     sig = []
     while p.step():
         sig.append(p.x[1])

@@ -28,9 +28,23 @@ HEADER = """\
 def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         report = Path(tmp) / "report.json"
-        subprocess.run([sys.executable, "-m", "pip", "install", "--dry-run", "--ignore-installed",
-                        "--quiet", "--report", str(report), "-r", str(WS / "requirements.txt")],
-                       check=True, stderr=subprocess.DEVNULL)
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "pip",
+                "install",
+                "--dry-run",
+                "--ignore-installed",
+                "--quiet",
+                "--report",
+                str(report),
+                "-r",
+                str(WS / "requirements.txt"),
+            ],
+            check=True,
+            stderr=subprocess.DEVNULL,
+        )
         items = json.loads(report.read_text())["install"]
     pins = {}
     for item in items:

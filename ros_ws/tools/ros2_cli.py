@@ -19,8 +19,12 @@ VERBS = {
     "bag": "Record, play and inspect rosbag2 bags (record, play, info, reindex)",
 }
 #: `ros2 bag VERB` -> (package, executable) of the project's bag tools.
-BAG_TOOLS = {"record": ("bridge_monitor", "record"), "play": ("bridge_monitor", "play"),
-             "info": ("bridge_monitor", "bag_info"), "reindex": ("bridge_monitor", "bag_info")}
+BAG_TOOLS = {
+    "record": ("bridge_monitor", "record"),
+    "play": ("bridge_monitor", "play"),
+    "info": ("bridge_monitor", "bag_info"),
+    "reindex": ("bridge_monitor", "bag_info"),
+}
 #: Extra arguments a `ros2 bag VERB` adds to its executable (reindex = info --recover).
 BAG_EXTRA_ARGS = {"reindex": ["--recover"]}
 
@@ -56,8 +60,7 @@ def executables(package: str, prefix: Path) -> list[str]:
     libdir = prefix / "lib" / package
     if not libdir.is_dir():
         return []
-    return sorted(p.name for p in libdir.iterdir()
-                  if p.is_file() and os.access(p, os.X_OK))
+    return sorted(p.name for p in libdir.iterdir() if p.is_file() and os.access(p, os.X_OK))
 
 
 def cmd_run(args: list[str]) -> int:
@@ -65,8 +68,10 @@ def cmd_run(args: list[str]) -> int:
     prefix_cmd: list[str] = []
     while args and args[0].startswith("-") and args[0] != "--ros-args":
         if args[0] in ("-h", "--help"):
-            print(f"{usage}\n\nRun a package specific executable; arguments after the "
-                  "executable (including --ros-args) are passed to it.")
+            print(
+                f"{usage}\n\nRun a package specific executable; arguments after the "
+                "executable (including --ros-args) are passed to it."
+            )
             return 0
         if args[0] == "--prefix" and len(args) > 1:
             prefix_cmd = args[1].split()
@@ -74,8 +79,11 @@ def cmd_run(args: list[str]) -> int:
             continue
         return fail(f"{usage}\nros2 run: error: unrecognized option {args[0]}", 2)
     if len(args) < 2:
-        return fail(f"{usage}\nros2 run: error: the following arguments are required: "
-                    "package_name, executable_name", 2)
+        return fail(
+            f"{usage}\nros2 run: error: the following arguments are required: "
+            "package_name, executable_name",
+            2,
+        )
     package, exe, rest = args[0], args[1], args[2:]
     prefix = package_prefix(package)
     if prefix is None:
@@ -119,16 +127,22 @@ def cmd_pkg(args: list[str]) -> int:
 def cmd_bag(args: list[str]) -> int:
     sub = args[0] if args else ""
     if sub not in BAG_TOOLS:
-        return fail("usage: ros2 bag {record | play | info | reindex} ...  (backed by "
-                    "bridge_monitor's recorder and player)", 2)
+        return fail(
+            "usage: ros2 bag {record | play | info | reindex} ...  (backed by "
+            "bridge_monitor's recorder and player)",
+            2,
+        )
     package, exe = BAG_TOOLS[sub]
     return cmd_run([package, exe, *BAG_EXTRA_ARGS.get(sub, []), *args[1:]])
 
 
 def main(argv: list[str]) -> int:
     if not argv or argv[0] in ("-h", "--help"):
-        lines = ["usage: ros2 <command> [<arg> ...]", "",
-                 "ros_ws's stand-in for ros2cli (not installed here). Commands:"]
+        lines = [
+            "usage: ros2 <command> [<arg> ...]",
+            "",
+            "ros_ws's stand-in for ros2cli (not installed here). Commands:",
+        ]
         lines += [f"  {verb:<6} {text}" for verb, text in VERBS.items()]
         print("\n".join(lines))
         return 0 if argv else 2
@@ -140,7 +154,8 @@ def main(argv: list[str]) -> int:
     if verb == "bag":
         return cmd_bag(rest)
     have = ", ".join(VERBS)
-    return fail(f"ros2: '{verb}' is not available here: this is ros_ws's stand-in for ros2cli, "
-                f"which implements: {have}. Install ROS 2 Jazzy's ros2cli for the others.", 2)
-
-
+    return fail(
+        f"ros2: '{verb}' is not available here: this is ros_ws's stand-in for ros2cli, "
+        f"which implements: {have}. Install ROS 2 Jazzy's ros2cli for the others.",
+        2,
+    )

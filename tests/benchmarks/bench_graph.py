@@ -76,9 +76,16 @@ class Children:
     def start(self, argv: list[str], log: Path, **kw: Any) -> subprocess.Popen:
         fh = open(log, "w")  # noqa: SIM115 - the child owns it; closed by the OS at exit
         env = {**os.environ, **CHILD_ENV}
-        p = subprocess.Popen(argv, stdout=kw.pop("stdout", fh), stderr=subprocess.STDOUT,
-                             stdin=subprocess.DEVNULL, start_new_session=True, env=env,
-                             preexec_fn=die_with_parent, **kw)
+        p = subprocess.Popen(
+            argv,
+            stdout=kw.pop("stdout", fh),
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+            env=env,
+            preexec_fn=die_with_parent,
+            **kw,
+        )
         fh.close()
         self.procs.append(p)
         self.logs.append(log)
@@ -89,8 +96,10 @@ class Children:
         for p, log in zip(self.procs, self.logs, strict=True):
             if p.poll() is not None:
                 lines = log.read_text(errors="replace").strip().splitlines() or ["(no log)"]
-                raise RuntimeError(f"{Path(p.args[0]).name} exited with code {p.returncode}: "
-                                   f"{lines[-1][:200]} (log {log})")
+                raise RuntimeError(
+                    f"{Path(p.args[0]).name} exited with code {p.returncode}: "
+                    f"{lines[-1][:200]} (log {log})"
+                )
         return False
 
     def stop(self) -> None:
@@ -115,8 +124,11 @@ class Children:
     def clean_shm(self) -> list[str]:
         """After a SIGKILL: remove /dev/shm/fastrtps_* files created during this run that no
         process maps (what a killed process leaves; cleanly stopped ones remove their own)."""
-        new = [f for f in os.listdir("/dev/shm")
-               if f.startswith("fastrtps_") and f not in self.shm_before]
+        new = [
+            f
+            for f in os.listdir("/dev/shm")
+            if f.startswith("fastrtps_") and f not in self.shm_before
+        ]
         if not new or not self.killed:
             return []
         mapped: set[str] = set()
@@ -138,9 +150,13 @@ class Children:
 
 def percentiles_us(samples_s: list[float] | np.ndarray) -> dict[str, float]:
     a = np.asarray(samples_s, dtype=float) * 1e6
-    return {"n": int(a.size), "p50_us": float(np.percentile(a, 50)),
-            "p99_us": float(np.percentile(a, 99)), "max_us": float(a.max()),
-            "mean_us": float(a.mean())}
+    return {
+        "n": int(a.size),
+        "p50_us": float(np.percentile(a, 50)),
+        "p99_us": float(np.percentile(a, 99)),
+        "max_us": float(a.max()),
+        "mean_us": float(a.mean()),
+    }
 
 
 def intake_rate(t_s: np.ndarray) -> dict[str, float]:
@@ -149,8 +165,10 @@ def intake_rate(t_s: np.ndarray) -> dict[str, float]:
     if t_s.size < 10:
         return {}
     lo, hi = int(0.1 * t_s.size), int(0.9 * t_s.size)
-    return {"per_s": (t_s.size - 1) / (t_s[-1] - t_s[0]),
-            "per_s_mid80": (hi - lo) / (t_s[hi] - t_s[lo])}
+    return {
+        "per_s": (t_s.size - 1) / (t_s[-1] - t_s[0]),
+        "per_s_mid80": (hi - lo) / (t_s[hi] - t_s[lo]),
+    }
 
 
 def make_executor(kind: str, context: Any) -> Any:
@@ -163,8 +181,9 @@ def make_executor(kind: str, context: Any) -> Any:
     return SingleThreadedExecutor(context=context)
 
 
-def spin_until(executor: Any, done: Callable[[], bool], timeout_s: float,
-               step_s: float = 0.01) -> bool:
+def spin_until(
+    executor: Any, done: Callable[[], bool], timeout_s: float, step_s: float = 0.01
+) -> bool:
     end = time.monotonic() + timeout_s
     while not done():
         if time.monotonic() > end:
@@ -176,8 +195,9 @@ def spin_until(executor: Any, done: Callable[[], bool], timeout_s: float,
 def graph_qos() -> Any:
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                      reliability=ReliabilityPolicy.RELIABLE)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE
+    )
 
 
 # -- child roles -----------------------------------------------------------------------------
@@ -227,8 +247,9 @@ def role_sink(topic: str, idle_s: float, max_s: float) -> int:
     rclpy.init(context=ctx)
     node = rclpy.create_node("bench_sink", context=ctx)
     times: list[float] = []
-    node.create_subscription(AnchorageState, topic, lambda _b: times.append(time.monotonic()),
-                             burst_qos(), raw=True)
+    node.create_subscription(
+        AnchorageState, topic, lambda _b: times.append(time.monotonic()), burst_qos(), raw=True
+    )
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     end = time.monotonic() + max_s
@@ -249,8 +270,9 @@ def role_sink(topic: str, idle_s: float, max_s: float) -> int:
 def burst_qos() -> Any:
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
-                      reliability=ReliabilityPolicy.RELIABLE)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=10000, reliability=ReliabilityPolicy.RELIABLE
+    )
 
 
 # -- the benchmarks --------------------------------------------------------------------------
@@ -274,23 +296,32 @@ class Bench:
         from bridge_msgs.msg import AnchorageState, TendonCommand
 
         self.say(f"ping-pong ({kind} executor, {n} round trips)")
-        child = self.children.start(self.child_argv("--role", "pong", "--executor", kind),
-                                    self.logdir / f"pong_{kind}.log")
+        child = self.children.start(
+            self.child_argv("--role", "pong", "--executor", kind), self.logdir / f"pong_{kind}.log"
+        )
         ctx = rclpy.Context()
         rclpy.init(context=ctx)
         node = rclpy.create_node("bench_ping", context=ctx)
         pub = node.create_publisher(AnchorageState, "/bench/ping", graph_qos())
         got: dict[str, int] = {"seq": -1}
-        node.create_subscription(TendonCommand, "/bench/pong",
-                                 lambda m: got.__setitem__("seq", m.header.stamp.nanosec),
-                                 graph_qos())
+        node.create_subscription(
+            TendonCommand,
+            "/bench/pong",
+            lambda m: got.__setitem__("seq", m.header.stamp.nanosec),
+            graph_qos(),
+        )
         ex = make_executor(kind, ctx)
         ex.add_node(node)
         rtt: list[float] = []
         lost = 0
         try:
-            ok = spin_until(ex, lambda: pub.get_subscription_count() > 0
-                            and node.count_publishers("/bench/pong") > 0, 30.0)
+            ok = spin_until(
+                ex,
+                lambda: (
+                    pub.get_subscription_count() > 0 and node.count_publishers("/bench/pong") > 0
+                ),
+                30.0,
+            )
             if not ok:
                 raise RuntimeError("ping-pong: the pong process did not connect")
             msg = AnchorageState()
@@ -339,8 +370,9 @@ class Bench:
             argv = [str(executable_path(n.package, n.executable)), *n.arguments, *n.ros_args()]
             return self.children.start(argv, log)
         spec = log.with_suffix(".json")
-        spec.write_text(json.dumps([{"name": n.name, "node_class": n.node_class,
-                                     "args": n.ros_args()}]))
+        spec.write_text(
+            json.dumps([{"name": n.name, "node_class": n.node_class, "args": n.ros_args()}])
+        )
         argv = [sys.executable, "-m", "bridge_plant.node_group", str(spec), "--main", n.name]
         os.environ["BRIDGE_EXECUTOR"] = "events"
         try:
@@ -362,10 +394,14 @@ class Bench:
         for n in nodes:
             if n.name == "plant":
                 n.parameters.pop("wind_schedule", None)
-                n.parameters.update(wind_mps=WIND_MPS, rate_hz=float(rate),
-                                    duration_s=steps / rate, startup_wait_s=60.0,
-                                    command_timeout_s=5.0,
-                                    clock_mode="realtime" if realtime_hz else "lockstep")
+                n.parameters.update(
+                    wind_mps=WIND_MPS,
+                    rate_hz=float(rate),
+                    duration_s=steps / rate,
+                    startup_wait_s=60.0,
+                    command_timeout_s=5.0,
+                    clock_mode="realtime" if realtime_hz else "lockstep",
+                )
             elif n.name.startswith("tendon_"):
                 # active from the start (the supervisor, where present, agrees: wind > 35 m/s)
                 n.parameters.update(auto_activate=True, sensor=SENSOR, eps=EPS, tau=TAU)
@@ -383,10 +419,15 @@ class Bench:
             raise RuntimeError(f"the plant did not finish within {timeout_s:g} s")
         steps = k1 - k0
         wall = t1 - t0
-        return {"steps": steps, "wall_s": wall, "steps_per_s": steps / wall,
-                "x_realtime": steps / plant.config.rate_hz / wall,
-                "step_us": 1e6 * wall / steps, "timeouts": sum(plant.timeouts.values()),
-                "exit_code": plant.exit_code}
+        return {
+            "steps": steps,
+            "wall_s": wall,
+            "steps_per_s": steps / wall,
+            "x_realtime": steps / plant.config.rate_hz / wall,
+            "step_us": 1e6 * wall / steps,
+            "timeouts": sum(plant.timeouts.values()),
+            "exit_code": plant.exit_code,
+        }
 
     def lockstep_processes(self, steps: int, full: bool, kind: str = "single") -> dict[str, Any]:
         import rclpy
@@ -397,8 +438,11 @@ class Bench:
         self.say(f"lockstep, one process per node ({kind} executors): {label}")
         nodes = self.scenario_nodes(None, steps, full)
         plant_spec = next(n for n in nodes if n.name == "plant")
-        started = [self.start_node_process(n, kind, self.logdir / f"ls_{kind}_{n.name}.log")
-                   for n in nodes if n.name != "plant"]
+        started = [
+            self.start_node_process(n, kind, self.logdir / f"ls_{kind}_{n.name}.log")
+            for n in nodes
+            if n.name != "plant"
+        ]
         ctx = rclpy.Context()
         rclpy.init(context=ctx)
         plant = PlantNode(context=ctx, cli_args=plant_spec.ros_args())
@@ -406,8 +450,15 @@ class Bench:
         ex.add_node(plant)
         try:
             expected = {n.name for n in nodes}
-            if not spin_until(ex, lambda: self.children.check() or expected <= {
-                    nm for nm, _ in plant.get_node_names_and_namespaces()}, 60.0, 0.1):
+            if not spin_until(
+                ex,
+                lambda: (
+                    self.children.check()
+                    or expected <= {nm for nm, _ in plant.get_node_names_and_namespaces()}
+                ),
+                60.0,
+                0.1,
+            ):
                 raise RuntimeError("lockstep: not every node joined the graph in 60 s")
             spin_until(ex, lambda: False, 1.0, 0.1)  # let every subscription match
             res = self._plant_run(plant, ex, warm=50, timeout_s=600.0)
@@ -458,12 +509,27 @@ class Bench:
 
         self.say("in-process simulator (controller tendons, engine step)")
         bridge = load_bridge("flexible")
-        res, _ = run_simulation(bridge, WIND_MPS, steps / RATE_HZ, sensor=SENSOR, eps=EPS,
-                                tau=TAU, seed=1, rate_hz=RATE_HZ, engine="step",
-                                tendon_kind="controller")
-        return {"steps": res.steps, "wall_s": res.wall_s, "steps_per_s": res.steps / res.wall_s,
-                "x_realtime": res.simulated_s / res.wall_s,
-                "step_us": 1e6 * res.wall_s / res.steps, "timeouts": 0, "exit_code": 0}
+        res, _ = run_simulation(
+            bridge,
+            WIND_MPS,
+            steps / RATE_HZ,
+            sensor=SENSOR,
+            eps=EPS,
+            tau=TAU,
+            seed=1,
+            rate_hz=RATE_HZ,
+            engine="step",
+            tendon_kind="controller",
+        )
+        return {
+            "steps": res.steps,
+            "wall_s": res.wall_s,
+            "steps_per_s": res.steps / res.wall_s,
+            "x_realtime": res.simulated_s / res.wall_s,
+            "step_us": 1e6 * res.wall_s / res.steps,
+            "timeouts": 0,
+            "exit_code": 0,
+        }
 
     # -- realtime ----------------------------------------------------------------------------
     def realtime(self, rate_hz: float, seconds: float, kind: str = "single") -> dict[str, Any]:
@@ -471,8 +537,9 @@ class Bench:
 
         from bridge_plant.plant_node import PlantNode
 
-        self.say(f"realtime at {rate_hz:g} Hz for {seconds:g} s, 4 tendon processes "
-                 f"({kind} executors)")
+        self.say(
+            f"realtime at {rate_hz:g} Hz for {seconds:g} s, 4 tendon processes ({kind} executors)"
+        )
         steps = int(round(seconds * rate_hz))
         nodes = self.scenario_nodes(rate_hz, steps, full=False)
         plant_spec = next(n for n in nodes if n.name == "plant")
@@ -485,15 +552,15 @@ class Bench:
         ex = make_executor(kind, ctx)
         ex.add_node(plant)
         try:
-            if not spin_until(ex, lambda: self.children.check() or plant._tendons_connected(),
-                              60.0, 0.1):
+            if not spin_until(
+                ex, lambda: self.children.check() or plant._tendons_connected(), 60.0, 0.1
+            ):
                 raise RuntimeError("realtime: the tendons did not connect in 60 s")
             spin_until(ex, lambda: False, 1.0, 0.1)
             plant.start()
             # steady state: leave out the first warm_s (first messages of each connection)
             warm = int(round(WARM_S * rate_hz))
-            spin_until(ex, lambda: plant.plant.k >= warm or plant.finished, seconds * 3 + 30,
-                       0.1)
+            spin_until(ex, lambda: plant.plant.k >= warm or plant.finished, seconds * 3 + 30, 0.1)
             k0, n0, missed0 = plant.plant.k, len(plant.latency_s), plant.missed_steps
             t0 = time.perf_counter()
             spin_until(ex, lambda: plant.finished, seconds * 3 + 30, 0.1)
@@ -503,14 +570,22 @@ class Bench:
             lat = np.asarray(plant.latency_s[n0:])
             start = np.asarray(plant.latency_s[:n0])
             steps = plant.plant.k - k0
-            res = {"rate_hz": rate_hz, "executor": kind, "steps": steps, "wall_s": wall,
-                   "missed_steps": plant.missed_steps - missed0,
-                   "commands_matched": int(lat.size), "commands_expected": 4 * steps,
-                   "warmup_s": WARM_S, "warmup_missed": missed0,
-                   "warmup_max_us": float(start.max() * 1e6) if start.size else float("nan"),
-                   "whole_run_p99_us": float(np.percentile(plant.latency_s, 99) * 1e6)
-                   if plant.latency_s else float("nan"),
-                   **(percentiles_us(lat) if lat.size else {})}
+            res = {
+                "rate_hz": rate_hz,
+                "executor": kind,
+                "steps": steps,
+                "wall_s": wall,
+                "missed_steps": plant.missed_steps - missed0,
+                "commands_matched": int(lat.size),
+                "commands_expected": 4 * steps,
+                "warmup_s": WARM_S,
+                "warmup_missed": missed0,
+                "warmup_max_us": float(start.max() * 1e6) if start.size else float("nan"),
+                "whole_run_p99_us": float(np.percentile(plant.latency_s, 99) * 1e6)
+                if plant.latency_s
+                else float("nan"),
+                **(percentiles_us(lat) if lat.size else {}),
+            }
         finally:
             with contextlib.suppress(Exception):
                 ex.shutdown()
@@ -558,9 +633,19 @@ class Bench:
 
         self.say(f"recorder under a burst of {n} AnchorageState messages")
         bag = self.logdir / "burst_bag"
-        rec = self.children.start([str(executable_path("bridge_monitor", "record")), "-o",
-                                   str(bag), "-q", "/bench/burst", "--ros-args", "-r",
-                                   "__node:=bench_recorder"], self.logdir / "recorder.log")
+        rec = self.children.start(
+            [
+                str(executable_path("bridge_monitor", "record")),
+                "-o",
+                str(bag),
+                "-q",
+                "/bench/burst",
+                "--ros-args",
+                "-r",
+                "__node:=bench_recorder",
+            ],
+            self.logdir / "recorder.log",
+        )
         offered = self._burst(n, lambda pub: pub.get_subscription_count() > 0)
         os.killpg(rec.pid, signal.SIGINT)
         try:
@@ -578,8 +663,9 @@ class Bench:
         self.say("bare raw subscriber under the same burst")
         out = self.logdir / "sink.json"
         with open(out, "w") as fh:
-            sink = self.children.start(self.child_argv("--role", "sink"),
-                                       self.logdir / "sink.log", stdout=fh)
+            sink = self.children.start(
+                self.child_argv("--role", "sink"), self.logdir / "sink.log", stdout=fh
+            )
         offered = self._burst(n, lambda pub: pub.get_subscription_count() > 0)
         try:
             sink.wait(timeout=60)
@@ -611,12 +697,18 @@ def machine() -> dict[str, str]:
         except md.PackageNotFoundError:
             return "?"
 
-    return {"date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
-            "nproc": str(os.cpu_count()), "cpu": cpu, "ram": mem,
-            "python": platform.python_version(), "kernel": platform.release(),
-            "rclpy": ver("ros-jazzy-rclpy"), "rmw": f"{os.environ.get('RMW_IMPLEMENTATION')} "
-            f"{ver('ros-jazzy-rmw-fastrtps-cpp')} (Fast DDS {ver('ros-fastrtps')})",
-            "ros_distro": os.environ.get("ROS_DISTRO", "?")}
+    return {
+        "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "nproc": str(os.cpu_count()),
+        "cpu": cpu,
+        "ram": mem,
+        "python": platform.python_version(),
+        "kernel": platform.release(),
+        "rclpy": ver("ros-jazzy-rclpy"),
+        "rmw": f"{os.environ.get('RMW_IMPLEMENTATION')} "
+        f"{ver('ros-jazzy-rmw-fastrtps-cpp')} (Fast DDS {ver('ros-fastrtps')})",
+        "ros_distro": os.environ.get("ROS_DISTRO", "?"),
+    }
 
 
 def load() -> str:
@@ -628,8 +720,10 @@ def print_table(r: dict[str, Any], out: Any = sys.stdout) -> None:
         print(line, file=out)
 
     m = r["machine"]
-    w(f"machine: {m['nproc']} cores, {m['cpu']}, {m['ram']} RAM, Python {m['python']}, rclpy "
-      f"{m['rclpy']} (ROS {m['ros_distro']}), {m['rmw']}; {m['date']}")
+    w(
+        f"machine: {m['nproc']} cores, {m['cpu']}, {m['ram']} RAM, Python {m['python']}, rclpy "
+        f"{m['rclpy']} (ROS {m['ros_distro']}), {m['rmw']}; {m['date']}"
+    )
     w(f"load average (1/5/15 min): start {r['load_start']}, end {r['load_end']}")
     w()
     w("ping-pong round trip, 2 processes (AnchorageState -> TendonCommand, reliable)")
@@ -639,14 +733,20 @@ def print_table(r: dict[str, Any], out: Any = sys.stdout) -> None:
         if "error" in p:
             w(f"| {kind} | failed: {p['error']} |")
             continue
-        w(f"| {kind} | {p['n']} | {p['p50_us']:.0f} | {p['p99_us']:.0f} | {p['max_us']:.0f} "
-          f"| {p['mean_us']:.0f} | {p['lost']} |")
+        w(
+            f"| {kind} | {p['n']} | {p['p50_us']:.0f} | {p['p99_us']:.0f} | {p['max_us']:.0f} "
+            f"| {p['mean_us']:.0f} | {p['lost']} |"
+        )
     base = r["pingpong"].get("single", {})
     w()
-    w(f"lockstep at {RATE_HZ:g} Hz, Bridge 2, {WIND_MPS:g} m/s, acceleration feedback "
-      "(steps after the first 50)")
-    w("| graph | steps | steps/s | x real time | us/step | step / RTT p50 (single) "
-      "| step / RTT p50 (same executor) | vs simulator | timeouts |")
+    w(
+        f"lockstep at {RATE_HZ:g} Hz, Bridge 2, {WIND_MPS:g} m/s, acceleration feedback "
+        "(steps after the first 50)"
+    )
+    w(
+        "| graph | steps | steps/s | x real time | us/step | step / RTT p50 (single) "
+        "| step / RTT p50 (same executor) | vs simulator | timeouts |"
+    )
     w("|---|---|---|---|---|---|---|---|---|")
     sim = r["lockstep"].get("in-process simulator (no ROS)")
     for name, s in r["lockstep"].items():
@@ -657,56 +757,77 @@ def print_table(r: dict[str, Any], out: Any = sys.stdout) -> None:
         same = r["pingpong"].get("events" if "events" in name else "single", {})
         rttm = s["step_us"] / same["p50_us"] if "p50_us" in same else float("nan")
         vs = s["steps_per_s"] / sim["steps_per_s"] if sim and "steps_per_s" in sim else 1.0
-        w(f"| {name} | {s['steps']} | {s['steps_per_s']:.0f} | {s['x_realtime']:.2f} | "
-          f"{s['step_us']:.0f} | {rtt50:.2f} | {rttm:.2f} | {vs:.3f} | {s['timeouts']} |")
+        w(
+            f"| {name} | {s['steps']} | {s['steps_per_s']:.0f} | {s['x_realtime']:.2f} | "
+            f"{s['step_us']:.0f} | {rtt50:.2f} | {rttm:.2f} | {vs:.3f} | {s['timeouts']} |"
+        )
     w()
-    w("realtime (plant clock_mode realtime + 4 tendon processes): sensor-to-ram latency = "
-      "plant's command age")
-    w(f"(after the first {WARM_S:g} s; the first second's max latency and missed steps "
-      "beside)")
-    w("| rate Hz | executors | steps | p50 ms | p99 ms | max ms | missed steps | "
-      "commands matched | p99 / RTT p99 (same executor) | 1st s: max ms, missed |")
+    w(
+        "realtime (plant clock_mode realtime + 4 tendon processes): sensor-to-ram latency = "
+        "plant's command age"
+    )
+    w(f"(after the first {WARM_S:g} s; the first second's max latency and missed steps beside)")
+    w(
+        "| rate Hz | executors | steps | p50 ms | p99 ms | max ms | missed steps | "
+        "commands matched | p99 / RTT p99 (same executor) | 1st s: max ms, missed |"
+    )
     w("|---|---|---|---|---|---|---|---|---|---|")
     for s in r["realtime"]:
         if "error" in s:
             w(f"| {s.get('rate_hz')} | {s.get('executor')} | failed: {s['error']} |")
             continue
         same = r["pingpong"].get(s["executor"], {})
-        ratio = (s["p99_us"] / same["p99_us"] if "p99_us" in same and "p99_us" in s
-                 else float("nan"))
-        w(f"| {s['rate_hz']:g} | {s['executor']} | {s['steps']} | "
-          f"{s.get('p50_us', float('nan')) / 1e3:.3f} | "
-          f"{s.get('p99_us', float('nan')) / 1e3:.3f} | {s.get('max_us', float('nan')) / 1e3:.3f}"
-          f" | {s['missed_steps']} | {s['commands_matched']}/{s['commands_expected']} | "
-          f"{ratio:.2f} | {s['warmup_max_us'] / 1e3:.1f}, {s['warmup_missed']} |")
+        ratio = s["p99_us"] / same["p99_us"] if "p99_us" in same and "p99_us" in s else float("nan")
+        w(
+            f"| {s['rate_hz']:g} | {s['executor']} | {s['steps']} | "
+            f"{s.get('p50_us', float('nan')) / 1e3:.3f} | "
+            f"{s.get('p99_us', float('nan')) / 1e3:.3f} | {s.get('max_us', float('nan')) / 1e3:.3f}"
+            f" | {s['missed_steps']} | {s['commands_matched']}/{s['commands_expected']} | "
+            f"{ratio:.2f} | {s['warmup_max_us'] / 1e3:.1f}, {s['warmup_missed']} |"
+        )
     w()
     rec = r.get("recorder", {})
     if "error" in rec:
         w(f"recorder: failed: {rec['error']}")
     elif rec:
         w("recorder under a burst (AnchorageState, reliable, keep-last 10000)")
-        w("| subscriber | offered | offered/s | received | received/s first-last | "
-          "received/s middle 80 % | vs bare (middle 80 %) |")
+        w(
+            "| subscriber | offered | offered/s | received | received/s first-last | "
+            "received/s middle 80 % | vs bare (middle 80 %) |"
+        )
         w("|---|---|---|---|---|---|---|")
         bare = rec["bare"].get("per_s_mid80", float("nan"))
         for name in ("recorder", "bare"):
             s = rec[name]
-            w(f"| {'ros2 run bridge_monitor record' if name == 'recorder' else 'bare raw rclpy'}"
-              f" | {s['offered']} | {s['offered_per_s']:.0f} | {s['received']} | "
-              f"{s.get('per_s', float('nan')):.0f} | {s.get('per_s_mid80', float('nan')):.0f} "
-              f"| {s.get('per_s_mid80', float('nan')) / bare:.2f} |")
+            w(
+                f"| {'ros2 run bridge_monitor record' if name == 'recorder' else 'bare raw rclpy'}"
+                f" | {s['offered']} | {s['offered_per_s']:.0f} | {s['received']} | "
+                f"{s.get('per_s', float('nan')):.0f} | {s.get('per_s_mid80', float('nan')):.0f} "
+                f"| {s.get('per_s_mid80', float('nan')) / bare:.2f} |"
+            )
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="bench_graph", description=__doc__.split("\n\n")[0])
-    p.add_argument("--steps", type=int, default=1600,
-                   help="lockstep plant steps per graph variant (default 1600 = 8 s at 200 Hz)")
+    p.add_argument(
+        "--steps",
+        type=int,
+        default=1600,
+        help="lockstep plant steps per graph variant (default 1600 = 8 s at 200 Hz)",
+    )
     p.add_argument("--pings", type=int, default=2000, help="ping-pong round trips (2000)")
-    p.add_argument("--realtime-s", type=float, default=8.0,
-                   help="simulated = wall seconds per realtime rate (8)")
+    p.add_argument(
+        "--realtime-s",
+        type=float,
+        default=8.0,
+        help="simulated = wall seconds per realtime rate (8)",
+    )
     p.add_argument("--burst", type=int, default=20000, help="recorder burst size (20000)")
-    p.add_argument("--only", default="pingpong,lockstep,realtime,recorder",
-                   help="comma-separated sections to run")
+    p.add_argument(
+        "--only",
+        default="pingpong,lockstep,realtime,recorder",
+        help="comma-separated sections to run",
+    )
     p.add_argument("--json", type=Path, help="also write the results as JSON here")
     p.add_argument("--role", choices=("pong", "sink"), help=argparse.SUPPRESS)
     p.add_argument("--executor", default="single", help=argparse.SUPPRESS)
@@ -720,12 +841,15 @@ def main(argv: list[str] | None = None) -> int:
 
         import bridge_msgs.msg  # noqa: F401
     except ImportError as exc:
-        print(f"bench_graph: error: {exc}; source /work/main/ros_ws/activate first",
-              file=sys.stderr)
+        print(
+            f"bench_graph: error: {exc}; source /work/main/ros_ws/activate first", file=sys.stderr
+        )
         return 2
     if args.steps < 100 or args.pings < 10 or args.realtime_s <= 0 or args.burst < 10:
-        print("bench_graph: error: --steps >= 100, --pings >= 10, --realtime-s > 0, "
-              "--burst >= 10", file=sys.stderr)
+        print(
+            "bench_graph: error: --steps >= 100, --pings >= 10, --realtime-s > 0, --burst >= 10",
+            file=sys.stderr,
+        )
         return 2
     os.environ["ROS_DOMAIN_ID"] = str(claim_domain())
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -733,9 +857,14 @@ def main(argv: list[str] | None = None) -> int:
         os.environ.setdefault(k, v)
     only = set(args.only.split(","))
     b = Bench(args)
-    r: dict[str, Any] = {"machine": machine(), "load_start": load(),
-                         "domain": os.environ["ROS_DOMAIN_ID"], "pingpong": {},
-                         "lockstep": {}, "realtime": []}
+    r: dict[str, Any] = {
+        "machine": machine(),
+        "load_start": load(),
+        "domain": os.environ["ROS_DOMAIN_ID"],
+        "pingpong": {},
+        "lockstep": {},
+        "realtime": [],
+    }
     t_start = time.monotonic()
 
     def guarded(fn: Callable[[], Any]) -> Any:
@@ -756,16 +885,23 @@ def main(argv: list[str] | None = None) -> int:
             for full in (False, True):
                 tag = "plant+4 tendons" + ("+monitor+supervisor" if full else "")
                 ls[f"processes, single: {tag}"] = guarded(
-                    lambda f=full: b.lockstep_processes(args.steps, f))
+                    lambda f=full: b.lockstep_processes(args.steps, f)
+                )
                 if not full:
                     ls[f"processes, events: {tag}"] = guarded(
-                        lambda f=full: b.lockstep_processes(args.steps, f, "events"))
+                        lambda f=full: b.lockstep_processes(args.steps, f, "events")
+                    )
                 for kind in ("single", "events"):
                     ls[f"1 process, {kind}: {tag}"] = guarded(
-                        lambda k=kind, f=full: b.lockstep_one_process(args.steps, k, f))
+                        lambda k=kind, f=full: b.lockstep_one_process(args.steps, k, f)
+                    )
         if "realtime" in only:
-            for hz, kind in ((100.0, "single"), (200.0, "single"), (500.0, "single"),
-                             (200.0, "events")):
+            for hz, kind in (
+                (100.0, "single"),
+                (200.0, "single"),
+                (500.0, "single"),
+                (200.0, "events"),
+            ):
                 res = guarded(lambda h=hz, k=kind: b.realtime(h, args.realtime_s, k))
                 res.setdefault("rate_hz", hz)
                 res.setdefault("executor", kind)

@@ -19,26 +19,53 @@ from bridge_plant.plant_node import PlantNode
 
 def tendon_gains(bridge: Bridge, sensor: str, eps: float, tau: float) -> dict[str, Any]:
     """Tendon node parameters of a feedback law on `bridge` (its w_f, T0 and stay stiffness)."""
-    return {"sensor": sensor, "eps": eps, "tau": tau, "omega_f_radps": bridge.omega_f_radps,
-            "t0_n": bridge.dead_load_tension_n, "stay_stiffness_npm": bridge.stay_stiffness_npm}
+    return {
+        "sensor": sensor,
+        "eps": eps,
+        "tau": tau,
+        "omega_f_radps": bridge.omega_f_radps,
+        "t0_n": bridge.dead_load_tension_n,
+        "stay_stiffness_npm": bridge.stay_stiffness_npm,
+    }
 
 
-def lockstep_nodes(ctx: Any, preset: str, seed: int, rate_hz: float, wind_mps: float,
-                   steps: int, gains: dict[str, Any], startup_wait_s: float = 10.0,
-                   ) -> tuple[PlantNode, list[TendonNode]]:
+def lockstep_nodes(
+    ctx: Any,
+    preset: str,
+    seed: int,
+    rate_hz: float,
+    wind_mps: float,
+    steps: int,
+    gains: dict[str, Any],
+    startup_wait_s: float = 10.0,
+) -> tuple[PlantNode, list[TendonNode]]:
     """A lockstep PlantNode running `steps` samples and the four tendon nodes, activated."""
-    plant = PlantNode(context=ctx, parameter_overrides=[
-        Parameter("preset", value=preset), Parameter("seed", value=seed),
-        Parameter("rate_hz", value=rate_hz), Parameter("wind_mps", value=wind_mps),
-        Parameter("duration_s", value=steps / rate_hz),
-        Parameter("startup_wait_s", value=startup_wait_s),
-        Parameter("command_timeout_s", value=10.0)])
+    plant = PlantNode(
+        context=ctx,
+        parameter_overrides=[
+            Parameter("preset", value=preset),
+            Parameter("seed", value=seed),
+            Parameter("rate_hz", value=rate_hz),
+            Parameter("wind_mps", value=wind_mps),
+            Parameter("duration_s", value=steps / rate_hz),
+            Parameter("startup_wait_s", value=startup_wait_s),
+            Parameter("command_timeout_s", value=10.0),
+        ],
+    )
     tendons = []
     for c in CABLES:
-        n = TendonNode(f"tendon_{c}", context=ctx, parameter_overrides=[
-            Parameter("cable", value=c), Parameter("use_sim_time", value=True),
-            *[Parameter(k, value=float(v) if not isinstance(v, str) else v)
-              for k, v in gains.items()]])
+        n = TendonNode(
+            f"tendon_{c}",
+            context=ctx,
+            parameter_overrides=[
+                Parameter("cable", value=c),
+                Parameter("use_sim_time", value=True),
+                *[
+                    Parameter(k, value=float(v) if not isinstance(v, str) else v)
+                    for k, v in gains.items()
+                ],
+            ],
+        )
         n.trigger_configure()
         n.trigger_activate()
         tendons.append(n)

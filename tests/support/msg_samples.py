@@ -19,7 +19,7 @@ def message_class(name: str) -> type:
 def _value(type_str: str, field: str, seed: int) -> Any:
     """A non-default value for one field of a rosidl type string."""
     if type_str.startswith("sequence<"):
-        inner = type_str[len("sequence<"):-1].split(",")[0]
+        inner = type_str[len("sequence<") : -1].split(",")[0]
         return [_value(inner, field, seed + k) for k in range(3)]
     if "[" in type_str:  # fixed-size array, e.g. double[4]
         inner, size = type_str[:-1].split("[")

@@ -18,10 +18,13 @@ from support.msg_samples import MESSAGE_TYPES, message_class, sample  # noqa: E4
 def main() -> None:
     rclpy.init()
     node = rclpy.create_node("bridge_msgs_sample_publisher")
-    qos = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
-                     durability=QoSDurabilityPolicy.VOLATILE)
-    pubs = [(node.create_publisher(message_class(n), f"/roundtrip/{n}", qos), sample(n))
-            for n in MESSAGE_TYPES]
+    qos = QoSProfile(
+        depth=10, reliability=QoSReliabilityPolicy.RELIABLE, durability=QoSDurabilityPolicy.VOLATILE
+    )
+    pubs = [
+        (node.create_publisher(message_class(n), f"/roundtrip/{n}", qos), sample(n))
+        for n in MESSAGE_TYPES
+    ]
 
     def tick() -> None:
         for pub, msg in pubs:
