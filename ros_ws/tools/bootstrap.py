@@ -218,9 +218,17 @@ def ros_env() -> dict[str, str]:
     return env
 
 
+#: Where the packages live: the repository's top level, and the workspace's src/ (the graph
+#: contract and the system layer).
+PACKAGE_ROOTS = (REPO, WS / "src")
+
+
 def package_dirs() -> list[Path]:
-    """Folders of the repository that hold a ROS package (package.xml at their top)."""
-    return sorted(p.parent for p in REPO.glob("*/package.xml") if p.parent.name not in NOT_SOURCES)
+    """Folders that hold a ROS package (package.xml at their top), in name order."""
+    found = [p.parent for root in PACKAGE_ROOTS for p in root.glob("*/package.xml")]
+    return sorted(
+        (p for p in found if p.parent != REPO or p.name not in NOT_SOURCES), key=lambda p: p.name
+    )
 
 
 def source_digest(packages: list[Path]) -> str:

@@ -1,0 +1,1 @@
+"""The bridge graph's contract (`bridge_graph.contract`): the facts every node shares."""

@@ -1,0 +1,224 @@
+"""The graph's contract: every fact that more than one node, tool or test relies on.
+
+Cable ids, topic names and their message types, frame ids, tendon modes, diagnostic levels,
+stamp conversion and unit constants are written here and nowhere else. Pure Python with no ROS
+import, so that every layer above (messages aside) can use it: the plain physics modules, the
+nodes, the bag tools, the system layer and the tests.
+
+Axes and units follow REP-103: SI units; the deck's vertical deflection Z is positive up, the
+rotation alpha positive nose up about the span axis; a cable's side is +1 on the left, -1 on the
+right of the deck seen from the span's start.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+# -- cables ----------------------------------------------------------------------------------
+
+#: The four stay cables, as `<station>_<side>`: stations a (x = l/3) and b (x = 2l/3).
+CABLES: tuple[str, ...] = ("a_left", "a_right", "b_left", "b_right")
+#: Side sign of a cable's anchorage: +1 left, -1 right.
+SIDE_SIGN: dict[str, float] = {"left": 1.0, "right": -1.0}
+
+
+def side_sign(cable: str) -> float:
+    """+1 for a left cable, -1 for a right one (cable ids are <station>_<side>)."""
+    side = cable.rsplit("_", 1)[-1]
+    if side not in SIDE_SIGN:
+        raise ValueError(f"cable id {cable!r} does not end in _left or _right")
+    return SIDE_SIGN[side]
+
+
+# -- topics ----------------------------------------------------------------------------------
+
+#: Every graph topic sits under this namespace (a recorder's default selection).
+NAMESPACE = "/bridge"
+WIND_TOPIC = "/bridge/wind"
+DECK_TOPIC = "/bridge/deck/midspan"
+MONITOR_STATUS_TOPIC = "/bridge/monitor/status"
+DIAGNOSTICS_TOPIC = "/diagnostics"
+CLOCK_TOPIC = "/clock"
+
+ANCHORAGE_PATTERN = "/bridge/anchorage/<cable>"
+COMMAND_PATTERN = "/bridge/tendon/<cable>/command"
+LAW_PATTERN = "/bridge/tendon/<cable>/law"
+
+
+def anchorage_topic(cable: str) -> str:
+    """The anchorage sensor topic of one cable (bridge_msgs/AnchorageState)."""
+    return ANCHORAGE_PATTERN.replace("<cable>", cable)
+
+
+def command_topic(cable: str) -> str:
+    """The ram command topic of one cable's tendon (bridge_msgs/TendonCommand)."""
+    return COMMAND_PATTERN.replace("<cable>", cable)
+
+
+def law_topic(cable: str) -> str:
+    """The latched feedback-law topic of one cable's tendon (bridge_msgs/TendonLaw)."""
+    return LAW_PATTERN.replace("<cable>", cable)
+
+
+#: Message type of each of the graph's topics; `<cable>` stands for each of CABLES.
+TOPIC_TYPES: dict[str, str] = {
+    ANCHORAGE_PATTERN: "bridge_msgs/msg/AnchorageState",
+    COMMAND_PATTERN: "bridge_msgs/msg/TendonCommand",
+    LAW_PATTERN: "bridge_msgs/msg/TendonLaw",
+    DECK_TOPIC: "bridge_msgs/msg/DeckState",
+    WIND_TOPIC: "bridge_msgs/msg/WindState",
+    MONITOR_STATUS_TOPIC: "bridge_msgs/msg/MonitorStatus",
+    DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
+    CLOCK_TOPIC: "rosgraph_msgs/msg/Clock",
+}
+#: Topics published latched (transient-local durability); a late subscriber still gets them.
+LATCHED_PATTERNS: frozenset[str] = frozenset({LAW_PATTERN})
+
+
+def cable_of(topic: str, pattern: str) -> str | None:
+    """The cable id in `topic` if it matches a `<cable>` pattern, else None."""
+    head, _, tail = pattern.partition("<cable>")
+    if not _ or not (topic.startswith(head) and topic.endswith(tail)):
+        return None
+    cable = topic[len(head) : len(topic) - len(tail)]
+    return cable if cable in CABLES else None
+
+
+def pattern_of(topic: str) -> str | None:
+    """The TOPIC_TYPES key that `topic` is an instance of, or None for a foreign topic."""
+    for pattern in TOPIC_TYPES:
+        if topic == pattern or ("<cable>" in pattern and cable_of(topic, pattern) is not None):
+            return pattern
+    return None
+
+
+def topic_type(topic: str) -> str | None:
+    """The message type of one of the graph's topics, or None for a foreign topic."""
+    pattern = pattern_of(topic)
+    return None if pattern is None else TOPIC_TYPES[pattern]
+
+
+def graph_topics() -> Iterator[str]:
+    """Every concrete topic of the graph (patterns expanded over CABLES)."""
+    for pattern in TOPIC_TYPES:
+        if "<cable>" in pattern:
+            yield from (pattern.replace("<cable>", c) for c in CABLES)
+        else:
+            yield pattern
+
+
+# -- frames ----------------------------------------------------------------------------------
+
+DECK_FRAME = "deck_midspan"
+WIND_FRAME = "wind"
+#: The monitor's status describes the whole bridge.
+BRIDGE_FRAME = "bridge"
+
+
+def anchorage_frame(cable: str) -> str:
+    """Frame of a cable's deck anchorage (its sensors)."""
+    return f"anchorage_{cable}"
+
+
+def tendon_frame(cable: str) -> str:
+    """Frame of a cable's ram (its commands and law)."""
+    return f"tendon_{cable}"
+
+
+def frame_of(topic: str) -> str:
+    """The frame id a graph topic's messages carry ('' for topics without a header frame)."""
+    for pattern, frame in (
+        (ANCHORAGE_PATTERN, anchorage_frame),
+        (COMMAND_PATTERN, tendon_frame),
+        (LAW_PATTERN, tendon_frame),
+    ):
+        cable = cable_of(topic, pattern)
+        if cable is not None:
+            return frame(cable)
+    return {DECK_TOPIC: DECK_FRAME, WIND_TOPIC: WIND_FRAME, MONITOR_STATUS_TOPIC: BRIDGE_FRAME}.get(
+        topic, ""
+    )
+
+
+# -- tendon modes and diagnostic levels ------------------------------------------------------
+
+#: bridge_msgs/TendonCommand MODE_* values and their names.
+MODE_INACTIVE, MODE_ACTIVE, MODE_HOLD, MODE_FAULT = 0, 1, 2, 3
+MODE_NAMES: dict[int, str] = {
+    MODE_INACTIVE: "INACTIVE",
+    MODE_ACTIVE: "ACTIVE",
+    MODE_HOLD: "HOLD",
+    MODE_FAULT: "FAULT",
+}
+#: diagnostic_msgs/DiagnosticStatus levels and their names.
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+LEVEL_NAMES: dict[int, str] = {OK: "OK", WARN: "WARN", ERROR: "ERROR", STALE: "STALE"}
+
+
+def mode_name(mode: int) -> str:
+    """The name of a tendon mode value; the number itself for an unknown one."""
+    return MODE_NAMES.get(int(mode), str(mode))
+
+
+def level_name(level: int) -> str:
+    """The name of a diagnostic level; the number itself for an unknown one."""
+    return LEVEL_NAMES.get(int(level), str(level))
+
+
+# -- stamps ----------------------------------------------------------------------------------
+# ROS stamps are integer nanoseconds. A lockstep ROS run equals the in-process simulator number
+# for number because every component turns sample k into a stamp, and a stamp into seconds, with
+# these functions only.
+
+NS_PER_S = 1_000_000_000
+
+
+def sample_stamp_ns(k: int, rate_hz: float) -> int:
+    """Stamp (ns) of sample k of a fixed-rate run starting at t = 0: round(k / rate * 1e9)."""
+    return round(k * NS_PER_S / rate_hz)
+
+
+def stamp_to_s(stamp_ns: int) -> float:
+    """Seconds of an integer-nanosecond stamp."""
+    return stamp_ns / NS_PER_S
+
+
+def s_to_stamp_ns(t_s: float) -> int:
+    """Integer-nanosecond stamp of a time in seconds (rounded to the nearest ns)."""
+    return round(t_s * NS_PER_S)
+
+
+def split_stamp(stamp_ns: int) -> tuple[int, int]:
+    """(sec, nanosec) of builtin_interfaces/Time for a stamp in ns (non-negative)."""
+    return divmod(int(stamp_ns), NS_PER_S)
+
+
+def time_ns(stamp: object) -> int:
+    """Nanoseconds of a builtin_interfaces/Time (anything with `sec` and `nanosec`)."""
+    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)  # type: ignore[attr-defined]
+
+
+def time_s(stamp: object) -> float:
+    """Seconds of a builtin_interfaces/Time (anything with `sec` and `nanosec`)."""
+    return stamp_to_s(time_ns(stamp))
+
+
+# -- units -----------------------------------------------------------------------------------
+
+#: One mechanical horsepower (550 ft lbf/s = 745.6998716 W), W, to the 8 figures the monitor has
+#: always published in MonitorStatus.total_mean_power_hp.
+WATTS_PER_HP = 745.69987
+#: Standard gravity, m/s^2.
+G_MPS2 = 9.80665
+RAD_PER_DEG = math.pi / 180.0
+
+
+def watts_to_hp(p_w: float) -> float:
+    """Horsepower of a power in W."""
+    return p_w / WATTS_PER_HP
+
+
+def hp_to_watts(p_hp: float) -> float:
+    """Watts of a power in hp."""
+    return p_hp * WATTS_PER_HP
