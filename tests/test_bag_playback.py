@@ -35,10 +35,10 @@ from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from bridge_controller.params import CABLES, config_from_params
+from bridge_controller.params import config_from_params
 from bridge_controller.tendon import TendonController
 from bridge_controller.tendon_node import TendonNode
-from bridge_controller.timebase import NS_PER_S
+from bridge_graph.contract import CABLES, NS_PER_S
 from bridge_monitor import bag_io
 from bridge_monitor.monitor_node import MonitorNode
 from support.fastdds_shm import cleanup_shm, shm_names

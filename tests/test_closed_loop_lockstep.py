@@ -7,8 +7,8 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
-from bridge_controller.params import CABLES, simulator_tendons
-from bridge_controller.timebase import NS_PER_S, stamp_to_s
+from bridge_controller.params import simulator_tendons
+from bridge_graph.contract import CABLES, NS_PER_S, stamp_to_s
 from bridge_msgs.msg import TendonCommand
 from bridge_plant.bridge import load_bridge
 from bridge_plant.simulator import run_simulation

@@ -33,19 +33,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Side sign of each cable in the torsion pattern (left +1, right -1).
-SIDE_SIGN: dict[str, float] = {"left": 1.0, "right": -1.0}
+from bridge_graph.contract import side_sign
 
 #: The patterns, in the order of `Multisine.channels`.
 PATTERNS: tuple[str, ...] = ("bending", "torsion")
-
-
-def side_sign(cable: str) -> float:
-    """+1 for a left cable, -1 for a right one (cable ids are <station>_<side>)."""
-    side = cable.rsplit("_", 1)[-1]
-    if side not in SIDE_SIGN:
-        raise ValueError(f"cable id {cable!r} does not end in _left or _right")
-    return SIDE_SIGN[side]
 
 
 def band_lines(period_s: float, band_hz: tuple[float, float]) -> np.ndarray:

@@ -20,10 +20,10 @@ from typing import Any
 
 import yaml
 
+from bridge_graph.contract import CABLES
+
 from .dither import DitherConfig, default_bands
 from .tendon import SimulatorTendon, TendonConfig, TendonController
-
-CABLES: tuple[str, ...] = ("a_left", "a_right", "b_left", "b_right")
 
 
 @dataclass(frozen=True)

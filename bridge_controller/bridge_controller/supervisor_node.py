@@ -25,10 +25,13 @@ from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
+
+from bridge_graph.contract import CABLES, DIAGNOSTICS_TOPIC, WIND_TOPIC, time_s
+from bridge_msgs.msg import WindState
 
 from .activation import OPERATOR_MODES, ActivationPolicy, Decision
 from .node_main import spin_node
-from .params import CABLES
 
 STATE_NAMES = {
     LcState.PRIMARY_STATE_UNKNOWN: "unknown",
@@ -58,7 +61,7 @@ class SupervisorNode(Node):
         )
         self.declare_parameter(
             "wind_topic",
-            "/bridge/wind",
+            WIND_TOPIC,
             ParameterDescriptor(description="WindState topic", read_only=True),
         )
         self.declare_parameter(
@@ -109,8 +112,6 @@ class SupervisorNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
 
-        from bridge_msgs.msg import WindState
-
         rel = (
             ReliabilityPolicy.BEST_EFFORT
             if p("wind_qos") == "best_effort"
@@ -119,20 +120,15 @@ class SupervisorNode(Node):
         self.create_subscription(
             WindState, p("wind_topic"), self._on_wind, QoSProfile(depth=100, reliability=rel)
         )
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self.tendon_states: dict[str, str] = {}
         self.transitions_log: list[str] = []
         self._tendon_clients: dict[str, tuple[Any, Any]] = {}
         self._pending: set[str] = set()
         self._set_tendons(p("tendon_nodes"))
-        try:
-            from std_srvs.srv import Trigger
-        except ImportError:  # parameter override still works
-            self.get_logger().warning("std_srvs not installed: use the operator_mode parameter")
-        else:
-            self.create_service(Trigger, "~/activate", self._srv("on"))
-            self.create_service(Trigger, "~/deactivate", self._srv("off"))
-            self.create_service(Trigger, "~/automatic", self._srv("auto"))
+        self.create_service(Trigger, "~/activate", self._srv("on"))
+        self.create_service(Trigger, "~/deactivate", self._srv("off"))
+        self.create_service(Trigger, "~/automatic", self._srv("auto"))
         self.create_timer(p("reconcile_period_s"), self.reconcile)
         self.create_timer(p("diagnostics_period_s"), self._publish_diagnostics)
 
@@ -190,7 +186,7 @@ class SupervisorNode(Node):
         return self.get_clock().now().nanoseconds / 1e9
 
     def _on_wind(self, msg) -> None:
-        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        t = time_s(msg.header.stamp)
         self._apply(self.policy.update(t, msg.mean_speed_mps))
 
     def _srv(self, mode: str):

@@ -43,6 +43,8 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from bridge_graph.contract import s_to_stamp_ns, stamp_to_s
+
 from .dither import DitherConfig, Multisine, fade
 from .safety import (
     NeutralRamp,
@@ -54,7 +56,6 @@ from .safety import (
 )
 from .sensor import SensorOperator
 from .servo import HOLDS, DiscreteServo, gains_from_nondimensional, sensor_order
-from .timebase import NS_PER_S, stamp_to_s
 
 #: What ram_displacement_m carries (see the module docstring).
 RAM_OUTPUTS = ("interval_mean", "state")
@@ -603,10 +604,10 @@ class SimulatorTendon:
         """Return the ram displacement S (m, positive adds tension) for the interval from t_s.
 
         t_s goes through the header-stamp round trip first (nearest integer nanosecond, then
-        timebase.stamp_to_s, as the tendon node converts stamps), so that the controller sees
-        the numbers of the ROS graph, whose plant stamps sample k with timebase.sample_stamp_ns.
+        seconds, as the tendon node converts stamps), so that the controller sees the numbers of
+        the ROS graph, whose plant stamps sample k with bridge_graph.contract.sample_stamp_ns.
         """
-        t_msg = stamp_to_s(round(t_s * NS_PER_S))
+        t_msg = stamp_to_s(s_to_stamp_ns(t_s))
         self.last_command = self.controller.update(
             t_msg, displacement_m, velocity_mps, acceleration_mps2, tension_n
         )

@@ -43,12 +43,24 @@ from rcl_interfaces.msg import (
 from rclpy.lifecycle import Node as LifecycleNode
 from rclpy.lifecycle import State, TransitionCallbackReturn
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu
+
+from bridge_graph.contract import (
+    DIAGNOSTICS_TOPIC,
+    anchorage_topic,
+    command_topic,
+    law_topic_beside,
+    s_to_stamp_ns,
+    split_stamp,
+    tendon_frame,
+    time_s,
+)
+from bridge_msgs.msg import AnchorageState, TendonCommand, TendonLaw
 
 from .node_main import LAW_QOS, spin_node
 from .params import PARAMETERS, SPECS, check_value, config_from_params, tendon_law_fields
 from .servo import nondimensional_from_gains
 from .tendon import Command, Mode, TendonController, Transition
-from .timebase import NS_PER_S, split_stamp, stamp_to_s
 
 LEVEL = {
     Mode.INACTIVE: DiagnosticStatus.OK,
@@ -173,20 +185,14 @@ class TendonNode(LifecycleNode):
         qos_out = QoSProfile(
             history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE
         )
-        in_topic = values["input_topic"] or f"/bridge/anchorage/{self.cable}"
-        out_topic = values["command_topic"] or f"/bridge/tendon/{self.cable}/command"
-        from bridge_msgs.msg import AnchorageState, TendonCommand, TendonLaw
-
-        self._TendonCommand = TendonCommand
+        in_topic = values["input_topic"] or anchorage_topic(self.cable)
+        out_topic = values["command_topic"] or command_topic(self.cable)
         self._pub = self.create_publisher(TendonCommand, out_topic, qos_out)
-        self._law_pub = self.create_publisher(
-            TendonLaw, out_topic.rsplit("/", 1)[0] + "/law", LAW_QOS
-        )
+        # the law beside the commands (a remapped command topic takes its law topic along)
+        self._law_pub = self.create_publisher(TendonLaw, law_topic_beside(out_topic), LAW_QOS)
         self._publish_law()
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         if values["input_type"] == "imu":
-            from sensor_msgs.msg import Imu
-
             self._sub = self.create_subscription(Imu, in_topic, self._on_imu, qos_in)
         else:
             self._sub = self.create_subscription(
@@ -261,7 +267,7 @@ class TendonNode(LifecycleNode):
     ) -> None:
         if self.controller is None:
             return
-        t = stamp_to_s(header.stamp.sec * NS_PER_S + header.stamp.nanosec)
+        t = time_s(header.stamp)
         cmd = self.controller.update(t, z, v, a, tension, received_s=self._now())
         if cmd.accepted or cmd.reject_reason in ("nonfinite", "missing"):
             self._publish(cmd, header.stamp)
@@ -274,13 +280,13 @@ class TendonNode(LifecycleNode):
             self._publish(cmd, None)
 
     def _publish(self, cmd: Command, stamp) -> None:
-        msg = self._TendonCommand()
+        msg = TendonCommand()
         if stamp is not None:
             msg.header.stamp = stamp  # exactly the sample's stamp
         else:
-            sec, nanosec = split_stamp(round(cmd.stamp_s * NS_PER_S))
+            sec, nanosec = split_stamp(s_to_stamp_ns(cmd.stamp_s))
             msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
-        msg.header.frame_id = f"tendon_{self.cable}"
+        msg.header.frame_id = tendon_frame(self.cable)
         msg.cable_id = self.cable
         msg.ram_displacement_m = float(cmd.ram_displacement_m)
         msg.ram_velocity_mps = float(cmd.ram_velocity_mps)
@@ -293,11 +299,9 @@ class TendonNode(LifecycleNode):
         """Latch the tendon's law and dither (bridge_msgs/TendonLaw) for the monitor."""
         if self.controller is None or self._law_pub is None:
             return
-        from bridge_msgs.msg import TendonLaw
-
         msg = TendonLaw()
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.header.frame_id = f"tendon_{self.cable}"
+        msg.header.frame_id = tendon_frame(self.cable)
         msg.cable_id = self.cable
         for key, value in tendon_law_fields(self.controller.config, *self.controller.gains).items():
             setattr(msg, key, value)

@@ -26,7 +26,7 @@ from bridge_controller.params import config_from_params  # noqa: E402
 from bridge_controller.supervisor_node import SupervisorNode  # noqa: E402
 from bridge_controller.tendon import Mode, TendonController  # noqa: E402
 from bridge_controller.tendon_node import TendonNode  # noqa: E402
-from bridge_controller.timebase import stamp_to_s  # noqa: E402
+from bridge_graph.contract import stamp_to_s  # noqa: E402
 
 AnchorageState = bridge_msgs_msg.AnchorageState
 TendonCommand = bridge_msgs_msg.TendonCommand

@@ -23,9 +23,9 @@ import blas_threads  # noqa: F401  (pins BLAS threads before numpy is imported)
 import numpy as np
 
 from bridge_controller.params import dither_parameters
+from bridge_graph.contract import CABLES
 from bridge_monitor.closed_loop_id import ClosedLoopIdentifier
 from bridge_monitor.identification import SSIConfig, StreamingIdentifier, deck_channels
-from bridge_monitor.power import CABLES
 from bridge_monitor.sim_experiment import controlled_record, expected_hz
 from bridge_plant.bridge import load_bridge
 

@@ -35,9 +35,9 @@ import time
 import blas_threads  # noqa: E402, F401  (pins BLAS threads before numpy is imported)
 import numpy as np  # noqa: E402
 
+from bridge_graph.contract import CABLES  # noqa: E402
 from bridge_monitor import identification as idf  # noqa: E402
 from bridge_monitor.monitor_core import MonitorConfig, MonitorCore  # noqa: E402
-from bridge_monitor.power import CABLES  # noqa: E402
 from bridge_monitor.running_stats import SlidingWindowStats  # noqa: E402
 
 FS = 200.0

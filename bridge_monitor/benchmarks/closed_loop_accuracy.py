@@ -24,8 +24,8 @@ import blas_threads  # noqa: F401  (pins BLAS threads before numpy is imported)
 import numpy as np
 
 from bridge_controller.params import dither_parameters
+from bridge_graph.contract import CABLES
 from bridge_monitor.closed_loop_id import closed_loop_poles, margins
-from bridge_monitor.power import CABLES
 from bridge_monitor.sim_experiment import (
     controlled_record,
     expected_hz,

@@ -76,9 +76,9 @@ from dataclasses import dataclass, field
 import blas_threads  # noqa: F401  (pins BLAS threads before numpy is imported)
 import numpy as np
 
+from bridge_graph.contract import CABLES
 from bridge_monitor.closed_loop_id import ClosedLoopIdentifier, modal_weights
 from bridge_monitor.identification import Decimator
-from bridge_monitor.power import CABLES
 from bridge_monitor.sim_experiment import (
     ControlledRecord,
     controlled_record,

@@ -26,8 +26,8 @@ import time
 import blas_threads  # noqa: F401  (pins BLAS threads before numpy is imported)
 import numpy as np
 
+from bridge_graph.contract import CABLES
 from bridge_monitor.monitor_core import ERROR, MonitorConfig, MonitorCore
-from bridge_monitor.power import CABLES
 from bridge_monitor.sim_experiment import controlled_record, expected_hz
 from bridge_plant import flutter
 from bridge_plant.bridge import load_bridge

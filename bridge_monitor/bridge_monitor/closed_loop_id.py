@@ -45,10 +45,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import linalg, optimize
 
-from bridge_controller.dither import PATTERNS, band_lines, side_sign
+from bridge_controller.dither import PATTERNS, band_lines
 from bridge_controller.params import tendon_law_fields
 from bridge_controller.servo import sensor_order
 from bridge_controller.tendon import TendonConfig
+from bridge_graph.contract import side_sign
 from bridge_monitor import margins
 
 #: The deck modes identified, in the dither's pattern order.

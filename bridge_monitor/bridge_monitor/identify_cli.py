@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bridge_graph.contract import CABLES
 from bridge_monitor.closed_loop_id import (
     ClosedLoopIdentifier,
     TendonLaw,
@@ -42,7 +43,7 @@ from bridge_monitor.identification import (
     identify,
 )
 from bridge_monitor.monitor_core import CONTROLLING
-from bridge_monitor.power import CABLES, power_summary
+from bridge_monitor.power import power_summary
 from bridge_monitor.prediction import FlutterPredictor
 
 

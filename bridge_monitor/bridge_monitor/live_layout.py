@@ -18,8 +18,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from bridge_graph.contract import CABLES
 from bridge_monitor.live_core import graph_topic
-from bridge_monitor.power import CABLES
 
 LAYOUT_FILE = Path(__file__).resolve().parents[1] / "layouts" / "bridge_live.json"
 DECK = graph_topic("bridge_msgs/msg/DeckState")

@@ -49,6 +49,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from bridge_controller.node_main import spin_node
+from bridge_graph.contract import DIAGNOSTICS_TOPIC
 from bridge_monitor.live_core import (
     ALWAYS_DECODED,
     SUMMARY_TYPES,
@@ -202,7 +203,7 @@ class LiveNode(Node):
             self._http.daemon_threads = True
             self.page_port = self._http.server_address[1]
             threading.Thread(target=self._http.serve_forever, name="live_page", daemon=True).start()
-        self._diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self.create_timer(
             1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )

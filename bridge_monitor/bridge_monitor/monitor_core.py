@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bridge_controller.tendon import Mode
+from bridge_graph.contract import CABLES, ERROR, OK, STALE, WARN
 from bridge_monitor.closed_loop_id import (
     ClosedLoopIdentifier,
     DitherSpec,
@@ -34,14 +35,12 @@ from bridge_monitor.closed_loop_id import (
 )
 from bridge_monitor.control_margins import ControlView, closed_loop_identified, control_view
 from bridge_monitor.identification import IdentificationResult, SSIConfig, StreamingIdentifier
-from bridge_monitor.power import CABLES, PowerMonitor
+from bridge_monitor.power import PowerMonitor
 from bridge_monitor.prediction import FlutterPrediction, FlutterPredictor
 from bridge_monitor.running_stats import SlidingWindowStats
 
-OK, WARN, ERROR, STALE = 0, 1, 2, 3
 #: Tendon modes in which the tendon's law acts on the deck (HOLD keeps the ram still, briefly).
 CONTROLLING = (Mode.ACTIVE, Mode.HOLD)
-LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR", STALE: "STALE"}
 
 
 @dataclass

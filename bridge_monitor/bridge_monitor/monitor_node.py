@@ -37,9 +37,29 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from bridge_controller.node_main import LAW_QOS, spin_node
+from bridge_graph.contract import (
+    BRIDGE_FRAME,
+    CABLES,
+    DECK_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    MONITOR_STATUS_TOPIC,
+    WIND_TOPIC,
+    anchorage_topic,
+    command_topic,
+    law_topic,
+    split_stamp,
+    time_ns,
+)
 from bridge_monitor.closed_loop_id import law_fields, law_from_fields
 from bridge_monitor.monitor_core import MonitorConfig, MonitorCore, StampOrderedFeed
-from bridge_monitor.power import CABLES
+from bridge_msgs.msg import (
+    AnchorageState,
+    DeckState,
+    MonitorStatus,
+    TendonCommand,
+    TendonLaw,
+    WindState,
+)
 
 #: name -> (default, (lo, hi) or None, read_only, description)
 PARAMS: dict[str, tuple[Any, tuple[float, float] | None, bool, str]] = {
@@ -80,8 +100,7 @@ RUNTIME = (
 
 
 def _stamp_ns(msg: Any) -> int:
-    st = msg.header.stamp
-    return st.sec * 1_000_000_000 + st.nanosec
+    return time_ns(msg.header.stamp)
 
 
 class MonitorNode(Node):
@@ -121,16 +140,6 @@ class MonitorNode(Node):
         self.statuses_published = 0
         self.add_on_set_parameters_callback(self._on_set)
 
-        from bridge_msgs.msg import (
-            AnchorageState,
-            DeckState,
-            MonitorStatus,
-            TendonCommand,
-            TendonLaw,
-            WindState,
-        )
-
-        self._MonitorStatus = MonitorStatus
         rel = (
             ReliabilityPolicy.BEST_EFFORT
             if v["input_qos"] == "best_effort"
@@ -139,29 +148,29 @@ class MonitorNode(Node):
         qin = QoSProfile(
             history=HistoryPolicy.KEEP_LAST, depth=int(v["input_depth"]), reliability=rel
         )
-        self.create_subscription(DeckState, "/bridge/deck/midspan", self._on_deck, qin)
-        self.create_subscription(WindState, "/bridge/wind", self._on_wind, qin)
+        self.create_subscription(DeckState, DECK_TOPIC, self._on_deck, qin)
+        self.create_subscription(WindState, WIND_TOPIC, self._on_wind, qin)
         for cab in CABLES:
             self.create_subscription(
                 AnchorageState,
-                f"/bridge/anchorage/{cab}",
+                anchorage_topic(cab),
                 lambda m, c=cab: self._on_anchorage(c, m),
                 qin,
             )
             self.create_subscription(
                 TendonCommand,
-                f"/bridge/tendon/{cab}/command",
+                command_topic(cab),
                 lambda m, c=cab: self._on_command(c, m),
                 qin,
             )
             self.create_subscription(
-                TendonLaw, f"/bridge/tendon/{cab}/law", lambda m, c=cab: self._on_law(c, m), LAW_QOS
+                TendonLaw, law_topic(cab), lambda m, c=cab: self._on_law(c, m), LAW_QOS
             )
         qout = QoSProfile(
             history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
         )
-        self._pub = self.create_publisher(MonitorStatus, "/bridge/monitor/status", qout)
-        self._diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._pub = self.create_publisher(MonitorStatus, MONITOR_STATUS_TOPIC, qout)
+        self._diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self.create_timer(1.0 / v["publish_rate_hz"], self.publish_diagnostics)
         self.get_logger().info(
             f"monitor: window {cfg.window_s} s, identification every {cfg.identify_period_s} s, "
@@ -234,9 +243,9 @@ class MonitorNode(Node):
 
     def status_message(self, stamp_ns: int, st: dict) -> Any:
         """A MonitorStatus from the core's status fields, stamped stamp_ns."""
-        msg = self._MonitorStatus()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
-        msg.header.frame_id = "bridge"
+        msg = MonitorStatus()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = split_stamp(stamp_ns)
+        msg.header.frame_id = BRIDGE_FRAME
         for key, value in st.items():
             setattr(msg, key, value)  # MonitorStatus.level (byte) is an int in Python
         return msg

@@ -18,18 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bridge_graph.contract import watts_to_hp
 from bridge_monitor.running_stats import SlidingWindowStats
-
-#: One mechanical horsepower in W (550 ft lbf/s).
-WATTS_PER_HP = 745.69987
-
-#: Tendon ids in message order (DESIGN section 4).
-CABLES = ("a_left", "a_right", "b_left", "b_right")
-
-
-def watts_to_hp(p_w: float | np.ndarray) -> float | np.ndarray:
-    """Convert W to mechanical horsepower."""
-    return p_w / WATTS_PER_HP
 
 
 def instantaneous_power(tension_n: np.ndarray, ram_velocity_mps: np.ndarray) -> np.ndarray:
@@ -41,8 +31,9 @@ def instantaneous_power(tension_n: np.ndarray, ram_velocity_mps: np.ndarray) -> 
 class PowerStats:
     """Window statistics of the control power, per tendon and total (all in W).
 
-    Arrays have one entry per tendon (order of `CABLES`); the totals are for the sum of the
-    four instantaneous powers (so total RMS and peak are those of the summed signal).
+    Arrays have one entry per tendon (order of `bridge_graph.contract.CABLES`); the totals are
+    for the sum of the four instantaneous powers (total RMS and peak are those of the summed
+    signal).
     """
 
     mean_w: np.ndarray
@@ -57,11 +48,6 @@ class PowerStats:
     def total_mean_hp(self) -> float:
         """Average total control power (hp)."""
         return float(watts_to_hp(self.total_mean_w))
-
-    @property
-    def total_rms_hp(self) -> float:
-        """RMS of the total instantaneous power (hp)."""
-        return float(watts_to_hp(self.total_rms_w))
 
     @property
     def total_peak_hp(self) -> float:

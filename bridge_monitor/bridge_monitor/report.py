@@ -40,8 +40,9 @@ from typing import Any
 
 import numpy as np
 
+from bridge_graph.contract import CABLES
 from bridge_monitor import bag_io
-from bridge_monitor.power import CABLES, instantaneous_power, power_summary, watts_to_hp
+from bridge_monitor.power import instantaneous_power, power_summary, watts_to_hp
 from bridge_monitor.running_stats import batch_window_stats
 
 PROG = "bridge-report"

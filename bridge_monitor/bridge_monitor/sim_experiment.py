@@ -16,6 +16,7 @@ import numpy as np
 
 from bridge_controller.params import config_from_params, dither_parameters
 from bridge_controller.tendon import SimulatorTendon, TendonController
+from bridge_graph.contract import CABLES
 from bridge_monitor.closed_loop_id import (
     ClosedLoopIdentifier,
     DitherSpec,
@@ -23,7 +24,6 @@ from bridge_monitor.closed_loop_id import (
     TendonLaw,
     law_from_tendon_config,
 )
-from bridge_monitor.power import CABLES
 from bridge_plant import flutter
 from bridge_plant.bridge import Bridge
 from bridge_plant.sensors import SensorNoiseConfig

@@ -32,7 +32,7 @@ def test_lockstep_run_recorded_count_equals_published(tmp_path: Path) -> None:
     from diagnostic_msgs.msg import DiagnosticArray
     from rosgraph_msgs.msg import Clock
 
-    from bridge_controller.params import CABLES
+    from bridge_graph.contract import CABLES
     from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
     from bridge_plant.bridge import load_bridge
     from support.lockstep_graph import lockstep_nodes, run_to_end, tendon_gains

@@ -10,6 +10,7 @@ from scipy import signal
 
 from bridge_controller.params import dither_parameters
 from bridge_controller.servo import gains_from_nondimensional
+from bridge_graph.contract import CABLES
 from bridge_monitor.closed_loop_id import (
     TendonLaw,
     closed_loop_poles,
@@ -17,7 +18,6 @@ from bridge_monitor.closed_loop_id import (
     sdof_zoh_response,
 )
 from bridge_monitor.monitor_core import MonitorConfig, MonitorCore
-from bridge_monitor.power import CABLES
 from bridge_monitor.sim_experiment import (
     controlled_record,
     expected_hz,

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 from monitor_synthetic import modal_system, simulate
 
+from bridge_graph.contract import CABLES
 from bridge_monitor.monitor_core import ERROR, OK, STALE, WARN, MonitorConfig, MonitorCore
-from bridge_monitor.power import CABLES, power_summary
+from bridge_monitor.power import power_summary
 
 F_B, F_T = 3.3653 / (2 * np.pi), 5.6863 / (2 * np.pi)
 FS = 20.0

@@ -11,8 +11,8 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
+from bridge_graph.contract import CABLES  # noqa: E402
 from bridge_monitor.monitor_node import MonitorNode  # noqa: E402
-from bridge_monitor.power import CABLES  # noqa: E402
 from bridge_msgs.msg import AnchorageState, DeckState, MonitorStatus, TendonCommand, WindState
 
 pytestmark = pytest.mark.ros

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bridge_monitor.power import WATTS_PER_HP, PowerMonitor, power_summary, watts_to_hp
+from bridge_graph.contract import WATTS_PER_HP, watts_to_hp
+from bridge_monitor.power import PowerMonitor, power_summary
 
 
 def test_hp_conversion_is_mechanical_horsepower():

@@ -15,8 +15,8 @@ import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
+from bridge_graph.contract import CABLES, WATTS_PER_HP
 from bridge_monitor import report
-from bridge_monitor.power import CABLES, WATTS_PER_HP
 from bridge_plant.bridge import load_bridge
 from bridge_plant.sim_bag import run_to_bag
 
@@ -244,7 +244,7 @@ def test_bad_window_is_exit_2(run, tmp_path, capsys):
 
 def test_final_margins_and_prediction_from_status(tmp_path, bridge):
     """Margins and prediction come from the bag's MonitorStatus, as written."""
-    from bridge_controller.timebase import sample_stamp_ns
+    from bridge_graph.contract import sample_stamp_ns
     from bridge_plant.sim_bag import SimBagWriter
     from bridge_plant.timedomain import Plant
 

@@ -47,7 +47,21 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from bridge_controller.timebase import sample_stamp_ns, split_stamp, stamp_to_s
+from bridge_graph.contract import (
+    CLOCK_TOPIC,
+    DECK_FRAME,
+    DECK_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    WIND_FRAME,
+    WIND_TOPIC,
+    anchorage_frame,
+    anchorage_topic,
+    command_topic,
+    sample_stamp_ns,
+    split_stamp,
+    stamp_to_s,
+    time_ns,
+)
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
 from bridge_plant.bridge import PresetError, load_bridge
 from bridge_plant.sensors import (
@@ -74,14 +88,6 @@ EXIT_DIVERGED = 3
 
 class ParameterError(ValueError):
     """A parameter value the plant cannot run with (message says which and why)."""
-
-
-def anchorage_topic(cable: str) -> str:
-    return f"/bridge/anchorage/{cable}"
-
-
-def command_topic(cable: str) -> str:
-    return f"/bridge/tendon/{cable}/command"
 
 
 def noise_parameter(channel: str, field: str) -> str:
@@ -139,10 +145,10 @@ class PlantNode(Node):
         self.pub_anchorage = {
             c: self.create_publisher(AnchorageState, anchorage_topic(c), GRAPH_QOS) for c in CABLES
         }
-        self.pub_deck = self.create_publisher(DeckState, "/bridge/deck/midspan", GRAPH_QOS)
-        self.pub_wind = self.create_publisher(WindState, "/bridge/wind", GRAPH_QOS)
-        self.pub_clock = self.create_publisher(Clock, "/clock", GRAPH_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.pub_deck = self.create_publisher(DeckState, DECK_TOPIC, GRAPH_QOS)
+        self.pub_wind = self.create_publisher(WindState, WIND_TOPIC, GRAPH_QOS)
+        self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, GRAPH_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self.latest: dict[str, TendonCommand | None] = dict.fromkeys(CABLES)
         self.ram = dict.fromkeys(CABLES, 0.0)
         for cable in CABLES:
@@ -287,7 +293,7 @@ class PlantNode(Node):
         if self.config.clock_mode == "lockstep":
             self._lockstep_answer(cable)
         else:
-            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            stamp = time_ns(msg.header.stamp)
             for published_stamp, wall in reversed(self.published_at):
                 if published_stamp == stamp:
                     self.latency_s.append(time.monotonic() - wall)
@@ -301,7 +307,7 @@ class PlantNode(Node):
         msg = self.latest[cable]
         if msg is None:
             return False
-        return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec == self.stamp_ns
+        return time_ns(msg.header.stamp) == self.stamp_ns
 
     # -- publishing ------------------------------------------------------------------------
     def publish_sample(self) -> None:
@@ -319,7 +325,7 @@ class PlantNode(Node):
             a = out.anchorage[cable]
             msg = AnchorageState()
             msg.header.stamp = clock.clock
-            msg.header.frame_id = f"anchorage_{cable}"
+            msg.header.frame_id = anchorage_frame(cable)
             msg.cable_id = cable
             msg.displacement_m = a.displacement_m
             msg.velocity_mps = a.velocity_mps
@@ -329,14 +335,14 @@ class PlantNode(Node):
             self.pub_anchorage[cable].publish(msg)
         deck = DeckState()
         deck.header.stamp = clock.clock
-        deck.header.frame_id = "deck_midspan"
+        deck.header.frame_id = DECK_FRAME
         deck.station_x_m = 0.5 * self.bridge.span_m
         deck.z_left_m, deck.z_right_m = out.z_left_m, out.z_right_m
         deck.z_left_velocity_mps, deck.z_right_velocity_mps = out.vz_left_mps, out.vz_right_mps
         self.pub_deck.publish(deck)
         wind = WindState()
         wind.header.stamp = clock.clock
-        wind.header.frame_id = "wind"
+        wind.header.frame_id = WIND_FRAME
         wind.height_m = self.bridge.deck_height_m
         wind.mean_speed_mps = out.wind_mean_mps
         wind.u_fluctuation_mps = out.wind_u_mps

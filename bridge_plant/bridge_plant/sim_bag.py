@@ -2,7 +2,7 @@
 
 `run_to_bag` drives the time-domain plant and the tendon models in the order of the lockstep
 graph (DESIGN section 4) and of `simulator.run_simulation`'s step engine, and writes, per
-sample k (stamp t_k = bridge_controller.timebase.sample_stamp_ns(k, rate)):
+sample k (stamp t_k = bridge_graph.contract.sample_stamp_ns(k, rate)):
 
   /clock                              rosgraph_msgs/Clock
   /bridge/anchorage/<cable>           bridge_msgs/AnchorageState   (4 cables)
@@ -47,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-from bridge_controller.timebase import sample_stamp_ns, split_stamp
+from bridge_graph.contract import sample_stamp_ns, split_stamp
 from bridge_plant.bridge import Bridge
 from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.simulator import SimResult, check_run_arguments, run_simulation

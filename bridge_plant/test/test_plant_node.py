@@ -14,7 +14,7 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
-from bridge_controller.timebase import sample_stamp_ns
+from bridge_graph.contract import sample_stamp_ns
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand
 from bridge_plant.bridge import load_bridge
 from bridge_plant.plant_node import GRAPH_QOS, PlantNode, anchorage_topic, command_topic

@@ -19,7 +19,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
-from bridge_controller.timebase import sample_stamp_ns
+from bridge_graph.contract import sample_stamp_ns
 from bridge_plant import sim_cli
 from bridge_plant.bridge import load_bridge
 from bridge_plant.sensors import SensorNoiseConfig

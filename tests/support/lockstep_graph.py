@@ -11,8 +11,8 @@ from typing import Any
 
 from rclpy.parameter import Parameter
 
-from bridge_controller.params import CABLES
 from bridge_controller.tendon_node import TendonNode
+from bridge_graph.contract import CABLES
 from bridge_plant.bridge import Bridge
 from bridge_plant.plant_node import PlantNode
 

@@ -61,6 +61,11 @@ def law_topic(cable: str) -> str:
     return LAW_PATTERN.replace("<cable>", cable)
 
 
+def law_topic_beside(command: str) -> str:
+    """The law topic that goes with a (possibly remapped) command topic: its sibling `law`."""
+    return command.rsplit("/", 1)[0] + "/" + LAW_PATTERN.rsplit("/", 1)[1]
+
+
 #: Message type of each of the graph's topics; `<cable>` stands for each of CABLES.
 TOPIC_TYPES: dict[str, str] = {
     ANCHORAGE_PATTERN: "bridge_msgs/msg/AnchorageState",

@@ -18,6 +18,7 @@ def test_topic_helpers_cover_every_cable_and_invert() -> None:
         assert g.cable_of(g.law_topic(c), g.COMMAND_PATTERN) is None
         assert g.topic_type(g.law_topic(c)) == "bridge_msgs/msg/TendonLaw"
         assert g.frame_of(g.command_topic(c)) == g.tendon_frame(c)
+        assert g.law_topic_beside(g.command_topic(c)) == g.law_topic(c)
     assert g.topic_type("/bridge/anchorage/c_left") is None  # not a cable of this bridge
     assert g.topic_type("/chatter") is None
     assert g.frame_of(g.DECK_TOPIC) == g.DECK_FRAME
