@@ -12,24 +12,19 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
     ],
-    package_data={PACKAGE: ["presets/*.yaml", "scenarios/*.yaml", "scenarios/*.csv"]},
+    package_data={PACKAGE: ["presets/*.yaml"]},
     install_requires=["setuptools"],
     zip_safe=False,
     maintainer="Bridge control developers",
     maintainer_email="bridge-control@example.org",
     description=(
-        "Bridge deck model, aerodynamics, buffeting wind, frequency-domain "
-        "theory of the 1978 thesis, time-domain plant, plant node and in-process simulator."
+        "Bridge deck model, aerodynamics, buffeting wind, frequency-domain theory of the 1978 "
+        "thesis, control design, time-domain plant, plant node and in-process simulator."
     ),
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "analyze = bridge_plant.analyze_cli:main",
-            "bridge-analyze = bridge_plant.analyze_cli:main",
             "plant = bridge_plant.plant_node:main",
-            "run = bridge_plant.runner:main",
-            "sim = bridge_plant.sim_cli:main",
-            "bridge-sim = bridge_plant.sim_cli:main",
         ],
     },
 )

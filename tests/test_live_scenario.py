@@ -12,9 +12,9 @@ import pytest
 from rclpy.serialization import deserialize_message
 from test_runner import RUN, plant, write_scenario
 
+from bridge_bringup.runner import GraphRunner
+from bridge_bringup.scenario import ScenarioError, load_scenario
 from bridge_msgs.msg import DeckState
-from bridge_plant.runner import GraphRunner
-from bridge_plant.scenario import ScenarioError, load_scenario
 from support.foxglove_client import FoxgloveClient
 
 pytestmark = pytest.mark.ros

@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from bridge_bringup.scenario import ScenarioError, load_scenario
 from bridge_monitor import bag_io
-from bridge_plant.scenario import ScenarioError, load_scenario
 
 pytestmark = pytest.mark.ros
 RUN = Path(__file__).resolve().parents[1] / "ros_ws" / "bin" / "bridge-run"
@@ -207,7 +207,7 @@ def test_scenario_errors_name_the_key(tmp_path: Path) -> None:
     assert "Traceback" not in out.stderr
     shipped = sorted(
         f.name[:-5]
-        for f in files("bridge_plant").joinpath("scenarios").iterdir()
+        for f in files("bridge_bringup").joinpath("scenarios").iterdir()
         if f.name.endswith(".yaml")
     )
     assert "storm" in shipped and "storm_watch_uncontrolled" in shipped

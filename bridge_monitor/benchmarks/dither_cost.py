@@ -13,6 +13,7 @@ with and without the default dither (`bridge-sim --dither`). Prints sigma_Z (m),
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import blas_threads  # noqa: F401  (pins BLAS threads before numpy is imported)
 import numpy as np
@@ -20,10 +21,14 @@ import numpy as np
 from bridge_controller.params import dither_parameters
 from bridge_monitor.sim_experiment import controlled_record, expected_hz
 from bridge_plant.bridge import load_bridge
-from bridge_plant.scenario import resolve_path
 from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.simulator import run_simulation
 from bridge_plant.timedomain import WindSchedule
+
+#: The shipped scenarios' wind schedules (bridge_bringup's package data).
+SCENARIOS = (
+    Path(__file__).resolve().parents[2] / "ros_ws/src/bridge_bringup/bridge_bringup/scenarios"
+)
 
 
 def main() -> None:
@@ -38,9 +43,7 @@ def main() -> None:
     args = p.parse_args()
     b = load_bridge("flexible")
     hz = expected_hz(b)
-    storm = WindSchedule.from_file(
-        resolve_path("pkg://bridge_plant/scenarios/storm_wind.csv", None)
-    )
+    storm = WindSchedule.from_file(SCENARIOS / "storm_wind.csv")
     cases = [("main job storm, 300 s", storm, 300.0)]
     cases += [(f"{w} m/s, 600 s", float(w), 600.0) for w in args.winds.split(",")]
     print(

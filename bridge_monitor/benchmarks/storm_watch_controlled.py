@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 import blas_threads  # noqa: F401  (pins BLAS threads before numpy is imported)
 import numpy as np
@@ -31,8 +32,12 @@ from bridge_monitor.monitor_core import ERROR, MonitorConfig, MonitorCore
 from bridge_monitor.sim_experiment import controlled_record, expected_hz
 from bridge_plant import flutter
 from bridge_plant.bridge import load_bridge
-from bridge_plant.scenario import resolve_path
 from bridge_plant.timedomain import WindSchedule
+
+#: The shipped scenarios' wind schedules (bridge_bringup's package data).
+SCENARIOS = (
+    Path(__file__).resolve().parents[2] / "ros_ws/src/bridge_bringup/bridge_bringup/scenarios"
+)
 
 
 def main() -> None:
@@ -44,9 +49,7 @@ def main() -> None:
     args = p.parse_args()
     b = load_bridge("flexible")
     u_f = flutter.flutter(b).flutter_speed_mps
-    wind = WindSchedule.from_file(
-        resolve_path("pkg://bridge_plant/scenarios/storm_watch_wind.csv", None)
-    )
+    wind = WindSchedule.from_file(SCENARIOS / "storm_watch_wind.csv")
     t0 = time.perf_counter()
     rec = controlled_record(b, wind, args.duration, "acceleration", 0.1, 10.0, args.seed)
     t_sim = time.perf_counter() - t0

@@ -30,19 +30,16 @@ Plain module: no ROS import.
 
 from __future__ import annotations
 
-import copy
 import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
-from bridge_controller.params import SPECS, config_from_params, load_tendon_yaml
+from bridge_controller.params import config_from_params, load_tendon_yaml
 from bridge_controller.safety import check_gains_stable
 from bridge_plant.aero import DERIVATIVE_NAMES, FlutterDerivatives
 from bridge_plant.bridge import Bridge
@@ -721,7 +718,7 @@ def search(
         report["design"] = chosen.to_dict()
         bind = min(chosen.margins, key=chosen.margins.get)
         report["binding_constraint"] = bind
-        report["message"] = _one_line(chosen, c)
+        report["message"] = one_line_summary(chosen, c)
         edge = grid_edge(grid, chosen)
         report["grid_edge"] = edge
         if edge:
@@ -810,12 +807,12 @@ def _robust_search(
         worst_case=summ,
         worst_mean_power_w=float(wc["worst_mean_power_w"][j]),
         binding=name,
-        message=f"robust: {_one_line(d, c)}; {why}",
+        message=f"robust: {one_line_summary(d, c)}; {why}",
     )
     return d, out
 
 
-def _one_line(d: Design, c: Constraints) -> str:
+def one_line_summary(d: Design, c: Constraints) -> str:
     fl = (
         f"no flutter up to {c.u_max_mps:g} m/s"
         if d.flutter_speed_mps is None
@@ -847,87 +844,6 @@ def tendon_parameters(bridge: Bridge, d: Design, c: Constraints) -> dict[str, An
         "velocity_mps": float(c.velocity_mps),
         "auto_activate": True,
     }
-    config_from_params(values)
-    return values
-
-
-def design_scenario(
-    bridge_arg: str,
-    bridge: Bridge,
-    d: Design,
-    c: Constraints,
-    duration_s: float = 600.0,
-    seed: int = 1,
-    rate_hz: float = 200.0,
-) -> dict[str, Any]:
-    """A scenario mapping (bridge_plant.scenario's schema) running the law at the design wind.
-
-    Built on the packaged storm scenario's nodes (plant, four tendons, monitor): constant wind
-    c.wind_mps, the tendons active from the start (no supervisor), the tendon parameter file
-    plus this law's parameters.
-    """
-    tmpl = yaml.safe_load(
-        resources.files("bridge_plant").joinpath("scenarios", "storm.yaml").read_text("utf-8")
-    )
-    preset = bridge_arg if bridge_arg in ("sitka", "flexible") else str(Path(bridge_arg).resolve())
-    tendon = {"use_sim_time": True, **tendon_parameters(bridge, d, c)}
-    nodes: dict[str, Any] = {}
-    for name, spec in tmpl["nodes"].items():
-        if name == "supervisor":
-            continue
-        spec = copy.deepcopy(spec)
-        if name == "plant":
-            p = spec["parameters"]
-            p.pop("wind_schedule", None)
-            p.update(
-                preset=preset,
-                wind_mps=float(c.wind_mps),
-                seed=int(seed),
-                rate_hz=float(rate_hz),
-                duration_s=float(duration_s),
-            )
-        elif name.startswith("tendon_"):
-            spec["parameters"] = dict(tendon)
-        elif name == "monitor":
-            spec["parameters"]["bridge"] = preset
-            spec["parameters"]["deck_rate_hz"] = float(rate_hz)
-        nodes[name] = spec
-    return {
-        "name": f"design-{d.sensor}",
-        "description": f"bridge-analyze design: {bridge.name} at a constant {c.wind_mps:g} m/s, "
-        + _one_line(d, c),
-        "duration_s": float(duration_s),
-        "grouping": tmpl["grouping"],
-        "executor": tmpl["executor"],
-        "main": "plant",
-        "clean_exit_codes": [0],
-        "startup_timeout_s": tmpl["startup_timeout_s"],
-        "record": True,
-        "report": True,
-        "nodes": nodes,
-    }
-
-
-def write_scenario(path: str | Path, mapping: dict[str, Any]) -> Path:
-    """Write the scenario YAML and load it back with the scenario loader (raises on error)."""
-    from bridge_plant.scenario import load_scenario
-
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    text = "# Written by bridge-analyze design; run with: bridge-run " + str(p) + "\n"
-    p.write_text(text + yaml.safe_dump(mapping, sort_keys=False), encoding="utf-8")
-    load_scenario(str(p))
-    return p
-
-
-def scenario_tendon_parameters(path: str | Path) -> dict[str, Any]:
-    """The tendon parameters (bridge_controller.params names only) of a scenario's
-    tendon_a_left node, validated: what a tendon node would run with."""
-    from bridge_plant.scenario import load_scenario
-
-    sc = load_scenario(str(path))
-    node = next(n for n in sc.nodes if n.name == "tendon_a_left")
-    values = {k: v for k, v in node.parameters.items() if k in SPECS}
     config_from_params(values)
     return values
 

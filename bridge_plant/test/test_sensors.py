@@ -10,13 +10,11 @@ line naming the value.
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
 import pytest
 
-from bridge_plant import sim_cli
 from bridge_plant.bridge import load_bridge
 from bridge_plant.sensors import (
     CHANNELS,
@@ -210,30 +208,3 @@ def test_presets_and_labels():
     # 50 ug/sqrt(Hz), 24 bits over +-2 g
     assert TYPICAL.anchorage_acceleration.density == pytest.approx(50e-6 * 9.80665)
     assert TYPICAL.anchorage_acceleration.quantum == pytest.approx(4 * 9.80665 / 2**24)
-
-
-def test_cli_sensor_noise(capsys):
-    args = [
-        "--bridge",
-        "flexible",
-        "--wind",
-        "40",
-        "--duration",
-        "5",
-        "--rate",
-        "50",
-        "--seed",
-        "2",
-        "--json",
-    ]
-    assert sim_cli.main([*args, "--sensor-noise", "typical"]) == 0
-    on = json.loads(capsys.readouterr().out)
-    assert sim_cli.main(args) == 0
-    off = json.loads(capsys.readouterr().out)
-    assert (on["sensor_noise"], off["sensor_noise"]) == ("typical", "off")
-    assert on["sigma_z_m"] == off["sigma_z_m"]  # passive: the true response
-    with pytest.raises(SystemExit) as exc:
-        sim_cli.main([*args, "--sensor-noise", "loud"])
-    assert exc.value.code == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "--sensor-noise" in err

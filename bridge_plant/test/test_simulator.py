@@ -12,7 +12,6 @@ and asserts |sigma_sim / sigma_theory - 1| < 4 r.
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
@@ -21,7 +20,6 @@ import pytest
 from bridge_plant import response
 from bridge_plant.bridge import load_bridge
 from bridge_plant.flutter import poles
-from bridge_plant.sim_cli import main as sim_main
 from bridge_plant.simulator import (
     IdealServoTendon,
     PassiveTendon,
@@ -179,65 +177,3 @@ def test_divergence_is_reported_with_time_and_wind():
     assert res.diverged and res.divergence_wind_mps == 55.0
     assert 0 < res.divergence_t_s < 3000.0 and res.steps < 150000
     assert math.isfinite(res.sigma_z_m)
-
-
-def test_cli_json(capsys, tmp_path):
-    sched = tmp_path / "storm.csv"
-    sched.write_text("time_s,speed_mps\n0,20\n30,40\n")
-    rc = sim_main(
-        [
-            "--bridge",
-            "flexible",
-            "--wind-schedule",
-            str(sched),
-            "--duration",
-            "40",
-            "--seed",
-            "3",
-            "--rate",
-            "100",
-            "--json",
-        ]
-    )
-    assert rc == 0
-    out = json.loads(capsys.readouterr().out)
-    for key in ("sigma_z_m", "mean_power_w", "simulated_s", "steps", "wall_s", "diverged"):
-        assert key in out
-    assert out["steps"] == 4000 and out["simulated_s"] == pytest.approx(40.0)
-    assert out["wind_end_mps"] == 40.0 and out["diverged"] is False
-    rc = sim_main(
-        [
-            "--wind",
-            "45",
-            "--duration",
-            "5",
-            "--sensor",
-            "velocity",
-            "--eps",
-            "0.5",
-            "--tau",
-            "8",
-            "--json",
-        ]
-    )
-    assert rc == 0 and json.loads(capsys.readouterr().out)["mean_power_w"] != 0.0
-
-
-@pytest.mark.parametrize(
-    "args,msg",
-    [
-        (["--bridge", "nosuch"], "nosuch"),
-        (["--wind-schedule", "/nonexistent.csv"], "no such file"),
-        (["--duration", "-1"], "positive"),
-        (["--duration", "10", "--warmup", "20"], "warmup"),
-        (["--wind", "10", "--wind-schedule", "x.csv"], "not allowed"),
-        (["--sensor", "laser"], "invalid choice"),
-    ],
-)
-def test_cli_user_errors_exit_2_with_one_line(capsys, args, msg):
-    with pytest.raises(SystemExit) as ei:
-        rc = sim_main(args)
-        raise SystemExit(rc)
-    assert ei.value.code == 2
-    err = capsys.readouterr().err.strip()
-    assert msg in err and "\n" not in err and "Traceback" not in err

@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from bridge_plant.runner import die_with_parent
+from bridge_bringup.runner import die_with_parent
 
 HERE = Path(__file__).resolve()
 sys.path.insert(0, str(HERE.parents[1]))  # tests/, for support.ros_domain
@@ -362,9 +362,9 @@ class Bench:
 
     def start_node_process(self, n: Any, kind: str, log: Path) -> subprocess.Popen:
         """One node in a process of its own: its installed executable (single-threaded
-        executor, as `ros2 run`), or for kind "events" a one-node bridge_plant.node_group
+        executor, as `ros2 run`), or for kind "events" a one-node bridge_bringup.node_group
         with BRIDGE_EXECUTOR=events (the nodes' own main()s use the single-threaded one)."""
-        from bridge_plant.runner import executable_path
+        from bridge_bringup.runner import executable_path
 
         if kind != "events":
             argv = [str(executable_path(n.package, n.executable)), *n.arguments, *n.ros_args()]
@@ -373,7 +373,7 @@ class Bench:
         spec.write_text(
             json.dumps([{"name": n.name, "node_class": n.node_class, "args": n.ros_args()}])
         )
-        argv = [sys.executable, "-m", "bridge_plant.node_group", str(spec), "--main", n.name]
+        argv = [sys.executable, "-m", "bridge_bringup.node_group", str(spec), "--main", n.name]
         os.environ["BRIDGE_EXECUTOR"] = "events"
         try:
             return self.children.start(argv, log)
@@ -383,7 +383,7 @@ class Bench:
     # -- lockstep graph ----------------------------------------------------------------------
     def scenario_nodes(self, realtime_hz: float | None, steps: int, full: bool) -> list[Any]:
         """The storm scenario's nodes, at constant wind, for `steps` plant steps."""
-        from bridge_plant.scenario import load_scenario
+        from bridge_bringup.scenario import load_scenario
 
         sc = load_scenario("storm")
         keep = {"plant", "tendon_a_left", "tendon_a_right", "tendon_b_left", "tendon_b_right"}
@@ -476,7 +476,7 @@ class Bench:
     def lockstep_one_process(self, steps: int, kind: str, full: bool) -> dict[str, Any]:
         import rclpy
 
-        from bridge_plant.node_group import load_class
+        from bridge_bringup.node_group import load_class
 
         label = "plant + 4 tendons" + (" + monitor + supervisor" if full else "")
         self.say(f"lockstep, one process, {kind} executor: {label}")
@@ -486,7 +486,7 @@ class Bench:
         built = {}
         ex = make_executor(kind, ctx)
         try:
-            # as bridge_plant.node_group builds a group: class(cli_args=...), then start()
+            # as bridge_bringup.node_group builds a group: class(cli_args=...), then start()
             for n in nodes:
                 built[n.name] = load_class(n.node_class)(context=ctx, cli_args=n.ros_args())
             for node in built.values():
@@ -629,7 +629,7 @@ class Bench:
     def recorder(self, n: int) -> dict[str, Any]:
         from mcap.reader import make_reader
 
-        from bridge_plant.runner import executable_path
+        from bridge_bringup.runner import executable_path
 
         self.say(f"recorder under a burst of {n} AnchorageState messages")
         bag = self.logdir / "burst_bag"

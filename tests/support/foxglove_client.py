@@ -176,7 +176,7 @@ class LiveProcess:
 def start_live(*params: str, timeout_s: float = 60.0) -> LiveProcess:
     """Start the live node (port 0, page_port 0: free ports) with extra ``name:=value``
     parameters; return once it logged its ports."""
-    from bridge_plant.runner import die_with_parent, executable_path
+    from bridge_bringup.runner import die_with_parent, executable_path
 
     argv = [
         str(executable_path("bridge_monitor", "live")),

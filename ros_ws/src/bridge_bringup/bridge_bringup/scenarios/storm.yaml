@@ -1,6 +1,6 @@
 # The main job: a storm on Bridge 2 with active tendon control.
 #
-#   bridge-run storm          (also: ros2 run bridge_plant run storm)
+#   bridge-run storm          (also: ros2 run bridge_bringup run storm)
 #
 # Bridge 2 (flexible) in a storm whose mean wind builds from 30 m/s past the uncontrolled flutter speed (46.02 m/s, at t = 148 s) to 55 m/s (t = 220 s). The supervisor activates the four tendons (acceleration feedback, eps = 0.1, tau = 10) when the mean wind passes 35 m/s.
 name: storm
@@ -39,7 +39,7 @@ nodes:
     node_class: bridge_plant.plant_node:PlantNode
     parameters:
       preset: flexible
-      wind_schedule: pkg://bridge_plant/scenarios/storm_wind.csv
+      wind_schedule: pkg://bridge_bringup/scenarios/storm_wind.csv
       seed: 1
       rate_hz: 100.0
       # sensors with datasheet-class noise, bias and quantization (bridge_plant.sensors)

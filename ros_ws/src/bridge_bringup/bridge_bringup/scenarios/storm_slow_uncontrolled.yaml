@@ -1,7 +1,7 @@
 # A slowly building storm without control: the monitor's flutter margin falls through zero
 # before the deck flutters; the plant detects the divergence and the run stops.
 #
-#   bridge-run storm_slow_uncontrolled          (also: ros2 run bridge_plant run storm_slow_uncontrolled)
+#   bridge-run storm_slow_uncontrolled          (also: ros2 run bridge_bringup run storm_slow_uncontrolled)
 #
 # Bridge 2 (flexible) in a storm like the main job's but building more slowly (30 to 55 m/s over 20 minutes), with no tendon control. Above the flutter speed (46.02 m/s) the torsional response grows; the plant detects the divergence, reports the time and wind speed, and stops cleanly (exit code 3, counted as the clean end of this run).
 name: storm_slow_uncontrolled
@@ -22,7 +22,7 @@ nodes:
     node_class: bridge_plant.plant_node:PlantNode
     parameters:
       preset: flexible
-      wind_schedule: pkg://bridge_plant/scenarios/storm_slow_wind.csv
+      wind_schedule: pkg://bridge_bringup/scenarios/storm_slow_wind.csv
       seed: 1
       rate_hz: 100.0
       # sensors with datasheet-class noise, bias and quantization (bridge_plant.sensors)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from bridge_plant.analyze_cli import main
+from bridge_bringup.analyze_cli import main
 
 
 def _run(capsys, *argv: str) -> tuple[int, str, str]:

@@ -1,6 +1,6 @@
 """bridge-report: plots and summary of a bag, checked against the run and the bag's own data.
 
-The bags come from the in-process simulator (bridge_plant.sim_bag, what `bridge-sim --bag`
+The bags come from the in-process simulator (bridge_bringup.sim_bag, what `bridge-sim --bag`
 writes). Reference numbers are computed here from the bag read with rosbags' AnyReader (not
 with the report's reader) or taken from the simulator's own result.
 """
@@ -15,10 +15,10 @@ import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
+from bridge_bringup.sim_bag import run_to_bag
 from bridge_graph.contract import CABLES, WATTS_PER_HP
 from bridge_monitor import report
 from bridge_plant.bridge import load_bridge
-from bridge_plant.sim_bag import run_to_bag
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -244,8 +244,8 @@ def test_bad_window_is_exit_2(run, tmp_path, capsys):
 
 def test_final_margins_and_prediction_from_status(tmp_path, bridge):
     """Margins and prediction come from the bag's MonitorStatus, as written."""
+    from bridge_bringup.sim_bag import SimBagWriter
     from bridge_graph.contract import sample_stamp_ns
-    from bridge_plant.sim_bag import SimBagWriter
     from bridge_plant.timedomain import Plant
 
     plant = Plant(bridge, rate_hz=20.0, seed=1, wind=30.0)

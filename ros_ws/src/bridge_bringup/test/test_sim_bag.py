@@ -19,11 +19,11 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
+from bridge_bringup import sim_cli
+from bridge_bringup.sim_bag import FixedCdr, SimBagError, run_to_bag
 from bridge_graph.contract import sample_stamp_ns
-from bridge_plant import sim_cli
 from bridge_plant.bridge import load_bridge
 from bridge_plant.sensors import SensorNoiseConfig
-from bridge_plant.sim_bag import FixedCdr, SimBagError, run_to_bag
 from bridge_plant.simulator import make_tendons, run_simulation
 from bridge_plant.timedomain import CABLES, Plant
 

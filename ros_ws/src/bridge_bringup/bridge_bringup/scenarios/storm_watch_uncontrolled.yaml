@@ -2,7 +2,7 @@
 # default 600 s window. The monitor predicts the flutter speed from the falling torsional
 # damping before the wind gets there; the plant detects the divergence and the run stops.
 #
-#   bridge-run storm_watch_uncontrolled          (also: ros2 run bridge_plant run storm_watch_uncontrolled)
+#   bridge-run storm_watch_uncontrolled          (also: ros2 run bridge_bringup run storm_watch_uncontrolled)
 #
 # Takes about 17-20 minutes of wall time here (lockstep, as fast as the graph runs). Measured
 # (seed 1, 2026-12-14): the first prediction at t = 2100 s (37.5 m/s), 40.2 +- 3.8 m/s; at
@@ -28,7 +28,7 @@ nodes:
     node_class: bridge_plant.plant_node:PlantNode
     parameters:
       preset: flexible
-      wind_schedule: pkg://bridge_plant/scenarios/storm_watch_wind.csv
+      wind_schedule: pkg://bridge_bringup/scenarios/storm_watch_wind.csv
       seed: 1
       rate_hz: 100.0
       # sensors with datasheet-class noise, bias and quantization (bridge_plant.sensors)

@@ -21,7 +21,7 @@ A scenario is a YAML mapping (plain module, no rclpy):
         package: bridge_plant
         executable: plant
         node_class: bridge_plant.plant_node:PlantNode     # needed for single_process
-        parameters: {preset: flexible, wind_schedule: pkg://bridge_plant/scenarios/storm.csv}
+        parameters: {preset: flexible, wind_schedule: pkg://bridge_bringup/scenarios/storm.csv}
         params_files: [pkg://bridge_controller/config/tendons.yaml]
         remaps: {/bridge/wind: /sensors/anemometer}
         arguments: []                # extra command-line arguments before --ros-args
@@ -271,7 +271,7 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
 
 def builtin_scenarios() -> dict[str, Path]:
     """Scenario files shipped with bridge_plant, by name (file stem)."""
-    folder = Path(str(resources.files("bridge_plant"))) / "scenarios"
+    folder = Path(str(resources.files("bridge_bringup"))) / "scenarios"
     return {p.stem: p for p in sorted(folder.glob("*.yaml"))}
 
 

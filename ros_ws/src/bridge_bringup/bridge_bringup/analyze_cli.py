@@ -1,4 +1,5 @@
-"""`bridge-analyze` (also `ros2 run bridge_plant analyze`): the thesis's frequency-domain analysis.
+"""`bridge-analyze` (also `ros2 run bridge_bringup analyze`): the thesis's frequency-domain
+analysis.
 
 Subcommands:
   flutter   flutter speed and frequency (chapter IV iteration) for one sensor and gain pair
@@ -22,6 +23,7 @@ import math
 import sys
 from typing import Any, NoReturn
 
+from bridge_bringup import design_scenario as ds
 from bridge_plant.bridge import PresetError, load_bridge
 from bridge_plant.flutter import SENSORS, flutter
 from bridge_plant.response import HORSEPOWER_W, response
@@ -502,8 +504,8 @@ def _cmd_design(args: argparse.Namespace) -> int:
         rep["figure"] = str(dz.front_figure(res, args.figure))
     if args.write_scenario and law is not None:
         cr = c.resolved()
-        sc = dz.design_scenario(args.bridge, b, law, cr, duration_s=args.scenario_duration)
-        rep["scenario"] = str(dz.write_scenario(args.write_scenario, sc))
+        sc = ds.design_scenario(args.bridge, b, law, cr, duration_s=args.scenario_duration)
+        rep["scenario"] = str(ds.write_scenario(args.write_scenario, sc))
     if args.json:
         print(json.dumps(_clean(rep), indent=2))
         return 0 if law is not None else 1

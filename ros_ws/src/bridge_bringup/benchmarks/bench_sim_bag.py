@@ -22,9 +22,9 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 
 def main() -> None:
+    from bridge_bringup.sim_bag import run_to_bag
     from bridge_monitor import report
     from bridge_plant.bridge import load_bridge
-    from bridge_plant.sim_bag import run_to_bag
     from bridge_plant.simulator import run_simulation
 
     p = argparse.ArgumentParser()

@@ -1,6 +1,6 @@
 """Run several nodes of a scenario in one OS process, on one executor.
 
-    python -m bridge_plant.node_group GROUP.json --main NAME [--executor events|single_threaded]
+    python -m bridge_bringup.node_group GROUP.json --main NAME [--executor events|single_threaded]
         [--record BAG_DIR]
 
 GROUP.json lists {"name", "node_class": "module:Class", "args": [--ros-args ...]}. Each class
@@ -41,7 +41,7 @@ def load_class(path: str) -> type:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="bridge_plant.node_group")
+    parser = argparse.ArgumentParser(prog="bridge_bringup.node_group")
     parser.add_argument("spec", type=Path)
     parser.add_argument("--main", required=True)
     parser.add_argument(

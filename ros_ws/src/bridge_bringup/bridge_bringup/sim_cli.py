@@ -1,4 +1,4 @@
-"""`bridge-sim` (also `ros2 run bridge_plant sim`): batch runs of the plant, no ROS.
+"""`bridge-sim` (also `ros2 run bridge_bringup sim`): batch runs of the plant, no ROS.
 
 Examples:
   bridge-sim --bridge sitka --wind 45 --duration 600 --json
@@ -182,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     bag = None
     try:
         if args.bag is not None:
-            from bridge_plant.sim_bag import SimBagError, run_to_bag
+            from bridge_bringup.sim_bag import SimBagError, run_to_bag
 
             try:
                 res, bag = run_to_bag(

@@ -1,7 +1,7 @@
 """Graph runner: start a scenario's nodes, supervise them, show a live status line, stop cleanly.
 
     bridge-run [SCENARIO] [--out DIR] [--duration S] [--no-record] [--no-report] [--quiet]
-    ros2 run bridge_plant run [SCENARIO] ...
+    ros2 run bridge_bringup run [SCENARIO] ...
 
 SCENARIO is a scenario file or the name of a built-in one (default: ``storm``, the main job).
 Every node's output goes to ``RUN/logs/<node>.log``; the bag to ``RUN/bag``; the report to
@@ -26,7 +26,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import IO, Any
 
-from bridge_plant.scenario import NodeSpec, Scenario, ScenarioError, load_scenario
+from bridge_bringup.scenario import NodeSpec, Scenario, ScenarioError, load_scenario
 
 #: Nodes stopped first to last; the recorder is stopped after the nodes it records.
 STOP_ORDER_LAST = ("recorder",)
@@ -249,7 +249,7 @@ class GraphRunner:
             argv = [
                 sys.executable,
                 "-m",
-                "bridge_plant.node_group",
+                "bridge_bringup.node_group",
                 str(spec),
                 "--main",
                 sc.main,

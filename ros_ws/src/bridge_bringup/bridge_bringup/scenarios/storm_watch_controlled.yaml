@@ -5,7 +5,7 @@
 # speed of the open-loop deck, identified through the dither), and how far is the controlled
 # deck from flutter (control-on margin)? The controlled deck stays stable to the end.
 #
-#   bridge-run storm_watch_controlled          (also: ros2 run bridge_plant run storm_watch_controlled)
+#   bridge-run storm_watch_controlled          (also: ros2 run bridge_bringup run storm_watch_controlled)
 #
 # Takes about 20-25 minutes of wall time here. What the monitor finds in this storm is measured
 # in process by bridge_monitor/benchmarks/storm_watch_controlled.py (BENCHMARKS.md).
@@ -41,7 +41,7 @@ nodes:
     node_class: bridge_plant.plant_node:PlantNode
     parameters:
       preset: flexible
-      wind_schedule: pkg://bridge_plant/scenarios/storm_watch_wind.csv
+      wind_schedule: pkg://bridge_bringup/scenarios/storm_watch_wind.csv
       seed: 1
       rate_hz: 100.0
       clock_mode: lockstep

@@ -1,6 +1,6 @@
 # The same storm without control: flutter is detected and the run stops.
 #
-#   bridge-run storm_uncontrolled          (also: ros2 run bridge_plant run storm_uncontrolled)
+#   bridge-run storm_uncontrolled          (also: ros2 run bridge_bringup run storm_uncontrolled)
 #
 # Bridge 2 (flexible) in the storm of the main job, with no tendon control. Above the flutter speed (46.02 m/s) the torsional response grows; the plant detects the divergence, reports the time and wind speed, and stops cleanly (exit code 3, counted as the clean end of this run).
 name: storm_uncontrolled
@@ -21,7 +21,7 @@ nodes:
     node_class: bridge_plant.plant_node:PlantNode
     parameters:
       preset: flexible
-      wind_schedule: pkg://bridge_plant/scenarios/storm_wind.csv
+      wind_schedule: pkg://bridge_bringup/scenarios/storm_wind.csv
       seed: 1
       rate_hz: 100.0
       # sensors with datasheet-class noise, bias and quantization (bridge_plant.sensors)
