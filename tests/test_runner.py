@@ -3,6 +3,7 @@ flutter divergence that ends the run cleanly, a node that dies, and Ctrl-C."""
 
 from __future__ import annotations
 
+import re
 import signal
 import subprocess
 import time
@@ -14,6 +15,8 @@ import yaml
 
 from bridge_bringup.scenario import ScenarioError, load_scenario
 from bridge_monitor import bag_io
+from bridge_plant.bridge import load_bridge
+from bridge_plant.derived import derive
 
 pytestmark = pytest.mark.ros
 RUN = Path(__file__).resolve().parents[1] / "ros_ws" / "bin" / "bridge-run"
@@ -146,7 +149,11 @@ def test_flutter_divergence_ends_the_run_cleanly(tmp_path: Path) -> None:
 
 
 def test_a_node_that_dies_fails_the_run_with_its_log(tmp_path: Path) -> None:
-    nodes = {"plant": plant(30.0, 30.0), "tendon_a_left": tendon(eps=-1.0)}
+    # gains the schema accepts but the tendon refuses at configure (outside eq 135)
+    nodes = {
+        "plant": plant(30.0, 30.0),
+        "tendon_a_left": tendon(sensor="displacement", eps=1.0, tau=15.0),
+    }
     sc = write_scenario(
         tmp_path / "broken.yaml",
         name="broken",
@@ -213,3 +220,64 @@ def test_scenario_errors_name_the_key(tmp_path: Path) -> None:
     assert "storm" in shipped and "storm_watch_uncontrolled" in shipped
     for name in shipped:  # every shipped scenario loads (its files and parameters resolve)
         assert load_scenario(name).main == "plant", name
+
+
+def test_scenario_parameters_are_checked_against_the_node_schemas(tmp_path: Path) -> None:
+    """A misspelt or out-of-range parameter stops the scenario at load, naming the node, the
+    key and the nearest valid names; nothing starts."""
+    cases = [
+        ({"epss": 0.1}, "nodes.tendon_a_left: parameters: tendon has no parameter 'epss'"),
+        ({"eps": -1.0}, "eps=-1.0: expected a number in [0, 1000]"),
+        ({"sensor": "strain"}, "expected one of 'displacement', 'velocity', 'acceleration'"),
+    ]
+    for extra, needle in cases:
+        bad = write_scenario(
+            tmp_path / "bad.yaml",
+            name="bad",
+            main="plant",
+            record=False,
+            report=False,
+            nodes={"plant": plant(5.0, 30.0), "tendon_a_left": tendon(**extra)},
+        )
+        with pytest.raises(ScenarioError, match=re.escape(needle)):
+            load_scenario(str(bad))
+        out = run(bad, tmp_path / "runs")
+        assert out.returncode == 2 and needle in out.stderr and "Traceback" not in out.stderr
+    with pytest.raises(ScenarioError, match="did you mean 'eps'"):
+        load_scenario(
+            str(
+                write_scenario(
+                    tmp_path / "typo.yaml", name="t", nodes={"tendon_a_left": tendon(epss=0.1)}
+                )
+            )
+        )
+    assert not (tmp_path / "runs").exists()
+
+
+def test_bridge_derived_parameters_come_from_the_scenario(tmp_path: Path) -> None:
+    """With `bridge` and `rate_hz`, the nodes get the values those imply (bridge_plant.derived),
+    and a value a node sets itself wins."""
+    sc = write_scenario(
+        tmp_path / "derived.yaml",
+        name="derived",
+        bridge="flexible",
+        rate_hz=100.0,
+        duration_s=20.0,
+        nodes={
+            "plant": {"package": "bridge_plant", "executable": "plant"},
+            "tendon_a_left": {
+                "package": "bridge_controller",
+                "executable": "tendon",
+                "parameters": {"sin_phi": 0.5},
+            },
+            "monitor": {"package": "bridge_monitor", "executable": "monitor"},
+        },
+    )
+    got = {n.name: n.parameters for n in load_scenario(str(sc)).nodes}
+    d = derive(load_bridge("flexible"), "flexible", 100.0, 20.0)
+    assert got["plant"] == {"preset": "flexible", "rate_hz": 100.0, "duration_s": 20.0}
+    assert got["tendon_a_left"]["omega_f_radps"] == d.omega_f_radps
+    assert got["tendon_a_left"]["t0_n"] == d.dead_load_tension_n
+    assert got["tendon_a_left"]["sin_phi"] == 0.5  # the node's own value wins
+    assert got["monitor"]["expected_torsion_hz"] == d.torsion_hz
+    assert got["monitor"]["deck_rate_hz"] == 100.0 and got["monitor"]["bridge"] == "flexible"

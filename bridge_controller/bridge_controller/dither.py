@@ -35,6 +35,11 @@ import numpy as np
 
 from bridge_graph.contract import side_sign
 
+from .schema import TENDON
+
+#: The tendon schema's defaults (one set of defaults for every route).
+_D = TENDON.defaults()
+
 #: The patterns, in the order of `Multisine.channels`.
 PATTERNS: tuple[str, ...] = ("bending", "torsion")
 
@@ -58,12 +63,12 @@ class DitherConfig:
         fade_s: raised-cosine fade-in from activation (s).
     """
 
-    bending_rms_m: float = 0.0
-    torsion_rms_m: float = 0.0
-    period_s: float = 50.0
-    bending_band_hz: tuple[float, float] = (0.0, 0.0)
-    torsion_band_hz: tuple[float, float] = (0.0, 0.0)
-    fade_s: float = 10.0
+    bending_rms_m: float = _D["dither_bending_rms_m"]
+    torsion_rms_m: float = _D["dither_torsion_rms_m"]
+    period_s: float = _D["dither_period_s"]
+    bending_band_hz: tuple[float, float] = (_D["dither_bending_lo_hz"], _D["dither_bending_hi_hz"])
+    torsion_band_hz: tuple[float, float] = (_D["dither_torsion_lo_hz"], _D["dither_torsion_hi_hz"])
+    fade_s: float = _D["dither_fade_s"]
 
     @property
     def enabled(self) -> bool:

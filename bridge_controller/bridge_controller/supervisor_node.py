@@ -22,16 +22,18 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lifecycle_msgs.msg import State as LcState
 from lifecycle_msgs.msg import Transition as LcTransition
 from lifecycle_msgs.srv import ChangeState, GetState
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
-from bridge_graph.contract import CABLES, DIAGNOSTICS_TOPIC, WIND_TOPIC, time_s
+from bridge_graph.contract import DIAGNOSTICS_TOPIC, time_s
+from bridge_graph.ros_params import declare
 from bridge_msgs.msg import WindState
 
-from .activation import OPERATOR_MODES, ActivationPolicy, Decision
+from .activation import ActivationPolicy, Decision
 from .node_main import spin_node
+from .schema import SUPERVISOR
 
 STATE_NAMES = {
     LcState.PRIMARY_STATE_UNKNOWN: "unknown",
@@ -42,71 +44,17 @@ STATE_NAMES = {
 }
 
 
-def _range(lo: float, hi: float, text: str) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        description=text,
-        floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi, step=0.0)],
-    )
-
-
 class SupervisorNode(Node):
     """Activation supervisor for the tendon nodes (see the module docstring)."""
 
     def __init__(self, node_name: str = "tendon_supervisor", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        self.declare_parameter(
-            "tendon_nodes",
-            [f"tendon_{c}" for c in CABLES],
-            ParameterDescriptor(description="names (with namespace) of the tendon nodes"),
-        )
-        self.declare_parameter(
-            "wind_topic",
-            WIND_TOPIC,
-            ParameterDescriptor(description="WindState topic", read_only=True),
-        )
-        self.declare_parameter(
-            "wind_qos",
-            "reliable",
-            ParameterDescriptor(
-                description="wind input reliability: reliable | best_effort", read_only=True
-            ),
-        )
-        self.declare_parameter(
-            "activate_above_mps",
-            30.0,
-            _range(0.0, 200.0, "activate when the mean wind exceeds this, m/s"),
-        )
-        self.declare_parameter(
-            "deactivate_below_mps",
-            25.0,
-            _range(0.0, 200.0, "deactivate when it falls below this, m/s"),
-        )
-        self.declare_parameter(
-            "mean_window_s", 10.0, _range(0.0, 3600.0, "sliding window of the mean wind, s")
-        )
-        self.declare_parameter(
-            "operator_mode",
-            "auto",
-            ParameterDescriptor(description="auto (wind policy) | on | off (operator override)"),
-        )
-        self.declare_parameter(
-            "configure_unconfigured",
-            True,
-            ParameterDescriptor(description="configure tendon nodes found unconfigured"),
-        )
-        self.declare_parameter(
-            "reconcile_period_s", 1.0, _range(0.01, 3600.0, "period of the tendon state check, s")
-        )
-        self.declare_parameter(
-            "diagnostics_period_s", 1.0, _range(0.01, 3600.0, "/diagnostics period, s")
-        )
+        declare(self, SUPERVISOR)
         p = self._p
         self.policy = ActivationPolicy(
             p("activate_above_mps"), p("deactivate_below_mps"), p("mean_window_s")
         )
         mode = p("operator_mode")
-        if mode not in OPERATOR_MODES:
-            raise ValueError(f"operator_mode={mode!r}: expected one of {', '.join(OPERATOR_MODES)}")
         self.policy.operator = mode
         self.policy.active = mode == "on"
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -156,14 +104,11 @@ class SupervisorNode(Node):
                 "operator_mode",
             )
         }
-        for prm in params:
-            vals[prm.name] = prm.value
-        if vals["operator_mode"] not in OPERATOR_MODES:
-            return SetParametersResult(
-                successful=False,
-                reason=f"operator_mode: expected one of {', '.join(OPERATOR_MODES)}",
-            )
         try:
+            for prm in params:
+                if prm.name in SUPERVISOR:
+                    SUPERVISOR.check(prm.name, prm.value)
+                vals[prm.name] = prm.value
             ActivationPolicy(
                 vals["activate_above_mps"], vals["deactivate_below_mps"], vals["mean_window_s"]
             )

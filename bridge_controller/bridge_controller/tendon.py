@@ -54,6 +54,7 @@ from .safety import (
     SlackModel,
     check_gains_stable,
 )
+from .schema import TENDON
 from .sensor import SensorOperator
 from .servo import HOLDS, DiscreteServo, gains_from_nondimensional, sensor_order
 
@@ -104,6 +105,10 @@ class Transition:
     reason: str
 
 
+#: The tendon schema's defaults (one set of defaults for every route).
+_D = TENDON.defaults()
+
+
 @dataclass
 class TendonConfig:
     """Configuration of one tendon controller (units in the names).
@@ -118,28 +123,29 @@ class TendonConfig:
     (E0 A0 / l0, N/m), sin_phi and slack_fraction (keep |dT| <= fraction T0; disabled if t0_n
     or stay_stiffness_npm is 0); watchdog_timeout_s; neutral_ramp_s (shortest return to
     neutral); recovery_samples (valid samples that end a FAULT). dither: the probe
-    excitation added to the command while ACTIVE (dither.py; off by default).
+    excitation added to the command while ACTIVE (dither.py; off by default). The defaults are
+    bridge_controller.schema.TENDON's (Bridge 1's stays).
     """
 
-    sensor: str = "acceleration"
+    sensor: str = _D["sensor"]
     eps: float | None = None
     tau: float | None = None
     omega_f_radps: float | None = None
     r1_per_s: float | None = None
     r0: float | None = None
-    hold: str = "foh"
-    ram_output: str = "interval_mean"
-    derive_from: str | None = None
-    derivative_filter_s: float = 0.05
-    stroke_m: float = 0.5
-    velocity_mps: float = 0.5
-    t0_n: float = 0.0
-    stay_stiffness_npm: float = 0.0
-    sin_phi: float = 1.0
-    slack_fraction: float = 0.8
-    watchdog_timeout_s: float = 0.5
-    neutral_ramp_s: float = 2.0
-    recovery_samples: int = 3
+    hold: str = _D["hold"]
+    ram_output: str = _D["ram_output"]
+    derive_from: str | None = _D["derive_from"] or None
+    derivative_filter_s: float = _D["derivative_filter_s"]
+    stroke_m: float = _D["stroke_m"]
+    velocity_mps: float = _D["velocity_mps"]
+    t0_n: float = _D["t0_n"]
+    stay_stiffness_npm: float = _D["stay_stiffness_npm"]
+    sin_phi: float = _D["sin_phi"]
+    slack_fraction: float = _D["slack_fraction"]
+    watchdog_timeout_s: float = _D["watchdog_timeout_s"]
+    neutral_ramp_s: float = _D["neutral_ramp_s"]
+    recovery_samples: int = _D["recovery_samples"]
     dither: DitherConfig = field(default_factory=DitherConfig)
 
     def gains(self) -> tuple[float, float]:

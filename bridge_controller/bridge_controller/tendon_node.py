@@ -21,7 +21,7 @@ S = 0, or the smooth return to neutral after a deactivation) -> activate (servo)
 commands are published in the inactive state as well, so a lockstep plant always gets its answer.
 ``auto_configure`` (default true) configures at start; ``auto_activate`` also activates.
 
-Parameters are declared from bridge_controller.params.PARAMETERS with descriptors and ranges;
+Parameters are declared from bridge_controller.schema.TENDON with descriptors and ranges;
 an on-set callback checks every change (including eq 135 for the gains) against a trial
 configuration and refuses it with the reason, and changes that pass are applied to the running
 controller. Signs and timing: see bridge_controller.tendon.
@@ -35,9 +35,6 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
     SetParametersResult,
 )
 from rclpy.lifecycle import Node as LifecycleNode
@@ -45,6 +42,7 @@ from rclpy.lifecycle import State, TransitionCallbackReturn
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu
 
+from bridge_graph import ros_params
 from bridge_graph.contract import (
     DIAGNOSTICS_TOPIC,
     anchorage_topic,
@@ -55,10 +53,12 @@ from bridge_graph.contract import (
     tendon_frame,
     time_s,
 )
+from bridge_graph.ros_params import declare
 from bridge_msgs.msg import AnchorageState, TendonCommand, TendonLaw
 
 from .node_main import LAW_QOS, spin_node
-from .params import PARAMETERS, SPECS, check_value, config_from_params, tendon_law_fields
+from .params import config_from_params, tendon_law_fields
+from .schema import TENDON
 from .servo import nondimensional_from_gains
 from .tendon import Command, Mode, TendonController, Transition
 
@@ -68,23 +68,6 @@ LEVEL = {
     Mode.HOLD: DiagnosticStatus.WARN,
     Mode.FAULT: DiagnosticStatus.ERROR,
 }
-
-
-def _descriptor(spec) -> ParameterDescriptor:
-    desc = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
-    if spec.choices is not None:
-        desc.additional_constraints = "one of: " + ", ".join(repr(c) for c in spec.choices)
-    if spec.range is not None:
-        lo, hi = spec.range
-        if isinstance(spec.default, bool):
-            pass
-        elif isinstance(spec.default, int):
-            desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]
-        else:
-            desc.floating_point_range = [
-                FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)
-            ]
-    return desc
 
 
 def cable_from_args(argv: list[str]) -> str | None:
@@ -100,8 +83,7 @@ class TendonNode(LifecycleNode):
 
     def __init__(self, node_name: str = "tendon", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        for spec in PARAMETERS:
-            self.declare_parameter(spec.name, spec.default, _descriptor(spec))
+        declare(self, TENDON, check=False)  # checked at configure, with the reason
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
         self.controller: TendonController | None = None
@@ -117,15 +99,15 @@ class TendonNode(LifecycleNode):
 
     # -- parameters -------------------------------------------------------------------------
     def _values(self) -> dict[str, Any]:
-        return {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}
+        return ros_params.values(self, TENDON)
 
     def _on_set_parameters(self, params: list) -> SetParametersResult:
         values = self._values()
         try:
             for p in params:
-                if p.name not in SPECS:
+                if p.name not in TENDON:
                     continue
-                check_value(p.name, p.value)
+                TENDON.check(p.name, p.value)
                 if p.name == "imu_sign" and p.value not in (-1.0, 1.0):
                     raise ValueError(f"imu_sign={p.value!r}: expected +1.0 or -1.0")
                 values[p.name] = p.value

@@ -10,6 +10,9 @@ import pytest
 from bridge_controller.safety import NeutralRamp, UnstableGainsError, check_gains_stable
 from bridge_controller.tendon import Mode, TendonConfig, TendonController
 
+#: These tests exercise the servo, sensors and limits without the stays' slack protection.
+NO_SLACK_LIMIT = {"t0_n": 0.0}
+
 W_F = 8.589
 K_STAY = 1.586e11 * 1.045e-2 / 54.95  # E0 A0 / l0 of Bridge 1, N/m
 T0 = 2.77e6
@@ -19,7 +22,7 @@ SIN_PHI = math.sin(math.radians(33.69))
 def _controller(**kw) -> TendonController:
     cfg = dict(sensor="velocity", eps=0.5, tau=2.0, omega_f_radps=W_F)
     cfg.update(kw)
-    ctl = TendonController(TendonConfig(**cfg))
+    ctl = TendonController(TendonConfig(**{**NO_SLACK_LIMIT, **cfg}))
     ctl.activate()
     return ctl
 
@@ -47,7 +50,7 @@ def _drive(ctl, t, z, v, a, tension=None):
     ],
 )
 def test_gains_outside_eq135_refused_at_construction(sensor, eps, tau, ok) -> None:
-    cfg = TendonConfig(sensor=sensor, eps=eps, tau=tau, omega_f_radps=W_F)
+    cfg = TendonConfig(**NO_SLACK_LIMIT, sensor=sensor, eps=eps, tau=tau, omega_f_radps=W_F)
     if ok:
         TendonController(cfg)
     else:

@@ -11,6 +11,9 @@ from bridge_controller.sensor import DerivativeFilter, SensorOperator, thesis_si
 from bridge_controller.servo import derivative_filter_transfer, loop_transfer, servo_transfer
 from bridge_controller.tendon import TendonConfig, TendonController
 
+#: These tests exercise the servo, sensors and limits without the stays' slack protection.
+NO_SLACK_LIMIT = {"t0_n": 0.0}
+
 
 def test_thesis_sign_is_down_positive() -> None:
     assert thesis_sign(0.2) == -0.2
@@ -20,8 +23,8 @@ def test_thesis_sign_is_down_positive() -> None:
 def test_accelerometer_value_used_as_is_not_differentiated() -> None:
     """With an acceleration sensor, S depends only on the acceleration channel."""
     cfg = dict(sensor="acceleration", eps=0.5, tau=2.0, omega_f_radps=8.589)
-    a = TendonController(TendonConfig(**cfg))
-    b = TendonController(TendonConfig(**cfg))
+    a = TendonController(TendonConfig(**{**NO_SLACK_LIMIT, **cfg}))
+    b = TendonController(TendonConfig(**{**NO_SLACK_LIMIT, **cfg}))
     a.activate()
     b.activate()
     rng = np.random.default_rng(1)
@@ -35,7 +38,9 @@ def test_accelerometer_value_used_as_is_not_differentiated() -> None:
 
 
 def test_missing_required_quantity_is_rejected_not_derived() -> None:
-    ctl = TendonController(TendonConfig(sensor="velocity", eps=0.5, tau=2.0, omega_f_radps=8.589))
+    ctl = TendonController(
+        TendonConfig(**NO_SLACK_LIMIT, sensor="velocity", eps=0.5, tau=2.0, omega_f_radps=8.589)
+    )
     ctl.activate()
     cmd = ctl.update(0.0, 0.1, None, 3.0)
     assert not cmd.accepted and cmd.reject_reason == "missing"
@@ -67,6 +72,7 @@ def test_derived_velocity_sensor_matches_loop_transfer() -> None:
     """A velocity sensor fed displacement only: S/nu -> servo_transfer / (1 + jw Tf)."""
     tf, w, dt = 0.02, 8.0, 0.001
     cfg = TendonConfig(
+        **NO_SLACK_LIMIT,
         sensor="velocity",
         r1_per_s=4.0,
         r0=0.3,

@@ -18,6 +18,9 @@ from bridge_controller.servo import (
 )
 from bridge_controller.tendon import TendonConfig, TendonController
 
+#: These tests exercise the servo, sensors and limits without the stays' slack protection.
+NO_SLACK_LIMIT = {"t0_n": 0.0}
+
 W_F = 8.589  # Bridge 1 torsional frequency, rad/s
 
 
@@ -82,6 +85,7 @@ def _steady_state_response(
     """Drive a TendonController with nu = cos(w t) (REP-103 inputs); fit S = Re(H e^{jwt})."""
     ctl = TendonController(
         TendonConfig(
+            **NO_SLACK_LIMIT,
             sensor=sensor,
             r1_per_s=r1,
             r0=r0,

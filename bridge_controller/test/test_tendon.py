@@ -8,17 +8,16 @@ import numpy as np
 import pytest
 
 from bridge_controller.params import (
-    CABLES,
-    PARAMETERS,
-    check_value,
     config_from_params,
     default_config_path,
     load_tendon_yaml,
     tendon_configs,
 )
 from bridge_controller.safety import UnstableGainsError
+from bridge_controller.schema import TENDON
 from bridge_controller.servo import gains_from_nondimensional
 from bridge_controller.tendon import Mode, SimulatorTendon, TendonConfig, TendonController
+from bridge_graph.contract import CABLES
 
 W_F = 8.589
 
@@ -116,7 +115,7 @@ def test_packaged_yaml_gives_four_valid_tendons() -> None:
         assert cfg.gains() == pytest.approx((r1, r0))
         assert cfg.sensor == "acceleration"
     # every key of the file is a declared parameter
-    names = {p.name for p in PARAMETERS}
+    names = set(TENDON.names)
     assert set(per_cable["a_left"]) <= names
 
 
@@ -126,9 +125,9 @@ def test_overrides_and_validation_messages() -> None:
     with pytest.raises(UnstableGainsError, match="eq 135"):
         tendon_configs(overrides={"sensor": "displacement", "eps": 1.0, "tau": 15.0})
     with pytest.raises(ValueError, match="expected one of"):
-        check_value("sensor", "strain")
+        TENDON.check("sensor", "strain")
     with pytest.raises(ValueError, match=r"in \[0, 1000\]"):
-        check_value("eps", -1.0)
+        TENDON.check("eps", -1.0)
     direct = config_from_params({"gain_form": "direct", "r1_per_s": 2.0, "r0": 0.5})
     assert direct.gains() == (2.0, 0.5)
 

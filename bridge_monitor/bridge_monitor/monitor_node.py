@@ -17,9 +17,9 @@ deck sample's stamp enters a new period of 1/``publish_rate_hz`` (in stamp time)
 with that sample's stamp; its level and message use sample-time ages. /diagnostics stays on a
 node-clock timer at ``publish_rate_hz`` (it must report inputs that stop arriving).
 
-Parameters are declared with ranges; the structural ones (window, rates, bridge) are read-only
-after start, the thresholds can be changed at run time and are validated together by an on-set
-callback (MonitorConfig.validate).
+Parameters are declared from bridge_monitor.schema.MONITOR; the structural ones (window, rates,
+bridge) are read-only after start, the thresholds can be changed at run time and are validated
+together by an on-set callback (MonitorConfig.validate).
 
 Run with OPENBLAS_NUM_THREADS=1: the identification's matrices are small and a multi-threaded
 BLAS on a busy machine is several times slower (bridge_monitor/benchmarks).
@@ -28,11 +28,10 @@ BLAS on a busy machine is several times slower (bridge_monitor/benchmarks).
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -50,8 +49,11 @@ from bridge_graph.contract import (
     split_stamp,
     time_ns,
 )
+from bridge_graph.ros_params import declare
+from bridge_graph.schema import SchemaError
 from bridge_monitor.closed_loop_id import law_fields, law_from_fields
 from bridge_monitor.monitor_core import MonitorConfig, MonitorCore, StampOrderedFeed
+from bridge_monitor.schema import MONITOR, RUNTIME
 from bridge_msgs.msg import (
     AnchorageState,
     DeckState,
@@ -60,43 +62,8 @@ from bridge_msgs.msg import (
     TendonLaw,
     WindState,
 )
-
-#: name -> (default, (lo, hi) or None, read_only, description)
-PARAMS: dict[str, tuple[Any, tuple[float, float] | None, bool, str]] = {
-    "bridge": ("flexible", None, True, "bridge preset (sitka, flexible or YAML path)"),
-    "expected_bending_hz": (0.0, (0.0, 20.0), True, "expected bending frequency, Hz (0: preset)"),
-    "expected_torsion_hz": (0.0, (0.0, 20.0), True, "expected torsion frequency, Hz (0: preset)"),
-    "window_s": (600.0, (10.0, 7200.0), True, "sliding window, s"),
-    "identify_period_s": (1.0, (0.1, 3600.0), True, "identification period, s"),
-    "deck_rate_hz": (200.0, (1.0, 5000.0), True, "deck topic sample rate, Hz"),
-    "target_fs_hz": (10.0, (1.0, 100.0), True, "decimated identification rate, Hz"),
-    "publish_rate_hz": (1.0, (0.01, 100.0), True, "status and diagnostics rate, Hz"),
-    "sigma_z_warn_m": (0.3, (1e-6, 100.0), False, "WARN above this sigma_Z, m"),
-    "sigma_z_error_m": (0.6, (1e-6, 100.0), False, "ERROR above this sigma_Z, m"),
-    "hurwitz_warn": (0.02, (0.0, 1.0), False, "WARN below this normalized Hurwitz margin"),
-    "flutter_warn_fraction": (
-        0.85,
-        (0.01, 1.0),
-        False,
-        "WARN when mean wind exceeds this fraction of predicted flutter",
-    ),
-    "stale_timeout_s": (2.0, (0.01, 3600.0), False, "input older than this is STALE, s"),
-    "reorder_lag_s": (
-        0.1,
-        (0.0, 60.0),
-        True,
-        "samples are applied in stamp order this long (stamp time) after the newest deck sample, s",
-    ),
-    "input_qos": ("reliable", None, True, "reliable or best_effort"),
-    "input_depth": (1000, None, True, "input queue depth"),
-}
-RUNTIME = (
-    "sigma_z_warn_m",
-    "sigma_z_error_m",
-    "hurwitz_warn",
-    "flutter_warn_fraction",
-    "stale_timeout_s",
-)
+from bridge_plant.bridge import load_bridge
+from bridge_plant.derived import mode_frequencies_hz
 
 
 def _stamp_ns(msg: Any) -> int:
@@ -108,25 +75,13 @@ class MonitorNode(Node):
 
     def __init__(self, node_name: str = "monitor", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        for name, (default, rng, ro, text) in PARAMS.items():
-            desc = ParameterDescriptor(description=text, read_only=ro)
-            if rng is not None:
-                desc.floating_point_range = [
-                    FloatingPointRange(from_value=rng[0], to_value=rng[1], step=0.0)
-                ]
-            self.declare_parameter(name, default, desc)
-        v = {n: self.get_parameter(n).value for n in PARAMS}
-        if v["input_qos"] not in ("reliable", "best_effort"):
-            raise ValueError(f"input_qos={v['input_qos']!r}: expected reliable or best_effort")
+        try:
+            v = declare(self, MONITOR)
+        except SchemaError as err:
+            raise ValueError(str(err)) from None
         expected = {"bending": v["expected_bending_hz"], "torsion": v["expected_torsion_hz"]}
         if min(expected.values()) <= 0.0:
-            from bridge_plant.bridge import load_bridge
-
-            b = load_bridge(v["bridge"])
-            expected = {
-                "bending": b.omega_g_radps / (2 * math.pi),
-                "torsion": b.omega_f_radps / (2 * math.pi),
-            }
+            expected = mode_frequencies_hz(load_bridge(v["bridge"]))
         cfg = MonitorConfig(
             expected_hz=expected,
             deck_rate_hz=v["deck_rate_hz"],
@@ -182,8 +137,9 @@ class MonitorNode(Node):
         changes = {p.name: p.value for p in params if p.name in RUNTIME}
         if not changes:
             return SetParametersResult(successful=True)
-        trial = dataclasses.replace(self.core.cfg, **changes)
         try:
+            MONITOR.check_all(changes)
+            trial = dataclasses.replace(self.core.cfg, **changes)
             trial.validate()
         except ValueError as err:
             return SetParametersResult(successful=False, reason=str(err))

@@ -26,17 +26,15 @@ from bridge_monitor.closed_loop_id import (
 )
 from bridge_plant import flutter
 from bridge_plant.bridge import Bridge
+from bridge_plant.derived import mode_frequencies_hz
 from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.simulator import SimResult, run_simulation
 from bridge_plant.timedomain import WindSchedule
 
 
 def expected_hz(bridge: Bridge) -> dict[str, float]:
-    """Mode-1 bending and torsion frequencies of the bridge (Hz)."""
-    return {
-        "bending": bridge.omega_g_radps / (2 * math.pi),
-        "torsion": bridge.omega_f_radps / (2 * math.pi),
-    }
+    """Mode-1 bending and torsion frequencies of the bridge (Hz), as the monitor expects them."""
+    return mode_frequencies_hz(bridge)
 
 
 @dataclass

@@ -31,6 +31,7 @@ from bridge_monitor import identification as idf  # noqa: E402
 from bridge_monitor.identify_cli import Record, analyze_record  # noqa: E402
 from bridge_plant import flutter, simulator  # noqa: E402
 from bridge_plant.bridge import load_bridge  # noqa: E402
+from bridge_plant.derived import mode_frequencies_hz
 from bridge_plant.timedomain import WindSchedule  # noqa: E402
 
 U_FLUTTER = 46.02  # Bridge 2, uncontrolled (DESIGN section 5); the analysis is checked below
@@ -42,7 +43,7 @@ def bridge():
 
 
 def _expected(b):
-    return {"bending": b.omega_g_radps / (2 * np.pi), "torsion": b.omega_f_radps / (2 * np.pi)}
+    return mode_frequencies_hz(b)
 
 
 def _theory_modes(b, u, sensor="none", eps=0.0, tau=0.0):

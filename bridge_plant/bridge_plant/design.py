@@ -41,8 +41,10 @@ import numpy as np
 
 from bridge_controller.params import config_from_params, load_tendon_yaml
 from bridge_controller.safety import check_gains_stable
+from bridge_controller.schema import TENDON
 from bridge_plant.aero import DERIVATIVE_NAMES, FlutterDerivatives
 from bridge_plant.bridge import Bridge
+from bridge_plant.derived import derive, node_parameters
 from bridge_plant.figures import FIG15_GAINS
 from bridge_plant.flutter import flutter, flutter_batch, servo_gains
 from bridge_plant.response import HORSEPOWER_W, response, response_batch
@@ -67,16 +69,18 @@ Progress = Callable[[str], None]
 
 
 def _tendon_defaults() -> dict[str, Any]:
-    """The shared (/**) values of the packaged tendon parameter file."""
-    return load_tendon_yaml()["a_left"]
+    """What a tendon runs with from the packaged parameter file: the schema's defaults and the
+    file's shared values."""
+    return {**TENDON.defaults(), **load_tendon_yaml()["a_left"]}
 
 
 @dataclass(frozen=True)
 class Constraints:
     """Design targets and limits (units in the names); see the module docstring.
 
-    stroke_m, velocity_mps and slack_fraction default to the packaged tendon parameter file
-    (bridge_controller config/tendons.yaml: 0.3 m, 0.5 m/s, 0.8). peak_factor 4: a Gaussian
+    stroke_m, velocity_mps and slack_fraction default to what the packaged tendon parameter
+    file gives a tendon (bridge_controller: schema.py and config/tendons.yaml; 0.3 m, 0.5 m/s,
+    0.8). peak_factor 4: a Gaussian
     exceeds 4 sigma with probability 6e-5, and Davenport's expected peak over 10 minutes at
     about 1 Hz is 3.7 sigma. max_sigma_dt_over_t0 None = slack_fraction / peak_factor.
     """
@@ -828,22 +832,24 @@ def one_line_summary(d: Design, c: Constraints) -> str:
 
 
 # ---- from design to run ----
-def tendon_parameters(bridge: Bridge, d: Design, c: Constraints) -> dict[str, Any]:
-    """The tendon node parameters of the law (bridge_controller.params names), validated by
-    bridge_controller.params.config_from_params (ranges and eq 135)."""
-    values = {
+def law_parameters(d: Design, c: Constraints) -> dict[str, Any]:
+    """The tendon node parameters of the law itself (bridge_controller.schema names): sensor,
+    gains, the hardware limits it was designed for, active from the start."""
+    return {
         "sensor": d.sensor,
         "gain_form": "nondimensional",
         "eps": float(d.eps),
         "tau": float(d.tau),
-        "omega_f_radps": bridge.omega_f_radps,
-        "t0_n": bridge.dead_load_tension_n,
-        "stay_stiffness_npm": bridge.stay_stiffness_npm,
-        "sin_phi": math.sin(bridge.stay_angle_rad),
         "stroke_m": float(c.stroke_m),
         "velocity_mps": float(c.velocity_mps),
         "auto_activate": True,
     }
+
+
+def tendon_parameters(bridge: Bridge, d: Design, c: Constraints) -> dict[str, Any]:
+    """The law's tendon parameters on `bridge` (its derived w_f and stay data added), validated
+    by bridge_controller.params.config_from_params (ranges and eq 135)."""
+    values = {**node_parameters(TENDON, derive(bridge)), **law_parameters(d, c)}
     config_from_params(values)
     return values
 

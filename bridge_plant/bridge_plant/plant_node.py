@@ -36,11 +36,6 @@ from dataclasses import dataclass
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-)
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -62,17 +57,12 @@ from bridge_graph.contract import (
     stamp_to_s,
     time_ns,
 )
+from bridge_graph.ros_params import declare
+from bridge_graph.schema import SchemaError
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
 from bridge_plant.bridge import PresetError, load_bridge
-from bridge_plant.sensors import (
-    CHANNEL_UNITS,
-    CHANNELS,
-    FIELDS,
-    PRESETS,
-    SensorNoiseConfig,
-    SensorNoiseError,
-    check_value,
-)
+from bridge_plant.schema import NOISE_PARAMETERS, PLANT
+from bridge_plant.sensors import SensorNoiseConfig, SensorNoiseError, check_value
 from bridge_plant.timedomain import CABLES, Plant, WindSchedule, WindScheduleError
 
 #: Reliable, deep enough that no lockstep message is ever dropped.
@@ -90,11 +80,6 @@ class ParameterError(ValueError):
     """A parameter value the plant cannot run with (message says which and why)."""
 
 
-def noise_parameter(channel: str, field: str) -> str:
-    """The plant node's parameter name of one sensor-noise value."""
-    return f"noise.{channel}.{field}"
-
-
 @dataclass
 class PlantConfig:
     """The plant node's parameters, validated."""
@@ -109,17 +94,6 @@ class PlantConfig:
     command_timeout_s: float
     startup_wait_s: float
     sensor_noise: SensorNoiseConfig
-
-
-def _descriptor(
-    text: str, *, lo: float | None = None, hi: float | None = None, integer: bool = False
-) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=text, read_only=True)
-    if lo is not None and integer:
-        d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
-    elif lo is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
-    return d
 
 
 class PlantNode(Node):
@@ -179,108 +153,33 @@ class PlantNode(Node):
 
     # -- parameters ------------------------------------------------------------------------
     def _declare_parameters(self) -> PlantConfig:
-        p = self.declare_parameter
-        preset = p(
-            "preset",
-            "flexible",
-            _descriptor("bridge preset: sitka, flexible, or a path to a preset YAML file"),
-        ).value
-        wind = p(
-            "wind_mps",
-            45.0,
-            _descriptor(
-                "constant mean wind at deck height, m/s (ignored with wind_schedule)",
-                lo=0.0,
-                hi=150.0,
-            ),
-        ).value
-        schedule = p(
-            "wind_schedule",
-            "",
-            _descriptor(
-                "file of (time s, mean wind m/s at deck height) rows; empty = constant wind"
-            ),
-        ).value
-        seed = p("seed", 1, _descriptor("buffeting seed", lo=0, hi=2**31 - 1, integer=True)).value
-        rate = p("rate_hz", 200.0, _descriptor("sample rate, Hz", lo=1.0, hi=5000.0)).value
-        mode = p(
-            "clock_mode",
-            "lockstep",
-            _descriptor(
-                "lockstep (wait for the tendons' answers each step) or realtime (wall timer)"
-            ),
-        ).value
-        duration = p(
-            "duration_s",
-            0.0,
-            _descriptor("simulated duration, s; 0 runs until stopped", lo=0.0, hi=1e7),
-        ).value
-        timeout = p(
-            "command_timeout_s",
-            2.0,
-            _descriptor(
-                "lockstep: how long to wait for a tendon's answer before holding its last "
-                "command, s",
-                lo=0.001,
-                hi=600.0,
-            ),
-        ).value
-        startup = p(
-            "startup_wait_s",
-            10.0,
-            _descriptor(
-                "lockstep: how long to wait at start for the four tendons to appear, s",
-                lo=0.0,
-                hi=600.0,
-            ),
-        ).value
-        if mode not in ("lockstep", "realtime"):
-            raise ParameterError(f"clock_mode must be 'lockstep' or 'realtime', got {mode!r}")
-        noise = self._declare_noise_parameters()
-        return PlantConfig(
-            str(preset),
-            float(wind),
-            str(schedule),
-            int(seed),
-            float(rate),
-            str(mode),
-            float(duration),
-            float(timeout),
-            float(startup),
-            noise,
-        )
+        """Declare the parameters from the schema (bridge_plant.schema.PLANT); check them.
 
-    def _declare_noise_parameters(self) -> SensorNoiseConfig:
-        """`sensor_noise` (preset) and the per-channel `noise.<channel>.<field>` values."""
-        desc = _descriptor(
-            f"sensor noise preset: {' or '.join(PRESETS)} (typical: datasheet-class structural "
-            "instruments, bridge_plant.sensors); noise.<channel>.<field> override it"
-        )
-        desc.dynamic_typing = True  # YAML (and so `-p sensor_noise:=off`) reads off as false
-        name = self.declare_parameter("sensor_noise", "off", desc).value
-        if name is False:
-            name = "off"
+        The noise values are declared after the preset, with its values as their defaults.
+        """
         try:
-            base = SensorNoiseConfig.preset(name if isinstance(name, str) else repr(name))
-        except SensorNoiseError as exc:
-            raise ParameterError(f"sensor_noise: {exc}") from None
-        values: dict[tuple[str, str], float] = {}
-        for ch in CHANNELS:
-            unit = CHANNEL_UNITS[ch]
-            for field, what, per in FIELDS:
-                pname = noise_parameter(ch, field)
-                v = self.declare_parameter(
-                    pname,
-                    getattr(base.channel(ch), field),
-                    _descriptor(
-                        f"{ch} sensor: {what}, {unit}{per} (default: the sensor_noise preset's)",
-                    ),
-                ).value
-                try:
-                    values[(ch, field)] = check_value(pname, field, v)
-                except SensorNoiseError as exc:
-                    raise ParameterError(str(exc)) from None
-        return base.with_values(values)
+            v = declare(self, PLANT, names=[n for n in PLANT.names if n not in NOISE_PARAMETERS])
+            base = SensorNoiseConfig.preset(v["sensor_noise"])
+            preset = {n: getattr(base.channel(ch), f) for n, (ch, f) in NOISE_PARAMETERS.items()}
+            given = declare(self, PLANT, names=NOISE_PARAMETERS, defaults=preset)
+            noise = {
+                NOISE_PARAMETERS[n]: check_value(n, NOISE_PARAMETERS[n][1], x)
+                for n, x in given.items()
+            }
+        except (SchemaError, SensorNoiseError) as exc:
+            raise ParameterError(str(exc)) from None
+        return PlantConfig(
+            v["preset"],
+            float(v["wind_mps"]),
+            v["wind_schedule"],
+            v["seed"],
+            float(v["rate_hz"]),
+            v["clock_mode"],
+            float(v["duration_s"]),
+            float(v["command_timeout_s"]),
+            float(v["startup_wait_s"]),
+            base.with_values(noise),
+        )
 
     # -- commands --------------------------------------------------------------------------
     def _on_command(self, cable: str, msg: TendonCommand) -> None:

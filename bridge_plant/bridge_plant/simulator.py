@@ -36,7 +36,11 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from bridge_controller.params import config_from_params, dither_parameters
+from bridge_controller.schema import TENDON
+from bridge_controller.tendon import SimulatorTendon, TendonController
 from bridge_plant.bridge import Bridge
+from bridge_plant.derived import derive, mode_frequencies_hz, node_parameters
 from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.timedomain import CABLES, Plant, WindSchedule, as_schedule
 
@@ -153,30 +157,13 @@ def make_tendons(
         return [
             IdealServoTendon(sensor, eps, tau, bridge.omega_f_radps, 1.0 / rate_hz) for _ in CABLES
         ]
-    from bridge_controller.params import config_from_params, dither_parameters
-    from bridge_controller.tendon import SimulatorTendon, TendonConfig, TendonController
-
-    dither_cfg = None
+    # through the tendon schema, as a tendon node: its defaults, this bridge's stay data
+    values = {"sensor": sensor, "eps": eps, "tau": tau, **node_parameters(TENDON, derive(bridge))}
     if dither:
-        hz = 1.0 / (2.0 * math.pi)
-        dither_cfg = config_from_params(
-            dither_parameters(bridge.omega_g_radps * hz, bridge.omega_f_radps * hz)
-        ).dither
-    out: list[TendonModel] = []
-    for name in CABLES:
-        cfg = TendonConfig(
-            sensor=sensor,
-            eps=eps,
-            tau=tau,
-            omega_f_radps=bridge.omega_f_radps,
-            t0_n=bridge.dead_load_tension_n,
-            stay_stiffness_npm=bridge.stay_stiffness_npm,
-            sin_phi=math.sin(bridge.stay_angle_rad),
-        )
-        if dither_cfg is not None:
-            cfg.dither = dither_cfg
-        out.append(SimulatorTendon(TendonController(cfg, name=name), active=True))
-    return out
+        hz = mode_frequencies_hz(bridge)
+        values.update(dither_parameters(hz["bending"], hz["torsion"]))
+    cfg = config_from_params(values)
+    return [SimulatorTendon(TendonController(cfg, name=name), active=True) for name in CABLES]
 
 
 @dataclass

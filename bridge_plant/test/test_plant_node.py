@@ -142,7 +142,7 @@ def test_lockstep_node_equals_in_process_plant(noise: str) -> None:
 @pytest.mark.parametrize(
     "param, needle",
     [
-        ("clock_mode:=fast", "clock_mode must be"),
+        ("clock_mode:=fast", "clock_mode"),
         ("rate_hz:=-5.0", "rate_hz"),
         ("preset:=no_such_bridge", "no_such_bridge"),
         ("sensor_noise:=loud", "sensor_noise"),

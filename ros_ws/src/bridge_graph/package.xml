@@ -3,9 +3,11 @@
 <package format="3">
   <name>bridge_graph</name>
   <version>0.1.0</version>
-  <description>The bridge graph's contract: cable ids, topic names and types, frames, tendon modes and diagnostic levels, stamp conversion and unit constants. Pure Python, the bottom of the stack.</description>
+  <description>The bridge graph's contract: cable ids, topic names and types, frames, tendon modes and diagnostic levels, stamp conversion and unit constants. The contract and the parameter schemas are pure Python; ros_params declares a node's parameters from its schema. The bottom of the stack.</description>
   <maintainer email="bridge-control@example.org">Bridge control developers</maintainer>
   <license>Apache-2.0</license>
+
+  <exec_depend>rcl_interfaces</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>bridge_msgs</test_depend>

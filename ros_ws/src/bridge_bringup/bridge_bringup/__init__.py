@@ -1,1 +1,1 @@
-"""The bridge graph's system layer: scenarios, the graph runner, node groups, simulated bags, CLIs."""
+"""The bridge graph's system layer: scenarios, runner, node groups, simulated bags, CLIs."""

@@ -15,7 +15,8 @@ from typing import Any
 import yaml
 
 from bridge_bringup.scenario import load_scenario
-from bridge_controller.params import SPECS, config_from_params
+from bridge_controller.params import config_from_params
+from bridge_controller.schema import TENDON
 from bridge_plant import design as dz
 from bridge_plant.bridge import Bridge
 
@@ -39,7 +40,8 @@ def design_scenario(
         resources.files("bridge_bringup").joinpath("scenarios", "storm.yaml").read_text("utf-8")
     )
     preset = bridge_arg if bridge_arg in ("sitka", "flexible") else str(Path(bridge_arg).resolve())
-    tendon = {"use_sim_time": True, **dz.tendon_parameters(bridge, d, c)}
+    dz.tendon_parameters(bridge, d, c)  # the law is valid on this bridge (eq 135, ranges)
+    tendon = {"use_sim_time": True, **dz.law_parameters(d, c)}
     nodes: dict[str, Any] = {}
     for name, spec in tmpl["nodes"].items():
         if name == "supervisor":
@@ -48,23 +50,16 @@ def design_scenario(
         if name == "plant":
             p = spec["parameters"]
             p.pop("wind_schedule", None)
-            p.update(
-                preset=preset,
-                wind_mps=float(c.wind_mps),
-                seed=int(seed),
-                rate_hz=float(rate_hz),
-                duration_s=float(duration_s),
-            )
+            p.update(wind_mps=float(c.wind_mps), seed=int(seed))
         elif name.startswith("tendon_"):
             spec["parameters"] = dict(tendon)
-        elif name == "monitor":
-            spec["parameters"]["bridge"] = preset
-            spec["parameters"]["deck_rate_hz"] = float(rate_hz)
         nodes[name] = spec
     return {
         "name": f"design-{d.sensor}",
         "description": f"bridge-analyze design: {bridge.name} at a constant {c.wind_mps:g} m/s, "
         + dz.one_line_summary(d, c),
+        "bridge": preset,
+        "rate_hz": float(rate_hz),
         "duration_s": float(duration_s),
         "grouping": tmpl["grouping"],
         "executor": tmpl["executor"],
@@ -88,10 +83,10 @@ def write_scenario(path: str | Path, mapping: dict[str, Any]) -> Path:
 
 
 def scenario_tendon_parameters(path: str | Path) -> dict[str, Any]:
-    """The tendon parameters (bridge_controller.params names only) of a scenario's
-    tendon_a_left node, validated: what a tendon node would run with."""
+    """The tendon parameters (bridge_controller.schema names only, derived ones included) of a
+    scenario's tendon_a_left node, validated: what a tendon node would run with."""
     sc = load_scenario(str(path))
     node = next(n for n in sc.nodes if n.name == "tendon_a_left")
-    values = {k: v for k, v in node.parameters.items() if k in SPECS}
+    values = {k: v for k, v in node.parameters.items() if k in TENDON}
     config_from_params(values)
     return values

@@ -4,7 +4,9 @@ A scenario is a YAML mapping (plain module, no rclpy):
 
     name: storm                      # used for the run folder
     description: free text
-    duration_s: 120                  # simulated seconds (for the progress bar)
+    bridge: flexible                 # the bridge (preset or YAML path) and the sample rate, Hz:
+    rate_hz: 100                     # every node parameter they imply is derived from them
+    duration_s: 120                  # simulated seconds (the plant's duration, the progress bar)
     grouping: processes              # one OS process per node, or single_process
     executor: events                 # single_process: events (rclpy.experimental) or
                                      # single_threaded
@@ -26,8 +28,16 @@ A scenario is a YAML mapping (plain module, no rclpy):
         remaps: {/bridge/wind: /sensors/anemometer}
         arguments: []                # extra command-line arguments before --ros-args
 
-``pkg://PACKAGE/PATH`` names a file installed under the package's share folder (or, for
-bridge_plant, inside its Python package). Relative paths are taken from the scenario's folder.
+``pkg://PACKAGE/PATH`` names a file installed under the package's share folder (or inside its
+Python package). Relative paths are taken from the scenario's folder.
+
+Every node of the graph's own packages is checked against its parameter schema when the
+scenario loads (NODE_SCHEMAS): an unknown parameter is an error naming the node, the key and
+the nearest valid names, and so is a value out of range. With `bridge` (and `rate_hz`,
+`duration_s`), the parameters those imply (bridge_plant.derived: the plant's preset, rate and
+duration, the tendons' w_f, T0, stay stiffness and angle and dither bands, the monitor's
+bridge, expected frequencies and deck rate) are filled in for every node that does not set
+them itself.
 """
 
 from __future__ import annotations
@@ -42,9 +52,25 @@ from typing import Any
 
 import yaml
 
+from bridge_controller.schema import SUPERVISOR, TENDON
+from bridge_graph.schema import BUILTIN_PARAMETERS, NodeSchema, SchemaError
+from bridge_monitor.schema import MONITOR
+from bridge_plant.bridge import PresetError, load_bridge
+from bridge_plant.derived import DerivedParameters, derive, node_parameters
+from bridge_plant.schema import PLANT
+
 NODE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 GROUPINGS = ("processes", "single_process")
 EXECUTORS = ("events", "single_threaded")
+
+
+#: The parameter schema of each of the graph's node executables, by (package, executable).
+NODE_SCHEMAS: dict[tuple[str, str], NodeSchema] = {
+    ("bridge_plant", "plant"): PLANT,
+    ("bridge_controller", "tendon"): TENDON,
+    ("bridge_controller", "supervisor"): SUPERVISOR,
+    ("bridge_monitor", "monitor"): MONITOR,
+}
 
 
 class ScenarioError(ValueError):
@@ -94,6 +120,8 @@ class Scenario:
     path: Path | None = None
     #: Parameters of the live view node (bridge_monitor live); None: not started.
     live: dict[str, Any] | None = None
+    #: What the scenario's bridge and rate imply (None without `bridge`).
+    derived: DerivedParameters | None = None
 
 
 def format_value(value: Any) -> str:
@@ -187,6 +215,8 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
         "report",
         "nodes",
         "live",
+        "bridge",
+        "rate_hz",
     }
     unknown = {k for k in data if k not in known and not str(k).startswith("x-")}
     if unknown:
@@ -252,6 +282,9 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
         raise ScenarioError(f"{where}: duration_s must be >= 0 and startup_timeout_s > 0")
     codes = _optional(data, "clean_exit_codes", list, [0], where)
     live = _optional(data, "live", (bool, dict), False, where)
+    derived = _derived(data, duration, base, where)
+    for node in nodes:
+        _check_and_derive(node, derived, f"{where}: nodes.{node.name}")
     return Scenario(
         name=name,
         description=str(data.get("description", "")),
@@ -266,7 +299,62 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
         path=path,
         executor=executor,
         live=None if live is False else {} if live is True else dict(live),
+        derived=derived,
     )
+
+
+def _derived(
+    data: dict, duration_s: float, base: Path | None, where: str
+) -> DerivedParameters | None:
+    """The scenario's derived parameters, from its `bridge`, `rate_hz` and `duration_s`."""
+    if "bridge" not in data:
+        if "rate_hz" in data:
+            raise ScenarioError(f"{where}: rate_hz needs a bridge (the scenario's 'bridge' key)")
+        return None
+    preset = _require(data, "bridge", str, where)
+    rate = float(_require(data, "rate_hz", (int, float), where))
+    if rate <= 0:
+        raise ScenarioError(f"{where}: rate_hz must be > 0, got {rate:g}")
+    path = resolve_path(preset, base) if preset.endswith((".yaml", ".yml")) else preset
+    try:
+        bridge = load_bridge(path)
+    except PresetError as exc:
+        raise ScenarioError(f"{where}: bridge: {exc}") from None
+    return derive(bridge, path, rate, duration_s)
+
+
+def params_file_values(path: str, node_name: str) -> dict[str, Any]:
+    """What a ROS 2 parameter file gives one node: its ``/**`` section, then its own."""
+    try:
+        doc = yaml.safe_load(Path(path).read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise ScenarioError(f"params file {path}: {exc}") from None
+    out: dict[str, Any] = {}
+    for key in ("/**", node_name, f"/{node_name}"):
+        section = doc.get(key) if isinstance(doc, dict) else None
+        if isinstance(section, dict):
+            out.update(section.get("ros__parameters") or {})
+    return out
+
+
+def _check_and_derive(node: NodeSpec, derived: DerivedParameters | None, where: str) -> None:
+    """Check a node's parameters (files, then its own) against its schema; add derived ones."""
+    schema = NODE_SCHEMAS.get((node.package, node.executable))
+    if schema is None:
+        return  # not one of the graph's own nodes: ROS checks it when it starts
+    from_files: dict[str, Any] = {}
+    for f in node.params_files:
+        from_files.update(params_file_values(f, node.name))
+    for source, values in (("params file", from_files), ("parameters", node.parameters)):
+        for key, value in values.items():
+            if key in BUILTIN_PARAMETERS:
+                continue
+            try:
+                schema.check(key, value)
+            except SchemaError as exc:
+                raise ScenarioError(f"{where}: {source}: {exc}") from None
+    if derived is not None:
+        node.parameters = {**node_parameters(schema, derived, node.parameters), **node.parameters}
 
 
 def builtin_scenarios() -> dict[str, Path]:

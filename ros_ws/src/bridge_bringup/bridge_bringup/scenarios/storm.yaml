@@ -7,6 +7,10 @@ name: storm
 description: >-
   Bridge 2 (flexible) in a storm whose mean wind builds from 30 m/s past the uncontrolled flutter speed (46.02 m/s, at t = 148 s) to 55 m/s (t = 220 s). The supervisor activates the four tendons (acceleration feedback, eps = 0.1, tau = 10) when the mean wind passes 35 m/s.
 duration_s: 300
+# The bridge and the sample rate: the plant's preset, rate and duration, the tendons' w_f,
+# stay data and dither bands, and the monitor's frequencies are derived from them.
+bridge: flexible
+rate_hz: 100.0
 grouping: single_process
 executor: events
 main: plant
@@ -14,38 +18,30 @@ clean_exit_codes: [0]
 startup_timeout_s: 60
 record: true
 report: true
-# Shared by the four tendons (on top of bridge_controller's tendons.yaml): Bridge 2's stays
-# and torsional frequency, the thesis's acceleration-feedback gains.
+# Shared by the four tendons (on top of bridge_controller's tendons.yaml): the thesis's
+# acceleration-feedback gains (the stays and w_f are derived from the bridge).
 x-tendon-params: &tendon_params
   use_sim_time: true
   sensor: acceleration
   eps: 0.1
   tau: 10.0
-  omega_f_radps: 5.6863
   # Probe dither (bridge_controller.dither), so that the monitor identifies the open-loop deck
-  # under control: bridge_controller.params.dither_parameters for Bridge 2's 0.536 / 0.905 Hz
-  # (bending +-10 %, torsion +-6 %; 3 and 6 mm RMS; 50 s period, three periods per 150 s window).
+  # under control: 3 and 6 mm RMS, 50 s period (three periods per 150 s window), in the bands
+  # derived from the bridge's 0.536 / 0.905 Hz (bending +-10 %, torsion +-6 %).
   dither_bending_rms_m: 0.003
   dither_torsion_rms_m: 0.006
   dither_period_s: 50.0
-  dither_bending_lo_hz: 0.4820
-  dither_bending_hi_hz: 0.5892
-  dither_torsion_lo_hz: 0.8507
-  dither_torsion_hi_hz: 0.9593
 nodes:
   plant:
     package: bridge_plant
     executable: plant
     node_class: bridge_plant.plant_node:PlantNode
     parameters:
-      preset: flexible
       wind_schedule: pkg://bridge_bringup/scenarios/storm_wind.csv
       seed: 1
-      rate_hz: 100.0
       # sensors with datasheet-class noise, bias and quantization (bridge_plant.sensors)
       sensor_noise: typical
       clock_mode: lockstep
-      duration_s: 300.0
       command_timeout_s: 5.0
       startup_wait_s: 30.0
   supervisor:
@@ -87,7 +83,5 @@ nodes:
     node_class: bridge_monitor.monitor_node:MonitorNode
     parameters:
       use_sim_time: true
-      bridge: flexible
       window_s: 150.0  # identification needs >= 120 s of data
       identify_period_s: 5.0
-      deck_rate_hz: 100.0

@@ -8,6 +8,10 @@ name: storm_slow_uncontrolled
 description: >-
   Bridge 2 (flexible) in a storm like the main job's but building more slowly (30 to 55 m/s over 20 minutes), with no tendon control. Above the flutter speed (46.02 m/s) the torsional response grows; the plant detects the divergence, reports the time and wind speed, and stops cleanly (exit code 3, counted as the clean end of this run).
 duration_s: 1800
+# The bridge and the sample rate: the plant's preset, rate and duration, the tendons' w_f,
+# stay data and dither bands, and the monitor's frequencies are derived from them.
+bridge: flexible
+rate_hz: 100.0
 grouping: single_process
 executor: events
 main: plant
@@ -21,14 +25,11 @@ nodes:
     executable: plant
     node_class: bridge_plant.plant_node:PlantNode
     parameters:
-      preset: flexible
       wind_schedule: pkg://bridge_bringup/scenarios/storm_slow_wind.csv
       seed: 1
-      rate_hz: 100.0
       # sensors with datasheet-class noise, bias and quantization (bridge_plant.sensors)
       sensor_noise: typical
       clock_mode: lockstep
-      duration_s: 1800.0
       command_timeout_s: 5.0
       startup_wait_s: 0.0
   monitor:
@@ -37,7 +38,5 @@ nodes:
     node_class: bridge_monitor.monitor_node:MonitorNode
     parameters:
       use_sim_time: true
-      bridge: flexible
       window_s: 150.0  # identification needs >= 120 s of data
       identify_period_s: 5.0
-      deck_rate_hz: 100.0

@@ -13,6 +13,10 @@ name: storm_watch_controlled
 description: >-
   Bridge 2 (flexible) in a storm building from 20 to 50 m/s over 60 minutes under the main job's tendon control with the probe dither, watched by the monitor with its default 600 s window: control-lost (open-loop) and control-on (closed-loop) margins and predicted flutter speeds as the storm passes the uncontrolled flutter speed (46.02 m/s at t = 3122 s). The controlled deck stays stable; the run ends at 4000 s.
 duration_s: 4000
+# The bridge and the sample rate: the plant's preset, rate and duration, the tendons' w_f,
+# stay data and dither bands, and the monitor's frequencies are derived from them.
+bridge: flexible
+rate_hz: 100.0
 grouping: single_process
 executor: events
 main: plant
@@ -25,27 +29,19 @@ x-tendon-params: &tendon_params
   sensor: acceleration
   eps: 0.1
   tau: 10.0
-  omega_f_radps: 5.6863
   # the main job's dither (storm.yaml) with a 100 s period: six periods per 600 s window
   dither_bending_rms_m: 0.003
   dither_torsion_rms_m: 0.006
   dither_period_s: 100.0
-  dither_bending_lo_hz: 0.4820
-  dither_bending_hi_hz: 0.5892
-  dither_torsion_lo_hz: 0.8507
-  dither_torsion_hi_hz: 0.9593
 nodes:
   plant:
     package: bridge_plant
     executable: plant
     node_class: bridge_plant.plant_node:PlantNode
     parameters:
-      preset: flexible
       wind_schedule: pkg://bridge_bringup/scenarios/storm_watch_wind.csv
       seed: 1
-      rate_hz: 100.0
       clock_mode: lockstep
-      duration_s: 4000.0
       command_timeout_s: 5.0
       startup_wait_s: 30.0
       sensor_noise: typical
@@ -88,7 +84,5 @@ nodes:
     node_class: bridge_monitor.monitor_node:MonitorNode
     parameters:
       use_sim_time: true
-      bridge: flexible
       window_s: 600.0
       identify_period_s: 10.0
-      deck_rate_hz: 100.0

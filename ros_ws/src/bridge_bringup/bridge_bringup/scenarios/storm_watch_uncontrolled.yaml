@@ -14,6 +14,10 @@ name: storm_watch_uncontrolled
 description: >-
   Bridge 2 (flexible) in a storm building from 20 to 50 m/s over 60 minutes, with no tendon control, watched by the monitor with its default 600 s window: the predicted flutter speed (from the trend of the identified torsional decay rate in independent windows) becomes available before the wind reaches 90 % of the flutter speed (41.4 m/s at t = 2570 s), with a standard deviation of a few m/s. Above 46.02 m/s the torsional response grows; the plant detects the divergence and stops cleanly (exit code 3, counted as the clean end of this run).
 duration_s: 4000
+# The bridge and the sample rate: the plant's preset, rate and duration, the tendons' w_f,
+# stay data and dither bands, and the monitor's frequencies are derived from them.
+bridge: flexible
+rate_hz: 100.0
 grouping: single_process
 executor: events
 main: plant
@@ -27,14 +31,11 @@ nodes:
     executable: plant
     node_class: bridge_plant.plant_node:PlantNode
     parameters:
-      preset: flexible
       wind_schedule: pkg://bridge_bringup/scenarios/storm_watch_wind.csv
       seed: 1
-      rate_hz: 100.0
       # sensors with datasheet-class noise, bias and quantization (bridge_plant.sensors)
       sensor_noise: typical
       clock_mode: lockstep
-      duration_s: 4000.0
       command_timeout_s: 5.0
       startup_wait_s: 0.0
   monitor:
@@ -43,7 +44,5 @@ nodes:
     node_class: bridge_monitor.monitor_node:MonitorNode
     parameters:
       use_sim_time: true
-      bridge: flexible
       window_s: 600.0
       identify_period_s: 10.0
-      deck_rate_hz: 100.0

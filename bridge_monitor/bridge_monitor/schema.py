@@ -1,0 +1,108 @@
+"""The parameter schema of the monitor node.
+
+One table: every parameter's name, default, meaning with units and range. The monitor node
+declares its ROS parameters from MONITOR; the scenario loader checks a scenario's monitor
+parameters against it and fills in the bridge, its expected frequencies and the deck rate it
+derives from the scenario (`derived`). The structural parameters are read only; the
+thresholds can change at run time.
+
+Plain Python: no rclpy.
+"""
+
+from __future__ import annotations
+
+from bridge_graph.schema import NodeSchema, Param
+
+#: Thresholds that may change while the monitor runs (checked together by MonitorConfig).
+RUNTIME = (
+    "sigma_z_warn_m",
+    "sigma_z_error_m",
+    "hurwitz_warn",
+    "flutter_warn_fraction",
+    "stale_timeout_s",
+)
+
+MONITOR = NodeSchema(
+    "monitor",
+    (
+        Param(
+            "bridge",
+            "flexible",
+            "bridge preset (sitka, flexible or YAML path)",
+            read_only=True,
+            derived="preset",
+        ),
+        Param(
+            "expected_bending_hz",
+            0.0,
+            "expected bending frequency, Hz (0: the bridge's)",
+            range=(0.0, 20.0),
+            read_only=True,
+            derived="bending_hz",
+        ),
+        Param(
+            "expected_torsion_hz",
+            0.0,
+            "expected torsion frequency, Hz (0: the bridge's)",
+            range=(0.0, 20.0),
+            read_only=True,
+            derived="torsion_hz",
+        ),
+        Param("window_s", 600.0, "sliding window, s", range=(10.0, 7200.0), read_only=True),
+        Param(
+            "identify_period_s",
+            1.0,
+            "identification period, s",
+            range=(0.1, 3600.0),
+            read_only=True,
+        ),
+        Param(
+            "deck_rate_hz",
+            200.0,
+            "deck topic sample rate, Hz",
+            range=(1.0, 5000.0),
+            read_only=True,
+            derived="rate_hz",
+        ),
+        Param(
+            "target_fs_hz",
+            10.0,
+            "decimated identification rate, Hz",
+            range=(1.0, 100.0),
+            read_only=True,
+        ),
+        Param(
+            "publish_rate_hz",
+            1.0,
+            "status and diagnostics rate, Hz",
+            range=(0.01, 100.0),
+            read_only=True,
+        ),
+        Param("sigma_z_warn_m", 0.3, "WARN above this sigma_Z, m", range=(1e-6, 100.0)),
+        Param("sigma_z_error_m", 0.6, "ERROR above this sigma_Z, m", range=(1e-6, 100.0)),
+        Param("hurwitz_warn", 0.02, "WARN below this normalized Hurwitz margin", range=(0.0, 1.0)),
+        Param(
+            "flutter_warn_fraction",
+            0.85,
+            "WARN when mean wind exceeds this fraction of predicted flutter",
+            range=(0.01, 1.0),
+        ),
+        Param("stale_timeout_s", 2.0, "input older than this is STALE, s", range=(0.01, 3600.0)),
+        Param(
+            "reorder_lag_s",
+            0.1,
+            "samples are applied in stamp order this long (stamp time) after the newest deck "
+            "sample, s",
+            range=(0.0, 60.0),
+            read_only=True,
+        ),
+        Param(
+            "input_qos",
+            "reliable",
+            "input QoS reliability",
+            choices=("reliable", "best_effort"),
+            read_only=True,
+        ),
+        Param("input_depth", 1000, "input queue depth", range=(1, 100000), read_only=True),
+    ),
+)

@@ -1,0 +1,116 @@
+"""The parameter schema of the plant node.
+
+One table: every parameter's name, default, meaning with units and range. The plant node declares
+its ROS parameters from PLANT; the scenario loader checks a scenario's plant parameters against
+it, and fills in the bridge, rate and duration it derives from the scenario (`derived`).
+The per-channel sensor-noise values `noise.<channel>.<field>` default to the `sensor_noise`
+preset's values (bridge_plant.sensors; the node declares them after reading the preset).
+
+Plain Python: no rclpy.
+"""
+
+from __future__ import annotations
+
+from bridge_graph.schema import NodeSchema, Param
+from bridge_plant.sensors import CHANNEL_UNITS, CHANNELS, FIELDS, PRESETS
+
+
+def noise_parameter(channel: str, field: str) -> str:
+    """The plant node's parameter name of one sensor-noise value."""
+    return f"noise.{channel}.{field}"
+
+
+def _off_is_false(value: object) -> object:
+    """YAML reads an unquoted `off` as false: the preset 'off'."""
+    return "off" if value is False else value
+
+
+#: Every parameter of the plant node; all are read only (fixed for a run).
+PLANT = NodeSchema(
+    "plant",
+    (
+        Param(
+            "preset",
+            "flexible",
+            "bridge preset: sitka, flexible, or a path to a preset YAML file",
+            read_only=True,
+            derived="preset",
+        ),
+        Param(
+            "wind_mps",
+            45.0,
+            "constant mean wind at deck height, m/s (ignored with wind_schedule)",
+            range=(0.0, 150.0),
+            read_only=True,
+        ),
+        Param(
+            "wind_schedule",
+            "",
+            "file of (time s, mean wind m/s at deck height) rows; empty = constant wind",
+            read_only=True,
+        ),
+        Param("seed", 1, "buffeting seed", range=(0, 2**31 - 1), read_only=True),
+        Param(
+            "rate_hz",
+            200.0,
+            "sample rate, Hz",
+            range=(1.0, 5000.0),
+            read_only=True,
+            derived="rate_hz",
+        ),
+        Param(
+            "clock_mode",
+            "lockstep",
+            "lockstep (wait for the tendons' answers each step) or realtime (wall timer)",
+            choices=("lockstep", "realtime"),
+            read_only=True,
+        ),
+        Param(
+            "duration_s",
+            0.0,
+            "simulated duration, s; 0 runs until stopped",
+            range=(0.0, 1e7),
+            read_only=True,
+            derived="duration_s",
+        ),
+        Param(
+            "command_timeout_s",
+            2.0,
+            "lockstep: how long to wait for a tendon's answer before holding its last command, s",
+            range=(0.001, 600.0),
+            read_only=True,
+        ),
+        Param(
+            "startup_wait_s",
+            10.0,
+            "lockstep: how long to wait at start for the four tendons to appear, s",
+            range=(0.0, 600.0),
+            read_only=True,
+        ),
+        Param(
+            "sensor_noise",
+            "off",
+            f"sensor noise preset: {' or '.join(PRESETS)} (typical: datasheet-class structural "
+            "instruments, bridge_plant.sensors); noise.<channel>.<field> override it",
+            choices=PRESETS,
+            read_only=True,
+            coerce=_off_is_false,
+        ),
+        *(
+            Param(
+                noise_parameter(ch, field),
+                0.0,
+                f"{ch} sensor: {what}, {CHANNEL_UNITS[ch]}{per} (default: the sensor_noise "
+                "preset's)",
+                read_only=True,
+            )
+            for ch in CHANNELS
+            for field, what, per in FIELDS
+        ),
+    ),
+)
+
+#: The per-channel noise parameters: {name: (channel, field)}.
+NOISE_PARAMETERS: dict[str, tuple[str, str]] = {
+    noise_parameter(ch, field): (ch, field) for ch in CHANNELS for field, _w, _p in FIELDS
+}
