@@ -198,8 +198,8 @@ class _RamState:
     s_m: float = 0.0
     v_mps: float = 0.0
 
-    def at(self, t_s: float, stroke_m: float) -> float:
-        """Ram position at t_s >= stamp_s: the command is held (zero-order hold, TendonCommand)."""
+    def held(self, stroke_m: float) -> float:
+        """Ram position from stamp_s on: the command is held (zero-order hold, TendonCommand)."""
         return min(max(self.s_m, -stroke_m), stroke_m)
 
 
@@ -387,9 +387,7 @@ class TendonController:
         self._u_last = u
         nu = None if displacement_m is None else -displacement_m
         s_meas = (
-            self._ramp(t_s)[0]
-            if self._ramp is not None
-            else self._ram.at(t_s, self.limits.stroke_m)
+            self._ramp(t_s)[0] if self._ramp is not None else self._ram.held(self.limits.stroke_m)
         )
 
         if self._mode == Mode.FAULT:
@@ -482,11 +480,7 @@ class TendonController:
             self.on_transition(tr)
 
     def _start_ramp(self, t_s: float) -> None:
-        s0 = (
-            self._ramp(t_s)[0]
-            if self._ramp is not None
-            else self._ram.at(t_s, self.limits.stroke_m)
-        )
+        s0 = self._ramp(t_s)[0] if self._ramp is not None else self._ram.held(self.limits.stroke_m)
         self._ramp = NeutralRamp(t_s, s0, self.limits.velocity_mps, self.config.neutral_ramp_s)
         self._servo_running = False
 

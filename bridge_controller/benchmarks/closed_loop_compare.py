@@ -1,6 +1,6 @@
 """Closed loop, in process: this package's TendonController against the analysis (not a test).
 
-    PYTHONPATH=bridge_plant:bridge_controller python bridge_controller/test/closed_loop_compare.py \
+    source ros_ws/activate && python bridge_controller/benchmarks/closed_loop_compare.py \
         [--bridge sitka] [--wind 45] [--sensor acceleration] [--eps 0.1] [--tau 10] \
         [--duration 600] [--seeds 1 2]
 

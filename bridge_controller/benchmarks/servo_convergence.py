@@ -1,6 +1,6 @@
 """Print how the discrete tendon servo approaches the analysis's G(jw) (not a test).
 
-    cd bridge_controller/test && PYTHONPATH=.. python servo_convergence.py
+    source ros_ws/activate && python bridge_controller/benchmarks/servo_convergence.py
 
 For each ram_output (interval_mean, state) and step dt: the relative error of the command's
 frequency response, seen through the plant's zero-order hold, against servo_transfer(jw)
@@ -10,10 +10,16 @@ twice the step (4 = second order, 2 = first order).
 
 from __future__ import annotations
 
-import numpy as np
-from test_servo_discrete import W_F, _steady_state_response
+import sys
+from pathlib import Path
 
-from bridge_controller.servo import gains_from_nondimensional, servo_transfer
+import numpy as np
+
+# the frequency-response fit of the package's servo test, reused here
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
+from test_servo_discrete import W_F, _steady_state_response  # noqa: E402
+
+from bridge_controller.servo import gains_from_nondimensional, servo_transfer  # noqa: E402
 
 
 def main() -> None:
