@@ -23,7 +23,7 @@ from bridge_plant.bridge import load_bridge
 from bridge_plant.scenario import resolve_path
 from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.simulator import run_simulation
-from bridge_plant.timedomain import WindSchedule
+from bridge_plant.wind import WindSchedule
 
 
 def main() -> None:

@@ -32,7 +32,7 @@ from bridge_monitor.sim_experiment import controlled_record, expected_hz
 from bridge_plant import flutter
 from bridge_plant.bridge import load_bridge
 from bridge_plant.scenario import resolve_path
-from bridge_plant.timedomain import WindSchedule
+from bridge_plant.wind import WindSchedule
 
 
 def main() -> None:

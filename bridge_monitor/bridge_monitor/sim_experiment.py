@@ -28,7 +28,7 @@ from bridge_plant import flutter
 from bridge_plant.bridge import Bridge
 from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.simulator import SimResult, run_simulation
-from bridge_plant.timedomain import WindSchedule
+from bridge_plant.wind import WindSchedule
 
 
 def expected_hz(bridge: Bridge) -> dict[str, float]:

@@ -31,7 +31,7 @@ from bridge_monitor import identification as idf  # noqa: E402
 from bridge_monitor.identify_cli import Record, analyze_record  # noqa: E402
 from bridge_plant import flutter, simulator  # noqa: E402
 from bridge_plant.bridge import load_bridge  # noqa: E402
-from bridge_plant.timedomain import WindSchedule  # noqa: E402
+from bridge_plant.wind import WindSchedule  # noqa: E402
 
 U_FLUTTER = 46.02  # Bridge 2, uncontrolled (DESIGN section 5); the analysis is checked below
 

@@ -46,7 +46,7 @@ import scipy.integrate
 
 from bridge_plant import wind as windmod
 from bridge_plant.bridge import Bridge
-from bridge_plant.timedomain import WindSchedule, as_schedule
+from bridge_plant.wind import WindSchedule, as_schedule
 
 
 def _next_pow2(n: int) -> int:

@@ -59,7 +59,8 @@ from bridge_plant.sensors import (
     SensorNoiseError,
     check_value,
 )
-from bridge_plant.timedomain import CABLES, Plant, WindSchedule, WindScheduleError
+from bridge_plant.timedomain import CABLES, Plant
+from bridge_plant.wind import WindSchedule, WindScheduleError
 
 #: Reliable, deep enough that no lockstep message is ever dropped.
 GRAPH_QOS = QoSProfile(

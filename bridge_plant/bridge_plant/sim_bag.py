@@ -51,7 +51,8 @@ from bridge_controller.timebase import sample_stamp_ns, split_stamp
 from bridge_plant.bridge import Bridge
 from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.simulator import SimResult, check_run_arguments, run_simulation
-from bridge_plant.timedomain import CABLES, Plant, PlantOutputs, WindSchedule
+from bridge_plant.timedomain import CABLES, Plant, PlantOutputs
+from bridge_plant.wind import WindSchedule
 
 #: TendonCommand.mode values (bridge_msgs/TendonCommand constants).
 MODE_INACTIVE, MODE_ACTIVE, MODE_HOLD, MODE_FAULT = 0, 1, 2, 3

@@ -19,7 +19,7 @@ import sys
 from bridge_plant.bridge import PresetError, load_bridge
 from bridge_plant.sensors import PRESETS, SensorNoiseConfig
 from bridge_plant.simulator import run_simulation, tty_progress
-from bridge_plant.timedomain import WindSchedule, WindScheduleError
+from bridge_plant.wind import WindSchedule, WindScheduleError
 
 
 class _Parser(argparse.ArgumentParser):

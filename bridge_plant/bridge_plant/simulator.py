@@ -38,7 +38,8 @@ import numpy as np
 
 from bridge_plant.bridge import Bridge
 from bridge_plant.sensors import SensorNoiseConfig
-from bridge_plant.timedomain import CABLES, Plant, WindSchedule, as_schedule
+from bridge_plant.timedomain import CABLES, Plant
+from bridge_plant.wind import WindSchedule, as_schedule
 
 
 @runtime_checkable

@@ -79,143 +79,23 @@ Plain module: no ROS import.
 
 from __future__ import annotations
 
-import bisect
-import csv
 import math
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import scipy.linalg
 import scipy.signal
-import yaml
 
 from bridge_plant.aero import aero_coefficients
 from bridge_plant.bridge import Bridge
+from bridge_plant.buffeting import BuffetingSynthesizer
 from bridge_plant.sensors import SensorNoise, SensorNoiseConfig
+from bridge_plant.wind import WindSchedule, as_schedule
 
 #: Cable ids (DESIGN section 4): station a at x = l/3, station b at x = 2l/3.
 CABLES: tuple[str, ...] = ("a_left", "a_right", "b_left", "b_right")
-
-
-class WindScheduleError(ValueError):
-    """A wind schedule is malformed (one-line message for the CLI)."""
-
-
-@dataclass(frozen=True)
-class WindSchedule:
-    """Mean wind speed at deck height (m/s) against time (s), linearly interpolated.
-
-    Before the first and after the last point the end values hold. A single point is a
-    constant wind.
-    """
-
-    times_s: tuple[float, ...]
-    speeds_mps: tuple[float, ...]
-
-    def __post_init__(self) -> None:
-        t, u = self.times_s, self.speeds_mps
-        if len(t) == 0 or len(t) != len(u):
-            raise WindScheduleError("wind schedule: need equal, non-empty time and speed lists")
-        if not all(math.isfinite(x) for x in (*t, *u)):
-            raise WindScheduleError("wind schedule: times and speeds must be finite numbers")
-        if any(b <= a for a, b in zip(t, t[1:], strict=False)):
-            raise WindScheduleError("wind schedule: times must be strictly increasing")
-        if any(x < 0.0 for x in u):
-            raise WindScheduleError("wind schedule: speeds must be >= 0 m/s")
-        object.__setattr__(self, "_constant", len(set(u)) == 1)
-
-    @classmethod
-    def constant(cls, speed_mps: float) -> WindSchedule:
-        """A constant mean wind (m/s)."""
-        return cls((0.0,), (float(speed_mps),))
-
-    @property
-    def is_constant(self) -> bool:
-        """True when the speed never changes."""
-        return self._constant  # type: ignore[attr-defined]
-
-    @property
-    def max_speed_mps(self) -> float:
-        """Largest scheduled speed, m/s."""
-        return max(self.speeds_mps)
-
-    def __call__(self, t_s: float) -> float:
-        """Mean wind speed (m/s) at time t_s (s)."""
-        t, u = self.times_s, self.speeds_mps
-        if self._constant or t_s <= t[0]:  # type: ignore[attr-defined]
-            return u[0]
-        if t_s >= t[-1]:
-            return u[-1]
-        i = bisect.bisect_right(t, t_s) - 1
-        w = (t_s - t[i]) / (t[i + 1] - t[i])
-        return u[i] + w * (u[i + 1] - u[i])
-
-    @classmethod
-    def from_file(cls, path: str | Path) -> WindSchedule:
-        """Read a schedule: CSV (columns time_s, speed_mps; header optional) or YAML.
-
-        YAML forms: a list of {time_s, speed_mps} mappings, a list of [time, speed] pairs, or
-        a mapping {time_s: [...], speed_mps: [...]}. Raises WindScheduleError.
-        """
-        p = Path(path)
-        if not p.is_file():
-            raise WindScheduleError(f"wind schedule {str(p)!r}: no such file")
-        text = p.read_text(encoding="utf-8")
-        pairs: list[tuple[float, float]] = []
-        try:
-            if p.suffix.lower() in (".yaml", ".yml"):
-                data = yaml.safe_load(text)
-                if isinstance(data, dict) and "time_s" in data and "speed_mps" in data:
-                    pairs = list(zip(data["time_s"], data["speed_mps"], strict=True))
-                elif isinstance(data, list):
-                    for row in data:
-                        if isinstance(row, dict):
-                            pairs.append((row["time_s"], row["speed_mps"]))
-                        else:
-                            a, b = row
-                            pairs.append((a, b))
-                else:
-                    raise WindScheduleError(
-                        f"wind schedule {str(p)!r}: expected a list of {{time_s, speed_mps}} "
-                        "or a mapping {time_s: [...], speed_mps: [...]}"
-                    )
-            else:
-                for n, row in enumerate(csv.reader(text.splitlines()), start=1):
-                    cells = [c.strip() for c in row if c.strip()]
-                    if not cells or cells[0].startswith("#"):
-                        continue
-                    if len(cells) < 2:
-                        raise WindScheduleError(
-                            f"wind schedule {str(p)!r} line {n}: need 'time_s, speed_mps'"
-                        )
-                    try:
-                        pairs.append((float(cells[0]), float(cells[1])))
-                    except ValueError:
-                        if pairs or n > 1:
-                            raise WindScheduleError(
-                                f"wind schedule {str(p)!r} line {n}: not numbers: {row!r}"
-                            ) from None
-                        # first line: header
-            vals = [(float(a), float(b)) for a, b in pairs]
-        except WindScheduleError:
-            raise
-        except (KeyError, TypeError, ValueError, yaml.YAMLError) as exc:
-            raise WindScheduleError(
-                f"wind schedule {str(p)!r}: cannot read ({type(exc).__name__}: {exc})"
-            ) from None
-        if not vals:
-            raise WindScheduleError(f"wind schedule {str(p)!r}: no (time_s, speed_mps) rows")
-        return cls(tuple(a for a, _ in vals), tuple(b for _, b in vals))
-
-
-def as_schedule(wind: WindSchedule | float) -> WindSchedule:
-    """A WindSchedule from a schedule or a constant speed (m/s)."""
-    if isinstance(wind, WindSchedule):
-        return wind
-    return WindSchedule.constant(float(wind))
 
 
 # ------------------------------------------------------------------------------------------
@@ -561,8 +441,6 @@ class Plant:
         self.t0_n = float(bridge.dead_load_tension_n)
         n_load = self.model.n_q + 2
         if buffeting is True:
-            from bridge_plant.buffeting import BuffetingSynthesizer
-
             self.loads = BuffetingSynthesizer(
                 bridge,
                 self.rate_hz,

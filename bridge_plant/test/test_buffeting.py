@@ -16,8 +16,7 @@ import scipy.signal
 
 from bridge_plant.bridge import load_bridge
 from bridge_plant.buffeting import BuffetingSynthesizer, channel_psd, target_variances
-from bridge_plant.timedomain import WindSchedule
-from bridge_plant.wind import buffeting_psd
+from bridge_plant.wind import WindSchedule, buffeting_psd
 
 RATE = 20.0  # Hz: Nyquist 62.8 rad/s, above the deck modes (3.4 to 8.6 rad/s)
 NAMES = ("F", "M", "u'", "w'")

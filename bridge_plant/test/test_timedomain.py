@@ -17,11 +17,10 @@ from bridge_plant.timedomain import (
     CABLES,
     ModalModel,
     Plant,
-    WindSchedule,
-    WindScheduleError,
     zoh_discretize,
     zoh_discretize_expm,
 )
+from bridge_plant.wind import WindSchedule, WindScheduleError
 
 BRIDGES = ("sitka", "flexible")
 
