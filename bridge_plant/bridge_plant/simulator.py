@@ -343,7 +343,7 @@ def run_simulation(
 
     record=True also returns {'t_s', 'y', 'y_true'} arrays: the measured (what the sensors
     report) and the true outputs of every sample after the first, rows as in
-    timedomain.ModalModel.output_matrices ('y_true' IS 'y' with the sensor noise off).
+    modal.ModalModel.output_matrices ('y_true' IS 'y' with the sensor noise off).
     progress(done_s, total_s) is called at most every 0.1 wall seconds and once at the end.
     sensor_noise: the plant's sensor noise (None = off; see the module docstring).
 

@@ -1,48 +1,11 @@
-"""Time-domain plant: modal deck model with physical stays, exact ZOH discretization.
+"""Time-domain plant: the modal deck model stepped sample by sample, exact ZOH discretization.
 
-Model (thesis chapters II-III, appendices 1-2; DESIGN section 5)
------------------------------------------------------------------
-Modal coordinates q = [g_1..g_N, f_1..f_N] (bending g in m, torsion f in rad) for the modes
-n of `modes` with X_n = Y_n = sin(n pi x / l) (eq 30). The deck alone (no stays) has the
-bare-deck generalized stiffness M_n wbar_gn^2, I_n wbar_fn^2 (eq 29), M_n = m l/2,
-I_n = I_s l/2 (eq 34). Mode 1's bare frequencies are eq 27 solved for wbar (Bridge
-properties); for n > 1 eq 29 with the sine modes gives wbar_gn = n^2 wbar_g1 (EI, 4th order)
-and wbar_fn = n wbar_f1 (GJ, 2nd order).
+The model (modal deck, four physical stays, self-excited and buffeting loads, the output
+vector) is bridge_plant.modal's ModalModel; this module discretizes it per mean wind and
+steps it, with the ram work, sensor noise, slack and divergence bookkeeping.
 
-Stays are FOUR separate elastic members (appendix 1), cable c at x_c in {a, l - a},
-side s_c = +1 (left, z1 = W + (B/2) theta) or -1 (right, z2 = W - (B/2) theta). With the
-thesis's sign (W, nu positive DOWN, which stretches the stay):
-
-    nu_c  = W(x_c) + s_c (B/2) theta(x_c) = Phi_c q              (eq 1-12)
-    dT_c  = (E0 A0 / l0) (nu_c sin(phi) + S_c)                   (eqs 1-3, 1-4)
-    T_c   = T0 + dT_c                                            (eq 1-2)
-
-The stay pulls the deck up along the stay: vertical force on the deck (positive down)
--T_c sin(phi). Its dead-load part -T0 sin(phi), together with the deck's weight and the
-static deflection, is the static equilibrium about which q is measured (T0 is by definition
-the stay tension in that state), so the dynamic point load is P_c = -dT_c sin(phi) (eq 1-6).
-Projected on the modes by virtual work (delta nu_c = Phi_c delta q):
-
-    Q_stay = Phi^T P = -k sin^2(phi) Phi^T Phi q - k sin(phi) Phi^T S,   k = E0 A0/l0.
-
-Nothing here assumes a = l/3 or that modes decouple: the eq-27 frequencies and the eq-32/33
-decoupling (Gamma_g, Gamma_f of eq 41) come out of Phi (tested).
-
-Finding about the presets: with the reconstructed stays (l0 = 54.95 m, phi = 33.7 deg) the
-stays alone give more than the thesis's w_g^2, w_f^2, so eq 27 makes the bare-deck wbar^2
-NEGATIVE (Bridge 1: -33.4 and -32.7 rad^2/s^2). The model uses them as they are: the linear
-dynamics only see deck + stays = M w^2 (positive), which is exactly the thesis's system,
-but a negative bare-deck stiffness is not physical, and with eq 29 it makes every mode
-n >= 2 unstable, so ModalModel refuses modes > 1 for these presets.
-
-Damping: C_n = 2 J w_n M_n with the WITH-stays w_n (eq 28). Self-excited loads (eqs 3-4,
-2-8, 2-9) projected on the sine modes (G_kn = l/2 delta_kn, eq 2-26):
-Q_se,g_n = M (H1 g_n' + H2 f_n' + H3 f_n), Q_se,f_n = I (A1 g_n' + A2 f_n' + A3 f_n), with the
-eq-35 coefficients at the current mean wind and w* = w_f (DESIGN section 5), the same w* for
-every mode as in eqs 2-8/2-9. Buffeting: generalized loads F_n, M_n (eq 24) as inputs.
-
-Discretization: x = [q, q'], continuous x' = A x + B u with u = [S_1..S_4, F_1..F_N,
-M_1..M_N]; exact zero-order hold [[Ad, Bd], [0, I]] = expm([[A, B], [0, 0]] dt). The mean
+Discretization: the model's continuous x' = A x + B u (x = [q, q'], u = [S_1..S_4, F_1..F_N,
+M_1..M_N]) by the exact zero-order hold [[Ad, Bd], [0, I]] = expm([[A, B], [0, 0]] dt). The mean
 wind is quantized to `wind_quantum_mps` (default 0.01 m/s) for the aerodynamic terms and the
 discretization is cached per quantized wind value (LRU), so a slowly varying storm
 re-discretizes only when the wind moves by one quantum.
@@ -51,9 +14,9 @@ Sample k (time t_k = k dt) holds the state x_k, the loads F_k held over [t_k, t_
 ram displacement in effect at t_k (the command that was applied over the previous interval:
 the ram is a zero-order hold). Outputs at sample k (acceleration from the equations of motion
 at that sample, tension T0 + dT) use exactly these; `step(S)` then holds S over
-[t_k, t_k+1). Outputs follow REP-103 (z up): displacement_m = -nu, velocity, acceleration,
-z_left_m = -(W + B/2 theta)(l/2), z_right_m = -(W - B/2 theta)(l/2). Ram displacement S
-keeps its thesis meaning (positive adds stay elongation, i.e. tension).
+[t_k, t_k+1). The output vector is the model's (bridge_plant.modal: REP-103, z up; its rows
+are named by the ROW_* slices there). Ram displacement S keeps its thesis meaning (positive
+adds stay elongation, i.e. tension).
 
 Ram power: the ram moves the stay end in a step from S_old to S_new at t_k with nu fixed, so
 its energy is exactly -integral T dS = -(T(S_old) + T(S_new))/2 (S_new - S_old) (eq 104,
@@ -88,184 +51,14 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from bridge_plant.aero import aero_coefficients
 from bridge_plant.bridge import Bridge
 from bridge_plant.buffeting import BuffetingSynthesizer
+from bridge_plant.modal import CHANNEL_ROWS, ROW_DT, ModalModel
 from bridge_plant.sensors import SensorNoise, SensorNoiseConfig
 from bridge_plant.wind import WindSchedule, as_schedule
 
 #: Cable ids (DESIGN section 4): station a at x = l/3, station b at x = 2l/3.
 CABLES: tuple[str, ...] = ("a_left", "a_right", "b_left", "b_right")
-
-
-# ------------------------------------------------------------------------------------------
-# Continuous-time model
-# ------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Stay:
-    """One stay: cable id, anchorage x (m) and side (+1 left, -1 right)."""
-
-    name: str
-    x_m: float
-    side: int
-
-
-class ModalModel:
-    """Continuous-time modal deck + four physical stays (see module docstring).
-
-    Attributes (SI): modes, n_q = 2N, Phi (4, 2N) anchorage displacement (thesis sign, down)
-    per unit q, mass (2N,) generalized masses, k0 (2N, 2N) bare-deck stiffness, k_stay
-    (2N, 2N), b_ram (2N, 4) generalized force per m of ram, damping (2N, 2N).
-    """
-
-    def __init__(
-        self,
-        bridge: Bridge,
-        modes: Sequence[int] = (1,),
-        omega_star_radps: float | None = None,
-    ) -> None:
-        modes = tuple(int(n) for n in modes)
-        if not modes or any(n < 1 for n in modes) or len(set(modes)) != len(modes):
-            raise ValueError(f"modes must be distinct positive integers, got {modes}")
-        self.bridge = bridge
-        self.modes = modes
-        N = len(modes)
-        self.n_modes = N
-        self.n_q = 2 * N
-        b = bridge
-        l_m, B = b.span_m, b.width_m
-        a = b.anchorage_x_m
-        self.stays = (
-            Stay("a_left", a, +1),
-            Stay("a_right", a, -1),
-            Stay("b_left", l_m - a, +1),
-            Stay("b_right", l_m - a, -1),
-        )
-        self.omega_star_radps = float(
-            b.omega_f_radps if omega_star_radps is None else omega_star_radps
-        )
-        n_arr = np.array(modes, dtype=float)
-        # Mode shapes at the anchorages: Phi maps q -> nu (thesis sign, down positive).
-        phi_mat = np.zeros((4, self.n_q))
-        for c, st in enumerate(self.stays):
-            shape = np.sin(n_arr * math.pi * st.x_m / l_m)
-            phi_mat[c, :N] = shape
-            phi_mat[c, N:] = st.side * (B / 2.0) * shape
-        self.Phi = phi_mat
-        # Midspan W and theta per unit q; side displacements z1 = W + B/2 th, z2 = W - B/2 th.
-        mid = np.sin(n_arr * math.pi / 2.0)
-        zmid = np.zeros((2, self.n_q))
-        zmid[0, :N] = mid
-        zmid[0, N:] = (B / 2.0) * mid
-        zmid[1, :N] = mid
-        zmid[1, N:] = -(B / 2.0) * mid
-        self.Zmid = zmid
-        M, I = b.generalized_mass_kg, b.generalized_inertia_kgm2
-        self.mass = np.concatenate([np.full(N, M), np.full(N, I)])
-        # Bare-deck stiffness (eq 29 with sine modes, mode 1 from eq 27).
-        wg2 = b.omega_g_bare_sq_radps2 * n_arr**4
-        wf2 = b.omega_f_bare_sq_radps2 * n_arr**2
-        self.omega_bare_sq = np.concatenate([wg2, wf2])
-        self.k0 = np.diag(self.mass * self.omega_bare_sq)
-        k = b.stay_stiffness_npm
-        sphi = math.sin(b.stay_angle_rad)
-        self.k_axial = k
-        self.sin_phi = sphi
-        self.k_stay = k * sphi**2 * phi_mat.T @ phi_mat
-        self.b_ram = -k * sphi * phi_mat.T
-        k_struct = self.k0 + self.k_stay
-        self.omega_with_stays = np.sqrt(np.clip(np.diag(k_struct) / self.mass, 0.0, None))
-        if np.any(
-            np.linalg.eigvalsh(np.diag(self.mass**-0.5) @ k_struct @ np.diag(self.mass**-0.5))
-            <= 0.0
-        ):
-            raise ValueError(
-                f"modes {modes}: deck + stay stiffness is not positive definite (the bare-deck "
-                "frequencies implied by eq 27 and eq 29 make a higher mode unstable); use fewer "
-                "modes"
-            )
-        zeta = np.concatenate([np.full(N, b.zeta_g), np.full(N, b.zeta_f)])
-        self.damping = np.diag(2.0 * zeta * self.omega_with_stays * self.mass)
-        self.n_in = 4 + self.n_q  # rams, then F_1..F_N, M_1..M_N
-
-    # -- aerodynamics ---------------------------------------------------------------------
-    def aero_matrices(self, u_mps: float) -> tuple[np.ndarray, np.ndarray]:
-        """Generalized self-excited (damping, stiffness) matrices (2N, 2N) at mean wind u.
-
-        Q_se = C_se q' + K_se q (forces, N and N m); eq-35 coefficients at w* (rad/s), applied
-        at every u >= 0 exactly as the analysis does (bridge_plant.aero: a table with A2*(0) != 0
-        gives a small aerodynamic term even in still air).
-        """
-        N = self.n_modes
-        c_se = np.zeros((self.n_q, self.n_q))
-        k_se = np.zeros((self.n_q, self.n_q))
-        co = aero_coefficients(self.bridge, u_mps, self.omega_star_radps)
-        M, I = self.mass[0], self.mass[N]
-        for i in range(N):
-            g, f = i, N + i
-            c_se[g, g] = M * co.H1
-            c_se[g, f] = M * co.H2
-            k_se[g, f] = M * co.H3
-            c_se[f, g] = I * co.A1
-            c_se[f, f] = I * co.A2
-            k_se[f, f] = I * co.A3
-        return c_se, k_se
-
-    def continuous(self, u_mps: float) -> tuple[np.ndarray, np.ndarray]:
-        """(A, B) of x' = A x + B u at mean wind u (m/s); x = [q, q'], u = [S, F, M]."""
-        n = self.n_q
-        c_se, k_se = self.aero_matrices(u_mps)
-        minv = 1.0 / self.mass
-        A = np.zeros((2 * n, 2 * n))
-        A[:n, n:] = np.eye(n)
-        A[n:, :n] = -minv[:, None] * (self.k0 + self.k_stay - k_se)
-        A[n:, n:] = -minv[:, None] * (self.damping - c_se)
-        Bm = np.zeros((2 * n, self.n_in))
-        Bm[n:, :4] = minv[:, None] * self.b_ram
-        Bm[n:, 4:] = np.diag(minv)
-        return A, Bm
-
-    def output_matrices(self, u_mps: float) -> tuple[np.ndarray, np.ndarray]:
-        """(C, D) of the output vector y = C x + D u (REP-103 signs; see OUTPUT_ROWS).
-
-        Rows: 0-3 anchorage displacement (m, up), 4-7 velocity (m/s), 8-11 acceleration
-        (m/s^2), 12-15 tension change dT (N), 16-17 midspan z_left, z_right (m, up),
-        18-19 their velocities (m/s).
-        """
-        n = self.n_q
-        A, Bm = self.continuous(u_mps)
-        nx = 2 * n
-        C = np.zeros((20, nx))
-        D = np.zeros((20, self.n_in))
-        C[0:4, :n] = -self.Phi
-        C[4:8, n:] = -self.Phi
-        C[8:12, :] = -self.Phi @ A[n:, :]
-        D[8:12, :] = -self.Phi @ Bm[n:, :]
-        C[12:16, :n] = self.k_axial * self.sin_phi * self.Phi
-        D[12:16, :4] = self.k_axial * np.eye(4)
-        C[16:18, :n] = -self.Zmid
-        C[18:20, n:] = -self.Zmid
-        return C, D
-
-
-#: Row slices of the output vector of ModalModel.output_matrices.
-ROW_DISP = slice(0, 4)
-ROW_VEL = slice(4, 8)
-ROW_ACC = slice(8, 12)
-ROW_DT = slice(12, 16)
-ROW_Z = slice(16, 18)
-ROW_VZ = slice(18, 20)
-#: Output rows of each sensor channel kind (bridge_plant.sensors.CHANNELS).
-CHANNEL_ROWS: dict[str, slice] = {
-    "anchorage_displacement": ROW_DISP,
-    "anchorage_velocity": ROW_VEL,
-    "anchorage_acceleration": ROW_ACC,
-    "stay_tension": ROW_DT,
-    "deck_displacement": ROW_Z,
-    "deck_velocity": ROW_VZ,
-}
 
 
 def zoh_discretize(A: np.ndarray, Bm: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:

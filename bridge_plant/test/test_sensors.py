@@ -18,6 +18,7 @@ import pytest
 
 from bridge_plant import sim_cli
 from bridge_plant.bridge import load_bridge
+from bridge_plant.modal import CHANNEL_ROWS
 from bridge_plant.sensors import (
     CHANNELS,
     ChannelNoise,
@@ -26,7 +27,7 @@ from bridge_plant.sensors import (
     SensorNoiseError,
 )
 from bridge_plant.simulator import make_tendons, run_simulation
-from bridge_plant.timedomain import CABLES, CHANNEL_ROWS, Plant
+from bridge_plant.timedomain import CABLES, Plant
 
 TYPICAL = SensorNoiseConfig.typical()
 
