@@ -47,11 +47,12 @@ WINDOW_S = 600.0
 def _record(duration_s: float) -> tuple[np.ndarray, dict[str, float], str]:
     try:
         from bridge_plant.bridge import load_bridge
+        from bridge_plant.modal import ROW_Z
         from bridge_plant.simulator import run_simulation
 
         b = load_bridge("flexible")
         _, rec = run_simulation(b, 35.0, duration_s, seed=7, rate_hz=FS, record=True)
-        y = idf.deck_channels(rec["y"][:, 16], rec["y"][:, 17])
+        y = idf.deck_channels(*rec["y"][:, ROW_Z].T)
         exp = {"bending": b.omega_g_radps / (2 * np.pi), "torsion": b.omega_f_radps / (2 * np.pi)}
         return y, exp, "Bridge 2 simulated at 35 m/s"
     except ImportError:

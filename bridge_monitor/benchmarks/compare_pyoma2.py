@@ -174,10 +174,11 @@ def _simulate(u_mps: float, seed: int):
     """Decimated [W, B theta] at 10 Hz, truth {kind: (f Hz, zeta)}, expected {kind: f Hz}."""
     from bridge_plant import flutter, simulator
     from bridge_plant.bridge import load_bridge
+    from bridge_plant.modal import ROW_Z
 
     b = load_bridge("flexible")
     _, rec = simulator.run_simulation(b, u_mps, DURATION_S, seed=seed, rate_hz=FS_IN, record=True)
-    y = idf.deck_channels(rec["y"][:, 16], rec["y"][:, 17])
+    y = idf.deck_channels(*rec["y"][:, ROW_Z].T)
     yd = idf.Decimator(FS_IN, int(round(FS_IN / FS)), 2).process(y)
     md = flutter.modal_frequency_damping(flutter.poles(b, u_mps, "none", 0.0, 0.0))
     truth = {k: (wn / (2 * np.pi), z) for k, (wn, z) in zip(idf.KINDS, md, strict=True)}

@@ -27,6 +27,7 @@ import numpy as np
 from bridge_monitor import identification as idf
 from bridge_plant import flutter, simulator
 from bridge_plant.bridge import load_bridge
+from bridge_plant.modal import ROW_Z
 
 DURATION_S = 1200.0
 RATE_HZ = 200.0
@@ -71,7 +72,7 @@ def main() -> None:
             _, rec = simulator.run_simulation(
                 b, u, DURATION_S, seed=args.seed0 + s, rate_hz=RATE_HZ, record=True
             )
-            y = idf.deck_channels(rec["y"][:, 16], rec["y"][:, 17])
+            y = idf.deck_channels(*rec["y"][:, ROW_Z].T)
             res = idf.identify(idf.Decimator(RATE_HZ, q, 2).process(y), RATE_HZ / q, cfg)
             for i, kind in enumerate(err):
                 m = res.modes.get(kind)

@@ -33,6 +33,7 @@ import scipy.signal  # noqa: E402
 
 from bridge_plant.bridge import load_bridge  # noqa: E402
 from bridge_plant.buffeting import BuffetingSynthesizer  # noqa: E402
+from bridge_plant.modal import N_OUTPUTS  # noqa: E402
 from bridge_plant.simulator import run_simulation  # noqa: E402
 from bridge_plant.timedomain import Plant  # noqa: E402
 
@@ -87,7 +88,7 @@ def main() -> None:
 
     def run_step():
         p = Plant(b, rate_hz=a.rate, wind=a.wind, buffeting=_Replay(rows))
-        out = np.empty((n, 20))
+        out = np.empty((n, N_OUTPUTS))
         for k in range(n):
             p.step()
             out[k] = p.y

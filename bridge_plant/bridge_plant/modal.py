@@ -64,6 +64,25 @@ import numpy as np
 from bridge_plant.aero import aero_coefficients
 from bridge_plant.bridge import Bridge
 
+#: Length of the output vector y of ModalModel.output_matrices.
+N_OUTPUTS = 20
+#: Row slices of the output vector (REP-103, z up; per cable in CABLES order):
+ROW_DISP = slice(0, 4)  # anchorage displacement, m, up
+ROW_VEL = slice(4, 8)  # anchorage velocity, m/s
+ROW_ACC = slice(8, 12)  # anchorage acceleration, m/s^2
+ROW_DT = slice(12, 16)  # stay tension change dT (tension T0 + dT), N
+ROW_Z = slice(16, 18)  # midspan z_left, z_right, m, up
+ROW_VZ = slice(18, 20)  # midspan vz_left, vz_right, m/s
+#: Output rows of each sensor channel kind (bridge_plant.sensors.CHANNELS).
+CHANNEL_ROWS: dict[str, slice] = {
+    "anchorage_displacement": ROW_DISP,
+    "anchorage_velocity": ROW_VEL,
+    "anchorage_acceleration": ROW_ACC,
+    "stay_tension": ROW_DT,
+    "deck_displacement": ROW_Z,
+    "deck_velocity": ROW_VZ,
+}
+
 
 @dataclass(frozen=True)
 class Stay:
@@ -190,41 +209,22 @@ class ModalModel:
         return A, Bm
 
     def output_matrices(self, u_mps: float) -> tuple[np.ndarray, np.ndarray]:
-        """(C, D) of the output vector y = C x + D u (REP-103 signs; see OUTPUT_ROWS).
+        """(C, D) of the output vector y = C x + D u (REP-103 signs), N_OUTPUTS rows.
 
-        Rows: 0-3 anchorage displacement (m, up), 4-7 velocity (m/s), 8-11 acceleration
-        (m/s^2), 12-15 tension change dT (N), 16-17 midspan z_left, z_right (m, up),
-        18-19 their velocities (m/s).
+        Rows (the ROW_* slices): anchorage displacement (m, up), velocity (m/s), acceleration
+        (m/s^2), tension change dT (N), midspan z_left, z_right (m, up), their velocities (m/s).
         """
         n = self.n_q
         A, Bm = self.continuous(u_mps)
         nx = 2 * n
-        C = np.zeros((20, nx))
-        D = np.zeros((20, self.n_in))
-        C[0:4, :n] = -self.Phi
-        C[4:8, n:] = -self.Phi
-        C[8:12, :] = -self.Phi @ A[n:, :]
-        D[8:12, :] = -self.Phi @ Bm[n:, :]
-        C[12:16, :n] = self.k_axial * self.sin_phi * self.Phi
-        D[12:16, :4] = self.k_axial * np.eye(4)
-        C[16:18, :n] = -self.Zmid
-        C[18:20, n:] = -self.Zmid
+        C = np.zeros((N_OUTPUTS, nx))
+        D = np.zeros((N_OUTPUTS, self.n_in))
+        C[ROW_DISP, :n] = -self.Phi
+        C[ROW_VEL, n:] = -self.Phi
+        C[ROW_ACC, :] = -self.Phi @ A[n:, :]
+        D[ROW_ACC, :] = -self.Phi @ Bm[n:, :]
+        C[ROW_DT, :n] = self.k_axial * self.sin_phi * self.Phi
+        D[ROW_DT, :4] = self.k_axial * np.eye(4)
+        C[ROW_Z, :n] = -self.Zmid
+        C[ROW_VZ, n:] = -self.Zmid
         return C, D
-
-
-#: Row slices of the output vector of ModalModel.output_matrices.
-ROW_DISP = slice(0, 4)
-ROW_VEL = slice(4, 8)
-ROW_ACC = slice(8, 12)
-ROW_DT = slice(12, 16)
-ROW_Z = slice(16, 18)
-ROW_VZ = slice(18, 20)
-#: Output rows of each sensor channel kind (bridge_plant.sensors.CHANNELS).
-CHANNEL_ROWS: dict[str, slice] = {
-    "anchorage_displacement": ROW_DISP,
-    "anchorage_velocity": ROW_VEL,
-    "anchorage_acceleration": ROW_ACC,
-    "stay_tension": ROW_DT,
-    "deck_displacement": ROW_Z,
-    "deck_velocity": ROW_VZ,
-}

@@ -37,6 +37,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from bridge_plant.bridge import Bridge
+from bridge_plant.modal import N_OUTPUTS, ROW_ACC, ROW_DISP, ROW_DT, ROW_VEL, ROW_Z
 from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.timedomain import CABLES, Plant
 from bridge_plant.wind import WindSchedule, as_schedule
@@ -316,7 +317,8 @@ def _tendon_strokes(tendons: Sequence[TendonModel], plant: Plant, t0_n: float) -
     """Each tendon's ram stroke S (m) answering the plant's current (measured) sample."""
     y = plant.y_measured_list
     t = plant.t_s
-    return [tendons[c].update(t, y[c], y[4 + c], y[8 + c], t0_n + y[12 + c]) for c in range(4)]
+    disp, vel, acc, dt = y[ROW_DISP], y[ROW_VEL], y[ROW_ACC], y[ROW_DT]
+    return [tendons[c].update(t, disp[c], vel[c], acc[c], t0_n + dt[c]) for c in range(4)]
 
 
 def run_simulation(
@@ -393,7 +395,7 @@ def run_simulation(
             m = min(chunk, n_steps - done)
             Y, Ym = plant.run_passive_measured(m)
             lo = max(0, n_warm - done)
-            stats.add_block(Y[lo:, 16:18])
+            stats.add_block(Y[lo:, ROW_Z])
             if record:
                 recs.append(Y)
                 if noisy:
@@ -407,7 +409,7 @@ def run_simulation(
         t0 = plant.t0_n
         tl = list(tendons)
         zero = [0.0] * 4
-        buf = np.empty((min(chunk, n_steps), 20))
+        buf = np.empty((min(chunk, n_steps), N_OUTPUTS))
         buf_m = np.empty_like(buf) if record and noisy else None
         while done < n_steps and not plant.diverged:
             m = min(chunk, n_steps - done)
@@ -429,7 +431,7 @@ def run_simulation(
                 j = m - 1
             Y = buf[: j + 1]
             lo = max(0, n_warm - done)
-            stats.add_block(Y[lo:, 16:18])
+            stats.add_block(Y[lo:, ROW_Z])
             if record:
                 recs.append(Y.copy())
                 if buf_m is not None:
@@ -464,8 +466,8 @@ def run_simulation(
     )
     out = None
     if record:
-        y = np.vstack(recs) if recs else np.zeros((0, 20))
-        y_m = (np.vstack(recs_m) if recs_m else np.zeros((0, 20))) if noisy else y
+        y = np.vstack(recs) if recs else np.zeros((0, N_OUTPUTS))
+        y_m = (np.vstack(recs_m) if recs_m else np.zeros((0, N_OUTPUTS))) if noisy else y
         out = {"t_s": (np.arange(y.shape[0]) + 1) / rate_hz, "y": y_m, "y_true": y}
     return res, out
 

@@ -53,7 +53,17 @@ import scipy.signal
 
 from bridge_plant.bridge import Bridge
 from bridge_plant.buffeting import BuffetingSynthesizer
-from bridge_plant.modal import CHANNEL_ROWS, ROW_DT, ModalModel
+from bridge_plant.modal import (
+    CHANNEL_ROWS,
+    N_OUTPUTS,
+    ROW_ACC,
+    ROW_DISP,
+    ROW_DT,
+    ROW_VEL,
+    ROW_VZ,
+    ROW_Z,
+    ModalModel,
+)
 from bridge_plant.sensors import SensorNoise, SensorNoiseConfig
 from bridge_plant.wind import WindSchedule, as_schedule
 
@@ -210,7 +220,6 @@ class Plant:
             raise ValueError(f"wind quantum must be > 0 m/s, got {wind_quantum_mps}")
         self.bridge = bridge
         self.model = ModalModel(bridge, modes)
-        self._lim_rows = np.array([0, 1, 2, 3, 16, 17])
         self.rate_hz = float(rate_hz)
         self.dt_s = 1.0 / self.rate_hz
         self.seed = int(seed)
@@ -259,7 +268,7 @@ class Plant:
         self._noise = (
             None
             if self.sensor_noise.is_off
-            else SensorNoise(self.sensor_noise, self.rate_hz, self.seed, CHANNEL_ROWS, 20)
+            else SensorNoise(self.sensor_noise, self.rate_hz, self.seed, CHANNEL_ROWS, N_OUTPUTS)
         )
         #: true outputs of sample k (rows as in ModalModel.output_matrices)
         self.y = self._disc.CD @ self._xu
@@ -401,8 +410,8 @@ class Plant:
         d_next = d if self._wind_const else self._discrete_for(self.wind(k1 * self.dt_s))
         y = d_next.CD @ xu2
         lim = self.divergence_limit_m
-        yl = y.tolist()  # python floats: cheaper checks than numpy calls on 20 values
-        disp = (yl[0], yl[1], yl[2], yl[3], yl[16], yl[17])
+        yl = y.tolist()  # python floats: cheaper checks than numpy calls on a short vector
+        disp = yl[ROW_DISP] + yl[ROW_Z]
         finite = math.isfinite(sum(yl))
         if not (finite and max(disp) < lim and min(disp) > -lim):
             t_next = k1 * self.dt_s
@@ -423,7 +432,7 @@ class Plant:
         self.y_list = yl
         self._measure()
         self.k = k1
-        dts = yl[12:16]
+        dts = yl[ROW_DT]
         if max(dts) >= self.t0_n or min(dts) <= -self.t0_n:
             self._check_slack(y, k1 * self.dt_s)
         return True
@@ -448,16 +457,20 @@ class Plant:
         y = self.y_measured if measured else self.y
         y_true = self.y
         N = self.model.n_modes
+        disp, vel, acc, dt = y[ROW_DISP], y[ROW_VEL], y[ROW_ACC], y[ROW_DT]
+        dt_true = y_true[ROW_DT]
         anch = {}
         for c, name in enumerate(CABLES):
             anch[name] = AnchorageSample(
-                displacement_m=float(y[c]),
-                velocity_mps=float(y[4 + c]),
-                acceleration_mps2=float(y[8 + c]),
-                tension_n=self.t0_n + float(y[12 + c]),
+                displacement_m=float(disp[c]),
+                velocity_mps=float(vel[c]),
+                acceleration_mps2=float(acc[c]),
+                tension_n=self.t0_n + float(dt[c]),
                 ram_displacement_m=float(self._xu[self._nx + c]),
-                slack=abs(float(y_true[12 + c])) >= self.t0_n,
+                slack=abs(float(dt_true[c])) >= self.t0_n,
             )
+        z_left, z_right = y[ROW_Z]
+        vz_left, vz_right = y[ROW_VZ]
         row = self._load_row
         return PlantOutputs(
             k=self.k,
@@ -467,10 +480,10 @@ class Plant:
             wind_u_mps=float(row[self.model.n_q]),
             wind_w_mps=float(row[self.model.n_q + 1]),
             anchorage=anch,
-            z_left_m=float(y[16]),
-            z_right_m=float(y[17]),
-            vz_left_mps=float(y[18]),
-            vz_right_mps=float(y[19]),
+            z_left_m=float(z_left),
+            z_right_m=float(z_right),
+            vz_left_mps=float(vz_left),
+            vz_right_mps=float(vz_right),
             g_m=tuple(float(v) for v in self._xu[:N]),
             f_rad=tuple(float(v) for v in self._xu[N : 2 * N]),
         )
@@ -484,7 +497,7 @@ class Plant:
     def run_passive(self, n_steps: int, ram: Sequence[float] | None = None) -> np.ndarray:
         """Advance n_steps with the rams held fixed; return the TRUE outputs of samples k+1..
 
-        An array (n_done, 20) (rows as in ModalModel.output_matrices), n_done < n_steps when
+        An array (n_done, N_OUTPUTS) (rows as in ModalModel.output_matrices), n_done < n_steps when
         the response diverged; evaluated block-wise, equal to `step` up to rounding (see
         `_run_passive_block`). It is the first array of `run_passive_measured`, which draws
         the sensor noise of these samples either way.
@@ -501,12 +514,12 @@ class Plant:
         """
         s = np.zeros(4) if ram is None else np.asarray(ram, dtype=float)
         if self.divergence is not None or n_steps <= 0:
-            empty = np.zeros((0, 20))
+            empty = np.zeros((0, N_OUTPUTS))
             return empty, empty
         if np.any(s != self.ram):  # a ram jump: take it with the exact stepper
             self.step(s)
             if self.divergence is not None:
-                empty = np.zeros((0, 20))
+                empty = np.zeros((0, N_OUTPUTS))
                 return empty, empty
             first = self.y[None, :].copy()
             first_m = self.y_measured[None, :].copy()
@@ -529,7 +542,7 @@ class Plant:
         Same model and discretization as `step`, evaluated block-wise: each run of samples
         with one quantized wind is propagated in the eigenbasis of Ad with
         scipy.signal.lfilter (exact up to rounding, ~1e-12 relative; `step` is the
-        bit-exact reference). Returns an array (n_done, 20) of output vectors (rows as in
+        bit-exact reference). Returns an array (n_done, N_OUTPUTS) of output vectors (rows as in
         ModalModel.output_matrices); n_done < n_steps when the response diverged.
         """
         n_q = self.model.n_q
@@ -558,7 +571,7 @@ class Plant:
         U_out = np.empty_like(U)
         U_out[:, :4] = s
         U_out[:, 4:] = rows[:, :n_q]
-        Y = np.empty((n_steps, 20))
+        Y = np.empty((n_steps, N_OUTPUTS))
         i = 0
         while i < n_steps:
             j = i + 1
@@ -569,8 +582,8 @@ class Plant:
             i = j
         lim = self.divergence_limit_m
         bad = ~(
-            (np.abs(Y[:, 0:4]).max(axis=1) < lim)
-            & (np.abs(Y[:, 16:18]).max(axis=1) < lim)
+            (np.abs(Y[:, ROW_DISP]).max(axis=1) < lim)
+            & (np.abs(Y[:, ROW_Z]).max(axis=1) < lim)
             & np.all(np.isfinite(Y), axis=1)
         )
         n_ok = n_steps
@@ -585,7 +598,7 @@ class Plant:
             )
         Y = Y[:n_ok]
         if n_ok > 0:
-            slack = np.abs(Y[:, 12:16]) >= self.t0_n
+            slack = np.abs(Y[:, ROW_DT]) >= self.t0_n
             if np.any(slack):
                 for c, name in enumerate(CABLES):
                     hits = np.flatnonzero(slack[:, c])
