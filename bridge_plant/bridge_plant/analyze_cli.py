@@ -22,9 +22,10 @@ import math
 import sys
 from typing import Any, NoReturn
 
+from bridge_graph.contract import watts_to_hp
 from bridge_plant.bridge import PresetError, load_bridge
 from bridge_plant.flutter import SENSORS, flutter
-from bridge_plant.response import HORSEPOWER_W, response
+from bridge_plant.response import response
 
 PROG = "bridge-analyze"
 
@@ -370,7 +371,7 @@ def _cmd_flutter(args: argparse.Namespace) -> int:
 
 def _resp_dict(r: Any) -> dict:
     d = r.to_dict()
-    d["mean_power_hp"] = r.mean_power_w / HORSEPOWER_W
+    d["mean_power_hp"] = watts_to_hp(r.mean_power_w)
     return d
 
 
@@ -383,7 +384,7 @@ def _print_response_table(rows: list[Any]) -> None:
         print(
             f"{r.u_mps:6.1f} {('yes' if r.stable else 'NO'):>6} {_fmt(r.sigma_z_m):>10} "
             f"{_fmt(r.sigma_w_m):>10} {_fmt(r.sigma_theta_rad):>10} "
-            f"{_fmt(r.mean_power_w):>10} {_fmt(r.mean_power_w / HORSEPOWER_W, '.3f'):>8} "
+            f"{_fmt(r.mean_power_w):>10} {_fmt(watts_to_hp(r.mean_power_w), '.3f'):>8} "
             f"{_fmt(r.rms_power_w):>10} {_fmt(r.peak_power_w):>10} "
             f"{_fmt(r.max_sigma_dT_over_T0, '.3f'):>7}"
         )
@@ -543,7 +544,7 @@ def _print_design(rep: dict, args: argparse.Namespace) -> None:
     for mk in rep["thesis_gains"]:
         print(
             f"thesis {mk['sensor']} eps = {mk['eps']:g}, tau = {mk['tau']:g}: reduction "
-            f"{100 * mk['reduction']:.1f} %, {mk['mean_power_w'] / HORSEPOWER_W:.3g} hp: "
+            f"{100 * mk['reduction']:.1f} %, {watts_to_hp(mk['mean_power_w']):.3g} hp: "
             f"{mk['position']}"
         )
     unc = rep["uncertainty"]

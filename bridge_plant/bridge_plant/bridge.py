@@ -30,9 +30,6 @@ import yaml
 
 from bridge_plant.aero import FlutterDerivatives
 
-#: Standard gravity used for dead-load checks, m/s^2.
-GRAVITY_MPS2 = 9.80665
-
 
 class PresetError(ValueError):
     """A bridge preset is missing a key, has a wrong type/unit or a non-physical value."""

@@ -44,11 +44,12 @@ import yaml
 
 from bridge_controller.params import SPECS, config_from_params, load_tendon_yaml
 from bridge_controller.safety import check_gains_stable
+from bridge_graph.contract import hp_to_watts, watts_to_hp
 from bridge_plant.aero import DERIVATIVE_NAMES, FlutterDerivatives
 from bridge_plant.bridge import Bridge
 from bridge_plant.figures import FIG15_GAINS
 from bridge_plant.flutter import flutter, flutter_batch, servo_gains
-from bridge_plant.response import HORSEPOWER_W, response, response_batch
+from bridge_plant.response import response, response_batch
 
 #: Controlled sensor types, in the order the search reports them.
 DESIGN_SENSORS: tuple[str, ...] = ("acceleration", "velocity", "displacement")
@@ -249,10 +250,10 @@ def margins(d: dict[str, np.ndarray], c: Constraints) -> None:
             "reduction": d["reduction"] - c.min_reduction,
             "flutter": (d["flutter_speed_mps"] - c.min_flutter_speed_mps)
             / max(c.min_flutter_speed_mps, 1e-9),
-            "power": 1.0 - d["mean_power_w"] / (c.max_power_hp * HORSEPOWER_W),
+            "power": 1.0 - d["mean_power_w"] / hp_to_watts(c.max_power_hp),
             "rms_power": np.full(d["mean_power_w"].shape, np.inf)
             if c.max_rms_power_hp is None
-            else 1.0 - d["rms_power_w"] / (c.max_rms_power_hp * HORSEPOWER_W),
+            else 1.0 - d["rms_power_w"] / hp_to_watts(c.max_rms_power_hp),
             "stroke": 1.0 - k * d["sigma_ram_m"] / c.stroke_m,
             "velocity": 1.0 - k * d["sigma_ram_rate_mps"] / c.velocity_mps,
             "slack": 1.0 - d["max_sigma_dT_over_T0"] / c.max_sigma_dt_over_t0,
@@ -314,8 +315,8 @@ def _describe_violation(d: dict[str, np.ndarray], n: str, j: int) -> str:
         "stability": "is unstable at the design wind",
         "reduction": f"reduces sigma_Z by only {100 * d['reduction'][j]:.1f} %",
         "flutter": f"flutters at {d['flutter_speed_mps'][j]:.1f} m/s",
-        "power": f"needs {d['mean_power_w'][j] / HORSEPOWER_W:.3g} hp",
-        "rms_power": f"has RMS power {d['rms_power_w'][j] / HORSEPOWER_W:.3g} hp",
+        "power": f"needs {watts_to_hp(d['mean_power_w'][j]):.3g} hp",
+        "rms_power": f"has RMS power {watts_to_hp(d['rms_power_w'][j]):.3g} hp",
         "stroke": f"has ram RMS {1000 * d['sigma_ram_m'][j]:.1f} mm",
         "velocity": f"has ram velocity RMS {d['sigma_ram_rate_mps'][j]:.3g} m/s",
         "slack": f"has sigma_dT/T0 = {d['max_sigma_dT_over_T0'][j]:.3f}",
@@ -384,7 +385,7 @@ def analyse_design(
         flutter_speed_mps=speed,
         flutter_within_data=f.within_data,
         mean_power_w=r.mean_power_w,
-        mean_power_hp=r.mean_power_w / HORSEPOWER_W,
+        mean_power_hp=watts_to_hp(r.mean_power_w),
         rms_power_w=r.rms_power_w,
         peak_power_w=r.peak_power_w,
         sigma_ram_m=r.sigma_ram_m,
@@ -583,7 +584,7 @@ def _row(table: dict[str, np.ndarray], i: int) -> dict[str, Any]:
         "max_sigma_dT_over_T0",
     )
     d = {k: float(table[k][i]) for k in keys}
-    d["mean_power_hp"] = d["mean_power_w"] / HORSEPOWER_W
+    d["mean_power_hp"] = watts_to_hp(d["mean_power_w"])
     if math.isinf(d["flutter_speed_mps"]):
         d["flutter_speed_mps"] = None
     return d
@@ -949,7 +950,7 @@ def front_figure(result: DesignResult, path: str | Path) -> Path:
         m = t["admissible"] & (t["sensor"] == s)
         ax.scatter(
             100 * t["reduction"][m],
-            t["mean_power_w"][m] / HORSEPOWER_W,
+            watts_to_hp(t["mean_power_w"][m]),
             s=3,
             color=colors[s],
             alpha=0.15,
@@ -965,7 +966,7 @@ def front_figure(result: DesignResult, path: str | Path) -> Path:
     for mk in rep["thesis_gains"]:
         ax.scatter(
             100 * mk["reduction"],
-            mk["mean_power_w"] / HORSEPOWER_W,
+            watts_to_hp(mk["mean_power_w"]),
             marker="*",
             s=160,
             color=colors[mk["sensor"]],
@@ -974,7 +975,7 @@ def front_figure(result: DesignResult, path: str | Path) -> Path:
         )
         ax.annotate(
             f"thesis {mk['sensor'][:4]}. eps={mk['eps']:g} tau={mk['tau']:g}",
-            (100 * mk["reduction"], mk["mean_power_w"] / HORSEPOWER_W),
+            (100 * mk["reduction"], watts_to_hp(mk["mean_power_w"])),
             fontsize=7,
             xytext=(4, 4),
             textcoords="offset points",

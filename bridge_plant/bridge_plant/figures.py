@@ -24,9 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
+from bridge_graph.contract import watts_to_hp
 from bridge_plant.bridge import Bridge, load_bridge
 from bridge_plant.flutter import flutter, stability_map
-from bridge_plant.response import HORSEPOWER_W, response
+from bridge_plant.response import response
 
 #: u of chapter VII 3 (m/s) for figures 19-26 and the sigma comparison.
 U_DEMO = 45.0
@@ -236,7 +237,7 @@ def _make(out: Path, progress: Callable[[str], None] | None, grids: Grids) -> di
         for i, c in enumerate(cases[1:], start=1):
             ax.semilogy(
                 grids.winds,
-                [r.mean_power_w / HORSEPOWER_W for r in res[c]],
+                [watts_to_hp(r.mean_power_w) for r in res[c]],
                 marker=".",
                 label=f"{i}. {c[0]} (eps={c[1]:g}, tau={c[2]:g})",
             )
@@ -266,7 +267,7 @@ def _make(out: Path, progress: Callable[[str], None] | None, grids: Grids) -> di
             rr = [response(b, U_DEMO, sensor, e, float(t)) for t in grids.ratio_tau]
             data[e] = {
                 "ratio": np.array([r.sigma_z_m / s0 for r in rr]),
-                "hp": np.array([r.mean_power_w / HORSEPOWER_W for r in rr]),
+                "hp": np.array([watts_to_hp(r.mean_power_w) for r in rr]),
             }
         ratio_data[(name, sensor)] = data
         for num, key, ylabel, title in (
@@ -421,10 +422,10 @@ def _make(out: Path, progress: Callable[[str], None] | None, grids: Grids) -> di
                 100 * (1 - r.sigma_z_m / s0),
                 "%",
                 "DESIGN check: ~50 % / ~87 %; thesis range 50-60 % / 82-84 %; "
-                f"power {r.mean_power_w / HORSEPOWER_W:.2f} hp",
+                f"power {watts_to_hp(r.mean_power_w):.2f} hp",
             )
         )
-    pmax = (
+    pmax = watts_to_hp(
         max(
             r.mean_power_w
             for s in sweeps.values()
@@ -433,7 +434,6 @@ def _make(out: Path, progress: Callable[[str], None] | None, grids: Grids) -> di
             for r in lst
             if r.stable and math.isfinite(r.mean_power_w)
         )
-        / HORSEPOWER_W
     )
     rows.append(
         Row(

@@ -61,6 +61,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bridge_graph.contract import CABLES, side_sign
 from bridge_plant.aero import aero_coefficients
 from bridge_plant.bridge import Bridge
 
@@ -86,11 +87,11 @@ CHANNEL_ROWS: dict[str, slice] = {
 
 @dataclass(frozen=True)
 class Stay:
-    """One stay: cable id, anchorage x (m) and side (+1 left, -1 right)."""
+    """One stay: cable id, anchorage x (m) and side sign (+1 left, -1 right)."""
 
     name: str
     x_m: float
-    side: int
+    side: float
 
 
 class ModalModel:
@@ -118,12 +119,8 @@ class ModalModel:
         b = bridge
         l_m, B = b.span_m, b.width_m
         a = b.anchorage_x_m
-        self.stays = (
-            Stay("a_left", a, +1),
-            Stay("a_right", a, -1),
-            Stay("b_left", l_m - a, +1),
-            Stay("b_right", l_m - a, -1),
-        )
+        station_x_m = {"a": a, "b": l_m - a}  # cable ids are <station>_<side>
+        self.stays = tuple(Stay(c, station_x_m[c.rsplit("_", 1)[0]], side_sign(c)) for c in CABLES)
         self.omega_star_radps = float(
             b.omega_f_radps if omega_star_radps is None else omega_star_radps
         )

@@ -48,6 +48,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from bridge_controller.timebase import sample_stamp_ns, split_stamp, stamp_to_s
+from bridge_graph.contract import CABLES
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
 from bridge_plant.bridge import PresetError, load_bridge
 from bridge_plant.sensors import (
@@ -59,7 +60,7 @@ from bridge_plant.sensors import (
     SensorNoiseError,
     check_value,
 )
-from bridge_plant.timedomain import CABLES, Plant
+from bridge_plant.timedomain import Plant
 from bridge_plant.wind import WindSchedule, WindScheduleError
 
 #: Reliable, deep enough that no lockstep message is ever dropped.

@@ -31,6 +31,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from bridge_controller.servo import servo_transfer
+from bridge_graph.contract import CABLES, side_sign
 from bridge_plant.aero import AeroCoefficients, aero_coefficients
 from bridge_plant.bridge import Bridge
 from bridge_plant.flutter import (
@@ -42,14 +43,22 @@ from bridge_plant.flutter import (
 )
 from bridge_plant.wind import buffeting_psd
 
-#: Cable ids in the order used by every per-cable array: (station x/l, side sign).
-CABLES: tuple[tuple[str, float, float], ...] = (
-    ("a_left", 1.0 / 3.0, +1.0),
-    ("a_right", 1.0 / 3.0, -1.0),
-    ("b_left", 2.0 / 3.0, +1.0),
-    ("b_right", 2.0 / 3.0, -1.0),
-)
-HORSEPOWER_W = 745.69987
+#: Station x/l of the anchorages (eq 31: a = l/3); cable ids are <station>_<side>.
+_STATION_X_OVER_L: dict[str, float] = {"a": 1.0 / 3.0, "b": 2.0 / 3.0}
+
+
+def _anchorage_rows(bridge: Bridge) -> np.ndarray:
+    """Rows (4, 2) of nu_c = rows @ [g, f], CABLES order: sin(pi x_c/l) [1, s_c B/2] (m/m, m/rad).
+
+    nu_c is the anchorage motion (thesis sign, + stretches the stay) of cable c at x_c with side
+    sign s_c (+1 left, -1 right) for mode-1 coordinates g (m) and f (rad) (eq 1-12).
+    """
+    half_b = bridge.width_m / 2.0
+    rows = []
+    for c in CABLES:
+        shape = math.sin(math.pi * _STATION_X_OVER_L[c.rsplit("_", 1)[0]])
+        rows.append([shape, shape * side_sign(c) * half_b])
+    return np.array(rows)
 
 
 def servo_response(
@@ -130,10 +139,7 @@ def cable_transfer(
     w = np.atleast_1d(np.asarray(omega_radps, dtype=float))
     H = transfer_matrix(bridge, u_mps, w, sensor, eps, tau)
     G = servo_response(bridge, w, sensor, eps, tau)
-    half_b = bridge.width_m / 2.0
-    rows = np.array(
-        [[math.sin(math.pi * xr), math.sin(math.pi * xr) * s * half_b] for _, xr, s in CABLES]
-    )  # nu_c = rows @ [g, f]
+    rows = _anchorage_rows(bridge)  # nu_c = rows @ [g, f]
     nu = np.einsum("cj,njk->nck", rows, H)
     ram = G[:, None, None] * nu
     k = bridge.stay_stiffness_npm
@@ -554,10 +560,7 @@ def _batch_statistics(
     wsx = 2.0 * weights[:, :, None, None] * sx  # (D, K, 2, 2)
     # I[d, a, b] = 2 int alpha_a conj(alpha_b) S_x dw, (D, 3, 3, 2, 2)
     integ = np.einsum("dak,dbk,dkpq->dabpq", alpha, np.conj(alpha), wsx)
-    half_b = bridge.width_m / 2.0
-    rows = np.array(
-        [[math.sin(math.pi * xr), math.sin(math.pi * xr) * s * half_b] for _, xr, s in CABLES]
-    )  # nu_c = rows @ [g, f]
+    rows = _anchorage_rows(bridge)  # nu_c = rows @ [g, f]
     nc = len(CABLES)
     C = np.einsum("cp,dabpq,eq->dacbe", rows, integ, rows).real.reshape(-1, 3 * nc, 3 * nc)
     B = bridge.width_m

@@ -69,6 +69,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bridge_graph.contract import G_MPS2
+
 #: Channel kinds, in the order of the plant's output rows.
 CHANNELS: tuple[str, ...] = (
     "anchorage_displacement",
@@ -97,8 +99,6 @@ FIELDS: tuple[tuple[str, str, str], ...] = (
 PRESETS: tuple[str, ...] = ("off", "typical")
 #: SeedSequence entropy word of the noise stream (the buffeting streams use 0x42F).
 NOISE_STREAM = 0x5E5
-
-_G = 9.80665  # standard gravity, m/s^2
 
 
 class SensorNoiseError(ValueError):
@@ -175,7 +175,7 @@ class SensorNoiseConfig:
             anchorage_displacement=disp,
             anchorage_velocity=vel,
             anchorage_acceleration=ChannelNoise(
-                density=50e-6 * _G, bias=1e-3, quantum=4.0 * _G / 2**24
+                density=50e-6 * G_MPS2, bias=1e-3, quantum=4.0 * G_MPS2 / 2**24
             ),
             stay_tension=ChannelNoise(density=300.0, bias=5e3, quantum=100.0),
             deck_displacement=disp,

@@ -48,10 +48,11 @@ from typing import Any
 import numpy as np
 
 from bridge_controller.timebase import sample_stamp_ns, split_stamp
+from bridge_graph.contract import CABLES
 from bridge_plant.bridge import Bridge
 from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.simulator import SimResult, check_run_arguments, run_simulation
-from bridge_plant.timedomain import CABLES, Plant, PlantOutputs
+from bridge_plant.timedomain import Plant, PlantOutputs
 from bridge_plant.wind import WindSchedule
 
 #: TendonCommand.mode values (bridge_msgs/TendonCommand constants).

@@ -36,10 +36,11 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from bridge_graph.contract import CABLES, watts_to_hp
 from bridge_plant.bridge import Bridge
 from bridge_plant.modal import N_OUTPUTS, ROW_ACC, ROW_DISP, ROW_DT, ROW_VEL, ROW_Z
 from bridge_plant.sensors import SensorNoiseConfig
-from bridge_plant.timedomain import CABLES, Plant
+from bridge_plant.timedomain import Plant
 from bridge_plant.wind import WindSchedule, as_schedule
 
 
@@ -280,7 +281,7 @@ def summarize_run(
         sigma_z_left_m=float(sig[0]),
         sigma_z_right_m=float(sig[1]),
         mean_power_w=float(mean_power),
-        mean_power_hp=float(mean_power / 745.6999),
+        mean_power_hp=float(watts_to_hp(mean_power)),
         rms_power_w=plant.rms_power_w,
         peak_power_w=plant.peak_power_w,
         simulated_s=done / rate_hz,
@@ -370,7 +371,7 @@ def run_simulation(
     if tendons is None:
         tendons = make_tendons(bridge, sensor, eps, tau, rate_hz, tendon_kind, dither)
     if len(tendons) != 4:
-        raise ValueError("need four tendon models (a_left, a_right, b_left, b_right)")
+        raise ValueError(f"need four tendon models ({', '.join(CABLES)})")
     passive = all(getattr(t, "passive", False) for t in tendons)
     if engine == "block" and not passive:
         raise ValueError("engine 'block' needs passive tendons (sensor none)")

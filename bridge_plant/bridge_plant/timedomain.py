@@ -51,6 +51,7 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from bridge_graph.contract import CABLES
 from bridge_plant.bridge import Bridge
 from bridge_plant.buffeting import BuffetingSynthesizer
 from bridge_plant.modal import (
@@ -66,9 +67,6 @@ from bridge_plant.modal import (
 )
 from bridge_plant.sensors import SensorNoise, SensorNoiseConfig
 from bridge_plant.wind import WindSchedule, as_schedule
-
-#: Cable ids (DESIGN section 4): station a at x = l/3, station b at x = 2l/3.
-CABLES: tuple[str, ...] = ("a_left", "a_right", "b_left", "b_right")
 
 
 def zoh_discretize(A: np.ndarray, Bm: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:

@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from bridge_plant.bridge import GRAVITY_MPS2, PresetError, load_bridge
+from bridge_graph.contract import G_MPS2
+from bridge_plant.bridge import PresetError, load_bridge
 
 PRESET_DIR = Path(__file__).resolve().parents[1] / "bridge_plant" / "presets"
 
@@ -39,7 +40,7 @@ def test_reconstructed_values_follow_their_stated_reasons() -> None:
     assert b.stay_length_m == pytest.approx(math.hypot(30.48, b.anchorage_x_m), rel=1e-5)
     assert math.tan(b.stay_angle_rad) == pytest.approx(30.48 / b.anchorage_x_m, rel=1e-5)
     # T0 = m g l / (6 sin phi).
-    t0 = b.mass_per_length_kgpm * GRAVITY_MPS2 * b.span_m / (6.0 * math.sin(b.stay_angle_rad))
+    t0 = b.mass_per_length_kgpm * G_MPS2 * b.span_m / (6.0 * math.sin(b.stay_angle_rad))
     assert b.dead_load_tension_n == pytest.approx(t0, rel=1e-3)
 
 

@@ -13,6 +13,7 @@ import pytest
 
 from bridge_controller.params import config_from_params, simulator_tendons
 from bridge_controller.safety import check_gains_stable
+from bridge_graph.contract import WATTS_PER_HP
 from bridge_plant import design as dz
 from bridge_plant.analyze_cli import main
 from bridge_plant.bridge import load_bridge
@@ -26,7 +27,6 @@ from bridge_plant.flutter import (
 )
 from bridge_plant.response import (
     BATCH_KEYS,
-    HORSEPOWER_W,
     estimator_spreads,
     power_sd_w,
     response,
@@ -143,9 +143,9 @@ def violations(
     checks = {
         "reduction": 1.0 - r.sigma_z_m / sigma0 >= c.min_reduction,
         "flutter": f.flutter_speed_mps is None or f.flutter_speed_mps >= c.min_flutter_speed_mps,
-        "power": r.mean_power_w <= c.max_power_hp * HORSEPOWER_W,
+        "power": r.mean_power_w <= c.max_power_hp * WATTS_PER_HP,
         "rms_power": c.max_rms_power_hp is None
-        or r.rms_power_w <= c.max_rms_power_hp * HORSEPOWER_W,
+        or r.rms_power_w <= c.max_rms_power_hp * WATTS_PER_HP,
         "stroke": c.peak_factor * r.sigma_ram_m <= c.stroke_m,
         "velocity": c.peak_factor * r.sigma_ram_rate_mps <= c.velocity_mps,
         "slack": r.max_sigma_dT_over_T0 <= c.max_sigma_dt_over_t0,

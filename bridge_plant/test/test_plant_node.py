@@ -15,11 +15,12 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
 from bridge_controller.timebase import sample_stamp_ns
+from bridge_graph.contract import CABLES
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand
 from bridge_plant.bridge import load_bridge
 from bridge_plant.plant_node import GRAPH_QOS, PlantNode, anchorage_topic, command_topic
 from bridge_plant.sensors import SensorNoiseConfig
-from bridge_plant.timedomain import CABLES, Plant
+from bridge_plant.timedomain import Plant
 
 pytestmark = pytest.mark.ros
 

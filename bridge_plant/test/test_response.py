@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from scipy import integrate
 
+from bridge_graph.contract import WATTS_PER_HP
 from bridge_plant.bridge import load_bridge
 from bridge_plant.flutter import flutter, poles
 from bridge_plant.response import (
-    HORSEPOWER_W,
     cable_transfer,
     integrate_spectrum,
     response,
@@ -114,7 +114,7 @@ def test_control_lowers_sigma_z_and_costs_little_power(name) -> None:
         assert r.stable
         # Mean power: eq 132 and the Gaussian moment of -T dS/dt agree; positive and small.
         assert r.mean_power_w == pytest.approx(r.mean_power_check_w, rel=1e-9)
-        assert 0.0 < r.mean_power_w < 20 * HORSEPOWER_W
+        assert 0.0 < r.mean_power_w < 20 * WATTS_PER_HP
         # The instantaneous power is dominated by T0 dS/dt and dwarfs the mean.
         assert r.rms_power_w > 5 * r.mean_power_w
         assert r.quadratic_variance_fraction < 0.5

@@ -16,6 +16,7 @@ import math
 import numpy as np
 import pytest
 
+from bridge_graph.contract import CABLES
 from bridge_plant import sim_cli
 from bridge_plant.bridge import load_bridge
 from bridge_plant.modal import CHANNEL_ROWS
@@ -27,7 +28,7 @@ from bridge_plant.sensors import (
     SensorNoiseError,
 )
 from bridge_plant.simulator import make_tendons, run_simulation
-from bridge_plant.timedomain import CABLES, Plant
+from bridge_plant.timedomain import Plant
 
 TYPICAL = SensorNoiseConfig.typical()
 

@@ -20,12 +20,13 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
 from bridge_controller.timebase import sample_stamp_ns
+from bridge_graph.contract import CABLES
 from bridge_plant import sim_cli
 from bridge_plant.bridge import load_bridge
 from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.sim_bag import FixedCdr, SimBagError, run_to_bag
 from bridge_plant.simulator import make_tendons, run_simulation
-from bridge_plant.timedomain import CABLES, Plant
+from bridge_plant.timedomain import Plant
 
 RATE = 100.0
 DURATION = 20.0

@@ -10,12 +10,12 @@ import pytest
 import scipy.linalg
 import scipy.signal
 
+from bridge_graph.contract import CABLES
 from bridge_plant.aero import FlutterDerivatives
 from bridge_plant.bridge import load_bridge
 from bridge_plant.flutter import poles
 from bridge_plant.modal import ModalModel
 from bridge_plant.timedomain import (
-    CABLES,
     Plant,
     zoh_discretize,
     zoh_discretize_expm,
