@@ -486,11 +486,6 @@ class Plant:
             f_rad=tuple(float(v) for v in self._xu[N : 2 * N]),
         )
 
-    @property
-    def loads_now(self) -> np.ndarray:
-        """Generalized loads F_1..F_N, M_1..M_N (N, N m) and u', w' (m/s) of sample k."""
-        return self._load_row.copy()
-
     # -- fast path for passive rams ----------------------------------------------------------
     def run_passive(self, n_steps: int, ram: Sequence[float] | None = None) -> np.ndarray:
         """Advance n_steps with the rams held fixed; return the TRUE outputs of samples k+1..
