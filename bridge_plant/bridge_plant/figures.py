@@ -11,6 +11,9 @@ sigma_Z(l/2) controlled / uncontrolled and the average power against tau for sev
 As in the thesis (chapter VII 2(ii)), flutter points beyond the flutter-derivative data
 (Ur > 10) are not plotted.
 
+Each figure is computed first (pure functions returning the numbers it shows, which the
+comparison table reuses), then plotted (matplotlib), then written.
+
 Plain module: no ROS import (matplotlib with the Agg backend).
 """
 
@@ -21,13 +24,15 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
+from typing import Any
 
 import numpy as np
 
 from bridge_graph.contract import watts_to_hp
 from bridge_plant.bridge import Bridge, load_bridge
-from bridge_plant.flutter import flutter, stability_map
-from bridge_plant.response import response
+from bridge_plant.flutter import FlutterResult, flutter, stability_map
+from bridge_plant.response import ResponseResult, response
 
 #: u of chapter VII 3 (m/s) for figures 19-26 and the sigma comparison.
 U_DEMO = 45.0
@@ -71,7 +76,8 @@ class Row:
         return (self.ours - self.thesis) / self.thesis
 
 
-def _flutter_curves(b: Bridge, sensor: str, grids: Grids) -> dict[float, dict[str, np.ndarray]]:
+def _flutter_curves(b: Bridge, sensor: str, grids: Grids) -> Curves:
+    """Per eps, against tau: flutter speed 'u' (m/s), frequency 'w' (rad/s), 'ok' within data."""
     out = {}
     for e in grids.flutter_eps[sensor]:
         u, w, within = [], [], []
@@ -152,15 +158,47 @@ class Grids:
     winds: np.ndarray
 
 
+#: Figures of the flutter speed and frequency against tau (figures 7-14), per (bridge, sensor).
+FLUTTER_FIGURES: dict[tuple[str, str], tuple[int, int]] = {
+    ("sitka", "acceleration"): (7, 9),
+    ("sitka", "velocity"): (8, 10),
+    ("flexible", "acceleration"): (11, 13),
+    ("flexible", "velocity"): (12, 14),
+}
+#: Figures of sigma_Z(l/2) and of the mean power against the wind (figures 15-18), per bridge.
+SWEEP_FIGURES: dict[str, tuple[int, int]] = {"sitka": (15, 16), "flexible": (17, 18)}
+#: Figures of the sigma_Z ratio and of the power at U_DEMO against tau (figures 19-26).
+RATIO_FIGURES: dict[tuple[str, str], tuple[int, int]] = {
+    ("sitka", "acceleration"): (19, 21),
+    ("sitka", "velocity"): (20, 22),
+    ("flexible", "acceleration"): (23, 25),
+    ("flexible", "velocity"): (24, 26),
+}
+#: Sensors of the eq-135 stability maps, one panel each.
+MAP_SENSORS: tuple[str, ...] = ("displacement", "velocity", "acceleration")
+#: The chapter-VII 3 reduction points of the table: (bridge, sensor, eps, thesis reduction in %,
+#: thesis power bound in hp, figures).
+REDUCTION_POINTS: tuple[tuple[str, str, float, float, float, str], ...] = (
+    ("sitka", "acceleration", 0.1, 50.0, 10.0, "19/21"),
+    ("sitka", "velocity", 0.75, 40.0, 10.0, "20/22"),
+    ("flexible", "acceleration", 0.25, 82.0, 20.0, "23/25"),
+    ("flexible", "velocity", 0.4, 84.0, 20.0, "24/26"),
+)
+
+#: A control case of the wind sweeps: (sensor, eps, tau); ("none", 0, 0) is no control.
+Case = tuple[str, float, float]
+#: A wind sweep: each case's response at each mean wind of the grid.
+Sweep = dict[Case, list[ResponseResult]]
+#: Curves against tau, per eps: {eps: {quantity: values over the tau grid}}.
+Curves = dict[float, dict[str, np.ndarray]]
+
+
 def _make(out: Path, progress: Callable[[str], None] | None, grids: Grids) -> dict:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """Every figure (computed, then plotted) and the comparison table; see make_figures."""
     say = progress or (lambda _m: None)
     bridges = {n: load_bridge(n) for n in ("sitka", "flexible")}
-    steps = 8 + 4 + 8 + 2 + 1
+    steps = 2 * len(FLUTTER_FIGURES) + 2 * len(SWEEP_FIGURES) + 2 * len(RATIO_FIGURES)
+    steps += len(bridges) + 1
     k = 0
 
     def step(msg: str) -> None:
@@ -168,159 +206,107 @@ def _make(out: Path, progress: Callable[[str], None] | None, grids: Grids) -> di
         k += 1
         say(f"[{k:2d}/{steps}] {msg}")
 
-    rows: list[Row] = []
     base = {n: flutter(b) for n, b in bridges.items()}
-    # ---- figures 7-14: flutter speed and frequency against tau -------------------------------
-    fig_no = {
-        ("sitka", "acceleration"): (7, 9),
-        ("sitka", "velocity"): (8, 10),
-        ("flexible", "acceleration"): (11, 13),
-        ("flexible", "velocity"): (12, 14),
-    }
-    max_gain = {}
-    for (name, sensor), (fu, fw) in fig_no.items():
+    max_gain: dict[tuple[str, str], float] = {}
+    for (name, sensor), nums in FLUTTER_FIGURES.items():
         b = bridges[name]
-        step(f"figures {fu} and {fw}: {LABEL[name]}, {sensor} sensor, flutter iteration")
+        step(f"figures {nums[0]} and {nums[1]}: {LABEL[name]}, {sensor} sensor, flutter iteration")
         curves = _flutter_curves(b, sensor, grids)
-        taus = grids.flutter_tau[sensor]
-        for num, key, ylabel, title in (
-            (fu, "u", "critical wind velocity u_f (m/s)", "Critical Wind Velocities"),
-            (fw, "w", "flutter frequency w_f* (rad/s)", "Flutter Frequencies"),
-        ):
-            fig, ax = plt.subplots(figsize=(6.4, 4.8))
-            for e, c in curves.items():
-                ax.plot(taus, c[key], marker=".", label=f"eps = {e:g}")
-            ref = base[name].flutter_speed_mps if key == "u" else b.omega_f_radps
-            ax.axhline(ref, color="k", lw=0.8, ls="--", label="no control (eps = 0)")
-            ax.set_xlabel("tau = R0 w_f^2")
-            ax.set_ylabel(ylabel)
-            ax.set_title(f"Figure {num}: {title} for {LABEL[name]} ({sensor.title()} Sensor)")
-            ax.legend(fontsize=8)
-            ax.grid(alpha=0.3)
-            ax.text(
-                0.01,
-                0.01,
-                "points beyond the data (Ur > 10) not plotted",
-                transform=ax.transAxes,
-                fontsize=7,
-            )
-            fig.tight_layout()
-            fig.savefig(out / f"fig{num:02d}.png", dpi=110)
-            plt.close(fig)
-        allu = np.concatenate([c["u"] for c in curves.values()])
-        max_gain[(name, sensor)] = float(np.nanmax(allu)) / base[name].flutter_speed_mps
-        step(f"figure {fw} done; flutter frequency trends recorded")
+        u0 = base[name].flutter_speed_mps
+        _plot_flutter(
+            out, name, sensor, nums, grids.flutter_tau[sensor], curves, u0, b.omega_f_radps
+        )
+        max_gain[(name, sensor)] = _max_flutter_gain(curves, u0)
+        step(f"figure {nums[1]} done; flutter frequency trends recorded")
 
-    # ---- figures 15-18: sigma_Z(l/2) and mean power against wind ----------------------------
-    sweeps: dict[str, dict] = {}
-    for name, (fs, fp) in {"sitka": (15, 16), "flexible": (17, 18)}.items():
-        b = bridges[name]
+    sweeps: dict[str, Sweep] = {}
+    for name, (fs, fp) in SWEEP_FIGURES.items():
         step(f"figures {fs} and {fp}: {LABEL[name]}, sigma_Z and power against wind")
-        cases = [("none", 0.0, 0.0), *FIG15_GAINS[name]]
-        res = {c: [response(b, float(u), *c) for u in grids.winds] for c in cases}
-        sweeps[name] = res
-        fig, ax = plt.subplots(figsize=(6.4, 4.8))
-        for i, c in enumerate(cases):
-            sz = [r.sigma_z_m for r in res[c]]
-            lab = "no control" if c[0] == "none" else f"{i}. {c[0]} (eps={c[1]:g}, tau={c[2]:g})"
-            ax.semilogy(grids.winds, sz, marker=".", label=lab)
-        ax.set_xlabel("mean wind velocity u (m/s)")
-        ax.set_ylabel("sigma_Z(l/2) (m)")
-        ax.set_title(f"Figure {fs}: Standard Deviation for {LABEL[name]}")
-        ax.legend(fontsize=8)
-        ax.grid(alpha=0.3, which="both")
-        fig.tight_layout()
-        fig.savefig(out / f"fig{fs}.png", dpi=110)
-        plt.close(fig)
+        cases: list[Case] = [("none", 0.0, 0.0), *FIG15_GAINS[name]]
+        sweeps[name] = _wind_sweep(bridges[name], cases, grids.winds)
+        _plot_sweep_sigma(out / f"fig{fs}.png", name, fs, grids.winds, sweeps[name])
         step(f"figure {fs} written")
-        fig, ax = plt.subplots(figsize=(6.4, 4.8))
-        for i, c in enumerate(cases[1:], start=1):
-            ax.semilogy(
-                grids.winds,
-                [watts_to_hp(r.mean_power_w) for r in res[c]],
-                marker=".",
-                label=f"{i}. {c[0]} (eps={c[1]:g}, tau={c[2]:g})",
-            )
-        ax.set_xlabel("mean wind velocity u (m/s)")
-        ax.set_ylabel("average power (hp), 4 cables")
-        ax.set_title(f"Figure {fp}: Average Power Requirement for {LABEL[name]}")
-        ax.legend(fontsize=8)
-        ax.grid(alpha=0.3, which="both")
-        fig.tight_layout()
-        fig.savefig(out / f"fig{fp}.png", dpi=110)
-        plt.close(fig)
+        _plot_sweep_power(out / f"fig{fp}.png", name, fp, grids.winds, sweeps[name])
 
-    # ---- figures 19-26: ratio and power at 45 m/s against tau ------------------------------
-    ratio_data: dict[tuple[str, str], dict] = {}
-    nums = {
-        ("sitka", "acceleration"): (19, 21),
-        ("sitka", "velocity"): (20, 22),
-        ("flexible", "acceleration"): (23, 25),
-        ("flexible", "velocity"): (24, 26),
-    }
-    for (name, sensor), (fr, fp) in nums.items():
-        b = bridges[name]
+    ratio_data: dict[tuple[str, str], Curves] = {}
+    for (name, sensor), (fr, fp) in RATIO_FIGURES.items():
         step(f"figures {fr} and {fp}: {LABEL[name]}, {sensor}, ratio and power at {U_DEMO:g} m/s")
-        s0 = response(b, U_DEMO).sigma_z_m
-        data = {}
-        for e in grids.ratio_eps[name][sensor]:
-            rr = [response(b, U_DEMO, sensor, e, float(t)) for t in grids.ratio_tau]
-            data[e] = {
-                "ratio": np.array([r.sigma_z_m / s0 for r in rr]),
-                "hp": np.array([watts_to_hp(r.mean_power_w) for r in rr]),
-            }
+        data = _ratio_curves(bridges[name], sensor, grids.ratio_eps[name][sensor], grids.ratio_tau)
         ratio_data[(name, sensor)] = data
-        for num, key, ylabel, title in (
-            (fr, "ratio", "sigma_Zc(l/2) / sigma_Z0(l/2)", "Standard Deviation"),
-            (fp, "hp", "average power (hp), 4 cables", "Average Power Requirement"),
-        ):
-            fig, ax = plt.subplots(figsize=(6.4, 4.8))
-            for e, d in data.items():
-                ax.plot(grids.ratio_tau, d[key], marker=".", label=f"eps = {e:g}")
-            ax.set_xlabel("tau = R0 w_f^2")
-            ax.set_ylabel(ylabel)
-            ax.set_title(
-                f"Figure {num}: {title} for {LABEL[name]} ({sensor.title()} Sensor)", fontsize=10
-            )
-            ax.text(0.01, 0.01, f"u = {U_DEMO:g} m/s", transform=ax.transAxes, fontsize=8)
-            ax.legend(fontsize=8)
-            ax.grid(alpha=0.3)
-            fig.tight_layout()
-            fig.savefig(out / f"fig{num}.png", dpi=110)
-            plt.close(fig)
+        _plot_ratio(out, name, sensor, (fr, fp), grids.ratio_tau, data)
         step(f"figures {fr} and {fp} written")
 
-    # ---- eq 135: stable regions over (eps, tau), an extra figure per bridge ---------------
-    eps_grid = np.linspace(-0.25, 2.0, 19 if grids.winds.size < 20 else 46)
-    tau_grid = np.linspace(-15.0, 15.0, 31 if grids.winds.size < 20 else 61)
+    eps_grid, tau_grid = _stability_grids(grids)
     for name, b in bridges.items():
         step(f"eq 135: stable regions of {LABEL[name]} at {U_DEMO:g} m/s")
-        fig, axes = plt.subplots(1, 3, figsize=(12, 4), sharey=True)
-        for ax, sensor in zip(axes, ("displacement", "velocity", "acceleration"), strict=True):
-            m = stability_map(b, sensor, eps_grid, tau_grid, U_DEMO)
-            ax.contourf(
-                tau_grid,
-                eps_grid,
-                m.astype(float),
-                levels=[-0.5, 0.5, 1.5],
-                colors=["#f4c7c3", "#c7e9c0"],
-            )
-            ax.axhline(0, color="k", lw=0.6)
-            ax.axvline(0, color="k", lw=0.6)
-            ax.set_title(f"{sensor} sensor", fontsize=10)
-            ax.set_xlabel("tau = R0 w_f^2")
-        axes[0].set_ylabel("eps = R1 / w_f")
-        fig.suptitle(
-            f"Eq 135: stable (green) and unstable (red) gains, {LABEL[name]}, u = {U_DEMO:g} m/s"
-        )
-        fig.tight_layout()
-        fig.savefig(out / f"eq135_{name}.png", dpi=100)
-        plt.close(fig)
+        maps = {s: stability_map(b, s, eps_grid, tau_grid, U_DEMO) for s in MAP_SENSORS}
+        _plot_stability(out / f"eq135_{name}.png", name, eps_grid, tau_grid, maps)
 
-    # ---- comparison table ---------------------------------------------------------------------
     step("comparison table")
+    rows = _comparison_rows(bridges, base, sweeps, ratio_data, max_gain, grids.ratio_tau)
+    return _write_comparison(out, rows)
+
+
+# ---- compute steps: the numbers each figure and the table need ---------------------------------
+def _max_flutter_gain(curves: Curves, u0_mps: float) -> float:
+    """Largest flutter speed of the curves (within the data) over the uncontrolled one u0."""
+    allu = np.concatenate([c["u"] for c in curves.values()])
+    return float(np.nanmax(allu)) / u0_mps
+
+
+def _wind_sweep(b: Bridge, cases: list[Case], winds: np.ndarray) -> Sweep:
+    """The frequency-domain response (sigma_Z, power) of each case at each mean wind (m/s)."""
+    return {c: [response(b, float(u), *c) for u in winds] for c in cases}
+
+
+def _ratio_curves(
+    b: Bridge, sensor: str, eps_values: tuple[float, ...], taus: np.ndarray
+) -> Curves:
+    """Per eps, against tau at U_DEMO: 'ratio' sigma_Zc(l/2) / sigma_Z0(l/2) and 'hp' (hp)."""
+    s0 = response(b, U_DEMO).sigma_z_m
+    data = {}
+    for e in eps_values:
+        rr = [response(b, U_DEMO, sensor, e, float(t)) for t in taus]
+        data[e] = {
+            "ratio": np.array([r.sigma_z_m / s0 for r in rr]),
+            "hp": np.array([watts_to_hp(r.mean_power_w) for r in rr]),
+        }
+    return data
+
+
+def _stability_grids(grids: Grids) -> tuple[np.ndarray, np.ndarray]:
+    """(eps, tau) grids of the eq-135 maps: coarse with the quick grids, fine otherwise."""
+    eps_grid = np.linspace(-0.25, 2.0, 19 if grids.winds.size < 20 else 46)
+    tau_grid = np.linspace(-15.0, 15.0, 31 if grids.winds.size < 20 else 61)
+    return eps_grid, tau_grid
+
+
+def _comparison_rows(
+    bridges: dict[str, Bridge],
+    base: dict[str, FlutterResult],
+    sweeps: dict[str, Sweep],
+    ratio_data: dict[tuple[str, str], Curves],
+    max_gain: dict[tuple[str, str], float],
+    ratio_tau: np.ndarray,
+) -> list[Row]:
+    """The chapter-VII comparison: the thesis's numbers against ours, in table order."""
     b1, b2 = bridges["sitka"], bridges["flexible"]
-    rows += [
+    sigma0 = {"sitka": response(b1, U_DEMO).sigma_z_m, "flexible": response(b2, U_DEMO).sigma_z_m}
+    return [
+        *_uncontrolled_flutter_rows(base),
+        *_uncontrolled_sigma_rows(sigma0),
+        *_reduction_rows(ratio_data, ratio_tau),
+        *_fig15_gain_rows(bridges, sigma0),
+        _max_power_row(sweeps),
+        *_vertical_tau_rows(b1),
+        *_flutter_gain_rows(max_gain),
+        _infinite_flutter_row(b2),
+    ]
+
+
+def _uncontrolled_flutter_rows(base: dict[str, FlutterResult]) -> list[Row]:
+    """Flutter speed (m/s) and frequency (rad/s) without control, chapter VII 2(i)."""
+    return [
         Row(
             "uncontrolled flutter speed",
             "VII 2(i), Bridge 1",
@@ -350,9 +336,12 @@ def _make(out: Path, progress: Callable[[str], None] | None, grids: Grids) -> di
             "rad/s",
         ),
     ]
-    sz1 = response(b1, U_DEMO).sigma_z_m
-    sz2 = response(b2, U_DEMO).sigma_z_m
-    rows += [
+
+
+def _uncontrolled_sigma_rows(sigma0: dict[str, float]) -> list[Row]:
+    """sigma_Z0(l/2) (m) at U_DEMO without control, and its Bridge 2 / Bridge 1 ratio (VII 3)."""
+    sz1, sz2 = sigma0["sitka"], sigma0["flexible"]
+    return [
         Row(
             "sigma_Z0(l/2) at 45 m/s, no control",
             "VII 3, Bridge 1",
@@ -378,17 +367,17 @@ def _make(out: Path, progress: Callable[[str], None] | None, grids: Grids) -> di
             "thesis: 'approximately 8 times'",
         ),
     ]
-    for name, sensor, eps, thesis_pct, hp_lim, figs in (
-        ("sitka", "acceleration", 0.1, 50.0, 10.0, "19/21"),
-        ("sitka", "velocity", 0.75, 40.0, 10.0, "20/22"),
-        ("flexible", "acceleration", 0.25, 82.0, 20.0, "23/25"),
-        ("flexible", "velocity", 0.4, 84.0, 20.0, "24/26"),
-    ):
+
+
+def _reduction_rows(ratio_data: dict[tuple[str, str], Curves], ratio_tau: np.ndarray) -> list[Row]:
+    """Largest sigma_Z reduction (%) within the thesis's power bound, and its power (hp)."""
+    rows = []
+    for name, sensor, eps, thesis_pct, hp_lim, figs in REDUCTION_POINTS:
         d = ratio_data[(name, sensor)][eps]
         ok = np.isfinite(d["ratio"]) & (d["hp"] < hp_lim)
         if ok.any():
             i = int(np.nanargmin(np.where(ok, d["ratio"], np.nan)))
-            red, hp, tau = 100 * (1 - d["ratio"][i]), d["hp"][i], grids.ratio_tau[i]
+            red, hp, tau = 100 * (1 - d["ratio"][i]), d["hp"][i], ratio_tau[i]
         else:
             red, hp, tau = None, None, None
         rows.append(
@@ -411,20 +400,30 @@ def _make(out: Path, progress: Callable[[str], None] | None, grids: Grids) -> di
                 "upper bound",
             )
         )
+    return rows
+
+
+def _fig15_gain_rows(bridges: dict[str, Bridge], sigma0: dict[str, float]) -> list[Row]:
+    """sigma_Z reduction (%) at U_DEMO with the acceleration gains of figures 15/17."""
+    rows = []
     for name in ("sitka", "flexible"):
         r = response(bridges[name], U_DEMO, "acceleration", 0.1, 10.0)
-        s0 = sz1 if name == "sitka" else sz2
         rows.append(
             Row(
                 "reduction with acceleration eps = 0.1, tau = 10 (figs 15/17 gains)",
                 f"VII 3, {LABEL[name]}",
                 50.0 if name == "sitka" else 82.0,
-                100 * (1 - r.sigma_z_m / s0),
+                100 * (1 - r.sigma_z_m / sigma0[name]),
                 "%",
                 "DESIGN check: ~50 % / ~87 %; thesis range 50-60 % / 82-84 %; "
                 f"power {watts_to_hp(r.mean_power_w):.2f} hp",
             )
         )
+    return rows
+
+
+def _max_power_row(sweeps: dict[str, Sweep]) -> Row:
+    """Largest mean power (hp) of the controlled, stable points of the figure 16/18 sweeps."""
     pmax = watts_to_hp(
         max(
             r.mean_power_w
@@ -435,16 +434,19 @@ def _make(out: Path, progress: Callable[[str], None] | None, grids: Grids) -> di
             if r.stable and math.isfinite(r.mean_power_w)
         )
     )
-    rows.append(
-        Row(
-            "max average power over figs 16/18 sweeps (5-100 m/s)",
-            "VII 3",
-            1000.0,
-            pmax,
-            "hp",
-            "thesis: 'smaller than 10^3 horsepower'",
-        )
+    return Row(
+        "max average power over figs 16/18 sweeps (5-100 m/s)",
+        "VII 3",
+        1000.0,
+        pmax,
+        "hp",
+        "thesis: 'smaller than 10^3 horsepower'",
     )
+
+
+def _vertical_tau_rows(b1: Bridge) -> list[Row]:
+    """tau where the figure-7 curves go 'vertical' (no flutter), within and past the data."""
+    rows = []
     for eps, tau_th in ((0.6, 0.25), (0.5, 0.29)):
         t_inf = _first_tau_without_flutter(b1, "acceleration", eps, 1.0)
         rows.append(
@@ -468,30 +470,193 @@ def _make(out: Path, progress: Callable[[str], None] | None, grids: Grids) -> di
                 "ours: derivatives extrapolated linearly past Ur = 10",
             )
         )
-    for (name, sensor), g in max_gain.items():
-        rows.append(
-            Row(
-                f"max flutter-speed gain within the data, {sensor}",
-                f"VII 2(ii), {LABEL[name]}",
-                2.0,
-                g,
-                "x",
-                "thesis: 'raised more than 100 %' (>= 2x)",
-            )
-        )
-    r2 = flutter(b2, "acceleration", 0.1, 10.0)
-    rows.append(
+    return rows
+
+
+def _flutter_gain_rows(max_gain: dict[tuple[str, str], float]) -> list[Row]:
+    """Largest controlled / uncontrolled flutter speed within the data, per figure 7-14 pair."""
+    return [
         Row(
-            "flutter speed with acceleration eps = 0.1, tau = 10",
-            "VII 3, Bridge 2",
-            math.inf,
-            math.inf
-            if r2.flutter_speed_mps is None or not r2.within_data
-            else r2.flutter_speed_mps,
-            "m/s",
-            "thesis: 'up to infinity'; ours: " + r2.message,
+            f"max flutter-speed gain within the data, {sensor}",
+            f"VII 2(ii), {LABEL[name]}",
+            2.0,
+            g,
+            "x",
+            "thesis: 'raised more than 100 %' (>= 2x)",
         )
+        for (name, sensor), g in max_gain.items()
+    ]
+
+
+def _infinite_flutter_row(b2: Bridge) -> Row:
+    """Bridge 2's flutter speed (m/s) with the acceleration gains of figure 17."""
+    r2 = flutter(b2, "acceleration", 0.1, 10.0)
+    return Row(
+        "flutter speed with acceleration eps = 0.1, tau = 10",
+        "VII 3, Bridge 2",
+        math.inf,
+        math.inf if r2.flutter_speed_mps is None or not r2.within_data else r2.flutter_speed_mps,
+        "m/s",
+        "thesis: 'up to infinity'; ours: " + r2.message,
     )
+
+
+# ---- plot and write steps (matplotlib, Agg) ----------------------------------------------------
+def _pyplot() -> ModuleType:
+    """matplotlib.pyplot on the Agg backend (imported here: the analysis itself needs no plots)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _new_axes() -> tuple[Any, Any]:
+    """A (figure, axes) pair of the single-panel figures' size."""
+    return _pyplot().subplots(figsize=(6.4, 4.8))
+
+
+def _save(fig: Any, path: Path, dpi: int = 110) -> None:
+    """Lay out, write the PNG and close the figure."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    _pyplot().close(fig)
+
+
+def _plot_eps_curves(ax: Any, taus: np.ndarray, curves: Curves, key: str) -> None:
+    """One line per eps of curves[eps][key] against tau."""
+    for e, c in curves.items():
+        ax.plot(taus, c[key], marker=".", label=f"eps = {e:g}")
+
+
+def _plot_flutter(
+    out: Path,
+    name: str,
+    sensor: str,
+    nums: tuple[int, int],
+    taus: np.ndarray,
+    curves: Curves,
+    u0_mps: float,
+    wf_radps: float,
+) -> None:
+    """Figures nums = (u_f, w_f against tau) of one bridge and sensor, with the uncontrolled
+    flutter speed u0 (m/s) and the torsion frequency w_f (rad/s) as the eps = 0 lines."""
+    for num, key, ylabel, title in (
+        (nums[0], "u", "critical wind velocity u_f (m/s)", "Critical Wind Velocities"),
+        (nums[1], "w", "flutter frequency w_f* (rad/s)", "Flutter Frequencies"),
+    ):
+        fig, ax = _new_axes()
+        _plot_eps_curves(ax, taus, curves, key)
+        ref = u0_mps if key == "u" else wf_radps
+        ax.axhline(ref, color="k", lw=0.8, ls="--", label="no control (eps = 0)")
+        ax.set_xlabel("tau = R0 w_f^2")
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"Figure {num}: {title} for {LABEL[name]} ({sensor.title()} Sensor)")
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+        ax.text(
+            0.01,
+            0.01,
+            "points beyond the data (Ur > 10) not plotted",
+            transform=ax.transAxes,
+            fontsize=7,
+        )
+        _save(fig, out / f"fig{num:02d}.png")
+
+
+def _case_label(i: int, c: Case) -> str:
+    """Legend of the i-th control case of a wind sweep."""
+    return f"{i}. {c[0]} (eps={c[1]:g}, tau={c[2]:g})"
+
+
+def _plot_sweep_sigma(path: Path, name: str, num: int, winds: np.ndarray, res: Sweep) -> None:
+    """Figure 15/17: sigma_Z(l/2) (m) against the mean wind, one line per case."""
+    lines = [
+        ("no control" if c[0] == "none" else _case_label(i, c), [r.sigma_z_m for r in rr])
+        for i, (c, rr) in enumerate(res.items())
+    ]
+    title = f"Figure {num}: Standard Deviation for {LABEL[name]}"
+    _plot_sweep(path, winds, lines, "sigma_Z(l/2) (m)", title)
+
+
+def _plot_sweep_power(path: Path, name: str, num: int, winds: np.ndarray, res: Sweep) -> None:
+    """Figure 16/18: mean power (hp, 4 cables) against the mean wind, one line per control."""
+    lines = [
+        (_case_label(i, c), [watts_to_hp(r.mean_power_w) for r in rr])
+        for i, (c, rr) in enumerate(list(res.items())[1:], start=1)
+    ]
+    title = f"Figure {num}: Average Power Requirement for {LABEL[name]}"
+    _plot_sweep(path, winds, lines, "average power (hp), 4 cables", title)
+
+
+def _plot_sweep(
+    path: Path, winds: np.ndarray, lines: list[tuple[str, list[float]]], ylabel: str, title: str
+) -> None:
+    """A figure of 15-18: one semilog line per (label, values at the mean winds, m/s)."""
+    fig, ax = _new_axes()
+    for label, values in lines:
+        ax.semilogy(winds, values, marker=".", label=label)
+    ax.set_xlabel("mean wind velocity u (m/s)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    _save(fig, path)
+
+
+def _plot_ratio(
+    out: Path,
+    name: str,
+    sensor: str,
+    nums: tuple[int, int],
+    taus: np.ndarray,
+    data: Curves,
+) -> None:
+    """Figures nums = (sigma_Z ratio, power against tau at U_DEMO) of one bridge and sensor."""
+    for num, key, ylabel, title in (
+        (nums[0], "ratio", "sigma_Zc(l/2) / sigma_Z0(l/2)", "Standard Deviation"),
+        (nums[1], "hp", "average power (hp), 4 cables", "Average Power Requirement"),
+    ):
+        fig, ax = _new_axes()
+        _plot_eps_curves(ax, taus, data, key)
+        ax.set_xlabel("tau = R0 w_f^2")
+        ax.set_ylabel(ylabel)
+        ax.set_title(
+            f"Figure {num}: {title} for {LABEL[name]} ({sensor.title()} Sensor)", fontsize=10
+        )
+        ax.text(0.01, 0.01, f"u = {U_DEMO:g} m/s", transform=ax.transAxes, fontsize=8)
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+        _save(fig, out / f"fig{num}.png")
+
+
+def _plot_stability(
+    path: Path, name: str, eps_grid: np.ndarray, tau_grid: np.ndarray, maps: dict[str, np.ndarray]
+) -> None:
+    """Eq 135: stable (green) and unstable (red) gains over (tau, eps), a panel per sensor."""
+    fig, axes = _pyplot().subplots(1, len(maps), figsize=(12, 4), sharey=True)
+    for ax, (sensor, m) in zip(axes, maps.items(), strict=True):
+        ax.contourf(
+            tau_grid,
+            eps_grid,
+            m.astype(float),
+            levels=[-0.5, 0.5, 1.5],
+            colors=["#f4c7c3", "#c7e9c0"],
+        )
+        ax.axhline(0, color="k", lw=0.6)
+        ax.axvline(0, color="k", lw=0.6)
+        ax.set_title(f"{sensor} sensor", fontsize=10)
+        ax.set_xlabel("tau = R0 w_f^2")
+    axes[0].set_ylabel("eps = R1 / w_f")
+    fig.suptitle(
+        f"Eq 135: stable (green) and unstable (red) gains, {LABEL[name]}, u = {U_DEMO:g} m/s"
+    )
+    _save(fig, path, dpi=100)
+
+
+def _write_comparison(out: Path, rows: list[Row]) -> dict:
+    """Write comparison.json and comparison.md into out; return the table (the JSON's dict)."""
     table = {
         "rows": [
             {
