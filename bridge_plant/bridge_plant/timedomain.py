@@ -68,6 +68,10 @@ from bridge_plant.modal import (
 from bridge_plant.sensors import SensorNoise, SensorNoiseConfig
 from bridge_plant.wind import WindSchedule, as_schedule
 
+# ------------------------------------------------------------------------------------------
+# Discretization
+# ------------------------------------------------------------------------------------------
+
 
 def zoh_discretize(A: np.ndarray, Bm: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretization: Ad = e^(A dt), Bd = int_0^dt e^(A s) ds B.
