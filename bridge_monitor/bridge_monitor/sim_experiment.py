@@ -29,7 +29,7 @@ from bridge_plant.bridge import Bridge
 from bridge_plant.derived import mode_frequencies_hz
 from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.simulator import SimResult, run_simulation
-from bridge_plant.timedomain import WindSchedule
+from bridge_plant.wind import WindSchedule
 
 
 def expected_hz(bridge: Bridge) -> dict[str, float]:

@@ -31,8 +31,8 @@ from bridge_monitor import identification as idf  # noqa: E402
 from bridge_monitor.identify_cli import Record, analyze_record  # noqa: E402
 from bridge_plant import flutter, simulator  # noqa: E402
 from bridge_plant.bridge import load_bridge  # noqa: E402
-from bridge_plant.derived import mode_frequencies_hz
-from bridge_plant.timedomain import WindSchedule  # noqa: E402
+from bridge_plant.derived import mode_frequencies_hz  # noqa: E402
+from bridge_plant.wind import WindSchedule  # noqa: E402
 
 U_FLUTTER = 46.02  # Bridge 2, uncontrolled (DESIGN section 5); the analysis is checked below
 

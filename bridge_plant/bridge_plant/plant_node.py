@@ -43,6 +43,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from bridge_graph.contract import (
+    CABLES,
     CLOCK_TOPIC,
     DECK_FRAME,
     DECK_TOPIC,
@@ -63,7 +64,8 @@ from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
 from bridge_plant.bridge import PresetError, load_bridge
 from bridge_plant.schema import NOISE_PARAMETERS, PLANT
 from bridge_plant.sensors import SensorNoiseConfig, SensorNoiseError, check_value
-from bridge_plant.timedomain import CABLES, Plant, WindSchedule, WindScheduleError
+from bridge_plant.timedomain import Plant
+from bridge_plant.wind import WindSchedule, WindScheduleError
 
 #: Reliable, deep enough that no lockstep message is ever dropped.
 GRAPH_QOS = QoSProfile(

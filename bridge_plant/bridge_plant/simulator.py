@@ -39,10 +39,13 @@ import numpy as np
 from bridge_controller.params import config_from_params, dither_parameters
 from bridge_controller.schema import TENDON
 from bridge_controller.tendon import SimulatorTendon, TendonController
+from bridge_graph.contract import CABLES, watts_to_hp
 from bridge_plant.bridge import Bridge
 from bridge_plant.derived import derive, mode_frequencies_hz, node_parameters
+from bridge_plant.modal import N_OUTPUTS, ROW_ACC, ROW_DISP, ROW_DT, ROW_VEL, ROW_Z
 from bridge_plant.sensors import SensorNoiseConfig
-from bridge_plant.timedomain import CABLES, Plant, WindSchedule, as_schedule
+from bridge_plant.timedomain import Plant
+from bridge_plant.wind import WindSchedule, as_schedule
 
 
 @runtime_checkable
@@ -265,7 +268,7 @@ def summarize_run(
         sigma_z_left_m=float(sig[0]),
         sigma_z_right_m=float(sig[1]),
         mean_power_w=float(mean_power),
-        mean_power_hp=float(mean_power / 745.6999),
+        mean_power_hp=float(watts_to_hp(mean_power)),
         rms_power_w=plant.rms_power_w,
         peak_power_w=plant.peak_power_w,
         simulated_s=done / rate_hz,
@@ -302,7 +305,8 @@ def _tendon_strokes(tendons: Sequence[TendonModel], plant: Plant, t0_n: float) -
     """Each tendon's ram stroke S (m) answering the plant's current (measured) sample."""
     y = plant.y_measured_list
     t = plant.t_s
-    return [tendons[c].update(t, y[c], y[4 + c], y[8 + c], t0_n + y[12 + c]) for c in range(4)]
+    disp, vel, acc, dt = y[ROW_DISP], y[ROW_VEL], y[ROW_ACC], y[ROW_DT]
+    return [tendons[c].update(t, disp[c], vel[c], acc[c], t0_n + dt[c]) for c in range(4)]
 
 
 def run_simulation(
@@ -329,7 +333,7 @@ def run_simulation(
 
     record=True also returns {'t_s', 'y', 'y_true'} arrays: the measured (what the sensors
     report) and the true outputs of every sample after the first, rows as in
-    timedomain.ModalModel.output_matrices ('y_true' IS 'y' with the sensor noise off).
+    modal.ModalModel.output_matrices ('y_true' IS 'y' with the sensor noise off).
     progress(done_s, total_s) is called at most every 0.1 wall seconds and once at the end.
     sensor_noise: the plant's sensor noise (None = off; see the module docstring).
 
@@ -354,7 +358,7 @@ def run_simulation(
     if tendons is None:
         tendons = make_tendons(bridge, sensor, eps, tau, rate_hz, tendon_kind, dither)
     if len(tendons) != 4:
-        raise ValueError("need four tendon models (a_left, a_right, b_left, b_right)")
+        raise ValueError(f"need four tendon models ({', '.join(CABLES)})")
     passive = all(getattr(t, "passive", False) for t in tendons)
     if engine == "block" and not passive:
         raise ValueError("engine 'block' needs passive tendons (sensor none)")
@@ -379,7 +383,7 @@ def run_simulation(
             m = min(chunk, n_steps - done)
             Y, Ym = plant.run_passive_measured(m)
             lo = max(0, n_warm - done)
-            stats.add_block(Y[lo:, 16:18])
+            stats.add_block(Y[lo:, ROW_Z])
             if record:
                 recs.append(Y)
                 if noisy:
@@ -393,7 +397,7 @@ def run_simulation(
         t0 = plant.t0_n
         tl = list(tendons)
         zero = [0.0] * 4
-        buf = np.empty((min(chunk, n_steps), 20))
+        buf = np.empty((min(chunk, n_steps), N_OUTPUTS))
         buf_m = np.empty_like(buf) if record and noisy else None
         while done < n_steps and not plant.diverged:
             m = min(chunk, n_steps - done)
@@ -415,7 +419,7 @@ def run_simulation(
                 j = m - 1
             Y = buf[: j + 1]
             lo = max(0, n_warm - done)
-            stats.add_block(Y[lo:, 16:18])
+            stats.add_block(Y[lo:, ROW_Z])
             if record:
                 recs.append(Y.copy())
                 if buf_m is not None:
@@ -450,8 +454,8 @@ def run_simulation(
     )
     out = None
     if record:
-        y = np.vstack(recs) if recs else np.zeros((0, 20))
-        y_m = (np.vstack(recs_m) if recs_m else np.zeros((0, 20))) if noisy else y
+        y = np.vstack(recs) if recs else np.zeros((0, N_OUTPUTS))
+        y_m = (np.vstack(recs_m) if recs_m else np.zeros((0, N_OUTPUTS))) if noisy else y
         out = {"t_s": (np.arange(y.shape[0]) + 1) / rate_hz, "y": y_m, "y_true": y}
     return res, out
 

@@ -1,48 +1,11 @@
-"""Time-domain plant: modal deck model with physical stays, exact ZOH discretization.
+"""Time-domain plant: the modal deck model stepped sample by sample, exact ZOH discretization.
 
-Model (thesis chapters II-III, appendices 1-2; DESIGN section 5)
------------------------------------------------------------------
-Modal coordinates q = [g_1..g_N, f_1..f_N] (bending g in m, torsion f in rad) for the modes
-n of `modes` with X_n = Y_n = sin(n pi x / l) (eq 30). The deck alone (no stays) has the
-bare-deck generalized stiffness M_n wbar_gn^2, I_n wbar_fn^2 (eq 29), M_n = m l/2,
-I_n = I_s l/2 (eq 34). Mode 1's bare frequencies are eq 27 solved for wbar (Bridge
-properties); for n > 1 eq 29 with the sine modes gives wbar_gn = n^2 wbar_g1 (EI, 4th order)
-and wbar_fn = n wbar_f1 (GJ, 2nd order).
+The model (modal deck, four physical stays, self-excited and buffeting loads, the output
+vector) is bridge_plant.modal's ModalModel; this module discretizes it per mean wind and
+steps it, with the ram work, sensor noise, slack and divergence bookkeeping.
 
-Stays are FOUR separate elastic members (appendix 1), cable c at x_c in {a, l - a},
-side s_c = +1 (left, z1 = W + (B/2) theta) or -1 (right, z2 = W - (B/2) theta). With the
-thesis's sign (W, nu positive DOWN, which stretches the stay):
-
-    nu_c  = W(x_c) + s_c (B/2) theta(x_c) = Phi_c q              (eq 1-12)
-    dT_c  = (E0 A0 / l0) (nu_c sin(phi) + S_c)                   (eqs 1-3, 1-4)
-    T_c   = T0 + dT_c                                            (eq 1-2)
-
-The stay pulls the deck up along the stay: vertical force on the deck (positive down)
--T_c sin(phi). Its dead-load part -T0 sin(phi), together with the deck's weight and the
-static deflection, is the static equilibrium about which q is measured (T0 is by definition
-the stay tension in that state), so the dynamic point load is P_c = -dT_c sin(phi) (eq 1-6).
-Projected on the modes by virtual work (delta nu_c = Phi_c delta q):
-
-    Q_stay = Phi^T P = -k sin^2(phi) Phi^T Phi q - k sin(phi) Phi^T S,   k = E0 A0/l0.
-
-Nothing here assumes a = l/3 or that modes decouple: the eq-27 frequencies and the eq-32/33
-decoupling (Gamma_g, Gamma_f of eq 41) come out of Phi (tested).
-
-Finding about the presets: with the reconstructed stays (l0 = 54.95 m, phi = 33.7 deg) the
-stays alone give more than the thesis's w_g^2, w_f^2, so eq 27 makes the bare-deck wbar^2
-NEGATIVE (Bridge 1: -33.4 and -32.7 rad^2/s^2). The model uses them as they are: the linear
-dynamics only see deck + stays = M w^2 (positive), which is exactly the thesis's system,
-but a negative bare-deck stiffness is not physical, and with eq 29 it makes every mode
-n >= 2 unstable, so ModalModel refuses modes > 1 for these presets.
-
-Damping: C_n = 2 J w_n M_n with the WITH-stays w_n (eq 28). Self-excited loads (eqs 3-4,
-2-8, 2-9) projected on the sine modes (G_kn = l/2 delta_kn, eq 2-26):
-Q_se,g_n = M (H1 g_n' + H2 f_n' + H3 f_n), Q_se,f_n = I (A1 g_n' + A2 f_n' + A3 f_n), with the
-eq-35 coefficients at the current mean wind and w* = w_f (DESIGN section 5), the same w* for
-every mode as in eqs 2-8/2-9. Buffeting: generalized loads F_n, M_n (eq 24) as inputs.
-
-Discretization: x = [q, q'], continuous x' = A x + B u with u = [S_1..S_4, F_1..F_N,
-M_1..M_N]; exact zero-order hold [[Ad, Bd], [0, I]] = expm([[A, B], [0, 0]] dt). The mean
+Discretization: the model's continuous x' = A x + B u (x = [q, q'], u = [S_1..S_4, F_1..F_N,
+M_1..M_N]) by the exact zero-order hold [[Ad, Bd], [0, I]] = expm([[A, B], [0, 0]] dt). The mean
 wind is quantized to `wind_quantum_mps` (default 0.01 m/s) for the aerodynamic terms and the
 discretization is cached per quantized wind value (LRU), so a slowly varying storm
 re-discretizes only when the wind moves by one quantum.
@@ -51,9 +14,9 @@ Sample k (time t_k = k dt) holds the state x_k, the loads F_k held over [t_k, t_
 ram displacement in effect at t_k (the command that was applied over the previous interval:
 the ram is a zero-order hold). Outputs at sample k (acceleration from the equations of motion
 at that sample, tension T0 + dT) use exactly these; `step(S)` then holds S over
-[t_k, t_k+1). Outputs follow REP-103 (z up): displacement_m = -nu, velocity, acceleration,
-z_left_m = -(W + B/2 theta)(l/2), z_right_m = -(W - B/2 theta)(l/2). Ram displacement S
-keeps its thesis meaning (positive adds stay elongation, i.e. tension).
+[t_k, t_k+1). The output vector is the model's (bridge_plant.modal: REP-103, z up; its rows
+are named by the ROW_* slices there). Ram displacement S keeps its thesis meaning (positive
+adds stay elongation, i.e. tension).
 
 Ram power: the ram moves the stay end in a step from S_old to S_new at t_k with nu fixed, so
 its energy is exactly -integral T dS = -(T(S_old) + T(S_new))/2 (S_new - S_old) (eq 104,
@@ -79,313 +42,35 @@ Plain module: no ROS import.
 
 from __future__ import annotations
 
-import bisect
-import csv
 import math
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import scipy.linalg
 import scipy.signal
-import yaml
 
-from bridge_plant.aero import aero_coefficients
+from bridge_graph.contract import CABLES
 from bridge_plant.bridge import Bridge
+from bridge_plant.buffeting import BuffetingSynthesizer
+from bridge_plant.modal import (
+    CHANNEL_ROWS,
+    N_OUTPUTS,
+    ROW_ACC,
+    ROW_DISP,
+    ROW_DT,
+    ROW_VEL,
+    ROW_VZ,
+    ROW_Z,
+    ModalModel,
+)
 from bridge_plant.sensors import SensorNoise, SensorNoiseConfig
-
-#: Cable ids (DESIGN section 4): station a at x = l/3, station b at x = 2l/3.
-CABLES: tuple[str, ...] = ("a_left", "a_right", "b_left", "b_right")
-
-
-class WindScheduleError(ValueError):
-    """A wind schedule is malformed (one-line message for the CLI)."""
-
-
-@dataclass(frozen=True)
-class WindSchedule:
-    """Mean wind speed at deck height (m/s) against time (s), linearly interpolated.
-
-    Before the first and after the last point the end values hold. A single point is a
-    constant wind.
-    """
-
-    times_s: tuple[float, ...]
-    speeds_mps: tuple[float, ...]
-
-    def __post_init__(self) -> None:
-        t, u = self.times_s, self.speeds_mps
-        if len(t) == 0 or len(t) != len(u):
-            raise WindScheduleError("wind schedule: need equal, non-empty time and speed lists")
-        if not all(math.isfinite(x) for x in (*t, *u)):
-            raise WindScheduleError("wind schedule: times and speeds must be finite numbers")
-        if any(b <= a for a, b in zip(t, t[1:], strict=False)):
-            raise WindScheduleError("wind schedule: times must be strictly increasing")
-        if any(x < 0.0 for x in u):
-            raise WindScheduleError("wind schedule: speeds must be >= 0 m/s")
-        object.__setattr__(self, "_constant", len(set(u)) == 1)
-
-    @classmethod
-    def constant(cls, speed_mps: float) -> WindSchedule:
-        """A constant mean wind (m/s)."""
-        return cls((0.0,), (float(speed_mps),))
-
-    @property
-    def is_constant(self) -> bool:
-        """True when the speed never changes."""
-        return self._constant  # type: ignore[attr-defined]
-
-    @property
-    def max_speed_mps(self) -> float:
-        """Largest scheduled speed, m/s."""
-        return max(self.speeds_mps)
-
-    def __call__(self, t_s: float) -> float:
-        """Mean wind speed (m/s) at time t_s (s)."""
-        t, u = self.times_s, self.speeds_mps
-        if self._constant or t_s <= t[0]:  # type: ignore[attr-defined]
-            return u[0]
-        if t_s >= t[-1]:
-            return u[-1]
-        i = bisect.bisect_right(t, t_s) - 1
-        w = (t_s - t[i]) / (t[i + 1] - t[i])
-        return u[i] + w * (u[i + 1] - u[i])
-
-    @classmethod
-    def from_file(cls, path: str | Path) -> WindSchedule:
-        """Read a schedule: CSV (columns time_s, speed_mps; header optional) or YAML.
-
-        YAML forms: a list of {time_s, speed_mps} mappings, a list of [time, speed] pairs, or
-        a mapping {time_s: [...], speed_mps: [...]}. Raises WindScheduleError.
-        """
-        p = Path(path)
-        if not p.is_file():
-            raise WindScheduleError(f"wind schedule {str(p)!r}: no such file")
-        text = p.read_text(encoding="utf-8")
-        pairs: list[tuple[float, float]] = []
-        try:
-            if p.suffix.lower() in (".yaml", ".yml"):
-                data = yaml.safe_load(text)
-                if isinstance(data, dict) and "time_s" in data and "speed_mps" in data:
-                    pairs = list(zip(data["time_s"], data["speed_mps"], strict=True))
-                elif isinstance(data, list):
-                    for row in data:
-                        if isinstance(row, dict):
-                            pairs.append((row["time_s"], row["speed_mps"]))
-                        else:
-                            a, b = row
-                            pairs.append((a, b))
-                else:
-                    raise WindScheduleError(
-                        f"wind schedule {str(p)!r}: expected a list of {{time_s, speed_mps}} "
-                        "or a mapping {time_s: [...], speed_mps: [...]}"
-                    )
-            else:
-                for n, row in enumerate(csv.reader(text.splitlines()), start=1):
-                    cells = [c.strip() for c in row if c.strip()]
-                    if not cells or cells[0].startswith("#"):
-                        continue
-                    if len(cells) < 2:
-                        raise WindScheduleError(
-                            f"wind schedule {str(p)!r} line {n}: need 'time_s, speed_mps'"
-                        )
-                    try:
-                        pairs.append((float(cells[0]), float(cells[1])))
-                    except ValueError:
-                        if pairs or n > 1:
-                            raise WindScheduleError(
-                                f"wind schedule {str(p)!r} line {n}: not numbers: {row!r}"
-                            ) from None
-                        # first line: header
-            vals = [(float(a), float(b)) for a, b in pairs]
-        except WindScheduleError:
-            raise
-        except (KeyError, TypeError, ValueError, yaml.YAMLError) as exc:
-            raise WindScheduleError(
-                f"wind schedule {str(p)!r}: cannot read ({type(exc).__name__}: {exc})"
-            ) from None
-        if not vals:
-            raise WindScheduleError(f"wind schedule {str(p)!r}: no (time_s, speed_mps) rows")
-        return cls(tuple(a for a, _ in vals), tuple(b for _, b in vals))
-
-
-def as_schedule(wind: WindSchedule | float) -> WindSchedule:
-    """A WindSchedule from a schedule or a constant speed (m/s)."""
-    if isinstance(wind, WindSchedule):
-        return wind
-    return WindSchedule.constant(float(wind))
-
+from bridge_plant.wind import WindSchedule, as_schedule
 
 # ------------------------------------------------------------------------------------------
-# Continuous-time model
+# Discretization
 # ------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Stay:
-    """One stay: cable id, anchorage x (m) and side (+1 left, -1 right)."""
-
-    name: str
-    x_m: float
-    side: int
-
-
-class ModalModel:
-    """Continuous-time modal deck + four physical stays (see module docstring).
-
-    Attributes (SI): modes, n_q = 2N, Phi (4, 2N) anchorage displacement (thesis sign, down)
-    per unit q, mass (2N,) generalized masses, k0 (2N, 2N) bare-deck stiffness, k_stay
-    (2N, 2N), b_ram (2N, 4) generalized force per m of ram, damping (2N, 2N).
-    """
-
-    def __init__(
-        self,
-        bridge: Bridge,
-        modes: Sequence[int] = (1,),
-        omega_star_radps: float | None = None,
-    ) -> None:
-        modes = tuple(int(n) for n in modes)
-        if not modes or any(n < 1 for n in modes) or len(set(modes)) != len(modes):
-            raise ValueError(f"modes must be distinct positive integers, got {modes}")
-        self.bridge = bridge
-        self.modes = modes
-        N = len(modes)
-        self.n_modes = N
-        self.n_q = 2 * N
-        b = bridge
-        l_m, B = b.span_m, b.width_m
-        a = b.anchorage_x_m
-        self.stays = (
-            Stay("a_left", a, +1),
-            Stay("a_right", a, -1),
-            Stay("b_left", l_m - a, +1),
-            Stay("b_right", l_m - a, -1),
-        )
-        self.omega_star_radps = float(
-            b.omega_f_radps if omega_star_radps is None else omega_star_radps
-        )
-        n_arr = np.array(modes, dtype=float)
-        # Mode shapes at the anchorages: Phi maps q -> nu (thesis sign, down positive).
-        phi_mat = np.zeros((4, self.n_q))
-        for c, st in enumerate(self.stays):
-            shape = np.sin(n_arr * math.pi * st.x_m / l_m)
-            phi_mat[c, :N] = shape
-            phi_mat[c, N:] = st.side * (B / 2.0) * shape
-        self.Phi = phi_mat
-        # Midspan W and theta per unit q; side displacements z1 = W + B/2 th, z2 = W - B/2 th.
-        mid = np.sin(n_arr * math.pi / 2.0)
-        zmid = np.zeros((2, self.n_q))
-        zmid[0, :N] = mid
-        zmid[0, N:] = (B / 2.0) * mid
-        zmid[1, :N] = mid
-        zmid[1, N:] = -(B / 2.0) * mid
-        self.Zmid = zmid
-        M, I = b.generalized_mass_kg, b.generalized_inertia_kgm2
-        self.mass = np.concatenate([np.full(N, M), np.full(N, I)])
-        # Bare-deck stiffness (eq 29 with sine modes, mode 1 from eq 27).
-        wg2 = b.omega_g_bare_sq_radps2 * n_arr**4
-        wf2 = b.omega_f_bare_sq_radps2 * n_arr**2
-        self.omega_bare_sq = np.concatenate([wg2, wf2])
-        self.k0 = np.diag(self.mass * self.omega_bare_sq)
-        k = b.stay_stiffness_npm
-        sphi = math.sin(b.stay_angle_rad)
-        self.k_axial = k
-        self.sin_phi = sphi
-        self.k_stay = k * sphi**2 * phi_mat.T @ phi_mat
-        self.b_ram = -k * sphi * phi_mat.T
-        k_struct = self.k0 + self.k_stay
-        self.omega_with_stays = np.sqrt(np.clip(np.diag(k_struct) / self.mass, 0.0, None))
-        if np.any(
-            np.linalg.eigvalsh(np.diag(self.mass**-0.5) @ k_struct @ np.diag(self.mass**-0.5))
-            <= 0.0
-        ):
-            raise ValueError(
-                f"modes {modes}: deck + stay stiffness is not positive definite (the bare-deck "
-                "frequencies implied by eq 27 and eq 29 make a higher mode unstable); use fewer "
-                "modes"
-            )
-        zeta = np.concatenate([np.full(N, b.zeta_g), np.full(N, b.zeta_f)])
-        self.damping = np.diag(2.0 * zeta * self.omega_with_stays * self.mass)
-        self.n_in = 4 + self.n_q  # rams, then F_1..F_N, M_1..M_N
-
-    # -- aerodynamics ---------------------------------------------------------------------
-    def aero_matrices(self, u_mps: float) -> tuple[np.ndarray, np.ndarray]:
-        """Generalized self-excited (damping, stiffness) matrices (2N, 2N) at mean wind u.
-
-        Q_se = C_se q' + K_se q (forces, N and N m); eq-35 coefficients at w* (rad/s), applied
-        at every u >= 0 exactly as the analysis does (bridge_plant.aero: a table with A2*(0) != 0
-        gives a small aerodynamic term even in still air).
-        """
-        N = self.n_modes
-        c_se = np.zeros((self.n_q, self.n_q))
-        k_se = np.zeros((self.n_q, self.n_q))
-        co = aero_coefficients(self.bridge, u_mps, self.omega_star_radps)
-        M, I = self.mass[0], self.mass[N]
-        for i in range(N):
-            g, f = i, N + i
-            c_se[g, g] = M * co.H1
-            c_se[g, f] = M * co.H2
-            k_se[g, f] = M * co.H3
-            c_se[f, g] = I * co.A1
-            c_se[f, f] = I * co.A2
-            k_se[f, f] = I * co.A3
-        return c_se, k_se
-
-    def continuous(self, u_mps: float) -> tuple[np.ndarray, np.ndarray]:
-        """(A, B) of x' = A x + B u at mean wind u (m/s); x = [q, q'], u = [S, F, M]."""
-        n = self.n_q
-        c_se, k_se = self.aero_matrices(u_mps)
-        minv = 1.0 / self.mass
-        A = np.zeros((2 * n, 2 * n))
-        A[:n, n:] = np.eye(n)
-        A[n:, :n] = -minv[:, None] * (self.k0 + self.k_stay - k_se)
-        A[n:, n:] = -minv[:, None] * (self.damping - c_se)
-        Bm = np.zeros((2 * n, self.n_in))
-        Bm[n:, :4] = minv[:, None] * self.b_ram
-        Bm[n:, 4:] = np.diag(minv)
-        return A, Bm
-
-    def output_matrices(self, u_mps: float) -> tuple[np.ndarray, np.ndarray]:
-        """(C, D) of the output vector y = C x + D u (REP-103 signs; see OUTPUT_ROWS).
-
-        Rows: 0-3 anchorage displacement (m, up), 4-7 velocity (m/s), 8-11 acceleration
-        (m/s^2), 12-15 tension change dT (N), 16-17 midspan z_left, z_right (m, up),
-        18-19 their velocities (m/s).
-        """
-        n = self.n_q
-        A, Bm = self.continuous(u_mps)
-        nx = 2 * n
-        C = np.zeros((20, nx))
-        D = np.zeros((20, self.n_in))
-        C[0:4, :n] = -self.Phi
-        C[4:8, n:] = -self.Phi
-        C[8:12, :] = -self.Phi @ A[n:, :]
-        D[8:12, :] = -self.Phi @ Bm[n:, :]
-        C[12:16, :n] = self.k_axial * self.sin_phi * self.Phi
-        D[12:16, :4] = self.k_axial * np.eye(4)
-        C[16:18, :n] = -self.Zmid
-        C[18:20, n:] = -self.Zmid
-        return C, D
-
-
-#: Row slices of the output vector of ModalModel.output_matrices.
-ROW_DISP = slice(0, 4)
-ROW_VEL = slice(4, 8)
-ROW_ACC = slice(8, 12)
-ROW_DT = slice(12, 16)
-ROW_Z = slice(16, 18)
-ROW_VZ = slice(18, 20)
-#: Output rows of each sensor channel kind (bridge_plant.sensors.CHANNELS).
-CHANNEL_ROWS: dict[str, slice] = {
-    "anchorage_displacement": ROW_DISP,
-    "anchorage_velocity": ROW_VEL,
-    "anchorage_acceleration": ROW_ACC,
-    "stay_tension": ROW_DT,
-    "deck_displacement": ROW_Z,
-    "deck_velocity": ROW_VZ,
-}
 
 
 def zoh_discretize(A: np.ndarray, Bm: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -537,7 +222,6 @@ class Plant:
             raise ValueError(f"wind quantum must be > 0 m/s, got {wind_quantum_mps}")
         self.bridge = bridge
         self.model = ModalModel(bridge, modes)
-        self._lim_rows = np.array([0, 1, 2, 3, 16, 17])
         self.rate_hz = float(rate_hz)
         self.dt_s = 1.0 / self.rate_hz
         self.seed = int(seed)
@@ -561,8 +245,6 @@ class Plant:
         self.t0_n = float(bridge.dead_load_tension_n)
         n_load = self.model.n_q + 2
         if buffeting is True:
-            from bridge_plant.buffeting import BuffetingSynthesizer
-
             self.loads = BuffetingSynthesizer(
                 bridge,
                 self.rate_hz,
@@ -588,7 +270,7 @@ class Plant:
         self._noise = (
             None
             if self.sensor_noise.is_off
-            else SensorNoise(self.sensor_noise, self.rate_hz, self.seed, CHANNEL_ROWS, 20)
+            else SensorNoise(self.sensor_noise, self.rate_hz, self.seed, CHANNEL_ROWS, N_OUTPUTS)
         )
         #: true outputs of sample k (rows as in ModalModel.output_matrices)
         self.y = self._disc.CD @ self._xu
@@ -730,8 +412,8 @@ class Plant:
         d_next = d if self._wind_const else self._discrete_for(self.wind(k1 * self.dt_s))
         y = d_next.CD @ xu2
         lim = self.divergence_limit_m
-        yl = y.tolist()  # python floats: cheaper checks than numpy calls on 20 values
-        disp = (yl[0], yl[1], yl[2], yl[3], yl[16], yl[17])
+        yl = y.tolist()  # python floats: cheaper checks than numpy calls on a short vector
+        disp = yl[ROW_DISP] + yl[ROW_Z]
         finite = math.isfinite(sum(yl))
         if not (finite and max(disp) < lim and min(disp) > -lim):
             t_next = k1 * self.dt_s
@@ -752,7 +434,7 @@ class Plant:
         self.y_list = yl
         self._measure()
         self.k = k1
-        dts = yl[12:16]
+        dts = yl[ROW_DT]
         if max(dts) >= self.t0_n or min(dts) <= -self.t0_n:
             self._check_slack(y, k1 * self.dt_s)
         return True
@@ -777,16 +459,20 @@ class Plant:
         y = self.y_measured if measured else self.y
         y_true = self.y
         N = self.model.n_modes
+        disp, vel, acc, dt = y[ROW_DISP], y[ROW_VEL], y[ROW_ACC], y[ROW_DT]
+        dt_true = y_true[ROW_DT]
         anch = {}
         for c, name in enumerate(CABLES):
             anch[name] = AnchorageSample(
-                displacement_m=float(y[c]),
-                velocity_mps=float(y[4 + c]),
-                acceleration_mps2=float(y[8 + c]),
-                tension_n=self.t0_n + float(y[12 + c]),
+                displacement_m=float(disp[c]),
+                velocity_mps=float(vel[c]),
+                acceleration_mps2=float(acc[c]),
+                tension_n=self.t0_n + float(dt[c]),
                 ram_displacement_m=float(self._xu[self._nx + c]),
-                slack=abs(float(y_true[12 + c])) >= self.t0_n,
+                slack=abs(float(dt_true[c])) >= self.t0_n,
             )
+        z_left, z_right = y[ROW_Z]
+        vz_left, vz_right = y[ROW_VZ]
         row = self._load_row
         return PlantOutputs(
             k=self.k,
@@ -796,24 +482,19 @@ class Plant:
             wind_u_mps=float(row[self.model.n_q]),
             wind_w_mps=float(row[self.model.n_q + 1]),
             anchorage=anch,
-            z_left_m=float(y[16]),
-            z_right_m=float(y[17]),
-            vz_left_mps=float(y[18]),
-            vz_right_mps=float(y[19]),
+            z_left_m=float(z_left),
+            z_right_m=float(z_right),
+            vz_left_mps=float(vz_left),
+            vz_right_mps=float(vz_right),
             g_m=tuple(float(v) for v in self._xu[:N]),
             f_rad=tuple(float(v) for v in self._xu[N : 2 * N]),
         )
-
-    @property
-    def loads_now(self) -> np.ndarray:
-        """Generalized loads F_1..F_N, M_1..M_N (N, N m) and u', w' (m/s) of sample k."""
-        return self._load_row.copy()
 
     # -- fast path for passive rams ----------------------------------------------------------
     def run_passive(self, n_steps: int, ram: Sequence[float] | None = None) -> np.ndarray:
         """Advance n_steps with the rams held fixed; return the TRUE outputs of samples k+1..
 
-        An array (n_done, 20) (rows as in ModalModel.output_matrices), n_done < n_steps when
+        An array (n_done, N_OUTPUTS) (rows as in ModalModel.output_matrices), n_done < n_steps when
         the response diverged; evaluated block-wise, equal to `step` up to rounding (see
         `_run_passive_block`). It is the first array of `run_passive_measured`, which draws
         the sensor noise of these samples either way.
@@ -830,12 +511,12 @@ class Plant:
         """
         s = np.zeros(4) if ram is None else np.asarray(ram, dtype=float)
         if self.divergence is not None or n_steps <= 0:
-            empty = np.zeros((0, 20))
+            empty = np.zeros((0, N_OUTPUTS))
             return empty, empty
         if np.any(s != self.ram):  # a ram jump: take it with the exact stepper
             self.step(s)
             if self.divergence is not None:
-                empty = np.zeros((0, 20))
+                empty = np.zeros((0, N_OUTPUTS))
                 return empty, empty
             first = self.y[None, :].copy()
             first_m = self.y_measured[None, :].copy()
@@ -858,7 +539,7 @@ class Plant:
         Same model and discretization as `step`, evaluated block-wise: each run of samples
         with one quantized wind is propagated in the eigenbasis of Ad with
         scipy.signal.lfilter (exact up to rounding, ~1e-12 relative; `step` is the
-        bit-exact reference). Returns an array (n_done, 20) of output vectors (rows as in
+        bit-exact reference). Returns an array (n_done, N_OUTPUTS) of output vectors (rows as in
         ModalModel.output_matrices); n_done < n_steps when the response diverged.
         """
         n_q = self.model.n_q
@@ -887,7 +568,7 @@ class Plant:
         U_out = np.empty_like(U)
         U_out[:, :4] = s
         U_out[:, 4:] = rows[:, :n_q]
-        Y = np.empty((n_steps, 20))
+        Y = np.empty((n_steps, N_OUTPUTS))
         i = 0
         while i < n_steps:
             j = i + 1
@@ -898,8 +579,8 @@ class Plant:
             i = j
         lim = self.divergence_limit_m
         bad = ~(
-            (np.abs(Y[:, 0:4]).max(axis=1) < lim)
-            & (np.abs(Y[:, 16:18]).max(axis=1) < lim)
+            (np.abs(Y[:, ROW_DISP]).max(axis=1) < lim)
+            & (np.abs(Y[:, ROW_Z]).max(axis=1) < lim)
             & np.all(np.isfinite(Y), axis=1)
         )
         n_ok = n_steps
@@ -914,7 +595,7 @@ class Plant:
             )
         Y = Y[:n_ok]
         if n_ok > 0:
-            slack = np.abs(Y[:, 12:16]) >= self.t0_n
+            slack = np.abs(Y[:, ROW_DT]) >= self.t0_n
             if np.any(slack):
                 for c, name in enumerate(CABLES):
                     hits = np.flatnonzero(slack[:, c])

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from bridge_controller.safety import check_gains_stable
+from bridge_graph.contract import WATTS_PER_HP
 from bridge_plant import design as dz
 from bridge_plant.bridge import load_bridge
 from bridge_plant.flutter import (
@@ -23,7 +24,6 @@ from bridge_plant.flutter import (
 )
 from bridge_plant.response import (
     BATCH_KEYS,
-    HORSEPOWER_W,
     response,
     response_batch,
 )
@@ -136,9 +136,9 @@ def violations(
     checks = {
         "reduction": 1.0 - r.sigma_z_m / sigma0 >= c.min_reduction,
         "flutter": f.flutter_speed_mps is None or f.flutter_speed_mps >= c.min_flutter_speed_mps,
-        "power": r.mean_power_w <= c.max_power_hp * HORSEPOWER_W,
+        "power": r.mean_power_w <= c.max_power_hp * WATTS_PER_HP,
         "rms_power": c.max_rms_power_hp is None
-        or r.rms_power_w <= c.max_rms_power_hp * HORSEPOWER_W,
+        or r.rms_power_w <= c.max_rms_power_hp * WATTS_PER_HP,
         "stroke": c.peak_factor * r.sigma_ram_m <= c.stroke_m,
         "velocity": c.peak_factor * r.sigma_ram_rate_mps <= c.velocity_mps,
         "slack": r.max_sigma_dT_over_T0 <= c.max_sigma_dt_over_t0,

@@ -10,18 +10,17 @@ import pytest
 import scipy.linalg
 import scipy.signal
 
+from bridge_graph.contract import CABLES
 from bridge_plant.aero import FlutterDerivatives
 from bridge_plant.bridge import load_bridge
 from bridge_plant.flutter import poles
+from bridge_plant.modal import ModalModel
 from bridge_plant.timedomain import (
-    CABLES,
-    ModalModel,
     Plant,
-    WindSchedule,
-    WindScheduleError,
     zoh_discretize,
     zoh_discretize_expm,
 )
+from bridge_plant.wind import WindSchedule, WindScheduleError
 
 BRIDGES = ("sitka", "flexible")
 

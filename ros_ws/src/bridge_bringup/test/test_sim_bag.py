@@ -21,11 +21,11 @@ from rosbags.typesys import Stores, get_typestore
 
 from bridge_bringup import sim_cli
 from bridge_bringup.sim_bag import FixedCdr, SimBagError, run_to_bag
-from bridge_graph.contract import sample_stamp_ns
+from bridge_graph.contract import CABLES, sample_stamp_ns
 from bridge_plant.bridge import load_bridge
 from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.simulator import make_tendons, run_simulation
-from bridge_plant.timedomain import CABLES, Plant
+from bridge_plant.timedomain import Plant
 
 RATE = 100.0
 DURATION = 20.0
