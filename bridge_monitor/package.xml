@@ -11,6 +11,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>bridge_graph</exec_depend>
   <exec_depend>bridge_msgs</exec_depend>
   <exec_depend>bridge_controller</exec_depend>
   <exec_depend>bridge_plant</exec_depend>

@@ -2,7 +2,7 @@
 
 A bag holding every bridge_msgs type (every field non-default, tests/support/msg_samples.py) and
 the standard types the graph uses is written the way the recorder writes (rclpy's CDR bytes into
-bag_io.BagWriter), split over several files. A separate Python process in isolated mode (-I: no
+bag_writer.BagWriter), split over several files. A separate Python process in isolated mode (-I: no
 PYTHONPATH, so neither the workspace's packages nor bridge_msgs are importable; it checks) opens
 it with rosbags' Reader (types from the definitions embedded in the bag only) and with the mcap
 library's reader + mcap_ros2's decoder, and prints every decoded message as JSON; each must equal
@@ -23,7 +23,7 @@ from typing import Any
 import pytest
 from rclpy.serialization import serialize_message
 
-from bridge_monitor import bag_io
+from bridge_monitor import bag_writer
 from support.msg_samples import MESSAGE_TYPES, fill, sample
 
 pytestmark = pytest.mark.ros
@@ -120,10 +120,10 @@ def written_messages() -> dict[str, tuple[str, list[Any]]]:
 def test_bags_decode_in_rosbags_and_mcap_without_project_code(tmp_path: Path) -> None:
     topics = written_messages()
     bag = tmp_path / "interop"
-    with bag_io.BagWriter(bag, max_bag_size_bytes=3000) as writer:
+    with bag_writer.BagWriter(bag, max_bag_size_bytes=3000) as writer:
         t_ns = 1_000_000_000
         for topic, (msgtype, msgs) in topics.items():
-            writer.add_topic(topic, msgtype, [bag_io.make_qos()])
+            writer.add_topic(topic, msgtype, [bag_writer.make_qos()])
             for msg in msgs:
                 writer.write(topic, t_ns, serialize_message(msg))
                 t_ns += 1_000_000

@@ -1,7 +1,7 @@
 """Bag-playback tests (issue 7 item 4): recorded runs replayed through fresh nodes.
 
 (a) A closed-loop lockstep run (plant node + four acceleration-feedback tendon nodes + the
-    monitor, one process) is recorded to a rosbag2 MCAP bag with bag_io (raw CDR from the
+    monitor, one process) is recorded to a rosbag2 MCAP bag with bag_writer (raw CDR from the
     subscriptions, bag time = each message's header stamp). Its anchorage samples (and /clock),
     replayed in order into four FRESH tendon nodes, give commands byte-identical to the
     recorded ones: a tendon's command for t_k depends only on its samples up to t_k.
@@ -9,7 +9,7 @@
     give MonitorStatus messages byte-identical to the ones the live monitor published (the
     monitor publishes its status from the data, in stamp order: monitor_core.StampOrderedFeed).
 (c) The fixture bag tests/fixtures/imu_anchorages (made by tests/fixtures/make_imu_fixture.py
-    with the in-process simulator and bag_io) holds the anchorages as best-effort
+    with the in-process simulator and bag_writer) holds the anchorages as best-effort
     sensor_msgs/Imu topics /deck/imu_<cable>/data with gravity in the reading, one sensor
     upside down. `ros2 bag play` (the project's player, a separate process) drives four tendon
     nodes configured by command-line arguments only (remapping, input_type:=imu, imu_sign,
@@ -34,12 +34,13 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
+from rosbags.interfaces import QosReliability
 
 from bridge_controller.params import CABLES, config_from_params
 from bridge_controller.tendon import TendonController
 from bridge_controller.tendon_node import TendonNode
 from bridge_controller.timebase import NS_PER_S
-from bridge_monitor import bag_io
+from bridge_monitor import bag_reader, bag_writer
 from bridge_monitor.monitor_node import MonitorNode
 from support.fastdds_shm import cleanup_shm, shm_names
 
@@ -184,8 +185,8 @@ def _replay(
         20.0,
         "replay subscribers",
     )
-    by_stamp: dict[int, list[bag_io.BagMessage]] = defaultdict(list)
-    for m in bag_io.iter_messages(bag, [*topics, "/clock"]):
+    by_stamp: dict[int, list[bag_reader.BagMessage]] = defaultdict(list)
+    for m in bag_reader.iter_messages(bag, [*topics, "/clock"]):
         by_stamp[m.timestamp_ns].append(m)
     n = 0
     stamps = sorted(by_stamp)
@@ -201,7 +202,7 @@ def _replay(
 
 @pytest.fixture(scope="module")
 def lockstep_bag(tmp_path_factory) -> dict:
-    """Record a lockstep closed-loop run (plant + four tendons + monitor) with bag_io."""
+    """Record a lockstep closed-loop run (plant + four tendons + monitor) with bag_writer."""
     from bridge_plant.plant_node import PlantNode
 
     bag = tmp_path_factory.mktemp("playback") / "lockstep"
@@ -226,12 +227,12 @@ def lockstep_bag(tmp_path_factory) -> dict:
         for c in CABLES:
             g.add(_tendon_node(c, g.ctx))
         monitor = g.add(_monitor_node(g.ctx))
-        writer = bag_io.BagWriter(bag)
+        writer = bag_writer.BagWriter(bag)
         writer.open()
         recorder = g.add(rclpy.create_node("bag_recorder", context=g.ctx))
         for topic, cls in types.items():
             writer.add_topic(
-                topic, f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}", [bag_io.make_qos()]
+                topic, f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}", [bag_writer.make_qos()]
             )
             recorder.create_subscription(
                 cls,
@@ -270,14 +271,14 @@ def lockstep_bag(tmp_path_factory) -> dict:
 
 
 def _recorded(bag: Path, topic: str) -> list[bytes]:
-    return [m.data for m in bag_io.iter_messages(bag, [topic])]
+    return [m.data for m in bag_reader.iter_messages(bag, [topic])]
 
 
 def test_a_lockstep_bag_replayed_into_fresh_tendons_gives_identical_commands(lockstep_bag):
     from bridge_msgs.msg import TendonCommand
 
     bag = lockstep_bag["bag"]
-    counts = {t.name: t.count for t in bag_io.summarize(bag).topics}
+    counts = {t.name: t.count for t in bag_reader.summarize(bag).topics}
     assert all(counts[t] >= STEPS for t in ANCHORAGE)
     g = Graph()
     try:
@@ -375,17 +376,15 @@ def test_c_imu_fixture_played_drives_remapped_tendons(tmp_path):
     bag = fixture.FIXTURE
     size = sum(p.stat().st_size for p in bag.iterdir())
     assert size < 1_000_000
-    summary = bag_io.summarize(bag)
+    summary = bag_reader.summarize(bag)
     assert {t.name: t.msgtype for t in summary.topics} == {
         fixture.imu_topic(c): "sensor_msgs/msg/Imu" for c in CABLES
     }
-    assert all(
-        q.reliability == bag_io.QosReliability.BEST_EFFORT for t in summary.topics for q in t.qos
-    )
+    assert all(q.reliability == QosReliability.BEST_EFFORT for t in summary.topics for q in t.qos)
     # decoded with rosbags (not rclpy): the readings and what the tendons must compute
     readings: dict[str, list[tuple[int, float]]] = {c: [] for c in CABLES}
     cable_of = {fixture.imu_topic(c): c for c in CABLES}
-    for topic, _, msg in bag_io.read_messages(bag):
+    for topic, _, msg in bag_reader.read_messages(bag):
         st = msg.header.stamp
         readings[cable_of[topic]].append(
             (st.sec * NS_PER_S + st.nanosec, msg.linear_acceleration.z)

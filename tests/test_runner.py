@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from bridge_monitor import bag_io
+from bridge_monitor import bag_reader, bag_recovery, bag_types
 from bridge_plant.scenario import ScenarioError, load_scenario
 
 pytestmark = pytest.mark.ros
@@ -116,14 +116,15 @@ def test_controlled_run_is_clean_and_recorded(tmp_path: Path) -> None:
     assert out.returncode == 0, out.stdout + out.stderr
     run_dir = only_run_dir(tmp_path / "runs")
     assert f"bag: {run_dir / 'bag'}" in out.stdout
-    summary = bag_io.summarize(run_dir / "bag")
+    summary = bag_reader.summarize(run_dir / "bag")
     counts = {t.name: t.count for t in summary.topics}
     assert counts["/bridge/deck/midspan"] == 801  # samples 0..800, every one recorded
     assert counts["/bridge/tendon/b_right/command"] == 801
     commands = [
-        m for m in bag_io.iter_messages(run_dir / "bag", topics=["/bridge/tendon/a_left/command"])
+        m
+        for m in bag_reader.iter_messages(run_dir / "bag", topics=["/bridge/tendon/a_left/command"])
     ]
-    modes = [bag_io.deserialize(m.msgtype, m.data).mode for m in commands]
+    modes = [bag_types.deserialize(m.msgtype, m.data).mode for m in commands]
     assert modes[-1] == 1, "the supervisor activated the tendons"  # TendonCommand.MODE_ACTIVE
 
 
@@ -193,8 +194,8 @@ def test_ctrl_c_stops_the_graph_and_closes_the_bag(tmp_path: Path) -> None:
             proc.kill()
     assert proc.returncode == 130, out
     bag = only_run_dir(tmp_path / "runs") / "bag"
-    bag_io.check_bag(bag)
-    assert bag_io.summarize(bag).message_count > 1000
+    bag_recovery.check_bag(bag)
+    assert bag_reader.summarize(bag).message_count > 1000
     assert not processes_mentioning(str(tmp_path)), "a node of the run outlived the runner"
 
 

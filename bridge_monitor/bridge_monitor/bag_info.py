@@ -2,8 +2,8 @@
 
 ``bag_info BAG`` prints files, size, storage id, duration, start and end, and per topic its type,
 message count and serialization format. ``bag_info --recover BAG`` (``ros2 bag reindex BAG``)
-first makes a bag whose recorder was killed readable (bag_io.recover_bag). ``--json`` prints the
-summary as JSON. Errors (missing, truncated, corrupt bag) are one line, exit 2.
+first makes a bag whose recorder was killed readable (bag_recovery.recover_bag). ``--json``
+prints the summary as JSON. Errors (missing, truncated, corrupt bag) are one line, exit 2.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import json
 import sys
 from datetime import UTC, datetime
 
-from bridge_monitor import bag_io
+from bridge_monitor import bag_cli, bag_reader, bag_recovery, bag_types
 
 
 def _size(n: int) -> str:
@@ -28,7 +28,7 @@ def _time(t_ns: int) -> str:
     return f"{stamp:%b %d %Y %H:%M:%S}.{(t_ns // 1_000_000) % 1000:03d} ({t_ns / 1e9:.9f})"
 
 
-def format_summary(s: bag_io.BagSummary) -> str:
+def format_summary(s: bag_reader.BagSummary) -> str:
     """The summary as `ros2 bag info` prints it (times in UTC)."""
     label = 19
     lines = [f"{'Files:':<{label}}{s.files[0] if s.files else ''}"]
@@ -56,7 +56,7 @@ def format_summary(s: bag_io.BagSummary) -> str:
     return "\n".join(lines)
 
 
-def summary_dict(s: bag_io.BagSummary) -> dict:
+def summary_dict(s: bag_reader.BagSummary) -> dict:
     """The summary as JSON-ready data (times in ns and s)."""
     return {
         "path": str(s.path),
@@ -73,7 +73,7 @@ def summary_dict(s: bag_io.BagSummary) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = bag_io.ArgumentParser(prog="ros2 bag info", description=__doc__.splitlines()[0])
+    p = bag_cli.ArgumentParser(prog="ros2 bag info", description=__doc__.splitlines()[0])
     p.add_argument("bag", help="bag folder (with metadata.yaml)")
     p.add_argument(
         "--recover",
@@ -83,8 +83,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     args = p.parse_args(sys.argv[1:] if argv is None else argv)
     try:
-        summary = bag_io.recover_bag(args.bag) if args.recover else bag_io.summarize(args.bag)
-    except bag_io.BagError as exc:
+        summary = (
+            bag_recovery.recover_bag(args.bag) if args.recover else bag_reader.summarize(args.bag)
+        )
+    except bag_types.BagError as exc:
         print(f"ros2 bag info: error: {exc}", file=sys.stderr)
         return 2
     print(json.dumps(summary_dict(summary), indent=2) if args.json else format_summary(summary))

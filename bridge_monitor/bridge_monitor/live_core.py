@@ -5,7 +5,7 @@ around these.
 Channels: one per relayed topic, with the topic's ROS 2 message type as schema name, its
 message definition (``ros2msg`` text, dependencies appended as rosbag2 and MCAP write them) as
 schema, and ``cdr`` as message encoding, so the Foxglove app decodes the CDR bytes as received.
-The definitions come from the same typestore as the bags' (bag_io.typestore: the installed
+The definitions come from the same typestore as the bags' (bag_types.typestore: the installed
 bridge_msgs .msg files), so a field added to a message is relayed without a change here.
 
 Summary: what the operator's page shows, built from decoded messages by message type (never by
@@ -27,12 +27,13 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from bridge_monitor import bag_io
+from bridge_graph import contract
+from bridge_monitor import bag_types
 
 #: Topics relayed when none are named: the graph's topics (DESIGN section 4) but /clock and the
 #: tendons' latched law topics (configuration, not live data).
 DEFAULT_PATTERNS = tuple(
-    p for p in bag_io.GRAPH_TOPIC_TYPES if p != "/clock" and p not in bag_io.LATCHED_TOPIC_PATTERNS
+    p for p in contract.TOPIC_TYPES if p != "/clock" and p not in contract.LATCHED_PATTERNS
 )
 #: Diagnostic levels (diagnostic_msgs/DiagnosticStatus and MonitorStatus), by value.
 LEVEL_NAMES = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
@@ -56,14 +57,14 @@ def default_topics() -> list[str]:
     """The graph's relayed topics, ``<cable>`` expanded to the four cables."""
     topics = []
     for pattern in DEFAULT_PATTERNS:
-        cables = bag_io.CABLE_IDS if "<cable>" in pattern else ("",)
+        cables = contract.CABLES if "<cable>" in pattern else ("",)
         topics += [pattern.replace("<cable>", c) for c in cables]
     return topics
 
 
 def graph_topic(msgtype: str, cable: str = "") -> str:
     """The graph's topic of msgtype (for a per-cable type, the topic of cable)."""
-    for pattern, t in bag_io.GRAPH_TOPIC_TYPES.items():
+    for pattern, t in contract.TOPIC_TYPES.items():
         if t == msgtype:
             return pattern.replace("<cable>", cable)
     raise ValueError(f"no graph topic has type {msgtype}")
@@ -85,17 +86,17 @@ def channel_table(
 ) -> list[ChannelSpec]:
     """The channels for topics (default: default_topics()).
 
-    A topic's type is types[topic] if given, else the graph's (bag_io.graph_topic_type).
+    A topic's type is types[topic] if given, else the graph's (bag_types.graph_topic_type).
     Raises ValueError for a topic whose type is unknown or has no message definition.
     """
-    store = bag_io.typestore()
+    store = bag_types.typestore()
     specs = []
     for topic in topics or default_topics():
         try:
-            msgtype = (types or {}).get(topic) or bag_io.graph_topic_type(topic)
-        except bag_io.BagError as exc:
+            msgtype = (types or {}).get(topic) or bag_types.graph_topic_type(topic)
+        except bag_types.BagError as exc:
             raise ValueError(f"{topic}: not one of the graph's topics; name its type") from exc
-        if not bag_io.ensure_type(msgtype, store):
+        if not bag_types.ensure_type(msgtype, store):
             raise ValueError(f"{topic}: no message definition found for {msgtype}")
         schema = store.generate_msgdef(msgtype, ros_version=2)[0]
         specs.append(ChannelSpec(topic, msgtype, schema))
@@ -152,7 +153,7 @@ def status_fields(msg: Any, keys: Iterable[str] = STATUS_FIELD_KEYS) -> dict[str
 
 def tendon_mode_names() -> dict[int, str]:
     """TendonCommand's MODE_* constants by value (from the message definition)."""
-    store = bag_io.typestore()
+    store = bag_types.typestore()
     cls = store.types["bridge_msgs/msg/TendonCommand"]
     return {int(getattr(cls, n)): n[len("MODE_") :] for n in dir(cls) if n.startswith("MODE_")}
 

@@ -24,7 +24,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import QosDurability, QosReliability
 
-from bridge_monitor import bag_io
+from bridge_monitor import bag_cli, bag_reader, bag_recovery, bag_types
 from bridge_monitor.recorder_node import message_class
 
 CLOCK_TOPIC = "/clock"
@@ -61,7 +61,7 @@ def publisher_qos(qos_list: list[Any], depth: int, fast: bool) -> QoSProfile:
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
-    p = bag_io.ArgumentParser(
+    p = bag_cli.ArgumentParser(
         prog="ros2 bag play", description="Play back a rosbag2 bag (MCAP) made by record."
     )
     p.add_argument("bag", help="bag folder (with metadata.yaml)")
@@ -154,7 +154,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 class Player:
     """Publishes a bag's messages; run_once() plays it once."""
 
-    def __init__(self, node: Any, summary: bag_io.BagSummary, args: argparse.Namespace) -> None:
+    def __init__(self, node: Any, summary: bag_reader.BagSummary, args: argparse.Namespace) -> None:
         self.node = node
         self.args = args
         self.summary = summary
@@ -164,7 +164,7 @@ class Player:
         if args.topics is not None:
             unknown = sorted(set(args.topics) - set(topics))
             if unknown:
-                raise bag_io.BagError(f"bag {summary.path} has no topic(s) {', '.join(unknown)}")
+                raise bag_types.BagError(f"bag {summary.path} has no topic(s) {', '.join(unknown)}")
             topics = {n: t for n, t in topics.items() if n in args.topics}
         if self.clock_on:
             topics.pop(CLOCK_TOPIC, None)
@@ -174,7 +174,7 @@ class Player:
             try:
                 cls = message_class(t.msgtype)
             except (ImportError, AttributeError, ValueError):
-                raise bag_io.BagError(
+                raise bag_types.BagError(
                     f"message type {t.msgtype} of {name} is not installed "
                     "(its Python typesupport is missing)"
                 ) from None
@@ -224,7 +224,7 @@ class Player:
                 now = time.monotonic()
                 end = end or now + self.args.wait_timeout
                 if now > end:
-                    raise bag_io.BagError(
+                    raise bag_types.BagError(
                         f"a subscriber of {pub.topic_name} took nothing for "
                         f"{self.args.wait_timeout} s (--wait-timeout)"
                     ) from None
@@ -247,7 +247,9 @@ class Player:
         count = 0
         if self.clock_on:
             self.publish_clock(start_ns)
-        for m in bag_io.iter_messages(self.summary.path, list(self.pubs), self.args.start_offset):
+        for m in bag_reader.iter_messages(
+            self.summary.path, list(self.pubs), self.args.start_offset
+        ):
             if self.stopped:
                 break
             if not self.fast:
@@ -292,12 +294,12 @@ def main(argv: list[str] | None = None) -> int:
     ros_args = argv[argv.index("--ros-args") :] if "--ros-args" in argv else []
     args = parse_args(argv[: len(argv) - len(ros_args)])
     try:
-        summary = bag_io.summarize(args.bag)
+        summary = bag_reader.summarize(args.bag)
         if not args.no_check:
-            bag_io.check_bag(args.bag)
+            bag_recovery.check_bag(args.bag)
         if summary.message_count == 0:
-            raise bag_io.BagError(f"bag {args.bag} holds no messages")
-    except bag_io.BagError as exc:
+            raise bag_types.BagError(f"bag {args.bag} holds no messages")
+    except bag_types.BagError as exc:
         print(f"ros2 bag play: error: {exc}", file=sys.stderr)
         return 2
     context = rclpy.Context()
@@ -336,7 +338,7 @@ def main(argv: list[str] | None = None) -> int:
         player.wait_acked()
         if not args.quiet:
             print(f"Published {total} messages from '{args.bag}'", flush=True)
-    except bag_io.BagError as exc:
+    except bag_types.BagError as exc:
         print(f"ros2 bag play: error: {exc}", file=sys.stderr)
         code = 2
     finally:

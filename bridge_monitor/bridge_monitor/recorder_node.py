@@ -1,6 +1,6 @@
 """Bag recorder node: `ros2 run bridge_monitor record [-o DIR] [topics...] [--all] ...`.
 
-Records topics to a rosbag2 bag (metadata.yaml + MCAP, see bag_io) the way `ros2 bag record`
+Records topics to a rosbag2 bag (metadata.yaml + MCAP, see bag_writer) the way `ros2 bag record`
 does: subscriptions are raw (the CDR bytes go straight to the bag), topics are discovered by a
 periodic graph query, and each subscription's QoS matches its publishers (reliable when every
 publisher is reliable, best effort otherwise; transient local when every publisher is), with a
@@ -34,7 +34,8 @@ from rclpy.qos import (
 )
 from rclpy.signals import SignalHandlerOptions
 
-from bridge_monitor import bag_io
+from bridge_graph import contract
+from bridge_monitor import bag_cli, bag_types, bag_writer
 
 #: Topics recorded when none are named: prefixes (a topic matches itself or anything under it).
 DEFAULT_TOPICS = ("/bridge", "/diagnostics", "/clock")
@@ -86,7 +87,7 @@ class TopicFilter:
 
 def to_bag_qos(profile: QoSProfile) -> Any:
     """The rosbags Qos record of an rclpy QoS profile (stored as offered_qos_profiles)."""
-    return bag_io.make_qos(
+    return bag_writer.make_qos(
         reliable=profile.reliability == ReliabilityPolicy.RELIABLE,
         transient_local=profile.durability == DurabilityPolicy.TRANSIENT_LOCAL,
         depth=max(1, profile.depth),
@@ -98,7 +99,7 @@ class Recorder(Node):
 
     def __init__(
         self,
-        writer: bag_io.BagWriter,
+        writer: bag_writer.BagWriter,
         wanted: TopicFilter,
         depth: int = DEFAULT_DEPTH,
         polling_interval_s: float = 0.1,
@@ -127,10 +128,12 @@ class Recorder(Node):
         self.create_timer(writer.chunk_interval_s / 2, writer.flush, clock=steady)
 
     def subscribe_graph_topics(self) -> None:
-        """Subscribe at once, reliably, to the graph's topics (DESIGN section 4) with their
+        """Subscribe at once, reliably, to the graph's topics (bridge_graph.contract) with their
         known types, so that nothing a run publishes at its start is missed."""
-        for pattern, msgtype in bag_io.GRAPH_TOPIC_TYPES.items():
-            latched = pattern in bag_io.LATCHED_TOPIC_PATTERNS
+        for topic in contract.graph_topics():
+            if not self.wanted(topic):
+                continue
+            latched = contract.pattern_of(topic) in contract.LATCHED_PATTERNS
             qos = QoSProfile(
                 history=HistoryPolicy.KEEP_LAST,
                 depth=self.depth,
@@ -139,11 +142,8 @@ class Recorder(Node):
                 if latched
                 else DurabilityPolicy.VOLATILE,
             )
-            cables = bag_io.CABLE_IDS if "<cable>" in pattern else ("",)
-            for cable in cables:
-                topic = pattern.replace("<cable>", cable)
-                if self.wanted(topic):
-                    self.subscribe(topic, msgtype, qos, [bag_io.make_qos(transient_local=latched)])
+            offered = [bag_writer.make_qos(transient_local=latched)]
+            self.subscribe(topic, bag_types.graph_topic_type(topic), qos, offered)
 
     def subscribe(self, topic: str, msgtype: str, qos: QoSProfile, offered: list[Any]) -> None:
         """Add the topic to the bag and subscribe to it raw (skipped with a warning if its
@@ -151,7 +151,7 @@ class Recorder(Node):
         try:
             cls = message_class(msgtype)
             self.writer.add_topic(topic, msgtype, offered)
-        except (ImportError, AttributeError, ValueError, bag_io.BagError) as exc:
+        except (ImportError, AttributeError, ValueError, bag_types.BagError) as exc:
             self.get_logger().warning(f"not recording {topic} ({msgtype}): {exc}")
             self.skipped.add(topic)
             return
@@ -220,7 +220,7 @@ class Recorder(Node):
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
-    p = bag_io.ArgumentParser(
+    p = bag_cli.ArgumentParser(
         prog="ros2 bag record",
         description="Record topics to a rosbag2 bag (MCAP). Default topics: everything under "
         "/bridge, /diagnostics, /clock.",
@@ -281,7 +281,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p.add_argument(
         "--chunk-size",
         type=int,
-        default=bag_io.CHUNK_SIZE_BYTES,
+        default=bag_writer.CHUNK_SIZE_BYTES,
         metavar="BYTES",
         help="MCAP chunk size, bytes: the most a hard kill loses at high rates",
     )
@@ -307,14 +307,14 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv[: len(argv) - len(ros_args)])
     out = Path(args.output or datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S"))
     try:
-        writer = bag_io.BagWriter(
+        writer = bag_writer.BagWriter(
             out,
             max_bag_size_bytes=args.max_bag_size,
             max_bag_duration_s=args.max_bag_duration,
             chunk_size_bytes=args.chunk_size,
         )
         writer.open()
-    except (bag_io.BagError, OSError) as exc:
+    except (bag_types.BagError, OSError) as exc:
         print(f"ros2 bag record: error: {exc}", file=sys.stderr)
         return 2
 

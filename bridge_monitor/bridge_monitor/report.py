@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from bridge_monitor import bag_io
+from bridge_monitor import bag_cli, bag_reader, bag_types
 from bridge_monitor.power import CABLES, instantaneous_power, power_summary, watts_to_hp
 from bridge_monitor.running_stats import batch_window_stats
 
@@ -132,8 +132,8 @@ def read_bag(path: str | Path, progress: Callable[[int, int], None] | None = Non
     """Read the graph's topics of a bag in one pass. Raises ReportError (one line)."""
     path = Path(path)
     try:
-        reader = bag_io.open_reader(path)  # one open: rosbags parses every topic's QoS YAML
-    except bag_io.BagError as exc:
+        reader = bag_reader.open_reader(path)  # one open: rosbags parses every topic's QoS YAML
+    except bag_types.BagError as exc:
         raise ReportError(str(exc)) from None
     try:
         data = BagData(path, {}, {})
@@ -147,11 +147,11 @@ def read_bag(path: str | Path, progress: Callable[[int, int], None] | None = Non
                 "/bridge/wind, /bridge/anchorage/<cable>, ...)"
             )
         total = sum(c.msgcount for c in conns)
-        store = bag_io.typestore()
+        store = bag_types.typestore()
         for done, (conn, log_ns, raw) in enumerate(reader.messages(connections=conns), 1):
             if progress is not None and done % 2000 == 0:
                 progress(done, total)
-            _take(data, conn.topic, log_ns, bag_io.deserialize(conn.msgtype, raw, store))
+            _take(data, conn.topic, log_ns, bag_types.deserialize(conn.msgtype, raw, store))
     except ReportError:
         raise
     except (AttributeError, TypeError) as exc:  # a topic with an unexpected type
@@ -224,7 +224,7 @@ def _take(data: BagData, topic: str, log_ns: int, msg: Any) -> None:
             zip(msg.cable_ids, np.asarray(msg.tendon_mean_power_w).tolist(), strict=False)
         )
         data.status_power.append([by_cable.get(c, math.nan) for c in CABLES])
-        data.status_last = bag_io.to_dict(msg)
+        data.status_last = bag_types.to_dict(msg)
     elif topic == "/diagnostics":
         data.diagnostic_count += 1
         for st in msg.status:
@@ -897,9 +897,9 @@ def _tty_progress(stream: Any = sys.stderr) -> Callable[[int, int], None] | None
     return show
 
 
-def build_parser() -> bag_io.ArgumentParser:
+def build_parser() -> bag_cli.ArgumentParser:
     """The bridge-report argument parser (usage errors: one line, exit 2)."""
-    p = bag_io.ArgumentParser(
+    p = bag_cli.ArgumentParser(
         prog=PROG,
         description=("Plots (PNG) and a summary (JSON, markdown) of a recorded bridge run."),
     )

@@ -19,7 +19,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from bridge_monitor import bag_io
+from bridge_monitor import bag_reader
 
 pytestmark = pytest.mark.ros
 ROS2 = Path(__file__).resolve().parents[2] / "ros_ws" / "bin" / "ros2"
@@ -113,13 +113,13 @@ def test_lockstep_run_recorded_count_equals_published(tmp_path: Path) -> None:
         ex.shutdown()
         rclpy.shutdown(context=ctx)
     assert code == 0
-    counts = {t.name: t.count for t in bag_io.summarize(out).topics}
+    counts = {t.name: t.count for t in bag_reader.summarize(out).topics}
     assert len(seen["/bridge/anchorage/a_left"]) >= steps
     for topic in topics:
         assert counts.get(topic, 0) == len(seen[topic]), topic
     recorded = [
         deserialize_message(m.data, TendonCommand)
-        for m in bag_io.iter_messages(out, ["/bridge/tendon/b_right/command"])
+        for m in bag_reader.iter_messages(out, ["/bridge/tendon/b_right/command"])
     ]
     assert recorded == seen["/bridge/tendon/b_right/command"]
     assert any(m.ram_displacement_m != 0.0 for m in recorded)

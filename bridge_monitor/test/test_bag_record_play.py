@@ -21,7 +21,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message, serialize_message
 
-from bridge_monitor import bag_io
+from bridge_monitor import bag_reader, bag_types, bag_writer
 
 pytestmark = pytest.mark.ros
 REPO = Path(__file__).resolve().parents[2]
@@ -235,13 +235,13 @@ def test_recorder_records_every_message_and_stops_on_sigint(tmp_path: Path, prob
     log = rec.stdout.read()
     assert "Subscribed to topic '/bridge/imu/a_left' (sensor_msgs/msg/Imu, best effort)" in log
     assert "(bridge_msgs/msg/WindState, reliable)" in log
-    summary = bag_io.summarize(out)
+    summary = bag_reader.summarize(out)
     counts = {t.name: t.count for t in summary.topics}
     for topic in BRIDGE_TOPICS:
         assert counts[topic] == 2000, topic
     assert "/not_bridge/chatter" not in counts  # default topics: /bridge, /diagnostics, /clock
     recorded: dict[str, list[bytes]] = {}
-    for m in bag_io.iter_messages(out, list(BRIDGE_TOPICS)):
+    for m in bag_reader.iter_messages(out, list(BRIDGE_TOPICS)):
         recorded.setdefault(m.topic, []).append(m.data)
     for topic, name in BRIDGE_TOPICS.items():
         assert decoded(recorded[topic], name) == decoded(sent[topic], name), topic  # in order
@@ -266,11 +266,11 @@ def test_recorder_sigterm_split_by_size_and_sim_time(tmp_path: Path, probe: Prob
         time.sleep(0.3)
     finally:
         assert stop(rec, signal.SIGTERM) == 0
-    summary = bag_io.summarize(out)
+    summary = bag_reader.summarize(out)
     assert len(summary.files) > 1
     assert summary.message_count == 4000
     assert all((out / f).stat().st_size < 150_000 for f in summary.files)
-    assert {m.timestamp_ns for m in bag_io.iter_messages(out)} == {500_000_000_250}
+    assert {m.timestamp_ns for m in bag_reader.iter_messages(out)} == {500_000_000_250}
 
 
 def test_topic_filter_chooses_like_ros2_bag_record() -> None:
@@ -320,13 +320,13 @@ def test_recorder_hard_kill_leaves_a_readable_prefix(tmp_path: Path, probe: Prob
             rec.wait()
         cleanup_shm(before)
     assert not (out / "metadata.yaml").exists()
-    with pytest.raises(bag_io.BagError, match="ros2 bag reindex"):
-        bag_io.summarize(out)
+    with pytest.raises(bag_types.BagError, match="ros2 bag reindex"):
+        bag_reader.summarize(out)
     reindex = ros2("bag", "reindex", str(out))
     assert reindex.wait(timeout=30) == 0, reindex.stderr.read()
     assert "Messages:          2000" in reindex.stdout.read()
     recorded: dict[str, list[bytes]] = {}
-    for m in bag_io.iter_messages(out):
+    for m in bag_reader.iter_messages(out):
         recorded.setdefault(m.topic, []).append(m.data)
     assert recorded.keys() == sent.keys()
     for topic, name in BRIDGE_TOPICS.items():
@@ -344,7 +344,7 @@ def make_bag(
     t0_s: float = 100.0,
 ) -> None:
     """n WindState samples per topic, dt_s apart; u_fluctuation_mps = sample index."""
-    with bag_io.BagWriter(path) as w:
+    with bag_writer.BagWriter(path) as w:
         for k in range(n):
             t_ns = round((t0_s + k * dt_s) * 1e9)
             for topic in topics:

@@ -8,19 +8,21 @@ import re
 from dataclasses import dataclass, field
 
 import pytest
+from rosbags.interfaces import Nodetype
 
-from bridge_monitor import bag_io, live_core, live_layout
+from bridge_graph import contract
+from bridge_monitor import bag_types, bag_writer, live_core, live_layout
 from bridge_monitor.live_core import LiveSummary, RelayStats, channel_table, status_fields
 
 
 def msg(msgtype: str, **values):
-    return bag_io.build_message(msgtype, values)
+    return bag_types.build_message(msgtype, values)
 
 
 def deck(t_s: float, z: float):
     return msg(
         "bridge_msgs/msg/DeckState",
-        header=bag_io.header(t_s, "deck_midspan"),
+        header=bag_types.header(t_s, "deck_midspan"),
         z_left_m=z,
         z_right_m=-z,
     )
@@ -28,11 +30,11 @@ def deck(t_s: float, z: float):
 
 def status(t_s: float, **values):
     base = {
-        "header": bag_io.header(t_s, "bridge"),
+        "header": bag_types.header(t_s, "bridge"),
         "sigma_z_left_m": 0.01,
         "sigma_z_right_m": 0.02,
         "mean_wind_mps": 40.0,
-        "cable_ids": list(bag_io.CABLE_IDS),
+        "cable_ids": list(contract.CABLES),
         "tendon_mean_power_w": [1.0, 2.0, 3.0, 4.0],
         "total_mean_power_w": 10.0,
         "total_mean_power_hp": 10.0 / 745.7,
@@ -50,7 +52,7 @@ def status(t_s: float, **values):
 def test_default_topics_are_the_graphs_without_clock():
     topics = live_core.default_topics()
     assert "/clock" not in topics and len(topics) == len(set(topics)) == 12
-    for cable in bag_io.CABLE_IDS:
+    for cable in contract.CABLES:
         assert f"/bridge/anchorage/{cable}" in topics
         assert f"/bridge/tendon/{cable}/command" in topics
     assert {
@@ -66,7 +68,7 @@ def test_channel_table_schemas_are_the_message_definitions():
     st = table["/bridge/monitor/status"]
     assert st.msgtype == "bridge_msgs/msg/MonitorStatus"
     assert (st.message_encoding, st.schema_encoding) == ("cdr", "ros2msg")
-    fields = [name for name, _ in bag_io.typestore().fielddefs[st.msgtype][1]]
+    fields = [name for name, _ in bag_types.typestore().fielddefs[st.msgtype][1]]
     for name in fields:
         assert re.search(rf"^\S+ {name}$", st.schema, re.M), name
     assert "MSG: builtin_interfaces/Time" in st.schema
@@ -203,7 +205,7 @@ def test_deck_history_is_decimated_trimmed_and_restarts():
 
 def test_tendon_modes_by_name():
     s = LiveSummary()
-    for cable, mode in zip(bag_io.CABLE_IDS, (1, 2, 3, 0), strict=True):
+    for cable, mode in zip(contract.CABLES, (1, 2, 3, 0), strict=True):
         s.update(
             "bridge_msgs/msg/TendonCommand",
             msg("bridge_msgs/msg/TendonCommand", cable_id=cable, mode=mode),
@@ -235,16 +237,16 @@ def test_relay_stats_count_what_each_client_is_offered():
 
 def _field_exists(msgtype: str, path: str) -> bool:
     """Whether a message path like 'a.b[2].c' names fields of msgtype (typestore)."""
-    store = bag_io.typestore()
+    store = bag_types.typestore()
     for part in path.split("."):
         name = part.split("[", 1)[0]
         fields = dict(store.fielddefs[msgtype][1])
         if name not in fields:
             return False
         nodetype, arg = fields[name]
-        while nodetype in (bag_io.Nodetype.ARRAY, bag_io.Nodetype.SEQUENCE):
+        while nodetype in (Nodetype.ARRAY, Nodetype.SEQUENCE):
             nodetype, arg = arg[0]
-        if nodetype == bag_io.Nodetype.NAME:
+        if nodetype == Nodetype.NAME:
             msgtype = arg
     return True
 
@@ -290,9 +292,9 @@ def test_bags_carry_the_live_channels_topics_and_schemas(tmp_path):
     schema names, schema texts (ros2msg) and encoding (cdr)."""
     from mcap.reader import make_reader
 
-    with bag_io.BagWriter(tmp_path / "bag") as w:
+    with bag_writer.BagWriter(tmp_path / "bag") as w:
         for spec in channel_table():
-            bag_io.write_graph_message(w, spec.topic, 1.0, {})
+            bag_writer.write_graph_message(w, spec.topic, 1.0, {})
     (mcap_file,) = (tmp_path / "bag").glob("*.mcap")
     with open(mcap_file, "rb") as fh:
         summary = make_reader(fh).get_summary()

@@ -60,10 +60,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         recorder = None
         if args.record is not None:
-            from bridge_monitor import bag_io
+            from bridge_monitor import bag_writer
             from bridge_monitor.recorder_node import Recorder, TopicFilter
 
-            writer = bag_io.BagWriter(args.record)
+            writer = bag_writer.BagWriter(args.record)
             writer.open()
             recorder = Recorder(writer, TopicFilter(), graph_topics=True)
             nodes["recorder"] = recorder

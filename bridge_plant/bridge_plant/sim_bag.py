@@ -27,10 +27,10 @@ dS/dt = 0, mode INACTIVE. Controller tendons write their Command (S, dS/dt, mode
 node does. The "ideal" stand-ins have no velocity output: their dS/dt is the held ram's mean
 velocity over the previous interval, (S_k - S_k-1) * rate, with mode ACTIVE.
 
-Bags are written with bridge_monitor.bag_io (imported when a bag is written: bridge_plant does
+Bags are written with bridge_monitor.bag_writer (imported when a bag is written: bridge_plant does
 not depend on bridge_monitor at import time). The five per-sample message types have
 fixed-size CDR layouts once their strings (frame ids, cable ids) are fixed per topic, so they are
-packed with precompiled `struct` formats, each checked at start against bag_io's (rosbags')
+packed with precompiled `struct` formats, each checked at start against bag_types' (rosbags')
 serializer; that is what makes a 600 s run at 200 Hz (1.3 M messages) affordable.
 
 No rclpy import.
@@ -67,16 +67,17 @@ class SimBagError(Exception):
     """The bag cannot be written (exists already, bridge_monitor missing, ...): one line."""
 
 
-def _bag_io() -> Any:
-    """bridge_monitor.bag_io, imported lazily (bridge_monitor depends on bridge_plant)."""
+def _bag_modules() -> tuple[Any, Any]:
+    """bridge_monitor.bag_types and bag_writer, imported lazily (bridge_monitor depends on
+    bridge_plant)."""
     try:
-        from bridge_monitor import bag_io
+        from bridge_monitor import bag_types, bag_writer
     except ImportError as exc:
         raise SimBagError(
             f"writing a bag needs the bridge_monitor package ({exc}); build the workspace "
             "(ros_ws/bootstrap) and source ros_ws/activate"
         ) from None
-    return bag_io
+    return bag_types, bag_writer
 
 
 # --------------------------------------------------------------------------------------------
@@ -104,14 +105,14 @@ class FixedCdr:
 
     strings: every string field's value by dotted path (e.g. {'header.frame_id': 'wind'}); the
     other fields (numbers and bools, by dotted path in definition order: `fields`) are given to
-    `pack` positionally. Sequences are not supported (use bag_io.serialize for those). The
-    layout is checked against bag_io.serialize on a probe message at construction.
+    `pack` positionally. Sequences are not supported (use bag_types.serialize for those). The
+    layout is checked against bag_types.serialize on a probe message at construction.
     """
 
     def __init__(self, msgtype: str, strings: Mapping[str, str]) -> None:
-        bag_io = _bag_io()
+        bag_types, _ = _bag_modules()
         self.msgtype = msgtype
-        self._store = bag_io.typestore()
+        self._store = bag_types.typestore()
         fmt = ["<4s"]  # encapsulation header: CDR little endian
         self._args: list[Any] = [b"\x00\x01\x00\x00"]
         self._slots: list[int] = []
@@ -125,7 +126,7 @@ class FixedCdr:
         if unused:
             raise ValueError(f"{msgtype} has no string field(s) {sorted(unused)}")
         self._struct = struct.Struct("".join(fmt))
-        self._check(bag_io)
+        self._check(bag_types)
 
     def _align(self, size: int, fmt: list[str]) -> None:
         pad = -self._pos % size
@@ -170,7 +171,7 @@ class FixedCdr:
             args[i] = v
         return self._struct.pack(*args)
 
-    def _check(self, bag_io: Any) -> None:
+    def _check(self, bag_types: Any) -> None:
         probe = []
         for i, t in enumerate(self._types):
             if t == "bool":
@@ -186,7 +187,7 @@ class FixedCdr:
             for p in parts[:-1]:
                 d = d.setdefault(p, {})
             d[parts[-1]] = value
-        ref = bag_io.serialize(self.msgtype, nested, self._store)
+        ref = bag_types.serialize(self.msgtype, nested, self._store)
         if ref != self.pack(*probe):  # pragma: no cover - a layout bug, not a user mistake
             raise AssertionError(f"FixedCdr layout of {self.msgtype} differs from rosbags'")
 
@@ -227,13 +228,13 @@ class SimBagWriter:
     """
 
     def __init__(self, path: str | Path, bridge: Bridge) -> None:
-        bag_io = _bag_io()
-        self._bag_io = bag_io
+        bag_types, bag_writer = _bag_modules()
+        self._bag_types, self._bag_writer = bag_types, bag_writer
         self.path = Path(path)
         self.bridge = bridge
         try:
-            self.writer = bag_io.BagWriter(self.path)
-        except bag_io.BagError as exc:
+            self.writer = bag_writer.BagWriter(self.path)
+        except bag_types.BagError as exc:
             raise SimBagError(str(exc)) from None
         self.station_x_m = 0.5 * bridge.span_m
         self.height_m = bridge.deck_height_m
@@ -264,14 +265,14 @@ class SimBagWriter:
 
     def open(self) -> None:
         """Create the bag and declare the per-sample topics (in the graph's publishing order)."""
-        bag_io = self._bag_io
+        bag_types, bag_writer = self._bag_types, self._bag_writer
         try:
             self.writer.open()
-        except bag_io.BagError as exc:
+        except bag_types.BagError as exc:
             raise SimBagError(str(exc)) from None
         except OSError as exc:
             raise SimBagError(f"cannot create bag {self.path}: {exc.strerror or exc}") from None
-        qos = [bag_io.make_qos()]
+        qos = [bag_writer.make_qos()]
         self.writer.add_topic("/clock", "rosgraph_msgs/msg/Clock", qos)
         for c in CABLES:
             self.writer.add_topic(anchorage_topic(c), "bridge_msgs/msg/AnchorageState", qos)
@@ -357,7 +358,7 @@ class SimBagWriter:
             "bridge_msgs/msg/TendonLaw",
             stamp_ns,
             values,
-            qos=[self._bag_io.make_qos(transient_local=True)],
+            qos=[self._bag_writer.make_qos(transient_local=True)],
         )
 
     def write_diagnostics(

@@ -335,7 +335,7 @@ def test_cli_bag_json(tmp_path, capsys):
 
 
 def test_fixed_cdr_matches_rosbags_serializer():
-    from bridge_monitor import bag_io
+    from bridge_monitor import bag_types
 
     rng = random.Random(5)
     packer = FixedCdr(
@@ -357,7 +357,7 @@ def test_fixed_cdr_matches_rosbags_serializer():
             + [rng.uniform(-1e7, 1e7) for _ in range(4)]
             + [rng.random() < 0.5]
         )
-        ref = bag_io.serialize(
+        ref = bag_types.serialize(
             "bridge_msgs/msg/AnchorageState",
             {
                 "header": {

@@ -1,4 +1,4 @@
-"""bag_io without ROS: write/read round trip, splitting, no overwrite, errors, kill recovery."""
+"""Bags without ROS: write/read round trip, splitting, no overwrite, errors, kill recovery."""
 
 from __future__ import annotations
 
@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
 
-from bridge_monitor import bag_info, bag_io
+from bridge_graph import contract
+from bridge_monitor import bag_info, bag_reader, bag_recovery, bag_types, bag_writer
 
 PKG_ROOT = Path(__file__).resolve().parents[1]
 ANCHORAGE = "bridge_msgs/msg/AnchorageState"
@@ -35,7 +36,7 @@ def anchorage(k: int) -> dict:
 
 
 def write_sample_bag(path: Path, n: int = 200, **kwargs: object) -> None:
-    with bag_io.BagWriter(path, **kwargs) as w:
+    with bag_writer.BagWriter(path, **kwargs) as w:
         for k in range(n):
             t = 1_000_000_000 + k * 10_000_000  # 100 Hz from t = 1 s
             w.write_message("/bridge/anchorage/a_left", ANCHORAGE, t, anchorage(k))
@@ -45,7 +46,7 @@ def write_sample_bag(path: Path, n: int = 200, **kwargs: object) -> None:
 def test_round_trip_values_and_metadata(tmp_path: Path) -> None:
     bag = tmp_path / "run"
     write_sample_bag(bag, 50)
-    with bag_io.BagWriter(tmp_path / "status") as w:
+    with bag_writer.BagWriter(tmp_path / "status") as w:
         w.write_message(
             "/bridge/monitor/status",
             STATUS,
@@ -60,20 +61,20 @@ def test_round_trip_values_and_metadata(tmp_path: Path) -> None:
         )
     meta = (bag / "metadata.yaml").read_text()
     assert "version: 9" in meta and "storage_identifier: mcap" in meta
-    msgs = bag_io.read_messages(bag, ["/bridge/anchorage/a_left"])
+    msgs = bag_reader.read_messages(bag, ["/bridge/anchorage/a_left"])
     assert len(msgs) == 50
     topic, t, msg = msgs[7]
     assert (topic, t) == ("/bridge/anchorage/a_left", 1_070_000_000)
-    assert bag_io.to_dict(msg) == {
+    assert bag_types.to_dict(msg) == {
         **anchorage(7),
         "header": {"stamp": {"sec": 1, "nanosec": 7_000_000}, "frame_id": "anchorage_a_left"},
     }
-    ((_, _, status),) = bag_io.read_messages(tmp_path / "status")
+    ((_, _, status),) = bag_reader.read_messages(tmp_path / "status")
     assert status.cable_ids == ["a_left", "b_left"]
     assert status.tendon_mean_power_w.tolist() == [1.5, -2.5]
     assert status.polynomial_coefficients.tolist() == [1.0, 0.2, 30.0]
     assert (status.level, status.message, status.zw_margin) == (1, "warn", 0.0)
-    summary = bag_io.summarize(bag)
+    summary = bag_reader.summarize(bag)
     assert summary.message_count == 100
     assert (summary.start_ns, summary.end_ns) == (1_000_000_000, 1_490_000_000)
     assert {t.name: (t.msgtype, t.count) for t in summary.topics} == {
@@ -94,7 +95,7 @@ def test_type_hash_matches_the_built_interface() -> None:
         None,
     )
     assert prefix is not None, "bridge_msgs is not built (no ament prefix with its share/)"
-    store = bag_io.typestore()
+    store = bag_types.typestore()
     jsons = sorted((prefix / "share" / "bridge_msgs" / "msg").glob("*.json"))
     sources = Path(__file__).resolve().parents[2].glob("bridge_msgs/msg/*.msg")
     assert len(jsons) == len(list(sources))
@@ -105,10 +106,10 @@ def test_type_hash_matches_the_built_interface() -> None:
 
 
 def test_build_message_rejects_unknown_fields_and_types() -> None:
-    with pytest.raises(bag_io.BagError, match="no field"):
-        bag_io.build_message(ANCHORAGE, {"cable": "a_left"})
-    with pytest.raises(bag_io.BagError, match="unknown message type"):
-        bag_io.build_message("nowhere_msgs/msg/Nothing", {})
+    with pytest.raises(bag_types.BagError, match="no field"):
+        bag_types.build_message(ANCHORAGE, {"cable": "a_left"})
+    with pytest.raises(bag_types.BagError, match="unknown message type"):
+        bag_types.build_message("nowhere_msgs/msg/Nothing", {})
 
 
 def test_split_by_size_and_duration(tmp_path: Path) -> None:
@@ -118,8 +119,8 @@ def test_split_by_size_and_duration(tmp_path: Path) -> None:
         bag = tmp_path / name
         files = sorted(bag.glob("*.mcap"))
         assert len(files) > 1, name
-        assert bag_io.summarize(bag).files == [f"{name}_{k}.mcap" for k in range(len(files))]
-        msgs = list(bag_io.iter_messages(bag))
+        assert bag_reader.summarize(bag).files == [f"{name}_{k}.mcap" for k in range(len(files))]
+        msgs = list(bag_reader.iter_messages(bag))
         assert len(msgs) == 800
         assert [m.timestamp_ns for m in msgs] == sorted(m.timestamp_ns for m in msgs)
     # 400 samples at 100 Hz = 3.99 s of bag time, split every 1 s: 4 files.
@@ -132,37 +133,37 @@ def test_never_overwrites(tmp_path: Path) -> None:
     bag = tmp_path / "run"
     write_sample_bag(bag, 3)
     before = (bag / "run_0.mcap").read_bytes()
-    with pytest.raises(bag_io.BagExistsError, match="exists already"):
-        bag_io.BagWriter(bag)
+    with pytest.raises(bag_writer.BagExistsError, match="exists already"):
+        bag_writer.BagWriter(bag)
     (tmp_path / "empty_dir").mkdir()
-    with pytest.raises(bag_io.BagExistsError):
-        bag_io.BagWriter(tmp_path / "empty_dir")
+    with pytest.raises(bag_writer.BagExistsError):
+        bag_writer.BagWriter(tmp_path / "empty_dir")
     assert (bag / "run_0.mcap").read_bytes() == before
 
 
 def test_clear_errors_for_missing_truncated_corrupt(tmp_path: Path) -> None:
-    with pytest.raises(bag_io.BagError, match="no bag at"):
-        bag_io.summarize(tmp_path / "missing")
+    with pytest.raises(bag_types.BagError, match="no bag at"):
+        bag_reader.summarize(tmp_path / "missing")
     bag = tmp_path / "run"
     write_sample_bag(bag, 100)
     data = (bag / "run_0.mcap").read_bytes()
     (bag / "run_0.mcap").write_bytes(data[: len(data) // 2])
-    with pytest.raises(bag_io.BagError, match="truncated or corrupt"):
-        list(bag_io.iter_messages(bag))
+    with pytest.raises(bag_types.BagError, match="truncated or corrupt"):
+        list(bag_reader.iter_messages(bag))
     (bag / "run_0.mcap").write_bytes(b"garbage!" + data[8:])
-    with pytest.raises(bag_io.BagError, match="truncated or corrupt"):
-        bag_io.summarize(bag)
+    with pytest.raises(bag_types.BagError, match="truncated or corrupt"):
+        bag_reader.summarize(bag)
     (bag / "run_0.mcap").write_bytes(data)
     (bag / "metadata.yaml").write_text("rosbag2_bagfile_information: [this is not\n")
-    with pytest.raises(bag_io.BagError, match="truncated or corrupt"):
-        bag_io.summarize(bag)
+    with pytest.raises(bag_types.BagError, match="truncated or corrupt"):
+        bag_reader.summarize(bag)
 
 
 KILLED_WRITER = textwrap.dedent("""\
     import sys, time
     sys.path.insert(0, sys.argv[2])
-    from bridge_monitor import bag_io
-    w = bag_io.BagWriter(sys.argv[1], chunk_size_bytes=4096, chunk_interval_s=0.05,
+    from bridge_monitor import bag_writer
+    w = bag_writer.BagWriter(sys.argv[1], chunk_size_bytes=4096, chunk_interval_s=0.05,
                          max_bag_size_bytes=int(sys.argv[3]))
     w.open()
     k = 0
@@ -198,16 +199,18 @@ def test_hard_kill_leaves_a_recoverable_prefix(tmp_path: Path, split_bytes: int)
             proc.wait()
     assert not (bag / "metadata.yaml").exists()
     assert (len(list(bag.glob("*.mcap"))) > 1) == bool(split_bytes)
-    with pytest.raises(bag_io.BagError, match="ros2 bag reindex"):
-        bag_io.summarize(bag)
-    summary = bag_io.recover_bag(bag)
+    with pytest.raises(bag_types.BagError, match="ros2 bag reindex"):
+        bag_reader.summarize(bag)
+    summary = bag_recovery.recover_bag(bag)
     assert summary.message_count >= 3000
-    values = [bag_io.to_dict(msg)["u_fluctuation_mps"] for _, _, msg in bag_io.read_messages(bag)]
+    values = [
+        bag_types.to_dict(msg)["u_fluctuation_mps"] for _, _, msg in bag_reader.read_messages(bag)
+    ]
     assert values == [float(k) for k in range(len(values))]  # an unbroken prefix
     with Reader(bag) as reader:
         assert sum(1 for _ in reader.messages()) == summary.message_count
     # A finished bag recovers to itself.
-    assert bag_io.recover_bag(bag).message_count == summary.message_count
+    assert bag_recovery.recover_bag(bag).message_count == summary.message_count
 
 
 def test_bag_info_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -230,32 +233,32 @@ def test_bag_info_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Non
 
 def test_simulator_writes_the_graph_topics_without_ros(tmp_path: Path) -> None:
     bag = tmp_path / "sim"
-    with bag_io.BagWriter(bag) as w:
+    with bag_writer.BagWriter(bag) as w:
         for k in range(3):
             t = 0.01 * k
-            bag_io.write_graph_message(w, "/clock", t, {})
-            for cable in bag_io.CABLE_IDS:
-                bag_io.write_graph_message(
+            bag_writer.write_graph_message(w, "/clock", t, {})
+            for cable in contract.CABLES:
+                bag_writer.write_graph_message(
                     w,
                     f"/bridge/anchorage/{cable}",
                     t,
                     {"cable_id": cable, "displacement_m": -0.01 * k},
                 )
-                bag_io.write_graph_message(
+                bag_writer.write_graph_message(
                     w,
                     f"/bridge/tendon/{cable}/command",
                     t,
                     {"cable_id": cable, "ram_displacement_m": 0.001 * k, "mode": 1},
                 )
-            bag_io.write_graph_message(w, "/bridge/deck/midspan", t, {"z_left_m": 0.02})
-            bag_io.write_graph_message(w, "/bridge/wind", t, {"mean_speed_mps": 45.0})
-            bag_io.write_graph_message(
+            bag_writer.write_graph_message(w, "/bridge/deck/midspan", t, {"z_left_m": 0.02})
+            bag_writer.write_graph_message(w, "/bridge/wind", t, {"mean_speed_mps": 45.0})
+            bag_writer.write_graph_message(
                 w,
                 "/bridge/monitor/status",
                 t,
-                {"cable_ids": list(bag_io.CABLE_IDS), "tendon_mean_power_w": [1.0, 2.0, 3.0, 4.0]},
+                {"cable_ids": list(contract.CABLES), "tendon_mean_power_w": [1.0, 2.0, 3.0, 4.0]},
             )
-            bag_io.write_graph_message(
+            bag_writer.write_graph_message(
                 w,
                 "/diagnostics",
                 t,
@@ -265,20 +268,18 @@ def test_simulator_writes_the_graph_topics_without_ros(tmp_path: Path) -> None:
                     ]
                 },
             )
-    summary = bag_io.summarize(bag)
+    summary = bag_reader.summarize(bag)
     assert {t.name: t.msgtype for t in summary.topics} == {
         "/clock": "rosgraph_msgs/msg/Clock",
-        **{f"/bridge/anchorage/{c}": ANCHORAGE for c in bag_io.CABLE_IDS},
-        **{
-            f"/bridge/tendon/{c}/command": "bridge_msgs/msg/TendonCommand" for c in bag_io.CABLE_IDS
-        },
+        **{f"/bridge/anchorage/{c}": ANCHORAGE for c in contract.CABLES},
+        **{f"/bridge/tendon/{c}/command": "bridge_msgs/msg/TendonCommand" for c in contract.CABLES},
         "/bridge/deck/midspan": "bridge_msgs/msg/DeckState",
         "/bridge/wind": "bridge_msgs/msg/WindState",
         "/bridge/monitor/status": STATUS,
         "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     }
     assert all(t.count == 3 for t in summary.topics)
-    msgs = bag_io.read_messages(bag)
+    msgs = bag_reader.read_messages(bag)
     by_topic = {}
     for topic, t_ns, msg in msgs:
         by_topic.setdefault(topic, []).append((t_ns, msg))
@@ -289,5 +290,5 @@ def test_simulator_writes_the_graph_topics_without_ros(tmp_path: Path) -> None:
     assert by_topic["/bridge/anchorage/a_left"][0][1].header.frame_id == "anchorage_a_left"
     diag = by_topic["/diagnostics"][2][1]
     assert diag.status[0].values[0].value == "2" and diag.status[0].level == 1
-    with pytest.raises(bag_io.BagError, match="not one of the graph's topics"):
-        bag_io.graph_topic_type("/bridge/anchorage/c_left")
+    with pytest.raises(bag_types.BagError, match="not one of the graph's topics"):
+        bag_types.graph_topic_type("/bridge/anchorage/c_left")
