@@ -274,10 +274,6 @@ class BagWriter:
         self.close()
 
     @property
-    def is_open(self) -> bool:
-        return self._file is not None
-
-    @property
     def message_count(self) -> int:
         return sum(t.count for t in self.topics.values())
 
