@@ -24,10 +24,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import QosDurability, QosReliability
 
+from bridge_graph import contract
 from bridge_monitor import bag_cli, bag_reader, bag_recovery, bag_types
 from bridge_monitor.recorder_node import message_class
-
-CLOCK_TOPIC = "/clock"
 
 
 def parse_remaps(items: list[str]) -> dict[str, str]:
@@ -167,7 +166,7 @@ class Player:
                 raise bag_types.BagError(f"bag {summary.path} has no topic(s) {', '.join(unknown)}")
             topics = {n: t for n, t in topics.items() if n in args.topics}
         if self.clock_on:
-            topics.pop(CLOCK_TOPIC, None)
+            topics.pop(contract.CLOCK_TOPIC, None)
         self.topics = topics
         self.pubs: dict[str, Any] = {}
         for name, t in topics.items():
@@ -186,7 +185,7 @@ class Player:
 
             self.clock_pub = node.create_publisher(
                 Clock,
-                args.remaps.get(CLOCK_TOPIC, CLOCK_TOPIC),
+                args.remaps.get(contract.CLOCK_TOPIC, contract.CLOCK_TOPIC),
                 QoSProfile(
                     depth=args.qos_depth,
                     reliability=ReliabilityPolicy.RELIABLE,
@@ -202,7 +201,7 @@ class Player:
         from builtin_interfaces.msg import Time
         from rosgraph_msgs.msg import Clock
 
-        sec, nanosec = divmod(int(t_ns), 1_000_000_000)
+        sec, nanosec = contract.split_stamp(t_ns)
         self.publish(self.clock_pub, Clock(clock=Time(sec=sec, nanosec=nanosec)))
         self.last_clock_ns = t_ns
 
@@ -240,7 +239,7 @@ class Player:
 
     def run_once(self) -> int:
         """Play the bag once; returns the number of messages published."""
-        start_ns = self.summary.start_ns + round(self.args.start_offset * 1e9)
+        start_ns = self.summary.start_ns + contract.s_to_stamp_ns(self.args.start_offset)
         period = 1.0 / self.args.clock if self.args.clock else None
         wall0 = time.monotonic()
         next_clock = wall0
@@ -257,7 +256,9 @@ class Player:
                 while not self.stopped:
                     now = time.monotonic()
                     if period is not None and now >= next_clock:
-                        self.publish_clock(start_ns + round((now - wall0) * self.args.rate * 1e9))
+                        self.publish_clock(
+                            start_ns + contract.s_to_stamp_ns((now - wall0) * self.args.rate)
+                        )
                         next_clock += period
                     if now >= target:
                         break

@@ -38,7 +38,7 @@ from bridge_graph import contract
 from bridge_monitor import bag_cli, bag_types, bag_writer
 
 #: Topics recorded when none are named: prefixes (a topic matches itself or anything under it).
-DEFAULT_TOPICS = ("/bridge", "/diagnostics", "/clock")
+DEFAULT_TOPICS = (contract.NAMESPACE, contract.DIAGNOSTICS_TOPIC, contract.CLOCK_TOPIC)
 #: Keep-last depth of every subscription: deep enough that no lockstep burst overflows it.
 DEFAULT_DEPTH = 10000
 
@@ -223,7 +223,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p = bag_cli.ArgumentParser(
         prog="ros2 bag record",
         description="Record topics to a rosbag2 bag (MCAP). Default topics: everything under "
-        "/bridge, /diagnostics, /clock.",
+        f"{', '.join(DEFAULT_TOPICS)}.",
     )
     p.add_argument("topics", nargs="*", help="topics to record (exact names)")
     p.add_argument(
