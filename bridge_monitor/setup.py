@@ -33,8 +33,8 @@ setup(
             "play = bridge_monitor.player_node:main",
             "live = bridge_monitor.live_node:main",
             "bag_info = bridge_monitor.bag_info:main",
-            "report = bridge_monitor.report:main",
-            "bridge-report = bridge_monitor.report:main",
+            "report = bridge_monitor.report_cli:main",
+            "bridge-report = bridge_monitor.report_cli:main",
         ],
     },
 )

@@ -15,7 +15,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from bridge_monitor import report
+from bridge_monitor import report_cli, report_plots
 from bridge_monitor.power import CABLES, WATTS_PER_HP
 from bridge_plant.bridge import load_bridge
 from bridge_plant.sim_bag import run_to_bag
@@ -82,13 +82,13 @@ def _bag_arrays(path):
 @pytest.fixture(scope="module")
 def made(run, tmp_path_factory):
     out = tmp_path_factory.mktemp("out") / "report"
-    summary, folder, files = report.make_report(run[0], str(out))
+    summary, folder, files = report_cli.make_report(run[0], str(out))
     return summary, folder, files
 
 
 def test_every_file_and_key(made):
     summary, folder, files = made
-    for name in report.PNG_FILES:
+    for name in report_plots.PNG_FILES:
         data = (folder / name).read_bytes()
         assert data.startswith(PNG_MAGIC) and len(data) > 5000, name
     on_disk = json.loads((folder / "summary.json").read_text())
@@ -164,7 +164,7 @@ def test_computed_sigma_and_power_without_status(tmp_path, bridge):
     run_to_bag(
         bridge, 35.0, 6.0, bag, sensor="velocity", seed=3, rate_hz=50.0, monitor_period_s=0.0
     )
-    summary, folder, _ = report.make_report(bag, str(tmp_path / "r"), window_s=2.0)
+    summary, folder, _ = report_cli.make_report(bag, str(tmp_path / "r"), window_s=2.0)
     ref = _bag_arrays(bag)
     t, z = ref["deck"][:, 0], ref["deck"][:, 1:]
     last = z[t > t[-1] - 2.0].std(axis=0)
@@ -183,7 +183,7 @@ def test_divergence_is_reported(tmp_path, bridge):
     bag = tmp_path / "flutter"
     res, _ = run_to_bag(bridge, 120.0, 60.0, bag, seed=1, rate_hz=50.0, monitor_period_s=0.0)
     assert res.diverged
-    summary, folder, _ = report.make_report(bag, str(tmp_path / "r"))
+    summary, folder, _ = report_cli.make_report(bag, str(tmp_path / "r"))
     dv = summary["divergence"]
     assert dv["diverged"] is True
     assert "diverged" in dv["plant_errors"][0]["message"]
@@ -194,22 +194,22 @@ def test_divergence_is_reported(tmp_path, bridge):
 def test_cli_json_and_output_folders(run, tmp_path, capsys):
     bag = run[0]
     out = tmp_path / "o"
-    assert report.main([str(bag), "-o", str(out), "--json"]) == 0
+    assert report_cli.main([str(bag), "-o", str(out), "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["samples_per_topic"]["/bridge/deck/midspan"] == 2001
     # an existing, non-empty output folder is never overwritten silently
-    assert report.main([str(bag), "-o", str(out)]) == 2
+    assert report_cli.main([str(bag), "-o", str(out)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--force" in err
-    assert report.main([str(bag), "-o", str(out), "--force"]) == 0
+    assert report_cli.main([str(bag), "-o", str(out), "--force"]) == 0
     capsys.readouterr()
 
 
 def test_default_folder_is_fresh(tmp_path, bridge):
     bag = tmp_path / "small"
     run_to_bag(bridge, 30.0, 1.0, bag, rate_hz=20.0, monitor_period_s=0.0)
-    _, first, _ = report.make_report(bag)
-    _, second, _ = report.make_report(bag)
+    _, first, _ = report_cli.make_report(bag)
+    _, second, _ = report_cli.make_report(bag)
     assert first == tmp_path / "small_report"
     assert second == tmp_path / "small_report_2"
     assert (first / "summary.json").is_file() and (second / "summary.json").is_file()
@@ -230,7 +230,7 @@ def test_bad_bag_is_one_line_exit_2(tmp_path, bridge, capsys, damage):
         else:
             mcap = next(bag.glob("*.mcap"))
             mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
-    code = report.main([str(bag), "-o", str(tmp_path / "r")])
+    code = report_cli.main([str(bag), "-o", str(tmp_path / "r")])
     err = capsys.readouterr().err.strip()
     assert code == 2
     assert len(err.splitlines()) == 1 and err.startswith("bridge-report: error:")
@@ -238,7 +238,7 @@ def test_bad_bag_is_one_line_exit_2(tmp_path, bridge, capsys, damage):
 
 
 def test_bad_window_is_exit_2(run, tmp_path, capsys):
-    assert report.main([str(run[0]), "-o", str(tmp_path / "r"), "--window", "0"]) == 2
+    assert report_cli.main([str(run[0]), "-o", str(tmp_path / "r"), "--window", "0"]) == 2
     assert "--window" in capsys.readouterr().err
 
 
@@ -276,7 +276,7 @@ def test_final_margins_and_prediction_from_status(tmp_path, bridge):
                 w.write_status(stamp, st)
                 written.append(st)
             plant.step()
-    summary, folder, _ = report.make_report(bag, str(tmp_path / "r"))
+    summary, folder, _ = report_cli.make_report(bag, str(tmp_path / "r"))
     fs, last = summary["final_status"], written[-1]
     assert fs["t_s"] == pytest.approx(3.0)
     assert fs["zw_margin"] == last["zw_margin"] and fs["hurwitz_margin"] == last["hurwitz_margin"]

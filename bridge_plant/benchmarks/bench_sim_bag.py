@@ -22,7 +22,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 
 def main() -> None:
-    from bridge_monitor import report
+    from bridge_monitor import report_cli
     from bridge_plant.bridge import load_bridge
     from bridge_plant.sim_bag import run_to_bag
     from bridge_plant.simulator import run_simulation
@@ -62,7 +62,7 @@ def main() -> None:
                 f"us/message; {rep.message_count} messages, {rep.size_bytes / 1e6:.0f} MB"
             )
         t0 = time.perf_counter()
-        report.make_report(bag, str(Path(tmp) / "report"))
+        report_cli.make_report(bag, str(Path(tmp) / "report"))
         wall = time.perf_counter() - t0
         print(f"{'bridge-report on the last bag':42s} {wall:8.2f} s {wall / base:6.2f}x")
 

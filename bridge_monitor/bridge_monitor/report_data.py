@@ -1,38 +1,16 @@
-"""`bridge-report BAG [-o DIR] [--json] [--window S] [--force]`: plots and a summary of a run.
+"""Read a bag of the graph's topics into arrays and compute the run report's summary.
 
-    bridge-report run/bag                 # -> run/bag_report/ (a fresh folder if it exists)
-    ros2 run bridge_monitor report BAG -o DIR
-
-BAG is a rosbag2 bag (folder with metadata.yaml, MCAP or sqlite3 storage) of the graph's
-topics (DESIGN section 4), recorded from a graph run or written by `bridge-sim --bag`. Times on
-the plots are the messages' header stamps (sim time), in s. Written to DIR:
-
-  wind.png          mean wind at deck height and the fluctuations u', w' (m/s)
-  deck.png          midspan edge displacements z_left, z_right (m, up)
-  sigma_z.png       sigma_Z of both edges (m): from /bridge/monitor/status when the bag has it,
-                    else computed over a sliding window of --window s (running_stats)
-  power.png         control power -T dS/dt (W): window mean per tendon and total, from the status
-                    or computed from stay tension and ram velocity (bridge_monitor.power)
-  flutter.png       Zimmerman-Weissenburger and normalized Hurwitz margins, predicted flutter
-                    speed with its standard uncertainty (from the status; "no data" without)
-  tendon_modes.png  each tendon's mode (INACTIVE, ACTIVE, HOLD, FAULT) over time
-  summary.json, summary.md
-                    duration, samples per topic, wind range, max sigma_Z, peak and mean power
-                    (W and hp), slack samples, final margins and prediction, divergence (the
-                    plant's /diagnostics ERROR, or the per-sample topics ending early)
-
-The output folder is never overwritten silently: an explicit -o DIR that holds files needs
---force; the default folder <BAG>_report gets a numbered sibling (<BAG>_report_2, ...) if it
-exists. Reading shows progress on a terminal. A missing or corrupt bag, or a user mistake, is one
-line on stderr and exit code 2.
+`read_bag` reads, in one pass, what the report needs of a bag (BagData: per-topic series of
+header stamps in ns and SI values); `build_summary` computes from it the summary (duration,
+samples per topic, wind range, max sigma_Z, peak and mean power in W and hp, slack samples, final
+margins and prediction, divergence) and the time series the plots show. sigma_Z and the control
+power come from /bridge/monitor/status when the bag has it, else they are computed over sliding
+windows of the raw topics (running_stats, bridge_monitor.power).
 """
 
 from __future__ import annotations
 
-import json
 import math
-import sys
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,11 +18,10 @@ from typing import Any
 
 import numpy as np
 
-from bridge_monitor import bag_cli, bag_reader, bag_types
+from bridge_monitor import bag_reader, bag_types
 from bridge_monitor.power import CABLES, instantaneous_power, power_summary, watts_to_hp
 from bridge_monitor.running_stats import batch_window_stats
 
-PROG = "bridge-report"
 MODE_NAMES = {0: "INACTIVE", 1: "ACTIVE", 2: "HOLD", 3: "FAULT"}
 LEVEL_NAMES = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
 #: Prefix of the plant's diagnostic status names (plant node and simulator bags).
@@ -53,25 +30,10 @@ PLANT_DIAG_PREFIX = "bridge_plant"
 DEFAULT_WINDOW_S = 60.0
 #: Number of window ends at which computed statistics are evaluated for the plots.
 N_EVAL = 400
-#: Most points per line on a plot (min/max envelope beyond that).
-MAX_PLOT_POINTS = 4000
-PNG_FILES = (
-    "wind.png",
-    "deck.png",
-    "sigma_z.png",
-    "power.png",
-    "flutter.png",
-    "margins_vs_wind.png",
-    "tendon_modes.png",
-)
 
 
 class ReportError(Exception):
     """A user-facing problem (bad bag, output folder exists, ...): one line, exit code 2."""
-
-
-# --------------------------------------------------------------------------------------------
-# Reading
 
 
 def _stamp_ns(msg: Any) -> int:
@@ -528,426 +490,14 @@ def _side_summary(s: dict, side: str) -> dict:
     }
 
 
-# --------------------------------------------------------------------------------------------
-# Plots
-
-
-def _envelope(
-    t: np.ndarray, x: np.ndarray, n: int = MAX_PLOT_POINTS
-) -> tuple[np.ndarray, np.ndarray]:
-    """At most ~n points that keep each bin's min and max (for plotting long records)."""
-    if t.size <= n:
-        return t, x
-    bins = n // 2
-    edges = np.linspace(0, t.size, bins + 1).astype(int)
-    tt, xx = [], []
-    for a, b in zip(edges[:-1], edges[1:], strict=True):
-        if b <= a:
-            continue
-        seg = x[a:b]
-        i, j = int(np.argmin(seg)), int(np.argmax(seg))
-        for k in sorted((i, j)):
-            tt.append(t[a + k])
-            xx.append(seg[k])
-    return np.asarray(tt), np.asarray(xx)
-
-
-def _no_data(ax: Any, text: str = "no data") -> None:
-    ax.text(
-        0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=14, color="0.4"
-    )
-
-
-def write_plots(data: BagData, summary: dict, series: dict, out: Path) -> list[Path]:
-    """The six PNG files (see the module docstring); returns their paths."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    files = []
-
-    def save(fig: Any, name: str) -> None:
-        fig.tight_layout()
-        p = out / name
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        files.append(p)
-
-    # wind
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    w = data.wind
-    if len(w):
-        t = w.t_s
-        a1.plot(*_envelope(t, w.col("mean") + w.col("u")), lw=0.5, color="0.6", label="mean + u'")
-        a1.plot(t, w.col("mean"), lw=1.5, label="mean")
-        a2.plot(*_envelope(t, w.col("u")), lw=0.5, label="u' (along-wind)")
-        a2.plot(*_envelope(t, w.col("w")), lw=0.5, label="w' (vertical)")
-        a1.legend(loc="upper left")
-        a2.legend(loc="upper left")
-    else:
-        _no_data(a1)
-        _no_data(a2)
-    a1.set_ylabel("wind at deck height (m/s)")
-    a2.set_ylabel("fluctuation (m/s)")
-    a2.set_xlabel("time (s)")
-    a1.set_title("Wind")
-    save(fig, "wind.png")
-
-    # deck
-    fig, ax = plt.subplots(figsize=(9, 4))
-    d = data.deck
-    if len(d):
-        ax.plot(*_envelope(d.t_s, d.col("z_left")), lw=0.5, label="z_left")
-        ax.plot(*_envelope(d.t_s, d.col("z_right")), lw=0.5, label="z_right")
-        ax.legend(loc="upper left")
-    else:
-        _no_data(ax)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("midspan displacement (m, up)")
-    ax.set_title("Deck motion at midspan")
-    save(fig, "deck.png")
-
-    # sigma_Z
-    fig, ax = plt.subplots(figsize=(9, 4))
-    ts, sig, src = series["sigma"]
-    if sig.size and np.any(np.isfinite(sig)):
-        ax.plot(ts, sig[:, 0], label="sigma z_left")
-        ax.plot(ts, sig[:, 1], "--", label="sigma z_right")
-        ax.legend(loc="upper left")
-    else:
-        _no_data(ax)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("sigma_Z (m)")
-    ax.set_title(f"sigma_Z at midspan ({src})", fontsize=10)
-    save(fig, "sigma_z.png")
-
-    # power
-    fig, ax = plt.subplots(figsize=(9, 4))
-    tp, pm, ptot, psrc = series["power"]
-    if tp.size and np.any(np.isfinite(ptot)):
-        for i, c in enumerate(CABLES):
-            ax.plot(tp, pm[:, i], lw=0.8, label=c)
-        ax.plot(tp, ptot, "k", lw=1.5, label="total")
-        ax.legend(loc="upper left", ncol=5)
-        sec = ax.secondary_yaxis("right", functions=(watts_to_hp, lambda hp: hp * 745.69987))
-        sec.set_ylabel("hp")
-    else:
-        _no_data(ax)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("window mean of -T dS/dt (W)")
-    ax.set_title(f"Control power ({psrc})", fontsize=10)
-    save(fig, "power.png")
-
-    # flutter margin and prediction
-    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
-    s = data.status
-    if len(s):
-        t = s.t_s
-        for ax, key, label in (
-            (a1, "zw", "ZW margin F ((rad/s)^4)"),
-            (a2, "hurwitz", "Hurwitz margin (-)"),
-        ):
-            y = s.col(key)
-            if np.any(np.isfinite(y)):
-                ax.plot(t, y, ".-", ms=3)
-                ax.axhline(0.0, color="r", lw=0.8)
-            else:
-                _no_data(ax, "no data (no identification yet)")
-            ax.set_ylabel(label)
-        v, e = s.col("speed"), s.col("speed_std")
-        if np.any(np.isfinite(v)):
-            a3.plot(t, v, label="predicted flutter speed")
-            a3.fill_between(t, v - e, v + e, alpha=0.3, label="+- 1 std")
-        else:
-            _no_data(a3, "no data (no valid prediction)")
-        if np.any(np.isfinite(s.col("mean_wind"))):
-            a3.plot(t, s.col("mean_wind"), "k--", lw=0.8, label="mean wind (window)")
-        a3.legend(loc="upper left")
-    else:
-        for ax in (a1, a2, a3):
-            _no_data(ax, "no data (no /bridge/monitor/status)")
-        a1.set_ylabel("ZW margin F ((rad/s)^4)")
-        a2.set_ylabel("Hurwitz margin (-)")
-    a3.set_ylabel("speed (m/s)")
-    a3.set_xlabel("time (s)")
-    a1.set_title("Flutter margin and predicted flutter speed")
-    save(fig, "flutter.png")
-
-    # both margins and flutter speeds against the mean wind
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
-    drawn = speeds = False
-    if len(s):
-        u = s.col("mean_wind")
-        for side, label, style in (
-            ("lost", "control lost (open loop)", "C3"),
-            ("on", "control on (closed loop)", "C0"),
-        ):
-            h = s.col(f"{side}_hurwitz")
-            if np.any(np.isfinite(h)):
-                a1.plot(u, h, ".", ms=3, color=style, label=label)
-                drawn = True
-            v, e = s.col(f"{side}_speed"), s.col(f"{side}_speed_std")
-            if np.any(np.isfinite(v)):
-                a2.errorbar(u, v, yerr=e, fmt=".", ms=3, color=style, alpha=0.6, label=label)
-                speeds = True
-        a1.axhline(0.0, color="k", lw=0.8)
-        if np.any(np.isfinite(u)):
-            lim = [np.nanmin(u), np.nanmax(u)]
-            a2.plot(lim, lim, "k--", lw=0.8, label="mean wind")
-    if drawn:
-        a1.legend(loc="best")
-        a2.legend(loc="best")
-    else:
-        _no_data(a1, "no data (no control-lost / control-on margins)")
-    if not speeds:
-        _no_data(a2, "no predicted flutter speed yet (the trend needs four independent windows)")
-    a1.set_ylabel("normalized Hurwitz margin (-)")
-    a2.set_ylabel("predicted flutter speed (m/s)")
-    a2.set_xlabel("window mean wind (m/s)")
-    a1.set_title("Flutter margins with control lost and with control on")
-    save(fig, "margins_vs_wind.png")
-
-    # tendon modes
-    fig, ax = plt.subplots(figsize=(9, 3.5))
-    drawn = False
-    for i, c in enumerate(CABLES):
-        cmd = data.command[c]
-        if not len(cmd):
-            continue
-        modes = cmd.col("mode")
-        t = cmd.t_s
-        keep = np.concatenate([[0], np.flatnonzero(np.diff(modes)) + 1, [modes.size - 1]])
-        ax.step(t[keep], modes[keep] + 0.06 * (i - 1.5), where="post", label=c)
-        drawn = True
-    if drawn:
-        ax.legend(loc="upper left", ncol=4)
-    else:
-        _no_data(ax)
-    ax.set_yticks(list(MODE_NAMES), list(MODE_NAMES.values()))
-    ax.set_ylim(-0.5, 3.5)
-    ax.set_xlabel("time (s)")
-    ax.set_title("Tendon modes")
-    save(fig, "tendon_modes.png")
-    return files
-
-
-# --------------------------------------------------------------------------------------------
-# Summary text
-
-
-def _f(x: Any, spec: str = ".4g") -> str:
-    return "no data" if x is None else format(x, spec)
-
-
-def summary_markdown(s: dict) -> str:
-    """The summary as a short markdown page."""
-    lines = [f"# Run report: {s['bag']}", ""]
-    lines += [
-        f"- duration: {_f(s['duration_s'], '.3f')} s (stamps {_f(s['start_s'], '.3f')} to "
-        f"{_f(s['end_s'], '.3f')} s), deck rate {_f(s['deck_rate_hz'], '.5g')} Hz"
-    ]
-    w = s["wind"]
-    if w:
-        lines.append(
-            f"- mean wind {w['mean_min_mps']:.2f} to {w['mean_max_mps']:.2f} m/s "
-            f"(with u': {w['total_min_mps']:.2f} to {w['total_max_mps']:.2f} m/s)"
-        )
-    sz = s["sigma_z"]
-    if sz:
-        lines.append(
-            f"- max sigma_Z {sz['max_m']:.5g} m at t = {sz['max_t_s']:.1f} s "
-            f"(left {sz['max_left_m']:.5g}, right {sz['max_right_m']:.5g}; "
-            f"{sz['source']})"
-        )
-    p = s["power"]
-    if p:
-        lines.append(
-            f"- control power over the record: mean {p['total_mean_w']:.5g} W "
-            f"({p['total_mean_hp']:.4g} hp), RMS {p['total_rms_w']:.5g} W, peak "
-            f"{p['total_peak_w']:.5g} W ({p['total_peak_hp']:.4g} hp)"
-        )
-    else:
-        lines.append("- control power: no data")
-    sl = s["slack"]
-    lines.append(f"- slack samples (|dT| >= T0): {sl['total']} {sl['samples']}")
-    modes = s["tendon_modes"]
-    if modes:
-        lines.append(
-            "- tendon modes (final): " + ", ".join(f"{c} {m['final']}" for c, m in modes.items())
-        )
-    fs = s["final_status"]
-    if fs:
-        pred = (
-            f"{_f(fs['predicted_flutter_speed_mps'])} +- "
-            f"{_f(fs['predicted_flutter_speed_std_mps'])} m/s"
-            if fs["prediction_valid"]
-            else "no valid prediction"
-        )
-        lines.append(
-            f"- final monitor status (t = {fs['t_s']:.1f} s): ZW margin "
-            f"{_f(fs['zw_margin'])}, Hurwitz margin {_f(fs['hurwitz_margin'])}, "
-            f"predicted flutter speed {pred}; {fs['level']}: {fs['message']}"
-        )
-        for side, label in (("control_lost", "control lost"), ("control_on", "control on")):
-            c = fs[side]
-            speed = (
-                f"{_f(c['flutter_speed_mps'])} +- {_f(c['flutter_speed_std_mps'])} m/s"
-                if c["flutter_speed_mps"] is not None
-                else f"n/a ({c['reason']})"
-            )
-            lines.append(
-                f"- {label}: Hurwitz margin {_f(c['hurwitz_margin'])}, ZW margin "
-                f"{_f(c['zw_margin'])}, predicted flutter speed {speed}"
-            )
-    else:
-        lines.append("- monitor status: no data (no /bridge/monitor/status)")
-    dv = s["divergence"]
-    if dv["diverged"]:
-        lines.append("- **DIVERGED**: " + "; ".join(e["message"] for e in dv["plant_errors"]))
-    if dv["topics_ended_early"]:
-        lines.append("- topics ending early: " + ", ".join(dv["topics_ended_early"]))
-    if dv["deck_gaps"]:
-        lines.append(f"- gaps in the deck samples: {dv['deck_gaps']}")
-    if not (dv["diverged"] or dv["topics_ended_early"] or dv["deck_gaps"]):
-        lines.append("- no divergence, no early end")
-    lines += ["", "| topic | messages |", "|---|---|"]
-    lines += [f"| `{t}` | {n} |" for t, n in s["samples_per_topic"].items()]
-    lines += ["", "Plots: " + ", ".join(f"[{n}]({n})" for n in PNG_FILES), ""]
-    return "\n".join(lines)
-
-
-def _json_safe(x: Any) -> Any:
+def json_safe(x: Any) -> Any:
+    """x with numpy numbers as Python ones and NaN or infinite floats as None (JSON null)."""
     if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
+        return {k: json_safe(v) for k, v in x.items()}
     if isinstance(x, list | tuple):
-        return [_json_safe(v) for v in x]
+        return [json_safe(v) for v in x]
     if isinstance(x, float | np.floating):
         return float(x) if math.isfinite(x) else None
     if isinstance(x, np.integer):
         return int(x)
     return x
-
-
-# --------------------------------------------------------------------------------------------
-# Output folder and command line
-
-
-def output_dir(bag: Path, out: str | None, force: bool) -> Path:
-    """The folder to write (created). Never overwrites files silently (see module docstring)."""
-    if out is not None:
-        p = Path(out)
-        if p.exists() and not p.is_dir():
-            raise ReportError(f"output {p} exists and is not a folder")
-        if p.is_dir() and any(p.iterdir()) and not force:
-            raise ReportError(
-                f"output folder {p} exists and is not empty (use --force to "
-                "overwrite the report files in it, or another -o)"
-            )
-        p.mkdir(parents=True, exist_ok=True)
-        return p
-    base = bag.resolve().parent / f"{bag.resolve().name}_report"
-    p, n = base, 1
-    while p.exists() and not force:
-        n += 1
-        p = base.with_name(f"{base.name}_{n}")
-    p.mkdir(parents=True, exist_ok=True)
-    return p
-
-
-def make_report(
-    bag: str | Path,
-    out: str | None = None,
-    window_s: float = DEFAULT_WINDOW_S,
-    force: bool = False,
-    progress: Callable[[int, int], None] | None = None,
-) -> tuple[dict, Path, list[Path]]:
-    """Read bag, write the plots and summaries; return (summary, folder, files written)."""
-    if not (window_s > 0 and math.isfinite(window_s)):
-        raise ReportError(f"--window must be a positive number of seconds, got {window_s}")
-    bag = Path(bag)
-    data = read_bag(bag, progress)
-    folder = output_dir(bag, out, force)
-    summary, series = build_summary(data, window_s)
-    summary = _json_safe(summary)
-    files = write_plots(data, summary, series, folder)
-    (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    (folder / "summary.md").write_text(summary_markdown(summary))
-    files += [folder / "summary.json", folder / "summary.md"]
-    return summary, folder, files
-
-
-def _tty_progress(stream: Any = sys.stderr) -> Callable[[int, int], None] | None:
-    if not (hasattr(stream, "isatty") and stream.isatty()):
-        return None
-    last = [0.0]
-
-    def show(done: int, total: int) -> None:
-        now = time.monotonic()
-        if done < total and now - last[0] < 0.1:
-            return
-        last[0] = now
-        frac = done / total if total else 1.0
-        n = int(frac * 30)
-        stream.write(f"\rreading bag [{'#' * n}{'.' * (30 - n)}] {done}/{total} messages")
-        if done >= total:
-            stream.write("\n")
-        stream.flush()
-
-    return show
-
-
-def build_parser() -> bag_cli.ArgumentParser:
-    """The bridge-report argument parser (usage errors: one line, exit 2)."""
-    p = bag_cli.ArgumentParser(
-        prog=PROG,
-        description=("Plots (PNG) and a summary (JSON, markdown) of a recorded bridge run."),
-    )
-    p.add_argument("bag", help="rosbag2 bag folder")
-    p.add_argument(
-        "-o",
-        "--output",
-        default=None,
-        metavar="DIR",
-        help="output folder (default: <BAG>_report, numbered if it exists)",
-    )
-    p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
-    p.add_argument(
-        "--window",
-        type=float,
-        default=DEFAULT_WINDOW_S,
-        metavar="S",
-        help="window of sigma_Z and power computed from the raw topics when the bag "
-        f"has no monitor status, s (default {DEFAULT_WINDOW_S:g})",
-    )
-    p.add_argument(
-        "--force",
-        action="store_true",
-        help="write into an existing output folder, overwriting the report files",
-    )
-    return p
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of bridge-report / `ros2 run bridge_monitor report`."""
-    args = build_parser().parse_args(argv)
-    try:
-        summary, folder, files = make_report(
-            args.bag, args.output, args.window, args.force, _tty_progress()
-        )
-    except ReportError as exc:
-        sys.stderr.write(f"{PROG}: error: {exc}\n")
-        return 2
-    except OSError as exc:
-        sys.stderr.write(f"{PROG}: error: {exc}\n")
-        return 2
-    if args.json:
-        print(json.dumps(summary, indent=2))
-    else:
-        print(summary_markdown(summary).split("\n| topic")[0].rstrip())
-        print(f"report: {folder} ({len(files)} files)")
-    return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())
