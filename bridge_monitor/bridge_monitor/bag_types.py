@@ -108,7 +108,8 @@ def _nested_types(desc: tuple) -> list[str]:
 
 
 _DEFAULTS = {"bool": False, "string": "", "wstring": "", "float32": 0.0, "float64": 0.0}
-_NUMPY = {
+#: numpy dtype of each ROS 2 base type that is a number or a boolean.
+NUMPY_DTYPES = {
     "bool": np.bool_,
     "int8": np.int8,
     "uint8": np.uint8,
@@ -197,10 +198,10 @@ def _field_value(desc: tuple, value: Any, store: Typestore) -> Any:
         return build_message(arg, value, store)
     # ARRAY (fixed size) or SEQUENCE
     (subtype, subarg), size = arg
-    if subtype == Nodetype.BASE and subarg[0] in _NUMPY:
-        arr = np.asarray([] if value is None else value, dtype=_NUMPY[subarg[0]])
+    if subtype == Nodetype.BASE and subarg[0] in NUMPY_DTYPES:
+        arr = np.asarray([] if value is None else value, dtype=NUMPY_DTYPES[subarg[0]])
         if nodetype == Nodetype.ARRAY and value is None:
-            arr = np.zeros(size, dtype=_NUMPY[subarg[0]])
+            arr = np.zeros(size, dtype=NUMPY_DTYPES[subarg[0]])
         return arr
     items = [] if value is None else list(value)
     if nodetype == Nodetype.ARRAY and value is None:

@@ -27,6 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
+from bridge_graph import contract
+from bridge_graph.contract import CABLES
+from bridge_monitor.bag_types import BagError
 from bridge_monitor.closed_loop_id import (
     ClosedLoopIdentifier,
     TendonLaw,
@@ -34,6 +37,7 @@ from bridge_monitor.closed_loop_id import (
     law_from_fields,
 )
 from bridge_monitor.control_margins import closed_loop_identified, control_view
+from bridge_monitor.graph_arrays import TopicArrays, read_graph_bag
 from bridge_monitor.identification import (
     Decimator,
     SSIConfig,
@@ -42,8 +46,9 @@ from bridge_monitor.identification import (
     identify,
 )
 from bridge_monitor.monitor_core import CONTROLLING
-from bridge_monitor.power import CABLES, power_summary
+from bridge_monitor.power import power_summary
 from bridge_monitor.prediction import FlutterPredictor
+from bridge_plant.bridge import load_bridge
 
 
 class UserError(Exception):
@@ -56,7 +61,7 @@ class Record:
 
     t_s: sample times (s), uniformly spaced; z_left_m, z_right_m: midspan edge deflections
     (m, up); wind_mps: wind speed at deck height (m/s); tension_n, ram_velocity_mps: per tendon
-    (n, 4) in the order of `power.CABLES`, or None when not recorded.
+    (n, 4) in the order of `contract.CABLES`, or None when not recorded.
     """
 
     t_s: np.ndarray
@@ -90,8 +95,6 @@ class Record:
 
 def expected_frequencies_hz(bridge_name: str) -> dict[str, float]:
     """Mode-1 bending and torsion frequencies (Hz) of a bridge preset (name or YAML path)."""
-    from bridge_plant.bridge import load_bridge  # bridge_monitor depends on bridge_plant
-
     b = load_bridge(bridge_name)
     return {
         "bending": b.omega_g_radps / (2 * math.pi),
@@ -333,87 +336,68 @@ def read_npz(path: Path) -> Record:
         raise UserError(f"{path}: cannot read ({exc})") from None
 
 
-def _stamp_s(msg: object) -> float:
-    st = msg.header.stamp  # type: ignore[attr-defined]
-    return st.sec + 1e-9 * st.nanosec
-
-
 def read_bag(path: Path) -> Record:
-    """Record from a rosbag2 bag (DESIGN section 4 topics), read with rosbags.
+    """Record from a rosbag2 bag of the graph's topics (bridge_graph.contract), read with
+    graph_arrays.
 
     Deck samples define the time base; wind, stay tensions (AnchorageState) and ram velocities
     (TendonCommand, stamped with the sample they answer) are interpolated onto it.
     """
     try:
-        from rosbags.highlevel import AnyReader
-        from rosbags.typesys import Stores, get_typestore
-    except ImportError:  # pragma: no cover
-        raise UserError("reading bags needs the 'rosbags' package") from None
-    deck: list[tuple[float, float, float]] = []
-    wind: list[tuple[float, float]] = []
-    tens: dict[str, list[tuple[float, float]]] = {c: [] for c in CABLES}
-    ram: dict[str, list[tuple[float, float]]] = {c: [] for c in CABLES}
-    ram_s: dict[str, list[tuple[float, float, float]]] = {c: [] for c in CABLES}
-    anch: dict[str, list[tuple[float, float]]] = {c: [] for c in CABLES}
-    laws: dict = {}
-    try:
-        with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-            for conn, _ts, raw in reader.messages():
-                topic = conn.topic
-                if topic == "/bridge/deck/midspan":
-                    m = reader.deserialize(raw, conn.msgtype)
-                    deck.append((_stamp_s(m), m.z_left_m, m.z_right_m))
-                elif topic == "/bridge/wind":
-                    m = reader.deserialize(raw, conn.msgtype)
-                    wind.append((_stamp_s(m), m.mean_speed_mps + m.u_fluctuation_mps))
-                elif topic.startswith("/bridge/anchorage/"):
-                    m = reader.deserialize(raw, conn.msgtype)
-                    if m.cable_id in tens:
-                        tens[m.cable_id].append((_stamp_s(m), m.stay_tension_n))
-                        anch[m.cable_id].append((_stamp_s(m), m.displacement_m))
-                elif topic.startswith("/bridge/tendon/") and topic.endswith("/command"):
-                    m = reader.deserialize(raw, conn.msgtype)
-                    if m.cable_id in ram:
-                        ram[m.cable_id].append((_stamp_s(m), m.ram_velocity_mps))
-                        ram_s[m.cable_id].append((_stamp_s(m), m.ram_displacement_m, float(m.mode)))
-                elif topic.startswith("/bridge/tendon/") and topic.endswith("/law"):
-                    m = reader.deserialize(raw, conn.msgtype)
-                    if m.cable_id in ram:
-                        laws[m.cable_id] = law_from_fields(law_fields(m))
-    except UserError:
-        raise
-    except Exception as exc:  # rosbags raises several types for unreadable bags
+        graph = read_graph_bag(path)
+    except BagError as exc:
         raise UserError(f"{path}: cannot read bag ({type(exc).__name__}: {exc})") from None
+    deck, wind = graph.topic(contract.DECK_TOPIC), graph.topic(contract.WIND_TOPIC)
     if len(deck) < 100:
-        raise UserError(f"{path}: fewer than 100 /bridge/deck/midspan messages")
-    if not wind:
-        raise UserError(f"{path}: no /bridge/wind messages")
-    d = np.array(sorted(deck))
+        raise UserError(f"{path}: fewer than 100 {contract.DECK_TOPIC} messages")
+    if not len(wind):
+        raise UserError(f"{path}: no {contract.WIND_TOPIC} messages")
+    anch = {c: graph.topic(contract.anchorage_topic(c)) for c in CABLES}
+    cmd = {c: graph.topic(contract.command_topic(c)) for c in CABLES}
+    d = _sorted_rows(deck.t_s, deck.col("z_left_m"), deck.col("z_right_m"))
     t = d[:, 0]
 
-    def on_t(samples: list[tuple[float, float]]) -> np.ndarray:
-        a = np.array(sorted(samples))
+    def on_t(topic: TopicArrays, values: np.ndarray) -> np.ndarray:
+        a = _sorted_rows(topic.t_s, values)
         return np.interp(t, a[:, 0], a[:, 1])
 
-    w = on_t(wind)
-    tension = velocity = None
-    if all(tens[c] for c in CABLES) and all(ram[c] for c in CABLES):
-        tension = np.column_stack([on_t(tens[c]) for c in CABLES])
-        velocity = np.column_stack([on_t(ram[c]) for c in CABLES])
-    rams = anchorage = modes = None
-    if all(ram_s[c] for c in CABLES) and all(anch[c] for c in CABLES):
+    w = on_t(wind, wind.col("mean_speed_mps") + wind.col("u_fluctuation_mps"))
+    tension = velocity = rams = anchorage = modes = None
+    if all(len(anch[c]) and len(cmd[c]) for c in CABLES):
+        tension = np.column_stack([on_t(anch[c], anch[c].col("stay_tension_n")) for c in CABLES])
+        velocity = np.column_stack([on_t(cmd[c], cmd[c].col("ram_velocity_mps")) for c in CABLES])
         # the closed-loop path needs the samples themselves at the deck stamps (no interpolation)
+        ram_s = {
+            c: _sorted_rows(cmd[c].t_s, cmd[c].col("ram_displacement_m"), cmd[c].col("mode"))
+            for c in CABLES
+        }
+        anch_s = {c: _sorted_rows(anch[c].t_s, anch[c].col("displacement_m")) for c in CABLES}
         rams = np.column_stack([_at_stamps(t, ram_s[c], 1) for c in CABLES])
         modes = np.column_stack([_at_stamps(t, ram_s[c], 2) for c in CABLES])
-        anchorage = np.column_stack([_at_stamps(t, anch[c], 1) for c in CABLES])
+        anchorage = np.column_stack([_at_stamps(t, anch_s[c], 1) for c in CABLES])
         if not (np.all(np.isfinite(rams)) and np.all(np.isfinite(anchorage))):
             rams = anchorage = modes = None
+    # each tendon's last law, in the order the bag first has them (the windows take the first
+    # law's dither)
+    law_msgs = {c: graph.topic(contract.law_topic(c)) for c in CABLES}
+    laws = {
+        c: law_from_fields(law_fields(law_msgs[c].messages[-1]))
+        for c in sorted(
+            (c for c in CABLES if len(law_msgs[c])), key=lambda c: law_msgs[c].log_ns[0]
+        )
+    }
     return Record(t, d[:, 1], d[:, 2], w, tension, velocity, rams, anchorage, modes, laws)
 
 
-def _at_stamps(t: np.ndarray, samples: list[tuple], col: int) -> np.ndarray:
-    """Column col of the samples whose stamps equal t (NaN where a stamp has none)."""
-    a = np.array(sorted(samples), dtype=float)
+def _sorted_rows(*columns: np.ndarray) -> np.ndarray:
+    """The columns side by side (n, k), rows in ascending order (first column first)."""
+    a = np.column_stack(columns)
+    return a[np.lexsort(a.T[::-1])]
+
+
+def _at_stamps(t: np.ndarray, a: np.ndarray, col: int) -> np.ndarray:
+    """Column col of the rows of a (sorted, stamps in s in column 0) whose stamps equal t (NaN
+    where a stamp has none)."""
     idx = np.searchsorted(a[:, 0], t)
     idx = np.clip(idx, 0, a.shape[0] - 1)
     out = a[idx, col]

@@ -1,24 +1,26 @@
 """Read a bag of the graph's topics into arrays and compute the run report's summary.
 
-`read_bag` reads, in one pass, what the report needs of a bag (BagData: per-topic series of
-header stamps in ns and SI values); `build_summary` computes from it the summary (duration,
-samples per topic, wind range, max sigma_Z, peak and mean power in W and hp, slack samples, final
-margins and prediction, divergence) and the time series the plots show. sigma_Z and the control
-power come from /bridge/monitor/status when the bag has it, else they are computed over sliding
-windows of the raw topics (running_stats, bridge_monitor.power).
+`read_bag` reads, in one pass (graph_arrays), what the report needs of a bag (BagData: per-topic
+arrays of header stamps in ns and SI values); `build_summary` computes from it the summary
+(duration, samples per topic, wind range, max sigma_Z, peak and mean power in W and hp, slack
+samples, final margins and prediction, divergence) and the time series the plots show. sigma_Z
+and the control power come from /bridge/monitor/status when the bag has it, else they are
+computed over sliding windows of the raw topics (running_stats, bridge_monitor.power).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from bridge_monitor import bag_reader, bag_types
+from bridge_graph import contract
+from bridge_monitor import bag_types
+from bridge_monitor.graph_arrays import TopicArrays, read_graph_bag
 from bridge_monitor.power import CABLES, instantaneous_power, power_summary, watts_to_hp
 from bridge_monitor.running_stats import batch_window_stats
 
@@ -36,170 +38,89 @@ class ReportError(Exception):
     """A user-facing problem (bad bag, output folder exists, ...): one line, exit code 2."""
 
 
-def _stamp_ns(msg: Any) -> int:
-    st = msg.header.stamp
-    return int(st.sec) * 1_000_000_000 + int(st.nanosec)
-
-
-@dataclass
-class Series:
-    """Rows of numbers of one topic: stamps (ns) and columns (name -> list, then arrays)."""
-
-    stamp_ns: list[int] = field(default_factory=list)
-    cols: dict[str, list[float]] = field(default_factory=dict)
-
-    def add(self, stamp_ns: int, **values: float) -> None:
-        self.stamp_ns.append(stamp_ns)
-        for k, v in values.items():
-            self.cols.setdefault(k, []).append(v)
-
-    def __len__(self) -> int:
-        return len(self.stamp_ns)
-
-    @property
-    def t_s(self) -> np.ndarray:
-        return np.asarray(self.stamp_ns, dtype=np.int64) / 1e9
-
-    def col(self, name: str) -> np.ndarray:
-        return np.asarray(self.cols.get(name, []), dtype=float)
-
-
 @dataclass
 class BagData:
-    """What the report needs from a bag (SI units; stamps in ns)."""
+    """What the report needs from a bag: the graph's topics as arrays (graph_arrays: header
+    stamps in ns, fields in SI units under their message field names) and, from the monitor
+    status and diagnostics messages, the per-tendon power, the last status and the problems."""
 
     path: Path
+    #: messages per topic, every topic of the bag
     topic_counts: dict[str, int]
-    topic_types: dict[str, str]
-    wind: Series = field(default_factory=Series)
-    deck: Series = field(default_factory=Series)
-    anchorage: dict[str, Series] = field(default_factory=lambda: {c: Series() for c in CABLES})
-    command: dict[str, Series] = field(default_factory=lambda: {c: Series() for c in CABLES})
-    status: Series = field(default_factory=Series)
-    status_power: list[list[float]] = field(default_factory=list)  # per tendon mean, W
+    wind: TopicArrays
+    deck: TopicArrays
+    anchorage: dict[str, TopicArrays]
+    command: dict[str, TopicArrays]
+    status: TopicArrays
+    #: each status's window mean power per tendon (W, order CABLES; NaN for a missing tendon)
+    status_power: list[list[float]] = field(default_factory=list)
+    #: the last status as a dict of fields (None without a status)
     status_last: dict[str, Any] | None = None
     #: (bag time ns, level, name, message) of every non-OK diagnostic status
     diagnostics: list[tuple[int, int, str, str]] = field(default_factory=list)
-    diagnostic_count: int = 0
 
 
-def _topic_cable(topic: str, head: str, tail: str = "") -> str | None:
-    if topic.startswith(head) and topic.endswith(tail):
-        cable = topic[len(head) : len(topic) - len(tail)] if tail else topic[len(head) :]
-        return cable if cable in CABLES else None
-    return None
+#: The topics the report shows: a bag with none of them is not a bag of the graph's run.
+SHOWN_PATTERNS = (
+    contract.DECK_TOPIC,
+    contract.WIND_TOPIC,
+    contract.MONITOR_STATUS_TOPIC,
+    contract.ANCHORAGE_PATTERN,
+    contract.COMMAND_PATTERN,
+)
 
 
 def read_bag(path: str | Path, progress: Callable[[int, int], None] | None = None) -> BagData:
     """Read the graph's topics of a bag in one pass. Raises ReportError (one line)."""
     path = Path(path)
     try:
-        reader = bag_reader.open_reader(path)  # one open: rosbags parses every topic's QoS YAML
+        graph = read_graph_bag(path, progress)
     except bag_types.BagError as exc:
         raise ReportError(str(exc)) from None
-    try:
-        data = BagData(path, {}, {})
-        for conn in reader.connections:
-            data.topic_counts[conn.topic] = data.topic_counts.get(conn.topic, 0) + conn.msgcount
-            data.topic_types[conn.topic] = conn.msgtype
-        conns = [c for c in reader.connections if _wanted(c.topic, c.msgtype)]
-        if not any(c.topic.startswith("/bridge/") for c in conns):
-            raise ReportError(
-                f"bag {path} has none of the bridge topics (/bridge/deck/midspan, "
-                "/bridge/wind, /bridge/anchorage/<cable>, ...)"
-            )
-        total = sum(c.msgcount for c in conns)
-        store = bag_types.typestore()
-        for done, (conn, log_ns, raw) in enumerate(reader.messages(connections=conns), 1):
-            if progress is not None and done % 2000 == 0:
-                progress(done, total)
-            _take(data, conn.topic, log_ns, bag_types.deserialize(conn.msgtype, raw, store))
-    except ReportError:
-        raise
-    except (AttributeError, TypeError) as exc:  # a topic with an unexpected type
-        raise ReportError(f"bag {path}: unexpected message content ({exc})") from None
-    except Exception as exc:  # rosbags raises several types for damaged storage
-        raise ReportError(f"bag {path} is corrupt: {_one_line(exc)}") from None
-    finally:
-        reader.close()
-    if progress is not None:
-        progress(total, total)
-    return data
-
-
-def _one_line(exc: BaseException) -> str:
-    text = str(exc).strip().splitlines()
-    return text[0] if text else type(exc).__name__
-
-
-def _wanted(topic: str, msgtype: str) -> bool:
-    return (
-        topic in ("/bridge/wind", "/bridge/deck/midspan", "/bridge/monitor/status", "/diagnostics")
-        or _topic_cable(topic, "/bridge/anchorage/") is not None
-        or _topic_cable(topic, "/bridge/tendon/", "/command") is not None
-    ) and msgtype.split("/")[0] in ("bridge_msgs", "diagnostic_msgs")
-
-
-def _control_fields(msg: Any) -> dict[str, float]:
-    """The control-lost / control-on margins and flutter speeds of a MonitorStatus (NaN where
-    not valid, or in a bag written before they existed)."""
-    nan = math.nan
-    out = {}
-    for side in ("lost", "on"):
-        valid = bool(getattr(msg, f"control_{side}_prediction_valid", False))
-        out[f"{side}_hurwitz"] = float(getattr(msg, f"control_{side}_hurwitz_margin", nan))
-        out[f"{side}_speed"] = (
-            float(getattr(msg, f"control_{side}_flutter_speed_mps", nan)) if valid else nan
+    if not any(contract.pattern_of(t) in SHOWN_PATTERNS for t in graph.topics):
+        raise ReportError(
+            f"bag {path} has none of the bridge topics ({contract.DECK_TOPIC}, "
+            f"{contract.WIND_TOPIC}, {contract.ANCHORAGE_PATTERN}, ...)"
         )
-        out[f"{side}_speed_std"] = (
-            float(getattr(msg, f"control_{side}_flutter_speed_std_mps", nan)) if valid else nan
-        )
-    return out
-
-
-def _take(data: BagData, topic: str, log_ns: int, msg: Any) -> None:
-    if topic == "/bridge/deck/midspan":
-        data.deck.add(_stamp_ns(msg), z_left=msg.z_left_m, z_right=msg.z_right_m)
-    elif topic == "/bridge/wind":
-        data.wind.add(
-            _stamp_ns(msg),
-            mean=msg.mean_speed_mps,
-            u=msg.u_fluctuation_mps,
-            w=msg.w_fluctuation_mps,
-        )
-    elif topic == "/bridge/monitor/status":
-        data.status.add(
-            _stamp_ns(msg),
-            sigma_left=msg.sigma_z_left_m,
-            sigma_right=msg.sigma_z_right_m,
-            mean_wind=msg.mean_wind_mps,
-            total_mean_power=msg.total_mean_power_w,
-            total_peak_power=msg.total_peak_power_w,
-            zw=msg.zw_margin,
-            hurwitz=msg.hurwitz_margin,
-            speed=msg.predicted_flutter_speed_mps if msg.prediction_valid else math.nan,
-            speed_std=msg.predicted_flutter_speed_std_mps if msg.prediction_valid else math.nan,
-            level=msg.level,
-            **_control_fields(msg),
-        )
+    status = graph.topic(contract.MONITOR_STATUS_TOPIC)
+    data = BagData(
+        path,
+        graph.topic_counts,
+        wind=graph.topic(contract.WIND_TOPIC),
+        deck=graph.topic(contract.DECK_TOPIC),
+        anchorage={c: graph.topic(contract.anchorage_topic(c)) for c in CABLES},
+        command={c: graph.topic(contract.command_topic(c)) for c in CABLES},
+        status=status,
+    )
+    for msg in status.messages:
         by_cable = dict(
             zip(msg.cable_ids, np.asarray(msg.tendon_mean_power_w).tolist(), strict=False)
         )
         data.status_power.append([by_cable.get(c, math.nan) for c in CABLES])
-        data.status_last = bag_types.to_dict(msg)
-    elif topic == "/diagnostics":
-        data.diagnostic_count += 1
+    if status.messages:
+        data.status_last = bag_types.to_dict(status.messages[-1])
+    diagnostics = graph.topic(contract.DIAGNOSTICS_TOPIC)
+    for log_ns, msg in zip(diagnostics.log_ns.tolist(), diagnostics.messages, strict=True):
         for st in msg.status:
-            if int(st.level) != 0:
+            if int(st.level) != contract.OK:
                 data.diagnostics.append((log_ns, int(st.level), st.name, st.message))
-    elif (c := _topic_cable(topic, "/bridge/anchorage/")) is not None:
-        data.anchorage[c].add(
-            _stamp_ns(msg), tension=msg.stay_tension_n, slack=float(bool(msg.slack))
-        )
-    elif (c := _topic_cable(topic, "/bridge/tendon/", "/command")) is not None:
-        data.command[c].add(
-            _stamp_ns(msg), s=msg.ram_displacement_m, v=msg.ram_velocity_mps, mode=float(msg.mode)
-        )
+    return data
+
+
+def flutter_speed(status: TopicArrays, side: str = "") -> tuple[np.ndarray, np.ndarray]:
+    """(predicted flutter speed, its standard uncertainty) of each status, m/s, NaN where the
+    prediction is not valid: side "" the output-only one, "lost" or "on" the control-lost or
+    control-on one."""
+    valid_key, key = (
+        (f"control_{side}_prediction_valid", f"control_{side}_flutter_speed")
+        if side
+        else ("prediction_valid", "predicted_flutter_speed")
+    )
+    valid = status.fields[valid_key]
+    return (
+        np.where(valid, status.col(f"{key}_mps"), math.nan),
+        np.where(valid, status.col(f"{key}_std_mps"), math.nan),
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -217,12 +138,14 @@ def eval_times(t_s: np.ndarray, n: int = N_EVAL) -> np.ndarray:
 def sigma_series(data: BagData, window_s: float) -> tuple[np.ndarray, np.ndarray, str]:
     """(t_s, sigma (n, 2) left/right in m, source): from the status, else computed."""
     if len(data.status):
-        sig = np.column_stack([data.status.col("sigma_left"), data.status.col("sigma_right")])
+        sig = np.column_stack(
+            [data.status.col("sigma_z_left_m"), data.status.col("sigma_z_right_m")]
+        )
         return data.status.t_s, sig, "/bridge/monitor/status"
     t = data.deck.t_s
     if t.size < 2:
         return np.zeros(0), np.zeros((0, 2)), "no data"
-    z = np.column_stack([data.deck.col("z_left"), data.deck.col("z_right")])
+    z = np.column_stack([data.deck.col("z_left_m"), data.deck.col("z_right_m")])
     ends = eval_times(t)
     sig = np.array([batch_window_stats(t, z, te, window_s)[1] for te in ends])
     return ends, sig, f"computed from /bridge/deck/midspan over {window_s:g} s windows"
@@ -239,10 +162,9 @@ def aligned_power(data: BagData) -> tuple[np.ndarray, np.ndarray, np.ndarray] | 
         a, cmd = data.anchorage[c], data.command[c]
         if not len(a) or not len(cmd):
             return None
-        tens = dict(zip(a.stamp_ns, a.cols["tension"], strict=True))
-        per.append(
-            {s: (tens[s], v) for s, v in zip(cmd.stamp_ns, cmd.cols["v"], strict=True) if s in tens}
-        )
+        tens = dict(zip(a.stamp_ns.tolist(), a.fields["stay_tension_n"].tolist(), strict=True))
+        vel = zip(cmd.stamp_ns.tolist(), cmd.fields["ram_velocity_mps"].tolist(), strict=True)
+        per.append({s: (tens[s], v) for s, v in vel if s in tens})
     stamps = sorted(set.intersection(*(set(p) for p in per)))
     if not stamps:
         return None
@@ -261,7 +183,7 @@ def power_series(
         return (
             data.status.t_s,
             np.asarray(data.status_power, dtype=float),
-            data.status.col("total_mean_power"),
+            data.status.col("total_mean_power_w"),
             "/bridge/monitor/status",
         )
     if aligned is None:
@@ -286,7 +208,8 @@ def _finite(x: float | None) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def _rate_hz(stamps_ns: Sequence[int]) -> float | None:
+def _rate_hz(stamps_ns: np.ndarray) -> float | None:
+    """The median sample rate of stamps (ns), Hz; None for fewer than two or no spacing."""
     if len(stamps_ns) < 2:
         return None
     d = np.diff(np.asarray(stamps_ns, dtype=np.int64))
@@ -309,7 +232,7 @@ def divergence_info(data: BagData) -> dict:
     streams = {"/bridge/deck/midspan": data.deck, "/bridge/wind": data.wind}
     streams.update({f"/bridge/anchorage/{c}": data.anchorage[c] for c in CABLES})
     streams.update({f"/bridge/tendon/{c}/command": data.command[c] for c in CABLES})
-    last = {k: s.stamp_ns[-1] / 1e9 for k, s in streams.items() if len(s)}
+    last = {k: int(s.stamp_ns[-1]) / 1e9 for k, s in streams.items() if len(s)}
     rate = _rate_hz(data.deck.stamp_ns)
     ended_early = []
     gaps = 0
@@ -338,8 +261,8 @@ def build_summary(data: BagData, window_s: float) -> tuple[dict, dict]:
         for s in (data.deck, data.wind, *data.anchorage.values(), *data.command.values())
         if len(s)
     ]
-    t_first = min(s[0] for s in all_t) / 1e9 if all_t else None
-    t_last = max(s[-1] for s in all_t) / 1e9 if all_t else None
+    t_first = min(int(s[0]) for s in all_t) / 1e9 if all_t else None
+    t_last = max(int(s[-1]) for s in all_t) / 1e9 if all_t else None
     summary: dict[str, Any] = {
         "bag": str(data.path),
         "start_s": t_first,
@@ -348,7 +271,7 @@ def build_summary(data: BagData, window_s: float) -> tuple[dict, dict]:
         "deck_rate_hz": _rate_hz(d.stamp_ns),
         "samples_per_topic": dict(sorted(data.topic_counts.items())),
     }
-    wm, wu = data.wind.col("mean"), data.wind.col("u")
+    wm, wu = data.wind.col("mean_speed_mps"), data.wind.col("u_fluctuation_mps")
     summary["wind"] = (
         None
         if not wm.size
@@ -377,8 +300,8 @@ def build_summary(data: BagData, window_s: float) -> tuple[dict, dict]:
         }
     else:
         summary["sigma_z"] = None
-    if d.stamp_ns:
-        z = np.column_stack([d.col("z_left"), d.col("z_right")])
+    if len(d):
+        z = np.column_stack([d.col("z_left_m"), d.col("z_right_m")])
         summary["deck"] = {
             "std_left_m": float(z[:, 0].std()),
             "std_right_m": float(z[:, 1].std()),

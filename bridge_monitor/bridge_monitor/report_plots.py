@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from bridge_monitor.power import CABLES, watts_to_hp
-from bridge_monitor.report_data import MODE_NAMES, BagData
+from bridge_monitor.report_data import MODE_NAMES, BagData, flutter_speed
 
 #: Most points per line on a plot (min/max envelope beyond that).
 MAX_PLOT_POINTS = 4000
@@ -85,10 +85,11 @@ def write_plots(data: BagData, summary: dict, series: dict, out: Path) -> list[P
     w = data.wind
     if len(w):
         t = w.t_s
-        a1.plot(*_envelope(t, w.col("mean") + w.col("u")), lw=0.5, color="0.6", label="mean + u'")
-        a1.plot(t, w.col("mean"), lw=1.5, label="mean")
-        a2.plot(*_envelope(t, w.col("u")), lw=0.5, label="u' (along-wind)")
-        a2.plot(*_envelope(t, w.col("w")), lw=0.5, label="w' (vertical)")
+        mean, u = w.col("mean_speed_mps"), w.col("u_fluctuation_mps")
+        a1.plot(*_envelope(t, mean + u), lw=0.5, color="0.6", label="mean + u'")
+        a1.plot(t, mean, lw=1.5, label="mean")
+        a2.plot(*_envelope(t, u), lw=0.5, label="u' (along-wind)")
+        a2.plot(*_envelope(t, w.col("w_fluctuation_mps")), lw=0.5, label="w' (vertical)")
         a1.legend(loc="upper left")
         a2.legend(loc="upper left")
     else:
@@ -104,8 +105,8 @@ def write_plots(data: BagData, summary: dict, series: dict, out: Path) -> list[P
     fig, ax = plt.subplots(figsize=(9, 4))
     d = data.deck
     if len(d):
-        ax.plot(*_envelope(d.t_s, d.col("z_left")), lw=0.5, label="z_left")
-        ax.plot(*_envelope(d.t_s, d.col("z_right")), lw=0.5, label="z_right")
+        ax.plot(*_envelope(d.t_s, d.col("z_left_m")), lw=0.5, label="z_left")
+        ax.plot(*_envelope(d.t_s, d.col("z_right_m")), lw=0.5, label="z_right")
         ax.legend(loc="upper left")
     else:
         _no_data(ax)
@@ -151,8 +152,8 @@ def write_plots(data: BagData, summary: dict, series: dict, out: Path) -> list[P
     if len(s):
         t = s.t_s
         for ax, key, label in (
-            (a1, "zw", "ZW margin F ((rad/s)^4)"),
-            (a2, "hurwitz", "Hurwitz margin (-)"),
+            (a1, "zw_margin", "ZW margin F ((rad/s)^4)"),
+            (a2, "hurwitz_margin", "Hurwitz margin (-)"),
         ):
             y = s.col(key)
             if np.any(np.isfinite(y)):
@@ -161,14 +162,14 @@ def write_plots(data: BagData, summary: dict, series: dict, out: Path) -> list[P
             else:
                 _no_data(ax, "no data (no identification yet)")
             ax.set_ylabel(label)
-        v, e = s.col("speed"), s.col("speed_std")
+        v, e = flutter_speed(s)
         if np.any(np.isfinite(v)):
             a3.plot(t, v, label="predicted flutter speed")
             a3.fill_between(t, v - e, v + e, alpha=0.3, label="+- 1 std")
         else:
             _no_data(a3, "no data (no valid prediction)")
-        if np.any(np.isfinite(s.col("mean_wind"))):
-            a3.plot(t, s.col("mean_wind"), "k--", lw=0.8, label="mean wind (window)")
+        if np.any(np.isfinite(s.col("mean_wind_mps"))):
+            a3.plot(t, s.col("mean_wind_mps"), "k--", lw=0.8, label="mean wind (window)")
         a3.legend(loc="upper left")
     else:
         for ax in (a1, a2, a3):
@@ -184,16 +185,16 @@ def write_plots(data: BagData, summary: dict, series: dict, out: Path) -> list[P
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
     drawn = speeds = False
     if len(s):
-        u = s.col("mean_wind")
+        u = s.col("mean_wind_mps")
         for side, label, style in (
             ("lost", "control lost (open loop)", "C3"),
             ("on", "control on (closed loop)", "C0"),
         ):
-            h = s.col(f"{side}_hurwitz")
+            h = s.col(f"control_{side}_hurwitz_margin")
             if np.any(np.isfinite(h)):
                 a1.plot(u, h, ".", ms=3, color=style, label=label)
                 drawn = True
-            v, e = s.col(f"{side}_speed"), s.col(f"{side}_speed_std")
+            v, e = flutter_speed(s, side)
             if np.any(np.isfinite(v)):
                 a2.errorbar(u, v, yerr=e, fmt=".", ms=3, color=style, alpha=0.6, label=label)
                 speeds = True
