@@ -31,6 +31,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from bridge_graph import contract
 from bridge_monitor import bag_cli
 from bridge_monitor.report_data import (
     DEFAULT_WINDOW_S,
@@ -109,7 +110,7 @@ def summary_markdown(s: dict) -> str:
                 f"{_f(c['zw_margin'])}, predicted flutter speed {speed}"
             )
     else:
-        lines.append("- monitor status: no data (no /bridge/monitor/status)")
+        lines.append(f"- monitor status: no data (no {contract.MONITOR_STATUS_TOPIC})")
     dv = s["divergence"]
     if dv["diverged"]:
         lines.append("- **DIVERGED**: " + "; ".join(e["message"] for e in dv["plant_errors"]))

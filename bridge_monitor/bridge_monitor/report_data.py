@@ -19,13 +19,12 @@ from typing import Any
 import numpy as np
 
 from bridge_graph import contract
+from bridge_graph.contract import CABLES, NS_PER_S, stamp_to_s
 from bridge_monitor import bag_types
 from bridge_monitor.graph_arrays import TopicArrays, read_graph_bag
-from bridge_monitor.power import CABLES, instantaneous_power, power_summary, watts_to_hp
+from bridge_monitor.power import instantaneous_power, power_summary
 from bridge_monitor.running_stats import batch_window_stats
 
-MODE_NAMES = {0: "INACTIVE", 1: "ACTIVE", 2: "HOLD", 3: "FAULT"}
-LEVEL_NAMES = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
 #: Prefix of the plant's diagnostic status names (plant node and simulator bags).
 PLANT_DIAG_PREFIX = "bridge_plant"
 #: Default window of the sigma_Z and power computed from the raw topics, s.
@@ -141,14 +140,14 @@ def sigma_series(data: BagData, window_s: float) -> tuple[np.ndarray, np.ndarray
         sig = np.column_stack(
             [data.status.col("sigma_z_left_m"), data.status.col("sigma_z_right_m")]
         )
-        return data.status.t_s, sig, "/bridge/monitor/status"
+        return data.status.t_s, sig, contract.MONITOR_STATUS_TOPIC
     t = data.deck.t_s
     if t.size < 2:
         return np.zeros(0), np.zeros((0, 2)), "no data"
     z = np.column_stack([data.deck.col("z_left_m"), data.deck.col("z_right_m")])
     ends = eval_times(t)
     sig = np.array([batch_window_stats(t, z, te, window_s)[1] for te in ends])
-    return ends, sig, f"computed from /bridge/deck/midspan over {window_s:g} s windows"
+    return ends, sig, f"computed from {contract.DECK_TOPIC} over {window_s:g} s windows"
 
 
 def aligned_power(data: BagData) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
@@ -171,7 +170,7 @@ def aligned_power(data: BagData) -> tuple[np.ndarray, np.ndarray, np.ndarray] | 
     tension = np.array([[p[s][0] for p in per] for s in stamps])
     vel = np.array([[p[s][1] for p in per] for s in stamps])
     ok = np.all(np.isfinite(tension), axis=1)  # NaN tension: no load cell
-    t = np.asarray(stamps, dtype=np.int64)[ok] / 1e9
+    t = np.asarray(stamps, dtype=np.int64)[ok] / NS_PER_S
     return t, tension[ok], vel[ok]
 
 
@@ -184,7 +183,7 @@ def power_series(
             data.status.t_s,
             np.asarray(data.status_power, dtype=float),
             data.status.col("total_mean_power_w"),
-            "/bridge/monitor/status",
+            contract.MONITOR_STATUS_TOPIC,
         )
     if aligned is None:
         return np.zeros(0), np.zeros((0, 4)), np.zeros(0), "no data"
@@ -214,7 +213,7 @@ def _rate_hz(stamps_ns: np.ndarray) -> float | None:
         return None
     d = np.diff(np.asarray(stamps_ns, dtype=np.int64))
     med = float(np.median(d))
-    return 1e9 / med if med > 0 else None
+    return NS_PER_S / med if med > 0 else None
 
 
 def divergence_info(data: BagData) -> dict:
@@ -222,24 +221,26 @@ def divergence_info(data: BagData) -> dict:
     plant_errors = []
     other_errors: dict[tuple[str, str], float] = {}
     for log_ns, level, name, message in data.diagnostics:
-        if level != 2:
+        if level != contract.ERROR:
             continue
         if name.startswith(PLANT_DIAG_PREFIX):
             if not any(e["message"] == message for e in plant_errors):
-                plant_errors.append({"name": name, "message": message, "bag_time_s": log_ns / 1e9})
+                plant_errors.append(
+                    {"name": name, "message": message, "bag_time_s": stamp_to_s(log_ns)}
+                )
         else:
-            other_errors.setdefault((name, message), log_ns / 1e9)
-    streams = {"/bridge/deck/midspan": data.deck, "/bridge/wind": data.wind}
-    streams.update({f"/bridge/anchorage/{c}": data.anchorage[c] for c in CABLES})
-    streams.update({f"/bridge/tendon/{c}/command": data.command[c] for c in CABLES})
-    last = {k: int(s.stamp_ns[-1]) / 1e9 for k, s in streams.items() if len(s)}
+            other_errors.setdefault((name, message), stamp_to_s(log_ns))
+    streams = {contract.DECK_TOPIC: data.deck, contract.WIND_TOPIC: data.wind}
+    streams.update({contract.anchorage_topic(c): data.anchorage[c] for c in CABLES})
+    streams.update({contract.command_topic(c): data.command[c] for c in CABLES})
+    last = {k: stamp_to_s(int(s.stamp_ns[-1])) for k, s in streams.items() if len(s)}
     rate = _rate_hz(data.deck.stamp_ns)
     ended_early = []
     gaps = 0
     if last and rate:
         t_end = max(last.values())
         ended_early = sorted(k for k, v in last.items() if v < t_end - 2.0 / rate)
-        d = np.diff(np.asarray(data.deck.stamp_ns, dtype=np.int64)) / 1e9
+        d = np.diff(np.asarray(data.deck.stamp_ns, dtype=np.int64)) / NS_PER_S
         gaps = int(np.sum(d > 2.5 / rate))
     return {
         "diverged": bool(plant_errors),
@@ -261,8 +262,8 @@ def build_summary(data: BagData, window_s: float) -> tuple[dict, dict]:
         for s in (data.deck, data.wind, *data.anchorage.values(), *data.command.values())
         if len(s)
     ]
-    t_first = min(int(s[0]) for s in all_t) / 1e9 if all_t else None
-    t_last = max(int(s[-1]) for s in all_t) / 1e9 if all_t else None
+    t_first = stamp_to_s(min(int(s[0]) for s in all_t)) if all_t else None
+    t_last = stamp_to_s(max(int(s[-1]) for s in all_t)) if all_t else None
     summary: dict[str, Any] = {
         "bag": str(data.path),
         "start_s": t_first,
@@ -344,10 +345,10 @@ def _power_stats(tension_n: np.ndarray, ram_velocity_mps: np.ndarray) -> dict:
         "peak_w": dict(zip(CABLES, ps.peak_w.tolist(), strict=True)),
         "rms_w": dict(zip(CABLES, ps.rms_w.tolist(), strict=True)),
         "total_mean_w": ps.total_mean_w,
-        "total_mean_hp": float(watts_to_hp(ps.total_mean_w)),
+        "total_mean_hp": float(contract.watts_to_hp(ps.total_mean_w)),
         "total_rms_w": ps.total_rms_w,
         "total_peak_w": ps.total_peak_w,
-        "total_peak_hp": float(watts_to_hp(ps.total_peak_w)),
+        "total_peak_hp": float(contract.watts_to_hp(ps.total_peak_w)),
     }
 
 
@@ -360,13 +361,10 @@ def _modes_summary(data: BagData) -> dict:
         modes = cmd.col("mode").astype(int)
         changes = np.flatnonzero(np.diff(modes)) + 1
         out[c] = {
-            "final": MODE_NAMES.get(int(modes[-1]), str(modes[-1])),
-            "samples": {
-                MODE_NAMES.get(int(m), str(m)): int(np.sum(modes == m)) for m in np.unique(modes)
-            },
+            "final": contract.mode_name(modes[-1]),
+            "samples": {contract.mode_name(m): int(np.sum(modes == m)) for m in np.unique(modes)},
             "changes": [
-                {"t_s": float(cmd.t_s[i]), "to": MODE_NAMES.get(int(modes[i]), str(modes[i]))}
-                for i in changes[:50]
+                {"t_s": float(cmd.t_s[i]), "to": contract.mode_name(modes[i])} for i in changes[:50]
             ],
         }
     return out
@@ -376,9 +374,8 @@ def _final_status(data: BagData) -> dict | None:
     s = data.status_last
     if s is None:
         return None
-    st = s["header"]["stamp"]
     return {
-        "t_s": st["sec"] + 1e-9 * st["nanosec"],
+        "t_s": contract.time_s(data.status.messages[-1].header.stamp),
         "window_s": s["window_s"],
         "window_filled_s": s["window_filled_s"],
         "mean_wind_mps": _finite(s["mean_wind_mps"]),
@@ -395,7 +392,7 @@ def _final_status(data: BagData) -> dict | None:
         },
         "control_lost": _side_summary(s, "lost"),
         "control_on": _side_summary(s, "on"),
-        "level": LEVEL_NAMES.get(int(s["level"]), str(s["level"])),
+        "level": contract.level_name(s["level"]),
         "message": s["message"],
     }
 

@@ -22,8 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from bridge_monitor.power import CABLES, watts_to_hp
-from bridge_monitor.report_data import MODE_NAMES, BagData, flutter_speed
+from bridge_graph import contract
+from bridge_graph.contract import CABLES, MODE_NAMES
+from bridge_monitor.report_data import BagData, flutter_speed
 
 #: Most points per line on a plot (min/max envelope beyond that).
 MAX_PLOT_POINTS = 4000
@@ -137,7 +138,7 @@ def write_plots(data: BagData, summary: dict, series: dict, out: Path) -> list[P
             ax.plot(tp, pm[:, i], lw=0.8, label=c)
         ax.plot(tp, ptot, "k", lw=1.5, label="total")
         ax.legend(loc="upper left", ncol=5)
-        sec = ax.secondary_yaxis("right", functions=(watts_to_hp, lambda hp: hp * 745.69987))
+        sec = ax.secondary_yaxis("right", functions=(contract.watts_to_hp, contract.hp_to_watts))
         sec.set_ylabel("hp")
     else:
         _no_data(ax)
@@ -173,7 +174,7 @@ def write_plots(data: BagData, summary: dict, series: dict, out: Path) -> list[P
         a3.legend(loc="upper left")
     else:
         for ax in (a1, a2, a3):
-            _no_data(ax, "no data (no /bridge/monitor/status)")
+            _no_data(ax, f"no data (no {contract.MONITOR_STATUS_TOPIC})")
         a1.set_ylabel("ZW margin F ((rad/s)^4)")
         a2.set_ylabel("Hurwitz margin (-)")
     a3.set_ylabel("speed (m/s)")
