@@ -1,14 +1,15 @@
-"""`bridge-identify`: offline identification over a recorded storm (issue 6 item 6).
+"""`bridge-identify`: offline identification over a recorded storm.
 
     bridge-identify BAG [--window 600] [--step 60] [--json] [--bridge flexible]
 
-BAG is a rosbag2 folder (or .mcap file) with the topics of DESIGN section 4, or a .npz file
-with the arrays of `Record` (t_s, z_left_m, z_right_m, wind_mps and optionally tension_n,
-ram_velocity_mps of shape (n, 4)). For each window ending at t_end (every --step seconds) it
-prints the mean wind, sigma_Z at midspan, the identified bending and torsion frequencies and
-damping ratios with their uncertainties, the Zimmerman-Weissenburger and normalized Hurwitz
-margins and the predicted flutter speed. The per-window work (`analyze_record`) takes numpy
-arrays; `read_bag` is the thin part that turns a bag into them.
+BAG is a rosbag2 folder (or .mcap file) with the graph's topics (bridge_graph.contract), or a
+.npz file with the arrays of `Record` (t_s, z_left_m, z_right_m, wind_mps and optionally
+tension_n, ram_velocity_mps of shape (n, 4)). For each window ending at t_end (every --step
+seconds) it prints the mean wind, sigma_Z at midspan, the identified bending and torsion
+frequencies and damping ratios with their uncertainties, the Zimmerman-Weissenburger and
+normalized Hurwitz margins and the predicted flutter speed. The per-window work
+(`analyze_record`) takes numpy arrays; `read_bag` is the thin part that turns a bag into them
+(graph_arrays reads it).
 
 The algorithms are those of the monitor node: the same causal decimator, SSI-COV identifier
 and flutter predictor; the window statistics are computed in batch (equal to the node's
