@@ -174,6 +174,7 @@ def _simulate(u_mps: float, seed: int):
     """Decimated [W, B theta] at 10 Hz, truth {kind: (f Hz, zeta)}, expected {kind: f Hz}."""
     from bridge_plant import flutter, simulator
     from bridge_plant.bridge import load_bridge
+    from bridge_plant.derived import mode_frequencies_hz
     from bridge_plant.modal import ROW_Z
 
     b = load_bridge("flexible")
@@ -182,7 +183,7 @@ def _simulate(u_mps: float, seed: int):
     yd = idf.Decimator(FS_IN, int(round(FS_IN / FS)), 2).process(y)
     md = flutter.modal_frequency_damping(flutter.poles(b, u_mps, "none", 0.0, 0.0))
     truth = {k: (wn / (2 * np.pi), z) for k, (wn, z) in zip(idf.KINDS, md, strict=True)}
-    exp = {"bending": b.omega_g_radps / (2 * np.pi), "torsion": b.omega_f_radps / (2 * np.pi)}
+    exp = mode_frequencies_hz(b)
     return yd, truth, exp
 
 

@@ -27,6 +27,7 @@ import numpy as np
 from bridge_monitor import identification as idf
 from bridge_plant import flutter, simulator
 from bridge_plant.bridge import load_bridge
+from bridge_plant.derived import mode_frequencies_hz
 from bridge_plant.modal import ROW_Z
 
 DURATION_S = 1200.0
@@ -48,7 +49,7 @@ def main() -> None:
     if args.records < 2:
         p.error("--records must be >= 2")
     b = load_bridge("flexible")
-    expected = {"bending": b.omega_g_radps / (2 * np.pi), "torsion": b.omega_f_radps / (2 * np.pi)}
+    expected = mode_frequencies_hz(b)
     cfg = idf.SSIConfig(expected_hz=expected)
     q = idf.decimation_factor(RATE_HZ, 10.0)
     print(

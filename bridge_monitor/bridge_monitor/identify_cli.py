@@ -50,6 +50,7 @@ from bridge_monitor.monitor_core import CONTROLLING
 from bridge_monitor.power import power_summary
 from bridge_monitor.prediction import FlutterPredictor
 from bridge_plant.bridge import load_bridge
+from bridge_plant.derived import derive
 
 
 class UserError(Exception):
@@ -96,11 +97,7 @@ class Record:
 
 def expected_frequencies_hz(bridge_name: str) -> dict[str, float]:
     """Mode-1 bending and torsion frequencies (Hz) of a bridge preset (name or YAML path)."""
-    b = load_bridge(bridge_name)
-    return {
-        "bending": b.omega_g_radps / (2 * math.pi),
-        "torsion": b.omega_f_radps / (2 * math.pi),
-    }
+    return derive(load_bridge(bridge_name), bridge_name).expected_hz
 
 
 def _finite_or_none(x: float | None) -> float | None:

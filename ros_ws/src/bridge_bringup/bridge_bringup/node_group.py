@@ -31,6 +31,9 @@ import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
+from bridge_monitor import bag_writer
+from bridge_monitor.recorder_node import Recorder, TopicFilter
+
 #: Graph callbacks between two drains of the recorder (events executor with --record).
 DRAIN_EVERY = 64
 
@@ -60,9 +63,6 @@ def main(argv: list[str] | None = None) -> int:
     try:
         recorder = None
         if args.record is not None:
-            from bridge_monitor import bag_writer
-            from bridge_monitor.recorder_node import Recorder, TopicFilter
-
             writer = bag_writer.BagWriter(args.record)
             writer.open()
             recorder = Recorder(writer, TopicFilter(), graph_topics=True)

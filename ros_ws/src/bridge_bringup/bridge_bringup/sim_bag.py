@@ -27,8 +27,7 @@ dS/dt = 0, mode INACTIVE. Controller tendons write their Command (S, dS/dt, mode
 node does. The "ideal" stand-ins have no velocity output: their dS/dt is the held ram's mean
 velocity over the previous interval, (S_k - S_k-1) * rate, with mode ACTIVE.
 
-Bags are written with bridge_monitor.bag_writer (imported when a bag is written: bridge_plant does
-not depend on bridge_monitor at import time). The five per-sample message types have
+Bags are written with bridge_monitor.bag_writer. The five per-sample message types have
 fixed-size CDR layouts once their strings (frame ids, cable ids) are fixed per topic, so they are
 packed with precompiled `struct` formats, each checked at start against bag_types' (rosbags')
 serializer; that is what makes a 600 s run at 200 Hz (1.3 M messages) affordable.
@@ -46,9 +45,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rosbags.interfaces import Nodetype
 
+from bridge_controller.params import tendon_law_fields
 from bridge_graph.contract import CABLES, sample_stamp_ns, split_stamp
+from bridge_monitor import bag_types, bag_writer
+from bridge_monitor.closed_loop_id import law_from_tendon_config
+from bridge_monitor.monitor_core import MonitorConfig, MonitorCore
 from bridge_plant.bridge import Bridge
+from bridge_plant.derived import mode_frequencies_hz
 from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.simulator import SimResult, check_run_arguments, run_simulation
 from bridge_plant.timedomain import Plant, PlantOutputs
@@ -65,20 +70,7 @@ PLANT_DIAG_PERIOD_S = 1.0
 
 
 class SimBagError(Exception):
-    """The bag cannot be written (exists already, bridge_monitor missing, ...): one line."""
-
-
-def _bag_modules() -> tuple[Any, Any]:
-    """bridge_monitor.bag_types and bag_writer, imported lazily (bridge_monitor depends on
-    bridge_plant)."""
-    try:
-        from bridge_monitor import bag_types, bag_writer
-    except ImportError as exc:
-        raise SimBagError(
-            f"writing a bag needs the bridge_monitor package ({exc}); build the workspace "
-            "(ros_ws/bootstrap) and source ros_ws/activate"
-        ) from None
-    return bag_types, bag_writer
+    """The bag cannot be written (exists already, bad arguments, ...): one line."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -111,7 +103,6 @@ class FixedCdr:
     """
 
     def __init__(self, msgtype: str, strings: Mapping[str, str]) -> None:
-        bag_types, _ = _bag_modules()
         self.msgtype = msgtype
         self._store = bag_types.typestore()
         fmt = ["<4s"]  # encapsulation header: CDR little endian
@@ -136,7 +127,6 @@ class FixedCdr:
             self._pos += pad
 
     def _walk(self, msgtype: str, prefix: str, fmt: list[str]) -> None:
-        from rosbags.interfaces import Nodetype
 
         _, fields = self._store.fielddefs[msgtype]
         for name, (nodetype, arg) in fields:
@@ -229,7 +219,6 @@ class SimBagWriter:
     """
 
     def __init__(self, path: str | Path, bridge: Bridge) -> None:
-        bag_types, bag_writer = _bag_modules()
         self._bag_types, self._bag_writer = bag_types, bag_writer
         self.path = Path(path)
         self.bridge = bridge
@@ -420,7 +409,6 @@ def _plant_diagnostic(plant: Plant) -> tuple[int, str, str, str, dict[str, str]]
 
 def _write_laws(writer: SimBagWriter, stamp_ns: int, tendons: Sequence[Any]) -> None:
     """Each controller tendon's law and dither, as its node latches them on .../law."""
-    from bridge_controller.params import tendon_law_fields
 
     for c, tend in zip(CABLES, tendons, strict=True):
         controller = getattr(tend, "controller", None)
@@ -436,14 +424,7 @@ class _Monitor:
     """bridge_monitor's MonitorCore fed with the samples, as the monitor node feeds it."""
 
     def __init__(self, bridge: Bridge, rate_hz: float, period_s: float, window_s: float) -> None:
-        try:
-            from bridge_monitor.monitor_core import MonitorConfig, MonitorCore
-        except ImportError as exc:
-            raise SimBagError(f"the MonitorStatus topic needs bridge_monitor ({exc})") from None
-        expected = {
-            "bending": bridge.omega_g_radps / (2 * math.pi),
-            "torsion": bridge.omega_f_radps / (2 * math.pi),
-        }
+        expected = mode_frequencies_hz(bridge)
         self.core = MonitorCore(
             MonitorConfig(expected_hz=expected, deck_rate_hz=rate_hz, window_s=window_s)
         )  # node defaults
@@ -452,7 +433,6 @@ class _Monitor:
 
     def set_laws(self, tendons: Sequence[Any]) -> None:
         """Give the core each controller tendon's law (the node graph's TendonLaw topics)."""
-        from bridge_monitor.closed_loop_id import law_from_tendon_config
 
         for c, tend in zip(CABLES, tendons, strict=True):
             controller = getattr(tend, "controller", None)
