@@ -55,7 +55,7 @@ TENDON = NodeSchema(
             "imu_sign",
             1.0,
             "+1 if that axis points up, -1 if down",
-            range=(-1.0, 1.0),
+            choices=(-1.0, 1.0),
             read_only=True,
         ),
         Param(

@@ -37,6 +37,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
     SetParametersResult,
 )
+from rclpy.exceptions import InvalidTopicNameException
 from rclpy.lifecycle import Node as LifecycleNode
 from rclpy.lifecycle import State, TransitionCallbackReturn
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -108,8 +109,6 @@ class TendonNode(LifecycleNode):
                 if p.name not in TENDON:
                     continue
                 TENDON.check(p.name, p.value)
-                if p.name == "imu_sign" and p.value not in (-1.0, 1.0):
-                    raise ValueError(f"imu_sign={p.value!r}: expected +1.0 or -1.0")
                 values[p.name] = p.value
             trial = config_from_params(values)
             if self.controller is not None:
@@ -169,17 +168,21 @@ class TendonNode(LifecycleNode):
         )
         in_topic = values["input_topic"] or anchorage_topic(self.cable)
         out_topic = values["command_topic"] or command_topic(self.cable)
-        self._pub = self.create_publisher(TendonCommand, out_topic, qos_out)
-        # the law beside the commands (a remapped command topic takes its law topic along)
-        self._law_pub = self.create_publisher(TendonLaw, law_topic_beside(out_topic), LAW_QOS)
+        try:
+            self._pub = self.create_publisher(TendonCommand, out_topic, qos_out)
+            # the law beside the commands (a remapped command topic takes its law topic along)
+            self._law_pub = self.create_publisher(TendonLaw, law_topic_beside(out_topic), LAW_QOS)
+            kind = Imu if values["input_type"] == "imu" else AnchorageState
+            handler = self._on_imu if values["input_type"] == "imu" else self._on_anchorage
+            self._sub = self.create_subscription(kind, in_topic, handler, qos_in)
+        except InvalidTopicNameException as err:
+            self._teardown()
+            self.controller = None
+            self.configure_error = f"invalid topic name ({err})".replace("\n", " ")
+            self.get_logger().error(f"configure refused: {self.configure_error}")
+            return TransitionCallbackReturn.FAILURE
         self._publish_law()
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
-        if values["input_type"] == "imu":
-            self._sub = self.create_subscription(Imu, in_topic, self._on_imu, qos_in)
-        else:
-            self._sub = self.create_subscription(
-                AnchorageState, in_topic, self._on_anchorage, qos_in
-            )
         self._imu_axis = values["imu_axis"]
         self._imu_sign = float(values["imu_sign"])
         self._imu_gravity = float(values["imu_gravity_mps2"])

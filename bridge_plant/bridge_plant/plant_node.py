@@ -58,7 +58,7 @@ from bridge_graph.contract import (
     stamp_to_s,
     time_ns,
 )
-from bridge_graph.ros_params import declare
+from bridge_graph.ros_params import declare, reject_unknown
 from bridge_graph.schema import SchemaError
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
 from bridge_plant.bridge import PresetError, load_bridge
@@ -164,6 +164,7 @@ class PlantNode(Node):
             base = SensorNoiseConfig.preset(v["sensor_noise"])
             preset = {n: getattr(base.channel(ch), f) for n, (ch, f) in NOISE_PARAMETERS.items()}
             given = declare(self, PLANT, names=NOISE_PARAMETERS, defaults=preset)
+            reject_unknown(self, PLANT)
             noise = {
                 NOISE_PARAMETERS[n]: check_value(n, NOISE_PARAMETERS[n][1], x)
                 for n, x in given.items()

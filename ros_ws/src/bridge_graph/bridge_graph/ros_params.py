@@ -18,7 +18,7 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 
-from bridge_graph.schema import NodeSchema, Param, SchemaError
+from bridge_graph.schema import BUILTIN_PARAMETERS, NodeSchema, Param, SchemaError
 
 
 def descriptor(p: Param) -> ParameterDescriptor:
@@ -52,15 +52,30 @@ def declare(
     one); a lifecycle node that reports bad values at configure time passes check=False.
     defaults replaces the schema's default of some parameters for this declaration (a value
     that depends on another parameter, e.g. the plant's noise values on its noise preset).
+    Declaring the whole schema (names None) also refuses parameters it does not have
+    (reject_unknown); a node that declares in parts calls reject_unknown itself.
     """
     chosen = [p for p in schema if names is None or p.name in set(names)]
     for p in chosen:
         default = p.default if defaults is None else defaults.get(p.name, p.default)
         node.declare_parameter(p.name, default, descriptor(p))
     got = {p.name: p.normalized(node.get_parameter(p.name).value) for p in chosen}
+    if names is None:
+        reject_unknown(node, schema)
     if check:
         schema.check_all(got, allow_builtin=False)
     return got
+
+
+def reject_unknown(node: Any, schema: NodeSchema) -> None:
+    """SchemaError naming the nearest valid names when the node was given a parameter its schema
+    does not have (a `-p` on its command line, a parameter file, a node group's overrides):
+    ROS would ignore it silently."""
+    given = getattr(node, "_parameter_overrides", {})  # what rclpy was given for this node
+    for name in given:
+        if name in schema or name in BUILTIN_PARAMETERS or name.startswith("qos_overrides."):
+            continue
+        raise SchemaError(schema.unknown_message(name))
 
 
 def values(node: Any, schema: NodeSchema) -> dict[str, Any]:
