@@ -12,7 +12,7 @@ from bridge_graph.contract import CABLES, NS_PER_S, stamp_to_s
 from bridge_msgs.msg import TendonCommand
 from bridge_plant.bridge import load_bridge
 from bridge_plant.simulator import run_simulation
-from support.lockstep_graph import lockstep_nodes, run_to_end, tendon_gains
+from support.lockstep_graph import close_graph, lockstep_nodes, run_to_end, tendon_gains
 
 pytestmark = pytest.mark.ros
 
@@ -74,8 +74,4 @@ def test_lockstep_graph_equals_in_process_simulator(sensor, eps, tau) -> None:
         assert plant.plant.energy_j / plant.plant.t_s == pytest.approx(res.mean_power_w, rel=1e-12)
         assert plant.plant.t_s == pytest.approx(res.simulated_s)
     finally:
-        for n in reversed(nodes):
-            ex.remove_node(n)
-            n.destroy_node()
-        ex.shutdown()
-        rclpy.shutdown(context=ctx)
+        close_graph(ex, nodes, ctx)

@@ -282,3 +282,17 @@ def test_bridge_derived_parameters_come_from_the_scenario(tmp_path: Path) -> Non
     assert got["tendon_a_left"]["sin_phi"] == 0.5  # the node's own value wins
     assert got["monitor"]["expected_torsion_hz"] == d.torsion_hz
     assert got["monitor"]["deck_rate_hz"] == 100.0 and got["monitor"]["bridge"] == "flexible"
+
+
+def test_the_plant_guards_its_rams_with_the_tendons_limits(tmp_path: Path) -> None:
+    """A ram's stroke and velocity limits, stated once for the tendons, apply at the plant's ram
+    guard too; tendons that disagree are an error that says what to do."""
+    nodes = {"plant": plant(5.0, 30.0)}
+    nodes.update({f"tendon_{c}": tendon(stroke_m=0.4) for c in ("a_left", "a_right")})
+    sc = load_scenario(str(write_scenario(tmp_path / "limits.yaml", name="limits", nodes=nodes)))
+    (p,) = [n for n in sc.nodes if n.name == "plant"]
+    assert p.parameters["ram_stroke_m"] == 0.4 and "ram_velocity_mps" not in p.parameters
+    nodes["tendon_a_right"] = tendon(stroke_m=0.2)
+    bad = write_scenario(tmp_path / "differ.yaml", name="differ", nodes=nodes)
+    with pytest.raises(ScenarioError, match="the tendons' stroke_m differ .* ram_stroke_m"):
+        load_scenario(str(bad))

@@ -62,6 +62,7 @@ from bridge_graph.ros_params import declare, reject_unknown
 from bridge_graph.schema import SchemaError
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
 from bridge_plant.bridge import PresetError, load_bridge
+from bridge_plant.ram_guard import GuardMode, RamGuard, RamLimits
 from bridge_plant.schema import NOISE_PARAMETERS, PLANT
 from bridge_plant.sensors import SensorNoiseConfig, SensorNoiseError, check_value
 from bridge_plant.timedomain import Plant
@@ -96,6 +97,7 @@ class PlantConfig:
     command_timeout_s: float
     startup_wait_s: float
     sensor_noise: SensorNoiseConfig
+    ram_limits: RamLimits
 
 
 class PlantNode(Node):
@@ -127,6 +129,8 @@ class PlantNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self.latest: dict[str, TendonCommand | None] = dict.fromkeys(CABLES)
         self.ram = dict.fromkeys(CABLES, 0.0)
+        #: Each ram's own guard: what it accepts, and its safe state when it refuses.
+        self.guard = {c: RamGuard(c, cfg.ram_limits, 1.0 / cfg.rate_hz) for c in CABLES}
         for cable in CABLES:
             self.create_subscription(
                 TendonCommand,
@@ -182,16 +186,26 @@ class PlantNode(Node):
             float(v["command_timeout_s"]),
             float(v["startup_wait_s"]),
             base.with_values(noise),
+            RamLimits(
+                stroke_m=v["ram_stroke_m"],
+                velocity_mps=v["ram_velocity_mps"],
+                hold_s=v["ram_hold_s"],
+                neutral_ramp_s=v["ram_neutral_ramp_s"],
+            ),
         )
 
     # -- commands --------------------------------------------------------------------------
     def _on_command(self, cable: str, msg: TendonCommand) -> None:
-        s = msg.ram_displacement_m
-        if not math.isfinite(s):
+        reason = self.guard[cable].command(
+            msg.cable_id, msg.ram_displacement_m, msg.ram_velocity_mps
+        )
+        if reason is not None:
             self.rejected[cable] += 1
-            return
+            self.get_logger().error(
+                f"ram {cable}: command refused ({reason}); safe state: hold, then neutral",
+                throttle_duration_sec=2.0,
+            )
         self.latest[cable] = msg
-        self.ram[cable] = s
         if self.config.clock_mode == "lockstep":
             self._lockstep_answer(cable)
         else:
@@ -253,8 +267,29 @@ class PlantNode(Node):
         if self.config.clock_mode == "realtime":
             self.published_at.append((self.stamp_ns, sampled_at))
 
+    def guard_rams(self) -> None:
+        """Each ram's position for the coming interval, from its guard (publishers counted)."""
+        for c in CABLES:
+            guard = self.guard[c]
+            count = self.count_publishers(command_topic(c))
+            if count > 1:  # name them (a rare state: the lookup is not paid in normal running)
+                infos = self.get_publishers_info_by_topic(command_topic(c))
+                names = ", ".join(
+                    sorted(i.node_namespace.rstrip("/") + "/" + i.node_name for i in infos)
+                )
+                tripping = guard.mode is GuardMode.FOLLOW
+                guard.publishers(count, names)
+                if tripping:
+                    self.get_logger().error(
+                        f"ram {c}: {guard.reason}; safe state: hold, then neutral"
+                    )
+            else:
+                guard.publishers(count)
+            self.ram[c] = guard.step()
+
     def advance(self) -> bool:
         """Step the plant with the rams in effect; False (and a report) on divergence."""
+        self.guard_rams()
         if self.plant.step(dict(self.ram)):
             return True
         div = self.plant.divergence
@@ -288,6 +323,13 @@ class PlantNode(Node):
         if div is not None:
             status.level = DiagnosticStatus.ERROR
             status.message = f"diverged (flutter) at t={div.t_s:.3f} s, wind {div.wind_mps:.2f} m/s"
+        elif any(g.mode is not GuardMode.FOLLOW for g in self.guard.values()):
+            status.level = DiagnosticStatus.ERROR
+            status.message = "; ".join(
+                f"ram {c} {g.mode.value}: {g.reason}"
+                for c, g in self.guard.items()
+                if g.mode is not GuardMode.FOLLOW
+            )
         elif any(self.timeouts.values()) or slack:
             status.level = DiagnosticStatus.WARN
             status.message = (
@@ -308,6 +350,8 @@ class PlantNode(Node):
         for c in CABLES:
             values[f"timeouts_{c}"] = str(self.timeouts[c])
             values[f"rejected_commands_{c}"] = str(self.rejected[c])
+            values[f"ram_guard_{c}"] = self.guard[c].mode.value
+            values[f"ram_guard_trips_{c}"] = str(self.guard[c].trips)
         if self.latency_s:
             lat = np.asarray(self.latency_s)
             values["command_age_p50_ms"] = f"{1e3 * np.percentile(lat, 50):.3f}"

@@ -1,8 +1,10 @@
 """The parameter schema of the plant node.
 
-One table: every parameter's name, default, meaning with units and range. The plant node declares
-its ROS parameters from PLANT; the scenario loader checks a scenario's plant parameters against
-it, and fills in the bridge, rate and duration it derives from the scenario (`derived`).
+One table: every parameter's name, default, meaning with units and range. The plant node
+declares its ROS parameters from PLANT; the scenario loader checks a scenario's plant parameters
+against it, and fills in the bridge, rate and duration it derives from the scenario (`derived`).
+The ram guard's limits (bridge_plant.ram_guard) default to the tendons' own
+(bridge_controller.schema.TENDON).
 The per-channel sensor-noise values `noise.<channel>.<field>` default to the `sensor_noise`
 preset's values (bridge_plant.sensors; the node declares them after reading the preset).
 
@@ -11,6 +13,7 @@ Plain Python: no rclpy.
 
 from __future__ import annotations
 
+from bridge_controller.schema import TENDON
 from bridge_graph.schema import NodeSchema, Param
 from bridge_plant.sensors import CHANNEL_UNITS, CHANNELS, FIELDS, PRESETS
 
@@ -85,6 +88,35 @@ PLANT = NodeSchema(
             10.0,
             "lockstep: how long to wait at start for the four tendons to appear, s",
             range=(0.0, 600.0),
+            read_only=True,
+        ),
+        Param(
+            "ram_stroke_m",
+            TENDON.default("stroke_m"),
+            "the ram guard's stroke limit |S|, m (default: the tendons' stroke_m)",
+            range=TENDON.spec("stroke_m").range,
+            read_only=True,
+        ),
+        Param(
+            "ram_velocity_mps",
+            TENDON.default("velocity_mps"),
+            "the ram guard's velocity limit |dS/dt|, m/s (default: the tendons' velocity_mps)",
+            range=TENDON.spec("velocity_mps").range,
+            read_only=True,
+        ),
+        Param(
+            "ram_hold_s",
+            0.5,
+            "the ram guard's safe state: hold the last valid position this long, s, then return "
+            "to neutral",
+            range=(0.0, 60.0),
+            read_only=True,
+        ),
+        Param(
+            "ram_neutral_ramp_s",
+            TENDON.default("neutral_ramp_s"),
+            "the ram guard's return to neutral (raised cosine), s",
+            range=TENDON.spec("neutral_ramp_s").range,
             read_only=True,
         ),
         Param(

@@ -9,6 +9,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
+import rclpy
 from rclpy.parameter import Parameter
 
 from bridge_controller.tendon_node import TendonNode
@@ -80,3 +81,12 @@ def run_to_end(executor: Any, plant: PlantNode, timeout_s: float = 120.0) -> Non
         executor.spin_once(timeout_sec=0.05)
     assert plant.finished and plant.exit_code == 0
     assert sum(plant.timeouts.values()) == 0
+
+
+def close_graph(executor: Any, nodes: list[Any], context: Any) -> None:
+    """Remove and destroy the nodes (last first), shut the executor and the context down."""
+    for n in reversed(nodes):
+        executor.remove_node(n)
+        n.destroy_node()
+    executor.shutdown()
+    rclpy.shutdown(context=context)

@@ -285,6 +285,7 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
     derived = _derived(data, duration, base, where)
     for node in nodes:
         _check_and_derive(node, derived, f"{where}: nodes.{node.name}")
+    _share_ram_limits(nodes, where)
     return Scenario(
         name=name,
         description=str(data.get("description", "")),
@@ -321,6 +322,35 @@ def _derived(
     except PresetError as exc:
         raise ScenarioError(f"{where}: bridge: {exc}") from None
     return derive(bridge, path, rate, duration_s)
+
+
+#: The plant's ram-guard limits and the tendon parameters they mirror.
+RAM_LIMITS = {"ram_stroke_m": "stroke_m", "ram_velocity_mps": "velocity_mps"}
+
+
+def _share_ram_limits(nodes: list[NodeSpec], where: str) -> None:
+    """The plant's ram guard takes the tendons' stroke and velocity limits unless it sets its
+    own: one statement of a ram's limits in a scenario applies at both ends."""
+    plants = [n for n in nodes if (n.package, n.executable) == ("bridge_plant", "plant")]
+    tendons = [n for n in nodes if (n.package, n.executable) == ("bridge_controller", "tendon")]
+    for plant in plants:
+        for ram_key, tendon_key in RAM_LIMITS.items():
+            if ram_key in plant.parameters:
+                continue
+            values = set()
+            for t in tendons:
+                given = {}
+                for f in t.params_files:
+                    given.update(params_file_values(f, t.name))
+                given.update(t.parameters)
+                values.add(given.get(tendon_key, TENDON.default(tendon_key)))
+            if len(values) > 1:
+                raise ScenarioError(
+                    f"{where}: the tendons' {tendon_key} differ ({sorted(values)}); give the "
+                    f"plant's {ram_key} (its rams' guard) explicitly"
+                )
+            if values and values != {TENDON.default(tendon_key)}:
+                plant.parameters[ram_key] = values.pop()
 
 
 def params_file_values(path: str, node_name: str) -> dict[str, Any]:

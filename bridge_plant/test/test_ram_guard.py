@@ -1,0 +1,96 @@
+"""The ram's own guard: valid commands pass bit for bit; an invalid command or a second publisher
+sends the ram to its safe state (hold, then a raised-cosine return to neutral), never faster than
+the velocity limit; it recovers smoothly once one valid publisher remains."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from bridge_plant.ram_guard import GuardMode, RamGuard, RamLimits
+
+RATE = 100.0
+LIMITS = RamLimits(stroke_m=0.3, velocity_mps=0.5, hold_s=0.5, neutral_ramp_s=2.0)
+
+
+def guard() -> RamGuard:
+    return RamGuard("a_left", LIMITS, 1.0 / RATE)
+
+
+def follow(g: RamGuard, values: list[float]) -> list[float]:
+    out = []
+    for s in values:
+        assert g.command("a_left", s, 0.0) is None
+        out.append(g.step())
+    return out
+
+
+def steps_within_limit(positions: list[float], g: RamGuard) -> bool:
+    return all(abs(b - a) <= g.max_step_m for a, b in zip(positions, positions[1:], strict=False))
+
+
+def test_valid_commands_pass_bit_for_bit() -> None:
+    g = guard()
+    values = [0.001 * math.sin(0.1 * k) + 1e-17 * k for k in range(500)]
+    assert follow(g, values) == values
+    assert g.mode is GuardMode.FOLLOW and g.rejected == 0 and g.trips == 0
+
+
+@pytest.mark.parametrize(
+    "cable, s, v, needle",
+    [
+        ("a_left", 3.0, 0.0, "beyond the stroke limit 0.3 m"),
+        ("a_left", math.nan, 0.0, "non-finite"),
+        ("a_left", 0.001, math.inf, "non-finite"),
+        ("a_left", 0.001, 2.0, "beyond the velocity limit"),
+        ("b_right", 0.001, 0.0, "a command for cable 'b_right' on a_left's command topic"),
+        ("a_left", 0.05, 0.0, "a step of 0.04 m in one sample"),
+    ],
+)
+def test_invalid_command_holds_then_returns_smoothly_to_neutral(cable, s, v, needle) -> None:
+    g = guard()
+    held = follow(g, [0.002 * k for k in range(6)])[-1]  # 0.010 m
+    reason = g.command(cable, s, v)
+    assert reason is not None and needle in reason and g.reason == reason
+    positions = [held]
+    for _ in range(int((LIMITS.hold_s + LIMITS.neutral_ramp_s) * RATE) + 5):
+        positions.append(g.step())
+    n_hold = int(LIMITS.hold_s * RATE)
+    assert positions[1:n_hold] == [held] * (n_hold - 1)  # hold first
+    assert positions[-1] == 0.0 and g.mode is GuardMode.NEUTRAL  # then neutral, and it stays
+    assert steps_within_limit(positions, g)
+    assert g.rejected == 1 and g.trips == 1
+
+
+def test_a_second_publisher_trips_it_until_one_valid_publisher_remains() -> None:
+    g = guard()
+    follow(g, [0.0] * 3 + [0.004] * 3)
+    g.publishers(2, "/tendon_a_left, /rogue")
+    assert g.mode is GuardMode.HOLD and "2 publishers" in g.reason and "/rogue" in g.reason
+    positions = [g.position_m]
+    for _ in range(300):  # valid commands keep coming, but two publishers remain: no recovery
+        g.publishers(2)
+        g.command("a_left", 0.004, 0.0)
+        positions.append(g.step())
+    assert g.mode is GuardMode.NEUTRAL and positions[-1] == 0.0
+    for k in range(400):  # the rogue is gone: recover, slewing to the command at the limit
+        g.publishers(1)
+        g.command("a_left", 0.2 if k > 10 else 0.004, 0.0)
+        positions.append(g.step())
+    assert g.mode is GuardMode.FOLLOW and positions[-1] == 0.2
+    assert steps_within_limit(positions, g)
+    assert follow(g, [0.2, 0.199]) == [0.2, 0.199]  # and follows exactly again
+
+
+def test_a_vanished_publisher_is_not_a_fault_here() -> None:
+    """No publisher at all (the tendon not started yet) leaves the ram where it is: the guard
+    judges commands and extra publishers; a dead controller is the plant's to detect."""
+    g = guard()
+    g.publishers(0)
+    assert g.step() == 0.0 and g.mode is GuardMode.FOLLOW
+
+
+def test_bad_limits_are_refused() -> None:
+    with pytest.raises(ValueError, match="stroke_m must be a positive number"):
+        RamGuard("a_left", RamLimits(stroke_m=0.0, velocity_mps=0.5), 0.01)
