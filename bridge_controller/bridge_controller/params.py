@@ -42,6 +42,8 @@ CONTROLLER_PARAMS = (
     "watchdog_timeout_s",
     "neutral_ramp_s",
     "recovery_samples",
+    "max_stamp_lead_s",
+    "resync_samples",
 )
 
 
@@ -54,6 +56,7 @@ def config_from_params(values: Mapping[str, Any]) -> TendonConfig:
     kw = {name: merged[name] for name in CONTROLLER_PARAMS}
     kw["derive_from"] = kw["derive_from"] or None
     kw["recovery_samples"] = int(kw["recovery_samples"])
+    kw["resync_samples"] = int(kw["resync_samples"])
     if merged["gain_form"] == "nondimensional":
         kw.update(eps=merged["eps"], tau=merged["tau"], omega_f_radps=merged["omega_f_radps"])
     else:

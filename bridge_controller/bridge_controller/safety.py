@@ -3,7 +3,8 @@
 - ``check_gains_stable``: eq 135's stable region per sensor type (eps >= 0 always; tau >= 0 for
   acceleration and velocity sensors, tau <= 0 for the displacement sensor), raised as
   ``UnstableGainsError`` (a ValueError) with a message naming the rule.
-- ``SampleValidator``: rejects and counts non-finite, out-of-order and duplicate samples.
+- ``SampleValidator``: rejects and counts non-finite, future, out-of-order and duplicate samples;
+  re-synchronizes after consecutive stamp rejections.
 - ``RamLimits``: stroke (m), velocity (m/s) and stay-slack limits on the ram command. The slack
   limit keeps the predicted tension change |dT| <= slack_fraction T0 (appendix 1, eq 1-7: the
   analysis holds only while the stay stays in tension). dT comes from the measured tension when
@@ -66,32 +67,54 @@ class SampleCounters:
     out_of_order: int = 0
     duplicate: int = 0
     missing: int = 0  # the sensor's required quantity was absent (None)
+    future: int = 0  # stamped beyond the tolerance ahead of the receiver's clock
+    resyncs: int = 0  # re-synchronizations after consecutive stamp rejections
 
     @property
     def rejected(self) -> int:
         """All rejected samples."""
-        return self.nonfinite + self.out_of_order + self.duplicate + self.missing
+        return self.nonfinite + self.out_of_order + self.duplicate + self.missing + self.future
 
 
 class SampleValidator:
-    """Accept a sample only if its stamp is finite and later than the last accepted one, and its
-    used values are finite; count every rejection by reason."""
+    """Accept a sample only if its stamp is finite, later than the last accepted one and not
+    beyond `max_lead_s` ahead of the receiver's clock, and its used values are finite; count
+    every rejection by reason.
 
-    def __init__(self) -> None:
+    A rejected stamp never becomes the reference (a sample stamped an hour ahead cannot make the
+    following valid samples look out of order). After `resync_after` consecutive stamp
+    rejections (future, duplicate or out of order; 0 = never) the validator re-synchronizes:
+    it accepts that sample as the new reference and sets `resynced`, so that the caller restarts
+    its filters as after a gap.
+    """
+
+    def __init__(self, max_lead_s: float = math.inf, resync_after: int = 0) -> None:
         self.counters = SampleCounters()
         self.last_stamp_s: float | None = None
+        self.max_lead_s = max_lead_s
+        self.resync_after = resync_after
+        self.resynced = False  # the last accepted sample re-synchronized the stamps
+        self._stamp_rejections = 0  # consecutive
 
     def reset(self) -> None:
         """Forget the last stamp (counters are kept)."""
         self.last_stamp_s = None
 
-    def check(self, t_s: float, values: dict[str, float | None], required: str) -> str | None:
+    def check(
+        self,
+        t_s: float,
+        values: dict[str, float | None],
+        required: str,
+        received_s: float | None = None,
+    ) -> str | None:
         """Return None if the sample is valid (and record its stamp) or the rejection reason.
 
         values maps quantity names to values (None = not provided); `required` must be present.
-        Every provided value must be finite.
+        Every provided value must be finite. received_s: the receiver's clock at receipt (s;
+        None: no lead check).
         """
         c = self.counters
+        self.resynced = False
         if values.get(required) is None:
             c.missing += 1
             return "missing"
@@ -100,13 +123,21 @@ class SampleValidator:
         ):
             c.nonfinite += 1
             return "nonfinite"
-        if self.last_stamp_s is not None:
-            if t_s == self.last_stamp_s:
-                c.duplicate += 1
-                return "duplicate"
-            if t_s < self.last_stamp_s:
-                c.out_of_order += 1
-                return "out_of_order"
+        reason = None
+        if received_s is not None and t_s > received_s + self.max_lead_s:
+            reason = "future"
+        elif self.last_stamp_s is not None and t_s == self.last_stamp_s:
+            reason = "duplicate"
+        elif self.last_stamp_s is not None and t_s < self.last_stamp_s:
+            reason = "out_of_order"
+        if reason is not None:
+            self._stamp_rejections += 1
+            if not (self.resync_after and self._stamp_rejections >= self.resync_after):
+                setattr(c, reason, getattr(c, reason) + 1)
+                return reason
+            c.resyncs += 1  # so many in a row: the stream's clock moved, follow it
+            self.resynced = True
+        self._stamp_rejections = 0
         self.last_stamp_s = t_s
         c.accepted += 1
         return None

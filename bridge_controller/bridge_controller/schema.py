@@ -159,6 +159,19 @@ TENDON = NodeSchema(
         ),
         Param("recovery_samples", 3, "valid samples that end a FAULT", range=(1, 100000)),
         Param(
+            "max_stamp_lead_s",
+            0.5,
+            "a sample stamped more than this ahead of the node's clock is rejected (future), s",
+            range=(0.0, 86400.0),
+        ),
+        Param(
+            "resync_samples",
+            20,
+            "consecutive stamp rejections (future, duplicate, out of order) after which the "
+            "tendon follows the stream's clock again",
+            range=(1, 100000),
+        ),
+        Param(
             "dither_bending_rms_m",
             0.0,
             "probe dither: RMS of the bending multisine at this ram (rams in phase), m; 0 = off",

@@ -146,6 +146,8 @@ class TendonConfig:
     watchdog_timeout_s: float = _D["watchdog_timeout_s"]
     neutral_ramp_s: float = _D["neutral_ramp_s"]
     recovery_samples: int = _D["recovery_samples"]
+    max_stamp_lead_s: float = _D["max_stamp_lead_s"]
+    resync_samples: int = _D["resync_samples"]
     dither: DitherConfig = field(default_factory=DitherConfig)
 
     def gains(self) -> tuple[float, float]:
@@ -247,7 +249,7 @@ class TendonController:
                 config.t0_n, config.stay_stiffness_npm, config.sin_phi, config.slack_fraction
             ),
         )
-        self.validator = SampleValidator()
+        self.validator = SampleValidator(config.max_stamp_lead_s, config.resync_samples)
         self.dither = Multisine(config.dither, name or "a_left")
         self._dither_t0: float | None = None
         self.transitions: deque[Transition] = deque(maxlen=100)
@@ -365,15 +367,20 @@ class TendonController:
         used: dict[str, float | None] = {source: measured[source], "tension": tension_n}
         if self.limits.slack.enabled and tension_n is None:
             used["displacement"] = displacement_m
-        reason = self.validator.check(t_s, used, source)
+        reason = self.validator.check(t_s, used, source, received_s)
         if reason is not None:
             return self._rejected(t_s, rx, reason)
+        if self.validator.resynced:  # the stream's clock moved: restart as after a gap
+            self._last_valid_stamp = None
+            self._servo_running = False
+            self.operator.reset()
 
         dt = None if self._last_valid_stamp is None else t_s - self._last_valid_stamp
         gap = dt is not None and dt > self.config.watchdog_timeout_s
         if gap and self._mode in (Mode.ACTIVE, Mode.HOLD):
-            # The watchdog would have fired during the gap: fault now, as check() would have.
-            self._fault(self._last_valid_stamp + self.config.watchdog_timeout_s, dt)
+            # The watchdog would have fired during the gap: fault now, as check() would have,
+            # with the ram's return to neutral starting now (it held still meanwhile).
+            self._fault(self._last_valid_stamp + self.config.watchdog_timeout_s, dt, t_s)
         if gap or dt is None:
             self.operator.reset()
             self._servo_running = False
@@ -484,10 +491,10 @@ class TendonController:
         self._ramp = NeutralRamp(t_s, s0, self.limits.velocity_mps, self.config.neutral_ramp_s)
         self._servo_running = False
 
-    def _fault(self, t_fault_s: float, age_s: float) -> None:
+    def _fault(self, t_fault_s: float, age_s: float, ramp_from_s: float | None = None) -> None:
         self.stats.faults += 1
         self._recovery = 0
-        self._start_ramp(t_fault_s)
+        self._start_ramp(t_fault_s if ramp_from_s is None else ramp_from_s)
         self._set_mode(Mode.FAULT, f"watchdog: no valid sample for {age_s:.3f} s", t_fault_s)
 
     def _held_value(self, s_m: float, u: float, lo: float, hi: float) -> float:
@@ -537,7 +544,7 @@ class TendonController:
 
     def _rejected(self, t_s: float, rx: float, reason: str) -> Command:
         stamp = t_s if math.isfinite(t_s) else self._now_stamp()
-        if self._mode == Mode.ACTIVE and reason in ("nonfinite", "missing"):
+        if self._mode == Mode.ACTIVE and reason in ("nonfinite", "missing", "future"):
             self._set_mode(Mode.HOLD, f"rejected sample ({reason})", stamp)
         ref = self._watch_reference()
         if ref is not None and math.isfinite(rx):
@@ -555,7 +562,7 @@ class TendonController:
         else:  # HOLD: the ram stays where the last command put it
             s, v = self._ram.s_m, 0.0
         cmd = Command(stamp, s, v, self._mode, False, reason)
-        if reason in ("nonfinite", "missing") and math.isfinite(t_s):
+        if reason in ("nonfinite", "missing", "future") and math.isfinite(t_s):
             return self._emit(cmd)
         return cmd  # duplicates / out-of-order samples leave the ram state alone
 

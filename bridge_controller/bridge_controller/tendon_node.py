@@ -320,6 +320,12 @@ class TendonNode(LifecycleNode):
         elif ctl.stats.slack_warnings and st.level == DiagnosticStatus.OK:
             st.level = DiagnosticStatus.WARN
             st.message = f"{ctl.mode.name}; stay near slack ({ctl.stats.slack_warnings} samples)"
+        elif (c.future or c.resyncs) and st.level == DiagnosticStatus.OK:
+            st.level = DiagnosticStatus.WARN
+            st.message = (
+                f"{ctl.mode.name}; {c.future} samples stamped ahead of this node's clock, "
+                f"stamps re-synchronized {c.resyncs} times"
+            )
         r1, r0 = ctl.gains
         wf = ctl.config.omega_f_radps
         values = {
@@ -334,6 +340,8 @@ class TendonNode(LifecycleNode):
             "rejected_missing": str(c.missing),
             "rejected_duplicate": str(c.duplicate),
             "rejected_out_of_order": str(c.out_of_order),
+            "rejected_future": str(c.future),
+            "stamp_resyncs": str(c.resyncs),
             "faults": str(ctl.stats.faults),
             "limited_stroke": str(ctl.stats.limited["stroke"]),
             "limited_velocity": str(ctl.stats.limited["velocity"]),
