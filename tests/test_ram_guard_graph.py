@@ -14,6 +14,7 @@ from rclpy.executors import SingleThreadedExecutor
 from bridge_graph.contract import CABLES, DIAGNOSTICS_TOPIC, anchorage_topic, command_topic
 from bridge_msgs.msg import AnchorageState, TendonCommand
 from bridge_plant.bridge import load_bridge
+from bridge_plant.plant_node import COMMAND_QOS
 from bridge_plant.ram_guard import GuardMode
 from support.lockstep_graph import close_graph, lockstep_nodes, run_to_end, tendon_gains
 
@@ -34,7 +35,8 @@ def test_a_rogue_publisher_cannot_take_over_a_ram() -> None:
         nodes += [plant, *tendons]
         rogue = rclpy.create_node("rogue", context=ctx)
         nodes.append(rogue)
-        pub = [rogue.create_publisher(TendonCommand, command_topic("a_left"), 100)]
+        # the rogue offers the QoS a ram requires (reliable, liveliness lease): the worst case
+        pub = [rogue.create_publisher(TendonCommand, command_topic("a_left"), COMMAND_QOS)]
         seen = {"samples": 0}
 
         def attack(msg: AnchorageState) -> None:

@@ -37,14 +37,16 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
     SetParametersResult,
 )
+from rclpy.duration import Duration
 from rclpy.exceptions import InvalidTopicNameException
 from rclpy.lifecycle import Node as LifecycleNode
 from rclpy.lifecycle import State, TransitionCallbackReturn
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu
 
 from bridge_graph import ros_params
 from bridge_graph.contract import (
+    COMMAND_LEASE_S,
     DIAGNOSTICS_TOPIC,
     anchorage_topic,
     command_topic,
@@ -164,7 +166,12 @@ class TendonNode(LifecycleNode):
             history=HistoryPolicy.KEEP_LAST, depth=values["input_depth"], reliability=reliability
         )
         qos_out = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE
+            history=HistoryPolicy.KEEP_LAST,
+            depth=100,
+            reliability=ReliabilityPolicy.RELIABLE,
+            # the ram's side knows within the lease when this tendon is gone
+            liveliness=LivelinessPolicy.AUTOMATIC,
+            liveliness_lease_duration=Duration(seconds=COMMAND_LEASE_S),
         )
         in_topic = values["input_topic"] or anchorage_topic(self.cable)
         out_topic = values["command_topic"] or command_topic(self.cable)

@@ -32,19 +32,23 @@ import sys
 import time
 from collections import deque
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.duration import Duration
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from bridge_graph.contract import (
     CABLES,
     CLOCK_TOPIC,
+    COMMAND_LEASE_S,
     DECK_FRAME,
     DECK_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -71,6 +75,14 @@ from bridge_plant.wind import WindSchedule, WindScheduleError
 #: Reliable, deep enough that no lockstep message is ever dropped.
 GRAPH_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE
+)
+#: The commands: GRAPH_QOS with the tendons' liveliness lease (a dead tendon is known in time).
+COMMAND_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    liveliness=LivelinessPolicy.AUTOMATIC,
+    liveliness_lease_duration=Duration(seconds=COMMAND_LEASE_S),
 )
 #: Samples per batch while the plant runs without tendons: small, so that the subscribers in
 #: the same process (monitor, recorder) take each batch before the next one.
@@ -131,12 +143,21 @@ class PlantNode(Node):
         self.ram = dict.fromkeys(CABLES, 0.0)
         #: Each ram's own guard: what it accepts, and its safe state when it refuses.
         self.guard = {c: RamGuard(c, cfg.ram_limits, 1.0 / cfg.rate_hz) for c in CABLES}
+        #: Tendons whose command publisher is alive (liveliness within its lease); None: not
+        #: heard of yet.
+        self.alive: dict[str, bool | None] = dict.fromkeys(CABLES)
+        self.lost: list[tuple[float, str]] = []  # (sim time s, cable) of every tendon lost
+        self.incompatible = dict.fromkeys(CABLES, 0)  # publishers refused for their QoS
         for cable in CABLES:
             self.create_subscription(
                 TendonCommand,
                 command_topic(cable),
                 lambda msg, c=cable: self._on_command(c, msg),
-                GRAPH_QOS,
+                COMMAND_QOS,
+                event_callbacks=SubscriptionEventCallbacks(
+                    liveliness=lambda info, c=cable: self._on_liveliness(c, info),
+                    incompatible_qos=lambda info, c=cable: self._on_incompatible(c, info),
+                ),
             )
         self.timeouts = dict.fromkeys(CABLES, 0)
         self.rejected = dict.fromkeys(CABLES, 0)
@@ -216,8 +237,44 @@ class PlantNode(Node):
                     break
 
     def running_tendons(self) -> list[str]:
-        """Tendons with a publisher on their command topic (the ones to wait for)."""
-        return [c for c in CABLES if self.count_publishers(command_topic(c)) > 0]
+        """Tendons with a live publisher on their command topic (the ones to wait for)."""
+        return [
+            c
+            for c in CABLES
+            if self.alive[c] is not False and self.count_publishers(command_topic(c)) > 0
+        ]
+
+    def _on_incompatible(self, cable: str, info: Any) -> None:
+        """A command publisher the ram refuses for its QoS (e.g. no liveliness lease)."""
+        self.incompatible[cable] += 1
+        self.get_logger().error(
+            f"ram {cable}: a publisher on {command_topic(cable)} offers an incompatible QoS "
+            f"(policy {info.last_policy_kind}); its commands are refused: a ram's commands need "
+            f"reliable delivery and automatic liveliness with a lease of at most "
+            f"{COMMAND_LEASE_S:g} s",
+            throttle_duration_sec=5.0,
+        )
+
+    def _on_liveliness(self, cable: str, info: Any) -> None:
+        """A tendon's command publisher became alive or was lost (its lease ran out)."""
+        alive = info.alive_count > 0
+        if alive == self.alive[cable]:
+            return
+        self.alive[cable] = alive
+        if alive:
+            self.get_logger().info(f"tendon {cable}: alive")
+            return
+        self.lost.append((self.plant.t_s, cable))
+        self.guard[cable].lost(f"tendon {cable} lost (no liveliness for {COMMAND_LEASE_S:g} s)")
+        self.get_logger().error(
+            f"tendon {cable} lost at t = {self.plant.t_s:.3f} s (liveliness lease "
+            f"{COMMAND_LEASE_S:g} s): its ram holds, then returns to neutral; going on without it"
+        )
+        self.publish_diagnostics(force=True)
+        if self.config.clock_mode == "lockstep" and cable in self._waiting:
+            self._waiting.remove(cable)
+            if not self._waiting:
+                self._advance_lockstep()
 
     def answered(self, cable: str) -> bool:
         msg = self.latest[cable]
@@ -347,9 +404,12 @@ class PlantNode(Node):
             "slack_samples": str(slack),
             "missed_steps": str(self.missed_steps),
         }
+        if self.lost:
+            values["tendons_lost"] = ", ".join(f"{c} at t={t:.3f} s" for t, c in self.lost)
         for c in CABLES:
             values[f"timeouts_{c}"] = str(self.timeouts[c])
             values[f"rejected_commands_{c}"] = str(self.rejected[c])
+            values[f"incompatible_publishers_{c}"] = str(self.incompatible[c])
             values[f"ram_guard_{c}"] = self.guard[c].mode.value
             values[f"ram_guard_trips_{c}"] = str(self.guard[c].trips)
         if self.latency_s:

@@ -101,10 +101,15 @@ class RamGuard:
 
     def publishers(self, count: int, names: str = "") -> None:
         """The number of publishers on the command topic now (more than one trips the guard)."""
-        self._publishers_ok = count <= 1
+        self._publishers_ok = count == 1 or (count == 0 and self.mode is GuardMode.FOLLOW)
         if count > 1:
             who = f": {names}" if names else ""
             self._trip(f"{count} publishers on {self.cable}'s command topic{who}")
+
+    def lost(self, reason: str) -> None:
+        """The ram's controller is gone (its liveliness lost): safe state until it is back."""
+        self._publishers_ok = False
+        self._trip(reason)
 
     def command(self, cable_id: str, s_m: float, v_mps: float) -> str | None:
         """Offer one command; returns the reason when it is refused (the guard trips)."""

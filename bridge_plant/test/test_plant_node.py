@@ -17,7 +17,7 @@ from rclpy.executors import SingleThreadedExecutor
 from bridge_graph.contract import CABLES, sample_stamp_ns
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand
 from bridge_plant.bridge import load_bridge
-from bridge_plant.plant_node import GRAPH_QOS, PlantNode, anchorage_topic, command_topic
+from bridge_plant.plant_node import COMMAND_QOS, GRAPH_QOS, PlantNode, anchorage_topic, command_topic
 from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.timedomain import Plant
 
@@ -82,7 +82,7 @@ def test_lockstep_node_equals_in_process_plant(noise: str) -> None:
     try:
         node = rclpy.create_node("fake_tendons", context=context)
         pubs = {
-            c: node.create_publisher(TendonCommand, command_topic(c), GRAPH_QOS) for c in CABLES
+            c: node.create_publisher(TendonCommand, command_topic(c), COMMAND_QOS) for c in CABLES
         }
 
         def on_sample(cable: str, msg: AnchorageState) -> None:
@@ -235,7 +235,7 @@ def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> Non
     diag: dict[str, str] = {}
     try:
         node = rclpy.create_node("fake_realtime_tendon", context=context)
-        pub = node.create_publisher(TendonCommand, command_topic("a_left"), GRAPH_QOS)
+        pub = node.create_publisher(TendonCommand, command_topic("a_left"), COMMAND_QOS)
 
         def answer(msg: AnchorageState) -> None:
             arrivals.append(time.monotonic())

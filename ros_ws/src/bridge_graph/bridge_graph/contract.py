@@ -77,6 +77,10 @@ TOPIC_TYPES: dict[str, str] = {
     DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
     CLOCK_TOPIC: "rosgraph_msgs/msg/Clock",
 }
+#: Liveliness lease of the ram commands (automatic liveliness), s: the tendons offer it and the
+#: ram's side requires it, so a tendon that stops (killed, crashed, cut off) is known to be gone
+#: within this time. A command publisher that offers no lease (or a longer one) is refused.
+COMMAND_LEASE_S = 0.5
 #: Topics published latched (transient-local durability); a late subscriber still gets them.
 LATCHED_PATTERNS: frozenset[str] = frozenset({LAW_PATTERN})
 
