@@ -1,6 +1,6 @@
 """Test-session setup shared by every test folder of the repository.
 
-Isolation (issue 2 item 7): each pytest session takes a ROS_DOMAIN_ID of its own, held by an
+Isolation: each pytest session takes a ROS_DOMAIN_ID of its own, held by an
 exclusive lock file for the session's lifetime, and restricts discovery to this host, so two test
 runs on one machine never see each other's topics. Child processes inherit both variables.
 """

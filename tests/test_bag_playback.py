@@ -1,4 +1,4 @@
-"""Bag-playback tests (issue 7 item 4): recorded runs replayed through fresh nodes.
+"""Bag-playback tests: recorded runs replayed through fresh nodes.
 
 (a) A closed-loop lockstep run (plant node + four acceleration-feedback tendon nodes + the
     monitor, one process) is recorded to a rosbag2 MCAP bag with bag_writer (raw CDR from the

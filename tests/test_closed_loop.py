@@ -1,6 +1,5 @@
-"""Closed loop in process: plant + four bridge_controller tendons against the analysis (issue 5
-item 5) at 45 m/s with the gains of the thesis's figures 15-18, and above the uncontrolled
-flutter speed.
+"""Closed loop in process: plant + four bridge_controller tendons against the analysis at
+45 m/s with the gains of the thesis's figures 15-18, and above the uncontrolled flutter speed.
 
 Tolerances are the statistics of a finite record, computed from the theory's own spectra:
 - sigma_Z: the sample variance over T s of a Gaussian process with two-sided PSD S_Z has

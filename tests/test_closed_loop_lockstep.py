@@ -1,5 +1,5 @@
 """Lockstep ROS graph (plant node + four tendon nodes, one process) equals the in-process
-simulator with this package's tendons, number for number (issue 5 item 5, last clause)."""
+simulator with this package's tendons, number for number."""
 
 from __future__ import annotations
 

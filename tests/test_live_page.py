@@ -1,4 +1,4 @@
-"""The operator's page in a real browser (issue 17 item 5).
+"""The operator's page in a real browser: it shows what the topics carried.
 
 The live node runs beside a graph that publishes known values (this process, at 20 Hz);
 headless Chromium (Debian's package, installed by tests/support/chromium where missing) loads

@@ -1,4 +1,4 @@
-"""The scenario switch of the live view (issue 17 item 1): a scenario's ``live:`` section makes
+"""The scenario switch of the live view: a scenario's ``live:`` section makes
 bridge-run start `bridge_monitor live` in a process of its own, and a Foxglove client reaches
 the running graph through it."""
 

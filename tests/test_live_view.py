@@ -1,4 +1,4 @@
-"""The live view's relay through a real Foxglove protocol client (issue 17 item 4).
+"""The live view's relay through a real Foxglove protocol client.
 
 `ros2 run bridge_monitor live` runs in its own process; this process publishes the graph's
 topics and talks to the server with tests/support/foxglove_client (websockets), as the Foxglove

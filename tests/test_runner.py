@@ -1,4 +1,4 @@
-"""The graph runner (issue 8 item 1) on short scenarios: a clean controlled run with its bag, a
+"""The graph runner on short scenarios: a clean controlled run with its bag, a
 flutter divergence that ends the run cleanly, a node that dies, and Ctrl-C."""
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ Why: under the tendons' feedback the deck's ram-to-motion path cannot be identif
 closed loop's own signals (a noise-free, low-order feedback law makes the data
 uninformative; Ljung, System Identification, 2nd ed., ch. 13). A known external excitation at
 the actuators makes it informative, as in the NASA AFW / S4T flutter-suppression tests and the
-X-56A's orthogonal multisines (DESIGN section 9).
+X-56A's orthogonal multisines (Grauer & Boucher, Aerospace 6(2):24, 2019).
 
 Signal: two multisines of period `period_s`, one per deck mode of the first sine mode shape,
 each on the cable pattern that moves only that mode:

@@ -41,7 +41,7 @@ def gains_from_nondimensional(eps: float, tau: float, omega_f_radps: float) -> t
     Eq 134 as printed: eps = R1 / w_f and tau = R0i w_f**2 for every sensor type, so
     R1 = eps w_f and R0i = tau / w_f**2. R0i's unit depends on the sensor: dimensionless for
     displacement, s for velocity, s**2 for acceleration (it multiplies L_i[nu]); only for the
-    acceleration sensor is tau itself dimensionless (DESIGN section 5).
+    acceleration sensor is tau itself dimensionless (bridge_controller/README.md, "The law").
     """
     if omega_f_radps <= 0.0:
         raise ValueError(f"omega_f must be positive (rad/s), got {omega_f_radps}")

@@ -1,4 +1,4 @@
-"""Benchmark: cost of one monitor identification update (issue 6 item 7).
+"""Benchmark: cost of one monitor identification update (BENCHMARKS.md, "Monitor identification").
 
 Window 600 s of midspan z_left, z_right at the plant's default 200 Hz (Bridge 2 simulated at
 35 m/s when bridge_plant is importable, else a synthetic two-mode record). Prints, in ms per

@@ -1,9 +1,9 @@
 """Benchmark: would pyoma-2's SSI-cov serve the monitor better than bridge_monitor.identification?
 
-Issue 6 item 3 asks for a well-kept OMA library if it fits the rolling-window need and the cost,
-else a compact, tested implementation. This script measures pyoma-2 (import name pyoma2) against
-the project's own covariance-driven SSI on the same data. It is a measurement, not a test: it
-asserts nothing about timing or accuracy.
+The monitor was to use a well-kept OMA library if one fitted the rolling-window need and the
+cost, else a compact, tested implementation. This script measures pyoma-2 (import name pyoma2)
+against the project's own covariance-driven SSI on the same data. It is a measurement, not a
+test: it asserts nothing about timing or accuracy.
 
 Data. Bridge 2 ("flexible") simulated with the project's plant at 200 Hz for 20 minutes, midspan
 channels [W, B theta] (`identification.deck_channels`), decimated to 10 Hz with
@@ -27,7 +27,7 @@ Printed:
      Hankel-matrix covariance from 10 blocks, Dohler & Mevel 2013); and pyoma2's automatic
      extraction, `run_clustering` with the `Clustering(quick="hier_avg")` recipe.
 3. Accuracy over an ensemble of independent records (--seeds per mean wind in --speeds, default
-   12 at 43 m/s and 12 at 35 m/s), identified over the whole 20 minutes as in issue 6 item 5:
+   12 at 43 m/s and 12 at 35 m/s), identified over the whole 20 minutes (as the tests do):
    RMS error of each damping ratio (absolute), RMS relative frequency error, the number of
    records where the mode was not found, and where a method reports a std of the damping
    ratio, RMS error / RMS reported std (near 1 when the reported uncertainty is honest; the

@@ -1,4 +1,4 @@
-"""Ensemble accuracy of the monitor's identification on simulated Bridge 2 (issue 6 item 5).
+"""Ensemble accuracy of the monitor's identification on simulated Bridge 2 (20-minute records).
 
 For each mean wind, independent 20-minute records (seeds --seed0 .. --seed0 + --records - 1)
 of the time-domain plant at 200 Hz, midspan [W, B theta] decimated to 10 Hz, identified over the
@@ -6,7 +6,7 @@ whole record with the monitor's SSI settings, against the exact roots of the ana
 (`bridge_plant.flutter.poles`). Prints per mode: the theory's damping ratio, the RMS and mean
 error of the identified damping ratio, the Cramer-Rao std (`damping_ratio_crb_std`, the floor
 of any unbiased estimator), the RMS jackknife std (the reported error bar), the RMS relative
-frequency error, the records whose damping error exceeds --tolerance (issue 6: 0.005) and the
+frequency error, the records whose damping error exceeds --tolerance (the goal: 0.005) and the
 records where the mode was not found. A measurement, not a test (the slow ensemble test in
 bridge_monitor/test/test_monitor_bridge_sim.py asserts the bounds). Run:
 

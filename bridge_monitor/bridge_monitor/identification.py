@@ -1,4 +1,4 @@
-"""Output-only modal identification by covariance-driven SSI (issue 6 item 3; DESIGN section 7).
+"""Output-only modal identification by covariance-driven SSI (bridge_monitor/README.md).
 
 Pipeline (all plain numpy/scipy, no ROS):
 
@@ -258,7 +258,7 @@ class Mode:
         return 2.0 * np.pi * self.frequency_hz * self.damping_ratio
 
     def as_dict(self) -> dict:
-        """JSON form of issue 6 item 6 (plus kind)."""
+        """JSON form: kind, frequency and damping ratio with their stds (bridge-identify's)."""
         return {
             "kind": self.kind,
             "frequency_hz": self.frequency_hz,

@@ -1,5 +1,5 @@
 """Live view logic without rclpy: the relayed channel table, the operator page's summary and the
-relay's per-client counts (issue 17). The live node (bridge_monitor.live_node) is a thin adapter
+relay's per-client counts. The live node (bridge_monitor.live_node) is a thin adapter
 around these.
 
 Channels: one per relayed topic, with the topic's ROS 2 message type as schema name, its
@@ -30,7 +30,7 @@ from typing import Any
 from bridge_graph import contract
 from bridge_monitor import bag_types
 
-#: Topics relayed when none are named: the graph's topics (DESIGN section 4) but /clock and the
+#: Topics relayed when none are named: the graph's topics (contract.TOPIC_TYPES) but /clock and the
 #: tendons' latched law topics (configuration, not live data).
 DEFAULT_PATTERNS = tuple(
     p for p in contract.TOPIC_TYPES if p != "/clock" and p not in contract.LATCHED_PATTERNS

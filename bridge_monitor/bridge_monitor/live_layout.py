@@ -1,4 +1,4 @@
-"""The Foxglove layout of the live view (issue 17): built here, committed as JSON.
+"""The Foxglove layout of the live view: built here, committed as JSON.
 
     python -m bridge_monitor.live_layout [OUT.json]   # default: bridge_monitor/layouts/
 

@@ -1,4 +1,4 @@
-"""Live view node: the running graph relayed to Foxglove, and the operator's page (issue 17).
+"""Live view node: the running graph relayed to Foxglove, and the operator's page.
 
     ros2 run bridge_monitor live [--ros-args -p port:=8765 -p host:=127.0.0.1 -p page_port:=8766]
 

@@ -1,4 +1,5 @@
-"""Flutter margins of an identified characteristic polynomial (DESIGN section 7).
+"""Flutter margins of an identified characteristic polynomial (bridge_monitor/README.md,
+"Flutter margins").
 
 Poles are continuous-time, lambda = -beta +- j w (rad/s: beta the decay rate, w the damped
 circular frequency). Polynomials are real, monic, highest power first (numpy.poly order):

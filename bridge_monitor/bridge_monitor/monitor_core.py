@@ -1,4 +1,4 @@
-"""The monitor's logic without ROS: inputs in, status and diagnostics out (issue 6 item 4).
+"""The monitor's logic without ROS: inputs in, status and diagnostics out.
 
 `MonitorCore` holds the running statistics (sigma_Z both sides, mean wind), the tendon power
 monitor, the streaming SSI identifier and the flutter predictor, and turns them into a status
@@ -9,7 +9,7 @@ ERROR, STALE. The monitor node only converts messages to these calls and back.
 Signs: inputs are REP-103 (z up) as in the messages; the statistics do not depend on the sign.
 Times are the samples' stamps (s), so replaying a bag gives the same result as the live run.
 
-Determinism (issue 7 item 4b): samples of one stamp arrive on ten topics in an order the
+Determinism: samples of one stamp arrive on ten topics in an order the
 middleware does not fix. `StampOrderedFeed` buffers them and applies them to the core in stamp
 order (ties: anchorages, deck, wind, commands, cables in CABLES order, as the in-process
 simulator feeds the core) once the newest deck stamp is `reorder_lag_s` past them, and yields a

@@ -1,4 +1,4 @@
-"""Control power drawn by the active tendons (issue 6 item 2; thesis eq 132).
+"""Control power drawn by the active tendons (thesis eq 132).
 
 The power a ram delivers to its stay is P = -T dS/dt (W), with T the measured stay tension (N,
 the full tension including the dead load T0) and dS/dt the ram velocity (m/s; S positive adds

@@ -1,4 +1,5 @@
-"""Flutter-speed prediction from identified damping against mean wind (DESIGN section 7).
+"""Flutter-speed prediction from identified damping against mean wind (bridge_monitor/README.md,
+"Flutter-speed prediction").
 
 With only H1* and A2* the aerodynamic damping is about linear in wind speed, so the torsional
 decay rate beta_f = zeta_f w_f (1/s) falls about linearly with the window's mean wind U and

@@ -1,4 +1,4 @@
-"""Sliding-window running statistics with constant cost per sample (issue 6 item 1).
+"""Sliding-window running statistics with constant cost per sample (bridge_monitor/README.md).
 
 `SlidingWindowStats` keeps the samples of the last `window_s` seconds of one or more channels
 (time-based window ``(t_last - window_s, t_last]``) in a ring buffer, together with the shifted
@@ -14,7 +14,7 @@ recomputed exactly from the buffer (two-pass, with a fresh shift) whenever the n
 incremental updates since the last recomputation reaches the number of samples in the window:
 O(n) work every n samples, so still O(1) amortized per sample. Between recomputations the
 relative error of the variance is bounded by a few n * machine epsilon (n <= 120 000 for
-600 s at 200 Hz), far inside the 1e-9 the issue asks for; the test suite checks it over long
+600 s at 200 Hz), far inside the 1e-9 relative asked of it; the test suite checks it over long
 records with large means.
 
 Plain Python + numpy; no ROS.

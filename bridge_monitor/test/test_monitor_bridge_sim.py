@@ -1,4 +1,4 @@
-"""Identification on simulated Bridge 2 data against the analysis's exact roots (issue 6 item 5).
+"""Identification on simulated Bridge 2 data against the analysis's exact roots.
 
 The time-domain plant (bridge_plant.simulator, buffeting synthesized from the thesis spectra)
 gives 20 minutes of midspan z_left, z_right; the monitor identifies the dominant bending and
@@ -34,7 +34,7 @@ from bridge_plant.bridge import load_bridge  # noqa: E402
 from bridge_plant.derived import mode_frequencies_hz  # noqa: E402
 from bridge_plant.wind import WindSchedule  # noqa: E402
 
-U_FLUTTER = 46.02  # Bridge 2, uncontrolled (DESIGN section 5); the analysis is checked below
+U_FLUTTER = 46.02  # Bridge 2, uncontrolled (the thesis's value); the analysis is checked below
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""MonitorCore: status fields and diagnostic levels from inputs (issue 6 item 4, plain part)."""
+"""MonitorCore: status fields and diagnostic levels from inputs, without ROS."""
 
 from __future__ import annotations
 

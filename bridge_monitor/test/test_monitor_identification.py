@@ -1,4 +1,4 @@
-"""SSI-COV identification on known-truth synthetic records (issue 6 items 3 and 5).
+"""SSI-COV identification on known-truth synthetic records: accuracy and honest error bars.
 
 Two modes at Bridge 2's w_g, w_f with known damping, driven by white or low-pass-coloured
 noise, exact discretization (monitor_synthetic). 20 minutes at 200 Hz, decimated to 10 Hz:

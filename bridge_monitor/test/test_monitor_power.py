@@ -1,4 +1,4 @@
-"""Control power -T dS/dt per tendon and total, in W and hp (issue 6 item 2)."""
+"""Control power -T dS/dt per tendon and total, in W and hp."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Sliding-window statistics: equal to a batch computation to 1e-9 relative (issue 6 item 1)."""
+"""Sliding-window statistics: equal to a batch computation to 1e-9 relative."""
 
 from __future__ import annotations
 

@@ -4,7 +4,7 @@
         [--repeat N] [--skip-figures]
 
 Figures: one flutter solve (chapter-IV iteration), one response evaluation (sigma_Z + powers)
-and the whole `bridge-analyze figures` run. Goals (issue 3): flutter < 50 ms, response
+and the whole `bridge-analyze figures` run. Goals: flutter < 50 ms, response
 < 100 ms. Baselines measured in the same run: one numpy.roots call of a degree-6 polynomial
 (the unit of a naive root-scan), and the same sigma_theta integral by scipy's adaptive
 quad (what the pole-refined grid replaces).

@@ -3,13 +3,13 @@
     source ros_ws/activate
     python bridge_plant/benchmarks/bench_design.py [--seeds N] [--record-s S] [--skip-robust]
 
-Figures (issue 18 item 5): laws per second of the batched evaluation (flutter_batch +
+Figures (results: BENCHMARKS.md): laws per second of the batched evaluation (flutter_batch +
 response_batch) per sensor type on the default 40 x 50 grid, against the scalar `flutter` +
 `response` loop on a subsample measured in the same run (the ratio); the time of the default
 design (Bridge 2, 45 m/s, all three sensors, including the chosen law's worst case over the
 box) and of the robust search. Goal: a front of >= 2000 laws per sensor type in < 10 s.
 
-Ensemble (item 4): the default design's chosen law in the in-process simulator (the
+Ensemble: the default design's chosen law in the in-process simulator (the
 bridge_controller tendons at 200 Hz) over N seeds of a record of S s: sigma_Z and mean power
 against the prediction, with the statistical sd of one record (response.estimator_spreads).
 """

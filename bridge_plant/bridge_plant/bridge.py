@@ -13,7 +13,8 @@ reconstruction, not an error of this module: nothing here uses them.
 
 Presets are YAML files (`presets/<name>.yaml` inside the package, or any path). Each value is
 a mapping {value, unit, source}: the unit must be the one this module expects, and the
-source is the thesis equation/page or `reconstructed: <reason>` (DESIGN section 5).
+source is the thesis equation/page or `reconstructed: <reason>` (bridge_plant/README.md,
+"The thesis's values and their reconstruction").
 
 Plain module: no ROS import.
 """

@@ -348,7 +348,7 @@ def _uncontrolled_sigma_rows(sigma0: dict[str, float]) -> list[Row]:
             0.0274,
             sz1,
             "m",
-            "DESIGN independent check: ~0.026",
+            "independent check of the reconstruction: ~0.026",
         ),
         Row(
             "sigma_Z0(l/2) at 45 m/s, no control",
@@ -356,7 +356,7 @@ def _uncontrolled_sigma_rows(sigma0: dict[str, float]) -> list[Row]:
             0.18,
             sz2,
             "m",
-            "DESIGN independent check: ~0.20",
+            "independent check of the reconstruction: ~0.20",
         ),
         Row(
             "ratio sigma_Z0 Bridge 2 / Bridge 1",
@@ -415,7 +415,7 @@ def _fig15_gain_rows(bridges: dict[str, Bridge], sigma0: dict[str, float]) -> li
                 50.0 if name == "sitka" else 82.0,
                 100 * (1 - r.sigma_z_m / sigma0[name]),
                 "%",
-                "DESIGN check: ~50 % / ~87 %; thesis range 50-60 % / 82-84 %; "
+                "independent check: ~50 % / ~87 %; thesis range 50-60 % / 82-84 %; "
                 f"power {watts_to_hp(r.mean_power_w):.2f} hp",
             )
         )
@@ -670,7 +670,7 @@ def _write_comparison(out: Path, rows: list[Row]) -> dict:
             }
             for r in rows
         ],
-        "reconstruction": "DESIGN section 5 (presets 'sitka', 'flexible')",
+        "reconstruction": "presets 'sitka', 'flexible' (reasons: bridge_plant/README.md)",
     }
     (out / "comparison.json").write_text(json.dumps(table, indent=2) + "\n")
     lines = [

@@ -144,7 +144,7 @@ def poles(
     """Roots (rad/s, complex) of the characteristic polynomial, w* = w_f by default.
 
     Sorted by decreasing imaginary part then real part. For the response and the
-    simulation w* = w_f (DESIGN section 5); pass omega_star_radps for a flutter state.
+    simulation w* = w_f (thesis eqs 5, 35, 56); pass omega_star_radps for a flutter state.
     """
     r = np.roots(characteristic_polynomial(bridge, u_mps, sensor, eps, tau, omega_star_radps))
     return r[np.lexsort((r.real, -r.imag))]

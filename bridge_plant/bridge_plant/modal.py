@@ -1,7 +1,7 @@
 """Continuous-time modal model of the deck with four physical stays: x' = A x + B u, y = C x + D u.
 
-Model (thesis chapters II-III, appendices 1-2; DESIGN section 5)
------------------------------------------------------------------
+Model (thesis chapters II-III, appendices 1-2; bridge_plant/README.md, "Physics")
+----------------------------------------------------------------------------------
 Modal coordinates q = [g_1..g_N, f_1..f_N] (bending g in m, torsion f in rad) for the modes
 n of `modes` with X_n = Y_n = sin(n pi x / l) (eq 30). The deck alone (no stays) has the
 bare-deck generalized stiffness M_n wbar_gn^2, I_n wbar_fn^2 (eq 29), M_n = m l/2,
@@ -38,8 +38,8 @@ n >= 2 unstable, so ModalModel refuses modes > 1 for these presets.
 Damping: C_n = 2 J w_n M_n with the WITH-stays w_n (eq 28). Self-excited loads (eqs 3-4,
 2-8, 2-9) projected on the sine modes (G_kn = l/2 delta_kn, eq 2-26):
 Q_se,g_n = M (H1 g_n' + H2 f_n' + H3 f_n), Q_se,f_n = I (A1 g_n' + A2 f_n' + A3 f_n), with the
-eq-35 coefficients at the current mean wind and w* = w_f (DESIGN section 5), the same w* for
-every mode as in eqs 2-8/2-9. Buffeting: generalized loads F_n, M_n (eq 24) as inputs.
+eq-35 coefficients at the current mean wind and w* = w_f (as in the response, eqs 5, 56), the
+same w* for every mode as in eqs 2-8/2-9. Buffeting: generalized loads F_n, M_n (eq 24) as inputs.
 
 State space: x = [q, q'] (m, rad; m/s, rad/s), inputs u = [S_1..S_4, F_1..F_N, M_1..M_N]
 (ram displacements in CABLES order, m; generalized buffeting loads, N and N m).

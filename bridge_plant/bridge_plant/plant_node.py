@@ -7,7 +7,7 @@ Publishes, per sample k (stamp t_k = sample_stamp_ns(k, rate)):
   /clock                      rosgraph_msgs/Clock
 and /diagnostics once per wall second. Subscribes /bridge/tendon/<cable>/command.
 
-Clock modes (DESIGN section 4):
+Clock modes (bridge_plant/README.md, "The plant node"):
   lockstep  publish sample k, wait for the commands that answer stamp t_k from every tendon
             that is running (has a publisher on its command topic), then advance. A tendon that
             does not answer within command_timeout_s is reported and its last command held.

@@ -2,7 +2,7 @@
 
 Mode 1 only. The generalized coordinates x = [g (m), f (rad)] answer the generalized loads
 b = [F (N), M (N m)] through H(jw) = [[M Q11, M Q12], [I Q21, I Q22]]^-1 (eq 65), with the
-self-excited coefficients at w* = w_f (DESIGN section 5). With the two-sided load spectra of
+self-excited coefficients at w* = w_f (thesis eqs 5, 35, 56). With the two-sided load spectra of
 `bridge_plant.wind.buffeting_psd` (S_FM = 0), S_xx = H S_bb H^* (eq 78) and every variance is
 int_-inf^inf S dw = 2 int_0^inf Re S dw.
 

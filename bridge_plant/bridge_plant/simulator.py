@@ -1,6 +1,6 @@
 """In-process simulator: the time-domain plant driven in one loop with tendon models, no ROS.
 
-Loop per sample k (the same order as the lockstep graph, DESIGN section 4): the plant's
+Loop per sample k (the same order as the lockstep graph's plant node): the plant's
 outputs of sample k go to each cable's tendon model, whose answers (ram displacements) are
 held over [t_k, t_k+1) by `Plant.step`. Statistics are taken over the window
 [warmup_s, end]: sigma_z_m is the RMS over both sides of the midspan displacement standard

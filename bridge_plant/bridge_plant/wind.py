@@ -21,7 +21,8 @@ exactly):
 - Generalized loads are those of mode 1: F(t) = int_0^l F_b(x,t) sin(pi x/l) dx (N) and
   M(t) = int_0^l M_b(x,t) sin(pi x/l) dx (N m), eq 24; S_FM = 0 (eq 80).
 
-Reading of the garbled eq 92 (DESIGN section 5): with u1 the 10 m wind,
+Reading of the garbled eq 92 (a reconstruction; bridge_plant/README.md, "Buffeting wind"):
+with u1 the 10 m wind,
 
     beta = K2 p K^(-1/2) (u1 / Z1*) (Z*/Z1*)^(4p - 1)            (Hz)
     S_u^+(w) = 6 K1 K u1^2 / (2 pi beta (1 + (w / (2 pi beta))^2)^(5/6))   (m^2/s^2 per rad/s)

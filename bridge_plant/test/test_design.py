@@ -1,4 +1,4 @@
-"""Control design (issue 18): the batched analysis equals the scalar one, returned laws honour
+"""Control design: the batched analysis equals the scalar one, returned laws honour
 the constraints (checked here with the scalar analysis, independently of the search), the
 least-power claim holds against a brute-force grid, infeasible and bad inputs are answered in
 one line, and the chosen law runs in the simulator as predicted."""

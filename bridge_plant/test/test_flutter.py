@@ -101,10 +101,10 @@ def test_printed_n1_n2_eqs_71_to_73_against_servo_algebra() -> None:
     algebra = {s: servo_transfer(1j * w, r1, r0, s) for s in printed}
     assert np.allclose(algebra["acceleration"].real, printed["acceleration"][0])
     assert np.allclose(algebra["acceleration"].imag, printed["acceleration"][1])
-    # Eq 72: n2 right, n1's sign wrong (DESIGN: +R02 R1 w^2/(R1^2 + w^2)).
+    # Eq 72: n2 right, n1's sign wrong (the servo algebra: +R02 R1 w^2/(R1^2 + w^2)).
     assert np.allclose(algebra["velocity"].imag, printed["velocity"][1])
     assert np.allclose(algebra["velocity"].real, -printed["velocity"][0])
-    # Eq 73: n1 right, n2 wrong (DESIGN: -R01 R1 w/(R1^2 + w^2)).
+    # Eq 73: n1 right, n2 wrong (the servo algebra: -R01 R1 w/(R1^2 + w^2)).
     assert np.allclose(algebra["displacement"].real, printed["displacement"][0])
     assert not np.allclose(algebra["displacement"].imag, printed["displacement"][1])
     assert np.allclose(algebra["displacement"].imag, -r0 * r1 * w / den)

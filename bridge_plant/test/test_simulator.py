@@ -1,4 +1,5 @@
-"""Tests of the in-process simulator against the frequency-domain theory (issue 4 item 6).
+"""The in-process simulator against the frequency-domain theory (sigma_Z, the sampled-data
+loop's roots), its engines, its tendon protocol, ram work and divergence.
 
 sigma_Z tolerance (derived, not tuned): for a zero-mean Gaussian response with two-sided PSD
 S_Z(w) the sample variance over T seconds has Var = (4 pi / T) int_-inf^inf S_Z^2 dw, so the

@@ -188,7 +188,7 @@ def test_divergence_with_buffeting_never_emits_nan():
     assert p.k == n
 
 
-# ---- signs (DESIGN section 4) ------------------------------------------------------------------
+# ---- signs: thesis g and nu positive down, messages REP-103 (z up) -----------------------------
 def test_physical_sign_downward_deflection_raises_tension(bridge):
     """Thesis g > 0 is DOWN: REP-103 displacement < 0 and every stay's tension rises."""
     p = Plant(bridge, buffeting=False, initial_state=[0.01, 0.0, 0.0, 0.0])

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmarks of the ROS graph (issue 8 item 3, issue 4 item 7): a script, not a test.
+"""Benchmarks of the ROS graph (latency, lockstep speed, the recorder): a script, not a test.
 
     source /work/main/ros_ws/activate
     python tests/benchmarks/bench_graph.py [--steps 2000] [--json OUT.json]

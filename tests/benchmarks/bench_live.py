@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Benchmark of the live view's cost to the control loop (issue 17 item 3): a script, not a test.
+"""Benchmark of the live view's cost to the control loop: a script, not a test (results:
+BENCHMARKS.md, "Live view").
 
     source ros_ws/activate
     python tests/benchmarks/bench_live.py [--rounds 3] [--seconds 15] [--rate 200]

@@ -1,4 +1,4 @@
-"""Headless Chromium for the tests that read a page as a browser renders it (issue 17).
+"""Headless Chromium for the tests that read a page as a browser renders it.
 
 ensure_chromium() returns the path of Debian's ``chromium``; where it is missing and we are
 root (CI and the developers' machines), it installs it first with apt-get (one line says so;

@@ -1,4 +1,4 @@
-"""A Foxglove WebSocket protocol client for the live view's tests (issue 17).
+"""A Foxglove WebSocket protocol client for the live view's tests.
 
 Speaks the protocol as the Foxglove app does (subprotocol ``foxglove.sdk.v1``, what
 foxglove-sdk's server accepts): reads ``serverInfo`` and ``advertise``, sends ``subscribe``,

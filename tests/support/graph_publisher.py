@@ -1,5 +1,5 @@
 """Publish the graph's topics from a test process: filled samples of each topic's type, or
-messages a test builds, on a node of its own context (issue 17's live view tests).
+messages a test builds, on a node of its own context (the live view's tests).
 
 A background thread spins the node, so that a test can publish while it talks to a server.
 """

@@ -1,6 +1,7 @@
 # Bridge 1 of the thesis: the Sitka Harbor (John O'Connell) Bridge, Sitka, Alaska.
 # Mode-1 data, SI units. Each value: {value, unit, source}; 'reconstructed:' marks a value the
-# OCR of the thesis lost, with the reason (DESIGN section 5).
+# OCR of the thesis lost, with the reason (bridge_plant/README.md, "The thesis's values and
+# their reconstruction").
 name: sitka
 description: "Thesis Bridge 1 (Sitka Harbor Bridge), chapter VII"
 parameters:
@@ -28,7 +29,7 @@ parameters:
   angle_of_attack_psi_deg: {value: 0.0, unit: deg, source: "thesis ch. VII (i): psi = 0 deg"}
   coherence_k1: {value: 7.0, unit: "1", source: "thesis eq 84: K1 = 7"}
   reference_height_z1_m: {value: 10.0, unit: m, source: "thesis eq 92-93: Z1* = 10 m"}
-  karman_k1: {value: 0.4751, unit: "1", source: "thesis eq 92: K1 = 0.4751 (= 4/sqrt(70.8), von Karman; DESIGN section 5 reading)"}
+  karman_k1: {value: 0.4751, unit: "1", source: "thesis eq 92: K1 = 0.4751 (= 4/sqrt(70.8), read as a von Karman spectrum, the printed equation being garbled)"}
   karman_k2: {value: 1.169e-2, unit: "1", source: "thesis eq 92: K2 = 1.169e-2"}
 flutter_derivatives:
   file: flutter_derivatives.yaml

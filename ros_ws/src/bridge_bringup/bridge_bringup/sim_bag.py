@@ -1,7 +1,7 @@
 """Write an in-process simulator run as a rosbag2 (MCAP) bag of the lockstep graph's topics.
 
-`run_to_bag` drives the time-domain plant and the tendon models in the order of the lockstep
-graph (DESIGN section 4) and of `simulator.run_simulation`'s step engine, and writes, per
+`run_to_bag` drives the time-domain plant and the tendon models in the order of the plant
+node's lockstep mode and of `simulator.run_simulation`'s step engine, and writes, per
 sample k (stamp t_k = bridge_graph.contract.sample_stamp_ns(k, rate)):
 
   /clock                              rosgraph_msgs/Clock
