@@ -33,7 +33,6 @@ import time
 from collections import deque
 from dataclasses import dataclass
 
-import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.exceptions import ParameterException
@@ -62,6 +61,7 @@ from bridge_graph.ros_params import declare
 from bridge_graph.schema import SchemaError
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
 from bridge_plant.bridge import PresetError, load_bridge
+from bridge_plant.plant_status import plant_status
 from bridge_plant.schema import NOISE_PARAMETERS, PLANT
 from bridge_plant.sensors import SensorNoiseConfig, SensorNoiseError, check_value
 from bridge_plant.timedomain import Plant
@@ -281,38 +281,21 @@ class PlantNode(Node):
         if not force and now - self._last_diag < 1.0:
             return
         self._last_diag = now
-        status = DiagnosticStatus(name="bridge_plant: plant", hardware_id="simulated_bridge")
-        div = self.plant.divergence
-        slack = self.plant.slack.total
-        if div is not None:
-            status.level = DiagnosticStatus.ERROR
-            status.message = f"diverged (flutter) at t={div.t_s:.3f} s, wind {div.wind_mps:.2f} m/s"
-        elif any(self.timeouts.values()) or slack:
-            status.level = DiagnosticStatus.WARN
-            status.message = (
-                f"{sum(self.timeouts.values())} command timeouts, {slack} stay-slack samples"
-            )
-        else:
-            status.level = DiagnosticStatus.OK
-            status.message = "running"
-        values = {
-            "clock_mode": self.config.clock_mode,
-            "sample": str(self.plant.k),
-            "sim_time_s": f"{self.plant.t_s:.3f}",
-            "mean_wind_mps": f"{self.plant.wind(self.plant.t_s):.3f}",
-            "mean_power_w": f"{self.plant.mean_power_w:.3f}",
-            "slack_samples": str(slack),
-            "missed_steps": str(self.missed_steps),
-        }
-        for c in CABLES:
-            values[f"timeouts_{c}"] = str(self.timeouts[c])
-            values[f"rejected_commands_{c}"] = str(self.rejected[c])
-        if self.latency_s:
-            lat = np.asarray(self.latency_s)
-            values["command_age_p50_ms"] = f"{1e3 * np.percentile(lat, 50):.3f}"
-            values["command_age_p99_ms"] = f"{1e3 * np.percentile(lat, 99):.3f}"
-            values["command_age_max_ms"] = f"{1e3 * lat.max():.3f}"
-        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        st = plant_status(
+            self.plant,
+            self.config.clock_mode,
+            self.timeouts,
+            self.rejected,
+            self.missed_steps,
+            self.latency_s,
+        )
+        status = DiagnosticStatus(
+            level=st.level,
+            name=st.name,
+            message=st.message,
+            hardware_id=st.hardware_id,
+            values=[KeyValue(key=k, value=v) for k, v in st.values.items()],
+        )
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(arr)

@@ -48,23 +48,39 @@ import numpy as np
 from rosbags.interfaces import Nodetype
 
 from bridge_controller.params import tendon_law_fields
-from bridge_graph.contract import CABLES, sample_stamp_ns, split_stamp
+from bridge_graph.contract import (
+    BRIDGE_FRAME,
+    CABLES,
+    CLOCK_TOPIC,
+    DECK_FRAME,
+    DECK_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    MODE_ACTIVE,
+    MODE_INACTIVE,
+    MONITOR_STATUS_TOPIC,
+    WIND_FRAME,
+    WIND_TOPIC,
+    anchorage_frame,
+    anchorage_topic,
+    command_topic,
+    law_topic,
+    s_to_stamp_ns,
+    sample_stamp_ns,
+    split_stamp,
+    tendon_frame,
+    topic_type,
+)
 from bridge_monitor import bag_types, bag_writer
 from bridge_monitor.closed_loop_id import law_from_tendon_config
 from bridge_monitor.monitor_core import MonitorConfig, MonitorCore
 from bridge_plant.bridge import Bridge
 from bridge_plant.derived import mode_frequencies_hz
+from bridge_plant.plant_status import plant_status
 from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.simulator import SimResult, check_run_arguments, run_simulation
 from bridge_plant.timedomain import Plant, PlantOutputs
 from bridge_plant.wind import WindSchedule
 
-#: TendonCommand.mode values (bridge_msgs/TendonCommand constants).
-MODE_INACTIVE, MODE_ACTIVE, MODE_HOLD, MODE_FAULT = 0, 1, 2, 3
-#: diagnostic_msgs/DiagnosticStatus levels.
-DIAG_OK, DIAG_WARN, DIAG_ERROR = 0, 1, 2
-#: Name of the plant's diagnostic status (as the plant node publishes it).
-PLANT_DIAG_NAME = "bridge_plant: plant"
 #: How often the plant's diagnostics are written, s of sample time (the node: once a wall second).
 PLANT_DIAG_PERIOD_S = 1.0
 
@@ -202,14 +218,6 @@ class BagWriteReport:
         return sum(self.counts.values())
 
 
-def anchorage_topic(cable: str) -> str:
-    return f"/bridge/anchorage/{cable}"
-
-
-def command_topic(cable: str) -> str:
-    return f"/bridge/tendon/{cable}/command"
-
-
 class SimBagWriter:
     """The graph's messages of a plant run, written from plain numbers (see module docstring).
 
@@ -228,19 +236,19 @@ class SimBagWriter:
             raise SimBagError(str(exc)) from None
         self.station_x_m = 0.5 * bridge.span_m
         self.height_m = bridge.deck_height_m
-        self._clock = FixedCdr("rosgraph_msgs/msg/Clock", {})
+        self._clock = FixedCdr(topic_type(CLOCK_TOPIC), {})
         self._anch = {
             c: FixedCdr(
-                "bridge_msgs/msg/AnchorageState",
-                {"header.frame_id": f"anchorage_{c}", "cable_id": c},
+                topic_type(anchorage_topic(c)),
+                {"header.frame_id": anchorage_frame(c), "cable_id": c},
             )
             for c in CABLES
         }
-        self._deck = FixedCdr("bridge_msgs/msg/DeckState", {"header.frame_id": "deck_midspan"})
-        self._wind = FixedCdr("bridge_msgs/msg/WindState", {"header.frame_id": "wind"})
+        self._deck = FixedCdr(topic_type(DECK_TOPIC), {"header.frame_id": DECK_FRAME})
+        self._wind = FixedCdr(topic_type(WIND_TOPIC), {"header.frame_id": WIND_FRAME})
         self._cmd = {
             c: FixedCdr(
-                "bridge_msgs/msg/TendonCommand", {"header.frame_id": f"tendon_{c}", "cable_id": c}
+                topic_type(command_topic(c)), {"header.frame_id": tendon_frame(c), "cable_id": c}
             )
             for c in CABLES
         }
@@ -263,13 +271,13 @@ class SimBagWriter:
         except OSError as exc:
             raise SimBagError(f"cannot create bag {self.path}: {exc.strerror or exc}") from None
         qos = [bag_writer.make_qos()]
-        self.writer.add_topic("/clock", "rosgraph_msgs/msg/Clock", qos)
+        self.writer.add_topic(CLOCK_TOPIC, topic_type(CLOCK_TOPIC), qos)
         for c in CABLES:
-            self.writer.add_topic(anchorage_topic(c), "bridge_msgs/msg/AnchorageState", qos)
-        self.writer.add_topic("/bridge/deck/midspan", "bridge_msgs/msg/DeckState", qos)
-        self.writer.add_topic("/bridge/wind", "bridge_msgs/msg/WindState", qos)
+            self.writer.add_topic(anchorage_topic(c), topic_type(anchorage_topic(c)), qos)
+        self.writer.add_topic(DECK_TOPIC, topic_type(DECK_TOPIC), qos)
+        self.writer.add_topic(WIND_TOPIC, topic_type(WIND_TOPIC), qos)
         for c in CABLES:
-            self.writer.add_topic(command_topic(c), "bridge_msgs/msg/TendonCommand", qos)
+            self.writer.add_topic(command_topic(c), topic_type(command_topic(c)), qos)
 
     def close(self) -> None:
         """Finish the bag (MCAP summary, metadata.yaml). Idempotent."""
@@ -279,7 +287,7 @@ class SimBagWriter:
         """/clock, the four anchorages, the deck and the wind of one plant sample."""
         sec, nsec = split_stamp(stamp_ns)
         w = self.writer.write
-        w("/clock", stamp_ns, self._clock.pack(sec, nsec))
+        w(CLOCK_TOPIC, stamp_ns, self._clock.pack(sec, nsec))
         for c in CABLES:
             a = out.anchorage[c]
             w(
@@ -296,7 +304,7 @@ class SimBagWriter:
                 ),
             )
         w(
-            "/bridge/deck/midspan",
+            DECK_TOPIC,
             stamp_ns,
             self._deck.pack(
                 sec,
@@ -309,7 +317,7 @@ class SimBagWriter:
             ),
         )
         w(
-            "/bridge/wind",
+            WIND_TOPIC,
             stamp_ns,
             self._wind.pack(
                 sec, nsec, self.height_m, out.wind_mean_mps, out.wind_u_mps, out.wind_w_mps
@@ -331,21 +339,21 @@ class SimBagWriter:
     def write_status(self, stamp_ns: int, fields: Mapping[str, Any]) -> None:
         """A MonitorStatus (fields as MonitorCore.status() returns them) stamped stamp_ns."""
         values = dict(fields)
-        values["header"] = {"stamp": stamp_ns, "frame_id": "bridge"}
+        values["header"] = {"stamp": stamp_ns, "frame_id": BRIDGE_FRAME}
         self.writer.write_message(
-            "/bridge/monitor/status", "bridge_msgs/msg/MonitorStatus", stamp_ns, values
+            MONITOR_STATUS_TOPIC, topic_type(MONITOR_STATUS_TOPIC), stamp_ns, values
         )
 
     def write_law(self, stamp_ns: int, cable: str, fields: Mapping[str, Any]) -> None:
         """A tendon's TendonLaw (fields without header and cable_id), latched as the node's."""
         values = {
             **fields,
-            "header": {"stamp": stamp_ns, "frame_id": f"tendon_{cable}"},
+            "header": {"stamp": stamp_ns, "frame_id": tendon_frame(cable)},
             "cable_id": cable,
         }
         self.writer.write_message(
-            f"/bridge/tendon/{cable}/law",
-            "bridge_msgs/msg/TendonLaw",
+            law_topic(cable),
+            topic_type(law_topic(cable)),
             stamp_ns,
             values,
             qos=[self._bag_writer.make_qos(transient_local=True)],
@@ -368,9 +376,7 @@ class SimBagWriter:
                 for lvl, name, msg, hw, vals in statuses
             ],
         }
-        self.writer.write_message(
-            "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", stamp_ns, arr
-        )
+        self.writer.write_message(DIAGNOSTICS_TOPIC, topic_type(DIAGNOSTICS_TOPIC), stamp_ns, arr)
 
     def report(self) -> BagWriteReport:
         """Counts per topic and the bag size (after close)."""
@@ -384,27 +390,8 @@ class SimBagWriter:
 
 
 def _plant_diagnostic(plant: Plant) -> tuple[int, str, str, str, dict[str, str]]:
-    """The plant's diagnostic status (the plant node's levels and messages)."""
-    div = plant.divergence
-    slack = plant.slack.total
-    if div is not None:
-        level, msg = (
-            DIAG_ERROR,
-            (f"diverged (flutter) at t={div.t_s:.3f} s, wind {div.wind_mps:.2f} m/s"),
-        )
-    elif slack:
-        level, msg = DIAG_WARN, f"0 command timeouts, {slack} stay-slack samples"
-    else:
-        level, msg = DIAG_OK, "running"
-    values = {
-        "clock_mode": "in-process",
-        "sample": str(plant.k),
-        "sim_time_s": f"{plant.t_s:.3f}",
-        "mean_wind_mps": f"{plant.wind(plant.t_s):.3f}",
-        "mean_power_w": f"{plant.mean_power_w:.3f}",
-        "slack_samples": str(slack),
-    }
-    return level, PLANT_DIAG_NAME, msg, "simulated_bridge", values
+    """The plant's diagnostic status (the plant node's, without the node's counters)."""
+    return plant_status(plant, "in-process")
 
 
 def _write_laws(writer: SimBagWriter, stamp_ns: int, tendons: Sequence[Any]) -> None:
@@ -428,7 +415,7 @@ class _Monitor:
         self.core = MonitorCore(
             MonitorConfig(expected_hz=expected, deck_rate_hz=rate_hz, window_s=window_s)
         )  # node defaults
-        self.period_ns = round(period_s * 1e9)
+        self.period_ns = s_to_stamp_ns(period_s)
         self.next_ns = self.period_ns
 
     def set_laws(self, tendons: Sequence[Any]) -> None:
@@ -499,7 +486,7 @@ def run_to_bag(
         if monitor_period_s > 0
         else None
     )
-    diag_ns = round(PLANT_DIAG_PERIOD_S * 1e9)
+    diag_ns = s_to_stamp_ns(PLANT_DIAG_PERIOD_S)
     next_diag = 0
     s_prev = [0.0] * 4
     zero_cmds = [(0.0, 0.0, MODE_INACTIVE, 0.0)] * 4

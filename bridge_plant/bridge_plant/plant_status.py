@@ -1,0 +1,78 @@
+"""The plant's /diagnostics status from its state, written once for the plant node and the
+simulated bags (bridge_bringup.sim_bag).
+
+Level: ERROR once the response diverged (flutter), WARN after command timeouts or stay-slack
+samples, else OK. Keys: clock_mode, sample, sim_time_s, mean_wind_mps, mean_power_w,
+slack_samples; with the node's counters also missed_steps, per cable timeouts_<c> and
+rejected_commands_<c>, and with command ages command_age_p50_ms, _p99_ms, _max_ms.
+
+Plain module: no ROS import.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+from bridge_graph.contract import CABLES, ERROR, OK, WARN
+from bridge_plant.timedomain import Plant
+
+#: Name and hardware id of the plant's diagnostic status.
+PLANT_STATUS_NAME = "bridge_plant: plant"
+PLANT_HARDWARE_ID = "simulated_bridge"
+
+
+class PlantStatus(NamedTuple):
+    """One diagnostic_msgs/DiagnosticStatus as plain values (level as in the contract)."""
+
+    level: int
+    name: str
+    message: str
+    hardware_id: str
+    values: dict[str, str]
+
+
+def plant_status(
+    plant: Plant,
+    clock_mode: str,
+    timeouts: Mapping[str, int] | None = None,
+    rejected: Mapping[str, int] | None = None,
+    missed_steps: int | None = None,
+    latency_s: Sequence[float] = (),
+) -> PlantStatus:
+    """The plant's status now. timeouts, rejected: per cable counts of command timeouts and
+    refused commands; missed_steps: realtime steps missed; latency_s: command ages (s). The
+    counters' keys are written only when given (the in-process run has none)."""
+    div = plant.divergence
+    slack = plant.slack.total
+    n_timeouts = sum(timeouts.values()) if timeouts else 0
+    if div is not None:
+        level = ERROR
+        message = f"diverged (flutter) at t={div.t_s:.3f} s, wind {div.wind_mps:.2f} m/s"
+    elif n_timeouts or slack:
+        level = WARN
+        message = f"{n_timeouts} command timeouts, {slack} stay-slack samples"
+    else:
+        level, message = OK, "running"
+    values = {
+        "clock_mode": clock_mode,
+        "sample": str(plant.k),
+        "sim_time_s": f"{plant.t_s:.3f}",
+        "mean_wind_mps": f"{plant.wind(plant.t_s):.3f}",
+        "mean_power_w": f"{plant.mean_power_w:.3f}",
+        "slack_samples": str(slack),
+    }
+    if missed_steps is not None:
+        values["missed_steps"] = str(missed_steps)
+    if timeouts is not None and rejected is not None:
+        for c in CABLES:
+            values[f"timeouts_{c}"] = str(timeouts[c])
+            values[f"rejected_commands_{c}"] = str(rejected[c])
+    if len(latency_s):
+        lat = np.asarray(latency_s)
+        values["command_age_p50_ms"] = f"{1e3 * np.percentile(lat, 50):.3f}"
+        values["command_age_p99_ms"] = f"{1e3 * np.percentile(lat, 99):.3f}"
+        values["command_age_max_ms"] = f"{1e3 * lat.max():.3f}"
+    return PlantStatus(level, PLANT_STATUS_NAME, message, PLANT_HARDWARE_ID, values)
