@@ -27,7 +27,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
-from bridge_graph.contract import DIAGNOSTICS_TOPIC, time_s
+from bridge_graph.contract import DIAGNOSTICS_TOPIC, stamp_to_s, time_s
 from bridge_graph.ros_params import declare
 from bridge_msgs.msg import WindState
 
@@ -128,7 +128,7 @@ class SupervisorNode(Node):
 
     # -- inputs ----------------------------------------------------------------------------------
     def _now(self) -> float:
-        return self.get_clock().now().nanoseconds / 1e9
+        return stamp_to_s(self.get_clock().now().nanoseconds)
 
     def _on_wind(self, msg) -> None:
         t = time_s(msg.header.stamp)

@@ -50,6 +50,7 @@ from bridge_graph.contract import (
     law_topic_beside,
     s_to_stamp_ns,
     split_stamp,
+    stamp_to_s,
     tendon_frame,
     time_s,
 )
@@ -230,7 +231,7 @@ class TendonNode(LifecycleNode):
 
     # -- data path ------------------------------------------------------------------------------
     def _now(self) -> float:
-        return self.get_clock().now().nanoseconds / 1e9
+        return stamp_to_s(self.get_clock().now().nanoseconds)
 
     def _on_anchorage(self, msg) -> None:
         tension = msg.stay_tension_n

@@ -12,6 +12,7 @@ import json
 import sys
 from datetime import UTC, datetime
 
+from bridge_graph.contract import stamp_to_s
 from bridge_monitor import bag_cli, bag_reader, bag_recovery, bag_types
 
 
@@ -24,8 +25,8 @@ def _size(n: int) -> str:
 
 
 def _time(t_ns: int) -> str:
-    stamp = datetime.fromtimestamp(t_ns / 1e9, tz=UTC)
-    return f"{stamp:%b %d %Y %H:%M:%S}.{(t_ns // 1_000_000) % 1000:03d} ({t_ns / 1e9:.9f})"
+    stamp = datetime.fromtimestamp(stamp_to_s(t_ns), tz=UTC)
+    return f"{stamp:%b %d %Y %H:%M:%S}.{(t_ns // 1_000_000) % 1000:03d} ({stamp_to_s(t_ns):.9f})"
 
 
 def format_summary(s: bag_reader.BagSummary) -> str:

@@ -19,6 +19,7 @@ from rosbags.interfaces import ConnectionExtRosbag2, Qos
 from rosbags.rosbag2 import Reader
 from ruamel.yaml import YAML
 
+from bridge_graph.contract import s_to_stamp_ns, stamp_to_s
 from bridge_monitor.bag_types import BagError, deserialize, one_line, typestore
 
 
@@ -56,7 +57,7 @@ class BagSummary:
 
     @property
     def duration_s(self) -> float:
-        return (self.end_ns - self.start_ns) / 1e9 if self.message_count else 0.0
+        return stamp_to_s(self.end_ns - self.start_ns) if self.message_count else 0.0
 
 
 def _check_bag_path(path: Path) -> None:
@@ -139,7 +140,7 @@ def iter_messages(
     try:
         wanted = None if topics is None else set(topics)
         conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
-        start = reader.start_time + round(start_offset_s * 1e9) if start_offset_s else None
+        start = reader.start_time + s_to_stamp_ns(start_offset_s) if start_offset_s else None
         if not conns:
             return
         try:

@@ -246,7 +246,7 @@ class BagWriter:
         store: Typestore | None = None,
     ) -> None:
         self.max_bag_size_bytes = int(max_bag_size_bytes)
-        self.max_bag_duration_ns = round(max_bag_duration_s * 1e9)
+        self.max_bag_duration_ns = contract.s_to_stamp_ns(max_bag_duration_s)
         self.chunk_size_bytes = int(chunk_size_bytes)
         self.chunk_interval_s = float(chunk_interval_s)
         self.store = store or typestore()

@@ -33,10 +33,10 @@ from bridge_monitor import bag_types
 #: Topics relayed when none are named: the graph's topics (contract.TOPIC_TYPES) but /clock and the
 #: tendons' latched law topics (configuration, not live data).
 DEFAULT_PATTERNS = tuple(
-    p for p in contract.TOPIC_TYPES if p != "/clock" and p not in contract.LATCHED_PATTERNS
+    p
+    for p in contract.TOPIC_TYPES
+    if p != contract.CLOCK_TOPIC and p not in contract.LATCHED_PATTERNS
 )
-#: Diagnostic levels (diagnostic_msgs/DiagnosticStatus and MonitorStatus), by value.
-LEVEL_NAMES = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
 #: Severity order used for "the worst": OK < WARN < STALE < ERROR.
 SEVERITY = {0: 0, 1: 1, 3: 2, 2: 3}
 #: MonitorStatus fields shown on the page: names containing one of these (see status_fields).
@@ -133,8 +133,7 @@ def _level(value: Any) -> int:
 
 def stamp_s(msg: Any) -> float:
     """The header stamp of msg, s."""
-    st = msg.header.stamp
-    return st.sec + st.nanosec * 1e-9
+    return contract.time_s(msg.header.stamp)
 
 
 def status_fields(msg: Any, keys: Iterable[str] = STATUS_FIELD_KEYS) -> dict[str, Any]:
@@ -268,7 +267,7 @@ class LiveSummary:
         (hw, name), d = max(live, key=lambda kd: SEVERITY.get(kd[1].level, 3))
         return {
             "level": d.level,
-            "level_name": LEVEL_NAMES.get(d.level, str(d.level)),
+            "level_name": contract.level_name(d.level),
             "name": name,
             "hardware_id": hw,
             "message": d.message,

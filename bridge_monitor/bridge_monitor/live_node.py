@@ -49,7 +49,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from bridge_controller.node_main import spin_node
-from bridge_graph.contract import DIAGNOSTICS_TOPIC
+from bridge_graph.contract import DIAGNOSTICS_TOPIC, stamp_to_s
 from bridge_monitor.live_core import (
     ALWAYS_DECODED,
     SUMMARY_TYPES,
@@ -248,7 +248,7 @@ class LiveNode(Node):
                 self.stats.logged(r.channel.id())
                 if r.decode is None:
                     continue
-                t_s = t_ns * 1e-9
+                t_s = stamp_to_s(t_ns)
                 if r.msgtype not in ALWAYS_DECODED and t_s - r.decoded_s < self._decode_period_s:
                     continue
                 r.decoded_s = t_s

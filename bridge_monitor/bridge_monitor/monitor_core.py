@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bridge_controller.tendon import Mode
-from bridge_graph.contract import CABLES, ERROR, OK, STALE, WARN
+from bridge_graph.contract import CABLES, ERROR, OK, STALE, WARN, s_to_stamp_ns, stamp_to_s
 from bridge_monitor.closed_loop_id import (
     ClosedLoopIdentifier,
     DitherSpec,
@@ -525,8 +525,8 @@ class StampOrderedFeed:
         if not (publish_period_s > 0 and reorder_lag_s >= 0):
             raise ValueError("publish period must be > 0 and reorder lag >= 0")
         self.core = core
-        self.period_ns = max(1, round(publish_period_s * 1e9))
-        self.lag_ns = round(reorder_lag_s * 1e9)
+        self.period_ns = max(1, s_to_stamp_ns(publish_period_s))
+        self.lag_ns = s_to_stamp_ns(reorder_lag_s)
         self._heap: list[tuple] = []
         self._seq = 0
         self._newest_deck_ns: int | None = None
@@ -549,7 +549,7 @@ class StampOrderedFeed:
         """Buffer one sample; return the statuses that became due (stamp_ns, fields)."""
         self.received += 1
         key = kind if cable is None else f"{kind}/{cable}"
-        self.core.touch(key, stamp_ns / 1e9 if now_s is None else now_s)
+        self.core.touch(key, stamp_to_s(stamp_ns) if now_s is None else now_s)
         item = (
             stamp_ns,
             INPUT_RANK[kind],
@@ -600,7 +600,7 @@ class StampOrderedFeed:
 
     def _apply_to_core(self, item: tuple) -> None:
         stamp_ns, _, _, _, kind, cable, values = item
-        t_s = stamp_ns / 1e9
+        t_s = stamp_to_s(stamp_ns)
         core = self.core
         core.arrivals_recorded_by_caller = True
         try:

@@ -47,6 +47,7 @@ from bridge_graph.contract import (
     command_topic,
     law_topic,
     split_stamp,
+    stamp_to_s,
     time_ns,
 )
 from bridge_graph.ros_params import declare
@@ -148,7 +149,7 @@ class MonitorNode(Node):
 
     # -- inputs -------------------------------------------------------------------------------
     def _now(self) -> float:
-        return self.get_clock().now().nanoseconds / 1e9
+        return stamp_to_s(self.get_clock().now().nanoseconds)
 
     def _on_deck(self, m: Any) -> None:
         self._publish(

@@ -252,7 +252,7 @@ class Player:
             if self.stopped:
                 break
             if not self.fast:
-                target = wall0 + (m.timestamp_ns - start_ns) / 1e9 / self.args.rate
+                target = wall0 + contract.stamp_to_s(m.timestamp_ns - start_ns) / self.args.rate
                 while not self.stopped:
                     now = time.monotonic()
                     if period is not None and now >= next_clock:
@@ -272,7 +272,7 @@ class Player:
             count += 1
             if self.tty and time.monotonic() - self.last_progress >= 1.0:
                 self.last_progress = time.monotonic()
-                done = (m.timestamp_ns - self.summary.start_ns) / 1e9
+                done = contract.stamp_to_s(m.timestamp_ns - self.summary.start_ns)
                 print(
                     f"\r{done:.1f} / {self.summary.duration_s:.1f} s of bag time, {count} messages",
                     end="",

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from bridge_bringup.scenario import NodeSpec, Scenario, ScenarioError, load_scenario
+from bridge_graph.contract import CABLES, DIAGNOSTICS_TOPIC, MONITOR_STATUS_TOPIC, time_s
 
 #: Nodes stopped first to last; the recorder is stopped after the nodes it records.
 STOP_ORDER_LAST = ("recorder",)
@@ -105,12 +106,12 @@ class StatusWatcher:
         self.wind_mps = float("nan")
         self.status = None
         self.modes: dict[str, str] = {}
-        self.node.create_subscription(MonitorStatus, "/bridge/monitor/status", self._on_status, 10)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 50)
+        self.node.create_subscription(MonitorStatus, MONITOR_STATUS_TOPIC, self._on_status, 10)
+        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics, 50)
 
     def _on_status(self, msg) -> None:
         self.status = msg
-        self.sim_time_s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.sim_time_s = time_s(msg.header.stamp)
         self.wind_mps = msg.mean_wind_mps
 
     def _on_diagnostics(self, msg) -> None:
@@ -149,9 +150,7 @@ class StatusWatcher:
             sigma = max(s.sigma_z_left_m, s.sigma_z_right_m)
             parts += [f"sigmaZ {sigma:6.3f} m", f"P {s.total_mean_power_hp:5.2f} hp"]
             parts += margin_summary(s)
-        modes = "".join(
-            self.modes.get(c, ".")[:1] for c in ("a_left", "a_right", "b_left", "b_right")
-        )
+        modes = "".join(self.modes.get(c, ".")[:1] for c in CABLES)
         parts.append(f"tendons {modes}")
         return "  ".join(parts)
 
