@@ -23,6 +23,7 @@ from typing import Any
 import pytest
 from rclpy.serialization import serialize_message
 
+from bridge_graph.contract import CLOCK_TOPIC, DIAGNOSTICS_TOPIC
 from bridge_monitor import bag_writer
 from support.msg_samples import MESSAGE_TYPES, fill, sample
 
@@ -111,8 +112,8 @@ def written_messages() -> dict[str, tuple[str, list[Any]]]:
             msg.header.stamp.sec = 100 + k
             msgs.append(msg)
         topics[f"/bridge/interop/{name}"] = (f"bridge_msgs/msg/{name}", msgs)
-    topics["/diagnostics"] = ("diagnostic_msgs/msg/DiagnosticArray", [fill(DiagnosticArray())])
-    topics["/clock"] = ("rosgraph_msgs/msg/Clock", [fill(Clock(), 5)])
+    topics[DIAGNOSTICS_TOPIC] = ("diagnostic_msgs/msg/DiagnosticArray", [fill(DiagnosticArray())])
+    topics[CLOCK_TOPIC] = ("rosgraph_msgs/msg/Clock", [fill(Clock(), 5)])
     topics["/bridge/imu/a_left"] = ("sensor_msgs/msg/Imu", [fill(Imu(), 7)])
     return topics
 

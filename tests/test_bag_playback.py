@@ -39,7 +39,19 @@ from rosbags.interfaces import QosReliability
 from bridge_controller.params import config_from_params
 from bridge_controller.tendon import TendonController
 from bridge_controller.tendon_node import TendonNode
-from bridge_graph.contract import CABLES, NS_PER_S
+from bridge_graph.contract import (
+    CABLES,
+    CLOCK_TOPIC,
+    DECK_TOPIC,
+    G_MPS2,
+    MONITOR_STATUS_TOPIC,
+    NS_PER_S,
+    WIND_TOPIC,
+    anchorage_topic,
+    command_topic,
+    stamp_to_s,
+    time_ns,
+)
 from bridge_monitor import bag_reader, bag_writer
 from bridge_monitor.monitor_node import MonitorNode
 from support.fastdds_shm import cleanup_shm, shm_names
@@ -64,10 +76,10 @@ MONITOR = {
     "bridge": PRESET,
 }
 
-ANCHORAGE = [f"/bridge/anchorage/{c}" for c in CABLES]
-COMMAND = [f"/bridge/tendon/{c}/command" for c in CABLES]
-STATUS = "/bridge/monitor/status"
-MONITOR_INPUTS = ["/bridge/deck/midspan", "/bridge/wind", *ANCHORAGE, *COMMAND]
+ANCHORAGE = [anchorage_topic(c) for c in CABLES]
+COMMAND = [command_topic(c) for c in CABLES]
+STATUS = MONITOR_STATUS_TOPIC
+MONITOR_INPUTS = [DECK_TOPIC, WIND_TOPIC, *ANCHORAGE, *COMMAND]
 
 
 def _types():
@@ -79,10 +91,10 @@ def _types():
     types.update({t: TendonCommand for t in COMMAND})
     types.update(
         {
-            "/bridge/deck/midspan": DeckState,
-            "/bridge/wind": WindState,
+            DECK_TOPIC: DeckState,
+            WIND_TOPIC: WindState,
             STATUS: MonitorStatus,
-            "/clock": Clock,
+            CLOCK_TOPIC: Clock,
         }
     )
     return types
@@ -179,23 +191,23 @@ def _replay(
     for n = messages published so far (not counting /clock). Returns n."""
     types = _types()
     player = g.add(rclpy.create_node("replay", context=g.ctx))
-    pubs = {t: player.create_publisher(types[t], t, KEEP_ALL) for t in [*topics, "/clock"]}
+    pubs = {t: player.create_publisher(types[t], t, KEEP_ALL) for t in [*topics, CLOCK_TOPIC]}
     g.spin_until(
         lambda: all(p.get_subscription_count() > 0 for p in pubs.values()),
         20.0,
         "replay subscribers",
     )
     by_stamp: dict[int, list[bag_reader.BagMessage]] = defaultdict(list)
-    for m in bag_reader.iter_messages(bag, [*topics, "/clock"]):
+    for m in bag_reader.iter_messages(bag, [*topics, CLOCK_TOPIC]):
         by_stamp[m.timestamp_ns].append(m)
     n = 0
     stamps = sorted(by_stamp)
     for i in range(0, len(stamps), batch_stamps):
         for stamp in stamps[i : i + batch_stamps]:
-            group = sorted(by_stamp[stamp], key=lambda m: m.topic != "/clock")  # clock first
+            group = sorted(by_stamp[stamp], key=lambda m: m.topic != CLOCK_TOPIC)  # clock first
             for m in group:
                 pubs[m.topic].publish(m.data)
-                n += m.topic != "/clock"
+                n += m.topic != CLOCK_TOPIC
         g.spin_until(lambda n=n: settled(n), timeout_s, f"replay at {stamps[i]} ns")
     return n
 
@@ -344,7 +356,7 @@ def _imu_tendon_args(cable: str) -> list[str]:
     args = [
         "--ros-args",
         "-r",
-        f"/bridge/anchorage/{cable}:={fixture.imu_topic(cable)}",
+        f"{anchorage_topic(cable)}:={fixture.imu_topic(cable)}",
         "-p",
         f"cable:={cable}",
         "-p",
@@ -356,7 +368,7 @@ def _imu_tendon_args(cable: str) -> list[str]:
         "-p",
         f"imu_sign:={fixture.IMU_SIGN[cable]!r}",
         "-p",
-        f"imu_gravity_mps2:={fixture.GRAVITY_MPS2!r}",
+        f"imu_gravity_mps2:={G_MPS2!r}",
         "-p",
         "t0_n:=0.0",  # no load cell and no displacement: slack protection off
         "-p",
@@ -386,15 +398,13 @@ def test_c_imu_fixture_played_drives_remapped_tendons(tmp_path):
     cable_of = {fixture.imu_topic(c): c for c in CABLES}
     for topic, _, msg in bag_reader.read_messages(bag):
         st = msg.header.stamp
-        readings[cable_of[topic]].append(
-            (st.sec * NS_PER_S + st.nanosec, msg.linear_acceleration.z)
-        )
+        readings[cable_of[topic]].append((time_ns(st), msg.linear_acceleration.z))
     # the fixture is physical: sign and gravity undone, the simulator's accelerations
     truth = fixture.simulate_accelerations()
     for c in CABLES:
         assert [s for s, _ in readings[c]] == [s for s, _ in truth[c]]
         for (_, r), (_, a) in zip(readings[c], truth[c], strict=True):
-            assert fixture.IMU_SIGN[c] * r - fixture.GRAVITY_MPS2 == pytest.approx(a, abs=1e-12)
+            assert fixture.IMU_SIGN[c] * r - G_MPS2 == pytest.approx(a, abs=1e-12)
     g = Graph()
     shm_before = shm_names()
     player, killed = None, False
@@ -407,9 +417,7 @@ def test_c_imu_fixture_played_drives_remapped_tendons(tmp_path):
         got: dict[str, list] = {c: [] for c in CABLES}
         probe = g.add(rclpy.create_node("imu_probe", context=g.ctx))
         for c in CABLES:
-            probe.create_subscription(
-                TendonCommand, f"/bridge/tendon/{c}/command", got[c].append, KEEP_ALL
-            )
+            probe.create_subscription(TendonCommand, command_topic(c), got[c].append, KEEP_ALL)
         # the project's player, as a user runs it: real timing, /clock at 200 Hz of bag time
         player = subprocess.Popen(
             [str(ROS2), "bag", "play", str(bag), "--clock", "200", "--wait-for-subscribers", "-q"],
@@ -441,9 +449,9 @@ def test_c_imu_fixture_played_drives_remapped_tendons(tmp_path):
         plain.activate()
         by_stamp = dict(readings[c])
         for m in cmds:
-            stamp = m.header.stamp.sec * NS_PER_S + m.header.stamp.nanosec
-            a_up = fixture.IMU_SIGN[c] * by_stamp[stamp] - fixture.GRAVITY_MPS2
-            want = plain.update(stamp / NS_PER_S, None, None, a_up)
+            stamp = time_ns(m.header.stamp)
+            a_up = fixture.IMU_SIGN[c] * by_stamp[stamp] - G_MPS2
+            want = plain.update(stamp_to_s(stamp), None, None, a_up)
             assert (m.ram_displacement_m, m.ram_velocity_mps, m.mode) == (
                 want.ram_displacement_m,
                 want.ram_velocity_mps,

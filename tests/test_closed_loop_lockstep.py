@@ -8,7 +8,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
 from bridge_controller.params import simulator_tendons
-from bridge_graph.contract import CABLES, NS_PER_S, stamp_to_s
+from bridge_graph.contract import CABLES, command_topic, time_s
 from bridge_msgs.msg import TendonCommand
 from bridge_plant.bridge import load_bridge
 from bridge_plant.simulator import run_simulation
@@ -50,7 +50,7 @@ def test_lockstep_graph_equals_in_process_simulator(sensor, eps, tau) -> None:
         nodes.append(h)
         for c in CABLES:
             h.create_subscription(
-                TendonCommand, f"/bridge/tendon/{c}/command", lambda m, c=c: got[c].append(m), 1000
+                TendonCommand, command_topic(c), lambda m, c=c: got[c].append(m), 1000
             )
         for n in nodes:
             ex.add_node(n)
@@ -58,7 +58,7 @@ def test_lockstep_graph_equals_in_process_simulator(sensor, eps, tau) -> None:
         for c in CABLES:
             ros = [
                 (
-                    stamp_to_s(m.header.stamp.sec * NS_PER_S + m.header.stamp.nanosec),
+                    time_s(m.header.stamp),
                     m.ram_displacement_m,
                     m.ram_velocity_mps,
                 )

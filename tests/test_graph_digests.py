@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pytest
 
+from bridge_graph.contract import DIAGNOSTICS_TOPIC
 from support.graph_digests import bag_digests
 
 pytestmark = pytest.mark.ros
@@ -37,7 +38,7 @@ def test_lockstep_run_gives_the_recorded_messages(tmp_path: Path) -> None:
     assert out.returncode == 0, out.stdout + out.stderr
     (bag,) = tmp_path.glob("*/bag")
     got = bag_digests(bag)
-    got.pop("/diagnostics", None)
+    got.pop(DIAGNOSTICS_TOPIC, None)
     assert sorted(got) == sorted(expected)
     changed = {
         t: (expected[t]["count"], got[t]["count"]) for t in expected if got[t] != expected[t]

@@ -17,13 +17,22 @@ from html.parser import HTMLParser
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
+from bridge_graph.contract import (
+    CABLES,
+    DECK_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    MODE_NAMES,
+    MONITOR_STATUS_TOPIC,
+    command_topic,
+    s_to_stamp_ns,
+    split_stamp,
+)
 from support.chromium import dump_dom, ensure_chromium, screenshot
 from support.foxglove_client import start_live
 from support.graph_publisher import GraphPublisher
 
 pytestmark = pytest.mark.ros
 
-CABLES = ("a_left", "a_right", "b_left", "b_right")
 MODES = {"a_left": 1, "a_right": 2, "b_left": 3, "b_right": 0}
 STATUS = {
     "mean_wind_mps": 38.5,
@@ -95,26 +104,25 @@ class KnownGraph:
         self.thread = threading.Thread(target=self._run, daemon=True)
 
     def _stamp(self, msg, t_s: float):
-        msg.header.stamp.sec, ns = divmod(round(t_s * 1e9), 1_000_000_000)
-        msg.header.stamp.nanosec = ns
+        msg.header.stamp.sec, msg.header.stamp.nanosec = split_stamp(s_to_stamp_ns(t_s))
         return msg
 
     def step(self) -> None:
         p, t = self.pub, 100.0 + 0.05 * self.k
-        deck = p.classes["/bridge/deck/midspan"]()
+        deck = p.classes[DECK_TOPIC]()
         deck.z_left_m, deck.z_right_m = 0.03 * math.sin(t), -0.02 * math.sin(t)
-        p.publish("/bridge/deck/midspan", self._stamp(deck, t))
+        p.publish(DECK_TOPIC, self._stamp(deck, t))
         if self.k % 10 == 0:
-            st = p.classes["/bridge/monitor/status"]()
+            st = p.classes[MONITOR_STATUS_TOPIC]()
             st.cable_ids = list(CABLES)
             for name, value in STATUS.items():
                 setattr(st, name, value)
-            p.publish("/bridge/monitor/status", self._stamp(st, t))
+            p.publish(MONITOR_STATUS_TOPIC, self._stamp(st, t))
             for cable, mode in MODES.items():
-                cmd = p.classes[f"/bridge/tendon/{cable}/command"]()
+                cmd = p.classes[command_topic(cable)]()
                 cmd.cable_id, cmd.mode = cable, mode
-                p.publish(f"/bridge/tendon/{cable}/command", self._stamp(cmd, t))
-            arr = p.classes["/diagnostics"]()
+                p.publish(command_topic(cable), self._stamp(cmd, t))
+            arr = p.classes[DIAGNOSTICS_TOPIC]()
             arr.status = [
                 DiagnosticStatus(
                     level=DiagnosticStatus.OK,
@@ -130,7 +138,7 @@ class KnownGraph:
                     values=[KeyValue(key="mode", value="FAULT")],
                 ),
             ]
-            p.publish("/diagnostics", self._stamp(arr, t))
+            p.publish(DIAGNOSTICS_TOPIC, self._stamp(arr, t))
         self.k += 1
 
     def _run(self) -> None:
@@ -181,7 +189,7 @@ def test_page_shows_what_the_topics_carried(page):
     assert "field:predicted_flutter_speed_std_mps" not in dom.by_key  # shown as the ± part
     for cable, power in zip(CABLES, STATUS["tendon_mean_power_w"], strict=True):
         assert float(dom.value(f"field:{cable}")) == power
-    names = {0: "INACTIVE", 1: "ACTIVE", 2: "HOLD", 3: "FAULT"}
+    names = MODE_NAMES
     for cable, mode in MODES.items():
         assert dom.value(f"cable:{cable}") == names[mode]
     # both plots drawn by uPlot, with the histories the page received

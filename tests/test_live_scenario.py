@@ -14,6 +14,7 @@ from test_runner import RUN, plant, write_scenario
 
 from bridge_bringup.runner import GraphRunner
 from bridge_bringup.scenario import ScenarioError, load_scenario
+from bridge_graph.contract import DECK_TOPIC, WIND_TOPIC
 from bridge_msgs.msg import DeckState
 from support.foxglove_client import FoxgloveClient
 
@@ -73,12 +74,12 @@ def test_bridge_run_with_live_relays_the_running_graph(tmp_path):
         assert port is not None, "the live node did not start"
         client = FoxgloveClient.open(port)
         try:
-            ids = client.wait_channels(["/bridge/deck/midspan", "/bridge/wind"])
-            client.subscribe([ids["/bridge/deck/midspan"]])
-            assert client.until(lambda: len(client.by_channel(ids["/bridge/deck/midspan"])) > 5, 30)
+            ids = client.wait_channels([DECK_TOPIC, WIND_TOPIC])
+            client.subscribe([ids[DECK_TOPIC]])
+            assert client.until(lambda: len(client.by_channel(ids[DECK_TOPIC])) > 5, 30)
             decks = [
                 deserialize_message(m.payload, DeckState)
-                for m in client.by_channel(ids["/bridge/deck/midspan"])
+                for m in client.by_channel(ids[DECK_TOPIC])
             ]
             assert all(d.header.frame_id == "deck_midspan" for d in decks)
             assert len({d.header.stamp.nanosec for d in decks}) == len(decks)

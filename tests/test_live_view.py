@@ -21,6 +21,7 @@ from pathlib import Path
 import pytest
 from rclpy.serialization import deserialize_message
 
+from bridge_graph.contract import DECK_TOPIC, DIAGNOSTICS_TOPIC, MONITOR_STATUS_TOPIC, WIND_TOPIC
 from bridge_monitor.live_core import channel_table
 from bridge_monitor.live_node import PAGE_DIR
 from support.foxglove_client import FoxgloveClient, start_live
@@ -75,7 +76,7 @@ def test_channels_carry_ros2_schemas_and_cdr(connect):
         assert ch["schemaName"] == spec.msgtype
         assert ch["schemaEncoding"] == "ros2msg" and ch["encoding"] == "cdr"
         assert ch["schema"] == spec.schema
-    status = client.channels[ids["/bridge/monitor/status"]]["schema"]
+    status = client.channels[ids[MONITOR_STATUS_TOPIC]]["schema"]
     assert "float64 zw_margin" in status and "MSG: std_msgs/Header" in status
 
 
@@ -105,7 +106,7 @@ def test_every_relayed_message_decodes_to_the_published_one(live, graph, connect
         extra = [d for d in decoded if d not in sent[topic]]
         assert (
             all(s.name == "live: relay" for d in extra for s in d.status)
-            if topic == "/diagnostics"
+            if topic == DIAGNOSTICS_TOPIC
             else not extra
         ), topic
 
@@ -116,11 +117,11 @@ def test_client_connecting_mid_run_gets_the_channels_and_data(graph, connect):
     client = connect()
     assert client.until(lambda: client.server_info != {}, 10)
     ids = client.wait_channels(graph.pubs)
-    client.subscribe([ids["/bridge/deck/midspan"]])
+    client.subscribe([ids[DECK_TOPIC]])
     time.sleep(0.5)
-    deck = graph.publish("/bridge/deck/midspan", graph.sample("/bridge/deck/midspan", 41))
-    assert wait_for(client, graph, "/bridge/deck/midspan", deck, ids["/bridge/deck/midspan"])
-    assert not client.by_channel(ids["/bridge/wind"]), "relayed an unsubscribed channel"
+    deck = graph.publish(DECK_TOPIC, graph.sample(DECK_TOPIC, 41))
+    assert wait_for(client, graph, DECK_TOPIC, deck, ids[DECK_TOPIC])
+    assert not client.by_channel(ids[WIND_TOPIC]), "relayed an unsubscribed channel"
 
 
 def test_vanished_client_leaves_the_server_relaying(live, graph, connect):
@@ -136,10 +137,10 @@ def test_vanished_client_leaves_the_server_relaying(live, graph, connect):
     assert live.proc.poll() is None, "".join(live.log)[-2000:]
     other = connect()
     ids = other.wait_channels(graph.pubs)
-    other.subscribe([ids["/bridge/wind"]])
+    other.subscribe([ids[WIND_TOPIC]])
     time.sleep(0.5)
-    wind = graph.publish("/bridge/wind", graph.sample("/bridge/wind", 62))
-    assert wait_for(other, graph, "/bridge/wind", wind, ids["/bridge/wind"])
+    wind = graph.publish(WIND_TOPIC, graph.sample(WIND_TOPIC, 62))
+    assert wait_for(other, graph, WIND_TOPIC, wind, ids[WIND_TOPIC])
     assert live.get("/api/stats")["relayed"] > 0
 
 
@@ -158,10 +159,10 @@ def test_bad_requests_get_protocol_errors_not_a_crash(live, graph, connect):
     assert all(s["level"] == 2 for s in client.statuses), client.statuses
     assert "99999" in client.statuses[2]["message"]
     # the same connection still works, and so does the server
-    client.subscribe([ids["/bridge/wind"]])
+    client.subscribe([ids[WIND_TOPIC]])
     time.sleep(0.5)
-    wind = graph.publish("/bridge/wind", graph.sample("/bridge/wind", 70))
-    assert wait_for(client, graph, "/bridge/wind", wind, ids["/bridge/wind"])
+    wind = graph.publish(WIND_TOPIC, graph.sample(WIND_TOPIC, 70))
+    assert wait_for(client, graph, WIND_TOPIC, wind, ids[WIND_TOPIC])
     assert live.proc.poll() is None
 
 
@@ -169,9 +170,7 @@ def test_slow_client_drops_for_itself_only_counted():
     """A client process frozen with SIGSTOP (4 KB receive buffer) while the graph floods: its
     outbox (backlog 16) drops the oldest messages, the relay and a second client go on; what
     the relay offered it minus what it received, once thawed, is what it lost."""
-    graph = GraphPublisher(
-        ["/bridge/monitor/status", "/bridge/wind"], name="live_test_flood", depth=20000
-    )
+    graph = GraphPublisher([MONITOR_STATUS_TOPIC, WIND_TOPIC], name="live_test_flood", depth=20000)
     live = start_live(
         "backlog:=16",
         "qos:=reliable",
@@ -187,7 +186,7 @@ def test_slow_client_drops_for_itself_only_counted():
             str(live.port),
             "--rcvbuf",
             "4096",
-            "/bridge/monitor/status",
+            MONITOR_STATUS_TOPIC,
         ],
         cwd=Path(__file__).parent,
         stdin=subprocess.PIPE,
@@ -206,20 +205,20 @@ def test_slow_client_drops_for_itself_only_counted():
         slow_id = str(stats["subscribed_clients"][0])
         fast = FoxgloveClient.open(live.port)
         ids = fast.wait_channels(graph.pubs)
-        fast.subscribe([ids["/bridge/wind"]])
+        fast.subscribe([ids[WIND_TOPIC]])
         time.sleep(0.5)
         os.kill(slow.pid, signal.SIGSTOP)  # the slow client reads nothing from here on
         n = 20000  # more than the kernel's socket buffers hold (a few MB)
-        samples = [graph.sample("/bridge/monitor/status", seed) for seed in range(100)]
+        samples = [graph.sample(MONITOR_STATUS_TOPIC, seed) for seed in range(100)]
         for seed in range(n):
-            graph.publish("/bridge/monitor/status", samples[seed % 100])
+            graph.publish(MONITOR_STATUS_TOPIC, samples[seed % 100])
             if seed % 100 == 0:
                 time.sleep(0.01)  # at the pace the relay takes (else the graph's queue drops)
             if seed % 500 == 0:
-                graph.publish("/bridge/wind", graph.sample("/bridge/wind", seed))
+                graph.publish(WIND_TOPIC, graph.sample(WIND_TOPIC, seed))
                 fast.pump(0.01)
-        last_wind = graph.publish("/bridge/wind", graph.sample("/bridge/wind", n))
-        assert wait_for(fast, graph, "/bridge/wind", last_wind, ids["/bridge/wind"]), (
+        last_wind = graph.publish(WIND_TOPIC, graph.sample(WIND_TOPIC, n))
+        assert wait_for(fast, graph, WIND_TOPIC, last_wind, ids[WIND_TOPIC]), (
             "the fast client waited for the frozen one"
         )
         time.sleep(1.0)
@@ -227,7 +226,7 @@ def test_slow_client_drops_for_itself_only_counted():
         os.kill(slow.pid, signal.SIGCONT)
         time.sleep(1.0)
         out, _ = slow.communicate("report\n", timeout=60)
-        received = json.loads(out.strip().splitlines()[-1])["received"]["/bridge/monitor/status"]
+        received = json.loads(out.strip().splitlines()[-1])["received"][MONITOR_STATUS_TOPIC]
         dropped = offered - received
         print(f"\nfrozen client: offered {offered}, received {received}, dropped {dropped}")
         # (offered < n when the relay's own subscription fell behind the flood: the graph's

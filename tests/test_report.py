@@ -16,7 +16,16 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from bridge_bringup.sim_bag import run_to_bag
-from bridge_graph.contract import CABLES, WATTS_PER_HP
+from bridge_graph.contract import (
+    ANCHORAGE_PATTERN,
+    CABLES,
+    DECK_TOPIC,
+    MONITOR_STATUS_TOPIC,
+    WATTS_PER_HP,
+    WIND_TOPIC,
+    cable_of,
+    time_s,
+)
 from bridge_monitor import report_cli, report_plots
 from bridge_plant.bridge import load_bridge
 
@@ -62,15 +71,13 @@ def _bag_arrays(path):
             out["counts"][conn.topic] = conn.msgcount
         for conn, _, raw in reader.messages():
             m = reader.deserialize(raw, conn.msgtype)
-            if conn.topic == "/bridge/deck/midspan":
-                out["deck"].append(
-                    (m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, m.z_left_m, m.z_right_m)
-                )
-            elif conn.topic == "/bridge/wind":
+            if conn.topic == DECK_TOPIC:
+                out["deck"].append((time_s(m.header.stamp), m.z_left_m, m.z_right_m))
+            elif conn.topic == WIND_TOPIC:
                 out["wind"].append((m.mean_speed_mps, m.u_fluctuation_mps))
-            elif conn.topic == "/bridge/monitor/status":
+            elif conn.topic == MONITOR_STATUS_TOPIC:
                 out["status"].append(m)
-            elif conn.topic.startswith("/bridge/anchorage/"):
+            elif cable_of(conn.topic, ANCHORAGE_PATTERN):
                 out["tension"][m.cable_id].append(m.stay_tension_n)
             elif conn.topic.endswith("/command"):
                 out["vel"][m.cable_id].append(m.ram_velocity_mps)
@@ -106,7 +113,7 @@ def test_every_file_and_key(made):
     ):
         assert summary[key] is not None, key
     md = (folder / "summary.md").read_text()
-    assert "max sigma_Z" in md and "hp" in md and "/bridge/deck/midspan" in md
+    assert "max sigma_Z" in md and "hp" in md and DECK_TOPIC in md
 
 
 def test_numbers_against_the_run(made, run):
@@ -122,11 +129,8 @@ def test_numbers_against_the_run(made, run):
     assert summary["wind"]["total_min_mps"] == total.min()
     # max sigma_Z: the monitor's window (600 s) holds every sample up to each status stamp
     t, z = ref["deck"][:, 0], ref["deck"][:, 1:]
-    sig = [
-        z[t <= st.header.stamp.sec + 1e-9 * st.header.stamp.nanosec].std(axis=0)
-        for st in ref["status"]
-    ]
-    assert summary["sigma_z"]["source"] == "/bridge/monitor/status"
+    sig = [z[t <= time_s(st.header.stamp)].std(axis=0) for st in ref["status"]]
+    assert summary["sigma_z"]["source"] == MONITOR_STATUS_TOPIC
     assert math.isclose(summary["sigma_z"]["max_m"], float(np.max(sig)), rel_tol=1e-9)
     # whole-record deck std; the simulator's sigma leaves out sample 0 (its window is
     # samples 1..n): the bag's data agree with it
@@ -196,7 +200,7 @@ def test_cli_json_and_output_folders(run, tmp_path, capsys):
     out = tmp_path / "o"
     assert report_cli.main([str(bag), "-o", str(out), "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
-    assert summary["samples_per_topic"]["/bridge/deck/midspan"] == 2001
+    assert summary["samples_per_topic"][DECK_TOPIC] == 2001
     # an existing, non-empty output folder is never overwritten silently
     assert report_cli.main([str(bag), "-o", str(out)]) == 2
     err = capsys.readouterr().err.strip()

@@ -14,6 +14,7 @@ import pytest
 import yaml
 
 from bridge_bringup.scenario import ScenarioError, load_scenario
+from bridge_graph.contract import CABLES, DECK_TOPIC, command_topic
 from bridge_monitor import bag_reader, bag_recovery, bag_types
 from bridge_plant.bridge import load_bridge
 from bridge_plant.derived import derive
@@ -103,7 +104,7 @@ def test_controlled_run_is_clean_and_recorded(tmp_path: Path) -> None:
             },
         },
     }
-    nodes.update({f"tendon_{c}": tendon() for c in ("a_left", "a_right", "b_left", "b_right")})
+    nodes.update({f"tendon_{c}": tendon() for c in CABLES})
     sc = write_scenario(
         tmp_path / "short.yaml",
         name="short",
@@ -121,11 +122,10 @@ def test_controlled_run_is_clean_and_recorded(tmp_path: Path) -> None:
     assert f"bag: {run_dir / 'bag'}" in out.stdout
     summary = bag_reader.summarize(run_dir / "bag")
     counts = {t.name: t.count for t in summary.topics}
-    assert counts["/bridge/deck/midspan"] == 801  # samples 0..800, every one recorded
-    assert counts["/bridge/tendon/b_right/command"] == 801
+    assert counts[DECK_TOPIC] == 801  # samples 0..800, every one recorded
+    assert counts[command_topic("b_right")] == 801
     commands = [
-        m
-        for m in bag_reader.iter_messages(run_dir / "bag", topics=["/bridge/tendon/a_left/command"])
+        m for m in bag_reader.iter_messages(run_dir / "bag", topics=[command_topic("a_left")])
     ]
     modes = [bag_types.deserialize(m.msgtype, m.data).mode for m in commands]
     assert modes[-1] == 1, "the supervisor activated the tendons"  # TendonCommand.MODE_ACTIVE

@@ -26,7 +26,12 @@ from bridge_controller.params import config_from_params  # noqa: E402
 from bridge_controller.supervisor_node import SupervisorNode  # noqa: E402
 from bridge_controller.tendon import Mode, TendonController  # noqa: E402
 from bridge_controller.tendon_node import TendonNode  # noqa: E402
-from bridge_graph.contract import stamp_to_s  # noqa: E402
+from bridge_graph.contract import (  # noqa: E402  # noqa: E402
+    CLOCK_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    split_stamp,
+    time_s,
+)
 
 AnchorageState = bridge_msgs_msg.AnchorageState
 TendonCommand = bridge_msgs_msg.TendonCommand
@@ -98,7 +103,7 @@ def tendon(ros: Ros, **params) -> tuple[TendonNode, str, str]:
 
 def sample(t_ns: int, z: float, v: float, a: float, tension: float = math.nan):
     m = AnchorageState()
-    m.header.stamp.sec, m.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+    m.header.stamp.sec, m.header.stamp.nanosec = split_stamp(t_ns)
     m.cable_id = "a_left"
     m.displacement_m, m.velocity_mps, m.acceleration_mps2 = z, v, a
     m.stay_tension_n = tension
@@ -152,7 +157,7 @@ def test_tendon_node_answers_every_stamp_like_the_plain_controller(ros: Ros) -> 
     )
     ref.activate()
     for m, c in zip(msgs, answers, strict=True):
-        t = stamp_to_s(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec)
+        t = time_s(m.header.stamp)
         r = ref.update(t, m.displacement_m, m.velocity_mps, m.acceleration_mps2, m.stay_tension_n)
         assert (c.ram_displacement_m, c.ram_velocity_mps, c.mode) == (
             r.ram_displacement_m,
@@ -238,7 +243,7 @@ def test_best_effort_input_and_watchdog_on_diagnostics(ros: Ros) -> None:
     h = ros.helper()
     diags: list = []
     cmds: list = []
-    h.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 100)
+    h.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, diags.append, 100)
     h.create_subscription(TendonCommand, tout, cmds.append, 100)
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
     pub = h.create_publisher(AnchorageState, tin, qos)
@@ -329,11 +334,11 @@ def test_use_sim_time_watchdog_follows_the_simulation_clock(ros: Ros) -> None:
     node, tin, tout = tendon(ros, watchdog_timeout_s=0.3, watchdog_period_s=0.05, use_sim_time=True)
     node.trigger_configure()
     h = ros.helper()
-    clock = h.create_publisher(Clock, "/clock", 10)
+    clock = h.create_publisher(Clock, CLOCK_TOPIC, 10)
 
     def set_clock(t_ns: int) -> None:
         c = Clock()
-        c.clock.sec, c.clock.nanosec = divmod(t_ns, 1_000_000_000)
+        c.clock.sec, c.clock.nanosec = split_stamp(t_ns)
         clock.publish(c)
 
     assert wait_for(lambda: clock.get_subscription_count() > 0)
@@ -416,7 +421,7 @@ def test_dithered_commands_carry_the_dither_and_a_late_subscriber_gets_the_law(r
     )
     ref.activate()
     for m, c in zip(msgs, answers, strict=True):
-        t = stamp_to_s(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec)
+        t = time_s(m.header.stamp)
         r = ref.update(t, 0.0, 0.0, 0.0, None)
         assert c.dither_m == r.dither_m
     assert max(abs(c.dither_m) for c in answers) > 1e-4

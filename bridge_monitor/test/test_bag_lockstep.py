@@ -19,6 +19,14 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
+from bridge_graph.contract import (
+    CLOCK_TOPIC,
+    DECK_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    WIND_TOPIC,
+    anchorage_topic,
+    command_topic,
+)
 from bridge_monitor import bag_reader
 
 pytestmark = pytest.mark.ros
@@ -37,14 +45,14 @@ def test_lockstep_run_recorded_count_equals_published(tmp_path: Path) -> None:
     from bridge_plant.bridge import load_bridge
     from support.lockstep_graph import lockstep_nodes, run_to_end, tendon_gains
 
-    topics = {f"/bridge/anchorage/{c}": AnchorageState for c in CABLES}
-    topics.update({f"/bridge/tendon/{c}/command": TendonCommand for c in CABLES})
+    topics = {anchorage_topic(c): AnchorageState for c in CABLES}
+    topics.update({command_topic(c): TendonCommand for c in CABLES})
     topics.update(
         {
-            "/bridge/deck/midspan": DeckState,
-            "/bridge/wind": WindState,
-            "/clock": Clock,
-            "/diagnostics": DiagnosticArray,
+            DECK_TOPIC: DeckState,
+            WIND_TOPIC: WindState,
+            CLOCK_TOPIC: Clock,
+            DIAGNOSTICS_TOPIC: DiagnosticArray,
         }
     )
     out = tmp_path / "lockstep"
@@ -114,12 +122,12 @@ def test_lockstep_run_recorded_count_equals_published(tmp_path: Path) -> None:
         rclpy.shutdown(context=ctx)
     assert code == 0
     counts = {t.name: t.count for t in bag_reader.summarize(out).topics}
-    assert len(seen["/bridge/anchorage/a_left"]) >= steps
+    assert len(seen[anchorage_topic("a_left")]) >= steps
     for topic in topics:
         assert counts.get(topic, 0) == len(seen[topic]), topic
     recorded = [
         deserialize_message(m.data, TendonCommand)
-        for m in bag_reader.iter_messages(out, ["/bridge/tendon/b_right/command"])
+        for m in bag_reader.iter_messages(out, [command_topic("b_right")])
     ]
-    assert recorded == seen["/bridge/tendon/b_right/command"]
+    assert recorded == seen[command_topic("b_right")]
     assert any(m.ram_displacement_m != 0.0 for m in recorded)

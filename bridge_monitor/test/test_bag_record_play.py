@@ -21,6 +21,17 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message, serialize_message
 
+from bridge_graph.contract import (
+    CLOCK_TOPIC,
+    DECK_TOPIC,
+    NAMESPACE,
+    WIND_TOPIC,
+    anchorage_topic,
+    command_topic,
+    s_to_stamp_ns,
+    time_ns,
+    time_s,
+)
 from bridge_monitor import bag_reader, bag_types, bag_writer
 
 pytestmark = pytest.mark.ros
@@ -31,10 +42,10 @@ from support.fastdds_shm import cleanup_shm, shm_names  # noqa: E402
 from support.msg_samples import fill, message_class  # noqa: E402
 
 BRIDGE_TOPICS = {
-    "/bridge/anchorage/a_left": "AnchorageState",
-    "/bridge/tendon/a_left/command": "TendonCommand",
-    "/bridge/deck/midspan": "DeckState",
-    "/bridge/wind": "WindState",
+    anchorage_topic("a_left"): "AnchorageState",
+    command_topic("a_left"): "TendonCommand",
+    DECK_TOPIC: "DeckState",
+    WIND_TOPIC: "WindState",
 }
 RELIABLE_ALL = QoSProfile(
     depth=1, history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE
@@ -187,7 +198,7 @@ def publish_burst(
     for topic, (cls, qos) in (extra or {}).items():
         pubs.append((topic, probe.node.create_publisher(cls, topic, qos), fill(cls())))
     wait_until(
-        lambda: all(p.get_subscription_count() for t, p, _ in pubs if t.startswith("/bridge")),
+        lambda: all(p.get_subscription_count() for t, p, _ in pubs if t.startswith(NAMESPACE)),
         20.0,
         "the recorder to subscribe",
     )
@@ -225,9 +236,7 @@ def test_recorder_records_every_message_and_stops_on_sigint(tmp_path: Path, prob
             "the recorder to subscribe to the best-effort topic",
         )
         # A best-effort publisher joining a reliably recorded topic is reported.
-        probe.node.create_publisher(
-            message_class("WindState"), "/bridge/wind", qos_profile_sensor_data
-        )
+        probe.node.create_publisher(message_class("WindState"), WIND_TOPIC, qos_profile_sensor_data)
         time.sleep(1.0)
     finally:
         assert stop(rec, signal.SIGINT) == 0
@@ -252,7 +261,7 @@ def test_recorder_sigterm_split_by_size_and_sim_time(tmp_path: Path, probe: Prob
     from builtin_interfaces.msg import Time
     from rosgraph_msgs.msg import Clock
 
-    clock = probe.node.create_publisher(Clock, "/clock", RELIABLE_ALL)
+    clock = probe.node.create_publisher(Clock, CLOCK_TOPIC, RELIABLE_ALL)
     out = tmp_path / "split"
     rec = start_recorder(out, *BRIDGE_TOPICS, "--max-bag-size", "100000", "--use-sim-time")
     try:
@@ -276,6 +285,8 @@ def test_recorder_sigterm_split_by_size_and_sim_time(tmp_path: Path, probe: Prob
 def test_topic_filter_chooses_like_ros2_bag_record() -> None:
     from bridge_monitor.recorder_node import TopicFilter
 
+    # Literal names on purpose: the recorder's default selection is the contract's namespace
+    # (/bridge), /diagnostics and /clock, and these check its matching character by character.
     default = TopicFilter()
     assert default("/bridge/wind") and default("/bridge/tendon/a_left/command")
     assert default("/diagnostics") and default("/clock")
@@ -340,13 +351,13 @@ def make_bag(
     path: Path,
     n: int,
     dt_s: float,
-    topics: tuple[str, ...] = ("/bridge/wind",),
+    topics: tuple[str, ...] = (WIND_TOPIC,),
     t0_s: float = 100.0,
 ) -> None:
     """n WindState samples per topic, dt_s apart; u_fluctuation_mps = sample index."""
     with bag_writer.BagWriter(path) as w:
         for k in range(n):
-            t_ns = round((t0_s + k * dt_s) * 1e9)
+            t_ns = s_to_stamp_ns(t0_s + k * dt_s)
             for topic in topics:
                 w.write_message(
                     topic,
@@ -371,16 +382,16 @@ def test_player_keeps_the_timing_scaled_by_rate(tmp_path: Path, probe: Probe) ->
 
     bag = tmp_path / "timed"
     make_bag(bag, 11, 0.1)  # 1 s of bag time
-    probe.subscribe("/bridge/wind", WindState)
-    probe.subscribe("/clock", Clock)
+    probe.subscribe(WIND_TOPIC, WindState)
+    probe.subscribe(CLOCK_TOPIC, Clock)
     proc = play(str(bag), "--rate", "4", "--clock", "50")
     assert proc.wait(timeout=30) == 0, proc.stderr.read()
-    wait_until(lambda: probe.count("/bridge/wind") == 11, 5, "11 messages")
-    times = [t for t, _ in probe.received["/bridge/wind"]]
+    wait_until(lambda: probe.count(WIND_TOPIC) == 11, 5, "11 messages")
+    times = [t for t, _ in probe.received[WIND_TOPIC]]
     span = times[-1] - times[0]
     assert 0.2 < span < 0.75, span  # 1 s of bag time at rate 4: 0.25 s (rate 1 would be 1 s)
-    assert [m.u_fluctuation_mps for _, m in probe.received["/bridge/wind"]] == list(range(11))
-    clocks = [m.clock.sec + m.clock.nanosec * 1e-9 for _, m in probe.received["/clock"]]
+    assert [m.u_fluctuation_mps for _, m in probe.received[WIND_TOPIC]] == list(range(11))
+    clocks = [time_s(m.clock) for _, m in probe.received[CLOCK_TOPIC]]
     assert len(clocks) >= 6  # 50 Hz over 0.25 s, and one at the start
     assert clocks == sorted(clocks) and clocks[0] >= 100.0 and clocks[-1] <= 101.1
 
@@ -391,19 +402,19 @@ def test_player_as_fast_as_possible_with_clock(tmp_path: Path, probe: Probe) -> 
     from bridge_msgs.msg import WindState
 
     bag = tmp_path / "fast"
-    make_bag(bag, 1000, 0.1, ("/bridge/wind", "/bridge/wind2"))  # 100 s of bag time
-    probe.subscribe("/bridge/wind", WindState)
+    make_bag(bag, 1000, 0.1, (WIND_TOPIC, "/bridge/wind2"))  # 100 s of bag time
+    probe.subscribe(WIND_TOPIC, WindState)
     probe.subscribe("/bridge/wind2", WindState)
-    probe.subscribe("/clock", Clock)
+    probe.subscribe(CLOCK_TOPIC, Clock)
     start = time.monotonic()
     proc = play(str(bag), "--rate", "0")
     assert proc.wait(timeout=60) == 0, proc.stderr.read()
     assert time.monotonic() - start < 60  # far faster than the bag's 100 s
-    for topic in ("/bridge/wind", "/bridge/wind2"):
+    for topic in (WIND_TOPIC, "/bridge/wind2"):
         wait_until(lambda t=topic: probe.count(t) == 1000, 10, f"1000 messages on {topic}")
         assert [m.u_fluctuation_mps for _, m in probe.received[topic]] == list(range(1000))
-    clocks = [m.clock.sec * 10**9 + m.clock.nanosec for _, m in probe.received["/clock"]]
-    stamps = [round((100.0 + k * 0.1) * 1e9) for k in range(1000)]
+    clocks = [time_ns(m.clock) for _, m in probe.received[CLOCK_TOPIC]]
+    stamps = [s_to_stamp_ns(100.0 + k * 0.1) for k in range(1000)]
     assert clocks == stamps  # one /clock per new bag time, in order, before its messages
 
 
@@ -411,15 +422,15 @@ def test_player_topics_remap_start_offset_and_loop(tmp_path: Path, probe: Probe)
     from bridge_msgs.msg import WindState
 
     bag = tmp_path / "loop"
-    make_bag(bag, 10, 0.02, ("/bridge/wind", "/bridge/other"))
-    for topic in ("/sensors/wind", "/bridge/wind", "/bridge/other"):
+    make_bag(bag, 10, 0.02, (WIND_TOPIC, "/bridge/other"))
+    for topic in ("/sensors/wind", WIND_TOPIC, "/bridge/other"):
         probe.subscribe(topic, WindState)
     proc = play(
         str(bag),
         "--topics",
-        "/bridge/wind",
+        WIND_TOPIC,
         "--remap",
-        "/bridge/wind:=/sensors/wind",
+        f"{WIND_TOPIC}:=/sensors/wind",
         "--start-offset",
         "0.1",
         "--loop",
@@ -430,7 +441,7 @@ def test_player_topics_remap_start_offset_and_loop(tmp_path: Path, probe: Probe)
         assert stop(proc, signal.SIGINT) == 0
     values = [m.u_fluctuation_mps for _, m in probe.received["/sensors/wind"]]
     assert values[:15] == [5.0, 6.0, 7.0, 8.0, 9.0] * 3  # from 0.1 s on, again and again
-    assert probe.count("/bridge/wind") == 0 and probe.count("/bridge/other") == 0
+    assert probe.count(WIND_TOPIC) == 0 and probe.count("/bridge/other") == 0
 
 
 def test_player_errors_are_one_line_exit_2(

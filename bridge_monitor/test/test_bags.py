@@ -16,6 +16,15 @@ import pytest
 from rosbags.rosbag2 import Reader
 
 from bridge_graph import contract
+from bridge_graph.contract import (
+    CLOCK_TOPIC,
+    DECK_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    MONITOR_STATUS_TOPIC,
+    WIND_TOPIC,
+    anchorage_topic,
+    command_topic,
+)
 from bridge_monitor import bag_info, bag_reader, bag_recovery, bag_types, bag_writer
 
 PKG_ROOT = Path(__file__).resolve().parents[1]
@@ -39,8 +48,8 @@ def write_sample_bag(path: Path, n: int = 200, **kwargs: object) -> None:
     with bag_writer.BagWriter(path, **kwargs) as w:
         for k in range(n):
             t = 1_000_000_000 + k * 10_000_000  # 100 Hz from t = 1 s
-            w.write_message("/bridge/anchorage/a_left", ANCHORAGE, t, anchorage(k))
-            w.write_message("/clock", "rosgraph_msgs/msg/Clock", t, {"clock": t})
+            w.write_message(anchorage_topic("a_left"), ANCHORAGE, t, anchorage(k))
+            w.write_message(CLOCK_TOPIC, "rosgraph_msgs/msg/Clock", t, {"clock": t})
 
 
 def test_round_trip_values_and_metadata(tmp_path: Path) -> None:
@@ -48,7 +57,7 @@ def test_round_trip_values_and_metadata(tmp_path: Path) -> None:
     write_sample_bag(bag, 50)
     with bag_writer.BagWriter(tmp_path / "status") as w:
         w.write_message(
-            "/bridge/monitor/status",
+            MONITOR_STATUS_TOPIC,
             STATUS,
             5,
             {
@@ -61,10 +70,10 @@ def test_round_trip_values_and_metadata(tmp_path: Path) -> None:
         )
     meta = (bag / "metadata.yaml").read_text()
     assert "version: 9" in meta and "storage_identifier: mcap" in meta
-    msgs = bag_reader.read_messages(bag, ["/bridge/anchorage/a_left"])
+    msgs = bag_reader.read_messages(bag, [anchorage_topic("a_left")])
     assert len(msgs) == 50
     topic, t, msg = msgs[7]
-    assert (topic, t) == ("/bridge/anchorage/a_left", 1_070_000_000)
+    assert (topic, t) == (anchorage_topic("a_left"), 1_070_000_000)
     assert bag_types.to_dict(msg) == {
         **anchorage(7),
         "header": {"stamp": {"sec": 1, "nanosec": 7_000_000}, "frame_id": "anchorage_a_left"},
@@ -78,8 +87,8 @@ def test_round_trip_values_and_metadata(tmp_path: Path) -> None:
     assert summary.message_count == 100
     assert (summary.start_ns, summary.end_ns) == (1_000_000_000, 1_490_000_000)
     assert {t.name: (t.msgtype, t.count) for t in summary.topics} == {
-        "/bridge/anchorage/a_left": (ANCHORAGE, 50),
-        "/clock": ("rosgraph_msgs/msg/Clock", 50),
+        anchorage_topic("a_left"): (ANCHORAGE, 50),
+        CLOCK_TOPIC: ("rosgraph_msgs/msg/Clock", 50),
     }
 
 
@@ -162,13 +171,14 @@ def test_clear_errors_for_missing_truncated_corrupt(tmp_path: Path) -> None:
 KILLED_WRITER = textwrap.dedent("""\
     import sys, time
     sys.path.insert(0, sys.argv[2])
+    from bridge_graph.contract import WIND_TOPIC
     from bridge_monitor import bag_writer
     w = bag_writer.BagWriter(sys.argv[1], chunk_size_bytes=4096, chunk_interval_s=0.05,
                          max_bag_size_bytes=int(sys.argv[3]))
     w.open()
     k = 0
     while True:
-        w.write_message("/bridge/wind", "bridge_msgs/msg/WindState", 10**9 + k * 10**7,
+        w.write_message(WIND_TOPIC, "bridge_msgs/msg/WindState", 10**9 + k * 10**7,
                         {"mean_speed_mps": 45.0, "u_fluctuation_mps": float(k)})
         k += 1
         if k == 3000:
@@ -236,31 +246,31 @@ def test_simulator_writes_the_graph_topics_without_ros(tmp_path: Path) -> None:
     with bag_writer.BagWriter(bag) as w:
         for k in range(3):
             t = 0.01 * k
-            bag_writer.write_graph_message(w, "/clock", t, {})
+            bag_writer.write_graph_message(w, CLOCK_TOPIC, t, {})
             for cable in contract.CABLES:
                 bag_writer.write_graph_message(
                     w,
-                    f"/bridge/anchorage/{cable}",
+                    anchorage_topic(cable),
                     t,
                     {"cable_id": cable, "displacement_m": -0.01 * k},
                 )
                 bag_writer.write_graph_message(
                     w,
-                    f"/bridge/tendon/{cable}/command",
+                    command_topic(cable),
                     t,
                     {"cable_id": cable, "ram_displacement_m": 0.001 * k, "mode": 1},
                 )
-            bag_writer.write_graph_message(w, "/bridge/deck/midspan", t, {"z_left_m": 0.02})
-            bag_writer.write_graph_message(w, "/bridge/wind", t, {"mean_speed_mps": 45.0})
+            bag_writer.write_graph_message(w, DECK_TOPIC, t, {"z_left_m": 0.02})
+            bag_writer.write_graph_message(w, WIND_TOPIC, t, {"mean_speed_mps": 45.0})
             bag_writer.write_graph_message(
                 w,
-                "/bridge/monitor/status",
+                MONITOR_STATUS_TOPIC,
                 t,
                 {"cable_ids": list(contract.CABLES), "tendon_mean_power_w": [1.0, 2.0, 3.0, 4.0]},
             )
             bag_writer.write_graph_message(
                 w,
-                "/diagnostics",
+                DIAGNOSTICS_TOPIC,
                 t,
                 {
                     "status": [
@@ -270,25 +280,25 @@ def test_simulator_writes_the_graph_topics_without_ros(tmp_path: Path) -> None:
             )
     summary = bag_reader.summarize(bag)
     assert {t.name: t.msgtype for t in summary.topics} == {
-        "/clock": "rosgraph_msgs/msg/Clock",
-        **{f"/bridge/anchorage/{c}": ANCHORAGE for c in contract.CABLES},
-        **{f"/bridge/tendon/{c}/command": "bridge_msgs/msg/TendonCommand" for c in contract.CABLES},
-        "/bridge/deck/midspan": "bridge_msgs/msg/DeckState",
-        "/bridge/wind": "bridge_msgs/msg/WindState",
-        "/bridge/monitor/status": STATUS,
-        "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+        CLOCK_TOPIC: "rosgraph_msgs/msg/Clock",
+        **{anchorage_topic(c): ANCHORAGE for c in contract.CABLES},
+        **{command_topic(c): "bridge_msgs/msg/TendonCommand" for c in contract.CABLES},
+        DECK_TOPIC: "bridge_msgs/msg/DeckState",
+        WIND_TOPIC: "bridge_msgs/msg/WindState",
+        MONITOR_STATUS_TOPIC: STATUS,
+        DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
     }
     assert all(t.count == 3 for t in summary.topics)
     msgs = bag_reader.read_messages(bag)
     by_topic = {}
     for topic, t_ns, msg in msgs:
         by_topic.setdefault(topic, []).append((t_ns, msg))
-    t_ns, cmd = by_topic["/bridge/tendon/b_right/command"][2]
+    t_ns, cmd = by_topic[command_topic("b_right")][2]
     assert t_ns == 20_000_000 and (cmd.header.stamp.sec, cmd.header.stamp.nanosec) == (0, t_ns)
     assert cmd.header.frame_id == "tendon_b_right" and cmd.ram_displacement_m == 0.002
-    assert by_topic["/clock"][1][1].clock.nanosec == 10_000_000
-    assert by_topic["/bridge/anchorage/a_left"][0][1].header.frame_id == "anchorage_a_left"
-    diag = by_topic["/diagnostics"][2][1]
+    assert by_topic[CLOCK_TOPIC][1][1].clock.nanosec == 10_000_000
+    assert by_topic[anchorage_topic("a_left")][0][1].header.frame_id == "anchorage_a_left"
+    diag = by_topic[DIAGNOSTICS_TOPIC][2][1]
     assert diag.status[0].values[0].value == "2" and diag.status[0].level == 1
     with pytest.raises(bag_types.BagError, match="not one of the graph's topics"):
         bag_types.graph_topic_type("/bridge/anchorage/c_left")

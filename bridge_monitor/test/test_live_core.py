@@ -11,6 +11,15 @@ import pytest
 from rosbags.interfaces import Nodetype
 
 from bridge_graph import contract
+from bridge_graph.contract import (
+    CLOCK_TOPIC,
+    DECK_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    MONITOR_STATUS_TOPIC,
+    WIND_TOPIC,
+    anchorage_topic,
+    command_topic,
+)
 from bridge_monitor import bag_types, bag_writer, live_core, live_layout
 from bridge_monitor.live_core import LiveSummary, RelayStats, channel_table, status_fields
 
@@ -37,7 +46,7 @@ def status(t_s: float, **values):
         "cable_ids": list(contract.CABLES),
         "tendon_mean_power_w": [1.0, 2.0, 3.0, 4.0],
         "total_mean_power_w": 10.0,
-        "total_mean_power_hp": 10.0 / 745.7,
+        "total_mean_power_hp": contract.watts_to_hp(10.0),
         "zw_margin": 5.0,
         "hurwitz_margin": math.nan,
         "predicted_flutter_speed_mps": 47.5,
@@ -51,28 +60,28 @@ def status(t_s: float, **values):
 
 def test_default_topics_are_the_graphs_without_clock():
     topics = live_core.default_topics()
-    assert "/clock" not in topics and len(topics) == len(set(topics)) == 12
+    assert CLOCK_TOPIC not in topics and len(topics) == len(set(topics)) == 12
     for cable in contract.CABLES:
-        assert f"/bridge/anchorage/{cable}" in topics
-        assert f"/bridge/tendon/{cable}/command" in topics
+        assert anchorage_topic(cable) in topics
+        assert command_topic(cable) in topics
     assert {
-        "/bridge/deck/midspan",
-        "/bridge/wind",
-        "/bridge/monitor/status",
-        "/diagnostics",
+        DECK_TOPIC,
+        WIND_TOPIC,
+        MONITOR_STATUS_TOPIC,
+        DIAGNOSTICS_TOPIC,
     } <= set(topics)
 
 
 def test_channel_table_schemas_are_the_message_definitions():
     table = {c.topic: c for c in channel_table()}
-    st = table["/bridge/monitor/status"]
+    st = table[MONITOR_STATUS_TOPIC]
     assert st.msgtype == "bridge_msgs/msg/MonitorStatus"
     assert (st.message_encoding, st.schema_encoding) == ("cdr", "ros2msg")
     fields = [name for name, _ in bag_types.typestore().fielddefs[st.msgtype][1]]
     for name in fields:
         assert re.search(rf"^\S+ {name}$", st.schema, re.M), name
     assert "MSG: builtin_interfaces/Time" in st.schema
-    assert table["/diagnostics"].msgtype == "diagnostic_msgs/msg/DiagnosticArray"
+    assert table[DIAGNOSTICS_TOPIC].msgtype == "diagnostic_msgs/msg/DiagnosticArray"
     custom = channel_table(["/x/wind"], types={"/x/wind": "bridge_msgs/msg/WindState"})
     assert custom[0].msgtype == "bridge_msgs/msg/WindState"
     with pytest.raises(ValueError, match="/not/a/graph/topic"):

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from monitor_synthetic import modal_system, simulate
 
-from bridge_graph.contract import CABLES
+from bridge_graph.contract import CABLES, NS_PER_S, stamp_to_s
 from bridge_monitor.monitor_core import ERROR, OK, STALE, WARN, MonitorConfig, MonitorCore
 from bridge_monitor.power import power_summary
 
@@ -144,8 +144,8 @@ def test_stamp_ordered_feed_is_independent_of_arrival_order():
             key=lambda s: (rank[s[0]], CABLES.index(s[3]) if s[3] else -1),
         )
         for kind, ts, vals, cab in group:
-            getattr(ref_core, f"add_{kind}")(*((cab,) if cab else ()), ts / 1e9, *vals)
-        if k and t_ns[k] // (5 * 10**9) > t_ns[k - 1] // (5 * 10**9):
+            getattr(ref_core, f"add_{kind}")(*((cab,) if cab else ()), stamp_to_s(ts), *vals)
+        if k and t_ns[k] // (5 * NS_PER_S) > t_ns[k - 1] // (5 * NS_PER_S):
             ref.append((t_ns[k], ref_core.status()))
 
     def run(order):

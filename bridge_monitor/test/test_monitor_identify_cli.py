@@ -9,6 +9,14 @@ import numpy as np
 import pytest
 from monitor_synthetic import modal_system, simulate
 
+from bridge_graph.contract import (
+    DECK_TOPIC,
+    WIND_TOPIC,
+    anchorage_topic,
+    command_topic,
+    s_to_stamp_ns,
+    split_stamp,
+)
 from bridge_monitor import identify_cli
 from bridge_monitor.identify_cli import Record, analyze_record, main
 
@@ -143,19 +151,19 @@ def test_reads_a_rosbag2_bag(tmp_path):
     Time = ts.types["builtin_interfaces/msg/Time"]
     bag = tmp_path / "bag"
     with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
-        cd = w.add_connection("/bridge/deck/midspan", deck_t, typestore=ts)
-        cw = w.add_connection("/bridge/wind", wind_t, typestore=ts)
+        cd = w.add_connection(DECK_TOPIC, deck_t, typestore=ts)
+        cw = w.add_connection(WIND_TOPIC, wind_t, typestore=ts)
         ca = {
-            c: w.add_connection(f"/bridge/anchorage/{c}", anc_t, typestore=ts)
+            c: w.add_connection(anchorage_topic(c), anc_t, typestore=ts)
             for c in identify_cli.CABLES
         }
         cc = {
-            c: w.add_connection(f"/bridge/tendon/{c}/command", cmd_t, typestore=ts)
-            for c in identify_cli.CABLES
+            c: w.add_connection(command_topic(c), cmd_t, typestore=ts) for c in identify_cli.CABLES
         }
         for k, t in enumerate(rec.t_s):
-            ns = int(round(t * 1e9))
-            hdr = Header(stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id="")
+            ns = s_to_stamp_ns(t)
+            sec, nsec = split_stamp(ns)
+            hdr = Header(stamp=Time(sec=sec, nanosec=nsec), frame_id="")
             m = ts.types[deck_t](
                 header=hdr,
                 station_x_m=68.58,

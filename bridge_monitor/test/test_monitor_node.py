@@ -11,7 +11,14 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
-from bridge_graph.contract import CABLES  # noqa: E402
+from bridge_graph.contract import (  # noqa: E402  # noqa: E402
+    CABLES,  # noqa: E402
+    DIAGNOSTICS_TOPIC,
+    MONITOR_STATUS_TOPIC,
+    WATTS_PER_HP,
+    s_to_stamp_ns,
+    split_stamp,
+)
 from bridge_monitor.monitor_node import MonitorNode  # noqa: E402
 from bridge_msgs.msg import AnchorageState, DeckState, MonitorStatus, TendonCommand, WindState
 
@@ -29,8 +36,7 @@ def ctx():
 
 
 def _stamp(msg, t):
-    ns = round(t * 1e9)
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = split_stamp(s_to_stamp_ns(t))
     return msg
 
 
@@ -46,8 +52,8 @@ def test_status_and_diagnostics_from_messages(ctx):
     )
     probe = rclpy.create_node("probe", context=ctx)
     got_status, got_diag = [], []
-    probe.create_subscription(MonitorStatus, "/bridge/monitor/status", got_status.append, 10)
-    probe.create_subscription(DiagnosticArray, "/diagnostics", got_diag.append, 10)
+    probe.create_subscription(MonitorStatus, MONITOR_STATUS_TOPIC, got_status.append, 10)
+    probe.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, got_diag.append, 10)
     ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     ex.add_node(probe)
@@ -86,7 +92,7 @@ def test_status_and_diagnostics_from_messages(ctx):
         assert st.mean_wind_mps == pytest.approx(31.0)
         assert st.sigma_z_left_m == pytest.approx(np.std(zl[-1000:]), rel=1e-6)
         assert st.total_mean_power_w == pytest.approx(4 * 2e6 * 1e-3)
-        assert st.total_mean_power_hp == pytest.approx(8000 / 745.69987)
+        assert st.total_mean_power_hp == pytest.approx(8000 / WATTS_PER_HP)
         assert list(st.cable_ids) == list(CABLES)
         assert not st.prediction_valid and math.isnan(st.predicted_flutter_speed_mps)
         names = {s.name: s.level for s in got_diag[-1].status}

@@ -12,7 +12,7 @@ from bridge_monitor.power import PowerMonitor, power_summary
 def test_hp_conversion_is_mechanical_horsepower():
     # 550 ft lbf/s with ft = 0.3048 m and lbf = 4.4482216152605 N
     assert pytest.approx(550 * 0.3048 * 4.4482216152605, rel=1e-8) == WATTS_PER_HP
-    assert watts_to_hp(745.69987) == pytest.approx(1.0)
+    assert watts_to_hp(745.69987) == pytest.approx(1.0)  # the contract's constant, as published
 
 
 def test_dead_load_term_averages_out_but_dominates_rms():

@@ -14,7 +14,15 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
-from bridge_graph.contract import CABLES, sample_stamp_ns
+from bridge_graph.contract import (
+    CABLES,
+    DECK_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    NS_PER_S,
+    sample_stamp_ns,
+    stamp_to_s,
+    time_ns,
+)
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand
 from bridge_plant.bridge import load_bridge
 from bridge_plant.plant_node import GRAPH_QOS, PlantNode, anchorage_topic, command_topic
@@ -86,8 +94,8 @@ def test_lockstep_node_equals_in_process_plant(noise: str) -> None:
         }
 
         def on_sample(cable: str, msg: AnchorageState) -> None:
-            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            k = round(stamp * rate / 1e9)
+            stamp = time_ns(msg.header.stamp)
+            k = round(stamp * rate / NS_PER_S)
             anchorage[cable][k] = msg
             cmd = TendonCommand(cable_id=cable, mode=TendonCommand.MODE_ACTIVE)
             cmd.header.stamp = msg.header.stamp
@@ -100,10 +108,8 @@ def test_lockstep_node_equals_in_process_plant(noise: str) -> None:
             )
         node.create_subscription(
             DeckState,
-            "/bridge/deck/midspan",
-            lambda m: decks.setdefault(
-                round((m.header.stamp.sec * 1e9 + m.header.stamp.nanosec) * rate / 1e9), m
-            ),
+            DECK_TOPIC,
+            lambda m: decks.setdefault(round(time_ns(m.header.stamp) * rate / NS_PER_S), m),
             GRAPH_QOS,
         )
         spin_while_running(node, context, proc, 120, drain=20)
@@ -126,7 +132,7 @@ def test_lockstep_node_equals_in_process_plant(noise: str) -> None:
         noisy += ref != plant.outputs(measured=False)
         for c in CABLES:
             msg = anchorage[c][k]
-            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            stamp = time_ns(msg.header.stamp)
             assert stamp == sample_stamp_ns(k, rate)
             a = ref.anchorage[c]
             got = (msg.displacement_m, msg.velocity_mps, msg.acceleration_mps2, msg.stay_tension_n)
@@ -201,7 +207,7 @@ def test_flutter_is_detected_and_the_plant_stops_cleanly() -> None:
         node = rclpy.create_node("watch_flutter", context=context)
         node.create_subscription(
             DeckState,
-            "/bridge/deck/midspan",
+            DECK_TOPIC,
             lambda m: values.extend([m.z_left_m, m.z_right_m, m.z_left_velocity_mps]),
             GRAPH_QOS,
         )
@@ -239,7 +245,7 @@ def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> Non
 
         def answer(msg: AnchorageState) -> None:
             arrivals.append(time.monotonic())
-            stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+            stamps.append(time_ns(msg.header.stamp))
             cmd = TendonCommand(cable_id="a_left", mode=TendonCommand.MODE_ACTIVE)
             cmd.header.stamp = msg.header.stamp
             pub.publish(cmd)
@@ -250,7 +256,7 @@ def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> Non
                     diag.update({kv.key: kv.value for kv in st.values})
 
         node.create_subscription(AnchorageState, anchorage_topic("a_left"), answer, GRAPH_QOS)
-        node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 50)
+        node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, on_diag, 50)
         spin_while_running(node, context, proc, 60, period_s=0.01, drain=50)
     finally:
         rclpy.shutdown(context=context)
@@ -259,7 +265,7 @@ def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> Non
     assert 20 <= len(stamps) <= 202, len(stamps)
     assert stamps == sorted(stamps) and stamps[-1] >= 1_900_000_000, stamps[-1]
     # the wall clock paces it, not the tendon (lockstep would run as fast as the answers come)
-    pace = (stamps[-1] - stamps[0]) * 1e-9 / (arrivals[-1] - arrivals[0])
+    pace = stamp_to_s(stamps[-1] - stamps[0]) / (arrivals[-1] - arrivals[0])
     assert 0.7 < pace < 1.3, pace
     assert float(diag["command_age_p50_ms"]) > 0.0
     assert float(diag["command_age_max_ms"]) >= float(diag["command_age_p99_ms"])

@@ -15,7 +15,7 @@ import math
 import numpy as np
 import pytest
 
-from bridge_graph.contract import CABLES
+from bridge_graph.contract import CABLES, G_MPS2
 from bridge_plant.bridge import load_bridge
 from bridge_plant.modal import CHANNEL_ROWS
 from bridge_plant.sensors import (
@@ -208,5 +208,5 @@ def test_presets_and_labels():
     assert custom.stay_tension == ChannelNoise(300.0, -2e3, 100.0) and custom.label == "custom"
     assert custom.anchorage_acceleration == TYPICAL.anchorage_acceleration
     # 50 ug/sqrt(Hz), 24 bits over +-2 g
-    assert TYPICAL.anchorage_acceleration.density == pytest.approx(50e-6 * 9.80665)
-    assert TYPICAL.anchorage_acceleration.quantum == pytest.approx(4 * 9.80665 / 2**24)
+    assert TYPICAL.anchorage_acceleration.density == pytest.approx(50e-6 * G_MPS2)
+    assert TYPICAL.anchorage_acceleration.quantum == pytest.approx(4 * G_MPS2 / 2**24)

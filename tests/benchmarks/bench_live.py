@@ -34,6 +34,7 @@ sys.path.insert(0, str(HERE.parents[1]))  # tests/, for support
 sys.path.insert(0, str(HERE.parent))
 from bench_graph import CHILD_ENV, Bench, load, machine  # noqa: E402
 
+from bridge_graph.contract import DIAGNOSTICS_TOPIC  # noqa: E402
 from bridge_monitor.live_core import default_topics  # noqa: E402
 from support.foxglove_client import start_live  # noqa: E402
 from support.ros_domain import claim_domain  # noqa: E402
@@ -47,7 +48,7 @@ def cpu_s(pid: int) -> float:
 
 #: What the client subscribes to: the graph's topics but /diagnostics, which the live node
 #: itself goes on publishing after the graph stopped (so offered - received counts losses).
-GRAPH_TOPICS = [t for t in default_topics() if t != "/diagnostics"]
+GRAPH_TOPICS = [t for t in default_topics() if t != DIAGNOSTICS_TOPIC]
 
 
 def with_live(bench: Bench, rate_hz: float, seconds: float, kind: str) -> dict[str, Any]:

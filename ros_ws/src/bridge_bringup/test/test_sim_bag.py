@@ -21,7 +21,18 @@ from rosbags.typesys import Stores, get_typestore
 
 from bridge_bringup import sim_cli
 from bridge_bringup.sim_bag import FixedCdr, SimBagError, run_to_bag
-from bridge_graph.contract import CABLES, sample_stamp_ns
+from bridge_graph.contract import (
+    CABLES,
+    CLOCK_TOPIC,
+    DECK_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    MONITOR_STATUS_TOPIC,
+    WIND_TOPIC,
+    anchorage_topic,
+    command_topic,
+    sample_stamp_ns,
+    time_ns,
+)
 from bridge_plant.bridge import load_bridge
 from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.simulator import make_tendons, run_simulation
@@ -34,11 +45,11 @@ WIND = 40.0
 N = int(DURATION * RATE) + 1  # samples 0..n, as the lockstep plant publishes them
 
 PER_SAMPLE = {
-    "/clock": "rosgraph_msgs/msg/Clock",
-    "/bridge/deck/midspan": "bridge_msgs/msg/DeckState",
-    "/bridge/wind": "bridge_msgs/msg/WindState",
-    **{f"/bridge/anchorage/{c}": "bridge_msgs/msg/AnchorageState" for c in CABLES},
-    **{f"/bridge/tendon/{c}/command": "bridge_msgs/msg/TendonCommand" for c in CABLES},
+    CLOCK_TOPIC: "rosgraph_msgs/msg/Clock",
+    DECK_TOPIC: "bridge_msgs/msg/DeckState",
+    WIND_TOPIC: "bridge_msgs/msg/WindState",
+    **{anchorage_topic(c): "bridge_msgs/msg/AnchorageState" for c in CABLES},
+    **{command_topic(c): "bridge_msgs/msg/TendonCommand" for c in CABLES},
 }
 
 
@@ -82,7 +93,7 @@ def messages(controlled):
 
 def _stamp(msg) -> int:
     st = msg.clock if hasattr(msg, "clock") else msg.header.stamp
-    return st.sec * 1_000_000_000 + st.nanosec
+    return time_ns(st)
 
 
 def test_bag_topics_types_counts(controlled):
@@ -94,9 +105,9 @@ def test_bag_topics_types_counts(controlled):
     for topic, msgtype in PER_SAMPLE.items():
         assert types[topic] == msgtype
         assert counts[topic] == N, topic
-    assert types["/bridge/monitor/status"] == "bridge_msgs/msg/MonitorStatus"
-    assert counts["/bridge/monitor/status"] == int(DURATION)  # every 1 s of sample time
-    assert types["/diagnostics"] == "diagnostic_msgs/msg/DiagnosticArray"
+    assert types[MONITOR_STATUS_TOPIC] == "bridge_msgs/msg/MonitorStatus"
+    assert counts[MONITOR_STATUS_TOPIC] == int(DURATION)  # every 1 s of sample time
+    assert types[DIAGNOSTICS_TOPIC] == "diagnostic_msgs/msg/DiagnosticArray"
     assert rep.counts == counts and rep.samples == N
     assert res.steps == N - 1 and not res.diverged
 
@@ -111,16 +122,16 @@ def test_stamps_are_sample_stamps(messages):
 
 def test_frames_and_ids(messages, bridge):
     for c in CABLES:
-        a = messages[f"/bridge/anchorage/{c}"][0][1]
+        a = messages[anchorage_topic(c)][0][1]
         assert (a.header.frame_id, a.cable_id) == (f"anchorage_{c}", c)
-        cmd = messages[f"/bridge/tendon/{c}/command"][0][1]
+        cmd = messages[command_topic(c)][0][1]
         assert (cmd.header.frame_id, cmd.cable_id) == (f"tendon_{c}", c)
-    deck = messages["/bridge/deck/midspan"][0][1]
+    deck = messages[DECK_TOPIC][0][1]
     assert deck.header.frame_id == "deck_midspan"
     assert deck.station_x_m == 0.5 * bridge.span_m
-    wind = messages["/bridge/wind"][0][1]
+    wind = messages[WIND_TOPIC][0][1]
     assert wind.header.frame_id == "wind" and wind.height_m == bridge.deck_height_m
-    status = messages["/bridge/monitor/status"][-1][1]
+    status = messages[MONITOR_STATUS_TOPIC][-1][1]
     assert status.header.frame_id == "bridge" and _stamp(status) == sample_stamp_ns(N - 1, RATE)
 
 
@@ -131,7 +142,7 @@ def test_messages_equal_independent_in_process_run(messages, bridge):
     for k in range(25):
         out = plant.outputs()
         for c in CABLES:
-            a = messages[f"/bridge/anchorage/{c}"][k][1]
+            a = messages[anchorage_topic(c)][k][1]
             ref = out.anchorage[c]
             assert (
                 a.displacement_m,
@@ -146,14 +157,14 @@ def test_messages_equal_independent_in_process_run(messages, bridge):
                 ref.tension_n,
                 ref.slack,
             )
-        d = messages["/bridge/deck/midspan"][k][1]
+        d = messages[DECK_TOPIC][k][1]
         assert (d.z_left_m, d.z_right_m, d.z_left_velocity_mps, d.z_right_velocity_mps) == (
             out.z_left_m,
             out.z_right_m,
             out.vz_left_mps,
             out.vz_right_mps,
         )
-        w = messages["/bridge/wind"][k][1]
+        w = messages[WIND_TOPIC][k][1]
         assert (w.mean_speed_mps, w.u_fluctuation_mps, w.w_fluctuation_mps) == (
             out.wind_mean_mps,
             out.wind_u_mps,
@@ -167,7 +178,7 @@ def test_messages_equal_independent_in_process_run(messages, bridge):
                     out.t_s, a.displacement_m, a.velocity_mps, a.acceleration_mps2, a.tension_n
                 )
             )
-            cmd = messages[f"/bridge/tendon/{c}/command"][k][1]
+            cmd = messages[command_topic(c)][k][1]
             last = tendons[i].last_command
             assert (cmd.ram_displacement_m, cmd.ram_velocity_mps, cmd.mode) == (
                 last.ram_displacement_m,
@@ -176,7 +187,7 @@ def test_messages_equal_independent_in_process_run(messages, bridge):
             )
         assert plant.step(np.array(s))
     # the controllers act: the rams move and report mode ACTIVE
-    cmds = [m for _, m in messages["/bridge/tendon/a_left/command"]]
+    cmds = [m for _, m in messages[command_topic("a_left")]]
     assert all(m.mode == 1 for m in cmds)
     assert max(abs(m.ram_displacement_m) for m in cmds) > 0
 
@@ -199,13 +210,13 @@ def test_whole_run_equals_run_simulation(messages, controlled, bridge):
     y = rec["y"]  # samples 1..n
     assert y.shape[0] == N - 1
     for i, c in enumerate(CABLES):
-        rows = [m for _, m in messages[f"/bridge/anchorage/{c}"][1:]]
+        rows = [m for _, m in messages[anchorage_topic(c)][1:]]
         assert np.array_equal([m.displacement_m for m in rows], y[:, i])
         assert np.array_equal([m.acceleration_mps2 for m in rows], y[:, 8 + i])
         assert np.array_equal(
             [m.stay_tension_n for m in rows], bridge.dead_load_tension_n + y[:, 12 + i]
         )
-    deck = [m for _, m in messages["/bridge/deck/midspan"][1:]]
+    deck = [m for _, m in messages[DECK_TOPIC][1:]]
     assert np.array_equal([m.z_left_m for m in deck], y[:, 16])
     assert np.array_equal([m.z_right_velocity_mps for m in deck], y[:, 19])
     a, b = ref.to_dict(), res.to_dict()
@@ -216,10 +227,10 @@ def test_whole_run_equals_run_simulation(messages, controlled, bridge):
 
 def test_status_from_monitor_core(messages):
     """MonitorStatus sigma_Z equals the std of the bag's deck samples up to its stamp."""
-    deck = messages["/bridge/deck/midspan"]
+    deck = messages[DECK_TOPIC]
     t = np.array([_stamp(m) for _, m in deck])
     z = np.array([[m.z_left_m, m.z_right_m] for _, m in deck])
-    for _, st in messages["/bridge/monitor/status"]:
+    for _, st in messages[MONITOR_STATUS_TOPIC]:
         sel = t <= _stamp(st)  # the 600 s window holds every sample so far
         ref = z[sel].std(axis=0)
         assert math.isclose(st.sigma_z_left_m, ref[0], rel_tol=1e-9)
@@ -237,9 +248,9 @@ def test_passive_run_writes_inactive_commands(tmp_path, bridge):
     b.pop("wall_s")
     assert a == b
     msgs = _read_all(tmp_path / "p")
-    assert "/bridge/monitor/status" not in msgs
+    assert MONITOR_STATUS_TOPIC not in msgs
     for c in CABLES:
-        cmds = [m for _, m in msgs[f"/bridge/tendon/{c}/command"]]
+        cmds = [m for _, m in msgs[command_topic(c)]]
         assert len(cmds) == 101
         assert all(
             (m.ram_displacement_m, m.ram_velocity_mps, m.mode) == (0.0, 0.0, 0) for m in cmds
@@ -266,7 +277,7 @@ def test_noisy_run_writes_the_measured_values(tmp_path, bridge):
     for k in range(51):
         out = plant.outputs()
         for c in CABLES:
-            a = msgs[f"/bridge/anchorage/{c}"][k][1]
+            a = msgs[anchorage_topic(c)][k][1]
             ref = out.anchorage[c]
             assert (a.displacement_m, a.velocity_mps, a.acceleration_mps2, a.stay_tension_n) == (
                 ref.displacement_m,
@@ -274,7 +285,7 @@ def test_noisy_run_writes_the_measured_values(tmp_path, bridge):
                 ref.acceleration_mps2,
                 ref.tension_n,
             )
-        d = msgs["/bridge/deck/midspan"][k][1]
+        d = msgs[DECK_TOPIC][k][1]
         assert (d.z_left_m, d.z_right_velocity_mps) == (out.z_left_m, out.vz_right_mps)
         assert out != plant.outputs(measured=False)
         plant.step()
@@ -289,7 +300,7 @@ def test_divergence_ends_bag_with_plant_error(tmp_path, bridge):
     n_good = res.steps + 1  # samples 0..k published before the failed step
     for topic in PER_SAMPLE:
         assert len(msgs[topic]) == n_good, topic
-    last = msgs["/diagnostics"][-1][1].status[0]
+    last = msgs[DIAGNOSTICS_TOPIC][-1][1].status[0]
     assert last.name.startswith("bridge_plant") and last.level == 2
     assert "diverged" in last.message
 
@@ -328,8 +339,8 @@ def test_cli_bag_json(tmp_path, capsys):
     assert code == 0
     out = json.loads(capsys.readouterr().out)
     assert out["engine"] == "step" and out["steps"] == 100
-    assert out["bag"]["counts"]["/bridge/wind"] == 101
-    assert out["bag"]["counts"]["/bridge/monitor/status"] == 4
+    assert out["bag"]["counts"][WIND_TOPIC] == 101
+    assert out["bag"]["counts"][MONITOR_STATUS_TOPIC] == 4
     with Reader(tmp_path / "c") as reader:
         assert reader.message_count == out["bag"]["message_count"]
 
