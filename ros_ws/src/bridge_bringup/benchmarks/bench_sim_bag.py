@@ -1,6 +1,6 @@
 """Benchmark: cost of `bridge-sim --bag` against the plain in-process run, and of the report.
 
-    python bridge_plant/benchmarks/bench_sim_bag.py [--duration 600] [--rate 200]
+    python ros_ws/src/bridge_bringup/benchmarks/bench_sim_bag.py [--duration 600] [--rate 200]
         [--sensor acceleration]
 
 Prints, measured in the same run: the simulator alone (step engine, the baseline), the same run
