@@ -1,4 +1,4 @@
-"""The monitor's logic without ROS: inputs in, status and diagnostics out (issue 6 item 4).
+"""The monitor's logic without ROS: inputs in, status and diagnostics out.
 
 `MonitorCore` holds the running statistics (sigma_Z both sides, mean wind), the tendon power
 monitor, the streaming SSI identifier and the flutter predictor, and turns them into a status
@@ -9,7 +9,7 @@ ERROR, STALE. The monitor node only converts messages to these calls and back.
 Signs: inputs are REP-103 (z up) as in the messages; the statistics do not depend on the sign.
 Times are the samples' stamps (s), so replaying a bag gives the same result as the live run.
 
-Determinism (issue 7 item 4b): samples of one stamp arrive on ten topics in an order the
+Determinism: samples of one stamp arrive on ten topics in an order the
 middleware does not fix. `StampOrderedFeed` buffers them and applies them to the core in stamp
 order (ties: anchorages, deck, wind, commands, cables in CABLES order, as the in-process
 simulator feeds the core) once the newest deck stamp is `reorder_lag_s` past them, and yields a
@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bridge_controller.tendon import Mode
-from bridge_graph.contract import CABLES, ERROR, OK, STALE, WARN
+from bridge_graph.contract import CABLES, ERROR, OK, STALE, WARN, s_to_stamp_ns, stamp_to_s
 from bridge_monitor.closed_loop_id import (
     ClosedLoopIdentifier,
     DitherSpec,
@@ -525,8 +525,8 @@ class StampOrderedFeed:
         if not (publish_period_s > 0 and reorder_lag_s >= 0):
             raise ValueError("publish period must be > 0 and reorder lag >= 0")
         self.core = core
-        self.period_ns = max(1, round(publish_period_s * 1e9))
-        self.lag_ns = round(reorder_lag_s * 1e9)
+        self.period_ns = max(1, s_to_stamp_ns(publish_period_s))
+        self.lag_ns = s_to_stamp_ns(reorder_lag_s)
         self._heap: list[tuple] = []
         self._seq = 0
         self._newest_deck_ns: int | None = None
@@ -549,7 +549,7 @@ class StampOrderedFeed:
         """Buffer one sample; return the statuses that became due (stamp_ns, fields)."""
         self.received += 1
         key = kind if cable is None else f"{kind}/{cable}"
-        self.core.touch(key, stamp_ns / 1e9 if now_s is None else now_s)
+        self.core.touch(key, stamp_to_s(stamp_ns) if now_s is None else now_s)
         item = (
             stamp_ns,
             INPUT_RANK[kind],
@@ -600,7 +600,7 @@ class StampOrderedFeed:
 
     def _apply_to_core(self, item: tuple) -> None:
         stamp_ns, _, _, _, kind, cable, values = item
-        t_s = stamp_ns / 1e9
+        t_s = stamp_to_s(stamp_ns)
         core = self.core
         core.arrivals_recorded_by_caller = True
         try:

@@ -7,7 +7,7 @@ Publishes, per sample k (stamp t_k = sample_stamp_ns(k, rate)):
   /clock                      rosgraph_msgs/Clock
 and /diagnostics once per wall second. Subscribes /bridge/tendon/<cable>/command.
 
-Clock modes (DESIGN section 4):
+Clock modes (bridge_plant/README.md, "The plant node"):
   lockstep  publish sample k, wait for the commands that answer stamp t_k from every tendon
             that is running (has a publisher on its command topic), then advance. A tendon that
             does not answer within command_timeout_s is reported and its last command held.
@@ -34,7 +34,6 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.duration import Duration
@@ -66,6 +65,7 @@ from bridge_graph.ros_params import declare, reject_unknown
 from bridge_graph.schema import SchemaError
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
 from bridge_plant.bridge import PresetError, load_bridge
+from bridge_plant.plant_status import plant_status
 from bridge_plant.ram_guard import GuardMode, RamGuard, RamLimits
 from bridge_plant.schema import NOISE_PARAMETERS, PLANT
 from bridge_plant.sensors import SensorNoiseConfig, SensorNoiseError, check_value
@@ -374,50 +374,24 @@ class PlantNode(Node):
         if not force and now - self._last_diag < 1.0:
             return
         self._last_diag = now
-        status = DiagnosticStatus(name="bridge_plant: plant", hardware_id="simulated_bridge")
-        div = self.plant.divergence
-        slack = self.plant.slack.total
-        if div is not None:
-            status.level = DiagnosticStatus.ERROR
-            status.message = f"diverged (flutter) at t={div.t_s:.3f} s, wind {div.wind_mps:.2f} m/s"
-        elif any(g.mode is not GuardMode.FOLLOW for g in self.guard.values()):
-            status.level = DiagnosticStatus.ERROR
-            status.message = "; ".join(
-                f"ram {c} {g.mode.value}: {g.reason}"
-                for c, g in self.guard.items()
-                if g.mode is not GuardMode.FOLLOW
-            )
-        elif any(self.timeouts.values()) or slack:
-            status.level = DiagnosticStatus.WARN
-            status.message = (
-                f"{sum(self.timeouts.values())} command timeouts, {slack} stay-slack samples"
-            )
-        else:
-            status.level = DiagnosticStatus.OK
-            status.message = "running"
-        values = {
-            "clock_mode": self.config.clock_mode,
-            "sample": str(self.plant.k),
-            "sim_time_s": f"{self.plant.t_s:.3f}",
-            "mean_wind_mps": f"{self.plant.wind(self.plant.t_s):.3f}",
-            "mean_power_w": f"{self.plant.mean_power_w:.3f}",
-            "slack_samples": str(slack),
-            "missed_steps": str(self.missed_steps),
-        }
-        if self.lost:
-            values["tendons_lost"] = ", ".join(f"{c} at t={t:.3f} s" for t, c in self.lost)
-        for c in CABLES:
-            values[f"timeouts_{c}"] = str(self.timeouts[c])
-            values[f"rejected_commands_{c}"] = str(self.rejected[c])
-            values[f"incompatible_publishers_{c}"] = str(self.incompatible[c])
-            values[f"ram_guard_{c}"] = self.guard[c].mode.value
-            values[f"ram_guard_trips_{c}"] = str(self.guard[c].trips)
-        if self.latency_s:
-            lat = np.asarray(self.latency_s)
-            values["command_age_p50_ms"] = f"{1e3 * np.percentile(lat, 50):.3f}"
-            values["command_age_p99_ms"] = f"{1e3 * np.percentile(lat, 99):.3f}"
-            values["command_age_max_ms"] = f"{1e3 * lat.max():.3f}"
-        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        st = plant_status(
+            self.plant,
+            self.config.clock_mode,
+            self.timeouts,
+            self.rejected,
+            self.missed_steps,
+            self.latency_s,
+            guards=self.guard,
+            lost=self.lost,
+            incompatible=self.incompatible,
+        )
+        status = DiagnosticStatus(
+            level=bytes([st.level]),
+            name=st.name,
+            message=st.message,
+            hardware_id=st.hardware_id,
+            values=[KeyValue(key=k, value=v) for k, v in st.values.items()],
+        )
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(arr)
