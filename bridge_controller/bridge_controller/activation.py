@@ -82,6 +82,7 @@ class ActivationPolicy:
         while self._samples and self._samples[0][0] < t_s - self.window_s:
             self._sum -= self._samples.popleft()[1]
         mean = self.mean_mps
+        assert mean is not None  # a sample was just taken
         if not self.wind_active and mean > self.activate_above_mps:
             self.wind_active = True
             why = f"mean wind {mean:.2f} m/s above {self.activate_above_mps:g} m/s"

@@ -16,7 +16,7 @@ tendon controllers both take the servo from here, so there is one implementation
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Literal, TypeVar
 
 import numpy as np
 
@@ -35,7 +35,11 @@ def sensor_order(sensor: str) -> int:
         raise ValueError(f"unknown sensor {sensor!r}: expected one of {valid}") from None
 
 
-def gains_from_nondimensional(eps: float, tau: float, omega_f_radps: float) -> tuple[float, float]:
+#: A gain, or an array of gains (the conversions below work elementwise).
+Gain = TypeVar("Gain", float, np.ndarray)
+
+
+def gains_from_nondimensional(eps: Gain, tau: Gain, omega_f_radps: float) -> tuple[Gain, Gain]:
     """Convert the thesis's nondimensional gains to (R1 in 1/s, R0i).
 
     Eq 134 as printed: eps = R1 / w_f and tau = R0i w_f**2 for every sensor type, so
@@ -72,7 +76,9 @@ def servo_polynomials(
     return num, den
 
 
-def servo_transfer(s: np.ndarray | complex, r1: float, r0: float, sensor: str) -> np.ndarray:
+def servo_transfer(
+    s: np.ndarray | complex, r1: float | np.ndarray, r0: float | np.ndarray, sensor: str
+) -> np.ndarray:
     """Evaluate G(s) = R1 R0i L_i(s) / (R1 + s) at complex s (rad/s); eq 38 and eq 129.
 
     With s = j w this is n1(w) + j n2(w) of eqs 71-73 (the algebra, not the printed text).

@@ -373,6 +373,7 @@ class TendonController:
         gap = dt is not None and dt > self.config.watchdog_timeout_s
         if gap and self._mode in (Mode.ACTIVE, Mode.HOLD):
             # The watchdog would have fired during the gap: fault now, as check() would have.
+            assert dt is not None and self._last_valid_stamp is not None  # a gap has both
             self._fault(self._last_valid_stamp + self.config.watchdog_timeout_s, dt)
         if gap or dt is None:
             self.operator.reset()
@@ -383,7 +384,9 @@ class TendonController:
 
         if dt is not None:
             self._dt_last = dt  # predicted length of the coming interval
-        u = self.operator(dt, -measured[source])  # L_i[nu] with nu = -z_up (thesis sign)
+        value = measured[source]
+        assert value is not None  # the validator rejects a missing source
+        u = self.operator(dt, -value)  # L_i[nu] with nu = -z_up (thesis sign)
         self._u_last = u
         nu = None if displacement_m is None else -displacement_m
         s_meas = (
@@ -494,6 +497,7 @@ class TendonController:
         """Mean of the servo's S over the coming interval (length = the last interval), with
         L_i[nu] held at u: R0i u + (S_k - R0i u) (1 - e^{-x})/x, x = R1 dt; limited."""
         dt = self._dt_last
+        assert dt is not None  # held only after a first interval
         x = self.servo.r1 * dt
         target = self.servo.r0 * u
         mean = target + (s_m - target) * (-math.expm1(-x) / x if x > 0.0 else 1.0)

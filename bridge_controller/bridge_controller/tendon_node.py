@@ -39,7 +39,9 @@ from rcl_interfaces.msg import (
 )
 from rclpy.lifecycle import Node as LifecycleNode
 from rclpy.lifecycle import State, TransitionCallbackReturn
+from rclpy.publisher import Publisher
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 from sensor_msgs.msg import Imu
 
 from bridge_graph import ros_params
@@ -88,10 +90,10 @@ class TendonNode(LifecycleNode):
         self.add_post_set_parameters_callback(self._after_set_parameters)
         self.controller: TendonController | None = None
         self.cable: str = self.get_parameter("cable").value
-        self._sub = None
-        self._pub = None
-        self._law_pub = None
-        self._diag_pub = None
+        self._sub: Subscription | None = None
+        self._pub: Publisher | None = None
+        self._law_pub: Publisher | None = None
+        self._diag_pub: Publisher | None = None
         self._tendon_timers: list = []
         self._last_published_stamp: float | None = None
         self.published = 0
@@ -195,11 +197,13 @@ class TendonNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: State) -> TransitionCallbackReturn:
+        assert self.controller is not None  # configured
         self.controller.activate(self._now())
         self._publish_diagnostics()
         return super().on_activate(state)
 
     def on_deactivate(self, state: State) -> TransitionCallbackReturn:
+        assert self.controller is not None  # configured
         self.controller.deactivate()
         self._publish_diagnostics()
         return super().on_deactivate(state)
@@ -274,6 +278,7 @@ class TendonNode(LifecycleNode):
         msg.ram_velocity_mps = float(cmd.ram_velocity_mps)
         msg.mode = int(cmd.mode)
         msg.dither_m = float(cmd.dither_m)
+        assert self._pub is not None  # configured
         self._pub.publish(msg)
         self.published += 1
 

@@ -20,8 +20,8 @@ Plain module: no ROS import.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -65,6 +65,11 @@ class FlutterDerivatives:
     ur: tuple[float, ...]
     values: tuple[tuple[float, ...], ...]
     source: str = ""
+    if TYPE_CHECKING:
+        # The cached arrays that __post_init__ sets (declared for the type checker only: at run
+        # time they are plain attributes, not dataclass fields).
+        _ur: np.ndarray = field(init=False, repr=False, compare=False)
+        _vals: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         ur = np.asarray(self.ur, dtype=float)
@@ -109,7 +114,8 @@ class FlutterDerivatives:
         else:
             i = int(np.searchsorted(x, ur)) - 1
         t = (ur - x[i]) / (x[i + 1] - x[i])
-        return v[i] + t * (v[i + 1] - v[i])
+        result: np.ndarray = v[i] + t * (v[i + 1] - v[i])
+        return result
 
     def interpolate(self, reduced_velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Vectorized `at`: (values of shape (N, 8) in DERIVATIVE_NAMES order, within (N,))."""
@@ -129,10 +135,13 @@ class FlutterDerivatives:
             raise ValueError(f"reduced velocity must be finite, got {reduced_velocity}")
         vals = self._interp(ur)
         within = bool(self._ur[0] <= ur <= self._ur[-1])
-        return DerivativeValues(ur, *(float(v) for v in vals), within_data=within)
+        H1, H2, H3, H4, A1, A2, A3, A4 = (float(v) for v in vals)
+        return DerivativeValues(ur, H1, H2, H3, H4, A1, A2, A3, A4, within_data=within)
 
     @classmethod
-    def from_mapping(cls, data: dict, where: str = "flutter derivatives") -> FlutterDerivatives:
+    def from_mapping(
+        cls, data: dict[str, Any], where: str = "flutter derivatives"
+    ) -> FlutterDerivatives:
         """Build from {'ur': [...], 'H1': [...], ...}; missing columns are zero.
 
         Raises ValueError naming the offending key. Columns must have len(ur) numbers.

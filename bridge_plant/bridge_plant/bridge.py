@@ -161,7 +161,8 @@ class Bridge:
     @property
     def reference_wind_factor(self) -> float:
         """u1/u = (Z1*/Z*)^p (eq 93): deck-height mean wind u to the 10 m reference u1."""
-        return (self.reference_height_z1_m / self.deck_height_m) ** self.power_law_p
+        factor: float = (self.reference_height_z1_m / self.deck_height_m) ** self.power_law_p
+        return factor
 
     def torsional_flutter_a2_star(self) -> float:
         """A2* at which 2 J_f w_f = A2 with w* = w_f (eq 133): 2 J_f I_s / (rho B^4)."""
@@ -182,7 +183,7 @@ _ANGLE = ("in (0, 90) deg", lambda v: 0.0 < v < 90.0)
 _ANY = ("finite", lambda v: True)
 _AOA = ("in (-90, 90) deg", lambda v: -90.0 < v < 90.0)
 
-_SCHEMA: dict[str, tuple[str, str, float, tuple]] = {
+_SCHEMA: dict[str, tuple[str, str, float, tuple[Any, ...]]] = {
     # preset key: (Bridge field, unit, factor to SI, check)
     "mass_per_length_kgpm": ("mass_per_length_kgpm", "kg/m", 1.0, _POS),
     "inertia_per_length_kgm": ("inertia_per_length_kgm", "kg m^2/m", 1.0, _POS),

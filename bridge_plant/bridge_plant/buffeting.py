@@ -162,7 +162,8 @@ class BuffetingSynthesizer:
     def synthesized_variances(self, u_mps: float) -> np.ndarray:
         """Exact variance of each synthesized channel at constant wind u: sum(h^2)."""
         h = self.impulse_responses(u_mps)
-        return np.sum(h * h, axis=1)
+        result: np.ndarray = np.sum(h * h, axis=1)
+        return result
 
     def _filter(self, u_mps: float) -> np.ndarray:
         key = int(round(u_mps / self.wind_quantum_mps))
@@ -211,7 +212,7 @@ class BuffetingSynthesizer:
         """The next sample row (F_1..F_N, M_1..M_N, u', w'); a view, do not modify."""
         if self._pos >= self._ready.shape[0] or self._ready_tau0 + self._pos < self._tau_next:
             self._ensure()
-        row = self._ready[self._pos]
+        row: np.ndarray = self._ready[self._pos]
         self._pos += 1
         self._tau_next += 1
         return row

@@ -35,7 +35,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 
@@ -153,11 +153,11 @@ class Constraints:
                 raise ValueError(f"{what}, got {name} = {getattr(self, name)!r}")
 
 
-def _finite(v: Any) -> bool:
+def _finite(v: Any) -> TypeGuard[float]:
     return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def _positive(v: Any) -> bool:
+def _positive(v: Any) -> TypeGuard[float]:
     return _finite(v) and v > 0.0
 
 
@@ -243,6 +243,10 @@ def _eq135(bridge: Bridge, sensor: str, eps: float, tau: float) -> bool:
 
 def margins(d: dict[str, np.ndarray], c: Constraints) -> None:
     """Add 'margin_<constraint>' arrays and 'feasible', 'admissible' to the metrics d."""
+    slack = c.max_sigma_dt_over_t0
+    assert c.stroke_m is not None and c.velocity_mps is not None and slack is not None, (
+        "margins needs resolved constraints (Constraints.resolved)"
+    )
     with np.errstate(invalid="ignore"):
         k = c.peak_factor
         m = {
@@ -257,7 +261,7 @@ def margins(d: dict[str, np.ndarray], c: Constraints) -> None:
             else 1.0 - d["rms_power_w"] / hp_to_watts(c.max_rms_power_hp),
             "stroke": 1.0 - k * d["sigma_ram_m"] / c.stroke_m,
             "velocity": 1.0 - k * d["sigma_ram_rate_mps"] / c.velocity_mps,
-            "slack": 1.0 - d["max_sigma_dT_over_T0"] / c.max_sigma_dt_over_t0,
+            "slack": 1.0 - d["max_sigma_dT_over_T0"] / slack,
         }
         for name, v in m.items():
             v = np.asarray(v, dtype=float)
@@ -303,7 +307,7 @@ def binding_constraint(d: dict[str, np.ndarray]) -> tuple[str, str]:
         _, n, j = best
         return n, f"{n} is binding: {_describe_violation(d, n, j)}"
     counts = {n: int((~ok[n]).sum()) for n in names}
-    n = max(counts, key=counts.get)
+    n = max(counts, key=counts.__getitem__)
     return n, (
         f"no law meets even all but one constraint; {n} is violated by "
         f"{counts[n]} of {d['eps'].size} laws"
@@ -584,7 +588,7 @@ def _row(table: dict[str, np.ndarray], i: int) -> dict[str, Any]:
         "sigma_ram_rate_mps",
         "max_sigma_dT_over_T0",
     )
-    d = {k: float(table[k][i]) for k in keys}
+    d: dict[str, Any] = {k: float(table[k][i]) for k in keys}
     d["mean_power_hp"] = watts_to_hp(d["mean_power_w"])
     if math.isinf(d["flutter_speed_mps"]):
         d["flutter_speed_mps"] = None
@@ -721,7 +725,7 @@ def search(
     }
     if chosen is not None:
         report["design"] = chosen.to_dict()
-        bind = min(chosen.margins, key=chosen.margins.get)
+        bind = min(chosen.margins, key=chosen.margins.__getitem__)
         report["binding_constraint"] = bind
         report["message"] = one_line_summary(chosen, c)
         edge = grid_edge(grid, chosen)
@@ -836,6 +840,7 @@ def one_line_summary(d: Design, c: Constraints) -> str:
 def law_parameters(d: Design, c: Constraints) -> dict[str, Any]:
     """The tendon node parameters of the law itself (bridge_controller.schema names): sensor,
     gains, the hardware limits it was designed for, active from the start."""
+    assert c.stroke_m is not None and c.velocity_mps is not None, "constraints not resolved"
     return {
         "sensor": d.sensor,
         "gain_form": "nondimensional",

@@ -122,7 +122,7 @@ def _first_tau_without_flutter(
 
 def make_figures(
     out_dir: str | Path, progress: Callable[[str], None] | None = None, quick: bool = False
-) -> dict:
+) -> dict[str, Any]:
     """Write fig07.png ... fig26.png, comparison.md and comparison.json into out_dir.
 
     Returns the comparison as a dict. progress(msg) is called before each step. quick=True
@@ -151,9 +151,9 @@ def make_figures(
 class Grids:
     """Parameter grids of the figures."""
 
-    flutter_eps: dict
-    flutter_tau: dict
-    ratio_eps: dict
+    flutter_eps: dict[str, Any]
+    flutter_tau: dict[str, Any]
+    ratio_eps: dict[str, Any]
     ratio_tau: np.ndarray
     winds: np.ndarray
 
@@ -193,7 +193,7 @@ Sweep = dict[Case, list[ResponseResult]]
 Curves = dict[float, dict[str, np.ndarray]]
 
 
-def _make(out: Path, progress: Callable[[str], None] | None, grids: Grids) -> dict:
+def _make(out: Path, progress: Callable[[str], None] | None, grids: Grids) -> dict[str, Any]:
     """Every figure (computed, then plotted) and the comparison table; see make_figures."""
     say = progress or (lambda _m: None)
     bridges = {n: load_bridge(n) for n in ("sitka", "flexible")}
@@ -213,6 +213,7 @@ def _make(out: Path, progress: Callable[[str], None] | None, grids: Grids) -> di
         step(f"figures {nums[0]} and {nums[1]}: {LABEL[name]}, {sensor} sensor, flutter iteration")
         curves = _flutter_curves(b, sensor, grids)
         u0 = base[name].flutter_speed_mps
+        assert u0 is not None  # the uncontrolled bridges flutter
         _plot_flutter(
             out, name, sensor, nums, grids.flutter_tau[sensor], curves, u0, b.omega_f_radps
         )
@@ -514,7 +515,8 @@ def _pyplot() -> ModuleType:
 
 def _new_axes() -> tuple[Any, Any]:
     """A (figure, axes) pair of the single-panel figures' size."""
-    return _pyplot().subplots(figsize=(6.4, 4.8))
+    result: tuple[Any, Any] = _pyplot().subplots(figsize=(6.4, 4.8))
+    return result
 
 
 def _save(fig: Any, path: Path, dpi: int = 110) -> None:
@@ -655,7 +657,7 @@ def _plot_stability(
     _save(fig, path, dpi=100)
 
 
-def _write_comparison(out: Path, rows: list[Row]) -> dict:
+def _write_comparison(out: Path, rows: list[Row]) -> dict[str, Any]:
     """Write comparison.json and comparison.md into out; return the table (the JSON's dict)."""
     table = {
         "rows": [

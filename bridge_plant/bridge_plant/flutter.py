@@ -27,11 +27,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
+from typing import Any, overload
 
 import numpy as np
 from scipy import optimize
 
-from bridge_controller.servo import gains_from_nondimensional, servo_polynomials
+from bridge_controller.servo import Gain, gains_from_nondimensional, servo_polynomials
 from bridge_plant.aero import aero_coefficient_arrays
 from bridge_plant.bridge import Bridge
 
@@ -45,8 +46,17 @@ def check_sensor(sensor: str) -> str:
     return sensor
 
 
-def servo_gains(bridge: Bridge, sensor: str, eps: float, tau: float) -> tuple[float, float]:
-    """(R1 in 1/s, R0i) from (eps, tau) by eq 134; (0, 0) for sensor 'none'."""
+@overload
+def servo_gains(bridge: Bridge, sensor: str, eps: float, tau: float) -> tuple[float, float]: ...
+@overload
+def servo_gains(
+    bridge: Bridge, sensor: str, eps: np.ndarray, tau: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]: ...
+def servo_gains(
+    bridge: Bridge, sensor: str, eps: Gain, tau: Gain
+) -> tuple[Gain, Gain] | tuple[float, float]:
+    """(R1 in 1/s, R0i) from (eps, tau) by eq 134, elementwise for arrays; (0.0, 0.0) for
+    sensor 'none' (floats: the array callers all have a sensor)."""
     if check_sensor(sensor) == "none":
         return 0.0, 0.0
     return gains_from_nondimensional(eps, tau, bridge.omega_f_radps)
@@ -76,7 +86,7 @@ def _const(c: float | np.ndarray, rows: int) -> np.ndarray:
 
 def _char_poly_batch(
     bridge: Bridge,
-    u: np.ndarray,
+    u: float | np.ndarray,
     omega_star: float | np.ndarray,
     sensor: str,
     eps: float | np.ndarray,
@@ -130,7 +140,8 @@ def characteristic_polynomial(
     check_sensor(sensor)
     w = bridge.omega_f_radps if omega_star_radps is None else omega_star_radps
     coeffs, _ = _char_poly_batch(bridge, np.array([u_mps], float), w, sensor, eps, tau)
-    return coeffs[0]
+    result: np.ndarray = coeffs[0]
+    return result
 
 
 def poles(
@@ -270,7 +281,8 @@ def companion_roots(coeffs: np.ndarray) -> np.ndarray:
 
 def spectral_abscissa(coeffs: np.ndarray) -> np.ndarray:
     """max Re(root) for each coefficient row (N, n+1): via batched companion eigenvalues."""
-    return companion_roots(coeffs).real.max(axis=1)
+    result: np.ndarray = companion_roots(coeffs).real.max(axis=1)
+    return result
 
 
 @dataclass
@@ -295,7 +307,7 @@ class FlutterResult:
     message: str
     history: list[tuple[float, float]] = field(default_factory=list)  # (w*, u_f) per step
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (keys as in the CLI)."""
         d = asdict(self)
         d["history"] = [list(h) for h in self.history]
@@ -500,7 +512,8 @@ def routh_stable_batch(coeffs: np.ndarray) -> np.ndarray:
         new = np.zeros_like(cur)
         new[:, :-1] = (safe * prev[:, 1:] - prev[:, :1] * cur[:, 1:]) / safe
         prev, cur = cur, new
-    return ok & (cur[:, 0] > 0.0)
+    result: np.ndarray = ok & (cur[:, 0] > 0.0)
+    return result
 
 
 @dataclass
@@ -609,7 +622,8 @@ def _crossing_frequency_batch(
     """_crossing_frequency for many rows: |Im| of the root of largest real part (rad/s)."""
     c, _ = _char_poly_batch(bridge, u, w_star, sensor, eps, tau)
     r = companion_roots(c)
-    return np.abs(r[np.arange(r.shape[0]), np.argmax(r.real, axis=1)].imag)
+    result: np.ndarray = np.abs(r[np.arange(r.shape[0]), np.argmax(r.real, axis=1)].imag)
+    return result
 
 
 def flutter_batch(

@@ -27,6 +27,7 @@ diverged (flutter) and the plant stopped; nothing non-finite is ever published.
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 import time
@@ -131,7 +132,7 @@ class PlantNode(Node):
             self.create_subscription(
                 TendonCommand,
                 command_topic(cable),
-                lambda msg, c=cable: self._on_command(c, msg),
+                functools.partial(self._on_command, cable),
                 GRAPH_QOS,
             )
         self.timeouts = dict.fromkeys(CABLES, 0)
@@ -257,6 +258,7 @@ class PlantNode(Node):
         if self.plant.step(dict(self.ram)):
             return True
         div = self.plant.divergence
+        assert div is not None  # step returned False
         self.get_logger().error(
             f"the response diverged (flutter) at t = {div.t_s:.3f} s, mean wind "
             f"{div.wind_mps:.2f} m/s: {div.reason}; the plant stopped"

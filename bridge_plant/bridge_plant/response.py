@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -161,7 +162,8 @@ def output_psd(transfer: np.ndarray, s_ff: np.ndarray, s_mm: np.ndarray) -> np.n
     (output unit)^2 per rad/s; var(y_i) = int_-inf^inf Re S_ii dw.
     """
     sb = np.stack([s_ff, s_mm], axis=1)
-    return np.einsum("nik,nk,njk->nij", transfer, sb, np.conj(transfer))
+    result: np.ndarray = np.einsum("nik,nk,njk->nij", transfer, sb, np.conj(transfer))
+    return result
 
 
 def modal_psd(
@@ -216,7 +218,10 @@ def frequency_grid(
     each panel.
     """
     ndec = math.log10(omega_max / omega_min)
-    edges = [0.0, *np.geomspace(omega_min, omega_max, max(2, int(12 * refine * ndec)) + 1)]
+    edges: list[float] = [
+        0.0,
+        *np.geomspace(omega_min, omega_max, max(2, int(12 * refine * ndec)) + 1),
+    ]
     steps = 2.0 ** np.arange(-2, 30, 1.0 / max(refine, 1e-9))
     for p in np.atleast_1d(pole_list):
         wp, sp = abs(p.imag), abs(p.real)
@@ -228,9 +233,9 @@ def frequency_grid(
                     edges.append(e)
             if d > 4 * max(wp, omega_min):
                 break
-    edges = np.unique(np.asarray(edges))
+    edge_array = np.unique(np.asarray(edges))
     x, wts = _gauss(order)
-    a, b = edges[:-1], edges[1:]
+    a, b = edge_array[:-1], edge_array[1:]
     half = 0.5 * (b - a)
     nodes = (0.5 * (a + b))[:, None] + half[:, None] * x[None, :]
     weights = half[:, None] * wts[None, :]
@@ -249,7 +254,7 @@ def frequency_grid(
 
 
 def integrate_spectrum(
-    f: Callable[[np.ndarray], np.ndarray], pole_list: np.ndarray, **grid_kw: float
+    f: Callable[[np.ndarray], np.ndarray], pole_list: np.ndarray, **grid_kw: Any
 ) -> np.ndarray:
     """int_0^inf f(w) dw for vectorized f (returns shape (N, ...)), on frequency_grid."""
     nodes, weights = frequency_grid(pole_list, **grid_kw)
@@ -293,7 +298,7 @@ class ResponseResult:
     reduced_velocity: float
     within_data: bool
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict."""
         return asdict(self)
 

@@ -197,7 +197,8 @@ class SensorNoiseConfig:
             raise SensorNoiseError(
                 f"unknown sensor channel {name!r}: expected one of {', '.join(CHANNELS)}"
             )
-        return getattr(self, name)
+        noise: ChannelNoise = getattr(self, name)
+        return noise
 
     def with_values(self, values: Mapping[tuple[str, str], float]) -> SensorNoiseConfig:
         """A copy with {(channel, field): value} replaced (validated)."""

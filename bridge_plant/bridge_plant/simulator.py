@@ -32,7 +32,7 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, TextIO, runtime_checkable
 
 import numpy as np
 
@@ -204,7 +204,7 @@ class SimResult:
     slack_first_t_s: dict[str, float | None] = field(default_factory=dict)
     sensor_noise: str = "off"  # SensorNoiseConfig.label of the plant's sensors
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """Plain dict (JSON-ready)."""
         return asdict(self)
 
@@ -323,12 +323,12 @@ def run_simulation(
     tendon_kind: str = "controller",
     tendons: Sequence[TendonModel] | None = None,
     progress: Callable[[float, float], None] | None = None,
-    plant_kwargs: dict | None = None,
+    plant_kwargs: dict[str, Any] | None = None,
     record: bool = False,
     on_sample: SampleHook | None = None,
     dither: bool = False,
     sensor_noise: SensorNoiseConfig | None = None,
-) -> tuple[SimResult, dict | None]:
+) -> tuple[SimResult, dict[str, Any] | None]:
     """Run the plant for duration_s simulated seconds; return (summary, records or None).
 
     record=True also returns {'t_s', 'y', 'y_true'} arrays: the measured (what the sensors
@@ -460,7 +460,7 @@ def run_simulation(
     return res, out
 
 
-def tty_progress(stream=sys.stderr) -> Callable[[float, float], None] | None:
+def tty_progress(stream: TextIO = sys.stderr) -> Callable[[float, float], None] | None:
     """A progress-bar callback writing to stream if it is a terminal, else None."""
     if not (hasattr(stream, "isatty") and stream.isatty()):
         return None

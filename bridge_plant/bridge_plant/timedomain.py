@@ -46,6 +46,7 @@ import math
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 import numpy as np
 import scipy.linalg
@@ -119,7 +120,7 @@ class _Discrete:
     D: np.ndarray
     ABd: np.ndarray  # [Ad Bd], acting on [x; u]
     CD: np.ndarray  # [C D], acting on [x; u]
-    _eig: tuple | None = None
+    _eig: tuple[Any, ...] | None = None
 
 
 # ------------------------------------------------------------------------------------------
@@ -186,6 +187,15 @@ class SlackReport:
 # ------------------------------------------------------------------------------------------
 
 
+class LoadSource(Protocol):
+    """A buffeting load source: one row of 2N + 2 values per sample (F_1..F_N, M_1..M_N, u',
+    w'), as BuffetingSynthesizer gives."""
+
+    def take(self) -> np.ndarray: ...
+
+    def take_many(self, n: int) -> np.ndarray: ...
+
+
 class Plant:
     """The simulated bridge, stepped one sample at a time (deterministic for a seed).
 
@@ -207,7 +217,7 @@ class Plant:
         seed: int = 0,
         wind: WindSchedule | float = 0.0,
         modes: Sequence[int] = (1,),
-        buffeting: bool | object = True,
+        buffeting: bool | LoadSource | None = True,
         divergence_limit_m: float = 10.0,
         wind_quantum_mps: float = 0.01,
         initial_state: Sequence[float] | None = None,
@@ -245,7 +255,7 @@ class Plant:
         self.t0_n = float(bridge.dead_load_tension_n)
         n_load = self.model.n_q + 2
         if buffeting is True:
-            self.loads = BuffetingSynthesizer(
+            self.loads: LoadSource = BuffetingSynthesizer(
                 bridge,
                 self.rate_hz,
                 self.seed,
@@ -502,7 +512,7 @@ class Plant:
         return self.run_passive_measured(n_steps, ram)[0]
 
     def run_passive_measured(
-        self, n_steps: int, ram: Sequence[float] | None = None
+        self, n_steps: int, ram: Sequence[float] | np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Advance n_steps with the rams held fixed; return (true, measured) outputs of k+1..
 
@@ -635,7 +645,8 @@ def _propagate(d: _Discrete, x0: np.ndarray, U: np.ndarray) -> np.ndarray:
     Z = np.empty(W.shape, dtype=complex)
     for m in range(lam.size):
         Z[:, m], _ = scipy.signal.lfilter([1.0], [1.0, -lam[m]], W[:, m], zi=[lam[m] * z0[m]])
-    return (Z @ V.T).real
+    result: np.ndarray = (Z @ V.T).real
+    return result
 
 
 class _ZeroLoads:

@@ -38,7 +38,7 @@ from __future__ import annotations
 import bisect
 import csv
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -67,6 +67,9 @@ class WindSchedule:
 
     times_s: tuple[float, ...]
     speeds_mps: tuple[float, ...]
+    if TYPE_CHECKING:
+        # Set by __post_init__ (declared for the type checker only: not a dataclass field).
+        _constant: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         t, u = self.times_s, self.speeds_mps
@@ -88,12 +91,12 @@ class WindSchedule:
     @property
     def is_constant(self) -> bool:
         """True when the speed never changes."""
-        return self._constant  # type: ignore[attr-defined]
+        return self._constant
 
     def __call__(self, t_s: float) -> float:
         """Mean wind speed (m/s) at time t_s (s)."""
         t, u = self.times_s, self.speeds_mps
-        if self._constant or t_s <= t[0]:  # type: ignore[attr-defined]
+        if self._constant or t_s <= t[0]:
             return u[0]
         if t_s >= t[-1]:
             return u[-1]
@@ -181,13 +184,14 @@ def karman_beta_hz(bridge: Bridge, u_mps: float) -> float:
     u1 = reference_wind_mps(bridge, u_mps)
     p = bridge.power_law_p
     z1 = bridge.reference_height_z1_m
-    return (
+    beta_hz: float = (
         bridge.karman_k2
         * p
         * bridge.surface_drag_k ** (-0.5)
         * (u1 / z1)
         * (bridge.deck_height_m / z1) ** (4.0 * p - 1.0)
     )
+    return beta_hz
 
 
 def su_plus(bridge: Bridge, u_mps: float, omega_radps: np.ndarray | float) -> np.ndarray:
@@ -200,13 +204,14 @@ def su_plus(bridge: Bridge, u_mps: float, omega_radps: np.ndarray | float) -> np
     if u1 == 0.0:
         return np.zeros_like(w)
     wb = 2.0 * math.pi * karman_beta_hz(bridge, u_mps)
-    return (
+    result: np.ndarray = (
         6.0
         * bridge.karman_k1
         * bridge.surface_drag_k
         * u1**2
         / (wb * (1.0 + (w / wb) ** 2) ** (5.0 / 6.0))
     )
+    return result
 
 
 def sw_plus(bridge: Bridge, u_mps: float, omega_radps: np.ndarray | float) -> np.ndarray:
@@ -216,13 +221,14 @@ def sw_plus(bridge: Bridge, u_mps: float, omega_radps: np.ndarray | float) -> np
     if u1 == 0.0:
         return np.zeros_like(w)
     z = bridge.deck_height_m
-    return (
+    result: np.ndarray = (
         6.0
         * bridge.surface_drag_k
         * u1
         * z
         / (2.0 * math.pi * (1.0 + 2.0 * w * z / (math.pi * u1)) ** 2)
     )
+    return result
 
 
 def _decay_lambda(bridge: Bridge, u_mps: float, w: np.ndarray) -> np.ndarray:
