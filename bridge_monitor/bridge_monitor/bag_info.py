@@ -11,11 +11,12 @@ from __future__ import annotations
 import json
 import sys
 from datetime import UTC, datetime
+from typing import Any
 
 from bridge_monitor import bag_cli, bag_reader, bag_recovery, bag_types
 
 
-def _size(n: int) -> str:
+def _size(n: float) -> str:
     for unit in ("B", "KiB", "MiB", "GiB"):
         if n < 1024 or unit == "GiB":
             return f"{n:.1f} {unit}" if unit != "B" else f"{n} B"
@@ -56,7 +57,7 @@ def format_summary(s: bag_reader.BagSummary) -> str:
     return "\n".join(lines)
 
 
-def summary_dict(s: bag_reader.BagSummary) -> dict:
+def summary_dict(s: bag_reader.BagSummary) -> dict[str, Any]:
     """The summary as JSON-ready data (times in ns and s)."""
     return {
         "path": str(s.path),

@@ -73,7 +73,7 @@ def _check_bag_path(path: Path) -> None:
         raise BagError(f"{path} is not a bag: no metadata.yaml")
 
 
-def open_reader(path: str | os.PathLike) -> Reader:
+def open_reader(path: str | os.PathLike[str]) -> Reader:
     """An opened rosbags Reader; missing, truncated or corrupt bags raise BagError."""
     path = Path(path)
     _check_bag_path(path)
@@ -85,11 +85,12 @@ def open_reader(path: str | os.PathLike) -> Reader:
     return reader
 
 
-def bag_metadata(path: Path) -> dict:
+def bag_metadata(path: Path) -> dict[str, Any]:
     """The rosbag2_bagfile_information of a bag's metadata.yaml (after open_reader checked it)."""
-    return YAML(typ="safe").load((path / "metadata.yaml").read_text())[
+    result: dict[str, Any] = YAML(typ="safe").load((path / "metadata.yaml").read_text())[
         "rosbag2_bagfile_information"
     ]
+    return result
 
 
 def storage_files(path: Path) -> list[Path]:
@@ -97,7 +98,7 @@ def storage_files(path: Path) -> list[Path]:
     return [path / Path(f).name for f in bag_metadata(path)["relative_file_paths"]]
 
 
-def summarize(path: str | os.PathLike) -> BagSummary:
+def summarize(path: str | os.PathLike[str]) -> BagSummary:
     """The summary of a bag (from its storage files, checked by rosbags)."""
     path = Path(path)
     reader = open_reader(path)
@@ -128,7 +129,7 @@ def summarize(path: str | os.PathLike) -> BagSummary:
 
 
 def iter_messages(
-    path: str | os.PathLike, topics: Iterable[str] | None = None, start_offset_s: float = 0.0
+    path: str | os.PathLike[str], topics: Iterable[str] | None = None, start_offset_s: float = 0.0
 ) -> Iterator[BagMessage]:
     """The bag's messages in time order, optionally only some topics and from an offset (s).
 
@@ -154,7 +155,7 @@ def iter_messages(
 
 
 def read_messages(
-    path: str | os.PathLike, topics: Iterable[str] | None = None, decode: bool = True
+    path: str | os.PathLike[str], topics: Iterable[str] | None = None, decode: bool = True
 ) -> list[tuple[str, int, Any]]:
     """All (topic, timestamp_ns, message) of a bag; message is a rosbags object if decode."""
     store = typestore()

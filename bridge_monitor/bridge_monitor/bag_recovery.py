@@ -45,7 +45,7 @@ from bridge_monitor.bag_writer import (
 )
 
 
-def check_bag(path: str | os.PathLike) -> None:
+def check_bag(path: str | os.PathLike[str]) -> None:
     """Read every record of every storage file, checking chunk CRCs; BagError if damaged.
 
     MCAP files are read with the mcap library's stream reader (CRCs checked where the writer
@@ -89,7 +89,7 @@ def _mcap_records(path: Path) -> Iterator[Any]:
             return
 
 
-def recover_bag(path: str | os.PathLike) -> BagSummary:
+def recover_bag(path: str | os.PathLike[str]) -> BagSummary:
     """Make a bag whose recorder was killed readable: finish its MCAP files, write metadata.
 
     Unfinished files are rewritten, streaming, with every message up to the last complete

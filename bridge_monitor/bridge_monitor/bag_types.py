@@ -98,7 +98,7 @@ def ensure_type(msgtype: str, store: Typestore | None = None) -> bool:
     return True
 
 
-def _nested_types(desc: tuple) -> list[str]:
+def _nested_types(desc: tuple[Any, ...]) -> list[str]:
     nodetype, arg = desc
     if nodetype == Nodetype.NAME:
         return [arg]
@@ -181,7 +181,7 @@ def build_message(
     return cls(**kwargs)
 
 
-def _field_value(desc: tuple, value: Any, store: Typestore) -> Any:
+def _field_value(desc: tuple[Any, ...], value: Any, store: Typestore) -> Any:
     nodetype, arg = desc
     if nodetype == Nodetype.BASE:
         basetype = arg[0]
@@ -199,7 +199,7 @@ def _field_value(desc: tuple, value: Any, store: Typestore) -> Any:
     # ARRAY (fixed size) or SEQUENCE
     (subtype, subarg), size = arg
     if subtype == Nodetype.BASE and subarg[0] in NUMPY_DTYPES:
-        arr = np.asarray([] if value is None else value, dtype=NUMPY_DTYPES[subarg[0]])
+        arr: np.ndarray = np.asarray([] if value is None else value, dtype=NUMPY_DTYPES[subarg[0]])
         if nodetype == Nodetype.ARRAY and value is None:
             arr = np.zeros(size, dtype=NUMPY_DTYPES[subarg[0]])
         return arr

@@ -217,7 +217,7 @@ class BagWriter:
 
     def __init__(
         self,
-        path: str | os.PathLike,
+        path: str | os.PathLike[str],
         *,
         max_bag_size_bytes: int = 0,
         max_bag_duration_s: float = 0.0,
@@ -257,7 +257,7 @@ class BagWriter:
         self._yaml.default_flow_style = False
 
     @classmethod
-    def for_existing(cls, path: str | os.PathLike) -> BagWriter:
+    def for_existing(cls, path: str | os.PathLike[str]) -> BagWriter:
         """A writer's topic and metadata bookkeeping for a bag folder that exists (no file is
         opened): what recovery fills in from the files it reads."""
         writer = cls.__new__(cls)
@@ -388,7 +388,7 @@ class BagWriter:
         ):
             self._file.close_chunk()
 
-    def metadata(self, files: list[FileStats]) -> dict:
+    def metadata(self, files: list[FileStats]) -> dict[str, Any]:
         """The rosbag2_bagfile_information of files (each file's own, or the bag's)."""
         counted = [f for f in files if f.count]
         start = min((f.start_ns for f in counted), default=0)
@@ -406,7 +406,7 @@ class BagWriter:
                         "name": t.connection.topic,
                         "type": t.connection.msgtype,
                         "serialization_format": "cdr",
-                        "offered_qos_profiles": dump_qos_v9(t.connection.ext.offered_qos_profiles),
+                        "offered_qos_profiles": dump_qos_v9(_offered_qos(t.connection)),
                         "type_description_hash": t.connection.digest,
                     },
                     "message_count": t.count,
@@ -447,7 +447,14 @@ class BagWriter:
         write_metadata(self.path, self.metadata(self.files))
 
 
-def write_metadata(bag: Path, info: dict) -> None:
+def _offered_qos(connection: Connection) -> list[Qos]:
+    """The offered QoS profiles of one of this writer's (rosbag2) connections."""
+    ext = connection.ext
+    assert isinstance(ext, ConnectionExtRosbag2)  # BagWriter.add_topic makes only these
+    return ext.offered_qos_profiles
+
+
+def write_metadata(bag: Path, info: dict[str, Any]) -> None:
     """Write bag/metadata.yaml atomically (tmp file + rename)."""
     yaml = YAML(typ="safe")
     yaml.default_flow_style = False

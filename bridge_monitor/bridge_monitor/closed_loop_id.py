@@ -41,6 +41,7 @@ import math
 from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy import linalg, optimize
@@ -107,7 +108,8 @@ def sdof_zoh_response(
     z = np.exp(1j * np.asarray(omega_radps, dtype=float) * dt_s)
     # C (zI - Ad)^-1 Bd with C = [1, 0], closed form for 2x2
     det = (z - ad[0, 0]) * (z - ad[1, 1]) - ad[0, 1] * ad[1, 0]
-    return ((z - ad[1, 1]) * bd[0] + ad[0, 1] * bd[1]) / det
+    result: np.ndarray = ((z - ad[1, 1]) * bd[0] + ad[0, 1] * bd[1]) / det
+    return result
 
 
 # ----------------------------------------------------------------------------------------------
@@ -193,7 +195,8 @@ def _pooled(v: np.ndarray, half: int) -> np.ndarray:
     i = np.arange(v.size)
     lo = np.clip(i - half, 0, v.size)
     hi = np.clip(i + half + 1, 0, v.size)
-    return (c[hi] - c[lo]) / (hi - lo)
+    result: np.ndarray = (c[hi] - c[lo]) / (hi - lo)
+    return result
 
 
 def fit_mode(
@@ -429,7 +432,7 @@ class ClosedLoopIdentifier:
         self._dft: dict[str, PeriodDFT] = {}
         self._t: list[float] = []
         self._x: list[np.ndarray] = []
-        self._cached: tuple[tuple, OpenLoopResult] | None = None
+        self._cached: tuple[tuple[Any, ...], OpenLoopResult] | None = None
 
     def set_dither(self, spec: DitherSpec | None) -> None:
         """Use this dither's lines from now on (a change restarts the periods)."""
@@ -570,7 +573,7 @@ def closed_loop_flutter_speed(
     return None
 
 
-def law_from_fields(f: Mapping) -> tuple[TendonLaw, DitherSpec | None]:
+def law_from_fields(f: Mapping[str, Any]) -> tuple[TendonLaw, DitherSpec | None]:
     """(TendonLaw, DitherSpec or None) from the fields of a bridge_msgs/TendonLaw (a mapping
     or a message read with getattr; see `law_fields`)."""
     law = TendonLaw(str(f["sensor"]), float(f["r1_per_s"]), float(f["r0"]))
@@ -600,7 +603,7 @@ LAW_FIELDS = (
 )
 
 
-def law_fields(msg: object) -> dict:
+def law_fields(msg: object) -> dict[str, Any]:
     """The LAW_FIELDS of a TendonLaw message as a dict."""
     return {k: getattr(msg, k) for k in LAW_FIELDS}
 

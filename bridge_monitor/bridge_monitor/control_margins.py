@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -102,9 +103,9 @@ def control_view(
 
 
 def _speed_std(
-    gains: dict,
+    gains: Mapping[str, tuple[float, float, float]],
     p: FlutterPrediction,
-    laws: dict,
+    laws: Mapping[str, TendonLaw],
     cables: Sequence[str],
     lo: float,
     hi: float,
@@ -145,7 +146,7 @@ class ControlView:
     on_speed_std: float = math.nan
     on_reason: str = ""
 
-    def fields(self) -> dict:
+    def fields(self) -> dict[str, Any]:
         """The control_lost_* / control_on_* fields of MonitorStatus."""
         names = [k for k in ("bending", "torsion") if k in self.modes]
         p = self.lost_prediction
@@ -163,8 +164,12 @@ class ControlView:
             "control_lost_zw_margin": self.lost_zw,
             "control_lost_hurwitz_margin": self.lost_hurwitz,
             "control_lost_prediction_valid": lost_ok,
-            "control_lost_flutter_speed_mps": p.speed_mps if lost_ok else math.nan,
-            "control_lost_flutter_speed_std_mps": p.speed_std_mps if lost_ok else math.nan,
+            "control_lost_flutter_speed_mps": (
+                p.speed_mps if p is not None and lost_ok else math.nan
+            ),
+            "control_lost_flutter_speed_std_mps": (
+                p.speed_std_mps if p is not None and lost_ok else math.nan
+            ),
             "control_lost_reason": lost_reason,
             "closed_loop_mode_frequency_hz": [m[0] for m in self.closed_modes],
             "closed_loop_mode_damping_ratio": [m[1] for m in self.closed_modes],

@@ -100,11 +100,11 @@ class _Columns:
         self.keep = keep
         self.stamps: list[int] = []
         self.logs: list[int] = []
-        self.rows: list[tuple] = []
+        self.rows: list[tuple[Any, ...]] = []
         self.messages: list[Any] = []
         names = tuple(dtypes)
         # (attrgetter of several names gives a tuple; of one, the value itself)
-        self.values: Callable[[Any], tuple] = (
+        self.values: Callable[[Any], tuple[Any, ...]] = (
             operator.attrgetter(*names)
             if len(names) > 1
             else lambda msg: tuple(getattr(msg, n) for n in names)
@@ -131,7 +131,7 @@ class _Columns:
 
 
 def read_graph_bag(
-    path: str | os.PathLike, progress: Callable[[int, int], None] | None = None
+    path: str | os.PathLike[str], progress: Callable[[int, int], None] | None = None
 ) -> GraphBag:
     """Read the graph's data topics of a bag in one pass; progress(done, total) every
     PROGRESS_EVERY messages and at the end. Raises BagError (one line) for a missing,

@@ -44,6 +44,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy import linalg, signal
@@ -113,7 +114,7 @@ class Decimator:
             self._zi = self._zi_unit[:, :, None] * x[0][None, None, :]
         y, self._zi = signal.sosfilt(self._sos, x, axis=0, zi=self._zi)
         first = (-self._phase) % self.factor
-        out = y[first :: self.factor]
+        out: np.ndarray = y[first :: self.factor]
         self._phase = (self._phase + x.shape[0]) % self.factor
         return out
 
@@ -192,7 +193,7 @@ def ssi_poles(
     """Poles and mode shapes at each model order from a block Hankel covariance matrix."""
     u, s, vt = np.linalg.svd(hankel)
     nl = int(n_channels)
-    out = []
+    out: list[OrderPoles] = []
     valid = [n for n in orders if 2 <= n <= s.size]
     if not valid:
         return out
@@ -257,7 +258,7 @@ class Mode:
         """beta = zeta w_n (1/s); zero at flutter, negative above."""
         return 2.0 * np.pi * self.frequency_hz * self.damping_ratio
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """JSON form of issue 6 item 6 (plus kind)."""
         return {
             "kind": self.kind,
@@ -287,7 +288,7 @@ class IdentificationResult:
     torsion_decay_rate_std: float | None
     n_samples: int
     fs_hz: float
-    extra: dict = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -339,7 +340,8 @@ def _stable_mask(op: OrderPoles, other: OrderPoles, cfg: SSIConfig) -> np.ndarra
         & (np.abs(z1 - z2) < np.maximum(cfg.stab_damp_abs, cfg.stab_damp_rel * np.abs(z1)))
         & (mac > cfg.stab_mac)
     )
-    return ok.any(axis=1)
+    result: np.ndarray = ok.any(axis=1)
+    return result
 
 
 def _pick(
@@ -420,7 +422,7 @@ def identify(y: np.ndarray, fs_hz: float, cfg: SSIConfig) -> IdentificationResul
     ntot = counts.sum()
     full = _pick(ssi_poles(total / ntot, nl, fs_hz, cfg.orders), cfg)
 
-    reps: list[dict] = []
+    reps: list[dict[str, Any]] = []
     if nb > 1:
         for b in range(nb):
             h = (total - sums[b]) / (ntot - counts[b])
@@ -444,12 +446,13 @@ def identify(y: np.ndarray, fs_hz: float, cfg: SSIConfig) -> IdentificationResul
     poly = zw = zw_std = hz = hz_std = None
     if "bending" in full and "torsion" in full:
         poly, zw, hz = _margins_of(full["bending"][:2], full["torsion"][:2])
-        zws, hzs = [], []
+        zws: list[float] = []
+        hzs: list[float] = []
         for r in reps:
             if "bending" in r and "torsion" in r:
-                _, a, b = _margins_of(r["bending"][:2], r["torsion"][:2])
-                zws.append(a)
-                hzs.append(b)
+                _, zw_r, hz_r = _margins_of(r["bending"][:2], r["torsion"][:2])
+                zws.append(zw_r)
+                hzs.append(hz_r)
         if len(zws) >= max(2, nb // 2):
             zw_std, hz_std = _jackknife_std(zw, zws), _jackknife_std(hz, hzs)
         else:

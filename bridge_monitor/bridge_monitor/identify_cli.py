@@ -25,6 +25,7 @@ import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -77,7 +78,7 @@ class Record:
     rams_m: np.ndarray | None = None
     anchorage_m: np.ndarray | None = None
     tendon_modes: np.ndarray | None = None
-    laws: dict = field(default_factory=dict)
+    laws: dict[str, Any] = field(default_factory=dict)
 
     def validate(self) -> None:
         """Raise UserError on inconsistent shapes or too few samples."""
@@ -113,7 +114,7 @@ def analyze_record(
     ssi: SSIConfig | None = None,
     predictor: FlutterPredictor | None = None,
     progress: bool = False,
-) -> dict:
+) -> dict[str, Any]:
     """Run the monitor's algorithms over a record, one result per window; JSON-ready dict.
 
     Windows are (t_end - window_s, t_end] for t_end = t_last, t_last - step_s, ... as long as
@@ -150,7 +151,7 @@ def analyze_record(
         sz = np.std(np.column_stack([rec.z_left_m[lo:hi], rec.z_right_m[lo:hi]]), axis=0)
         u_mean = float(np.mean(rec.wind_mps[lo:hi]))
         dlo, dhi = np.searchsorted(td, [t_end - window_s, t_end], side="right")
-        entry: dict = {
+        entry: dict[str, Any] = {
             "t_end_s": float(t_end),
             "mean_wind_mps": u_mean,
             "sigma_z_m": float(sz.max()),
@@ -229,7 +230,7 @@ class _ClosedLoopWindows:
         )
         self.predictor = FlutterPredictor(min_spacing_s=window_s)
 
-    def window(self, lo: int, hi: int, t_end: float, u_mean: float) -> dict:
+    def window(self, lo: int, hi: int, t_end: float, u_mean: float) -> dict[str, Any]:
         """{"open_loop": {...}, "closed_loop": {...}} of the samples lo:hi."""
         rec = self.rec
         assert rec.rams_m is not None and rec.anchorage_m is not None
@@ -285,7 +286,7 @@ class _ClosedLoopWindows:
             )
         ]
 
-        def side(key: str, modes: list) -> dict:
+        def side(key: str, modes: list[Any]) -> dict[str, Any]:
             valid = v[f"control_{key}_prediction_valid"]
             return {
                 "modes": modes,
@@ -315,20 +316,22 @@ def read_npz(path: Path) -> Record:
     try:
         with np.load(path) as d:
 
-            def get(k: str, required: bool = True) -> np.ndarray | None:
-                if k in d:
-                    return np.asarray(d[k], dtype=float)
-                if required:
+            def optional(k: str) -> np.ndarray | None:
+                return np.asarray(d[k], dtype=float) if k in d else None
+
+            def get(k: str) -> np.ndarray:
+                a = optional(k)
+                if a is None:
                     raise UserError(f"{path}: missing array {k!r}")
-                return None
+                return a
 
             return Record(
                 t_s=get("t_s"),
                 z_left_m=get("z_left_m"),
                 z_right_m=get("z_right_m"),
                 wind_mps=get("wind_mps"),
-                tension_n=get("tension_n", False),
-                ram_velocity_mps=get("ram_velocity_mps", False),
+                tension_n=optional("tension_n"),
+                ram_velocity_mps=optional("ram_velocity_mps"),
             )
     except (OSError, ValueError) as exc:
         raise UserError(f"{path}: cannot read ({exc})") from None
@@ -357,7 +360,8 @@ def read_bag(path: Path) -> Record:
 
     def on_t(topic: TopicArrays, values: np.ndarray) -> np.ndarray:
         a = _sorted_rows(topic.t_s, values)
-        return np.interp(t, a[:, 0], a[:, 1])
+        result: np.ndarray = np.interp(t, a[:, 0], a[:, 1])
+        return result
 
     w = on_t(wind, wind.col("mean_speed_mps") + wind.col("u_fluctuation_mps"))
     tension = velocity = rams = anchorage = modes = None
@@ -398,7 +402,7 @@ def _at_stamps(t: np.ndarray, a: np.ndarray, col: int) -> np.ndarray:
     where a stamp has none)."""
     idx = np.searchsorted(a[:, 0], t)
     idx = np.clip(idx, 0, a.shape[0] - 1)
-    out = a[idx, col]
+    out: np.ndarray = a[idx, col]
     out[np.abs(a[idx, 0] - t) > 1e-6] = np.nan
     return out
 
@@ -420,7 +424,7 @@ def _fmt(x: float | None, spec: str) -> str:
     return "-" if x is None else format(x, spec)
 
 
-def format_table(result: dict) -> str:
+def format_table(result: dict[str, Any]) -> str:
     """Human-readable table, one line per window."""
     lines = [
         "  t_end_s  wind_m/s  sigmaZ_m   f_b_Hz   zeta_b (std)      f_t_Hz   zeta_t (std)"

@@ -134,7 +134,8 @@ def _level(value: Any) -> int:
 def stamp_s(msg: Any) -> float:
     """The header stamp of msg, s."""
     st = msg.header.stamp
-    return st.sec + st.nanosec * 1e-9
+    result: float = st.sec + st.nanosec * 1e-9
+    return result
 
 
 def status_fields(msg: Any, keys: Iterable[str] = STATUS_FIELD_KEYS) -> dict[str, Any]:
@@ -299,7 +300,7 @@ class LiveSummary:
             }
 
 
-def _trim(history: deque, oldest_s: float) -> None:
+def _trim(history: deque[Any], oldest_s: float) -> None:
     while history and history[0][0] < oldest_s:
         history.popleft()
 

@@ -162,7 +162,8 @@ class LiveNode(Node):
             host=host,
             port=port,
             context=self.fg_context,
-            server_listener=_Listener(self.stats),
+            # the SDK calls only the callbacks a listener has (not the whole ServerListener)
+            server_listener=_Listener(self.stats),  # type: ignore[arg-type]
             message_backlog_size=backlog,
         )
         self.port = self.server.port

@@ -22,11 +22,12 @@ from __future__ import annotations
 import numpy as np
 
 
-def poles_from_modes(freq_hz: np.ndarray, damping_ratio: np.ndarray) -> np.ndarray:
+def poles_from_modes(freq_hz: np.ndarray | float, damping_ratio: np.ndarray | float) -> np.ndarray:
     """Upper-half-plane poles -zeta w_n + j w_n sqrt(1 - zeta**2) (rad/s) of modes (Hz, -)."""
     wn = 2.0 * np.pi * np.asarray(freq_hz, dtype=float)
     z = np.asarray(damping_ratio, dtype=float)
-    return -z * wn + 1j * wn * np.sqrt(np.clip(1.0 - z * z, 0.0, None))
+    result: np.ndarray = -z * wn + 1j * wn * np.sqrt(np.clip(1.0 - z * z, 0.0, None))
+    return result
 
 
 def modal_from_pole(pole: complex) -> tuple[float, float]:

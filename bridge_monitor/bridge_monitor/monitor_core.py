@@ -23,6 +23,7 @@ from __future__ import annotations
 import heapq
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -160,7 +161,9 @@ class MonitorCore:
         self.last_seen[key] = now_s
 
     # -- inputs ----------------------------------------------------------------------------
-    def add_deck(self, t_s: float, z_left_m: float, z_right_m: float, now_s: float | None = None):
+    def add_deck(
+        self, t_s: float, z_left_m: float, z_right_m: float, now_s: float | None = None
+    ) -> None:
         """Midspan edge deflections (m) at stamp t_s; runs identification when it is due."""
         self._seen("deck", t_s, now_s)
         self.deck.add(t_s, np.array([z_left_m, z_right_m]))
@@ -330,7 +333,7 @@ class MonitorCore:
         )
 
     # -- outputs ---------------------------------------------------------------------------
-    def status(self) -> dict:
+    def status(self) -> dict[str, Any]:
         """Fields of bridge_msgs/MonitorStatus (NaN where not computable yet)."""
         nan = math.nan
         sz = self.deck.std() if self.deck.count else np.array([nan, nan])
@@ -446,17 +449,21 @@ class MonitorCore:
                     "the tendons dither (see the control-lost margin)",
                 )
             )
-        elif r is None or r.hurwitz_margin is None:
+        elif r is None or r.hurwitz_margin is None or r.zw_margin is None:
             out.append(Diagnostic("flutter margin", STALE, "no identification yet"))
         else:
             u = float(self.wind.mean()[0]) if self.wind.count else math.nan
             vals = {"zw_margin": f"{r.zw_margin:.6g}", "hurwitz_margin": f"{r.hurwitz_margin:.6g}"}
             if p.available:
                 vals["predicted_flutter_speed_mps"] = f"{p.speed_mps:.4g}"
-            if r.hurwitz_margin <= 0 or r.zw_margin <= 0 or (p.available and u >= p.speed_mps):
+            if (
+                r.hurwitz_margin <= 0
+                or r.zw_margin <= 0
+                or (p.speed_mps is not None and u >= p.speed_mps)
+            ):
                 out.append(Diagnostic("flutter margin", ERROR, "identified unstable", vals))
             elif r.hurwitz_margin < cfg.hurwitz_warn or (
-                p.available and u >= cfg.flutter_warn_fraction * p.speed_mps
+                p.speed_mps is not None and u >= cfg.flutter_warn_fraction * p.speed_mps
             ):
                 out.append(Diagnostic("flutter margin", WARN, "close to flutter", vals))
             else:
@@ -501,7 +508,7 @@ class MonitorCore:
 
 #: Order of the inputs of one stamp when they are applied (the in-process simulator's order).
 INPUT_RANK = {"anchorage": 0, "deck": 1, "wind": 2, "command": 3}
-_CABLE_RANK = {c: i for i, c in enumerate(CABLES)}
+_CABLE_RANK: dict[str | None, int] = {c: i for i, c in enumerate(CABLES)}
 
 
 class StampOrderedFeed:
@@ -527,7 +534,7 @@ class StampOrderedFeed:
         self.core = core
         self.period_ns = max(1, round(publish_period_s * 1e9))
         self.lag_ns = round(reorder_lag_s * 1e9)
-        self._heap: list[tuple] = []
+        self._heap: list[tuple[Any, ...]] = []
         self._seq = 0
         self._newest_deck_ns: int | None = None
         self._applied_ns: int | None = None  # stamp of the newest applied sample
@@ -542,10 +549,10 @@ class StampOrderedFeed:
         self,
         kind: str,
         stamp_ns: int,
-        values: tuple,
+        values: tuple[Any, ...],
         cable: str | None = None,
         now_s: float | None = None,
-    ) -> list[tuple[int, dict]]:
+    ) -> list[tuple[int, dict[str, Any]]]:
         """Buffer one sample; return the statuses that became due (stamp_ns, fields)."""
         self.received += 1
         key = kind if cable is None else f"{kind}/{cable}"
@@ -560,7 +567,7 @@ class StampOrderedFeed:
             values,
         )
         self._seq += 1
-        out: list[tuple[int, dict]] = []
+        out: list[tuple[int, dict[str, Any]]] = []
         if self._applied_ns is not None and stamp_ns < self._applied_ns:
             self.late += 1
             self._apply_to_core(item)
@@ -572,15 +579,15 @@ class StampOrderedFeed:
             self._release(self._newest_deck_ns - self.lag_ns, out)
         return out
 
-    def flush(self) -> list[tuple[int, dict]]:
+    def flush(self) -> list[tuple[int, dict[str, Any]]]:
         """Apply every buffered sample (end of data); return the statuses that became due."""
-        out: list[tuple[int, dict]] = []
+        out: list[tuple[int, dict[str, Any]]] = []
         if self._heap:
             self._release(max(i[0] for i in self._heap), out)
         self._close_group(out)
         return out
 
-    def _release(self, watermark_ns: int, out: list) -> None:
+    def _release(self, watermark_ns: int, out: list[Any]) -> None:
         while self._heap and self._heap[0][0] <= watermark_ns:
             item = heapq.heappop(self._heap)
             if self._group_ns is not None and item[0] != self._group_ns:
@@ -590,7 +597,7 @@ class StampOrderedFeed:
         if self._group_ns is not None and self._group_ns < watermark_ns:
             self._close_group(out)
 
-    def _apply(self, item: tuple, out: list) -> None:
+    def _apply(self, item: tuple[Any, ...], out: list[Any]) -> None:
         self._apply_to_core(item)
         stamp_ns, kind = item[0], item[4]
         self._applied_ns = stamp_ns if self._applied_ns is None else max(self._applied_ns, stamp_ns)
@@ -598,7 +605,7 @@ class StampOrderedFeed:
             self._group_ns, self._group_deck = stamp_ns, False
         self._group_deck = self._group_deck or kind == "deck"
 
-    def _apply_to_core(self, item: tuple) -> None:
+    def _apply_to_core(self, item: tuple[Any, ...]) -> None:
         stamp_ns, _, _, _, kind, cable, values = item
         t_s = stamp_ns / 1e9
         core = self.core
@@ -615,7 +622,7 @@ class StampOrderedFeed:
         finally:
             core.arrivals_recorded_by_caller = False
 
-    def _close_group(self, out: list) -> None:
+    def _close_group(self, out: list[Any]) -> None:
         if self._group_ns is None:
             return
         stamp_ns, deck = self._group_ns, self._group_deck

@@ -28,6 +28,7 @@ BLAS on a busy machine is several times slower (bridge_monitor/benchmarks).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -109,17 +110,17 @@ class MonitorNode(Node):
             self.create_subscription(
                 AnchorageState,
                 anchorage_topic(cab),
-                lambda m, c=cab: self._on_anchorage(c, m),
+                functools.partial(self._on_anchorage, cab),
                 qin,
             )
             self.create_subscription(
                 TendonCommand,
                 command_topic(cab),
-                lambda m, c=cab: self._on_command(c, m),
+                functools.partial(self._on_command, cab),
                 qin,
             )
             self.create_subscription(
-                TendonLaw, law_topic(cab), lambda m, c=cab: self._on_law(c, m), LAW_QOS
+                TendonLaw, law_topic(cab), functools.partial(self._on_law, cab), LAW_QOS
             )
         qout = QoSProfile(
             history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE

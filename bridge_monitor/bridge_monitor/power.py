@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -24,7 +25,10 @@ from bridge_monitor.running_stats import SlidingWindowStats
 
 def instantaneous_power(tension_n: np.ndarray, ram_velocity_mps: np.ndarray) -> np.ndarray:
     """Instantaneous ram power -T dS/dt (W), elementwise."""
-    return -np.asarray(tension_n, dtype=float) * np.asarray(ram_velocity_mps, dtype=float)
+    result: np.ndarray = -np.asarray(tension_n, dtype=float) * np.asarray(
+        ram_velocity_mps, dtype=float
+    )
+    return result
 
 
 @dataclass(frozen=True)
@@ -54,7 +58,7 @@ class PowerStats:
         """Peak |total instantaneous power| in the window (hp)."""
         return float(watts_to_hp(self.total_peak_w))
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """Plain-data form (lists and floats) for JSON output."""
         return {
             "mean_w": self.mean_w.tolist(),

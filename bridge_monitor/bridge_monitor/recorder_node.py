@@ -11,6 +11,7 @@ deep keep-last history so that nothing is lost in lockstep. Default topics: ever
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import re
 import signal
@@ -155,9 +156,8 @@ class Recorder(Node):
             self.get_logger().warning(f"not recording {topic} ({msgtype}): {exc}")
             self.skipped.add(topic)
             return
-        self.subs[topic] = self.create_subscription(
-            cls, topic, lambda data, info, t=topic: self.on_message(t, data, info), qos, raw=True
-        )
+        on_data = functools.partial(self.on_message, topic)  # called with (data, info)
+        self.subs[topic] = self.create_subscription(cls, topic, on_data, qos, raw=True)
         if self.verbose:
             kind = "reliable" if qos.reliability == ReliabilityPolicy.RELIABLE else "best effort"
             print(f"Subscribed to topic '{topic}' ({msgtype}, {kind})", flush=True)

@@ -49,7 +49,7 @@ def _f(x: Any, spec: str = ".4g") -> str:
     return "no data" if x is None else format(x, spec)
 
 
-def summary_markdown(s: dict) -> str:
+def summary_markdown(s: dict[str, Any]) -> str:
     """The summary as a short markdown page."""
     lines = [f"# Run report: {s['bag']}", ""]
     lines += [
@@ -154,7 +154,7 @@ def make_report(
     window_s: float = DEFAULT_WINDOW_S,
     force: bool = False,
     progress: Callable[[int, int], None] | None = None,
-) -> tuple[dict, Path, list[Path]]:
+) -> tuple[dict[str, Any], Path, list[Path]]:
     """Read bag, write the plots and summaries; return (summary, folder, files written)."""
     if not (window_s > 0 and math.isfinite(window_s)):
         raise ReportError(f"--window must be a positive number of seconds, got {window_s}")

@@ -131,7 +131,8 @@ def eval_times(t_s: np.ndarray, n: int = N_EVAL) -> np.ndarray:
     if t_s.size == 0:
         return t_s
     idx = np.unique(np.linspace(0, t_s.size - 1, min(n, t_s.size)).round().astype(int))
-    return t_s[idx]
+    result: np.ndarray = t_s[idx]
+    return result
 
 
 def sigma_series(data: BagData, window_s: float) -> tuple[np.ndarray, np.ndarray, str]:
@@ -168,14 +169,14 @@ def aligned_power(data: BagData) -> tuple[np.ndarray, np.ndarray, np.ndarray] | 
     if not stamps:
         return None
     tension = np.array([[p[s][0] for p in per] for s in stamps])
-    vel = np.array([[p[s][1] for p in per] for s in stamps])
+    velocity = np.array([[p[s][1] for p in per] for s in stamps])
     ok = np.all(np.isfinite(tension), axis=1)  # NaN tension: no load cell
     t = np.asarray(stamps, dtype=np.int64)[ok] / NS_PER_S
-    return t, tension[ok], vel[ok]
+    return t, tension[ok], velocity[ok]
 
 
 def power_series(
-    data: BagData, window_s: float, aligned: tuple | None
+    data: BagData, window_s: float, aligned: tuple[Any, ...] | None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
     """(t_s, per-tendon window mean (n, 4) W, total window mean (n,) W, source)."""
     if len(data.status):
@@ -216,9 +217,9 @@ def _rate_hz(stamps_ns: np.ndarray) -> float | None:
     return NS_PER_S / med if med > 0 else None
 
 
-def divergence_info(data: BagData) -> dict:
+def divergence_info(data: BagData) -> dict[str, Any]:
     """Plant ERRORs in /diagnostics and whether the per-sample topics end early or have gaps."""
-    plant_errors = []
+    plant_errors: list[dict[str, Any]] = []
     other_errors: dict[tuple[str, str], float] = {}
     for log_ns, level, name, message in data.diagnostics:
         if level != contract.ERROR:
@@ -240,7 +241,7 @@ def divergence_info(data: BagData) -> dict:
     if last and rate:
         t_end = max(last.values())
         ended_early = sorted(k for k, v in last.items() if v < t_end - 2.0 / rate)
-        d = np.diff(np.asarray(data.deck.stamp_ns, dtype=np.int64)) / NS_PER_S
+        d: np.ndarray = np.diff(np.asarray(data.deck.stamp_ns, dtype=np.int64)) / NS_PER_S
         gaps = int(np.sum(d > 2.5 / rate))
     return {
         "diverged": bool(plant_errors),
@@ -254,7 +255,7 @@ def divergence_info(data: BagData) -> dict:
     }
 
 
-def build_summary(data: BagData, window_s: float) -> tuple[dict, dict]:
+def build_summary(data: BagData, window_s: float) -> tuple[dict[str, Any], dict[str, Any]]:
     """(summary dict, series for the plots)."""
     d = data.deck
     all_t = [
@@ -268,7 +269,7 @@ def build_summary(data: BagData, window_s: float) -> tuple[dict, dict]:
         "bag": str(data.path),
         "start_s": t_first,
         "end_s": t_last,
-        "duration_s": None if t_first is None else t_last - t_first,
+        "duration_s": None if t_first is None or t_last is None else t_last - t_first,
         "deck_rate_hz": _rate_hz(d.stamp_ns),
         "samples_per_topic": dict(sorted(data.topic_counts.items())),
     }
@@ -336,7 +337,7 @@ def build_summary(data: BagData, window_s: float) -> tuple[dict, dict]:
     return summary, series
 
 
-def _power_stats(tension_n: np.ndarray, ram_velocity_mps: np.ndarray) -> dict:
+def _power_stats(tension_n: np.ndarray, ram_velocity_mps: np.ndarray) -> dict[str, Any]:
     """Whole-record statistics of -T dS/dt (W and hp), bridge_monitor.power.power_summary."""
     ps = power_summary(tension_n, ram_velocity_mps)
     return {
@@ -352,7 +353,7 @@ def _power_stats(tension_n: np.ndarray, ram_velocity_mps: np.ndarray) -> dict:
     }
 
 
-def _modes_summary(data: BagData) -> dict:
+def _modes_summary(data: BagData) -> dict[str, Any]:
     out = {}
     for c in CABLES:
         cmd = data.command[c]
@@ -370,7 +371,7 @@ def _modes_summary(data: BagData) -> dict:
     return out
 
 
-def _final_status(data: BagData) -> dict | None:
+def _final_status(data: BagData) -> dict[str, Any] | None:
     s = data.status_last
     if s is None:
         return None
@@ -397,7 +398,7 @@ def _final_status(data: BagData) -> dict | None:
     }
 
 
-def _side_summary(s: dict, side: str) -> dict:
+def _side_summary(s: dict[str, Any], side: str) -> dict[str, Any]:
     """Final control-lost or control-on margins, flutter speed and reason of a status dict."""
     key = f"control_{side}"
     valid = bool(s.get(f"{key}_prediction_valid", False))

@@ -65,7 +65,9 @@ def _no_data(ax: Any, text: str = "no data") -> None:
     )
 
 
-def write_plots(data: BagData, summary: dict, series: dict, out: Path) -> list[Path]:
+def write_plots(
+    data: BagData, summary: dict[str, Any], series: dict[str, Any], out: Path
+) -> list[Path]:
     """The six PNG files (see the module docstring); returns their paths."""
     import matplotlib
 
@@ -138,7 +140,9 @@ def write_plots(data: BagData, summary: dict, series: dict, out: Path) -> list[P
             ax.plot(tp, pm[:, i], lw=0.8, label=c)
         ax.plot(tp, ptot, "k", lw=1.5, label="total")
         ax.legend(loc="upper left", ncol=5)
-        sec = ax.secondary_yaxis("right", functions=(contract.watts_to_hp, contract.hp_to_watts))
+        # the conversions are elementwise: they take the axis's arrays as they take floats
+        to_hp = (contract.watts_to_hp, contract.hp_to_watts)
+        sec = ax.secondary_yaxis("right", functions=to_hp)  # type: ignore[arg-type]
         sec.set_ylabel("hp")
     else:
         _no_data(ax)

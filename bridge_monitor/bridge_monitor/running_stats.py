@@ -162,14 +162,16 @@ class SlidingWindowStats:
 
     def std(self) -> np.ndarray:
         """Window standard deviation per channel (units of x)."""
-        return np.sqrt(self.variance())
+        result: np.ndarray = np.sqrt(self.variance())
+        return result
 
     def rms(self) -> np.ndarray:
         """Window root-mean-square per channel, about zero (units of x)."""
         if self._n == 0:
             return np.full(self.n_channels, np.nan)
         m = self.mean()
-        return np.sqrt(self.variance() * (self._n - self.ddof) / self._n + m * m)
+        result: np.ndarray = np.sqrt(self.variance() * (self._n - self.ddof) / self._n + m * m)
+        return result
 
     def reset(self) -> None:
         """Empty the window."""

@@ -10,7 +10,9 @@ closed loop, to compare with. Plain module: no ROS.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -28,7 +30,8 @@ from bridge_plant import flutter
 from bridge_plant.bridge import Bridge
 from bridge_plant.derived import mode_frequencies_hz
 from bridge_plant.sensors import SensorNoiseConfig
-from bridge_plant.simulator import SimResult, run_simulation
+from bridge_plant.simulator import SimResult, TendonModel, run_simulation
+from bridge_plant.timedomain import Plant
 from bridge_plant.wind import WindSchedule
 
 
@@ -59,7 +62,7 @@ def controlled_record(
     tau: float,
     seed: int,
     rate_hz: float = 100.0,
-    dither: dict | None = None,
+    dither: dict[str, Any] | None = None,
     sensor_noise: SensorNoiseConfig | None = None,
     warmup_s: float = 0.0,
 ) -> ControlledRecord:
@@ -82,7 +85,7 @@ def controlled_record(
     tendons = [SimulatorTendon(TendonController(cfg, c)) for c in CABLES]
     t, rams, anch, wind_v = [], [], [], []
 
-    def hook(k, plant, tl, s):
+    def hook(k: int, plant: Plant, tl: Sequence[TendonModel], s: list[float]) -> None:
         out = plant.outputs()
         t.append(plant.t_s)
         rams.append(list(s))

@@ -371,8 +371,8 @@ def _cmd_flutter(args: argparse.Namespace) -> int:
     return 0
 
 
-def _resp_dict(r: Any) -> dict:
-    d = r.to_dict()
+def _resp_dict(r: Any) -> dict[str, Any]:
+    d: dict[str, Any] = r.to_dict()
     d["mean_power_hp"] = watts_to_hp(r.mean_power_w)
     return d
 
@@ -514,7 +514,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
     return 0 if law is not None else 1
 
 
-def _print_design(rep: dict, args: argparse.Namespace) -> None:
+def _print_design(rep: dict[str, Any], args: argparse.Namespace) -> None:
     c, base, tm = rep["constraints"], rep["uncontrolled"], rep["timing"]
     print(
         f"bridge {rep['bridge']} at {c['wind_mps']:g} m/s: sigma_Z0 = "

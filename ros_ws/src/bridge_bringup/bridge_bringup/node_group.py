@@ -26,10 +26,12 @@ import signal
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
 
 from bridge_monitor import bag_writer
 from bridge_monitor.recorder_node import Recorder, TopicFilter
@@ -57,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     specs = json.loads(args.spec.read_text())
     signal.signal(signal.SIGTERM, _raise_interrupt)
     rclpy.init()
-    nodes = {}
+    nodes: dict[str, Node] = {}
     writer = None
     code = 0
     try:
@@ -92,18 +94,19 @@ def main(argv: list[str] | None = None) -> int:
         for node in nodes.values():
             if hasattr(node, "start"):
                 node.start()
-        main_node = nodes[args.main]
+        main_node: Any = nodes[args.main]  # the spec's node class, duck-typed (free_run_batch)
         while rclpy.ok() and not getattr(main_node, "finished", False):
             free = getattr(main_node, "free_running", False)
             for _ in range(DRAIN_EVERY):
                 executor.spin_once(timeout_sec=0.0 if free else 0.1)
             if free:
                 main_node.free_run_batch()
-            if rec_executor is not None:
+            if rec_executor is not None and writer is not None:
                 drain_recorder(rec_executor, writer, 0.002 if free else 0.0005)
         code = int(getattr(main_node, "exit_code", 0))
         if writer is not None:  # what is still queued for the recorder
             end = time.monotonic() + 1.0
+            assert rec_executor is not None  # a writer has its recorder's executor
             while rclpy.ok() and time.monotonic() < end:
                 rec_executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -117,7 +120,9 @@ def main(argv: list[str] | None = None) -> int:
     return code
 
 
-def drain_recorder(executor: SingleThreadedExecutor, writer: object, idle_s: float) -> None:
+def drain_recorder(
+    executor: SingleThreadedExecutor, writer: bag_writer.BagWriter, idle_s: float
+) -> None:
     """Run the recorder's callbacks until nothing new arrives for idle_s seconds.
 
     (Messages reach the recorder through DDS a little after they are published, so an instant

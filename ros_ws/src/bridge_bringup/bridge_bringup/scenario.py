@@ -171,7 +171,7 @@ def resolve_path(value: str, base: Path | None) -> str:
     return str(path)
 
 
-def _require(data: dict, key: str, kind: type | tuple, where: str) -> Any:
+def _require(data: dict[str, Any], key: str, kind: type | tuple[type, ...], where: str) -> Any:
     if key not in data:
         raise ScenarioError(f"{where}: missing key {key!r}")
     value = data[key]
@@ -185,7 +185,9 @@ def _require(data: dict, key: str, kind: type | tuple, where: str) -> Any:
     return value
 
 
-def _optional(data: dict, key: str, kind: type | tuple, default: Any, where: str) -> Any:
+def _optional(
+    data: dict[str, Any], key: str, kind: type | tuple[type, ...], default: Any, where: str
+) -> Any:
     return _require(data, key, kind, where) if key in data else default
 
 
@@ -304,7 +306,7 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
 
 
 def _derived(
-    data: dict, duration_s: float, base: Path | None, where: str
+    data: dict[str, Any], duration_s: float, base: Path | None, where: str
 ) -> DerivedParameters | None:
     """The scenario's derived parameters, from its `bridge`, `rate_hz` and `duration_s`."""
     if "bridge" not in data:

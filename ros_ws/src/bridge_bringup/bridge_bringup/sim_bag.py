@@ -132,6 +132,7 @@ class FixedCdr:
         for name, (nodetype, arg) in fields:
             path = f"{prefix}{name}"
             if nodetype == Nodetype.NAME:
+                assert isinstance(arg, str)  # a NAME field's argument is the type's name
                 self._walk(arg, path + ".", fmt)
             elif nodetype == Nodetype.BASE and arg[0] == "string":
                 if path not in self._strings:
@@ -163,7 +164,7 @@ class FixedCdr:
         return self._struct.pack(*args)
 
     def _check(self, bag_types: Any) -> None:
-        probe = []
+        probe: list[float] = []
         for i, t in enumerate(self._types):
             if t == "bool":
                 probe.append(True)

@@ -15,6 +15,7 @@ import argparse
 import json
 import math
 import sys
+from typing import NoReturn
 
 from bridge_plant.bridge import PresetError, load_bridge
 from bridge_plant.sensors import PRESETS, SensorNoiseConfig
@@ -23,7 +24,7 @@ from bridge_plant.wind import WindSchedule, WindScheduleError
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2
+    def error(self, message: str) -> NoReturn:  # one line, exit 2
         sys.stderr.write(f"{self.prog}: error: {message}\n")
         raise SystemExit(2)
 
