@@ -133,7 +133,8 @@ def _level(value: Any) -> int:
 
 def stamp_s(msg: Any) -> float:
     """The header stamp of msg, s."""
-    return contract.time_s(msg.header.stamp)
+    result: float = contract.time_s(msg.header.stamp)
+    return result
 
 
 def status_fields(msg: Any, keys: Iterable[str] = STATUS_FIELD_KEYS) -> dict[str, Any]:
@@ -298,7 +299,7 @@ class LiveSummary:
             }
 
 
-def _trim(history: deque, oldest_s: float) -> None:
+def _trim(history: deque[Any], oldest_s: float) -> None:
     while history and history[0][0] < oldest_s:
         history.popleft()
 

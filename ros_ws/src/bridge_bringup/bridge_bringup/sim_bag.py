@@ -68,9 +68,9 @@ from bridge_graph.contract import (
     sample_stamp_ns,
     split_stamp,
     tendon_frame,
-    topic_type,
 )
 from bridge_monitor import bag_types, bag_writer
+from bridge_monitor.bag_types import graph_topic_type as msgtype
 from bridge_monitor.closed_loop_id import law_from_tendon_config
 from bridge_monitor.monitor_core import MonitorConfig, MonitorCore
 from bridge_plant.bridge import Bridge
@@ -148,6 +148,7 @@ class FixedCdr:
         for name, (nodetype, arg) in fields:
             path = f"{prefix}{name}"
             if nodetype == Nodetype.NAME:
+                assert isinstance(arg, str)  # a NAME field's argument is the type's name
                 self._walk(arg, path + ".", fmt)
             elif nodetype == Nodetype.BASE and arg[0] == "string":
                 if path not in self._strings:
@@ -179,7 +180,7 @@ class FixedCdr:
         return self._struct.pack(*args)
 
     def _check(self, bag_types: Any) -> None:
-        probe = []
+        probe: list[float] = []
         for i, t in enumerate(self._types):
             if t == "bool":
                 probe.append(True)
@@ -236,19 +237,20 @@ class SimBagWriter:
             raise SimBagError(str(exc)) from None
         self.station_x_m = 0.5 * bridge.span_m
         self.height_m = bridge.deck_height_m
-        self._clock = FixedCdr(topic_type(CLOCK_TOPIC), {})
+        self._clock = FixedCdr(msgtype(CLOCK_TOPIC), {})
         self._anch = {
             c: FixedCdr(
-                topic_type(anchorage_topic(c)),
+                msgtype(anchorage_topic(c)),
                 {"header.frame_id": anchorage_frame(c), "cable_id": c},
             )
             for c in CABLES
         }
-        self._deck = FixedCdr(topic_type(DECK_TOPIC), {"header.frame_id": DECK_FRAME})
-        self._wind = FixedCdr(topic_type(WIND_TOPIC), {"header.frame_id": WIND_FRAME})
+        self._deck = FixedCdr(msgtype(DECK_TOPIC), {"header.frame_id": DECK_FRAME})
+        self._wind = FixedCdr(msgtype(WIND_TOPIC), {"header.frame_id": WIND_FRAME})
         self._cmd = {
             c: FixedCdr(
-                topic_type(command_topic(c)), {"header.frame_id": tendon_frame(c), "cable_id": c}
+                msgtype(command_topic(c)),
+                {"header.frame_id": tendon_frame(c), "cable_id": c},
             )
             for c in CABLES
         }
@@ -271,13 +273,13 @@ class SimBagWriter:
         except OSError as exc:
             raise SimBagError(f"cannot create bag {self.path}: {exc.strerror or exc}") from None
         qos = [bag_writer.make_qos()]
-        self.writer.add_topic(CLOCK_TOPIC, topic_type(CLOCK_TOPIC), qos)
+        self.writer.add_topic(CLOCK_TOPIC, msgtype(CLOCK_TOPIC), qos)
         for c in CABLES:
-            self.writer.add_topic(anchorage_topic(c), topic_type(anchorage_topic(c)), qos)
-        self.writer.add_topic(DECK_TOPIC, topic_type(DECK_TOPIC), qos)
-        self.writer.add_topic(WIND_TOPIC, topic_type(WIND_TOPIC), qos)
+            self.writer.add_topic(anchorage_topic(c), msgtype(anchorage_topic(c)), qos)
+        self.writer.add_topic(DECK_TOPIC, msgtype(DECK_TOPIC), qos)
+        self.writer.add_topic(WIND_TOPIC, msgtype(WIND_TOPIC), qos)
         for c in CABLES:
-            self.writer.add_topic(command_topic(c), topic_type(command_topic(c)), qos)
+            self.writer.add_topic(command_topic(c), msgtype(command_topic(c)), qos)
 
     def close(self) -> None:
         """Finish the bag (MCAP summary, metadata.yaml). Idempotent."""
@@ -341,7 +343,7 @@ class SimBagWriter:
         values = dict(fields)
         values["header"] = {"stamp": stamp_ns, "frame_id": BRIDGE_FRAME}
         self.writer.write_message(
-            MONITOR_STATUS_TOPIC, topic_type(MONITOR_STATUS_TOPIC), stamp_ns, values
+            MONITOR_STATUS_TOPIC, msgtype(MONITOR_STATUS_TOPIC), stamp_ns, values
         )
 
     def write_law(self, stamp_ns: int, cable: str, fields: Mapping[str, Any]) -> None:
@@ -353,7 +355,7 @@ class SimBagWriter:
         }
         self.writer.write_message(
             law_topic(cable),
-            topic_type(law_topic(cable)),
+            msgtype(law_topic(cable)),
             stamp_ns,
             values,
             qos=[self._bag_writer.make_qos(transient_local=True)],
@@ -376,7 +378,7 @@ class SimBagWriter:
                 for lvl, name, msg, hw, vals in statuses
             ],
         }
-        self.writer.write_message(DIAGNOSTICS_TOPIC, topic_type(DIAGNOSTICS_TOPIC), stamp_ns, arr)
+        self.writer.write_message(DIAGNOSTICS_TOPIC, msgtype(DIAGNOSTICS_TOPIC), stamp_ns, arr)
 
     def report(self) -> BagWriteReport:
         """Counts per topic and the bag size (after close)."""
