@@ -296,3 +296,13 @@ def test_the_plant_guards_its_rams_with_the_tendons_limits(tmp_path: Path) -> No
     bad = write_scenario(tmp_path / "differ.yaml", name="differ", nodes=nodes)
     with pytest.raises(ScenarioError, match="the tendons' stroke_m differ .* ram_stroke_m"):
         load_scenario(str(bad))
+
+
+def test_the_live_section_is_checked_against_the_live_view_schema(tmp_path: Path) -> None:
+    bad = write_scenario(
+        tmp_path / "live.yaml", name="live", live={"prot": 8765}, nodes={"plant": plant(5.0, 30.0)}
+    )
+    with pytest.raises(
+        ScenarioError, match="live: live has no parameter 'prot'; did you mean 'port'"
+    ):
+        load_scenario(str(bad))

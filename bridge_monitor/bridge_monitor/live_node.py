@@ -41,7 +41,6 @@ from typing import Any
 import foxglove
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
@@ -50,6 +49,8 @@ from rclpy.serialization import deserialize_message
 
 from bridge_controller.node_main import spin_node
 from bridge_graph.contract import DIAGNOSTICS_TOPIC, stamp_to_s
+from bridge_graph.ros_params import declare
+from bridge_graph.schema import SchemaError
 from bridge_monitor.live_core import (
     ALWAYS_DECODED,
     SUMMARY_TYPES,
@@ -57,9 +58,9 @@ from bridge_monitor.live_core import (
     LiveSummary,
     RelayStats,
     channel_table,
-    default_topics,
 )
 from bridge_monitor.recorder_node import message_class
+from bridge_monitor.schema import LIVE
 
 #: The page's static files (index.html, live.js, live.css, vendor/).
 PAGE_DIR = Path(str(resources.files("bridge_monitor"))) / "live_page"
@@ -70,41 +71,6 @@ CONTENT_TYPES = {
     ".json": "application/json",
     ".png": "image/png",
     ".txt": "text/plain; charset=utf-8",
-}
-
-
-#: name -> (default, (lo, hi) or None, description); all read-only after start.
-PARAMS: dict[str, tuple[Any, tuple[float, float] | None, str]] = {
-    "host": (
-        "127.0.0.1",
-        None,
-        "address the servers bind to (127.0.0.1: this machine only; 0.0.0.0: every interface)",
-    ),
-    "port": (8765, (0, 65535), "Foxglove WebSocket port (0: any free port)"),
-    "page_port": (8766, (-1, 65535), "operator page HTTP port (0: any free port, -1: no page)"),
-    "topics": (default_topics(), None, "topics relayed (the graph's topics by default)"),
-    "backlog": (
-        1024,
-        (1, 1_000_000),
-        "outbox per client, messages (the oldest is dropped when it is full)",
-    ),
-    "history_s": (60.0, (1.0, 3600.0), "length of the page's scrolling plots, s (stamp time)"),
-    "deck_rate_hz": (20.0, (0.1, 1000.0), "deck samples per second kept for the page, Hz"),
-    "qos": (
-        "best_effort",
-        None,
-        "subscription reliability: best_effort (never slows the graph's publishers) or reliable",
-    ),
-    "depth": (
-        1000,
-        (1, 100_000),
-        "subscription queue depth, messages (what may wait between two drains)",
-    ),
-    "drain_period_s": (
-        0.02,
-        (0.001, 1.0),
-        "period of the relay's batches, s (the most a message waits)",
-    ),
 }
 
 
@@ -151,8 +117,6 @@ class LiveNode(Node):
             v["drain_period_s"],
         )
         history_s, topics = v["history_s"], v["topics"]
-        if qos_name not in ("best_effort", "reliable"):
-            raise ValueError(f"qos={qos_name!r}: expected best_effort or reliable")
         self.specs: list[ChannelSpec] = channel_table(list(topics))
         self.summary = LiveSummary(history_s=history_s, deck_rate_hz=deck_rate)
         self.stats = RelayStats()
@@ -215,19 +179,11 @@ class LiveNode(Node):
         )
 
     def _declare_parameters(self) -> dict[str, Any]:
-        """Declare PARAMS with descriptors (ranges); their values by name."""
-        for name, (default, rng, text) in PARAMS.items():
-            d = ParameterDescriptor(description=text, read_only=True)
-            if rng is not None and isinstance(default, int):
-                d.integer_range = [
-                    IntegerRange(from_value=int(rng[0]), to_value=int(rng[1]), step=1)
-                ]
-            elif rng is not None:
-                d.floating_point_range = [
-                    FloatingPointRange(from_value=rng[0], to_value=rng[1], step=0.0)
-                ]
-            self.declare_parameter(name, default, d)
-        return {n: self.get_parameter(n).value for n in PARAMS}
+        """Declare the parameters from the schema (bridge_monitor.schema.LIVE); their values."""
+        try:
+            return declare(self, LIVE)
+        except SchemaError as err:
+            raise ValueError(str(err)) from None
 
     # -- relay --------------------------------------------------------------------------------
     def drain(self) -> None:

@@ -1,4 +1,4 @@
-"""The parameter schema of the monitor node.
+"""The parameter schemas of the monitor node and the live view.
 
 One table: every parameter's name, default, meaning with units and range. The monitor node
 declares its ROS parameters from MONITOR; the scenario loader checks a scenario's monitor
@@ -12,6 +12,7 @@ Plain Python: no rclpy.
 from __future__ import annotations
 
 from bridge_graph.schema import NodeSchema, Param
+from bridge_monitor.live_core import default_topics
 
 #: Thresholds that may change while the monitor runs (checked together by MonitorConfig).
 RUNTIME = (
@@ -104,5 +105,82 @@ MONITOR = NodeSchema(
             read_only=True,
         ),
         Param("input_depth", 1000, "input queue depth", range=(1, 100000), read_only=True),
+    ),
+)
+
+
+#: Every parameter of the live view (bridge_monitor live); all read only.
+LIVE = NodeSchema(
+    "live",
+    (
+        Param(
+            "host",
+            "127.0.0.1",
+            "address the servers bind to (127.0.0.1: this machine only; 0.0.0.0: every interface)",
+            read_only=True,
+        ),
+        Param(
+            "port",
+            8765,
+            "Foxglove WebSocket port (0: any free port)",
+            range=(0, 65535),
+            read_only=True,
+        ),
+        Param(
+            "page_port",
+            8766,
+            "operator page HTTP port (0: any free port, -1: no page)",
+            range=(-1, 65535),
+            read_only=True,
+        ),
+        Param(
+            "topics",
+            default_topics(),
+            "topics relayed (the graph's topics by default)",
+            read_only=True,
+        ),
+        Param(
+            "backlog",
+            1024,
+            "outbox per client, messages (the oldest is dropped when it is full)",
+            range=(1, 1_000_000),
+            read_only=True,
+        ),
+        Param(
+            "history_s",
+            60.0,
+            "length of the page's scrolling plots, s (stamp time)",
+            range=(1.0, 3600.0),
+            read_only=True,
+        ),
+        Param(
+            "deck_rate_hz",
+            20.0,
+            "deck samples per second kept for the page, Hz",
+            range=(0.1, 1000.0),
+            read_only=True,
+        ),
+        Param(
+            "qos",
+            "best_effort",
+            "subscription reliability: best_effort (never slows the graph's publishers) or "
+            "reliable",
+            choices=("best_effort", "reliable"),
+            read_only=True,
+        ),
+        Param(
+            "depth",
+            1000,
+            "subscription queue depth, messages (what may wait between two drains)",
+            range=(1, 100_000),
+            read_only=True,
+        ),
+        Param(
+            "drain_period_s",
+            0.02,
+            "period of the relay's batches, s (the most a message waits)",
+            range=(0.001, 1.0),
+            read_only=True,
+        ),
     ),
 )

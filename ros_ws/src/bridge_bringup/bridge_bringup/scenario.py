@@ -54,7 +54,7 @@ import yaml
 
 from bridge_controller.schema import SUPERVISOR, TENDON
 from bridge_graph.schema import BUILTIN_PARAMETERS, NodeSchema, SchemaError
-from bridge_monitor.schema import MONITOR
+from bridge_monitor.schema import LIVE, MONITOR
 from bridge_plant.bridge import PresetError, load_bridge
 from bridge_plant.derived import DerivedParameters, derive, node_parameters
 from bridge_plant.schema import PLANT
@@ -70,6 +70,7 @@ NODE_SCHEMAS: dict[tuple[str, str], NodeSchema] = {
     ("bridge_controller", "tendon"): TENDON,
     ("bridge_controller", "supervisor"): SUPERVISOR,
     ("bridge_monitor", "monitor"): MONITOR,
+    ("bridge_monitor", "live"): LIVE,
 }
 
 
@@ -284,6 +285,12 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
         raise ScenarioError(f"{where}: duration_s must be >= 0 and startup_timeout_s > 0")
     codes = _optional(data, "clean_exit_codes", list, [0], where)
     live = _optional(data, "live", (bool, dict), False, where)
+    if isinstance(live, dict):
+        for key, value in live.items():
+            try:
+                LIVE.check(key, value)
+            except SchemaError as exc:
+                raise ScenarioError(f"{where}: live: {exc}") from None
     derived = _derived(data, duration, base, where)
     for node in nodes:
         _check_and_derive(node, derived, f"{where}: nodes.{node.name}")
