@@ -227,17 +227,18 @@ def test_flutter_is_detected_and_the_plant_stops_cleanly() -> None:
 
 
 def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> None:
-    """realtime at 100 Hz for 2 s with one answering tendon: the samples arrive at the wall
+    """realtime at 100 Hz for 5 s with one answering tendon: the samples arrive at the wall
     clock's pace, to the end of the run, and the plant reports the sensor-to-ram latency
     (command age) on /diagnostics. The plant does not wait for subscribers in realtime mode
-    (sensors don't), so on a loaded machine the first samples may go before discovery ends."""
+    (sensors don't), so the first samples may go before discovery ends; the run outlasts a
+    missed first announcement (Fast DDS announces a participant again about 3 s later)."""
     from diagnostic_msgs.msg import DiagnosticArray
 
     proc = start_plant(
         "preset:=flexible",
         "clock_mode:=realtime",
         "rate_hz:=100.0",
-        "duration_s:=2.0",
+        "duration_s:=5.0",
         "wind_mps:=30.0",
     )
     context = rclpy.Context()
@@ -268,8 +269,8 @@ def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> Non
         rclpy.shutdown(context=context)
         out, err = stop(proc)
     assert proc.returncode == 0, err
-    assert 20 <= len(stamps) <= 202, len(stamps)
-    assert stamps == sorted(stamps) and stamps[-1] >= 1_900_000_000, stamps[-1]
+    assert 20 <= len(stamps) <= 502, len(stamps)
+    assert stamps == sorted(stamps) and stamps[-1] >= 4_900_000_000, stamps[-1]
     # the wall clock paces it, not the tendon (lockstep would run as fast as the answers come)
     pace = stamp_to_s(stamps[-1] - stamps[0]) / (arrivals[-1] - arrivals[0])
     assert 0.7 < pace < 1.3, pace
