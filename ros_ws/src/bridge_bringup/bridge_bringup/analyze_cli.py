@@ -28,6 +28,7 @@ from bridge_graph.contract import watts_to_hp
 from bridge_plant.bridge import PresetError, load_bridge
 from bridge_plant.flutter import SENSORS, flutter
 from bridge_plant.response import response
+from bridge_plant.schema import PLANT
 
 PROG = "bridge-analyze"
 
@@ -50,10 +51,32 @@ def _finite(text: str) -> float:
     return v
 
 
+#: The mean winds the analysis takes, m/s: the plant's range (bridge_plant.schema).
+WIND_RANGE_MPS = PLANT.spec("wind_mps").range or (0.0, math.inf)
+#: The most wind speeds one sweep evaluates (bounded before the list is made).
+MAX_WIND_POINTS = 10_000
+
+
 def _wind(text: str) -> float:
     v = _finite(text)
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"wind speed must be >= 0 m/s, got {text}")
+    lo, hi = WIND_RANGE_MPS
+    if not lo <= v <= hi:
+        raise argparse.ArgumentTypeError(
+            f"wind speed must be in [{lo:g}, {hi:g}] m/s (the plant's range), got {text}"
+        )
+    return v
+
+
+#: The highest wind a flutter search may go to, m/s (far above any bridge's flutter speed).
+U_MAX_LIMIT_MPS = 1000.0
+
+
+def _u_max(text: str) -> float:
+    v = _finite(text)
+    if not 0 < v <= U_MAX_LIMIT_MPS:
+        raise argparse.ArgumentTypeError(
+            f"the highest wind searched must be in (0, {U_MAX_LIMIT_MPS:g}] m/s, got {text}"
+        )
     return v
 
 
@@ -62,9 +85,14 @@ def _wind_list(text: str) -> list[float]:
     try:
         if ":" in text:
             a, b, c = (float(p) for p in text.split(":"))
-            if c <= 0 or b < a:
+            if c <= 0 or b < a or not all(map(math.isfinite, (a, b, c))):
                 raise ValueError
             n = int(math.floor((b - a) / c + 1e-9)) + 1
+            if n > MAX_WIND_POINTS:
+                raise argparse.ArgumentTypeError(
+                    f"{text!r} would make {n:.3g} wind speeds; at most {MAX_WIND_POINTS} "
+                    "(take a larger step)"
+                )
             vals = [a + i * c for i in range(n)]
         else:
             vals = [float(p) for p in text.split(",") if p.strip()]
@@ -72,8 +100,13 @@ def _wind_list(text: str) -> list[float]:
         raise argparse.ArgumentTypeError(
             f"expected 'u1,u2,...' or 'start:stop:step' in m/s, got {text!r}"
         ) from None
-    if not vals or any(v < 0 or not math.isfinite(v) for v in vals):
-        raise argparse.ArgumentTypeError(f"wind speeds must be finite and >= 0, got {text!r}")
+    lo, hi = WIND_RANGE_MPS
+    if not vals or any(not (math.isfinite(v) and lo <= v <= hi) for v in vals):
+        raise argparse.ArgumentTypeError(
+            f"wind speeds must be in [{lo:g}, {hi:g}] m/s (the plant's range), got {text!r}"
+        )
+    if len(vals) > MAX_WIND_POINTS:
+        raise argparse.ArgumentTypeError(f"{len(vals)} wind speeds; at most {MAX_WIND_POINTS}")
     return vals
 
 
@@ -289,7 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     f = sub.add_parser("flutter", parents=[common], help="flutter speed and frequency")
     f.add_argument(
-        "--u-max", type=_wind, default=300.0, help="highest wind searched, m/s (default 300)"
+        "--u-max", type=_u_max, default=300.0, help="highest wind searched, m/s (default 300)"
     )
     r = sub.add_parser("response", parents=[common], help="response statistics at one wind")
     r.add_argument(

@@ -17,7 +17,9 @@ import math
 import sys
 from typing import NoReturn
 
+from bridge_graph.schema import SchemaError
 from bridge_plant.bridge import PresetError, load_bridge
+from bridge_plant.schema import PLANT
 from bridge_plant.sensors import PRESETS, SensorNoiseConfig
 from bridge_plant.simulator import run_simulation, tty_progress
 from bridge_plant.wind import WindSchedule, WindScheduleError
@@ -167,6 +169,17 @@ def main(argv: list[str] | None = None) -> int:
     except (PresetError, WindScheduleError) as exc:
         sys.stderr.write(f"{prog}: error: {exc}\n")
         return 2
+    for option, name, value in (
+        ("--rate", "rate_hz", args.rate),
+        ("--duration", "duration_s", args.duration),
+        ("--wind", "wind_mps", args.wind),
+    ):
+        if value is not None:  # the plant node's ranges: one schema for both
+            try:
+                PLANT.check(name, value)
+            except SchemaError as exc:
+                sys.stderr.write(f"{prog}: error: {option}: {exc}\n")
+                return 2
     if args.warmup >= args.duration:
         sys.stderr.write(f"{prog}: error: --warmup ({args.warmup} s) must be < --duration\n")
         return 2

@@ -110,3 +110,18 @@ def test_figures_quick(capsys, tmp_path: Path) -> None:
     assert row["thesis"] == 69.52 and abs(row["rel_diff"]) < 1e-3
     assert (tmp_path / "figs" / "comparison.md").read_text().startswith("| quantity")
     assert "[ 1/" in err  # progress shown
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (("sweep", "--wind", "0:80:1e-9"), "would make 8e+10 wind speeds; at most 10000"),
+        (("response", "--wind", "1e9"), "wind speed must be in [0, 150] m/s"),
+        (("sweep", "--wind", "10,1e9"), "wind speeds must be in [0, 150] m/s"),
+        (("flutter", "--u-max", "1e9"), "must be in (0, 1000] m/s"),
+    ],
+)
+def test_unbounded_grids_and_winds_are_refused_before_any_work(capsys, argv, needle) -> None:
+    rc, out, err = _run(capsys, *argv)
+    assert rc == 2 and out == ""
+    assert needle in err and err.count("\n") == 1 and "Traceback" not in err

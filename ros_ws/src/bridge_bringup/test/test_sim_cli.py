@@ -97,3 +97,25 @@ def test_cli_sensor_noise(capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--sensor-noise" in err
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (
+            ["--duration", "1e12", "--rate", "1e9"],
+            "--rate: plant: rate_hz=1000000000.0: expected a number in [1, 5000]",
+        ),
+        (
+            ["--duration", "1e12"],
+            "--duration: plant: duration_s=1000000000000.0: expected a number in [0, 1e+07]",
+        ),
+        (["--wind", "1e9"], "--wind: plant: wind_mps=1000000000.0: expected a number in [0, 150]"),
+    ],
+)
+def test_runs_beyond_the_plant_ranges_are_refused_before_anything_is_allocated(
+    capsys, args, needle
+) -> None:
+    assert sim_main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert needle in err and "\n" not in err and "Traceback" not in err
