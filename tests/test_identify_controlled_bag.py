@@ -8,8 +8,8 @@ import numpy as np
 from bridge_bringup.sim_bag import run_to_bag
 from bridge_graph.contract import CABLES
 from bridge_monitor import identify_cli
-from bridge_monitor.sim_experiment import expected_hz
 from bridge_plant.bridge import load_bridge
+from bridge_plant.derived import mode_frequencies_hz
 
 
 def test_bridge_identify_reads_the_closed_loop_inputs_and_reports_both_sides(tmp_path) -> None:
@@ -36,7 +36,7 @@ def test_bridge_identify_reads_the_closed_loop_inputs_and_reports_both_sides(tmp
     law, dither = rec.laws["a_left"]
     assert law.sensor == "acceleration" and dither is not None and dither.period_s == 50.0
     assert np.all(rec.tendon_modes == 1)
-    out = identify_cli.analyze_record(rec, expected_hz(br), window_s=150.0, step_s=150.0)
+    out = identify_cli.analyze_record(rec, mode_frequencies_hz(br), window_s=150.0, step_s=150.0)
     w = out["windows"][-1]
     for side in ("open_loop", "closed_loop"):
         assert {"modes", "zw_margin", "hurwitz_margin", "predicted_flutter_speed_mps"} <= set(

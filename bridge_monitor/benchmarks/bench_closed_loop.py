@@ -26,8 +26,9 @@ from bridge_controller.params import dither_parameters
 from bridge_graph.contract import CABLES
 from bridge_monitor.closed_loop_id import ClosedLoopIdentifier
 from bridge_monitor.identification import SSIConfig, StreamingIdentifier, deck_channels
-from bridge_monitor.sim_experiment import controlled_record, expected_hz
+from bridge_monitor.sim_experiment import controlled_record
 from bridge_plant.bridge import load_bridge
+from bridge_plant.derived import mode_frequencies_hz
 
 RATE_HZ = 100.0
 
@@ -72,7 +73,7 @@ def main() -> None:
     p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads (0: keep)")
     args = p.parse_args()
     b = load_bridge("flexible")
-    hz = expected_hz(b)
+    hz = mode_frequencies_hz(b)
     print(f"load average at start: {os.getloadavg()[0]:.1f}")
     rows = []
     for period in (50.0, 100.0):

@@ -28,11 +28,11 @@ from bridge_graph.contract import CABLES
 from bridge_monitor.closed_loop_id import closed_loop_poles, margins
 from bridge_monitor.sim_experiment import (
     controlled_record,
-    expected_hz,
     identify_record,
     theory_modes,
 )
 from bridge_plant.bridge import load_bridge
+from bridge_plant.derived import mode_frequencies_hz
 
 #: law name: (sensor, eps, tau, bending and torsion dither RMS in m). The dither is shaped per
 #: law: under the velocity law the loop does not cancel it, so 1/30 of the amplitude costs
@@ -68,7 +68,7 @@ def main() -> None:
     )
     for law_name in args.laws.split(","):
         sensor, eps, tau, rms_b, rms_t = LAWS[law_name]
-        hz = expected_hz(b)
+        hz = mode_frequencies_hz(b)
         dither = dither_parameters(hz["bending"], hz["torsion"], rms_b, rms_t)
         if args.low_hz is not None:
             dither.update(dither_bending_lo_hz=args.low_hz, dither_torsion_lo_hz=args.low_hz)

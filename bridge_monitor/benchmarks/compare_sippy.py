@@ -82,11 +82,11 @@ from bridge_monitor.identification import Decimator
 from bridge_monitor.sim_experiment import (
     ControlledRecord,
     controlled_record,
-    expected_hz,
     identify_record,
     theory_modes,
 )
 from bridge_plant.bridge import Bridge, load_bridge
+from bridge_plant.derived import mode_frequencies_hz
 
 FS_IN = 100.0
 LAW = ("acceleration", 0.1, 10.0)
@@ -188,7 +188,7 @@ def project_estimate(
     t0 = time.perf_counter()
     r = identify_record(rec, b, window_s)
     whole = time.perf_counter() - t0
-    ident = ClosedLoopIdentifier(CABLES, FS_IN, window_s, expected_hz(b))
+    ident = ClosedLoopIdentifier(CABLES, FS_IN, window_s, mode_frequencies_hz(b))
     ident.set_dither(rec.dither)
     ident.add_many(rec.t_s, rec.rams_m, rec.anchorage_m)
     t0 = time.perf_counter()
@@ -247,7 +247,7 @@ def main() -> None:
     orders = [int(n) for n in args.orders.split(",")]
     methods = args.methods.split(",")
     b = load_bridge("flexible")
-    exp = expected_hz(b)
+    exp = mode_frequencies_hz(b)
     print(f"sippy_unipi {ver} from {sippy.__file__}")
     print(f"load average at start {os.getloadavg()[0]:.1f}")
     print(

@@ -19,8 +19,9 @@ import blas_threads  # noqa: F401  (pins BLAS threads before numpy is imported)
 import numpy as np
 
 from bridge_controller.params import dither_parameters
-from bridge_monitor.sim_experiment import controlled_record, expected_hz
+from bridge_monitor.sim_experiment import controlled_record
 from bridge_plant.bridge import load_bridge
+from bridge_plant.derived import mode_frequencies_hz
 from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.simulator import run_simulation
 from bridge_plant.wind import WindSchedule
@@ -42,7 +43,7 @@ def main() -> None:
     p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads (0: keep)")
     args = p.parse_args()
     b = load_bridge("flexible")
-    hz = expected_hz(b)
+    hz = mode_frequencies_hz(b)
     storm = WindSchedule.from_file(SCENARIOS / "storm_wind.csv")
     cases = [("main job storm, 300 s", storm, 300.0)]
     cases += [(f"{w} m/s, 600 s", float(w), 600.0) for w in args.winds.split(",")]

@@ -29,9 +29,10 @@ import numpy as np
 
 from bridge_graph.contract import CABLES
 from bridge_monitor.monitor_core import ERROR, MonitorConfig, MonitorCore
-from bridge_monitor.sim_experiment import controlled_record, expected_hz
+from bridge_monitor.sim_experiment import controlled_record
 from bridge_plant import flutter
 from bridge_plant.bridge import load_bridge
+from bridge_plant.derived import mode_frequencies_hz
 from bridge_plant.wind import WindSchedule
 
 #: The shipped scenarios' wind schedules (bridge_bringup's package data).
@@ -55,7 +56,7 @@ def main() -> None:
     t_sim = time.perf_counter() - t0
     core = MonitorCore(
         MonitorConfig(
-            expected_hz=expected_hz(b),
+            expected_hz=mode_frequencies_hz(b),
             deck_rate_hz=100.0,
             window_s=600.0,
             identify_period_s=args.period,

@@ -35,11 +35,6 @@ from bridge_plant.timedomain import Plant
 from bridge_plant.wind import WindSchedule
 
 
-def expected_hz(bridge: Bridge) -> dict[str, float]:
-    """Mode-1 bending and torsion frequencies of the bridge (Hz), as the monitor expects them."""
-    return mode_frequencies_hz(bridge)
-
-
 @dataclass
 class ControlledRecord:
     """A record as the monitor sees it (SI units; rows are samples)."""
@@ -70,7 +65,7 @@ def controlled_record(
     (tendon parameters; default: `dither_parameters` for this bridge) and the sensors' noise
     (default: the typical sensors of bridge_plant.sensors; the tendons and the record see
     the measured values); the result's statistics are taken after warmup_s."""
-    hz = expected_hz(bridge)
+    hz = mode_frequencies_hz(bridge)
     params = dict(
         sensor=sensor,
         eps=eps,
@@ -120,7 +115,7 @@ def identify_record(
     rec: ControlledRecord, bridge: Bridge, window_s: float, rate_hz: float = 100.0
 ) -> OpenLoopResult:
     """The open-loop modes from the newest whole dither periods within window_s."""
-    ident = ClosedLoopIdentifier(CABLES, rate_hz, window_s, expected_hz(bridge))
+    ident = ClosedLoopIdentifier(CABLES, rate_hz, window_s, mode_frequencies_hz(bridge))
     ident.set_dither(rec.dither)
     ident.add_many(rec.t_s, rec.rams_m, rec.anchorage_m)
     return ident.update()

@@ -20,12 +20,12 @@ from bridge_monitor.closed_loop_id import (
 from bridge_monitor.monitor_core import MonitorConfig, MonitorCore
 from bridge_monitor.sim_experiment import (
     controlled_record,
-    expected_hz,
     identify_record,
     theory_modes,
 )
 from bridge_plant import flutter
 from bridge_plant.bridge import load_bridge
+from bridge_plant.derived import mode_frequencies_hz
 
 
 def test_modal_weights_separate_bending_and_torsion() -> None:
@@ -96,7 +96,7 @@ def test_open_loop_torsion_identified_under_velocity_feedback() -> None:
     job's, cost the same sigma_Z), one 650 s record (seed 300): torsion within 2 % and
     max(0.005, 2 std) of the theory's open-loop root."""
     br = load_bridge("flexible")
-    hz = expected_hz(br)
+    hz = mode_frequencies_hz(br)
     rec = controlled_record(
         br,
         38.0,
@@ -118,7 +118,7 @@ def test_monitor_core_reports_both_margins_under_control() -> None:
     and control-on fields are computed, the closed loop is stable, nothing is NaN."""
     br = load_bridge("flexible")
     rec = controlled_record(br, 40.0, 360.0, "acceleration", 0.1, 10.0, seed=2)
-    expected = expected_hz(br)
+    expected = mode_frequencies_hz(br)
     core = MonitorCore(
         MonitorConfig(
             expected_hz=expected, deck_rate_hz=100.0, window_s=300.0, identify_period_s=10.0

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
 from bridge_controller.params import dither_parameters
@@ -48,7 +48,7 @@ class DerivedParameters:
 
     def value(self, quantity: str) -> Any:
         """One derived quantity by name (a schema's `derived` entry)."""
-        return asdict(self)[quantity]
+        return getattr(self, quantity)
 
 
 def mode_frequencies_hz(bridge: Bridge) -> dict[str, float]:

@@ -161,7 +161,6 @@ class PlantNode(Node):
                 ),
             )
         self.timeouts = dict.fromkeys(CABLES, 0)
-        self.rejected = dict.fromkeys(CABLES, 0)
         self.stamp_ns = 0
         self.published_at: deque[tuple[int, float]] = deque(maxlen=4096)
         self.latency_s: list[float] = []
@@ -222,7 +221,6 @@ class PlantNode(Node):
             msg.cable_id, msg.ram_displacement_m, msg.ram_velocity_mps
         )
         if reason is not None:
-            self.rejected[cable] += 1
             self.get_logger().error(
                 f"ram {cable}: command refused ({reason}); safe state: hold, then neutral",
                 throttle_duration_sec=2.0,
@@ -380,7 +378,7 @@ class PlantNode(Node):
             self.plant,
             self.config.clock_mode,
             self.timeouts,
-            self.rejected,
+            {c: g.rejected for c, g in self.guard.items()},
             self.missed_steps,
             self.latency_s,
             guards=self.guard,

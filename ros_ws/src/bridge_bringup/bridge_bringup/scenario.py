@@ -292,9 +292,8 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
             except SchemaError as exc:
                 raise ScenarioError(f"{where}: live: {exc}") from None
     derived = _derived(data, duration, base, where)
-    for node in nodes:
-        _check_and_derive(node, derived, f"{where}: nodes.{node.name}")
-    _share_ram_limits(nodes, where)
+    given = {n.name: _check_and_derive(n, derived, f"{where}: nodes.{n.name}") for n in nodes}
+    _share_ram_limits(nodes, given, where)
     return Scenario(
         name=name,
         description=str(data.get("description", "")),
@@ -337,28 +336,24 @@ def _derived(
 RAM_LIMITS = {"ram_stroke_m": "stroke_m", "ram_velocity_mps": "velocity_mps"}
 
 
-def _share_ram_limits(nodes: list[NodeSpec], where: str) -> None:
+def _share_ram_limits(nodes: list[NodeSpec], given: dict[str, dict[str, Any]], where: str) -> None:
     """The plant's ram guard takes the tendons' stroke and velocity limits unless it sets its
-    own: one statement of a ram's limits in a scenario applies at both ends."""
+    own: one statement of a ram's limits in a scenario applies at both ends. given: each node's
+    parameters from its files and its own (_check_and_derive)."""
     plants = [n for n in nodes if (n.package, n.executable) == ("bridge_plant", "plant")]
     tendons = [n for n in nodes if (n.package, n.executable) == ("bridge_controller", "tendon")]
     for plant in plants:
         for ram_key, tendon_key in RAM_LIMITS.items():
             if ram_key in plant.parameters:
                 continue
-            values = set()
-            for t in tendons:
-                given = {}
-                for f in t.params_files:
-                    given.update(params_file_values(f, t.name))
-                given.update(t.parameters)
-                values.add(given.get(tendon_key, TENDON.default(tendon_key)))
+            default = TENDON.default(tendon_key)
+            values = {given[t.name].get(tendon_key, default) for t in tendons}
             if len(values) > 1:
                 raise ScenarioError(
                     f"{where}: the tendons' {tendon_key} differ ({sorted(values)}); give the "
                     f"plant's {ram_key} (its rams' guard) explicitly"
                 )
-            if values and values != {TENDON.default(tendon_key)}:
+            if values and values != {default}:
                 plant.parameters[ram_key] = values.pop()
 
 
@@ -376,14 +371,21 @@ def params_file_values(path: str, node_name: str) -> dict[str, Any]:
     return out
 
 
-def _check_and_derive(node: NodeSpec, derived: DerivedParameters | None, where: str) -> None:
-    """Check a node's parameters (files, then its own) against its schema; add derived ones."""
+def _check_and_derive(
+    node: NodeSpec, derived: DerivedParameters | None, where: str
+) -> dict[str, Any]:
+    """Check a node's parameters (files, then its own) against its schema; add derived ones.
+
+    Returns what its files and its own parameters give it (before the derived ones); for a
+    node that is not one of the graph's own, its own parameters (ROS checks it when it starts).
+    """
     schema = NODE_SCHEMAS.get((node.package, node.executable))
     if schema is None:
-        return  # not one of the graph's own nodes: ROS checks it when it starts
+        return dict(node.parameters)
     from_files: dict[str, Any] = {}
     for f in node.params_files:
         from_files.update(params_file_values(f, node.name))
+    given = {**from_files, **node.parameters}
     for source, values in (("params file", from_files), ("parameters", node.parameters)):
         for key, value in values.items():
             if key in BUILTIN_PARAMETERS:
@@ -394,10 +396,11 @@ def _check_and_derive(node: NodeSpec, derived: DerivedParameters | None, where: 
                 raise ScenarioError(f"{where}: {source}: {exc}") from None
     if derived is not None:
         node.parameters = {**node_parameters(schema, derived, node.parameters), **node.parameters}
+    return given
 
 
 def builtin_scenarios() -> dict[str, Path]:
-    """Scenario files shipped with bridge_plant, by name (file stem)."""
+    """Scenario files shipped with bridge_bringup, by name (file stem)."""
     folder = Path(str(resources.files("bridge_bringup"))) / "scenarios"
     return {p.stem: p for p in sorted(folder.glob("*.yaml"))}
 

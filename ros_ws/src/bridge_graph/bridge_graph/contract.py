@@ -12,7 +12,6 @@ right of the deck seen from the span's start.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterator
 
 # -- cables ----------------------------------------------------------------------------------
@@ -220,7 +219,6 @@ def time_s(stamp: object) -> float:
 WATTS_PER_HP = 745.69987
 #: Standard gravity, m/s^2.
 G_MPS2 = 9.80665
-RAD_PER_DEG = math.pi / 180.0
 
 
 def watts_to_hp(p_w: float) -> float:

@@ -2,20 +2,19 @@
 
 The adapter between `bridge_graph.schema` and rclpy: every node of the graph declares its
 parameters with `declare` (descriptor with the meaning, units, range and read-only flag), reads
-them back checked against the schema, and refuses an invalid run-time change with
-`refuse_invalid`, which gives the schema's one-line reason.
+them back checked against the schema, and refuses a parameter it does not have
+(`reject_unknown`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
     ParameterDescriptor,
-    SetParametersResult,
 )
 
 from bridge_graph.schema import BUILTIN_PARAMETERS, NodeSchema, Param, SchemaError
@@ -59,7 +58,7 @@ def declare(
     for p in chosen:
         default = p.default if defaults is None else defaults.get(p.name, p.default)
         node.declare_parameter(p.name, default, descriptor(p))
-    got = {p.name: p.normalized(node.get_parameter(p.name).value) for p in chosen}
+    got = values(node, chosen)
     if names is None:
         reject_unknown(node, schema)
     if check:
@@ -78,25 +77,6 @@ def reject_unknown(node: Any, schema: NodeSchema) -> None:
         raise SchemaError(schema.unknown_message(name))
 
 
-def values(node: Any, schema: NodeSchema) -> dict[str, Any]:
-    """The node's current values of schema's parameters (coerced where the schema says)."""
-    return {p.name: p.normalized(node.get_parameter(p.name).value) for p in schema}
-
-
-def refuse_invalid(
-    schema: NodeSchema, extra: Callable[[Sequence[Any]], None] | None = None
-) -> Callable[[Sequence[Any]], SetParametersResult]:
-    """An on-set-parameters callback that refuses values the schema (or `extra`) rejects."""
-
-    def callback(params: Sequence[Any]) -> SetParametersResult:
-        try:
-            for p in params:
-                if p.name in schema:
-                    schema.check(p.name, p.value)
-            if extra is not None:
-                extra(params)
-        except (SchemaError, ValueError) as err:
-            return SetParametersResult(successful=False, reason=str(err))
-        return SetParametersResult(successful=True)
-
-    return callback
+def values(node: Any, params: Iterable[Param]) -> dict[str, Any]:
+    """The node's current values of these parameters (coerced where the schema says)."""
+    return {p.name: p.normalized(node.get_parameter(p.name).value) for p in params}

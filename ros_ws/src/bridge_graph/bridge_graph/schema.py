@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import difflib
 import math
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -156,8 +156,3 @@ class NodeSchema:
     def derived_names(self) -> dict[str, str]:
         """{parameter: derived quantity} of the parameters a scenario derives from its bridge."""
         return {p.name: p.derived for p in self.params if p.derived is not None}
-
-    def subset(self, values: Mapping[str, Any], names: Iterable[str]) -> dict[str, Any]:
-        """The entries of values whose names are among names."""
-        keep = set(names)
-        return {k: v for k, v in values.items() if k in keep}
