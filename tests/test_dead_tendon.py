@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from types import SimpleNamespace
 
 import pytest
 import rclpy
@@ -96,6 +97,10 @@ def test_a_killed_tendon_is_known_at_once_and_its_ram_goes_to_neutral() -> None:
         for c in ("a_right", "b_left", "b_right"):
             assert plant.guard[c].mode is GuardMode.FOLLOW  # in control at the end
             assert any(abs(x) > 1e-4 for x in applied[c][killed_at:])  # still controlling
+        # once the run is over, tendons that go with the graph are not reported lost
+        n_lost = len(plant.lost)
+        plant._on_liveliness("b_left", SimpleNamespace(alive_count=0))
+        assert len(plant.lost) == n_lost and plant.guard["b_left"].mode is GuardMode.FOLLOW
     finally:
         if plant is not None:
             ex.remove_node(plant)

@@ -20,13 +20,15 @@ from bridge_graph.contract import (
     ANCHORAGE_PATTERN,
     CABLES,
     DECK_TOPIC,
+    ERROR,
     MONITOR_STATUS_TOPIC,
+    NS_PER_S,
     WATTS_PER_HP,
     WIND_TOPIC,
     cable_of,
     time_s,
 )
-from bridge_monitor import report_cli, report_plots
+from bridge_monitor import report_cli, report_data, report_plots
 from bridge_plant.bridge import load_bridge
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -193,6 +195,20 @@ def test_divergence_is_reported(tmp_path, bridge):
     assert "diverged" in dv["plant_errors"][0]["message"]
     assert summary["duration_s"] == pytest.approx(res.simulated_s)
     assert "DIVERGED" in (folder / "summary.md").read_text()
+
+
+def test_a_ram_guard_error_is_a_plant_error_not_a_divergence(run):
+    """The plant's other ERRORs (a ram guard's safe state) are reported as plant errors with
+    their time; only the divergence status makes the run DIVERGED."""
+    data = report_data.read_bag(run[0])
+    guard = "ram a_left hold: 2 publishers on a_left's command topic: /rogue, /tendon_a_left"
+    data.diagnostics.append((5 * NS_PER_S, ERROR, "bridge_plant: plant", guard))
+    summary, _ = report_data.build_summary(data, 2.0)
+    dv = summary["divergence"]
+    assert dv["diverged"] is False and dv["plant_errors"][0]["message"] == guard
+    md = report_cli.summary_markdown(summary)
+    assert "DIVERGED" not in md and "no divergence, no early end" not in md
+    assert f"- plant errors: {guard} (bag time 5.000 s)" in md
 
 
 def test_cli_json_and_output_folders(run, tmp_path, capsys):

@@ -41,6 +41,7 @@ from bridge_monitor.report_data import (
     read_bag,
 )
 from bridge_monitor.report_plots import PNG_FILES, write_plots
+from bridge_plant.plant_status import DIVERGED_PREFIX
 
 PROG = "bridge-report"
 
@@ -112,13 +113,20 @@ def summary_markdown(s: dict[str, Any]) -> str:
     else:
         lines.append(f"- monitor status: no data (no {contract.MONITOR_STATUS_TOPIC})")
     dv = s["divergence"]
-    if dv["diverged"]:
-        lines.append("- **DIVERGED**: " + "; ".join(e["message"] for e in dv["plant_errors"]))
+    diverged = [e for e in dv["plant_errors"] if e["message"].startswith(DIVERGED_PREFIX)]
+    faults = [e for e in dv["plant_errors"] if e not in diverged]
+    if diverged:
+        lines.append("- **DIVERGED**: " + "; ".join(e["message"] for e in diverged))
+    if faults:
+        lines.append(
+            "- plant errors: "
+            + "; ".join(f"{e['message']} (bag time {e['bag_time_s']:.3f} s)" for e in faults)
+        )
     if dv["topics_ended_early"]:
         lines.append("- topics ending early: " + ", ".join(dv["topics_ended_early"]))
     if dv["deck_gaps"]:
         lines.append(f"- gaps in the deck samples: {dv['deck_gaps']}")
-    if not (dv["diverged"] or dv["topics_ended_early"] or dv["deck_gaps"]):
+    if not (dv["diverged"] or faults or dv["topics_ended_early"] or dv["deck_gaps"]):
         lines.append("- no divergence, no early end")
     lines += ["", "| topic | messages |", "|---|---|"]
     lines += [f"| `{t}` | {n} |" for t, n in s["samples_per_topic"].items()]

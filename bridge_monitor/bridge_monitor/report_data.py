@@ -24,6 +24,7 @@ from bridge_monitor import bag_types
 from bridge_monitor.graph_arrays import TopicArrays, read_graph_bag
 from bridge_monitor.power import instantaneous_power, power_summary
 from bridge_monitor.running_stats import batch_window_stats
+from bridge_plant.plant_status import DIVERGED_PREFIX
 
 #: Prefix of the plant's diagnostic status names (plant node and simulator bags).
 PLANT_DIAG_PREFIX = "bridge_plant"
@@ -218,7 +219,8 @@ def _rate_hz(stamps_ns: np.ndarray) -> float | None:
 
 
 def divergence_info(data: BagData) -> dict[str, Any]:
-    """Plant ERRORs in /diagnostics and whether the per-sample topics end early or have gaps."""
+    """Plant ERRORs in /diagnostics (a divergence among them, or a ram guard's safe state) and
+    whether the per-sample topics end early or have gaps."""
     plant_errors: list[dict[str, Any]] = []
     other_errors: dict[tuple[str, str], float] = {}
     for log_ns, level, name, message in data.diagnostics:
@@ -244,7 +246,7 @@ def divergence_info(data: BagData) -> dict[str, Any]:
         d: np.ndarray = np.diff(np.asarray(data.deck.stamp_ns, dtype=np.int64)) / NS_PER_S
         gaps = int(np.sum(d > 2.5 / rate))
     return {
-        "diverged": bool(plant_errors),
+        "diverged": any(e["message"].startswith(DIVERGED_PREFIX) for e in plant_errors),
         "plant_errors": plant_errors,
         "topics_ended_early": ended_early,
         "deck_gaps": gaps,

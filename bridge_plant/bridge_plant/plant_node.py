@@ -257,8 +257,8 @@ class PlantNode(Node):
     def _on_liveliness(self, cable: str, info: Any) -> None:
         """A tendon's command publisher became alive or was lost (its lease ran out)."""
         alive = info.alive_count > 0
-        if alive == self.alive[cable]:
-            return
+        if alive == self.alive[cable] or self.finished:
+            return  # no change, or the run is over and the graph is being taken down
         self.alive[cable] = alive
         if alive:
             self.get_logger().info(f"tendon {cable}: alive")

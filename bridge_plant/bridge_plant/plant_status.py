@@ -22,6 +22,9 @@ from bridge_graph.contract import CABLES, ERROR, OK, WARN
 from bridge_plant.ram_guard import GuardMode, RamGuard
 from bridge_plant.timedomain import Plant
 
+#: How the status's message begins once the response diverged (a report tells divergence from
+#: the plant's other errors, e.g. a ram guard's, by it).
+DIVERGED_PREFIX = "diverged (flutter)"
 #: Name and hardware id of the plant's diagnostic status.
 PLANT_STATUS_NAME = "bridge_plant: plant"
 PLANT_HARDWARE_ID = "simulated_bridge"
@@ -59,7 +62,7 @@ def plant_status(
     n_timeouts = sum(timeouts.values()) if timeouts else 0
     if div is not None:
         level = ERROR
-        message = f"diverged (flutter) at t={div.t_s:.3f} s, wind {div.wind_mps:.2f} m/s"
+        message = f"{DIVERGED_PREFIX} at t={div.t_s:.3f} s, wind {div.wind_mps:.2f} m/s"
     elif tripped:
         level = ERROR
         message = "; ".join(f"ram {c} {g.mode.value}: {g.reason}" for c, g in tripped.items())
