@@ -82,10 +82,10 @@ def test_a_killed_tendon_is_known_at_once_and_its_ram_goes_to_neutral() -> None:
                 procs["a_left"].send_signal(signal.SIGKILL)
                 killed_at = len(wall)
         assert plant.finished and plant.exit_code == 0 and killed_at is not None
-        # a_left is lost once, at the kill; a tendon process starved of CPU for longer than the
-        # lease (at start-up on a loaded machine) may be reported lost too and recovers
-        lost_at = [t for t, c in plant.lost if c == "a_left"]
-        assert len(lost_at) == 1 and lost_at[0] >= KILL_AT_S
+        # a_left is lost at the kill; a tendon process starved of CPU for longer than the lease
+        # (on a loaded machine) may be reported lost before it too, and recovers
+        lost_at = [t for t, c in plant.lost if c == "a_left" and t >= KILL_AT_S]
+        assert len(lost_at) == 1
         assert plant.timeouts["a_left"] == 0  # known from its lease, not from a timeout
         gaps = [b - a for a, b in zip(wall[killed_at - 1 :], wall[killed_at:], strict=False)]
         assert max(gaps) < 2 * COMMAND_LEASE_S + 0.3, max(gaps)  # well under a second

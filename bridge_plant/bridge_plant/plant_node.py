@@ -263,13 +263,15 @@ class PlantNode(Node):
         if alive:
             self.get_logger().info(f"tendon {cable}: alive")
             return
-        self.lost.append((self.plant.t_s, cable))
-        self.guard[cable].lost(f"tendon {cable} lost (no liveliness for {COMMAND_LEASE_S:g} s)")
-        self.get_logger().error(
-            f"tendon {cable} lost at t = {self.plant.t_s:.3f} s (liveliness lease "
-            f"{COMMAND_LEASE_S:g} s): its ram holds, then returns to neutral; going on without it"
-        )
-        self.publish_diagnostics(force=True)
+        if self.plant.k > 0:  # before the first step it was only not up yet: not a loss
+            self.lost.append((self.plant.t_s, cable))
+            self.guard[cable].lost(f"tendon {cable} lost (no liveliness for {COMMAND_LEASE_S:g} s)")
+            self.get_logger().error(
+                f"tendon {cable} lost at t = {self.plant.t_s:.3f} s (liveliness lease "
+                f"{COMMAND_LEASE_S:g} s): its ram holds, then returns to neutral; going on "
+                "without it"
+            )
+            self.publish_diagnostics(force=True)
         if self.config.clock_mode == "lockstep" and cable in self._waiting:
             self._waiting.remove(cable)
             if not self._waiting:
