@@ -179,7 +179,10 @@ def test_ctrl_c_stops_the_graph_and_closes_the_bag(tmp_path: Path) -> None:
         main="plant",
         record=True,
         report=False,
-        nodes={"plant": plant(3000.0, 30.0, startup_wait_s=0.0)},
+        nodes={
+            "plant": plant(3000.0, 30.0, startup_wait_s=0.0),
+            **{f"tendon_{c}": tendon() for c in CABLES},
+        },
     )
     proc = subprocess.Popen(
         [str(RUN), str(sc), "--out", str(tmp_path / "runs"), "--quiet"],
@@ -204,6 +207,10 @@ def test_ctrl_c_stops_the_graph_and_closes_the_bag(tmp_path: Path) -> None:
     bag_recovery.check_bag(bag)
     assert bag_reader.summarize(bag).message_count > 1000
     assert not processes_mentioning(str(tmp_path)), "a node of the run outlived the runner"
+    (log,) = (only_run_dir(tmp_path / "runs") / "logs").glob("*.log")
+    text = log.read_text()  # the interrupt reaches no callback, nothing logs after shutdown
+    assert "Traceback" not in text and "Error occurred" not in text, text[-3000:]
+    assert "context is invalid" not in text, text[-3000:]
 
 
 def test_scenario_errors_name_the_key(tmp_path: Path) -> None:
@@ -221,6 +228,31 @@ def test_scenario_errors_name_the_key(tmp_path: Path) -> None:
     assert "storm" in shipped and "storm_watch_uncontrolled" in shipped
     for name in shipped:  # every shipped scenario loads (its files and parameters resolve)
         assert load_scenario(name).main == "plant", name
+
+
+def test_bad_exit_codes_and_an_unwritable_out_folder_are_one_line_errors(tmp_path: Path) -> None:
+    codes = write_scenario(
+        tmp_path / "codes.yaml",
+        name="x",
+        clean_exit_codes=["zero"],
+        nodes={"plant": plant(1.0, 30.0)},
+    )
+    out = run(codes, tmp_path / "runs")
+    assert out.returncode == 2 and "clean_exit_codes must be a list of integer" in out.stderr
+    assert "Traceback" not in out.stderr
+    blocked = tmp_path / "file"
+    blocked.write_text("a file where the run folder would go\n")
+    ok = write_scenario(
+        tmp_path / "ok.yaml",
+        name="ok",
+        main="plant",
+        record=False,
+        report=False,
+        nodes={"plant": plant(1.0, 30.0)},
+    )
+    out = run(ok, blocked / "runs")
+    assert out.returncode == 2 and "cannot create the run folder" in out.stderr, out.stderr
+    assert "--out" in out.stderr and "Traceback" not in out.stderr
 
 
 def test_scenario_parameters_are_checked_against_the_node_schemas(tmp_path: Path) -> None:

@@ -44,6 +44,7 @@ CONTROLLER_PARAMS = (
     "recovery_samples",
     "max_stamp_lead_s",
     "resync_samples",
+    "input_rate_hz",
 )
 
 

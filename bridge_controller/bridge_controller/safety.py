@@ -4,7 +4,8 @@
   acceleration and velocity sensors, tau <= 0 for the displacement sensor), raised as
   ``UnstableGainsError`` (a ValueError) with a message naming the rule.
 - ``SampleValidator``: rejects and counts non-finite, future, out-of-order and duplicate samples;
-  re-synchronizes after consecutive stamp rejections.
+  re-synchronizes after consecutive stamp rejections; counts the samples lost before an
+  accepted one from the gap in its stamps (bridge_graph.loss).
 - ``RamLimits``: stroke (m), velocity (m/s) and stay-slack limits on the ram command. The slack
   limit keeps the predicted tension change |dT| <= slack_fraction T0 (appendix 1, eq 1-7: the
   analysis holds only while the stay stays in tension). dT comes from the measured tension when
@@ -19,6 +20,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+
+from bridge_graph.contract import s_to_stamp_ns
+from bridge_graph.loss import StampGaps
 
 from .servo import nondimensional_from_gains, sensor_order
 
@@ -69,6 +73,7 @@ class SampleCounters:
     missing: int = 0  # the sensor's required quantity was absent (None)
     future: int = 0  # stamped beyond the tolerance ahead of the receiver's clock
     resyncs: int = 0  # re-synchronizations after consecutive stamp rejections
+    lost: int = 0  # never received: the gaps in the accepted samples' stamps
 
     @property
     def rejected(self) -> int:
@@ -85,11 +90,16 @@ class SampleValidator:
     following valid samples look out of order). After `resync_after` consecutive stamp
     rejections (future, duplicate or out of order; 0 = never) the validator re-synchronizes:
     it accepts that sample as the new reference and sets `resynced`, so that the caller restarts
-    its filters as after a gap.
+    its filters as after a gap. Samples lost in transport (a full keep-last queue, best-effort
+    delivery) are counted from the gaps in the accepted stamps of a stream of `rate_hz`
+    samples per second (0: its smallest stamp step).
     """
 
-    def __init__(self, max_lead_s: float = math.inf, resync_after: int = 0) -> None:
+    def __init__(
+        self, max_lead_s: float = math.inf, resync_after: int = 0, rate_hz: float = 0.0
+    ) -> None:
         self.counters = SampleCounters()
+        self.gaps = StampGaps(rate_hz)
         self.last_stamp_s: float | None = None
         self.max_lead_s = max_lead_s
         self.resync_after = resync_after
@@ -99,6 +109,7 @@ class SampleValidator:
     def reset(self) -> None:
         """Forget the last stamp (counters are kept)."""
         self.last_stamp_s = None
+        self.gaps.restart()
 
     def check(
         self,
@@ -137,9 +148,11 @@ class SampleValidator:
                 return reason
             c.resyncs += 1  # so many in a row: the stream's clock moved, follow it
             self.resynced = True
+            self.gaps.restart()
         self._stamp_rejections = 0
         self.last_stamp_s = t_s
         c.accepted += 1
+        c.lost += self.gaps.observe(s_to_stamp_ns(t_s))
         return None
 
 

@@ -45,6 +45,15 @@ TENDON = NodeSchema(
         ),
         Param("input_depth", 100, "input QoS keep-last depth", range=(1, 10000), read_only=True),
         Param(
+            "input_rate_hz",
+            0.0,
+            "the input's sample rate, Hz, for counting lost samples from stamp gaps; 0 = the "
+            "smallest stamp step seen",
+            range=(0.0, 100000.0),
+            read_only=True,
+            derived="rate_hz",
+        ),
+        Param(
             "imu_axis",
             "z",
             "IMU linear_acceleration axis that is vertical",

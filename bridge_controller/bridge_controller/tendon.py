@@ -148,6 +148,7 @@ class TendonConfig:
     recovery_samples: int = _D["recovery_samples"]
     max_stamp_lead_s: float = _D["max_stamp_lead_s"]
     resync_samples: int = _D["resync_samples"]
+    input_rate_hz: float = _D["input_rate_hz"]
     dither: DitherConfig = field(default_factory=DitherConfig)
 
     def gains(self) -> tuple[float, float]:
@@ -249,7 +250,9 @@ class TendonController:
                 config.t0_n, config.stay_stiffness_npm, config.sin_phi, config.slack_fraction
             ),
         )
-        self.validator = SampleValidator(config.max_stamp_lead_s, config.resync_samples)
+        self.validator = SampleValidator(
+            config.max_stamp_lead_s, config.resync_samples, config.input_rate_hz
+        )
         self.dither = Multisine(config.dither, name or "a_left")
         self._dither_t0: float | None = None
         self.transitions: deque[Transition] = deque(maxlen=100)

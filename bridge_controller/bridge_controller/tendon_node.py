@@ -333,6 +333,12 @@ class TendonNode(LifecycleNode):
         elif ctl.stats.slack_warnings and st.level == DiagnosticStatus.OK:
             st.level = DiagnosticStatus.WARN
             st.message = f"{ctl.mode.name}; stay near slack ({ctl.stats.slack_warnings} samples)"
+        elif c.lost and st.level == DiagnosticStatus.OK:
+            st.level = DiagnosticStatus.WARN
+            st.message = (
+                f"{ctl.mode.name}; {c.lost} input samples lost in transport (gaps in the "
+                f"stamps; {c.accepted} accepted)"
+            )
         elif (c.future or c.resyncs) and st.level == DiagnosticStatus.OK:
             st.level = DiagnosticStatus.WARN
             st.message = (
@@ -355,6 +361,7 @@ class TendonNode(LifecycleNode):
             "rejected_out_of_order": str(c.out_of_order),
             "rejected_future": str(c.future),
             "stamp_resyncs": str(c.resyncs),
+            "samples_lost": str(c.lost),
             "faults": str(ctl.stats.faults),
             "limited_stroke": str(ctl.stats.limited["stroke"]),
             "limited_velocity": str(ctl.stats.limited["velocity"]),

@@ -18,7 +18,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.lifecycle import TransitionCallbackReturn  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 
 import bridge_msgs.msg as bridge_msgs_msg  # noqa: E402
@@ -26,10 +26,11 @@ from bridge_controller.params import config_from_params  # noqa: E402
 from bridge_controller.supervisor_node import SupervisorNode  # noqa: E402
 from bridge_controller.tendon import Mode, TendonController  # noqa: E402
 from bridge_controller.tendon_node import TendonNode  # noqa: E402
-from bridge_graph.contract import (  # noqa: E402  # noqa: E402
+from bridge_graph.contract import (  # noqa: E402
     CLOCK_TOPIC,
     DIAGNOSTICS_TOPIC,
     split_stamp,
+    time_ns,
     time_s,
 )
 
@@ -425,3 +426,40 @@ def test_dithered_commands_carry_the_dither_and_a_late_subscriber_gets_the_law(r
         r = ref.update(t, 0.0, 0.0, 0.0, None)
         assert c.dither_m == r.dither_m
     assert max(abs(c.dither_m) for c in answers) > 1e-4
+
+
+def test_a_burst_into_a_shallow_queue_is_counted_as_lost(ros: Ros) -> None:
+    """10 000 samples sent at once into a 5-deep best-effort queue: most never reach the
+    controller; the tendon counts them from the gaps in the stamps, and the count agrees with
+    the samples its commands answered."""
+    node, tin, tout = tendon(ros, input_qos="best_effort", input_depth=5, diagnostics_period_s=0.1)
+    node.trigger_configure()
+    node.trigger_activate()
+    h = ros.helper()
+    diags: list = []
+    cmds: list = []
+    h.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, diags.append, 100)
+    h.create_subscription(TendonCommand, tout, cmds.append, 20000)
+    pub = h.create_publisher(AnchorageState, tin, qos_profile_sensor_data)
+    assert wait_for(lambda: pub.get_subscription_count() > 0)
+    time.sleep(0.2)
+    for k in range(1, 10001):
+        pub.publish(sample(k * 10_000_000, 0.0, 0.0, 1.0))
+    assert wait_for(lambda: node.controller.counters.accepted == len(cmds) > 0, 10.0)
+    time.sleep(0.3)
+    answered = sorted(time_ns(c.header.stamp) // 10_000_000 for c in cmds)
+    missing = answered[-1] - answered[0] + 1 - len(answered)
+    assert missing > 0, "the burst should overflow a 5-deep queue"
+    assert node.controller.counters.lost == missing
+
+    def reported() -> bool:
+        return any(
+            s.level == DiagnosticStatus.WARN
+            and node.get_name() in s.name
+            and f"{missing} input samples lost" in s.message
+            and any(kv.key == "samples_lost" and kv.value == str(missing) for kv in s.values)
+            for d in diags
+            for s in d.status
+        )
+
+    assert wait_for(reported, 5.0)

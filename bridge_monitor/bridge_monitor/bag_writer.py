@@ -14,11 +14,18 @@ overwrite. A chunk is closed at ``chunk_size_bytes``, or once it is ``chunk_inte
 timer), and flushed to the OS with a CRC, so a hard-killed recorder loses at most the last open
 chunk (bridge_monitor.bag_recovery makes the rest readable).
 
+A full disk (or any other write error) loses no more than that either: the writer keeps
+``RESERVE_BYTES`` of disk in reserve in the bag folder (``.space_reserve``); on a write error
+it frees the reserve, cuts the file back to its last complete chunk, writes the summary and
+metadata.yaml for what the file holds, and raises :class:`BagWriteError`, whose message says so
+in one line. A closed writer refuses further writes.
+
 Time stamps are nanoseconds (int); durations in the API are seconds unless named ``_ns``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import struct
 import time
@@ -65,6 +72,14 @@ CHUNK_SIZE_BYTES = 256 * 1024
 #: Default longest wall time a chunk stays open, s: the most a hard kill can lose at low rates.
 CHUNK_INTERVAL_S = 1.0
 MCAP_MAGIC = b"\x89MCAP0\r\n"
+#: Disk kept free in the bag folder while recording, bytes: room for the summary (schemas,
+#: channels, about 60 bytes of chunk index per chunk) and metadata.yaml when the disk fills.
+RESERVE_BYTES = 1024 * 1024
+RESERVE_NAME = ".space_reserve"
+
+
+class BagWriteError(BagError):
+    """Writing failed (disk full, I/O error); the bag was closed with what it holds."""
 
 
 class BagExistsError(BagError):
@@ -111,6 +126,42 @@ class McapFile(McapWriter):
         self.chunk_size_bytes = chunk_size_bytes
         self.chunk_opened = time.monotonic()
         self.count = 0
+        self.bio.flush()
+        self._commit()
+
+    def _commit(self) -> None:
+        """Remember what the file holds now that it reached the OS (the point a rollback cuts
+        back to): its length, message counts per channel, first and last stamp."""
+        self.committed_bytes = self.bio.tell()
+        self.committed_stats = dict(self.channel_stats)
+        self.committed_times = (self.message_start_time, self.message_end_time)
+        self.committed_chunks = len(self.chunks)
+
+    def rollback(self) -> int:
+        """After a failed write: cut the file back to its last complete chunk, forget the
+        messages after it, and reopen it for the summary. Returns the messages forgotten."""
+        fd = os.dup(self.bio.fileno())
+        with contextlib.suppress(OSError):
+            self.bio.close()  # its buffer cannot reach the disk: dropped with the file object
+        os.ftruncate(fd, self.committed_bytes)
+        self.bio = os.fdopen(fd, "wb")  # no truncation: the fd is already open
+        self.bio.seek(self.committed_bytes)
+        forgotten = sum(self.channel_stats.values()) - sum(self.committed_stats.values())
+        self.channel_stats = {c: self.committed_stats.get(c, 0) for c in self.channel_stats}
+        self.message_start_time, self.message_end_time = self.committed_times
+        del self.chunks[self.committed_chunks :]
+        self.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
+        self.count = sum(self.channel_stats.values())
+        return forgotten
+
+    def close_without_summary(self) -> None:
+        """Close a file whose summary could not be written: its complete chunks stay (what
+        bag_recovery reads)."""
+        fd = os.dup(self.bio.fileno())
+        with contextlib.suppress(OSError):
+            self.bio.close()
+        os.ftruncate(fd, self.committed_bytes)
+        os.close(fd)
 
     def close_chunk(self) -> None:
         """McapWriter.close_chunk (rosbags 0.11.9) plus a CRC of the chunk and a flush."""
@@ -156,10 +207,11 @@ class McapFile(McapWriter):
         rec.write(struct.pack("<Q", self.bio.tell() - chunk_end))
         write_string(rec, self.compression)
         rec.write(struct.pack("<QQ", len(data), len(data)))
+        self.bio.flush()  # the chunk and its message index reach the OS: they survive a kill
         self.chunks.append(rec)
         self.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
-        self.bio.flush()  # the chunk and its message index reach the OS: they survive a kill
         self.chunk_opened = time.monotonic()
+        self._commit()
 
     def write(self, connection: Connection, timestamp: int, data: bytes | memoryview) -> None:
         """McapWriter.write (rosbags 0.11.9) with our chunk size instead of its 1 MiB."""
@@ -253,6 +305,11 @@ class BagWriter:
         self.topics: dict[str, BagTopic] = {}
         self.files: list[FileStats] = []
         self._file: McapFile | None = None
+        #: rosbag2's custom_data of metadata.yaml (string to string), written at close
+        self.custom_data: dict[str, str] = {}
+        #: why the bag was closed early (a write error), or None
+        self.failure: str | None = None
+        self._closed_counts: dict[str, int] = {}  # per topic, in the files already closed
         self._yaml = YAML(typ="safe")
         self._yaml.default_flow_style = False
 
@@ -285,12 +342,20 @@ class BagWriter:
             raise BagExistsError(
                 f"output bag {self.path} exists already; not overwriting"
             ) from None
-        self._open_file()
+        try:
+            reserve_disk(self.path / RESERVE_NAME, RESERVE_BYTES)
+            self._open_file()
+        except OSError as exc:
+            raise BagWriteError(
+                f"cannot write bag {self.path}: {exc.strerror or exc} (need at least "
+                f"{RESERVE_BYTES // 1024} KiB free)"
+            ) from None
 
     def _open_file(self) -> None:
         name = f"{self.path.name}_{len(self.files)}.mcap"
         self._file = McapFile(self.path / name, self.chunk_size_bytes)
         self.files.append(FileStats(name))
+        self._committed_file = FileStats(name)
         added: set[str] = set()
         for topic in self.topics.values():
             if topic.connection.msgtype not in added:
@@ -343,9 +408,18 @@ class BagWriter:
         self._file.add_connection(connection, self.topics[topic].qos_text)
 
     def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
-        """Write one message's CDR bytes, received (or sampled) at timestamp_ns."""
+        """Write one message's CDR bytes, received (or sampled) at timestamp_ns.
+
+        Raises BagWriteError (the bag closed with what it holds) when the disk refuses."""
         if self._file is None:
-            raise BagError("bag is not open")
+            raise BagError(self.failure or "bag is not open")
+        try:
+            self._write(topic, timestamp_ns, data)
+        except OSError as exc:
+            self._fail(exc)
+
+    def _write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
+        assert self._file is not None  # write() checked
         entry = self.topics.get(topic)
         if entry is None:
             raise BagError(f"topic {topic} was not added")
@@ -355,16 +429,60 @@ class BagWriter:
             or (self.max_bag_size_bytes and self._file.size_bytes() >= self.max_bag_size_bytes)
         ):
             self._close_file()
-            self._open_file()
+            try:
+                self._open_file()
+            except OSError as exc:
+                with contextlib.suppress(OSError):
+                    write_metadata(self.path, self.metadata(self.files))
+                self.failure = (
+                    f"writing bag {self.path} failed ({exc.strerror or exc}): could not start "
+                    f"its file {len(self.files)}; closed it with the {self.message_count} "
+                    "messages of the files before"
+                )
+                raise BagWriteError(self.failure) from None
             stats = self.files[-1]
         timestamp_ns = int(timestamp_ns)
-        self._file.write(entry.connection, timestamp_ns, data)
         entry.count += 1
         stats.count += 1
         stats.start_ns = min(stats.start_ns, timestamp_ns)
         stats.end_ns = max(stats.end_ns, timestamp_ns)
+        chunks = len(self._file.chunks)
+        self._file.write(entry.connection, timestamp_ns, data)
         if time.monotonic() - self._file.chunk_opened >= self.chunk_interval_s:
             self._file.close_chunk()
+        if len(self._file.chunks) != chunks:
+            self._committed_file = FileStats(stats.path, stats.start_ns, stats.end_ns, stats.count)
+
+    def _fail(self, exc: OSError) -> None:
+        """A write failed: close the bag with its complete chunks, then raise BagWriteError."""
+        assert self._file is not None  # called from a write
+        file = self._file
+        with contextlib.suppress(OSError):
+            (self.path / RESERVE_NAME).unlink()
+        forgotten = file.rollback()
+        self.files[-1] = self._committed_file
+        by_id = {t.connection.id: t for t in self.topics.values()}
+        for cid, count in file.channel_stats.items():
+            topic = by_id[cid]
+            topic.count = self._closed_counts.get(topic.connection.topic, 0) + count
+        held = self.message_count
+        why = exc.strerror or str(exc)
+        try:
+            self.close()
+            closed = f"closed it with the {held} messages of its complete chunks"
+        except OSError:
+            with contextlib.suppress(OSError):
+                file.close_without_summary()
+            self._file = None
+            closed = (
+                f"could not close it ({held} messages in complete chunks): free some space, "
+                f"then run: ros2 bag reindex {self.path}"
+            )
+        self.failure = (
+            f"writing bag {self.path} failed ({why}): {closed}; the last {forgotten} messages "
+            "(its open chunk) are lost"
+        )
+        raise BagWriteError(self.failure) from None
 
     def write_message(
         self,
@@ -380,13 +498,20 @@ class BagWriter:
         self.write(topic, timestamp_ns, serialize(msgtype, msg, self.store))
 
     def flush(self, force: bool = False) -> None:
-        """Close the open chunk if it is older than chunk_interval_s (or force): kill-safe."""
+        """Close the open chunk if it is older than chunk_interval_s (or force): kill-safe.
+
+        Raises BagWriteError as write() does."""
         if (
             self._file is not None
             and self._file.pending()
             and (force or time.monotonic() - self._file.chunk_opened >= self.chunk_interval_s)
         ):
-            self._file.close_chunk()
+            try:
+                self._file.close_chunk()
+            except OSError as exc:
+                self._fail(exc)
+            stats = self.files[-1]
+            self._committed_file = FileStats(stats.path, stats.start_ns, stats.end_ns, stats.count)
 
     def metadata(self, files: list[FileStats]) -> dict[str, Any]:
         """The rosbag2_bagfile_information of files (each file's own, or the bag's)."""
@@ -424,7 +549,7 @@ class BagWriter:
                 }
                 for f in files
             ],
-            "custom_data": None,
+            "custom_data": dict(self.custom_data) or None,
             "ros_distro": "jazzy",
         }
 
@@ -438,6 +563,8 @@ class BagWriter:
         assert self._file is not None
         self._file.close(BAG_VERSION, self.metadata_text([self.files[-1]]))
         self._file = None
+        for t in self.topics.values():
+            self._closed_counts[t.connection.topic] = t.count
 
     def close(self) -> None:
         """Finish the MCAP file (summary, footer) and write metadata.yaml. Idempotent."""
@@ -445,6 +572,8 @@ class BagWriter:
             return
         self._close_file()
         write_metadata(self.path, self.metadata(self.files))
+        with contextlib.suppress(OSError):
+            (self.path / RESERVE_NAME).unlink()
 
 
 def _offered_qos(connection: Connection) -> list[Qos]:
@@ -452,6 +581,20 @@ def _offered_qos(connection: Connection) -> list[Qos]:
     ext = connection.ext
     assert isinstance(ext, ConnectionExtRosbag2)  # BagWriter.add_topic makes only these
     return ext.offered_qos_profiles
+
+
+def reserve_disk(path: Path, size_bytes: int) -> None:
+    """Hold size_bytes of disk in a file (allocated, not sparse) until it is deleted."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    try:
+        try:
+            os.posix_fallocate(fd, 0, size_bytes)
+        except OSError as exc:
+            if exc.errno not in (95, 22):  # EOPNOTSUPP, EINVAL: a file system without it
+                raise
+            os.write(fd, bytes(size_bytes))
+    finally:
+        os.close(fd)
 
 
 def write_metadata(bag: Path, info: dict[str, Any]) -> None:

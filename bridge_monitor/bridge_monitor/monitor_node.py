@@ -51,6 +51,7 @@ from bridge_graph.contract import (
     stamp_to_s,
     time_ns,
 )
+from bridge_graph.loss import StampGaps
 from bridge_graph.ros_params import declare
 from bridge_graph.schema import SchemaError
 from bridge_monitor.closed_loop_id import law_fields, law_from_fields
@@ -105,6 +106,9 @@ class MonitorNode(Node):
         qin = QoSProfile(
             history=HistoryPolicy.KEEP_LAST, depth=int(v["input_depth"]), reliability=rel
         )
+        # every input is a stream at the plant's rate, numbered by its stamps
+        self.input_gaps: dict[str, StampGaps] = {}
+        self._rate_hz = float(v["deck_rate_hz"])
         self.create_subscription(DeckState, DECK_TOPIC, self._on_deck, qin)
         self.create_subscription(WindState, WIND_TOPIC, self._on_wind, qin)
         for cab in CABLES:
@@ -152,12 +156,20 @@ class MonitorNode(Node):
     def _now(self) -> float:
         return stamp_to_s(self.get_clock().now().nanoseconds)
 
+    def _count(self, topic: str, m: Any) -> None:
+        gaps = self.input_gaps.get(topic)
+        if gaps is None:
+            gaps = self.input_gaps[topic] = StampGaps(self._rate_hz)
+        gaps.observe(_stamp_ns(m))
+
     def _on_deck(self, m: Any) -> None:
+        self._count(DECK_TOPIC, m)
         self._publish(
             self.feed.add("deck", _stamp_ns(m), (m.z_left_m, m.z_right_m), now_s=self._now())
         )
 
     def _on_wind(self, m: Any) -> None:
+        self._count(WIND_TOPIC, m)
         self._publish(
             self.feed.add(
                 "wind", _stamp_ns(m), (m.mean_speed_mps + m.u_fluctuation_mps,), now_s=self._now()
@@ -165,6 +177,7 @@ class MonitorNode(Node):
         )
 
     def _on_anchorage(self, cable: str, m: Any) -> None:
+        self._count(anchorage_topic(cable), m)
         self._publish(
             self.feed.add(
                 "anchorage",
@@ -176,6 +189,7 @@ class MonitorNode(Node):
         )
 
     def _on_command(self, cable: str, m: Any) -> None:
+        self._count(command_topic(cable), m)
         self._publish(
             self.feed.add(
                 "command",
@@ -217,13 +231,23 @@ class MonitorNode(Node):
         """Publish the diagnostics (input ages in the node clock)."""
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
+        lost = {t: g.lost for t, g in sorted(self.input_gaps.items()) if g.lost}
         for d in self.core.diagnostics(now_s=self._now()):
             s = DiagnosticStatus()
             s.level = bytes([d.level])
             s.name = f"monitor: {d.name}"
             s.hardware_id = "bridge"
             s.message = d.message
-            s.values = [KeyValue(key=k, value=val) for k, val in d.values.items()]
+            values = dict(d.values)
+            if d.name == "inputs" and lost:
+                values.update({f"lost {t}": str(n) for t, n in lost.items()})
+                if d.level == DiagnosticStatus.OK:
+                    s.level = bytes([DiagnosticStatus.WARN])
+                    s.message = (
+                        f"{sum(lost.values())} input samples lost in transport on "
+                        f"{len(lost)} topics"
+                    )
+            s.values = [KeyValue(key=k, value=val) for k, val in values.items()]
             arr.status.append(s)
         self._diag.publish(arr)
 

@@ -6,13 +6,24 @@ periodic graph query, and each subscription's QoS matches its publishers (reliab
 publisher is reliable, best effort otherwise; transient local when every publisher is), with a
 deep keep-last history so that nothing is lost in lockstep. Default topics: everything under
 /bridge, plus /diagnostics and /clock. SIGINT and SIGTERM close the bag properly.
+
+What the recorder missed is counted per topic from the gaps in the publishers' sequence
+numbers (rmw message info; bridge_graph.loss), on every topic with one publisher (the numbers of
+several publishers interleave: such topics, /diagnostics among them, are listed as not
+counted). The counts go to /diagnostics (status "bag_recorder", WARN when anything was missed),
+to the bag's metadata.yaml (custom_data ``recorder_lost_messages``, a JSON object topic ->
+count, and ``recorder_uncounted_topics``) and to the last line the command prints. A write
+error (disk full) closes the bag with its complete chunks (bag_writer) and ends the recorder
+with one line and exit code 1.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import importlib
+import json
 import re
 import signal
 import sys
@@ -23,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -36,12 +48,15 @@ from rclpy.qos import (
 from rclpy.signals import SignalHandlerOptions
 
 from bridge_graph import contract
+from bridge_graph.loss import SequenceGaps
 from bridge_monitor import bag_cli, bag_types, bag_writer
 
 #: Topics recorded when none are named: prefixes (a topic matches itself or anything under it).
 DEFAULT_TOPICS = (contract.NAMESPACE, contract.DIAGNOSTICS_TOPIC, contract.CLOCK_TOPIC)
 #: Keep-last depth of every subscription: deep enough that no lockstep burst overflows it.
 DEFAULT_DEPTH = 10000
+#: Period of the recorder's /diagnostics status, s (wall clock).
+DIAGNOSTICS_PERIOD_S = 1.0
 
 
 def message_class(msgtype: str) -> type:
@@ -120,13 +135,18 @@ class Recorder(Node):
         self.subs: dict[str, Any] = {}
         self.pub_counts: dict[str, int] = {}
         self.skipped: set[str] = set()
+        self.gaps: dict[str, SequenceGaps] = {}  # per topic with one publisher
+        self.uncounted: set[str] = set()  # topics seen with several publishers
+        self.failure: str | None = None  # the write error that closed the bag
+        self._diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS_TOPIC, 10)
         if graph_topics:
             self.subscribe_graph_topics()
         self.discover()
         # Wall-clock timers: under use_sim_time a stalled /clock must not stop discovery.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(polling_interval_s, self.discover, clock=steady)
-        self.create_timer(writer.chunk_interval_s / 2, writer.flush, clock=steady)
+        self.create_timer(writer.chunk_interval_s / 2, self.flush, clock=steady)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=steady)
 
     def subscribe_graph_topics(self) -> None:
         """Subscribe at once, reliably, to the graph's topics (bridge_graph.contract) with their
@@ -201,6 +221,8 @@ class Recorder(Node):
             self.pub_counts[topic] = count
             return
         self.pub_counts[topic] = count
+        if topic in self.gaps:
+            self.gaps[topic].restart()  # a publisher came or went: its numbers start anew
         sub_reliable = self.subs[topic].qos_profile.reliability == ReliabilityPolicy.RELIABLE
         if sub_reliable and any(
             i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
@@ -212,11 +234,84 @@ class Recorder(Node):
             )
 
     def on_message(self, topic: str, data: bytes, info: Any) -> None:
+        if self.failure is not None:
+            return
         if self.use_sim_time:
             stamp = self.get_clock().now().nanoseconds
         else:
             stamp = info.get("received_timestamp") or time.time_ns()
-        self.writer.write(topic, stamp, data)
+        seq = info.get("publication_sequence_number")
+        publishers = self.pub_counts.get(topic, 0)
+        if seq is not None and publishers == 1:
+            gaps = self.gaps.get(topic)
+            if gaps is None:
+                gaps = self.gaps[topic] = SequenceGaps()
+            gaps.observe(seq)
+        elif publishers > 1:
+            self.uncounted.add(topic)
+        try:
+            self.writer.write(topic, stamp, data)
+        except bag_writer.BagWriteError as exc:
+            self.failed(str(exc))
+
+    def flush(self) -> None:
+        if self.failure is None:
+            try:
+                self.writer.flush()
+            except bag_writer.BagWriteError as exc:
+                self.failed(str(exc))
+
+    def failed(self, why: str) -> None:
+        """The bag was closed by a write error: say so once; the process stops recording."""
+        self.failure = why
+        self.get_logger().error(why)
+        self.publish_diagnostics()
+
+    # -- what was missed ----------------------------------------------------------------------
+    def lost_messages(self) -> dict[str, int]:
+        """Messages missed per counted topic (only topics that missed some)."""
+        return {t: g.lost for t, g in sorted(self.gaps.items()) if g.lost}
+
+    def loss_line(self) -> str:
+        """One line on what was missed."""
+        lost = self.lost_messages()
+        counted = len(self.gaps)
+        if not lost:
+            text = f"no message missed on the {counted} counted topics"
+        else:
+            text = "missed " + ", ".join(
+                f"{n} of {n + self.gaps[t].received} on {t}" for t, n in lost.items()
+            )
+        if self.uncounted:
+            text += f" ({len(self.uncounted)} topics with several publishers not counted)"
+        return text
+
+    def publish_diagnostics(self) -> None:
+        st = DiagnosticStatus(name="bag_recorder: recording", hardware_id="bag_recorder")
+        lost = self.lost_messages()
+        if self.failure is not None:
+            st.level, st.message = DiagnosticStatus.ERROR, self.failure
+        elif lost:
+            st.level, st.message = DiagnosticStatus.WARN, self.loss_line()
+        else:
+            st.level, st.message = DiagnosticStatus.OK, self.loss_line()
+        values = {"bag": str(self.writer.path), "messages": str(self.writer.message_count)}
+        values.update({f"lost {t}": str(n) for t, n in lost.items()})
+        if self.uncounted:
+            values["not counted"] = ", ".join(sorted(self.uncounted))
+        st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        with contextlib.suppress(Exception):  # the graph may be shutting down
+            self._diag_pub.publish(arr)
+
+    def close(self) -> None:
+        """Close the bag, with what was missed in its metadata (custom_data)."""
+        self.writer.custom_data.update(
+            recorder_lost_messages=json.dumps(self.lost_messages()),
+            recorder_uncounted_topics=json.dumps(sorted(self.uncounted)),
+        )
+        self.writer.close()
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -349,7 +444,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"Recording to '{out}'...", flush=True)
         tty = sys.stderr.isatty() and not args.quiet
         last = time.monotonic()
-        while not stop["signal"] and context.ok():
+        while not stop["signal"] and context.ok() and node.failure is None:
             executor.spin_once(timeout_sec=0.1)
             if tty and time.monotonic() - last > 1.0:
                 last = time.monotonic()
@@ -363,21 +458,32 @@ def main(argv: list[str] | None = None) -> int:
         # (at most 10 s).
         hard_end = time.monotonic() + 10.0
         quiet_since, seen = time.monotonic(), writer.message_count
-        while context.ok() and time.monotonic() - quiet_since < 0.5 and time.monotonic() < hard_end:
+        while (
+            context.ok()
+            and node.failure is None
+            and time.monotonic() - quiet_since < 0.5
+            and time.monotonic() < hard_end
+        ):
             executor.spin_once(timeout_sec=0.05)
             if writer.message_count != seen:
                 quiet_since, seen = time.monotonic(), writer.message_count
         executor.shutdown()
     finally:
-        writer.close()
         if node is not None:
+            node.close()
             node.destroy_node()
+        else:
+            writer.close()
         rclpy.try_shutdown(context=context)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+    if node is not None and node.failure is not None:
+        print(f"ros2 bag record: error: {node.failure}", file=sys.stderr)
+        return 1
     if not args.quiet:
         print(
-            f"\nWrote {writer.message_count} messages on {len(writer.topics)} topics to '{out}'",
+            f"\nWrote {writer.message_count} messages on {len(writer.topics)} topics to '{out}'"
+            + (f"; {node.loss_line()}" if node is not None else ""),
             flush=True,
         )
     return 0

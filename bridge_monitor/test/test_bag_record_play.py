@@ -7,6 +7,7 @@ process publishes (or subscribes) with its own rclpy Context. Processes are stop
 
 from __future__ import annotations
 
+import json
 import signal
 import subprocess
 import sys
@@ -254,6 +255,35 @@ def test_recorder_records_every_message_and_stops_on_sigint(tmp_path: Path, prob
         recorded.setdefault(m.topic, []).append(m.data)
     for topic, name in BRIDGE_TOPICS.items():
         assert decoded(recorded[topic], name) == decoded(sent[topic], name), topic  # in order
+
+
+def test_recorder_counts_what_it_missed(tmp_path: Path, probe: Probe) -> None:
+    """A best-effort burst into a 5-deep queue: the recorder misses most of it and says how
+    many per topic, on its last line and in the bag's metadata; the count agrees with the gaps
+    in the messages' own numbers (header.stamp.sec = k)."""
+    from sensor_msgs.msg import Imu
+
+    topic = "/bridge/imu/a_left"
+    out = tmp_path / "lossy"
+    rec = start_recorder(out, "--qos-depth", "5", topic)
+    try:
+        pub = probe.node.create_publisher(Imu, topic, qos_profile_sensor_data)
+        wait_until(lambda: pub.get_subscription_count() > 0, 20.0, "the recorder to subscribe")
+        time.sleep(0.5)  # the recorder's graph poll learns that the topic has one publisher
+        msg = Imu()
+        for k in range(1, 5001):
+            msg.header.stamp.sec = k
+            pub.publish(msg)
+        time.sleep(1.0)
+    finally:
+        assert stop(rec, signal.SIGINT) == 0
+    numbers = [m.header.stamp.sec for _, _, m in bag_reader.read_messages(out, [topic])]
+    missed = numbers[-1] - numbers[0] + 1 - len(numbers)
+    assert missed > 0, "the burst should overflow a 5-deep queue"
+    last_line = rec.stdout.read().strip().splitlines()[-1]
+    assert f"missed {missed} of {missed + len(numbers)} on {topic}" in last_line
+    custom = bag_reader.bag_metadata(out)["custom_data"]
+    assert json.loads(custom["recorder_lost_messages"]) == {topic: missed}
 
 
 def test_recorder_sigterm_split_by_size_and_sim_time(tmp_path: Path, probe: Probe) -> None:

@@ -62,6 +62,7 @@ from bridge_graph.contract import (
     stamp_to_s,
     time_ns,
 )
+from bridge_graph.loss import StampGaps
 from bridge_graph.ros_params import declare, reject_unknown
 from bridge_graph.schema import SchemaError
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
@@ -161,6 +162,8 @@ class PlantNode(Node):
                 ),
             )
         self.timeouts = dict.fromkeys(CABLES, 0)
+        # commands answer samples with their stamps: a gap in those is a command lost
+        self.command_gaps = {c: StampGaps(cfg.rate_hz) for c in CABLES}
         self.stamp_ns = 0
         self.published_at: deque[tuple[int, float]] = deque(maxlen=4096)
         self.latency_s: list[float] = []
@@ -217,6 +220,7 @@ class PlantNode(Node):
 
     # -- commands --------------------------------------------------------------------------
     def _on_command(self, cable: str, msg: TendonCommand) -> None:
+        self.command_gaps[cable].observe(time_ns(msg.header.stamp))
         reason = self.guard[cable].command(
             msg.cable_id, msg.ram_displacement_m, msg.ram_velocity_mps
         )
@@ -386,6 +390,7 @@ class PlantNode(Node):
             guards=self.guard,
             lost=self.lost,
             incompatible=self.incompatible,
+            commands_lost={c: g.lost for c, g in self.command_gaps.items()},
         )
         status = DiagnosticStatus(
             level=bytes([st.level]),

@@ -50,25 +50,30 @@ def plant_status(
     guards: Mapping[str, RamGuard] | None = None,
     lost: Sequence[tuple[float, str]] = (),
     incompatible: Mapping[str, int] | None = None,
+    commands_lost: Mapping[str, int] | None = None,
 ) -> PlantStatus:
     """The plant's status now. timeouts, rejected: per cable counts of command timeouts and
     refused commands; missed_steps: realtime steps missed; latency_s: command ages (s);
     guards: the rams' guards; lost: (sim time s, cable) of every tendon lost; incompatible: per
-    cable command publishers refused for their QoS. The counters' keys are written only when
-    given (the in-process run has none)."""
+    cable command publishers refused for their QoS; commands_lost: per cable commands lost in
+    transport (gaps in their sample stamps). The counters' keys are written only when given
+    (the in-process run has none)."""
     tripped = {c: g for c, g in (guards or {}).items() if g.mode is not GuardMode.FOLLOW}
     div = plant.divergence
     slack = plant.slack.total
     n_timeouts = sum(timeouts.values()) if timeouts else 0
+    n_lost = sum(commands_lost.values()) if commands_lost else 0
     if div is not None:
         level = ERROR
         message = f"{DIVERGED_PREFIX} at t={div.t_s:.3f} s, wind {div.wind_mps:.2f} m/s"
     elif tripped:
         level = ERROR
         message = "; ".join(f"ram {c} {g.mode.value}: {g.reason}" for c, g in tripped.items())
-    elif n_timeouts or slack:
+    elif n_timeouts or slack or n_lost:
         level = WARN
         message = f"{n_timeouts} command timeouts, {slack} stay-slack samples"
+        if n_lost:
+            message += f", {n_lost} commands lost in transport"
     else:
         level, message = OK, "running"
     values = {
@@ -89,6 +94,8 @@ def plant_status(
             values[f"rejected_commands_{c}"] = str(rejected[c])
             if incompatible is not None:
                 values[f"incompatible_publishers_{c}"] = str(incompatible[c])
+            if commands_lost is not None:
+                values[f"commands_lost_{c}"] = str(commands_lost[c])
             if guards is not None:
                 values[f"ram_guard_{c}"] = guards[c].mode.value
                 values[f"ram_guard_trips_{c}"] = str(guards[c].trips)

@@ -231,7 +231,8 @@ def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> Non
     clock's pace, to the end of the run, and the plant reports the sensor-to-ram latency
     (command age) on /diagnostics. The plant does not wait for subscribers in realtime mode
     (sensors don't), so the first samples may go before discovery ends; the run outlasts a
-    missed first announcement (Fast DDS announces a participant again about 3 s later)."""
+    missed first announcement (Fast DDS announces a participant again about 3 s later). The
+    tendon leaves some samples unanswered: the plant counts those commands as lost."""
     from diagnostic_msgs.msg import DiagnosticArray
 
     proc = start_plant(
@@ -244,6 +245,7 @@ def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> Non
     context = rclpy.Context()
     rclpy.init(context=context)
     stamps: list[int] = []
+    answered: list[int] = []  # sample numbers answered
     arrivals: list[float] = []
     diag: dict[str, str] = {}
     try:
@@ -253,6 +255,10 @@ def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> Non
         def answer(msg: AnchorageState) -> None:
             arrivals.append(time.monotonic())
             stamps.append(time_ns(msg.header.stamp))
+            k = round(stamps[-1] * 1e-7)
+            if 100 <= k < 400 and k % 10 == 5:
+                return  # a command lost on its way: the plant counts it
+            answered.append(k)
             cmd = TendonCommand(cable_id="a_left", mode=TendonCommand.MODE_ACTIVE)
             cmd.header.stamp = msg.header.stamp
             pub.publish(cmd)
@@ -277,3 +283,6 @@ def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> Non
     assert float(diag["command_age_p50_ms"]) > 0.0
     assert float(diag["command_age_max_ms"]) >= float(diag["command_age_p99_ms"])
     assert diag["missed_steps"].isdigit()  # reported (a count; its size is the benchmark's)
+    # the plant counts the unanswered samples as commands lost (up to 4.5 s, the last skip)
+    early = [k for k in answered if k < 450]
+    assert int(diag["commands_lost_a_left"]) == early[-1] - early[0] + 1 - len(early) > 0

@@ -8,7 +8,9 @@ is built with ``cli_args`` (its name, parameters and remaps); a node with a ``st
 is started after all are built. With --record, bridge_monitor's recorder runs on the same
 executor (so a lockstep graph can never outrun it) and its bag is closed at the end, also on
 SIGINT or SIGTERM. The process ends when the main node's ``finished`` attribute becomes true,
-with the main node's ``exit_code``.
+with the main node's ``exit_code``. SIGINT and SIGTERM only ask the loop to stop (rclpy's own
+signal handler is off): no exception is raised inside a callback, and the nodes are destroyed
+before the context shuts down, so a stopped group writes no traceback.
 
 The EventsExecutor (rclpy.experimental) is about three times faster here than the
 single-threaded one for a lockstep graph; only spin_once is used with it. The recorder's raw
@@ -32,8 +34,9 @@ import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
-from bridge_monitor import bag_writer
+from bridge_monitor import bag_types, bag_writer
 from bridge_monitor.recorder_node import Recorder, TopicFilter
 
 #: Graph callbacks between two drains of the recorder (events executor with --record).
@@ -57,16 +60,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--record", type=Path, help="record the graph into this new bag folder")
     args = parser.parse_args(argv)
     specs = json.loads(args.spec.read_text())
-    signal.signal(signal.SIGTERM, _raise_interrupt)
-    rclpy.init()
+    stop = _StopRequest()
+    signal.signal(signal.SIGINT, stop.handle)
+    signal.signal(signal.SIGTERM, stop.handle)
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     nodes: dict[str, Node] = {}
     writer = None
     code = 0
     try:
         recorder = None
         if args.record is not None:
-            writer = bag_writer.BagWriter(args.record)
-            writer.open()
+            try:
+                writer = bag_writer.BagWriter(args.record)
+                writer.open()
+            except bag_types.BagError as exc:
+                print(f"node_group: error: {exc}", file=sys.stderr)
+                return 2
             recorder = Recorder(writer, TopicFilter(), graph_topics=True)
             nodes["recorder"] = recorder
         for spec in specs:
@@ -95,7 +104,12 @@ def main(argv: list[str] | None = None) -> int:
             if hasattr(node, "start"):
                 node.start()
         main_node: Any = nodes[args.main]  # the spec's node class, duck-typed (free_run_batch)
-        while rclpy.ok() and not getattr(main_node, "finished", False):
+        while (
+            not stop.requested
+            and rclpy.ok()
+            and not getattr(main_node, "finished", False)
+            and (recorder is None or recorder.failure is None)
+        ):
             free = getattr(main_node, "free_running", False)
             for _ in range(DRAIN_EVERY):
                 executor.spin_once(timeout_sec=0.0 if free else 0.1)
@@ -104,16 +118,19 @@ def main(argv: list[str] | None = None) -> int:
             if rec_executor is not None and writer is not None:
                 drain_recorder(rec_executor, writer, 0.002 if free else 0.0005)
         code = int(getattr(main_node, "exit_code", 0))
+        if recorder is not None and recorder.failure is not None:
+            print(f"node_group: error: recorder: {recorder.failure}", file=sys.stderr)
+            return 1
         if writer is not None:  # what is still queued for the recorder
             end = time.monotonic() + 1.0
             assert rec_executor is not None  # a writer has its recorder's executor
-            while rclpy.ok() and time.monotonic() < end:
+            while not stop.requested and rclpy.ok() and time.monotonic() < end:
                 rec_executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if writer is not None:
-            writer.close()
+        if recorder is not None:
+            recorder.close()
         for node in nodes.values():
             node.destroy_node()
         rclpy.try_shutdown()
@@ -137,8 +154,14 @@ def drain_recorder(
                 return
 
 
-def _raise_interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
+class _StopRequest:
+    """Set by SIGINT or SIGTERM; the spin loop ends at its next turn (within 0.1 s)."""
+
+    def __init__(self) -> None:
+        self.requested = False
+
+    def handle(self, signum: int, frame: object) -> None:
+        self.requested = True
 
 
 if __name__ == "__main__":

@@ -532,7 +532,15 @@ def main(argv: list[str] | None = None) -> int:
     while run_dir.exists():
         n += 1
         run_dir = Path(args.out) / f"{scenario.name}-{stamp}-{n}"
-    run_dir.mkdir(parents=True)
+    try:
+        run_dir.mkdir(parents=True)
+    except OSError as exc:
+        print(
+            f"bridge-run: error: cannot create the run folder {run_dir}: "
+            f"{exc.strerror or exc} (choose a writable folder with --out)",
+            file=sys.stderr,
+        )
+        return 2
     signal.signal(signal.SIGTERM, _raise_interrupt)  # stop the graph cleanly on SIGTERM too
     runner = GraphRunner(
         scenario,

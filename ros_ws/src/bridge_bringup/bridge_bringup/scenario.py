@@ -284,6 +284,11 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
     if duration < 0 or startup <= 0:
         raise ScenarioError(f"{where}: duration_s must be >= 0 and startup_timeout_s > 0")
     codes = _optional(data, "clean_exit_codes", list, [0], where)
+    if not all(isinstance(c, int) and not isinstance(c, bool) for c in codes):
+        raise ScenarioError(
+            f"{where}: clean_exit_codes must be a list of integer exit codes (e.g. [0]), "
+            f"got {codes!r}"
+        )
     live = _optional(data, "live", (bool, dict), False, where)
     if isinstance(live, dict):
         for key, value in live.items():

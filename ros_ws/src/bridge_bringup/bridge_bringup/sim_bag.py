@@ -537,28 +537,31 @@ def run_to_bag(
             next_diag += diag_ns
         last_plant = plant
 
-    with writer:
-        res, _ = run_simulation(
-            bridge,
-            wind,
-            duration_s,
-            sensor=sensor,
-            eps=eps,
-            tau=tau,
-            seed=seed,
-            rate_hz=rate_hz,
-            warmup_s=warmup_s,
-            engine="step",
-            tendon_kind=tendon_kind,
-            progress=progress,
-            on_sample=write,
-            dither=dither,
-            sensor_noise=sensor_noise,
-        )
-        # the end: the plant's final diagnostics (ERROR after a divergence), as the node's
-        if last_plant is not None:
-            stamp = sample_stamp_ns(res.steps, rate_hz)
-            writer.write_diagnostics(stamp, [_plant_diagnostic(last_plant)])
+    try:
+        with writer:
+            res, _ = run_simulation(
+                bridge,
+                wind,
+                duration_s,
+                sensor=sensor,
+                eps=eps,
+                tau=tau,
+                seed=seed,
+                rate_hz=rate_hz,
+                warmup_s=warmup_s,
+                engine="step",
+                tendon_kind=tendon_kind,
+                progress=progress,
+                on_sample=write,
+                dither=dither,
+                sensor_noise=sensor_noise,
+            )
+            # the end: the plant's final diagnostics (ERROR after a divergence), as the node's
+            if last_plant is not None:
+                stamp = sample_stamp_ns(res.steps, rate_hz)
+                writer.write_diagnostics(stamp, [_plant_diagnostic(last_plant)])
+    except bag_types.BagError as exc:  # a write error (disk full): the bag is closed
+        raise SimBagError(str(exc)) from None
     rep = writer.report()
     rep.wall_s = res.wall_s
     return res, rep
