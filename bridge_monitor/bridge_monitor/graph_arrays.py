@@ -157,10 +157,11 @@ def read_graph_bag(
             for c in conns
         }
         total = sum(c.msgcount for c in conns)
-        for done, (conn, log_ns, raw) in enumerate(reader.messages(connections=conns), 1):
+        messages = bag_reader.messages_of(path, reader, columns)
+        for done, m in enumerate(messages, 1):
             if progress is not None and done % PROGRESS_EVERY == 0:
                 progress(done, total)
-            columns[conn.topic].add(log_ns, bag_types.deserialize(conn.msgtype, raw, store))
+            columns[m.topic].add(m.timestamp_ns, bag_types.deserialize(m.msgtype, m.data, store))
     except bag_types.BagError:
         raise
     except (AttributeError, TypeError) as exc:  # a message without the fields of its type
