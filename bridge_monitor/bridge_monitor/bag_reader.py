@@ -230,7 +230,7 @@ def _mcap_messages(
     msgtypes = {c.topic: c.msgtype for c in plan.storage.connections}
     with Path(plan.storage.path).open("rb") as fh:
         messages = make_reader(fh).iter_messages(
-            topics=None if wanted is None else sorted(wanted), start_time=start
+            topics=None if wanted is None else sorted(wanted), starting_at=start
         )
         for schema, channel, message in messages:
             key = (channel.topic, message.log_time)
