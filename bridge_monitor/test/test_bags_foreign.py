@@ -143,12 +143,8 @@ def test_zstd_and_lz4_files_read_in_full_with_topics_times_and_bytes(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     bag = tmp_path / "foreign"
-    layouts = [
-        FileLayout(CompressionType.ZSTD),
-        FileLayout(CompressionType.LZ4),
-        FileLayout(CompressionType.ZSTD),
-    ]
-    written = write_foreign_bag(bag, layouts)
+    zstd, lz4 = FileLayout(CompressionType.ZSTD), FileLayout(CompressionType.LZ4)
+    written = write_foreign_bag(bag, [zstd, lz4, zstd])
     with Reader(bag) as reader:  # the layout rosbags' bag-level reader reads short
         assert sum(1 for _ in reader.messages()) < len(written)
 
@@ -172,11 +168,8 @@ def test_a_file_rosbags_reads_short_is_announced_and_read_with_mcap(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     bag = tmp_path / "noindex"
-    layouts = [
-        FileLayout(CompressionType.ZSTD),
-        FileLayout(CompressionType.LZ4, IndexType.CHUNK),  # chunks without message indexes
-    ]
-    written = write_foreign_bag(bag, layouts)
+    no_message_index = FileLayout(CompressionType.LZ4, IndexType.CHUNK)
+    written = write_foreign_bag(bag, [FileLayout(CompressionType.ZSTD), no_message_index])
 
     assert list(bag_reader.iter_messages(bag)) == written
     err = capsys.readouterr().err.splitlines()
