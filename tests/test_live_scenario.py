@@ -4,13 +4,12 @@ the running graph through it."""
 
 from __future__ import annotations
 
-import subprocess
 import time
 from pathlib import Path
 
 import pytest
 from rclpy.serialization import deserialize_message
-from test_runner import RUN, plant, write_scenario
+from test_runner import plant, start_run, write_scenario
 
 from bridge_bringup.runner import GraphRunner
 from bridge_bringup.scenario import ScenarioError, load_scenario
@@ -56,12 +55,7 @@ def test_live_section_starts_the_live_node_in_its_own_process(tmp_path, grouping
 
 def test_bridge_run_with_live_relays_the_running_graph(tmp_path):
     sc = scenario(tmp_path / "live.yaml", {"port": 0, "page_port": 0})
-    proc = subprocess.Popen(
-        [str(RUN), str(sc), "--out", str(tmp_path / "runs"), "--quiet"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
+    proc = start_run(sc, tmp_path / "runs")
     try:
         port = None
         end = time.monotonic() + 60

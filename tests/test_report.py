@@ -23,6 +23,7 @@ from bridge_graph.contract import (
     ERROR,
     MONITOR_STATUS_TOPIC,
     NS_PER_S,
+    WARN,
     WATTS_PER_HP,
     WIND_TOPIC,
     cable_of,
@@ -209,6 +210,34 @@ def test_a_ram_guard_error_is_a_plant_error_not_a_divergence(run):
     md = report_cli.summary_markdown(summary)
     assert "DIVERGED" not in md and "no divergence, no early end" not in md
     assert f"- plant errors: {guard} (bag time 5.000 s)" in md
+
+
+def test_run_events_list_every_problem_with_its_times_and_the_losses(run):
+    """Every status that was ever WARN or ERROR, with its first and last bag time, the lost
+    tendons, nonzero lost-in-transport counters and what the recorder missed."""
+    data = report_data.read_bag(run[0])
+    clean = report_cli.summary_markdown(report_data.build_summary(data, 2.0)[0])
+    assert "- none: no warning, no error, nothing lost" in clean
+    data.diagnostics += [
+        (2 * NS_PER_S, WARN, "tendon_a_left: tendon a_left", "3 input samples lost"),
+        (4 * NS_PER_S, ERROR, "tendon_a_left: tendon a_left", "FAULT: no valid sample"),
+    ]
+    data.diagnostic_values["bridge_plant: plant"] = {
+        "tendons_lost": "a_left at t=3.500 s",
+        "commands_lost_a_left": "7",
+        "commands_lost_a_right": "0",
+    }
+    data.custom_data["recorder_lost_messages"] = json.dumps({"/bridge/wind": 2, "/clock": 0})
+    md = report_cli.summary_markdown(report_data.build_summary(data, 2.0)[0])
+    assert "- tendons lost (sim time): a_left at t=3.500 s" in md
+    assert (
+        "- ERROR tendon_a_left: tendon a_left: from bag time 2.000 s to 4.000 s; "
+        "last: FAULT: no valid sample" in md
+    )
+    assert "- lost in transport (final counters): bridge_plant: plant: commands_lost_a_left 7" in md
+    assert "commands_lost_a_right" not in md
+    assert "- the recorder missed: 2 on /bridge/wind" in md and "on /clock" not in md
+    assert "- none:" not in md
 
 
 def test_cli_json_and_output_folders(run, tmp_path, capsys):

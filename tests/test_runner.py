@@ -3,6 +3,8 @@ flutter divergence that ends the run cleanly, a node that dies, and Ctrl-C."""
 
 from __future__ import annotations
 
+import contextlib
+import os
 import re
 import signal
 import subprocess
@@ -71,6 +73,16 @@ def run(scenario: Path, out: Path, *args: str, timeout: float = 240.0):
     )
 
 
+def start_run(scenario: Path, out: Path) -> subprocess.Popen[str]:
+    """bridge-run in the background, stdout and stderr together on proc.stdout."""
+    return subprocess.Popen(
+        [str(RUN), str(scenario), "--out", str(out), "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+
+
 def processes_mentioning(text: str) -> list[int]:
     """PIDs whose command line contains text (from /proc)."""
     pids = []
@@ -89,9 +101,10 @@ def only_run_dir(out: Path) -> Path:
     return run_dir
 
 
-def test_controlled_run_is_clean_and_recorded(tmp_path: Path) -> None:
+def controlled(duration_s: float, wind_mps: float) -> dict:
+    """Plant, supervisor (activates above 30 m/s) and the four tendons."""
     nodes = {
-        "plant": plant(8.0, 45.0),
+        "plant": plant(duration_s, wind_mps),
         "supervisor": {
             "package": "bridge_controller",
             "executable": "supervisor",
@@ -105,6 +118,11 @@ def test_controlled_run_is_clean_and_recorded(tmp_path: Path) -> None:
         },
     }
     nodes.update({f"tendon_{c}": tendon() for c in CABLES})
+    return nodes
+
+
+def test_controlled_run_is_clean_and_recorded(tmp_path: Path) -> None:
+    nodes = controlled(8.0, 45.0)
     sc = write_scenario(
         tmp_path / "short.yaml",
         name="short",
@@ -170,6 +188,45 @@ def test_a_node_that_dies_fails_the_run_with_its_log(tmp_path: Path) -> None:
     assert "last lines of its log" in out.stdout
 
 
+def test_a_tendon_the_scenario_may_lose_is_reported_and_the_run_goes_on(tmp_path: Path) -> None:
+    """A tendon killed mid-run (may_end): the lockstep goes on without it, the run is clean,
+    and the report lists the lost tendon with its time and the plant's fault."""
+    sc = write_scenario(
+        tmp_path / "lose.yaml",
+        name="lose",
+        duration_s=30.0,
+        grouping="processes",
+        main="plant",
+        may_end=["tendon_a_left"],
+        record=True,
+        report=True,
+        nodes=controlled(30.0, 45.0),
+    )
+    proc = start_run(sc, tmp_path / "runs")
+    try:
+        assert proc.stdout is not None
+        lines = [proc.stdout.readline()]
+        while lines[-1] and "graph connected" not in lines[-1]:
+            lines.append(proc.stdout.readline())
+        time.sleep(3.0)
+        victims = [p for p in processes_mentioning("__node:=tendon_a_left") if p != proc.pid]
+        assert victims, "".join(lines)
+        for pid in victims:
+            os.kill(pid, signal.SIGKILL)
+        out, _ = proc.communicate(timeout=240)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    out = "".join(lines) + out
+    assert proc.returncode == 0, out
+    assert re.search(r"node tendon_a_left exited with code -9 at [\d.]+ s", out), out
+    md = (only_run_dir(tmp_path / "runs") / "report" / "summary.md").read_text()
+    assert re.search(r"- tendons lost \(sim time\): a_left at t=[\d.]+ s", md), md
+    assert re.search(r"- ERROR bridge_plant[^\n]*ram a_left", md), md
+    assert "## Nodes that ended during the run" in md and "tendon_a_left: exit code -9" in md
+    assert "- topics ending early: /bridge/tendon/a_left/command (last stamp" in md, md
+
+
 def test_ctrl_c_stops_the_graph_and_closes_the_bag(tmp_path: Path) -> None:
     sc = write_scenario(
         tmp_path / "long.yaml",
@@ -184,12 +241,7 @@ def test_ctrl_c_stops_the_graph_and_closes_the_bag(tmp_path: Path) -> None:
             **{f"tendon_{c}": tendon() for c in CABLES},
         },
     )
-    proc = subprocess.Popen(
-        [str(RUN), str(sc), "--out", str(tmp_path / "runs"), "--quiet"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
+    proc = start_run(sc, tmp_path / "runs")
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
@@ -198,7 +250,17 @@ def test_ctrl_c_stops_the_graph_and_closes_the_bag(tmp_path: Path) -> None:
                 break
             time.sleep(0.5)
         proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=60)
+        try:
+            out, _ = proc.communicate(timeout=120)
+        except subprocess.TimeoutExpired:  # say where the runner and the group are stuck
+            for pid in [proc.pid, *processes_mentioning("node_group")]:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGUSR1)
+            time.sleep(2.0)
+            proc.kill()
+            out, _ = proc.communicate()
+            logs = "".join(p.read_text() for p in (tmp_path / "runs").glob("*/logs/*.log"))
+            pytest.fail(f"the run did not stop in 120 s:\n{out}\n{logs[-6000:]}")
     finally:
         if proc.poll() is None:
             proc.kill()

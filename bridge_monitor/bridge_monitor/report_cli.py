@@ -13,7 +13,9 @@ Written to DIR:
   summary.json, summary.md
                     duration, samples per topic, wind range, max sigma_Z, peak and mean power
                     (W and hp), slack samples, final margins and prediction, divergence (the
-                    plant's /diagnostics ERROR, or the per-sample topics ending early)
+                    plant's /diagnostics ERROR, or the per-sample topics ending early),
+                    run events (every WARN/ERROR status with its times, lost tendons,
+                    messages lost in transport, what the recorder missed)
 
 The output folder is never overwritten silently: an explicit -o DIR that holds files needs
 --force; the default folder <BAG>_report gets a numbered sibling (<BAG>_report_2, ...) if it
@@ -123,15 +125,49 @@ def summary_markdown(s: dict[str, Any]) -> str:
             + "; ".join(f"{e['message']} (bag time {e['bag_time_s']:.3f} s)" for e in faults)
         )
     if dv["topics_ended_early"]:
-        lines.append("- topics ending early: " + ", ".join(dv["topics_ended_early"]))
+        lines.append(
+            "- topics ending early: "
+            + ", ".join(
+                f"{t} (last stamp {dv['topics_ended_at_s'][t]:.3f} s)"
+                for t in dv["topics_ended_early"]
+            )
+        )
     if dv["deck_gaps"]:
         lines.append(f"- gaps in the deck samples: {dv['deck_gaps']}")
     if not (dv["diverged"] or faults or dv["topics_ended_early"] or dv["deck_gaps"]):
         lines.append("- no divergence, no early end")
+    lines += _events_markdown(s["events"])
     lines += ["", "| topic | messages |", "|---|---|"]
     lines += [f"| `{t}` | {n} |" for t, n in s["samples_per_topic"].items()]
     lines += ["", "Plots: " + ", ".join(f"[{n}]({n})" for n in PNG_FILES), ""]
     return "\n".join(lines)
+
+
+def _events_markdown(ev: dict[str, Any]) -> list[str]:
+    """The run's events: dead tendons, every WARN/ERROR status with its times, losses."""
+    lines = ["", "## Run events", "", "Bag time: seconds since the bag's first message.", ""]
+    for lost in ev["tendons_lost"]:
+        lines.append(f"- tendons lost (sim time): {lost}")
+    for p in ev["problems"]:
+        lines.append(
+            f"- {p['level']} {p['name']}: from bag time {p['first_s']:.3f} s to "
+            f"{p['last_s']:.3f} s; last: {p['last_message']}"
+        )
+    if ev["lost_in_transport"]:
+        lines.append(
+            "- lost in transport (final counters): "
+            + ", ".join(f"{k} {n}" for k, n in ev["lost_in_transport"].items())
+        )
+    if ev["recorder_missed"]:
+        lines.append(
+            "- the recorder missed: "
+            + ", ".join(f"{n} on {t}" for t, n in sorted(ev["recorder_missed"].items()))
+        )
+    elif ev["recorder_counted"]:
+        lines.append("- the recorder missed nothing (publication sequence numbers)")
+    if len(lines) == 5:
+        lines.append("- none: no warning, no error, nothing lost")
+    return lines
 
 
 def output_dir(bag: Path, out: str | None, force: bool) -> Path:

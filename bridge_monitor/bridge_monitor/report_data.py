@@ -10,6 +10,8 @@ computed over sliding windows of the raw topics (running_stats, bridge_monitor.p
 
 from __future__ import annotations
 
+import contextlib
+import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -21,6 +23,7 @@ import numpy as np
 from bridge_graph import contract
 from bridge_graph.contract import CABLES, NS_PER_S, stamp_to_s
 from bridge_monitor import bag_types
+from bridge_monitor.bag_reader import bag_metadata
 from bridge_monitor.graph_arrays import TopicArrays, read_graph_bag
 from bridge_monitor.power import instantaneous_power, power_summary
 from bridge_monitor.running_stats import batch_window_stats
@@ -56,8 +59,13 @@ class BagData:
     status_power: list[list[float]] = field(default_factory=list)
     #: the last status as a dict of fields (None without a status)
     status_last: dict[str, Any] | None = None
-    #: (bag time ns, level, name, message) of every non-OK diagnostic status
+    #: (bag time ns since the bag's first message, level, name, message) of every non-OK
+    #: diagnostic status
     diagnostics: list[tuple[int, int, str, str]] = field(default_factory=list)
+    #: each diagnostic status name's key/values as last published (any level)
+    diagnostic_values: dict[str, dict[str, str]] = field(default_factory=dict)
+    #: the bag's metadata.yaml custom_data (rosbag2: string to string)
+    custom_data: dict[str, str] = field(default_factory=dict)
 
 
 #: The topics the report shows: a bag with none of them is not a bag of the graph's run.
@@ -100,10 +108,19 @@ def read_bag(path: str | Path, progress: Callable[[int, int], None] | None = Non
     if status.messages:
         data.status_last = bag_types.to_dict(status.messages[-1])
     diagnostics = graph.topic(contract.DIAGNOSTICS_TOPIC)
-    for log_ns, msg in zip(diagnostics.log_ns.tolist(), diagnostics.messages, strict=True):
+    firsts = [int(a.log_ns[0]) for a in graph.topics.values() if len(a)]
+    start_ns = min(firsts) if firsts else 0
+    for log_ns, msg in zip(
+        (diagnostics.log_ns - start_ns).tolist(), diagnostics.messages, strict=True
+    ):
         for st in msg.status:
             if int(st.level) != contract.OK:
                 data.diagnostics.append((log_ns, int(st.level), st.name, st.message))
+            data.diagnostic_values[st.name] = {kv.key: kv.value for kv in st.values}
+    with contextlib.suppress(bag_types.BagError, OSError, KeyError, TypeError):
+        data.custom_data = {
+            str(k): str(v) for k, v in (bag_metadata(path).get("custom_data") or {}).items()
+        }
     return data
 
 
@@ -238,22 +255,65 @@ def divergence_info(data: BagData) -> dict[str, Any]:
     streams.update({contract.command_topic(c): data.command[c] for c in CABLES})
     last = {k: stamp_to_s(int(s.stamp_ns[-1])) for k, s in streams.items() if len(s)}
     rate = _rate_hz(data.deck.stamp_ns)
-    ended_early = []
+    ended_early: list[str] = []
+    ended_at: dict[str, float] = {}
     gaps = 0
     if last and rate:
         t_end = max(last.values())
         ended_early = sorted(k for k, v in last.items() if v < t_end - 2.0 / rate)
+        ended_at = {k: last[k] for k in ended_early}
         d: np.ndarray = np.diff(np.asarray(data.deck.stamp_ns, dtype=np.int64)) / NS_PER_S
         gaps = int(np.sum(d > 2.5 / rate))
     return {
         "diverged": any(e["message"].startswith(DIVERGED_PREFIX) for e in plant_errors),
         "plant_errors": plant_errors,
         "topics_ended_early": ended_early,
+        "topics_ended_at_s": ended_at,
         "deck_gaps": gaps,
         "other_errors": [
             {"name": n, "message": m, "first_bag_time_s": t}
             for (n, m), t in sorted(other_errors.items(), key=lambda kv: kv[1])
         ],
+    }
+
+
+#: Diagnostic value keys that count messages lost in transport (plant, tendons, monitor).
+LOST_KEY_PREFIXES = ("commands_lost_", "samples_lost", "lost ")
+
+
+def run_events(data: BagData) -> dict[str, Any]:
+    """What went wrong during the run, with times: every diagnostic status that was ever WARN
+    or ERROR (first and last bag time, worst level, last message; STALE, not yet known, is
+    left out), the tendons the plant lost (its `tendons_lost`: cable and sim time), the
+    messages counted lost in transport (nonzero final counters), and what the recorder missed
+    per topic (the bag's custom_data)."""
+    problems: dict[str, dict[str, Any]] = {}
+    for log_ns, level, name, message in data.diagnostics:
+        if level not in (contract.WARN, contract.ERROR):
+            continue  # STALE: not yet known (the final status says so), not a fault
+        t = stamp_to_s(log_ns)
+        p = problems.setdefault(name, {"name": name, "level": level, "first_s": t})
+        p["level"] = max(p["level"], level)
+        p["last_s"], p["last_message"] = t, message
+    for p in problems.values():
+        p["level"] = "ERROR" if p["level"] == contract.ERROR else "WARN"
+    lost_nodes = [v for vals in data.diagnostic_values.values() if (v := vals.get("tendons_lost"))]
+    in_transport = {
+        f"{name}: {key}": int(value)
+        for name, vals in sorted(data.diagnostic_values.items())
+        for key, value in vals.items()
+        if key.startswith(LOST_KEY_PREFIXES) and value.isdigit() and int(value) > 0
+    }
+    recorder: dict[str, Any] = {}
+    with contextlib.suppress(ValueError):
+        raw = json.loads(data.custom_data.get("recorder_lost_messages", "{}"))
+        recorder = {t: n for t, n in raw.items() if n} if isinstance(raw, dict) else {}
+    return {
+        "problems": sorted(problems.values(), key=lambda p: p["first_s"]),
+        "tendons_lost": lost_nodes,
+        "lost_in_transport": in_transport,
+        "recorder_missed": recorder,
+        "recorder_counted": "recorder_lost_messages" in data.custom_data,
     }
 
 
@@ -335,6 +395,7 @@ def build_summary(data: BagData, window_s: float) -> tuple[dict[str, Any], dict[
     summary["tendon_modes"] = _modes_summary(data)
     summary["final_status"] = _final_status(data)
     summary["divergence"] = divergence_info(data)
+    summary["events"] = run_events(data)
     series = {"sigma": (ts, sig, src), "power": (tp, pm, ptot, psrc)}
     return summary, series
 

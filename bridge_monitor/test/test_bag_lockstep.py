@@ -123,8 +123,18 @@ def test_lockstep_run_recorded_count_equals_published(tmp_path: Path) -> None:
     assert code == 0
     counts = {t.name: t.count for t in bag_reader.summarize(out).topics}
     assert len(seen[anchorage_topic("a_left")]) >= steps
-    for topic in topics:
+    for topic in topics.keys() - {DIAGNOSTICS_TOPIC}:
         assert counts.get(topic, 0) == len(seen[topic]), topic
+
+    def graph_diagnostics(arrays: list) -> int:  # the recorder's own status runs longer
+        return sum(1 for a in arrays if a.status[0].hardware_id != "bag_recorder")
+
+    bag_diags = [
+        deserialize_message(m.data, DiagnosticArray)
+        for m in bag_reader.iter_messages(out, [DIAGNOSTICS_TOPIC])
+    ]
+    assert graph_diagnostics(bag_diags) == graph_diagnostics(seen[DIAGNOSTICS_TOPIC])
+    assert graph_diagnostics(bag_diags) < len(bag_diags), "the recorder reports its state"
     recorded = [
         deserialize_message(m.data, TendonCommand)
         for m in bag_reader.iter_messages(out, [command_topic("b_right")])

@@ -21,6 +21,7 @@ callbacks.
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import importlib
 import json
 import os
@@ -63,6 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     stop = _StopRequest()
     signal.signal(signal.SIGINT, stop.handle)
     signal.signal(signal.SIGTERM, stop.handle)
+    faulthandler.register(signal.SIGUSR1)  # `kill -USR1 PID`: the stacks, into the log
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     nodes: dict[str, Node] = {}
     writer = None

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import faulthandler
 import json
 import math
 import os
@@ -223,6 +224,9 @@ class GraphRunner:
         self.out = out
         self.tty = out.isatty()
         self.running: list[Running] = []
+        #: nodes of the scenario's may_end that ended: (name, exit code, wall s after start)
+        self.ended: list[tuple[str, int, float]] = []
+        self.started_at = time.monotonic()
         self.bag_dir = run_dir / "bag"
         self.report_dir = run_dir / "report"
         self.logs = run_dir / "logs"
@@ -298,6 +302,7 @@ class GraphRunner:
     # -- lifecycle -------------------------------------------------------------------------
     def start(self) -> None:
         self.logs.mkdir(parents=True, exist_ok=True)
+        self.started_at = time.monotonic()
         for name, argv in self.commands():
             log_path = self.logs / f"{name}.log"
             log = open(log_path, "w")  # noqa: SIM115 - closed in stop()
@@ -342,6 +347,15 @@ class GraphRunner:
                 continue
             if r.name == main:
                 return code
+            if r.name in self.scenario.may_end:
+                if not any(name == r.name for name, _, _ in self.ended):
+                    t = time.monotonic() - self.started_at
+                    self.ended.append((r.name, code, t))
+                    self.say(
+                        f"node {r.name} exited with code {code} at {t:.1f} s (wall); the run "
+                        "goes on without it (may_end)"
+                    )
+                continue
             raise RunError(
                 f"node {r.name} exited with code {code} before the run ended; "
                 f"last lines of its log ({r.log_path}):\n{tail(r.log_path)}"
@@ -488,9 +502,23 @@ class GraphRunner:
                     text=True,
                 )
                 if proc.returncode == 0:
+                    self.append_node_exits(self.report_dir / "summary.md")
                     self.say(f"report: {self.report_dir}")
                 else:
                     self.say(f"warning: the report failed: {proc.stderr.strip()[-500:]}")
+
+    def append_node_exits(self, summary_md: Path) -> None:
+        """Add the nodes that ended during the run (may_end) to the report's summary."""
+        if not self.ended or not summary_md.is_file():
+            return
+        lines = ["", "## Nodes that ended during the run", ""]
+        lines += [
+            f"- {name}: exit code {code} at {t:.1f} s wall time after the start; its log: "
+            f"{self.logs / (name + '.log')}"
+            for name, code, t in self.ended
+        ]
+        with summary_md.open("a") as f:
+            f.write("\n".join(lines) + "\n")
 
     def say(self, msg: str) -> None:
         self.out.write(f"[bridge-run] {msg}\n")
@@ -542,6 +570,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     signal.signal(signal.SIGTERM, _raise_interrupt)  # stop the graph cleanly on SIGTERM too
+    faulthandler.register(signal.SIGUSR1)  # `kill -USR1 PID`: every thread's stack on stderr
     runner = GraphRunner(
         scenario,
         run_dir.resolve(),

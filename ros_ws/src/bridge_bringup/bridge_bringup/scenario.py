@@ -11,6 +11,8 @@ A scenario is a YAML mapping (plain module, no rclpy):
     executor: events                 # single_process: events (rclpy.experimental) or
                                      # single_threaded
     main: plant                      # the run ends when this node exits
+    may_end: [tendon_a_left]         # nodes whose exit the run survives (reported with its
+                                     # time; default none: any node's exit stops the run)
     clean_exit_codes: [0]            # exit codes of the main node that make a clean run
     startup_timeout_s: 30            # wall time for every node to join the graph
     record: true                     # record the graph (bridge_monitor record) into the run
@@ -123,6 +125,8 @@ class Scenario:
     live: dict[str, Any] | None = None
     #: What the scenario's bridge and rate imply (None without `bridge`).
     derived: DerivedParameters | None = None
+    #: Nodes whose exit does not stop the run (the plant takes their rams to neutral).
+    may_end: list[str] = field(default_factory=list)
 
 
 def format_value(value: Any) -> str:
@@ -220,6 +224,7 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
         "live",
         "bridge",
         "rate_hz",
+        "may_end",
     }
     unknown = {k for k in data if k not in known and not str(k).startswith("x-")}
     if unknown:
@@ -269,6 +274,13 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
     main = _optional(data, "main", str, names[0], where)
     if main not in names:
         raise ScenarioError(f"{where}: main node {main!r} is not one of the nodes {names}")
+    may_end = _optional(data, "may_end", list, [], where)
+    bad = [n for n in may_end if n not in names or n == main]
+    if bad:
+        raise ScenarioError(
+            f"{where}: may_end names {bad}: each must be one of the nodes other than the main "
+            f"node {main!r} ({[n for n in names if n != main]})"
+        )
     grouping = _optional(data, "grouping", str, "processes", where)
     if grouping not in GROUPINGS:
         raise ScenarioError(f"{where}: grouping must be one of {GROUPINGS}, got {grouping!r}")
@@ -314,6 +326,7 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
         executor=executor,
         live=None if live is False else {} if live is True else dict(live),
         derived=derived,
+        may_end=[str(n) for n in may_end],
     )
 
 
