@@ -3,7 +3,7 @@
 <package format="3">
   <name>bridge_bringup</name>
   <version>0.1.0</version>
-  <description>The bridge graph's system layer: scenarios and their parameter checks, the graph runner (bridge-run), node grouping, simulated bags and the command lines bridge-sim and bridge-analyze.</description>
+  <description>The bridge graph's system layer: scenarios and their parameter checks, the graph runner (bridge-run), node grouping, simulated bags and the command lines bridge-sim, bridge-analyze and bridge-tls (TLS links: the authority, host certificates, Fast DDS profiles).</description>
   <maintainer email="bridge-control@example.org">Bridge control developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -17,6 +17,7 @@
   <exec_depend>bridge_monitor</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-cryptography</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -19,7 +19,7 @@ setup(
     maintainer_email="bridge-control@example.org",
     description=(
         "The bridge graph's system layer: scenarios, the graph runner, node grouping, simulated "
-        "bags, bridge-sim and bridge-analyze."
+        "bags, bridge-sim, bridge-analyze and bridge-tls (the TLS links)."
     ),
     license="Apache-2.0",
     entry_points={
@@ -29,6 +29,8 @@ setup(
             "bridge-sim = bridge_bringup.sim_cli:main",
             "analyze = bridge_bringup.analyze_cli:main",
             "bridge-analyze = bridge_bringup.analyze_cli:main",
+            "tls = bridge_bringup.tls_cli:main",
+            "bridge-tls = bridge_bringup.tls_cli:main",
         ],
     },
 )
