@@ -55,6 +55,7 @@ from bridge_graph.contract import (
 from bridge_monitor import bag_reader, bag_writer
 from bridge_monitor.monitor_node import MonitorNode
 from support.fastdds_shm import cleanup_shm, shm_names
+from support.lockstep_graph import active_tendon
 
 pytestmark = pytest.mark.ros
 
@@ -114,19 +115,7 @@ def _tendon_params() -> dict[str, float | str]:
 
 
 def _tendon_node(cable: str, ctx, **kwargs) -> TendonNode:
-    node = TendonNode(
-        f"tendon_{cable}",
-        context=ctx,
-        parameter_overrides=[
-            Parameter("cable", value=cable),
-            Parameter("use_sim_time", value=True),
-            *[Parameter(k, value=v) for k, v in _tendon_params().items()],
-        ],
-        **kwargs,
-    )
-    node.trigger_configure()
-    node.trigger_activate()
-    return node
+    return active_tendon(ctx, cable, _tendon_params(), **kwargs)
 
 
 def _monitor_node(ctx) -> MonitorNode:

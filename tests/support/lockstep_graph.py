@@ -30,6 +30,31 @@ def tendon_gains(bridge: Bridge, sensor: str, eps: float, tau: float) -> dict[st
     }
 
 
+def active_tendon(ctx: Any, cable: str, gains: dict[str, Any], **kwargs: Any) -> TendonNode:
+    """The tendon node of `cable` with `gains` (tendon_gains), configured and activated."""
+    n = TendonNode(
+        f"tendon_{cable}",
+        context=ctx,
+        parameter_overrides=[
+            Parameter("cable", value=cable),
+            Parameter("use_sim_time", value=True),
+            *[
+                Parameter(k, value=float(v) if not isinstance(v, str) else v)
+                for k, v in gains.items()
+            ],
+        ],
+        **kwargs,
+    )
+    n.trigger_configure()
+    n.trigger_activate()
+    return n
+
+
+def active_tendons(ctx: Any, gains: dict[str, Any]) -> list[TendonNode]:
+    """The four tendon nodes with `gains`, configured and activated."""
+    return [active_tendon(ctx, c, gains) for c in CABLES]
+
+
 def lockstep_nodes(
     ctx: Any,
     preset: str,
@@ -37,10 +62,11 @@ def lockstep_nodes(
     rate_hz: float,
     wind_mps: float,
     steps: int,
-    gains: dict[str, Any],
+    gains: dict[str, Any] | None,
     startup_wait_s: float = 10.0,
 ) -> tuple[PlantNode, list[TendonNode]]:
-    """A lockstep PlantNode running `steps` samples and the four tendon nodes, activated."""
+    """A lockstep PlantNode running `steps` samples and the four tendon nodes, activated (none
+    with `gains` None: the plant alone, for a graph whose tendons run elsewhere)."""
     plant = PlantNode(
         context=ctx,
         parameter_overrides=[
@@ -53,24 +79,7 @@ def lockstep_nodes(
             Parameter("command_timeout_s", value=10.0),
         ],
     )
-    tendons = []
-    for c in CABLES:
-        n = TendonNode(
-            f"tendon_{c}",
-            context=ctx,
-            parameter_overrides=[
-                Parameter("cable", value=c),
-                Parameter("use_sim_time", value=True),
-                *[
-                    Parameter(k, value=float(v) if not isinstance(v, str) else v)
-                    for k, v in gains.items()
-                ],
-            ],
-        )
-        n.trigger_configure()
-        n.trigger_activate()
-        tendons.append(n)
-    return plant, tendons
+    return plant, [] if gains is None else active_tendons(ctx, gains)
 
 
 def run_to_end(executor: Any, plant: PlantNode, timeout_s: float = 120.0) -> None:
