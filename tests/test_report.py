@@ -209,11 +209,11 @@ def test_a_ram_guard_error_is_a_plant_error_not_a_divergence(run):
     assert dv["diverged"] is False and dv["plant_errors"][0]["message"] == guard
     md = report_cli.summary_markdown(summary)
     assert "DIVERGED" not in md and "no divergence, no early end" not in md
-    assert f"- plant errors: {guard} (bag time 5.000 s)" in md
+    assert f"- plant errors: {guard} (t = 5.000 s)" in md
 
 
 def test_run_events_list_every_problem_with_its_times_and_the_losses(run):
-    """Every status that was ever WARN or ERROR, with its first and last bag time, the lost
+    """Every status that was ever WARN or ERROR, with its first and last time, the lost
     tendons, nonzero lost-in-transport counters and what the recorder missed."""
     data = report_data.read_bag(run[0])
     clean = report_cli.summary_markdown(report_data.build_summary(data, 2.0)[0])
@@ -231,7 +231,7 @@ def test_run_events_list_every_problem_with_its_times_and_the_losses(run):
     md = report_cli.summary_markdown(report_data.build_summary(data, 2.0)[0])
     assert "- tendons lost (sim time): a_left at t=3.500 s" in md
     assert (
-        "- ERROR tendon_a_left: tendon a_left: from bag time 2.000 s to 4.000 s; "
+        "- ERROR tendon_a_left: tendon a_left: from t = 2.000 s to 4.000 s; "
         "last: FAULT: no valid sample" in md
     )
     assert "- lost in transport (final counters): bridge_plant: plant: commands_lost_a_left 7" in md

@@ -121,8 +121,7 @@ def summary_markdown(s: dict[str, Any]) -> str:
         lines.append("- **DIVERGED**: " + "; ".join(e["message"] for e in diverged))
     if faults:
         lines.append(
-            "- plant errors: "
-            + "; ".join(f"{e['message']} (bag time {e['bag_time_s']:.3f} s)" for e in faults)
+            "- plant errors: " + "; ".join(f"{e['message']} (t = {e['t_s']:.3f} s)" for e in faults)
         )
     if dv["topics_ended_early"]:
         lines.append(
@@ -145,12 +144,12 @@ def summary_markdown(s: dict[str, Any]) -> str:
 
 def _events_markdown(ev: dict[str, Any]) -> list[str]:
     """The run's events: dead tendons, every WARN/ERROR status with its times, losses."""
-    lines = ["", "## Run events", "", "Bag time: seconds since the bag's first message.", ""]
+    lines = ["", "## Run events", "", "t: the graph's clock (sim time in a simulated run).", ""]
     for lost in ev["tendons_lost"]:
         lines.append(f"- tendons lost (sim time): {lost}")
     for p in ev["problems"]:
         lines.append(
-            f"- {p['level']} {p['name']}: from bag time {p['first_s']:.3f} s to "
+            f"- {p['level']} {p['name']}: from t = {p['first_s']:.3f} s to "
             f"{p['last_s']:.3f} s; last: {p['last_message']}"
         )
     if ev["lost_in_transport"]:

@@ -59,8 +59,7 @@ class BagData:
     status_power: list[list[float]] = field(default_factory=list)
     #: the last status as a dict of fields (None without a status)
     status_last: dict[str, Any] | None = None
-    #: (bag time ns since the bag's first message, level, name, message) of every non-OK
-    #: diagnostic status
+    #: (graph time ns, see graph_time_ns; level, name, message) of every non-OK diagnostic status
     diagnostics: list[tuple[int, int, str, str]] = field(default_factory=list)
     #: each diagnostic status name's key/values as last published (any level)
     diagnostic_values: dict[str, dict[str, str]] = field(default_factory=dict)
@@ -108,10 +107,8 @@ def read_bag(path: str | Path, progress: Callable[[int, int], None] | None = Non
     if status.messages:
         data.status_last = bag_types.to_dict(status.messages[-1])
     diagnostics = graph.topic(contract.DIAGNOSTICS_TOPIC)
-    firsts = [int(a.log_ns[0]) for a in graph.topics.values() if len(a)]
-    start_ns = min(firsts) if firsts else 0
     for log_ns, msg in zip(
-        (diagnostics.log_ns - start_ns).tolist(), diagnostics.messages, strict=True
+        graph_time_ns(data.deck, diagnostics.log_ns), diagnostics.messages, strict=True
     ):
         for st in msg.status:
             if int(st.level) != contract.OK:
@@ -122,6 +119,18 @@ def read_bag(path: str | Path, progress: Callable[[int, int], None] | None = Non
             str(k): str(v) for k, v in (bag_metadata(path).get("custom_data") or {}).items()
         }
     return data
+
+
+def graph_time_ns(deck: TopicArrays, log_ns: np.ndarray) -> list[int]:
+    """The graph's clock at these bag times (ns): the deck samples' header stamps interpolated
+    at their bag times, so sim time in a simulated run, however fast the lockstep ran (the
+    recorder's bag times are wall-clock). Without two deck samples: the bag times since the
+    first message of the bag's kind that is known, i.e. the given times minus the first."""
+    if len(deck) >= 2:
+        t = np.interp(log_ns.astype(float), deck.log_ns.astype(float), deck.stamp_ns.astype(float))
+        return [int(round(x)) for x in t]
+    base = int(log_ns[0]) if log_ns.size else 0
+    return [int(x) - base for x in log_ns]
 
 
 def flutter_speed(status: TopicArrays, side: str = "") -> tuple[np.ndarray, np.ndarray]:
@@ -245,9 +254,7 @@ def divergence_info(data: BagData) -> dict[str, Any]:
             continue
         if name.startswith(PLANT_DIAG_PREFIX):
             if not any(e["message"] == message for e in plant_errors):
-                plant_errors.append(
-                    {"name": name, "message": message, "bag_time_s": stamp_to_s(log_ns)}
-                )
+                plant_errors.append({"name": name, "message": message, "t_s": stamp_to_s(log_ns)})
         else:
             other_errors.setdefault((name, message), stamp_to_s(log_ns))
     streams = {contract.DECK_TOPIC: data.deck, contract.WIND_TOPIC: data.wind}
@@ -271,7 +278,7 @@ def divergence_info(data: BagData) -> dict[str, Any]:
         "topics_ended_at_s": ended_at,
         "deck_gaps": gaps,
         "other_errors": [
-            {"name": n, "message": m, "first_bag_time_s": t}
+            {"name": n, "message": m, "first_t_s": t}
             for (n, m), t in sorted(other_errors.items(), key=lambda kv: kv[1])
         ],
     }
@@ -283,7 +290,7 @@ LOST_KEY_PREFIXES = ("commands_lost_", "samples_lost", "lost ")
 
 def run_events(data: BagData) -> dict[str, Any]:
     """What went wrong during the run, with times: every diagnostic status that was ever WARN
-    or ERROR (first and last bag time, worst level, last message; STALE, not yet known, is
+    or ERROR (first and last graph time, worst level, last message; STALE, not yet known, is
     left out), the tendons the plant lost (its `tendons_lost`: cable and sim time), the
     messages counted lost in transport (nonzero final counters), and what the recorder missed
     per topic (the bag's custom_data)."""
