@@ -287,6 +287,11 @@ class TendonController:
         return self.servo.r1, self.servo.r0
 
     @property
+    def awaiting_first_sample(self) -> bool:
+        """True while no valid sample has arrived yet: the watchdog waits for the first."""
+        return self._last_valid_rx is None
+
+    @property
     def active_requested(self) -> bool:
         """True between activate() and deactivate() (the mode may still be FAULT)."""
         return self._active_requested
@@ -471,8 +476,13 @@ class TendonController:
 
     # -- internals ------------------------------------------------------------------------
     def _watch_reference(self) -> float | None:
+        """Receipt time the watchdog measures from; None (no watch) until the first valid
+        sample: a tendon activated before its stream starts waits for it at rest instead of
+        faulting, and its times stay on the sample clock."""
+        if self._last_valid_rx is None:
+            return None
         refs = [x for x in (self._last_valid_rx, self._activated_rx) if x is not None]
-        return max(refs) if refs else None
+        return max(refs)
 
     def _clock_offset(self) -> float:
         """Sample-stamp clock minus receipt clock, from the latest valid sample."""

@@ -330,6 +330,8 @@ class TendonNode(LifecycleNode):
         st.message = ctl.mode.name
         if ctl.mode == Mode.FAULT and ctl.transitions:
             st.message = f"FAULT: {ctl.transitions[-1].reason}"
+        elif ctl.awaiting_first_sample and ctl.active_requested:
+            st.message = f"{ctl.mode.name}; waiting for the first valid sample (ram at rest)"
         elif ctl.stats.slack_warnings and st.level == DiagnosticStatus.OK:
             st.level = DiagnosticStatus.WARN
             st.message = f"{ctl.mode.name}; stay near slack ({ctl.stats.slack_warnings} samples)"

@@ -139,3 +139,19 @@ def test_simulator_tendons_factory() -> None:
     assert [t.controller.name for t in tendons] == list(CABLES)
     assert all(t.controller.mode == Mode.ACTIVE and not t.passive for t in tendons)
     assert tendons[0].controller.config.sensor == "velocity"
+
+
+def test_activated_before_its_first_sample_it_waits_instead_of_faulting() -> None:
+    """Activated at receipt time 100 s with no stream yet: 30 s of watchdog checks leave it
+    ACTIVE at rest; once samples flow it controls, and when they stop the watchdog faults it at
+    a time on the sample clock (not the receipt clock it was activated in)."""
+    ctl = _ctl(watchdog_timeout_s=0.5)
+    ctl.activate(now_s=100.0)
+    assert all(ctl.check(100.0 + 0.1 * k) is None for k in range(300))
+    assert ctl.mode == Mode.ACTIVE and ctl.awaiting_first_sample
+    for k in range(50):  # samples stamped from t = 0 s, received from 130 s on
+        ctl.update(0.01 * k, 0.0, -0.1, 0.0, received_s=130.0 + 0.01 * k)
+    assert not ctl.awaiting_first_sample and ctl.mode == Mode.ACTIVE
+    ctl.check(131.5)  # 1.01 s after the last sample: watchdog
+    assert ctl.mode == Mode.FAULT
+    assert ctl.transitions[-1].t_s == pytest.approx(0.49 + 0.5)  # sample clock
