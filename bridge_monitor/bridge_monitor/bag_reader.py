@@ -110,9 +110,11 @@ def bag_metadata(path: Path) -> dict[str, Any]:
     return result
 
 
-def storage_files(path: Path) -> list[Path]:
-    """The storage files metadata.yaml lists (call after open_reader has checked it)."""
-    return [path / Path(f).name for f in bag_metadata(path)["relative_file_paths"]]
+def storage_files(path: Path, metadata: dict[str, Any] | None = None) -> list[Path]:
+    """The storage files metadata.yaml lists (call after open_reader has checked it); pass
+    `metadata` (bag_metadata) when it has been read already."""
+    info = bag_metadata(path) if metadata is None else metadata
+    return [path / Path(f).name for f in info["relative_file_paths"]]
 
 
 def summarize(path: str | os.PathLike[str]) -> BagSummary:
@@ -127,7 +129,7 @@ def summarize(path: str | os.PathLike[str]) -> BagSummary:
             if isinstance(conn.ext, ConnectionExtRosbag2):
                 entry.qos = list(conn.ext.offered_qos_profiles)
         info = bag_metadata(path)
-        files = [f.name for f in storage_files(path)]
+        files = [f.name for f in storage_files(path, info)]
         count = reader.message_count
         return BagSummary(
             path=path,
@@ -206,7 +208,7 @@ def _plans(path: Path, reader: Reader) -> list[_FilePlan]:
     storages = list(reader.storage.storages)  # type: ignore[attr-defined]  # rosbags' per-file readers
     metadata = bag_metadata(path)
     plans = []
-    for file, storage in zip(storage_files(path), storages, strict=True):
+    for file, storage in zip(storage_files(path, metadata), storages, strict=True):
         claimed: dict[str, int] | None = None
         source = ""
         if metadata.get("storage_identifier") == "mcap":
@@ -290,7 +292,10 @@ def messages_of(
     decompress = reader.compression_mode == "message"
     try:
         files = [_file_messages(path, p, wanted, start, decompress) for p in _plans(path, reader)]
-        yield from heapq.merge(*files, key=lambda m: m.timestamp_ns)
+        if len(files) == 1:  # one file (the usual bag): already in time order
+            yield from files[0]
+        else:
+            yield from heapq.merge(*files, key=lambda m: m.timestamp_ns)
     except BagError:
         raise
     except Exception as exc:
