@@ -115,6 +115,8 @@ def main(argv: list[str] | None = None) -> int:
             free = getattr(main_node, "free_running", False)
             for _ in range(DRAIN_EVERY):
                 executor.spin_once(timeout_sec=0.0 if free else 0.1)
+                if stop.requested:  # an idle group would otherwise wait DRAIN_EVERY x 0.1 s
+                    break
             if free:
                 main_node.free_run_batch()
             if rec_executor is not None and writer is not None:
