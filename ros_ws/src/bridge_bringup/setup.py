@@ -12,7 +12,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
     ],
-    package_data={PACKAGE: ["scenarios/*.yaml", "scenarios/*.csv"]},
+    package_data={PACKAGE: ["scenarios/*.yaml", "scenarios/*.csv", "config/*.xml"]},
     install_requires=["setuptools"],
     zip_safe=False,
     maintainer="Bridge control developers",

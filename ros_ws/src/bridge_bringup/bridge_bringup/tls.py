@@ -50,6 +50,8 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.hazmat.primitives.asymmetric.types import PrivateKeyTypes
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
+from bridge_bringup import fastdds
+
 #: TCP port the hub (discovery server) listens on unless told otherwise.
 DEFAULT_HUB_PORT = 42100
 #: GUID prefix of the hub: the clients name the server they use by it (12 bytes, hex, dotted).
@@ -59,14 +61,9 @@ CA_DAYS = 3650
 HOST_DAYS = 365
 #: Roles of a participant: every node of the graph, or the hub they discover each other through.
 ROLES = ("node", "hub")
-#: Environment variables that would change the profile's transports or discovery: removed.
-CONFLICTING_ENV = (
-    "ROS_DISCOVERY_SERVER",
-    "ROS_STATIC_PEERS",
-    "ROS_LOCALHOST_ONLY",
-    "FASTDDS_BUILTIN_TRANSPORTS",
-    "SKIP_DEFAULT_XML_FILE",
-)
+#: Environment variables that would change the profile's transports or discovery: removed
+#: (static peers too: the hub is the only way in).
+CONFLICTING_ENV = ("ROS_STATIC_PEERS", *fastdds.OVERRIDING_ENV)
 
 #: The files of a host bundle that make_host writes (write_profiles adds the profiles).
 BUNDLE_FILES = ("ca.crt", "host.crt", "host.key", "link.json")
@@ -354,11 +351,7 @@ def fastdds_profile(bundle: Path, link: Link, role: str) -> str:
         raise TlsError(f"role must be one of {', '.join(ROLES)}, got {role!r}")
     b = bundle.resolve()
     port = link.hub_port if role == "hub" else 0
-    whitelist = (
-        f"<interfaceWhiteList><address>{link.interface}</address></interfaceWhiteList>"
-        if link.interface
-        else ""
-    )
+    whitelist = fastdds.interface_whitelist(link.interface)
     hub_locator = _tcp_locator(link.hub_address, link.hub_port)
     if role == "hub":
         discovery = (
@@ -385,13 +378,7 @@ def fastdds_profile(bundle: Path, link: Link, role: str) -> str:
             "NO_TLSV1_1",
         )
     )
-    return f"""<?xml version="1.0" encoding="UTF-8"?>
-<!-- Written by bridge-tls: a {role} of the TLS graph (bridge_bringup/README.md). -->
-<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <profiles>
-    <transport_descriptors>
-      <transport_descriptor>
-        <transport_id>bridge_tls</transport_id>
+    transport = f"""
         <type>TCPv4</type>
         <listening_ports><port>{port}</port></listening_ports>
         <!-- no Nagle: a lockstep sample and its answer are small messages, each waited for -->
@@ -406,19 +393,14 @@ def fastdds_profile(bundle: Path, link: Link, role: str) -> str:
           <verify_mode><verify>VERIFY_PEER</verify></verify_mode>
           <options>{options}</options>
           <handshake_role>DEFAULT</handshake_role>
-        </tls>
-      </transport_descriptor>
-    </transport_descriptors>
-    <participant profile_name="bridge_tls_{role}" is_default_profile="true">
-      <rtps>
-        <userTransports><transport_id>bridge_tls</transport_id></userTransports>
-        <useBuiltinTransports>false</useBuiltinTransports>
-        {discovery}
-      </rtps>
-    </participant>
-  </profiles>
-</dds>
-"""
+        </tls>"""
+    return fastdds.profile_document(
+        f"Written by bridge-tls: a {role} of the TLS graph (bridge_bringup/README.md).",
+        "bridge_tls",
+        transport,
+        f"bridge_tls_{role}",
+        discovery,
+    )
 
 
 #: The OpenSSL configuration of a TLS graph's processes (see the module docstring).
@@ -465,14 +447,11 @@ def environment(bundle: Path, role: str, base: dict[str, str] | None = None) -> 
     CONFLICTING_ENV. Call write_profiles first."""
     if role not in ROLES:
         raise TlsError(f"role must be one of {', '.join(ROLES)}, got {role!r}")
-    env = dict(os.environ if base is None else base)
-    for name in CONFLICTING_ENV:
-        env.pop(name, None)
     b = bundle.resolve()
-    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile_path(b, role))
+    env = fastdds.profile_environment(
+        profile_path(b, role), "SYSTEM_DEFAULT", CONFLICTING_ENV, base
+    )
     env["OPENSSL_CONF"] = str(b / "openssl.cnf")
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SYSTEM_DEFAULT"
-    env["RMW_IMPLEMENTATION"] = "rmw_fastrtps_cpp"
     return env
 
 
