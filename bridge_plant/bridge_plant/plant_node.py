@@ -11,6 +11,8 @@ Clock modes (bridge_plant/README.md, "The plant node"):
   lockstep  publish sample k, wait for the commands that answer stamp t_k from every tendon
             that is running (has a publisher on its command topic), then advance. A tendon that
             does not answer within command_timeout_s is reported and its last command held.
+            Sample 0 waits (up to startup_wait_s) for a node per cable that publishes its
+            command and subscribes to its anchorage, and for the startup_wait_for nodes.
   realtime  step on a wall timer at the rate, holding the latest command of each tendon
             (zero-order hold); command age (sensor-to-ram latency) is measured.
 
@@ -86,6 +88,10 @@ COMMAND_QOS = QoSProfile(
     liveliness=LivelinessPolicy.AUTOMATIC,
     liveliness_lease_duration=Duration(seconds=COMMAND_LEASE_S),
 )
+#: What the plant publishes for each sample (the topics startup_wait_for's nodes must take).
+SAMPLE_TOPICS = (*map(anchorage_topic, CABLES), DECK_TOPIC, WIND_TOPIC, CLOCK_TOPIC)
+#: The node name the rmw gives an endpoint whose node it does not know (yet).
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 #: Samples per batch while the plant runs without tendons: small, so that the subscribers in
 #: the same process (monitor, recorder) take each batch before the next one.
 FREE_RUN_BATCH = 8
@@ -110,6 +116,7 @@ class PlantConfig:
     duration_s: float
     command_timeout_s: float
     startup_wait_s: float
+    startup_wait_for: tuple[str, ...]
     sensor_noise: SensorNoiseConfig
     ram_limits: RamLimits
 
@@ -209,6 +216,7 @@ class PlantNode(Node):
             float(v["duration_s"]),
             float(v["command_timeout_s"]),
             float(v["startup_wait_s"]),
+            tuple(n.strip() for n in v["startup_wait_for"].split(",") if n.strip()),
             base.with_values(noise),
             RamLimits(
                 stroke_m=v["ram_stroke_m"],
@@ -405,31 +413,57 @@ class PlantNode(Node):
 
     # -- lockstep (event driven, so that other nodes can share the executor) ----------------
     def start_lockstep(self) -> None:
-        """Wait up to startup_wait_s for the tendons, then publish sample 0 and go."""
+        """Wait up to startup_wait_s for the tendons (and the startup_wait_for nodes), then
+        publish sample 0 and go."""
         self._startup_deadline = time.monotonic() + self.config.startup_wait_s
         self._waiting = []
         self._deadline = math.inf
         self._lockstep_timer = self.create_timer(0.02, self._lockstep_poll)
 
+    def _subscriber_nodes(self, topic: str) -> set[tuple[str, str]]:
+        """(namespace, name) of the nodes known to subscribe to `topic`."""
+        infos = self.get_subscriptions_info_by_topic(topic)
+        return {(i.node_namespace, i.node_name) for i in infos if i.node_name != UNKNOWN_NODE}
+
     def _tendons_connected(self) -> bool:
-        return all(
-            self.count_publishers(command_topic(c)) > 0
-            and self.count_subscribers(anchorage_topic(c)) > 0
-            for c in CABLES
-        )
+        """Each cable's tendon is there: a node that publishes its command topic subscribes to
+        its anchorage topic. (By node: a recorder or a monitor subscribed to the anchorage
+        topics does not stand for a tendon whose subscription is not matched yet, which
+        would miss sample 0 and leave the plant waiting for its answer.)"""
+        for c in CABLES:
+            infos = self.get_publishers_info_by_topic(command_topic(c))
+            publishers = {(i.node_namespace, i.node_name) for i in infos}
+            if not publishers & self._subscriber_nodes(anchorage_topic(c)):
+                return False
+        return True
+
+    def _awaited_missing(self) -> list[str]:
+        """The nodes of startup_wait_for that do not subscribe to every sample topic yet."""
+        wanted = set(self.config.startup_wait_for)
+        ready = set(wanted)
+        for topic in SAMPLE_TOPICS if wanted else ():
+            ready &= {name for _ns, name in self._subscriber_nodes(topic)}
+        return sorted(wanted - ready)
 
     def _lockstep_poll(self) -> None:
         """Timer: the startup wait, then the command timeout of the current sample."""
         if self.finished:
             return
         if self._startup_deadline is not None:
-            if not self._tendons_connected() and time.monotonic() < self._startup_deadline:
+            ready = self._tendons_connected() and not self._awaited_missing()
+            if not ready and time.monotonic() < self._startup_deadline:
                 return
             self._startup_deadline = None
             missing = [c for c in CABLES if self.count_publishers(command_topic(c)) == 0]
             if missing:
                 self.get_logger().warn(
                     f"running without tendon(s) {', '.join(missing)}: rams held at neutral"
+                )
+            absent = self._awaited_missing()
+            if absent:
+                self.get_logger().warn(
+                    f"starting without {', '.join(absent)} (startup_wait_for): not subscribed "
+                    f"to every sample topic after {self.config.startup_wait_s:g} s"
                 )
             self._publish_and_wait()
             return

@@ -91,6 +91,13 @@ PLANT = NodeSchema(
             read_only=True,
         ),
         Param(
+            "startup_wait_for",
+            "",
+            "lockstep: names of nodes (comma-separated) that must subscribe to every sample "
+            "topic before the first sample, e.g. a recorder on another host",
+            read_only=True,
+        ),
+        Param(
             "ram_stroke_m",
             TENDON.default("stroke_m"),
             "the ram guard's stroke limit |S|, m (default: the tendons' stroke_m)",

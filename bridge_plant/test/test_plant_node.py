@@ -201,6 +201,87 @@ def test_noise_parameters_override_the_preset() -> None:
         rclpy.shutdown(context=context)
 
 
+def test_lockstep_starts_once_a_tendon_node_and_the_awaited_nodes_are_connected() -> None:
+    """The lockstep plant's first sample waits for nodes that each publish a cable's command
+    and subscribe to its anchorage (command publishers beside another node's anchorage
+    subscriptions are no tendons), and for the startup_wait_for node on every sample topic;
+    each condition alone holds the start, and the awaited node gets sample 0 of every topic."""
+    from rosgraph_msgs.msg import Clock
+
+    from bridge_msgs.msg import WindState
+    from bridge_plant.plant_node import CLOCK_TOPIC, SAMPLE_TOPICS, WIND_TOPIC
+
+    proc = start_plant(
+        "preset:=flexible", "rate_hz:=100.0", "duration_s:=0.2", "startup_wait_s:=30.0",
+        "command_timeout_s:=5.0", "startup_wait_for:=late_witness",
+    )  # fmt: skip
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    kinds = {anchorage_topic(c): AnchorageState for c in CABLES}
+    kinds.update({DECK_TOPIC: DeckState, WIND_TOPIC: WindState, CLOCK_TOPIC: Clock})
+    seen: dict[str, list[int]] = {t: [] for t in SAMPLE_TOPICS}
+    executor = SingleThreadedExecutor(context=context)
+
+    def spin(seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and proc.poll() is None:
+            executor.spin_once(timeout_sec=0.05)
+
+    def stamps_of(topic: str):  # the callback that keeps a topic's sample stamps
+        def on(m) -> None:
+            seen[topic].append(time_ns(m.clock if topic == CLOCK_TOPIC else m.header.stamp))
+
+        return on
+
+    def witness(record: bool):
+        node = rclpy.create_node("late_witness", context=context)
+        for topic in SAMPLE_TOPICS:
+            on = stamps_of(topic) if record else lambda m: None
+            node.create_subscription(kinds[topic], topic, on, GRAPH_QOS)
+        executor.add_node(node)
+        return node
+
+    try:
+        watcher = rclpy.create_node("anchorage_watcher", context=context)
+        tendons = rclpy.create_node("fake_tendons", context=context)
+        for n in (watcher, tendons):
+            executor.add_node(n)
+        early: list[AnchorageState] = []  # what the watcher got: the plant has started
+        for c in CABLES:
+            watcher.create_subscription(AnchorageState, anchorage_topic(c), early.append, 10)
+        pubs = {c: tendons.create_publisher(TendonCommand, command_topic(c), COMMAND_QOS)
+                for c in CABLES}  # fmt: skip
+        first = witness(record=False)
+        deadline = time.monotonic() + 60.0
+        while watcher.count_publishers(anchorage_topic(CABLES[0])) == 0:  # the plant is up
+            assert time.monotonic() < deadline and proc.poll() is None, "no plant"
+            executor.spin_once(timeout_sec=0.05)
+        spin(2.0)  # the awaited node is there, the tendons only in part: no start
+        assert proc.poll() is None and not early
+        executor.remove_node(first)
+        first.destroy_node()
+        spin(1.0)
+        for c in CABLES:
+            tendons.create_subscription(
+                AnchorageState, anchorage_topic(c),
+                lambda m, c=c: pubs[c].publish(TendonCommand(header=m.header, cable_id=c)),
+                GRAPH_QOS,
+            )  # fmt: skip
+        spin(2.0)  # the tendons are there, the awaited node is gone: no start
+        assert proc.poll() is None and not early
+        witness(record=True)
+        spin(60.0)
+        for _ in range(20):
+            executor.spin_once(timeout_sec=0.01)
+    finally:
+        rclpy.shutdown(context=context)
+        out, err = stop(proc)
+    assert proc.returncode == 0, err
+    assert "starting without" not in err and "no command" not in err, err
+    for topic, stamps in seen.items():
+        assert stamps[:2] == [0, sample_stamp_ns(1, 100.0)] and len(stamps) == 21, topic
+
+
 def test_flutter_is_detected_and_the_plant_stops_cleanly() -> None:
     """Flexible bridge at 60 m/s without control is above its flutter speed (46 m/s)."""
     proc = start_plant(
