@@ -33,6 +33,7 @@ from pathlib import Path
 import pytest
 
 from bridge_bringup import tls, tls_cli
+from support.fastdds_shm import shm_files
 
 REPO = Path(__file__).resolve().parents[4]
 #: The processes of the graph and the intruders: python -m support.tls_peer ROLE ...
@@ -124,17 +125,6 @@ def socket_kinds(pid: int) -> dict[str, int]:
             kinds["unix"] += 1
     kinds["other"] = len(inodes)
     return kinds
-
-
-def shm_files(pid: int) -> set[str]:
-    """The Fast DDS files in /dev/shm that process `pid` maps or holds open."""
-    paths = set(re.findall(r"/dev/shm/\S+", Path(f"/proc/{pid}/maps").read_text()))
-    for fd in os.listdir(f"/proc/{pid}/fd"):
-        try:
-            paths.add(os.readlink(f"/proc/{pid}/fd/{fd}"))
-        except OSError:
-            continue
-    return {p for p in paths if p.startswith("/dev/shm/") and "fast" in p}
 
 
 def wait_for_line(proc: subprocess.Popen[str], line: str, timeout_s: float) -> bool:
