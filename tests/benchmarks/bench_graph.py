@@ -715,15 +715,19 @@ def load() -> str:
     return " ".join(Path("/proc/loadavg").read_text().split()[:3])
 
 
+def machine_line(m: dict[str, str]) -> str:
+    """One line on the machine (of machine()): cores, CPU, RAM, versions, date."""
+    return (
+        f"machine: {m['nproc']} cores, {m['cpu']}, {m['ram']} RAM, Python {m['python']}, rclpy "
+        f"{m['rclpy']} (ROS {m['ros_distro']}), {m['rmw']}; {m['date']}"
+    )
+
+
 def print_table(r: dict[str, Any], out: Any = sys.stdout) -> None:
     def w(line: str = "") -> None:
         print(line, file=out)
 
-    m = r["machine"]
-    w(
-        f"machine: {m['nproc']} cores, {m['cpu']}, {m['ram']} RAM, Python {m['python']}, rclpy "
-        f"{m['rclpy']} (ROS {m['ros_distro']}), {m['rmw']}; {m['date']}"
-    )
+    w(machine_line(r["machine"]))
     w(f"load average (1/5/15 min): start {r['load_start']}, end {r['load_end']}")
     w()
     w("ping-pong round trip, 2 processes (AnchorageState -> TendonCommand, reliable)")
