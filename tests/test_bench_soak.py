@@ -69,7 +69,7 @@ def test_process_label(argv: list[str], label: str) -> None:
     assert bench_soak.process_label(argv) == label
 
 
-def test_process_table_ends_at_the_last_sample_with_every_process() -> None:
+def test_process_table_ends_before_the_run_ends() -> None:
     s = bench_soak.Sample
     samples = [
         s(0.0, 100.0, {1: (1000, 10), 2: (2000, 20)}),
@@ -79,7 +79,8 @@ def test_process_table_ends_at_the_last_sample_with_every_process() -> None:
         s(8.0, 140.0, {1: (1040, 10), 2: (2040, 20)}),
         s(10.0, 150.0, {1: (9999, 99)}),  # process 2 ended: the run is ending
     ]
-    rows = {r["pid"]: r for r in bench_soak.process_table(samples, [1, 2], {1: "a", 2: "b"})}
+    table = bench_soak.process_table(samples, [1, 2], {1: "a", 2: "b"}, duration_s=200.0)
+    rows = {r["pid"]: r for r in table}
     b = rows[2]
     assert (b["process"], b["start_sim_s"], b["end_sim_s"]) == ("b", 100.0, 140.0)
     assert (b["rss_start_kib"], b["rss_end_kib"], b["rss_max_kib"]) == (2000, 2040, 2500)
@@ -87,6 +88,9 @@ def test_process_table_ends_at_the_last_sample_with_every_process() -> None:
     assert (b["fds_start"], b["fds_end"], b["fds_max"], b["fds_growth_pct"]) == (20, 20, 22, 0.0)
     assert b["rss_quarters_kib"] == [2000, 2500, 2100, 2200, 2040]
     assert rows[1]["rss_growth_pct"] == pytest.approx(4.0)
+    # the plant reported the end at 140 s: every process is tearing down from there
+    table = bench_soak.process_table(samples, [1, 2], {1: "a", 2: "b"}, duration_s=140.0)
+    assert [r["end_sim_s"] for r in table] == [130.0, 130.0]
 
 
 def test_warmup_is_ten_percent_or_the_monitor_window() -> None:

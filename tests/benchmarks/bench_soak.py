@@ -21,7 +21,8 @@ Every process of a run (the runner and its descendants, from /proc) is sampled e
 ``--sample-s`` wall seconds for its resident memory (VmRSS of /proc/PID/status, KiB) and open
 descriptors (the entries of /proc/PID/fd). "start" is the first sample after the warm-up,
 at simulated time max(10 % of the run, min(180 s, 50 % of the run)) (the monitor's 150 s
-window filled, then 30 s); "end" is the last sample before any process of the run ended.
+window filled, then 30 s); "end" is the last sample before the plant reported the end of the
+run (its simulated time reached the duration) and before any process of the run ended.
 Simulated time comes from the plant's /diagnostics (``sim_time_s``, once per wall second), read
 as the runner reads it (bridge_bringup.runner.StatusWatcher).
 
@@ -312,7 +313,7 @@ def run_phase(
         "load_mean_1min": sum(loads) / len(loads) if loads else math.nan,
         "run_dir": str(log.run_dir) if log.run_dir else None,
         "runner_tail": log.lines[-6:],
-        "processes": process_table(samples[start_index:], start_pids or [], labels),
+        "processes": process_table(samples[start_index:], start_pids or [], labels, duration),
     }
     if log.run_dir is not None:
         say(f"{name}: reading the bag of {log.run_dir}")
@@ -321,19 +322,20 @@ def run_phase(
 
 
 def process_table(
-    samples: list[Sample], start_pids: list[int], labels: dict[int, str]
+    samples: list[Sample], start_pids: list[int], labels: dict[int, str], duration_s: float
 ) -> list[dict[str, Any]]:
-    """Per process: RSS (KiB) and fds at the start sample (samples[0]) and at the last sample
-    in which every process of the start sample was still alive; the largest RSS and fds
-    between; growth in %; RSS (KiB) at 0, 25, 50, 75 and 100 % of that window."""
+    """Per process: RSS (KiB) and fds at the start sample (samples[0]) and at the end sample:
+    the last one before the plant reported the end of the run (simulated time duration_s, s)
+    in which every process of the start sample was still alive (a process that is ending
+    closes descriptors and frees memory); the largest RSS and fds between; growth in %; RSS
+    (KiB) at 0, 25, 50, 75 and 100 % of that window."""
     if not start_pids or not samples:
         return []
     last = 0
     for i, s in enumerate(samples):
-        if all(p in s.procs for p in start_pids):
-            last = i
-        else:
+        if s.sim_s >= duration_s or not all(p in s.procs for p in start_pids):
             break
+        last = i
     window = samples[: last + 1]
     a, b = window[0], window[-1]
     rows = []
