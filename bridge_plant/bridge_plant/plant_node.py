@@ -91,6 +91,9 @@ COMMAND_QOS = QoSProfile(
 FREE_RUN_BATCH = 8
 EXIT_BAD_PARAMETERS = 2
 EXIT_DIVERGED = 3
+#: Realtime: the command ages behind the diagnostics' percentiles are those of the last this
+#: many seconds (wall), so that the record stays bounded however long the plant runs.
+LATENCY_WINDOW_S = 10.0
 
 
 class ParameterError(ValueError):
@@ -166,7 +169,14 @@ class PlantNode(Node):
         self.command_gaps = {c: StampGaps(cfg.rate_hz) for c in CABLES}
         self.stamp_ns = 0
         self.published_at: deque[tuple[int, float]] = deque(maxlen=4096)
-        self.latency_s: list[float] = []
+        # realtime command ages, s: the recent ones (four commands a sample), the largest and
+        # how many over the run; latency_record, None here, is a harness's full record
+        # (tests/benchmarks/bench_graph.py sets a list)
+        window = max(1, round(len(CABLES) * cfg.rate_hz * LATENCY_WINDOW_S))
+        self.latency_s: deque[float] = deque(maxlen=window)
+        self.latency_max_s = 0.0
+        self.latency_count = 0
+        self.latency_record: list[float] | None = None
         self.missed_steps = 0
         self.finished = False
         self.exit_code = 0
@@ -236,8 +246,16 @@ class PlantNode(Node):
             stamp = time_ns(msg.header.stamp)
             for published_stamp, wall in reversed(self.published_at):
                 if published_stamp == stamp:
-                    self.latency_s.append(time.monotonic() - wall)
+                    self._command_age(time.monotonic() - wall)
                     break
+
+    def _command_age(self, age_s: float) -> None:
+        """Record one realtime command age (s): recent window, run maximum, count."""
+        self.latency_s.append(age_s)
+        self.latency_max_s = max(self.latency_max_s, age_s)
+        self.latency_count += 1
+        if self.latency_record is not None:
+            self.latency_record.append(age_s)
 
     def running_tendons(self) -> list[str]:
         """Tendons with a live publisher on their command topic (the ones to wait for)."""
@@ -387,6 +405,7 @@ class PlantNode(Node):
             {c: g.rejected for c, g in self.guard.items()},
             self.missed_steps,
             self.latency_s,
+            latency_max_s=self.latency_max_s,
             guards=self.guard,
             lost=self.lost,
             incompatible=self.incompatible,

@@ -6,7 +6,8 @@ safe state: the message names the ram and why), WARN after command timeouts or s
 samples, else OK. Keys: clock_mode, sample, sim_time_s, mean_wind_mps, mean_power_w,
 slack_samples; with the node's counters also missed_steps, tendons_lost, per cable
 timeouts_<c>, rejected_commands_<c>, incompatible_publishers_<c>, ram_guard_<c> and
-ram_guard_trips_<c>, and with command ages command_age_p50_ms, _p99_ms, _max_ms.
+ram_guard_trips_<c>, and with command ages command_age_p50_ms, _p99_ms (of the ages given: the
+plant node's last 10 s) and _max_ms (the run's largest, when given).
 
 Plain module: no ROS import.
 """
@@ -51,9 +52,12 @@ def plant_status(
     lost: Sequence[tuple[float, str]] = (),
     incompatible: Mapping[str, int] | None = None,
     commands_lost: Mapping[str, int] | None = None,
+    latency_max_s: float | None = None,
 ) -> PlantStatus:
     """The plant's status now. timeouts, rejected: per cable counts of command timeouts and
-    refused commands; missed_steps: realtime steps missed; latency_s: command ages (s);
+    refused commands; missed_steps: realtime steps missed; latency_s: command ages (s), whose
+    percentiles are reported; latency_max_s: the largest command age (s) over the run (default:
+    the largest of latency_s);
     guards: the rams' guards; lost: (sim time s, cable) of every tendon lost; incompatible: per
     cable command publishers refused for their QoS; commands_lost: per cable commands lost in
     transport (gaps in their sample stamps). The counters' keys are written only when given
@@ -103,5 +107,6 @@ def plant_status(
         lat = np.asarray(latency_s)
         values["command_age_p50_ms"] = f"{1e3 * np.percentile(lat, 50):.3f}"
         values["command_age_p99_ms"] = f"{1e3 * np.percentile(lat, 99):.3f}"
-        values["command_age_max_ms"] = f"{1e3 * lat.max():.3f}"
+        top = lat.max() if latency_max_s is None else max(latency_max_s, lat.max())
+        values["command_age_max_ms"] = f"{1e3 * top:.3f}"
     return PlantStatus(level, PLANT_STATUS_NAME, message, PLANT_HARDWARE_ID, values)

@@ -226,6 +226,48 @@ def test_flutter_is_detected_and_the_plant_stops_cleanly() -> None:
     assert values and all(math.isfinite(v) for v in values)
 
 
+def test_realtime_command_age_record_stays_bounded() -> None:
+    """A realtime plant keeps the command ages of the last LATENCY_WINDOW_S only (it kept every
+    one: 32 bytes a command, about 18 KiB/s of resident memory at 100 Hz in the soak, and a
+    percentile over the whole run each second); the maximum stays the run's."""
+    from rclpy.parameter import Parameter
+
+    from bridge_plant.plant_node import LATENCY_WINDOW_S
+    from bridge_plant.plant_status import plant_status
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = PlantNode(
+            context=context,
+            parameter_overrides=[
+                Parameter("clock_mode", value="realtime"),
+                Parameter("rate_hz", value=100.0),
+            ],
+        )
+        window = round(len(CABLES) * 100.0 * LATENCY_WINDOW_S)
+        samples = window // len(CABLES) + 250
+        for k in range(samples):
+            stamp = sample_stamp_ns(k, 100.0)
+            # the first sample's commands are 5 s old: the run's largest age
+            node.published_at.append((stamp, time.monotonic() - (5.0 if k == 0 else 0.0)))
+            for cable in CABLES:
+                cmd = TendonCommand(cable_id=cable, mode=TendonCommand.MODE_ACTIVE)
+                cmd.header.stamp.sec, cmd.header.stamp.nanosec = divmod(stamp, NS_PER_S)
+                node._on_command(cable, cmd)
+        assert node.latency_count == len(CABLES) * samples
+        assert len(node.latency_s) == window and node.latency_s.maxlen == window
+        assert node.latency_max_s >= 5.0 > max(node.latency_s)
+        values = plant_status(
+            node.plant, "realtime", latency_s=node.latency_s, latency_max_s=node.latency_max_s
+        ).values
+        assert float(values["command_age_max_ms"]) >= 5000.0
+        assert float(values["command_age_p99_ms"]) < 1000.0
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+
+
 def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> None:
     """realtime at 100 Hz for 5 s with one answering tendon: the samples arrive at the wall
     clock's pace, to the end of the run, and the plant reports the sensor-to-ram latency

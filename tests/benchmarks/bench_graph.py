@@ -557,18 +557,20 @@ class Bench:
             ):
                 raise RuntimeError("realtime: the tendons did not connect in 60 s")
             spin_until(ex, lambda: False, 1.0, 0.1)
+            ages: list[float] = []
+            plant.latency_record = ages  # every command age of the run (/diagnostics: 10 s)
             plant.start()
             # steady state: leave out the first warm_s (first messages of each connection)
             warm = int(round(WARM_S * rate_hz))
             spin_until(ex, lambda: plant.plant.k >= warm or plant.finished, seconds * 3 + 30, 0.1)
-            k0, n0, missed0 = plant.plant.k, len(plant.latency_s), plant.missed_steps
+            k0, n0, missed0 = plant.plant.k, len(ages), plant.missed_steps
             t0 = time.perf_counter()
             spin_until(ex, lambda: plant.finished, seconds * 3 + 30, 0.1)
             wall = time.perf_counter() - t0
-            # the plant's own figures, as publish_diagnostics reports them on /diagnostics
-            # (command_age_*_ms over the whole run, missed_steps), split at warm_s
-            lat = np.asarray(plant.latency_s[n0:])
-            start = np.asarray(plant.latency_s[:n0])
+            # the plant's own figures: every command age it measured (its /diagnostics report
+            # command_age_*_ms of the last 10 s) and missed_steps, split at warm_s
+            lat = np.asarray(ages[n0:])
+            start = np.asarray(ages[:n0])
             steps = plant.plant.k - k0
             res = {
                 "rate_hz": rate_hz,
@@ -581,9 +583,7 @@ class Bench:
                 "warmup_s": WARM_S,
                 "warmup_missed": missed0,
                 "warmup_max_us": float(start.max() * 1e6) if start.size else float("nan"),
-                "whole_run_p99_us": float(np.percentile(plant.latency_s, 99) * 1e6)
-                if plant.latency_s
-                else float("nan"),
+                "whole_run_p99_us": float(np.percentile(ages, 99) * 1e6) if ages else float("nan"),
                 **(percentiles_us(lat) if lat.size else {}),
             }
         finally:
