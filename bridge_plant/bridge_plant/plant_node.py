@@ -11,8 +11,10 @@ Clock modes (bridge_plant/README.md, "The plant node"):
   lockstep  publish sample k, wait for the commands that answer stamp t_k from every tendon
             that is running (has a publisher on its command topic), then advance. A tendon that
             does not answer within command_timeout_s is reported and its last command held.
-            Sample 0 waits (up to startup_wait_s) for a node per cable that publishes its
-            command and subscribes to its anchorage, and for the startup_wait_for nodes.
+            The command age (wall time from a sample to its command: the loop's round trip)
+            is measured as in realtime. Sample 0 waits (up to startup_wait_s) for a node per
+            cable that publishes its command and subscribes to its anchorage, and for the
+            startup_wait_for nodes.
   realtime  step on a wall timer at the rate, holding the latest command of each tendon
             (zero-order hold); command age (sensor-to-ram latency) is measured.
 
@@ -97,8 +99,9 @@ UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 FREE_RUN_BATCH = 8
 EXIT_BAD_PARAMETERS = 2
 EXIT_DIVERGED = 3
-#: Realtime: the command ages behind the diagnostics' percentiles are those of the last this
-#: many seconds (wall), so that the record stays bounded however long the plant runs.
+#: The command ages behind the diagnostics' percentiles are those of the samples of the last
+#: this many seconds (at the rate), so that the record stays bounded however long the plant
+#: runs.
 LATENCY_WINDOW_S = 10.0
 
 
@@ -176,7 +179,7 @@ class PlantNode(Node):
         self.command_gaps = {c: StampGaps(cfg.rate_hz) for c in CABLES}
         self.stamp_ns = 0
         self.published_at: deque[tuple[int, float]] = deque(maxlen=4096)
-        # realtime command ages, s: the recent ones (four commands a sample), the largest and
+        # command ages, s (both modes): the recent ones (four commands a sample), the largest and
         # how many over the run; latency_record, None here, is a harness's full record
         # (tests/benchmarks/bench_graph.py sets a list)
         window = max(1, round(len(CABLES) * cfg.rate_hz * LATENCY_WINDOW_S))
@@ -248,17 +251,17 @@ class PlantNode(Node):
                 throttle_duration_sec=2.0,
             )
         self.latest[cable] = msg
+        stamp = time_ns(msg.header.stamp)
+        for published_stamp, wall in reversed(self.published_at):
+            if published_stamp == stamp:
+                self._command_age(time.monotonic() - wall)
+                break
         if self.config.clock_mode == "lockstep":
             self._lockstep_answer(cable)
-        else:
-            stamp = time_ns(msg.header.stamp)
-            for published_stamp, wall in reversed(self.published_at):
-                if published_stamp == stamp:
-                    self._command_age(time.monotonic() - wall)
-                    break
 
     def _command_age(self, age_s: float) -> None:
-        """Record one realtime command age (s): recent window, run maximum, count."""
+        """Record one command age (s, wall time from the sample to its command; in lockstep the
+        loop's round trip): recent window, run maximum, count."""
         self.latency_s.append(age_s)
         self.latency_max_s = max(self.latency_max_s, age_s)
         self.latency_count += 1
@@ -352,8 +355,7 @@ class PlantNode(Node):
         wind.u_fluctuation_mps = out.wind_u_mps
         wind.w_fluctuation_mps = out.wind_w_mps
         self.pub_wind.publish(wind)
-        if self.config.clock_mode == "realtime":
-            self.published_at.append((self.stamp_ns, sampled_at))
+        self.published_at.append((self.stamp_ns, sampled_at))
 
     def guard_rams(self) -> None:
         """Each ram's position for the coming interval, from its guard (publishers counted)."""

@@ -12,6 +12,7 @@ import time
 
 import pytest
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 
 from bridge_graph.contract import (
@@ -118,12 +119,22 @@ def test_lockstep_node_equals_in_process_plant(noise: str) -> None:
             lambda m: decks.setdefault(round(time_ns(m.header.stamp) * rate / NS_PER_S), m),
             GRAPH_QOS,
         )
+        diag: dict[str, str] = {}
+
+        def on_diag(msg: DiagnosticArray) -> None:
+            for st in msg.status:
+                if st.name.startswith("bridge_plant"):
+                    diag.update({kv.key: kv.value for kv in st.values})
+
+        node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, on_diag, 50)
         spin_while_running(node, context, proc, 120, drain=20)
     finally:
         rclpy.shutdown(context=context)
         out, err = stop(proc)
     assert proc.returncode == 0, err
     assert "timeout" not in err.lower() or "no command" not in err, err
+    # the loop's round trip is measured in lockstep too (wall time, sample to command)
+    assert 0.0 < float(diag["command_age_p50_ms"]) <= float(diag["command_age_max_ms"])
 
     plant = Plant(
         load_bridge("flexible"),
@@ -356,7 +367,6 @@ def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> Non
     (sensors don't), so the first samples may go before discovery ends; the run outlasts a
     missed first announcement (Fast DDS announces a participant again about 3 s later). The
     tendon leaves some samples unanswered: the plant counts those commands as lost."""
-    from diagnostic_msgs.msg import DiagnosticArray
 
     proc = start_plant(
         "preset:=flexible",
