@@ -31,7 +31,6 @@ import json
 import os
 import re
 import select
-import signal
 import subprocess
 import sys
 import time
@@ -42,7 +41,7 @@ import pytest
 from mcap.reader import make_reader
 
 from bridge_bringup import fastdds
-from bridge_bringup.scenario import NodeSpec, load_scenario
+from bridge_bringup.scenario import load_scenario
 from bridge_bringup.sim_bag import run_to_bag
 from bridge_graph import contract
 from bridge_graph.contract import CABLES, command_topic, law_topic
@@ -51,6 +50,7 @@ from bridge_plant.bridge import load_bridge
 from bridge_plant.sensors import SensorNoiseConfig
 from support.fastdds_shm import cleanup_shm, shm_files, shm_names
 from support.graph_digests import bag_digests, topic_payloads
+from support.host_graph import group_spec, start_logged, stop
 from support.netns import NETNS_PREFIX, LinkBytes, Network, hosts_or_skip, list_netns
 
 pytestmark = pytest.mark.ros
@@ -105,30 +105,9 @@ class CrossRun:
     udp: dict[str, dict[str, int]] = field(default_factory=dict)  # each host's /proc/net/snmp
 
 
-def _group_spec(path: Path, nodes: list[NodeSpec]) -> Path:
-    """A node_group spec of `nodes` (what bridge-run writes for a single_process scenario)."""
-    path.write_text(json.dumps(
-        [{"name": n.name, "node_class": n.node_class, "args": n.ros_args()} for n in nodes]
-    ))  # fmt: skip
-    return path
-
-
 def _stop(procs: list[subprocess.Popen[str]]) -> list[int | None]:
-    """SIGINT to each, then SIGKILL to those not ended STOP_TIMEOUT_S later; their exit codes
-    (None: it had to be killed)."""
-    for proc in procs:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-    deadline = time.monotonic() + STOP_TIMEOUT_S
-    codes: list[int | None] = []
-    for proc in procs:
-        try:
-            codes.append(proc.wait(timeout=max(0.0, deadline - time.monotonic())))
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-            codes.append(None)
-    return codes
+    """host_graph.stop with STOP_TIMEOUT_S: exit codes (None: killed)."""
+    return stop(procs, STOP_TIMEOUT_S)
 
 
 def _run_graph(net: Network, root: Path) -> CrossRun:
@@ -144,13 +123,13 @@ def _run_graph(net: Network, root: Path) -> CrossRun:
     plant = spec["plant"]
     argv = {
         "control_room": [
-            *group, str(_group_spec(root / "control_room.json", [spec["monitor"]])),
+            *group, str(group_spec(root / "control_room.json", [spec["monitor"]])),
             "--main", "monitor", "--record", str(bag),
         ],
         "deck": ["ros2", "run", plant.package, plant.executable, *plant.ros_args()],
         "anchorages": [
             *group,
-            str(_group_spec(root / "anchorages.json", [spec[n] for n in PLACES["anchorages"]])),
+            str(group_spec(root / "anchorages.json", [spec[n] for n in PLACES["anchorages"]])),
             "--main", "supervisor", "--executor", "events",
         ],
     }  # fmt: skip
@@ -173,11 +152,7 @@ def _run_graph(net: Network, root: Path) -> CrossRun:
         # all at once: the plant's first sample waits for the tendons and for the control
         # room's recorder and monitor (startup_wait_for), so that the bag has it
         for host in PLACES:
-            with (logs / f"{host}.log").open("w") as out:
-                procs[host] = net.popen(
-                    host, argv[host], env, stdout=out, stderr=subprocess.STDOUT,
-                    stdin=subprocess.DEVNULL,
-                )  # fmt: skip
+            procs[host] = start_logged(net, host, argv[host], env, logs / f"{host}.log")
         deadline = time.monotonic() + RUN_TIMEOUT_S
         while procs["deck"].poll() is None and time.monotonic() < deadline:
             sample()

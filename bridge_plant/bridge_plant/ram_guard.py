@@ -7,6 +7,8 @@ applies every command through a RamGuard (on a real bridge the hardware interfac
 same), which
 
 - FOLLOWs valid commands exactly (the applied position is the commanded number, bit for bit);
+  where several valid commands came between two samples (a burst, as a realtime plant gets
+  after a network partition), the ram slews to the latest at the velocity limit;
 - on any invalid command or more than one publisher, HOLDs the last valid position for
   `hold_s`, then returns to neutral (S = 0) along a raised cosine over `neutral_ramp_s`, never
   faster than the velocity limit;
@@ -130,7 +132,14 @@ class RamGuard:
         """The position (m) to apply over the coming interval; advances the safe state."""
         lim = self.limits
         if self.mode is GuardMode.FOLLOW:
-            self.position_m = self._accepted_m
+            # one command a sample (lockstep) passes as it is; several valid commands between
+            # two samples (a realtime burst, e.g. a backlog delivered after a partition) are
+            # each within one sample's step of the one before, not of the ram: it slews
+            # toward the latest at the velocity limit
+            if abs(self._accepted_m - self.position_m) <= self.max_step_m:
+                self.position_m = self._accepted_m
+            else:
+                self.position_m = self._slew(self._accepted_m)
         elif self.mode is GuardMode.HOLD:
             self._t_s += self.dt_s
             if self._t_s >= lim.hold_s:

@@ -83,6 +83,21 @@ def test_a_second_publisher_trips_it_until_one_valid_publisher_remains() -> None
     assert follow(g, [0.2, 0.199]) == [0.2, 0.199]  # and follows exactly again
 
 
+def test_a_burst_of_commands_between_two_samples_moves_the_ram_at_the_limit() -> None:
+    """Valid commands, each one sample's step from the one before, all arriving before the next
+    sample (a backlog delivered after a partition): the ram slews to the latest at the limit
+    and follows exactly again once there."""
+    g = guard()
+    follow(g, [0.0, 0.001])
+    for k in range(2, 12):  # 10 commands 4 mm apart before one step: 40 mm in all
+        assert g.command("a_left", 0.001 + 0.004 * (k - 1), 0.0) is None
+    positions = [0.001] + [g.step() for _ in range(12)]
+    assert g.mode is GuardMode.FOLLOW and g.trips == 0 and g.rejected == 0
+    assert steps_within_limit(positions, g) and positions[-1] == 0.001 + 0.004 * 10
+    assert positions[1] == pytest.approx(0.001 + LIMITS.velocity_mps / RATE)
+    assert follow(g, [0.043, 0.044]) == [0.043, 0.044]  # and exactly again
+
+
 def test_a_vanished_publisher_is_not_a_fault_here() -> None:
     """No publisher at all (the tendon not started yet) leaves the ram where it is: the guard
     judges commands and extra publishers; a dead controller is the plant's to detect."""

@@ -1,0 +1,72 @@
+"""The plant node, recording what its rams did: `python recording_plant.py OUT.json --ros-args ...`.
+
+Runs bridge_plant's PlantNode as `ros2 run bridge_plant plant` does (same parameters, same
+executor loop) and, at every step, notes the wall time (time.monotonic, s), the sample index,
+and per cable the ram position the guard applied (m), the guard's mode and whether the tendon's
+liveliness is alive. At the end (duration reached, SIGINT or SIGTERM) it writes them to OUT.json
+as {"steps": [[t_s, k, {cable: [ram_m, mode, alive]}], ...], "lost": [[sim t s, cable], ...],
+"max_step_m": {cable: m}, "exit_code": n}. For tests that cannot put the plant in their own
+process (another network namespace).
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import time
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+
+from bridge_graph.contract import CABLES
+from bridge_plant.plant_node import PlantNode
+
+
+def main(argv: list[str]) -> int:
+    """Run the plant until it finishes; write the record to argv[1]; its exit code."""
+    out = Path(argv[1])
+    rclpy.init(args=argv[1:])
+    node = PlantNode()
+    steps: list[list[Any]] = []
+    step = node.plant.step
+
+    def recording_step(ram: dict[str, float]) -> bool:
+        rams = {c: [ram[c], node.guard[c].mode.value, node.alive[c]] for c in CABLES}
+        steps.append([time.monotonic(), node.plant.k, rams])
+        return bool(step(ram))
+
+    node.plant.step = recording_step  # type: ignore[method-assign, assignment]
+    stop = False
+
+    def _stop(signum: int, frame: FrameType | None) -> None:
+        nonlocal stop
+        stop = True
+
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGTERM, _stop)
+    ex = SingleThreadedExecutor(context=node.context)
+    ex.add_node(node)
+    node.start()
+    try:
+        while not stop and not node.finished:
+            ex.spin_once(timeout_sec=0.1)
+    finally:
+        record = {
+            "steps": steps,
+            "lost": node.lost,
+            "max_step_m": {c: node.guard[c].max_step_m for c in CABLES},
+            "exit_code": node.exit_code,
+        }
+        out.write_text(json.dumps(record))
+        ex.remove_node(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return node.exit_code
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))

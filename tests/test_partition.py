@@ -1,0 +1,409 @@
+"""Partition faults across hosts (network namespaces, tests/support/netns.py), in a realtime run.
+
+The graph of tests/fixtures/partition.yaml: the realtime plant at 100 Hz for 30 s on "deck"
+(tests/support/recording_plant.py: the plant node, noting what its rams did at every step),
+the four tendons and the supervisor on "anchorages" (on the wall clock), the monitor and the
+recorder on "control_room", each host with the shipped UDP profile and SUBNET discovery. Five
+seconds after the plant's log says all four tendons are alive, the anchorages' link goes down
+(its bridge-side veth end, `ip link set ... down`) for PARTITION_S (5 s), then up again.
+Nothing is restarted.
+
+- the plant loses each tendon's liveliness within the 0.5 s lease (+ margin), its rams' guards
+  hold then return to neutral, reaching 0 before the link is back, never moving a ram more
+  than the guard's max step in one sample;
+- the tendons, starved of samples, FAULT within watchdog_timeout_s (+ margin) and ramp their
+  commands to neutral (the FAULT commands, recorded once the link is back);
+- with the link up again the tendons are alive at the plant again and its rams follow them
+  (guard FOLLOW) within RECOVERY_BOUND_S, the same processes (pids) throughout;
+- the control room, on its own link, recorded every deck sample the plant published (no gap in
+  the midspan stamps), and every sample the tendons answered before the partition has its
+  command in the bag (nothing published while the link was up is lost); the commands' receipt
+  in the bag has a gap of about the partition.
+
+Then the control room's link down for 5 s (a second run): control goes on (every ram follows
+its live tendon throughout), and the recorder's receipt has a gap of about the partition; what
+was published before the cut is all in the bag.
+
+The figures measured are printed (`partition:` and `control room cut:` lines; the first run's
+also in partition.json). Measured (DEPLOYMENT.md, "Partitions"): liveliness lost 0.51 s after
+the cut, tendons FAULT 0.50-0.55 s after their last sample, rams at neutral 3.0 s after the
+cut, following for good 0.06-1.7 s after the link came back.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pytest
+from mcap.reader import make_reader
+from rclpy.serialization import deserialize_message
+
+from bridge_bringup import fastdds
+from bridge_bringup.scenario import load_scenario
+from bridge_graph import contract
+from bridge_graph.contract import CABLES, COMMAND_LEASE_S, command_topic
+from bridge_msgs.msg import DeckState, TendonCommand
+from support.host_graph import group_spec, start_logged, stop
+from support.netns import Network, hosts_or_skip
+
+pytestmark = pytest.mark.ros
+REPO = Path(__file__).resolve().parents[1]
+SCENARIO = REPO / "tests" / "fixtures" / "partition.yaml"
+RECORDING_PLANT = REPO / "tests" / "support" / "recording_plant.py"
+PLACES = {
+    "deck": ["plant"],
+    "anchorages": ["supervisor", *(f"tendon_{c}" for c in CABLES)],
+    "control_room": ["monitor"],
+}
+#: Wall time from the plant's log saying all four tendons are alive to the partition, and the
+#: partition's length, s.
+DOWN_AFTER_S, PARTITION_S = 5.0, 5.0
+#: Wall time the anchorages and the control room get to start before the plant, s.
+HEAD_START_S = 8.0
+#: The tendons' watchdog_timeout_s (bridge_controller's default), s.
+WATCHDOG_TIMEOUT_S = 0.5
+#: Scheduling and transport margin on the detection times (2 shared cores), s.
+DETECT_MARGIN_S = 1.0
+#: Fast DDS's default heartbeat period, s: a reliable reader that missed samples delivers the
+#: newer ones only once the writer's heartbeat let it ask for the missing (in order), so its
+#: gap can outlast the partition by up to this.
+HEARTBEAT_S = 3.0
+#: The bound on the recovery, from the link up to every ram following its tendon again, s.
+RECOVERY_BOUND_S = 15.0
+#: How long the plant's run may take beyond its 30 s, a node group to stop, s.
+RUN_TIMEOUT_S, STOP_TIMEOUT_S = 90.0, 20.0
+#: After the plant's end, how long the control room has to take the last messages, s.
+SETTLE_S = 2.0
+#: TendonCommand modes (bridge_msgs/TendonCommand).
+ACTIVE, FAULT = TendonCommand.MODE_ACTIVE, TendonCommand.MODE_FAULT
+
+
+@dataclass
+class PartitionRun:
+    """What the run left: the plant's record, the bag, the link's wall times, the pids."""
+
+    record: dict[str, Any]
+    bag: Path
+    down_at: float  # time.monotonic() of the link going down, s
+    up_at: float  # and up again, s
+    up_wall_s: float  # time.time() of the link up (the bag's receipt times' clock), s
+    pids: dict[str, list[set[int]]] = field(default_factory=dict)  # each host's, over the run
+    stopped: dict[str, int | None] = field(default_factory=dict)
+    figures: dict[str, Any] = field(default_factory=dict)
+
+
+def _set_link(net: Network, host: str, state: str) -> tuple[float, float]:
+    """`host`'s link (its bridge-side veth end) down or up; time.monotonic() and time.time()
+    after, s."""
+    subprocess.run(["ip", "link", "set", net.hosts[host].link, state], check=True, timeout=30)
+    return time.monotonic(), time.time()
+
+
+def _stop(procs: list[subprocess.Popen[str]]) -> list[int | None]:
+    """host_graph.stop with STOP_TIMEOUT_S: exit codes (None: killed)."""
+    return stop(procs, STOP_TIMEOUT_S)
+
+
+def _all_alive(log: Path) -> bool:
+    """The plant's log says every tendon is alive (its command publisher's liveliness)."""
+    text = log.read_text(errors="replace")
+    return all(f"tendon {c}: alive" in text for c in CABLES)
+
+
+def _run(net: Network, root: Path, cut: str) -> PartitionRun:
+    """The graph, with `cut`'s link down from DOWN_AFTER_S into the plant's run for PARTITION_S."""
+    spec = {n.name: n for n in load_scenario(str(SCENARIO)).nodes}
+    base = {k: v for k, v in os.environ.items() if k != "ROS_STATIC_PEERS"}
+    base.update(PYTHONUNBUFFERED="1", OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    env = fastdds.udp_environment(base=base)
+    group = [sys.executable, "-m", "bridge_bringup.node_group"]
+    bag, record = root / "bag", root / "plant.json"
+    argv = {
+        "control_room": [
+            *group, str(group_spec(root / "control_room.json", [spec["monitor"]])),
+            "--main", "monitor", "--record", str(bag),
+        ],
+        "anchorages": [
+            *group,
+            str(group_spec(root / "anchorages.json", [spec[n] for n in PLACES["anchorages"]])),
+            "--main", "supervisor", "--executor", "events",
+        ],
+        "deck": [sys.executable, str(RECORDING_PLANT), str(record), *spec["plant"].ros_args()],
+    }  # fmt: skip
+    procs: dict[str, subprocess.Popen[str]] = {}
+    pids: dict[str, list[set[int]]] = {h: [] for h in PLACES}
+    down_at = up_at = up_wall = 0.0
+    stopped: dict[str, int | None] = {}
+    try:
+        for host in ("anchorages", "control_room", "deck"):
+            if host == "deck":
+                time.sleep(HEAD_START_S)
+            procs[host] = start_logged(net, host, argv[host], env, root / f"{host}.log")
+        deadline = time.monotonic() + RUN_TIMEOUT_S
+        in_control = 0.0
+        while procs["deck"].poll() is None and time.monotonic() < deadline:
+            now = time.monotonic()
+            if not in_control and _all_alive(root / "deck.log"):
+                in_control = now
+            if in_control and not down_at and now >= in_control + DOWN_AFTER_S:
+                down_at, _ = _set_link(net, cut, "down")
+            if down_at and not up_at and now >= down_at + PARTITION_S:
+                up_at, up_wall = _set_link(net, cut, "up")
+            for host in PLACES:
+                pids[host].append(set(net.pids(host)))
+            time.sleep(0.1)
+        time.sleep(SETTLE_S)
+        groups = ["anchorages", "control_room"]
+        stopped = dict(zip(groups, _stop([procs[h] for h in groups]), strict=True))
+        stopped["deck"] = procs["deck"].poll()
+    finally:
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    assert down_at and up_at, "the plant ended before the partition was over; see deck.log"
+    record_ = json.loads(record.read_text())
+    return PartitionRun(record_, bag, down_at, up_at, up_wall, pids, stopped)
+
+
+def read_bag(bag: Path) -> dict[str, list[tuple[int, Any]]]:
+    """The bag's deck samples and commands: per topic, (receipt log_time ns, message)."""
+    types = {contract.DECK_TOPIC: DeckState, **{command_topic(c): TendonCommand for c in CABLES}}
+    out: dict[str, list[tuple[int, Any]]] = {t: [] for t in types}
+    for path in sorted(bag.glob("*.mcap")):
+        with path.open("rb") as f:
+            for _schema, channel, message in make_reader(f).iter_messages(topics=list(types)):
+                msg = deserialize_message(message.data, types[channel.topic])
+                out[channel.topic].append((message.log_time, msg))
+    return out
+
+
+def stamp_s(msg: Any) -> float:
+    """A message's header stamp, s."""
+    return float(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+
+
+@pytest.fixture(scope="module")
+def partition(tmp_path_factory: pytest.TempPathFactory) -> PartitionRun:
+    root = tmp_path_factory.mktemp("partition")
+    t = time.monotonic()
+    with hosts_or_skip(list(PLACES)) as net:
+        run = _run(net, root, "anchorages")
+    run.figures["total_s"] = round(time.monotonic() - t, 1)
+    run.figures.update(plant_figures(run))
+    (root / "partition.json").write_text(json.dumps(run.figures, indent=1))
+    print(f"\npartition: {json.dumps(run.figures)}")
+    return run
+
+
+def plant_figures(run: PartitionRun) -> dict[str, Any]:
+    """From the plant's record, per cable (s from the link going down, or up): liveliness lost,
+    the ram at neutral; alive again, the guard first following again, and following for good
+    (from that step to the run's end; a command refused in the burst after the link is back
+    trips the guard once more)."""
+    steps = run.record["steps"]
+    fig: dict[str, Any] = {}
+
+    def since(t: float | None, t0: float) -> float | None:
+        return None if t is None else round(t - t0, 3)
+
+    for c in CABLES:
+        after_down = [(t, r[c]) for t, _k, r in steps if t >= run.down_at]
+        after_up = [(t, r[c]) for t, _k, r in steps if t >= run.up_at]
+        lost = next((t for t, (_s, _m, alive) in after_down if alive is False), None)
+        neutral = next(
+            (t for t, (s, m, _a) in after_down if m == "neutral" and s == 0.0 and t > (lost or 0)),
+            None,
+        )
+        alive = next((t for t, (_s, _m, a) in after_up if a), None)
+        follow = next((t for t, (_s, m, _a) in after_up if m == "follow"), None)
+        settled = None
+        for t, (_s, m, _a) in reversed(after_up):
+            if m != "follow":
+                break
+            settled = t
+        fig[c] = {
+            "lost_s": since(lost, run.down_at),
+            "ram_neutral_s": since(neutral, run.down_at),
+            "alive_again_s": since(alive, run.up_at),
+            "first_following_s": since(follow, run.up_at),
+            "following_for_good_s": since(settled, run.up_at),
+            "guard_trips_after_up": sum(
+                1 for (_t, a), (_u, b) in zip(after_up, after_up[1:], strict=False)
+                if a[1] == "follow" and b[1] != "follow"
+            ),
+        }  # fmt: skip
+    return fig
+
+
+def test_the_plant_takes_the_rams_to_neutral_and_back(partition: PartitionRun) -> None:
+    rec, fig = partition.record, partition.figures
+    assert rec["exit_code"] == 0 and partition.stopped.get("deck") == 0, partition.stopped
+    steps = rec["steps"]
+    before = [r for t, _k, r in steps if t < partition.down_at]
+    for c in CABLES:
+        # in control before the partition: following a live tendon, the ram moving
+        assert before[-1][c][1] == "follow" and before[-1][c][2] is True, (c, before[-1][c])
+        assert any(abs(r[c][0]) > 1e-4 for r in before), c
+        f = fig[c]
+        assert f["lost_s"] is not None and f["lost_s"] <= COMMAND_LEASE_S + DETECT_MARGIN_S, f
+        # hold ram_hold_s, then the raised cosine over ram_neutral_ramp_s: at 0 before the
+        # link is back
+        assert f["ram_neutral_s"] is not None and f["ram_neutral_s"] < PARTITION_S, f
+        modes = [r[c][1] for t, _k, r in steps if partition.down_at <= t < partition.up_at]
+        assert "hold" in modes and "neutral" in modes, c
+        assert f["alive_again_s"] is not None and f["alive_again_s"] <= RECOVERY_BOUND_S, f
+        settled = f["following_for_good_s"]
+        assert settled is not None and settled <= RECOVERY_BOUND_S, f
+        # never a step beyond the guard's: not into the safe state, not out of it, not in the
+        # burst of commands delivered once the link is back
+        rams = [r[c][0] for _t, _k, r in steps]
+        worst = max(abs(b - a) for a, b in zip(rams, rams[1:], strict=False))
+        assert worst <= rec["max_step_m"][c], (c, worst, rec["max_step_m"][c])
+    assert sorted(c for _t, c in rec["lost"]) == sorted(CABLES), rec["lost"]  # once each
+
+
+def test_no_process_restarted(partition: PartitionRun) -> None:
+    assert partition.stopped == {"anchorages": 0, "control_room": 0, "deck": 0}
+    for host, seen in partition.pids.items():
+        running = [s for s in seen if s]
+        assert running and all(s == running[0] for s in running), (host, running[0], running)
+
+
+def _k(msg: Any) -> int:
+    """The sample index of a message's stamp at the plant's 100 Hz."""
+    return round(stamp_s(msg) * 100)
+
+
+def test_the_tendons_fault_ramp_to_neutral_and_resume(partition: PartitionRun) -> None:
+    """From the recorded commands (the FAULT ones reach the bag once the link is back): each
+    tendon's first FAULT command is stamped within the watchdog (+ margin) after its last
+    answered sample before the partition (both in the sample clock); its FAULT commands ramp
+    |S| down to exactly 0; it answers samples published after the link came back with ACTIVE
+    commands, which reach the control room within RECOVERY_BOUND_S of the link up."""
+    topics = read_bag(partition.bag)
+    steps = partition.record["steps"]
+    down_k = max(k for t, k, _r in steps if t < partition.down_at)
+    up_k = max(k for t, k, _r in steps if t < partition.up_at)
+    detect, resume = {}, {}
+    for c in CABLES:
+        recorded = topics[command_topic(c)]
+        cmds = [m for _t, m in recorded]
+        first = next((i for i, m in enumerate(cmds) if m.mode == FAULT), None)
+        assert first is not None, f"{c}: no FAULT command recorded"
+        assert cmds[first - 1].mode == ACTIVE and _k(cmds[first - 1]) <= down_k + 1, c
+        detect[c] = round(stamp_s(cmds[first]) - stamp_s(cmds[first - 1]), 3)
+        assert WATCHDOG_TIMEOUT_S <= detect[c] <= WATCHDOG_TIMEOUT_S + DETECT_MARGIN_S, detect
+        end = next(i for i in range(first, len(cmds)) if cmds[i].mode != FAULT)
+        ramp = [abs(m.ram_displacement_m) for m in cmds[first - 1 : end]]
+        assert ramp[-1] == 0.0 and ramp[0] > 0.0, (c, ramp)
+        assert all(b <= a for a, b in zip(ramp, ramp[1:], strict=False)), (c, ramp)
+        fresh = [t for t, m in recorded if m.mode == ACTIVE and _k(m) > up_k]
+        assert fresh, f"{c}: no ACTIVE command on a sample after the link came back"
+        resume[c] = round(fresh[0] * 1e-9 - partition.up_wall_s, 3)
+        assert resume[c] <= RECOVERY_BOUND_S, resume
+    partition.figures["tendon_fault_after_last_sample_s"] = detect
+    partition.figures["tendon_active_on_fresh_samples_after_up_s"] = resume
+    print(f"\npartition: tendons FAULT after their last sample {detect}; ACTIVE on fresh "
+          f"samples after the link up {resume}")  # fmt: skip
+
+
+def test_the_control_room_kept_the_deck_and_every_command_sent_before(
+    partition: PartitionRun,
+) -> None:
+    """The deck's samples crossed only the deck's and the control room's links: every one from
+    the recorder's first (the realtime plant does not wait for it) to the plant's end is in
+    the bag. Every sample a tendon answered before the partition has its command in the bag;
+    the commands' receipt has a gap of about the partition."""
+    topics = read_bag(partition.bag)
+    ks = [_k(m) for _t, m in topics[contract.DECK_TOPIC]]
+    assert ks == list(range(ks[0], ks[0] + len(ks))), "a gap in the recorded deck samples"
+    last = partition.record["steps"][-1][1]
+    # the last few samples may not leave the plant as its process ends (a realtime plant does
+    # not wait for their acknowledgement): the partition is long over by then
+    assert ks[-1] >= last - 100, (ks[-1], last)
+    down_k = max(k for t, k, _r in partition.record["steps"] if t < partition.down_at)
+    gaps = {}
+    for c in CABLES:
+        recorded = topics[command_topic(c)]
+        answered = sorted(_k(m) for _t, m in recorded if m.mode == ACTIVE)
+        missing = sorted(set(range(answered[0], down_k)) - set(answered))
+        assert not missing, (c, missing[:10], len(missing))
+        rx = [t for t, _m in recorded]
+        gaps[c] = round(max(b - a for a, b in zip(rx, rx[1:], strict=False)) * 1e-9, 3)
+        assert PARTITION_S - 1.0 <= gaps[c] <= PARTITION_S + HEARTBEAT_S + DETECT_MARGIN_S, gaps
+    partition.figures["command_receipt_gap_s"] = gaps
+    partition.figures["deck_samples_recorded"] = [ks[0], ks[-1]]
+    print(f"\npartition: the longest gap in the commands' receipt {gaps}")
+
+
+@pytest.fixture(scope="module")
+def room_cut(tmp_path_factory: pytest.TempPathFactory) -> PartitionRun:
+    root = tmp_path_factory.mktemp("room_cut")
+    with hosts_or_skip(list(PLACES)) as net:
+        run = _run(net, root, "control_room")
+    return run
+
+
+def test_with_the_control_rooms_link_down_control_goes_on_and_the_bag_has_a_gap(
+    room_cut: PartitionRun,
+) -> None:
+    """The control room's link down for PARTITION_S: the plant and the tendons never notice
+    (every ram follows its live tendon at every step, no tendon lost, no FAULT but where the
+    plant stalled longer than the tendons' watchdog), and the
+    recorder gets nothing across the cut: its receipt of the deck samples and of the commands
+    has a gap of about the partition. What the plant and tendons published while the link was
+    up is all in the bag, and the deck's samples of the cut too (sent again from the plant's
+    1000-deep writer); of the commands published during the cut only the last 100 (the
+    tendons' writer depth) reach the bag: a gap in their stamps, measured and printed."""
+    rec = room_cut.record
+    assert rec["exit_code"] == 0 and room_cut.stopped == {
+        "anchorages": 0, "control_room": 0, "deck": 0
+    }, room_cut.stopped  # fmt: skip
+    assert rec["lost"] == []
+    start = next(i for i, (_t, _n, r) in enumerate(rec["steps"]) if all(r[c][2] for c in CABLES))
+    for _t, _n, r in rec["steps"][start:]:
+        assert all(r[c][1] == "follow" and r[c][2] for c in CABLES), r
+    assert rec["steps"][start][0] < room_cut.down_at  # in control before the cut
+    topics = read_bag(room_cut.bag)
+    steps = rec["steps"]
+    down_k = max(k for t, k, _r in steps if t < room_cut.down_at)
+    up_k = max(k for t, k, _r in steps if t < room_cut.up_at)
+    last = steps[-1][1]
+    # the plant's steps more than the tendons' watchdog apart: the samples these k (and the
+    # tendons' recovery, 1 s) may be answered FAULT (measured in 3 of 4 runs, up to 0.95 s,
+    # about 4 s into the cut; see DEPLOYMENT.md)
+    gaps = [(b[0] - a[0], a[1]) for a, b in zip(steps, steps[1:], strict=False)]
+    stalls = [(k, k + round(g * 100) + 100) for g, k in gaps if g > WATCHDOG_TIMEOUT_S]
+    figures: dict[str, Any] = {"plant_longest_step_s": round(max(gaps)[0], 3)}
+    for topic, recorded in topics.items():
+        ks = {_k(m) for _t, m in recorded}
+        missing = sorted(set(range(min(ks), last)) - ks)
+        # only what was published during the cut may be missing (the commands published
+        # within their writer's last 100 before the link came back are sent again); 2 samples
+        # (20 ms) of slack for the instant of the cut, taken from the plant's steps
+        assert all(down_k - 2 <= k <= up_k for k in missing), (topic, missing[:5], down_k, up_k)
+        if topic == contract.DECK_TOPIC:  # the plant's writer keeps 1000: all sent again
+            assert not missing, (topic, len(missing))
+        else:  # ACTIVE throughout, but where the plant itself stalled beyond the watchdog
+            # (the FAULTs after the plant's end aside)
+            faults = [_k(m) for _t, m in recorded if m.mode != ACTIVE and _k(m) <= last]
+            assert all(any(a <= k <= b for a, b in stalls) for k in faults), (topic, faults)
+        rx = [t for t, _m in recorded]
+        gap = max(b - a for a, b in zip(rx, rx[1:], strict=False)) * 1e-9
+        assert PARTITION_S - 1.0 <= gap <= PARTITION_S + HEARTBEAT_S + DETECT_MARGIN_S, (
+            topic, gap,
+        )  # fmt: skip
+        figures[topic] = {
+            "receipt_gap_s": round(gap, 3),
+            "missing_samples": len(missing),
+            "cut_samples": up_k - down_k,
+        }
+    print(f"\ncontrol room cut: {json.dumps(figures)}")
