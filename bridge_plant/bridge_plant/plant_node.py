@@ -103,6 +103,8 @@ EXIT_DIVERGED = 3
 #: this many seconds (at the rate), so that the record stays bounded however long the plant
 #: runs.
 LATENCY_WINDOW_S = 10.0
+#: At the end of a run, how long the plant waits for its samples to be acknowledged, s.
+FLUSH_TIMEOUT_S = 2.0
 
 
 class ParameterError(ValueError):
@@ -258,6 +260,18 @@ class PlantNode(Node):
                 break
         if self.config.clock_mode == "lockstep":
             self._lockstep_answer(cable)
+
+    def flush(self, timeout_s: float = FLUSH_TIMEOUT_S) -> bool:
+        """Wait (at most timeout_s in all, wall s) until every reliable subscriber has
+        acknowledged the samples published so far, so that the last samples of a run reach
+        the recorder before the plant goes. True if all were acknowledged in time."""
+        end = time.monotonic() + timeout_s
+        pubs = [*self.pub_anchorage.values(), self.pub_deck, self.pub_wind, self.pub_clock]
+        ok = True
+        for pub in pubs:
+            left = max(0.0, end - time.monotonic())
+            ok = pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and ok
+        return ok
 
     def _command_age(self, age_s: float) -> None:
         """Record one command age (s, wall time from the sample to its command; in lockstep the
@@ -603,6 +617,8 @@ def main(argv: list[str] | None = None) -> int:
             executor.spin_once(timeout_sec=0.0 if node.free_running else 0.1)
             node.free_run_batch()
         code = node.exit_code
+        if node.finished:
+            node.flush()  # the last samples reach the recorder before the plant goes
     except KeyboardInterrupt:
         pass
     except ExternalShutdownException:

@@ -54,6 +54,8 @@ def main(argv: list[str]) -> int:
     try:
         while not stop and not node.finished:
             ex.spin_once(timeout_sec=0.1)
+        if node.finished:
+            node.flush()  # as the plant's own main: the last samples reach the recorder
     finally:
         record = {
             "steps": steps,

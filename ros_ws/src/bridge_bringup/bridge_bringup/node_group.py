@@ -122,6 +122,10 @@ def main(argv: list[str] | None = None) -> int:
             if rec_executor is not None and writer is not None:
                 drain_recorder(rec_executor, writer, 0.002 if free else 0.0005)
         code = int(getattr(main_node, "exit_code", 0))
+        if getattr(main_node, "finished", False):
+            for node in nodes.values():  # e.g. the plant: its last samples acknowledged
+                if hasattr(node, "flush"):
+                    node.flush()
         if recorder is not None and recorder.failure is not None:
             print(f"node_group: error: recorder: {recorder.failure}", file=sys.stderr)
             return 1
