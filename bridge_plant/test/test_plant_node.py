@@ -4,11 +4,13 @@ published) when the deck flutters."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 
 import pytest
 import rclpy
@@ -170,8 +172,9 @@ def test_bad_parameters_are_refused_in_one_line(param: str, needle: str) -> None
     assert len(lines) == 1 and needle in lines[0] and "Traceback" not in err
 
 
-def test_noise_parameters_override_the_preset() -> None:
-    """sensor_noise picks the preset; noise.<channel>.<field> replace its values one by one."""
+@contextlib.contextmanager
+def plant_in_process(params: dict[str, object]) -> Iterator[PlantNode]:
+    """A PlantNode in this process, on a context of its own, with these parameter values."""
     from rclpy.parameter import Parameter
 
     context = rclpy.Context()
@@ -179,12 +182,24 @@ def test_noise_parameters_override_the_preset() -> None:
     try:
         node = PlantNode(
             context=context,
-            parameter_overrides=[
-                Parameter("sensor_noise", value="typical"),
-                Parameter("noise.stay_tension.quantum", value=10.0),
-                Parameter("noise.deck_velocity.bias", value=-2e-4),
-            ],
+            parameter_overrides=[Parameter(k, value=v) for k, v in params.items()],
         )
+        try:
+            yield node
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+
+
+def test_noise_parameters_override_the_preset() -> None:
+    """sensor_noise picks the preset; noise.<channel>.<field> replace its values one by one."""
+    overrides = {
+        "sensor_noise": "typical",
+        "noise.stay_tension.quantum": 10.0,
+        "noise.deck_velocity.bias": -2e-4,
+    }
+    with plant_in_process(overrides) as node:
         want = SensorNoiseConfig.typical().with_values(
             {("stay_tension", "quantum"): 10.0, ("deck_velocity", "bias"): -2e-4}
         )
@@ -192,13 +207,9 @@ def test_noise_parameters_override_the_preset() -> None:
         assert node.get_parameter("noise.anchorage_acceleration.density").value == (
             SensorNoiseConfig.typical().anchorage_acceleration.density
         )
-        node.destroy_node()
-        node = PlantNode(context=context)  # default: off
+    with plant_in_process({}) as node:  # default: off
         assert node.plant.sensor_noise.is_off and not node.plant.noisy
         assert node.get_parameter("noise.anchorage_displacement.density").value == 0.0
-        node.destroy_node()
-    finally:
-        rclpy.shutdown(context=context)
 
 
 def test_flutter_is_detected_and_the_plant_stops_cleanly() -> None:
@@ -230,21 +241,10 @@ def test_realtime_command_age_record_stays_bounded() -> None:
     """A realtime plant keeps the command ages of the last LATENCY_WINDOW_S only (it kept every
     one: 32 bytes a command, about 18 KiB/s of resident memory at 100 Hz in the soak, and a
     percentile over the whole run each second); the maximum stays the run's."""
-    from rclpy.parameter import Parameter
-
     from bridge_plant.plant_node import LATENCY_WINDOW_S
     from bridge_plant.plant_status import plant_status
 
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    try:
-        node = PlantNode(
-            context=context,
-            parameter_overrides=[
-                Parameter("clock_mode", value="realtime"),
-                Parameter("rate_hz", value=100.0),
-            ],
-        )
+    with plant_in_process({"clock_mode": "realtime", "rate_hz": 100.0}) as node:
         window = round(len(CABLES) * 100.0 * LATENCY_WINDOW_S)
         samples = window // len(CABLES) + 250
         for k in range(samples):
@@ -263,9 +263,6 @@ def test_realtime_command_age_record_stays_bounded() -> None:
         ).values
         assert float(values["command_age_max_ms"]) >= 5000.0
         assert float(values["command_age_p99_ms"]) < 1000.0
-        node.destroy_node()
-    finally:
-        rclpy.shutdown(context=context)
 
 
 def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> None:
