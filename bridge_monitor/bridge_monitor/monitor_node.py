@@ -107,8 +107,13 @@ class MonitorNode(Node):
             history=HistoryPolicy.KEEP_LAST, depth=int(v["input_depth"]), reliability=rel
         )
         # every input is a stream at the plant's rate, numbered by its stamps
-        self.input_gaps: dict[str, StampGaps] = {}
-        self._rate_hz = float(v["deck_rate_hz"])
+        inputs = (
+            DECK_TOPIC,
+            WIND_TOPIC,
+            *map(anchorage_topic, CABLES),
+            *map(command_topic, CABLES),
+        )
+        self.input_gaps = {t: StampGaps(float(v["deck_rate_hz"])) for t in inputs}
         self.create_subscription(DeckState, DECK_TOPIC, self._on_deck, qin)
         self.create_subscription(WindState, WIND_TOPIC, self._on_wind, qin)
         for cab in CABLES:
@@ -157,10 +162,7 @@ class MonitorNode(Node):
         return stamp_to_s(self.get_clock().now().nanoseconds)
 
     def _count(self, topic: str, m: Any) -> None:
-        gaps = self.input_gaps.get(topic)
-        if gaps is None:
-            gaps = self.input_gaps[topic] = StampGaps(self._rate_hz)
-        gaps.observe(_stamp_ns(m))
+        self.input_gaps[topic].observe(_stamp_ns(m))
 
     def _on_deck(self, m: Any) -> None:
         self._count(DECK_TOPIC, m)

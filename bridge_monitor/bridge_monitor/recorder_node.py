@@ -291,10 +291,9 @@ class Recorder(Node):
         lost = self.lost_messages()
         if self.failure is not None:
             st.level, st.message = DiagnosticStatus.ERROR, self.failure
-        elif lost:
-            st.level, st.message = DiagnosticStatus.WARN, self.loss_line()
         else:
-            st.level, st.message = DiagnosticStatus.OK, self.loss_line()
+            st.level = DiagnosticStatus.WARN if lost else DiagnosticStatus.OK
+            st.message = self.loss_line()
         values = {"bag": str(self.writer.path), "messages": str(self.writer.message_count)}
         values.update({f"lost {t}": str(n) for t, n in lost.items()})
         if self.uncounted:

@@ -107,12 +107,12 @@ def read_bag(path: str | Path, progress: Callable[[int, int], None] | None = Non
     if status.messages:
         data.status_last = bag_types.to_dict(status.messages[-1])
     diagnostics = graph.topic(contract.DIAGNOSTICS_TOPIC)
-    for log_ns, msg in zip(
+    for t_ns, msg in zip(
         graph_time_ns(data.deck, diagnostics.log_ns), diagnostics.messages, strict=True
     ):
         for st in msg.status:
             if int(st.level) != contract.OK:
-                data.diagnostics.append((log_ns, int(st.level), st.name, st.message))
+                data.diagnostics.append((t_ns, int(st.level), st.name, st.message))
             data.diagnostic_values[st.name] = {kv.key: kv.value for kv in st.values}
     with contextlib.suppress(bag_types.BagError, OSError, KeyError, TypeError):
         data.custom_data = {
@@ -124,8 +124,8 @@ def read_bag(path: str | Path, progress: Callable[[int, int], None] | None = Non
 def graph_time_ns(deck: TopicArrays, log_ns: np.ndarray) -> list[int]:
     """The graph's clock at these bag times (ns): the deck samples' header stamps interpolated
     at their bag times, so sim time in a simulated run, however fast the lockstep ran (the
-    recorder's bag times are wall-clock). Without two deck samples: the bag times since the
-    first message of the bag's kind that is known, i.e. the given times minus the first."""
+    recorder's bag times are wall-clock). Without two deck samples: the given bag times
+    less the first of them."""
     if len(deck) >= 2:
         t = np.interp(log_ns.astype(float), deck.log_ns.astype(float), deck.stamp_ns.astype(float))
         return [int(round(x)) for x in t]
@@ -249,14 +249,14 @@ def divergence_info(data: BagData) -> dict[str, Any]:
     whether the per-sample topics end early or have gaps."""
     plant_errors: list[dict[str, Any]] = []
     other_errors: dict[tuple[str, str], float] = {}
-    for log_ns, level, name, message in data.diagnostics:
+    for t_ns, level, name, message in data.diagnostics:
         if level != contract.ERROR:
             continue
         if name.startswith(PLANT_DIAG_PREFIX):
             if not any(e["message"] == message for e in plant_errors):
-                plant_errors.append({"name": name, "message": message, "t_s": stamp_to_s(log_ns)})
+                plant_errors.append({"name": name, "message": message, "t_s": stamp_to_s(t_ns)})
         else:
-            other_errors.setdefault((name, message), stamp_to_s(log_ns))
+            other_errors.setdefault((name, message), stamp_to_s(t_ns))
     streams = {contract.DECK_TOPIC: data.deck, contract.WIND_TOPIC: data.wind}
     streams.update({contract.anchorage_topic(c): data.anchorage[c] for c in CABLES})
     streams.update({contract.command_topic(c): data.command[c] for c in CABLES})
@@ -295,10 +295,10 @@ def run_events(data: BagData) -> dict[str, Any]:
     messages counted lost in transport (nonzero final counters), and what the recorder missed
     per topic (the bag's custom_data)."""
     problems: dict[str, dict[str, Any]] = {}
-    for log_ns, level, name, message in data.diagnostics:
+    for t_ns, level, name, message in data.diagnostics:
         if level not in (contract.WARN, contract.ERROR):
             continue  # STALE: not yet known (the final status says so), not a fault
-        t = stamp_to_s(log_ns)
+        t = stamp_to_s(t_ns)
         p = problems.setdefault(name, {"name": name, "level": level, "first_s": t})
         p["level"] = max(p["level"], level)
         p["last_s"], p["last_message"] = t, message

@@ -187,6 +187,12 @@ def sample_stamp_ns(k: int, rate_hz: float) -> int:
     return round(k * NS_PER_S / rate_hz)
 
 
+def sample_index(stamp_ns: int, rate_hz: float) -> int:
+    """The sample number k of a stamp (ns) on a fixed-rate stream: the inverse of
+    sample_stamp_ns, rounded to the nearest sample (jitter under half a period is tolerated)."""
+    return round(stamp_ns * rate_hz / NS_PER_S)
+
+
 def stamp_to_s(stamp_ns: int) -> float:
     """Seconds of an integer-nanosecond stamp."""
     return stamp_ns / NS_PER_S

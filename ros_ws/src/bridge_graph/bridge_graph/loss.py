@@ -5,7 +5,7 @@ its callback: Fast DDS raises no message-lost event when a keep-last history ove
 unread sample (measured: 0 events for 9984 of 10000 samples dropped). What the receiver can see
 is the gap in a sequence that the sender numbers without holes:
 
-- the sample index of a fixed-rate stream, ``k = round(stamp * rate)`` (:func:`sample_index`):
+- the sample index of a fixed-rate stream, ``k = round(stamp * rate)`` (contract.sample_index):
   the plant stamps sample k at exactly k / rate, and a tendon answers each sample with its
   stamp, so both directions of the control loop are numbered by their stamps;
 - the middleware's publication sequence number (rmw message info), which the recorder has on
@@ -20,12 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-
-def sample_index(stamp_ns: int, rate_hz: float) -> int:
-    """The sample number of a stamp (ns) on a stream of `rate_hz` samples per second.
-
-    Rounds to the nearest sample, so a stamp jitter of less than half a period is tolerated."""
-    return round(stamp_ns * rate_hz / 1e9)
+from bridge_graph.contract import sample_index
 
 
 @dataclass
@@ -68,7 +63,7 @@ class SequenceGaps:
 class StampGaps:
     """Lost samples of a fixed-rate stream, numbered by their stamps (ns).
 
-    rate_hz > 0: a sample's number is :func:`sample_index`. rate_hz = 0: the period is the
+    rate_hz > 0: a sample's number is contract.sample_index. rate_hz = 0: the period is the
     smallest positive stamp step seen so far (exact for the plant's stamps; a stream that
     loses its very first steps is under-counted until a one-period step has been seen).
     """

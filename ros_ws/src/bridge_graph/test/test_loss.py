@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from bridge_graph.loss import SequenceGaps, StampGaps, sample_index
+from bridge_graph.contract import sample_index
+from bridge_graph.loss import SequenceGaps, StampGaps
 
 RATE_HZ = 200.0
 
