@@ -445,10 +445,21 @@ def test_a_burst_into_a_shallow_queue_is_counted_as_lost(ros: Ros) -> None:
     time.sleep(0.2)
     for k in range(1, 10001):
         pub.publish(sample(k * 10_000_000, 0.0, 0.0, 1.0))
-    assert wait_for(lambda: node.controller.counters.accepted == len(cmds) > 0, 10.0)
-    time.sleep(0.3)
-    answered = sorted(time_ns(c.header.stamp) // 10_000_000 for c in cmds)
-    missing = answered[-1] - answered[0] + 1 - len(answered)
+
+    def gaps_in_answers() -> int:
+        answered = sorted(time_ns(c.header.stamp) // 10_000_000 for c in cmds)
+        return answered[-1] - answered[0] + 1 - len(answered) if answered else -1
+
+    # settled: every accepted sample answered, and the count agrees (the burst's last samples
+    # may still be on their way when the first check holds)
+    assert wait_for(
+        lambda: (
+            node.controller.counters.accepted == len(cmds) > 0
+            and node.controller.counters.lost == gaps_in_answers()
+        ),
+        10.0,
+    ), (node.controller.counters, gaps_in_answers())
+    missing = gaps_in_answers()
     assert missing > 0, "the burst should overflow a 5-deep queue"
     assert node.controller.counters.lost == missing
 
