@@ -42,16 +42,13 @@ from mcap.reader import make_reader
 
 from bridge_bringup import fastdds
 from bridge_bringup.scenario import load_scenario
-from bridge_bringup.sim_bag import run_to_bag
 from bridge_graph import contract
 from bridge_graph.contract import CABLES, command_topic, law_topic
-from bridge_monitor.schema import MONITOR
-from bridge_plant.bridge import load_bridge
-from bridge_plant.sensors import SensorNoiseConfig
 from support.fastdds_shm import cleanup_shm, shm_files, shm_names
 from support.graph_digests import bag_digests, topic_payloads
 from support.host_graph import group_spec, start_logged, stop
 from support.netns import NETNS_PREFIX, LinkBytes, Network, hosts_or_skip, list_netns
+from support.simulated_scenario import simulate
 
 pytestmark = pytest.mark.ros
 REPO = Path(__file__).resolve().parents[1]
@@ -197,22 +194,6 @@ def _shm_control(net: Network, env: dict[str, str]) -> set[str]:
         _stop([proc])  # (rclpy's SIGINT handler: the participant removes its files)
 
 
-def _simulate(bag: Path) -> int:
-    """The scenario's run in the in-process simulator, written as a bag (bridge-sim --bag);
-    returns the number of samples."""
-    nodes = {n.name: n.parameters for n in load_scenario(str(SCENARIO)).nodes}
-    plant, tendon = nodes["plant"], nodes["tendon_a_left"]
-    assert all(nodes[f"tendon_{c}"] == tendon for c in CABLES)
-    res, _ = run_to_bag(
-        load_bridge(plant["preset"]), plant["wind_mps"], plant["duration_s"], bag,
-        sensor=tendon["sensor"], eps=tendon["eps"], tau=tendon["tau"], seed=plant["seed"],
-        rate_hz=plant["rate_hz"], sensor_noise=SensorNoiseConfig.preset(plant["sensor_noise"]),
-        monitor_period_s=MONITOR.default("identify_period_s"),
-        monitor_window_s=MONITOR.default("window_s"),
-    )  # fmt: skip
-    return int(res.steps) + 1
-
-
 @pytest.fixture(scope="module")
 def cross_run(tmp_path_factory: pytest.TempPathFactory) -> CrossRun:
     root = tmp_path_factory.mktemp("across_hosts")
@@ -227,7 +208,7 @@ def cross_run(tmp_path_factory: pytest.TempPathFactory) -> CrossRun:
         cleanup_shm(shm_before)  # the control's files (it was killed)
     run.shm_control = control
     run.timings_s["total_s"] = round(time.monotonic() - t, 2)
-    run.samples = _simulate(run.sim_bag)
+    run.samples = simulate(SCENARIO, run.sim_bag)
     counts = {
         "link_bytes": {h: vars(b) for h, b in run.link_bytes.items()},
         "lower_bounds": {h: vars(b) for h, b in lower_bounds(payload_bytes(run.bag)).items()},

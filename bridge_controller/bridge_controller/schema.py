@@ -12,7 +12,13 @@ Plain Python: no rclpy.
 
 from __future__ import annotations
 
-from bridge_graph.contract import ANCHORAGE_PATTERN, CABLES, COMMAND_PATTERN, WIND_TOPIC
+from bridge_graph.contract import (
+    ANCHORAGE_PATTERN,
+    CABLES,
+    COMMAND_PATTERN,
+    WIND_TOPIC,
+    node_topic,
+)
 from bridge_graph.schema import NodeSchema, Param
 
 from .activation import OPERATOR_MODES
@@ -29,11 +35,16 @@ TENDON = NodeSchema(
             choices=("anchorage", "imu"),
             read_only=True,
         ),
-        Param("input_topic", "", f"input topic; empty = {ANCHORAGE_PATTERN}", read_only=True),
+        Param(
+            "input_topic",
+            "",
+            f"input topic; empty = {node_topic(ANCHORAGE_PATTERN)} beneath the node's namespace",
+            read_only=True,
+        ),
         Param(
             "command_topic",
             "",
-            f"output topic; empty = {COMMAND_PATTERN}",
+            f"output topic; empty = {node_topic(COMMAND_PATTERN)} beneath the node's namespace",
             read_only=True,
         ),
         Param(
@@ -260,7 +271,12 @@ SUPERVISOR = NodeSchema(
             [f"tendon_{c}" for c in CABLES],
             "names (with namespace) of the tendon nodes",
         ),
-        Param("wind_topic", WIND_TOPIC, "WindState topic", read_only=True),
+        Param(
+            "wind_topic",
+            node_topic(WIND_TOPIC),
+            "WindState topic (relative: beneath the node's namespace)",
+            read_only=True,
+        ),
         Param(
             "wind_qos",
             "reliable",

@@ -86,10 +86,11 @@ class SupervisorNode(Node):
     def _set_tendons(self, names: list[str]) -> None:
         self._tendon_clients = {}
         for name in names:
-            base = name if name.startswith("/") else f"/{name}"
+            # a tendon's services resolve beside the supervisor (same namespace) unless the
+            # name given is absolute
             self._tendon_clients[name] = (
-                self.create_client(GetState, f"{base}/get_state"),
-                self.create_client(ChangeState, f"{base}/change_state"),
+                self.create_client(GetState, f"{name}/get_state"),
+                self.create_client(ChangeState, f"{name}/change_state"),
             )
             self.tendon_states.setdefault(name, "unknown")
 

@@ -53,6 +53,7 @@ from bridge_graph.contract import (
     anchorage_topic,
     command_topic,
     law_topic_beside,
+    node_topic,
     s_to_stamp_ns,
     split_stamp,
     stamp_to_s,
@@ -176,8 +177,8 @@ class TendonNode(LifecycleNode):
             liveliness=LivelinessPolicy.AUTOMATIC,
             liveliness_lease_duration=Duration(seconds=COMMAND_LEASE_S),
         )
-        in_topic = values["input_topic"] or anchorage_topic(self.cable)
-        out_topic = values["command_topic"] or command_topic(self.cable)
+        in_topic = values["input_topic"] or node_topic(anchorage_topic(self.cable))
+        out_topic = values["command_topic"] or node_topic(command_topic(self.cable))
         try:
             self._pub = self.create_publisher(TendonCommand, out_topic, qos_out)
             # the law beside the commands (a remapped command topic takes its law topic along)

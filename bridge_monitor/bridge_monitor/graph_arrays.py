@@ -70,8 +70,11 @@ class GraphBag:
     #: messages and message type of every topic of the bag (graph topic or not)
     topic_counts: dict[str, int] = field(default_factory=dict)
     topic_types: dict[str, str] = field(default_factory=dict)
-    #: the graph topics read, by topic name (present in the bag with the contract's type)
+    #: the graph topics read, by their names in the contract (present in the bag with the
+    #: contract's type), also when the graph ran under a namespace
     topics: dict[str, TopicArrays] = field(default_factory=dict)
+    #: the ROS namespace the graph ran under ("" for the root): its topics are /NAME/bridge/...
+    namespace: str = ""
 
     def topic(self, name: str) -> TopicArrays:
         """The arrays of a graph topic; empty (with the type's fields) if the bag lacks it."""
@@ -143,16 +146,13 @@ def read_graph_bag(
         for conn in reader.connections:
             graph.topic_counts[conn.topic] = graph.topic_counts.get(conn.topic, 0) + conn.msgcount
             graph.topic_types[conn.topic] = conn.msgtype
-        conns = [
-            c
-            for c in reader.connections
-            if contract.pattern_of(c.topic) in DATA_PATTERNS
-            and contract.topic_type(c.topic) == c.msgtype
-        ]
+        graph.namespace, names = _graph_names(path, reader.connections)
+        conns = [c for c in reader.connections if c.topic in names]
         store = bag_types.typestore()
         columns = {
             c.topic: _Columns(
-                _scalar_fields(store, c.msgtype), contract.pattern_of(c.topic) in KEPT_PATTERNS
+                _scalar_fields(store, c.msgtype),
+                contract.pattern_of(names[c.topic]) in KEPT_PATTERNS,
             )
             for c in conns
         }
@@ -170,7 +170,27 @@ def read_graph_bag(
         raise bag_types.BagError(f"bag {path} is corrupt: {bag_types.one_line(exc)}") from None
     finally:
         reader.close()
-    graph.topics = {topic: cols.arrays() for topic, cols in columns.items()}
+    graph.topics = {names[topic]: cols.arrays() for topic, cols in columns.items()}
     if progress is not None:
         progress(total, total)
     return graph
+
+
+def _graph_names(path: Path, connections: Any) -> tuple[str, dict[str, str]]:
+    """(namespace, {bag topic: its name in the contract}) of the graph's data topics of a bag
+    (with the contract's types); BagError if they come from several namespaces."""
+    found: dict[str, dict[str, str]] = {}
+    for c in connections:
+        split = contract.split_namespace(c.topic)
+        if split is None:
+            continue
+        namespace, name = split
+        if contract.pattern_of(name) in DATA_PATTERNS and contract.topic_type(name) == c.msgtype:
+            found.setdefault(namespace, {})[c.topic] = name
+    if len(found) > 1:
+        listed = ", ".join(ns or "/" for ns in sorted(found))
+        raise bag_types.BagError(
+            f"bag {path} holds the graph topics of several namespaces ({listed}); record one "
+            "bridge per bag (bridge-run --namespace NAME records only its own)"
+        )
+    return next(iter(found.items()), ("", {}))

@@ -48,7 +48,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from bridge_controller.node_main import spin_node
-from bridge_graph.contract import DIAGNOSTICS_TOPIC, stamp_to_s
+from bridge_graph.contract import DIAGNOSTICS_TOPIC, node_topic, stamp_to_s
 from bridge_graph.ros_params import declare
 from bridge_graph.schema import SchemaError
 from bridge_monitor.live_core import (
@@ -157,7 +157,9 @@ class LiveNode(Node):
             )
             self.channels[spec.topic] = channel
             cls = message_class(spec.msgtype)
-            sub = self._relay_node.create_subscription(cls, spec.topic, _never, qos, raw=True)
+            # the channel keeps the graph's name; the topic is this node's (namespace, remaps)
+            topic = self.resolve_topic_name(node_topic(spec.topic))
+            sub = self._relay_node.create_subscription(cls, topic, _never, qos, raw=True)
             decode = cls if spec.msgtype in SUMMARY_TYPES else None
             self._relays.append(_Relay(sub, channel, spec.msgtype, decode))
         self.create_timer(drain_s, self.drain, clock=Clock(clock_type=ClockType.STEADY_TIME))

@@ -47,6 +47,7 @@ from bridge_graph.contract import (
     anchorage_topic,
     command_topic,
     law_topic,
+    node_topic,
     split_stamp,
     stamp_to_s,
     time_ns,
@@ -114,28 +115,28 @@ class MonitorNode(Node):
             *map(command_topic, CABLES),
         )
         self.input_gaps = {t: StampGaps(float(v["deck_rate_hz"])) for t in inputs}
-        self.create_subscription(DeckState, DECK_TOPIC, self._on_deck, qin)
-        self.create_subscription(WindState, WIND_TOPIC, self._on_wind, qin)
+        self.create_subscription(DeckState, node_topic(DECK_TOPIC), self._on_deck, qin)
+        self.create_subscription(WindState, node_topic(WIND_TOPIC), self._on_wind, qin)
         for cab in CABLES:
             self.create_subscription(
                 AnchorageState,
-                anchorage_topic(cab),
+                node_topic(anchorage_topic(cab)),
                 functools.partial(self._on_anchorage, cab),
                 qin,
             )
             self.create_subscription(
                 TendonCommand,
-                command_topic(cab),
+                node_topic(command_topic(cab)),
                 functools.partial(self._on_command, cab),
                 qin,
             )
             self.create_subscription(
-                TendonLaw, law_topic(cab), functools.partial(self._on_law, cab), LAW_QOS
+                TendonLaw, node_topic(law_topic(cab)), functools.partial(self._on_law, cab), LAW_QOS
             )
         qout = QoSProfile(
             history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
         )
-        self._pub = self.create_publisher(MonitorStatus, MONITOR_STATUS_TOPIC, qout)
+        self._pub = self.create_publisher(MonitorStatus, node_topic(MONITOR_STATUS_TOPIC), qout)
         self._diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self.create_timer(1.0 / v["publish_rate_hz"], self.publish_diagnostics)
         self.get_logger().info(

@@ -160,13 +160,19 @@ class Player:
         self.fast = args.rate == 0
         self.clock_on = self.fast or args.clock is not None
         topics = {t.name: t for t in summary.topics}
+        # the bag's clock (/NAME/clock for a graph recorded under namespace /NAME)
+        clock_topic = contract.CLOCK_TOPIC
+        for name in topics:
+            split = contract.split_namespace(name)
+            if split is not None and split[1] == contract.CLOCK_TOPIC:
+                clock_topic = name
         if args.topics is not None:
             unknown = sorted(set(args.topics) - set(topics))
             if unknown:
                 raise bag_types.BagError(f"bag {summary.path} has no topic(s) {', '.join(unknown)}")
             topics = {n: t for n, t in topics.items() if n in args.topics}
         if self.clock_on:
-            topics.pop(contract.CLOCK_TOPIC, None)
+            topics.pop(clock_topic, None)
         self.topics = topics
         self.pubs: dict[str, Any] = {}
         for name, t in topics.items():
@@ -185,7 +191,7 @@ class Player:
 
             self.clock_pub = node.create_publisher(
                 Clock,
-                args.remaps.get(contract.CLOCK_TOPIC, contract.CLOCK_TOPIC),
+                args.remaps.get(clock_topic, clock_topic),
                 QoSProfile(
                     depth=args.qos_depth,
                     reliability=ReliabilityPolicy.RELIABLE,

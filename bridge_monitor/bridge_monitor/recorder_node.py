@@ -28,7 +28,7 @@ import re
 import signal
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -51,7 +51,8 @@ from bridge_graph import contract
 from bridge_graph.loss import SequenceGaps
 from bridge_monitor import bag_cli, bag_types, bag_writer
 
-#: Topics recorded when none are named: prefixes (a topic matches itself or anything under it).
+#: Topics recorded when none are named: prefixes (a topic matches itself or anything under it),
+#: as they resolve for the recorder (beneath its namespace, remaps applied).
 DEFAULT_TOPICS = (contract.NAMESPACE, contract.DIAGNOSTICS_TOPIC, contract.CLOCK_TOPIC)
 #: Keep-last depth of every subscription: deep enough that no lockstep burst overflows it.
 DEFAULT_DEPTH = 10000
@@ -84,6 +85,13 @@ class TopicFilter:
         self.record_all = record_all
         self.regex = re.compile(regex) if regex else None
         self.exclude = re.compile(exclude) if exclude else None
+        #: the default prefixes as resolved by the recorder's node (see `resolve`)
+        self.prefixes: tuple[str, ...] = DEFAULT_TOPICS
+
+    def resolve(self, resolve_topic_name: Callable[[str], str]) -> None:
+        """Resolve the default prefixes as a node does (its namespace and remaps): under
+        namespace /b1 the graph's topics are /b1/bridge/..., /b1/diagnostics and /b1/clock."""
+        self.prefixes = tuple(resolve_topic_name(contract.node_topic(p)) for p in DEFAULT_TOPICS)
 
     def __call__(self, topic: str) -> bool:
         if topic in self.topics:
@@ -97,7 +105,7 @@ class TopicFilter:
         elif self.topics:
             chosen = False
         else:
-            chosen = any(topic == p or topic.startswith(p + "/") for p in DEFAULT_TOPICS)
+            chosen = any(topic == p or topic.startswith(p + "/") for p in self.prefixes)
         return chosen and not (self.exclude and self.exclude.search(topic))
 
 
@@ -123,11 +131,13 @@ class Recorder(Node):
         verbose: bool = True,
         graph_topics: bool = False,
         context: rclpy.Context | None = None,
+        cli_args: list[str] | None = None,
     ) -> None:
-        super().__init__("bag_recorder", context=context)
+        super().__init__("bag_recorder", context=context, cli_args=cli_args)
         if use_sim_time:
             self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
         self.writer = writer
+        wanted.resolve(self.resolve_topic_name)
         self.wanted = wanted
         self.depth = depth
         self.use_sim_time = use_sim_time
@@ -151,10 +161,11 @@ class Recorder(Node):
     def subscribe_graph_topics(self) -> None:
         """Subscribe at once, reliably, to the graph's topics (bridge_graph.contract) with their
         known types, so that nothing a run publishes at its start is missed."""
-        for topic in contract.graph_topics():
+        for graph_topic in contract.graph_topics():
+            topic = self.resolve_topic_name(contract.node_topic(graph_topic))
             if not self.wanted(topic):
                 continue
-            latched = contract.pattern_of(topic) in contract.LATCHED_PATTERNS
+            latched = contract.pattern_of(graph_topic) in contract.LATCHED_PATTERNS
             qos = QoSProfile(
                 history=HistoryPolicy.KEEP_LAST,
                 depth=self.depth,
@@ -164,7 +175,7 @@ class Recorder(Node):
                 else DurabilityPolicy.VOLATILE,
             )
             offered = [bag_writer.make_qos(transient_local=latched)]
-            self.subscribe(topic, bag_types.graph_topic_type(topic), qos, offered)
+            self.subscribe(topic, bag_types.graph_topic_type(graph_topic), qos, offered)
 
     def subscribe(self, topic: str, msgtype: str, qos: QoSProfile, offered: list[Any]) -> None:
         """Add the topic to the bag and subscribe to it raw (skipped with a warning if its

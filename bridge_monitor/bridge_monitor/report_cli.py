@@ -55,6 +55,8 @@ def _f(x: Any, spec: str = ".4g") -> str:
 def summary_markdown(s: dict[str, Any]) -> str:
     """The summary as a short markdown page."""
     lines = [f"# Run report: {s['bag']}", ""]
+    if s.get("namespace", "/") != "/":
+        lines.append(f"- the graph's namespace: {s['namespace']} (its topics lie beneath it)")
     lines += [
         f"- duration: {_f(s['duration_s'], '.3f')} s (stamps {_f(s['start_s'], '.3f')} to "
         f"{_f(s['end_s'], '.3f')} s), deck rate {_f(s['deck_rate_hz'], '.5g')} Hz"

@@ -50,6 +50,8 @@ class BagData:
     path: Path
     #: messages per topic, every topic of the bag
     topic_counts: dict[str, int]
+    #: the ROS namespace the graph ran under ("/" for the root)
+    namespace: str
     wind: TopicArrays
     deck: TopicArrays
     anchorage: dict[str, TopicArrays]
@@ -93,6 +95,7 @@ def read_bag(path: str | Path, progress: Callable[[int, int], None] | None = Non
     data = BagData(
         path,
         graph.topic_counts,
+        graph.namespace or "/",
         wind=graph.topic(contract.WIND_TOPIC),
         deck=graph.topic(contract.DECK_TOPIC),
         anchorage={c: graph.topic(contract.anchorage_topic(c)) for c in CABLES},
@@ -336,6 +339,7 @@ def build_summary(data: BagData, window_s: float) -> tuple[dict[str, Any], dict[
     t_last = stamp_to_s(max(int(s[-1]) for s in all_t)) if all_t else None
     summary: dict[str, Any] = {
         "bag": str(data.path),
+        "namespace": data.namespace,
         "start_s": t_first,
         "end_s": t_last,
         "duration_s": None if t_first is None or t_last is None else t_last - t_first,

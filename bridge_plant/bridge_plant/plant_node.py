@@ -61,6 +61,7 @@ from bridge_graph.contract import (
     anchorage_frame,
     anchorage_topic,
     command_topic,
+    node_topic,
     sample_stamp_ns,
     split_stamp,
     stamp_to_s,
@@ -90,8 +91,6 @@ COMMAND_QOS = QoSProfile(
     liveliness=LivelinessPolicy.AUTOMATIC,
     liveliness_lease_duration=Duration(seconds=COMMAND_LEASE_S),
 )
-#: What the plant publishes for each sample (the topics startup_wait_for's nodes must take).
-SAMPLE_TOPICS = (*map(anchorage_topic, CABLES), DECK_TOPIC, WIND_TOPIC, CLOCK_TOPIC)
 #: The node name the rmw gives an endpoint whose node it does not know (yet).
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 #: Samples per batch while the plant runs without tendons: small, so that the subscribers in
@@ -150,12 +149,19 @@ class PlantNode(Node):
             bridge, rate_hz=cfg.rate_hz, seed=cfg.seed, wind=wind, sensor_noise=cfg.sensor_noise
         )
         self.pub_anchorage = {
-            c: self.create_publisher(AnchorageState, anchorage_topic(c), GRAPH_QOS) for c in CABLES
+            c: self.create_publisher(AnchorageState, node_topic(anchorage_topic(c)), GRAPH_QOS)
+            for c in CABLES
         }
-        self.pub_deck = self.create_publisher(DeckState, DECK_TOPIC, GRAPH_QOS)
-        self.pub_wind = self.create_publisher(WindState, WIND_TOPIC, GRAPH_QOS)
+        self.pub_deck = self.create_publisher(DeckState, node_topic(DECK_TOPIC), GRAPH_QOS)
+        self.pub_wind = self.create_publisher(WindState, node_topic(WIND_TOPIC), GRAPH_QOS)
         self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, GRAPH_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        #: What the plant publishes for each sample, as resolved (namespace and remaps applied):
+        #: the topics that startup_wait_for's nodes must take.
+        self.sample_topics = [
+            pub.topic_name
+            for pub in (*self.pub_anchorage.values(), self.pub_deck, self.pub_wind, self.pub_clock)
+        ]
         self.latest: dict[str, TendonCommand | None] = dict.fromkeys(CABLES)
         self.ram = dict.fromkeys(CABLES, 0.0)
         #: Each ram's own guard: what it accepts, and its safe state when it refuses.
@@ -165,10 +171,12 @@ class PlantNode(Node):
         self.alive: dict[str, bool | None] = dict.fromkeys(CABLES)
         self.lost: list[tuple[float, str]] = []  # (sim time s, cable) of every tendon lost
         self.incompatible = dict.fromkeys(CABLES, 0)  # publishers refused for their QoS
+        #: Each ram's command topic, as resolved (the graph queries name it so).
+        self.command_topic: dict[str, str] = {}
         for cable in CABLES:
-            self.create_subscription(
+            sub = self.create_subscription(
                 TendonCommand,
-                command_topic(cable),
+                node_topic(command_topic(cable)),
                 functools.partial(self._on_command, cable),
                 COMMAND_QOS,
                 event_callbacks=SubscriptionEventCallbacks(
@@ -176,6 +184,7 @@ class PlantNode(Node):
                     incompatible_qos=functools.partial(self._on_incompatible, cable),
                 ),
             )
+            self.command_topic[cable] = sub.topic_name
         self.timeouts = dict.fromkeys(CABLES, 0)
         # commands answer samples with their stamps: a gap in those is a command lost
         self.command_gaps = {c: StampGaps(cfg.rate_hz) for c in CABLES}
@@ -287,14 +296,14 @@ class PlantNode(Node):
         return [
             c
             for c in CABLES
-            if self.alive[c] is not False and self.count_publishers(command_topic(c)) > 0
+            if self.alive[c] is not False and self.count_publishers(self.command_topic[c]) > 0
         ]
 
     def _on_incompatible(self, cable: str, info: Any) -> None:
         """A command publisher the ram refuses for its QoS (e.g. no liveliness lease)."""
         self.incompatible[cable] += 1
         self.get_logger().error(
-            f"ram {cable}: a publisher on {command_topic(cable)} offers an incompatible QoS "
+            f"ram {cable}: a publisher on {self.command_topic[cable]} offers an incompatible QoS "
             f"(policy {info.last_policy_kind}); its commands are refused: a ram's commands need "
             f"reliable delivery and automatic liveliness with a lease of at most "
             f"{COMMAND_LEASE_S:g} s",
@@ -375,9 +384,9 @@ class PlantNode(Node):
         """Each ram's position for the coming interval, from its guard (publishers counted)."""
         for c in CABLES:
             guard = self.guard[c]
-            count = self.count_publishers(command_topic(c))
+            count = self.count_publishers(self.command_topic[c])
             if count > 1:  # name them (a rare state: the lookup is not paid in normal running)
-                infos = self.get_publishers_info_by_topic(command_topic(c))
+                infos = self.get_publishers_info_by_topic(self.command_topic[c])
                 names = ", ".join(
                     sorted(i.node_namespace.rstrip("/") + "/" + i.node_name for i in infos)
                 )
@@ -466,9 +475,9 @@ class PlantNode(Node):
         topics does not stand for a tendon whose subscription is not matched yet, which
         would miss sample 0 and leave the plant waiting for its answer.)"""
         for c in CABLES:
-            infos = self.get_publishers_info_by_topic(command_topic(c))
+            infos = self.get_publishers_info_by_topic(self.command_topic[c])
             publishers = {(i.node_namespace, i.node_name) for i in infos}
-            if not publishers & self._subscriber_nodes(anchorage_topic(c)):
+            if not publishers & self._subscriber_nodes(self.pub_anchorage[c].topic_name):
                 return False
         return True
 
@@ -476,7 +485,7 @@ class PlantNode(Node):
         """The nodes of startup_wait_for that do not subscribe to every sample topic yet."""
         wanted = set(self.config.startup_wait_for)
         ready = set(wanted)
-        for topic in SAMPLE_TOPICS if wanted else ():
+        for topic in self.sample_topics if wanted else ():
             ready &= {name for _ns, name in self._subscriber_nodes(topic)}
         return sorted(wanted - ready)
 
@@ -489,7 +498,7 @@ class PlantNode(Node):
             if not ready and time.monotonic() < self._startup_deadline:
                 return
             self._startup_deadline = None
-            missing = [c for c in CABLES if self.count_publishers(command_topic(c)) == 0]
+            missing = [c for c in CABLES if self.count_publishers(self.command_topic[c]) == 0]
             if missing:
                 self.get_logger().warn(
                     f"running without tendon(s) {', '.join(missing)}: rams held at neutral"

@@ -231,7 +231,7 @@ def test_lockstep_starts_once_a_tendon_node_and_the_awaited_nodes_are_connected(
     from rosgraph_msgs.msg import Clock
 
     from bridge_msgs.msg import WindState
-    from bridge_plant.plant_node import CLOCK_TOPIC, SAMPLE_TOPICS, WIND_TOPIC
+    from bridge_plant.plant_node import CLOCK_TOPIC, WIND_TOPIC
 
     proc = start_plant(
         "preset:=flexible", "rate_hz:=100.0", "duration_s:=0.2", "startup_wait_s:=30.0",
@@ -241,7 +241,7 @@ def test_lockstep_starts_once_a_tendon_node_and_the_awaited_nodes_are_connected(
     rclpy.init(context=context)
     kinds = {anchorage_topic(c): AnchorageState for c in CABLES}
     kinds.update({DECK_TOPIC: DeckState, WIND_TOPIC: WindState, CLOCK_TOPIC: Clock})
-    seen: dict[str, list[int]] = {t: [] for t in SAMPLE_TOPICS}
+    seen: dict[str, list[int]] = {t: [] for t in kinds}
     executor = SingleThreadedExecutor(context=context)
 
     def spin(seconds: float) -> None:
@@ -257,7 +257,7 @@ def test_lockstep_starts_once_a_tendon_node_and_the_awaited_nodes_are_connected(
 
     def witness(record: bool):
         node = rclpy.create_node("late_witness", context=context)
-        for topic in SAMPLE_TOPICS:
+        for topic in kinds:
             on = stamps_of(topic) if record else lambda m: None
             node.create_subscription(kinds[topic], topic, on, GRAPH_QOS)
         executor.add_node(node)

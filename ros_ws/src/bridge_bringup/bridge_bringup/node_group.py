@@ -1,13 +1,14 @@
 """Run several nodes of a scenario in one OS process, on one executor.
 
     python -m bridge_bringup.node_group GROUP.json --main NAME [--executor events|single_threaded]
-        [--record BAG_DIR]
+        [--record BAG_DIR] [--namespace NAME]
 
 GROUP.json lists {"name", "node_class": "module:Class", "args": [--ros-args ...]}. Each class
 is built with ``cli_args`` (its name, parameters and remaps); a node with a ``start()`` method
 is started after all are built. With --record, bridge_monitor's recorder runs on the same
 executor (so a lockstep graph can never outrun it) and its bag is closed at the end, also on
-SIGINT or SIGTERM. The process ends when the main node's ``finished`` attribute becomes true,
+SIGINT or SIGTERM; with --namespace it records beneath that namespace, as the nodes' own
+arguments place them. The process ends when the main node's ``finished`` attribute becomes true,
 with the main node's ``exit_code``. SIGINT and SIGTERM only ask the loop to stop (rclpy's own
 signal handler is off): no exception is raised inside a callback, and the nodes are destroyed
 before the context shuts down, so a stopped group writes no traceback.
@@ -37,6 +38,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from bridge_graph.contract import namespace_remaps
 from bridge_monitor import bag_types, bag_writer
 from bridge_monitor.recorder_node import Recorder, TopicFilter
 
@@ -59,6 +61,7 @@ def main(argv: list[str] | None = None) -> int:
         default=os.environ.get("BRIDGE_EXECUTOR", "single_threaded"),
     )
     parser.add_argument("--record", type=Path, help="record the graph into this new bag folder")
+    parser.add_argument("--namespace", default="", help="the graph's ROS namespace (recorder)")
     args = parser.parse_args(argv)
     specs = json.loads(args.spec.read_text())
     stop = _StopRequest()
@@ -78,7 +81,12 @@ def main(argv: list[str] | None = None) -> int:
             except bag_types.BagError as exc:
                 print(f"node_group: error: {exc}", file=sys.stderr)
                 return 2
-            recorder = Recorder(writer, TopicFilter(), graph_topics=True)
+            recorder = Recorder(
+                writer,
+                TopicFilter(),
+                graph_topics=True,
+                cli_args=["--ros-args", *namespace_remaps(args.namespace)],
+            )
             nodes["recorder"] = recorder
         for spec in specs:
             cls = load_class(spec["node_class"])

@@ -1,6 +1,6 @@
 """Graph runner: start a scenario's nodes, supervise them, show a live status line, stop cleanly.
 
-    bridge-run [SCENARIO] [--out DIR] [--duration S] [--no-record] [--no-report] [--quiet]
+    bridge-run [SCENARIO] [--out DIR] [--namespace NAME] [--no-record] [--no-report] [--quiet]
     ros2 run bridge_bringup run [SCENARIO] ...
 
 SCENARIO is a scenario file or the name of a built-in one (default: ``storm``, the main job).
@@ -8,6 +8,10 @@ Every node's output goes to ``RUN/logs/<node>.log``; the bag to ``RUN/bag``; the
 ``RUN/report``. Exit code 0 only for a clean run: the main node ended with one of the scenario's
 clean exit codes, no other node died, and the bag was closed. A node that dies is reported with
 the tail of its log. Ctrl-C stops everything cleanly (the bag is closed) and exits 130.
+
+With ``--namespace NAME`` every node (the recorder and the live view too) starts under the ROS
+namespace /NAME, with /clock and /diagnostics remapped beneath it: several bridges' graphs then
+share one domain without cross-talk, each with its own monitor and bag.
 """
 
 from __future__ import annotations
@@ -28,7 +32,15 @@ from pathlib import Path
 from typing import IO, Any
 
 from bridge_bringup.scenario import NodeSpec, Scenario, ScenarioError, load_scenario
-from bridge_graph.contract import CABLES, DIAGNOSTICS_TOPIC, MONITOR_STATUS_TOPIC, time_s
+from bridge_graph.contract import (
+    CABLES,
+    DIAGNOSTICS_TOPIC,
+    MONITOR_STATUS_TOPIC,
+    check_namespace,
+    namespace_remaps,
+    node_topic,
+    time_s,
+)
 
 #: Nodes stopped first to last; the recorder is stopped after the nodes it records.
 STOP_ORDER_LAST = ("recorder",)
@@ -89,7 +101,7 @@ class StatusWatcher:
     (Subscribing to the 200 Hz sensor topics here would cost the graph CPU it needs.)
     """
 
-    def __init__(self) -> None:
+    def __init__(self, namespace: str = "") -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
 
@@ -98,8 +110,13 @@ class StatusWatcher:
         self.rclpy = rclpy
         self.context = rclpy.Context()
         rclpy.init(context=self.context, signal_handler_options=rclpy.SignalHandlerOptions.NO)
+        #: the graph's namespace ("/" for the root), whose nodes and topics are followed
+        self.namespace = check_namespace(namespace) or "/"
         self.node = rclpy.create_node(
-            "bridge_run_status", context=self.context, start_parameter_services=False
+            "bridge_run_status",
+            context=self.context,
+            start_parameter_services=False,
+            cli_args=["--ros-args", *namespace_remaps(namespace)] if namespace else None,
         )
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -107,7 +124,9 @@ class StatusWatcher:
         self.wind_mps = float("nan")
         self.status = None
         self.modes: dict[str, str] = {}
-        self.node.create_subscription(MonitorStatus, MONITOR_STATUS_TOPIC, self._on_status, 10)
+        self.node.create_subscription(
+            MonitorStatus, node_topic(MONITOR_STATUS_TOPIC), self._on_status, 10
+        )
         self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics, 50)
 
     def _on_status(self, msg) -> None:
@@ -134,7 +153,9 @@ class StatusWatcher:
             self.executor.spin_once(timeout_sec=remaining)
 
     def node_names(self) -> set[str]:
-        return {name for name, _ns in self.node.get_node_names_and_namespaces()}
+        return {
+            name for name, ns in self.node.get_node_names_and_namespaces() if ns == self.namespace
+        }
 
     def line(self, duration_s: float) -> str:
         """One status line: progress, simulated time, wind, sigma_Z, power, margins, modes."""
@@ -215,8 +236,11 @@ class GraphRunner:
         report: bool,
         quiet: bool,
         out: IO[str] = sys.stdout,
+        namespace: str = "",
     ) -> None:
         self.scenario = scenario
+        #: ROS namespace of the whole graph ("" for the root)
+        self.namespace = check_namespace(namespace)
         self.run_dir = run_dir
         self.record = record
         self.report = report
@@ -243,7 +267,7 @@ class GraphRunner:
             spec.write_text(
                 json.dumps(
                     [
-                        {"name": n.name, "node_class": n.node_class, "args": n.ros_args()}
+                        {"name": n.name, "node_class": n.node_class, "args": self._ros_args(n)}
                         for n in sc.nodes
                     ],
                     indent=1,
@@ -261,6 +285,8 @@ class GraphRunner:
             ]
             if self.record:  # the recorder shares the graph's executor
                 argv += ["--record", str(self.bag_dir)]
+            if self.namespace:
+                argv += ["--namespace", self.namespace]
             cmds.append((sc.main, argv))
             return cmds + self._live_commands()
         if self.record:
@@ -276,6 +302,7 @@ class GraphRunner:
                         "--ros-args",
                         "-r",
                         "__node:=recorder",
+                        *namespace_remaps(self.namespace),
                     ],
                 )
             )
@@ -291,12 +318,15 @@ class GraphRunner:
         spec = NodeSpec("live", "bridge_monitor", "live", parameters=self.scenario.live)
         return [("live", self._node_argv(spec))]
 
-    @staticmethod
-    def _node_argv(node: NodeSpec) -> list[str]:
+    def _ros_args(self, node: NodeSpec) -> list[str]:
+        """A node's --ros-args, under the graph's namespace if it has one."""
+        return [*node.ros_args(), *namespace_remaps(self.namespace)]
+
+    def _node_argv(self, node: NodeSpec) -> list[str]:
         return [
             str(executable_path(node.package, node.executable)),
             *node.arguments,
-            *node.ros_args(),
+            *self._ros_args(node),
         ]
 
     # -- lifecycle -------------------------------------------------------------------------
@@ -399,14 +429,17 @@ class GraphRunner:
     # -- the run ---------------------------------------------------------------------------
     def run(self) -> int:
         sc = self.scenario
-        self.say(f"run {sc.name}: {len(sc.nodes)} nodes ({sc.grouping}); output in {self.run_dir}")
+        where = f" under namespace {self.namespace}" if self.namespace else ""
+        self.say(
+            f"run {sc.name}{where}: {len(sc.nodes)} nodes ({sc.grouping}); output in {self.run_dir}"
+        )
         if sc.live is not None:
             host = sc.live.get("host", "127.0.0.1")
             self.say(
                 f"live view: Foxglove ws://{host}:{sc.live.get('port', 8765)}, page "
                 f"http://{host}:{sc.live.get('page_port', 8766)}/"
             )
-        watcher = StatusWatcher()
+        watcher = StatusWatcher(self.namespace)
         code = 1
         interrupted = False
         try:
@@ -546,7 +579,19 @@ def main(argv: list[str] | None = None) -> int:
         "operator page on http://127.0.0.1:8766/ (the scenario's live: "
         "section sets its parameters)",
     )
+    parser.add_argument(
+        "--namespace",
+        default="",
+        metavar="NAME",
+        help="start every node under this ROS namespace (/NAME/bridge/..., with /clock and "
+        "/diagnostics remapped beneath it): several bridges on one network",
+    )
     args = parser.parse_args(argv)
+    try:
+        namespace = check_namespace(args.namespace)
+    except ValueError as exc:
+        print(f"bridge-run: error: {exc}", file=sys.stderr)
+        return 2
     try:
         scenario = load_scenario(args.scenario)
     except ScenarioError as exc:
@@ -555,11 +600,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.live and scenario.live is None:
         scenario.live = {}
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-    run_dir = Path(args.out) / f"{scenario.name}-{stamp}"
+    name = scenario.name + namespace.replace("/", "-")  # storm-b1-<time> under /b1
+    run_dir = Path(args.out) / f"{name}-{stamp}"
     n = 1
     while run_dir.exists():
         n += 1
-        run_dir = Path(args.out) / f"{scenario.name}-{stamp}-{n}"
+        run_dir = Path(args.out) / f"{name}-{stamp}-{n}"
     try:
         run_dir.mkdir(parents=True)
     except OSError as exc:
@@ -577,6 +623,7 @@ def main(argv: list[str] | None = None) -> int:
         record=scenario.record and not args.no_record,
         report=scenario.report and not args.no_report,
         quiet=args.quiet,
+        namespace=namespace,
     )
     return runner.run()
 

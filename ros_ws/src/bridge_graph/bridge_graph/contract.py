@@ -12,6 +12,7 @@ right of the deck seen from the span's start.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterator
 
 # -- cables ----------------------------------------------------------------------------------
@@ -82,6 +83,73 @@ TOPIC_TYPES: dict[str, str] = {
 COMMAND_LEASE_S = 0.5
 #: Topics published latched (transient-local durability); a late subscriber still gets them.
 LATCHED_PATTERNS: frozenset[str] = frozenset({LAW_PATTERN})
+
+
+# -- ROS namespaces (several bridges on one network) --------------------------------------------
+# The names above are the topics as they resolve at the root namespace, which is what a bag of
+# a graph started without a namespace holds. Nodes create the graph's own topics by relative
+# names (`node_topic`), so a graph started under `-r __ns:=/NAME` has them beneath /NAME. The
+# ROS-wide topics keep their absolute names in the code, as ROS has them; a graph started under a
+# namespace remaps them beneath it (`namespace_remaps`), so that two bridges' clocks and
+# diagnostics do not mix.
+
+#: Topics that every ROS node names absolutely (diagnostics; the simulated clock).
+ROS_WIDE_TOPICS: frozenset[str] = frozenset({DIAGNOSTICS_TOPIC, CLOCK_TOPIC})
+_NAME_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def node_topic(topic: str) -> str:
+    """The name a node creates one of the graph's topics with: relative for the graph's own
+    (`bridge/wind`: /bridge/wind at the root, /NAME/bridge/wind under namespace /NAME),
+    absolute for the ROS-wide ones and for any other absolute name it is given."""
+    if topic in ROS_WIDE_TOPICS or not (topic == NAMESPACE or topic.startswith(NAMESPACE + "/")):
+        return topic
+    return topic[1:]
+
+
+def check_namespace(namespace: str) -> str:
+    """A ROS namespace in its absolute form ("b1" and "/b1/" give "/b1"; "" and "/" give "");
+    ValueError naming the rule for anything that is not one."""
+    ns = namespace.strip("/")
+    if not ns:
+        return ""
+    for token in ns.split("/"):
+        if not _NAME_TOKEN.fullmatch(token):
+            raise ValueError(
+                f"namespace {namespace!r}: each part must be letters, digits and underscores, "
+                "not starting with a digit (e.g. /bridge_2 or /site/north)"
+            )
+    return "/" + ns
+
+
+def namespaced(topic: str, namespace: str) -> str:
+    """Where one of the graph's topics (as named above) resolves for a graph started under
+    `namespace` with `namespace_remaps`."""
+    return check_namespace(namespace) + topic
+
+
+def namespace_remaps(namespace: str) -> list[str]:
+    """The --ros-args that start a node of a bridge's graph under `namespace` (nothing for the
+    root): the node's namespace, and the ROS-wide topics remapped beneath it."""
+    ns = check_namespace(namespace)
+    if not ns:
+        return []
+    args = ["-r", f"__ns:={ns}"]
+    for topic in sorted(ROS_WIDE_TOPICS):
+        args += ["-r", f"{topic}:={ns}{topic}"]
+    return args
+
+
+def split_namespace(topic: str) -> tuple[str, str] | None:
+    """(namespace, topic as named above) of one of the graph's topics under any namespace
+    ("" for the root), or None for a foreign topic: "/b1/bridge/wind" gives
+    ("/b1", "/bridge/wind"), "/b1/clock" ("/b1", "/clock")."""
+    parts = topic.split("/")
+    for i in range(1, len(parts)):
+        head, tail = "/".join(parts[:i]), "/" + "/".join(parts[i:])
+        if pattern_of(tail) is not None:
+            return head, tail
+    return None
 
 
 def cable_of(topic: str, pattern: str) -> str | None:

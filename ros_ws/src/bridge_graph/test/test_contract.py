@@ -49,3 +49,41 @@ def test_modes_and_levels_are_the_messages_constants() -> None:
         assert getattr(TendonCommand, f"MODE_{name}") == value
     for value, name in g.LEVEL_NAMES.items():
         assert getattr(DiagnosticStatus, name) == bytes([value])
+
+
+def test_graph_topics_resolve_beneath_a_namespace_and_back() -> None:
+    """Nodes name the graph's topics relatively, the ROS-wide ones absolutely; a namespace's
+    remaps move those beneath it; split_namespace inverts namespaced for every topic."""
+    for topic in g.graph_topics():
+        name = g.node_topic(topic)
+        assert name == (topic if topic in g.ROS_WIDE_TOPICS else topic[1:])
+        for ns in ("", "/north", "/site/b2"):
+            assert g.split_namespace(g.namespaced(topic, ns)) == (ns, topic)
+    assert g.node_topic(g.NAMESPACE) == "bridge"  # the recorder's default prefix
+    assert g.node_topic("/sensors/imu") == "/sensors/imu"  # a remapped input stays absolute
+    assert g.split_namespace("/north/chatter") is None
+    assert g.namespace_remaps("") == []
+    assert g.namespace_remaps("north/") == [
+        "-r", "__ns:=/north", "-r", "/clock:=/north/clock",
+        "-r", "/diagnostics:=/north/diagnostics",
+    ]  # fmt: skip
+
+
+@pytest.mark.parametrize("bad", ["2nd", "north bridge", "a//b", "b-2", "/x/é"])
+def test_a_namespace_that_ros_refuses_is_refused_with_the_rule(bad: str) -> None:
+    with pytest.raises(ValueError, match="letters, digits and underscores"):
+        g.check_namespace(bad)
+
+
+@pytest.mark.ros
+def test_the_namespace_rule_is_rclpys() -> None:
+    from rclpy.exceptions import InvalidNamespaceException
+    from rclpy.validate_namespace import validate_namespace
+
+    for ns in ("/north", "/site/b_2", "/_x"):
+        assert g.check_namespace(ns) == ns and validate_namespace(ns)
+    for bad in ("/2nd", "/b-2", "/a b"):
+        with pytest.raises(ValueError):
+            g.check_namespace(bad)
+        with pytest.raises(InvalidNamespaceException):
+            validate_namespace(bad)
