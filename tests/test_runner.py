@@ -96,6 +96,15 @@ def processes_mentioning(text: str) -> list[int]:
     return pids
 
 
+def parent_of(pid: int) -> int | None:
+    """The parent's PID of a process (from /proc), None if it is gone."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return int(stat.rsplit(")", 1)[1].split()[1])
+
+
 def only_run_dir(out: Path) -> Path:
     (run_dir,) = list(out.iterdir())
     return run_dir
@@ -400,3 +409,81 @@ def test_the_live_section_is_checked_against_the_live_view_schema(tmp_path: Path
         ScenarioError, match="live: live has no parameter 'prot'; did you mean 'port'"
     ):
         load_scenario(str(bad))
+
+
+#: A time in a node's log message or diagnostic text: "t=12.345 s" or "t = 12.345 s".
+GRAPH_TIME_TEXT = re.compile(r"\bt ?= ?(-?\d+(?:\.\d+)?) s\b")
+
+
+def test_every_time_a_node_gives_is_on_the_graph_clock(tmp_path: Path) -> None:
+    """A realtime run (every node on the host's clock, the samples stamped in graph time: s
+    since sample 0), with the plant stopped for 1.5 s mid-run so that the tendons fault and
+    recover: every time inside a node's log messages, every /diagnostics header stamp and every
+    time a diagnostic states is graph time (between 0 and the run's wall-clock length), not the
+    host's clock (which reads about 1.7e9 s)."""
+    duration = 10.0
+    nodes = controlled(duration, 45.0)
+    nodes["plant"]["parameters"].update(clock_mode="realtime", startup_wait_s=0.0)
+    for name, spec in nodes.items():
+        if name != "plant":
+            spec["parameters"]["use_sim_time"] = False
+    nodes["monitor"] = {
+        "package": "bridge_monitor",
+        "executable": "monitor",
+        "node_class": "bridge_monitor.monitor_node:MonitorNode",
+        "parameters": {"bridge": "flexible", "deck_rate_hz": 100.0, "window_s": 10.0},
+    }
+    sc = write_scenario(
+        tmp_path / "clock.yaml", name="clock", duration_s=duration, grouping="processes",
+        main="plant", record=True, report=False, nodes=nodes,
+    )  # fmt: skip
+    started = time.monotonic()
+    proc = start_run(sc, tmp_path / "runs")
+    try:
+        assert proc.stdout is not None
+        lines = [proc.stdout.readline()]
+        while lines[-1] and "graph connected" not in lines[-1]:
+            lines.append(proc.stdout.readline())
+        time.sleep(4.0)
+        (plant_pid,) = [  # the runner's own plant (other runs may be on the machine)
+            p for p in processes_mentioning("__node:=plant") if parent_of(p) == proc.pid
+        ]
+        os.kill(plant_pid, signal.SIGSTOP)
+        time.sleep(1.5)
+        os.kill(plant_pid, signal.SIGCONT)
+        out, _ = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    # graph time runs no faster than the wall clock in realtime; after the plant's end the nodes
+    # still running carry it on from the last sample
+    longest = time.monotonic() - started
+    out = "".join(lines) + out
+    assert proc.returncode == 0, out
+    run_dir = only_run_dir(tmp_path / "runs")
+    times: dict[str, list[float]] = {}
+    for log in (run_dir / "logs").glob("*.log"):
+        for line in log.read_text().splitlines():
+            message = line.split("]: ", 1)[1] if "]: " in line else ""
+            times.setdefault(log.stem, []).extend(map(float, GRAPH_TIME_TEXT.findall(message)))
+    faults = (run_dir / "logs" / "tendon_a_left.log").read_text()
+    assert "-> FAULT at t=" in faults, "the stopped plant made the tendon fault"
+    stamps: dict[str, list[float]] = {}
+    for m in bag_reader.iter_messages(run_dir / "bag", topics=["/diagnostics"]):
+        arr = bag_types.deserialize(m.msgtype, m.data)
+        for st in arr.status:
+            said = [st.message, *(kv.value for kv in st.values)]
+            said_t = [float(t) for text in said for t in GRAPH_TIME_TEXT.findall(text)]
+            stamps.setdefault(st.hardware_id or st.name, []).append(
+                arr.header.stamp.sec + arr.header.stamp.nanosec * 1e-9
+            )
+            times.setdefault(st.hardware_id or st.name, []).extend(said_t)
+    # every node gave times or stamps, and none of them on the host's clock
+    nodes_seen = {"simulated_bridge", "tendon_supervisor", "bridge", "bag_recorder"}  # plant ...
+    assert nodes_seen | {f"tendon_{c}" for c in CABLES} <= set(stamps), sorted(stamps)
+    off = {
+        k: [t for t in v if not 0.0 <= t <= longest]
+        for k, v in {**times, **{f"{k} stamps": v for k, v in stamps.items()}}.items()
+    }
+    assert not any(off.values()), {k: v[:5] for k, v in off.items() if v}
+    assert max(max(v) for v in stamps.values()) > duration / 2  # the stamps advanced

@@ -27,7 +27,14 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
-from bridge_graph.contract import DIAGNOSTICS_TOPIC, stamp_to_s, time_s
+from bridge_graph.contract import (
+    DIAGNOSTICS_TOPIC,
+    s_to_stamp_ns,
+    split_stamp,
+    stamp_to_s,
+    time_s,
+)
+from bridge_graph.graph_clock import GraphClock
 from bridge_graph.ros_params import declare
 from bridge_msgs.msg import WindState
 
@@ -49,6 +56,7 @@ class SupervisorNode(Node):
 
     def __init__(self, node_name: str = "tendon_supervisor", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
+        self.graph_clock = GraphClock()  # from the wind samples' stamps
         declare(self, SUPERVISOR)
         p = self._p
         self.policy = ActivationPolicy(
@@ -129,10 +137,12 @@ class SupervisorNode(Node):
 
     # -- inputs ----------------------------------------------------------------------------------
     def _now(self) -> float:
-        return stamp_to_s(self.get_clock().now().nanoseconds)
+        """Graph time now, s (bridge_graph.graph_clock: from the wind samples' stamps)."""
+        return self.graph_clock.now(stamp_to_s(self.get_clock().now().nanoseconds))
 
     def _on_wind(self, msg) -> None:
         t = time_s(msg.header.stamp)
+        self.graph_clock.observe(t, stamp_to_s(self.get_clock().now().nanoseconds))
         self._apply(self.policy.update(t, msg.mean_speed_mps))
 
     def _srv(self, mode: str):
@@ -241,7 +251,7 @@ class SupervisorNode(Node):
 
     def _publish_diagnostics(self) -> None:
         arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.header.stamp.sec, arr.header.stamp.nanosec = split_stamp(s_to_stamp_ns(self._now()))
         arr.status = [self.diagnostic_status()]
         self._diag_pub.publish(arr)
 

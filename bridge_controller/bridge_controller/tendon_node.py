@@ -60,6 +60,7 @@ from bridge_graph.contract import (
     tendon_frame,
     time_s,
 )
+from bridge_graph.graph_clock import GraphClock
 from bridge_graph.ros_params import declare
 from bridge_msgs.msg import AnchorageState, TendonCommand, TendonLaw
 
@@ -94,6 +95,7 @@ class TendonNode(LifecycleNode):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
         self.controller: TendonController | None = None
+        self.graph_clock = GraphClock()  # from the accepted samples' stamps
         self.cable: str = self.get_parameter("cable").value
         self._sub: Subscription | None = None
         self._pub: Publisher | None = None
@@ -266,7 +268,10 @@ class TendonNode(LifecycleNode):
         if self.controller is None:
             return
         t = time_s(header.stamp)
-        cmd = self.controller.update(t, z, v, a, tension, received_s=self._now())
+        now_s = self._now()
+        cmd = self.controller.update(t, z, v, a, tension, received_s=now_s)
+        if cmd.accepted:
+            self.graph_clock.observe(t, now_s)
         if cmd.accepted or cmd.reject_reason in ("nonfinite", "missing"):
             self._publish(cmd, header.stamp)
 
@@ -381,7 +386,9 @@ class TendonNode(LifecycleNode):
             values["last_stamp_s"] = f"{ctl.last_command.stamp_s:.9f}"
         if ctl.transitions:
             tr = ctl.transitions[-1]
-            values["last_transition"] = f"{tr.old.name}->{tr.new.name} ({tr.reason})"
+            values["last_transition"] = (
+                f"{tr.old.name}->{tr.new.name} at t={tr.t_s:.3f} s ({tr.reason})"
+            )
         st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         return st
 
@@ -389,7 +396,8 @@ class TendonNode(LifecycleNode):
         if self._diag_pub is None:
             return
         arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
+        graph_ns = s_to_stamp_ns(self.graph_clock.now(self._now()))
+        arr.header.stamp.sec, arr.header.stamp.nanosec = split_stamp(graph_ns)
         arr.status = [self.diagnostic_status()]
         self._diag_pub.publish(arr)
 

@@ -48,7 +48,16 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from bridge_controller.node_main import spin_node
-from bridge_graph.contract import DIAGNOSTICS_TOPIC, node_topic, stamp_to_s
+from bridge_graph.contract import (
+    DECK_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    node_topic,
+    s_to_stamp_ns,
+    split_stamp,
+    stamp_to_s,
+    topic_type,
+)
+from bridge_graph.graph_clock import GraphClock, header_stamp_ns
 from bridge_graph.ros_params import declare
 from bridge_graph.schema import SchemaError
 from bridge_monitor.live_core import (
@@ -72,6 +81,10 @@ CONTENT_TYPES = {
     ".png": "image/png",
     ".txt": "text/plain; charset=utf-8",
 }
+
+
+#: The type whose stamps give the graph's time (bridge_graph.graph_clock).
+DECK_TYPE = topic_type(DECK_TOPIC)
 
 
 class _Listener:
@@ -145,6 +158,7 @@ class LiveNode(Node):
             f"{self.get_name()}_relay", context=self.context, start_parameter_services=False
         )
         self._relays: list[_Relay] = []
+        self.graph_clock = GraphClock()  # from the deck samples' stamps
         self._decode_period_s = 1.0 / deck_rate
         for spec in self.specs:
             channel = foxglove.Channel(
@@ -204,6 +218,8 @@ class LiveNode(Node):
                 data, info = got
                 t_ns = info.get("received_timestamp") or time.time_ns()
                 r.channel.log(data, log_time=t_ns)
+                if r.msgtype == DECK_TYPE:
+                    self._observe_stamp(data)
                 self.stats.logged(r.channel.id())
                 if r.decode is None:
                     continue
@@ -222,8 +238,17 @@ class LiveNode(Node):
             **self.stats.as_dict(),
         }
 
+    def _observe_stamp(self, data: bytes) -> None:
+        stamp_ns = header_stamp_ns(data)
+        if stamp_ns is not None:
+            self.graph_clock.observe(stamp_to_s(stamp_ns), self._now())
+
+    def _now(self) -> float:
+        return stamp_to_s(self.get_clock().now().nanoseconds)
+
     def publish_diagnostics(self) -> None:
-        """One DiagnosticStatus 'live: relay' with the relay's counts, on /diagnostics."""
+        """One DiagnosticStatus 'live: relay' with the relay's counts, on /diagnostics,
+        stamped with graph time (bridge_graph.graph_clock)."""
         st = self.stats.as_dict()
         s = DiagnosticStatus()
         s.level = DiagnosticStatus.OK
@@ -242,7 +267,9 @@ class LiveNode(Node):
             for c, n in sorted(st["offered_by_client"].items())
         ]
         arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.header.stamp.sec, arr.header.stamp.nanosec = split_stamp(
+            s_to_stamp_ns(self.graph_clock.now(self._now()))
+        )
         arr.status = [s]
         self._diag.publish(arr)
 

@@ -48,10 +48,12 @@ from bridge_graph.contract import (
     command_topic,
     law_topic,
     node_topic,
+    s_to_stamp_ns,
     split_stamp,
     stamp_to_s,
     time_ns,
 )
+from bridge_graph.graph_clock import GraphClock
 from bridge_graph.loss import StampGaps
 from bridge_graph.ros_params import declare
 from bridge_graph.schema import SchemaError
@@ -114,6 +116,7 @@ class MonitorNode(Node):
             *map(anchorage_topic, CABLES),
             *map(command_topic, CABLES),
         )
+        self.graph_clock = GraphClock()  # from the deck samples' stamps
         self.input_gaps = {t: StampGaps(float(v["deck_rate_hz"])) for t in inputs}
         self.create_subscription(DeckState, node_topic(DECK_TOPIC), self._on_deck, qin)
         self.create_subscription(WindState, node_topic(WIND_TOPIC), self._on_wind, qin)
@@ -167,6 +170,7 @@ class MonitorNode(Node):
 
     def _on_deck(self, m: Any) -> None:
         self._count(DECK_TOPIC, m)
+        self.graph_clock.observe(stamp_to_s(_stamp_ns(m)), self._now())
         self._publish(
             self.feed.add("deck", _stamp_ns(m), (m.z_left_m, m.z_right_m), now_s=self._now())
         )
@@ -233,7 +237,9 @@ class MonitorNode(Node):
     def publish_diagnostics(self) -> None:
         """Publish the diagnostics (input ages in the node clock)."""
         arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.header.stamp.sec, arr.header.stamp.nanosec = split_stamp(
+            s_to_stamp_ns(self.graph_clock.now(self._now()))
+        )
         lost = {t: g.lost for t, g in sorted(self.input_gaps.items()) if g.lost}
         for d in self.core.diagnostics(now_s=self._now()):
             s = DiagnosticStatus()

@@ -48,6 +48,7 @@ from rclpy.qos import (
 from rclpy.signals import SignalHandlerOptions
 
 from bridge_graph import contract
+from bridge_graph.graph_clock import GraphClock, header_stamp_ns
 from bridge_graph.loss import SequenceGaps
 from bridge_monitor import bag_cli, bag_types, bag_writer
 
@@ -148,6 +149,9 @@ class Recorder(Node):
         self.gaps: dict[str, SequenceGaps] = {}  # per topic with one publisher
         self.uncounted: set[str] = set()  # topics seen with several publishers
         self.failure: str | None = None  # the write error that closed the bag
+        #: graph time from the deck samples' stamps (bridge_graph.graph_clock)
+        self.graph_clock = GraphClock()
+        self.deck_topic = self.resolve_topic_name(contract.node_topic(contract.DECK_TOPIC))
         self._diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS_TOPIC, 10)
         if graph_topics:
             self.subscribe_graph_topics()
@@ -251,6 +255,13 @@ class Recorder(Node):
             stamp = self.get_clock().now().nanoseconds
         else:
             stamp = info.get("received_timestamp") or time.time_ns()
+        if topic == self.deck_topic:
+            sample_ns = header_stamp_ns(data)
+            if sample_ns is not None:
+                self.graph_clock.observe(
+                    contract.stamp_to_s(sample_ns),
+                    contract.stamp_to_s(self.get_clock().now().nanoseconds),
+                )
         seq = info.get("publication_sequence_number")
         publishers = self.pub_counts.get(topic, 0)
         if seq is not None and publishers == 1:
@@ -311,7 +322,10 @@ class Recorder(Node):
             values["not counted"] = ", ".join(sorted(self.uncounted))
         st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         arr = DiagnosticArray(status=[st])
-        arr.header.stamp = self.get_clock().now().to_msg()
+        now_s = contract.stamp_to_s(self.get_clock().now().nanoseconds)
+        arr.header.stamp.sec, arr.header.stamp.nanosec = contract.split_stamp(
+            contract.s_to_stamp_ns(self.graph_clock.now(now_s))
+        )
         with contextlib.suppress(Exception):  # the graph may be shutting down
             self._diag_pub.publish(arr)
 

@@ -452,7 +452,8 @@ class PlantNode(Node):
             values=[KeyValue(key=k, value=v) for k, v in st.values.items()],
         )
         arr = DiagnosticArray(status=[status])
-        arr.header.stamp = self.get_clock().now().to_msg()
+        # graph time: the stamp of the latest sample (bridge_graph.graph_clock)
+        arr.header.stamp.sec, arr.header.stamp.nanosec = split_stamp(self.stamp_ns)
         self.pub_diag.publish(arr)
 
     # -- lockstep (event driven, so that other nodes can share the executor) ----------------
