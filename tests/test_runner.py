@@ -20,6 +20,7 @@ from bridge_graph.contract import CABLES, DECK_TOPIC, command_topic
 from bridge_monitor import bag_reader, bag_recovery, bag_types
 from bridge_plant.bridge import load_bridge
 from bridge_plant.derived import derive
+from support.procs import parent_of
 
 pytestmark = pytest.mark.ros
 RUN = Path(__file__).resolve().parents[1] / "ros_ws" / "bin" / "bridge-run"
@@ -83,6 +84,17 @@ def start_run(scenario: Path, out: Path) -> subprocess.Popen[str]:
     )
 
 
+def start_connected_run(scenario: Path, out: Path) -> tuple[subprocess.Popen[str], list[str]]:
+    """bridge-run in the background, once it says "graph connected" (or ended): the process
+    and the lines it printed so far."""
+    proc = start_run(scenario, out)
+    assert proc.stdout is not None
+    lines = [proc.stdout.readline()]
+    while lines[-1] and "graph connected" not in lines[-1]:
+        lines.append(proc.stdout.readline())
+    return proc, lines
+
+
 def processes_mentioning(text: str) -> list[int]:
     """PIDs whose command line contains text (from /proc)."""
     pids = []
@@ -94,15 +106,6 @@ def processes_mentioning(text: str) -> list[int]:
             except OSError:
                 continue
     return pids
-
-
-def parent_of(pid: int) -> int | None:
-    """The parent's PID of a process (from /proc), None if it is gone."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return None
-    return int(stat.rsplit(")", 1)[1].split()[1])
 
 
 def only_run_dir(out: Path) -> Path:
@@ -211,12 +214,8 @@ def test_a_tendon_the_scenario_may_lose_is_reported_and_the_run_goes_on(tmp_path
         report=True,
         nodes=controlled(30.0, 45.0),
     )
-    proc = start_run(sc, tmp_path / "runs")
+    proc, lines = start_connected_run(sc, tmp_path / "runs")
     try:
-        assert proc.stdout is not None
-        lines = [proc.stdout.readline()]
-        while lines[-1] and "graph connected" not in lines[-1]:
-            lines.append(proc.stdout.readline())
         time.sleep(3.0)
         victims = [p for p in processes_mentioning("__node:=tendon_a_left") if p != proc.pid]
         assert victims, "".join(lines)
@@ -438,12 +437,8 @@ def test_every_time_a_node_gives_is_on_the_graph_clock(tmp_path: Path) -> None:
         main="plant", record=True, report=False, nodes=nodes,
     )  # fmt: skip
     started = time.monotonic()
-    proc = start_run(sc, tmp_path / "runs")
+    proc, lines = start_connected_run(sc, tmp_path / "runs")
     try:
-        assert proc.stdout is not None
-        lines = [proc.stdout.readline()]
-        while lines[-1] and "graph connected" not in lines[-1]:
-            lines.append(proc.stdout.readline())
         time.sleep(4.0)
         (plant_pid,) = [  # the runner's own plant (other runs may be on the machine)
             p for p in processes_mentioning("__node:=plant") if parent_of(p) == proc.pid

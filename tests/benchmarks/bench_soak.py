@@ -67,6 +67,7 @@ sys.path.insert(0, str(HERE.parent))
 from bench_graph import CHILD_ENV, Children, load, machine, machine_line  # noqa: E402
 
 from bridge_graph import contract  # noqa: E402
+from support.procs import parent_of  # noqa: E402
 from support.ros_domain import claim_domain  # noqa: E402
 
 RUN = HERE.parents[2] / "ros_ws" / "bin" / "bridge-run"
@@ -89,15 +90,6 @@ RUN_DIR_LINE = re.compile(r"output in (\S+)$")
 
 
 # -- /proc -----------------------------------------------------------------------------------
-def parent_of(pid: int) -> int | None:
-    """The parent pid of a process (/proc/PID/stat field 4), None if it is gone."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return None
-    return int(stat.rsplit(")", 1)[1].split()[1])
-
-
 def descendants(root: int) -> list[int]:
     """Every live process below root (children, their children, ...), from /proc."""
     children: dict[int, list[int]] = {}
