@@ -9,9 +9,10 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from bridge_graph import spinning
 
 #: QoS of the tendons' law topics (bridge_msgs/TendonLaw): latched, so a late subscriber
 #: (a monitor, a recorder) still receives each tendon's current law.
@@ -24,14 +25,22 @@ LAW_QOS = QoSProfile(
 
 
 def spin_node(make_node: Callable[[], Any], label: str, args: list[str] | None = None) -> None:
-    """Init rclpy, build the node, start() it if it has one, spin until Ctrl-C, shut down.
+    """Init rclpy, build the node, start() it if it has one, spin until Ctrl-C or SIGTERM, shut
+    down (bridge_graph.spinning: the EventsExecutor unless BRIDGE_EXECUTOR says otherwise).
 
     A node refused at construction (an invalid parameter) or at start() (a ValueError, e.g.
-    gains outside eq 135) prints one line ``LABEL: reason`` and exits with code 2.
+    gains outside eq 135), or an unknown BRIDGE_EXECUTOR, prints one line ``LABEL: reason`` and
+    exits with code 2.
     """
-    rclpy.init(args=sys.argv if args is None else args)
+    try:
+        kind = spinning.executor_kind()
+    except ValueError as err:
+        print(f"{label}: {err}", file=sys.stderr)
+        sys.exit(2)
+    stop = spinning.StopRequest().install()
+    spinning.init(sys.argv if args is None else args)
     node = None
-    executor = SingleThreadedExecutor()
+    executor = spinning.make_executor(kind)
     code = 0
     try:
         try:
@@ -48,13 +57,11 @@ def spin_node(make_node: Callable[[], Any], label: str, args: list[str] | None =
                 code = 2
                 return
         executor.add_node(node)
-        executor.spin()
+        spinning.announce(node, kind)
+        spinning.spin(executor, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        spinning.close(executor, [node] if node is not None else [])
         if code:
             sys.exit(code)

@@ -431,8 +431,13 @@ def test_dithered_commands_carry_the_dither_and_a_late_subscriber_gets_the_law(r
 def test_a_burst_into_a_shallow_queue_is_counted_as_lost(ros: Ros) -> None:
     """10 000 samples sent at once into a 5-deep best-effort queue: most never reach the
     controller; the tendon counts them from the gaps in the stamps, and the count agrees with
-    the samples its commands answered."""
-    node, tin, tout = tendon(ros, input_qos="best_effort", input_depth=5, diagnostics_period_s=0.1)
+    the samples its commands answered. (The watchdog is set long: on a loaded machine the
+    stream can settle later than its 0.5 s default, and a FAULT status would replace the WARN
+    that reports the loss.)"""
+    node, tin, tout = tendon(
+        ros, input_qos="best_effort", input_depth=5, diagnostics_period_s=0.1,
+        watchdog_timeout_s=60.0,
+    )  # fmt: skip
     node.trigger_configure()
     node.trigger_activate()
     h = ros.helper()
@@ -450,11 +455,13 @@ def test_a_burst_into_a_shallow_queue_is_counted_as_lost(ros: Ros) -> None:
         answered = sorted(time_ns(c.header.stamp) // 10_000_000 for c in cmds)
         return answered[-1] - answered[0] + 1 - len(answered) if answered else -1
 
-    # settled: every accepted sample answered, and the count agrees (the burst's last samples
-    # may still be on their way when the first check holds)
+    # settled: the burst's last sample is answered (a keep-last queue always keeps the newest),
+    # every accepted sample is answered, and the count agrees (before the last sample is in,
+    # samples still on their way can make both counts agree for a moment and then grow)
     assert wait_for(
         lambda: (
-            node.controller.counters.accepted == len(cmds) > 0
+            any(time_ns(c.header.stamp) == 10000 * 10_000_000 for c in cmds[-10:])
+            and node.controller.counters.accepted == len(cmds) > 0
             and node.controller.counters.lost == gaps_in_answers()
         ),
         10.0,

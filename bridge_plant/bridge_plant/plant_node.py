@@ -44,11 +44,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from bridge_graph import spinning
 from bridge_graph.contract import (
     CABLES,
     CLOCK_TOPIC,
@@ -609,10 +610,18 @@ class PlantNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of `ros2 run bridge_plant plant`."""
-    rclpy.init(args=argv if argv is not None else sys.argv)
+    """Entry point of `ros2 run bridge_plant plant` (bridge_graph.spinning: the EventsExecutor
+    unless BRIDGE_EXECUTOR says otherwise; Ctrl-C and SIGTERM end the run between callbacks)."""
+    try:
+        kind = spinning.executor_kind()
+    except ValueError as exc:
+        print(f"plant: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_PARAMETERS
+    stop = spinning.StopRequest().install()
+    spinning.init(argv if argv is not None else sys.argv)
     code = 0
     node: PlantNode | None = None
+    executor = None
     try:
         try:
             node = PlantNode()
@@ -620,20 +629,21 @@ def main(argv: list[str] | None = None) -> int:
             # rclpy refuses out-of-range or mistyped values with ParameterException
             print(f"plant: error: {exc}", file=sys.stderr)
             return EXIT_BAD_PARAMETERS
-        executor = SingleThreadedExecutor(context=node.context)
+        executor = spinning.make_executor(kind, context=node.context)
         executor.add_node(node)
+        spinning.announce(node, kind)
         node.start()
-        while rclpy.ok(context=node.context) and not node.finished:
+        while not stop.requested and rclpy.ok(context=node.context) and not node.finished:
             executor.spin_once(timeout_sec=0.0 if node.free_running else 0.1)
             node.free_run_batch()
         code = node.exit_code
         if node.finished:
             node.flush()  # the last samples reach the recorder before the plant goes
-    except KeyboardInterrupt:
-        pass
-    except ExternalShutdownException:
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

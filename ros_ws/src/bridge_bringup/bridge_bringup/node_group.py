@@ -3,6 +3,8 @@
     python -m bridge_bringup.node_group GROUP.json --main NAME [--executor events|single_threaded]
         [--record BAG_DIR] [--namespace NAME]
 
+(--executor defaults to BRIDGE_EXECUTOR, else events: bridge_graph.spinning.)
+
 GROUP.json lists {"name", "node_class": "module:Class", "args": [--ros-args ...]}. Each class
 is built with ``cli_args`` (its name, parameters and remaps); a node with a ``start()`` method
 is started after all are built. With --record, bridge_monitor's recorder runs on the same
@@ -14,7 +16,8 @@ signal handler is off): no exception is raised inside a callback, and the nodes 
 before the context shuts down, so a stopped group writes no traceback.
 
 The EventsExecutor (rclpy.experimental) is about three times faster here than the
-single-threaded one for a lockstep graph; only spin_once is used with it. The recorder's raw
+single-threaded one for a lockstep graph; only spin_once is used with it (bridge_graph.spinning
+says why). The recorder's raw
 subscriptions need the single-threaded executor: it gets its own, drained between graph
 callbacks.
 """
@@ -25,7 +28,6 @@ import argparse
 import faulthandler
 import importlib
 import json
-import os
 import signal
 import sys
 import time
@@ -36,8 +38,8 @@ import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 
+from bridge_graph import spinning
 from bridge_graph.contract import namespace_remaps
 from bridge_monitor import bag_types, bag_writer
 from bridge_monitor.recorder_node import Recorder, TopicFilter
@@ -55,20 +57,19 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="bridge_bringup.node_group")
     parser.add_argument("spec", type=Path)
     parser.add_argument("--main", required=True)
-    parser.add_argument(
-        "--executor",
-        choices=("events", "single_threaded"),
-        default=os.environ.get("BRIDGE_EXECUTOR", "single_threaded"),
-    )
+    parser.add_argument("--executor", choices=spinning.EXECUTORS, default=None)
     parser.add_argument("--record", type=Path, help="record the graph into this new bag folder")
     parser.add_argument("--namespace", default="", help="the graph's ROS namespace (recorder)")
     args = parser.parse_args(argv)
+    try:
+        kind = args.executor or spinning.executor_kind()
+    except ValueError as exc:
+        print(f"node_group: error: {exc}", file=sys.stderr)
+        return 2
     specs = json.loads(args.spec.read_text())
-    stop = _StopRequest()
-    signal.signal(signal.SIGINT, stop.handle)
-    signal.signal(signal.SIGTERM, stop.handle)
+    stop = spinning.StopRequest().install()
     faulthandler.register(signal.SIGUSR1)  # `kill -USR1 PID`: the stacks, into the log
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    spinning.init([])
     nodes: dict[str, Node] = {}
     writer = None
     code = 0
@@ -101,12 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         if recorder is not None:
             rec_executor = SingleThreadedExecutor()
             rec_executor.add_node(recorder)
-        if args.executor == "events":
-            from rclpy.experimental import EventsExecutor
-
-            executor = EventsExecutor()
-        else:
-            executor = SingleThreadedExecutor()
+        executor = spinning.make_executor(kind)
         for node in nodes.values():
             if rec_executor is None or node is not recorder:
                 executor.add_node(node)
@@ -168,16 +164,6 @@ def drain_recorder(
             executor.spin_once(timeout_sec=idle_s)  # a timer may have taken that turn
             if writer.message_count == before:
                 return
-
-
-class _StopRequest:
-    """Set by SIGINT or SIGTERM; the spin loop ends at its next turn (within 0.1 s)."""
-
-    def __init__(self) -> None:
-        self.requested = False
-
-    def handle(self, signum: int, frame: object) -> None:
-        self.requested = True
 
 
 if __name__ == "__main__":

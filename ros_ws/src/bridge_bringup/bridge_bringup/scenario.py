@@ -8,8 +8,8 @@ A scenario is a YAML mapping (plain module, no rclpy):
     rate_hz: 100                     # every node parameter they imply is derived from them
     duration_s: 120                  # simulated seconds (the plant's duration, the progress bar)
     grouping: processes              # one OS process per node, or single_process
-    executor: events                 # single_process: events (rclpy.experimental) or
-                                     # single_threaded
+    executor: events                 # single_process: events (rclpy.experimental; the
+                                     # default) or single_threaded
     main: plant                      # the run ends when this node exits
     may_end: [tendon_a_left]         # nodes whose exit the run survives (reported with its
                                      # time; default none: any node's exit stops the run)
@@ -56,6 +56,7 @@ import yaml
 
 from bridge_controller.schema import SUPERVISOR, TENDON
 from bridge_graph.schema import BUILTIN_PARAMETERS, NodeSchema, SchemaError
+from bridge_graph.spinning import EXECUTORS
 from bridge_monitor.schema import LIVE, MONITOR
 from bridge_plant.bridge import PresetError, load_bridge
 from bridge_plant.derived import DerivedParameters, derive, node_parameters
@@ -63,7 +64,6 @@ from bridge_plant.schema import PLANT
 
 NODE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 GROUPINGS = ("processes", "single_process")
-EXECUTORS = ("events", "single_threaded")
 
 
 #: The parameter schema of each of the graph's node executables, by (package, executable).
@@ -119,7 +119,7 @@ class Scenario:
     record: bool
     report: bool
     nodes: list[NodeSpec]
-    executor: str = "single_threaded"
+    executor: str = "events"
     path: Path | None = None
     #: Parameters of the live view node (bridge_monitor live); None: not started.
     live: dict[str, Any] | None = None
@@ -288,7 +288,7 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
         missing = [n.name for n in nodes if not n.node_class]
         if missing:
             raise ScenarioError(f"{where}: single_process grouping needs node_class for {missing}")
-    executor = _optional(data, "executor", str, "single_threaded", where)
+    executor = _optional(data, "executor", str, "events", where)
     if executor not in EXECUTORS:
         raise ScenarioError(f"{where}: executor must be one of {EXECUTORS}, got {executor!r}")
     duration = float(_optional(data, "duration_s", (int, float), 0.0, where))
