@@ -103,6 +103,7 @@ def main(argv: list[str] | None = None) -> int:
             rec_executor = SingleThreadedExecutor()
             rec_executor.add_node(recorder)
         executor = spinning.make_executor(kind)
+        print(f"node_group: executor: {kind} ({spinning.EXECUTOR_ENV} chooses)", flush=True)
         for node in nodes.values():
             if rec_executor is None or node is not recorder:
                 executor.add_node(node)
