@@ -15,13 +15,24 @@ each on the cable pattern that moves only that mode:
 Both stations a and b get the same value, the pattern of mode 1 (sin(pi x/l) is the same at
 l/3 and 2l/3); mode 2 (opposite at the two stations) and mode 3 (zero at both) are not
 excited. The lines are the harmonics k / period_s inside each band. The two multisines are
-orthogonal in space (the modal combinations of the rams separate them exactly), and also in
-frequency where their bands do not overlap (the default bands do not). Phases are
-Schroeder's, phi_k = -pi k (k - 1) / K, for a low crest factor; every line of a band has the
-same amplitude, sqrt(2 / K) times the band's RMS, so that each multisine has the stated RMS
-(m). The dither fades in with a raised cosine over `fade_s` from the tendon's activation, so
-that switching it on is smooth. A window of any whole number of periods holds every line in
-whole cycles: its DFT at the lines separates them without leakage.
+orthogonal in space (the modal combinations of the rams separate them exactly), so their bands
+may overlap. Phases are Schroeder's, phi_k = -pi k (k - 1) / K, for a low crest factor; every
+line of a band has the same amplitude, sqrt(2 / K) times the band's RMS, so that each band has
+the stated RMS (m).
+
+Each pattern has two bands with their own RMS. The resonance band (around the mode) informs
+the frequency and damping. The gain band (`gain_band`: from just above the torsion band to an
+octave above the torsion frequency) informs the modal gain c of c / (s^2 + 2 zeta w s + w^2),
+hence the static compliance c / w^2 on which the closed loop's slow poles depend under
+acceleration feedback. Above the resonances the loop cancels little of the dither and the
+deck's buffeting response, against which the lines are measured, falls steeply while the cost
+in deck motion per line falls as 1 / w^2 only: per unit of sigma_Z such a line carries
+hundreds of times the information on c of a line below the resonance
+(bridge_monitor/benchmarks/dither_design.py gives the figures).
+
+The dither fades in with a raised cosine over `fade_s` from the tendon's activation, so that
+switching it on is smooth. A window of any whole number of periods holds every line in whole
+cycles: its DFT at the lines separates them without leakage.
 
 Plain Python + numpy: no rclpy.
 """
@@ -57,10 +68,12 @@ class DitherConfig:
     """Settings of the probe dither (SI units; amplitude 0 = off).
 
     Attributes:
-        bending_rms_m, torsion_rms_m: RMS of each multisine at one ram (m).
+        bending_rms_m, torsion_rms_m: RMS of each resonance band at one ram (m).
         period_s: period of both multisines (s); the line spacing is 1 / period_s (Hz).
-        bending_band_hz, torsion_band_hz: (lo, hi) band of each multisine (Hz).
+        bending_band_hz, torsion_band_hz: (lo, hi) resonance band of each pattern (Hz).
         fade_s: raised-cosine fade-in from activation (s).
+        bending_gain_rms_m, torsion_gain_rms_m: RMS of each gain band at one ram (m).
+        bending_gain_band_hz, torsion_gain_band_hz: (lo, hi) gain band of each pattern (Hz).
     """
 
     bending_rms_m: float = _D["dither_bending_rms_m"]
@@ -69,15 +82,39 @@ class DitherConfig:
     bending_band_hz: tuple[float, float] = (_D["dither_bending_lo_hz"], _D["dither_bending_hi_hz"])
     torsion_band_hz: tuple[float, float] = (_D["dither_torsion_lo_hz"], _D["dither_torsion_hi_hz"])
     fade_s: float = _D["dither_fade_s"]
+    bending_gain_rms_m: float = _D["dither_bending_gain_rms_m"]
+    torsion_gain_rms_m: float = _D["dither_torsion_gain_rms_m"]
+    bending_gain_band_hz: tuple[float, float] = (
+        _D["dither_bending_gain_lo_hz"],
+        _D["dither_bending_gain_hi_hz"],
+    )
+    torsion_gain_band_hz: tuple[float, float] = (
+        _D["dither_torsion_gain_lo_hz"],
+        _D["dither_torsion_gain_hi_hz"],
+    )
+
+    def bands(self) -> list[tuple[str, str, float, tuple[float, float]]]:
+        """(pattern, band name, RMS m, (lo, hi) Hz) of every band, resonance then gain."""
+        return [
+            (p, kind, getattr(self, f"{p}{suffix}_rms_m"), getattr(self, f"{p}{suffix}_band_hz"))
+            for kind, suffix in (("resonance", ""), ("gain", "_gain"))
+            for p in PATTERNS
+        ]
 
     @property
     def enabled(self) -> bool:
-        """True when either multisine has a positive amplitude."""
-        return self.bending_rms_m > 0.0 or self.torsion_rms_m > 0.0
+        """True when any band has a positive amplitude."""
+        return any(rms > 0.0 for _, _, rms, _ in self.bands())
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad setting."""
-        for name in ("bending_rms_m", "torsion_rms_m", "fade_s"):
+        for name in (
+            "bending_rms_m",
+            "torsion_rms_m",
+            "bending_gain_rms_m",
+            "torsion_gain_rms_m",
+            "fade_s",
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"dither {name} must be >= 0, got {v}")
@@ -85,15 +122,15 @@ class DitherConfig:
             return
         if not (math.isfinite(self.period_s) and self.period_s > 0.0):
             raise ValueError(f"dither period_s must be > 0, got {self.period_s}")
-        for pattern, rms in zip(PATTERNS, (self.bending_rms_m, self.torsion_rms_m), strict=True):
+        for pattern, kind, rms, (lo, hi) in self.bands():
             if rms <= 0.0:
                 continue
-            lo, hi = getattr(self, f"{pattern}_band_hz")
+            name = pattern if kind == "resonance" else f"{pattern} gain"
             if not (0.0 < lo <= hi):
-                raise ValueError(f"dither {pattern} band must satisfy 0 < lo <= hi Hz")
+                raise ValueError(f"dither {name} band must satisfy 0 < lo <= hi Hz")
             if band_lines(self.period_s, (lo, hi)).size == 0:
                 raise ValueError(
-                    f"dither {pattern} band [{lo:g}, {hi:g}] Hz holds no harmonic of "
+                    f"dither {name} band [{lo:g}, {hi:g}] Hz holds no harmonic of "
                     f"1/{self.period_s:g} s: widen it or lengthen period_s"
                 )
 
@@ -106,13 +143,11 @@ class Multisine:
         self.config = config
         self.sign = side_sign(cable)
         freqs, amps, phases, weights = [], [], [], []
-        for pattern, rms, w in (
-            ("bending", config.bending_rms_m, 1.0),
-            ("torsion", config.torsion_rms_m, self.sign),
-        ):
+        for pattern, _, rms, band in config.bands():
             if rms <= 0.0:
                 continue
-            k = band_lines(config.period_s, getattr(config, f"{pattern}_band_hz"))
+            w = 1.0 if pattern == "bending" else self.sign
+            k = band_lines(config.period_s, band)
             n = k.size
             j = np.arange(1, n + 1)
             freqs.append(k / config.period_s)
@@ -169,3 +204,13 @@ def default_bands(
         b = (b[0], min(b[1], 0.99 * mid))
         t = (max(t[0], 1.01 * mid), t[1])
     return b, t
+
+
+def gain_band(torsion_band_hz: tuple[float, float], torsion_hz: float) -> tuple[float, float]:
+    """The gain band (Hz) of both patterns: from just above the torsion resonance band (1 %
+    past its high edge, so that no line is shared with it) to an octave above the torsion
+    frequency. The upper edge keeps the lines below the deck's higher modes (a real deck's
+    imperfect ram patterns would excite them; the identification's mode-1 model leaves them
+    out); on Bridge 2 the buffeting response at 2 f_t is still 10-200 times the typical
+    displacement sensors' noise, so the lines are measured against the buffeting."""
+    return (1.01 * torsion_band_hz[1], 2.0 * torsion_hz)

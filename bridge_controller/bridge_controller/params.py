@@ -22,7 +22,7 @@ import yaml
 
 from bridge_graph.contract import CABLES
 
-from .dither import DitherConfig, default_bands
+from .dither import DitherConfig, default_bands, gain_band
 from .schema import TENDON
 from .tendon import SimulatorTendon, TendonConfig, TendonController
 
@@ -71,6 +71,16 @@ def config_from_params(values: Mapping[str, Any]) -> TendonConfig:
         bending_band_hz=(merged["dither_bending_lo_hz"], merged["dither_bending_hi_hz"]),
         torsion_band_hz=(merged["dither_torsion_lo_hz"], merged["dither_torsion_hi_hz"]),
         fade_s=merged["dither_fade_s"],
+        bending_gain_rms_m=merged["dither_bending_gain_rms_m"],
+        torsion_gain_rms_m=merged["dither_torsion_gain_rms_m"],
+        bending_gain_band_hz=(
+            merged["dither_bending_gain_lo_hz"],
+            merged["dither_bending_gain_hi_hz"],
+        ),
+        torsion_gain_band_hz=(
+            merged["dither_torsion_gain_lo_hz"],
+            merged["dither_torsion_gain_hi_hz"],
+        ),
     )
     cfg = TendonConfig(**kw)
     cfg.validate()
@@ -141,12 +151,18 @@ def dither_parameters(
     bending_rms_m: float = 0.003,
     torsion_rms_m: float = 0.006,
     period_s: float = 50.0,
+    bending_gain_rms_m: float = 0.010,
+    torsion_gain_rms_m: float = 0.005,
 ) -> dict[str, float]:
     """Tendon parameters of the default probe dither for a bridge's mode-1 frequencies (Hz):
-    bands +-10 % around bending and +-6 % around torsion (the torsion band narrow, where its
-    information on the near-flutter damping is; see dither.py)."""
+    resonance bands +-10 % around bending and +-6 % around torsion (the torsion band narrow,
+    where its information on the near-flutter damping is), and both patterns' gain bands
+    (`dither.gain_band`) above them. The amplitudes are those measured for Bridge 2 under the
+    main job's acceleration law (BENCHMARKS.md, "The monitor under control"): 3 / 6 mm in the
+    resonance bands, 10 / 5 mm in the gain bands."""
     b, _ = default_bands(bending_hz, torsion_hz, 0.10)
     _, t = default_bands(bending_hz, torsion_hz, 0.06)
+    g = gain_band(t, torsion_hz)
     return {
         "dither_bending_rms_m": bending_rms_m,
         "dither_torsion_rms_m": torsion_rms_m,
@@ -155,6 +171,12 @@ def dither_parameters(
         "dither_bending_hi_hz": b[1],
         "dither_torsion_lo_hz": t[0],
         "dither_torsion_hi_hz": t[1],
+        "dither_bending_gain_rms_m": bending_gain_rms_m,
+        "dither_torsion_gain_rms_m": torsion_gain_rms_m,
+        "dither_bending_gain_lo_hz": g[0],
+        "dither_bending_gain_hi_hz": g[1],
+        "dither_torsion_gain_lo_hz": g[0],
+        "dither_torsion_gain_hi_hz": g[1],
     }
 
 
@@ -171,4 +193,8 @@ def tendon_law_fields(config: TendonConfig, r1_per_s: float, r0: float) -> dict[
         "dither_torsion_rms_m": float(d.torsion_rms_m),
         "dither_bending_band_hz": [float(x) for x in d.bending_band_hz],
         "dither_torsion_band_hz": [float(x) for x in d.torsion_band_hz],
+        "dither_bending_gain_rms_m": float(d.bending_gain_rms_m),
+        "dither_torsion_gain_rms_m": float(d.torsion_gain_rms_m),
+        "dither_bending_gain_band_hz": [float(x) for x in d.bending_gain_band_hz],
+        "dither_torsion_gain_band_hz": [float(x) for x in d.torsion_gain_band_hz],
     }

@@ -226,6 +226,27 @@ TENDON = NodeSchema(
             range=(0.0, 100.0),
             derived="dither_torsion_hi_hz",
         ),
+        # each pattern's gain band (bridge_controller.dither.gain_band; Bridge 1's edges here)
+        *(
+            Param(
+                f"dither_{pattern}_gain_rms_m",
+                0.0,
+                f"probe dither: RMS of the {pattern} multisine's gain band at this ram, m; 0 = off",
+                range=(0.0, 0.1),
+            )
+            for pattern in ("bending", "torsion")
+        ),
+        *(
+            Param(
+                f"dither_{pattern}_gain_{edge}_hz",
+                value,
+                f"{pattern} gain band {word} edge, Hz",
+                range=(0.0, 100.0),
+                derived=f"dither_{pattern}_gain_{edge}_hz",
+            )
+            for pattern in ("bending", "torsion")
+            for edge, value, word in (("lo", 1.463, "low"), ("hi", 2.734, "high"))
+        ),
         Param("dither_fade_s", 10.0, "dither fade-in after activation, s", range=(0.0, 3600.0)),
         Param(
             "watchdog_period_s",

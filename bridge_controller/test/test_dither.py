@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from bridge_controller.dither import DitherConfig, Multisine, band_lines, fade
+from bridge_controller.dither import DitherConfig, Multisine, band_lines, fade, gain_band
 from bridge_controller.params import config_from_params
 from bridge_controller.tendon import TendonController
 
@@ -32,6 +32,45 @@ def test_patterns_and_rms_over_one_period() -> None:
     np.testing.assert_allclose(left, [Multisine(CFG, "b_left").value(x) for x in t])
 
 
+def test_gain_bands_add_their_lines_with_their_own_rms() -> None:
+    """Each pattern's gain band adds the harmonics of its band at its own RMS, beside the
+    resonance band; the bending and torsion gain bands may share lines (orthogonal patterns)."""
+    cfg = DitherConfig(
+        0.003,
+        0.006,
+        50.0,
+        (0.48, 0.59),
+        (0.85, 0.96),
+        10.0,
+        0.010,
+        0.005,
+        (0.97, 1.81),
+        (0.97, 1.81),
+    )
+    t = np.arange(0.0, 50.0, 0.01)
+    left = np.array([Multisine(cfg, "a_left").value(x) for x in t])
+    right = np.array([Multisine(cfg, "a_right").value(x) for x in t])
+    f = np.fft.rfftfreq(t.size, 0.01)
+    for x, res, gain in (
+        (0.5 * (left + right), (0.48, 0.59), 0.010),
+        (0.5 * (left - right), (0.85, 0.96), 0.005),
+    ):
+        power = 2.0 * np.abs(np.fft.rfft(x) / t.size) ** 2  # mean square per line
+        in_gain = (f > 0.97 - 1e-9) & (f < 1.81 + 1e-9)
+        in_res = (f > res[0] - 1e-9) & (f < res[1] + 1e-9)
+        assert math.sqrt(power[in_gain].sum()) == pytest.approx(gain, rel=1e-6)
+        assert power[~(in_gain | in_res)].sum() < 1e-12 * power.sum()
+    assert math.sqrt(np.mean((0.5 * (left + right)) ** 2)) == pytest.approx(
+        math.hypot(0.003, 0.010), rel=1e-6
+    )
+
+
+def test_gain_band_lies_above_the_torsion_band_up_to_an_octave() -> None:
+    lo, hi = gain_band((0.8507, 0.9593), 0.905)
+    assert lo == pytest.approx(1.01 * 0.9593) and hi == pytest.approx(1.81)
+    assert band_lines(50.0, (lo, hi))[0] / 50.0 > 0.9593
+
+
 def test_interval_mean_and_velocity_agree_with_the_value() -> None:
     m = Multisine(CFG, "a_right")
     t, dt = 12.345, 0.01
@@ -51,6 +90,11 @@ def test_fade_is_smooth_from_zero_to_one() -> None:
     [
         (DitherConfig(-0.001, 0.0), "bending_rms_m"),
         (DitherConfig(0.001, 0.0, 10.0, (0.51, 0.55)), "no harmonic"),
+        (DitherConfig(torsion_gain_rms_m=-0.001), "torsion_gain_rms_m"),
+        (
+            DitherConfig(0.0, 0.0, 10.0, bending_gain_rms_m=0.001, bending_gain_band_hz=(1.2, 1.1)),
+            "bending gain band must",
+        ),
     ],
 )
 def test_bad_settings_are_refused_naming_what_is_wrong(cfg, text) -> None:

@@ -379,21 +379,32 @@ def margins_of_poles(poles: np.ndarray) -> Margins:
 # ----------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class DitherSpec:
-    """The tendons' dither as the monitor learns it (bridge_msgs/TendonLaw; SI units)."""
+    """The tendons' dither as the monitor learns it (bridge_msgs/TendonLaw; SI units): per
+    pattern a resonance band and a gain band, each with its RMS (0 = off)."""
 
     period_s: float
     bending_rms_m: float
     torsion_rms_m: float
     bending_band_hz: tuple[float, float]
     torsion_band_hz: tuple[float, float]
+    bending_gain_rms_m: float = 0.0
+    torsion_gain_rms_m: float = 0.0
+    bending_gain_band_hz: tuple[float, float] = (0.0, 0.0)
+    torsion_gain_band_hz: tuple[float, float] = (0.0, 0.0)
 
     def lines_hz(self, mode: str) -> np.ndarray:
-        """Frequencies (Hz) of the lines of one mode's multisine (empty when it is off)."""
-        rms = self.bending_rms_m if mode == "bending" else self.torsion_rms_m
-        if rms <= 0.0 or self.period_s <= 0.0:
+        """Frequencies (Hz) of the lines of one mode's multisine, both bands, ascending (empty
+        when it is off)."""
+        if self.period_s <= 0.0:
             return np.zeros(0)
-        band = self.bending_band_hz if mode == "bending" else self.torsion_band_hz
-        return band_lines(self.period_s, band) / self.period_s
+        k: list[np.ndarray] = []
+        for suffix in ("", "_gain"):
+            if getattr(self, f"{mode}{suffix}_rms_m") > 0.0:
+                k.append(band_lines(self.period_s, getattr(self, f"{mode}{suffix}_band_hz")))
+        if not k:
+            return np.zeros(0)
+        result: np.ndarray = np.unique(np.concatenate(k)) / self.period_s
+        return result
 
 
 @dataclass(frozen=True)
@@ -577,18 +588,30 @@ def law_from_fields(f: Mapping[str, Any]) -> tuple[TendonLaw, DitherSpec | None]
     """(TendonLaw, DitherSpec or None) from the fields of a bridge_msgs/TendonLaw (a mapping
     or a message read with getattr; see `law_fields`)."""
     law = TendonLaw(str(f["sensor"]), float(f["r1_per_s"]), float(f["r0"]))
-    b, t = float(f["dither_bending_rms_m"]), float(f["dither_torsion_rms_m"])
-    if b <= 0.0 and t <= 0.0:
+    rms = {k: float(f[f"dither_{k}_rms_m"]) for k in DITHER_BANDS}
+    if all(v <= 0.0 for v in rms.values()):
         return law, None
+
+    def band(k: str) -> tuple[float, float]:
+        lo, hi = (float(x) for x in f[f"dither_{k}_band_hz"])
+        return (lo, hi)
+
     spec = DitherSpec(
         float(f["dither_period_s"]),
-        b,
-        t,
-        tuple(float(x) for x in f["dither_bending_band_hz"]),  # type: ignore[arg-type]
-        tuple(float(x) for x in f["dither_torsion_band_hz"]),  # type: ignore[arg-type]
+        rms["bending"],
+        rms["torsion"],
+        band("bending"),
+        band("torsion"),
+        rms["bending_gain"],
+        rms["torsion_gain"],
+        band("bending_gain"),
+        band("torsion_gain"),
     )
     return law, spec
 
+
+#: The dither's bands as named in bridge_msgs/TendonLaw (dither_<band>_rms_m, _band_hz).
+DITHER_BANDS = ("bending", "torsion", "bending_gain", "torsion_gain")
 
 #: The fields of bridge_msgs/TendonLaw that `law_from_fields` reads.
 LAW_FIELDS = (
@@ -596,10 +619,8 @@ LAW_FIELDS = (
     "r1_per_s",
     "r0",
     "dither_period_s",
-    "dither_bending_rms_m",
-    "dither_torsion_rms_m",
-    "dither_bending_band_hz",
-    "dither_torsion_band_hz",
+    *(f"dither_{k}_rms_m" for k in DITHER_BANDS),
+    *(f"dither_{k}_band_hz" for k in DITHER_BANDS),
 )
 
 

@@ -11,7 +11,9 @@ from scipy import signal
 from bridge_controller.params import dither_parameters
 from bridge_controller.servo import gains_from_nondimensional
 from bridge_graph.contract import CABLES
+from bridge_monitor import margins
 from bridge_monitor.closed_loop_id import (
+    DitherSpec,
     TendonLaw,
     closed_loop_poles,
     modal_weights,
@@ -90,6 +92,37 @@ def test_open_loop_torsion_identified_under_the_main_jobs_control() -> None:
     assert 0.0 < t.damping_ratio_std < 0.02
 
 
+def test_dither_spec_lines_are_both_bands_in_order() -> None:
+    spec = DitherSpec(50.0, 0.003, 0.0, (0.48, 0.53), (0.85, 0.96), 0.01, 0.0, (0.5, 0.6), (1, 2))
+    np.testing.assert_allclose(spec.lines_hz("bending"), np.arange(24, 31) / 50.0)
+    assert spec.lines_hz("torsion").size == 0  # both its bands are off
+
+
+def test_closed_loop_poles_identified_under_the_main_jobs_control() -> None:
+    """Bridge 2 at 38 m/s under acceleration feedback eps 0.1, tau 10 with the default dither
+    (resonance and gain bands), one 650 s record (seed 104): the identified open loop closed
+    with the law has the theory's closed-loop poles within 5 % in frequency and 0.05 in damping
+    ratio, and the bending frequency is within 2 %. Without the gain bands the slow poles'
+    frequency std is about 19 % here (BENCHMARKS.md)."""
+    br = load_bridge("flexible")
+    rec = controlled_record(br, 38.0, 650.0, "acceleration", 0.1, 10.0, seed=104)
+    result = identify_record(rec, br, 600.0)
+    g = {
+        k: (2 * math.pi * m.frequency_hz, m.damping_ratio, m.gain) for k, m in result.modes.items()
+    }
+    assert set(g) == {"bending", "torsion"}, result.reason
+    got = [
+        margins.modal_from_pole(complex(q))
+        for q in closed_loop_poles(g, rec.laws, CABLES)
+        if q.imag > 1e-9
+    ]
+    for f0, z0 in theory_modes(br, 38.0, "acceleration", 0.1, 10.0):
+        f, z = min(got, key=lambda fz: abs(fz[0] - f0))
+        assert abs(f / f0 - 1.0) < 0.05 and abs(z - z0) < 0.05, (f0, z0, got)
+    f_b = theory_modes(br, 38.0)[0][0]
+    assert abs(result.modes["bending"].frequency_hz / f_b - 1.0) < 0.02
+
+
 def test_open_loop_torsion_identified_under_velocity_feedback() -> None:
     """Bridge 2 at 38 m/s under velocity feedback eps 0.05, tau 3 (the closed loop keeps its
     resonances, so the loop does not cancel the dither: 0.1 / 0.2 mm RMS, 1/30 of the main
@@ -105,7 +138,7 @@ def test_open_loop_torsion_identified_under_velocity_feedback() -> None:
         0.05,
         3.0,
         seed=300,
-        dither=dither_parameters(hz["bending"], hz["torsion"], 1e-4, 2e-4),
+        dither=dither_parameters(hz["bending"], hz["torsion"], 1e-4, 2e-4, 50.0, 3e-4, 2e-4),
     )
     t = identify_record(rec, br, 600.0).modes["torsion"]
     f_th, zeta_th = theory_modes(br, 38.0)[1]

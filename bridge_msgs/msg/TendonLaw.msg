@@ -28,3 +28,11 @@ float64 dither_bending_rms_m
 float64 dither_torsion_rms_m
 float64[2] dither_bending_band_hz
 float64[2] dither_torsion_band_hz
+
+# Each pattern's second band, its gain band, with its own RMS (m; 0 = off) and [lo, hi] (Hz):
+# lines away from the resonance that measure the modal gain (the deck's static compliance), on
+# which the closed loop's slow poles depend. Same period and phases rule as the first band.
+float64 dither_bending_gain_rms_m
+float64 dither_torsion_gain_rms_m
+float64[2] dither_bending_gain_band_hz
+float64[2] dither_torsion_gain_band_hz

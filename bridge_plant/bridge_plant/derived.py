@@ -40,6 +40,10 @@ class DerivedParameters:
     dither_bending_hi_hz: float
     dither_torsion_lo_hz: float
     dither_torsion_hi_hz: float
+    dither_bending_gain_lo_hz: float
+    dither_bending_gain_hi_hz: float
+    dither_torsion_gain_lo_hz: float
+    dither_torsion_gain_hi_hz: float
 
     @property
     def expected_hz(self) -> dict[str, float]:
@@ -79,6 +83,10 @@ def derive(
         dither_bending_hi_hz=bands["dither_bending_hi_hz"],
         dither_torsion_lo_hz=bands["dither_torsion_lo_hz"],
         dither_torsion_hi_hz=bands["dither_torsion_hi_hz"],
+        dither_bending_gain_lo_hz=bands["dither_bending_gain_lo_hz"],
+        dither_bending_gain_hi_hz=bands["dither_bending_gain_hi_hz"],
+        dither_torsion_gain_lo_hz=bands["dither_torsion_gain_lo_hz"],
+        dither_torsion_gain_hi_hz=bands["dither_torsion_gain_hi_hz"],
     )
 
 

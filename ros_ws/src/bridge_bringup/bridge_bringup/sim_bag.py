@@ -404,7 +404,12 @@ def _write_laws(writer: SimBagWriter, stamp_ns: int, tendons: Sequence[Any]) -> 
         if controller is None:
             continue
         fields = tendon_law_fields(controller.config, *controller.gains)
-        for key in ("dither_bending_band_hz", "dither_torsion_band_hz"):
+        for key in (
+            "dither_bending_band_hz",
+            "dither_torsion_band_hz",
+            "dither_bending_gain_band_hz",
+            "dither_torsion_gain_band_hz",
+        ):
             fields[key] = np.array(fields[key])  # a fixed-size array field for rosbags
         writer.write_law(stamp_ns, c, fields)
 
