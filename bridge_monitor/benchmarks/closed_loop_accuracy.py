@@ -34,12 +34,13 @@ from bridge_monitor.sim_experiment import (
 from bridge_plant.bridge import load_bridge
 from bridge_plant.derived import mode_frequencies_hz
 
-#: law name: (sensor, eps, tau, bending and torsion dither RMS in m). The dither is shaped per
-#: law: under the velocity law the loop does not cancel it, so 1/30 of the amplitude costs
-#: the same sigma_Z (see dither_cost.py).
+#: law name: (sensor, eps, tau, dither RMS in m of the bending and torsion resonance bands and
+#: of the bending and torsion gain bands). The dither is shaped per law: under the velocity
+#: law the loop does not cancel it, so 1/30 of the resonance amplitude costs the same sigma_Z
+#: (see dither_cost.py); the gain bands' amplitudes come from dither_design.py.
 LAWS = {
-    "acceleration": ("acceleration", 0.1, 10.0, 0.003, 0.006),
-    "velocity": ("velocity", 0.05, 3.0, 0.0001, 0.0002),
+    "acceleration": ("acceleration", 0.1, 10.0, 0.003, 0.006, 0.010, 0.005),
+    "velocity": ("velocity", 0.05, 3.0, 0.0001, 0.0002, 0.0003, 0.0002),
 }
 
 
@@ -57,6 +58,9 @@ def main() -> None:
         help="lower both dither bands' low edges to this (Hz): lines below the "
         "resonances inform the deck's static compliance (closed-loop poles)",
     )
+    p.add_argument(
+        "--no-gain-band", action="store_true", help="the resonance bands alone (as before)"
+    )
     p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads (0: keep)")
     args = p.parse_args()
     winds = [float(w) for w in args.winds.split(",")]
@@ -67,9 +71,18 @@ def main() -> None:
         f"{'worst dz':>8}"
     )
     for law_name in args.laws.split(","):
-        sensor, eps, tau, rms_b, rms_t = LAWS[law_name]
+        sensor, eps, tau, rms_b, rms_t, gain_b, gain_t = LAWS[law_name]
         hz = mode_frequencies_hz(b)
-        dither = dither_parameters(hz["bending"], hz["torsion"], rms_b, rms_t)
+        if args.no_gain_band:
+            gain_b = gain_t = 0.0
+        dither = dither_parameters(
+            hz["bending"],
+            hz["torsion"],
+            rms_b,
+            rms_t,
+            bending_gain_rms_m=gain_b,
+            torsion_gain_rms_m=gain_t,
+        )
         if args.low_hz is not None:
             dither.update(dither_bending_lo_hz=args.low_hz, dither_torsion_lo_hz=args.low_hz)
         for u in winds:

@@ -3,8 +3,8 @@
 In process (bridge_plant.simulator, the controller package's tendons, typical sensor noise),
 Bridge 2 under the main job's law (acceleration feedback, eps 0.1, tau 10) at 100 Hz: the main
 job's storm (storm_wind.csv, 300 s, statistics after --warmup s) and constant winds, each seed
-with and without the default dither (`bridge-sim --dither`). Prints sigma_Z (m), the mean power
-(hp) and the ratios. A measurement, not a test. Run (about 2 minutes):
+with and without the default dither (`bridge-sim --dither`: resonance and gain bands). Prints
+sigma_Z (m), the mean power (hp) and the ratios. A measurement, not a test. Run (about 2 minutes):
 
     source ros_ws/activate
     python bridge_monitor/benchmarks/dither_cost.py [--seeds 1,2,3] [--winds 38,43]
@@ -40,6 +40,9 @@ def main() -> None:
     p.add_argument(
         "--low-hz", type=float, default=None, help="lower both dither bands' low edges to this (Hz)"
     )
+    p.add_argument(
+        "--no-gain-band", action="store_true", help="the resonance bands alone (as before)"
+    )
     p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads (0: keep)")
     args = p.parse_args()
     b = load_bridge("flexible")
@@ -56,7 +59,7 @@ def main() -> None:
         for seed in (int(s) for s in args.seeds.split(",")):
             out = []
             for dither in (False, True):
-                if args.low_hz is None:
+                if args.low_hz is None and not args.no_gain_band:
                     res, _ = run_simulation(
                         b,
                         wind,
@@ -70,11 +73,19 @@ def main() -> None:
                         dither=dither,
                         sensor_noise=SensorNoiseConfig.typical(),
                     )
-                else:  # the default dither with both bands reaching down to --low-hz
+                else:  # the default dither reshaped: no gain band, or bands down to --low-hz
+                    on = 1.0 if dither else 0.0
+                    gain = 0.0 if args.no_gain_band else on
                     d = dither_parameters(
-                        hz["bending"], hz["torsion"], *((0.003, 0.006) if dither else (0.0, 0.0))
+                        hz["bending"],
+                        hz["torsion"],
+                        0.003 * on,
+                        0.006 * on,
+                        bending_gain_rms_m=0.010 * gain,
+                        torsion_gain_rms_m=0.005 * gain,
                     )
-                    d.update(dither_bending_lo_hz=args.low_hz, dither_torsion_lo_hz=args.low_hz)
+                    if args.low_hz is not None:
+                        d.update(dither_bending_lo_hz=args.low_hz, dither_torsion_lo_hz=args.low_hz)
                     res = controlled_record(
                         b,
                         wind,
