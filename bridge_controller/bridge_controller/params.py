@@ -151,15 +151,15 @@ def dither_parameters(
     bending_rms_m: float = 0.003,
     torsion_rms_m: float = 0.006,
     period_s: float = 50.0,
-    bending_gain_rms_m: float = 0.010,
-    torsion_gain_rms_m: float = 0.005,
+    bending_gain_rms_m: float = 0.008,
+    torsion_gain_rms_m: float = 0.004,
 ) -> dict[str, float]:
     """Tendon parameters of the default probe dither for a bridge's mode-1 frequencies (Hz):
     resonance bands +-10 % around bending and +-6 % around torsion (the torsion band narrow,
     where its information on the near-flutter damping is), and both patterns' gain bands
     (`dither.gain_band`) above them. The amplitudes are those measured for Bridge 2 under the
     main job's acceleration law (BENCHMARKS.md, "The monitor under control"): 3 / 6 mm in the
-    resonance bands, 10 / 5 mm in the gain bands."""
+    resonance bands, 8 / 4 mm in the gain bands."""
     b, _ = default_bands(bending_hz, torsion_hz, 0.10)
     _, t = default_bands(bending_hz, torsion_hz, 0.06)
     g = gain_band(t, torsion_hz)

@@ -138,7 +138,7 @@ def test_open_loop_torsion_identified_under_velocity_feedback() -> None:
         0.05,
         3.0,
         seed=300,
-        dither=dither_parameters(hz["bending"], hz["torsion"], 1e-4, 2e-4, 50.0, 3e-4, 2e-4),
+        dither=dither_parameters(hz["bending"], hz["torsion"], 1e-4, 2e-4, 50.0, 0.0, 0.0),
     )
     t = identify_record(rec, br, 600.0).modes["torsion"]
     f_th, zeta_th = theory_modes(br, 38.0)[1]

@@ -104,7 +104,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--dither",
         action="store_true",
         help="the tendons add the default probe dither (bending 3 mm, torsion 6 mm "
-        "RMS multisines around the bridge's mode-1 frequencies; needs --sensor)",
+        "RMS multisines around the bridge's mode-1 frequencies, and gain bands of 8 and 4 mm "
+        "above them; needs --sensor)",
     )
     p.add_argument("--duration", type=_positive, default=600.0, help="simulated seconds")
     p.add_argument(

@@ -28,13 +28,13 @@ x-tendon-params: &tendon_params
   # Probe dither (bridge_controller.dither), so that the monitor identifies the open-loop deck
   # under control: 3 and 6 mm RMS, 50 s period (three periods per 150 s window), in the bands
   # derived from the bridge's 0.536 / 0.905 Hz (bending +-10 %, torsion +-6 %), and gain bands
-  # of 10 and 5 mm RMS from 0.97 to 1.81 Hz (derived: above the torsion band to 2 f_t), which
+  # of 8 and 4 mm RMS from 0.97 to 1.81 Hz (derived: above the torsion band to 2 f_t), which
   # fix the deck's static compliance and so the closed-loop poles (BENCHMARKS.md).
   dither_bending_rms_m: 0.003
   dither_torsion_rms_m: 0.006
   dither_period_s: 50.0
-  dither_bending_gain_rms_m: 0.010
-  dither_torsion_gain_rms_m: 0.005
+  dither_bending_gain_rms_m: 0.008
+  dither_torsion_gain_rms_m: 0.004
 nodes:
   plant:
     package: bridge_plant

@@ -33,8 +33,8 @@ x-tendon-params: &tendon_params
   dither_bending_rms_m: 0.003
   dither_torsion_rms_m: 0.006
   dither_period_s: 100.0
-  dither_bending_gain_rms_m: 0.010
-  dither_torsion_gain_rms_m: 0.005
+  dither_bending_gain_rms_m: 0.008
+  dither_torsion_gain_rms_m: 0.004
 nodes:
   plant:
     package: bridge_plant
