@@ -37,10 +37,11 @@ from bridge_plant.derived import mode_frequencies_hz
 #: law name: (sensor, eps, tau, dither RMS in m of the bending and torsion resonance bands and
 #: of the bending and torsion gain bands). The dither is shaped per law: under the velocity
 #: law the loop does not cancel it, so 1/30 of the resonance amplitude costs the same sigma_Z
-#: (see dither_cost.py); the gain bands' amplitudes come from dither_design.py.
+#: (see dither_cost.py); the gain bands' amplitudes come from dither_design.py (none measured
+#: yet under the velocity law).
 LAWS = {
-    "acceleration": ("acceleration", 0.1, 10.0, 0.003, 0.006, 0.010, 0.005),
-    "velocity": ("velocity", 0.05, 3.0, 0.0001, 0.0002, 0.0003, 0.0002),
+    "acceleration": ("acceleration", 0.1, 10.0, 0.003, 0.006, 0.008, 0.004),
+    "velocity": ("velocity", 0.05, 3.0, 0.0001, 0.0002, 0.0, 0.0),
 }
 
 

@@ -81,8 +81,8 @@ def main() -> None:
                         hz["torsion"],
                         0.003 * on,
                         0.006 * on,
-                        bending_gain_rms_m=0.010 * gain,
-                        torsion_gain_rms_m=0.005 * gain,
+                        bending_gain_rms_m=0.008 * gain,
+                        torsion_gain_rms_m=0.004 * gain,
                     )
                     if args.low_hz is not None:
                         d.update(dither_bending_lo_hz=args.low_hz, dither_torsion_lo_hz=args.low_hz)
