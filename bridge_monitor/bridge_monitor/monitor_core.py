@@ -140,6 +140,8 @@ class MonitorCore:
         self.dither: dict[str, DitherSpec] = {}
         self.tendon_mode: dict[str, int] = {}
         self._cl_rows: dict[float, dict[str, tuple[float, float]]] = {}
+        #: first stamp (s) of the current run of all four tendons controlling, None if not
+        self._controlling_since: float | None = None
         self._disp = dict.fromkeys(CABLES, math.nan)
         self.control = ControlView()
         #: newest arrival per input in the caller's clock (now_s; the stamp if none given)
@@ -265,11 +267,27 @@ class MonitorCore:
             del self._cl_rows[key]
             rams = [row[c][0] for c in CABLES]
             disp = [row[c][1] for c in CABLES]
-            if all(math.isfinite(d) for d in disp):
+            if all(math.isfinite(d) for d in disp) and self._steady_dither(t_s):
                 self.cl_ident.add(t_s, rams, disp)
         if len(self._cl_rows) > 64:
             for k in sorted(self._cl_rows)[: len(self._cl_rows) - 64]:
                 del self._cl_rows[k]
+
+    def _steady_dither(self, t_s: float) -> bool:
+        """Whether the rams carry the steady dither at t_s: all four tendons controlling for at
+        least one whole dither period. Before that the rams carry no dither (inactive) or a
+        growing one (the fade-in after activation, 10 s by default, shorter than a period),
+        which the per-period fit, built on a periodic excitation, would take for response: in
+        the main job the first fit after activation, over a period with the fade-in, put the
+        controlled deck's margin at -1.5 where the later ones gave +0.06. A sample that is not
+        taken leaves its period incomplete, and PeriodDFT drops incomplete periods."""
+        spec = self.cl_ident.spec
+        if spec is None or not all(self.tendon_mode.get(c) in CONTROLLING for c in CABLES):
+            self._controlling_since = None
+            return False
+        if self._controlling_since is None:
+            self._controlling_since = t_s
+        return t_s >= self._controlling_since + spec.period_s
 
     @property
     def dithering(self) -> bool:

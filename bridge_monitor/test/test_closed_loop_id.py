@@ -181,3 +181,39 @@ def test_monitor_core_reports_both_margins_under_control() -> None:
     # the dither's lines would pass for lightly damped modes: output-only is off meanwhile
     assert math.isnan(st["zw_margin"]) and st["mode_names"] == []
     assert diags["flutter margin"].level == 0 and "dither" in diags["flutter margin"].message
+
+
+def test_the_closed_loop_fit_takes_only_steady_dither() -> None:
+    """The rams' periods enter the closed-loop fit only from one whole dither period after all
+    four tendons control the deck: not while they are inactive (no dither), not over the
+    fade-in after activation."""
+    br = load_bridge("flexible")
+    rec = controlled_record(br, 40.0, 400.0, "acceleration", 0.1, 10.0, seed=3)
+    assert rec.dither is not None
+    period = rec.dither.period_s
+    core = MonitorCore(
+        MonitorConfig(
+            expected_hz=mode_frequencies_hz(br), deck_rate_hz=100.0, window_s=400.0,
+            identify_period_s=1e3,
+        )
+    )  # fmt: skip
+    for c in CABLES:
+        core.set_law(c, rec.laws[c], rec.dither)
+
+    def mode_at(t: float) -> int:  # inactive, then active from 60 s
+        return 0 if t < 60.0 else 1
+
+    held: dict[float, int] = {}
+    for k, t in enumerate(rec.t_s):
+        for j, c in enumerate(CABLES):
+            core.add_anchorage(c, t, 2.77e6, False, rec.anchorage_m[k][j])
+        for j, c in enumerate(CABLES):
+            core.add_command(c, t, 0.0, rec.rams_m[k][j], mode_at(t))
+        if k % 100 == 0:
+            core.cl_ident.update()
+            held[round(t)] = core.cl_ident.n_periods
+    # periods [p P, (p+1) P): the first one taken starts at or after 60 s + P
+    first = math.ceil((60.0 + period) / period) * period
+    for t, n in held.items():
+        assert n == max(0, int((t - first) // period)), (t, n, first)
+    assert held[max(held)] >= 3
