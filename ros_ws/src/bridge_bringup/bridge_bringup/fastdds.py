@@ -40,6 +40,18 @@ UDP_DISCOVERY_RANGE = "SUBNET"
 #: rmw's own LOCALHOST transport: up to 32 ROS processes per peer host).
 UDP_TRANSPORT_ID = "bridge_udp"
 UDP_PEERS_RANGE = 32
+#: The UDP transport's socket buffers, bytes (Linux doubles what it is given, up to twice
+#: net.core.wmem_max / rmem_max). The send buffer must hold more than the kernel queues for one
+#: unreachable host: while a host's address is unresolved (its link down for more than a few
+#: seconds: ARP INCOMPLETE) the kernel keeps what is sent to it, up to
+#: net.ipv4.neigh.*.unres_qlen_bytes (212992 by default, the default socket send buffer
+#: too), charged to the sending socket. With the default buffer that queue filled it and every
+#: send of the process blocked until the address failed or came back: the realtime plant
+#: stalled up to 1.4 s while the control room was cut off (tests/test_partition.py). The receive
+#: buffer takes the burst a reliable writer repairs at once after a partition (measured: the
+#: control room dropped 350 to 1,700 datagrams with the default 212992).
+UDP_SEND_BUFFER_BYTES = 1 << 20
+UDP_RECEIVE_BUFFER_BYTES = 4 << 20
 #: The UDP profile shipped with the package (udp_profile() with no interface).
 SHIPPED_UDP_PROFILE = Path(__file__).resolve().parent / "config" / "fastdds_udp.xml"
 
@@ -101,21 +113,29 @@ def udp_profile(interface: str | None = None) -> str:
     carry samples between processes of one machine past its network, namespaces and
     containers included), on every interface or on the IPv4 address `interface` alone;
     discovery by Fast DDS's default, multicast on the subnet (239.255.0.1), plus the peers of
-    ROS_STATIC_PEERS (each tried on UDP_PEERS_RANGE participant ports)."""
+    ROS_STATIC_PEERS (each tried on UDP_PEERS_RANGE participant ports). Sends never block
+    (non_blocking_send: a datagram the socket cannot take is dropped, and a reliable writer
+    sends it again), and the socket buffers are UDP_SEND_BUFFER_BYTES and
+    UDP_RECEIVE_BUFFER_BYTES: a host that went away cannot stall the others' publishers."""
     where = f"on {interface} only" if interface else "on every interface"
     transport = "\n        ".join(
         line
         for line in (
             "<type>UDPv4</type>",
             f"<maxInitialPeersRange>{UDP_PEERS_RANGE}</maxInitialPeersRange>",
+            f"<sendBufferSize>{UDP_SEND_BUFFER_BYTES}</sendBufferSize>",
+            f"<receiveBufferSize>{UDP_RECEIVE_BUFFER_BYTES}</receiveBufferSize>",
+            "<non_blocking_send>true</non_blocking_send>",
             interface_whitelist(interface),
         )
         if line
     )
     return profile_document(
         f"The bridge graph across hosts (bridge_bringup/DEPLOYMENT.md): UDPv4 only, {where};\n"
-        "     no shared memory. Discovery: multicast on the subnet, and ROS_STATIC_PEERS. Use it\n"
-        "     with ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET (other ranges change or replace it).",
+        "     no shared memory; sends never block, and the socket buffers hold what the kernel\n"
+        "     queues for a host that went away. Discovery: multicast on the subnet, and\n"
+        "     ROS_STATIC_PEERS. Use it with ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET (other ranges\n"
+        "     change or replace it).",
         UDP_TRANSPORT_ID,
         transport,
         "bridge_udp",

@@ -31,6 +31,12 @@ def test_the_profile_is_udpv4_only_and_the_default_participant_profile() -> None
         used = participant.findall(".//d:userTransports/d:transport_id", NS)
         assert [u.text for u in used] == [t.findtext("d:transport_id", namespaces=NS)]
         assert root.find(".//d:discovery_config", NS) is None  # Fast DDS's: multicast
+        # a host that went away must not block the others' sends: non-blocking, and a send
+        # buffer above what the kernel queues for one unresolved address (unres_qlen_bytes,
+        # 212992 by default, the default socket buffer as well)
+        assert t.findtext("d:non_blocking_send", namespaces=NS) == "true"
+        assert int(t.findtext("d:sendBufferSize", namespaces=NS) or 0) >= 4 * 212992
+        assert int(t.findtext("d:receiveBufferSize", namespaces=NS) or 0) >= 4 * 212992
 
 
 def test_the_environment_uses_the_profile_with_the_subnet_range() -> None:
