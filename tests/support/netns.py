@@ -54,6 +54,18 @@ IFNAME_MAX = 15
 HOST_IFACE = "eth0"
 #: The first two octets of the hosts' private subnet (the third is the domain id).
 SUBNET_PREFIX = "10.213"
+#: Neighbour (ARP) timing that gives up on an unreachable host within seconds (Linux's
+#: defaults take 8 to 50 s): an entry stays REACHABLE 0.5-1.5 x base_reachable_time_ms after its
+#: last confirmation, then waits delay_first_probe_time (s) and probes ucast_solicit times every
+#: retrans_time_ms before it fails; while it is unresolved again (INCOMPLETE: mcast_solicit
+#: broadcast probes) the kernel queues what is sent to it (up to unres_qlen_bytes, charged to the
+#: sending socket). With these, a host's entry for one that went away fails 3 to 4 s after the
+#: last confirmation.
+FAST_NEIGHBOUR_FAILURE = {
+    "base_reachable_time_ms": 1000,
+    "delay_first_probe_time": 1,
+    "retrans_time_ms": 500,
+}
 #: What `ip` says when the kernel refuses for want of privileges or support.
 _REFUSALS = ("Operation not permitted", "Permission denied", "Unknown device type")
 _TAG = re.compile(r"(\d+)p(\d+)$")
@@ -250,6 +262,22 @@ class Network:
         for h in self.hosts.values():
             subprocess.run(["bridge", "link", "set", "dev", h.link, "mcast_flood", "off"],
                            capture_output=True, text=True, timeout=30, check=True)  # fmt: skip
+
+    def set_neighbour_timing(self, timing: Mapping[str, int] = FAST_NEIGHBOUR_FAILURE) -> None:
+        """Set the IPv4 neighbour (ARP) parameters of every host's link (net.ipv4.neigh.eth0.*,
+        e.g. FAST_NEIGHBOUR_FAILURE, so that a lost host's address fails within a short
+        partition as it would on a real network after a longer one)."""
+        for host in self.hosts:
+            for name, value in timing.items():
+                key = f"net.ipv4.neigh.{HOST_IFACE}.{name}"
+                subprocess.run(self.argv(host, ["sysctl", "-q", "-w", f"{key}={value}"]),
+                               capture_output=True, text=True, timeout=30, check=True)  # fmt: skip
+
+    def neighbours(self, host: str) -> dict[str, str]:
+        """`host`'s neighbour table: {IPv4 address: state (REACHABLE, STALE, INCOMPLETE, ...)}."""
+        out = subprocess.run(self.argv(host, ["ip", "-4", "neigh", "show"]), capture_output=True,
+                             text=True, timeout=30, check=True)  # fmt: skip
+        return {f[0]: f[-1] for f in (ln.split() for ln in out.stdout.splitlines()) if f}
 
     def udp_counters(self, host: str) -> dict[str, int]:
         """The UDP counters of `host`'s namespace (/proc/net/snmp's Udp line: InDatagrams,
