@@ -59,6 +59,10 @@ DEFAULT_TOPICS = (contract.NAMESPACE, contract.DIAGNOSTICS_TOPIC, contract.CLOCK
 DEFAULT_DEPTH = 10000
 #: Period of the recorder's /diagnostics status, s (wall clock).
 DIAGNOSTICS_PERIOD_S = 1.0
+#: At the end of a recording (SIGINT, SIGTERM, or the end of the graph it runs in), what is
+#: still queued in the subscriptions goes into the bag: until DRAIN_IDLE_S pass with nothing
+#: new, at most DRAIN_MAX_S (wall s).
+DRAIN_IDLE_S, DRAIN_MAX_S = 0.5, 10.0
 
 
 def message_class(msgtype: str) -> type:
@@ -338,6 +342,32 @@ class Recorder(Node):
         self.writer.close()
 
 
+def drain_queued(
+    executor: SingleThreadedExecutor,
+    recorder: Recorder,
+    idle_s: float = DRAIN_IDLE_S,
+    max_s: float = DRAIN_MAX_S,
+) -> int:
+    """Spin the recorder's executor until idle_s (wall s) pass with nothing written, at most
+    max_s: what had reached its subscriptions when it was told to stop goes into the bag (a
+    recorder that fell behind, or a backlog repaired after a partition, would otherwise lose
+    the end of the run). The number of messages written meanwhile."""
+    writer = recorder.writer
+    start = seen = writer.message_count
+    hard_end = time.monotonic() + max_s
+    quiet_since = time.monotonic()
+    while (
+        recorder.context.ok()
+        and recorder.failure is None
+        and time.monotonic() - quiet_since < idle_s
+        and time.monotonic() < hard_end
+    ):
+        executor.spin_once(timeout_sec=0.05)
+        if writer.message_count != seen:
+            quiet_since, seen = time.monotonic(), writer.message_count
+    return seen - start
+
+
 def parse_args(argv: list[str]) -> argparse.Namespace:
     p = bag_cli.ArgumentParser(
         prog="ros2 bag record",
@@ -478,19 +508,7 @@ def main(argv: list[str] | None = None) -> int:
                     file=sys.stderr,
                     flush=True,
                 )
-        # Drain what is already queued in the subscriptions: until 0.5 s pass with nothing new
-        # (at most 10 s).
-        hard_end = time.monotonic() + 10.0
-        quiet_since, seen = time.monotonic(), writer.message_count
-        while (
-            context.ok()
-            and node.failure is None
-            and time.monotonic() - quiet_since < 0.5
-            and time.monotonic() < hard_end
-        ):
-            executor.spin_once(timeout_sec=0.05)
-            if writer.message_count != seen:
-                quiet_since, seen = time.monotonic(), writer.message_count
+        drain_queued(executor, node)
         executor.shutdown()
     finally:
         if node is not None:

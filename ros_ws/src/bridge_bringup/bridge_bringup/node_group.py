@@ -9,11 +9,12 @@ GROUP.json lists {"name", "node_class": "module:Class", "args": [--ros-args ...]
 is built with ``cli_args`` (its name, parameters and remaps); a node with a ``start()`` method
 is started after all are built. With --record, bridge_monitor's recorder runs on the same
 executor (so a lockstep graph can never outrun it) and its bag is closed at the end, also on
-SIGINT or SIGTERM; with --namespace it records beneath that namespace, as the nodes' own
-arguments place them. The process ends when the main node's ``finished`` attribute becomes true,
-with the main node's ``exit_code``. SIGINT and SIGTERM only ask the loop to stop (rclpy's own
-signal handler is off): no exception is raised inside a callback, and the nodes are destroyed
-before the context shuts down, so a stopped group writes no traceback.
+SIGINT or SIGTERM, once it has written what was already queued for it (as `ros2 bag record`
+does: recorder_node.drain_queued); with --namespace it records beneath that namespace, as the
+nodes' own arguments place them. The process ends when the main node's ``finished`` attribute
+becomes true, with the main node's ``exit_code``. SIGINT and SIGTERM only ask the loop to stop
+(rclpy's own signal handler is off): no exception is raised inside a callback, and the nodes
+are destroyed before the context shuts down, so a stopped group writes no traceback.
 
 The EventsExecutor (rclpy.experimental) is about three times faster here than the
 single-threaded one for a lockstep graph; only spin_once is used with it (bridge_graph.spinning
@@ -30,7 +31,6 @@ import importlib
 import json
 import signal
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
@@ -42,7 +42,7 @@ from rclpy.node import Node
 from bridge_graph import spinning
 from bridge_graph.contract import namespace_remaps
 from bridge_monitor import bag_types, bag_writer
-from bridge_monitor.recorder_node import Recorder, TopicFilter
+from bridge_monitor.recorder_node import Recorder, TopicFilter, drain_queued
 
 #: Graph callbacks between two drains of the recorder (events executor with --record).
 DRAIN_EVERY = 64
@@ -134,11 +134,9 @@ def main(argv: list[str] | None = None) -> int:
         if recorder is not None and recorder.failure is not None:
             print(f"node_group: error: recorder: {recorder.failure}", file=sys.stderr)
             return 1
-        if writer is not None:  # what is still queued for the recorder
-            end = time.monotonic() + 1.0
-            assert rec_executor is not None  # a writer has its recorder's executor
-            while not stop.requested and rclpy.ok() and time.monotonic() < end:
-                rec_executor.spin_once(timeout_sec=0.05)
+        if recorder is not None:  # what is still queued for it, also when asked to stop
+            assert rec_executor is not None  # a recorder has its executor
+            drain_queued(rec_executor, recorder)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
