@@ -70,6 +70,13 @@ from .schema import TENDON
 from .servo import nondimensional_from_gains
 from .tendon import Command, Mode, TendonController, Transition
 
+#: Keep-last depth of the command writer: what a reliable reader that was cut off gets again
+#: once it is back (10 s of commands at 100 Hz, the plant's sample writers' depth): a recorder
+#: whose link was down for a few seconds has every command in its bag. (With 100, a control
+#: room cut off for 5 s lost 260 to 415 commands a cable, tests/test_partition.py.) The ram's
+#: guard refuses the stale ones among them (the plant's ram_max_command_age_s).
+COMMAND_DEPTH = 1000
+
 LEVEL = {
     Mode.INACTIVE: DiagnosticStatus.OK,
     Mode.ACTIVE: DiagnosticStatus.OK,
@@ -173,7 +180,7 @@ class TendonNode(LifecycleNode):
         )
         qos_out = QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
-            depth=100,
+            depth=COMMAND_DEPTH,
             reliability=ReliabilityPolicy.RELIABLE,
             # the ram's side knows within the lease when this tendon is gone
             liveliness=LivelinessPolicy.AUTOMATIC,
