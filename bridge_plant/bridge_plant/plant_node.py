@@ -105,6 +105,8 @@ EXIT_DIVERGED = 3
 LATENCY_WINDOW_S = 10.0
 #: At the end of a run, how long the plant waits for its samples to be acknowledged, s.
 FLUSH_TIMEOUT_S = 2.0
+#: At most one log line per ram about refused commands in this long (wall s).
+REFUSAL_LOG_PERIOD_S = 2.0
 
 
 class ParameterError(ValueError):
@@ -187,6 +189,8 @@ class PlantNode(Node):
             )
             self.command_topic[cable] = sub.topic_name
         self.timeouts = dict.fromkeys(CABLES, 0)
+        self._refusal_logged_at = dict.fromkeys(CABLES, -math.inf)  # time.monotonic(), s
+        self._refused_unlogged = dict.fromkeys(CABLES, 0)
         # commands answer samples with their stamps: a gap in those is a command lost
         self.command_gaps = {c: StampGaps(cfg.rate_hz) for c in CABLES}
         self.stamp_ns = 0
@@ -248,20 +252,24 @@ class PlantNode(Node):
                 velocity_mps=v["ram_velocity_mps"],
                 hold_s=v["ram_hold_s"],
                 neutral_ramp_s=v["ram_neutral_ramp_s"],
+                max_command_age_s=v["ram_max_command_age_s"],
             ),
         )
 
     # -- commands --------------------------------------------------------------------------
     def _on_command(self, cable: str, msg: TendonCommand) -> None:
         self.command_gaps[cable].observe(time_ns(msg.header.stamp))
+        # its age on the plant's own sample clock: the latest sample's stamp minus the stamp of
+        # the sample it answers
         reason = self.guard[cable].command(
-            msg.cable_id, msg.ram_displacement_m, msg.ram_velocity_mps
+            msg.cable_id,
+            msg.ram_displacement_m,
+            msg.ram_velocity_mps,
+            stamp_s=stamp_to_s(time_ns(msg.header.stamp)),
+            now_s=stamp_to_s(self.stamp_ns),
         )
         if reason is not None:
-            self.get_logger().error(
-                f"ram {cable}: command refused ({reason}); safe state: hold, then neutral",
-                throttle_duration_sec=2.0,
-            )
+            self._log_refusal(cable, reason)
         self.latest[cable] = msg
         stamp = time_ns(msg.header.stamp)
         for published_stamp, wall in reversed(self.published_at):
@@ -270,6 +278,23 @@ class PlantNode(Node):
                 break
         if self.config.clock_mode == "lockstep":
             self._lockstep_answer(cable)
+
+    def _log_refusal(self, cable: str, reason: str) -> None:
+        """Log a refused command, at most once per ram every REFUSAL_LOG_PERIOD_S, with the
+        number refused since the last line. (Throttled here: rclpy's own throttle inspects the
+        caller's frames on every call, 0.54 ms a call measured on the test machine, and the
+        stale commands after a partition come hundreds a second: up to a quarter of a core
+        taken from a realtime plant that was then too slow to keep up with its commands.)"""
+        self._refused_unlogged[cable] += 1
+        now = time.monotonic()
+        if now - self._refusal_logged_at[cable] < REFUSAL_LOG_PERIOD_S:
+            return
+        n, self._refused_unlogged[cable] = self._refused_unlogged[cable], 0
+        self._refusal_logged_at[cable] = now
+        more = f" ({n} refused since the last line)" if n > 1 else ""
+        self.get_logger().error(
+            f"ram {cable}: command refused ({reason}){more}; safe state: hold, then neutral"
+        )
 
     def flush(self, timeout_s: float = FLUSH_TIMEOUT_S) -> bool:
         """Wait (at most timeout_s in all, wall s) until every reliable subscriber has
@@ -399,7 +424,7 @@ class PlantNode(Node):
                     )
             else:
                 guard.publishers(count)
-            self.ram[c] = guard.step()
+            self.ram[c] = guard.step(stamp_to_s(self.stamp_ns))
 
     def advance(self) -> bool:
         """Step the plant with the rams in effect; False (and a report) on divergence."""

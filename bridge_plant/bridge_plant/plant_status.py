@@ -5,8 +5,9 @@ Level: ERROR once the response diverged (flutter) or while a ram's guard is out 
 safe state: the message names the ram and why), WARN after command timeouts or stay-slack
 samples, else OK. Keys: clock_mode, sample, sim_time_s, mean_wind_mps, mean_power_w,
 slack_samples; with the node's counters also missed_steps, tendons_lost, per cable
-timeouts_<c>, rejected_commands_<c>, incompatible_publishers_<c>, ram_guard_<c> and
-ram_guard_trips_<c>, and with command ages command_age_p50_ms, _p99_ms (of the ages given: the
+timeouts_<c>, rejected_commands_<c>, incompatible_publishers_<c>, ram_guard_<c>,
+ram_guard_trips_<c> and stale_commands_<c> (refused for their age, ram_guard's
+max_command_age_s), and with command ages command_age_p50_ms, _p99_ms (of the ages given: the
 plant node's last 10 s) and _max_ms (the run's largest, when given).
 
 Plain module: no ROS import.
@@ -103,6 +104,7 @@ def plant_status(
             if guards is not None:
                 values[f"ram_guard_{c}"] = guards[c].mode.value
                 values[f"ram_guard_trips_{c}"] = str(guards[c].trips)
+                values[f"stale_commands_{c}"] = str(guards[c].stale)
     if len(latency_s):
         lat = np.asarray(latency_s)
         values["command_age_p50_ms"] = f"{1e3 * np.percentile(lat, 50):.3f}"

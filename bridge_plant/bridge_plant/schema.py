@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from bridge_controller.schema import TENDON
 from bridge_graph.schema import NodeSchema, Param
+from bridge_plant.ram_guard import MAX_COMMAND_AGE_S
 from bridge_plant.sensors import CHANNEL_UNITS, CHANNELS, FIELDS, PRESETS
 
 
@@ -124,6 +125,16 @@ PLANT = NodeSchema(
             TENDON.default("neutral_ramp_s"),
             "the ram guard's return to neutral (raised cosine), s",
             range=TENDON.spec("neutral_ramp_s").range,
+            read_only=True,
+        ),
+        Param(
+            "ram_max_command_age_s",
+            MAX_COMMAND_AGE_S,
+            "the ram guard refuses a command older than this (the plant's latest sample time "
+            "minus the stamp of the sample it answers, or stamped this far ahead), and leaves "
+            "one it follows once it is this old, s (default: beyond about 0.1 s of delay the "
+            "main job's law harms the deck more than no control, bridge_plant.ram_guard)",
+            range=(1e-3, 3600.0),
             read_only=True,
         ),
         Param(

@@ -14,7 +14,7 @@ from collections.abc import Iterator
 
 import pytest
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.executors import SingleThreadedExecutor
 
 from bridge_graph.contract import (
@@ -355,6 +355,37 @@ def test_realtime_command_age_record_stays_bounded() -> None:
         ).values
         assert float(values["command_age_max_ms"]) >= 5000.0
         assert float(values["command_age_p99_ms"]) < 1000.0
+
+
+def test_stale_commands_are_refused_at_the_ram_and_counted_on_diagnostics() -> None:
+    """The plant's latest sample is t = 5 s (sample 500 at 100 Hz): a command answering
+    t = 1 s (as a backlog after a partition delivers it) is 4 s old on the plant's own sample
+    clock, beyond ram_max_command_age_s (0.05 s here): its ram refuses it and goes to its safe
+    state, /diagnostics counts it (stale_commands_<c>) and names its age; an answer to the
+    latest sample passes on another cable."""
+    params = {"clock_mode": "realtime", "rate_hz": 100.0, "ram_max_command_age_s": 0.05}
+    with plant_in_process(params) as node:
+        assert node.config.ram_limits.max_command_age_s == 0.05
+        node.stamp_ns = sample_stamp_ns(500, node.config.rate_hz)
+
+        def command(cable: str, k: int) -> TendonCommand:
+            cmd = TendonCommand(cable_id=cable, mode=TendonCommand.MODE_ACTIVE)
+            stamp = sample_stamp_ns(k, node.config.rate_hz)
+            cmd.header.stamp.sec, cmd.header.stamp.nanosec = divmod(stamp, NS_PER_S)
+            return cmd
+
+        node._on_command("a_left", command("a_left", 100))
+        node._on_command("b_left", command("b_left", 500))
+        sent: list[DiagnosticArray] = []
+        node.pub_diag.publish = sent.append  # type: ignore[method-assign]
+        node.publish_diagnostics(force=True)
+    (status,) = sent[0].status
+    values = {kv.key: kv.value for kv in status.values}
+    assert values["stale_commands_a_left"] == "1" and values["stale_commands_b_left"] == "0"
+    assert values["rejected_commands_a_left"] == "0" and values["ram_guard_a_left"] == "hold"
+    assert values["ram_guard_b_left"] == "follow"
+    assert status.level == DiagnosticStatus.ERROR
+    assert "ram a_left hold: a stale command" in status.message and "4.000 s" in status.message
 
 
 def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> None:
