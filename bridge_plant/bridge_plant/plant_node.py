@@ -16,7 +16,8 @@ Clock modes (bridge_plant/README.md, "The plant node"):
             cable that publishes its command and subscribes to its anchorage, and for the
             startup_wait_for nodes.
   realtime  step on a wall timer at the rate, holding the latest command of each tendon
-            (zero-order hold); command age (sensor-to-ram latency) is measured.
+            (zero-order hold), every command queued taken first at each tick; command age
+            (sensor-to-ram latency) is measured.
 
 Sensor noise (bridge_plant.sensors): `sensor_noise` off|typical picks a preset (default off);
 `noise.<channel>.density|bias|quantum` (channels: anchorage_displacement, anchorage_velocity,
@@ -47,6 +48,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock
 
 from bridge_graph import spinning
@@ -92,6 +94,28 @@ COMMAND_QOS = QoSProfile(
     liveliness=LivelinessPolicy.AUTOMATIC,
     liveliness_lease_duration=Duration(seconds=COMMAND_LEASE_S),
 )
+#: The fewest commands per ram the plant's command subscriptions keep (keep-last).
+COMMAND_DEPTH_MIN = 10
+
+
+def command_qos(rate_hz: float, max_command_age_s: float) -> QoSProfile:
+    """COMMAND_QOS for the plant's own command subscriptions, keeping only the commands the ram
+    could still apply: ceil(max_command_age_s x rate_hz) + 1, at least COMMAND_DEPTH_MIN (11 at
+    100 Hz with the default 0.1 s). A deeper queue held the backlog that reliable delivery
+    brings after a partition (hundreds of stale commands a ram), and a plant busy at the
+    limit of its machine takes one command per ram per turn of its executor, about as many as
+    arrive: it never caught up, and its commands stayed 1.2 to 1.5 s old for 15 to 20 s after
+    a 5 s partition at load 10 on 2 cores (tests/test_partition.py)."""
+    depth = max(COMMAND_DEPTH_MIN, math.ceil(max_command_age_s * rate_hz) + 1)
+    return QoSProfile(
+        history=COMMAND_QOS.history,
+        depth=depth,
+        reliability=COMMAND_QOS.reliability,
+        liveliness=COMMAND_QOS.liveliness,
+        liveliness_lease_duration=COMMAND_QOS.liveliness_lease_duration,
+    )
+
+
 #: The node name the rmw gives an endpoint whose node it does not know (yet).
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 #: Samples per batch while the plant runs without tendons: small, so that the subscribers in
@@ -176,12 +200,14 @@ class PlantNode(Node):
         self.incompatible = dict.fromkeys(CABLES, 0)  # publishers refused for their QoS
         #: Each ram's command topic, as resolved (the graph queries name it so).
         self.command_topic: dict[str, str] = {}
+        commands_in = command_qos(cfg.rate_hz, cfg.ram_limits.max_command_age_s)
+        self._command_subs: dict[str, Subscription] = {}
         for cable in CABLES:
-            sub = self.create_subscription(
+            sub = self._command_subs[cable] = self.create_subscription(
                 TendonCommand,
                 node_topic(command_topic(cable)),
                 functools.partial(self._on_command, cable),
-                COMMAND_QOS,
+                commands_in,
                 event_callbacks=SubscriptionEventCallbacks(
                     liveliness=functools.partial(self._on_liveliness, cable),
                     incompatible_qos=functools.partial(self._on_incompatible, cable),
@@ -616,9 +642,27 @@ class PlantNode(Node):
         self.publish_sample()
         self.create_timer(period, self._tick)
 
+    def take_queued_commands(self) -> int:
+        """Take every command already queued for the rams (each through _on_command, oldest
+        first); how many. An executor takes one message per subscription per turn: a realtime
+        plant busy at its machine's limit turns about once a sample, so a backlog of commands,
+        once built by a hiccup, stayed (measured at load 8 to 12 on 2 cores: commands 50 to
+        100 ms old at the tick, the p99 70 ms, where the loop's own latency is a few ms)."""
+        n = 0
+        for cable, sub in self._command_subs.items():
+            while True:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is None:
+                    break
+                self._on_command(cable, taken[0])
+                n += 1
+        return n
+
     def _tick(self) -> None:
         if self.finished:
             return
+        self.take_queued_commands()  # the rams get what has arrived, all of it
         now = time.monotonic()
         period = 1.0 / self.config.rate_hz
         late = now - self._next_tick
