@@ -2,21 +2,22 @@
 
 Runs bridge_plant's PlantNode as `ros2 run bridge_plant plant` does (same parameters, same
 executor loop) and, at every step, notes the wall time (time.monotonic, s), the sample index,
-and per cable the ram position the guard applied (m), the guard's mode and whether the tendon's
-liveliness is alive. At the end (duration reached, SIGINT or SIGTERM) it writes them to OUT.json
-as {"steps": [[t_s, k, {cable: [ram_m, mode, alive]}], ...], "lost": [[sim t s, cable], ...],
-"max_step_m": {cable: m}, "exit_code": n}. For tests that cannot put the plant in their own
-process (another network namespace).
+and per cable the ram position the guard applied (m), the guard's mode, whether the tendon's
+liveliness is alive, and the age of the last valid command (the plant's sample time minus the
+stamp of the sample it answers, s; None before the first). At the end (duration reached,
+SIGINT or SIGTERM) it writes them to OUT.json as {"steps": [[t_s, k, {cable: [ram_m, mode,
+alive, age_s]}], ...], "lost": [[sim t s, cable], ...], "max_step_m": {cable: m},
+"max_command_age_s": s, "stale": {cable: n}, "commands_lost": {cable: n}, "slow_publishes":
+[[t_s, wall s], ...] (each sample's publish that took over SLOW_PUBLISH_S), "exit_code": n}.
+For tests that cannot put the plant in their own process (another network namespace).
 """
 
 from __future__ import annotations
 
 import json
-import signal
 import sys
 import time
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 import rclpy
@@ -24,6 +25,12 @@ from rclpy.executors import SingleThreadedExecutor
 
 from bridge_graph.contract import CABLES
 from bridge_plant.plant_node import PlantNode
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from support.stop_signal import stop_on_signals  # noqa: E402
+
+#: A publish of one sample's seven messages that took longer than this (wall s) is noted.
+SLOW_PUBLISH_S = 0.02
 
 
 def main(argv: list[str]) -> int:
@@ -34,25 +41,33 @@ def main(argv: list[str]) -> int:
     steps: list[list[Any]] = []
     step = node.plant.step
 
+    def age(cable: str) -> float | None:
+        """The age of the last valid command of `cable`'s ram (the plant's sample clock), s."""
+        stamp = node.guard[cable].accepted_stamp_s
+        return None if stamp is None else node.plant.t_s - stamp
+
     def recording_step(ram: dict[str, float]) -> bool:
-        rams = {c: [ram[c], node.guard[c].mode.value, node.alive[c]] for c in CABLES}
+        rams = {c: [ram[c], node.guard[c].mode.value, node.alive[c], age(c)] for c in CABLES}
         steps.append([time.monotonic(), node.plant.k, rams])
         return bool(step(ram))
 
     node.plant.step = recording_step  # type: ignore[method-assign, assignment]
-    stop = False
+    publish = node.publish_sample
+    slow: list[list[float]] = []
 
-    def _stop(signum: int, frame: FrameType | None) -> None:
-        nonlocal stop
-        stop = True
+    def timed_publish() -> None:
+        t0 = time.monotonic()
+        publish()
+        if time.monotonic() - t0 > SLOW_PUBLISH_S:
+            slow.append([t0, time.monotonic() - t0])
 
-    signal.signal(signal.SIGINT, _stop)
-    signal.signal(signal.SIGTERM, _stop)
+    node.publish_sample = timed_publish  # type: ignore[method-assign]
+    stop = stop_on_signals()
     ex = SingleThreadedExecutor(context=node.context)
     ex.add_node(node)
     node.start()
     try:
-        while not stop and not node.finished:
+        while not stop() and not node.finished:
             ex.spin_once(timeout_sec=0.1)
         if node.finished:
             node.flush()  # as the plant's own main: the last samples reach the recorder
@@ -61,6 +76,10 @@ def main(argv: list[str]) -> int:
             "steps": steps,
             "lost": node.lost,
             "max_step_m": {c: node.guard[c].max_step_m for c in CABLES},
+            "max_command_age_s": node.config.ram_limits.max_command_age_s,
+            "stale": {c: node.guard[c].stale for c in CABLES},
+            "commands_lost": {c: node.command_gaps[c].lost for c in CABLES},
+            "slow_publishes": slow,
             "exit_code": node.exit_code,
         }
         out.write_text(json.dumps(record))
