@@ -87,12 +87,17 @@ class SampleValidator:
     every rejection by reason.
 
     A rejected stamp never becomes the reference (a sample stamped an hour ahead cannot make the
-    following valid samples look out of order). After `resync_after` consecutive stamp
-    rejections (future, duplicate or out of order; 0 = never) the validator re-synchronizes:
-    it accepts that sample as the new reference and sets `resynced`, so that the caller restarts
-    its filters as after a gap. Samples lost in transport (a full keep-last queue, best-effort
-    delivery) are counted from the gaps in the accepted stamps of a stream of `rate_hz`
-    samples per second (0: its smallest stamp step).
+    following valid samples look out of order). After `resync_after` consecutive duplicate or
+    out-of-order stamps (0 = never) the validator re-synchronizes: it accepts that sample as
+    the new reference and sets `resynced`, so that the caller restarts its filters as after a
+    gap (a sensor that restarted its stamps). Samples stamped ahead of the receiver's clock are
+    never followed so: the stream and the receiver disagree on the time, and every following
+    sample would be ahead again (following them accepted one sample in 21 and held the ram
+    between). `future_since_s` is the receipt time of the first of the samples rejected as
+    future in a row (None after an accepted one), `last_lead_s` the lead of the latest, s.
+    Samples lost in transport (a full keep-last queue, best-effort delivery) are counted from
+    the gaps in the accepted stamps of a stream of `rate_hz` samples per second (0: its
+    smallest stamp step).
     """
 
     def __init__(
@@ -104,6 +109,8 @@ class SampleValidator:
         self.max_lead_s = max_lead_s
         self.resync_after = resync_after
         self.resynced = False  # the last accepted sample re-synchronized the stamps
+        self.future_since_s: float | None = None
+        self.last_lead_s: float | None = None
         self._stamp_rejections = 0  # consecutive
 
     def reset(self) -> None:
@@ -136,8 +143,12 @@ class SampleValidator:
             return "nonfinite"
         reason = None
         if received_s is not None and t_s > received_s + self.max_lead_s:
-            reason = "future"
-        elif self.last_stamp_s is not None and t_s == self.last_stamp_s:
+            c.future += 1
+            self.last_lead_s = t_s - received_s
+            if self.future_since_s is None:
+                self.future_since_s = received_s
+            return "future"
+        if self.last_stamp_s is not None and t_s == self.last_stamp_s:
             reason = "duplicate"
         elif self.last_stamp_s is not None and t_s < self.last_stamp_s:
             reason = "out_of_order"
@@ -150,6 +161,7 @@ class SampleValidator:
             self.resynced = True
             self.gaps.restart()
         self._stamp_rejections = 0
+        self.future_since_s = None
         self.last_stamp_s = t_s
         c.accepted += 1
         c.lost += self.gaps.observe(s_to_stamp_ns(t_s))

@@ -187,8 +187,9 @@ TENDON = NodeSchema(
         Param(
             "resync_samples",
             20,
-            "consecutive stamp rejections (future, duplicate, out of order) after which the "
-            "tendon follows the stream's clock again",
+            "consecutive duplicate or out-of-order stamps after which the tendon follows the "
+            "stream's clock again (a sensor that restarted its stamps; never for stamps ahead "
+            "of the node's clock, which FAULT after watchdog_timeout_s)",
             range=(1, 100000),
         ),
         Param(

@@ -30,7 +30,12 @@ command's held value; the slack protection relates measured tension to ram posit
 
 Modes: INACTIVE (ram at neutral, S = 0, or ramping there), ACTIVE (servo), HOLD (the latest
 sample was rejected: the ram holds still) and FAULT (no valid sample within the watchdog
-timeout: the ram returns smoothly to neutral; valid data brings it back).
+timeout: the ram returns smoothly to neutral; valid data brings it back). Samples stamped more
+than max_stamp_lead_s ahead of the receipt clock for the watchdog timeout are a FAULT of
+their own, whose reason names the lead ("clock: samples stamped 2.000 s ahead ..."): the
+sensor's host and this one disagree on the time. Samples stamped behind the receipt clock
+are accepted: a lag cannot tell a late sample from a clock behind (`stamp_lag_s` shows it;
+the ram's guard refuses commands too old for it).
 
 Plain Python: no rclpy, no messages.
 """
@@ -287,6 +292,16 @@ class TendonController:
         return self.servo.r1, self.servo.r0
 
     @property
+    def stamp_lag_s(self) -> float | None:
+        """Receipt time minus stamp of the latest valid sample (s, this node's clock; None
+        before the first): the latency plus the offset between the sensor's clock and this
+        one. A sample stamped behind this clock is accepted (a lag cannot tell a late sample
+        from a clock behind); the ram's guard refuses commands older than its limit."""
+        if self._last_valid_stamp is None or self._last_valid_rx is None:
+            return None
+        return self._last_valid_rx - self._last_valid_stamp
+
+    @property
     def awaiting_first_sample(self) -> bool:
         """True while no valid sample has arrived yet: the watchdog waits for the first."""
         return self._last_valid_rx is None
@@ -511,7 +526,29 @@ class TendonController:
         self.stats.faults += 1
         self._recovery = 0
         self._start_ramp(t_fault_s if ramp_from_s is None else ramp_from_s)
-        self._set_mode(Mode.FAULT, f"watchdog: no valid sample for {age_s:.3f} s", t_fault_s)
+        self._set_mode(Mode.FAULT, self._no_valid_sample(age_s), t_fault_s)
+
+    def _no_valid_sample(self, age_s: float) -> str:
+        """Why there has been no valid sample for age_s: the clocks, while the samples are
+        stamped ahead of this one, else the watchdog's plain reason."""
+        lead = self.validator.last_lead_s
+        if self.validator.future_since_s is not None and lead is not None:
+            return (
+                f"clock: samples stamped {lead:.3f} s ahead of this node's clock (more than "
+                f"max_stamp_lead_s {self.config.max_stamp_lead_s:g} s) for {age_s:.3f} s: the "
+                "sensor's host and this one disagree on the time; synchronize their clocks "
+                "(chrony or PTP)"
+            )
+        return f"watchdog: no valid sample for {age_s:.3f} s"
+
+    def _clock_fault(self, rx: float) -> None:
+        """FAULT once samples have been stamped ahead for watchdog_timeout_s in a row (receipt
+        clock), also before any valid sample (the watchdog waits for a first one)."""
+        since = self.validator.future_since_s
+        if since is None or rx - since <= self.config.watchdog_timeout_s:
+            return
+        if self._mode in (Mode.ACTIVE, Mode.HOLD):
+            self._fault(self._now_stamp(), rx - since)
 
     def _held_value(self, s_m: float, u: float, lo: float, hi: float) -> float:
         """Mean of the servo's S over the coming interval (length = the last interval), with
@@ -560,7 +597,9 @@ class TendonController:
         return s, v
 
     def _rejected(self, t_s: float, rx: float, reason: str) -> Command:
-        stamp = t_s if math.isfinite(t_s) else self._now_stamp()
+        # a stamp ahead of this clock is no time to act on: the ram state stays as it is
+        trusted = math.isfinite(t_s) and reason != "future"
+        stamp = t_s if trusted else self._now_stamp()
         if self._mode == Mode.ACTIVE and reason in ("nonfinite", "missing", "future"):
             self._set_mode(Mode.HOLD, f"rejected sample ({reason})", stamp)
         ref = self._watch_reference()
@@ -568,20 +607,18 @@ class TendonController:
             age = rx - ref
             if age > self.config.watchdog_timeout_s and self._mode in (Mode.ACTIVE, Mode.HOLD):
                 self._fault(ref + self.config.watchdog_timeout_s + self._clock_offset(), age)
-        if (
-            self._mode in (Mode.FAULT, Mode.INACTIVE)
-            and math.isfinite(t_s)
-            and self._ramp is not None
-        ):
+        if reason == "future" and math.isfinite(rx):
+            self._clock_fault(rx)
+        if self._mode in (Mode.FAULT, Mode.INACTIVE) and trusted and self._ramp is not None:
             s, v = self._neutral(t_s)
         elif self._mode in (Mode.FAULT, Mode.INACTIVE):
             s, v = (0.0, 0.0) if self._ramp is None else (self._ram.s_m, 0.0)
         else:  # HOLD: the ram stays where the last command put it
             s, v = self._ram.s_m, 0.0
         cmd = Command(stamp, s, v, self._mode, False, reason)
-        if reason in ("nonfinite", "missing", "future") and math.isfinite(t_s):
+        if reason in ("nonfinite", "missing") and math.isfinite(t_s):
             return self._emit(cmd)
-        return cmd  # duplicates / out-of-order samples leave the ram state alone
+        return cmd  # duplicate, out-of-order and future samples leave the ram state alone
 
     def _slack(self, dT: float | None) -> bool:
         if dT is None:

@@ -388,6 +388,12 @@ class TendonNode(LifecycleNode):
         if wf:
             eps, tau = nondimensional_from_gains(r1, r0, wf)
             values["eps"], values["tau"] = f"{eps:.9g}", f"{tau:.9g}"
+        # the sensor's clock against this node's: receipt minus stamp of the latest valid
+        # sample (latency + offset), and the lead of the latest sample stamped too far ahead
+        if ctl.stamp_lag_s is not None:
+            values["stamp_lag_s"] = f"{ctl.stamp_lag_s:.6f}"
+        if ctl.validator.last_lead_s is not None:
+            values["stamp_lead_s"] = f"{ctl.validator.last_lead_s:.6f}"
         if ctl.last_command is not None:
             values["ram_displacement_m"] = f"{ctl.last_command.ram_displacement_m:.6g}"
             values["last_stamp_s"] = f"{ctl.last_command.stamp_s:.9f}"
