@@ -3,10 +3,14 @@
 Runs bridge_plant's PlantNode as `ros2 run bridge_plant plant` does (same parameters, same
 executor loop) and, at every step, notes the wall time (time.monotonic, s), the sample index,
 and per cable the ram position the guard applied (m), the guard's mode and whether the tendon's
-liveliness is alive. At the end (duration reached, SIGINT or SIGTERM) it writes them to OUT.json
-as {"steps": [[t_s, k, {cable: [ram_m, mode, alive]}], ...], "lost": [[sim t s, cable], ...],
-"max_step_m": {cable: m}, "exit_code": n}. For tests that cannot put the plant in their own
-process (another network namespace).
+liveliness is alive; and every command age the plant measures (its sensor-to-ram latency, the
+figure behind command_age_*_ms on its /diagnostics: wall time from a sample to the arrival of a
+tendon's command answering it), with the wall time it was measured, and its missed ticks as they
+grow. At the end (duration reached, SIGINT or SIGTERM) it writes them to OUT.json as
+{"steps": [[t_s, k, {cable: [ram_m, mode, alive]}], ...], "lost": [[sim t s, cable], ...],
+"max_step_m": {cable: m}, "exit_code": n, "ages": [[t_s, age_s], ...], "missed": [[t_s, k,
+missed ticks so far], ...] (one entry each time the count grew), "missed_steps": n}. For tests
+that cannot put the plant in their own process (another network namespace).
 """
 
 from __future__ import annotations
@@ -26,17 +30,36 @@ from bridge_graph.contract import CABLES
 from bridge_plant.plant_node import PlantNode
 
 
+class TimedAges(list[float]):
+    """The plant's latency_record: every command age (s), and in `at` when it was measured
+    (time.monotonic(), s)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.at: list[float] = []
+
+    def append(self, age_s: float) -> None:
+        self.at.append(time.monotonic())
+        super().append(age_s)
+
+
 def main(argv: list[str]) -> int:
     """Run the plant until it finishes; write the record to argv[1]; its exit code."""
     out = Path(argv[1])
     rclpy.init(args=argv[1:])
     node = PlantNode()
     steps: list[list[Any]] = []
+    missed: list[list[Any]] = []
+    ages = TimedAges()
+    node.latency_record = ages
     step = node.plant.step
 
     def recording_step(ram: dict[str, float]) -> bool:
         rams = {c: [ram[c], node.guard[c].mode.value, node.alive[c]] for c in CABLES}
-        steps.append([time.monotonic(), node.plant.k, rams])
+        now = time.monotonic()
+        steps.append([now, node.plant.k, rams])
+        if node.missed_steps != (missed[-1][2] if missed else 0):
+            missed.append([now, node.plant.k, node.missed_steps])
         return bool(step(ram))
 
     node.plant.step = recording_step  # type: ignore[method-assign, assignment]
@@ -62,6 +85,9 @@ def main(argv: list[str]) -> int:
             "lost": node.lost,
             "max_step_m": {c: node.guard[c].max_step_m for c in CABLES},
             "exit_code": node.exit_code,
+            "ages": [list(a) for a in zip(ages.at, ages, strict=True)],
+            "missed": missed,
+            "missed_steps": node.missed_steps,
         }
         out.write_text(json.dumps(record))
         ex.remove_node(node)
