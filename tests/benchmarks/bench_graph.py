@@ -10,6 +10,8 @@ measured in the same run:
 - ping-pong: bare rclpy round trip between two processes (the middleware's floor), with the
   graph's own message types (AnchorageState out, TendonCommand back) and QoS, for the
   single-threaded executor and rclpy.experimental.EventsExecutor (spun with spin_once only);
+  its two sides are also this script's hidden roles (`--role pong|ping --executor KIND`, the
+  ping printing its round trips as JSON), which bench_across_hosts.py runs on two hosts;
 - lockstep: full-graph steps per second and times real time at 200 Hz, (1) one process per node
   (plant + 4 tendons; + monitor + supervisor), (2) all nodes in one process on a
   SingleThreadedExecutor, (3) the same on an EventsExecutor; beside the in-process simulator
@@ -52,6 +54,7 @@ from bridge_bringup.runner import die_with_parent
 
 HERE = Path(__file__).resolve()
 sys.path.insert(0, str(HERE.parents[1]))  # tests/, for support.ros_domain
+from support.latency import percentiles_us  # noqa: E402
 from support.ros_domain import claim_domain  # noqa: E402
 
 RATE_HZ = 200.0
@@ -148,17 +151,6 @@ class Children:
         return removed
 
 
-def percentiles_us(samples_s: list[float] | np.ndarray) -> dict[str, float]:
-    a = np.asarray(samples_s, dtype=float) * 1e6
-    return {
-        "n": int(a.size),
-        "p50_us": float(np.percentile(a, 50)),
-        "p99_us": float(np.percentile(a, 99)),
-        "max_us": float(a.max()),
-        "mean_us": float(a.mean()),
-    }
-
-
 def intake_rate(t_s: np.ndarray) -> dict[str, float]:
     """Messages per second from receive times (s): first to last, and over the middle 80 %
     (the sustained rate, without the reliable-repair tail after the burst)."""
@@ -236,6 +228,67 @@ def role_pong(executor_kind: str, max_s: float) -> int:
     return 0
 
 
+def dds_ping(kind: str, n: int, warmup: int = 200) -> tuple[list[float], int]:
+    """The ping side of the ping-pong with a role_pong process: `n` round trips (s) after
+    `warmup` unrecorded ones, one in flight, on a `kind` executor; and how many were lost (no
+    answer within 2 s)."""
+    import rclpy
+
+    from bridge_msgs.msg import AnchorageState, TendonCommand
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("bench_ping", context=ctx)
+    pub = node.create_publisher(AnchorageState, "/bench/ping", graph_qos())
+    got: dict[str, int] = {"seq": -1}
+    node.create_subscription(
+        TendonCommand,
+        "/bench/pong",
+        lambda m: got.__setitem__("seq", m.header.stamp.nanosec),
+        graph_qos(),
+    )
+    ex = make_executor(kind, ctx)
+    ex.add_node(node)
+    rtt: list[float] = []
+    lost = 0
+    try:
+        ok = spin_until(
+            ex,
+            lambda: pub.get_subscription_count() > 0 and node.count_publishers("/bench/pong") > 0,
+            30.0,
+        )
+        if not ok:
+            raise RuntimeError("ping-pong: the pong process did not connect")
+        msg = AnchorageState()
+        msg.cable_id = "a_left"
+        # the first answer proves both directions are matched
+        seq = 1
+        while got["seq"] < 0:
+            msg.header.stamp.nanosec = seq
+            pub.publish(msg)
+            spin_until(ex, lambda: got["seq"] >= 0, 0.2)
+        for i in range(warmup + n):
+            seq = 1000 + i
+            msg.header.stamp.nanosec = seq
+            msg.displacement_m = float(i)
+            t0 = time.perf_counter()
+            pub.publish(msg)
+            while got["seq"] != seq:
+                ex.spin_once(timeout_sec=1.0)
+                if time.perf_counter() - t0 > 2.0:
+                    lost += 1
+                    break
+            else:
+                if i >= warmup:
+                    rtt.append(time.perf_counter() - t0)
+    finally:
+        with contextlib.suppress(Exception):
+            ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    return rtt, lost
+
+
 def role_sink(topic: str, idle_s: float, max_s: float) -> int:
     """Bare raw subscriber: count messages on topic; print JSON after idle_s without any."""
     import rclpy
@@ -291,66 +344,13 @@ class Bench:
 
     # -- ping-pong ---------------------------------------------------------------------------
     def pingpong(self, kind: str, n: int, warmup: int = 200) -> dict[str, Any]:
-        import rclpy
-
-        from bridge_msgs.msg import AnchorageState, TendonCommand
-
         self.say(f"ping-pong ({kind} executor, {n} round trips)")
         child = self.children.start(
             self.child_argv("--role", "pong", "--executor", kind), self.logdir / f"pong_{kind}.log"
         )
-        ctx = rclpy.Context()
-        rclpy.init(context=ctx)
-        node = rclpy.create_node("bench_ping", context=ctx)
-        pub = node.create_publisher(AnchorageState, "/bench/ping", graph_qos())
-        got: dict[str, int] = {"seq": -1}
-        node.create_subscription(
-            TendonCommand,
-            "/bench/pong",
-            lambda m: got.__setitem__("seq", m.header.stamp.nanosec),
-            graph_qos(),
-        )
-        ex = make_executor(kind, ctx)
-        ex.add_node(node)
-        rtt: list[float] = []
-        lost = 0
         try:
-            ok = spin_until(
-                ex,
-                lambda: (
-                    pub.get_subscription_count() > 0 and node.count_publishers("/bench/pong") > 0
-                ),
-                30.0,
-            )
-            if not ok:
-                raise RuntimeError("ping-pong: the pong process did not connect")
-            msg = AnchorageState()
-            msg.cable_id = "a_left"
-            # the first answer proves both directions are matched
-            seq = 1
-            while got["seq"] < 0:
-                msg.header.stamp.nanosec = seq
-                pub.publish(msg)
-                spin_until(ex, lambda: got["seq"] >= 0, 0.2)
-            for i in range(warmup + n):
-                seq = 1000 + i
-                msg.header.stamp.nanosec = seq
-                msg.displacement_m = float(i)
-                t0 = time.perf_counter()
-                pub.publish(msg)
-                while got["seq"] != seq:
-                    ex.spin_once(timeout_sec=1.0)
-                    if time.perf_counter() - t0 > 2.0:
-                        lost += 1
-                        break
-                else:
-                    if i >= warmup:
-                        rtt.append(time.perf_counter() - t0)
+            rtt, lost = dds_ping(kind, n, warmup)
         finally:
-            with contextlib.suppress(Exception):
-                ex.shutdown()
-            node.destroy_node()
-            rclpy.try_shutdown(context=ctx)
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(child.pid, signal.SIGINT)
             with contextlib.suppress(subprocess.TimeoutExpired):
@@ -811,6 +811,24 @@ def print_table(r: dict[str, Any], out: Any = sys.stdout) -> None:
             )
 
 
+def report(
+    r: dict[str, Any],
+    t_start: float,
+    table: Callable[[dict[str, Any]], None],
+    logdir: Path,
+    json_out: Path | None,
+) -> int:
+    """The end of a benchmark run: the load and the wall time (since t_start, monotonic s) into
+    `r`, its table printed, `r` written as JSON to `json_out` if given; exit code 0."""
+    r["load_end"] = load()
+    r["wall_s"] = time.monotonic() - t_start
+    table(r)
+    print(f"\n(total {r['wall_s']:.0f} s; logs in {logdir})")
+    if json_out:
+        json_out.write_text(json.dumps(r, indent=1))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="bench_graph", description=__doc__.split("\n\n")[0])
     p.add_argument(
@@ -833,11 +851,15 @@ def main(argv: list[str] | None = None) -> int:
         help="comma-separated sections to run",
     )
     p.add_argument("--json", type=Path, help="also write the results as JSON here")
-    p.add_argument("--role", choices=("pong", "sink"), help=argparse.SUPPRESS)
+    p.add_argument("--role", choices=("ping", "pong", "sink"), help=argparse.SUPPRESS)
     p.add_argument("--executor", default="single", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.role == "pong":
         return role_pong(args.executor, max_s=120.0)
+    if args.role == "ping":  # against a pong process started elsewhere: JSON on stdout
+        rtt, lost = dds_ping(args.executor, args.pings)
+        print(json.dumps({"rtt_s": rtt, "lost": lost}), flush=True)
+        return 0
     if args.role == "sink":
         return role_sink("/bench/burst", idle_s=2.0, max_s=120.0)
     try:
@@ -919,13 +941,7 @@ def main(argv: list[str] | None = None) -> int:
         removed = b.children.clean_shm()
         if removed:
             b.say(f"removed {len(removed)} stale /dev/shm/fastrtps_* files")
-    r["load_end"] = load()
-    r["wall_s"] = time.monotonic() - t_start
-    print_table(r)
-    print(f"\n(total {r['wall_s']:.0f} s; logs in {b.logdir})")
-    if args.json:
-        args.json.write_text(json.dumps(r, indent=1))
-    return 0
+    return report(r, t_start, print_table, b.logdir, args.json)
 
 
 if __name__ == "__main__":

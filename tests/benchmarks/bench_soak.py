@@ -67,6 +67,7 @@ sys.path.insert(0, str(HERE.parent))
 from bench_graph import CHILD_ENV, Children, load, machine, machine_line  # noqa: E402
 
 from bridge_graph import contract  # noqa: E402
+from support.diagnostics import last_diagnostics  # noqa: E402
 from support.ros_domain import claim_domain  # noqa: E402
 
 RUN = HERE.parents[2] / "ros_ws" / "bin" / "bridge-run"
@@ -366,19 +367,6 @@ def process_table(
 
 
 # -- the bag ---------------------------------------------------------------------------------
-def last_diagnostics(bag: Path) -> dict[str, dict[str, str]]:
-    """The values of the last /diagnostics status of each status name in the bag."""
-    from bridge_monitor.bag_reader import iter_messages
-    from bridge_monitor.bag_types import deserialize, typestore
-
-    store = typestore()
-    last: dict[str, dict[str, str]] = {}
-    for m in iter_messages(bag, [contract.DIAGNOSTICS_TOPIC]):
-        for st in deserialize(m.msgtype, m.data, store).status:
-            last[st.name] = {kv.key: kv.value for kv in st.values}
-    return last
-
-
 def first_samples(bag: Path, topics: list[str], rate_hz: float) -> dict[str, int]:
     """Per topic, the sample number round(stamp * rate) of its first message in the bag (from
     the header stamp, or the Clock of /clock); reads only the bag's beginning."""
