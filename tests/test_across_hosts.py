@@ -50,7 +50,7 @@ from bridge_plant.bridge import load_bridge
 from bridge_plant.sensors import SensorNoiseConfig
 from support.fastdds_shm import cleanup_shm, shm_files, shm_names
 from support.graph_digests import bag_digests, topic_payloads
-from support.host_graph import group_spec, start_logged, stop
+from support.host_graph import group_argv, start_logged, stop
 from support.netns import NETNS_PREFIX, LinkBytes, Network, hosts_or_skip, list_netns
 
 pytestmark = pytest.mark.ros
@@ -119,20 +119,9 @@ def _run_graph(net: Network, root: Path) -> CrossRun:
     logs = root / "logs"
     logs.mkdir()
     bag = root / "bag"
-    group = [sys.executable, "-m", "bridge_bringup.node_group"]
     plant = spec["plant"]
-    argv = {
-        "control_room": [
-            *group, str(group_spec(root / "control_room.json", [spec["monitor"]])),
-            "--main", "monitor", "--record", str(bag),
-        ],
-        "deck": ["ros2", "run", plant.package, plant.executable, *plant.ros_args()],
-        "anchorages": [
-            *group,
-            str(group_spec(root / "anchorages.json", [spec[n] for n in PLACES["anchorages"]])),
-            "--main", "supervisor", "--executor", "events",
-        ],
-    }  # fmt: skip
+    argv = group_argv(spec, PLACES["anchorages"], root, bag)
+    argv["deck"] = ["ros2", "run", plant.package, plant.executable, *plant.ros_args()]
     procs: dict[str, subprocess.Popen[str]] = {}
     shm: dict[str, set[str]] = {h: set() for h in PLACES}
     pids: dict[str, set[int]] = {h: set() for h in PLACES}
