@@ -19,6 +19,22 @@ One run (tests/fixtures/across_hosts.yaml: 6 s of simulated time at 100 Hz) serv
   while a participant with the built-in transports, the control, did;
 - the namespaces, links and bridge are gone afterwards.
 
+Then the realtime graph across the same hosts (tests/support/realtime_hosts.py on
+tests/fixtures/realtime_hosts.yaml: the plant at 200 Hz for 20 s on the wall clock, the tendons
+and the supervisor on the wall clock, so nothing on the anchorages takes /clock), a UDP
+ping-pong between the deck and the anchorages beside it; one run serves three tests:
+
+- every deck sample from the recorder's first to the plant's last is in the bag, and each
+  host's link carried at least the messages that had to cross it;
+- the rams followed their tendons: every position the plant's guards applied while following
+  is a command the tendon sent (as the control room recorded it), or a step of a slew toward
+  one at the velocity limit, and every ram moved;
+- the latency figures are there and finite: the plant's last /diagnostics in the bag carries
+  its command-age percentiles (within the range of the ages the plant measured), the
+  sensor-to-ram latency of the steady state and the ping-pong's round trips
+  (tests/support/latency.py), and their ratios. No timing bound is asserted: the figures and
+  their goals are tests/benchmarks/bench_across_hosts.py's (BENCHMARKS.md).
+
 Then, on a network that drops multicast, discovery works with ROS_STATIC_PEERS only; and where
 the kernel refuses network namespaces (no CAP_NET_ADMIN) the tests are skipped, with the reason
 in one line.
@@ -28,6 +44,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import re
 import select
@@ -39,19 +56,30 @@ from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
+from rclpy.serialization import deserialize_message
 
 from bridge_bringup import fastdds
 from bridge_bringup.scenario import load_scenario
 from bridge_bringup.sim_bag import run_to_bag
 from bridge_graph import contract
-from bridge_graph.contract import CABLES, command_topic, law_topic
+from bridge_graph.contract import CABLES, command_topic, law_topic, sample_index, time_ns
 from bridge_monitor.schema import MONITOR
+from bridge_msgs.msg import DeckState, TendonCommand
 from bridge_plant.bridge import load_bridge
 from bridge_plant.sensors import SensorNoiseConfig
+from support.diagnostics import last_diagnostics
 from support.fastdds_shm import cleanup_shm, shm_files, shm_names
 from support.graph_digests import bag_digests, topic_payloads
 from support.host_graph import group_argv, start_logged, stop
+from support.latency import latency_figures, ratios, rtt_figures
 from support.netns import NETNS_PREFIX, LinkBytes, Network, hosts_or_skip, list_netns
+from support.realtime_hosts import (
+    RealtimeRun,
+    graph_environment,
+    plant_rate_hz,
+    realtime_scenario,
+    run_realtime,
+)
 
 pytestmark = pytest.mark.ros
 REPO = Path(__file__).resolve().parents[1]
@@ -241,12 +269,15 @@ def payload_bytes(bag: Path) -> dict[str, int]:
     return sizes
 
 
-def lower_bounds(sizes: dict[str, int]) -> dict[str, LinkBytes]:
+def lower_bounds(
+    sizes: dict[str, int], anchorages_need: list[str] = ANCHORAGES_NEED
+) -> dict[str, LinkBytes]:
     """The least each host's link must carry, bytes: the messages that had to cross it, each
     counted once per host that subscribes to it, as payload_bytes counts them (no RTPS
-    message, UDP, IP or Ethernet header, no discovery, heartbeat or acknowledgement)."""
+    message, UDP, IP or Ethernet header, no discovery, heartbeat or acknowledgement);
+    `anchorages_need`: what the anchorages subscribe to of the deck's topics."""
     deck = sum(sizes[t] for t in DECK_TOPICS)  # to the control room's recorder
-    to_tendons = sum(sizes[t] for t in ANCHORAGES_NEED)  # samples, clock, wind
+    to_tendons = sum(sizes[t] for t in anchorages_need)  # samples (clock), wind
     commands = sum(sizes[command_topic(c)] for c in CABLES)  # to the plant and the recorder
     laws = sum(sizes[law_topic(c)] for c in CABLES)  # to the recorder
     return {
@@ -296,6 +327,102 @@ def test_no_process_of_the_graph_used_shared_memory(cross_run: CrossRun) -> None
 def test_the_namespaces_are_removed_afterwards(cross_run: CrossRun) -> None:
     assert not cross_run.leftovers, cross_run.leftovers
     assert not [n for n in list_netns() if n.endswith(f"p{os.getpid()}")]
+
+
+#: The realtime graph's rate (tests/fixtures/realtime_hosts.yaml), Hz.
+REALTIME_HZ = plant_rate_hz(realtime_scenario())
+#: What the anchorages take of the deck's topics in realtime (the tendons and the supervisor on
+#: the wall clock: no /clock).
+REALTIME_ANCHORAGES_NEED = [*map(contract.anchorage_topic, CABLES), contract.WIND_TOPIC]
+
+
+@pytest.fixture(scope="module")
+def realtime_run(tmp_path_factory: pytest.TempPathFactory) -> RealtimeRun:
+    root = tmp_path_factory.mktemp("realtime_hosts")
+    with hosts_or_skip(list(PLACES)) as net:
+        env = fastdds.udp_environment(base=graph_environment())
+        run = run_realtime(net, root, realtime_scenario(), env)
+    figures = latency_figures(run.record, REALTIME_HZ)
+    shown = {
+        "latency_us": figures["latency"], "missed_steps": figures["missed_steps"],
+        "udp_beside_us": rtt_figures(run.ping, since=figures["since"]), "cpu_s": run.cpu_s,
+        "link_bytes": {h: vars(b) for h, b in run.link_bytes.items()}, "t": run.timings_s,
+        "udp_receive_buffer_errors": run.udp_errors,
+    }  # fmt: skip
+    print(f"\nrealtime across hosts: {json.dumps(shown)}")
+    return run
+
+
+def _commands(bag: Path) -> dict[str, list[TendonCommand]]:
+    """The bag's tendon commands, per cable."""
+    return {
+        c: [deserialize_message(m, TendonCommand) for m in topic_payloads(bag, command_topic(c))]
+        for c in CABLES
+    }
+
+
+def test_realtime_across_hosts_the_samples_crossed_the_links(realtime_run: RealtimeRun) -> None:
+    rec = realtime_run.record
+    assert rec["exit_code"] == 0, f"the plant ended with {rec['exit_code']}; see the logs"
+    assert realtime_run.stopped == {"deck": 0, "anchorages": 0, "control_room": 0}
+    duration = float(realtime_scenario().duration_s)
+    last = rec["steps"][-1][1] + 1  # the sample the last step made
+    assert last == round(duration * REALTIME_HZ)  # every tick a step (0 .. last - 1)
+    deck = [
+        deserialize_message(m, DeckState)
+        for m in topic_payloads(realtime_run.bag, contract.DECK_TOPIC)
+    ]
+    ks = [sample_index(time_ns(m.header.stamp), REALTIME_HZ) for m in deck]
+    assert ks and ks == list(range(ks[0], last + 1)), "a gap in the deck samples"
+    bounds = lower_bounds(payload_bytes(realtime_run.bag), REALTIME_ANCHORAGES_NEED)
+    for host, least in bounds.items():
+        got = realtime_run.link_bytes[host]
+        assert got.sent >= least.sent and got.received >= least.received, (host, got, least)
+    assert min(b.received for b in bounds.values()) > 100_000  # real traffic, not discovery
+
+
+def test_realtime_across_hosts_the_rams_follow_their_tendons(realtime_run: RealtimeRun) -> None:
+    """While its guard follows a live tendon, a ram's position is, at every step, a command its
+    tendon sent (bit for bit), or one step of a slew toward one at the velocity limit."""
+    rec = realtime_run.record
+    commands = _commands(realtime_run.bag)
+    nominal = {c: m / (1 + 1e-6) for c, m in rec["max_step_m"].items()}  # the slew's step
+    for c in CABLES:
+        sent = {m.ram_displacement_m for m in commands[c]}
+        following = [r[c][0] for _t, _k, r in rec["steps"] if r[c][1] == "follow" and r[c][2]]
+        first = next((i for i, x in enumerate(following) if x in sent), None)
+        assert first is not None, f"{c}: the ram never took a command its tendon sent"
+        applied = following[first:]
+        assert max(map(abs, applied)) > 1e-4, f"{c}: the ram did not move"
+        odd = [
+            (i, b)
+            for i, (a, b) in enumerate(zip(applied, applied[1:], strict=False), 1)
+            if b not in sent and not math.isclose(abs(b - a), nominal[c], rel_tol=1e-9)
+        ]
+        assert not odd, (c, len(odd), len(applied), odd[:5])
+
+
+def test_realtime_across_hosts_the_latency_figures_are_there_and_finite(
+    realtime_run: RealtimeRun,
+) -> None:
+    rec = realtime_run.record
+    diag = last_diagnostics(realtime_run.bag)["bridge_plant: plant"]
+    p50, p99, top = (float(diag[f"command_age_{q}_ms"]) for q in ("p50", "p99", "max"))
+    assert all(map(math.isfinite, (p50, p99, top))) and 0 < p50 <= p99 <= top, diag
+    assert int(diag["missed_steps"]) >= 0
+    # the same measurement as the plant's record of every age (the last diagnostics in the bag
+    # may come before the last ages)
+    ages_ms = [1e3 * a for _t, a in rec["ages"]]
+    assert min(ages_ms) - 1e-3 <= p50 and top <= max(ages_ms) + 1e-3, (diag, max(ages_ms))
+    assert len(ages_ms) <= len(CABLES) * (len(rec["steps"]) + 1)  # one a cable and sample
+    fig = latency_figures(rec, REALTIME_HZ)
+    lat = fig["latency"]
+    assert lat["n"] > 0 and fig["steps"] > 0, fig
+    assert all(math.isfinite(lat[q]) and lat[q] > 0 for q in ("p50_us", "p99_us", "max_us"))
+    assert fig["missed_steps"] == rec["missed_steps"] - fig["missed_before"] >= 0
+    rtt = rtt_figures(realtime_run.ping, since=fig["since"])
+    assert rtt["n"] > 0 and all(math.isfinite(rtt[q]) and rtt[q] > 0 for q in ("p50_us", "p99_us"))
+    assert all(map(math.isfinite, ratios(lat, rtt).values()))
 
 
 @pytest.mark.parametrize("dropped", ["net_admin", "net_admin,sys_admin"])
