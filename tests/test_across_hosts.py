@@ -346,6 +346,7 @@ def realtime_run(tmp_path_factory: pytest.TempPathFactory) -> RealtimeRun:
     shown = {
         "latency_us": figures["latency"], "missed_steps": figures["missed_steps"],
         "udp_beside_us": rtt_figures(run.ping, since=figures["since"]), "cpu_s": run.cpu_s,
+        "waited_for_a_cpu_s": run.waited_s,
         "link_bytes": {h: vars(b) for h, b in run.link_bytes.items()}, "t": run.timings_s,
         "udp_receive_buffer_errors": run.udp_errors,
     }  # fmt: skip

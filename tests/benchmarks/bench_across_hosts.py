@@ -36,8 +36,11 @@ missed ticks are the plant's (timer ticks skipped because a tick came more than 
 late). Ratios: its p50 and p99 over each ping-pong's, of the same configuration and run (the
 ping-pong beside the graph over the same steady state). Beside them the plant's last
 /diagnostics as the control room recorded it (p50 and p99 of the last 10 s, max of the run),
-each host's CPU time over the plant's run, what the deck's link carried, and the datagrams the
-kernel dropped for full receive buffers (RcvbufErrors).
+each host's CPU time over the plant's run (per plant step too) and how long its main thread
+waited for a CPU, where the plant's main thread was (running or waiting for a CPU, or asleep in
+which kernel function) during its steps longer than two periods and during the others, what the
+deck's link carried per step, and the datagrams the kernel dropped for full receive buffers
+(RcvbufErrors). On this machine the three "hosts" share its cores: a real host has its own.
 
 Isolation: a ROS_DOMAIN_ID of its own (the test sessions' lock files); the namespaces are
 removed at the end, also on an error or Ctrl-C; every process started is stopped.
@@ -64,7 +67,13 @@ from bench_graph import load, machine, machine_line, report  # noqa: E402
 from bridge_bringup import fastdds  # noqa: E402
 from support.diagnostics import last_diagnostics  # noqa: E402
 from support.host_graph import OneHost, stop  # noqa: E402
-from support.latency import WARM_S, latency_figures, ratios, rtt_figures  # noqa: E402
+from support.latency import (  # noqa: E402
+    WARM_S,
+    latency_figures,
+    ratios,
+    rtt_figures,
+    thread_states,
+)
 from support.netns import NetnsRefusedError, Network  # noqa: E402
 from support.realtime_hosts import (  # noqa: E402
     PING_HZ,
@@ -83,6 +92,9 @@ BENCH_GRAPH = HERE.parent / "bench_graph.py"
 PLANT_STATUS = "bridge_plant: plant"
 #: The configurations: their labels.
 LABELS = {"across": "across hosts (veth, UDP profile)", "one_host": "one host (shared memory)"}
+#: A step longer than this many periods is a long one (the plant's main thread's state during
+#: those is shown beside its state during the others).
+LONG_STEPS = 2.0
 #: How long a ping-pong may take, s.
 PING_TIMEOUT_S = 300.0
 
@@ -178,7 +190,10 @@ def measure(
     res["diagnostics"] = last_diagnostics(run.bag).get(PLANT_STATUS, {})
     res["plant_exit"] = run.stopped
     res["plant_s"] = run.timings_s.get("plant_s")
+    res["steps_total"] = len(run.record["steps"])
     res["cpu_s"] = run.cpu_s
+    res["waited_s"] = run.waited_s
+    res["thread_states"] = thread_states(run.record, run.plant_thread, LONG_STEPS / rate)
     res["link_bytes"] = {h: vars(b) for h, b in run.link_bytes.items()}
     res["udp_rcvbuf_errors"] = run.udp_errors
     res["logs"] = str(run.logs)
@@ -195,6 +210,7 @@ def print_table(r: dict[str, Any], out: Any = sys.stdout) -> None:
     def w(line: str = "") -> None:
         print(line, file=out)
 
+    rate = r["rate_hz"]
     w(machine_line(r["machine"]))
     w(f"load average (1/5/15 min): start {r['load_start']}, end {r['load_end']}")
     for name, c in r["configs"].items():
@@ -259,24 +275,33 @@ def print_table(r: dict[str, Any], out: Any = sys.stdout) -> None:
     w()
     w(
         "the plant's last /diagnostics in the bag (command_age p50 / p99 of its last 10 s, max of "
-        "the run, ms; missed_steps); CPU over the plant's run (s, and % of one core)"
+        "the run, ms; missed_steps); CPU time over the plant's run (s, % of one core, ms a step)"
     )
     for name, c in r["configs"].items():
         if "diagnostics" not in c:
             continue
-        d, wall = c["diagnostics"], c.get("plant_s") or float("nan")
+        d, wall, n = c["diagnostics"], c.get("plant_s") or float("nan"), c["steps_total"]
         keys = ("command_age_p50_ms", "command_age_p99_ms", "command_age_max_ms", "missed_steps")
-        cpu = ", ".join(f"{h} {s:.1f} s ({100 * s / wall:.0f} %)" for h, s in c["cpu_s"].items())
+        cpu = ", ".join(
+            f"{h} {s:.1f} s ({100 * s / wall:.0f} %, {1e3 * s / n:.2f} ms; main thread waited "
+            f"{c['waited_s'][h]:.1f} s for a CPU)"
+            for h, s in c["cpu_s"].items()
+        )
         w(
             f"- {LABELS[name]}: "
             + " / ".join(d.get(k, "n/a") for k in keys)
-            + f"; plant's run {wall:.1f} s wall; CPU {cpu}"
+            + f"; the plant's run: {n} steps in {wall:.1f} s; CPU {cpu}"
         )
+        for kind, label in (("long", f"longer than {LONG_STEPS:g} periods"), ("other", "other")):
+            states = c["thread_states"][kind]
+            total = sum(states.values()) or 1
+            top = ", ".join(f"{k} {100 * v / total:.0f} %" for k, v in list(states.items())[:4])
+            w(f"  the plant's main thread in its {label} steps ({total} samples): {top}")
         if c.get("link_bytes"):
-            deck = c["link_bytes"]["deck"]
+            out_b, in_b = (c["link_bytes"]["deck"][k] / n for k in ("sent", "received"))
             w(
-                f"  deck's link: {8e-6 * deck['sent'] / wall:.2f} Mbit/s out, "
-                f"{8e-6 * deck['received'] / wall:.2f} Mbit/s in (run's mean); UDP receive-buffer "
+                f"  deck's link: {out_b / 1e3:.2f} kB out and {in_b / 1e3:.2f} kB in a step "
+                f"({8e-6 * out_b * rate:.2f} Mbit/s out at {rate:g} Hz); UDP receive-buffer "
                 f"drops {c['udp_rcvbuf_errors']}"
             )
 
@@ -310,6 +335,7 @@ def main(argv: list[str] | None = None) -> int:
         "duration_s": args.duration,
         "warm_s": args.warm_s,
         "ping_hz": args.ping_hz,
+        "rate_hz": plant_rate_hz(realtime_scenario(args.duration)),
         "configs": {},
     }
     t0 = time.monotonic()

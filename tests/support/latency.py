@@ -96,3 +96,24 @@ def ratios(latency: Mapping[str, float], rtt: Mapping[str, float]) -> dict[str, 
         else float("nan")
         for q in ("p50", "p99")
     }
+
+
+def thread_states(
+    record: Mapping[str, Any], samples: Sequence[tuple[float, str, str]], longer_than_s: float
+) -> dict[str, dict[str, int]]:
+    """Where the plant's main thread was (realtime_hosts.ThreadSampler's samples) during its
+    steps longer than `longer_than_s` and during the others, from the loop closed on: per
+    "R" (running, or waiting for a CPU) or "S <kernel function>" (asleep there), how many
+    samples, most first."""
+    closed = loop_closed_at(record)
+    t = np.asarray([s[0] for s in record["steps"]])
+    t = t[t >= (closed if closed is not None else np.inf)]
+    out: dict[str, dict[str, int]] = {"long": {}, "other": {}}
+    for when, state, where in samples:
+        i = int(np.searchsorted(t, when))
+        if not 0 < i < t.size:
+            continue
+        kind = "long" if t[i] - t[i - 1] > longer_than_s else "other"
+        key = state if state == "R" else f"{state} {where}"
+        out[kind][key] = out[kind].get(key, 0) + 1
+    return {k: dict(sorted(v.items(), key=lambda kv: -kv[1])) for k, v in out.items()}

@@ -15,6 +15,11 @@ control room has discovered the anchorages). A UDP echo (udp_pingpong.py) runs o
 from the start, and from just before the plant to its end "deck" pings it at `ping_hz`, one
 round trip in flight, over the same links as the samples and the commands. After the plant's
 end (it flushes its last samples to the recorder), the groups are stopped with SIGINT.
+
+Beside them, over the plant's run: each host's process's CPU time and how long its main thread
+waited on a run queue for a CPU (/proc), the plant's main thread's state every 10 ms
+(ThreadSampler), and across namespaces the links' byte counters and the hosts' UDP
+receive-buffer drops.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ import os
 import select
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -52,10 +58,12 @@ PLACES = {
 PING_HZ = 100.0
 #: How long the anchorages and the control room may take to come up, a node group to stop, s.
 START_TIMEOUT_S, STOP_TIMEOUT_S = 60.0, 20.0
+#: The plant's run may take this many times its duration (a hang beyond it).
+RUN_FACTOR = 5.0
 #: After the plant's end, how long the control room has to take the last messages, s.
 SETTLE_S = 2.0
-#: How often progress is reported, s.
-PROGRESS_S = 10.0
+#: How often progress is reported, s; how often the plant's main thread is looked at, s.
+PROGRESS_S, THREAD_SAMPLE_S = 10.0, 0.01
 
 
 @dataclass
@@ -68,6 +76,8 @@ class RealtimeRun:
     ping: dict[str, Any]  # udp_pingpong.py's, from "deck" to "anchorages"
     stopped: dict[str, int | None]  # the groups' exit codes (None: killed), and the deck's
     cpu_s: dict[str, float] = field(default_factory=dict)  # each host's CPU time in the run
+    waited_s: dict[str, float] = field(default_factory=dict)  # its main thread's for a CPU
+    plant_thread: list[tuple[float, str, str]] = field(default_factory=list)  # ThreadSampler's
     link_bytes: dict[str, LinkBytes] = field(default_factory=dict)  # across hosts only
     udp_errors: dict[str, int] = field(default_factory=dict)  # RcvbufErrors added, per host
     timings_s: dict[str, float] = field(default_factory=dict)
@@ -95,13 +105,46 @@ def graph_environment(base: Mapping[str, str] | None = None) -> dict[str, str]:
     return env
 
 
-def cpu_s(pid: int) -> float | None:
-    """The CPU time (user + system, s) a process has used so far, None if it is gone."""
+def cpu_s(pid: int) -> tuple[float, float] | None:
+    """The CPU time (user + system, s) a process (all its threads) has used so far, and how
+    long its main thread has waited on a run queue for a CPU (s, /proc/PID/schedstat); None if
+    it is gone."""
     try:
         fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except OSError:
+        waited_ns = int(Path(f"/proc/{pid}/schedstat").read_text().split()[1])
+    except (OSError, IndexError):
         return None
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK"), waited_ns * 1e-9
+
+
+class ThreadSampler:
+    """A thread's scheduling state and where in the kernel it sleeps, every `period_s` while
+    it lives (from /proc/PID/stat and /proc/PID/wchan): `samples` of (time.monotonic() s,
+    state, wchan), state R (running, or runnable and waiting for a CPU) with wchan "0", S
+    (asleep in the kernel function wchan names: do_epoll_wait, futex_do_wait,
+    sock_alloc_send_pskb for a full socket send buffer, ...), D (uninterruptible)."""
+
+    def __init__(self, pid: int, period_s: float = THREAD_SAMPLE_S) -> None:
+        self.samples: list[tuple[float, str, str]] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, args=(pid, period_s), daemon=True)
+        self._thread.start()
+
+    def _run(self, pid: int, period_s: float) -> None:
+        stat, wchan = Path(f"/proc/{pid}/stat"), Path(f"/proc/{pid}/wchan")
+        while not self._stop.wait(period_s):
+            try:
+                state = stat.read_text().rsplit(")", 1)[1].split()[0]
+                where = wchan.read_text().strip() or "0"
+            except OSError:  # it ended
+                return
+            self.samples.append((time.monotonic(), state, where))
+
+    def stop(self) -> list[tuple[float, str, str]]:
+        """Stop sampling; the samples."""
+        self._stop.set()
+        self._thread.join()
+        return self.samples
 
 
 def _up(logs: Path) -> bool:
@@ -198,15 +241,19 @@ def run_realtime(
         )
         procs["deck"] = start_logged(hosts, "deck", argv["deck"], env, logs / "deck.log")
         started = time.monotonic()
-        # the plant's run, with any skipped ticks, plus its start and flush
-        timeout = 2 * scenario.duration_s + START_TIMEOUT_S
+        # (`ip netns exec` execs the command: the process is the plant's, its pid the main
+        # thread's, which runs the executor: the timer's ticks, the publishes, the commands)
+        sampler = ThreadSampler(procs["deck"].pid)
+        # the plant's run with its skipped ticks (on a busy machine it may take several times
+        # its duration: a skipped tick is no sample), its start and its flush
+        timeout = RUN_FACTOR * scenario.duration_s + START_TIMEOUT_S
         last_say, last_bytes = started, before.get("deck")
-        cpu0 = {h: cpu_s(p.pid) or 0.0 for h, p in procs.items() if h != "deck"}
-        cpu: dict[str, float] = {}
+        cpu0 = {h: cpu_s(p.pid) or (0.0, 0.0) for h, p in procs.items() if h != "deck"}
+        cpu: dict[str, tuple[float, float]] = {}
         while procs["deck"].poll() is None and time.monotonic() - started < timeout:
             time.sleep(0.2)
             for host, proc in procs.items():  # the last sample before the plant ends
-                cpu[host] = cpu_s(proc.pid) or cpu.get(host, 0.0)
+                cpu[host] = cpu_s(proc.pid) or cpu.get(host, (0.0, 0.0))
             now = time.monotonic()
             if say is not None and now - last_say >= PROGRESS_S:
                 line = f"plant running {now - started:.0f} s of {scenario.duration_s:g} s"
@@ -219,7 +266,10 @@ def run_realtime(
                 say(f"{line}, tendons seen alive {min(alive, len(CABLES))}/{len(CABLES)}")
                 last_say = now
         timings["plant_s"] = round(time.monotonic() - started, 2)
-        cpu_run = {h: round(c - cpu0.get(h, 0.0), 2) for h, c in cpu.items()}
+        plant_thread = sampler.stop()
+        zero = (0.0, 0.0)
+        cpu_run = {h: round(c[0] - cpu0.get(h, zero)[0], 2) for h, c in cpu.items()}
+        waited = {h: round(c[1] - cpu0.get(h, zero)[1], 2) for h, c in cpu.items()}
         stopped["deck"] = procs["deck"].poll()
         if stopped["deck"] is None:
             raise RuntimeError(f"the plant did not end within {timeout:g} s; see {logs}")
@@ -238,6 +288,8 @@ def run_realtime(
         json.loads(ping_out.read_text()),
         stopped,
         cpu_run,
+        waited,
+        plant_thread,
         timings_s=timings,
     )
     if across:
