@@ -16,6 +16,7 @@ import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -418,8 +419,13 @@ def test_player_keeps_the_timing_scaled_by_rate(tmp_path: Path, probe: Probe) ->
     assert proc.wait(timeout=30) == 0, proc.stderr.read()
     wait_until(lambda: probe.count(WIND_TOPIC) == 11, 5, "11 messages")
     times = [t for t, _ in probe.received[WIND_TOPIC]]
-    span = times[-1] - times[0]
-    assert 0.2 < span < 0.75, span  # 1 s of bag time at rate 4: 0.25 s (rate 1 would be 1 s)
+    # the bag's 0.1 s spacing at rate 4: 0.025 s (rate 1 would be 0.1 s, no pacing 0). The
+    # median: on a loaded machine the first few arrive in a burst (a late start caught up, or
+    # this probe's thread waiting for the CPU), which shortened the whole span to 0.13-0.19 s
+    # in 7 of 8 runs at load 4-5 while the later ones kept the pace
+    spacing = float(np.median(np.diff(times)))
+    assert 0.015 < spacing < 0.05, [round(t - times[0], 3) for t in times]
+    assert times[-1] - times[0] < 0.75  # not rate 1 (1 s)
     assert [m.u_fluctuation_mps for _, m in probe.received[WIND_TOPIC]] == list(range(11))
     clocks = [time_s(m.clock) for _, m in probe.received[CLOCK_TOPIC]]
     assert len(clocks) >= 6  # 50 Hz over 0.25 s, and one at the start
