@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import pytest
@@ -42,6 +43,10 @@ def test_descendants_include_grandchildren() -> None:
         found = bench_soak.descendants(os.getpid())
         assert child.pid in found and grandchild in found
         assert bench_soak.parent_of(grandchild) == child.pid
+        # the shell prints the pid as it forks: the child may not have exec'd sleep yet
+        deadline = time.monotonic() + 5.0
+        while bench_soak.cmdline(grandchild) != ["sleep", "30"] and time.monotonic() < deadline:
+            time.sleep(0.01)
         assert bench_soak.cmdline(grandchild) == ["sleep", "30"]
     finally:
         os.kill(grandchild, 9)
