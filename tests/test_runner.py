@@ -386,6 +386,29 @@ def test_bridge_derived_parameters_come_from_the_scenario(tmp_path: Path) -> Non
     assert got["monitor"]["deck_rate_hz"] == 100.0 and got["monitor"]["bridge"] == "flexible"
 
 
+def test_tendons_on_the_stamps_need_a_lockstep_plant(tmp_path: Path) -> None:
+    """time_source stamps beside a lockstep plant loads; beside a realtime plant, or with no
+    plant in the scenario (a real deck), it is refused, naming the node and what to use."""
+    stamps = {**TENDON_PARAMS, "use_sim_time": False, "time_source": "stamps"}
+    for mode in ("lockstep", "realtime"):
+        nodes = {"plant": plant(5.0, 30.0, clock_mode=mode)}
+        nodes["tendon_a_left"] = {**tendon(), "parameters": stamps}
+        sc = write_scenario(tmp_path / f"{mode}.yaml", name=mode, nodes=nodes)
+        if mode == "lockstep":
+            load_scenario(str(sc))
+            continue
+        with pytest.raises(ScenarioError, match="tendon_a_left: time_source stamps beside a "
+                           "realtime plant.*use time_source clock"):  # fmt: skip
+            load_scenario(str(sc))
+    alone = write_scenario(
+        tmp_path / "alone.yaml",
+        name="alone",
+        nodes={"tendon_a_left": {**tendon(), "parameters": stamps}},
+    )
+    with pytest.raises(ScenarioError, match="no plant of the scenario"):
+        load_scenario(str(alone))
+
+
 def test_the_plant_guards_its_rams_with_the_tendons_limits(tmp_path: Path) -> None:
     """A ram's stroke and velocity limits, stated once for the tendons, apply at the plant's ram
     guard too; tendons that disagree are an error that says what to do."""

@@ -56,6 +56,16 @@ TENDON = NodeSchema(
         ),
         Param("input_depth", 100, "input QoS keep-last depth", range=(1, 10000), read_only=True),
         Param(
+            "time_source",
+            "clock",
+            "the tendon's time: clock (the node's ROS clock, /clock under use_sim_time, else "
+            "the host's; the watchdog sees a silent sensor) or stamps (the samples' stamps: no "
+            "/clock on the data path; only for a lockstep plant, whose samples come when the "
+            "graph steps, so a silent input is a paused graph, not a fault)",
+            choices=("clock", "stamps"),
+            read_only=True,
+        ),
+        Param(
             "input_rate_hz",
             0.0,
             "the input's sample rate, Hz, for counting lost samples from stamp gaps; 0 = the "

@@ -109,6 +109,8 @@ class TendonNode(LifecycleNode):
         self._law_pub: Publisher | None = None
         self._diag_pub: Publisher | None = None
         self._tendon_timers: list = []
+        self._stamps = False  # time_source stamps (set at configure)
+        self._latest_stamp_s = 0.0  # on stamps: the latest trusted sample's stamp, s
         self._last_published_stamp: float | None = None
         self.published = 0
         self.configure_error: str | None = None
@@ -167,6 +169,15 @@ class TendonNode(LifecycleNode):
             self.configure_error = str(err)
             self.get_logger().error(f"configure refused: {err}")
             return TransitionCallbackReturn.FAILURE
+        self._stamps = values["time_source"] == "stamps"
+        if self._stamps and self.get_parameter("use_sim_time").value:
+            self.configure_error = (
+                "time_source stamps takes the time from the samples' stamps: set use_sim_time "
+                "false (under use_sim_time the node would take /clock as well)"
+            )
+            self.get_logger().error(f"configure refused: {self.configure_error}")
+            return TransitionCallbackReturn.FAILURE
+        self._latest_stamp_s = 0.0
         self.configure_error = None
         self.cable = values["cable"]
         self.controller = TendonController(cfg, self.cable, on_transition=self._on_transition)
@@ -206,14 +217,19 @@ class TendonNode(LifecycleNode):
         self._imu_axis = values["imu_axis"]
         self._imu_sign = float(values["imu_sign"])
         self._imu_gravity = float(values["imu_gravity_mps2"])
+        # on stamps the samples carry the watchdog (update() faults on a gap in the stamps)
         self._tendon_timers = [
-            self.create_timer(values["watchdog_period_s"], self._on_watchdog),
             self.create_timer(values["diagnostics_period_s"], self._publish_diagnostics),
         ]
+        if not self._stamps:
+            self._tendon_timers.append(
+                self.create_timer(values["watchdog_period_s"], self._on_watchdog)
+            )
         self.get_logger().info(
             f"configured: cable {self.cable}, {cfg.sensor} sensor, R1={cfg.gains()[0]:.6g} 1/s, "
             f"R0i={cfg.gains()[1]:.6g}, input {in_topic} ({values['input_type']}, "
-            f"{values['input_qos']}), output {out_topic}"
+            f"{values['input_qos']}), output {out_topic}, time from "
+            + ("the sample stamps" if self._stamps else "the node's clock")
         )
         return TransitionCallbackReturn.SUCCESS
 
@@ -255,6 +271,10 @@ class TendonNode(LifecycleNode):
 
     # -- data path ------------------------------------------------------------------------------
     def _now(self) -> float:
+        """The tendon's time, s: on stamps the latest sample's stamp (0 before the first), else
+        the node's ROS clock."""
+        if self._stamps:
+            return self._latest_stamp_s
         return stamp_to_s(self.get_clock().now().nanoseconds)
 
     def _on_anchorage(self, msg) -> None:
@@ -275,11 +295,14 @@ class TendonNode(LifecycleNode):
         if self.controller is None:
             return
         t = time_s(header.stamp)
-        now_s = self._now()
-        cmd = self.controller.update(t, z, v, a, tension, received_s=now_s)
+        received = None if self._stamps else self._now()  # None: the stamp is the receipt time
+        cmd = self.controller.update(t, z, v, a, tension, received_s=received)
+        trusted = cmd.accepted or cmd.reject_reason in ("nonfinite", "missing")
+        if trusted and self._stamps and math.isfinite(t):
+            self._latest_stamp_s = max(self._latest_stamp_s, t)
         if cmd.accepted:
-            self.graph_clock.observe(t, now_s)
-        if cmd.accepted or cmd.reject_reason in ("nonfinite", "missing"):
+            self.graph_clock.observe(t, self._now() if received is None else received)
+        if trusted:
             self._publish(cmd, header.stamp)
 
     def _on_watchdog(self) -> None:
@@ -311,7 +334,9 @@ class TendonNode(LifecycleNode):
         if self.controller is None or self._law_pub is None:
             return
         msg = TendonLaw()
-        msg.header.stamp = self.get_clock().now().to_msg()
+        # graph time (0 before the first sample, as the lockstep /clock gives it)
+        graph_ns = s_to_stamp_ns(self.graph_clock.now(self._now()))
+        msg.header.stamp.sec, msg.header.stamp.nanosec = split_stamp(graph_ns)
         msg.header.frame_id = tendon_frame(self.cable)
         msg.cable_id = self.cable
         for key, value in tendon_law_fields(self.controller.config, *self.controller.gains).items():

@@ -355,6 +355,54 @@ def test_use_sim_time_watchdog_follows_the_simulation_clock(ros: Ros) -> None:
     assert wait_for(lambda: node.controller.mode == Mode.FAULT, 5.0)
 
 
+def test_on_stamps_the_samples_are_the_time_and_no_clock_is_taken(ros: Ros) -> None:
+    """time_source stamps: no /clock subscription and no watchdog timer; a paused input (wall
+    time passing, no sample) does not fault, a gap in the stamps longer than the watchdog's
+    timeout does, on the sample after it; diagnostics and the law are stamped in graph time."""
+    node, tin, tout = tendon(ros, watchdog_timeout_s=0.3, time_source="stamps")
+    assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+    topics = {t for t, _types in node.get_subscriber_names_and_types_by_node(
+        node.get_name(), node.get_namespace())}  # fmt: skip
+    assert CLOCK_TOPIC not in topics and tin in topics, topics
+    assert len(node._tendon_timers) == 1  # the diagnostics' alone
+    node.trigger_activate()
+    msgs = [sample(10_000_000_000 + k * 5_000_000, 0.0, 0.0, 1.0) for k in range(20)]
+    answers = lockstep(ros, tin, tout, msgs)
+    assert answers[-1].mode == TendonCommand.MODE_ACTIVE
+    time.sleep(1.0)  # wall time passes: more than three timeouts of it
+    assert node.controller.mode == Mode.ACTIVE
+    assert node._now() == time_s(msgs[-1].header.stamp)
+    assert node.graph_clock.now(node._now()) == time_s(msgs[-1].header.stamp)
+    late = sample(10_095_000_000 + 400_000_000, 0.0, 0.0, 1.0)  # 0.4 s after the last
+    (answer,) = lockstep(ros, tin, tout, [late])
+    assert node.controller.mode == Mode.FAULT
+    assert answer.mode == TendonCommand.MODE_FAULT
+    assert node.diagnostic_status().level == DiagnosticStatus.ERROR
+
+
+def test_on_stamps_bad_samples_fault_in_stamp_time(ros: Ros) -> None:
+    """time_source stamps: NaN samples whose stamps run past the watchdog's timeout fault the
+    tendon, as silence on the node's clock would."""
+    node, tin, tout = tendon(ros, watchdog_timeout_s=0.3, time_source="stamps")
+    node.trigger_configure()
+    node.trigger_activate()
+    good = [sample(1_000_000_000 + k * 10_000_000, 0.0, 0.0, 1.0) for k in range(5)]
+    bad = [sample(1_050_000_000 + k * 10_000_000, 0.0, 0.0, math.nan) for k in range(40)]
+    answers = lockstep(ros, tin, tout, good + bad)
+    modes = [a.mode for a in answers]
+    assert modes[4] == TendonCommand.MODE_ACTIVE and modes[5] == TendonCommand.MODE_HOLD
+    first_fault = modes.index(TendonCommand.MODE_FAULT)
+    # the last good sample at 1.04 s; past 0.3 s of stamps without one: from 1.35 s on
+    assert time_s(answers[first_fault].header.stamp) == pytest.approx(1.35, abs=0.011)
+
+
+def test_on_stamps_with_use_sim_time_is_refused(ros: Ros) -> None:
+    """time_source stamps with use_sim_time would take /clock anyway: configure says so."""
+    node, _tin, _tout = tendon(ros, time_source="stamps", use_sim_time=True)
+    assert node.trigger_configure() == TransitionCallbackReturn.FAILURE
+    assert "set use_sim_time false" in node.configure_error
+
+
 def test_bad_samples_on_the_wire(ros: Ros) -> None:
     """NaN sample -> HOLD answer for its stamp; duplicate stamp -> no second answer; counted."""
     node, tin, tout = tendon(ros, sensor="velocity", eps=0.5, tau=1.0)

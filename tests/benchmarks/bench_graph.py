@@ -381,8 +381,12 @@ class Bench:
             del os.environ["BRIDGE_EXECUTOR"]
 
     # -- lockstep graph ----------------------------------------------------------------------
-    def scenario_nodes(self, realtime_hz: float | None, steps: int, full: bool) -> list[Any]:
-        """The storm scenario's nodes, at constant wind, for `steps` plant steps."""
+    def scenario_nodes(
+        self, realtime_hz: float | None, steps: int, full: bool, on_clock: bool = False
+    ) -> list[Any]:
+        """The storm scenario's nodes, at constant wind, for `steps` plant steps; on_clock: the
+        tendons on /clock (use_sim_time, time_source clock) instead of the scenario's
+        sample stamps, for the comparison."""
         from bridge_bringup.scenario import load_scenario
 
         sc = load_scenario("storm")
@@ -405,6 +409,8 @@ class Bench:
             elif n.name.startswith("tendon_"):
                 # active from the start (the supervisor, where present, agrees: wind > 35 m/s)
                 n.parameters.update(auto_activate=True, sensor=SENSOR, eps=EPS, tau=TAU)
+                if on_clock or realtime_hz:
+                    n.parameters.update(time_source="clock", use_sim_time=bool(on_clock))
         return nodes
 
     def _plant_run(self, plant: Any, ex: Any, warm: int, timeout_s: float) -> dict[str, Any]:
@@ -429,14 +435,17 @@ class Bench:
             "exit_code": plant.exit_code,
         }
 
-    def lockstep_processes(self, steps: int, full: bool, kind: str = "single") -> dict[str, Any]:
+    def lockstep_processes(
+        self, steps: int, full: bool, kind: str = "single", on_clock: bool = False
+    ) -> dict[str, Any]:
         import rclpy
 
         from bridge_plant.plant_node import PlantNode
 
         label = "plant + 4 tendons" + (" + monitor + supervisor" if full else "")
+        label += ", tendons on /clock" if on_clock else ""
         self.say(f"lockstep, one process per node ({kind} executors): {label}")
-        nodes = self.scenario_nodes(None, steps, full)
+        nodes = self.scenario_nodes(None, steps, full, on_clock)
         plant_spec = next(n for n in nodes if n.name == "plant")
         started = [
             self.start_node_process(n, kind, self.logdir / f"ls_{kind}_{n.name}.log")
@@ -916,6 +925,9 @@ def main(argv: list[str] | None = None) -> int:
                 if not full:
                     ls[f"processes, events: {tag}"] = guarded(
                         lambda f=full: b.lockstep_processes(args.steps, f, "events")
+                    )
+                    ls[f"processes, events: {tag}, tendons on /clock"] = guarded(
+                        lambda f=full: b.lockstep_processes(args.steps, f, "events", True)
                     )
                 for kind in ("single", "events"):
                     ls[f"1 process, {kind}: {tag}"] = guarded(

@@ -170,6 +170,11 @@ def soak_scenario(
     plant = data["nodes"]["plant"]["parameters"]
     plant.pop("wind_schedule", None)
     plant.update(wind_mps=WIND_MPS, clock_mode=clock_mode)
+    if clock_mode == "realtime":  # the stamps are no watchdog beside a realtime plant
+        for name, spec in data["nodes"].items():
+            if name.startswith("tendon_"):
+                spec["parameters"] = {**spec["parameters"], "time_source": "clock"}
+                spec["parameters"]["use_sim_time"] = True
     return data
 
 

@@ -37,7 +37,7 @@ def active_tendon(ctx: Any, cable: str, gains: dict[str, Any], **kwargs: Any) ->
         context=ctx,
         parameter_overrides=[
             Parameter("cable", value=cable),
-            Parameter("use_sim_time", value=True),
+            Parameter("time_source", value="stamps"),
             *[
                 Parameter(k, value=float(v) if not isinstance(v, str) else v)
                 for k, v in gains.items()

@@ -41,7 +41,7 @@ def design_scenario(
     )
     preset = bridge_arg if bridge_arg in ("sitka", "flexible") else str(Path(bridge_arg).resolve())
     dz.tendon_parameters(bridge, d, c)  # the law is valid on this bridge (eq 135, ranges)
-    tendon = {"use_sim_time": True, **dz.law_parameters(d, c)}
+    tendon = {"time_source": "stamps", **dz.law_parameters(d, c)}
     nodes: dict[str, Any] = {}
     for name, spec in tmpl["nodes"].items():
         if name == "supervisor":

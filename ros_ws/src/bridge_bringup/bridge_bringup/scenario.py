@@ -311,6 +311,7 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
     derived = _derived(data, duration, base, where)
     given = {n.name: _check_and_derive(n, derived, f"{where}: nodes.{n.name}") for n in nodes}
     _share_ram_limits(nodes, given, where)
+    _check_time_sources(nodes, given, where)
     return Scenario(
         name=name,
         description=str(data.get("description", "")),
@@ -373,6 +374,28 @@ def _share_ram_limits(nodes: list[NodeSpec], given: dict[str, dict[str, Any]], w
                 )
             if values and values != {default}:
                 plant.parameters[ram_key] = values.pop()
+
+
+def _check_time_sources(
+    nodes: list[NodeSpec], given: dict[str, dict[str, Any]], where: str
+) -> None:
+    """A tendon may take its time from the sample stamps (time_source stamps) only beside a
+    lockstep plant: beside a realtime plant (or a real deck) a silent sensor must fault it,
+    which only its own clock can tell. given: as in _share_ram_limits."""
+    plants = [n for n in nodes if (n.package, n.executable) == ("bridge_plant", "plant")]
+    modes = {given[p.name].get("clock_mode", PLANT.default("clock_mode")) for p in plants}
+    if modes == {"lockstep"}:
+        return
+    for n in nodes:
+        if (n.package, n.executable) != ("bridge_controller", "tendon"):
+            continue
+        if given[n.name].get("time_source", TENDON.default("time_source")) == "stamps":
+            beside = "a realtime plant" if plants else "no plant of the scenario (a real deck)"
+            raise ScenarioError(
+                f"{where}: node {n.name}: time_source stamps beside {beside}: its watchdog "
+                "would not see a silent sensor; use time_source clock (stamps only with a "
+                "lockstep plant)"
+            )
 
 
 def params_file_values(path: str, node_name: str) -> dict[str, Any]:

@@ -21,7 +21,8 @@ report: true
 # Shared by the four tendons (on top of bridge_controller's tendons.yaml): the thesis's
 # acceleration-feedback gains (the stays and w_f are derived from the bridge).
 x-tendon-params: &tendon_params
-  use_sim_time: true
+  # time from the samples' stamps (the lockstep plant paces them): no /clock on the data path
+  time_source: stamps
   sensor: acceleration
   eps: 0.1
   tau: 10.0

@@ -25,7 +25,8 @@ startup_timeout_s: 60
 record: true
 report: true
 x-tendon-params: &tendon_params
-  use_sim_time: true
+  # time from the samples' stamps (the lockstep plant paces them): no /clock on the data path
+  time_source: stamps
   sensor: acceleration
   eps: 0.1
   tau: 10.0
