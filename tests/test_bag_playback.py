@@ -181,8 +181,8 @@ def _replay(
     types = _types()
     player = g.add(rclpy.create_node("replay", context=g.ctx))
     pubs = {t: player.create_publisher(types[t], t, KEEP_ALL) for t in [*topics, CLOCK_TOPIC]}
-    g.spin_until(
-        lambda: all(p.get_subscription_count() > 0 for p in pubs.values()),
+    g.spin_until(  # /clock too where a node takes it (the tendons on the stamps do not)
+        lambda: all(pubs[t].get_subscription_count() > 0 for t in topics),
         20.0,
         "replay subscribers",
     )

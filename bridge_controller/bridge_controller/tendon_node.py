@@ -217,14 +217,16 @@ class TendonNode(LifecycleNode):
         self._imu_axis = values["imu_axis"]
         self._imu_sign = float(values["imu_sign"])
         self._imu_gravity = float(values["imu_gravity_mps2"])
-        # on stamps the samples carry the watchdog (update() faults on a gap in the stamps)
-        self._tendon_timers = [
-            self.create_timer(values["diagnostics_period_s"], self._publish_diagnostics),
-        ]
+        # on stamps the samples carry the watchdog (update() faults on a gap in the stamps) and
+        # the diagnostics' period (sample time, as the lockstep /clock gave it): no timer
+        self._diag_period_s = float(values["diagnostics_period_s"])
+        self._diag_due_s: float | None = None
+        self._tendon_timers = []
         if not self._stamps:
-            self._tendon_timers.append(
-                self.create_timer(values["watchdog_period_s"], self._on_watchdog)
-            )
+            self._tendon_timers = [
+                self.create_timer(values["watchdog_period_s"], self._on_watchdog),
+                self.create_timer(self._diag_period_s, self._publish_diagnostics),
+            ]
         self.get_logger().info(
             f"configured: cable {self.cable}, {cfg.sensor} sensor, R1={cfg.gains()[0]:.6g} 1/s, "
             f"R0i={cfg.gains()[1]:.6g}, input {in_topic} ({values['input_type']}, "
@@ -304,6 +306,14 @@ class TendonNode(LifecycleNode):
             self.graph_clock.observe(t, self._now() if received is None else received)
         if trusted:
             self._publish(cmd, header.stamp)
+            if self._stamps and math.isfinite(t):
+                if self._diag_due_s is None:
+                    self._diag_due_s = t + self._diag_period_s
+                elif t >= self._diag_due_s - 1e-9:
+                    self._diag_due_s += self._diag_period_s * (
+                        1 + math.floor((t - self._diag_due_s) / self._diag_period_s + 1e-9)
+                    )
+                    self._publish_diagnostics()
 
     def _on_watchdog(self) -> None:
         if self.controller is None:

@@ -359,18 +359,27 @@ def test_on_stamps_the_samples_are_the_time_and_no_clock_is_taken(ros: Ros) -> N
     """time_source stamps: no /clock subscription and no watchdog timer; a paused input (wall
     time passing, no sample) does not fault, a gap in the stamps longer than the watchdog's
     timeout does, on the sample after it; diagnostics and the law are stamped in graph time."""
-    node, tin, tout = tendon(ros, watchdog_timeout_s=0.3, time_source="stamps")
+    node, tin, tout = tendon(
+        ros, watchdog_timeout_s=0.3, time_source="stamps", diagnostics_period_s=0.05
+    )
     assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
     topics = {t for t, _types in node.get_subscriber_names_and_types_by_node(
         node.get_name(), node.get_namespace())}  # fmt: skip
     assert CLOCK_TOPIC not in topics and tin in topics, topics
-    assert len(node._tendon_timers) == 1  # the diagnostics' alone
+    assert node._tendon_timers == []  # neither the watchdog's nor the diagnostics'
+    h = ros.helper()
+    diags: list = []
+    h.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, diags.append, 100)
     node.trigger_activate()
     msgs = [sample(10_000_000_000 + k * 5_000_000, 0.0, 0.0, 1.0) for k in range(20)]
     answers = lockstep(ros, tin, tout, msgs)
     assert answers[-1].mode == TendonCommand.MODE_ACTIVE
-    time.sleep(1.0)  # wall time passes: more than three timeouts of it
+    # every 0.05 s of the stamps (0.095 s of them), stamped in graph time
+    assert wait_for(lambda: any(time_s(d.header.stamp) >= 10.05 for d in diags))
+    n_diags = len(diags)
+    time.sleep(1.5)  # wall time passes: more than three timeouts and a diagnostics period
     assert node.controller.mode == Mode.ACTIVE
+    assert len(diags) == n_diags  # the diagnostics come with the samples' time
     assert node._now() == time_s(msgs[-1].header.stamp)
     assert node.graph_clock.now(node._now()) == time_s(msgs[-1].header.stamp)
     late = sample(10_095_000_000 + 400_000_000, 0.0, 0.0, 1.0)  # 0.4 s after the last

@@ -500,10 +500,11 @@ class ClosedLoopIdentifier:
         """Complete periods held (the fewest over the dithered modes)."""
         return min((len(d.periods) for d in self._dft.values()), default=0)
 
-    def update(self) -> OpenLoopResult:
-        """Fit every dithered mode over the periods held."""
+    def fit_request(self) -> tuple[tuple[Any, ...], PeriodFitInputs | OpenLoopResult]:
+        """The key of the whole periods held and what fitting them takes (fit_periods), or the
+        result itself where it is known (no dither; the periods' fit is cached)."""
         if self.spec is None or not self._dft:
-            return OpenLoopResult({}, "no dither on the tendons' commands", 0)
+            return ("no dither",), OpenLoopResult({}, "no dither on the tendons' commands", 0)
         self._flush()
         # the fit depends only on the whole periods held: refit when a new one is complete
         key = tuple(
@@ -511,29 +512,60 @@ class ClosedLoopIdentifier:
             for m, d in self._dft.items()
         )
         if self._cached is not None and self._cached[0] == key:
-            return self._cached[1]
-        fits: dict[str, ModeFit] = {}
-        missing: list[str] = []
-        for mode, dft in self._dft.items():
-            if len(dft.periods) < MIN_PERIODS:
-                missing.append(f"{mode}: {len(dft.periods)} of {MIN_PERIODS} dither periods")
-                continue
-            blocks = np.array([p[1] for p in dft.periods])  # (M, 2, lines)
-            fit = fit_mode(
-                blocks[:, 0],
-                blocks[:, 1],
+            return key, self._cached[1]
+        modes = tuple(
+            (
+                mode,
+                np.array([p[1] for p in dft.periods]) if len(dft.periods) >= MIN_PERIODS else None,
+                len(dft.periods),
                 dft.w,
-                1.0 / self.fs_hz,
-                2.0 * math.pi * self.expected_hz[mode],
+                self.expected_hz[mode],
             )
-            if fit is None or not _inside(fit, self.expected_hz[mode]):
-                missing.append(f"{mode}: no fit")
-                continue
-            fits[mode] = fit
-        reason = "ok" if not missing else "; ".join(missing)
-        result = OpenLoopResult(fits, reason, self.n_periods)
+            for mode, dft in self._dft.items()
+        )
+        return key, PeriodFitInputs(modes, 1.0 / self.fs_hz, self.n_periods)
+
+    def remember(self, key: tuple[Any, ...], result: OpenLoopResult) -> None:
+        """Cache the fit of the periods that `key` (fit_request's) names."""
         self._cached = (key, result)
+
+    def update(self) -> OpenLoopResult:
+        """Fit every dithered mode over the periods held."""
+        key, req = self.fit_request()
+        if isinstance(req, OpenLoopResult):
+            return req
+        result = fit_periods(req)
+        self.remember(key, result)
         return result
+
+
+@dataclass(frozen=True)
+class PeriodFitInputs:
+    """What fitting the periods held takes, as plain values (a worker process can take it):
+    per dithered mode (name, per-period DFT blocks (M, 2, lines) or None, M, line angular
+    frequencies rad/s, expected frequency Hz), the sample interval (s), the periods held."""
+
+    modes: tuple[tuple[str, np.ndarray | None, int, np.ndarray, float], ...]
+    dt_s: float
+    n_periods: int
+
+
+def fit_periods(inputs: PeriodFitInputs) -> OpenLoopResult:
+    """Fit every dithered mode of `inputs` (ClosedLoopIdentifier.fit_request): a pure function
+    of its argument, so that it gives the same result wherever it runs."""
+    fits: dict[str, ModeFit] = {}
+    missing: list[str] = []
+    for mode, blocks, n, w, expected_hz in inputs.modes:
+        if blocks is None or n < MIN_PERIODS:
+            missing.append(f"{mode}: {n} of {MIN_PERIODS} dither periods")
+            continue
+        fit = fit_mode(blocks[:, 0], blocks[:, 1], w, inputs.dt_s, 2.0 * math.pi * expected_hz)
+        if fit is None or not _inside(fit, expected_hz):
+            missing.append(f"{mode}: no fit")
+            continue
+        fits[mode] = fit
+    reason = "ok" if not missing else "; ".join(missing)
+    return OpenLoopResult(fits, reason, inputs.n_periods)
 
 
 def _inside(fit: ModeFit, expected_hz: float) -> bool:

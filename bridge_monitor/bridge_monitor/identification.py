@@ -545,9 +545,15 @@ class StreamingIdentifier:
         idx = (self._n_total - n + np.arange(n)) % self._cap
         return self._buf[idx]
 
-    def update(self) -> IdentificationResult | None:
-        """Identify over the current window; None if the window is not yet long enough."""
+    def update_args(self) -> tuple[np.ndarray, float, SSIConfig] | None:
+        """The arguments of identify() over the current window (a copy); None if the window
+        is not yet long enough."""
         n = self.n_available
         if n < max(4 * self.cfg.block_rows * max(1, self.cfg.n_blocks), int(0.5 * self._cap)):
             return None
-        return identify(self.window_values(), self.fs_hz, self.cfg)
+        return self.window_values(), self.fs_hz, self.cfg
+
+    def update(self) -> IdentificationResult | None:
+        """Identify over the current window; None if the window is not yet long enough."""
+        args = self.update_args()
+        return None if args is None else identify(*args)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import heapq
 import math
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -32,10 +33,18 @@ from bridge_graph.contract import CABLES, ERROR, OK, STALE, WARN, s_to_stamp_ns,
 from bridge_monitor.closed_loop_id import (
     ClosedLoopIdentifier,
     DitherSpec,
+    OpenLoopResult,
     TendonLaw,
+    fit_periods,
 )
 from bridge_monitor.control_margins import ControlView, closed_loop_identified, control_view
-from bridge_monitor.identification import IdentificationResult, SSIConfig, StreamingIdentifier
+from bridge_monitor.identification import (
+    IdentificationResult,
+    SSIConfig,
+    StreamingIdentifier,
+    identify,
+)
+from bridge_monitor.offload import IDENTIFY_LAG_S, Offload, Pending
 from bridge_monitor.power import PowerMonitor
 from bridge_monitor.prediction import FlutterPrediction, FlutterPredictor
 from bridge_monitor.running_stats import SlidingWindowStats
@@ -63,6 +72,10 @@ class MonitorConfig:
         control_lost_warn_hurwitz: WARN when the control-lost (open-loop) normalized Hurwitz
             margin is below this (ERROR at or below zero: the deck would flutter if control
             were lost).
+        identify_lag_s: sample time (s) from an identification's window end to the first
+            status that carries its result; the update runs beside the samples meanwhile
+            (MonitorCore's offload) and is waited for only if it is not done by then. 0: the
+            result is taken at once (the update then holds up the caller).
     """
 
     expected_hz: dict[str, float]
@@ -77,6 +90,7 @@ class MonitorConfig:
     stale_timeout_s: float = 2.0
     min_fill_fraction: float = 0.5
     control_lost_warn_hurwitz: float = 0.02
+    identify_lag_s: float = IDENTIFY_LAG_S
 
     def validate(self) -> None:
         """Raise ValueError naming the first inconsistent setting."""
@@ -84,6 +98,7 @@ class MonitorConfig:
             (self.deck_rate_hz > 0, "deck_rate_hz must be > 0"),
             (self.window_s > 0, "window_s must be > 0"),
             (self.identify_period_s > 0, "identify_period_s must be > 0"),
+            (self.identify_lag_s >= 0, "identify_lag_s must be >= 0"),
             (0 < self.target_fs_hz <= self.deck_rate_hz, "target_fs_hz must be in (0, deck rate]"),
             (0 < self.sigma_z_warn_m <= self.sigma_z_error_m, "need 0 < sigma_z_warn <= error"),
             (0 < self.flutter_warn_fraction <= 1, "flutter_warn_fraction must be in (0, 1]"),
@@ -106,12 +121,32 @@ class Diagnostic:
     values: dict[str, str] = field(default_factory=dict)
 
 
-class MonitorCore:
-    """Running monitor state; feed samples, then call `status()` and `diagnostics()`."""
+@dataclass
+class _Update:
+    """One identification update submitted at a deck stamp, with what it saw there: taken at
+    t_s + identify_lag_s (see MonitorConfig)."""
 
-    def __init__(self, cfg: MonitorConfig) -> None:
+    t_s: float
+    due_s: float
+    u_mps: float
+    any_active: bool
+    laws: dict[str, TendonLaw]
+    output_only: Pending | None
+    closed_loop: tuple[tuple[Any, ...], Pending] | None
+
+
+class MonitorCore:
+    """Running monitor state; feed samples, then call `status()` and `diagnostics()`.
+
+    offload: where the identification updates run (bridge_monitor.offload; default inline).
+    Where they run changes nothing in what is reported, only whom they hold up."""
+
+    def __init__(self, cfg: MonitorConfig, offload: Offload | None = None) -> None:
         cfg.validate()
         self.cfg = cfg
+        self.offload = offload if offload is not None else Offload("inline")
+        self._updates: deque[_Update] = deque()
+        self._cl_inflight: tuple[tuple[Any, ...], Pending] | None = None
         self.deck = SlidingWindowStats(cfg.window_s, 2)
         self.wind = SlidingWindowStats(cfg.window_s, 1)
         self.power = PowerMonitor(cfg.window_s, len(CABLES))
@@ -175,6 +210,8 @@ class MonitorCore:
         if t_s - self._t_ident >= self.cfg.identify_period_s - 1e-9:
             self._t_ident = t_s
             self._identify(t_s)
+        while self._updates and self._updates[0].due_s <= t_s + 1e-9:
+            self._apply(self._updates.popleft())
 
     def add_wind(self, t_s: float, speed_mps: float, now_s: float | None = None) -> None:
         """Wind speed at deck height (m/s: mean + along-wind fluctuation) at stamp t_s."""
@@ -228,23 +265,58 @@ class MonitorCore:
                 del self._pending[k]
 
     def _identify(self, t_s: float) -> None:
+        """Submit the update of the window ending at t_s (its result is taken at t_s +
+        identify_lag_s)."""
         filled = self.ident.n_available / max(1.0, self.cfg.window_s * self.ident.fs_hz)
         if filled < self.cfg.min_fill_fraction:
             return
+        dithering = self.dithering
+        output_only = None
+        if not dithering:
+            args = self.ident.update_args()
+            output_only = None if args is None else self.offload.submit(identify, *args)
+        any_active = any(m in CONTROLLING for m in self.tendon_mode.values())
+        closed_loop = None
+        if any_active and self.cl_ident.spec is not None:
+            key, req = self.cl_ident.fit_request()
+            if isinstance(req, OpenLoopResult):
+                closed_loop = (key, _known(req))
+            elif self._cl_inflight is not None and self._cl_inflight[0] == key:
+                closed_loop = self._cl_inflight  # the same periods: the fit under way
+            else:
+                closed_loop = self._cl_inflight = (key, self.offload.submit(fit_periods, req))
+        self._updates.append(
+            _Update(
+                t_s,
+                t_s + self.cfg.identify_lag_s,
+                float(self.wind.mean()[0]) if self.wind.count else math.nan,
+                any_active,
+                self.active_laws(),
+                output_only,
+                closed_loop,
+            )
+        )
+
+    def _apply(self, up: _Update) -> None:
+        """Take one update's results (waiting for them if they are not done)."""
         res = None
-        if not self.dithering:
+        if up.output_only is not None:
             try:
-                res = self.ident.update()
+                res = up.output_only.result()
             except (ValueError, np.linalg.LinAlgError):
                 res = None
         self.result = res
-        if res is not None and res.torsion_decay_rate is not None and self.wind.count:
+        if res is not None and res.torsion_decay_rate is not None and math.isfinite(up.u_mps):
             beta_std = res.torsion_decay_rate_std
             if beta_std is not None and math.isfinite(beta_std):
-                u = float(self.wind.mean()[0])
-                self.predictor.add(t_s, u, res.torsion_decay_rate, beta_std)
+                self.predictor.add(up.t_s, up.u_mps, res.torsion_decay_rate, beta_std)
         self.prediction = self.predictor.predict()
-        self._identify_open_loop(t_s)
+        cl = None
+        if up.closed_loop is not None:
+            key, pending = up.closed_loop
+            cl = pending.result()
+            self.cl_ident.remember(key, cl)
+        self._identify_open_loop(up, cl)
 
     # -- control lost / control on ---------------------------------------------------------
     def set_law(self, cable: str, law: TendonLaw, dither: DitherSpec | None) -> None:
@@ -255,7 +327,10 @@ class MonitorCore:
         else:
             self.dither.pop(cable, None)
         specs = [self.dither[c] for c in CABLES if c in self.dither]
-        self.cl_ident.set_dither(specs[0] if specs else None)
+        spec = specs[0] if specs else None
+        if spec != self.cl_ident.spec:
+            self._cl_inflight = None  # its periods are gone with the old dither
+        self.cl_ident.set_dither(spec)
 
     def _add_closed_loop_sample(self, cable: str, t_s: float, ram_m: float) -> None:
         if self.cl_ident.spec is None or not math.isfinite(ram_m):
@@ -306,14 +381,14 @@ class MonitorCore:
             out[c] = TendonLaw(law.sensor, law.r1_per_s, law.r0, on)
         return out
 
-    def _identify_open_loop(self, t_s: float) -> None:
-        laws = self.active_laws()
+    def _identify_open_loop(self, up: _Update, cl: OpenLoopResult | None) -> None:
+        """The control views from one update (cl: its closed-loop fit, where it made one)."""
+        laws, t_s, u = up.laws, up.t_s, up.u_mps
         # from the commands' modes (stamp-ordered), not from which laws have arrived
-        any_active = any(m in CONTROLLING for m in self.tendon_mode.values())
+        any_active = up.any_active
         view = ControlView()
-        u = float(self.wind.mean()[0]) if self.wind.count else math.nan
-        if any_active and self.cl_ident.spec is not None:
-            view, gains = closed_loop_identified(self.cl_ident.update(), self.ol_predictor, t_s, u)
+        if cl is not None:
+            view, gains = closed_loop_identified(cl, self.ol_predictor, t_s, u)
         elif not any_active:
             r = self.result
             view.source = "output-only identification (control off)"
@@ -653,3 +728,12 @@ class StampOrderedFeed:
         elif index > self._period_index:
             self._period_index = index
             out.append((stamp_ns, self.core.status()))
+
+
+def _known(result: Any) -> Pending:
+    """A Pending whose result is already known."""
+    from concurrent.futures import Future
+
+    fut: Future[Any] = Future()
+    fut.set_result(result)
+    return fut

@@ -59,6 +59,7 @@ from bridge_graph.ros_params import declare
 from bridge_graph.schema import SchemaError
 from bridge_monitor.closed_loop_id import law_fields, law_from_fields
 from bridge_monitor.monitor_core import MonitorConfig, MonitorCore, StampOrderedFeed
+from bridge_monitor.offload import Offload
 from bridge_monitor.schema import MONITOR, RUNTIME
 from bridge_msgs.msg import (
     AnchorageState,
@@ -94,9 +95,12 @@ class MonitorNode(Node):
             window_s=v["window_s"],
             identify_period_s=v["identify_period_s"],
             target_fs_hz=v["target_fs_hz"],
+            identify_lag_s=v["identify_lag_s"],
             **{n: v[n] for n in RUNTIME},
         )
-        self.core = MonitorCore(cfg)  # validates
+        self.offload = Offload(v["identify_worker"])
+        self._broken_logged = False
+        self.core = MonitorCore(cfg, self.offload)  # validates
         self.feed = StampOrderedFeed(self.core, 1.0 / v["publish_rate_hz"], v["reorder_lag_s"])
         self.statuses_published = 0
         self.add_on_set_parameters_callback(self._on_set)
@@ -143,7 +147,8 @@ class MonitorNode(Node):
         self._diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self.create_timer(1.0 / v["publish_rate_hz"], self.publish_diagnostics)
         self.get_logger().info(
-            f"monitor: window {cfg.window_s} s, identification every {cfg.identify_period_s} s, "
+            f"monitor: window {cfg.window_s} s, identification every {cfg.identify_period_s} s "
+            f"({v['identify_worker']}, results after {cfg.identify_lag_s} s), "
             f"expected {expected['bending']:.4f} / {expected['torsion']:.4f} Hz"
         )
 
@@ -256,9 +261,22 @@ class MonitorNode(Node):
                         f"{sum(lost.values())} input samples lost in transport on "
                         f"{len(lost)} topics"
                     )
+            if d.name == "flutter margin":  # where its updates run
+                values["identify_worker"] = self.offload.kind
+                values["identify_updates"] = str(self.offload.submitted)
+                if self.offload.broken is not None:
+                    values["identify_worker_broken"] = self.offload.broken
             s.values = [KeyValue(key=k, value=val) for k, val in values.items()]
             arr.status.append(s)
+        if self.offload.broken is not None and not self._broken_logged:
+            self._broken_logged = True
+            self.get_logger().error(f"identification: {self.offload.broken}")
         self._diag.publish(arr)
+
+    def destroy_node(self) -> None:
+        """Stop the identification's worker with the node."""
+        self.offload.close()
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> None:

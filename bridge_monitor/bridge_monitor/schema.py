@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from bridge_graph.schema import NodeSchema, Param
 from bridge_monitor.live_core import default_topics
+from bridge_monitor.offload import IDENTIFY_LAG_S, KINDS
 
 #: Thresholds that may change while the monitor runs (checked together by MonitorConfig).
 RUNTIME = (
@@ -55,6 +56,22 @@ MONITOR = NodeSchema(
             1.0,
             "identification period, s",
             range=(0.1, 3600.0),
+            read_only=True,
+        ),
+        Param(
+            "identify_lag_s",
+            IDENTIFY_LAG_S,
+            "sample time from an identification's window end to the first status that carries "
+            "its result (the update runs beside the samples meanwhile), s; 0: at once",
+            range=(0.0, 3600.0),
+            read_only=True,
+        ),
+        Param(
+            "identify_worker",
+            "process",
+            "where the identification updates run: process (a worker process: never on the "
+            "thread that serves the samples), thread, or inline",
+            choices=KINDS,
             read_only=True,
         ),
         Param(

@@ -1,0 +1,114 @@
+"""Where the monitor's identification updates run: inline, in a thread, or in a worker process.
+
+The monitor's updates (output-only SSI over the window, 50-140 ms; the closed-loop fit once a
+dither period, up to about 125 ms) are pure functions of plain values. MonitorCore submits
+them here and takes their results identify_lag_s of sample time later, so what it reports does
+not depend on where they ran; a node that shares its thread with the control loop (a
+single-process graph) runs them in a worker process and the loop does not wait for them.
+
+- ``inline``: run at submission (bridge-sim, the report, replays, tests);
+- ``thread``: one worker thread (shares the interpreter's lock with the caller: Python-level
+  work of the update still delays it);
+- ``process``: one worker process (forkserver: a fresh interpreter, never a fork of a process
+  that runs DDS threads), the arguments pickled across (the SSI's decimated window is some
+  10^4 floats). If the worker dies, the update runs inline from then on and ``broken`` says
+  why.
+
+Plain module: no ROS import.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Callable
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any, Protocol
+
+#: The ways an update can run (the monitor's identify_worker parameter).
+KINDS = ("inline", "thread", "process")
+
+#: Default sample time (s) from an identification's window end to the first status that
+#: carries it (MonitorConfig.identify_lag_s): an update of 50-140 ms is done well within it
+#: in real time, and a lockstep graph up to some 4x real time does not wait for it.
+IDENTIFY_LAG_S = 0.5
+
+#: What the worker process imports once at its start (the updates' modules, not the caller's).
+WORKER_PRELOAD = ["bridge_monitor.identification", "bridge_monitor.closed_loop_id"]
+
+
+class Pending(Protocol):
+    """A submitted update: result() blocks until it is done (and re-raises its error)."""
+
+    def result(self) -> Any: ...
+
+
+class Offload:
+    """Runs updates as its kind says (see the module docstring); ``close()`` stops its worker."""
+
+    def __init__(self, kind: str = "inline") -> None:
+        if kind not in KINDS:
+            raise ValueError(f"identify_worker must be one of {', '.join(KINDS)}, got {kind!r}")
+        self.kind = kind
+        self._pool: Executor | None = None
+        #: why the worker process stopped being used (None while it works or was never used)
+        self.broken: str | None = None
+        self.submitted = 0
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Pending:
+        """Run fn(*args) as the kind says; its result (or error) from the returned result()."""
+        self.submitted += 1
+        if self.kind == "inline" or self.broken is not None:
+            return _done(fn, args)
+        if self._pool is None:
+            self._pool = self._make_pool()
+        try:
+            return _Guarded(self, self._pool.submit(fn, *args), fn, args)
+        except (BrokenProcessPool, RuntimeError) as exc:  # a dead worker, a pool shut down
+            self.broken = f"worker unavailable ({exc!r}); updates run inline"
+            return _done(fn, args)
+
+    def _make_pool(self) -> Executor:
+        if self.kind == "thread":
+            return ThreadPoolExecutor(max_workers=1, thread_name_prefix="monitor_update")
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(WORKER_PRELOAD)
+        # the worker inherits the caller's environment, its BLAS threads with it (the runner
+        # gives the nodes one): the same arithmetic as inline, bit for bit
+        return ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+
+    def worker_pids(self) -> list[int]:
+        """The worker process's pid (empty unless a process worker has started)."""
+        procs = getattr(self._pool, "_processes", None) or {}
+        return sorted(procs)
+
+    def close(self) -> None:
+        """Stop the worker (what is queued is dropped; nothing waits)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
+
+
+def _done(fn: Callable[..., Any], args: tuple[Any, ...]) -> Pending:
+    fut: Future[Any] = Future()
+    try:
+        fut.set_result(fn(*args))
+    except Exception as exc:  # re-raised by result(), as a worker's would be
+        fut.set_exception(exc)
+    return fut
+
+
+class _Guarded:
+    """A worker's future whose result() runs the update inline if the worker died."""
+
+    def __init__(
+        self, owner: Offload, fut: Future[Any], fn: Callable[..., Any], args: tuple[Any, ...]
+    ) -> None:
+        self._owner, self._fut, self._fn, self._args = owner, fut, fn, args
+
+    def result(self) -> Any:
+        try:
+            return self._fut.result()
+        except BrokenProcessPool as exc:
+            self._owner.broken = f"worker process died ({exc}); updates run inline"
+            return self._fn(*self._args)

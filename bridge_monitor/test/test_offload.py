@@ -1,0 +1,100 @@
+"""Where the monitor's identification updates run (bridge_monitor.offload) and when their results
+are taken (MonitorConfig.identify_lag_s): the same statuses wherever they run, results taken
+exactly identify_lag_s of sample time after the window they describe."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+from monitor_synthetic import modal_system, simulate
+
+from bridge_graph.contract import CABLES
+from bridge_monitor.identification import SSIConfig, identify
+from bridge_monitor.monitor_core import MonitorConfig, MonitorCore
+from bridge_monitor.offload import Offload
+
+F_B, F_T = 3.3653 / (2 * np.pi), 5.6863 / (2 * np.pi)
+FS = 20.0
+
+
+@pytest.fixture(scope="module")
+def record():
+    a, b, c = modal_system([F_B, F_T], [0.02, 0.01], np.eye(2))
+    wy = 0.01 * simulate(a, b, c, FS, 260.0, seed=5)
+    t = (np.arange(wy.shape[0]) + 1) / FS
+    return t, wy[:, 0] + 0.5 * wy[:, 1], wy[:, 0] - 0.5 * wy[:, 1]
+
+
+def run(record, offload: Offload, lag_s: float) -> tuple[list[dict], list[tuple[float, float]]]:
+    """Feed the record; the status after every deck sample where the identification changed,
+    and (stamp, first torsion frequency seen) where core.result first became set."""
+    t, zl, zr = record
+    cfg = MonitorConfig(
+        expected_hz={"bending": F_B, "torsion": F_T},
+        deck_rate_hz=FS,
+        window_s=120.0,
+        identify_period_s=20.0,
+        identify_lag_s=lag_s,
+    )
+    core = MonitorCore(cfg, offload)
+    statuses, first = [], []
+    last = None
+    for k in range(t.size):
+        core.add_wind(t[k], 30.0)
+        for cab in CABLES:
+            core.add_anchorage(cab, t[k], 2.77e6, False)
+        core.add_deck(t[k], zl[k], zr[k])
+        if core.result is not last:
+            last = core.result
+            if not first and last is not None:
+                first.append((t[k], last.modes["torsion"].frequency_hz))
+            statuses.append(core.status())
+    offload.close()
+    return statuses, first
+
+
+def test_results_are_taken_the_lag_after_their_window(record) -> None:
+    """Identification is due every 20 s of sample time: its first result shows on the deck
+    sample of its window's end at once, on the sample 0.5 s later with a 0.5 s lag (10 samples
+    at 20 Hz), and the same identification is reported in both."""
+    _, at_once = run(record, Offload("inline"), 0.0)
+    _, lagged = run(record, Offload("inline"), 0.5)
+    assert lagged[0][0] - at_once[0][0] == pytest.approx(0.5, abs=1e-9)
+    assert lagged[0][1] == at_once[0][1]
+
+
+@pytest.mark.parametrize("kind", ["thread", "process"])
+def test_wherever_the_updates_run_the_statuses_are_the_same(record, kind: str) -> None:
+    inline, _ = run(record, Offload("inline"), 0.5)
+    elsewhere, _ = run(record, Offload(kind), 0.5)
+    assert len(inline) >= 5  # updates from 120 to 260 s
+    assert repr(inline) == repr(elsewhere)
+
+
+def test_the_process_worker_is_another_process_and_a_dead_one_is_replaced_inline(record) -> None:
+    t, zl, zr = record
+    y = np.column_stack([0.5 * (zl + zr), zl - zr])[::2]
+    cfg = SSIConfig(expected_hz={"bending": F_B, "torsion": F_T})
+    off = Offload("process")
+    try:
+        here = identify(y, FS / 2, cfg)
+        there = off.submit(identify, y, FS / 2, cfg).result()
+        (pid,) = off.worker_pids()
+        assert pid != os.getpid()
+        assert repr(there) == repr(here)
+        os.kill(pid, signal.SIGKILL)
+        time.sleep(0.5)
+        again = off.submit(identify, y, FS / 2, cfg).result()  # computed inline instead
+        assert repr(again) == repr(here)
+        assert off.broken is not None and "inline" in off.broken
+    finally:
+        off.close()
+
+
+def test_an_unknown_worker_kind_is_refused() -> None:
+    with pytest.raises(ValueError, match="identify_worker must be one of inline, thread, process"):
+        Offload("gpu")
