@@ -173,6 +173,21 @@ def make_executor(kind: str, context: Any) -> Any:
     return SingleThreadedExecutor(context=context)
 
 
+def build_group(nodes: list[Any], context: Any, executor: Any, built: dict[str, Any]) -> None:
+    """Build scenario nodes in this process as bridge_bringup.node_group does (class(cli_args=
+    ...), then start() for every node but the plant), into `built` (name -> node, filled as
+    they are made, so that the caller destroys what was made if one fails)."""
+    from bridge_bringup.node_group import load_class
+
+    for n in nodes:
+        built[n.name] = load_class(n.node_class)(context=context, cli_args=n.ros_args())
+    for node in built.values():
+        executor.add_node(node)
+    for name, node in built.items():
+        if name != "plant" and hasattr(node, "start"):
+            node.start()
+
+
 def spin_until(
     executor: Any, done: Callable[[], bool], timeout_s: float, step_s: float = 0.01
 ) -> bool:
@@ -485,24 +500,15 @@ class Bench:
     def lockstep_one_process(self, steps: int, kind: str, full: bool) -> dict[str, Any]:
         import rclpy
 
-        from bridge_bringup.node_group import load_class
-
         label = "plant + 4 tendons" + (" + monitor + supervisor" if full else "")
         self.say(f"lockstep, one process, {kind} executor: {label}")
         nodes = self.scenario_nodes(None, steps, full)
         ctx = rclpy.Context()
         rclpy.init(context=ctx)
-        built = {}
+        built: dict[str, Any] = {}
         ex = make_executor(kind, ctx)
         try:
-            # as bridge_bringup.node_group builds a group: class(cli_args=...), then start()
-            for n in nodes:
-                built[n.name] = load_class(n.node_class)(context=ctx, cli_args=n.ros_args())
-            for node in built.values():
-                ex.add_node(node)
-            for name, node in built.items():
-                if name != "plant" and hasattr(node, "start"):
-                    node.start()
+            build_group(nodes, ctx, ex, built)
             res = self._plant_run(built["plant"], ex, warm=50, timeout_s=600.0)
         finally:
             with contextlib.suppress(Exception):

@@ -110,8 +110,6 @@ def first_update_s(window_s: float) -> float:
 def one_run(label: str, args: argparse.Namespace) -> dict[str, Any]:
     import rclpy
 
-    from bridge_bringup.node_group import load_class
-
     worker, lag, apart = VARIANTS[label]
     fill_s = first_update_s(args.window_s) + 2.0 * args.period_s  # identification under way
     seconds = fill_s + args.measure_s
@@ -130,13 +128,7 @@ def one_run(label: str, args: argparse.Namespace) -> dict[str, Any]:
     ex = bench_graph.make_executor("events", ctx)
     built: dict[str, Any] = {}
     try:
-        for n in nodes:
-            built[n.name] = load_class(n.node_class)(context=ctx, cli_args=n.ros_args())
-        for node in built.values():
-            ex.add_node(node)
-        for name, node in built.items():
-            if name != "plant" and hasattr(node, "start"):
-                node.start()
+        bench_graph.build_group(nodes, ctx, ex, built)
         plant = built["plant"]
         if not bench_graph.spin_until(ex, plant._tendons_connected, 60.0, 0.05):
             raise RuntimeError("the tendons did not connect in 60 s")
