@@ -47,6 +47,12 @@ def main() -> None:
     p.add_argument("--duration", type=float, default=3700.0, help="simulated s")
     p.add_argument("--period", type=float, default=10.0, help="identification period, s")
     p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads (0: keep)")
+    p.add_argument(
+        "--save",
+        type=Path,
+        default=None,
+        help="write the statuses and the control-lost trend's points to this .npz",
+    )
     args = p.parse_args()
     b = load_bridge("flexible")
     u_f = flutter.flutter(b).flutter_speed_mps
@@ -91,6 +97,12 @@ def main() -> None:
             )
     t_all = time.perf_counter() - t0
     a = np.array(rows, dtype=float)
+    if args.save is not None:
+        # rows: t, window-mean wind, U_f, std, level, control-on Hurwitz, control-on U_f;
+        # history: every window fit offered to the trend (t_end, U, decay rate, std)
+        pr = core.ol_predictor
+        hist = np.array([pr._t, pr._u, pr._beta, pr._sig]).T
+        np.savez(args.save, rows=a, history=hist, chain=pr.points())
     res = rec.result
     print(
         f"simulated {res.simulated_s:.0f} s in {t_sim:.0f} s, monitor {t_all - t_sim:.0f} s; "
