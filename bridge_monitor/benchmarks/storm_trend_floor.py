@@ -10,8 +10,9 @@ free per window) is the floor of the identifier's reported std, and a weighted s
 zeta = a + b U through independent windows gives the floor of the predicted flutter speed's
 std, sigma(U_f) = sigma(a + b U_f) / |b|. Three bounds at each time T:
 
-- "chain": non-overlapping windows of --window s ending at T, T - window, ... (what
-  `FlutterPredictor` fits; each point's std the window's floor);
+- "chain": non-overlapping windows of --window s ending at T, T - window, ... back to the
+  first identification at half a window (what `FlutterPredictor` fits; each point's std the
+  window's floor; the oldest window partial);
 - "all periods": every period since the dither started, zeta's line (a, b) and each period's
   own (ln w_n, c) free; the best any estimator of a straight-line trend can do from these data
   when the frequency and gain may drift;
@@ -45,6 +46,7 @@ from bridge_plant.bridge import load_bridge
 from bridge_plant.derived import mode_frequencies_hz
 
 PERIOD_S = 50.0
+FIRST_PERIOD = 1  # the monitor fits periods after one whole period of steady dither
 RAMP_MPS_PER_S = 30.0 / 3600.0  # storm_watch_wind.csv: 20 to 50 m/s over 3600 s
 
 
@@ -119,22 +121,24 @@ def main() -> None:
     print(f"window-mean wind at 90 % of U_f: t = {t90:.0f} s; at U_f: t = {tf:.0f} s")
     for label, t_end in (("90 %", t90), ("U_f", tf), ("end", 3700.0)):
         k_end = int(t_end // PERIOD_S)  # periods [0, k_end) are complete
-        # chain of non-overlapping windows back from the newest
+        # the monitor's chain: non-overlapping windows back from the newest, down to the
+        # first identification (at half a window), the first period left out (the monitor
+        # waits one period of steady dither)
         u_pts, v_pts = [], []
         k = k_end
-        while k - per_window >= 0:
-            sl = slice(k - per_window, k)
+        while k >= per_window // 2 and k - FIRST_PERIOD >= 3:
+            sl = slice(max(FIRST_PERIOD, k - per_window), k)
             cov = np.linalg.inv(fis[sl].sum(axis=0))
             u_pts.append(u_mid[sl].mean())
             v_pts.append(cov[1, 1])
             k -= per_window
         chain = line_std_at(np.array(u_pts), np.array(v_pts), u_f) / abs(dzdu)
         # all periods, (ln w_n, c) free per period: zeta's marginal per period
-        v_each = np.array([np.linalg.inv(f)[1, 1] for f in fis[:k_end]])
-        allp = line_std_at(u_mid[:k_end], v_each, u_f) / abs(dzdu)
+        v_each = np.array([np.linalg.inv(f)[1, 1] for f in fis[FIRST_PERIOD:k_end]])
+        allp = line_std_at(u_mid[FIRST_PERIOD:k_end], v_each, u_f) / abs(dzdu)
         # all periods, w_n and c shared: parameters (ln w_n, c, a, b)
         big = np.zeros((4, 4))
-        for f, u in zip(fis[:k_end], u_mid[:k_end], strict=True):
+        for f, u in zip(fis[FIRST_PERIOD:k_end], u_mid[FIRST_PERIOD:k_end], strict=True):
             j = np.array([[1.0, 0, 0, 0], [0, 0, 1.0, u], [0, 1.0, 0, 0]])  # d(lnw, z, c)/d(.)
             big += j.T @ f @ j
         cov = np.linalg.inv(big)
