@@ -17,7 +17,10 @@ wind (`FlutterPrediction.decay_rate_at`). Two ways to see what that gives:
   the real ones are), fed to `FlutterPredictor` every 10 s as the monitor feeds it. Storms:
   storm_watch_wind.csv (20 to 50 m/s over 3600 s, window-mean wind passing U_f at 3423 s), and
   the same ramp held at 90 % and 95 % of U_f (no flutter: any ERROR is false). Prints per k
-  the fraction of storms with an ERROR, within 60 s of the crossing, or before it.
+  the fraction of storms with an ERROR, within 60 s of the crossing, or before it, and, when
+  the window-mean wind reaches 90 % of U_f, how often a prediction is shown (the predictor's
+  gates: slope 2 std below zero, relative std at most 0.2, ...), its median and how often it
+  is within 10 %, against the line's root -a/b whether shown or not.
 
 Run (about 1-2 minutes):
 
@@ -53,18 +56,24 @@ def trend_errors(
     status_t: np.ndarray,
     status_u: np.ndarray,
 ) -> np.ndarray:
-    """(n_status, 2): the trend's decay rate at each status's mean wind and its std (nan when
-    there is no line), the fits with t_end <= the status time offered to a fresh predictor."""
+    """(n_status, 4): the trend's decay rate at each status's mean wind and its std (nan when
+    there is no line), the predicted flutter speed shown (nan when none) and the line's root
+    -a/b whether shown or not, the fits with t_end <= the status time offered to a fresh
+    predictor as the monitor offers them."""
     pr = FlutterPredictor(min_spacing_s=WINDOW_S)
-    out = np.full((status_t.size, 2), np.nan)
+    out = np.full((status_t.size, 4), np.nan)
     j = 0
     for i, (t, u) in enumerate(zip(status_t, status_u, strict=True)):
         while j < t_end.size and t_end[j] <= t + 1e-9:
             pr.add(float(t_end[j]), float(u_win[j]), float(beta[j]), float(sig[j]))
             j += 1
-        r = pr.predict().decay_rate_at(float(u))
-        if r is not None:
-            out[i] = r
+        p = pr.predict()
+        r = p.decay_rate_at(float(u))
+        if r is not None and p.slope is not None and p.intercept is not None:
+            out[i, :2] = r
+            out[i, 3] = -p.intercept / p.slope if p.slope != 0.0 else math.nan
+        if p.speed_mps is not None:
+            out[i, 2] = p.speed_mps
     return out
 
 
@@ -150,6 +159,8 @@ def main() -> None:
         counts = {k: np.zeros(3) for k in SIGMAS}  # any ERROR, within 60 s, before crossing - 60
         win_counts = {k: 0 for k in SIGMAS}
         delays: dict[float, list[float]] = {k: [] for k in SIGMAS}
+        i90 = int(np.argmax(u_stat >= 0.9 * u_f))
+        at90 = []  # (shown U_f or nan, root of the line or nan) when the wind reaches 90 %
         for _ in range(args.storms):
             z_per = zeta_true(u_per) + np.sqrt(v_per) * rng.standard_normal(n_per)
             w = 1.0 / v_per
@@ -157,9 +168,10 @@ def main() -> None:
             cz = np.concatenate([[0.0], np.cumsum(w * z_per)])
             sw = cw[k_hi] - cw[k_lo]
             z_fit = (cz[k_hi] - cz[k_lo]) / sw
-            s_fit = args.efficiency / np.sqrt(sw)  # reported std: the estimate's own
+            s_fit = 1.0 / np.sqrt(sw)  # reported std: the estimate's own
             u_fit = np.interp(fit_t, t_status, u_stat)
             tr = trend_errors(fit_t, u_fit, z_fit * wn, s_fit * wn, t_status, u_stat)
+            at90.append(tr[i90, 2:])
             z_now = np.interp(t_status, fit_t, z_fit, left=np.nan)
             s_now = np.interp(t_status, fit_t, s_fit, left=np.nan)
             for k in SIGMAS:
@@ -179,6 +191,17 @@ def main() -> None:
             f"{label}: window-mean wind passes U_f at "
             + (f"t = {cross:.0f} s" if math.isfinite(cross) else "never")
         )
+        a90 = np.array(at90)
+        shown, root = a90[np.isfinite(a90[:, 0]), 0], a90[np.isfinite(a90[:, 1]), 1]
+        if shown.size and root.size:
+            print(
+                f"  at 90 % of U_f (t = {t_status[i90]:.0f} s): a prediction shown in "
+                f"{100 * shown.size / n:.1f} % of storms, median {np.median(shown):.2f} m/s, "
+                f"within 10 % in {100 * np.mean(np.abs(shown / u_f - 1) <= 0.1):.1f} % of "
+                f"those ({100 * np.sum(np.abs(shown / u_f - 1) <= 0.1) / n:.1f} % of storms); the "
+                f"line's root -a/b, shown or not: median {np.median(root):.2f} m/s, within 10 % in "
+                f"{100 * np.sum(np.abs(root / u_f - 1) <= 0.1) / n:.1f} % of storms"
+            )
         for k in SIGMAS:
             c = counts[k] / n
             dl = np.array(delays[k])

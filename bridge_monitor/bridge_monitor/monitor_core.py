@@ -63,6 +63,12 @@ class MonitorConfig:
         control_lost_warn_hurwitz: WARN when the control-lost (open-loop) normalized Hurwitz
             margin is below this (ERROR at or below zero: the deck would flutter if control
             were lost).
+        control_lost_error_sigmas: how many standard deviations (dimensionless) the newest
+            window's open-loop torsional damping must lie below zero for the control-lost
+            ERROR (with a margin <= 0); WARN when it is within as many of zero. One-sided
+            normal tail per look: 2.3 % at 2; over a storm the looks add up (BENCHMARKS.md,
+            "The monitor under control": 4-6 % of synthetic storms held at 90-95 % of the
+            flutter speed get a false ERROR at 2, 0-0.2 % at 3).
     """
 
     expected_hz: dict[str, float]
@@ -77,6 +83,7 @@ class MonitorConfig:
     stale_timeout_s: float = 2.0
     min_fill_fraction: float = 0.5
     control_lost_warn_hurwitz: float = 0.02
+    control_lost_error_sigmas: float = 2.0
 
     def validate(self) -> None:
         """Raise ValueError naming the first inconsistent setting."""
@@ -89,6 +96,7 @@ class MonitorConfig:
             (0 < self.flutter_warn_fraction <= 1, "flutter_warn_fraction must be in (0, 1]"),
             (self.stale_timeout_s > 0, "stale_timeout_s must be > 0"),
             (0 < self.min_fill_fraction <= 1, "min_fill_fraction must be in (0, 1]"),
+            (self.control_lost_error_sigmas > 0, "control_lost_error_sigmas must be > 0"),
             (all(v > 0 for v in self.expected_hz.values()), "expected frequencies must be > 0"),
         ]
         for ok, msg in checks:
@@ -507,17 +515,23 @@ class MonitorCore:
             vals["predicted_flutter_speed_mps"] = f"{p.speed_mps:.4g}"
         if not math.isfinite(v.lost_hurwitz):
             return Diagnostic("control-lost margin", STALE, v.lost_reason or "no data", vals)
-        # the torsion damping and its std say whether a negative margin is significant
+        # the newest window's torsion damping and its std say whether a negative margin is
+        # significant. The trend line's decay rate at the mean wind is shown beside it, not
+        # used: in the controlled storm it raised a premature ERROR at 2 std (BENCHMARKS.md)
+        k = self.cfg.control_lost_error_sigmas
         zeta, zeta_std = v.modes.get("torsion", (0.0, 0.0, 0.0, 0.0))[1::2]
         vals["torsion_damping_ratio"] = f"{zeta:.4g} +- {zeta_std:.2g}"
-        if (v.lost_hurwitz <= 0.0 or v.lost_zw <= 0.0) and zeta + 2.0 * zeta_std < 0.0:
+        trend = p.decay_rate_at(u_now) if p is not None and math.isfinite(u_now) else None
+        if trend is not None:
+            vals["trend_decay_rate_per_s"] = f"{trend[0]:.4g} +- {trend[1]:.2g}"
+        if (v.lost_hurwitz <= 0.0 or v.lost_zw <= 0.0) and zeta + k * zeta_std < 0.0:
             return Diagnostic(
                 "control-lost margin",
                 ERROR,
                 f"the deck would flutter if control were lost ({wind})",
                 vals,
             )
-        if v.lost_hurwitz < self.cfg.control_lost_warn_hurwitz or zeta - 2.0 * zeta_std <= 0.0:
+        if v.lost_hurwitz < self.cfg.control_lost_warn_hurwitz or zeta - k * zeta_std <= 0.0:
             return Diagnostic(
                 "control-lost margin", WARN, f"close to flutter if control were lost ({wind})", vals
             )

@@ -53,6 +53,16 @@ class FlutterPrediction:
         """True when a predicted speed is reported."""
         return self.speed_mps is not None
 
+    def decay_rate_at(self, wind_mps: float) -> tuple[float, float] | None:
+        """The trend line's decay rate a + b U (1/s) at wind U (m/s) and its std (1/s), or None
+        without a fitted line. The std, [var(a) + U^2 var(b) + 2 U cov(a, b)]^(1/2), is that of
+        the line through all the fitted windows, smaller near the data than one window's."""
+        if self.slope is None or self.intercept is None or self.cov is None:
+            return None
+        va, cab, vb = self.cov
+        var = va + wind_mps * wind_mps * vb + 2.0 * wind_mps * cab
+        return self.intercept + self.slope * wind_mps, float(np.sqrt(max(var, 0.0)))
+
 
 @dataclass(frozen=True)
 class LinearZero:

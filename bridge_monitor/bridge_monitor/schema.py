@@ -21,6 +21,7 @@ RUNTIME = (
     "hurwitz_warn",
     "flutter_warn_fraction",
     "stale_timeout_s",
+    "control_lost_error_sigmas",
 )
 
 MONITOR = NodeSchema(
@@ -89,6 +90,13 @@ MONITOR = NodeSchema(
             range=(0.01, 1.0),
         ),
         Param("stale_timeout_s", 2.0, "input older than this is STALE, s", range=(0.01, 3600.0)),
+        Param(
+            "control_lost_error_sigmas",
+            2.0,
+            "control-lost ERROR when the window's open-loop torsional damping is this many std "
+            "below zero (WARN within as many of zero), -",
+            range=(0.1, 10.0),
+        ),
         Param(
             "reorder_lag_s",
             0.1,

@@ -174,3 +174,46 @@ def test_stamp_ordered_feed_is_independent_of_arrival_order():
     last = in_order[-1][1]
     assert last["total_mean_power_w"] != 0.0 and last["sigma_z_left_m"] > 0.0
     assert last["mode_names"] and math.isfinite(last["hurwitz_margin"])  # identification ran
+
+
+def _control_lost_core(window_zeta, window_std, trend_points, sigmas=2.0):
+    """A core whose latest control-lost view has the given window torsion damping (with a
+    negative margin) and a trend fitted through trend_points (U, decay rate 1/s, std), mean
+    wind 48 m/s."""
+    from bridge_monitor.control_margins import ControlView
+
+    core = MonitorCore(
+        MonitorConfig(
+            expected_hz={"bending": F_B, "torsion": F_T}, control_lost_error_sigmas=sigmas
+        )
+    )
+    core.add_wind(0.0, 48.0)
+    for k, (u, beta, s) in enumerate(trend_points):
+        core.ol_predictor.add(float(k), u, beta, s)
+    core.ol_predictor.min_spacing_s = 1.0
+    view = ControlView(source="test", lost_reason="ok")
+    view.modes = {
+        "bending": (0.54, 0.03, 0.01, 0.005),
+        "torsion": (0.9, window_zeta, 0.01, window_std),
+    }
+    view.lost_hurwitz, view.lost_zw = -0.01, -0.001
+    view.lost_prediction = core.ol_predictor.predict()
+    core.control = view
+    return next(d for d in core.diagnostics() if d.name == "control-lost margin")
+
+
+def test_control_lost_error_threshold_and_the_trend_beside_it():
+    # the window's -0.015 +- 0.007 (2.1 std below zero, margin negative): ERROR at the default
+    # 2 std, naming the mean wind; WARN at 3 std
+    line = [(u, 0.14 * (1 - u / 42.0), 0.004) for u in np.linspace(26.0, 47.0, 8)]
+    d = _control_lost_core(-0.015, 0.007, line)
+    assert d.level == ERROR and "48.0 m/s" in d.message
+    assert _control_lost_core(-0.015, 0.007, line, sigmas=3.0).level == WARN
+    # the trend's decay rate at the mean wind is shown (the line crosses zero at 42 m/s:
+    # -0.020 at 48 m/s, std 0.0028 from the eight windows), but does not raise the ERROR
+    d = _control_lost_core(-0.001, 0.007, line)
+    assert d.level == WARN
+    assert d.values["trend_decay_rate_per_s"] == "-0.02 +- 0.0028"
+    assert "trend_decay_rate_per_s" not in _control_lost_core(-0.001, 0.007, []).values
+    with pytest.raises(ValueError, match="control_lost_error_sigmas"):
+        MonitorConfig(expected_hz={"bending": 1.0}, control_lost_error_sigmas=0.0).validate()

@@ -97,3 +97,21 @@ def test_fit_uses_non_overlapping_windows_back_from_the_newest():
     assert p.n_points == 4  # 2640, 2040, 1440, 840
     np.testing.assert_allclose(p.points()[:, 0], [840.0, 1440.0, 2040.0, 2640.0])
     assert p.predict().speed_mps == pytest.approx(46.0)
+
+
+def test_trend_decay_rate_at_a_wind_is_the_line_and_its_std():
+    # four independent windows on an exact line: the line's value anywhere, and its std is the
+    # delta method's, smallest near the points' weighted mean wind
+    p = FlutterPredictor(min_spacing_s=1.0)
+    for k, u in enumerate((20.0, 26.0, 32.0, 38.0)):
+        p.add(float(k), u, _beta(u), 0.01)
+    r = p.predict()
+    for u in (30.0, 46.0, 50.0):
+        b, s = r.decay_rate_at(u)
+        assert b == pytest.approx(_beta(u), abs=1e-12)
+        va, cab, vb = r.cov
+        assert s == pytest.approx(np.sqrt(va + u * u * vb + 2 * u * cab), rel=1e-12)
+    assert r.decay_rate_at(29.0)[1] < r.decay_rate_at(46.0)[1] < r.decay_rate_at(50.0)[1]
+    # near the data the line is surer than one window (0.01)
+    assert r.decay_rate_at(29.0)[1] < 0.01
+    assert FlutterPredictor().predict().decay_rate_at(30.0) is None
