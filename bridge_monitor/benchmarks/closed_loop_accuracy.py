@@ -62,6 +62,11 @@ def main() -> None:
     p.add_argument(
         "--no-gain-band", action="store_true", help="the resonance bands alone (as before)"
     )
+    p.add_argument(
+        "--gain-rms",
+        default=None,
+        help="bending,torsion gain-band RMS in m, overriding the law's (e.g. 0.0003,0.0002)",
+    )
     p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads (0: keep)")
     args = p.parse_args()
     winds = [float(w) for w in args.winds.split(",")]
@@ -74,6 +79,8 @@ def main() -> None:
     for law_name in args.laws.split(","):
         sensor, eps, tau, rms_b, rms_t, gain_b, gain_t = LAWS[law_name]
         hz = mode_frequencies_hz(b)
+        if args.gain_rms is not None:
+            gain_b, gain_t = (float(x) for x in args.gain_rms.split(","))
         if args.no_gain_band:
             gain_b = gain_t = 0.0
         dither = dither_parameters(

@@ -67,8 +67,8 @@ class MonitorConfig:
             window's open-loop torsional damping must lie below zero for the control-lost
             ERROR (with a margin <= 0); WARN when it is within as many of zero. One-sided
             normal tail per look: 2.3 % at 2; over a storm the looks add up (BENCHMARKS.md,
-            "The monitor under control": 4-6 % of synthetic storms held at 90-95 % of the
-            flutter speed get a false ERROR at 2, 0-0.2 % at 3).
+            "The monitor under control": 8-12 % of synthetic storms held at 90-95 % of the
+            flutter speed get a false ERROR at 2, 0.5-0.8 % at 3).
     """
 
     expected_hz: dict[str, float]
