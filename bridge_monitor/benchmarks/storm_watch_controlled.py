@@ -101,8 +101,7 @@ def main() -> None:
         # rows: t, window-mean wind, U_f, std, level, control-on Hurwitz, control-on U_f;
         # history: every window fit offered to the trend (t_end, U, decay rate, std)
         pr = core.ol_predictor
-        hist = np.array([pr._t, pr._u, pr._beta, pr._sig]).T
-        np.savez(args.save, rows=a, history=hist, chain=pr.points())
+        np.savez(args.save, rows=a, history=pr.history(), chain=pr.points())
     res = rec.result
     print(
         f"simulated {res.simulated_s:.0f} s in {t_sim:.0f} s, monitor {t_all - t_sim:.0f} s; "

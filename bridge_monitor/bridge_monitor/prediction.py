@@ -146,6 +146,11 @@ class FlutterPredictor:
         """Points the fit uses (non-overlapping windows back from the newest)."""
         return len(self._chain())
 
+    def history(self) -> np.ndarray:
+        """Every kept window result as rows (t_end_s, mean_wind_mps, decay_rate, std), oldest
+        first (std floored as fitted)."""
+        return np.array([self._t, self._u, self._beta, self._sig]).T.reshape(-1, 4)
+
     def points(self) -> np.ndarray:
         """The fit's points as rows (t_end_s, mean_wind_mps, decay_rate, decay_rate_std)."""
         c = self._chain()

@@ -115,3 +115,5 @@ def test_trend_decay_rate_at_a_wind_is_the_line_and_its_std():
     # near the data the line is surer than one window (0.01)
     assert r.decay_rate_at(29.0)[1] < 0.01
     assert FlutterPredictor().predict().decay_rate_at(30.0) is None
+    h = p.history()
+    assert h.shape == (4, 4) and h[-1, 1] == 38.0 and h[-1, 2] == pytest.approx(_beta(38.0))
