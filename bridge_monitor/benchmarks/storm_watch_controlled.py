@@ -16,6 +16,9 @@ A measurement, not a test. Run (about 3-6 minutes):
 
     source ros_ws/activate
     python bridge_monitor/benchmarks/storm_watch_controlled.py [--seed 1] [--period 10]
+
+`--save FILE.npz` keeps the statuses and every window fit offered to the control-lost trend,
+which `control_lost_alarm.py --replay` reads.
 """
 
 from __future__ import annotations
