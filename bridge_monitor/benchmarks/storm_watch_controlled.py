@@ -16,6 +16,9 @@ A measurement, not a test. Run (about 3-6 minutes):
 
     source ros_ws/activate
     python bridge_monitor/benchmarks/storm_watch_controlled.py [--seed 1] [--period 10]
+
+`--save FILE.npz` keeps the statuses and every window fit offered to the control-lost trend,
+which `control_lost_alarm.py --replay` reads.
 """
 
 from __future__ import annotations
@@ -47,6 +50,12 @@ def main() -> None:
     p.add_argument("--duration", type=float, default=3700.0, help="simulated s")
     p.add_argument("--period", type=float, default=10.0, help="identification period, s")
     p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads (0: keep)")
+    p.add_argument(
+        "--save",
+        type=Path,
+        default=None,
+        help="write the statuses and the control-lost trend's points to this .npz",
+    )
     args = p.parse_args()
     b = load_bridge("flexible")
     u_f = flutter.flutter(b).flutter_speed_mps
@@ -91,6 +100,11 @@ def main() -> None:
             )
     t_all = time.perf_counter() - t0
     a = np.array(rows, dtype=float)
+    if args.save is not None:
+        # rows: t, window-mean wind, U_f, std, level, control-on Hurwitz, control-on U_f;
+        # history: every window fit offered to the trend (t_end, U, decay rate, std)
+        pr = core.ol_predictor
+        np.savez(args.save, rows=a, history=pr.history(), chain=pr.points())
     res = rec.result
     print(
         f"simulated {res.simulated_s:.0f} s in {t_sim:.0f} s, monitor {t_all - t_sim:.0f} s; "
