@@ -35,8 +35,9 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from io import BytesIO, StringIO
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
+import numpy as np
 from rosbags.interfaces import (
     Connection,
     ConnectionExtRosbag2,
@@ -186,10 +187,17 @@ class McapFile(McapWriter):
         offsets: list[tuple[int, int]] = []
         for cid, msgs in chunk.msgs.items():
             offsets.append((cid, self.bio.tell()))
+            entries = [
+                m.astype("<u8").tobytes()  # a block's (log time, offset) rows
+                if isinstance(m, np.ndarray)
+                else struct.pack("<QQ", *m)
+                for m in msgs
+            ]
             rec = BytesIO()
-            rec.write(struct.pack("<HI", cid, len(msgs) * 16))
-            for ts, offset in msgs:
-                rec.write(struct.pack("<QQ", ts, offset))
+            size = sum(len(e) for e in entries)
+            rec.write(struct.pack("<HI", cid, size))
+            for entry in entries:
+                rec.write(entry)
             write_record(self.bio, 0x07, rec)
         rec = BytesIO()
         rec.write(
@@ -231,6 +239,48 @@ class McapFile(McapWriter):
         write_record(chunk.bio, 0x05, rec)
         if chunk.bio.tell() >= self.chunk_size_bytes:
             self.close_chunk()
+
+    def write_records(
+        self, cids: np.ndarray, log_ns: np.ndarray, records: np.ndarray, ends: np.ndarray
+    ) -> None:
+        """Write many complete message records at once: the bytes and the chunking that
+        `write` gives them one by one (a chunk closes after the record that takes it to
+        chunk_size_bytes). cids, log_ns: each record's channel id and log time (ns);
+        records: the records' bytes back to back (uint8); ends: each record's end offset in
+        `records` (bytes)."""
+        n = int(cids.size)
+        if n == 0:
+            return
+        self.message_start_time = min(int(log_ns.min()), self.message_start_time)
+        self.message_end_time = max(int(log_ns.max()), self.message_end_time)
+        ids, counts = np.unique(cids, return_counts=True)
+        for cid, count in zip(ids.tolist(), counts.tolist(), strict=True):
+            self.channel_stats[cid] += count
+        self.count += n
+        starts = np.empty(n, dtype=np.int64)
+        starts[0] = 0
+        starts[1:] = ends[:-1]
+        a = 0
+        while a < n:
+            chunk = self.chunk
+            base = chunk.bio.tell()
+            # the first record whose end takes the chunk to its size closes it
+            b = int(np.searchsorted(ends, self.chunk_size_bytes - base + starts[a], "left"))
+            b = min(b + 1, n)
+            ts = log_ns[a:b]
+            chunk.message_start_time = min(int(ts.min()), chunk.message_start_time)
+            chunk.message_end_time = max(int(ts.max()), chunk.message_end_time)
+            offs = base + starts[a:b] - starts[a]
+            sel = cids[a:b]
+            _, first = np.unique(sel, return_index=True)
+            for cid in sel[np.sort(first)].tolist():  # in order of first appearance
+                mask = sel == cid
+                index = np.column_stack([ts[mask], offs[mask]])
+                chunk.msgs[cid].append(cast(Any, index))  # rows, not one (time, offset)
+            chunk.bio.write(records[starts[a] : ends[b - 1]].data)
+            if chunk.bio.tell() >= self.chunk_size_bytes:
+                self.close_chunk()
+            a = b
 
     def pending(self) -> bool:
         return bool(self.chunk.msgs)
@@ -453,6 +503,62 @@ class BagWriter:
         if len(self._file.chunks) != chunks:
             self._committed_file = FileStats(stats.path, stats.start_ns, stats.end_ns, stats.count)
 
+    def write_rows(
+        self, topics: Sequence[str], timestamps_ns: np.ndarray, payloads: Sequence[np.ndarray]
+    ) -> None:
+        """Write n rows of messages at once: row i holds one message on each of `topics`, in
+        that order, all logged at timestamps_ns[i] (int64 ns); payloads[j] is a uint8 array
+        (n, size_j) of the CDR bytes of topic j's messages (fixed size per topic).
+
+        The file is byte for byte what `write` called for each message in the same order
+        gives, chunk boundaries included, except that a chunk older than chunk_interval_s is
+        closed only after the rows (the wall-time bound is checked once per call). With a
+        split limit set, the messages go through `write` one by one. Raises BagWriteError as
+        write() does."""
+        if self._file is None:
+            raise BagError(self.failure or "bag is not open")
+        ts = np.asarray(timestamps_ns, dtype=np.int64)
+        n, k = int(ts.size), len(topics)
+        if len(payloads) != k or any(p.shape[0] != n for p in payloads):
+            raise BagError("write_rows: one payload array of n rows per topic")
+        if n == 0:
+            return
+        if self.max_bag_size_bytes or self.max_bag_duration_ns:
+            for i in range(n):
+                for topic, p in zip(topics, payloads, strict=True):
+                    self.write(topic, int(ts[i]), p[i].tobytes())
+            return
+        entries = []
+        for topic in topics:
+            entry = self.topics.get(topic)
+            if entry is None:
+                raise BagError(f"topic {topic} was not added")
+            entries.append(entry)
+        records = message_record_rows(
+            [e.connection.id for e in entries], ts, [np.asarray(p, np.uint8) for p in payloads]
+        )
+        sizes = np.array([_RECORD_HEADER + p.shape[1] for p in payloads], dtype=np.int64)
+        ends = np.cumsum(np.tile(sizes, n))
+        cids = np.tile(np.array([e.connection.id for e in entries], dtype=np.int64), n)
+        log = np.repeat(ts, k)
+        try:
+            chunks = len(self._file.chunks)
+            self._file.write_records(cids, log, records.reshape(-1), ends)
+            for entry in entries:
+                entry.count += n
+            stats = self.files[-1]
+            stats.count += n * k
+            stats.start_ns = min(stats.start_ns, int(ts.min()))
+            stats.end_ns = max(stats.end_ns, int(ts.max()))
+            if time.monotonic() - self._file.chunk_opened >= self.chunk_interval_s:
+                self._file.close_chunk()
+            if len(self._file.chunks) != chunks:
+                self._committed_file = FileStats(
+                    stats.path, stats.start_ns, stats.end_ns, stats.count
+                )
+        except OSError as exc:
+            self._fail(exc)
+
     def _fail(self, exc: OSError) -> None:
         """A write failed: close the bag with its complete chunks, then raise BagWriteError."""
         assert self._file is not None  # called from a write
@@ -574,6 +680,33 @@ class BagWriter:
         write_metadata(self.path, self.metadata(self.files))
         with contextlib.suppress(OSError):
             (self.path / RESERVE_NAME).unlink()
+
+
+#: Bytes of an MCAP message record before its data: opcode (1), record length (8), channel id
+#: (2), sequence (4), log time (8), publish time (8).
+_RECORD_HEADER = 31
+
+
+def message_record_rows(
+    channel_ids: Sequence[int], timestamps_ns: np.ndarray, payloads: Sequence[np.ndarray]
+) -> np.ndarray:
+    """MCAP message records (opcode 0x05) of n rows of messages, as rosbags' McapWriter writes
+    them (sequence 0, publish time = log time): a uint8 array (n, row bytes) whose row i is
+    the records of payloads[0][i], payloads[1][i], ... on channel_ids, logged at
+    timestamps_ns[i]."""
+    n = int(timestamps_ns.size)
+    sizes = [int(p.shape[1]) for p in payloads]
+    row = np.zeros((n, sum(sizes) + _RECORD_HEADER * len(sizes)), dtype=np.uint8)
+    stamps = np.ascontiguousarray(timestamps_ns, dtype="<u8").view(np.uint8).reshape(n, 8)
+    at = 0
+    for cid, size, data in zip(channel_ids, sizes, payloads, strict=True):
+        head = struct.pack("<BQHI", 0x05, 22 + size, cid, 0)
+        row[:, at : at + 15] = np.frombuffer(head, dtype=np.uint8)
+        row[:, at + 15 : at + 23] = stamps
+        row[:, at + 23 : at + 31] = stamps
+        row[:, at + 31 : at + 31 + size] = data
+        at += _RECORD_HEADER + size
+    return row
 
 
 def _offered_qos(connection: Connection) -> list[Qos]:

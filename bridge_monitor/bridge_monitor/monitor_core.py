@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import heapq
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -104,6 +104,30 @@ class Diagnostic:
     level: int
     message: str
     values: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass
+class SampleBlock:
+    """n consecutive samples of every input of the monitor (MonitorCore.add_samples).
+
+    t_s (n,) stamps (s, increasing); arrays (n, 4) per cable in CABLES order: stay tension
+    (N), slack flag (bool), anchorage displacement (m), ram velocity (m/s), ram displacement
+    (m), mode (int, TendonCommand.MODE_*); z_m (n, 2) the deck's z_left, z_right (m, up);
+    wind_mps (n,) mean + along-wind fluctuation at deck height (m/s)."""
+
+    t_s: np.ndarray
+    tension_n: np.ndarray
+    slack: np.ndarray
+    displacement_m: np.ndarray
+    z_m: np.ndarray
+    wind_mps: np.ndarray
+    ram_velocity_mps: np.ndarray
+    ram_displacement_m: np.ndarray
+    mode: np.ndarray
+
+    def rows(self, a: int, b: int) -> SampleBlock:
+        """Samples a .. b - 1."""
+        return SampleBlock(*(getattr(self, f.name)[a:b] for f in fields(self)))
 
 
 class MonitorCore:
@@ -226,6 +250,87 @@ class MonitorCore:
         if len(self._pending) > 64:
             for k in sorted(self._pending)[: len(self._pending) - 64]:
                 del self._pending[k]
+
+    def add_samples(self, block: SampleBlock) -> None:
+        """n consecutive samples at once, each one's inputs in the order the in-process
+        simulator gives them one by one (the four anchorages, the deck, the wind, the four
+        commands): the state those calls leave, bit for bit, at a fraction of their cost.
+        Samples on which the identification is due, and every sample while the closed-loop
+        identifier takes samples (a dither is set) or a command row is incomplete, go
+        through the one-by-one calls."""
+        t = block.t_s
+        n = t.size
+        scalar = self.cl_ident.spec is not None or bool(self._pending) or np.any(block.mode < 0)
+        a = 0
+        while a < n:
+            if scalar:
+                due = n
+            else:  # the next sample whose deck sample runs the identification
+                late = t[a:] - self._t_ident >= self.cfg.identify_period_s - 1e-9
+                due = a + int(np.argmax(late)) if late.any() else n
+            if due > a:
+                if scalar:
+                    for i in range(a, n):
+                        self._add_one(block, i)
+                else:
+                    self._add_run(block.rows(a, due))
+            if due < n:
+                self._add_one(block, due)
+            a = due + 1
+
+    def _add_one(self, b: SampleBlock, i: int) -> None:
+        """Sample i of a block through the one-by-one calls."""
+        ti = float(b.t_s[i])
+        for c, cable in enumerate(CABLES):
+            self.add_anchorage(
+                cable,
+                ti,
+                float(b.tension_n[i, c]),
+                bool(b.slack[i, c]),
+                float(b.displacement_m[i, c]),
+            )
+        self.add_deck(ti, float(b.z_m[i, 0]), float(b.z_m[i, 1]))
+        self.add_wind(ti, float(b.wind_mps[i]))
+        for c, cable in enumerate(CABLES):
+            self.add_command(
+                cable,
+                ti,
+                float(b.ram_velocity_mps[i, c]),
+                float(b.ram_displacement_m[i, c]),
+                int(b.mode[i, c]),
+            )
+
+    def _add_run(self, b: SampleBlock) -> None:
+        """Samples none of which runs the identification, no dither set, no command row
+        pending: add_samples' vectorized path."""
+        t = b.t_s
+        t_last = float(t[-1])
+        keys = ["deck", "wind"]
+        keys += [f"anchorage/{c}" for c in CABLES] + [f"command/{c}" for c in CABLES]
+        for key in keys:
+            self._seen(key, t_last, None)
+        # anchorages: the latest values; the latest slack sample's time
+        for c, cable in enumerate(CABLES):
+            self._disp[cable] = float(b.displacement_m[-1, c])
+            self._tension[cable] = float(b.tension_n[-1, c])
+            self._slack_now[cable] = bool(b.slack[-1, c])
+            hit = np.flatnonzero(b.slack[:, c])
+            if hit.size:
+                self._slack_seen_t[cable] = float(t[hit[-1]])
+        # deck
+        z = b.z_m
+        self.deck.add_block(t, z)
+        if self._t_first_deck is None:
+            self._t_first_deck = float(t[0])
+        self.ident.add(float(t[0]), np.column_stack([0.5 * (z[:, 0] + z[:, 1]), z[:, 0] - z[:, 1]]))
+        # wind
+        self.wind.add_block(t, b.wind_mps.reshape(-1, 1))
+        # commands: modes, then the power of each sample whose four tensions are known
+        for c, cable in enumerate(CABLES):
+            self.tendon_mode[cable] = int(b.mode[-1, c])
+        ok = np.all(np.isfinite(b.tension_n), axis=1)
+        if ok.any():
+            self.power.add_block(t[ok], b.tension_n[ok], b.ram_velocity_mps[ok])
 
     def _identify(self, t_s: float) -> None:
         filled = self.ident.n_available / max(1.0, self.cfg.window_s * self.ident.fs_hz)

@@ -105,6 +105,26 @@ class SlidingMax:
         while self._q[0][0] <= t_min:
             self._q.popleft()
 
+    def add_block(self, t_s: np.ndarray, values: np.ndarray) -> None:
+        """Add values at times t_s (non-decreasing): the state repeated `add` leaves. What
+        stays is each value larger than every later one, and newer than the last time less
+        the window."""
+        v = np.asarray(values, dtype=float).reshape(-1)
+        t = np.asarray(t_s, dtype=float).reshape(-1)
+        if v.size == 0:
+            return
+        later = np.empty_like(v)  # the largest value after each one
+        later[-1] = -np.inf
+        later[:-1] = np.maximum.accumulate(v[::-1])[::-1][1:]
+        top = float(v.max())
+        while self._q and self._q[-1][1] <= top:
+            self._q.pop()
+        keep = np.flatnonzero(v > later)
+        self._q.extend(zip(t[keep].tolist(), v[keep].tolist(), strict=True))
+        t_min = float(t[-1]) - self.window_s
+        while self._q[0][0] <= t_min:
+            self._q.popleft()
+
     def value(self) -> float:
         """Current window maximum (NaN when empty)."""
         return self._q[0][1] if self._q else float("nan")
@@ -132,6 +152,20 @@ class PowerMonitor:
         for k, pk in enumerate(row):
             self._peaks[k].add(t_s, abs(float(pk)))
         return p
+
+    def add_block(
+        self, t_s: np.ndarray, tension_n: np.ndarray, ram_velocity_mps: np.ndarray
+    ) -> None:
+        """Add n samples at once (t_s (n,), tension_n and ram_velocity_mps (n, n_tendons)):
+        the state repeated `add` leaves, bit for bit."""
+        t = np.asarray(t_s, dtype=float).reshape(-1)
+        p = instantaneous_power(tension_n, ram_velocity_mps).reshape(t.size, self.n_tendons)
+        rows = np.empty((t.size, self.n_tendons + 1))
+        rows[:, :-1] = p
+        rows[:, -1] = p.sum(axis=1)  # row by row: numpy's sum of one row, as add takes it
+        self._stats.add_block(t, rows)
+        for k in range(self.n_tendons + 1):
+            self._peaks[k].add_block(t, np.abs(rows[:, k]))
 
     def stats(self) -> PowerStats:
         """Statistics over the current window."""

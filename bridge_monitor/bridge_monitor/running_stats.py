@@ -114,11 +114,80 @@ class SlidingWindowStats:
             self._recompute()
 
     def add_block(self, t_s: np.ndarray, x: np.ndarray) -> None:
-        """Add samples one by one (same result as repeated `add`); x has shape (n, n_channels)."""
-        t_s = np.asarray(t_s, dtype=float)
+        """Add samples at t_s (s, non-decreasing), x of shape (n, n_channels): bit for bit the
+        state repeated `add` calls leave (vectorized: the shifted sums take the adds and
+        evictions in the order `add` does them, as one sequential cumulative sum per run
+        between exact recomputations, which fall on the same samples)."""
+        t_s = np.asarray(t_s, dtype=float).reshape(-1)
         x = np.asarray(x, dtype=float).reshape(t_s.size, self.n_channels)
-        for k in range(t_s.size):
-            self.add(t_s[k], x[k])
+        m = t_s.size
+        if m == 0:
+            return
+        if t_s[0] < self._t_last or np.any(np.diff(t_s) < 0):
+            raise ValueError(f"time went backwards in a block starting at {t_s[0]}")
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"non-finite sample in a block starting at t = {t_s[0]} s")
+        i = 0
+        while i < m:
+            i += self._add_run(t_s[i:], x[i:])
+
+    def _add_run(self, t_s: np.ndarray, x: np.ndarray) -> int:
+        """Add samples up to and including the first that triggers a recomputation (or all);
+        returns how many were added."""
+        m = t_s.size
+        n0 = self._n
+        while self._t.size < n0 + m:
+            self._grow()
+        cap = self._t.size
+        # the oldest k samples of the window, enough to hold every eviction of the block (the
+        # sample after them is newer than the block's last time less the window, or k = n0),
+        # then the new ones, oldest first: eviction by position
+        limit = t_s[-1] - self.window_s
+        k = min(n0, m + 16)
+        while k < n0 and self._t[(self._head + k) % cap] <= limit:
+            k = min(n0, 2 * k)
+        old = (self._head + np.arange(k)) % cap
+        t_all = np.concatenate([self._t[old], t_s])
+        # after adding new sample j the head is the first sample newer than t_j - window
+        heads = np.maximum.accumulate(np.searchsorted(t_all, t_s - self.window_s, "right"))
+        heads = np.minimum(heads, n0 + np.arange(1, m + 1))
+        evicted = heads  # samples evicted after sample j: heads[j - 1] .. heads[j] - 1
+        count = n0 + np.arange(1, m + 1) - heads  # samples in the window after sample j
+        updates = self._updates + np.arange(1, m + 1) + heads
+        hit = np.flatnonzero(updates >= np.maximum(count, 64))
+        j_end = int(hit[0]) if hit.size else m - 1  # the last sample of this run
+        run = j_end + 1
+        n_ev = int(evicted[j_end])
+        x_all = np.concatenate([self._x[old], x[:run]])
+        # ops in add's order: sample j's term, then its evictions
+        adds_before = np.arange(run)
+        ev_before = np.concatenate([[0], evicted[:j_end]])
+        pos_add = adds_before + ev_before
+        ev_idx = np.arange(n_ev)
+        owner = np.searchsorted(evicted[:run], ev_idx, "right")  # the sample evicting each
+        pos_ev = owner + 1 + ev_idx
+        d_add = x[:run] - self._shift
+        d_ev = x_all[:n_ev] - self._shift
+        for acc, a_terms, e_terms in (
+            ("_s1", d_add, d_ev),
+            ("_s2", d_add * d_add, d_ev * d_ev),
+        ):
+            ops = np.empty((run + n_ev + 1, self.n_channels))
+            ops[0] = getattr(self, acc)
+            ops[1 + pos_add] = a_terms
+            ops[1 + pos_ev] = -e_terms
+            setattr(self, acc, np.cumsum(ops, axis=0)[-1].copy())
+        # the ring buffer: the run's samples appended, the evicted ones dropped
+        tail = (self._head + n0 + np.arange(run)) % cap
+        self._t[tail] = t_s[:run]
+        self._x[tail] = x[:run]
+        self._head = (self._head + n_ev) % cap
+        self._n = n0 + run - n_ev
+        self._updates = int(updates[j_end])
+        self._t_last = float(t_s[j_end])
+        if hit.size:
+            self._recompute()
+        return run
 
     @property
     def count(self) -> int:

@@ -58,6 +58,7 @@ from bridge_graph.contract import (
     MODE_ACTIVE,
     MODE_INACTIVE,
     MONITOR_STATUS_TOPIC,
+    NS_PER_S,
     WIND_FRAME,
     WIND_TOPIC,
     anchorage_frame,
@@ -66,13 +67,12 @@ from bridge_graph.contract import (
     law_topic,
     s_to_stamp_ns,
     sample_stamp_ns,
-    split_stamp,
     tendon_frame,
 )
 from bridge_monitor import bag_types, bag_writer
 from bridge_monitor.bag_types import graph_topic_type as msgtype
 from bridge_monitor.closed_loop_id import law_from_tendon_config
-from bridge_monitor.monitor_core import MonitorConfig, MonitorCore
+from bridge_monitor.monitor_core import MonitorConfig, MonitorCore, SampleBlock
 from bridge_plant.bridge import Bridge
 from bridge_plant.derived import mode_frequencies_hz
 from bridge_plant.plant_status import plant_status
@@ -126,6 +126,7 @@ class FixedCdr:
         self._slots: list[int] = []
         self.fields: list[str] = []
         self._types: list[str] = []
+        self._offsets: list[int] = []  # each field's byte offset in the message
         self._pos = 0  # offset from the start of the CDR payload (after the 4 bytes)
         self._strings = dict(strings)
         self._used: set[str] = set()
@@ -134,6 +135,11 @@ class FixedCdr:
         if unused:
             raise ValueError(f"{msgtype} has no string field(s) {sorted(unused)}")
         self._struct = struct.Struct("".join(fmt))
+        #: bytes of one message
+        self.size = self._struct.size
+        self._template = np.frombuffer(
+            self.pack(*(False if t == "bool" else 0 for t in self._types)), dtype=np.uint8
+        )
         self._check(bag_types)
 
     def _align(self, size: int, fmt: list[str]) -> None:
@@ -166,6 +172,7 @@ class FixedCdr:
                 fmt.append(code)
                 self._slots.append(len(self._args))
                 self._args.append(None)
+                self._offsets.append(4 + self._pos)
                 self.fields.append(path)
                 self._types.append(arg[0])
                 self._pos += size
@@ -178,6 +185,22 @@ class FixedCdr:
         for i, v in zip(self._slots, values, strict=True):
             args[i] = v
         return self._struct.pack(*args)
+
+    def pack_rows(self, *columns: np.ndarray | float) -> np.ndarray:
+        """The CDR bytes of n messages at once, a uint8 array (n, size) whose row i is
+        `pack(columns[0][i], columns[1][i], ...)`: one array (or a scalar for all rows) per
+        field of `fields`, converted to the field's type as struct does (numbers of
+        integer fields must be whole)."""
+        n = max((np.size(c) for c in columns if np.ndim(c)), default=1)
+        out = np.tile(self._template, (n, 1))
+        for off, t, col in zip(self._offsets, self._types, columns, strict=True):
+            dt = np.dtype("<" + _BASE[t]) if t != "bool" else np.dtype(np.uint8)
+            values = np.broadcast_to(np.asarray(col), (n,))
+            if t == "bool":
+                values = values.astype(bool)
+            cells = np.ascontiguousarray(values, dtype=dt).view(np.uint8).reshape(n, dt.itemsize)
+            out[:, off : off + dt.itemsize] = cells
+        return out
 
     def _check(self, bag_types: Any) -> None:
         probe: list[float] = []
@@ -196,7 +219,8 @@ class FixedCdr:
                 d = d.setdefault(p, {})
             d[parts[-1]] = value
         ref = bag_types.serialize(self.msgtype, nested, self._store)
-        if ref != self.pack(*probe):  # pragma: no cover - a layout bug, not a user mistake
+        rows = self.pack_rows(*(np.array([v]) for v in probe))
+        if not ref == self.pack(*probe) == rows.tobytes():  # pragma: no cover - a layout bug
             raise AssertionError(f"FixedCdr layout of {self.msgtype} differs from rosbags'")
 
 
@@ -219,20 +243,50 @@ class BagWriteReport:
         return sum(self.counts.values())
 
 
+#: Columns of SimBagWriter's row buffer: per cable (order CABLES) anchorage displacement,
+#: velocity, acceleration, stay tension and slack; the deck's z_left, z_right, vz_left,
+#: vz_right; the wind's mean, u', w'; per cable the command's S, dS/dt, mode and dither; t_s.
+_DISP, _VEL, _ACC, _TENSION, _SLACK = 0, 4, 8, 12, 16
+_DECK, _WIND = 20, 24
+_CMD_S, _CMD_V, _CMD_MODE, _CMD_DITHER = 27, 31, 35, 39
+_T = 43  # the plant's sample time t_s (s), what the monitor is fed
+_N_COLUMNS = 44
+_SAMPLE_COLUMNS = _CMD_S  # what write_sample fills (and _T)
+#: Rows (samples) buffered before they are encoded and written in one go.
+ROW_BLOCK = 2048
+
+
 class SimBagWriter:
     """The graph's messages of a plant run, written from plain numbers (see module docstring).
 
     Use as a context manager. `write_sample(out, stamp_ns)` writes the plant's outputs of one
     sample, `write_commands(stamp_ns, [(S, dS/dt, mode, dither)] * 4)` the tendons' answers,
     `write_status(stamp_ns, fields)` a MonitorStatus (dict of fields), `write_diagnostics`.
+
+    The eleven per-sample messages are buffered as numbers (`rows`) and encoded in bulk
+    (FixedCdr.pack_rows, BagWriter.write_rows) when ROW_BLOCK samples are in, before any other
+    message and at close: the bag holds the messages in the order of the calls, byte for byte
+    what writing each one with BagWriter.write gives (bulk=False does that, the reference the
+    tests compare with). Chunks close by size only (chunk_interval_s infinite), so a run's bag
+    does not depend on how fast it was written.
     """
 
-    def __init__(self, path: str | Path, bridge: Bridge) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        bridge: Bridge,
+        bulk: bool = True,
+        on_rows: Callable[[np.ndarray], None] | None = None,
+    ) -> None:
         self._bag_types, self._bag_writer = bag_types, bag_writer
         self.path = Path(path)
         self.bridge = bridge
+        self.bulk = bulk
+        #: called with each block of complete rows (samples with their commands, columns as
+        #: _DISP ... _T) once they are written: what the monitor is fed
+        self.on_rows = on_rows
         try:
-            self.writer = bag_writer.BagWriter(self.path)
+            self.writer = bag_writer.BagWriter(self.path, chunk_interval_s=math.inf)
         except bag_types.BagError as exc:
             raise SimBagError(str(exc)) from None
         self.station_x_m = 0.5 * bridge.span_m
@@ -254,6 +308,23 @@ class SimBagWriter:
             )
             for c in CABLES
         }
+        self._sample_topics = [
+            CLOCK_TOPIC,
+            *(anchorage_topic(c) for c in CABLES),
+            DECK_TOPIC,
+            WIND_TOPIC,
+        ]
+        self._command_topics = [command_topic(c) for c in CABLES]
+        self._cable_of = {
+            **{anchorage_topic(c): i for i, c in enumerate(CABLES)},
+            **{command_topic(c): i for i, c in enumerate(CABLES)},
+        }
+        #: the buffered samples: stamps (ns) and numbers (columns as _DISP ... above)
+        self.stamps = np.zeros(ROW_BLOCK, dtype=np.int64)
+        self.rows = np.zeros((ROW_BLOCK, _N_COLUMNS))
+        self.n_rows = 0  # complete rows buffered
+        self._partial = False  # row n_rows has its sample but not yet its commands
+        self._partial_written = False  # ... and its sample's messages are in the bag
         self.samples = 0
 
     def __enter__(self) -> SimBagWriter:
@@ -273,73 +344,135 @@ class SimBagWriter:
         except OSError as exc:
             raise SimBagError(f"cannot create bag {self.path}: {exc.strerror or exc}") from None
         qos = [bag_writer.make_qos()]
-        self.writer.add_topic(CLOCK_TOPIC, msgtype(CLOCK_TOPIC), qos)
-        for c in CABLES:
-            self.writer.add_topic(anchorage_topic(c), msgtype(anchorage_topic(c)), qos)
-        self.writer.add_topic(DECK_TOPIC, msgtype(DECK_TOPIC), qos)
-        self.writer.add_topic(WIND_TOPIC, msgtype(WIND_TOPIC), qos)
-        for c in CABLES:
-            self.writer.add_topic(command_topic(c), msgtype(command_topic(c)), qos)
+        for topic in self._sample_topics + self._command_topics:
+            self.writer.add_topic(topic, msgtype(topic), qos)
 
     def close(self) -> None:
-        """Finish the bag (MCAP summary, metadata.yaml). Idempotent."""
+        """Finish the bag (the buffered samples, MCAP summary, metadata.yaml). Idempotent."""
+        if self.writer._file is not None:
+            self.flush()
         self.writer.close()
 
     def write_sample(self, out: PlantOutputs, stamp_ns: int) -> None:
         """/clock, the four anchorages, the deck and the wind of one plant sample."""
-        sec, nsec = split_stamp(stamp_ns)
-        w = self.writer.write
-        w(CLOCK_TOPIC, stamp_ns, self._clock.pack(sec, nsec))
-        for c in CABLES:
-            a = out.anchorage[c]
-            w(
-                anchorage_topic(c),
-                stamp_ns,
-                self._anch[c].pack(
-                    sec,
-                    nsec,
-                    a.displacement_m,
-                    a.velocity_mps,
-                    a.acceleration_mps2,
-                    a.tension_n,
-                    a.slack,
-                ),
-            )
-        w(
-            DECK_TOPIC,
-            stamp_ns,
-            self._deck.pack(
-                sec,
-                nsec,
-                self.station_x_m,
-                out.z_left_m,
-                out.z_right_m,
-                out.vz_left_mps,
-                out.vz_right_mps,
-            ),
+        if self._partial:
+            raise SimBagError("write_sample twice without write_commands")
+        i = self.n_rows
+        an = [out.anchorage[c] for c in CABLES]
+        self.stamps[i] = stamp_ns
+        self.rows[i, :_SAMPLE_COLUMNS] = (
+            *(a.displacement_m for a in an),
+            *(a.velocity_mps for a in an),
+            *(a.acceleration_mps2 for a in an),
+            *(a.tension_n for a in an),
+            *(a.slack for a in an),
+            out.z_left_m,
+            out.z_right_m,
+            out.vz_left_mps,
+            out.vz_right_mps,
+            out.wind_mean_mps,
+            out.wind_u_mps,
+            out.wind_w_mps,
         )
-        w(
-            WIND_TOPIC,
-            stamp_ns,
-            self._wind.pack(
-                sec, nsec, self.height_m, out.wind_mean_mps, out.wind_u_mps, out.wind_w_mps
-            ),
-        )
+        self.rows[i, _T] = out.t_s
+        self._partial = True
         self.samples += 1
+        if not self.bulk:
+            self._write_partial()
 
     def write_commands(
         self, stamp_ns: int, commands: list[tuple[float, float, int, float]]
     ) -> None:
         """The four tendons' answers (S m, dS/dt m/s, mode, dither m) to the sample stamped
-        stamp_ns."""
-        sec, nsec = split_stamp(stamp_ns)
-        for c, (s, v, mode, dither) in zip(CABLES, commands, strict=True):
-            self.writer.write(
-                command_topic(c), stamp_ns, self._cmd[c].pack(sec, nsec, s, v, mode, dither)
-            )
+        stamp_ns (the last one written)."""
+        i = self.n_rows
+        if not self._partial or stamp_ns != self.stamps[i]:
+            raise SimBagError("write_commands answers the sample written last")
+        s, v, mode, dither = zip(*commands, strict=True)
+        self.rows[i, _CMD_S:_T] = (*s, *v, *mode, *dither)
+        self._partial = False
+        if self._partial_written:  # its sample is in the bag: the commands follow it now
+            self._partial_written = False
+            self._write_block(self._command_topics, i, i + 1)
+            if self.on_rows is not None:
+                self.on_rows(self.rows[i : i + 1])
+            return
+        self.n_rows += 1
+        if self.n_rows == ROW_BLOCK:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the buffered samples (and the sample part of a row waiting for its commands,
+        so that a message written next follows it, as in the graph's order)."""
+        n = self.n_rows
+        if n:
+            self._write_block(self._sample_topics + self._command_topics, 0, n)
+            if self.on_rows is not None:
+                self.on_rows(self.rows[:n])
+            if self._partial:  # the pending row moves to the front of the buffer
+                self.stamps[0] = self.stamps[n]
+                self.rows[0] = self.rows[n]
+            self.n_rows = 0
+        self._write_partial()
+
+    def _write_partial(self) -> None:
+        if self._partial and not self._partial_written:
+            self._write_block(self._sample_topics, self.n_rows, self.n_rows + 1)
+            self._partial_written = True
+
+    def _payloads(self, topics: Sequence[str], a: int, b: int) -> list[np.ndarray]:
+        """The CDR bytes of rows a..b-1's messages on `topics` (uint8 arrays (b - a, size))."""
+        sec, nsec = np.divmod(self.stamps[a:b], NS_PER_S)
+        r = self.rows[a:b]
+        out = []
+        for topic in topics:
+            if topic == CLOCK_TOPIC:
+                out.append(self._clock.pack_rows(sec, nsec))
+            elif topic == DECK_TOPIC:
+                z = r[:, _DECK : _DECK + 4].T
+                out.append(self._deck.pack_rows(sec, nsec, self.station_x_m, *z))
+            elif topic == WIND_TOPIC:
+                w = r[:, _WIND : _WIND + 3].T
+                out.append(self._wind.pack_rows(sec, nsec, self.height_m, *w))
+            else:
+                c = self._cable_of[topic]
+                if topic in self._command_topics:
+                    out.append(
+                        self._cmd[CABLES[c]].pack_rows(
+                            sec,
+                            nsec,
+                            r[:, _CMD_S + c],
+                            r[:, _CMD_V + c],
+                            r[:, _CMD_MODE + c].astype(np.int64),
+                            r[:, _CMD_DITHER + c],
+                        )
+                    )
+                else:
+                    out.append(
+                        self._anch[CABLES[c]].pack_rows(
+                            sec,
+                            nsec,
+                            r[:, _DISP + c],
+                            r[:, _VEL + c],
+                            r[:, _ACC + c],
+                            r[:, _TENSION + c],
+                            r[:, _SLACK + c],
+                        )
+                    )
+        return out
+
+    def _write_block(self, topics: Sequence[str], a: int, b: int) -> None:
+        payloads = self._payloads(topics, a, b)
+        if self.bulk:
+            self.writer.write_rows(topics, self.stamps[a:b], payloads)
+            return
+        for i in range(b - a):  # the reference: one BagWriter.write per message
+            for topic, p in zip(topics, payloads, strict=True):
+                self.writer.write(topic, int(self.stamps[a + i]), p[i].tobytes())
 
     def write_status(self, stamp_ns: int, fields: Mapping[str, Any]) -> None:
         """A MonitorStatus (fields as MonitorCore.status() returns them) stamped stamp_ns."""
+        self.flush()
         values = dict(fields)
         values["header"] = {"stamp": stamp_ns, "frame_id": BRIDGE_FRAME}
         self.writer.write_message(
@@ -348,6 +481,7 @@ class SimBagWriter:
 
     def write_law(self, stamp_ns: int, cable: str, fields: Mapping[str, Any]) -> None:
         """A tendon's TendonLaw (fields without header and cable_id), latched as the node's."""
+        self.flush()
         values = {
             **fields,
             "header": {"stamp": stamp_ns, "frame_id": tendon_frame(cable)},
@@ -365,6 +499,7 @@ class SimBagWriter:
         self, stamp_ns: int, statuses: list[tuple[int, str, str, str, dict[str, str]]]
     ) -> None:
         """A DiagnosticArray of (level, name, message, hardware_id, values) stamped stamp_ns."""
+        self.flush()
         arr = {
             "header": {"stamp": stamp_ns, "frame_id": ""},
             "status": [
@@ -433,17 +568,23 @@ class _Monitor:
             if controller is not None:
                 self.core.set_law(c, *law_from_tendon_config(controller.config))
 
-    def add(
-        self, t_s: float, out: PlantOutputs, cmds: list[tuple[float, float, int, float]]
-    ) -> None:
-        core = self.core
-        for c in CABLES:
-            a = out.anchorage[c]
-            core.add_anchorage(c, t_s, a.tension_n, a.slack, a.displacement_m)
-        core.add_deck(t_s, out.z_left_m, out.z_right_m)
-        core.add_wind(t_s, out.wind_mean_mps + out.wind_u_mps)
-        for c, (s, v, mode, _) in zip(CABLES, cmds, strict=True):
-            core.add_command(c, t_s, v, s, mode)
+    def add_rows(self, rows: np.ndarray) -> None:
+        """Samples as SimBagWriter buffers them (its on_rows): the core is fed each one's
+        anchorages, deck, wind and commands, as the monitor node's StampOrderedFeed applies
+        them (MonitorCore.add_samples: the same numbers as one call per input)."""
+        self.core.add_samples(
+            SampleBlock(
+                t_s=rows[:, _T].copy(),
+                tension_n=rows[:, _TENSION : _TENSION + 4],
+                slack=rows[:, _SLACK : _SLACK + 4] != 0.0,
+                displacement_m=rows[:, _DISP : _DISP + 4],
+                z_m=rows[:, _DECK : _DECK + 2],
+                wind_mps=rows[:, _WIND] + rows[:, _WIND + 1],
+                ram_velocity_mps=rows[:, _CMD_V : _CMD_V + 4],
+                ram_displacement_m=rows[:, _CMD_S : _CMD_S + 4],
+                mode=rows[:, _CMD_MODE : _CMD_MODE + 4].astype(np.int64),
+            )
+        )
 
     def due(self, stamp_ns: int) -> bool:
         if stamp_ns >= self.next_ns:
@@ -499,7 +640,7 @@ def run_to_bag(
     zero_cmds = [(0.0, 0.0, MODE_INACTIVE, 0.0)] * 4
     passive: bool | None = None  # known at the first sample
     last_plant: Plant | None = None  # the plant of the last sample written
-    writer = SimBagWriter(bag, bridge)
+    writer = SimBagWriter(bag, bridge, on_rows=None if monitor is None else monitor.add_rows)
 
     def write(k: int, plant: Plant, tendons: Sequence[Any], strokes: list[float]) -> None:
         nonlocal next_diag, passive, last_plant
@@ -532,11 +673,10 @@ def run_to_bag(
                     cmds.append((s, (s - s_prev[c]) * rate_hz, MODE_ACTIVE, 0.0))
                 s_prev[c] = s
         writer.write_commands(stamp, cmds)
-        if monitor is not None:
-            monitor.add(out.t_s, out, cmds)
-            if monitor.due(stamp):
-                writer.write_status(stamp, monitor.core.status())
-                writer.write_diagnostics(stamp, monitor.diagnostics())
+        if monitor is not None and monitor.due(stamp):
+            writer.flush()  # the monitor has every sample up to this one
+            writer.write_status(stamp, monitor.core.status())
+            writer.write_diagnostics(stamp, monitor.diagnostics())
         if stamp >= next_diag:
             writer.write_diagnostics(stamp, [_plant_diagnostic(plant)])
             next_diag += diag_ns
