@@ -117,6 +117,9 @@ def test_every_file_and_key(made):
         assert summary[key] is not None, key
     md = (folder / "summary.md").read_text()
     assert "max sigma_Z" in md and "hp" in md and DECK_TOPIC in md
+    # an in-process simulator bag has no command ages: one line says so (and the figure)
+    assert summary["command_age"] == {"available": False, "reason": report_data.NO_LATENCY}
+    assert f"- {report_data.NO_LATENCY}" in md.splitlines()
 
 
 def test_numbers_against_the_run(made, run):
@@ -339,3 +342,53 @@ def test_final_margins_and_prediction_from_status(tmp_path, bridge):
     assert modes["samples"] == {"INACTIVE": 30, "ACTIVE": 31}
     assert modes["changes"] == [{"t_s": 1.5, "to": "ACTIVE"}]
     assert "predicted flutter speed 51 +- 1.5 m/s" in (folder / "summary.md").read_text()
+
+
+def test_sensor_to_ram_latency_from_the_plant_diagnostics(tmp_path, bridge):
+    """The plant's command ages on /diagnostics (percentiles and the histogram since start,
+    as the plant node writes them with plant_status) come back in the summary, the markdown
+    line and latency.png: the last histogram, the percentiles against time."""
+    from bridge_bringup.sim_bag import SimBagWriter
+    from bridge_graph.contract import sample_stamp_ns
+    from bridge_plant.command_age import BIN_EDGES_MS, CommandAgeHistogram
+    from bridge_plant.plant_status import plant_status
+    from bridge_plant.timedomain import Plant
+
+    rng = np.random.default_rng(3)
+    plant = Plant(bridge, rate_hz=20.0, seed=1, wind=30.0)
+    hist = CommandAgeHistogram()
+    bag = tmp_path / "latency"
+    written = []
+    with SimBagWriter(bag, bridge) as w:
+        for k in range(61):
+            stamp = sample_stamp_ns(k, 20.0)
+            w.write_sample(plant.outputs(), stamp)
+            w.write_commands(stamp, [(0.0, 0.0, 1, 0.0)] * 4)
+            ages = list(rng.lognormal(np.log(0.002 + 0.0001 * k), 0.3, 4))
+            for age in ages:
+                hist.add(age)
+            if k and k % 20 == 0:
+                st = plant_status(
+                    plant, "realtime", latency_s=ages, latency_max_s=0.25, age_histogram=hist
+                )
+                w.write_diagnostics(stamp, [tuple(st)])
+                written.append((stamp, dict(st.values), list(hist.counts)))
+            plant.step()
+    summary, folder, files = report_cli.make_report(bag, str(tmp_path / "r"))
+    lat = summary["command_age"]
+    assert lat["available"] and lat["statuses"] == 3
+    last = written[-1][1]
+    assert lat["p50_ms"] == float(last["command_age_p50_ms"])
+    assert lat["p99_ms"] == float(last["command_age_p99_ms"])
+    assert lat["max_ms"] == 250.0 and lat["last_t_s"] == pytest.approx(3.0)
+    h = lat["histogram"]
+    assert h["counts"] == written[-1][2] and h["total"] == 4 * 61 == sum(h["counts"])
+    assert h["bin_edges_ms"] == list(BIN_EDGES_MS) and h["t_s"] == pytest.approx(3.0)
+    md = (folder / "summary.md").read_text()
+    line = next(x for x in md.splitlines() if "sensor-to-ram latency" in x)
+    assert "p99" in line and "histogram of 244 commands" in line
+    png = (folder / "latency.png").read_bytes()
+    assert png.startswith(PNG_MAGIC) and folder / "latency.png" in files
+    series = report_data.latency_series(report_data.read_bag(bag))
+    assert np.allclose(series.t_s, [1.0, 2.0, 3.0])
+    assert series.p99_ms.tolist() == [float(v["command_age_p99_ms"]) for _, v, _ in written]

@@ -8,14 +8,15 @@ topics (bridge_graph.contract), recorded from a graph run or written by `bridge-
 Written to DIR:
 
   *.png             the plots of report_plots (wind, deck, sigma_z, power, flutter,
-                    margins_vs_wind, tendon_modes); sigma_Z and power are computed over
+                    margins_vs_wind, tendon_modes, latency); sigma_Z and power are computed over
                     --window s windows when the bag has no /bridge/monitor/status
   summary.json, summary.md
                     duration, samples per topic, wind range, max sigma_Z, peak and mean power
                     (W and hp), slack samples, final margins and prediction, divergence (the
                     plant's /diagnostics ERROR, or the per-sample topics ending early),
                     run events (every WARN/ERROR status with its times, lost tendons,
-                    messages lost in transport, what the recorder missed)
+                    messages lost in transport, what the recorder missed), the plant's
+                    sensor-to-ram latency (or one line saying the bag has none)
 
 The output folder is never overwritten silently: an explicit -o DIR that holds files needs
 --force; the default folder <BAG>_report gets a numbered sibling (<BAG>_report_2, ...) if it
@@ -137,11 +138,28 @@ def summary_markdown(s: dict[str, Any]) -> str:
         lines.append(f"- gaps in the deck samples: {dv['deck_gaps']}")
     if not (dv["diverged"] or faults or dv["topics_ended_early"] or dv["deck_gaps"]):
         lines.append("- no divergence, no early end")
+    lines.append(_latency_markdown(s["command_age"]))
     lines += _events_markdown(s["events"])
     lines += ["", "| topic | messages |", "|---|---|"]
     lines += [f"| `{t}` | {n} |" for t, n in s["samples_per_topic"].items()]
     lines += ["", "Plots: " + ", ".join(f"[{n}]({n})" for n in PNG_FILES), ""]
     return "\n".join(lines)
+
+
+def _latency_markdown(lat: dict[str, Any]) -> str:
+    """One line: the plant's sensor-to-ram latency (command ages), or why there is none."""
+    if not lat["available"]:
+        return f"- {lat['reason']}"
+    parts = []
+    if "p50_ms" in lat:
+        parts.append(
+            f"p50 {lat['p50_ms']:.3g} ms, p99 {lat['p99_ms']:.3g} ms (last status, t = "
+            f"{lat['last_t_s']:.1f} s; worst p99 {lat['p99_ms_max']:.3g} ms), max "
+            f"{lat['max_ms']:.3g} ms"
+        )
+    if "histogram" in lat:
+        parts.append(f"histogram of {lat['histogram']['total']} commands (latency.png)")
+    return "- sensor-to-ram latency (the plant's command ages): " + "; ".join(parts)
 
 
 def _events_markdown(ev: dict[str, Any]) -> list[str]:

@@ -3,7 +3,8 @@
 `read_bag` reads, in one pass (graph_arrays), what the report needs of a bag (BagData: per-topic
 arrays of header stamps in ns and SI values); `build_summary` computes from it the summary
 (duration, samples per topic, wind range, max sigma_Z, peak and mean power in W and hp, slack
-samples, final margins and prediction, divergence) and the time series the plots show. sigma_Z
+samples, final margins and prediction, divergence, the plant's command ages: sensor-to-ram
+latency) and the time series the plots show. sigma_Z
 and the control power come from /bridge/monitor/status when the bag has it, else they are
 computed over sliding windows of the raw topics (running_stats, bridge_monitor.power).
 """
@@ -27,6 +28,7 @@ from bridge_monitor.bag_reader import bag_metadata
 from bridge_monitor.graph_arrays import TopicArrays, read_graph_bag
 from bridge_monitor.power import instantaneous_power, power_summary
 from bridge_monitor.running_stats import batch_window_stats
+from bridge_plant.command_age import BIN_EDGES_MS, parse_histogram, parse_percentiles
 from bridge_plant.plant_status import DIVERGED_PREFIX
 
 #: Prefix of the plant's diagnostic status names (plant node and simulator bags).
@@ -65,6 +67,8 @@ class BagData:
     diagnostics: list[tuple[int, int, str, str]] = field(default_factory=list)
     #: each diagnostic status name's key/values as last published (any level)
     diagnostic_values: dict[str, dict[str, str]] = field(default_factory=dict)
+    #: (graph time ns, key/values) of every status of the plant (its command ages)
+    plant_values: list[tuple[int, dict[str, str]]] = field(default_factory=list)
     #: the bag's metadata.yaml custom_data (rosbag2: string to string)
     custom_data: dict[str, str] = field(default_factory=dict)
 
@@ -117,6 +121,8 @@ def read_bag(path: str | Path, progress: Callable[[int, int], None] | None = Non
             if int(st.level) != contract.OK:
                 data.diagnostics.append((t_ns, int(st.level), st.name, st.message))
             data.diagnostic_values[st.name] = {kv.key: kv.value for kv in st.values}
+            if st.name.startswith(PLANT_DIAG_PREFIX):
+                data.plant_values.append((t_ns, data.diagnostic_values[st.name]))
     with contextlib.suppress(bag_types.BagError, OSError, KeyError, TypeError):
         data.custom_data = {
             str(k): str(v) for k, v in (bag_metadata(path).get("custom_data") or {}).items()
@@ -327,6 +333,71 @@ def run_events(data: BagData) -> dict[str, Any]:
     }
 
 
+#: What the report says of a bag whose plant reported no command ages.
+NO_LATENCY = (
+    "no sensor-to-ram latency in this bag: the plant's /diagnostics carry no command ages "
+    "(a bag of the in-process simulator has no transport to time)"
+)
+
+
+@dataclass
+class LatencySeries:
+    """The plant's command ages (sensor-to-ram latency) as its /diagnostics carried them.
+
+    t_s (n,): graph time of each status with percentiles (s); p50_ms, p99_ms (n,): those of
+    its recent ages; max_ms (n,): the largest so far; histogram: the counts of every age
+    since start of the last status that had them (bins bridge_plant.command_age), None
+    without; histogram_t_s: its graph time (s)."""
+
+    t_s: np.ndarray
+    p50_ms: np.ndarray
+    p99_ms: np.ndarray
+    max_ms: np.ndarray
+    histogram: np.ndarray | None = None
+    histogram_t_s: float | None = None
+
+    def __len__(self) -> int:
+        return int(self.t_s.size)
+
+
+def latency_series(data: BagData) -> LatencySeries:
+    """The command ages of the plant's statuses in the bag (empty when it has none)."""
+    rows, hist, hist_t = [], None, None
+    for t_ns, values in data.plant_values:
+        pct = parse_percentiles(values)
+        if pct is not None:
+            rows.append((stamp_to_s(t_ns), *pct))
+        h = parse_histogram(values)
+        if h is not None:
+            hist, hist_t = h, stamp_to_s(t_ns)
+    arr = np.array(rows, dtype=float).reshape(-1, 4)
+    return LatencySeries(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], hist, hist_t)
+
+
+def latency_summary(lat: LatencySeries) -> dict[str, Any]:
+    """The summary's command ages: the last percentiles, the run's maximum, the histogram
+    (bin edges ms, counts), or only a reason."""
+    if not len(lat) and lat.histogram is None:
+        return {"available": False, "reason": NO_LATENCY}
+    out: dict[str, Any] = {"available": True, "statuses": len(lat)}
+    if len(lat):
+        out.update(
+            last_t_s=float(lat.t_s[-1]),
+            p50_ms=float(lat.p50_ms[-1]),
+            p99_ms=float(lat.p99_ms[-1]),
+            max_ms=float(np.max(lat.max_ms)),
+            p99_ms_max=float(np.max(lat.p99_ms)),
+        )
+    if lat.histogram is not None:
+        out["histogram"] = {
+            "t_s": lat.histogram_t_s,
+            "bin_edges_ms": list(BIN_EDGES_MS),
+            "counts": lat.histogram.tolist(),
+            "total": int(lat.histogram.sum()),
+        }
+    return out
+
+
 def build_summary(data: BagData, window_s: float) -> tuple[dict[str, Any], dict[str, Any]]:
     """(summary dict, series for the plots)."""
     d = data.deck
@@ -407,7 +478,9 @@ def build_summary(data: BagData, window_s: float) -> tuple[dict[str, Any], dict[
     summary["final_status"] = _final_status(data)
     summary["divergence"] = divergence_info(data)
     summary["events"] = run_events(data)
-    series = {"sigma": (ts, sig, src), "power": (tp, pm, ptot, psrc)}
+    lat = latency_series(data)
+    summary["command_age"] = latency_summary(lat)
+    series = {"sigma": (ts, sig, src), "power": (tp, pm, ptot, psrc), "latency": lat}
     return summary, series
 
 

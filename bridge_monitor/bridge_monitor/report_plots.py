@@ -11,6 +11,10 @@
   margins_vs_wind.png  control-lost and control-on Hurwitz margins and flutter speeds against
                     the window mean wind (from the status)
   tendon_modes.png  each tendon's mode (INACTIVE, ACTIVE, HOLD, FAULT) over time
+  latency.png       the plant's sensor-to-ram latency (command ages, its /diagnostics): the
+                    histogram of every age since start (the last status's, log-spaced bins
+                    of bridge_plant.command_age) and the p50, p99 and max against time;
+                    "no sensor-to-ram latency" where the bag has none (in-process simulator)
 
 Times on the plots are the messages' header stamps (sim time), in s.
 """
@@ -24,7 +28,8 @@ import numpy as np
 
 from bridge_graph import contract
 from bridge_graph.contract import CABLES, MODE_NAMES
-from bridge_monitor.report_data import BagData, flutter_speed
+from bridge_monitor.report_data import NO_LATENCY, BagData, LatencySeries, flutter_speed
+from bridge_plant.command_age import BIN_EDGES_MS
 
 #: Most points per line on a plot (min/max envelope beyond that).
 MAX_PLOT_POINTS = 4000
@@ -36,6 +41,7 @@ PNG_FILES = (
     "flutter.png",
     "margins_vs_wind.png",
     "tendon_modes.png",
+    "latency.png",
 )
 
 
@@ -68,7 +74,7 @@ def _no_data(ax: Any, text: str = "no data") -> None:
 def write_plots(
     data: BagData, summary: dict[str, Any], series: dict[str, Any], out: Path
 ) -> list[Path]:
-    """The six PNG files (see the module docstring); returns their paths."""
+    """The PNG files of PNG_FILES (see the module docstring); returns their paths."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -241,4 +247,40 @@ def write_plots(
     ax.set_xlabel("time (s)")
     ax.set_title("Tendon modes")
     save(fig, "tendon_modes.png")
+
+    fig = latency_figure(plt, series["latency"])
+    save(fig, "latency.png")
     return files
+
+
+def latency_figure(plt: Any, lat: LatencySeries) -> Any:
+    """The sensor-to-ram latency figure: histogram above, percentiles against time below."""
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 7))
+    edges = np.asarray(BIN_EDGES_MS)
+    if lat.histogram is not None and lat.histogram.sum():
+        counts = lat.histogram
+        # the bins between the edges; under the first and over the last are named in the title
+        a1.bar(edges[:-1], counts[1:-1], width=np.diff(edges), align="edge", edgecolor="k", lw=0.3)
+        a1.set_xscale("log")
+        a1.set_xlim(edges[0], edges[-1])
+        a1.set_xlabel("command age (ms)")
+        a1.set_ylabel("commands")
+        a1.set_title(
+            f"Sensor-to-ram latency: {int(counts.sum())} commands since start (at "
+            f"t = {lat.histogram_t_s:.1f} s); under {edges[0]:g} ms: {int(counts[0])}, "
+            f"{edges[-1]:g} ms or more: {int(counts[-1])}",
+            fontsize=9,
+        )
+    else:
+        _no_data(a1, "no sensor-to-ram latency in this bag")
+        a1.set_title(NO_LATENCY, fontsize=8)
+    if len(lat):
+        a2.semilogy(lat.t_s, lat.p50_ms, ".-", ms=3, label="p50 (recent)")
+        a2.semilogy(lat.t_s, lat.p99_ms, ".-", ms=3, label="p99 (recent)")
+        a2.semilogy(lat.t_s, lat.max_ms, "k--", lw=0.8, label="max (since start)")
+        a2.legend(loc="upper left")
+    else:
+        _no_data(a2)
+    a2.set_xlabel("time (s)")
+    a2.set_ylabel("command age (ms)")
+    return fig

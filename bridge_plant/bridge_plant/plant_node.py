@@ -75,6 +75,7 @@ from bridge_graph.ros_params import declare, reject_unknown
 from bridge_graph.schema import SchemaError
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
 from bridge_plant.bridge import PresetError, load_bridge
+from bridge_plant.command_age import CommandAgeHistogram
 from bridge_plant.plant_status import plant_status
 from bridge_plant.ram_guard import GuardMode, RamGuard, RamLimits
 from bridge_plant.schema import NOISE_PARAMETERS, PLANT
@@ -229,6 +230,7 @@ class PlantNode(Node):
         self.latency_max_s = 0.0
         self.latency_count = 0
         self.latency_record: list[float] | None = None
+        self.age_histogram = CommandAgeHistogram()  # every command age, for the diagnostics
         self.missed_steps = 0
         self.finished = False
         self.exit_code = 0
@@ -340,6 +342,7 @@ class PlantNode(Node):
         self.latency_s.append(age_s)
         self.latency_max_s = max(self.latency_max_s, age_s)
         self.latency_count += 1
+        self.age_histogram.add(age_s)
         if self.latency_record is not None:
             self.latency_record.append(age_s)
 
@@ -491,6 +494,7 @@ class PlantNode(Node):
             self.missed_steps,
             self.latency_s,
             latency_max_s=self.latency_max_s,
+            age_histogram=self.age_histogram,
             guards=self.guard,
             lost=self.lost,
             incompatible=self.incompatible,

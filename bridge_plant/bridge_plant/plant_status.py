@@ -8,7 +8,8 @@ slack_samples; with the node's counters also missed_steps, tendons_lost, per cab
 timeouts_<c>, rejected_commands_<c>, incompatible_publishers_<c>, ram_guard_<c>,
 ram_guard_trips_<c> and stale_commands_<c> (refused for their age, ram_guard's
 max_command_age_s), and with command ages command_age_p50_ms, _p99_ms (of the ages given: the
-plant node's last 10 s) and _max_ms (the run's largest, when given).
+plant node's last 10 s) and _max_ms (the run's largest, when given), and with a histogram of
+the ages since start command_age_histogram (its fixed bins: bridge_plant.command_age).
 
 Plain module: no ROS import.
 """
@@ -21,6 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from bridge_graph.contract import CABLES, ERROR, OK, WARN
+from bridge_plant.command_age import HISTOGRAM_KEY, CommandAgeHistogram
 from bridge_plant.ram_guard import GuardMode, RamGuard
 from bridge_plant.timedomain import Plant
 
@@ -54,6 +56,7 @@ def plant_status(
     incompatible: Mapping[str, int] | None = None,
     commands_lost: Mapping[str, int] | None = None,
     latency_max_s: float | None = None,
+    age_histogram: CommandAgeHistogram | None = None,
 ) -> PlantStatus:
     """The plant's status now. timeouts, rejected: per cable counts of command timeouts and
     refused commands; missed_steps: realtime steps missed; latency_s: command ages (s), whose
@@ -61,8 +64,9 @@ def plant_status(
     the largest of latency_s);
     guards: the rams' guards; lost: (sim time s, cable) of every tendon lost; incompatible: per
     cable command publishers refused for their QoS; commands_lost: per cable commands lost in
-    transport (gaps in their sample stamps). The counters' keys are written only when given
-    (the in-process run has none)."""
+    transport (gaps in their sample stamps); age_histogram: every command age since start
+    (written once it holds one). The counters' keys are written only when given (the
+    in-process run has none)."""
     tripped = {c: g for c, g in (guards or {}).items() if g.mode is not GuardMode.FOLLOW}
     div = plant.divergence
     slack = plant.slack.total
@@ -111,4 +115,6 @@ def plant_status(
         values["command_age_p99_ms"] = f"{1e3 * np.percentile(lat, 99):.3f}"
         top = lat.max() if latency_max_s is None else max(latency_max_s, lat.max())
         values["command_age_max_ms"] = f"{1e3 * top:.3f}"
+    if age_histogram is not None and age_histogram.total:
+        values[HISTOGRAM_KEY] = age_histogram.value()
     return PlantStatus(level, PLANT_STATUS_NAME, message, PLANT_HARDWARE_ID, values)

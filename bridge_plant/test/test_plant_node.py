@@ -333,6 +333,7 @@ def test_realtime_command_age_record_stays_bounded() -> None:
     """A realtime plant keeps the command ages of the last LATENCY_WINDOW_S only (it kept every
     one: 32 bytes a command, about 18 KiB/s of resident memory at 100 Hz in the soak, and a
     percentile over the whole run each second); the maximum stays the run's."""
+    from bridge_plant.command_age import bin_index
     from bridge_plant.plant_node import LATENCY_WINDOW_S
     from bridge_plant.plant_status import plant_status
 
@@ -355,6 +356,10 @@ def test_realtime_command_age_record_stays_bounded() -> None:
         ).values
         assert float(values["command_age_max_ms"]) >= 5000.0
         assert float(values["command_age_p99_ms"]) < 1000.0
+        # the histogram counts every age since start, the 5 s ones too
+        hist = node.age_histogram
+        assert hist.total == node.latency_count
+        assert sum(hist.counts[bin_index(5000.0) :]) >= len(CABLES)
 
 
 def test_stale_commands_are_refused_at_the_ram_and_counted_on_diagnostics() -> None:
