@@ -386,3 +386,67 @@ def test_fixed_cdr_matches_rosbags_serializer():
         assert packer.pack(*vals) == ref
     with pytest.raises(ValueError, match="fixed value"):
         FixedCdr("bridge_msgs/msg/TendonCommand", {"cable_id": "a_left"})
+
+
+def _mcap_messages(path):
+    """[(topic, type, log time ns, CDR bytes)] of a bag's MCAP files, in file order, read
+    with the mcap library (not the project's bag modules)."""
+    from mcap.reader import make_reader
+
+    out = []
+    for f in sorted(path.glob("*.mcap")):
+        with f.open("rb") as stream:
+            for schema, channel, message in make_reader(stream).iter_messages():
+                out.append((channel.topic, schema.name, message.log_time, message.data))
+    return out
+
+
+def test_every_message_is_the_rosbags_serialization_of_itself(controlled):
+    """Byte identity of the messages: each one's CDR bytes are what rosbags' serializer (the
+    recorder's writer's, BagWriter.write_message) gives for the message they decode to."""
+    from bridge_monitor import bag_types
+
+    msgs = _mcap_messages(controlled[0])
+    assert len(msgs) == controlled[2].message_count
+    seen = set()
+    for topic, msgtype, _, data in msgs:
+        assert bag_types.serialize(msgtype, bag_types.deserialize(msgtype, data)) == data, topic
+        seen.add(topic)
+    assert len(seen) == 17  # the per-sample topics, laws, status and diagnostics
+
+
+def test_bulk_writing_gives_the_file_message_by_message_writing_gives(
+    tmp_path, bridge, monkeypatch
+):
+    """Byte identity of the file: the bag written in bulk (FixedCdr.pack_rows, write_rows) is
+    byte for byte the one written with one BagWriter.write per message in the same order (what
+    the recorder's writer does with each message it takes, chunks closed by size): MCAP file
+    and metadata.yaml. Seeded: a closed-loop run with the laws, monitor status and
+    diagnostics between the samples, and several chunks."""
+    import functools
+
+    from bridge_bringup import sim_bag
+
+    monkeypatch.setattr(sim_bag, "ROW_BLOCK", 37)  # full blocks between the statuses too
+    kw = dict(sensor="acceleration", seed=SEED, rate_hz=RATE, monitor_period_s=0.5)
+    _, bulk = run_to_bag(bridge, WIND, 6.0, tmp_path / "bulk" / "run", **kw)
+    one_by_one = functools.partial(sim_bag.SimBagWriter, bulk=False)
+    monkeypatch.setattr(sim_bag, "SimBagWriter", one_by_one)
+    _, ref = run_to_bag(bridge, WIND, 6.0, tmp_path / "ref" / "run", **kw)
+    assert bulk.counts == ref.counts and bulk.size_bytes == ref.size_bytes
+    (a,) = (tmp_path / "bulk" / "run").glob("*.mcap")
+    (b,) = (tmp_path / "ref" / "run").glob("*.mcap")
+    assert a.read_bytes() == b.read_bytes()
+    meta = "metadata.yaml"
+    assert (a.parent / meta).read_text() == (b.parent / meta).read_text()
+    assert len(_mcap_chunk_indexes(a)) >= 3
+
+
+def _mcap_chunk_indexes(path):
+    """The chunk index records of an MCAP file's summary (one per chunk)."""
+    from mcap.reader import make_reader
+
+    with path.open("rb") as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary is not None
+    return summary.chunk_indexes
