@@ -459,6 +459,19 @@ class Plant:
                         self.slack.first_t_s[name] = t_s
 
     # -- outputs ---------------------------------------------------------------------------
+    def wind_now(self) -> tuple[float, float, float]:
+        """(scheduled mean wind, u', w') at the current sample, m/s: what PlantOutputs and the
+        wind topic carry."""
+        row = self._load_row
+        nq = self.model.n_q
+        return self.wind(self.t_s), float(row[nq]), float(row[nq + 1])
+
+    def slack_flags(self) -> np.ndarray:
+        """Per cable (order CABLES), whether the stay is slack: the model's validity flag,
+        |dT| >= T0 on the true tension (bool array of 4)."""
+        flags: np.ndarray = np.abs(self.y[ROW_DT]) >= self.t0_n
+        return flags
+
     def outputs(self, measured: bool = True) -> PlantOutputs:
         """The instrumented-bridge outputs of the current sample k (REP-103 signs).
 
@@ -467,10 +480,9 @@ class Plant:
         displacement, modal coordinates and wind are the plant's own (not sensor channels).
         """
         y = self.y_measured if measured else self.y
-        y_true = self.y
         N = self.model.n_modes
         disp, vel, acc, dt = y[ROW_DISP], y[ROW_VEL], y[ROW_ACC], y[ROW_DT]
-        dt_true = y_true[ROW_DT]
+        slack = self.slack_flags()
         anch = {}
         for c, name in enumerate(CABLES):
             anch[name] = AnchorageSample(
@@ -479,18 +491,18 @@ class Plant:
                 acceleration_mps2=float(acc[c]),
                 tension_n=self.t0_n + float(dt[c]),
                 ram_displacement_m=float(self._xu[self._nx + c]),
-                slack=abs(float(dt_true[c])) >= self.t0_n,
+                slack=bool(slack[c]),
             )
         z_left, z_right = y[ROW_Z]
         vz_left, vz_right = y[ROW_VZ]
-        row = self._load_row
+        mean, u, w = self.wind_now()
         return PlantOutputs(
             k=self.k,
             t_s=self.t_s,
-            wind_mean_mps=self.wind(self.t_s),
+            wind_mean_mps=mean,
             wind_model_mps=self._disc.u_mps,
-            wind_u_mps=float(row[self.model.n_q]),
-            wind_w_mps=float(row[self.model.n_q + 1]),
+            wind_u_mps=u,
+            wind_w_mps=w,
             anchorage=anch,
             z_left_m=float(z_left),
             z_right_m=float(z_right),

@@ -1,12 +1,16 @@
-"""Benchmark: cost of `bridge-sim --bag` against the plain in-process run, and of the report.
+"""Benchmark: cost of `bridge-sim --bag` against the same run without a bag, and of the report.
 
-    python ros_ws/src/bridge_bringup/benchmarks/bench_sim_bag.py [--duration 600] [--rate 200]
-        [--sensor acceleration]
+    python ros_ws/src/bridge_bringup/benchmarks/bench_sim_bag.py [--duration 1200] [--rate 200]
+        [--sensor none|acceleration|...] [--no-report]
 
-Prints, measured in the same run: the simulator alone (step engine, the baseline), the same run
-written as a bag without and with /bridge/monitor/status, the ratios to the baseline, the
-overhead per sample and per message, the bag size, and bridge-report's time on the bag. Not a
-test (no assertions); the figures depend on the machine and its load.
+Prints, measured in the same run: the simulator alone (step engine, the engine `--bag` uses:
+the baseline; and the block engine `bridge-sim` picks for a passive run without a bag), the
+same run written as a bag with /bridge/monitor/status every 1 s (what `bridge-sim --bag`
+writes by default) and without it, each as x real time (simulated s per wall s, the whole
+call: simulation, encoding, writing, closing) and as a ratio of its wall time to the
+baseline's, the overhead per sample and per message, the bag size, and bridge-report's time on
+the bag. The load average before and after. Not a test (no assertions); the figures depend on
+the machine and its load.
 """
 
 from __future__ import annotations
@@ -21,6 +25,11 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 
+def _load() -> str:
+    one, five, _ = os.getloadavg()
+    return f"load average {one:.2f} (1 min), {five:.2f} (5 min) on {os.cpu_count()} cores"
+
+
 def main() -> None:
     from bridge_bringup.sim_bag import run_to_bag
     from bridge_monitor import report_cli
@@ -28,43 +37,56 @@ def main() -> None:
     from bridge_plant.simulator import run_simulation
 
     p = argparse.ArgumentParser()
-    p.add_argument("--duration", type=float, default=600.0)
-    p.add_argument("--rate", type=float, default=200.0)
-    p.add_argument("--sensor", default="acceleration")
-    p.add_argument("--wind", type=float, default=40.0)
+    p.add_argument("--duration", type=float, default=1200.0, help="simulated s")
+    p.add_argument("--rate", type=float, default=200.0, help="sample rate, Hz")
+    p.add_argument("--sensor", default="none", help="tendon sensor (none: passive)")
+    p.add_argument("--wind", type=float, default=40.0, help="mean wind, m/s")
     p.add_argument("--bridge", default="flexible")
+    p.add_argument("--no-report", action="store_true", help="leave out bridge-report")
     a = p.parse_args()
     b = load_bridge(a.bridge)
     kw = {"sensor": a.sensor, "seed": 1, "rate_hz": a.rate}
     n = int(round(a.duration * a.rate)) + 1
-    print(
-        f"{a.bridge}, {a.sensor}, {a.duration:g} s at {a.rate:g} Hz = {n} samples; "
-        f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
-    )
+    print(f"{a.bridge}, sensor {a.sensor}, {a.duration:g} s at {a.rate:g} Hz = {n} samples")
+    print(f"start: {_load()}")
+
+    def row(label: str, wall: float, base: float | None, extra: str = "") -> None:
+        ratio = "" if base is None else f"  wall {wall / base:6.2f}x the baseline's"
+        print(f"{label:44s} {wall:8.2f} s {a.duration / wall:8.1f}x real time{ratio}{extra}")
+
+    if a.sensor == "none":
+        t0 = time.perf_counter()
+        run_simulation(b, a.wind, a.duration, engine="block", **kw)
+        row("no bag, block engine (bridge-sim's choice)", time.perf_counter() - t0, None)
     t0 = time.perf_counter()
     run_simulation(b, a.wind, a.duration, engine="step", **kw)
     base = time.perf_counter() - t0
-    print(f"{'in-process run (step engine)':42s} {base:8.2f} s   1.00x")
+    row("no bag, step engine (the baseline)", base, None)
     with tempfile.TemporaryDirectory() as tmp:
         bag = None
         for label, period in (
-            ("+ bag, no monitor status", 0.0),
-            ("+ bag, monitor status every 1 s", 1.0),
+            ("--bag (monitor status every 1 s, default)", 1.0),
+            ("--bag --bag-monitor-period 0", 0.0),
         ):
             bag = Path(tmp) / f"bag{period:g}"
             t0 = time.perf_counter()
             _, rep = run_to_bag(b, a.wind, a.duration, bag, monitor_period_s=period, **kw)
             wall = time.perf_counter() - t0
             extra = wall - base
-            print(
-                f"{label:42s} {wall:8.2f} s {wall / base:6.2f}x   overhead "
-                f"{1e6 * extra / n:6.0f} us/sample, {1e6 * extra / rep.message_count:5.1f} "
-                f"us/message; {rep.message_count} messages, {rep.size_bytes / 1e6:.0f} MB"
+            row(
+                label,
+                wall,
+                base,
+                f"; overhead {1e6 * extra / n:5.1f} us/sample, "
+                f"{1e9 * extra / rep.message_count:5.0f} ns/message; {rep.message_count} "
+                f"messages, {rep.size_bytes / 1e6:.0f} MB",
             )
-        t0 = time.perf_counter()
-        report_cli.make_report(bag, str(Path(tmp) / "report"))
-        wall = time.perf_counter() - t0
-        print(f"{'bridge-report on the last bag':42s} {wall:8.2f} s {wall / base:6.2f}x")
+        if not a.no_report:
+            t0 = time.perf_counter()
+            report_cli.make_report(bag, str(Path(tmp) / "report"))
+            wall = time.perf_counter() - t0
+            print(f"{'bridge-report on the last bag':44s} {wall:8.2f} s")
+    print(f"end: {_load()}")
 
 
 if __name__ == "__main__":

@@ -75,6 +75,7 @@ from bridge_monitor.closed_loop_id import law_from_tendon_config
 from bridge_monitor.monitor_core import MonitorConfig, MonitorCore, SampleBlock
 from bridge_plant.bridge import Bridge
 from bridge_plant.derived import mode_frequencies_hz
+from bridge_plant.modal import ROW_ACC, ROW_DISP, ROW_DT, ROW_VZ, ROW_Z
 from bridge_plant.plant_status import plant_status
 from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.simulator import SimResult, check_run_arguments, run_simulation
@@ -380,6 +381,26 @@ class SimBagWriter:
         if not self.bulk:
             self._write_partial()
 
+    def write_plant_sample(self, plant: Plant, stamp_ns: int) -> None:
+        """write_sample(plant.outputs(), stamp_ns), the same numbers read from the plant's
+        output vector without building PlantOutputs (the per-sample cost of a long run)."""
+        if self._partial:
+            raise SimBagError("write_sample twice without write_commands")
+        i = self.n_rows
+        r = self.rows[i]
+        y = plant.y_measured
+        self.stamps[i] = stamp_ns
+        r[_DISP:_TENSION] = y[ROW_DISP.start : ROW_ACC.stop]
+        r[_TENSION:_SLACK] = plant.t0_n + y[ROW_DT]
+        r[_SLACK:_DECK] = plant.slack_flags()
+        r[_DECK:_WIND] = y[ROW_Z.start : ROW_VZ.stop]
+        r[_WIND:_CMD_S] = plant.wind_now()
+        r[_T] = plant.t_s
+        self._partial = True
+        self.samples += 1
+        if not self.bulk:
+            self._write_partial()
+
     def write_commands(
         self, stamp_ns: int, commands: list[tuple[float, float, int, float]]
     ) -> None:
@@ -644,9 +665,8 @@ def run_to_bag(
 
     def write(k: int, plant: Plant, tendons: Sequence[Any], strokes: list[float]) -> None:
         nonlocal next_diag, passive, last_plant
-        out = plant.outputs()
         stamp = sample_stamp_ns(k, rate_hz)
-        writer.write_sample(out, stamp)
+        writer.write_plant_sample(plant, stamp)
         if passive is None:
             passive = all(getattr(t, "passive", False) for t in tendons)
             if not passive:
