@@ -262,7 +262,9 @@ def latency_figure(plt: Any, lat: LatencySeries) -> Any:
         # the bins between the edges; under the first and over the last are named in the title
         a1.bar(edges[:-1], counts[1:-1], width=np.diff(edges), align="edge", edgecolor="k", lw=0.3)
         a1.set_xscale("log")
-        a1.set_xlim(edges[0], edges[-1])
+        used = np.flatnonzero(counts[1:-1])  # the occupied bins, a bin either side
+        lo, hi = (used[0], used[-1] + 1) if used.size else (0, edges.size - 1)
+        a1.set_xlim(edges[max(0, lo - 1)], edges[min(edges.size - 1, hi + 1)])
         a1.set_xlabel("command age (ms)")
         a1.set_ylabel("commands")
         a1.set_title(

@@ -28,9 +28,14 @@ node does. The "ideal" stand-ins have no velocity output: their dS/dt is the hel
 velocity over the previous interval, (S_k - S_k-1) * rate, with mode ACTIVE.
 
 Bags are written with bridge_monitor.bag_writer. The five per-sample message types have
-fixed-size CDR layouts once their strings (frame ids, cable ids) are fixed per topic, so they are
-packed with precompiled `struct` formats, each checked at start against bag_types' (rosbags')
-serializer; that is what makes a 600 s run at 200 Hz (1.3 M messages) affordable.
+fixed-size CDR layouts once their strings (frame ids, cable ids) are fixed per topic (FixedCdr,
+each layout checked at start against bag_types' (rosbags') serializer), so the eleven
+messages of a sample are kept as numbers in a row buffer and encoded a block of samples at a
+time with numpy (FixedCdr.pack_rows), their MCAP records and chunks built in bulk
+(BagWriter.write_rows); the monitor is fed the same rows (MonitorCore.add_samples). The file
+is byte for byte what one BagWriter.write per message gives (tested); chunks close by size
+only, so a run's bag does not depend on how fast it was written. Cost: BENCHMARKS.md,
+"Simulated bags".
 
 No rclpy import.
 """
