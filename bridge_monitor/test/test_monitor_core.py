@@ -174,3 +174,62 @@ def test_stamp_ordered_feed_is_independent_of_arrival_order():
     last = in_order[-1][1]
     assert last["total_mean_power_w"] != 0.0 and last["sigma_z_left_m"] > 0.0
     assert last["mode_names"] and math.isfinite(last["hurwitz_margin"])  # identification ran
+
+
+def _same(a, b) -> bool:
+    """Equal, NaN equal to NaN, bit for bit (floats compared exactly)."""
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, list | tuple):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, float) and math.isnan(a):
+        return isinstance(b, float) and math.isnan(b)
+    return bool(a == b) and type(a) is type(b)
+
+
+def test_add_samples_leaves_the_state_of_the_one_by_one_calls_bit_for_bit():
+    """MonitorCore.add_samples (what bridge-sim --bag feeds) against the calls one by one in
+    the simulator's order, in blocks of uneven sizes: every status field and diagnostic equal
+    exactly, through window evictions, exact recomputations, identifications, slack samples
+    and a tension without a load cell (NaN: no power)."""
+    from bridge_monitor.monitor_core import SampleBlock
+
+    a_, b_, c_ = modal_system([F_B, F_T], [0.02, 0.01], np.eye(2))
+    fs, dur = 20.0, 300.0
+    wy = 0.01 * simulate(a_, b_, c_, fs, dur, seed=5)
+    n = wy.shape[0]
+    rng = np.random.default_rng(6)
+    t = np.arange(n) / fs
+    z = np.column_stack([wy[:, 0] + 0.5 * wy[:, 1], wy[:, 0] - 0.5 * wy[:, 1]])
+    block = SampleBlock(
+        t_s=t,
+        tension_n=2.77e6 + 1e5 * rng.standard_normal((n, 4)),
+        slack=rng.random((n, 4)) < 0.002,
+        displacement_m=1e-3 * rng.standard_normal((n, 4)),
+        z_m=z,
+        wind_mps=30.0 + rng.standard_normal(n),
+        ram_velocity_mps=1e-3 * rng.standard_normal((n, 4)),
+        ram_displacement_m=1e-3 * rng.standard_normal((n, 4)),
+        mode=np.ones((n, 4), dtype=np.int64),
+    )
+    block.tension_n[1000:1100, 2] = math.nan
+    cfg = dict(
+        expected_hz={"bending": F_B, "torsion": F_T},
+        deck_rate_hz=fs,
+        window_s=170.0,
+        identify_period_s=15.0,
+    )
+    one, bulk = MonitorCore(MonitorConfig(**cfg)), MonitorCore(MonitorConfig(**cfg))
+    a = 0
+    while a < n:
+        b = min(n, a + int(rng.integers(1, 700)))
+        for i in range(a, b):
+            one._add_one(block, i)
+        bulk.add_samples(block.rows(a, b))
+        assert _same(one.status(), bulk.status()), (a, b)
+        assert _same(
+            [(d.name, d.level, d.message, d.values) for d in one.diagnostics()],
+            [(d.name, d.level, d.message, d.values) for d in bulk.diagnostics()],
+        )
+        a = b
+    assert one.result is not None and one.status()["mode_names"]  # it identified

@@ -55,3 +55,35 @@ def test_sign_positive_when_ram_pulls_against_tension():
     # shortening the stay side (dS/dt < 0) under tension: the ram delivers power
     ps = power_summary(np.full((10, 4), 1e6), np.full((10, 4), -1e-3))
     assert np.all(ps.mean_w > 0)
+
+
+def test_add_block_is_bit_for_bit_repeated_add():
+    """PowerMonitor.add_block (and SlidingMax.add_block) against add one by one: statistics
+    and the peaks' queues equal exactly after every block."""
+    from bridge_monitor.power import PowerMonitor
+
+    rng = np.random.default_rng(2)
+    for window_s in (0.1, 1.0, 5.0):
+        one, bulk = PowerMonitor(window_s, 4), PowerMonitor(window_s, 4)
+        t = 0.0
+        for blk in range(30):
+            m = int(rng.integers(1, 500))
+            ts = t + np.cumsum(rng.choice([0.005, 0.01], m))
+            t = ts[-1]
+            tension = 1e6 + 1e4 * rng.standard_normal((m, 4))
+            vel = 1e-3 * rng.standard_normal((m, 4))
+            if blk % 7 == 0:
+                vel[:, 1] = 0.0
+            for k in range(m):
+                one.add(ts[k], tension[k], vel[k])
+            bulk.add_block(ts, tension, vel)
+            a, b = one.stats(), bulk.stats()
+            for name in ("mean_w", "rms_w", "peak_w"):
+                assert np.array_equal(getattr(a, name), getattr(b, name)), name
+            assert (a.total_mean_w, a.total_rms_w, a.total_peak_w, a.count) == (
+                b.total_mean_w,
+                b.total_rms_w,
+                b.total_peak_w,
+                b.count,
+            )
+            assert [list(p._q) for p in one._peaks] == [list(p._q) for p in bulk._peaks]

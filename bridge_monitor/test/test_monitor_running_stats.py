@@ -65,3 +65,35 @@ def test_rejects_time_going_backwards_and_nan():
 def test_empty_window_gives_nan():
     st = SlidingWindowStats(1.0, 2)
     assert np.all(np.isnan(st.mean())) and np.all(np.isnan(st.std()))
+
+
+@pytest.mark.parametrize("window_s", [0.05, 0.5, 3.0])
+def test_add_block_is_bit_for_bit_repeated_add(window_s):
+    """add_block against add one by one, blocks of random sizes (0 to 700), repeated stamps,
+    windows shorter and longer than a block: sums, shift, buffer and statistics equal
+    exactly after every block (through evictions and exact recomputations)."""
+    rng = np.random.default_rng(int(window_s * 100))
+    one, bulk = SlidingWindowStats(window_s, 3, capacity=16), SlidingWindowStats(window_s, 3, 16)
+    t = 0.0
+    for _ in range(60):
+        m = int(rng.integers(0, 700))
+        ts = t + np.cumsum(rng.choice([0.005, 0.0, 0.01], m))
+        t = ts[-1] if m else t
+        x = 10.0 + rng.standard_normal((m, 3))
+        for k in range(m):
+            one.add(ts[k], x[k])
+        bulk.add_block(ts, x)
+        for name in ("_s1", "_s2", "_shift"):
+            assert np.array_equal(getattr(one, name), getattr(bulk, name)), name
+        assert (one.count, one._updates, one.t_last_s) == (bulk.count, bulk._updates, bulk.t_last_s)
+        assert np.array_equal(one.values(), bulk.values())
+        assert np.array_equal(one.std(), bulk.std(), equal_nan=True)
+
+
+def test_add_block_refuses_what_add_refuses():
+    s = SlidingWindowStats(1.0, 1)
+    s.add(1.0, 0.0)
+    with pytest.raises(ValueError, match="backwards"):
+        s.add_block(np.array([0.5]), np.array([[1.0]]))
+    with pytest.raises(ValueError, match="non-finite"):
+        s.add_block(np.array([2.0]), np.array([[np.nan]]))
