@@ -11,18 +11,26 @@ User mistakes give one line on stderr and exit code 2.
 
 from __future__ import annotations
 
-import argparse
-import json
-import math
-import sys
-from typing import NoReturn
+import os
 
-from bridge_graph.schema import SchemaError
-from bridge_plant.bridge import PresetError, load_bridge
-from bridge_plant.schema import PLANT
-from bridge_plant.sensors import PRESETS, SensorNoiseConfig
-from bridge_plant.simulator import run_simulation, tty_progress
-from bridge_plant.wind import WindSchedule, WindScheduleError
+# One BLAS thread, set before numpy loads: with --bag the monitor's identification runs here,
+# its matrices are small, and threads only contend (bridge_monitor/README.md; measured: a
+# 1200 s --bag run at 200 Hz took 60 s with one thread and was unfinished after 358 s with
+# the default two on a loaded 2-core machine). An OPENBLAS_NUM_THREADS already set wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import sys  # noqa: E402
+from typing import NoReturn  # noqa: E402
+
+from bridge_graph.schema import SchemaError  # noqa: E402
+from bridge_plant.bridge import PresetError, load_bridge  # noqa: E402
+from bridge_plant.schema import PLANT  # noqa: E402
+from bridge_plant.sensors import PRESETS, SensorNoiseConfig  # noqa: E402
+from bridge_plant.simulator import run_simulation, tty_progress  # noqa: E402
+from bridge_plant.wind import WindSchedule, WindScheduleError  # noqa: E402
 
 
 class _Parser(argparse.ArgumentParser):
