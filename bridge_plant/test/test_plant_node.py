@@ -28,6 +28,7 @@ from bridge_graph.contract import (
 )
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand
 from bridge_plant.bridge import load_bridge
+from bridge_plant.command_age import parse_histogram
 from bridge_plant.plant_node import (
     COMMAND_QOS,
     GRAPH_QOS,
@@ -137,6 +138,8 @@ def test_lockstep_node_equals_in_process_plant(noise: str) -> None:
     assert "timeout" not in err.lower() or "no command" not in err, err
     # the loop's round trip is measured in lockstep too (wall time, sample to command)
     assert 0.0 < float(diag["command_age_p50_ms"]) <= float(diag["command_age_max_ms"])
+    hist = parse_histogram(diag)  # and counted since start, in the fixed bins
+    assert hist is not None and hist.sum() > 0
 
     plant = Plant(
         load_bridge("flexible"),
@@ -448,6 +451,8 @@ def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> Non
     assert 0.7 < pace < 1.3, pace
     assert float(diag["command_age_p50_ms"]) > 0.0
     assert float(diag["command_age_max_ms"]) >= float(diag["command_age_p99_ms"])
+    hist = parse_histogram(diag)
+    assert hist is not None and hist.sum() > 0
     assert diag["missed_steps"].isdigit()  # reported (a count; its size is the benchmark's)
     # the plant counts the unanswered samples as commands lost (up to 4.5 s, the last skip)
     early = [k for k in answered if k < 450]
