@@ -381,6 +381,11 @@ class BagWriter:
         self.close()
 
     @property
+    def is_open(self) -> bool:
+        """Whether the bag takes messages (opened, not closed, no write error)."""
+        return self._file is not None
+
+    @property
     def message_count(self) -> int:
         return sum(t.count for t in self.topics.values())
 

@@ -249,9 +249,10 @@ class BagWriteReport:
         return sum(self.counts.values())
 
 
-#: Columns of SimBagWriter's row buffer: per cable (order CABLES) anchorage displacement,
-#: velocity, acceleration, stay tension and slack; the deck's z_left, z_right, vz_left,
-#: vz_right; the wind's mean, u', w'; per cable the command's S, dS/dt, mode and dither; t_s.
+#: Columns of SimBagWriter's row buffer (SI units): per cable (order CABLES) anchorage
+#: displacement (m), velocity (m/s), acceleration (m/s^2), stay tension (N) and slack (0/1);
+#: the deck's z_left, z_right (m), vz_left, vz_right (m/s); the wind's mean, u', w' (m/s); per
+#: cable the command's S (m), dS/dt (m/s), mode and dither (m); the sample time t_s (s).
 _DISP, _VEL, _ACC, _TENSION, _SLACK = 0, 4, 8, 12, 16
 _DECK, _WIND = 20, 24
 _CMD_S, _CMD_V, _CMD_MODE, _CMD_DITHER = 27, 31, 35, 39
@@ -266,7 +267,8 @@ class SimBagWriter:
     """The graph's messages of a plant run, written from plain numbers (see module docstring).
 
     Use as a context manager. `write_sample(out, stamp_ns)` writes the plant's outputs of one
-    sample, `write_commands(stamp_ns, [(S, dS/dt, mode, dither)] * 4)` the tendons' answers,
+    sample (`write_plant_sample(plant, stamp_ns)` the same from the plant),
+    `write_commands(stamp_ns, [(S, dS/dt, mode, dither)] * 4)` the tendons' answers,
     `write_status(stamp_ns, fields)` a MonitorStatus (dict of fields), `write_diagnostics`.
 
     The eleven per-sample messages are buffered as numbers (`rows`) and encoded in bulk
@@ -355,7 +357,7 @@ class SimBagWriter:
 
     def close(self) -> None:
         """Finish the bag (the buffered samples, MCAP summary, metadata.yaml). Idempotent."""
-        if self.writer._file is not None:
+        if self.writer.is_open:
             self.flush()
         self.writer.close()
 
