@@ -73,9 +73,11 @@ class Offload:
             return ThreadPoolExecutor(max_workers=1, thread_name_prefix="monitor_update")
         ctx = multiprocessing.get_context("forkserver")
         ctx.set_forkserver_preload(WORKER_PRELOAD)
-        # the worker inherits the caller's environment, its BLAS threads with it (the runner
-        # gives the nodes one): the same arithmetic as inline, bit for bit
-        return ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+        # the worker computes with the caller's BLAS threads (the runner gives the nodes one):
+        # the same arithmetic as inline, bit for bit, whatever the environment says now
+        return ProcessPoolExecutor(
+            max_workers=1, mp_context=ctx, initializer=_use_blas_threads, initargs=(blas_threads(),)
+        )
 
     def worker_pids(self) -> list[int]:
         """The worker process's pid (empty unless a process worker has started)."""
@@ -87,6 +89,28 @@ class Offload:
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
             self._pool = None
+
+
+def blas_threads() -> int | None:
+    """The BLAS threads this process computes with (None if no BLAS is loaded)."""
+    import numpy  # noqa: F401  (threadpoolctl sees the libraries loaded)
+    from threadpoolctl import threadpool_info
+
+    n = [i["num_threads"] for i in threadpool_info() if i.get("user_api") == "blas"]
+    return int(n[0]) if n else None
+
+
+_limits: list[Any] = []  # the worker's BLAS limit, kept for its lifetime
+
+
+def _use_blas_threads(n: int | None) -> None:
+    """A worker's initializer: compute with n BLAS threads (the caller's)."""
+    if n is None:
+        return
+    import numpy  # noqa: F401
+    from threadpoolctl import threadpool_limits
+
+    _limits.append(threadpool_limits(limits=n, user_api="blas"))
 
 
 def _done(fn: Callable[..., Any], args: tuple[Any, ...]) -> Pending:

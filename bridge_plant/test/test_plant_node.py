@@ -28,6 +28,7 @@ from bridge_graph.contract import (
 )
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand
 from bridge_plant.bridge import load_bridge
+from bridge_plant.command_age import parse_histogram
 from bridge_plant.plant_node import (
     COMMAND_QOS,
     GRAPH_QOS,
@@ -137,6 +138,8 @@ def test_lockstep_node_equals_in_process_plant(noise: str) -> None:
     assert "timeout" not in err.lower() or "no command" not in err, err
     # the loop's round trip is measured in lockstep too (wall time, sample to command)
     assert 0.0 < float(diag["command_age_p50_ms"]) <= float(diag["command_age_max_ms"])
+    hist = parse_histogram(diag)  # and counted since start, in the fixed bins
+    assert hist is not None and hist.sum() > 0
 
     plant = Plant(
         load_bridge("flexible"),
@@ -333,6 +336,7 @@ def test_realtime_command_age_record_stays_bounded() -> None:
     """A realtime plant keeps the command ages of the last LATENCY_WINDOW_S only (it kept every
     one: 32 bytes a command, about 18 KiB/s of resident memory at 100 Hz in the soak, and a
     percentile over the whole run each second); the maximum stays the run's."""
+    from bridge_plant.command_age import bin_index
     from bridge_plant.plant_node import LATENCY_WINDOW_S
     from bridge_plant.plant_status import plant_status
 
@@ -355,6 +359,10 @@ def test_realtime_command_age_record_stays_bounded() -> None:
         ).values
         assert float(values["command_age_max_ms"]) >= 5000.0
         assert float(values["command_age_p99_ms"]) < 1000.0
+        # the histogram counts every age since start, the 5 s ones too
+        hist = node.age_histogram
+        assert hist.total == node.latency_count
+        assert sum(hist.counts[bin_index(5000.0) :]) >= len(CABLES)
 
 
 def test_stale_commands_are_refused_at_the_ram_and_counted_on_diagnostics() -> None:
@@ -443,6 +451,8 @@ def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> Non
     assert 0.7 < pace < 1.3, pace
     assert float(diag["command_age_p50_ms"]) > 0.0
     assert float(diag["command_age_max_ms"]) >= float(diag["command_age_p99_ms"])
+    hist = parse_histogram(diag)
+    assert hist is not None and hist.sum() > 0
     assert diag["missed_steps"].isdigit()  # reported (a count; its size is the benchmark's)
     # the plant counts the unanswered samples as commands lost (up to 4.5 s, the last skip)
     early = [k for k in answered if k < 450]
