@@ -99,6 +99,7 @@ class MonitorNode(Node):
             **{n: v[n] for n in RUNTIME},
         )
         self.offload = Offload(v["identify_worker"])
+        self.offload.start()  # its worker ready before the first update
         self._broken_logged = False
         self.core = MonitorCore(cfg, self.offload)  # validates
         self.feed = StampOrderedFeed(self.core, 1.0 / v["publish_rate_hz"], v["reorder_lag_s"])

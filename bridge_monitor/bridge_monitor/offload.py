@@ -68,6 +68,17 @@ class Offload:
             self.broken = f"worker unavailable ({exc!r}); updates run inline"
             return _done(fn, args)
 
+    def start(self) -> None:
+        """Start the worker now (a thread or process kind), so that the first update does not
+        wait for it: a worker process takes a second or more to start (a fresh interpreter
+        importing numpy and scipy), and a result taken identify_lag_s after its submission
+        would hold up the caller that long. (In the main job the first update's wait stalled
+        the single-process graph past the tendons' 0.5 s liveliness lease.)"""
+        if self.kind == "inline" or self._pool is not None or self.broken is not None:
+            return
+        self._pool = self._make_pool()
+        self._pool.submit(_ready)
+
     def _make_pool(self) -> Executor:
         if self.kind == "thread":
             return ThreadPoolExecutor(max_workers=1, thread_name_prefix="monitor_update")
@@ -89,6 +100,10 @@ class Offload:
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
             self._pool = None
+
+
+def _ready() -> None:
+    """The warm-up task (Offload.start): nothing, once the worker runs."""
 
 
 def blas_threads() -> int | None:

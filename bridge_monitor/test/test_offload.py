@@ -81,6 +81,8 @@ def test_the_process_worker_is_another_process_and_a_dead_one_is_replaced_inline
     cfg = SSIConfig(expected_hz={"bending": F_B, "torsion": F_T})
     off = Offload("process")
     try:
+        off.start()  # the worker up before the first update
+        assert len(off.worker_pids()) == 1 and off.submitted == 0
         here = identify(y, FS / 2, cfg)
         there = off.submit(identify, y, FS / 2, cfg).result()
         (pid,) = off.worker_pids()
