@@ -282,12 +282,18 @@ def test_the_graph_across_hosts_equals_the_in_process_simulator_bit_for_bit(
     differ = {t: (expected[t]["count"], got.get(t, {}).get("count")) for t in topics
               if got.get(t) != expected[t]}  # fmt: skip
     assert not differ, f"topics that differ (simulator's count, recorded count): {differ}"
-    # the monitor's statuses too, but for the last: the node applies a sample once a deck
-    # sample reorder_lag_s (0.1 s) newer is in, so the status at the run's end never comes
+    # the monitor's statuses too, but for the last three: the node applies a sample once a deck
+    # sample reorder_lag_s (2 s here) newer is in, so the statuses of the run's last 2 s and the
+    # one at its end never come (with the default 0.1 s a command that reached the loaded
+    # control room later than that was applied out of order, and the first status differed:
+    # once in three CI runs)
     status = contract.MONITOR_STATUS_TOPIC
     recorded = topic_payloads(cross_run.bag, status, align=4)
     simulated = topic_payloads(cross_run.sim_bag, status, align=4)
-    assert len(simulated) >= 5 and recorded == simulated[:-1], (len(recorded), len(simulated))
+    assert len(recorded) >= 3 and recorded == simulated[: len(recorded)], (
+        len(recorded), len(simulated),
+    )  # fmt: skip
+    assert len(recorded) >= len(simulated) - 3
 
 
 def test_the_samples_crossed_every_link(cross_run: CrossRun) -> None:
