@@ -44,7 +44,7 @@ from bridge_monitor.identification import (
     StreamingIdentifier,
     identify,
 )
-from bridge_monitor.offload import IDENTIFY_LAG_S, Offload, Pending
+from bridge_monitor.offload import IDENTIFY_LAG_S, Offload, Pending, known
 from bridge_monitor.power import PowerMonitor
 from bridge_monitor.prediction import FlutterPrediction, FlutterPredictor
 from bridge_monitor.running_stats import SlidingWindowStats
@@ -397,7 +397,7 @@ class MonitorCore:
         if any_active and self.cl_ident.spec is not None:
             key, req = self.cl_ident.fit_request()
             if isinstance(req, OpenLoopResult):
-                closed_loop = (key, _known(req))
+                closed_loop = (key, known(req))
             elif self._cl_inflight is not None and self._cl_inflight[0] == key:
                 closed_loop = self._cl_inflight  # the same periods: the fit under way
             else:
@@ -851,12 +851,3 @@ class StampOrderedFeed:
         elif index > self._period_index:
             self._period_index = index
             out.append((stamp_ns, self.core.status()))
-
-
-def _known(result: Any) -> Pending:
-    """A Pending whose result is already known."""
-    from concurrent.futures import Future
-
-    fut: Future[Any] = Future()
-    fut.set_result(result)
-    return fut

@@ -128,6 +128,13 @@ def _use_blas_threads(n: int | None) -> None:
     _limits.append(threadpool_limits(limits=n, user_api="blas"))
 
 
+def known(result: Any) -> Pending:
+    """A Pending whose result is already known."""
+    fut: Future[Any] = Future()
+    fut.set_result(result)
+    return fut
+
+
 def _done(fn: Callable[..., Any], args: tuple[Any, ...]) -> Pending:
     fut: Future[Any] = Future()
     try:

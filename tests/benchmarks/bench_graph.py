@@ -188,6 +188,18 @@ def build_group(nodes: list[Any], context: Any, executor: Any, built: dict[str, 
             node.start()
 
 
+def end_group(context: Any, executor: Any, built: dict[str, Any]) -> None:
+    """Undo build_group: the executor shut down, every node built destroyed, the context shut
+    down."""
+    import rclpy
+
+    with contextlib.suppress(Exception):
+        executor.shutdown()
+    for node in built.values():
+        node.destroy_node()
+    rclpy.try_shutdown(context=context)
+
+
 def spin_until(
     executor: Any, done: Callable[[], bool], timeout_s: float, step_s: float = 0.01
 ) -> bool:
@@ -511,11 +523,7 @@ class Bench:
             build_group(nodes, ctx, ex, built)
             res = self._plant_run(built["plant"], ex, warm=50, timeout_s=600.0)
         finally:
-            with contextlib.suppress(Exception):
-                ex.shutdown()
-            for node in built.values():
-                node.destroy_node()
-            rclpy.try_shutdown(context=ctx)
+            end_group(ctx, ex, built)
         return res
 
     def simulator(self, steps: int) -> dict[str, Any]:

@@ -29,7 +29,6 @@ Ratios: each run's p99 and max over the no-monitor run's of the same script run.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import os
 import sys
@@ -164,11 +163,7 @@ def one_run(label: str, args: argparse.Namespace) -> dict[str, Any]:
             **percentiles_us(lat),
         }
     finally:
-        with contextlib.suppress(Exception):
-            ex.shutdown()
-        for node in built.values():
-            node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+        bench_graph.end_group(ctx, ex, built)
         children.stop()
     return res
 
