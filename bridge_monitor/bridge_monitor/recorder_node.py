@@ -15,6 +15,11 @@ to the bag's metadata.yaml (custom_data ``recorder_lost_messages``, a JSON objec
 count, and ``recorder_uncounted_topics``) and to the last line the command prints. A write
 error (disk full) closes the bag with its complete chunks (bag_writer) and ends the recorder
 with one line and exit code 1.
+
+With --progress the recorder also publishes how far it has written (std_msgs/Header on
+/bridge/recorder/progress, its stamp that of the latest deck sample in the bag, at most every
+PROGRESS_PERIOD_S): a lockstep plant then waits for it, so that the bag stays complete however
+fast the graph runs (bridge_plant.recorder_pacing). That topic is not recorded.
 """
 
 from __future__ import annotations
@@ -46,6 +51,7 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import Header
 
 from bridge_graph import contract
 from bridge_graph.graph_clock import GraphClock, header_stamp_ns
@@ -63,6 +69,9 @@ DIAGNOSTICS_PERIOD_S = 1.0
 #: still queued in the subscriptions goes into the bag: until DRAIN_IDLE_S pass with nothing
 #: new, at most DRAIN_MAX_S (wall s).
 DRAIN_IDLE_S, DRAIN_MAX_S = 0.5, 10.0
+#: With progress reports: at most one every this long while writing (wall s); the latest one
+#: held back goes out at the next message or within this long.
+PROGRESS_PERIOD_S = 0.005
 
 
 def message_class(msgtype: str) -> type:
@@ -137,6 +146,7 @@ class Recorder(Node):
         graph_topics: bool = False,
         context: rclpy.Context | None = None,
         cli_args: list[str] | None = None,
+        progress: bool = False,
     ) -> None:
         super().__init__("bag_recorder", context=context, cli_args=cli_args)
         if use_sim_time:
@@ -157,6 +167,22 @@ class Recorder(Node):
         self.graph_clock = GraphClock()
         self.deck_topic = self.resolve_topic_name(contract.node_topic(contract.DECK_TOPIC))
         self._diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS_TOPIC, 10)
+        #: the deck stamp written (ns) and the one last reported, with progress reports
+        self.written_ns: int | None = None
+        self._reported_ns: int | None = None
+        self._reported_at = 0.0
+        self._progress_pub = None
+        if progress:
+            self._progress_pub = self.create_publisher(
+                Header,
+                contract.node_topic(contract.RECORDER_PROGRESS_TOPIC),
+                QoSProfile(
+                    history=HistoryPolicy.KEEP_LAST,
+                    depth=1,
+                    reliability=ReliabilityPolicy.RELIABLE,
+                ),
+            )
+            self.skipped.add(self._progress_pub.topic_name)  # it steers; it is not recorded
         if graph_topics:
             self.subscribe_graph_topics()
         self.discover()
@@ -165,6 +191,8 @@ class Recorder(Node):
         self.create_timer(polling_interval_s, self.discover, clock=steady)
         self.create_timer(writer.chunk_interval_s / 2, self.flush, clock=steady)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=steady)
+        if progress:
+            self.create_timer(PROGRESS_PERIOD_S, self.report_progress, clock=steady)
 
     def subscribe_graph_topics(self) -> None:
         """Subscribe at once, reliably, to the graph's topics (bridge_graph.contract) with their
@@ -259,6 +287,7 @@ class Recorder(Node):
             stamp = self.get_clock().now().nanoseconds
         else:
             stamp = info.get("received_timestamp") or time.time_ns()
+        sample_ns = None
         if topic == self.deck_topic:
             sample_ns = header_stamp_ns(data)
             if sample_ns is not None:
@@ -279,6 +308,26 @@ class Recorder(Node):
             self.writer.write(topic, stamp, data)
         except bag_writer.BagWriteError as exc:
             self.failed(str(exc))
+            return
+        if sample_ns is not None and self._progress_pub is not None:
+            self.written_ns = (
+                sample_ns if self.written_ns is None else max(self.written_ns, sample_ns)
+            )
+            if time.monotonic() - self._reported_at >= PROGRESS_PERIOD_S:
+                self.report_progress()
+
+    def report_progress(self) -> None:
+        """Publish the deck stamp written so far, if it is newer than the last report."""
+        if self._progress_pub is None or self.written_ns is None:
+            return
+        if self.written_ns == self._reported_ns:
+            return
+        msg = Header()
+        msg.stamp.sec, msg.stamp.nanosec = contract.split_stamp(self.written_ns)
+        with contextlib.suppress(Exception):  # the graph may be shutting down
+            self._progress_pub.publish(msg)
+        self._reported_ns = self.written_ns
+        self._reported_at = time.monotonic()
 
     def flush(self) -> None:
         if self.failure is None:
@@ -423,6 +472,13 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         "known types, not waiting for publishers: a run's start is not missed",
     )
     p.add_argument(
+        "--progress",
+        action="store_true",
+        help="publish the deck sample stamp written so far on "
+        f"{contract.RECORDER_PROGRESS_TOPIC}, so that a lockstep plant waits for the bag "
+        "(back-pressure)",
+    )
+    p.add_argument(
         "--use-sim-time",
         action="store_true",
         help="stamp messages with /clock time instead of the receive wall time",
@@ -491,6 +547,7 @@ def main(argv: list[str] | None = None) -> int:
             verbose=not args.quiet,
             graph_topics=args.graph_topics,
             context=context,
+            progress=args.progress,
         )
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)

@@ -14,7 +14,10 @@ Clock modes (bridge_plant/README.md, "The plant node"):
             The command age (wall time from a sample to its command: the loop's round trip)
             is measured as in realtime. Sample 0 waits (up to startup_wait_s) for a node per
             cable that publishes its command and subscribes to its anchorage, and for the
-            startup_wait_for nodes.
+            startup_wait_for nodes. A recorder that reports its progress on
+            /bridge/recorder/progress (bridge_monitor record --progress) is waited for too:
+            the plant runs at most recorder_max_lag_samples ahead of the bag
+            (bridge_plant.recorder_pacing).
   realtime  step on a wall timer at the rate, holding the latest command of each tendon
             (zero-order hold), every command queued taken first at each tick; command age
             (sensor-to-ram latency) is measured.
@@ -50,6 +53,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Header
 
 from bridge_graph import spinning
 from bridge_graph.contract import (
@@ -59,12 +63,14 @@ from bridge_graph.contract import (
     DECK_FRAME,
     DECK_TOPIC,
     DIAGNOSTICS_TOPIC,
+    RECORDER_PROGRESS_TOPIC,
     WIND_FRAME,
     WIND_TOPIC,
     anchorage_frame,
     anchorage_topic,
     command_topic,
     node_topic,
+    sample_index,
     sample_stamp_ns,
     split_stamp,
     stamp_to_s,
@@ -78,6 +84,7 @@ from bridge_plant.bridge import PresetError, load_bridge
 from bridge_plant.command_age import CommandAgeHistogram
 from bridge_plant.plant_status import plant_status
 from bridge_plant.ram_guard import GuardMode, RamGuard, RamLimits
+from bridge_plant.recorder_pacing import RecorderPacing
 from bridge_plant.schema import NOISE_PARAMETERS, PLANT
 from bridge_plant.sensors import SensorNoiseConfig, SensorNoiseError, check_value
 from bridge_plant.timedomain import Plant
@@ -94,6 +101,10 @@ COMMAND_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     liveliness=LivelinessPolicy.AUTOMATIC,
     liveliness_lease_duration=Duration(seconds=COMMAND_LEASE_S),
+)
+#: A recorder's progress: only the latest report counts.
+PROGRESS_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE
 )
 #: The fewest commands per ram the plant's command subscriptions keep (keep-last).
 COMMAND_DEPTH_MIN = 10
@@ -152,6 +163,7 @@ class PlantConfig:
     command_timeout_s: float
     startup_wait_s: float
     startup_wait_for: tuple[str, ...]
+    recorder_max_lag_samples: int
     sensor_noise: SensorNoiseConfig
     ram_limits: RamLimits
 
@@ -216,6 +228,20 @@ class PlantNode(Node):
             )
             self.command_topic[cable] = sub.topic_name
         self.timeouts = dict.fromkeys(CABLES, 0)
+        #: back-pressure from a recorder that reports its progress (lockstep only)
+        lockstep = cfg.clock_mode == "lockstep"
+        self.recorder_pacing = RecorderPacing(
+            cfg.recorder_max_lag_samples if lockstep else 0, cfg.command_timeout_s
+        )
+        self.progress_topic = ""
+        if self.recorder_pacing.enabled:
+            sub = self.create_subscription(
+                Header,
+                node_topic(RECORDER_PROGRESS_TOPIC),
+                self._on_recorder_progress,
+                PROGRESS_QOS,
+            )
+            self.progress_topic = sub.topic_name
         self._refusal_logged_at = dict.fromkeys(CABLES, -math.inf)  # time.monotonic(), s
         self._refused_unlogged = dict.fromkeys(CABLES, 0)
         # commands answer samples with their stamps: a gap in those is a command lost
@@ -274,6 +300,7 @@ class PlantNode(Node):
             float(v["command_timeout_s"]),
             float(v["startup_wait_s"]),
             tuple(n.strip() for n in v["startup_wait_for"].split(",") if n.strip()),
+            int(v["recorder_max_lag_samples"]),
             base.with_values(noise),
             RamLimits(
                 stroke_m=v["ram_stroke_m"],
@@ -499,6 +526,7 @@ class PlantNode(Node):
             lost=self.lost,
             incompatible=self.incompatible,
             commands_lost={c: g.lost for c, g in self.command_gaps.items()},
+            recorder=self.recorder_pacing,
         )
         status = DiagnosticStatus(
             level=bytes([st.level]),
@@ -568,6 +596,9 @@ class PlantNode(Node):
                 )
             self._publish_and_wait()
             return
+        if self.recorder_pacing.waiting:
+            self._recorder_check()
+            return
         if self._waiting and time.monotonic() >= self._deadline:
             for c in self._waiting:
                 self.timeouts[c] += 1
@@ -589,6 +620,55 @@ class PlantNode(Node):
         guard conditions do not work on rclpy's EventsExecutor, so the plant cannot schedule
         itself that fast.)
         """
+        if not self._hold_for_recorder():
+            self._publish_sample_now()
+
+    # -- the recorder's back-pressure ----------------------------------------------------------
+    def _on_recorder_progress(self, msg: Header) -> None:
+        """A recorder has written the deck samples up to msg.stamp."""
+        self.recorder_pacing.progress(sample_index(time_ns(msg.stamp), self.config.rate_hz))
+        if self.recorder_pacing.waiting and not self.finished:
+            self._recorder_check()
+
+    def _hold_for_recorder(self) -> bool:
+        """True (and the plant waits) if publishing the current sample would put it more
+        than recorder_max_lag_samples ahead of a recorder that reports its progress."""
+        pacing = self.recorder_pacing
+        if not pacing.ahead(self.plant.k) or not self._recorder_there():
+            return False
+        pacing.begin_wait(time.monotonic())
+        self._free_running = False
+        return True
+
+    def _recorder_there(self) -> bool:
+        """A recorder publishes its progress (one that went away is not waited for)."""
+        return self.count_publishers(self.progress_topic) > 0
+
+    def _recorder_check(self) -> None:
+        """While waiting for the recorder: go on once it has caught up, has gone, or has made
+        no progress for command_timeout_s (the bag may then miss messages: WARN)."""
+        pacing = self.recorder_pacing
+        now = time.monotonic()
+        caught_up = not pacing.ahead(self.plant.k)
+        gone = not caught_up and not self._recorder_there()
+        expired = not (caught_up or gone) and pacing.expired(now)
+        if not (caught_up or gone or expired):
+            return
+        pacing.end_wait(now, timed_out=expired)
+        if expired:
+            self.get_logger().warn(
+                f"the recorder wrote nothing new for {pacing.timeout_s:g} s (it is "
+                f"{pacing.lag(self.plant.k)} samples behind): going on without waiting for it "
+                "until it reports progress again; the bag may miss messages",
+                throttle_duration_sec=5.0,
+            )
+            self.publish_diagnostics(force=True)
+        if gone:
+            self.get_logger().warn("the recorder that reported its progress is gone")
+        self._publish_sample_now()
+
+    def _publish_sample_now(self) -> None:
+        """Publish the held sample and wait for the tendons, past the recorder's check."""
         self.publish_sample()
         self._waiting = [c for c in self.running_tendons() if not self.answered(c)]
         self._free_running = not self._waiting

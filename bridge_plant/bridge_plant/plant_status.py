@@ -9,7 +9,10 @@ timeouts_<c>, rejected_commands_<c>, incompatible_publishers_<c>, ram_guard_<c>,
 ram_guard_trips_<c> and stale_commands_<c> (refused for their age, ram_guard's
 max_command_age_s), and with command ages command_age_p50_ms, _p99_ms (of the ages given: the
 plant node's last 10 s) and _max_ms (the run's largest, when given), and with a histogram of
-the ages since start command_age_histogram (its fixed bins: bridge_plant.command_age).
+the ages since start command_age_histogram (its fixed bins: bridge_plant.command_age), and
+with a recorder's back-pressure recorder_lag_samples, recorder_waits, recorder_wait_s and
+recorder_timeouts (bridge_plant.recorder_pacing; WARN after a timeout: the bag may miss
+messages).
 
 Plain module: no ROS import.
 """
@@ -24,6 +27,7 @@ import numpy as np
 from bridge_graph.contract import CABLES, ERROR, OK, WARN
 from bridge_plant.command_age import HISTOGRAM_KEY, CommandAgeHistogram
 from bridge_plant.ram_guard import GuardMode, RamGuard
+from bridge_plant.recorder_pacing import RecorderPacing
 from bridge_plant.timedomain import Plant
 
 #: How the status's message begins once the response diverged (a report tells divergence from
@@ -57,6 +61,7 @@ def plant_status(
     commands_lost: Mapping[str, int] | None = None,
     latency_max_s: float | None = None,
     age_histogram: CommandAgeHistogram | None = None,
+    recorder: RecorderPacing | None = None,
 ) -> PlantStatus:
     """The plant's status now. timeouts, rejected: per cable counts of command timeouts and
     refused commands; missed_steps: realtime steps missed; latency_s: command ages (s), whose
@@ -65,24 +70,31 @@ def plant_status(
     guards: the rams' guards; lost: (sim time s, cable) of every tendon lost; incompatible: per
     cable command publishers refused for their QoS; commands_lost: per cable commands lost in
     transport (gaps in their sample stamps); age_histogram: every command age since start
-    (written once it holds one). The counters' keys are written only when given (the
+    (written once it holds one); recorder: the lockstep back-pressure from a recorder (its keys
+    written when it is enabled). The counters' keys are written only when given (the
     in-process run has none)."""
     tripped = {c: g for c, g in (guards or {}).items() if g.mode is not GuardMode.FOLLOW}
     div = plant.divergence
     slack = plant.slack.total
     n_timeouts = sum(timeouts.values()) if timeouts else 0
     n_lost = sum(commands_lost.values()) if commands_lost else 0
+    n_rec = recorder.timeouts if recorder is not None else 0
     if div is not None:
         level = ERROR
         message = f"{DIVERGED_PREFIX} at t={div.t_s:.3f} s, wind {div.wind_mps:.2f} m/s"
     elif tripped:
         level = ERROR
         message = "; ".join(f"ram {c} {g.mode.value}: {g.reason}" for c, g in tripped.items())
-    elif n_timeouts or slack or n_lost:
+    elif n_timeouts or slack or n_lost or n_rec:
         level = WARN
         message = f"{n_timeouts} command timeouts, {slack} stay-slack samples"
         if n_lost:
             message += f", {n_lost} commands lost in transport"
+        if n_rec and recorder is not None:
+            message += (
+                f", the recorder did not keep up {n_rec} times (no progress within "
+                f"{recorder.timeout_s:g} s: the bag may miss messages)"
+            )
     else:
         level, message = OK, "running"
     values = {
@@ -117,4 +129,6 @@ def plant_status(
         values["command_age_max_ms"] = f"{1e3 * top:.3f}"
     if age_histogram is not None and age_histogram.total:
         values[HISTOGRAM_KEY] = age_histogram.value()
+    if recorder is not None and recorder.enabled:
+        values.update(recorder.values(plant.k))
     return PlantStatus(level, PLANT_STATUS_NAME, message, PLANT_HARDWARE_ID, values)

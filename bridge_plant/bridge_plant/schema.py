@@ -80,7 +80,8 @@ PLANT = NodeSchema(
         Param(
             "command_timeout_s",
             2.0,
-            "lockstep: how long to wait for a tendon's answer before holding its last command, s",
+            "lockstep: how long to wait for a tendon's answer before holding its last command "
+            "(and for a recorder's progress before going on without it), s",
             range=(0.001, 600.0),
             read_only=True,
         ),
@@ -96,6 +97,15 @@ PLANT = NodeSchema(
             "",
             "lockstep: names of nodes (comma-separated) that must subscribe to every sample "
             "topic before the first sample, e.g. a recorder on another host",
+            read_only=True,
+        ),
+        Param(
+            "recorder_max_lag_samples",
+            200,
+            "lockstep: the most samples the plant runs ahead of the last one a recorder that "
+            "reports its progress (bridge_monitor record --progress) has written; 0: never "
+            "wait for a recorder",
+            range=(0, 5000),
             read_only=True,
         ),
         Param(

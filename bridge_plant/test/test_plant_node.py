@@ -457,3 +457,75 @@ def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> Non
     # the plant counts the unanswered samples as commands lost (up to 4.5 s, the last skip)
     early = [k for k in answered if k < 450]
     assert int(diag["commands_lost_a_left"]) == early[-1] - early[0] + 1 - len(early) > 0
+
+
+def test_lockstep_waits_for_a_recorder_that_reports_its_progress() -> None:
+    """A lockstep plant runs at most recorder_max_lag_samples ahead of the deck sample that a
+    recorder reports written (contract.RECORDER_PROGRESS_TOPIC); one that stops reporting holds
+    it for command_timeout_s, then the run goes on to its end, with the timeout on
+    /diagnostics (WARN)."""
+    from std_msgs.msg import Header
+
+    from bridge_graph.contract import RECORDER_PROGRESS_TOPIC, sample_index, split_stamp
+    from bridge_plant.plant_node import PROGRESS_QOS
+
+    rate, lag = 100.0, 5
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("fake_recorder", context=context)
+    deck: list[int] = []
+    node.create_subscription(
+        DeckState, DECK_TOPIC, lambda m: deck.append(sample_index(time_ns(m.header.stamp), rate)),
+        GRAPH_QOS,
+    )  # fmt: skip
+    statuses: list[DiagnosticStatus] = []
+    node.create_subscription(
+        DiagnosticArray, DIAGNOSTICS_TOPIC,
+        lambda m: statuses.extend(s for s in m.status if s.name.startswith("bridge_plant")), 10,
+    )  # fmt: skip
+    progress = node.create_publisher(Header, RECORDER_PROGRESS_TOPIC, PROGRESS_QOS)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+
+    def spin(seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and proc.poll() is None:
+            executor.spin_once(timeout_sec=0.02)
+
+    def report(k: int) -> None:
+        msg = Header()
+        msg.stamp.sec, msg.stamp.nanosec = split_stamp(sample_stamp_ns(k, rate))
+        progress.publish(msg)
+
+    proc = start_plant(
+        "preset:=flexible", f"rate_hz:={rate}", "duration_s:=1.0", "startup_wait_s:=3.0",
+        "command_timeout_s:=1.5", "startup_wait_for:=fake_recorder",
+        f"recorder_max_lag_samples:={lag}",
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 60.0
+        while not deck:  # the plant is up and has waited for its tendons (there are none)
+            assert time.monotonic() < deadline and proc.poll() is None, "no sample"
+            executor.spin_once(timeout_sec=0.05)
+        spin(1.0)
+        held_at_start = max(deck)  # nothing reported written yet
+        report(20)
+        spin(1.0)
+        held_after_report = max(deck)
+        spin(30.0)  # no more reports: the plant waits command_timeout_s, then goes on
+        for _ in range(20):
+            executor.spin_once(timeout_sec=0.01)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+        out, err = stop(proc)
+    assert proc.returncode == 0, err
+    assert held_at_start == lag - 1, deck  # samples 0 .. lag-1 are at most lag ahead of none
+    assert held_after_report == 20 + lag, deck
+    assert deck == list(range(len(deck))) and deck[-1] == round(rate * 1.0), deck[-5:]
+    assert "the recorder wrote nothing new for 1.5 s" in err, err
+    last = {kv.key: kv.value for kv in statuses[-1].values}
+    assert statuses[-1].level == DiagnosticStatus.WARN, statuses[-1].message
+    assert "recorder did not keep up 1 times" in statuses[-1].message
+    assert last["recorder_timeouts"] == "1" and last["recorder_waits"] == "2", last

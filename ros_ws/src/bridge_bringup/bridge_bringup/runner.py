@@ -299,6 +299,7 @@ class GraphRunner:
                         "-o",
                         str(self.bag_dir),
                         "--graph-topics",
+                        "--progress",  # a lockstep plant waits for the bag (back-pressure)
                         "--ros-args",
                         "-r",
                         "__node:=recorder",

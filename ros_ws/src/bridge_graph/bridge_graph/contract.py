@@ -40,6 +40,11 @@ DECK_TOPIC = "/bridge/deck/midspan"
 MONITOR_STATUS_TOPIC = "/bridge/monitor/status"
 DIAGNOSTICS_TOPIC = "/diagnostics"
 CLOCK_TOPIC = "/clock"
+#: A recorder's progress (std_msgs/Header; its stamp: the latest deck sample written to the bag),
+#: from `bridge_monitor record --progress`: a lockstep plant waits on it, so that the bag stays
+#: complete at any speed (bridge_plant.recorder_pacing). It steers the recording and is not one
+#: of the graph's recorded topics (not in TOPIC_TYPES).
+RECORDER_PROGRESS_TOPIC = "/bridge/recorder/progress"
 
 ANCHORAGE_PATTERN = "/bridge/anchorage/<cable>"
 COMMAND_PATTERN = "/bridge/tendon/<cable>/command"
