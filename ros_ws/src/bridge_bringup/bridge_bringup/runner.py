@@ -159,27 +159,41 @@ class StatusWatcher:
 
     def line(self, duration_s: float) -> str:
         """One status line: progress, simulated time, wind, sigma_Z, power, margins, modes."""
-        t = self.sim_time_s
-        if duration_s > 0:
-            frac = min(1.0, t / duration_s)
-            bar = "#" * int(20 * frac) + "-" * (20 - int(20 * frac))
-            head = f"[{bar}] {t:7.1f}/{duration_s:.0f} s"
-        else:
-            head = f"t {t:7.1f} s"
-        parts = [head, f"wind {self.wind_mps:5.1f} m/s"]
-        s = self.status
-        if s is not None:
-            sigma = max(s.sigma_z_left_m, s.sigma_z_right_m)
-            parts += [f"sigmaZ {sigma:6.3f} m", f"P {s.total_mean_power_hp:5.2f} hp"]
-            parts += margin_summary(s)
-        modes = "".join(self.modes.get(c, ".")[:1] for c in CABLES)
-        parts.append(f"tendons {modes}")
-        return "  ".join(parts)
+        return status_line(self.sim_time_s, duration_s, self.wind_mps, self.status, self.modes)
 
     def close(self) -> None:
         self.executor.shutdown()
         self.node.destroy_node()
         self.rclpy.try_shutdown(context=self.context)
+
+
+def status_line(
+    sim_time_s: float,
+    duration_s: float,
+    wind_mps: float,
+    status: Any | None,
+    modes: dict[str, str],
+) -> str:
+    """The live line: progress over duration_s (s; 0: no bar), simulated time (s), mean wind
+    (m/s; n/a until a sample has told it), with a MonitorStatus its sigma_Z (m), power (hp) and
+    margins, and the tendons' modes (a letter per cable, '.' unknown). Never 'nan'."""
+    t = sim_time_s
+    if duration_s > 0:
+        frac = min(1.0, t / duration_s)
+        bar = "#" * int(20 * frac) + "-" * (20 - int(20 * frac))
+        head = f"[{bar}] {t:7.1f}/{duration_s:.0f} s"
+    else:
+        head = f"t {t:7.1f} s"
+    wind = f"wind {wind_mps:5.1f} m/s" if math.isfinite(wind_mps) else "wind n/a (no sample yet)"
+    parts = [head, wind]
+    if status is not None:
+        sigma = max(status.sigma_z_left_m, status.sigma_z_right_m)
+        power = status.total_mean_power_hp
+        parts.append(f"sigmaZ {sigma:6.3f} m" if math.isfinite(sigma) else "sigmaZ n/a")
+        parts.append(f"P {power:5.2f} hp" if math.isfinite(power) else "P n/a")
+        parts += margin_summary(status)
+    parts.append("tendons " + "".join(modes.get(c, ".")[:1] for c in CABLES))
+    return "  ".join(parts)
 
 
 def _short_reason(reason: str) -> str:
