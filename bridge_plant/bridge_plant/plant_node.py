@@ -102,6 +102,9 @@ COMMAND_QOS = QoSProfile(
     liveliness=LivelinessPolicy.AUTOMATIC,
     liveliness_lease_duration=Duration(seconds=COMMAND_LEASE_S),
 )
+#: The longest the plant holds a sample back for a recorder (wall s): well inside the tendons'
+#: liveliness lease, which lapses without a command (bridge_plant.recorder_pacing).
+RECORDER_KEEPALIVE_S = 0.4 * COMMAND_LEASE_S
 #: A recorder's progress: only the latest report counts.
 PROGRESS_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE
@@ -231,7 +234,9 @@ class PlantNode(Node):
         #: back-pressure from a recorder that reports its progress (lockstep only)
         lockstep = cfg.clock_mode == "lockstep"
         self.recorder_pacing = RecorderPacing(
-            cfg.recorder_max_lag_samples if lockstep else 0, cfg.command_timeout_s
+            cfg.recorder_max_lag_samples if lockstep else 0,
+            cfg.command_timeout_s,
+            keepalive_s=RECORDER_KEEPALIVE_S,
         )
         self.progress_topic = ""
         if self.recorder_pacing.enabled:
@@ -626,7 +631,9 @@ class PlantNode(Node):
     # -- the recorder's back-pressure ----------------------------------------------------------
     def _on_recorder_progress(self, msg: Header) -> None:
         """A recorder has written the deck samples up to msg.stamp."""
-        self.recorder_pacing.progress(sample_index(time_ns(msg.stamp), self.config.rate_hz))
+        self.recorder_pacing.progress(
+            sample_index(time_ns(msg.stamp), self.config.rate_hz), time.monotonic()
+        )
         if self.recorder_pacing.waiting and not self.finished:
             self._recorder_check()
 
@@ -646,15 +653,17 @@ class PlantNode(Node):
 
     def _recorder_check(self) -> None:
         """While waiting for the recorder: go on once it has caught up, has gone, or has made
-        no progress for command_timeout_s (the bag may then miss messages: WARN)."""
+        no progress for command_timeout_s (the bag may then miss messages: WARN); publish one
+        sample at each RECORDER_KEEPALIVE_S of waiting."""
         pacing = self.recorder_pacing
         now = time.monotonic()
         caught_up = not pacing.ahead(self.plant.k)
         gone = not caught_up and not self._recorder_there()
         expired = not (caught_up or gone) and pacing.expired(now)
-        if not (caught_up or gone or expired):
+        keepalive = not (caught_up or gone or expired) and pacing.keepalive_due(now)
+        if not (caught_up or gone or expired or keepalive):
             return
-        pacing.end_wait(now, timed_out=expired)
+        pacing.end_wait(now, timed_out=expired, keepalive=keepalive)
         if expired:
             self.get_logger().warn(
                 f"the recorder wrote nothing new for {pacing.timeout_s:g} s (it is "

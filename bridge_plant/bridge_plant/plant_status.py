@@ -10,9 +10,9 @@ ram_guard_trips_<c> and stale_commands_<c> (refused for their age, ram_guard's
 max_command_age_s), and with command ages command_age_p50_ms, _p99_ms (of the ages given: the
 plant node's last 10 s) and _max_ms (the run's largest, when given), and with a histogram of
 the ages since start command_age_histogram (its fixed bins: bridge_plant.command_age), and
-with a recorder's back-pressure recorder_lag_samples, recorder_waits, recorder_wait_s and
-recorder_timeouts (bridge_plant.recorder_pacing; WARN after a timeout: the bag may miss
-messages).
+with a recorder's back-pressure recorder_lag_samples, recorder_waits, recorder_wait_s,
+recorder_keepalives and recorder_timeouts (bridge_plant.recorder_pacing; WARN after a timeout:
+the bag may miss messages).
 
 Plain module: no ROS import.
 """

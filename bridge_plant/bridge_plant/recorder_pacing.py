@@ -10,9 +10,13 @@ then publishes sample k only while k minus the last sample written is at most
 (bridge_monitor.recorder_node.DEFAULT_DEPTH messages a topic) than the lag allowed, and every
 topic of a lockstep step gets one message, so none overflows.
 
-A recorder that reports no progress for ``timeout_s`` while the plant waits is not waited for
-until it reports progress again (the run goes on, the bag may miss messages): counted in
-``timeouts`` and reported by the plant's /diagnostics (WARN). A plant whose graph has no
+No wait lasts longer than ``keepalive_s``: the plant then publishes one sample and waits again.
+The tendons' answers to it keep their commands' liveliness, which lapses after the command
+lease (contract.COMMAND_LEASE_S, 0.5 s) without a message and would take their rams to
+neutral; the lag grows by one sample a keepalive, far inside the recorder's queues. A recorder
+that reports no progress for ``timeout_s`` while the plant waits is not waited for until it
+reports progress again (the run goes on, the bag may miss messages): counted in ``timeouts``
+and reported by the plant's /diagnostics (WARN). A plant whose graph has no
 recorder reporting progress never waits (the node checks that a publisher is there).
 
 Plain module: no ROS import.
@@ -28,18 +32,24 @@ class RecorderPacing:
     """The plant's side of the back-pressure (sample indices, wall times in s).
 
     max_lag_samples: the most samples the plant may publish beyond the last one written (0:
-    never wait); timeout_s: how long one wait may last (wall s).
+    never wait); timeout_s: how long the plant waits for a recorder that writes nothing new
+    (wall s); keepalive_s: the longest single wait (wall s).
     """
 
     max_lag_samples: int
     timeout_s: float
+    keepalive_s: float = 0.2
     #: index of the latest deck sample the recorder has written (-1: none yet)
     written: int = -1
-    #: waits begun, wall time spent waiting (s), waits given up after timeout_s
+    #: waits begun, wall time spent waiting (s), samples published at keepalive_s, waits
+    #: given up after timeout_s
     waits: int = 0
     waited_s: float = 0.0
+    keepalives: int = 0
     timeouts: int = 0
     _since: float | None = None
+    #: wall time of the latest progress (or of the first wait since): timeout_s counts from it
+    _progress_at: float | None = None
     #: after a timeout: not waited for until the recorder reports progress again
     _suspended: bool = False
 
@@ -48,6 +58,8 @@ class RecorderPacing:
             raise ValueError(f"max_lag_samples must be >= 0, got {self.max_lag_samples}")
         if not self.timeout_s > 0.0:
             raise ValueError(f"timeout_s must be > 0 s, got {self.timeout_s}")
+        if not self.keepalive_s > 0.0:
+            raise ValueError(f"keepalive_s must be > 0 s, got {self.keepalive_s}")
 
     @property
     def enabled(self) -> bool:
@@ -59,12 +71,13 @@ class RecorderPacing:
         """True between begin_wait and end_wait."""
         return self._since is not None
 
-    def progress(self, written_index: int) -> None:
-        """The recorder has written the deck sample of this index (older reports are ignored:
-        the latest counts)."""
+    def progress(self, written_index: int, now_s: float) -> None:
+        """The recorder has written the deck sample of this index, reported at now_s (wall s;
+        older reports are ignored: the latest counts)."""
         if int(written_index) > self.written:
             self.written = int(written_index)
             self._suspended = False
+            self._progress_at = now_s
 
     def lag(self, next_index: int) -> int:
         """Samples the recorder is behind once sample next_index is published."""
@@ -80,10 +93,12 @@ class RecorderPacing:
         if self._since is None:
             self._since = now_s
             self.waits += 1
+            if self._progress_at is None:
+                self._progress_at = now_s
 
-    def end_wait(self, now_s: float, timed_out: bool = False) -> None:
-        """The wait is over (the recorder caught up, is gone, or timed_out: then it is not
-        waited for until its next progress report)."""
+    def end_wait(self, now_s: float, timed_out: bool = False, keepalive: bool = False) -> None:
+        """The wait is over: the recorder caught up, or is gone, or timed_out (then it is not
+        waited for until its next progress report), or a keepalive sample goes out."""
         if self._since is None:
             return
         self.waited_s += max(0.0, now_s - self._since)
@@ -91,18 +106,26 @@ class RecorderPacing:
         if timed_out:
             self.timeouts += 1
             self._suspended = True
+        elif keepalive:
+            self.keepalives += 1
 
     def expired(self, now_s: float) -> bool:
-        """True once the current wait has lasted timeout_s."""
-        return self._since is not None and now_s - self._since >= self.timeout_s
+        """True while waiting once the recorder has reported no progress for timeout_s."""
+        ref = self._progress_at
+        return self._since is not None and ref is not None and now_s - ref >= self.timeout_s
+
+    def keepalive_due(self, now_s: float) -> bool:
+        """True once the current wait has lasted keepalive_s."""
+        return self._since is not None and now_s - self._since >= self.keepalive_s
 
     def values(self, next_index: int) -> dict[str, str]:
         """The /diagnostics keys: recorder_lag_samples (behind the latest sample published;
         empty before the recorder's first report), recorder_waits, recorder_wait_s,
-        recorder_timeouts."""
+        recorder_keepalives, recorder_timeouts."""
         return {
             "recorder_lag_samples": "" if self.written < 0 else str(self.lag(next_index)),
             "recorder_waits": str(self.waits),
             "recorder_wait_s": f"{self.waited_s:.3f}",
+            "recorder_keepalives": str(self.keepalives),
             "recorder_timeouts": str(self.timeouts),
         }

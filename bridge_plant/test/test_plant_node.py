@@ -461,21 +461,23 @@ def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> Non
 
 def test_lockstep_waits_for_a_recorder_that_reports_its_progress() -> None:
     """A lockstep plant runs at most recorder_max_lag_samples ahead of the deck sample that a
-    recorder reports written (contract.RECORDER_PROGRESS_TOPIC); one that stops reporting holds
+    recorder reports written (contract.RECORDER_PROGRESS_TOPIC), but for one sample at each
+    RECORDER_KEEPALIVE_S of waiting (the tendons' liveliness); one that stops reporting holds
     it for command_timeout_s, then the run goes on to its end, with the timeout on
     /diagnostics (WARN)."""
     from std_msgs.msg import Header
 
     from bridge_graph.contract import RECORDER_PROGRESS_TOPIC, sample_index, split_stamp
-    from bridge_plant.plant_node import PROGRESS_QOS
+    from bridge_plant.plant_node import PROGRESS_QOS, RECORDER_KEEPALIVE_S
 
-    rate, lag = 100.0, 5
+    rate, lag, timeout = 100.0, 5, 4.0
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node("fake_recorder", context=context)
-    deck: list[int] = []
+    deck: list[tuple[float, int]] = []  # (wall s, sample index) as received
     node.create_subscription(
-        DeckState, DECK_TOPIC, lambda m: deck.append(sample_index(time_ns(m.header.stamp), rate)),
+        DeckState, DECK_TOPIC,
+        lambda m: deck.append((time.monotonic(), sample_index(time_ns(m.header.stamp), rate))),
         GRAPH_QOS,
     )  # fmt: skip
     statuses: list[DiagnosticStatus] = []
@@ -490,16 +492,20 @@ def test_lockstep_waits_for_a_recorder_that_reports_its_progress() -> None:
     def spin(seconds: float) -> None:
         end = time.monotonic() + seconds
         while time.monotonic() < end and proc.poll() is None:
-            executor.spin_once(timeout_sec=0.02)
+            executor.spin_once(timeout_sec=0.01)
 
-    def report(k: int) -> None:
+    def report(k: int) -> float:
         msg = Header()
         msg.stamp.sec, msg.stamp.nanosec = split_stamp(sample_stamp_ns(k, rate))
         progress.publish(msg)
+        return time.monotonic()
+
+    def newest_by(t: float) -> int:
+        return max(k for at, k in deck if at <= t)
 
     proc = start_plant(
         "preset:=flexible", f"rate_hz:={rate}", "duration_s:=1.0", "startup_wait_s:=3.0",
-        "command_timeout_s:=1.5", "startup_wait_for:=fake_recorder",
+        f"command_timeout_s:={timeout}", "startup_wait_for:=fake_recorder",
         f"recorder_max_lag_samples:={lag}",
     )  # fmt: skip
     try:
@@ -507,12 +513,11 @@ def test_lockstep_waits_for_a_recorder_that_reports_its_progress() -> None:
         while not deck:  # the plant is up and has waited for its tendons (there are none)
             assert time.monotonic() < deadline and proc.poll() is None, "no sample"
             executor.spin_once(timeout_sec=0.05)
+        first = deck[0][0]
         spin(1.0)
-        held_at_start = max(deck)  # nothing reported written yet
-        report(20)
+        reported = report(20)
         spin(1.0)
-        held_after_report = max(deck)
-        spin(30.0)  # no more reports: the plant waits command_timeout_s, then goes on
+        spin(2 * timeout)  # no more reports: the plant waits command_timeout_s, then goes on
         for _ in range(20):
             executor.spin_once(timeout_sec=0.01)
     finally:
@@ -521,11 +526,13 @@ def test_lockstep_waits_for_a_recorder_that_reports_its_progress() -> None:
         rclpy.shutdown(context=context)
         out, err = stop(proc)
     assert proc.returncode == 0, err
-    assert held_at_start == lag - 1, deck  # samples 0 .. lag-1 are at most lag ahead of none
-    assert held_after_report == 20 + lag, deck
-    assert deck == list(range(len(deck))) and deck[-1] == round(rate * 1.0), deck[-5:]
-    assert "the recorder wrote nothing new for 1.5 s" in err, err
+    keepalives = 1.0 / RECORDER_KEEPALIVE_S + 1  # the most in 1 s of waiting
+    # nothing written yet: samples 0 .. lag-1, then one a keepalive
+    assert lag - 1 <= newest_by(first + 0.9) <= lag - 1 + keepalives, deck[:12]
+    assert 20 + lag <= newest_by(reported + 0.9) <= 20 + lag + keepalives, deck
+    assert [k for _, k in deck] == list(range(len(deck))) and deck[-1][1] == round(rate), deck
+    assert f"the recorder wrote nothing new for {timeout:g} s" in err, err
     last = {kv.key: kv.value for kv in statuses[-1].values}
     assert statuses[-1].level == DiagnosticStatus.WARN, statuses[-1].message
     assert "recorder did not keep up 1 times" in statuses[-1].message
-    assert last["recorder_timeouts"] == "1" and last["recorder_waits"] == "2", last
+    assert last["recorder_timeouts"] == "1" and int(last["recorder_keepalives"]) >= 5, last

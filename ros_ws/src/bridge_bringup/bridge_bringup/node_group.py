@@ -1,7 +1,7 @@
 """Run several nodes of a scenario in one OS process, on one executor.
 
-    python -m bridge_bringup.node_group GROUP.json --main NAME [--executor events|single_threaded]
-        [--record BAG_DIR] [--namespace NAME]
+    python -m bridge_bringup.node_group GROUP.json [--main NAME]
+        [--executor events|single_threaded] [--record BAG_DIR [--progress]] [--namespace NAME]
 
 (--executor defaults to BRIDGE_EXECUTOR, else events: bridge_graph.spinning.)
 
@@ -11,10 +11,13 @@ is started after all are built. With --record, bridge_monitor's recorder runs on
 executor (so a lockstep graph can never outrun it) and its bag is closed at the end, also on
 SIGINT or SIGTERM, once it has written what was already queued for it (as `ros2 bag record`
 does: recorder_node.drain_queued); with --namespace it records beneath that namespace, as the
-nodes' own arguments place them. The process ends when the main node's ``finished`` attribute
-becomes true, with the main node's ``exit_code``. SIGINT and SIGTERM only ask the loop to stop
-(rclpy's own signal handler is off): no exception is raised inside a callback, and the nodes
-are destroyed before the context shuts down, so a stopped group writes no traceback.
+nodes' own arguments place them; with --progress it reports how far it has written, for a
+lockstep plant in another process to wait on (bridge_plant.recorder_pacing). The process ends
+when the main node's ``finished`` attribute becomes true, with the main node's ``exit_code``;
+without --main (a group of observers) it runs until it is stopped. SIGINT and SIGTERM only
+ask the loop to stop (rclpy's own signal handler is off): no exception is raised inside a
+callback, and the nodes are destroyed before the context shuts down, so a stopped group writes
+no traceback.
 
 The EventsExecutor (rclpy.experimental) is about three times faster here than the
 single-threaded one for a lockstep graph; only spin_once is used with it (bridge_graph.spinning
@@ -31,6 +34,7 @@ import importlib
 import json
 import signal
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -44,8 +48,11 @@ from bridge_graph.contract import namespace_remaps
 from bridge_monitor import bag_types, bag_writer
 from bridge_monitor.recorder_node import Recorder, TopicFilter, drain_queued
 
-#: Graph callbacks between two drains of the recorder (events executor with --record).
+#: Graph callbacks between two drains of the recorder (events executor with --record), and the
+#: longest wall time between two drains (s): an idle group (observers waiting for a plant that
+#: waits for this recorder's progress) still drains its recorder that often.
 DRAIN_EVERY = 64
+DRAIN_PERIOD_S = 0.02
 
 
 def load_class(path: str) -> type:
@@ -56,10 +63,13 @@ def load_class(path: str) -> type:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="bridge_bringup.node_group")
     parser.add_argument("spec", type=Path)
-    parser.add_argument("--main", required=True)
+    parser.add_argument("--main", help="the node whose end ends the group (default: none)")
     parser.add_argument("--executor", choices=spinning.EXECUTORS, default=None)
     parser.add_argument("--record", type=Path, help="record the graph into this new bag folder")
     parser.add_argument("--namespace", default="", help="the graph's ROS namespace (recorder)")
+    parser.add_argument(
+        "--progress", action="store_true", help="the recorder reports how far it has written"
+    )
     args = parser.parse_args(argv)
     try:
         kind = args.executor or spinning.executor_kind()
@@ -87,6 +97,7 @@ def main(argv: list[str] | None = None) -> int:
                 TopicFilter(),
                 graph_topics=True,
                 cli_args=["--ros-args", *namespace_remaps(args.namespace)],
+                progress=args.progress,
             )
             nodes["recorder"] = recorder
         for spec in specs:
@@ -110,7 +121,11 @@ def main(argv: list[str] | None = None) -> int:
         for node in nodes.values():
             if hasattr(node, "start"):
                 node.start()
-        main_node: Any = nodes[args.main]  # the spec's node class, duck-typed (free_run_batch)
+        if args.main is not None and args.main not in nodes:
+            print(f"node_group: error: --main {args.main}: no such node", file=sys.stderr)
+            return 2
+        # the spec's node class, duck-typed (free_run_batch); None: run until stopped
+        main_node: Any = None if args.main is None else nodes[args.main]
         while (
             not stop.requested
             and rclpy.ok()
@@ -118,9 +133,12 @@ def main(argv: list[str] | None = None) -> int:
             and (recorder is None or recorder.failure is None)
         ):
             free = getattr(main_node, "free_running", False)
+            idle_s = 0.0 if free else (DRAIN_PERIOD_S if rec_executor is not None else 0.1)
+            drain_by = time.monotonic() + DRAIN_PERIOD_S
             for _ in range(DRAIN_EVERY):
-                executor.spin_once(timeout_sec=0.0 if free else 0.1)
-                if stop.requested:  # an idle group would otherwise wait DRAIN_EVERY x 0.1 s
+                executor.spin_once(timeout_sec=idle_s)
+                # an idle group would otherwise wait DRAIN_EVERY x idle_s
+                if stop.requested or (rec_executor is not None and time.monotonic() > drain_by):
                     break
             if free:
                 main_node.free_run_batch()

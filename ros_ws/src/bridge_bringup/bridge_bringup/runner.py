@@ -31,7 +31,14 @@ from datetime import datetime
 from pathlib import Path
 from typing import IO, Any
 
-from bridge_bringup.scenario import NodeSpec, Scenario, ScenarioError, load_scenario
+from bridge_bringup.scenario import (
+    GROUP_RECORDER_NODE,
+    NODE_GROUPINGS,
+    NodeSpec,
+    Scenario,
+    ScenarioError,
+    load_scenario,
+)
 from bridge_graph.contract import (
     CABLES,
     DIAGNOSTICS_TOPIC,
@@ -42,8 +49,11 @@ from bridge_graph.contract import (
     time_s,
 )
 
-#: Nodes stopped first to last; the recorder is stopped after the nodes it records.
-STOP_ORDER_LAST = ("recorder",)
+#: The process name (and log) of loop_and_observers' observer group (monitors, recorder).
+OBSERVER_GROUP = "observers"
+#: Processes stopped after the others: the recorder (and the group it runs in) after the nodes
+#: it records.
+STOP_ORDER_LAST = ("recorder", OBSERVER_GROUP)
 
 
 def die_with_parent() -> None:
@@ -277,31 +287,19 @@ class GraphRunner:
         cmds: list[tuple[str, list[str]]] = []
         sc = self.scenario
         if sc.grouping == "single_process":
-            spec = self.run_dir / "group.json"
-            spec.write_text(
-                json.dumps(
-                    [
-                        {"name": n.name, "node_class": n.node_class, "args": self._ros_args(n)}
-                        for n in sc.nodes
-                    ],
-                    indent=1,
-                )
-            )
-            argv = [
-                sys.executable,
-                "-m",
-                "bridge_bringup.node_group",
-                str(spec),
-                "--main",
-                sc.main,
-                "--executor",
-                sc.executor,
-            ]
+            argv = self._group_argv("group", sc.nodes, sc.main)
             if self.record:  # the recorder shares the graph's executor
                 argv += ["--record", str(self.bag_dir)]
-            if self.namespace:
-                argv += ["--namespace", self.namespace]
             cmds.append((sc.main, argv))
+            return cmds + self._live_commands()
+        if sc.grouping == "loop_and_observers":
+            observers = sc.observers()
+            argv = self._group_argv(OBSERVER_GROUP, observers, None)
+            if self.record:  # beside the monitors, reporting its progress to the plant
+                argv += ["--record", str(self.bag_dir), "--progress"]
+            if observers or self.record:
+                cmds.append((OBSERVER_GROUP, argv))
+            cmds.append((sc.main, self._group_argv("loop", sc.loop_nodes(), sc.main)))
             return cmds + self._live_commands()
         if self.record:
             rec = executable_path("bridge_monitor", "record")
@@ -324,6 +322,27 @@ class GraphRunner:
         for node in sc.nodes:
             cmds.append((node.name, self._node_argv(node)))
         return cmds + self._live_commands()
+
+    def _group_argv(self, label: str, nodes: list[NodeSpec], main: str | None) -> list[str]:
+        """The command line of a node group of `nodes` (its spec written to LABEL.json in the
+        run folder), ending when `main` ends (None: when stopped)."""
+        spec = self.run_dir / f"{label}.json"
+        spec.write_text(
+            json.dumps(
+                [
+                    {"name": n.name, "node_class": n.node_class, "args": self._ros_args(n)}
+                    for n in nodes
+                ],
+                indent=1,
+            )
+        )
+        argv = [sys.executable, "-m", "bridge_bringup.node_group", str(spec)]
+        if main is not None:
+            argv += ["--main", main]
+        argv += ["--executor", self.scenario.executor]
+        if self.namespace:
+            argv += ["--namespace", self.namespace]
+        return argv
 
     def _live_commands(self) -> list[tuple[str, list[str]]]:
         """The live view (bridge_monitor live), in a process of its own, if the scenario has
@@ -433,7 +452,8 @@ class GraphRunner:
                         break
                     except subprocess.TimeoutExpired:
                         continue
-            if r.name == "recorder" and r.proc.returncode not in (0, -signal.SIGINT, None):
+            records = r.name == "recorder" or (r.name == OBSERVER_GROUP and self.record)
+            if records and r.proc.returncode not in (0, -signal.SIGINT, None):
                 problems.append(
                     f"the recorder ended with code {r.proc.returncode}; last "
                     f"lines of its log ({r.log_path}):\n{tail(r.log_path)}"
@@ -496,7 +516,7 @@ class GraphRunner:
         )
         if self.record:
             expected.add(
-                "bag_recorder" if self.scenario.grouping == "single_process" else "recorder"
+                GROUP_RECORDER_NODE if self.scenario.grouping in NODE_GROUPINGS else "recorder"
             )
         deadline = time.monotonic() + self.scenario.startup_timeout_s
         while True:

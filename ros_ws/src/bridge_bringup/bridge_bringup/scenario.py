@@ -7,8 +7,9 @@ A scenario is a YAML mapping (plain module, no rclpy):
     bridge: flexible                 # the bridge (preset or YAML path) and the sample rate, Hz:
     rate_hz: 100                     # every node parameter they imply is derived from them
     duration_s: 120                  # simulated seconds (the plant's duration, the progress bar)
-    grouping: processes              # one OS process per node, or single_process
-    executor: events                 # single_process: events (rclpy.experimental; the
+    grouping: processes              # one OS process per node, single_process, or
+                                     # loop_and_observers (below)
+    executor: events                 # node groups: events (rclpy.experimental; the
                                      # default) or single_threaded
     main: plant                      # the run ends when this node exits
     may_end: [tendon_a_left]         # nodes whose exit the run survives (reported with its
@@ -29,6 +30,14 @@ A scenario is a YAML mapping (plain module, no rclpy):
         params_files: [pkg://bridge_controller/config/tendons.yaml]
         remaps: {/bridge/wind: /sensors/anemometer}
         arguments: []                # extra command-line arguments before --ros-args
+
+Groupings: ``processes`` starts every node in an OS process of its own, as a deployment does;
+``single_process`` runs every node (and the recorder) in one node group on one executor;
+``loop_and_observers`` runs two node groups: the control loop (every node but the monitors) in
+one, the observers (the monitors, ``bridge_monitor monitor``, and the recorder) in the other,
+so that their callbacks never take the loop's thread; a lockstep plant there waits for the
+recorder (back-pressure) and, unless its ``startup_wait_for`` says otherwise, for the observers
+to subscribe before its first sample. The node groups need ``node_class`` for every node.
 
 ``pkg://PACKAGE/PATH`` names a file installed under the package's share folder (or inside its
 Python package). Relative paths are taken from the scenario's folder.
@@ -63,7 +72,14 @@ from bridge_plant.derived import DerivedParameters, derive, node_parameters
 from bridge_plant.schema import PLANT
 
 NODE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
-GROUPINGS = ("processes", "single_process")
+GROUPINGS = ("processes", "single_process", "loop_and_observers")
+#: The groupings that run nodes in node groups (bridge_bringup.node_group): node_class needed.
+NODE_GROUPINGS = ("single_process", "loop_and_observers")
+#: The nodes loop_and_observers puts beside the recorder, away from the loop: (package,
+#: executable).
+OBSERVERS = frozenset({("bridge_monitor", "monitor")})
+#: The recorder's node name in a node group (bridge_monitor.recorder_node.Recorder's own).
+GROUP_RECORDER_NODE = "bag_recorder"
 
 
 #: The parameter schema of each of the graph's node executables, by (package, executable).
@@ -127,6 +143,19 @@ class Scenario:
     derived: DerivedParameters | None = None
     #: Nodes whose exit does not stop the run (the plant takes their rams to neutral).
     may_end: list[str] = field(default_factory=list)
+
+    def observers(self) -> list[NodeSpec]:
+        """The nodes that loop_and_observers runs beside the recorder (the monitors)."""
+        return [n for n in self.nodes if is_observer(n)]
+
+    def loop_nodes(self) -> list[NodeSpec]:
+        """Every node but the observers."""
+        return [n for n in self.nodes if not is_observer(n)]
+
+
+def is_observer(node: NodeSpec) -> bool:
+    """A node that observes the loop (a monitor) rather than closing it."""
+    return (node.package, node.executable) in OBSERVERS
 
 
 def format_value(value: Any) -> str:
@@ -284,10 +313,17 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
     grouping = _optional(data, "grouping", str, "processes", where)
     if grouping not in GROUPINGS:
         raise ScenarioError(f"{where}: grouping must be one of {GROUPINGS}, got {grouping!r}")
-    if grouping == "single_process":
+    if grouping in NODE_GROUPINGS:
         missing = [n.name for n in nodes if not n.node_class]
         if missing:
-            raise ScenarioError(f"{where}: single_process grouping needs node_class for {missing}")
+            raise ScenarioError(f"{where}: {grouping} grouping needs node_class for {missing}")
+    if grouping == "loop_and_observers":
+        main_node = next(n for n in nodes if n.name == main)
+        if is_observer(main_node):
+            raise ScenarioError(
+                f"{where}: main node {main!r} is an observer: in loop_and_observers the run "
+                "ends with a node of the loop (e.g. the plant)"
+            )
     executor = _optional(data, "executor", str, "events", where)
     if executor not in EXECUTORS:
         raise ScenarioError(f"{where}: executor must be one of {EXECUTORS}, got {executor!r}")
@@ -312,6 +348,9 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
     given = {n.name: _check_and_derive(n, derived, f"{where}: nodes.{n.name}") for n in nodes}
     _share_ram_limits(nodes, given, where)
     _check_time_sources(nodes, given, where)
+    record = bool(_optional(data, "record", bool, True, where))
+    if grouping == "loop_and_observers":
+        _await_observers(nodes, given, record)
     return Scenario(
         name=name,
         description=str(data.get("description", "")),
@@ -320,7 +359,7 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
         main=main,
         clean_exit_codes=[int(c) for c in codes],
         startup_timeout_s=startup,
-        record=bool(_optional(data, "record", bool, True, where)),
+        record=record,
         report=bool(_optional(data, "report", bool, True, where)),
         nodes=nodes,
         path=path,
@@ -374,6 +413,17 @@ def _share_ram_limits(nodes: list[NodeSpec], given: dict[str, dict[str, Any]], w
                 )
             if values and values != {default}:
                 plant.parameters[ram_key] = values.pop()
+
+
+def _await_observers(nodes: list[NodeSpec], given: dict[str, dict[str, Any]], record: bool) -> None:
+    """loop_and_observers: a plant that names no startup_wait_for waits at start for the
+    observers' group (the recorder, the monitors) on every sample topic, so that the bag and the
+    monitors get the run from sample 0 (the group comes up beside the loop, not inside it)."""
+    awaited = ([GROUP_RECORDER_NODE] if record else []) + [n.name for n in nodes if is_observer(n)]
+    for n in nodes:
+        plant = (n.package, n.executable) == ("bridge_plant", "plant")
+        if plant and awaited and "startup_wait_for" not in given[n.name]:
+            n.parameters["startup_wait_for"] = ",".join(awaited)
 
 
 def _check_time_sources(
