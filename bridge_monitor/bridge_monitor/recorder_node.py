@@ -316,6 +316,22 @@ class Recorder(Node):
             if time.monotonic() - self._reported_at >= PROGRESS_PERIOD_S:
                 self.report_progress()
 
+    def take_queued(self) -> int:
+        """Write every message already queued in the subscriptions, taken straight from them
+        (oldest first on each topic); how many. For a loop that drains its recorder itself (a
+        node group): an executor rebuilds its wait set for every message it takes, which was
+        a third of a lockstep node group's time (py-spy, the main job)."""
+        n = 0
+        for topic, sub in list(self.subs.items()):
+            while self.failure is None:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is None:
+                    break
+                self.on_message(topic, taken[0], taken[1])
+                n += 1
+        return n
+
     def report_progress(self) -> None:
         """Publish the deck stamp written so far, if it is newer than the last report."""
         if self._progress_pub is None or self.written_ns is None:

@@ -32,6 +32,7 @@ import argparse
 import faulthandler
 import importlib
 import json
+import math
 import signal
 import sys
 import time
@@ -113,6 +114,9 @@ def main(argv: list[str] | None = None) -> int:
         if recorder is not None:
             rec_executor = SingleThreadedExecutor()
             rec_executor.add_node(recorder)
+        drain = None
+        if rec_executor is not None and recorder is not None:
+            drain = RecorderDrain(rec_executor, recorder)
         executor = spinning.make_executor(kind)
         print(f"node_group: executor: {kind} ({spinning.EXECUTOR_ENV} chooses)", flush=True)
         for node in nodes.values():
@@ -142,8 +146,8 @@ def main(argv: list[str] | None = None) -> int:
                     break
             if free:
                 main_node.free_run_batch()
-            if rec_executor is not None and writer is not None:
-                drain_recorder(rec_executor, writer, 0.002 if free else 0.0005)
+            if drain is not None:
+                drain()
         code = int(getattr(main_node, "exit_code", 0))
         if getattr(main_node, "finished", False):
             for node in nodes.values():  # e.g. the plant: its last samples acknowledged
@@ -166,21 +170,32 @@ def main(argv: list[str] | None = None) -> int:
     return code
 
 
-def drain_recorder(
-    executor: SingleThreadedExecutor, writer: bag_writer.BagWriter, idle_s: float
-) -> None:
-    """Run the recorder's callbacks until nothing new arrives for idle_s seconds.
+class RecorderDrain:
+    """Drains a node group's recorder between the graph's callbacks.
 
-    (Messages reach the recorder through DDS a little after they are published, so an instant
-    "nothing ready" does not mean that nothing is on its way.)
+    Each call writes what has reached the recorder's subscriptions (taken straight from them:
+    Recorder.take_queued); at most every TIMER_PERIOD_S it also gives the recorder's executor
+    a turn for its timers (discovery, chunk flushes, diagnostics, progress reports), whose wait
+    set the executor rebuilds each turn. What is still on its way is taken at the next call,
+    and at the end by recorder_node.drain_queued.
     """
-    while True:
-        before = writer.message_count
-        executor.spin_once(timeout_sec=idle_s)
-        if writer.message_count == before:
-            executor.spin_once(timeout_sec=idle_s)  # a timer may have taken that turn
-            if writer.message_count == before:
-                return
+
+    #: The longest time between two turns of the recorder's timers, s (its fastest timer is
+    #: the progress report's, recorder_node.PROGRESS_PERIOD_S).
+    TIMER_PERIOD_S = 0.005
+
+    def __init__(self, executor: SingleThreadedExecutor, recorder: Recorder) -> None:
+        self.executor = executor
+        self.recorder = recorder
+        self._timers_at = -math.inf
+
+    def __call__(self) -> None:
+        while self.recorder.take_queued():
+            pass
+        now = time.monotonic()
+        if now - self._timers_at >= self.TIMER_PERIOD_S:
+            self._timers_at = now
+            self.executor.spin_once(timeout_sec=0.0)
 
 
 if __name__ == "__main__":
