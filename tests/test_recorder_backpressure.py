@@ -2,11 +2,13 @@
 plant waits for a recorder that reports its progress (bridge_monitor record --progress;
 bridge_plant.recorder_pacing).
 
-The plant runs without tendons, so it steps as fast as it can publish (thousands of samples a
-second), far faster than a recorder can write; the recorder's subscription queues are made
-short (--qos-depth) so that a recorder left behind loses messages soon. With the back-pressure
-off (recorder_max_lag_samples 0) the same run loses messages, which shows that the run stresses
-the recorder; with it on every topic holds one message per sample.
+The plant runs without tendons, so it steps as fast as it can publish, in bursts of samples
+between its executor's turns; the recorder's subscription queues are made short (--qos-depth)
+so that a recorder left behind loses messages soon. The plant's diagnostics (recorded in the
+bag) show that it had to wait for the recorder; every topic holds one message per sample.
+(Measured on the test machine before the recorder took its queued messages at once, the same
+run without the back-pressure lost 770 messages a topic; since, the recorder about keeps up
+with a free-running plant, and a run without it is not a test of anything.)
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from support.diagnostics import last_diagnostics
 from support.graph_digests import bag_digests
 
 pytestmark = pytest.mark.ros
@@ -38,11 +41,14 @@ SAMPLE_TOPICS = (
     "/clock",
 )
 QUEUE = 300  # the recorder's keep-last depth per topic, messages
-MAX_LAG = 100  # samples the plant may run ahead of the bag
+MAX_LAG = 4  # samples the plant may run ahead of the bag: less than a burst of its samples
 
 
-def record_plant_run(tmp_path: Path, max_lag: int) -> tuple[dict[str, int], dict[str, int], str]:
-    """(messages per topic in the bag, the recorder's lost messages per topic, plant stderr)."""
+def record_plant_run(
+    tmp_path: Path, max_lag: int
+) -> tuple[dict[str, int], dict[str, int], str, dict[str, str]]:
+    """(messages per topic in the bag, the recorder's lost messages per topic, plant stderr,
+    the plant's last diagnostic values)."""
     bag = tmp_path / f"bag_lag{max_lag}"
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
     rec = subprocess.Popen(
@@ -73,16 +79,15 @@ def record_plant_run(tmp_path: Path, max_lag: int) -> tuple[dict[str, int], dict
     counts = {t: int(d["count"]) for t, d in bag_digests(bag).items()}
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     lost = json.loads(meta["custom_data"]["recorder_lost_messages"])
-    return counts, lost, plant_err
+    plant = next(v for name, v in last_diagnostics(bag).items() if name.startswith("bridge_plant"))
+    return counts, lost, plant_err, plant
 
 
 def test_the_plant_waits_for_the_recorder_and_the_bag_is_complete(tmp_path: Path) -> None:
-    counts, lost, err = record_plant_run(tmp_path, MAX_LAG)
+    counts, lost, err, plant = record_plant_run(tmp_path, MAX_LAG)
     assert lost == {}, lost
     assert {t: counts.get(t) for t in SAMPLE_TOPICS} == dict.fromkeys(SAMPLE_TOPICS, SAMPLES)
     assert "/bridge/recorder/progress" not in counts  # it steers the recording; not recorded
     assert "the recorder wrote nothing new" not in err, err
-
-    # the same run without the back-pressure: the recorder falls behind and loses messages
-    counts, lost, _ = record_plant_run(tmp_path, 0)
-    assert sum(lost.values()) > 0 and min(counts[t] for t in SAMPLE_TOPICS) < SAMPLES, counts
+    assert int(plant["recorder_waits"]) > 0 and plant["recorder_timeouts"] == "0", plant
+    assert int(plant["recorder_lag_samples"]) <= MAX_LAG + 1, plant

@@ -573,6 +573,7 @@ def main(argv: list[str] | None = None) -> int:
         last = time.monotonic()
         while not stop["signal"] and context.ok() and node.failure is None:
             executor.spin_once(timeout_sec=0.1)
+            node.take_queued()  # the rest at once: the executor's turn costs a wait-set rebuild
             if tty and time.monotonic() - last > 1.0:
                 last = time.monotonic()
                 print(
