@@ -176,6 +176,17 @@ class Multisine:
         arg1 = arg0 + self._w * dt_s
         return float(np.dot(self._a, (np.sin(arg1) - np.sin(arg0)) / (self._w * dt_s)))
 
+    def interval_means(self, t_s: np.ndarray, dt_s: float) -> np.ndarray:
+        """`interval_mean` at every time of the array t_s (s), one interval dt_s > 0 (m); equal
+        to it to rounding."""
+        t = np.asarray(t_s, dtype=float)
+        if self._w.size == 0:
+            return np.zeros(t.shape)
+        arg0 = np.multiply.outer(t, self._w) + self._phi
+        arg1 = arg0 + self._w * dt_s
+        means: np.ndarray = ((np.sin(arg1) - np.sin(arg0)) / (self._w * dt_s)) @ self._a
+        return means
+
     def velocity(self, t_s: float) -> float:
         """Time derivative of the dither at t_s, m/s."""
         if self._w.size == 0:
@@ -190,6 +201,16 @@ def fade(t_since_s: float, fade_s: float) -> float:
     if t_since_s <= 0.0:
         return 0.0
     return 0.5 - 0.5 * math.cos(math.pi * t_since_s / fade_s)
+
+
+def fades(t_since_s: np.ndarray, fade_s: float) -> np.ndarray:
+    """`fade` at every time of the array t_since_s (s after the start)."""
+    t = np.asarray(t_since_s, dtype=float)
+    if fade_s <= 0.0:
+        return np.ones(t.shape)
+    x = np.clip(t / fade_s, 0.0, 1.0)
+    g: np.ndarray = np.where(t >= fade_s, 1.0, 0.5 - 0.5 * np.cos(np.pi * x))
+    return g
 
 
 def default_bands(

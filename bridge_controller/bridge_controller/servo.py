@@ -115,6 +115,12 @@ def _exp_coefficients(x: float) -> tuple[float, float, float]:
     return float(a), float(1.0 - one_minus_a / x), float(one_minus_a / x - a)
 
 
+def interval_mean_factor(x: float) -> float:
+    """(1 - e^{-x}) / x for x = R1 dt >= 0 (1 at x = 0): the weight of S_k in the mean of
+    S(t) over an interval of length dt when the input is held (the rest is R0i u's)."""
+    return -math.expm1(-x) / x if x > 0.0 else 1.0
+
+
 class DiscreteServo:
     """dS/dt + R1 S = R1 R0i u, integrated exactly between irregular sample stamps.
 
@@ -173,11 +179,7 @@ class DiscreteServo:
             raise ValueError(f"servo step needs dt > 0 s, got {dt_s}")
         if self._u_prev is None:
             return self.start(u)
-        x = self.r1 * dt_s
-        if x != self._x_cached:  # regular sampling: computed once
-            self._coef_cached = _exp_coefficients(x)
-            self._x_cached = x
-        a, b_now, b_prev = self._coef_cached
+        a, b_now, b_prev = self.coefficients(dt_s)
         if self.hold == "foh":
             forcing = b_prev * self._u_prev + b_now * u
         else:
@@ -189,6 +191,32 @@ class DiscreteServo:
     def velocity(self, u: float) -> float:
         """dS/dt (m/s) at the current stamp for current input u: R1 (R0i u - S)."""
         return self.r1 * (self.r0 * u - self.s)
+
+    def coefficients(self, dt_s: float) -> tuple[float, float, float]:
+        """(a, b_now, b_prev) of the step over dt_s seconds (see `_exp_coefficients`)."""
+        x = self.r1 * dt_s
+        if x != self._x_cached:  # regular sampling: computed once
+            self._coef_cached = _exp_coefficients(x)
+            self._x_cached = x
+        return self._coef_cached
+
+    def linear_step(self, dt_s: float) -> tuple[float, float, float]:
+        """(a, c_prev, c_now) with S_k = a S_{k-1} + c_prev u_{k-1} + c_now u_k: `step` over
+        dt_s seconds as a linear map (c in S per unit of u), for either hold."""
+        a, b_now, b_prev = self.coefficients(dt_s)
+        if self.hold == "foh":
+            return a, self.r0 * b_prev, self.r0 * b_now
+        return a, self.r0 * (b_prev + b_now), 0.0
+
+    @property
+    def u_prev(self) -> float | None:
+        """The previous input sample (None before `start`)."""
+        return self._u_prev
+
+    def restore(self, s: float, u_prev: float) -> None:
+        """Continue from ram state s (m) with previous input u_prev, as after a step to them."""
+        self.s = float(s)
+        self._u_prev = float(u_prev)
 
 
 def discrete_servo_frequency_response(

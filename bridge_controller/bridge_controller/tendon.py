@@ -48,9 +48,19 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from bridge_graph.contract import s_to_stamp_ns, stamp_to_s
+import numpy as np
 
-from .dither import DitherConfig, Multisine, fade
+from bridge_graph.contract import NS_PER_S, s_to_stamp_ns, stamp_to_s
+
+from .dither import DitherConfig, Multisine, fade, fades
+from .linear import (
+    BlockSamples,
+    BlockStart,
+    LinearLaw,
+    first_nonlinear,
+    slack_range,
+    velocity_limited,
+)
 from .safety import (
     NeutralRamp,
     RamLimits,
@@ -61,7 +71,13 @@ from .safety import (
 )
 from .schema import TENDON
 from .sensor import SensorOperator
-from .servo import HOLDS, DiscreteServo, gains_from_nondimensional, sensor_order
+from .servo import (
+    HOLDS,
+    DiscreteServo,
+    gains_from_nondimensional,
+    interval_mean_factor,
+    sensor_order,
+)
 
 #: What ram_displacement_m carries (see the module docstring).
 RAM_OUTPUTS = ("interval_mean", "state")
@@ -350,6 +366,118 @@ class TendonController:
                 self._dither_t0 = self._now_stamp()  # fade the new dither in
         self.config = config
 
+    # -- block engines (linear.py) --------------------------------------------------------
+    def linear_law(self, dt_s: float) -> LinearLaw | None:
+        """This tendon's law over the next samples at the regular step dt_s (s) as a linear
+        map (linear.py), or None when it is not one now: not ACTIVE, servo not running (the
+        next sample starts it), returning to neutral, a filtered derivative in the signal
+        path, or a dither with ``ram_output="state"``."""
+        if (
+            self._mode != Mode.ACTIVE
+            or not self._servo_running
+            or self._ramp is not None
+            or self.servo.u_prev is None
+            or self._dt_last is None
+            or self.last_command is None
+            or self.operator.derivative_order
+            or (self.config.dither.enabled and self.config.ram_output != "interval_mean")
+        ):
+            return None
+        a, c_prev, c_now = self.servo.linear_step(dt_s)
+        if self.config.ram_output == "interval_mean":
+            held_s = interval_mean_factor(self.servo.r1 * dt_s)
+            held_u = self.servo.r0 * (1.0 - held_s)
+        else:
+            held_s, held_u = 1.0, 0.0
+        return LinearLaw(
+            self.operator.required(),
+            dt_s,
+            a,
+            c_prev,
+            c_now,
+            held_s,
+            held_u,
+            self.servo.r1,
+            self.servo.r0,
+        )
+
+    def block_start(self) -> BlockStart:
+        """The state a block starts from (linear.BlockStart); only while `linear_law` is one."""
+        u_prev = self.servo.u_prev
+        assert u_prev is not None and self.last_command is not None
+        return BlockStart(self.servo.s, u_prev, self._ram.s_m, self.last_command.dither_m)
+
+    def dither_offsets(self, stamps_s: np.ndarray, dt_s: float) -> np.ndarray:
+        """The dither's part D_k (m) of the commands at the sample stamps stamps_s (s) of a
+        block, interval means over dt_s (s), faded in from activation; zeros when off."""
+        if not self.config.dither.enabled or self._dither_t0 is None:
+            return np.zeros(len(stamps_s))
+        g = fades(np.asarray(stamps_s) - self._dither_t0, self.config.dither.fade_s)
+        offsets: np.ndarray = g * self.dither.interval_means(stamps_s, dt_s)
+        return offsets
+
+    def first_nonlinear(self, law: LinearLaw, start: BlockStart, b: BlockSamples) -> int:
+        """linear.first_nonlinear with this tendon's limits and settings."""
+        return first_nonlinear(
+            law,
+            self.limits,
+            start,
+            self.config.ram_output == "interval_mean",
+            self.config.dither.enabled,
+            b,
+        )
+
+    def continue_block(self, start: BlockStart, b: BlockSamples) -> Command:
+        """Take block b's samples (up to and excluding its first nonlinear sample) as if
+        `update` had answered each: servo state, sample counters, stamps, slack and
+        velocity-limit statistics and the last command, which is returned. No position
+        limit acted, no mode changed."""
+        u, s = b.u, b.s
+        n = int(b.stamps_ns.shape[0])
+        assert n > 0 and self.last_command is not None
+        t_prev = self._last_valid_stamp
+        stamps = [int(v) for v in b.stamps_ns]
+        t_last = stamp_to_s(stamps[-1])
+        c = self.validator.counters
+        c.accepted += n
+        c.lost += self.validator.gaps.observe_run(stamps)
+        self.validator.last_stamp_s = t_last
+        self.validator.resynced = False
+        self.validator.future_since_s = None
+        self._dt_last = t_last - (stamp_to_s(stamps[-2]) if n > 1 else t_prev or 0.0)
+        self._last_valid_stamp = self._last_valid_rx = t_last
+        self._u_last = float(u[-1])
+        self.servo.restore(float(s[-1]), float(u[-1]))
+        stroke = self.limits.stroke_m
+        ram = np.clip(b.ram_before(start), -stroke, stroke)
+        lo, hi, dts = slack_range(self.limits, b.tension_n, b.nu_m, ram)
+        dT, warn = None, False
+        if dts is not None:
+            abs_dt = np.abs(dts)
+            limit = self.limits.slack.slack_fraction * self.limits.slack.t0_n
+            self.stats.max_abs_tension_delta_n = max(
+                self.stats.max_abs_tension_delta_n, float(abs_dt.max())
+            )
+            self.stats.slack_warnings += int(np.count_nonzero(abs_dt > limit))
+            dT, warn = float(dts[-1]), bool(abs_dt[-1] > limit)
+        v_limited = velocity_limited(self.servo.r1, self.servo.r0, self.limits, u, s)
+        self.stats.limited["velocity"] += int(np.count_nonzero(v_limited))
+        v, _ = self.limits.clamp_velocity(
+            self.servo.velocity(float(u[-1])), float(s[-1]), float(lo[-1]), float(hi[-1])
+        )
+        if self.config.dither.enabled and self._dither_t0 is not None:
+            v = self._dithered_velocity(
+                t_last, fade(t_last - self._dither_t0, self.config.dither.fade_s), v
+            )
+        limited = frozenset(("velocity",)) if v_limited[-1] else frozenset()
+        cmd = Command(
+            t_last, float(b.h[-1]), v, Mode.ACTIVE, True, None, limited, dT, warn, float(b.d[-1])
+        )
+        # as _emit, with the block's velocity-limit count already in the statistics
+        self._ram = _RamState(cmd.stamp_s, cmd.ram_displacement_m, cmd.ram_velocity_mps)
+        self.last_command = cmd
+        return cmd
+
     # -- lifecycle ------------------------------------------------------------------------
     def activate(self, now_s: float | None = None) -> None:
         """Start controlling: the servo starts from the ram's present position at the next sample.
@@ -555,9 +683,8 @@ class TendonController:
         L_i[nu] held at u: R0i u + (S_k - R0i u) (1 - e^{-x})/x, x = R1 dt; limited."""
         dt = self._dt_last
         assert dt is not None  # held only after a first interval
-        x = self.servo.r1 * dt
         target = self.servo.r0 * u
-        mean = target + (s_m - target) * (-math.expm1(-x) / x if x > 0.0 else 1.0)
+        mean = target + (s_m - target) * interval_mean_factor(self.servo.r1 * dt)
         mean = min(max(mean, lo), hi)
         if self._ram.stamp_s is not None:
             # the rate limit from the servo's own part of the last command (the dither is
@@ -584,9 +711,12 @@ class TendonController:
         if self._ram.stamp_s is not None and dt is not None:
             step = self.limits.velocity_mps * dt
             total = min(max(total, self._ram.s_m - step), self._ram.s_m + step)
+        return total, self._dithered_velocity(t_s, g, v_mps), total - s_m
+
+    def _dithered_velocity(self, t_s: float, g: float, v_mps: float) -> float:
+        """dS/dt (m/s) with the dither's rate (faded by g) added, within the velocity limit."""
         v = v_mps + g * self.dither.velocity(t_s)
-        v = min(max(v, -self.limits.velocity_mps), self.limits.velocity_mps)
-        return total, v, total - s_m
+        return min(max(v, -self.limits.velocity_mps), self.limits.velocity_mps)
 
     def _neutral(self, t_s: float) -> tuple[float, float]:
         if self._ramp is None:
@@ -673,6 +803,17 @@ class SimulatorTendon:
             t_msg, displacement_m, velocity_mps, acceleration_mps2, tension_n
         )
         return self.last_command.ram_displacement_m
+
+    @staticmethod
+    def stamps_ns(t_s: np.ndarray) -> np.ndarray:
+        """The header stamps (ns, int64) that `update` hands the controller for sample times
+        t_s (s): the nearest integer nanosecond, as bridge_graph.contract.s_to_stamp_ns."""
+        stamps: np.ndarray = np.rint(np.asarray(t_s, dtype=float) * NS_PER_S).astype(np.int64)
+        return stamps
+
+    def continue_block(self, start: BlockStart, b: BlockSamples) -> None:
+        """TendonController.continue_block; the last command becomes `last_command`."""
+        self.last_command = self.controller.continue_block(start, b)
 
     @property
     def ram_velocity_mps(self) -> float:

@@ -1,7 +1,10 @@
 """Benchmark: simulated seconds per wall second of the in-process plant vs scipy.signal.dlsim.
 
-Run:  PYTHONPATH=bridge_plant:bridge_controller python bridge_plant/benchmarks/bench_sim.py
+Run:  source ros_ws/activate
+      python bridge_plant/benchmarks/bench_sim.py
       [--bridge sitka] [--wind 45] [--rate 200] [--duration 600] [--repeat 3]
+
+(outside the venv: PYTHONPATH=bridge_plant:bridge_controller:ros_ws/src/bridge_graph).
 
 The baseline is scipy.signal.dlsim on the SAME discrete linear system (the plant's exact
 ZOH matrices Ad, Bd and its 20-row output matrices C, D at the run's wind) driven by the SAME
@@ -10,8 +13,12 @@ pre-generated buffeting loads, measured in the same run. Rows:
 - plant.step loop (pre-generated loads, passive rams): the per-sample API a ROS node uses;
 - plant.run_passive (pre-generated loads): the block engine;
 - bridge-sim passive, block / step engine: the whole simulator incl. buffeting synthesis;
-- bridge-sim acceleration control, ideal / controller tendons (step engine, per-sample
-  feedback through the TendonModel protocol).
+- bridge-sim acceleration control (eps 0.1, tau 10), ideal / controller tendons, step engine
+  (per-sample feedback through the TendonModel protocol);
+- bridge-sim acceleration control, controller tendons, block engine (the plant and the four
+  tendon laws as one LTI system while no limit acts, bridge_plant.controlled_block): the
+  whole simulator, its buffeting synthesis included, against dlsim on the passive plant
+  (the closed loop has 12 states and 10 inputs, the passive plant 4 and 6).
 
 Each figure is the best of --repeat runs. The max relative output difference to dlsim is
 printed for the rows that compute the same outputs. OPENBLAS_NUM_THREADS defaults to 1 here
@@ -108,16 +115,21 @@ def main() -> None:
         ("bridge-sim passive, block engine", {"engine": "block"}),
         ("bridge-sim passive, step engine", {"engine": "step"}),
         (
-            "bridge-sim accel. ctrl, ideal tendons",
+            "bridge-sim accel. ctrl, ideal tendons, step",
             {"sensor": "acceleration", "eps": 0.1, "tau": 10.0, "tendon_kind": "ideal"},
         ),
         (
-            "bridge-sim accel. ctrl, controller tendons",
-            {"sensor": "acceleration", "eps": 0.1, "tau": 10.0, "tendon_kind": "controller"},
+            "bridge-sim accel. ctrl, controller, step",
+            {"sensor": "acceleration", "eps": 0.1, "tau": 10.0, "engine": "step"},
+        ),
+        (
+            "bridge-sim accel. ctrl, controller, block",
+            {"sensor": "acceleration", "eps": 0.1, "tau": 10.0, "engine": "block"},
         ),
     ):
-        dur = a.duration if "sensor" not in kw else min(a.duration, 120.0)
-        rep = a.repeat if "sensor" not in kw else 1
+        per_step = "sensor" in kw and kw.get("engine") != "block"
+        dur = a.duration if not per_step else min(a.duration, 120.0)
+        rep = a.repeat if not per_step else 1
         t, res = _best(
             lambda kw=kw, dur=dur: run_simulation(b, a.wind, dur, seed=1, rate_hz=a.rate, **kw), rep
         )
@@ -133,6 +145,18 @@ def main() -> None:
         rate = a.duration / t
         diff = "" if y is None else f"{np.max(np.abs(y - y_ref) / scale):.1e}"
         print(f"{label:44s} {rate:13.0f} {t_dl / t:15.2f} {diff:>13s}")
+    ctrl = {"sensor": "acceleration", "eps": 0.1, "tau": 10.0, "record": True}
+    dur = min(a.duration, 60.0)
+    r_step, y_step = run_simulation(b, a.wind, dur, seed=1, rate_hz=a.rate, engine="step", **ctrl)
+    r_blk, y_blk = run_simulation(b, a.wind, dur, seed=1, rate_hz=a.rate, engine="block", **ctrl)
+    assert y_step is not None and y_blk is not None
+    rel = np.max(np.abs(y_blk["y"] - y_step["y"]) / np.max(np.abs(y_step["y"]), axis=0))
+    print(
+        f"# controller tendons, block vs step over {dur:g} s: max rel output diff {rel:.1e}, "
+        f"sigma_Z {abs(r_blk.sigma_z_m / r_step.sigma_z_m - 1):.1e}, "
+        f"mean power {abs(r_blk.mean_power_w / r_step.mean_power_w - 1):.1e}; "
+        f"{r_blk.block_samples} of {r_blk.steps} samples in blocks"
+    )
 
 
 if __name__ == "__main__":

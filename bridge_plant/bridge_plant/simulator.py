@@ -17,10 +17,32 @@ SimulatorTendon adapter, kind "controller", the default), or the stand-ins `Pass
 (ram fixed at 0, sensor none) and `IdealServoTendon` (the linear servo law of
 bridge_controller.servo, eqs 12-15, integrated exactly per sample, kind "ideal").
 
-Engines: "step" calls Plant.step every sample (the bit-exact reference, equal number for
-number to a lockstep plant node); "block" (passive rams only) propagates whole blocks with
-Plant.run_passive (equal to rounding, much faster); "auto" = block when all tendons are
-passive, else step.
+Engines:
+
+- "step" calls the tendons and Plant.step every sample: the bit-exact reference, equal number
+  for number to a lockstep plant node and its tendon nodes. Every caller that needs that
+  equality asks for it explicitly.
+- "block", passive rams: whole blocks with Plant.run_passive (equal to rounding).
+- "block", the controller package's tendons (`SimulatorTendon`): while every tendon is linear
+  (ACTIVE, servo running, no limit acting: bridge_controller.linear), the plant and the four
+  laws are one discrete LTI system with the buffeting loads and the dither as known inputs
+  (bridge_plant.controlled_block), propagated per run of one quantized wind in its eigenbasis.
+  Each block is checked for the first sample where a limit would have acted (stroke, slack
+  range, ram rate on the servo state, the held value or the dithered command, dS/dt's
+  velocity limit) or the response diverges; only the samples before it are taken, the
+  tendons continue from there (TendonController.continue_block: servo state, counters,
+  stamps, statistics, last command), the step engine takes that sample and
+  EXACT_SAMPLES_AFTER_LIMIT more (twice as many after each further block that stops early,
+  up to EXACT_SAMPLES_MAX), and a block is tried again (BLOCK_MIN_SAMPLES, doubling
+  up to BLOCK_MAX_SAMPLES while blocks run through). A tendon not linear now (its first
+  samples, a mode change, a filtered derivative in its signal path) makes the step engine
+  take the sample. Equal to "step" to rounding (measured: outputs, sigma_Z and power within
+  ~3e-12 relative; tendon counters, limit counts and transitions equal;
+  test/test_controlled_block.py). It falls back to "step" for the whole run with tendon
+  models other than the controller's (kind "ideal", custom models), with sensor noise on,
+  or with an on_sample hook (`controlled_block_refusal`); SimResult.engine says which ran,
+  SimResult.block_samples how many samples the blocks took.
+- "auto" = "block" (with its fallbacks).
 
 Plain module: no ROS import.
 """
@@ -36,15 +58,17 @@ from typing import Any, Protocol, TextIO, runtime_checkable
 
 import numpy as np
 
+from bridge_controller.linear import BlockSamples
 from bridge_controller.params import config_from_params, dither_parameters
 from bridge_controller.schema import TENDON
 from bridge_controller.tendon import SimulatorTendon, TendonController
-from bridge_graph.contract import CABLES, watts_to_hp
+from bridge_graph.contract import CABLES, NS_PER_S, watts_to_hp
 from bridge_plant.bridge import Bridge
+from bridge_plant.controlled_block import ControlledBlock
 from bridge_plant.derived import derive, mode_frequencies_hz, node_parameters
 from bridge_plant.modal import N_OUTPUTS, ROW_ACC, ROW_DISP, ROW_DT, ROW_VEL, ROW_Z
 from bridge_plant.sensors import SensorNoiseConfig
-from bridge_plant.timedomain import Plant
+from bridge_plant.timedomain import LoadSource, Plant
 from bridge_plant.wind import WindSchedule, as_schedule
 
 
@@ -203,6 +227,7 @@ class SimResult:
     slack_count: dict[str, int] = field(default_factory=dict)
     slack_first_t_s: dict[str, float | None] = field(default_factory=dict)
     sensor_noise: str = "off"  # SensorNoiseConfig.label of the plant's sensors
+    block_samples: int = 0  # samples the controlled block engine propagated (the rest: step)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (JSON-ready)."""
@@ -248,6 +273,7 @@ def summarize_run(
     warmup_s: float,
     wall_s: float,
     passive: bool,
+    block_samples: int = 0,
 ) -> SimResult:
     """The SimResult of a finished run (statistics over the samples after the warm-up)."""
     sig = stats.sigma()
@@ -286,7 +312,186 @@ def summarize_run(
         slack_count=dict(plant.slack.count),
         slack_first_t_s=dict(plant.slack.first_t_s),
         sensor_noise=plant.sensor_noise.label,
+        block_samples=block_samples,
     )
+
+
+class _Lookahead:
+    """A load source that serves rows pushed back to it before its source's next ones, so
+    that a block may read ahead and return what it did not use (the same rows, in order)."""
+
+    def __init__(self, source: LoadSource) -> None:
+        self.source = source
+        self._pending = np.zeros((0, 0))
+
+    def push_back(self, rows: np.ndarray) -> None:
+        """Serve rows (in order) before the pending and the source's next ones."""
+        if rows.shape[0]:
+            self._pending = (
+                rows.copy() if not self._pending.shape[0] else np.vstack([rows, self._pending])
+            )
+
+    def take(self) -> np.ndarray:
+        """The next row."""
+        if self._pending.shape[0]:
+            row: np.ndarray = self._pending[0]
+            self._pending = self._pending[1:]
+            return row
+        return self.source.take()
+
+    def take_many(self, n: int) -> np.ndarray:
+        """The next n rows (n, width)."""
+        m = min(n, self._pending.shape[0])
+        head, self._pending = self._pending[:m], self._pending[m:]
+        if m == n:
+            return head
+        rest = np.asarray(self.source.take_many(n - m), dtype=float)
+        return rest if m == 0 else np.vstack([head, rest])
+
+
+def controlled_block_refusal(
+    tendons: Sequence[TendonModel],
+    plant: Plant,
+    on_sample: SampleHook | None,
+) -> str | None:
+    """Why the controlled block engine cannot run these tendons (None: it can).
+
+    It needs the controller package's tendons (`SimulatorTendon`, kind "controller" of
+    `make_tendons` or given), no on_sample hook (it is called per sample) and the
+    sensor noise off (quantization and noise are not linear maps of the state).
+    """
+    if not all(isinstance(t, SimulatorTendon) for t in tendons):
+        return "tendon models other than the controller package's (kind 'ideal', custom)"
+    if on_sample is not None:
+        return "an on_sample hook"
+    if plant.noisy:
+        return "sensor noise"
+    return None
+
+
+#: Samples of the first block try, and the most per block.
+BLOCK_MIN_SAMPLES = 64
+BLOCK_MAX_SAMPLES = 2048
+#: Samples the step engine takes after a block stopped at a limit (or divergence); doubled
+#: after each further block that stops early, up to EXACT_SAMPLES_MAX (limits acting most of
+#: the time: the step engine's cost, not more), back to this after a block that ran through.
+EXACT_SAMPLES_AFTER_LIMIT = 20
+EXACT_SAMPLES_MAX = 2000
+
+
+@dataclass
+class _Progress:
+    """A run's statistics, records and progress reports, fed block by block."""
+
+    stats: _Stats
+    n_warm: int
+    record: bool
+    progress: Callable[[float, float], None] | None
+    rate_hz: float
+    n_steps: int
+    done: int = 0
+    block_samples: int = 0
+    energy_at_warm: float = 0.0
+    recs: list[np.ndarray] = field(default_factory=list)
+    last_report: float = field(default_factory=time.perf_counter)
+
+    def add(self, Y: np.ndarray) -> None:
+        """Count the true outputs Y of the next samples."""
+        self.stats.add_block(Y[max(0, self.n_warm - self.done) :, ROW_Z])
+        if self.record:
+            self.recs.append(Y.copy())
+        self.done += Y.shape[0]
+        now = time.perf_counter()
+        if self.progress is not None and now - self.last_report > 0.1:
+            self.progress(self.done / self.rate_hz, self.n_steps / self.rate_hz)
+            self.last_report = now
+
+
+def _run_controlled_block(plant: Plant, tendons: Sequence[SimulatorTendon], run: _Progress) -> None:
+    """The controlled block engine (module docstring): blocks of the closed-loop LTI system
+    while every tendon is linear, the exact per-sample loop from a limit on."""
+    ctrls = [t.controller for t in tendons]
+    look = _Lookahead(plant.loads)
+    plant.loads = look
+    dt = plant.dt_s
+    t0 = plant.t0_n
+    nx = 2 * plant.model.n_q
+    blk: ControlledBlock | None = None
+    block_n = BLOCK_MIN_SAMPLES
+    exact = 0
+    exact_n = EXACT_SAMPLES_AFTER_LIMIT
+    stepped: list[np.ndarray] = []  # outputs of the step engine's samples not yet counted
+    while run.done + len(stepped) < run.n_steps and not plant.diverged:
+        laws = [] if exact > 0 else [c.linear_law(dt) for c in ctrls]
+        if exact > 0 or any(law is None for law in laws):
+            if run.done + len(stepped) == run.n_warm:
+                run.energy_at_warm = plant.energy_j
+            if not plant.step(np.array(_tendon_strokes(tendons, plant, t0))):
+                break
+            stepped.append(plant.y)
+            if len(stepped) >= BLOCK_MAX_SAMPLES:
+                run.add(np.array(stepped))
+                stepped = []
+            exact = max(0, exact - 1)
+            continue
+        if stepped:
+            run.add(np.array(stepped))
+            stepped = []
+        linear = [law for law in laws if law is not None]
+        if blk is None or not blk.matches(linear):
+            blk = ControlledBlock(plant, linear)
+        m = min(block_n, run.n_steps - run.done)
+        starts = [c.block_start() for c in ctrls]
+        stamps = SimulatorTendon.stamps_ns((plant.k + np.arange(m + 1)) * dt)
+        t_msg = stamps / NS_PER_S
+        dither = np.column_stack([c.dither_offsets(t_msg, dt) for c in ctrls])
+        rows = look.take_many(m)
+        res = blk.run(
+            m,
+            np.array([st.s_m for st in starts]),
+            np.array([st.u_prev for st in starts]),
+            dither,
+            rows,
+        )
+        S, U, Yk = res.servo_state(nx), res.servo_input(nx), res.Y[:m]
+        tension = t0 + Yk[:, ROW_DT]
+        disp = Yk[:, ROW_DISP]
+        blocks = [
+            BlockSamples(
+                stamps[:m], U[:, c], S[:, c], res.H[:, c], res.D[:, c], tension[:, c], disp[:, c]
+            )
+            for c in range(4)
+        ]
+        n_ok = min(
+            [m]
+            + [
+                ctrl.first_nonlinear(linear[c], starts[c], blocks[c])
+                for c, ctrl in enumerate(ctrls)
+            ]
+        )
+        Yn = res.Y[1:]
+        bad = plant.diverging(Yn)
+        if bad.any():
+            n_ok = min(n_ok, int(np.argmax(bad)))
+        if n_ok > 0:
+            for c, t in enumerate(tendons):
+                t.continue_block(starts[c], blocks[c].head(n_ok))
+            H = res.H[:n_ok]
+            work = plant.ram_work(Yk[:n_ok], np.vstack([plant.ram[None, :], H[:-1]]), H)
+            if run.done <= run.n_warm < run.done + n_ok:
+                run.energy_at_warm = plant.energy_j + float(work[: run.n_warm - run.done].sum())
+            plant.commit_block(Yn[:n_ok], res.Z[n_ok, :nx], H[-1], rows[n_ok - 1], work)
+            run.add(Yn[:n_ok])
+            run.block_samples += n_ok
+        look.push_back(rows[n_ok:])
+        if n_ok == m:
+            block_n = min(2 * block_n, BLOCK_MAX_SAMPLES)
+            exact_n = EXACT_SAMPLES_AFTER_LIMIT
+        else:
+            block_n = BLOCK_MIN_SAMPLES
+            exact, exact_n = exact_n, min(2 * exact_n, EXACT_SAMPLES_MAX)
+    if stepped:
+        run.add(np.array(stepped))
 
 
 #: on_sample(k, plant, tendons, strokes_m) of `run_simulation`.
@@ -337,6 +542,9 @@ def run_simulation(
     progress(done_s, total_s) is called at most every 0.1 wall seconds and once at the end.
     sensor_noise: the plant's sensor noise (None = off; see the module docstring).
 
+    engine: "step", "block" or "auto" (the module docstring; "step" is the bit-exact reference,
+    "block"/"auto" fall back to it where a block cannot run, and "block" with on_sample is
+    refused).
     on_sample(k, plant, tendons, s) is called for every sample k = 0 .. n (step engine only)
     once the tendons have answered it with ram strokes s (m; zeros for passive tendons, which
     are not called), before the plant steps on; also for the last sample, as the tendon nodes
@@ -360,13 +568,14 @@ def run_simulation(
     if len(tendons) != 4:
         raise ValueError(f"need four tendon models ({', '.join(CABLES)})")
     passive = all(getattr(t, "passive", False) for t in tendons)
-    if engine == "block" and not passive:
-        raise ValueError("engine 'block' needs passive tendons (sensor none)")
-    use_block = engine == "block" or (engine == "auto" and passive)
-    if use_block and on_sample is not None:
-        if engine == "block":
-            raise ValueError("engine 'block' cannot call on_sample: use engine 'step'")
-        use_block = False
+    if engine == "block" and on_sample is not None:
+        raise ValueError("engine 'block' cannot call on_sample: use engine 'step'")
+    use_block = engine != "step" and passive and on_sample is None
+    use_controlled = (
+        engine != "step"
+        and not passive
+        and controlled_block_refusal(tendons, plant, on_sample) is None
+    )
     n_steps = int(round(duration_s * rate_hz))
     n_warm = int(round(warmup_s * rate_hz))
     stats = _Stats()
@@ -374,6 +583,7 @@ def run_simulation(
     recs_m: list[np.ndarray] = []  # measured outputs (only with the noise on)
     noisy = plant.noisy
     energy_at_warm = 0.0
+    block_samples = 0
     wall0 = time.perf_counter()
     last_report = wall0
     chunk = max(1, int(rate_hz * 10))
@@ -393,6 +603,11 @@ def run_simulation(
             if progress is not None and now - last_report > 0.1:
                 progress(done / rate_hz, n_steps / rate_hz)
                 last_report = now
+    elif use_controlled:
+        run = _Progress(stats, n_warm, record, progress, rate_hz, n_steps)
+        _run_controlled_block(plant, [t for t in tendons if isinstance(t, SimulatorTendon)], run)
+        done, energy_at_warm, recs = run.done, run.energy_at_warm, run.recs
+        block_samples = run.block_samples
     else:
         t0 = plant.t0_n
         tl = list(tendons)
@@ -443,7 +658,7 @@ def run_simulation(
         tau=tau,
         seed=seed,
         rate_hz=rate_hz,
-        engine="block" if use_block else "step",
+        engine="block" if use_block or use_controlled else "step",
         tendon=tendon_kind if tendons_given is None else "custom",
         done=done,
         n_warm=n_warm,
@@ -451,6 +666,7 @@ def run_simulation(
         warmup_s=warmup_s,
         wall_s=wall,
         passive=passive,
+        block_samples=block_samples,
     )
     out = None
     if record:

@@ -572,10 +572,7 @@ class Plant:
         U[0, 4:] = self._xu[self._nx + 4 :]
         U[1:, 4:] = rows[:-1, :n_q]
         times = (self.k + np.arange(n_steps + 1)) * self.dt_s
-        if self.wind.is_constant:
-            keys = np.full(n_steps + 1, self._quantize(self.wind(0.0)))
-        else:
-            keys = np.array([self._quantize(self.wind(t)) for t in times])
+        keys = self.wind_keys(times)
         X = np.empty((n_steps + 1, self._nx))
         X[0] = self._xu[: self._nx]
         i = 0
@@ -600,11 +597,7 @@ class Plant:
             Y[i:j] = X[i + 1 : j + 1] @ d.C.T + U_out[i:j] @ d.D.T
             i = j
         lim = self.divergence_limit_m
-        bad = ~(
-            (np.abs(Y[:, ROW_DISP]).max(axis=1) < lim)
-            & (np.abs(Y[:, ROW_Z]).max(axis=1) < lim)
-            & np.all(np.isfinite(Y), axis=1)
-        )
+        bad = self.diverging(Y)
         n_ok = n_steps
         if np.any(bad):
             n_ok = int(np.argmax(bad))
@@ -617,41 +610,119 @@ class Plant:
             )
         Y = Y[:n_ok]
         if n_ok > 0:
-            slack = np.abs(Y[:, ROW_DT]) >= self.t0_n
-            if np.any(slack):
-                for c, name in enumerate(CABLES):
-                    hits = np.flatnonzero(slack[:, c])
-                    if hits.size:
-                        self.slack.count[name] += int(hits.size)
-                        if self.slack.first_t_s[name] is None:
-                            self.slack.first_t_s[name] = float(times[hits[0] + 1])
-            self._xu[: self._nx] = X[n_ok]
-            self._xu[self._nx :] = U_out[n_ok - 1]
-            self.k += n_ok
-            self._load_row = rows[n_ok - 1]
-            self._disc = self._discrete_for(self.wind(self.t_s))
-            self.y = Y[-1].copy()
-            self.y_list = self.y.tolist()
+            self.commit_block(Y, X[n_ok], s, rows[n_ok - 1])
         return Y
+
+    def diverging(self, Y: np.ndarray) -> np.ndarray:
+        """Per row of outputs Y, whether `step` would stop there: a displacement beyond the
+        divergence limit (m) or a value that is not finite (bool array)."""
+        lim = self.divergence_limit_m
+        bad: np.ndarray = ~(
+            (np.abs(Y[:, ROW_DISP]).max(axis=1) < lim)
+            & (np.abs(Y[:, ROW_Z]).max(axis=1) < lim)
+            & np.all(np.isfinite(Y), axis=1)
+        )
+        return bad
+
+    def wind_keys(self, times_s: np.ndarray) -> np.ndarray:
+        """The quantized-wind cache key (int) of the samples at times_s (s)."""
+        if self.wind.is_constant:
+            return np.full(len(times_s), self._quantize(self.wind(0.0)))
+        return np.array([self._quantize(self.wind(t)) for t in times_s])
+
+    def discrete_for_key(self, key: int) -> _Discrete:
+        """The cached discretization (Ad, Bd, C, D) of quantized-wind key `key`."""
+        return self._discrete_for(key * self.wind_quantum_mps)
+
+    @property
+    def load_row(self) -> np.ndarray:
+        """The load row (F_1..F_N, M_1..M_N, u', w') of the current sample (a view)."""
+        return self._load_row
+
+    def commit_block(
+        self,
+        Y: np.ndarray,
+        x_last: np.ndarray,
+        ram: np.ndarray,
+        row_last: np.ndarray,
+        ram_work_j: np.ndarray | None = None,
+    ) -> None:
+        """Advance n = len(Y) > 0 samples computed block-wise outside `step`.
+
+        Y: the TRUE outputs of samples k+1..k+n (rows as in ModalModel.output_matrices);
+        x_last: the state of sample k+n; ram: the ram displacements (m) in effect there;
+        row_last: its load row. ram_work_j: the work of each ram step taken at samples
+        k..k+n-1 (J, as `step` computes it), added to the energy and power statistics.
+        Slack events are counted on Y; divergence is the caller's to have checked. With the
+        sensor noise on, y_measured is left to the caller.
+        """
+        n = Y.shape[0]
+        slack = np.abs(Y[:, ROW_DT]) >= self.t0_n
+        if np.any(slack):
+            times = (self.k + 1 + np.arange(n)) * self.dt_s
+            for c, name in enumerate(CABLES):
+                hits = np.flatnonzero(slack[:, c])
+                if hits.size:
+                    self.slack.count[name] += int(hits.size)
+                    if self.slack.first_t_s[name] is None:
+                        self.slack.first_t_s[name] = float(times[hits[0]])
+        if ram_work_j is not None and ram_work_j.size:
+            p = np.abs(ram_work_j) * self.rate_hz
+            self.energy_j += float(ram_work_j.sum())
+            self._power_sq_sum += float(np.dot(p, p))
+            self.peak_power_w = max(self.peak_power_w, float(p.max()))
+        nx = self._nx
+        self._xu[:nx] = x_last
+        self._xu[nx : nx + 4] = ram
+        self._xu[nx + 4 :] = row_last[: self._nq]
+        self.k += n
+        self._load_row = row_last
+        self._disc = self._discrete_for(self.wind(self.t_s))
+        self.y = Y[-1].copy()
+        self.y_list = self.y.tolist()
+        if self._noise is None:
+            self._measure()
+
+    def ram_work(self, y_T: np.ndarray, ram_prev: np.ndarray, ram: np.ndarray) -> np.ndarray:
+        """Work (J) of each ram step of a block: from ram_prev to ram (m, rows of 4) at
+        samples whose outputs are y_T (the tension change rows used), as `step` computes
+        it: -(T(S_old) + T(S_new))/2 (S_new - S_old) summed over the stays (eq 104)."""
+        ds = ram - ram_prev
+        t_old = self.t0_n + y_T[:, ROW_DT]
+        work: np.ndarray = -np.einsum("ij,ij->i", t_old + (0.5 * self.model.k_axial) * ds, ds)
+        return work
 
 
 def _propagate(d: _Discrete, x0: np.ndarray, U: np.ndarray) -> np.ndarray:
     """States x_1..x_n of x_{k+1} = Ad x_k + Bd u_k via the eigenbasis and lfilter."""
     if d._eig is None:
-        lam, V = np.linalg.eig(d.Ad)
-        if np.linalg.cond(V) > 1e8:
-            d._eig = ()
-        else:
-            Vinv = np.linalg.inv(V)
-            d._eig = (lam, V, Vinv, Vinv @ d.Bd)
-    if not d._eig:  # defective: plain recursion
+        d._eig = eigen_system(d.Ad, d.Bd)
+    return propagate_lti(d._eig, d.Ad, d.Bd, x0, U)
+
+
+def eigen_system(A: np.ndarray, B: np.ndarray) -> tuple[Any, ...]:
+    """(lam, V, V^-1, V^-1 B) of x' = A x + B u for `propagate_lti`; () when A's eigenvectors
+    are ill-conditioned (near-defective A: plain recursion)."""
+    lam, V = np.linalg.eig(A)
+    if np.linalg.cond(V) > 1e8:
+        return ()
+    Vinv = np.linalg.inv(V)
+    return (lam, V, Vinv, Vinv @ B)
+
+
+def propagate_lti(
+    eig: tuple[Any, ...], A: np.ndarray, B: np.ndarray, x0: np.ndarray, U: np.ndarray
+) -> np.ndarray:
+    """States x_1..x_n of x_{k+1} = A x_k + B u_k from x_0 for inputs U (n rows), in the
+    eigenbasis `eig` of `eigen_system` with scipy.signal.lfilter (exact to rounding)."""
+    if not eig:  # defective: plain recursion
         out = np.empty((U.shape[0], x0.size))
         x = x0
         for i in range(U.shape[0]):
-            x = d.Ad @ x + d.Bd @ U[i]
+            x = A @ x + B @ U[i]
             out[i] = x
         return out
-    lam, V, Vinv, VB = d._eig
+    lam, V, Vinv, VB = eig
     z0 = Vinv @ x0
     W = U @ VB.T  # (n, nx) complex forcing of each eigen-coordinate
     Z = np.empty(W.shape, dtype=complex)

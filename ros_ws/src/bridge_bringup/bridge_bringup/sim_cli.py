@@ -128,8 +128,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--engine",
         choices=("auto", "step", "block"),
         default="auto",
-        help="step = per-sample (bit-exact with the lockstep node); block = fast, "
-        "passive only; auto = block when passive",
+        help="step = per-sample (bit-exact with the lockstep node); block = fast, equal "
+        "to rounding: passive rams, or the controller tendons in blocks while linear "
+        "(else it runs as step); auto = block",
     )
     p.add_argument(
         "--sensor-noise",
@@ -191,9 +192,6 @@ def main(argv: list[str] | None = None) -> int:
                 return 2
     if args.warmup >= args.duration:
         sys.stderr.write(f"{prog}: error: --warmup ({args.warmup} s) must be < --duration\n")
-        return 2
-    if args.engine == "block" and args.sensor != "none":
-        sys.stderr.write(f"{prog}: error: --engine block needs --sensor none\n")
         return 2
     if args.dither and (args.sensor == "none" or args.tendon != "controller"):
         sys.stderr.write(f"{prog}: error: --dither needs --sensor and the controller tendons\n")

@@ -18,6 +18,7 @@ publisher that restarted, a re-synchronized clock) starts a new count without a 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from bridge_graph.contract import sample_index
@@ -92,6 +93,35 @@ class StampGaps:
         if not self._min_step_ns or step < self._min_step_ns:
             self._min_step_ns = step
         return self.gaps.observe(prev + max(1, round(step / self._min_step_ns)))
+
+    def observe_run(self, stamps_ns: Sequence[int]) -> int:
+        """`observe` every stamp of an increasing run in order; returns the samples lost
+        before them. Equal to the calls one by one; a regular run (every step within half a
+        period of the smallest) is counted at once."""
+        stamps = list(stamps_ns)
+        head = 1 if self.rate_hz > 0 else 2
+        lost = sum(self.observe(ns) for ns in stamps[:head])
+        rest = stamps[head:]
+        if not rest:
+            return lost
+        steps = [b - a for a, b in zip(stamps[head - 1 : -1], rest, strict=True)]
+        if self.rate_hz > 0:
+            prev = self.gaps.last
+            regular = prev is not None and all(
+                sample_index(ns, self.rate_hz) == prev + i for i, ns in enumerate(rest, start=1)
+            )
+        else:
+            smallest = min([*steps, self._min_step_ns or steps[0]])
+            regular = smallest > 0 and 2 * max(steps) < 3 * smallest
+        if not regular:
+            return lost + sum(self.observe(ns) for ns in rest)
+        assert self.gaps.last is not None  # set by the head
+        self.gaps.received += len(rest)
+        self.gaps.last += len(rest)
+        if self.rate_hz <= 0:
+            self._last_ns = rest[-1]
+            self._min_step_ns = smallest
+        return lost
 
     def restart(self) -> None:
         """The stream's clock moved (re-synchronized): the next sample starts a new count."""

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
-from bridge_graph.contract import sample_index
+import random
+
+import pytest
+
+from bridge_graph.contract import sample_index, sample_stamp_ns
 from bridge_graph.loss import SequenceGaps, StampGaps
 
 RATE_HZ = 200.0
@@ -55,3 +59,22 @@ def test_stamp_gaps_restart_on_a_resynchronized_clock() -> None:
     for s in stamps([720_000, 720_001, 720_003]):
         g.observe(s)
     assert g.lost == 1
+
+
+@pytest.mark.parametrize("rate_hz", [0.0, RATE_HZ])
+def test_observe_run_equals_observe_one_by_one(rate_hz: float) -> None:
+    """observe_run counts as the calls one by one: regular runs, runs with a gap, short runs."""
+    rng = random.Random(3)
+    for _ in range(300):
+        stamps = [sample_stamp_ns(k, RATE_HZ) for k in range(rng.randint(0, 40))]
+        if len(stamps) > 5 and rng.random() < 0.5:
+            del stamps[rng.randint(1, len(stamps) - 2)]
+        before = [sample_stamp_ns(k, RATE_HZ) - 10**9 for k in range(rng.randint(0, 3))]
+        one, run = StampGaps(rate_hz), StampGaps(rate_hz)
+        for ns in before:
+            one.observe(ns)
+            run.observe(ns)
+        lost = sum(one.observe(ns) for ns in stamps)
+        assert run.observe_run(stamps) == lost
+        assert run.gaps == one.gaps
+        assert (run._last_ns, run._min_step_ns) == (one._last_ns, one._min_step_ns)
