@@ -178,13 +178,19 @@ class Multisine:
 
     def interval_means(self, t_s: np.ndarray, dt_s: float) -> np.ndarray:
         """`interval_mean` at every time of the array t_s (s), one interval dt_s > 0 (m); equal
-        to it to rounding."""
+        to it to rounding (on a regular grid of step dt_s each interval's end is the next
+        one's start, so its sines are evaluated once)."""
         t = np.asarray(t_s, dtype=float)
         if self._w.size == 0:
             return np.zeros(t.shape)
-        arg0 = np.multiply.outer(t, self._w) + self._phi
-        arg1 = arg0 + self._w * dt_s
-        means: np.ndarray = ((np.sin(arg1) - np.sin(arg0)) / (self._w * dt_s)) @ self._a
+        if t.size > 1 and np.all(np.abs(np.diff(t) - dt_s) <= 1e-9 * dt_s):
+            # a regular grid of step dt_s: interval j ends where interval j + 1 begins
+            sines = np.sin(np.multiply.outer(np.append(t, t[-1] + dt_s), self._w) + self._phi)
+            diff = sines[1:] - sines[:-1]
+        else:
+            arg0 = np.multiply.outer(t, self._w) + self._phi
+            diff = np.sin(arg0 + self._w * dt_s) - np.sin(arg0)
+        means: np.ndarray = (diff / (self._w * dt_s)) @ self._a
         return means
 
     def velocity(self, t_s: float) -> float:

@@ -407,6 +407,12 @@ class TendonController:
         assert u_prev is not None and self.last_command is not None
         return BlockStart(self.servo.s, u_prev, self._ram.s_m, self.last_command.dither_m)
 
+    @property
+    def dither_key(self) -> tuple[object, ...]:
+        """Equal for tendons whose `dither_offsets` are equal: the same dither settings, side
+        of the deck and start (the left cables share theirs, and the right ones)."""
+        return (self.config.dither, self.dither.sign, self._dither_t0)
+
     def dither_offsets(self, stamps_s: np.ndarray, dt_s: float) -> np.ndarray:
         """The dither's part D_k (m) of the commands at the sample stamps stamps_s (s) of a
         block, interval means over dt_s (s), faded in from activation; zeros when off."""
@@ -436,11 +442,14 @@ class TendonController:
         n = int(b.stamps_ns.shape[0])
         assert n > 0 and self.last_command is not None
         t_prev = self._last_valid_stamp
-        stamps = [int(v) for v in b.stamps_ns]
+        stamps: list[int] = b.stamps_ns.tolist()
         t_last = stamp_to_s(stamps[-1])
         c = self.validator.counters
         c.accepted += n
-        c.lost += self.validator.gaps.observe_run(stamps)
+        steps = np.diff(b.stamps_ns)
+        c.lost += self.validator.gaps.observe_run(
+            stamps, (int(steps.min()), int(steps.max())) if n > 1 else None
+        )
         self.validator.last_stamp_s = t_last
         self.validator.resynced = False
         self.validator.future_since_s = None

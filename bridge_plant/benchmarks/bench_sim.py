@@ -18,7 +18,8 @@ pre-generated buffeting loads, measured in the same run. Rows:
 - bridge-sim acceleration control, controller tendons, block engine (the plant and the four
   tendon laws as one LTI system while no limit acts, bridge_plant.controlled_block): the
   whole simulator, its buffeting synthesis included, against dlsim on the passive plant
-  (the closed loop has 12 states and 10 inputs, the passive plant 4 and 6).
+  (the closed loop has 12 states and 10 inputs, the passive plant 4 and 6); also with the
+  default probe dither (its multisines are evaluated per sample, the dominant cost).
 
 Each figure is the best of --repeat runs. The max relative output difference to dlsim is
 printed for the rows that compute the same outputs. OPENBLAS_NUM_THREADS defaults to 1 here
@@ -126,6 +127,10 @@ def main() -> None:
             "bridge-sim accel. ctrl, controller, block",
             {"sensor": "acceleration", "eps": 0.1, "tau": 10.0, "engine": "block"},
         ),
+        (
+            "bridge-sim accel. ctrl, controller, block, dither",
+            {"sensor": "acceleration", "eps": 0.1, "tau": 10.0, "engine": "block", "dither": True},
+        ),
     ):
         per_step = "sensor" in kw and kw.get("engine") != "block"
         dur = a.duration if not per_step else min(a.duration, 120.0)
@@ -140,11 +145,11 @@ def main() -> None:
         f"# {a.bridge}, wind {a.wind:g} m/s, {a.rate:g} Hz, {a.duration:g} simulated s "
         f"({n} steps), best of {a.repeat}"
     )
-    print(f"{'engine':44s} {'sim-s/wall-s':>13s} {'ratio to dlsim':>15s} {'max rel diff':>13s}")
+    print(f"{'engine':50s} {'sim-s/wall-s':>13s} {'ratio to dlsim':>15s} {'max rel diff':>13s}")
     for label, t, y in results:
         rate = a.duration / t
         diff = "" if y is None else f"{np.max(np.abs(y - y_ref) / scale):.1e}"
-        print(f"{label:44s} {rate:13.0f} {t_dl / t:15.2f} {diff:>13s}")
+        print(f"{label:50s} {rate:13.0f} {t_dl / t:15.2f} {diff:>13s}")
     ctrl = {"sensor": "acceleration", "eps": 0.1, "tau": 10.0, "record": True}
     dur = min(a.duration, 60.0)
     r_step, y_step = run_simulation(b, a.wind, dur, seed=1, rate_hz=a.rate, engine="step", **ctrl)

@@ -38,7 +38,9 @@ Engines:
   samples, a mode change, a filtered derivative in its signal path) makes the step engine
   take the sample. Equal to "step" to rounding (measured: outputs, sigma_Z and power within
   ~3e-12 relative; tendon counters, limit counts and transitions equal;
-  test/test_controlled_block.py). It falls back to "step" for the whole run with tendon
+  test/test_controlled_block.py); where limits keep an unstable deck bounded (above flutter
+  with a weak law) rounding differences grow with the instability, and only "step" is
+  reproducible. It falls back to "step" for the whole run with tendon
   models other than the controller's (kind "ideal", custom models), with sensor noise on,
   or with an on_sample hook (`controlled_block_refusal`); SimResult.engine says which ran,
   SimResult.block_samples how many samples the blocks took.
@@ -444,7 +446,11 @@ def _run_controlled_block(plant: Plant, tendons: Sequence[SimulatorTendon], run:
         starts = [c.block_start() for c in ctrls]
         stamps = SimulatorTendon.stamps_ns((plant.k + np.arange(m + 1)) * dt)
         t_msg = stamps / NS_PER_S
-        dither = np.column_stack([c.dither_offsets(t_msg, dt) for c in ctrls])
+        offsets: dict[tuple[object, ...], np.ndarray] = {}
+        for ctrl in ctrls:
+            if ctrl.dither_key not in offsets:
+                offsets[ctrl.dither_key] = ctrl.dither_offsets(t_msg, dt)
+        dither = np.column_stack([offsets[ctrl.dither_key] for ctrl in ctrls])
         rows = look.take_many(m)
         res = blk.run(
             m,

@@ -94,25 +94,30 @@ class StampGaps:
             self._min_step_ns = step
         return self.gaps.observe(prev + max(1, round(step / self._min_step_ns)))
 
-    def observe_run(self, stamps_ns: Sequence[int]) -> int:
+    def observe_run(
+        self, stamps_ns: Sequence[int], step_range_ns: tuple[int, int] | None = None
+    ) -> int:
         """`observe` every stamp of an increasing run in order; returns the samples lost
         before them. Equal to the calls one by one; a regular run (every step within half a
-        period of the smallest) is counted at once."""
+        period of the smallest) is counted at once. step_range_ns: the smallest and largest
+        step (ns) between the run's consecutive stamps, when the caller has them cheaper."""
         stamps = list(stamps_ns)
         head = 1 if self.rate_hz > 0 else 2
         lost = sum(self.observe(ns) for ns in stamps[:head])
         rest = stamps[head:]
         if not rest:
             return lost
-        steps = [b - a for a, b in zip(stamps[head - 1 : -1], rest, strict=True)]
+        if step_range_ns is None:
+            steps = [b - a for a, b in zip(stamps[head - 1 : -1], rest, strict=True)]
+            step_range_ns = (min(steps), max(steps))
         if self.rate_hz > 0:
             prev = self.gaps.last
             regular = prev is not None and all(
                 sample_index(ns, self.rate_hz) == prev + i for i, ns in enumerate(rest, start=1)
             )
         else:
-            smallest = min([*steps, self._min_step_ns or steps[0]])
-            regular = smallest > 0 and 2 * max(steps) < 3 * smallest
+            smallest = min(step_range_ns[0], self._min_step_ns or step_range_ns[0])
+            regular = smallest > 0 and 2 * step_range_ns[1] < 3 * smallest
         if not regular:
             return lost + sum(self.observe(ns) for ns in rest)
         assert self.gaps.last is not None  # set by the head

@@ -75,6 +75,8 @@ def test_observe_run_equals_observe_one_by_one(rate_hz: float) -> None:
             one.observe(ns)
             run.observe(ns)
         lost = sum(one.observe(ns) for ns in stamps)
-        assert run.observe_run(stamps) == lost
+        steps = [b - a for a, b in zip(stamps, stamps[1:], strict=False)]
+        given = (min(steps), max(steps)) if steps and rng.random() < 0.5 else None
+        assert run.observe_run(stamps, given) == lost
         assert run.gaps == one.gaps
         assert (run._last_ns, run._min_step_ns) == (one._last_ns, one._min_step_ns)
