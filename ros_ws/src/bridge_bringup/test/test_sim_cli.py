@@ -119,3 +119,18 @@ def test_runs_beyond_the_plant_ranges_are_refused_before_anything_is_allocated(
     assert sim_main(args) == 2
     err = capsys.readouterr().err.strip()
     assert needle in err and "\n" not in err and "Traceback" not in err
+
+
+def test_cli_engines_with_the_controller_tendons(capsys):
+    """The default (auto) and --engine block run the controlled block engine, --engine step
+    the per-sample loop; they agree to rounding."""
+    args = ["--bridge", "flexible", "--wind", "45", "--duration", "5", "--sensor", "acceleration"]
+    runs = {}
+    for engine in ("auto", "block", "step"):
+        assert sim_main([*args, "--engine", engine, "--json"]) == 0
+        runs[engine] = json.loads(capsys.readouterr().out)
+    assert runs["auto"]["engine"] == runs["block"]["engine"] == "block"
+    assert runs["step"]["engine"] == "step" and runs["step"]["block_samples"] == 0
+    assert runs["block"]["block_samples"] > 0.9 * runs["block"]["steps"]
+    for key in ("sigma_z_m", "mean_power_w"):
+        assert runs["block"][key] == pytest.approx(runs["step"][key], rel=1e-9)
