@@ -36,9 +36,9 @@ Engines:
   up to EXACT_SAMPLES_MAX), and a block is tried again (BLOCK_MIN_SAMPLES, doubling
   up to BLOCK_MAX_SAMPLES while blocks run through). A tendon not linear now (its first
   samples, a mode change, a filtered derivative in its signal path) makes the step engine
-  take the sample. Equal to "step" to rounding (measured: outputs, sigma_Z and power within
-  ~3e-12 relative; tendon counters, limit counts and transitions equal;
-  test/test_controlled_block.py); where limits keep an unstable deck bounded (above flutter
+  take the sample. Equal to "step" to rounding (measured 2026-12-23: outputs within 5e-12
+  relative, sigma_Z and power within 1e-12; tendon counters, limit counts and transitions
+  equal; test/test_controlled_block.py); where limits keep an unstable deck bounded (above flutter
   with a weak law) rounding differences grow with the instability, and only "step" is
   reproducible. It falls back to "step" for the whole run with tendon
   models other than the controller's (kind "ideal", custom models), with sensor noise on,

@@ -22,7 +22,8 @@ from bridge_plant.bridge import Bridge, load_bridge
 from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.simulator import SimResult, make_tendons, run_simulation
 
-#: Relative agreement of the block engine with the step engine (measured: <= 3e-12).
+#: Relative agreement of the block engine with the step engine (measured 2026-12-23:
+#: outputs <= 4.5e-12, sigma_Z and power <= 7.3e-13).
 REL_TOL = 1e-9
 
 
