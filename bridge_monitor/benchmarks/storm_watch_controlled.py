@@ -16,6 +16,11 @@ A measurement, not a test. Run (about 3-6 minutes):
 
     source ros_ws/activate
     python bridge_monitor/benchmarks/storm_watch_controlled.py [--seed 1] [--period 10]
+        [--torsion-dither-scale 3]
+
+`--torsion-dither-scale K` multiplies the default dither's torsion amplitude in its resonance
+band (6 mm RMS) by K: the trade between the information on the torsion mode and the dither's
+cost in sigma_Z and power.
 
 `--save FILE.npz` keeps the statuses and every window fit offered to the control-lost trend,
 which `control_lost_alarm.py --replay` reads.
@@ -30,6 +35,7 @@ from pathlib import Path
 import blas_threads  # noqa: F401  (pins BLAS threads before numpy is imported)
 import numpy as np
 
+from bridge_controller.params import dither_parameters
 from bridge_graph.contract import CABLES
 from bridge_monitor.monitor_core import ERROR, MonitorConfig, MonitorCore
 from bridge_monitor.sim_experiment import controlled_record
@@ -51,6 +57,12 @@ def main() -> None:
     p.add_argument("--period", type=float, default=10.0, help="identification period, s")
     p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads (0: keep)")
     p.add_argument(
+        "--torsion-dither-scale",
+        type=float,
+        default=1.0,
+        help="times the default torsion dither amplitude in its resonance band (1)",
+    )
+    p.add_argument(
         "--save",
         type=Path,
         default=None,
@@ -61,7 +73,13 @@ def main() -> None:
     u_f = flutter.flutter(b).flutter_speed_mps
     wind = WindSchedule.from_file(SCENARIOS / "storm_watch_wind.csv")
     t0 = time.perf_counter()
-    rec = controlled_record(b, wind, args.duration, "acceleration", 0.1, 10.0, args.seed)
+    hz = mode_frequencies_hz(b)
+    dither = dither_parameters(hz["bending"], hz["torsion"])
+    dither["dither_torsion_rms_m"] *= args.torsion_dither_scale
+    print(f"torsion dither {1e3 * dither['dither_torsion_rms_m']:.1f} mm RMS in its band")
+    rec = controlled_record(
+        b, wind, args.duration, "acceleration", 0.1, 10.0, args.seed, dither=dither
+    )
     t_sim = time.perf_counter() - t0
     core = MonitorCore(
         MonitorConfig(

@@ -216,7 +216,11 @@ def _short_reason(reason: str) -> str:
         return "control off"
     if "no fit" in reason:
         return "no fit"
-    return "no trend" if "trend" in reason or "prediction" in reason else "n/a"
+    if "without a dither" in reason:
+        return "no dither"
+    if "mode is missing" in reason:
+        return "mode missing"
+    return "no trend" if "trend" in reason or "prediction" in reason else "no data"
 
 
 def _speed(valid: bool, speed: float, std: float, reason: str) -> str:

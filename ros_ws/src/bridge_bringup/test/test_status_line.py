@@ -53,3 +53,16 @@ def test_figures_not_known_yet_are_n_a() -> None:
                                                 total_mean_power_hp=NAN), {})  # fmt: skip
     assert "nan" not in line.lower() and "sigmaZ n/a" in line and "P n/a" in line
     assert line.startswith("t     1.0 s")
+
+
+def test_every_reason_of_the_monitor_gets_a_few_words() -> None:
+    reasons = {
+        "tendons active without a dither: the open loop is not observable": "no dither",
+        "a mode is missing": "mode missing",
+        "no identification yet": "filling",
+        "control off": "control off",
+        "something new": "no data",
+    }
+    for reason, words in reasons.items():
+        line = status_line(0.0, 0.0, 40.0, status(control_lost_reason=reason), {})
+        assert f"lost H n/a ({words}) Uf n/a ({words})" in line, line
