@@ -8,6 +8,10 @@ sigma_Z (m), the mean power (hp) and the ratios. A measurement, not a test. Run 
 
     source ros_ws/activate
     python bridge_monitor/benchmarks/dither_cost.py [--seeds 1,2,3] [--winds 38,43]
+        [--torsion-scale 3]
+
+`--torsion-scale K` multiplies the torsion dither's resonance-band amplitude (6 mm RMS) by K.
+The last column counts the samples of stay slack (the plant's) with the dither on.
 """
 
 from __future__ import annotations
@@ -43,8 +47,15 @@ def main() -> None:
     p.add_argument(
         "--no-gain-band", action="store_true", help="the resonance bands alone (as before)"
     )
+    p.add_argument(
+        "--torsion-scale",
+        type=float,
+        default=1.0,
+        help="times the torsion dither's resonance-band amplitude (1)",
+    )
     p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads (0: keep)")
     args = p.parse_args()
+    reshaped = args.low_hz is not None or args.no_gain_band or args.torsion_scale != 1.0
     b = load_bridge("flexible")
     hz = mode_frequencies_hz(b)
     storm = WindSchedule.from_file(SCENARIOS / "storm_wind.csv")
@@ -52,14 +63,14 @@ def main() -> None:
     cases += [(f"{w} m/s, 600 s", float(w), 600.0) for w in args.winds.split(",")]
     print(
         f"{'case':24} {'seed':>4} {'sigma_Z off':>11} {'on':>8} {'ratio':>6} "
-        f"{'P off hp':>8} {'on':>6} {'diff hp':>7}"
+        f"{'P off hp':>8} {'on':>6} {'diff hp':>7} {'slack on':>8}"
     )
     for label, wind, duration in cases:
         ratios, dps = [], []
         for seed in (int(s) for s in args.seeds.split(",")):
             out = []
             for dither in (False, True):
-                if args.low_hz is None and not args.no_gain_band:
+                if not reshaped:
                     res, _ = run_simulation(
                         b,
                         wind,
@@ -73,14 +84,15 @@ def main() -> None:
                         dither=dither,
                         sensor_noise=SensorNoiseConfig.typical(),
                     )
-                else:  # the default dither reshaped: no gain band, or bands down to --low-hz
+                else:  # the default dither reshaped: no gain band, bands down to --low-hz, or
+                    # a stronger torsion dither
                     on = 1.0 if dither else 0.0
                     gain = 0.0 if args.no_gain_band else on
                     d = dither_parameters(
                         hz["bending"],
                         hz["torsion"],
                         0.003 * on,
-                        0.006 * on,
+                        0.006 * on * args.torsion_scale,
                         bending_gain_rms_m=0.008 * gain,
                         torsion_gain_rms_m=0.004 * gain,
                     )
@@ -104,7 +116,8 @@ def main() -> None:
             dps.append(dp)
             print(
                 f"{label:24} {seed:4d} {out[0].sigma_z_m:11.4f} {out[1].sigma_z_m:8.4f} "
-                f"{r:6.3f} {out[0].mean_power_hp:8.2f} {out[1].mean_power_hp:6.2f} {dp:+7.2f}"
+                f"{r:6.3f} {out[0].mean_power_hp:8.2f} {out[1].mean_power_hp:6.2f} {dp:+7.2f} "
+                f"{sum(out[1].slack_count.values()):8d}"
             )
         print(
             f"{label:24} mean sigma_Z ratio {np.mean(ratios):.3f}, "

@@ -16,11 +16,11 @@ A measurement, not a test. Run (about 3-6 minutes):
 
     source ros_ws/activate
     python bridge_monitor/benchmarks/storm_watch_controlled.py [--seed 1] [--period 10]
-        [--torsion-dither-scale 3]
+        [--torsion-dither-scale 3] [--torsion-gain-scale 3]
 
 `--torsion-dither-scale K` multiplies the default dither's torsion amplitude in its resonance
-band (6 mm RMS) by K: the trade between the information on the torsion mode and the dither's
-cost in sigma_Z and power.
+band (6 mm RMS) by K, and `--torsion-gain-scale K` that in its gain band (4 mm): the trade
+between the information on the torsion mode and the dither's cost in sigma_Z and power.
 
 `--save FILE.npz` keeps the statuses and every window fit offered to the control-lost trend,
 which `control_lost_alarm.py --replay` reads.
@@ -63,6 +63,12 @@ def main() -> None:
         help="times the default torsion dither amplitude in its resonance band (1)",
     )
     p.add_argument(
+        "--torsion-gain-scale",
+        type=float,
+        default=1.0,
+        help="times the default torsion dither amplitude in its gain band (1)",
+    )
+    p.add_argument(
         "--save",
         type=Path,
         default=None,
@@ -76,7 +82,11 @@ def main() -> None:
     hz = mode_frequencies_hz(b)
     dither = dither_parameters(hz["bending"], hz["torsion"])
     dither["dither_torsion_rms_m"] *= args.torsion_dither_scale
-    print(f"torsion dither {1e3 * dither['dither_torsion_rms_m']:.1f} mm RMS in its band")
+    dither["dither_torsion_gain_rms_m"] *= args.torsion_gain_scale
+    print(
+        f"torsion dither {1e3 * dither['dither_torsion_rms_m']:.1f} mm RMS in its resonance "
+        f"band, {1e3 * dither['dither_torsion_gain_rms_m']:.1f} mm in its gain band"
+    )
     rec = controlled_record(
         b, wind, args.duration, "acceleration", 0.1, 10.0, args.seed, dither=dither
     )
