@@ -1,0 +1,168 @@
+#!/usr/bin/env python3
+"""The whole graph in realtime, one process per node, as deployed: its sensor-to-ram latency
+over a long run, from the plant's own /diagnostics. A script, not a test (results:
+BENCHMARKS.md, "Realtime as deployed, the whole graph").
+
+    source ros_ws/activate
+    python tests/benchmarks/bench_deployed_realtime.py                 # 2 x 10 min
+    python tests/benchmarks/bench_deployed_realtime.py --duration 30 --rates 200   # a trial
+
+For each rate: `bridge-run` runs tests/fixtures/realtime_hosts.yaml (Bridge 2 at 40 m/s with
+typical sensor noise; the plant in realtime, the supervisor, four tendons on the wall clock
+with acceleration feedback, the monitor) in the `processes` grouping, with the recorder, for
+`--duration` s at the rate. The plant's last /diagnostics status in the bag gives:
+
+- the histogram of every command age of the run (bridge_plant.command_age: 5 bins a decade),
+  hence the bin that holds the whole run's p50 and p99;
+- the largest command age of the run, and the missed ticks;
+- the p50 / p99 of the last 10 s (the plant's rolling window).
+
+Baseline, in the same invocation before the runs: an EventsExecutor DDS ping-pong between two
+processes (bench_graph's), whose p99 the run's p99 is divided by.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+HERE = Path(__file__).resolve()
+REPO = HERE.parents[2]
+sys.path.insert(0, str(HERE.parent))
+sys.path.insert(0, str(HERE.parents[1]))
+import bench_graph  # noqa: E402
+
+from support.diagnostics import last_diagnostics  # noqa: E402
+from support.latency import percentiles_us  # noqa: E402
+from support.ros_domain import claim_domain  # noqa: E402
+
+FIXTURE = REPO / "tests" / "fixtures" / "realtime_hosts.yaml"
+
+
+def pingpong(n: int) -> dict[str, float]:
+    """EventsExecutor ping-pong round trips (bench_graph's), percentiles in us."""
+    pong = subprocess.Popen(
+        [sys.executable, str(HERE.parent / "bench_graph.py"), "--role", "pong",
+         "--executor", "events"],
+        start_new_session=True,
+    )  # fmt: skip
+    try:
+        rtt, lost = bench_graph.dds_ping("events", n)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(pong.pid, signal.SIGINT)
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            pong.wait(timeout=10)
+    res = percentiles_us(rtt)
+    res["lost"] = lost
+    return res
+
+
+def histogram_bin(counts: np.ndarray, q: float) -> tuple[float, float]:
+    """The bin (lower, upper edge, ms) that holds the q-quantile of a command-age histogram."""
+    from bridge_plant.command_age import BIN_EDGES_MS
+
+    edges = (0.0, *BIN_EDGES_MS, float("inf"))
+    i = int(np.searchsorted(np.cumsum(counts), q * counts.sum()))
+    return edges[i], edges[i + 1]
+
+
+def run_rate(rate_hz: float, duration_s: float, root: Path) -> dict[str, Any]:
+    """Run the fixture at this rate; the plant's latency figures from its last diagnostics."""
+    from bridge_plant.command_age import parse_histogram, parse_percentiles
+
+    data = yaml.safe_load(FIXTURE.read_text())
+    data.update(
+        name=f"realtime_{rate_hz:g}hz",
+        grouping="processes",
+        rate_hz=rate_hz,
+        duration_s=duration_s,
+        record=True,
+        report=False,
+        startup_timeout_s=60,
+    )
+    scenario = root / f"realtime_{rate_hz:g}.yaml"
+    scenario.write_text(yaml.safe_dump(data, sort_keys=False))
+    out = root / f"out_{rate_hz:g}"
+    proc = subprocess.run(
+        [str(REPO / "ros_ws" / "bin" / "bridge-run"), str(scenario), "--out", str(out),
+         "--quiet"],
+        capture_output=True, text=True, timeout=2 * duration_s + 300,
+    )  # fmt: skip
+    if proc.returncode != 0:
+        raise RuntimeError(f"bridge-run at {rate_hz:g} Hz: {proc.stdout[-2000:]}{proc.stderr}")
+    (bag,) = out.glob("*/bag")
+    plant = next(v for k, v in last_diagnostics(bag).items() if k.startswith("bridge_plant"))
+    counts = parse_histogram(plant)
+    recent = parse_percentiles(plant)
+    if counts is None or recent is None:
+        raise RuntimeError(f"{rate_hz:g} Hz: the plant's diagnostics have no command ages")
+    return {
+        "rate_hz": rate_hz,
+        "commands": int(counts.sum()),
+        "p50_bin_ms": histogram_bin(counts, 0.50),
+        "p99_bin_ms": histogram_bin(counts, 0.99),
+        "max_ms": recent[2],
+        "last10_p50_ms": recent[0],
+        "last10_p99_ms": recent[1],
+        "missed": int(plant.get("missed_steps", "0")),
+        "ticks": round(rate_hz * duration_s),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="bench_deployed_realtime", description=__doc__.split("\n")[0])
+    p.add_argument("--duration", type=float, default=600.0, help="s per rate (600)")
+    p.add_argument("--rates", default="200,500", help="Hz, comma-separated (200,500)")
+    p.add_argument("--pings", type=int, default=2000, help="ping-pong round trips (2000)")
+    a = p.parse_args(argv)
+    try:
+        rates = [float(r) for r in a.rates.split(",") if r.strip()]
+    except ValueError:
+        p.error(f"--rates: numbers in Hz, comma-separated, got {a.rates!r}")
+    if a.duration <= 0 or not rates or min(rates) <= 0:
+        p.error("--duration and every rate must be > 0")
+    os.environ["ROS_DOMAIN_ID"] = str(claim_domain())
+    print(f"ping-pong, events executor, {a.pings} round trips (load {os.getloadavg()[0]:.1f})")
+    pp = pingpong(a.pings)
+    print(f"  p50 {pp['p50_us']:.0f} us, p99 {pp['p99_us']:.0f} us, lost {pp['lost']}")
+    print(
+        f"{'rate Hz':>7} {'commands':>9} {'p50 bin ms':>13} {'p99 bin ms':>13} {'max ms':>8} "
+        f"{'last 10 s p50/p99 ms':>21} {'missed':>11} {'p99 / ping-pong p99':>20}"
+    )
+    with tempfile.TemporaryDirectory(prefix="bench_deployed_") as tmp:
+        for rate in rates:
+            print(f"{rate:g} Hz, {a.duration:g} s (load {os.getloadavg()[0]:.1f}) ...", flush=True)
+            t0 = time.monotonic()
+            try:
+                r = run_rate(rate, a.duration, Path(tmp))
+            except (RuntimeError, subprocess.TimeoutExpired) as exc:
+                print(f"  {rate:g} Hz failed after {time.monotonic() - t0:.0f} s: {exc}")
+                continue
+            print(f"  done in {time.monotonic() - t0:.0f} s (load {os.getloadavg()[0]:.1f})")
+            lo, hi = r["p99_bin_ms"]
+            m_lo, m_hi = r["p50_bin_ms"]
+            ratio = f"{1e3 * lo / pp['p99_us']:.1f}-{1e3 * hi / pp['p99_us']:.1f}"
+            print(
+                f"{r['rate_hz']:7g} {r['commands']:9d} {m_lo:5.2f}-{m_hi:<7.2f}"
+                f" {lo:5.2f}-{hi:<7.2f} {r['max_ms']:8.1f} "
+                f"{r['last10_p50_ms']:10.2f}/{r['last10_p99_ms']:<10.2f} "
+                f"{r['missed']:5d}/{r['ticks']:<6d} {ratio:>12}",
+                flush=True,
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
