@@ -10,18 +10,8 @@ from collections.abc import Callable
 from typing import Any
 
 from rclpy.executors import ExternalShutdownException
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from bridge_graph import spinning
-
-#: QoS of the tendons' law topics (bridge_msgs/TendonLaw): latched, so a late subscriber
-#: (a monitor, a recorder) still receives each tendon's current law.
-LAW_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
 
 
 def spin_node(make_node: Callable[[], Any], label: str, args: list[str] | None = None) -> None:

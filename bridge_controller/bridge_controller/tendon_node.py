@@ -61,10 +61,11 @@ from bridge_graph.contract import (
     time_s,
 )
 from bridge_graph.graph_clock import GraphClock
+from bridge_graph.qos import LAW_QOS
 from bridge_graph.ros_params import declare
 from bridge_msgs.msg import AnchorageState, TendonCommand, TendonLaw
 
-from .node_main import LAW_QOS, spin_node
+from .node_main import spin_node
 from .params import config_from_params, tendon_law_fields
 from .schema import TENDON
 from .servo import nondimensional_from_gains

@@ -447,7 +447,7 @@ def test_dithered_commands_carry_the_dither_and_a_late_subscriber_gets_the_law(r
     """With the dither on, every ACTIVE command says how much of it is dither (as the plain
     controller computes it), and the law is latched: a subscriber created after the node was
     configured still receives it, with the gains and the dither settings."""
-    from bridge_controller.node_main import LAW_QOS
+    from bridge_graph.qos import LAW_QOS
 
     dither = {
         "dither_bending_rms_m": 0.002,

@@ -36,7 +36,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from bridge_controller.node_main import LAW_QOS, spin_node
+from bridge_controller.node_main import spin_node
 from bridge_graph.contract import (
     BRIDGE_FRAME,
     CABLES,
@@ -55,6 +55,7 @@ from bridge_graph.contract import (
 )
 from bridge_graph.graph_clock import GraphClock
 from bridge_graph.loss import StampGaps
+from bridge_graph.qos import LAW_QOS
 from bridge_graph.ros_params import declare
 from bridge_graph.schema import SchemaError
 from bridge_monitor.closed_loop_id import law_fields, law_from_fields

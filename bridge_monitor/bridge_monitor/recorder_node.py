@@ -56,6 +56,7 @@ from std_msgs.msg import Header
 from bridge_graph import contract
 from bridge_graph.graph_clock import GraphClock, header_stamp_ns
 from bridge_graph.loss import SequenceGaps
+from bridge_graph.qos import RECORDER_PROGRESS_QOS
 from bridge_monitor import bag_cli, bag_types, bag_writer
 
 #: Topics recorded when none are named: prefixes (a topic matches itself or anything under it),
@@ -148,7 +149,7 @@ class Recorder(Node):
         cli_args: list[str] | None = None,
         progress: bool = False,
     ) -> None:
-        super().__init__("bag_recorder", context=context, cli_args=cli_args)
+        super().__init__(contract.RECORDER_NODE, context=context, cli_args=cli_args)
         if use_sim_time:
             self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
         self.writer = writer
@@ -176,11 +177,7 @@ class Recorder(Node):
             self._progress_pub = self.create_publisher(
                 Header,
                 contract.node_topic(contract.RECORDER_PROGRESS_TOPIC),
-                QoSProfile(
-                    history=HistoryPolicy.KEEP_LAST,
-                    depth=1,
-                    reliability=ReliabilityPolicy.RELIABLE,
-                ),
+                RECORDER_PROGRESS_QOS,
             )
             self.skipped.add(self._progress_pub.topic_name)  # it steers; it is not recorded
         if graph_topics:
@@ -378,7 +375,9 @@ class Recorder(Node):
         return text
 
     def publish_diagnostics(self) -> None:
-        st = DiagnosticStatus(name="bag_recorder: recording", hardware_id="bag_recorder")
+        st = DiagnosticStatus(
+            name=f"{contract.RECORDER_NODE}: recording", hardware_id=contract.RECORDER_NODE
+        )
         lost = self.lost_messages()
         if self.failure is not None:
             st.level, st.message = DiagnosticStatus.ERROR, self.failure

@@ -77,6 +77,7 @@ from bridge_graph.contract import (
     time_ns,
 )
 from bridge_graph.loss import StampGaps
+from bridge_graph.qos import RECORDER_PROGRESS_QOS
 from bridge_graph.ros_params import declare, reject_unknown
 from bridge_graph.schema import SchemaError
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
@@ -105,10 +106,6 @@ COMMAND_QOS = QoSProfile(
 #: The longest the plant holds a sample back for a recorder (wall s): well inside the tendons'
 #: liveliness lease, which lapses without a command (bridge_plant.recorder_pacing).
 RECORDER_KEEPALIVE_S = 0.4 * COMMAND_LEASE_S
-#: A recorder's progress: only the latest report counts.
-PROGRESS_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE
-)
 #: The fewest commands per ram the plant's command subscriptions keep (keep-last).
 COMMAND_DEPTH_MIN = 10
 
@@ -244,7 +241,7 @@ class PlantNode(Node):
                 Header,
                 node_topic(RECORDER_PROGRESS_TOPIC),
                 self._on_recorder_progress,
-                PROGRESS_QOS,
+                RECORDER_PROGRESS_QOS,
             )
             self.progress_topic = sub.topic_name
         self._refusal_logged_at = dict.fromkeys(CABLES, -math.inf)  # time.monotonic(), s

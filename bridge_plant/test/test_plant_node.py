@@ -468,7 +468,8 @@ def test_lockstep_waits_for_a_recorder_that_reports_its_progress() -> None:
     from std_msgs.msg import Header
 
     from bridge_graph.contract import RECORDER_PROGRESS_TOPIC, sample_index, split_stamp
-    from bridge_plant.plant_node import PROGRESS_QOS, RECORDER_KEEPALIVE_S
+    from bridge_graph.qos import RECORDER_PROGRESS_QOS
+    from bridge_plant.plant_node import RECORDER_KEEPALIVE_S
 
     rate, lag, timeout = 100.0, 5, 4.0
     context = rclpy.Context()
@@ -485,7 +486,7 @@ def test_lockstep_waits_for_a_recorder_that_reports_its_progress() -> None:
         DiagnosticArray, DIAGNOSTICS_TOPIC,
         lambda m: statuses.extend(s for s in m.status if s.name.startswith("bridge_plant")), 10,
     )  # fmt: skip
-    progress = node.create_publisher(Header, RECORDER_PROGRESS_TOPIC, PROGRESS_QOS)
+    progress = node.create_publisher(Header, RECORDER_PROGRESS_TOPIC, RECORDER_PROGRESS_QOS)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
 

@@ -32,8 +32,6 @@ from pathlib import Path
 from typing import IO, Any
 
 from bridge_bringup.scenario import (
-    GROUP_RECORDER_NODE,
-    NODE_GROUPINGS,
     NodeSpec,
     Scenario,
     ScenarioError,
@@ -43,6 +41,7 @@ from bridge_graph.contract import (
     CABLES,
     DIAGNOSTICS_TOPIC,
     MONITOR_STATUS_TOPIC,
+    RECORDER_NODE,
     check_namespace,
     namespace_remaps,
     node_topic,
@@ -307,6 +306,7 @@ class GraphRunner:
             return cmds + self._live_commands()
         if self.record:
             rec = executable_path("bridge_monitor", "record")
+            remaps = namespace_remaps(self.namespace)
             cmds.append(
                 (
                     "recorder",
@@ -316,10 +316,7 @@ class GraphRunner:
                         str(self.bag_dir),
                         "--graph-topics",
                         "--progress",  # a lockstep plant waits for the bag (back-pressure)
-                        "--ros-args",
-                        "-r",
-                        "__node:=recorder",
-                        *namespace_remaps(self.namespace),
+                        *(["--ros-args", *remaps] if remaps else []),
                     ],
                 )
             )
@@ -519,9 +516,7 @@ class GraphRunner:
             {"live"} if self.scenario.live is not None else set()
         )
         if self.record:
-            expected.add(
-                GROUP_RECORDER_NODE if self.scenario.grouping in NODE_GROUPINGS else "recorder"
-            )
+            expected.add(RECORDER_NODE)
         deadline = time.monotonic() + self.scenario.startup_timeout_s
         while True:
             if self.check_children(main=self.scenario.main) is not None:

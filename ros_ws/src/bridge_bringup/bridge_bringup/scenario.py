@@ -64,6 +64,7 @@ from typing import Any
 import yaml
 
 from bridge_controller.schema import SUPERVISOR, TENDON
+from bridge_graph.contract import RECORDER_NODE
 from bridge_graph.schema import BUILTIN_PARAMETERS, NodeSchema, SchemaError
 from bridge_graph.spinning import EXECUTORS
 from bridge_monitor.schema import LIVE, MONITOR
@@ -78,8 +79,6 @@ NODE_GROUPINGS = ("single_process", "loop_and_observers")
 #: The nodes loop_and_observers puts beside the recorder, away from the loop: (package,
 #: executable).
 OBSERVERS = frozenset({("bridge_monitor", "monitor")})
-#: The recorder's node name in a node group (bridge_monitor.recorder_node.Recorder's own).
-GROUP_RECORDER_NODE = "bag_recorder"
 
 
 #: The parameter schema of each of the graph's node executables, by (package, executable).
@@ -419,7 +418,7 @@ def _await_observers(nodes: list[NodeSpec], given: dict[str, dict[str, Any]], re
     """loop_and_observers: a plant that names no startup_wait_for waits at start for the
     observers' group (the recorder, the monitors) on every sample topic, so that the bag and the
     monitors get the run from sample 0 (the group comes up beside the loop, not inside it)."""
-    awaited = ([GROUP_RECORDER_NODE] if record else []) + [n.name for n in nodes if is_observer(n)]
+    awaited = ([RECORDER_NODE] if record else []) + [n.name for n in nodes if is_observer(n)]
     for n in nodes:
         plant = (n.package, n.executable) == ("bridge_plant", "plant")
         if plant and awaited and "startup_wait_for" not in given[n.name]:

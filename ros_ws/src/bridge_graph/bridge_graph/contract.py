@@ -45,6 +45,9 @@ CLOCK_TOPIC = "/clock"
 #: complete at any speed (bridge_plant.recorder_pacing). It steers the recording and is not one
 #: of the graph's recorded topics (not in TOPIC_TYPES).
 RECORDER_PROGRESS_TOPIC = "/bridge/recorder/progress"
+#: The recorder node's name (`bridge_monitor record`): its /diagnostics status and hardware id,
+#: and the node a lockstep plant waits for at startup.
+RECORDER_NODE = "bag_recorder"
 
 ANCHORAGE_PATTERN = "/bridge/anchorage/<cable>"
 COMMAND_PATTERN = "/bridge/tendon/<cable>/command"

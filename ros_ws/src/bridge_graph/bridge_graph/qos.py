@@ -1,0 +1,23 @@
+"""QoS profiles that more than one node uses for the same topic (rclpy).
+
+The per-sample topics' profiles belong to the nodes that publish them (the plant's GRAPH_QOS and
+COMMAND_QOS); what is here is shared by a publisher and its subscribers in other packages.
+"""
+
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+#: The tendons' law topics (bridge_msgs/TendonLaw): latched, so that a late subscriber (a
+#: monitor, a recorder) still receives each tendon's current law.
+LAW_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+#: A recorder's progress (contract.RECORDER_PROGRESS_TOPIC): only the latest report counts.
+RECORDER_PROGRESS_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE
+)
