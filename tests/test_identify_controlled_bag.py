@@ -39,8 +39,9 @@ def test_bridge_identify_reads_the_closed_loop_inputs_and_reports_both_sides(tmp
     out = identify_cli.analyze_record(rec, mode_frequencies_hz(br), window_s=150.0, step_s=150.0)
     w = out["windows"][-1]
     for side in ("open_loop", "closed_loop"):
-        assert {"modes", "zw_margin", "hurwitz_margin", "predicted_flutter_speed_mps"} <= set(
-            w[side]
-        )
+        keys = {"modes", "zw_margin", "hurwitz_margin", "predicted_flutter_speed_mps"}
+        assert keys | {"zw_margin_std", "hurwitz_margin_std"} <= set(w[side])
+        if w[side]["hurwitz_margin"] is not None:  # a margin comes with its std
+            assert w[side]["hurwitz_margin_std"] is not None and w[side]["hurwitz_margin_std"] > 0
     assert w["open_loop"]["predicted_flutter_speed_mps"] is None  # one window: no trend
     assert w["closed_loop"]["hurwitz_margin"] is None or w["closed_loop"]["hurwitz_margin"] > 0

@@ -318,6 +318,9 @@ def test_final_margins_and_prediction_from_status(tmp_path, bridge):
                     "total_mean_power_w": 10.0,
                     "zw_margin": 5.0 - k / 10,
                     "hurwitz_margin": 0.1 * k,
+                    "hurwitz_margin_std": 0.25,
+                    "control_on_hurwitz_margin": 0.062,
+                    "control_on_hurwitz_margin_std": 0.0041,
                     "prediction_valid": k >= 40,
                     "predicted_flutter_speed_mps": 48.0 + k / 20 if k >= 40 else math.nan,
                     "predicted_flutter_speed_std_mps": 1.5 if k >= 40 else math.nan,
@@ -341,7 +344,10 @@ def test_final_margins_and_prediction_from_status(tmp_path, bridge):
     modes = summary["tendon_modes"]["a_left"]
     assert modes["samples"] == {"INACTIVE": 30, "ACTIVE": 31}
     assert modes["changes"] == [{"t_s": 1.5, "to": "ACTIVE"}]
-    assert "predicted flutter speed 51 +- 1.5 m/s" in (folder / "summary.md").read_text()
+    md = (folder / "summary.md").read_text()
+    assert "predicted flutter speed 51 +- 1.5 m/s" in md
+    assert "Hurwitz margin 6 +- 0.25," in md  # each margin with its std
+    assert "control on: Hurwitz margin 0.062 +- 0.0041," in md
 
 
 def test_sensor_to_ram_latency_from_the_plant_diagnostics(tmp_path, bridge):

@@ -74,13 +74,20 @@ def run(scenario: Path, out: Path, *args: str, timeout: float = 240.0):
     )
 
 
-def start_run(scenario: Path, out: Path) -> subprocess.Popen[str]:
-    """bridge-run in the background, stdout and stderr together on proc.stdout."""
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def start_run(scenario: Path, out: Path, sigint_ignored: bool = False) -> subprocess.Popen[str]:
+    """bridge-run in the background, stdout and stderr together on proc.stdout; with
+    sigint_ignored it starts with SIGINT ignored, as a shell without job control starts a
+    command with '&'."""
     return subprocess.Popen(
         [str(RUN), str(scenario), "--out", str(out), "--quiet"],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
+        preexec_fn=_ignore_sigint if sigint_ignored else None,
     )
 
 
@@ -236,6 +243,8 @@ def test_a_tendon_the_scenario_may_lose_is_reported_and_the_run_goes_on(tmp_path
 
 
 def test_ctrl_c_stops_the_graph_and_closes_the_bag(tmp_path: Path) -> None:
+    """Also when bridge-run was started with SIGINT ignored (`bridge-run &` in a script): it
+    hung until killed then, since Python installs no SIGINT handler of its own in that case."""
     sc = write_scenario(
         tmp_path / "long.yaml",
         name="long",
@@ -249,7 +258,7 @@ def test_ctrl_c_stops_the_graph_and_closes_the_bag(tmp_path: Path) -> None:
             **{f"tendon_{c}": tendon() for c in CABLES},
         },
     )
-    proc = start_run(sc, tmp_path / "runs")
+    proc = start_run(sc, tmp_path / "runs", sigint_ignored=True)
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:

@@ -40,7 +40,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -174,7 +174,8 @@ class PeriodDFT:
 @dataclass(frozen=True)
 class ModeFit:
     """An identified open-loop mode: natural frequency (Hz), damping ratio (-), modal gain c
-    ((m/s^2) per m of ram), their standard deviations, and the fit's reduced chi-square."""
+    ((m/s^2) per m of ram), their standard deviations, the fit's reduced chi-square, and the
+    covariance of (frequency Hz, damping ratio, gain) (3 x 3; its diagonal gives the stds)."""
 
     frequency_hz: float
     damping_ratio: float
@@ -185,6 +186,7 @@ class ModeFit:
     chi2: float
     n_lines: int
     n_periods: int
+    covariance: np.ndarray = field(default_factory=lambda: np.full((3, 3), np.nan), compare=False)
 
 
 def _pooled(v: np.ndarray, half: int) -> np.ndarray:
@@ -268,9 +270,13 @@ def fit_mode(
     except np.linalg.LinAlgError:
         return None
     wn = math.exp(theta[0])
+    f_hz = wn / (2.0 * math.pi)
+    # (ln wn, zeta, c) -> (f, zeta, c): df = f d(ln wn)
+    jac = np.diag([f_hz, 1.0, 1.0])
+    cov_f = jac @ cov @ jac
     f_std = wn * math.sqrt(max(cov[0, 0], 0.0)) / (2.0 * math.pi)
     return ModeFit(
-        frequency_hz=wn / (2.0 * math.pi),
+        frequency_hz=f_hz,
         damping_ratio=float(theta[1]),
         gain=float(theta[2]),
         frequency_std_hz=f_std,
@@ -279,6 +285,7 @@ def fit_mode(
         chi2=chi2,
         n_lines=n,
         n_periods=m,
+        covariance=cov_f,
     )
 
 

@@ -13,13 +13,19 @@ control_on_* fields of bridge_msgs/MonitorStatus (`ControlView.fields`):
   closed loop would lose stability if the open-loop trend went on
   (closed_loop_id.closed_loop_flutter_speed), with its std over draws of the trend line.
 
+Each margin comes with a standard uncertainty. From the closed-loop identification it is the
+first-order (delta-method) propagation of the fitted modes' covariances of frequency, damping
+ratio and gain (`propagated_std`; the two modes are fitted apart, so their covariance is block
+diagonal); from output-only identification it is the SSI's own jackknife std of the margin,
+which the caller puts in the view.
+
 The monitor node (through MonitorCore) and `bridge-identify` both use it.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -47,6 +53,7 @@ def closed_loop_identified(
         k: (f.frequency_hz, f.damping_ratio, f.frequency_std_hz, f.damping_ratio_std)
         for k, f in res.modes.items()
     }
+    view.mode_covariance = {k: f.covariance for k, f in res.modes.items()}
     t = res.modes.get("torsion")
     if t is not None and math.isfinite(u_mps):
         wn = 2.0 * math.pi * t.frequency_hz
@@ -77,12 +84,18 @@ def control_view(
         )
         m = margins_of_poles(np.concatenate([poles, poles.conj()]))
         view.lost_zw, view.lost_hurwitz = m.zw_margin, m.hurwitz_margin
+        if len(view.mode_covariance) == 2:
+            view.lost_zw_std, view.lost_hurwitz_std = _open_loop_margin_stds(view)
     p = prediction
     view.lost_prediction = p
     if any_active and len(gains) == 2:
         poles_cl = closed_loop_poles(gains, laws, cables)
         m = margins_of_poles(poles_cl)
         view.on_zw, view.on_hurwitz = m.zw_margin, m.hurwitz_margin
+        if len(view.mode_covariance) == 2:
+            view.on_zw_std, view.on_hurwitz_std = _closed_loop_margin_stds(
+                view, gains, laws, cables
+            )
         upper = poles_cl[poles_cl.imag > 1e-9]
         view.closed_modes = sorted(margins.modal_from_pole(complex(q)) for q in upper)
         view.on_reason = "ok"
@@ -100,6 +113,81 @@ def control_view(
     elif any_active and view.on_reason == "":
         view.on_reason = view.lost_reason
     return view
+
+
+def propagated_std(
+    fun: Callable[[np.ndarray], np.ndarray], x: np.ndarray, cov: np.ndarray
+) -> np.ndarray:
+    """First-order std of each output of fun at x, given the covariance cov of x.
+
+    sqrt(diag(J cov J^T)) with the Jacobian J by central differences, each parameter's step
+    1e-4 of its std (of |x_i| where the std is 0). NaN where an evaluation is not finite or
+    cov is not.
+    """
+    x = np.asarray(x, dtype=float)
+    cov = np.asarray(cov, dtype=float)
+    if not np.all(np.isfinite(cov)):
+        return np.full(np.asarray(fun(x)).shape, math.nan)
+    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    cols = []
+    for i in range(x.size):
+        h = 1e-4 * (sd[i] if sd[i] > 0.0 else max(abs(x[i]), 1e-12))
+        e = np.zeros_like(x)
+        e[i] = h
+        cols.append((np.asarray(fun(x + e)) - np.asarray(fun(x - e))) / (2.0 * h))
+    jac = np.column_stack(cols)
+    var = np.einsum("ij,jk,ik->i", jac, cov, jac)
+    out: np.ndarray = np.where(np.isfinite(var), np.sqrt(np.maximum(var, 0.0)), math.nan)
+    return out
+
+
+def _block_covariance(view: ControlView, n: int) -> np.ndarray:
+    """Block-diagonal covariance of the first n of (frequency Hz, damping ratio, gain) of
+    bending then torsion (the modes are fitted apart)."""
+    cov = np.zeros((2 * n, 2 * n))
+    for j, k in enumerate(("bending", "torsion")):
+        cov[j * n : (j + 1) * n, j * n : (j + 1) * n] = np.asarray(view.mode_covariance[k])[:n, :n]
+    return cov
+
+
+def _open_loop_margin_stds(view: ControlView) -> tuple[float, float]:
+    """Stds of the control-lost ZW and Hurwitz margins (delta method over f and zeta)."""
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        poles = margins.poles_from_modes(x[[0, 2]], x[[1, 3]])
+        m = margins_of_poles(np.concatenate([poles, poles.conj()]))
+        return np.array([m.zw_margin, m.hurwitz_margin])
+
+    x = np.array([view.modes[k][i] for k in ("bending", "torsion") for i in (0, 1)])
+    zw, hur = propagated_std(fun, x, _block_covariance(view, 2))
+    return float(zw), float(hur)
+
+
+def _closed_loop_margin_stds(
+    view: ControlView,
+    gains: Mapping[str, tuple[float, float, float]],
+    laws: Mapping[str, TendonLaw],
+    cables: Sequence[str],
+) -> tuple[float, float]:
+    """Stds of the control-on ZW and Hurwitz margins (delta method over f, zeta and gain)."""
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        g = {
+            k: (2.0 * math.pi * x[3 * j], x[3 * j + 1], x[3 * j + 2])
+            for j, k in enumerate(("bending", "torsion"))
+        }
+        m = margins_of_poles(closed_loop_poles(g, laws, cables))
+        return np.array([m.zw_margin, m.hurwitz_margin])
+
+    x = np.array(
+        [
+            v
+            for k in ("bending", "torsion")
+            for v in (gains[k][0] / (2.0 * math.pi), gains[k][1], gains[k][2])
+        ]
+    )
+    zw, hur = propagated_std(fun, x, _block_covariance(view, 3))
+    return float(zw), float(hur)
 
 
 def _speed_std(
@@ -135,13 +223,19 @@ class ControlView:
 
     source: str = "none"
     modes: dict[str, tuple[float, float, float, float]] = field(default_factory=dict)
+    #: per mode the covariance of (frequency Hz, damping ratio, gain), from the fit
+    mode_covariance: dict[str, np.ndarray] = field(default_factory=dict)
     lost_zw: float = math.nan
     lost_hurwitz: float = math.nan
+    lost_zw_std: float = math.nan
+    lost_hurwitz_std: float = math.nan
     lost_prediction: FlutterPrediction | None = None
     lost_reason: str = "no identification yet"
     closed_modes: list[tuple[float, float]] = field(default_factory=list)
     on_zw: float = math.nan
     on_hurwitz: float = math.nan
+    on_zw_std: float = math.nan
+    on_hurwitz_std: float = math.nan
     on_speed: float = math.nan
     on_speed_std: float = math.nan
     on_reason: str = ""
@@ -162,7 +256,9 @@ class ControlView:
             "open_loop_mode_frequency_std_hz": [self.modes[k][2] for k in names],
             "open_loop_mode_damping_ratio_std": [self.modes[k][3] for k in names],
             "control_lost_zw_margin": self.lost_zw,
+            "control_lost_zw_margin_std": self.lost_zw_std,
             "control_lost_hurwitz_margin": self.lost_hurwitz,
+            "control_lost_hurwitz_margin_std": self.lost_hurwitz_std,
             "control_lost_prediction_valid": lost_ok,
             "control_lost_flutter_speed_mps": (
                 p.speed_mps if p is not None and lost_ok else math.nan
@@ -174,7 +270,9 @@ class ControlView:
             "closed_loop_mode_frequency_hz": [m[0] for m in self.closed_modes],
             "closed_loop_mode_damping_ratio": [m[1] for m in self.closed_modes],
             "control_on_zw_margin": self.on_zw,
+            "control_on_zw_margin_std": self.on_zw_std,
             "control_on_hurwitz_margin": self.on_hurwitz,
+            "control_on_hurwitz_margin_std": self.on_hurwitz_std,
             "control_on_prediction_valid": math.isfinite(self.on_speed),
             "control_on_flutter_speed_mps": self.on_speed,
             "control_on_flutter_speed_std_mps": self.on_speed_std,

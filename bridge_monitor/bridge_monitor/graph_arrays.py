@@ -61,6 +61,13 @@ class TopicArrays:
         """A field as float64 (booleans 0/1)."""
         return np.asarray(self.fields[name], dtype=float)
 
+    def col_or_nan(self, name: str) -> np.ndarray:
+        """col(name), or NaN for every message where the bag's type has no such field (a bag
+        recorded before the field was added)."""
+        if name not in self.fields:
+            return np.full(len(self), np.nan)
+        return self.col(name)
+
 
 @dataclass
 class GraphBag:

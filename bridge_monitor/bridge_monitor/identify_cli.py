@@ -291,7 +291,9 @@ class _ClosedLoopWindows:
             return {
                 "modes": modes,
                 "zw_margin": _finite_or_none(v[f"control_{key}_zw_margin"]),
+                "zw_margin_std": _finite_or_none(v[f"control_{key}_zw_margin_std"]),
                 "hurwitz_margin": _finite_or_none(v[f"control_{key}_hurwitz_margin"]),
+                "hurwitz_margin_std": _finite_or_none(v[f"control_{key}_hurwitz_margin_std"]),
                 "predicted_flutter_speed_mps": _finite_or_none(
                     v[f"control_{key}_flutter_speed_mps"]
                 )

@@ -516,6 +516,9 @@ class MonitorCore:
                     for k, m in r.modes.items()
                 }
                 view.lost_reason = "ok" if len(r.modes) == 2 else "a mode is missing"
+                # the SSI's jackknife stds of the same margins (they include the correlations)
+                view.lost_zw_std = _or_nan(r.zw_margin_std)
+                view.lost_hurwitz_std = _or_nan(r.hurwitz_margin_std)
                 if (
                     r.torsion_decay_rate is not None
                     and r.torsion_decay_rate_std is not None
@@ -590,7 +593,9 @@ class MonitorCore:
             if r is None or r.polynomial is None
             else r.polynomial.tolist(),
             "zw_margin": nan if r is None or r.zw_margin is None else r.zw_margin,
+            "zw_margin_std": nan if r is None else _or_nan(r.zw_margin_std),
             "hurwitz_margin": nan if r is None or r.hurwitz_margin is None else r.hurwitz_margin,
+            "hurwitz_margin_std": nan if r is None else _or_nan(r.hurwitz_margin_std),
             "prediction_valid": p.available,
             "predicted_flutter_speed_mps": p.speed_mps if p.available else nan,
             "predicted_flutter_speed_std_mps": p.speed_std_mps if p.available else nan,
@@ -663,7 +668,12 @@ class MonitorCore:
             out.append(Diagnostic("flutter margin", STALE, "no identification yet"))
         else:
             u = float(self.wind.mean()[0]) if self.wind.count else math.nan
-            vals = {"zw_margin": f"{r.zw_margin:.6g}", "hurwitz_margin": f"{r.hurwitz_margin:.6g}"}
+            vals = {
+                "zw_margin": f"{r.zw_margin:.6g}",
+                "zw_margin_std": f"{_or_nan(r.zw_margin_std):.3g}",
+                "hurwitz_margin": f"{r.hurwitz_margin:.6g}",
+                "hurwitz_margin_std": f"{_or_nan(r.hurwitz_margin_std):.3g}",
+            }
             if p.available:
                 vals["predicted_flutter_speed_mps"] = f"{p.speed_mps:.4g}"
             if (
@@ -679,12 +689,34 @@ class MonitorCore:
             else:
                 msg = "ok" if p.available else f"ok (no prediction: {p.reason})"
                 out.append(Diagnostic("flutter margin", OK, msg, vals))
-        out.append(
-            self._control_lost_diagnostic(
-                u_now=(float(self.wind.mean()[0]) if self.wind.count else math.nan)
-            )
-        )
+        u_now = float(self.wind.mean()[0]) if self.wind.count else math.nan
+        out.append(self._control_lost_diagnostic(u_now))
+        out.append(self._control_on_diagnostic(u_now))
         return out
+
+    def _control_on_diagnostic(self, u_now: float) -> Diagnostic:
+        """The closed loop's margins: OK while control is off, STALE until they are known,
+        WARN below hurwitz_warn (the controlled deck identified close to flutter or unstable;
+        the ERROR for a deck that moves unstably is the divergence check's)."""
+        v = self.control
+        wind = f"mean wind {u_now:.1f} m/s" if math.isfinite(u_now) else "mean wind unknown"
+        if v.on_reason == "control off":
+            return Diagnostic("control-on margin", OK, "control off")
+        vals = {
+            "zw_margin": f"{v.on_zw:.6g}",
+            "zw_margin_std": f"{v.on_zw_std:.3g}",
+            "hurwitz_margin": f"{v.on_hurwitz:.6g}",
+            "hurwitz_margin_std": f"{v.on_hurwitz_std:.3g}",
+        }
+        if math.isfinite(v.on_speed):
+            vals["predicted_flutter_speed_mps"] = f"{v.on_speed:.4g}"
+        if not math.isfinite(v.on_hurwitz):
+            return Diagnostic("control-on margin", STALE, v.on_reason or "no data", vals)
+        if v.on_hurwitz < self.cfg.hurwitz_warn or v.on_zw <= 0.0:
+            return Diagnostic(
+                "control-on margin", WARN, f"the controlled deck is close to flutter ({wind})", vals
+            )
+        return Diagnostic("control-on margin", OK, f"ok ({wind})", vals)
 
     def _control_lost_diagnostic(self, u_now: float) -> Diagnostic:
         v = self.control
@@ -692,7 +724,9 @@ class MonitorCore:
         vals = {
             "source": v.source,
             "zw_margin": f"{v.lost_zw:.6g}",
+            "zw_margin_std": f"{v.lost_zw_std:.3g}",
             "hurwitz_margin": f"{v.lost_hurwitz:.6g}",
+            "hurwitz_margin_std": f"{v.lost_hurwitz_std:.3g}",
         }
         p = v.lost_prediction
         if p is not None and p.available:
@@ -720,6 +754,11 @@ class MonitorCore:
                 "control-lost margin", WARN, f"close to flutter if control were lost ({wind})", vals
             )
         return Diagnostic("control-lost margin", OK, f"ok ({wind})", vals)
+
+
+def _or_nan(v: float | None) -> float:
+    """v, or NaN for None."""
+    return math.nan if v is None else float(v)
 
 
 #: Order of the inputs of one stamp when they are applied (the in-process simulator's order).

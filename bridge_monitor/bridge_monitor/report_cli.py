@@ -53,6 +53,11 @@ def _f(x: Any, spec: str = ".4g") -> str:
     return "no data" if x is None else format(x, spec)
 
 
+def _pm(x: Any, std: Any) -> str:
+    """x +- its std (the std left out where it is not known)."""
+    return _f(x) if x is None or std is None else f"{_f(x)} +- {_f(std, '.2g')}"
+
+
 def summary_markdown(s: dict[str, Any]) -> str:
     """The summary as a short markdown page."""
     lines = [f"# Run report: {s['bag']}", ""]
@@ -101,7 +106,8 @@ def summary_markdown(s: dict[str, Any]) -> str:
         )
         lines.append(
             f"- final monitor status (t = {fs['t_s']:.1f} s): ZW margin "
-            f"{_f(fs['zw_margin'])}, Hurwitz margin {_f(fs['hurwitz_margin'])}, "
+            f"{_pm(fs['zw_margin'], fs['zw_margin_std'])}, Hurwitz margin "
+            f"{_pm(fs['hurwitz_margin'], fs['hurwitz_margin_std'])}, "
             f"predicted flutter speed {pred}; {fs['level']}: {fs['message']}"
         )
         for side, label in (("control_lost", "control lost"), ("control_on", "control on")):
@@ -112,8 +118,9 @@ def summary_markdown(s: dict[str, Any]) -> str:
                 else f"n/a ({c['reason']})"
             )
             lines.append(
-                f"- {label}: Hurwitz margin {_f(c['hurwitz_margin'])}, ZW margin "
-                f"{_f(c['zw_margin'])}, predicted flutter speed {speed}"
+                f"- {label}: Hurwitz margin {_pm(c['hurwitz_margin'], c['hurwitz_margin_std'])}, "
+                f"ZW margin {_pm(c['zw_margin'], c['zw_margin_std'])}, predicted flutter speed "
+                f"{speed}"
             )
     else:
         lines.append(f"- monitor status: no data (no {contract.MONITOR_STATUS_TOPIC})")

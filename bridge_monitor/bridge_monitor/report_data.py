@@ -528,7 +528,9 @@ def _final_status(data: BagData) -> dict[str, Any] | None:
         "window_filled_s": s["window_filled_s"],
         "mean_wind_mps": _finite(s["mean_wind_mps"]),
         "zw_margin": _finite(s["zw_margin"]),
+        "zw_margin_std": _finite(s.get("zw_margin_std")),
         "hurwitz_margin": _finite(s["hurwitz_margin"]),
+        "hurwitz_margin_std": _finite(s.get("hurwitz_margin_std")),
         "prediction_valid": bool(s["prediction_valid"]),
         "predicted_flutter_speed_mps": _finite(s["predicted_flutter_speed_mps"]),
         "predicted_flutter_speed_std_mps": _finite(s["predicted_flutter_speed_std_mps"]),
@@ -551,7 +553,9 @@ def _side_summary(s: dict[str, Any], side: str) -> dict[str, Any]:
     valid = bool(s.get(f"{key}_prediction_valid", False))
     return {
         "zw_margin": _finite(s.get(f"{key}_zw_margin")),
+        "zw_margin_std": _finite(s.get(f"{key}_zw_margin_std")),
         "hurwitz_margin": _finite(s.get(f"{key}_hurwitz_margin")),
+        "hurwitz_margin_std": _finite(s.get(f"{key}_hurwitz_margin_std")),
         "flutter_speed_mps": _finite(s.get(f"{key}_flutter_speed_mps")) if valid else None,
         "flutter_speed_std_mps": _finite(s.get(f"{key}_flutter_speed_std_mps")) if valid else None,
         "reason": s.get(f"{key}_reason", "not in this bag"),

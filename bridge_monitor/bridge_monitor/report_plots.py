@@ -169,6 +169,10 @@ def write_plots(
             y = s.col(key)
             if np.any(np.isfinite(y)):
                 ax.plot(t, y, ".-", ms=3)
+                e = s.col_or_nan(f"{key}_std")
+                if np.any(np.isfinite(e)):
+                    ax.fill_between(t, y - e, y + e, alpha=0.3, label="+- 1 std")
+                    ax.legend(loc="best")
                 ax.axhline(0.0, color="r", lw=0.8)
             else:
                 _no_data(ax, "no data (no identification yet)")
@@ -203,7 +207,9 @@ def write_plots(
         ):
             h = s.col(f"control_{side}_hurwitz_margin")
             if np.any(np.isfinite(h)):
-                a1.plot(u, h, ".", ms=3, color=style, label=label)
+                e = s.col_or_nan(f"control_{side}_hurwitz_margin_std")
+                err = np.where(np.isfinite(e), e, 0.0)
+                a1.errorbar(u, h, yerr=err, fmt=".", ms=3, color=style, alpha=0.6, label=label)
                 drawn = True
             v, e = flutter_speed(s, side)
             if np.any(np.isfinite(v)):
@@ -220,8 +226,8 @@ def write_plots(
         _no_data(a1, "no data (no control-lost / control-on margins)")
     if not speeds:
         _no_data(a2, "no predicted flutter speed yet (the trend needs four independent windows)")
-    a1.set_ylabel("normalized Hurwitz margin (-)")
-    a2.set_ylabel("predicted flutter speed (m/s)")
+    a1.set_ylabel("normalized Hurwitz margin (-), +- 1 std")
+    a2.set_ylabel("predicted flutter speed (m/s), +- 1 std")
     a2.set_xlabel("window mean wind (m/s)")
     a1.set_title("Flutter margins with control lost and with control on")
     save(fig, "margins_vs_wind.png")

@@ -127,3 +127,18 @@ def theory_modes(
     """(frequency Hz, damping ratio) of the theory's oscillatory roots, by frequency."""
     p = flutter.poles(bridge, u_mps, sensor, eps, tau)
     return sorted((abs(q) / (2 * math.pi), -q.real / abs(q)) for q in p if q.imag > 1e-9)
+
+
+def exact_open_loop(bridge: Bridge, u_mps: float) -> dict[str, tuple[float, float, float]]:
+    """The analysis's exact open loop at u_mps in closed_loop_id's form: {mode: (wn rad/s,
+    zeta, modal gain c)}, the gains the thesis's Gamma_g (bending) and Gamma_f (torsion). Closed
+    with a law (closed_loop_id.closed_loop_poles) it has the thesis's closed-loop roots
+    (test_closed_loop_id.py)."""
+    modes = {}
+    for p in flutter.poles(bridge, u_mps):
+        if p.imag > 0:
+            wn, zeta = abs(p), -p.real / abs(p)
+            near_f = abs(wn - bridge.omega_f_radps) < abs(wn - bridge.omega_g_radps)
+            kind = "torsion" if near_f else "bending"
+            modes[kind] = (wn, zeta, bridge.gamma_f if near_f else bridge.gamma_g)
+    return modes

@@ -22,6 +22,7 @@ from bridge_monitor.closed_loop_id import (
 from bridge_monitor.monitor_core import MonitorConfig, MonitorCore
 from bridge_monitor.sim_experiment import (
     controlled_record,
+    exact_open_loop,
     identify_record,
     theory_modes,
 )
@@ -52,12 +53,7 @@ def test_closing_the_open_loop_gives_the_thesis_characteristic_roots(sensor, eps
     roots of D(s)(R1 + s)^2 (eqs 40-44), an independent formulation."""
     br = load_bridge("flexible")
     u = 40.0
-    open_poles = flutter.poles(br, u)
-    modes = {}
-    for p in open_poles[open_poles.imag > 0]:
-        wn, zeta = abs(p), -p.real / abs(p)
-        kind = "torsion" if abs(wn - br.omega_f_radps) < abs(wn - br.omega_g_radps) else "bending"
-        modes[kind] = (wn, zeta, br.gamma_g if kind == "bending" else br.gamma_f)
+    modes = exact_open_loop(br, u)
     r1, r0 = gains_from_nondimensional(eps, tau, br.omega_f_radps)
     laws = {c: TendonLaw(sensor, r1, r0) for c in CABLES}
     got = closed_loop_poles(modes, laws, CABLES)
@@ -175,9 +171,14 @@ def test_monitor_core_reports_both_margins_under_control() -> None:
     assert math.isfinite(st["control_lost_hurwitz_margin"])
     assert st["control_on_hurwitz_margin"] > 0.0
     assert st["control_on_zw_margin"] > 0.0
+    for side in ("lost", "on"):  # each margin with its std
+        for m in ("zw", "hurwitz"):
+            assert 0.0 < st[f"control_{side}_{m}_margin_std"] < math.inf, (side, m)
     assert st["control_on_reason"]  # a reason, since one window cannot give a trend
     diags = {d.name: d for d in core.diagnostics()}
     assert "control-lost margin" in diags
+    on = diags["control-on margin"]
+    assert on.level == 0 and on.values["hurwitz_margin_std"] != "nan", on
     # the dither's lines would pass for lightly damped modes: output-only is off meanwhile
     assert math.isnan(st["zw_margin"]) and st["mode_names"] == []
     assert diags["flutter margin"].level == 0 and "dither" in diags["flutter margin"].message

@@ -59,6 +59,10 @@ def test_status_matches_batch_statistics(fed):
     assert st["mode_frequency_hz"][1] == pytest.approx(F_T, rel=0.02)
     assert len(st["polynomial_coefficients"]) == 5
     assert st["zw_margin"] > 0 and st["hurwitz_margin"] > 0
+    # the jackknife's stds, the same in the control-lost view while no tendon is active
+    assert 0 < st["zw_margin_std"] < math.inf and 0 < st["hurwitz_margin_std"] < math.inf
+    assert st["control_lost_hurwitz_margin"] == st["hurwitz_margin"]
+    assert st["control_lost_hurwitz_margin_std"] == st["hurwitz_margin_std"]
     assert st["prediction_valid"] is False and math.isnan(st["predicted_flutter_speed_mps"])
 
 

@@ -47,12 +47,14 @@ float64[] mode_damping_ratio_std
 float64[] polynomial_coefficients
 
 # Zimmerman-Weissenburger flutter margin F of the identified pair of modes, (rad/s)^4; positive
-# = stable, zero at flutter.
+# = stable, zero at flutter; and its standard uncertainty (the SSI's jackknife), (rad/s)^4.
 float64 zw_margin
+float64 zw_margin_std
 
 # Last Hurwitz determinant of the identified polynomial, normalized (dimensionless); positive =
-# stable.
+# stable; and its standard uncertainty (jackknife, dimensionless).
 float64 hurwitz_margin
+float64 hurwitz_margin_std
 
 # Predicted flutter speed at deck height from the trend of the torsional decay rate against mean
 # wind, m/s, and its standard uncertainty, m/s. prediction_valid is false (and both NaN) while the
@@ -68,8 +70,10 @@ float64 predicted_flutter_speed_std_mps
 # Control lost: the open-loop deck (rams at neutral), identified through the tendons' probe
 # dither while they control the deck, or output-only while no tendon is active. Modes in order
 # bending, torsion: natural frequency (Hz), damping ratio (-) and their standard uncertainties.
-# Margins as zw_margin / hurwitz_margin above; the predicted flutter speed (m/s, at deck height)
-# and its std from the trend of the open-loop torsional decay rate against mean wind.
+# Margins as zw_margin / hurwitz_margin above, each with its standard uncertainty (the fitted
+# modes' covariance propagated to first order; the jackknife's when output-only); the predicted
+# flutter speed (m/s, at deck height) and its std from the trend of the open-loop torsional decay
+# rate against mean wind.
 # control_lost_source: how the open loop was obtained; control_lost_reason: "ok" or why a value
 # is missing (NaN).
 string control_lost_source
@@ -79,7 +83,9 @@ float64[] open_loop_mode_damping_ratio
 float64[] open_loop_mode_frequency_std_hz
 float64[] open_loop_mode_damping_ratio_std
 float64 control_lost_zw_margin
+float64 control_lost_zw_margin_std
 float64 control_lost_hurwitz_margin
+float64 control_lost_hurwitz_margin_std
 bool control_lost_prediction_valid
 float64 control_lost_flutter_speed_mps
 float64 control_lost_flutter_speed_std_mps
@@ -87,12 +93,16 @@ string control_lost_reason
 
 # Control on: the identified open loop closed with each tendon's own law (learned from its
 # TendonLaw topic and the modes of its commands). Closed-loop oscillatory poles (frequency Hz,
-# damping ratio -), margins of the closed-loop polynomial, and the wind speed (m/s) at which
-# the closed loop would lose stability if the open-loop trend continued (with its std).
+# damping ratio -), margins of the closed-loop polynomial with their standard uncertainties (the
+# open loop's covariance of frequency, damping ratio and gain propagated to first order through
+# the closed loop), and the wind speed (m/s) at which the closed loop would lose stability if the
+# open-loop trend continued (with its std).
 float64[] closed_loop_mode_frequency_hz
 float64[] closed_loop_mode_damping_ratio
 float64 control_on_zw_margin
+float64 control_on_zw_margin_std
 float64 control_on_hurwitz_margin
+float64 control_on_hurwitz_margin_std
 bool control_on_prediction_valid
 float64 control_on_flutter_speed_mps
 float64 control_on_flutter_speed_std_mps

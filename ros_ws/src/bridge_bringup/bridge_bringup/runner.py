@@ -232,18 +232,25 @@ def _speed(valid: bool, speed: float, std: float, reason: str) -> str:
 
 def margin_summary(s: Any) -> list[str]:
     """Live-line parts of a MonitorStatus: the control-lost and control-on normalized Hurwitz
-    margins and flutter speeds (m/s); n/a with a short reason, never nan."""
+    margins (with their stds where known) and flutter speeds (m/s); n/a with a short reason,
+    never nan."""
 
-    def margin(v: float, reason: str) -> str:
-        return f"{v:+.3f}" if math.isfinite(v) else f"n/a ({_short_reason(reason)})"
+    def margin(v: float, std: float, reason: str) -> str:
+        if not math.isfinite(v):
+            return f"n/a ({_short_reason(reason)})"
+        return f"{v:+.3f}+-{std:.3f}" if math.isfinite(std) else f"{v:+.3f}"
 
-    lost = f"lost H {margin(s.control_lost_hurwitz_margin, s.control_lost_reason)} Uf " + _speed(
+    lost_h = margin(
+        s.control_lost_hurwitz_margin, s.control_lost_hurwitz_margin_std, s.control_lost_reason
+    )
+    on_h = margin(s.control_on_hurwitz_margin, s.control_on_hurwitz_margin_std, s.control_on_reason)
+    lost = f"lost H {lost_h} Uf " + _speed(
         s.control_lost_prediction_valid,
         s.control_lost_flutter_speed_mps,
         s.control_lost_flutter_speed_std_mps,
         s.control_lost_reason,
     )
-    on = f"on H {margin(s.control_on_hurwitz_margin, s.control_on_reason)} Uf " + _speed(
+    on = f"on H {on_h} Uf " + _speed(
         s.control_on_prediction_valid,
         s.control_on_flutter_speed_mps,
         s.control_on_flutter_speed_std_mps,
@@ -649,6 +656,9 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
+    # Ctrl-C stops the graph even when the shell started this run in the background, which
+    # leaves SIGINT ignored (Python then installs no handler of its own)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, _raise_interrupt)  # stop the graph cleanly on SIGTERM too
     faulthandler.register(signal.SIGUSR1)  # `kill -USR1 PID`: every thread's stack on stderr
     runner = GraphRunner(

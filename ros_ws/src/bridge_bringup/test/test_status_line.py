@@ -18,11 +18,13 @@ def status(**values: object) -> SimpleNamespace:
         "sigma_z_right_m": 0.029,
         "total_mean_power_hp": 3.66,
         "control_lost_hurwitz_margin": NAN,
+        "control_lost_hurwitz_margin_std": NAN,
         "control_lost_reason": "no identification yet",
         "control_lost_prediction_valid": False,
         "control_lost_flutter_speed_mps": NAN,
         "control_lost_flutter_speed_std_mps": NAN,
         "control_on_hurwitz_margin": 0.062,
+        "control_on_hurwitz_margin_std": 0.0041,
         "control_on_reason": "",
         "control_on_prediction_valid": True,
         "control_on_flutter_speed_mps": 61.2,
@@ -44,7 +46,7 @@ def test_with_a_status_the_line_has_its_figures_and_n_a_with_a_reason() -> None:
     assert "nan" not in line.lower()
     assert "wind  40.0 m/s" in line and "sigmaZ  0.031 m" in line and "P  3.66 hp" in line
     assert "lost H n/a (filling) Uf n/a (filling)" in line
-    assert "on H +0.062 Uf 61.2+-4.1" in line
+    assert "on H +0.062+-0.004 Uf 61.2+-4.1" in line
     assert line.endswith("tendons A..F") and line.startswith("[" + "#" * 10 + "-" * 10 + "]")
 
 
@@ -66,3 +68,9 @@ def test_every_reason_of_the_monitor_gets_a_few_words() -> None:
     for reason, words in reasons.items():
         line = status_line(0.0, 0.0, 40.0, status(control_lost_reason=reason), {})
         assert f"lost H n/a ({words}) Uf n/a ({words})" in line, line
+
+
+def test_a_margin_without_its_std_is_shown_alone() -> None:
+    line = status_line(0.0, 0.0, 50.0, status(control_lost_hurwitz_margin=-0.179,
+                                                control_lost_reason="ok"), {})  # fmt: skip
+    assert "lost H -0.179 Uf" in line and "nan" not in line.lower()
