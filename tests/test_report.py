@@ -398,3 +398,17 @@ def test_sensor_to_ram_latency_from_the_plant_diagnostics(tmp_path, bridge):
     series = report_data.latency_series(report_data.read_bag(bag))
     assert np.allclose(series.t_s, [1.0, 2.0, 3.0])
     assert series.p99_ms.tolist() == [float(v["command_age_p99_ms"]) for _, v, _ in written]
+
+
+def test_empty_margin_panels_say_why() -> None:
+    """flutter.png's margin panels, empty under a dithering control, point at the margins under
+    control; otherwise they say no identification ran yet."""
+    from types import SimpleNamespace
+
+    from bridge_monitor.report_plots import no_identification_text
+
+    ctl = SimpleNamespace(control_lost_source="closed-loop identification (tendon dither)")
+    off = SimpleNamespace(control_lost_source="output-only identification (control off)")
+    assert "margins_vs_wind.png" in no_identification_text([off, ctl])
+    assert no_identification_text([off]) == "no data (no identification yet)"
+    assert no_identification_text([]) == "no data (no identification yet)"

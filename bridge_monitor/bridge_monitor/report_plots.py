@@ -21,6 +21,7 @@ Times on the plots are the messages' header stamps (sim time), in s.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -63,6 +64,18 @@ def _envelope(
             tt.append(t[a + k])
             xx.append(seg[k])
     return np.asarray(tt), np.asarray(xx)
+
+
+def no_identification_text(statuses: Sequence[Any]) -> str:
+    """Why flutter.png's margin panels are empty: the output-only identification is off while
+    the tendons dither (the status's control_lost_source says the closed-loop one runs), or it
+    has not run yet."""
+    if any(getattr(m, "control_lost_source", "").startswith("closed-loop") for m in statuses):
+        return (
+            "no data (output-only identification is off while the tendons dither;\n"
+            "margins_vs_wind.png has the margins under control)"
+        )
+    return "no data (no identification yet)"
 
 
 def _no_data(ax: Any, text: str = "no data") -> None:
@@ -160,6 +173,7 @@ def write_plots(
     # flutter margin and prediction
     fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     s = data.status
+    none_yet = no_identification_text(s.messages)
     if len(s):
         t = s.t_s
         for ax, key, label in (
@@ -175,7 +189,7 @@ def write_plots(
                     ax.legend(loc="best")
                 ax.axhline(0.0, color="r", lw=0.8)
             else:
-                _no_data(ax, "no data (no identification yet)")
+                _no_data(ax, none_yet)
             ax.set_ylabel(label)
         v, e = flutter_speed(s)
         if np.any(np.isfinite(v)):
