@@ -42,6 +42,7 @@ Weissenburger margin, normalized last Hurwitz determinant).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -544,6 +545,30 @@ class StreamingIdentifier:
         n = self.n_available
         idx = (self._n_total - n + np.arange(n)) % self._cap
         return self._buf[idx]
+
+    def index_at(self, t_s: float) -> int | None:
+        """Index (counting every decimated sample ever produced) of the first decimated sample
+        at or after t_s (s); None before the first sample."""
+        if self._t_first is None:
+            return None
+        k = math.ceil((float(t_s) - self._t_first) * self.fs_hz - 1e-9)
+        return max(0, k)
+
+    def samples(self, first: int, stop: int) -> np.ndarray | None:
+        """Decimated samples first .. stop - 1 (index_at's count), oldest first, (n, l); None
+        unless all of them are still in the window."""
+        self._flush()
+        oldest = self._n_total - min(self._n_total, self._cap)
+        if first < oldest or stop > self._n_total or stop <= first:
+            return None
+        result: np.ndarray = self._buf[np.arange(first, stop) % self._cap]
+        return result
+
+    @property
+    def n_total(self) -> int:
+        """Decimated samples ever produced."""
+        self._flush()
+        return self._n_total
 
     def update_args(self) -> tuple[np.ndarray, float, SSIConfig] | None:
         """The arguments of identify() over the current window (a copy); None if the window

@@ -30,6 +30,7 @@ import numpy as np
 
 from bridge_controller.tendon import Mode
 from bridge_graph.contract import CABLES, ERROR, OK, STALE, WARN, s_to_stamp_ns, stamp_to_s
+from bridge_monitor.closed_loop_check import CrossCheck, compare, remove_periodic
 from bridge_monitor.closed_loop_id import (
     ClosedLoopIdentifier,
     DitherSpec,
@@ -165,6 +166,9 @@ class _Update:
     laws: dict[str, TendonLaw]
     output_only: Pending | None
     closed_loop: tuple[tuple[Any, ...], Pending] | None
+    #: output-only identification of the closed loop (the cross-check), or why there is none
+    closed_check: Pending | None = None
+    closed_check_reason: str = ""
 
 
 class MonitorCore:
@@ -211,6 +215,9 @@ class MonitorCore:
         self._controlling_since: float | None = None
         self._disp = dict.fromkeys(CABLES, math.nan)
         self.control = ControlView()
+        #: the control-on model against output-only identification of the closed loop
+        self.closed_check = CrossCheck(None, "n/a (no identification yet)")
+        self._check_inflight: tuple[tuple[int, int], Pending] | None = None
         #: newest arrival per input in the caller's clock (now_s; the stamp if none given)
         self.last_seen: dict[str, float] = {}
         #: newest sample stamp per input (s)
@@ -392,6 +399,9 @@ class MonitorCore:
         if not dithering:
             args = self.ident.update_args()
             output_only = None if args is None else self.offload.submit(identify, *args)
+        closed_check, check_reason = None, "control off or no dither"
+        if dithering:
+            closed_check, check_reason = self._closed_check_submit()
         any_active = any(m in CONTROLLING for m in self.tendon_mode.values())
         closed_loop = None
         if any_active and self.cl_ident.spec is not None:
@@ -411,8 +421,43 @@ class MonitorCore:
                 self.active_laws(),
                 output_only,
                 closed_loop,
+                closed_check,
+                check_reason,
             )
         )
+
+    def _closed_check_submit(self) -> tuple[Pending | None, str]:
+        """Submit (or reuse) the output-only identification of the closed loop over the whole
+        dither periods of steady dither in the window (closed_loop_check); or why not."""
+        spec = self.cl_ident.spec
+        ident = self.ident
+        if spec is None or self._controlling_since is None:
+            return None, "no steady dither yet"
+        period = spec.period_s * ident.fs_hz
+        p = int(round(period))
+        if abs(period - p) > 1e-6 or p < 2:
+            return None, "the dither period is not a whole number of decimated samples"
+        k0 = ident.index_at(self._controlling_since + spec.period_s)
+        n_total = ident.n_total
+        if k0 is None:
+            return None, "no steady dither yet"
+        oldest = n_total - ident.n_available
+        first = k0 + p * max(0, math.ceil((oldest - k0) / p))  # the oldest whole period held
+        m = max(0, (n_total - first) // p)
+        cfg = ident.cfg
+        need = max(4 * cfg.block_rows * max(1, cfg.n_blocks), 2 * p)
+        if m * p < need:
+            have_s = max(0, n_total - first) / ident.fs_hz
+            return None, f"{have_s:.0f} s of steady dither, need {need / ident.fs_hz:.0f} s"
+        key = (first, first + m * p)
+        if self._check_inflight is not None and self._check_inflight[0] == key:
+            return self._check_inflight[1], ""  # the same periods: the update under way
+        y = ident.samples(*key)
+        if y is None:
+            return None, "its periods left the window"
+        pending = self.offload.submit(identify, remove_periodic(y, p), ident.fs_hz, cfg)
+        self._check_inflight = (key, pending)
+        return pending, ""
 
     def _apply(self, up: _Update) -> None:
         """Take one update's results (waiting for them if they are not done)."""
@@ -434,6 +479,13 @@ class MonitorCore:
             cl = pending.result()
             self.cl_ident.remember(key, cl)
         self._identify_open_loop(up, cl)
+        check, reason = None, up.closed_check_reason
+        if up.closed_check is not None:
+            try:
+                check = up.closed_check.result()
+            except (ValueError, np.linalg.LinAlgError) as exc:
+                reason = f"identification failed: {exc}"
+        self.closed_check = compare(check, self.control.closed_modes, reason)
 
     # -- control lost / control on ---------------------------------------------------------
     def set_law(self, cable: str, law: TendonLaw, dither: DitherSpec | None) -> None:
@@ -692,6 +744,15 @@ class MonitorCore:
         u_now = float(self.wind.mean()[0]) if self.wind.count else math.nan
         out.append(self._control_lost_diagnostic(u_now))
         out.append(self._control_on_diagnostic(u_now))
+        chk = self.closed_check
+        out.append(
+            Diagnostic(
+                "closed-loop cross-check",
+                WARN if chk.agree is False else OK,
+                chk.message,
+                chk.values,
+            )
+        )
         return out
 
     def _control_on_diagnostic(self, u_now: float) -> Diagnostic:

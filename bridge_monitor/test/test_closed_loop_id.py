@@ -179,6 +179,10 @@ def test_monitor_core_reports_both_margins_under_control() -> None:
     assert "control-lost margin" in diags
     on = diags["control-on margin"]
     assert on.level == 0 and on.values["hurwitz_margin_std"] != "nan", on
+    # under this law the closed loop has no lightly damped mode near the deck's (0.09-0.12 Hz,
+    # damping ratios 0.5-0.64): output-only of the dither-free residual finds none either
+    chk = diags["closed-loop cross-check"]
+    assert chk.level == 0 and chk.message.startswith("nothing to compare"), chk
     # the dither's lines would pass for lightly damped modes: output-only is off meanwhile
     assert math.isnan(st["zw_margin"]) and st["mode_names"] == []
     assert diags["flutter margin"].level == 0 and "dither" in diags["flutter margin"].message
