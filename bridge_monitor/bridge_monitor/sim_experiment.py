@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -33,6 +33,9 @@ from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.simulator import SimResult, TendonModel, run_simulation
 from bridge_plant.timedomain import Plant
 from bridge_plant.wind import WindSchedule
+
+if TYPE_CHECKING:
+    from bridge_monitor.monitor_core import MonitorCore
 
 
 @dataclass
@@ -142,3 +145,20 @@ def exact_open_loop(bridge: Bridge, u_mps: float) -> dict[str, tuple[float, floa
             kind = "torsion" if near_f else "bending"
             modes[kind] = (wn, zeta, bridge.gamma_f if near_f else bridge.gamma_g)
     return modes
+
+
+def feed_monitor(core: MonitorCore, rec: ControlledRecord, tension_n: float = 2.77e6) -> None:
+    """Feed a record to a MonitorCore as the node does: each tendon's law, then per sample the
+    four anchorages (a constant tension, N), the deck (the a-station's left and right
+    anchorages stand in for the midspan, the same first-mode shape), the wind and the four
+    commands (ACTIVE)."""
+    for c in CABLES:
+        core.set_law(c, rec.laws[c], rec.dither)
+    for k, t in enumerate(rec.t_s):
+        y, s = rec.anchorage_m[k], rec.rams_m[k]
+        for j, c in enumerate(CABLES):
+            core.add_anchorage(c, t, tension_n, False, y[j])
+        core.add_deck(t, y[0], y[1])
+        core.add_wind(t, rec.wind_mps[k])
+        for j, c in enumerate(CABLES):
+            core.add_command(c, t, 0.0, s[j], 1)

@@ -8,11 +8,10 @@ import numpy as np
 import pytest
 
 from bridge_controller.params import dither_parameters
-from bridge_graph.contract import CABLES
 from bridge_monitor.closed_loop_check import compare, remove_periodic
 from bridge_monitor.identification import IdentificationResult, Mode
 from bridge_monitor.monitor_core import MonitorConfig, MonitorCore
-from bridge_monitor.sim_experiment import ControlledRecord, controlled_record, theory_modes
+from bridge_monitor.sim_experiment import controlled_record, feed_monitor, theory_modes
 from bridge_plant.bridge import load_bridge
 from bridge_plant.derived import mode_frequencies_hz
 
@@ -59,20 +58,6 @@ def test_compare_agrees_differs_or_has_nothing_to_compare() -> None:
     assert compare(None, model, "30 s of steady dither, need 150 s").message.startswith("n/a (30 s")
 
 
-def feed(core: MonitorCore, rec: ControlledRecord) -> None:
-    """Feed a record as the node does (the two left/right anchorages stand in for the deck)."""
-    for c in CABLES:
-        core.set_law(c, rec.laws[c], rec.dither)
-    for k, t in enumerate(rec.t_s):
-        y, s = rec.anchorage_m[k], rec.rams_m[k]
-        for j, c in enumerate(CABLES):
-            core.add_anchorage(c, t, 2.77e6, False, y[j])
-        core.add_deck(t, y[0], y[1])
-        core.add_wind(t, rec.wind_mps[k])
-        for j, c in enumerate(CABLES):
-            core.add_command(c, t, 0.0, s[j], 1)
-
-
 def test_under_velocity_feedback_output_only_sees_the_closed_loop_the_model_predicts() -> None:
     """Bridge 2 at 38 m/s under velocity feedback eps 0.05, tau 3 (the closed loop keeps its
     resonances, 0.60 and 0.97 Hz), 0.1 / 0.2 mm resonance and 0.3 / 0.2 mm gain bands, one
@@ -88,7 +73,7 @@ def test_under_velocity_feedback_output_only_sees_the_closed_loop_the_model_pred
     core = MonitorCore(
         MonitorConfig(expected_hz=hz, deck_rate_hz=100.0, window_s=600.0, identify_period_s=10.0)
     )
-    feed(core, rec)
+    feed_monitor(core, rec)
     chk = core.closed_check
     assert chk.agree is True, chk
     for kind, (f0, z0) in zip(

@@ -23,6 +23,7 @@ from bridge_monitor.monitor_core import MonitorConfig, MonitorCore
 from bridge_monitor.sim_experiment import (
     controlled_record,
     exact_open_loop,
+    feed_monitor,
     identify_record,
     theory_modes,
 )
@@ -153,16 +154,7 @@ def test_monitor_core_reports_both_margins_under_control() -> None:
             expected_hz=expected, deck_rate_hz=100.0, window_s=300.0, identify_period_s=10.0
         )
     )
-    for c in CABLES:
-        core.set_law(c, rec.laws[c], rec.dither)
-    for k, t in enumerate(rec.t_s):
-        y, s = rec.anchorage_m[k], rec.rams_m[k]
-        for j, c in enumerate(CABLES):
-            core.add_anchorage(c, t, 2.77e6, False, y[j])
-        core.add_deck(t, y[0], y[1])
-        core.add_wind(t, rec.wind_mps[k])
-        for j, c in enumerate(CABLES):
-            core.add_command(c, t, 0.0, s[j], 1)
+    feed_monitor(core, rec)
     st = core.status()
     assert st["control_lost_source"].startswith("closed-loop identification")
     assert st["open_loop_mode_names"] == ["bending", "torsion"], st["control_lost_reason"]
