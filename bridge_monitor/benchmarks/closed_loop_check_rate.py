@@ -21,6 +21,7 @@ import argparse
 import sys
 
 import blas_threads  # noqa: F401  (pins BLAS threads before numpy is imported)
+from ensemble_args import add_ensemble_args, parse_ensemble
 
 from bridge_controller.params import dither_parameters
 from bridge_monitor.monitor_core import MonitorConfig, MonitorCore
@@ -33,15 +34,9 @@ SENSOR, EPS, TAU = "velocity", 0.05, 3.0
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--winds", default="30,38,43", help="mean winds, m/s (comma separated)")
-    p.add_argument("--records", type=int, default=10, help="records per wind")
-    p.add_argument("--seed0", type=int, default=100, help="seed of the first record")
-    p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads (0: keep)")
+    add_ensemble_args(p, "30,38,43", 10, 100)
     args = p.parse_args()
-    try:
-        winds = [float(w) for w in args.winds.split(",")]
-    except ValueError:
-        p.error(f"--winds must be numbers separated by commas, got {args.winds!r}")
+    winds = parse_ensemble(p, args)
     br = load_bridge("flexible")
     hz = mode_frequencies_hz(br)
     dither = dither_parameters(

@@ -23,6 +23,7 @@ import argparse
 
 import blas_threads  # noqa: F401  (pins BLAS threads before numpy is imported)
 import numpy as np
+from ensemble_args import add_ensemble_args, parse_ensemble
 
 from bridge_monitor import identification as idf
 from bridge_plant import flutter, simulator
@@ -36,18 +37,10 @@ RATE_HZ = 200.0
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--winds", default="20,35,43", help="mean winds, m/s (comma separated)")
-    p.add_argument("--records", type=int, default=30, help="records per wind")
-    p.add_argument("--seed0", type=int, default=1000, help="seed of the first record")
+    add_ensemble_args(p, "20,35,43", 30, 1000)
     p.add_argument("--tolerance", type=float, default=0.005, help="damping-ratio tolerance")
-    p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads (0: keep)")
     args = p.parse_args()
-    try:
-        winds = [float(w) for w in args.winds.split(",")]
-    except ValueError:
-        p.error(f"--winds must be numbers separated by commas, got {args.winds!r}")
-    if args.records < 2:
-        p.error("--records must be >= 2")
+    winds = parse_ensemble(p, args, min_records=2)
     b = load_bridge("flexible")
     expected = mode_frequencies_hz(b)
     cfg = idf.SSIConfig(expected_hz=expected)

@@ -24,6 +24,7 @@ import sys
 
 import blas_threads  # noqa: F401  (pins BLAS threads before numpy is imported)
 import numpy as np
+from ensemble_args import add_ensemble_args, parse_ensemble
 
 from bridge_controller.servo import gains_from_nondimensional
 from bridge_graph.contract import CABLES
@@ -56,18 +57,10 @@ def exact_margins(br, u: float, laws: dict[str, TendonLaw]) -> dict[str, float]:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--winds", default="30,38,43", help="mean winds, m/s (comma separated)")
-    p.add_argument("--records", type=int, default=10, help="records per wind")
-    p.add_argument("--seed0", type=int, default=100, help="seed of the first record")
+    add_ensemble_args(p, "30,38,43", 10, 100)
     p.add_argument("--window", type=float, default=600.0, help="identification window, s")
-    p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads (0: keep)")
     args = p.parse_args()
-    try:
-        winds = [float(w) for w in args.winds.split(",")]
-    except ValueError:
-        p.error(f"--winds must be numbers separated by commas, got {args.winds!r}")
-    if args.records < 1:
-        p.error("--records must be >= 1")
+    winds = parse_ensemble(p, args)
     br = load_bridge("flexible")
     r1, r0 = gains_from_nondimensional(EPS, TAU, br.omega_f_radps)
     laws = {c: TendonLaw(SENSOR, r1, r0) for c in CABLES}
