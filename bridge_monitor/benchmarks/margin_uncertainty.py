@@ -26,13 +26,20 @@ import blas_threads  # noqa: F401  (pins BLAS threads before numpy is imported)
 import numpy as np
 from ensemble_args import add_ensemble_args, parse_ensemble
 
-from bridge_controller.servo import gains_from_nondimensional
 from bridge_graph.contract import CABLES
-from bridge_monitor import margins
 from bridge_monitor.closed_loop_id import TendonLaw, closed_loop_poles, margins_of_poles
-from bridge_monitor.control_margins import closed_loop_identified, control_view
+from bridge_monitor.control_margins import (
+    closed_loop_identified,
+    control_view,
+    open_loop_margins,
+)
 from bridge_monitor.prediction import FlutterPredictor
-from bridge_monitor.sim_experiment import controlled_record, exact_open_loop, identify_record
+from bridge_monitor.sim_experiment import (
+    controlled_record,
+    exact_open_loop,
+    identify_record,
+    theory_laws,
+)
 from bridge_plant.bridge import load_bridge
 
 SENSOR, EPS, TAU = "acceleration", 0.1, 10.0
@@ -41,11 +48,10 @@ SENSOR, EPS, TAU = "acceleration", 0.1, 10.0
 def exact_margins(br, u: float, laws: dict[str, TendonLaw]) -> dict[str, float]:
     """The exact control-lost and control-on margins at u (m/s)."""
     modes = exact_open_loop(br, u)
-    p = margins.poles_from_modes(
+    lost = open_loop_margins(
         np.array([modes[k][0] for k in ("bending", "torsion")]) / (2 * math.pi),
         np.array([modes[k][1] for k in ("bending", "torsion")]),
     )
-    lost = margins_of_poles(np.concatenate([p, p.conj()]))
     on = margins_of_poles(closed_loop_poles(modes, laws, CABLES))
     return {
         "lost_zw": lost.zw_margin,
@@ -62,8 +68,7 @@ def main() -> None:
     args = p.parse_args()
     winds = parse_ensemble(p, args)
     br = load_bridge("flexible")
-    r1, r0 = gains_from_nondimensional(EPS, TAU, br.omega_f_radps)
-    laws = {c: TendonLaw(SENSOR, r1, r0) for c in CABLES}
+    laws = theory_laws(br, SENSOR, EPS, TAU)
     keys = ("lost_hurwitz", "lost_zw", "on_hurwitz", "on_zw")
     print(
         f"{'U m/s':>5} {'margin':13} {'exact':>10} {'mean est':>10} {'rms err':>10} "

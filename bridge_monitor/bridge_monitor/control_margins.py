@@ -33,6 +33,7 @@ import numpy as np
 
 from bridge_monitor import margins
 from bridge_monitor.closed_loop_id import (
+    Margins,
     OpenLoopResult,
     TendonLaw,
     closed_loop_flutter_speed,
@@ -78,11 +79,10 @@ def control_view(
     margins of both sides. gains: the identified open loop {mode: (wn rad/s, zeta, gain)} (empty
     when it was not identified through the rams); prediction: the control-lost trend."""
     if len(view.modes) == 2:
-        poles = margins.poles_from_modes(
+        m = open_loop_margins(
             np.array([view.modes[k][0] for k in ("bending", "torsion")]),
             np.array([view.modes[k][1] for k in ("bending", "torsion")]),
         )
-        m = margins_of_poles(np.concatenate([poles, poles.conj()]))
         view.lost_zw, view.lost_hurwitz = m.zw_margin, m.hurwitz_margin
         if len(view.mode_covariance) == 2:
             view.lost_zw_std, view.lost_hurwitz_std = _open_loop_margin_stds(view)
@@ -113,6 +113,13 @@ def control_view(
     elif any_active and view.on_reason == "":
         view.on_reason = view.lost_reason
     return view
+
+
+def open_loop_margins(frequency_hz: np.ndarray, damping_ratio: np.ndarray) -> Margins:
+    """The control-lost margins of two modes, bending then torsion (frequency Hz, damping
+    ratio -): those of the quartic of their poles."""
+    poles = margins.poles_from_modes(frequency_hz, damping_ratio)
+    return margins_of_poles(np.concatenate([poles, poles.conj()]))
 
 
 def propagated_std(
@@ -154,8 +161,7 @@ def _open_loop_margin_stds(view: ControlView) -> tuple[float, float]:
     """Stds of the control-lost ZW and Hurwitz margins (delta method over f and zeta)."""
 
     def fun(x: np.ndarray) -> np.ndarray:
-        poles = margins.poles_from_modes(x[[0, 2]], x[[1, 3]])
-        m = margins_of_poles(np.concatenate([poles, poles.conj()]))
+        m = open_loop_margins(x[[0, 2]], x[[1, 3]])
         return np.array([m.zw_margin, m.hurwitz_margin])
 
     x = np.array([view.modes[k][i] for k in ("bending", "torsion") for i in (0, 1)])

@@ -394,14 +394,13 @@ class MonitorCore:
         filled = self.ident.n_available / max(1.0, self.cfg.window_s * self.ident.fs_hz)
         if filled < self.cfg.min_fill_fraction:
             return
-        dithering = self.dithering
-        output_only = None
-        if not dithering:
+        output_only = closed_check = None
+        check_reason = "control off or no dither"
+        if self.dithering:
+            closed_check, check_reason = self._closed_check_submit()
+        else:
             args = self.ident.update_args()
             output_only = None if args is None else self.offload.submit(identify, *args)
-        closed_check, check_reason = None, "control off or no dither"
-        if dithering:
-            closed_check, check_reason = self._closed_check_submit()
         any_active = any(m in CONTROLLING for m in self.tendon_mode.values())
         closed_loop = None
         if any_active and self.cl_ident.spec is not None:
@@ -416,7 +415,7 @@ class MonitorCore:
             _Update(
                 t_s,
                 t_s + self.cfg.identify_lag_s,
-                float(self.wind.mean()[0]) if self.wind.count else math.nan,
+                self.mean_wind_mps(),
                 any_active,
                 self.active_laws(),
                 output_only,
@@ -533,6 +532,10 @@ class MonitorCore:
             self._controlling_since = t_s
         return t_s >= self._controlling_since + spec.period_s
 
+    def mean_wind_mps(self) -> float:
+        """The window's mean wind (m/s); NaN before the first wind sample."""
+        return float(self.wind.mean()[0]) if self.wind.count else math.nan
+
     @property
     def dithering(self) -> bool:
         """True while a tendon controls the deck with the probe dither on: its multisine
@@ -625,7 +628,7 @@ class MonitorCore:
         return {
             "window_s": self.cfg.window_s,
             "window_filled_s": min(self.cfg.window_s, filled),
-            "mean_wind_mps": float(self.wind.mean()[0]) if self.wind.count else nan,
+            "mean_wind_mps": self.mean_wind_mps(),
             "sigma_z_left_m": float(sz[0]),
             "sigma_z_right_m": float(sz[1]),
             "cable_ids": list(CABLES),
@@ -707,6 +710,7 @@ class MonitorCore:
             out.append(Diagnostic("stays", OK, "no slack"))
         # flutter margin
         r, p = self.result, self.prediction
+        u_now = self.mean_wind_mps()
         if self.dithering:
             out.append(
                 Diagnostic(
@@ -719,29 +723,27 @@ class MonitorCore:
         elif r is None or r.hurwitz_margin is None or r.zw_margin is None:
             out.append(Diagnostic("flutter margin", STALE, "no identification yet"))
         else:
-            u = float(self.wind.mean()[0]) if self.wind.count else math.nan
-            vals = {
-                "zw_margin": f"{r.zw_margin:.6g}",
-                "zw_margin_std": f"{_or_nan(r.zw_margin_std):.3g}",
-                "hurwitz_margin": f"{r.hurwitz_margin:.6g}",
-                "hurwitz_margin_std": f"{_or_nan(r.hurwitz_margin_std):.3g}",
-            }
+            vals = _margin_values(
+                r.zw_margin,
+                _or_nan(r.zw_margin_std),
+                r.hurwitz_margin,
+                _or_nan(r.hurwitz_margin_std),
+            )
             if p.available:
                 vals["predicted_flutter_speed_mps"] = f"{p.speed_mps:.4g}"
             if (
                 r.hurwitz_margin <= 0
                 or r.zw_margin <= 0
-                or (p.speed_mps is not None and u >= p.speed_mps)
+                or (p.speed_mps is not None and u_now >= p.speed_mps)
             ):
                 out.append(Diagnostic("flutter margin", ERROR, "identified unstable", vals))
             elif r.hurwitz_margin < cfg.hurwitz_warn or (
-                p.speed_mps is not None and u >= cfg.flutter_warn_fraction * p.speed_mps
+                p.speed_mps is not None and u_now >= cfg.flutter_warn_fraction * p.speed_mps
             ):
                 out.append(Diagnostic("flutter margin", WARN, "close to flutter", vals))
             else:
                 msg = "ok" if p.available else f"ok (no prediction: {p.reason})"
                 out.append(Diagnostic("flutter margin", OK, msg, vals))
-        u_now = float(self.wind.mean()[0]) if self.wind.count else math.nan
         out.append(self._control_lost_diagnostic(u_now))
         out.append(self._control_on_diagnostic(u_now))
         chk = self.closed_check
@@ -760,15 +762,10 @@ class MonitorCore:
         WARN below hurwitz_warn (the controlled deck identified close to flutter or unstable;
         the ERROR for a deck that moves unstably is the divergence check's)."""
         v = self.control
-        wind = f"mean wind {u_now:.1f} m/s" if math.isfinite(u_now) else "mean wind unknown"
+        wind = _wind_text(u_now)
         if v.on_reason == "control off":
             return Diagnostic("control-on margin", OK, "control off")
-        vals = {
-            "zw_margin": f"{v.on_zw:.6g}",
-            "zw_margin_std": f"{v.on_zw_std:.3g}",
-            "hurwitz_margin": f"{v.on_hurwitz:.6g}",
-            "hurwitz_margin_std": f"{v.on_hurwitz_std:.3g}",
-        }
+        vals = _margin_values(v.on_zw, v.on_zw_std, v.on_hurwitz, v.on_hurwitz_std)
         if math.isfinite(v.on_speed):
             vals["predicted_flutter_speed_mps"] = f"{v.on_speed:.4g}"
         if not math.isfinite(v.on_hurwitz):
@@ -781,13 +778,10 @@ class MonitorCore:
 
     def _control_lost_diagnostic(self, u_now: float) -> Diagnostic:
         v = self.control
-        wind = f"mean wind {u_now:.1f} m/s" if math.isfinite(u_now) else "mean wind unknown"
+        wind = _wind_text(u_now)
         vals = {
             "source": v.source,
-            "zw_margin": f"{v.lost_zw:.6g}",
-            "zw_margin_std": f"{v.lost_zw_std:.3g}",
-            "hurwitz_margin": f"{v.lost_hurwitz:.6g}",
-            "hurwitz_margin_std": f"{v.lost_hurwitz_std:.3g}",
+            **_margin_values(v.lost_zw, v.lost_zw_std, v.lost_hurwitz, v.lost_hurwitz_std),
         }
         p = v.lost_prediction
         if p is not None and p.available:
@@ -820,6 +814,21 @@ class MonitorCore:
 def _or_nan(v: float | None) -> float:
     """v, or NaN for None."""
     return math.nan if v is None else float(v)
+
+
+def _margin_values(zw: float, zw_std: float, hurwitz: float, hurwitz_std: float) -> dict[str, str]:
+    """The key values of a margins diagnostic: ZW and Hurwitz margins with their stds."""
+    return {
+        "zw_margin": f"{zw:.6g}",
+        "zw_margin_std": f"{zw_std:.3g}",
+        "hurwitz_margin": f"{hurwitz:.6g}",
+        "hurwitz_margin_std": f"{hurwitz_std:.3g}",
+    }
+
+
+def _wind_text(u_mps: float) -> str:
+    """The mean wind as a diagnostic message names it."""
+    return f"mean wind {u_mps:.1f} m/s" if math.isfinite(u_mps) else "mean wind unknown"
 
 
 #: Order of the inputs of one stamp when they are applied (the in-process simulator's order).

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from bridge_controller.params import config_from_params, dither_parameters
+from bridge_controller.servo import gains_from_nondimensional
 from bridge_controller.tendon import SimulatorTendon, TendonController
 from bridge_graph.contract import CABLES
 from bridge_monitor.closed_loop_id import (
@@ -162,3 +163,10 @@ def feed_monitor(core: MonitorCore, rec: ControlledRecord, tension_n: float = 2.
         core.add_wind(t, rec.wind_mps[k])
         for j, c in enumerate(CABLES):
             core.add_command(c, t, 0.0, s[j], 1)
+
+
+def theory_laws(bridge: Bridge, sensor: str, eps: float, tau: float) -> dict[str, TendonLaw]:
+    """Every cable's law as the monitor learns it, from the thesis's nondimensional gains eps
+    and tau (eq 134) for this bridge."""
+    r1, r0 = gains_from_nondimensional(eps, tau, bridge.omega_f_radps)
+    return {c: TendonLaw(sensor, r1, r0) for c in CABLES}

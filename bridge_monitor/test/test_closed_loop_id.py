@@ -25,6 +25,7 @@ from bridge_monitor.sim_experiment import (
     exact_open_loop,
     feed_monitor,
     identify_record,
+    theory_laws,
     theory_modes,
 )
 from bridge_plant import flutter
@@ -55,8 +56,8 @@ def test_closing_the_open_loop_gives_the_thesis_characteristic_roots(sensor, eps
     br = load_bridge("flexible")
     u = 40.0
     modes = exact_open_loop(br, u)
-    r1, r0 = gains_from_nondimensional(eps, tau, br.omega_f_radps)
-    laws = {c: TendonLaw(sensor, r1, r0) for c in CABLES}
+    r1 = gains_from_nondimensional(eps, tau, br.omega_f_radps)[0]
+    laws = theory_laws(br, sensor, eps, tau)
     got = closed_loop_poles(modes, laws, CABLES)
     theory = flutter.poles(br, u, sensor, eps, tau)
     for p in theory:

@@ -6,20 +6,17 @@ import math
 
 import numpy as np
 
-from bridge_controller.servo import gains_from_nondimensional
 from bridge_graph.contract import CABLES
-from bridge_monitor import margins
-from bridge_monitor.closed_loop_id import TendonLaw, closed_loop_poles, margins_of_poles
-from bridge_monitor.control_margins import ControlView, control_view, propagated_std
+from bridge_monitor.closed_loop_id import closed_loop_poles, margins_of_poles
+from bridge_monitor.control_margins import (
+    ControlView,
+    control_view,
+    open_loop_margins,
+    propagated_std,
+)
 from bridge_monitor.prediction import FlutterPredictor
-from bridge_monitor.sim_experiment import exact_open_loop
+from bridge_monitor.sim_experiment import exact_open_loop, theory_laws
 from bridge_plant.bridge import load_bridge
-
-
-def main_job_laws() -> dict[str, TendonLaw]:
-    br = load_bridge("flexible")
-    r1, r0 = gains_from_nondimensional(0.1, 10.0, br.omega_f_radps)
-    return {c: TendonLaw("acceleration", r1, r0) for c in CABLES}
 
 
 def test_a_linear_function_gets_its_exact_std() -> None:
@@ -43,7 +40,7 @@ def test_both_margins_stds_match_draws_from_the_same_covariance() -> None:
     rates, which a torsional damping 3 std low drives to zero), so the draws there have heavy
     tails; margin_uncertainty.py measures how the reported std covers the real errors."""
     modes = exact_open_loop(load_bridge("flexible"), 43.0)
-    laws = main_job_laws()
+    laws = theory_laws(load_bridge("flexible"), "acceleration", 0.1, 10.0)  # the main job's
     view = ControlView(source="closed-loop identification (tendon dither)", lost_reason="ok")
     for k, (wn, zeta, c) in modes.items():
         f = wn / (2 * math.pi)
@@ -63,11 +60,11 @@ def test_both_margins_stds_match_draws_from_the_same_covariance() -> None:
             f, z = view.modes[k][:2]
             df, dz, dc = rng.multivariate_normal(np.zeros(3), view.mode_covariance[k])
             g[k] = (2 * math.pi * (f + df), z + dz, modes[k][2] + dc)
-        p = margins.poles_from_modes(
+        m = open_loop_margins(
             np.array([g["bending"][0], g["torsion"][0]]) / (2 * math.pi),
             np.array([g["bending"][1], g["torsion"][1]]),
         )
-        lost.append(margins_of_poles(np.concatenate([p, p.conj()])).hurwitz_margin)
+        lost.append(m.hurwitz_margin)
         on.append(margins_of_poles(closed_loop_poles(g, laws, CABLES)).hurwitz_margin)
     assert abs(v.lost_hurwitz_std / np.std(lost) - 1.0) < 0.05, (v.lost_hurwitz_std, np.std(lost))
     assert abs(v.on_hurwitz_std / np.std(on) - 1.0) < 0.05, (v.on_hurwitz_std, np.std(on))
