@@ -24,9 +24,7 @@ processes (bench_graph's), whose p99 the run's p99 is divided by.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import os
-import signal
 import subprocess
 import sys
 import tempfile
@@ -44,29 +42,9 @@ sys.path.insert(0, str(HERE.parents[1]))
 import bench_graph  # noqa: E402
 
 from support.diagnostics import last_diagnostics  # noqa: E402
-from support.latency import percentiles_us  # noqa: E402
 from support.ros_domain import claim_domain  # noqa: E402
 
 FIXTURE = REPO / "tests" / "fixtures" / "realtime_hosts.yaml"
-
-
-def pingpong(n: int) -> dict[str, float]:
-    """EventsExecutor ping-pong round trips (bench_graph's), percentiles in us."""
-    pong = subprocess.Popen(
-        [sys.executable, str(HERE.parent / "bench_graph.py"), "--role", "pong",
-         "--executor", "events"],
-        start_new_session=True,
-    )  # fmt: skip
-    try:
-        rtt, lost = bench_graph.dds_ping("events", n)
-    finally:
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(pong.pid, signal.SIGINT)
-        with contextlib.suppress(subprocess.TimeoutExpired):
-            pong.wait(timeout=10)
-    res = percentiles_us(rtt)
-    res["lost"] = lost
-    return res
 
 
 def histogram_bin(counts: np.ndarray, q: float) -> tuple[float, float]:
@@ -135,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--duration and every rate must be > 0")
     os.environ["ROS_DOMAIN_ID"] = str(claim_domain())
     print(f"ping-pong, events executor, {a.pings} round trips (load {os.getloadavg()[0]:.1f})")
-    pp = pingpong(a.pings)
+    pp = bench_graph.Bench(argparse.Namespace()).pingpong("events", a.pings)
     print(f"  p50 {pp['p50_us']:.0f} us, p99 {pp['p99_us']:.0f} us, lost {pp['lost']}")
     print(
         f"{'rate Hz':>7} {'commands':>9} {'p50 bin ms':>13} {'p99 bin ms':>13} {'max ms':>8} "
