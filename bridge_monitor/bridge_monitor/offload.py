@@ -20,6 +20,7 @@ Plain module: no ROS import.
 from __future__ import annotations
 
 import multiprocessing
+import threading
 from collections.abc import Callable
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -32,6 +33,9 @@ KINDS = ("inline", "thread", "process")
 #: carries it (MonitorConfig.identify_lag_s): an update of 50-140 ms is done well within it
 #: in real time, and a lockstep graph up to some 4x real time does not wait for it.
 IDENTIFY_LAG_S = 0.5
+
+#: How long close() lets an update under way finish before it kills the worker process, s.
+CLOSE_TIMEOUT_S = 1.0
 
 #: What the worker process imports once at its start (the updates' modules, not the caller's).
 WORKER_PRELOAD = ["bridge_monitor.identification", "bridge_monitor.closed_loop_id"]
@@ -95,11 +99,26 @@ class Offload:
         procs = getattr(self._pool, "_processes", None) or {}
         return sorted(procs)
 
-    def close(self) -> None:
-        """Stop the worker (what is queued is dropped; nothing waits)."""
-        if self._pool is not None:
-            self._pool.shutdown(wait=False, cancel_futures=True)
-            self._pool = None
+    def close(self, timeout_s: float = CLOSE_TIMEOUT_S) -> None:
+        """Stop the worker: what is queued is dropped, an update under way may finish within
+        timeout_s (s), and a worker process still busy after that is killed.
+
+        The pool's own thread is joined before this returns. Python 3.11's exit handler for
+        process pools writes to that thread's wake-up pipe unlocked, and a thread that closes
+        the pipe at the same time makes that write fail at exit with EBADF and a traceback.
+        """
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        manager = getattr(pool, "_executor_manager_thread", None)
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        if isinstance(manager, threading.Thread):
+            manager.join(timeout_s)
+            if manager.is_alive():
+                for proc in procs:
+                    proc.kill()
+                manager.join(timeout_s)
 
 
 def _ready() -> None:

@@ -100,3 +100,21 @@ def test_the_process_worker_is_another_process_and_a_dead_one_is_replaced_inline
 def test_an_unknown_worker_kind_is_refused() -> None:
     with pytest.raises(ValueError, match="identify_worker must be one of inline, thread, process"):
         Offload("gpu")
+
+
+def test_close_ends_the_pool_thread_and_kills_a_worker_that_does_not_finish() -> None:
+    """close() returns with the pool's thread ended (an exit handler that wakes it at exit
+    finds its pipe closed and writes nothing) and a worker stuck in an update killed."""
+    off = Offload("process")
+    off.start()
+    pending = off.submit(time.sleep, 60.0)
+    time.sleep(1.0)  # the sleep under way in the worker
+    (pid,) = off.worker_pids()
+    manager = off._pool._executor_manager_thread  # type: ignore[union-attr]
+    t0 = time.monotonic()
+    off.close(timeout_s=0.5)
+    assert time.monotonic() - t0 < 5.0
+    assert not manager.is_alive()
+    with pytest.raises(ProcessLookupError):
+        os.kill(pid, 0)
+    del pending
