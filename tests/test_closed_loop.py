@@ -11,10 +11,11 @@ Tolerances are the statistics of a finite record, computed from the theory's own
 Each case must land within 4 of its standard deviations; the record length is chosen for r of
 about 2.5 % (capped to keep CI short, in which case r is larger and so is the tolerance).
 
-The linear analysis holds only while the stays stay taut and the tendons' safety limits do not
-act. Where the theory's own sigma(dT) is so large that 4 sigma(dT) reaches the slack-protection
-bound (slack_fraction T0), the comparison is not made; the test checks instead that the
-protection acted and that it cost response (figure 17's displacement gains on Bridge 2).
+The comparison holds while the tendons' safety limits do not act. Figure 17's displacement
+gains on Bridge 2 have a sigma(dT) so large (0.47 T0) that the deck's own motion takes the
+stays past the slack-protection bound (slack_fraction T0) in some 3 % of the samples; the law
+then relieves the stays, the protection leaves it alone, and the case is compared like the
+others. (A protection that made the ram restore the bound tripled sigma_Z there.)
 """
 
 from __future__ import annotations
@@ -68,12 +69,6 @@ def test_controlled_sigma_and_power_match_the_analysis(name, sensor, eps, tau) -
         tendons=tendons,
     )
     assert not res.diverged
-    slack_fraction = tendons[0].controller.config.slack_fraction
-    clamped = sum(t.controller.stats.limited["slack"] for t in tendons)
-    if 4 * st["sigma_dT_over_T0"] >= slack_fraction:
-        assert clamped > 0.01 * 4 * res.steps, "the slack protection should have acted"
-        assert res.sigma_z_left_m > st["sigma_z_m"]
-        return
     T = res.window_s
     rel_sd = st["rel_sd_sigma_1s"] / math.sqrt(T)
     err = res.sigma_z_left_m / st["sigma_z_m"] - 1.0
@@ -112,3 +107,19 @@ def test_control_is_stable_above_the_uncontrolled_flutter_speed() -> None:
     assert not res.diverged
     theory = response.response(bridge, 55.0, "acceleration", 0.1, 10.0)
     assert res.sigma_z_left_m == pytest.approx(theory.sigma_z1_m, rel=0.25)
+
+
+def test_the_slack_protection_does_not_drive_the_deck_into_a_limit_cycle() -> None:
+    """Bridge 2 at 43 m/s under velocity feedback (eps 0.05, tau 3), the record where a
+    protection that made each ram restore the slack bound against the deck's motion fed a limit
+    cycle (sigma_Z 1.61 m, the stays slack nine times as often as with no control): the
+    controlled deck moves less than the passive one and its stays go slack less often."""
+    bridge = load_bridge("flexible")
+    kw = dict(seed=102, rate_hz=100.0)
+    passive, _ = run_simulation(bridge, 43.0, 650.0, **kw)
+    res, _ = run_simulation(
+        bridge, 43.0, 650.0, "velocity", 0.05, 3.0, tendon_kind="controller", **kw
+    )
+    assert not res.diverged
+    assert res.sigma_z_m < passive.sigma_z_m, (res.sigma_z_m, passive.sigma_z_m)
+    assert res.slack_events < passive.slack_events, (res.slack_events, passive.slack_events)

@@ -120,8 +120,8 @@ def slack_range(
     ram_at_measurement_m: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """(lo, hi, dT) per sample: the admissible ram range (m) that `RamLimits.clamp` uses
-    (stroke, narrowed by `SlackModel.bounds`) and the tension change dT (N; None when the
-    slack protection is off or has neither tension nor nu)."""
+    (stroke, narrowed by `SlackModel.bounds`, whose range always holds S = 0) and the tension
+    change dT (N; None when the slack protection is off or has neither tension nor nu)."""
     stroke = limits.stroke_m
     n = ram_at_measurement_m.shape[0]
     lo, hi = np.full(n, -stroke), np.full(n, stroke)
@@ -137,7 +137,7 @@ def slack_range(
         base = k * nu_m * sm.sin_phi
         dt_now = base + k * ram_at_measurement_m
     limit = sm.slack_fraction * sm.t0_n
-    lo_sl, hi_sl = (-limit - base) / k, (limit - base) / k
+    lo_sl, hi_sl = np.minimum((-limit - base) / k, 0.0), np.maximum((limit - base) / k, 0.0)
     lo = np.where(lo_sl > -stroke, np.minimum(lo_sl, stroke), lo)
     hi = np.where(hi_sl < stroke, np.maximum(hi_sl, -stroke), hi)
     return lo, hi, dt_now

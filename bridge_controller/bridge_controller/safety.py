@@ -7,9 +7,13 @@
   re-synchronizes after consecutive stamp rejections; counts the samples lost before an
   accepted one from the gap in its stamps (bridge_graph.loss).
 - ``RamLimits``: stroke (m), velocity (m/s) and stay-slack limits on the ram command. The slack
-  limit keeps the predicted tension change |dT| <= slack_fraction T0 (appendix 1, eq 1-7: the
-  analysis holds only while the stay stays in tension). dT comes from the measured tension when
-  the sample has it, otherwise from the stay model dT = k (nu sin(phi) + S) (eq 106).
+  limit keeps the ram from taking the predicted tension change past |dT| = slack_fraction T0
+  (appendix 1, eq 1-7: the analysis holds only while the stay stays in tension). Its range
+  always holds the neutral ram S = 0: where the deck's motion alone has |dT| past the bound,
+  the ram may stay at neutral or relieve the stay, and is never driven against the deck to
+  restore the bound (that fed a limit cycle under velocity feedback). dT comes from the
+  measured tension when the sample has it, otherwise from the stay model
+  dT = k (nu sin(phi) + S) (eq 106).
 - ``NeutralRamp``: a smooth, finite-duration return of the ram to S = 0 (half-cosine in time,
   zero velocity at both ends, peak velocity within the velocity limit).
 
@@ -173,7 +177,8 @@ class SlackModel:
     """The stay's tension model for slack protection (appendix 1, eqs 1-1 to 1-7, 106).
 
     t0_n: dead-load tension T0 (N); stiffness_npm: axial stiffness E0 A0 / l0 (N/m);
-    sin_phi: sine of the stay angle; slack_fraction: keep |dT| <= slack_fraction T0.
+    sin_phi: sine of the stay angle; slack_fraction: the ram never takes |dT| past
+    slack_fraction T0.
     Disabled when t0_n or stiffness_npm is not positive.
     """
 
@@ -190,8 +195,11 @@ class SlackModel:
     def bounds(
         self, tension_n: float | None, ram_at_measurement_m: float, nu_m: float | None
     ) -> tuple[float, float, float] | None:
-        """Ram displacement range (S_lo, S_hi) in m keeping |dT| <= fraction T0, and dT now (N).
+        """Ram displacement range (S_lo, S_hi) in m, and dT now (N).
 
+        The range keeps |dT| <= fraction T0, widened to hold S = 0: where the neutral ram
+        already has |dT| past the bound, the range runs from neutral to the bound, so the ram
+        can relieve the stay but is never forced past neutral against the deck's motion.
         With a measured tension T: dT(S) = (T - T0) + k (S - S_meas), S_meas being the ram
         position when T was measured. Without: dT(S) = k (nu sin(phi) + S). Returns None when
         disabled or when neither tension nor nu is available.
@@ -208,7 +216,7 @@ class SlackModel:
         else:
             return None
         limit = self.slack_fraction * self.t0_n
-        return (-limit - base) / k, (limit - base) / k, dt_now
+        return min((-limit - base) / k, 0.0), max((limit - base) / k, 0.0), dt_now
 
 
 @dataclass

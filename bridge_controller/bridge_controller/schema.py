@@ -177,7 +177,12 @@ TENDON = NodeSchema(
         Param(
             "sin_phi", 0.5547, "sine of the stay angle phi", range=(1e-3, 1.0), derived="sin_phi"
         ),
-        Param("slack_fraction", 0.8, "keep |dT| <= slack_fraction T0", range=(1e-3, 1.0)),
+        Param(
+            "slack_fraction",
+            0.8,
+            "the ram never takes |dT| past slack_fraction T0",
+            range=(1e-3, 1.0),
+        ),
         Param(
             "watchdog_timeout_s",
             0.5,

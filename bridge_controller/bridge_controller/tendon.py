@@ -141,11 +141,11 @@ class TendonConfig:
     sensor's own measured quantity, or a lower quantity to differentiate through a filtered
     derivative (time constant derivative_filter_s) when the sensor lacks its own.
     Safety: stroke_m, velocity_mps; slack protection from t0_n (T0, N), stay_stiffness_npm
-    (E0 A0 / l0, N/m), sin_phi and slack_fraction (keep |dT| <= fraction T0; disabled if t0_n
-    or stay_stiffness_npm is 0); watchdog_timeout_s; neutral_ramp_s (shortest return to
-    neutral); recovery_samples (valid samples that end a FAULT). dither: the probe
-    excitation added to the command while ACTIVE (dither.py; off by default). The defaults are
-    bridge_controller.schema.TENDON's (Bridge 1's stays).
+    (E0 A0 / l0, N/m), sin_phi and slack_fraction (the ram never takes |dT| past fraction
+    T0; disabled if t0_n or stay_stiffness_npm is 0); watchdog_timeout_s; neutral_ramp_s
+    (shortest return to neutral); recovery_samples (valid samples that end a FAULT). dither:
+    the probe excitation added to the command while ACTIVE (dither.py; off by default). The
+    defaults are bridge_controller.schema.TENDON's (Bridge 1's stays).
     """
 
     sensor: str = _D["sensor"]

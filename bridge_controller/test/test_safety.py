@@ -190,6 +190,32 @@ def test_slack_warning_when_motion_alone_exceeds_fraction() -> None:
     assert not ok.slack_warning
 
 
+@pytest.mark.parametrize("nu", [0.02, -0.001], ids=["law-unloads-further", "law-loads-less"])
+def test_slack_protection_never_drives_the_ram_against_its_law(nu: float) -> None:
+    """The deck alone has the stay past the bound (measured dT = -0.35 T0 with the ram at
+    neutral, bound 0.3 T0). The protection does not make the ram fight the deck to restore the
+    bound (that fed a limit cycle under velocity feedback): a law that would unload the stay
+    further is held at neutral, and one that loads it, even by less than the bound asks, runs
+    as it would without the protection."""
+    ctl = _slack_controller(0.3)
+    free = _controller(sensor="displacement", r1_per_s=20.0, r0=-3.0, eps=None, tau=None)
+    s_prev = 0.0
+    for k in range(100):
+        tension = T0 - 0.35 * T0 + K_STAY * s_prev  # the measured tension follows the ram
+        cmd = ctl.update(0.01 * k, -nu, 0.0, 0.0, tension)
+        s_prev = cmd.ram_displacement_m
+        free_cmd = free.update(0.01 * k, -nu, 0.0, 0.0)
+        assert cmd.slack_warning
+    if nu > 0:
+        assert free_cmd.ram_displacement_m < -0.01  # the law would unload the stay
+        assert cmd.ram_displacement_m == pytest.approx(0.0, abs=1e-12)
+        assert "slack" in cmd.limited
+    else:
+        assert 0.0 < free_cmd.ram_displacement_m < 0.05 * T0 / K_STAY  # less than the bound asks
+        assert cmd.ram_displacement_m == pytest.approx(free_cmd.ram_displacement_m, rel=1e-12)
+        assert "slack" not in cmd.limited
+
+
 # -- sample validation -----------------------------------------------------------------------
 def test_nonfinite_out_of_order_duplicate_rejected_and_counted() -> None:
     ctl = _controller()

@@ -124,7 +124,7 @@ def test_velocity_law_block_equals_step() -> None:
     [
         ({"sensor": "acceleration", "eps": 0.1, "tau": 10.0, "velocity_mps": 0.02}, "velocity"),
         ({"sensor": "acceleration", "eps": 0.1, "tau": 10.0, "stroke_m": 0.006}, "stroke"),
-        ({"sensor": "displacement", "eps": 1.0, "tau": -2.8}, "slack"),
+        ({"sensor": "displacement", "eps": 1.0, "tau": -2.8, "slack_fraction": 0.1}, "slack"),
     ],
 )
 def test_limits_hand_over_to_the_step_engine(law: dict[str, Any], limit: str) -> None:
