@@ -1,10 +1,12 @@
 """The hour-long storm under control, in process: does the monitor see the open-loop flutter?
 
-Bridge 2 in the storm of `storm_watch_controlled` (20 to 50 m/s over an hour, the wind of
-storm_watch_wind.csv), the four tendons under the main job's acceleration feedback (eps 0.1,
-tau 10) with the default probe dither from the start, at 100 Hz. The in-process simulator feeds
-bridge_monitor's MonitorCore as the monitor node does (600 s window, identification every
---period s). Prints, against the analysis (uncontrolled flutter at 46.02 m/s):
+The scenario `storm_watch_controlled` in process: Bridge 2 in its storm (20 to 50 m/s over an
+hour, storm_watch_wind.csv), the four tendons under its law (the main job's acceleration
+feedback, eps 0.1, tau 10) with its probe dither from the start, at 100 Hz, with the typical
+sensor noise. The law, the dither, the wind, the seed and the monitor's window and period are
+read from the scenario file, so this measures what the scenario ships. The in-process simulator
+feeds bridge_monitor's MonitorCore as the monitor node does. Prints, against the analysis
+(uncontrolled flutter at 46.02 m/s):
 
 - the control-lost predicted flutter speed when the window-mean wind reaches 90 % of it, and
   the first time a prediction is within 10 %;
@@ -16,11 +18,11 @@ A measurement, not a test. Run (about 3-6 minutes):
 
     source ros_ws/activate
     python bridge_monitor/benchmarks/storm_watch_controlled.py [--seed 1] [--period 10]
-        [--torsion-dither-scale 3] [--torsion-gain-scale 3]
+        [--torsion-dither-scale 0.5] [--torsion-gain-scale 3] [--scenario FILE]
 
-`--torsion-dither-scale K` multiplies the default dither's torsion amplitude in its resonance
-band (6 mm RMS) by K, and `--torsion-gain-scale K` that in its gain band (4 mm): the trade
-between the information on the torsion mode and the dither's cost in sigma_Z and power.
+`--torsion-dither-scale K` multiplies the scenario's torsion dither amplitude in its resonance
+band by K, and `--torsion-gain-scale K` that in its gain band: the trade between the
+information on the torsion mode and the dither's cost in sigma_Z and power.
 
 `--save FILE.npz` keeps the statuses and every window fit offered to the control-lost trend,
 which `control_lost_alarm.py --replay` reads.
@@ -35,7 +37,7 @@ from pathlib import Path
 import blas_threads  # noqa: F401  (pins BLAS threads before numpy is imported)
 import numpy as np
 
-from bridge_controller.params import dither_parameters
+from bridge_bringup.scenario import load_scenario
 from bridge_graph.contract import CABLES
 from bridge_monitor.monitor_core import ERROR, MonitorConfig, MonitorCore
 from bridge_monitor.sim_experiment import controlled_record
@@ -44,17 +46,15 @@ from bridge_plant.bridge import load_bridge
 from bridge_plant.derived import mode_frequencies_hz
 from bridge_plant.wind import WindSchedule
 
-#: The shipped scenarios' wind schedules (bridge_bringup's package data).
-SCENARIOS = (
-    Path(__file__).resolve().parents[2] / "ros_ws/src/bridge_bringup/bridge_bringup/scenarios"
-)
-
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--scenario", default="storm_watch_controlled", help="name or YAML file")
+    p.add_argument("--seed", type=int, default=None, help="the plant's seed (the scenario's)")
     p.add_argument("--duration", type=float, default=3700.0, help="simulated s")
-    p.add_argument("--period", type=float, default=10.0, help="identification period, s")
+    p.add_argument(
+        "--period", type=float, default=None, help="identification period, s (the scenario's)"
+    )
     p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads (0: keep)")
     p.add_argument(
         "--torsion-dither-scale",
@@ -75,28 +75,31 @@ def main() -> None:
         help="write the statuses and the control-lost trend's points to this .npz",
     )
     args = p.parse_args()
-    b = load_bridge("flexible")
+    nodes = {n.name: n.parameters for n in load_scenario(args.scenario).nodes}
+    plant, tendon, monitor = nodes["plant"], nodes["tendon_a_left"], nodes["monitor"]
+    b = load_bridge(plant["preset"])
     u_f = flutter.flutter(b).flutter_speed_mps
-    wind = WindSchedule.from_file(SCENARIOS / "storm_watch_wind.csv")
+    wind = WindSchedule.from_file(plant["wind_schedule"])
+    seed = plant["seed"] if args.seed is None else args.seed
+    period = monitor["identify_period_s"] if args.period is None else args.period
     t0 = time.perf_counter()
-    hz = mode_frequencies_hz(b)
-    dither = dither_parameters(hz["bending"], hz["torsion"])
+    dither = {k: v for k, v in tendon.items() if k.startswith("dither_")}
     dither["dither_torsion_rms_m"] *= args.torsion_dither_scale
     dither["dither_torsion_gain_rms_m"] *= args.torsion_gain_scale
     print(
         f"torsion dither {1e3 * dither['dither_torsion_rms_m']:.1f} mm RMS in its resonance "
-        f"band, {1e3 * dither['dither_torsion_gain_rms_m']:.1f} mm in its gain band"
+        f"band, {1e3 * dither['dither_torsion_gain_rms_m']:.1f} mm in its gain band, "
+        f"period {dither['dither_period_s']:g} s; seed {seed}"
     )
-    rec = controlled_record(
-        b, wind, args.duration, "acceleration", 0.1, 10.0, args.seed, dither=dither
-    )
+    law = (tendon["sensor"], tendon["eps"], tendon["tau"])
+    rec = controlled_record(b, wind, args.duration, *law, seed, dither=dither)
     t_sim = time.perf_counter() - t0
     core = MonitorCore(
         MonitorConfig(
             expected_hz=mode_frequencies_hz(b),
             deck_rate_hz=100.0,
-            window_s=600.0,
-            identify_period_s=args.period,
+            window_s=monitor["window_s"],
+            identify_period_s=period,
         )
     )
     for c in CABLES:
