@@ -36,12 +36,13 @@ from bridge_plant.derived import mode_frequencies_hz
 
 #: law name: (sensor, eps, tau, dither RMS in m of the bending and torsion resonance bands and
 #: of the bending and torsion gain bands). The dither is shaped per law: under the velocity
-#: law the loop does not cancel it, so 1/30 of the resonance amplitude costs the same sigma_Z
-#: (see dither_cost.py); the gain bands' amplitudes come from dither_design.py (none measured
-#: yet under the velocity law).
+#: law the loop does not cancel it, so some 1/30 of the resonance amplitude costs the same
+#: sigma_Z (see dither_cost.py). Its bending resonance band is 0.3 mm: at 0.1 mm the fit's
+#: bending frequency came out low in every record (a low signal-to-noise bias, BENCHMARKS.md
+#: "The slack protection through neutral"); its gain bands are 0.3 / 0.2 mm.
 LAWS = {
     "acceleration": ("acceleration", 0.1, 10.0, 0.003, 0.006, 0.008, 0.004),
-    "velocity": ("velocity", 0.05, 3.0, 0.0001, 0.0002, 0.0, 0.0),
+    "velocity": ("velocity", 0.05, 3.0, 0.0003, 0.0002, 0.0003, 0.0002),
 }
 
 

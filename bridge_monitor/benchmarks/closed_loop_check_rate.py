@@ -3,11 +3,12 @@ the model is off.
 
 For each mean wind, independent records (seeds --seed0 ..) of Bridge 2 at 100 Hz under velocity
 feedback eps 0.05, tau 3 (the law whose closed loop keeps its resonances) with its dither
-(0.1 / 0.2 mm resonance bands, 0.3 / 0.2 mm gain bands), fed to a MonitorCore as the node feeds
-it (600 s window, an update every 10 s). At the record's end: the cross-check's verdict (agrees,
-differs, nothing to compare, n/a) and the control-on model's worst closed-loop error against
-the theory's roots (frequency %, damping ratio), so that a "differs" can be told right (the
-model is off by more than 5 % / 0.05) or wrong. A measurement, not a test. Run:
+(closed_loop_accuracy.LAWS: 0.3 / 0.2 mm resonance bands, 0.3 / 0.2 mm gain bands), fed to a
+MonitorCore as the node feeds it (600 s window, an update every 10 s). At the record's end:
+the cross-check's verdict (agrees, differs, nothing to compare, n/a) and the control-on
+model's worst closed-loop error against the theory's roots (frequency %, damping ratio), so
+that a "differs" can be told right (the model is off by more than 5 % / 0.05) or wrong. A
+measurement, not a test. Run:
 
     source ros_ws/activate
     python bridge_monitor/benchmarks/closed_loop_check_rate.py [--winds 30,38,43] [--records 10]
@@ -21,6 +22,7 @@ import argparse
 import sys
 
 import blas_threads  # noqa: F401  (pins BLAS threads before numpy is imported)
+from closed_loop_accuracy import LAWS
 from ensemble_args import add_ensemble_args, parse_ensemble
 
 from bridge_controller.params import dither_parameters
@@ -29,7 +31,7 @@ from bridge_monitor.sim_experiment import controlled_record, feed_monitor, theor
 from bridge_plant.bridge import load_bridge
 from bridge_plant.derived import mode_frequencies_hz
 
-SENSOR, EPS, TAU = "velocity", 0.05, 3.0
+SENSOR, EPS, TAU, RMS_B, RMS_T, GAIN_B, GAIN_T = LAWS["velocity"]
 
 
 def main() -> None:
@@ -40,7 +42,12 @@ def main() -> None:
     br = load_bridge("flexible")
     hz = mode_frequencies_hz(br)
     dither = dither_parameters(
-        hz["bending"], hz["torsion"], 1e-4, 2e-4, bending_gain_rms_m=3e-4, torsion_gain_rms_m=2e-4
+        hz["bending"],
+        hz["torsion"],
+        RMS_B,
+        RMS_T,
+        bending_gain_rms_m=GAIN_B,
+        torsion_gain_rms_m=GAIN_T,
     )
     print(f"{'U m/s':>5} {'seed':>4} {'verdict':10} {'model worst f %':>15} {'dz':>6}  message")
     for u in winds:

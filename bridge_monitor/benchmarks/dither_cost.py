@@ -11,7 +11,8 @@ sigma_Z (m), the mean power (hp) and the ratios. A measurement, not a test. Run 
         [--torsion-scale 3]
 
 `--torsion-scale K` multiplies the torsion dither's resonance-band amplitude (6 mm RMS) by K.
-The last column counts the samples of stay slack (the plant's) with the dither on.
+`--law velocity` runs closed_loop_accuracy.py's velocity law (eps 0.05, tau 3) with its dither
+instead. The last column counts the samples of stay slack (the plant's) with the dither on.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from pathlib import Path
 
 import blas_threads  # noqa: F401  (pins BLAS threads before numpy is imported)
 import numpy as np
+from closed_loop_accuracy import LAWS
 
 from bridge_controller.params import dither_parameters
 from bridge_monitor.sim_experiment import controlled_record
@@ -53,9 +55,22 @@ def main() -> None:
         default=1.0,
         help="times the torsion dither's resonance-band amplitude (1)",
     )
+    p.add_argument(
+        "--law",
+        choices=sorted(LAWS),
+        default="acceleration",
+        help="the tendons' law and its dither (closed_loop_accuracy.LAWS; acceleration: the "
+        "main job's)",
+    )
     p.add_argument("--blas-threads", type=int, default=1, help="BLAS threads (0: keep)")
     args = p.parse_args()
-    reshaped = args.low_hz is not None or args.no_gain_band or args.torsion_scale != 1.0
+    sensor, eps, tau, rms_b, rms_t, gain_b, gain_t = LAWS[args.law]
+    reshaped = (
+        args.low_hz is not None
+        or args.no_gain_band
+        or args.torsion_scale != 1.0
+        or args.law != "acceleration"
+    )
     b = load_bridge("flexible")
     hz = mode_frequencies_hz(b)
     storm = WindSchedule.from_file(SCENARIOS / "storm_wind.csv")
@@ -84,17 +99,17 @@ def main() -> None:
                         dither=dither,
                         sensor_noise=SensorNoiseConfig.typical(),
                     )
-                else:  # the default dither reshaped: no gain band, bands down to --low-hz, or
-                    # a stronger torsion dither
+                else:  # the law's dither, reshaped: no gain band, bands down to --low-hz,
+                    # or a stronger torsion dither
                     on = 1.0 if dither else 0.0
                     gain = 0.0 if args.no_gain_band else on
                     d = dither_parameters(
                         hz["bending"],
                         hz["torsion"],
-                        0.003 * on,
-                        0.006 * on * args.torsion_scale,
-                        bending_gain_rms_m=0.008 * gain,
-                        torsion_gain_rms_m=0.004 * gain,
+                        rms_b * on,
+                        rms_t * on * args.torsion_scale,
+                        bending_gain_rms_m=gain_b * gain,
+                        torsion_gain_rms_m=gain_t * gain,
                     )
                     if args.low_hz is not None:
                         d.update(dither_bending_lo_hz=args.low_hz, dither_torsion_lo_hz=args.low_hz)
@@ -102,9 +117,9 @@ def main() -> None:
                         b,
                         wind,
                         duration,
-                        "acceleration",
-                        0.1,
-                        10.0,
+                        sensor,
+                        eps,
+                        tau,
                         seed,
                         dither=d,
                         warmup_s=args.warmup,
