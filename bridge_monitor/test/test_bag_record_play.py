@@ -67,6 +67,8 @@ class Probe:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.lock = threading.Lock()
+        # (the publisher's source timestamp in s, message): the writer's clock, so a pacing
+        # check does not depend on when this probe's thread got the CPU
         self.received: dict[str, list[tuple[float, object]]] = {}
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._running = True
@@ -79,9 +81,9 @@ class Probe:
     def subscribe(self, topic: str, cls: type, qos: QoSProfile = RELIABLE_ALL) -> None:
         self.received[topic] = []
 
-        def cb(msg: object, t: str = topic) -> None:
+        def cb(msg: object, info: dict[str, int], t: str = topic) -> None:
             with self.lock:
-                self.received[t].append((time.monotonic(), msg))
+                self.received[t].append((info["source_timestamp"] * 1e-9, msg))
 
         self.node.create_subscription(cls, topic, cb, qos)
 
@@ -419,10 +421,9 @@ def test_player_keeps_the_timing_scaled_by_rate(tmp_path: Path, probe: Probe) ->
     assert proc.wait(timeout=30) == 0, proc.stderr.read()
     wait_until(lambda: probe.count(WIND_TOPIC) == 11, 5, "11 messages")
     times = [t for t, _ in probe.received[WIND_TOPIC]]
-    # the bag's 0.1 s spacing at rate 4: 0.025 s (rate 1 would be 0.1 s, no pacing 0). The
-    # median: on a loaded machine the first few arrive in a burst (a late start caught up, or
-    # this probe's thread waiting for the CPU), which shortened the whole span to 0.13-0.19 s
-    # in 7 of 8 runs at load 4-5 while the later ones kept the pace
+    # the bag's 0.1 s spacing at rate 4: 0.025 s (rate 1 would be 0.1 s, no pacing 0), by the
+    # player's publish stamps (receipt times came in one 2 ms burst once under load). The
+    # median: a player that started late catches up in a burst of its first few
     spacing = float(np.median(np.diff(times)))
     assert 0.015 < spacing < 0.05, [round(t - times[0], 3) for t in times]
     assert times[-1] - times[0] < 0.75  # not rate 1 (1 s)
