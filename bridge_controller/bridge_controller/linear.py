@@ -125,19 +125,10 @@ def slack_range(
     stroke = limits.stroke_m
     n = ram_at_measurement_m.shape[0]
     lo, hi = np.full(n, -stroke), np.full(n, stroke)
-    sm = limits.slack
-    if not sm.enabled or (tension_n is None and nu_m is None):
+    r = limits.slack.ranges(tension_n, ram_at_measurement_m, nu_m)
+    if r is None:
         return lo, hi, None
-    k = sm.stiffness_npm
-    if tension_n is not None:
-        dt_now = tension_n - sm.t0_n
-        base = dt_now - k * ram_at_measurement_m
-    else:
-        assert nu_m is not None
-        base = k * nu_m * sm.sin_phi
-        dt_now = base + k * ram_at_measurement_m
-    limit = sm.slack_fraction * sm.t0_n
-    lo_sl, hi_sl = np.minimum((-limit - base) / k, 0.0), np.maximum((limit - base) / k, 0.0)
+    lo_sl, hi_sl, dt_now = (np.asarray(v) for v in r)
     lo = np.where(lo_sl > -stroke, np.minimum(lo_sl, stroke), lo)
     hi = np.where(hi_sl < stroke, np.maximum(hi_sl, -stroke), hi)
     return lo, hi, dt_now

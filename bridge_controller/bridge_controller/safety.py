@@ -25,10 +25,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from bridge_graph.contract import s_to_stamp_ns
 from bridge_graph.loss import StampGaps
 
 from .servo import nondimensional_from_gains, sensor_order
+
+FloatArray = float | np.ndarray
+"""A value or an array of them, one per sample."""
 
 
 class UnstableGainsError(ValueError):
@@ -195,7 +200,21 @@ class SlackModel:
     def bounds(
         self, tension_n: float | None, ram_at_measurement_m: float, nu_m: float | None
     ) -> tuple[float, float, float] | None:
-        """Ram displacement range (S_lo, S_hi) in m, and dT now (N).
+        """Ram displacement range (S_lo, S_hi) in m, and dT now (N), for one sample: `ranges`.
+
+        Returns None when disabled or when neither tension nor nu is available.
+        """
+        r = self.ranges(tension_n, ram_at_measurement_m, nu_m)
+        return None if r is None else (float(r[0]), float(r[1]), float(r[2]))
+
+    def ranges(
+        self,
+        tension_n: FloatArray | None,
+        ram_at_measurement_m: FloatArray,
+        nu_m: FloatArray | None,
+    ) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+        """The ram displacement range (S_lo, S_hi) in m and dT now (N): floats for one
+        sample, arrays for one per sample.
 
         The range keeps |dT| <= fraction T0, widened to hold S = 0: where the neutral ram
         already has |dT| past the bound, the range runs from neutral to the bound, so the ram
@@ -216,7 +235,15 @@ class SlackModel:
         else:
             return None
         limit = self.slack_fraction * self.t0_n
-        return min((-limit - base) / k, 0.0), max((limit - base) / k, 0.0), dt_now
+        return _through_zero((-limit - base) / k, (limit - base) / k) + (dt_now,)
+
+
+def _through_zero(lo: FloatArray, hi: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """(min(lo, 0), max(hi, 0)), elementwise for arrays (builtins for floats: the per-sample
+    path, where numpy's scalar calls would cost more than the rest of the check)."""
+    if isinstance(lo, np.ndarray) or isinstance(hi, np.ndarray):
+        return np.minimum(lo, 0.0), np.maximum(hi, 0.0)
+    return min(lo, 0.0), max(hi, 0.0)
 
 
 @dataclass
