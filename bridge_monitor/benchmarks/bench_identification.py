@@ -114,7 +114,7 @@ def main() -> None:
     h = sums.sum(axis=0) / counts.sum()
 
     def one_ssi() -> None:
-        idf._pick(idf.ssi_poles(h, 2, st.fs_hz, cfg.orders), cfg)
+        idf._pick(idf.ssi_poles_many(h[None], 2, st.fs_hz, cfg.orders), cfg)
 
     def jackknife() -> None:
         idf.identify(yd, st.fs_hz, cfg)

@@ -25,7 +25,7 @@ Pipeline (all plain numpy/scipy, no ROS):
    are classified bending or torsion by the energy of their mode shape in the channels of
    each kind; among those within `rel_tol` of the expected bending / torsion frequency the
    one with the largest modal contribution to the output covariances is taken (`strength`
-   of `ssi_poles`: a spurious pole fitted to the noise beside a broad peak contributes
+   of `ssi_poles_many`: a spurious pole fitted to the noise beside a broad peak contributes
    little, but may lie nearer the expected frequency). The estimate is the median frequency
    and damping ratio over the orders where the mode was found (it must be found at half of
    them or more: a pole that is not stable across orders is not reported).
@@ -180,58 +180,71 @@ def hankel_block_sums(
 
 @dataclass(frozen=True)
 class OrderPoles:
-    """Continuous-time poles (rad/s, upper half plane) and mode shapes at one model order."""
+    """Continuous-time poles (rad/s) and mode shapes at one model order, for each of a stack of
+    m Hankel matrices (`ssi_poles_many`): column j of matrix k is a pole of the upper half
+    plane where valid[k, j] (one of each conjugate pair; the other columns are to be ignored).
+    """
 
     order: int
-    poles: np.ndarray
-    shapes: np.ndarray  # (l, n_poles), complex, each column scaled to unit norm
-    strength: np.ndarray  # (n_poles,) modal contribution to the output covariance (see ssi_poles)
+    poles: np.ndarray  # (m, n) complex
+    valid: np.ndarray  # (m, n) bool
+    shapes: np.ndarray  # (m, l, n) complex, each column scaled to unit norm
+    strength: np.ndarray  # (m, n) modal contribution to the output covariance (see ssi_poles_many)
+    natural_rad_s: np.ndarray  # (m, n) |pole|
+    damping_ratio: np.ndarray  # (m, n) -Re(pole) / |pole|
 
 
-def ssi_poles(
-    hankel: np.ndarray, n_channels: int, fs_hz: float, orders: Sequence[int]
+def ssi_poles_many(
+    hankels: np.ndarray, n_channels: int, fs_hz: float, orders: Sequence[int]
 ) -> list[OrderPoles]:
-    """Poles and mode shapes at each model order from a block Hankel covariance matrix."""
-    u, s, vt = np.linalg.svd(hankel)
+    """Poles and mode shapes at each model order of each of a stack of block Hankel covariance
+    matrices (m, i l, i l), e.g. the full window's and the jackknife's. Each LAPACK call takes
+    the whole stack (the same routine per matrix, so the same result as one matrix at a time,
+    with far less overhead)."""
+    h = np.asarray(hankels, dtype=float)
+    u, s, vt = np.linalg.svd(h)
     nl = int(n_channels)
     out: list[OrderPoles] = []
-    valid = [n for n in orders if 2 <= n <= s.size]
+    valid = [n for n in orders if 2 <= n <= s.shape[1]]
     if not valid:
         return out
     nmax = max(valid)
-    sq = np.sqrt(s[:nmax])
+    sq = np.sqrt(s[:, :nmax])
     # shift invariance O_n[:-l] A = O_n[l:] with O_n = U_n S_n^(1/2), for every order from one
-    # QR: the QR of U[:-l, :n] is the leading part of that of U[:-l, :nmax], so
-    # A_n = S_n^(-1/2) R_n^(-1) (Q^T U[l:])_n S_n^(1/2)
-    q, r = np.linalg.qr(u[:-nl, :nmax])
-    qd = q.T @ u[nl:, :nmax]
+    # QR: the QR of U[:-l, :n] is the leading part of that of U[:-l, :nmax], and the inverse of
+    # an upper triangular R_n is the leading part of R^(-1), so
+    # A_n = S_n^(-1/2) (R^(-1))_n (Q^T U[l:])_n S_n^(1/2)
+    q, r = np.linalg.qr(u[:, :-nl, :nmax])
+    r_inv = linalg.solve_triangular(r, np.broadcast_to(np.eye(nmax), r.shape))
+    qd = q.swapaxes(1, 2) @ u[:, nl:, :nmax]
     for n in valid:
-        c = u[:nl, :n] * sq[:n]  # C = first block row of O_n
-        g = sq[:n, None] * vt[:n, :nl]  # G = E[x_{t+1} y_t^T], first block of Gamma
-        a = linalg.solve_triangular(r[:n, :n], qd[:n, :n]) * (sq[None, :n] / sq[:n, None])
+        c = u[:, :nl, :n] * sq[:, None, :n]  # C = first block row of O_n
+        g = sq[:, :n, None] * vt[:, :n, :nl]  # G = E[x_{t+1} y_t^T], first block of Gamma
+        a = (r_inv[:, :n, :n] @ qd[:, :n, :n]) * (sq[:, None, :n] / sq[:, :n, None])
         mu, psi = np.linalg.eig(a)
+        keep = mu.imag > 1e-12  # one of each conjugate pair
         gm = np.linalg.solve(psi, g)  # modal G, one row per eigenvalue
-        keep = mu.imag > 1e-12
-        mu, psi, gm = mu[keep], psi[:, keep], gm[keep]
-        lam = np.log(mu) * fs_hz
+        lam = np.log(np.where(keep, mu, 1.0)) * fs_hz
         phi = c @ psi
-        norms = np.linalg.norm(phi, axis=0)
+        norms = np.linalg.norm(phi, axis=1)
         # |phi_j| |g_j| / |1 - |mu_j|^2|: the lag-sum of the mode's term in R_k (a spurious
         # pole fitted to noise has a small one)
         decay = np.maximum(np.abs(1.0 - np.abs(mu) ** 2), 1e-6)
-        strength = norms * np.linalg.norm(gm, axis=1) / decay
+        strength = norms * np.linalg.norm(gm, axis=2) / decay
         norms[norms == 0.0] = 1.0
-        out.append(OrderPoles(order=n, poles=lam, shapes=phi / norms, strength=strength))
+        wn = np.abs(lam)
+        out.append(
+            OrderPoles(
+                order=n,
+                poles=lam,
+                valid=keep,
+                shapes=phi / norms[:, None, :],
+                strength=strength,
+                natural_rad_s=wn,
+                damping_ratio=-lam.real / np.where(wn > 0.0, wn, 1.0),
+            )
+        )
     return out
-
-
-def kind_fractions(shapes: np.ndarray, channel_kinds: Sequence[str]) -> dict[str, np.ndarray]:
-    """Energy fraction of each mode shape (columns) in the channels of each kind."""
-    e = np.abs(shapes) ** 2
-    tot = e.sum(axis=0)
-    tot[tot == 0.0] = 1.0
-    kinds = np.asarray(channel_kinds)
-    return {k: e[kinds == k].sum(axis=0) / tot for k in KINDS}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -328,64 +341,93 @@ class SSIConfig:
 
 
 def _stable_mask(op: OrderPoles, other: OrderPoles, cfg: SSIConfig) -> np.ndarray:
-    """Poles of `op` with a match at the neighbouring order `other` (frequency, damping, MAC)."""
-    if op.poles.size == 0 or other.poles.size == 0:
-        return np.zeros(op.poles.size, dtype=bool)
-    f1 = np.abs(op.poles)[:, None]
-    f2 = np.abs(other.poles)[None, :]
-    z1 = (-op.poles.real / np.abs(op.poles))[:, None]
-    z2 = (-other.poles.real / np.abs(other.poles))[None, :]
-    mac = np.abs(op.shapes.conj().T @ other.shapes) ** 2  # shapes have unit norm
+    """(m, n): the valid poles of `op` with a match at the neighbouring order `other`
+    (frequency, damping, MAC)."""
+    f1 = op.natural_rad_s[:, :, None]
+    z1 = op.damping_ratio[:, :, None]
+    mac = np.abs(op.shapes.conj().swapaxes(1, 2) @ other.shapes) ** 2  # unit-norm shapes
     ok = (
-        (np.abs(f1 - f2) < np.maximum(cfg.stab_freq, cfg.stab_freq_per_zeta * np.abs(z1)) * f1)
-        & (np.abs(z1 - z2) < np.maximum(cfg.stab_damp_abs, cfg.stab_damp_rel * np.abs(z1)))
+        (
+            np.abs(f1 - other.natural_rad_s[:, None, :])
+            < np.maximum(cfg.stab_freq, cfg.stab_freq_per_zeta * np.abs(z1)) * f1
+        )
+        & (
+            np.abs(z1 - other.damping_ratio[:, None, :])
+            < np.maximum(cfg.stab_damp_abs, cfg.stab_damp_rel * np.abs(z1))
+        )
         & (mac > cfg.stab_mac)
+        & other.valid[:, None, :]
     )
-    result: np.ndarray = ok.any(axis=1)
+    result: np.ndarray = ok.any(axis=2) & op.valid
     return result
 
 
 def _pick(
     order_poles: list[OrderPoles], cfg: SSIConfig
-) -> dict[str, tuple[float, float, int, float]]:
-    """Median (freq Hz, damping) over orders of the strongest stable pole near each expected one.
+) -> list[dict[str, tuple[float, float, int, float]]]:
+    """For each matrix of the stack: the median (freq Hz, damping) over orders of the strongest
+    stable pole near each expected one, the number of orders it was found at and half the
+    interquartile range of its frequency over them (Hz).
 
     A pole is stable when the neighbouring model order (the next one; the previous one for
     the highest order) has a pole within max(`stab_freq`, `stab_freq_per_zeta` zeta) in
-    frequency, `stab_damp_*` in damping ratio and with a mode-shape MAC above `stab_mac`.
+    frequency, `stab_damp_*` in damping ratio and with a mode-shape MAC above `stab_mac`. A
+    mode is reported when it is found at half of the orders or more.
     """
-    picks: dict[str, list[tuple[float, float]]] = {k: [] for k in cfg.expected_hz}
     n_orders = len(order_poles)
+    if n_orders == 0:
+        return []
+    m = order_poles[0].poles.shape[0]
+    log_tol = math.log1p(cfg.rel_tol)
+    kinds = np.asarray(cfg.channel_kinds)
+    found_f = {k: np.full((m, n_orders), np.nan) for k in cfg.expected_hz}
+    found_z = {k: np.full((m, n_orders), np.nan) for k in cfg.expected_hz}
+    rows = np.arange(m)
     for idx, op in enumerate(order_poles):
-        if op.poles.size == 0:
-            continue
-        wn = np.abs(op.poles)
-        f = wn / (2.0 * np.pi)
-        z = -op.poles.real / wn
-        ok = (z > cfg.damping_range[0]) & (z < cfg.damping_range[1])
+        f = op.natural_rad_s / (2.0 * np.pi)
+        z = op.damping_ratio
+        ok = op.valid & (z > cfg.damping_range[0]) & (z < cfg.damping_range[1])
         if n_orders > 1:
             nb = order_poles[idx + 1] if idx + 1 < n_orders else order_poles[idx - 1]
             ok &= _stable_mask(op, nb, cfg)
-        fr = kind_fractions(op.shapes, cfg.channel_kinds)
+        e = np.abs(op.shapes) ** 2  # the shapes' energy per channel
+        tot = e.sum(axis=1)
+        tot[tot == 0.0] = 1.0
+        log_f = np.log(np.where(op.valid, f, 1.0))
         for kind, f_exp in cfg.expected_hz.items():
-            dist = np.abs(np.log(f / f_exp))
-            cand = ok & (dist < np.log1p(cfg.rel_tol)) & (fr[kind] >= cfg.min_kind_fraction)
-            if np.any(cand):
-                j = np.flatnonzero(cand)[np.argmax(op.strength[cand])]
-                picks[kind].append((f[j], z[j]))
-    out = {}
-    for kind, lst in picks.items():
-        if n_orders == 0 or len(lst) < max(1, (n_orders + 1) // 2):
-            continue
-        arr = np.array(lst)
-        q1, q3 = np.percentile(arr[:, 0], [25, 75])
-        out[kind] = (
-            float(np.median(arr[:, 0])),
-            float(np.median(arr[:, 1])),
-            len(lst),
-            float(0.5 * (q3 - q1)),
-        )
+            cand = ok & (np.abs(log_f - math.log(f_exp)) < log_tol)
+            cand &= e[:, kinds == kind].sum(axis=1) / tot >= cfg.min_kind_fraction
+            j = np.argmax(np.where(cand, op.strength, -np.inf), axis=1)
+            hit = cand[rows, j]
+            found_f[kind][hit, idx] = f[rows, j][hit]
+            found_z[kind][hit, idx] = z[rows, j][hit]
+    out: list[dict[str, tuple[float, float, int, float]]] = [{} for _ in range(m)]
+    need = max(1, (n_orders + 1) // 2)
+    for kind in cfg.expected_hz:
+        fs, zs = np.sort(found_f[kind], axis=1), np.sort(found_z[kind], axis=1)  # nan last
+        count = np.sum(~np.isnan(fs), axis=1)
+        for k in np.flatnonzero(count >= need):
+            fr, zr = fs[k, : count[k]].tolist(), zs[k, : count[k]].tolist()
+            spread = 0.5 * (_quantile_sorted(fr, 0.75) - _quantile_sorted(fr, 0.25))
+            out[k][kind] = (_median_sorted(fr), _median_sorted(zr), int(count[k]), spread)
     return out
+
+
+def _median_sorted(x: list[float]) -> float:
+    """np.median of sorted finite values (the same rounding), without its per-call cost."""
+    n = len(x)
+    return x[n // 2] if n % 2 else (x[n // 2 - 1] + x[n // 2]) / 2.0
+
+
+def _quantile_sorted(x: list[float], q: float) -> float:
+    """np.quantile(x, q) (its default "linear" method, the same rounding) of sorted finite
+    values."""
+    v = (len(x) - 1) * q
+    k = min(int(math.floor(v)), len(x) - 1)
+    a, b = x[k], x[min(k + 1, len(x) - 1)]
+    t = v - k
+    d = b - a
+    return b - d * (1.0 - t) if t >= 0.5 else a + d * t
 
 
 def _margins_of(
@@ -421,13 +463,11 @@ def identify(y: np.ndarray, fs_hz: float, cfg: SSIConfig) -> IdentificationResul
     sums, counts = hankel_block_sums(y, cfg.block_rows, nb)
     total = sums.sum(axis=0)
     ntot = counts.sum()
-    full = _pick(ssi_poles(total / ntot, nl, fs_hz, cfg.orders), cfg)
-
-    reps: list[dict[str, Any]] = []
-    if nb > 1:
-        for b in range(nb):
-            h = (total - sums[b]) / (ntot - counts[b])
-            reps.append(_pick(ssi_poles(h, nl, fs_hz, cfg.orders), cfg))
+    hankels = [(total / ntot)[None]]
+    if nb > 1:  # the jackknife: block b left out
+        hankels.append((total[None] - sums) / (ntot - counts)[:, None, None])
+    picked = _pick(ssi_poles_many(np.concatenate(hankels), nl, fs_hz, cfg.orders), cfg)
+    full, reps = (picked[0], picked[1:]) if picked else ({}, [])
 
     modes: dict[str, Mode] = {}
     for kind, (f, z, n_ord, spread) in full.items():

@@ -1,6 +1,6 @@
 """Where the monitor's identification updates run: inline, in a thread, or in a worker process.
 
-The monitor's updates (output-only SSI over the window, 50-140 ms; the closed-loop fit once a
+The monitor's updates (output-only SSI over the window, some 20-60 ms; the closed-loop fit once a
 dither period, up to about 125 ms) are pure functions of plain values. MonitorCore submits
 them here and takes their results identify_lag_s of sample time later, so what it reports does
 not depend on where they ran; a node that shares its thread with the control loop (a
@@ -30,7 +30,7 @@ from typing import Any, Protocol
 KINDS = ("inline", "thread", "process")
 
 #: Default sample time (s) from an identification's window end to the first status that
-#: carries it (MonitorConfig.identify_lag_s): an update of 50-140 ms is done well within it
+#: carries it (MonitorConfig.identify_lag_s): an update of 20-140 ms is done well within it
 #: in real time, and a lockstep graph up to some 4x real time does not wait for it.
 IDENTIFY_LAG_S = 0.5
 

@@ -139,3 +139,44 @@ def test_ssi_damping_error_is_near_the_cramer_rao_bound():
         rms = float(np.sqrt(np.mean(np.square(err[k]))))
         crb = idf.damping_ratio_crb_std(f, zetas[k], 1200.0)
         assert 0.6 * crb < rms < 2.0 * crb, (k, rms, crb)
+
+
+@pytest.mark.parametrize("n, rows, blocks", [(700, 30, 10), (301, 7, 4), (40, 2, 1)])
+def test_hankel_block_sums_equal_the_definition(n, rows, blocks):
+    # block (r, c) of block b: the sum over t in b of y_{t+1+r} y_{t-c}^T, written out
+    y = np.random.default_rng(n).standard_normal((n, 2))
+    sums, counts = idf.hankel_block_sums(y, rows, blocks)
+    nt = n - 2 * rows + 1
+    edges = np.linspace(0, nt, blocks + 1).round().astype(int)
+    assert list(counts) == list(np.diff(edges))
+    for b in range(blocks):
+        want = np.zeros((2 * rows, 2 * rows))
+        for t in range(rows - 1 + edges[b], rows - 1 + edges[b + 1]):
+            f = np.concatenate([y[t + 1 + r] for r in range(rows)])
+            p = np.concatenate([y[t - c] for c in range(rows)])
+            want += np.outer(f, p)
+        np.testing.assert_allclose(sums[b], want, rtol=0, atol=1e-12 * np.abs(want).max())
+
+
+def test_a_stack_of_hankel_matrices_gives_each_ones_poles_exactly():
+    y = _record([0.02, 0.01], 5, duration_s=300.0)[::20]
+    sums, counts = idf.hankel_block_sums(y - y.mean(axis=0), 30, 3)
+    stack = sums / counts[:, None, None]
+    together = idf.ssi_poles_many(stack, 2, 10.0, (12, 20, 32))
+    for k in range(3):
+        alone = idf.ssi_poles_many(stack[k : k + 1], 2, 10.0, (12, 20, 32))
+        for a, b in zip(together, alone, strict=True):
+            assert a.valid[k].sum() >= a.order // 2 - 2  # poles, not just noise
+            for name in ("poles", "valid", "shapes", "strength"):
+                np.testing.assert_array_equal(getattr(a, name)[k], getattr(b, name)[0])
+
+
+def test_the_order_statistics_round_as_numpy_does():
+    rng = np.random.default_rng(3)
+    for n in range(1, 12):
+        for _ in range(200):
+            x = np.round(rng.standard_normal(n) * rng.choice([1e-3, 1.0]) + 0.9, 6)
+            s = sorted(x.tolist())
+            assert idf._median_sorted(s) == np.median(x)
+            assert idf._quantile_sorted(s, 0.25) == np.percentile(x, 25)
+            assert idf._quantile_sorted(s, 0.75) == np.percentile(x, 75)
