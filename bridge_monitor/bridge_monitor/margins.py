@@ -108,7 +108,7 @@ def normalized_last_hurwitz(coeffs: np.ndarray) -> float:
     n = a.size - 1
     if n < 2:
         raise ValueError("need a polynomial of degree >= 2")
-    t = hurwitz_determinants(a)[n - 2]
+    t = np.linalg.det(hurwitz_matrix(a)[: n - 1, : n - 1])  # T_{n-1} alone
     denom = float(np.prod(a[1:n]))
     if denom == 0.0:
         return float("nan")
