@@ -198,14 +198,16 @@ def ssi_poles_many(
     hankels: np.ndarray, n_channels: int, fs_hz: float, orders: Sequence[int]
 ) -> list[OrderPoles]:
     """Poles and mode shapes at each model order of each of a stack of block Hankel covariance
-    matrices (m, i l, i l), e.g. the full window's and the jackknife's. Each LAPACK call takes
-    the whole stack (the same routine per matrix, so the same result as one matrix at a time,
-    with far less overhead)."""
+    matrices (m, i l, i l), e.g. the full window's and the jackknife's. The SVD, QR,
+    eigendecomposition and solve each take the whole stack in one call (the same routine per
+    matrix, so the same result as one matrix at a time, with far less overhead). Orders above
+    (i - 1) l, the rows of the shift invariance, are left out."""
     h = np.asarray(hankels, dtype=float)
     u, s, vt = np.linalg.svd(h)
     nl = int(n_channels)
     out: list[OrderPoles] = []
-    valid = [n for n in orders if 2 <= n <= s.shape[1]]
+    # the shift invariance has (i - 1) l rows: an order can be at most that
+    valid = [n for n in orders if 2 <= n <= s.shape[1] - nl]
     if not valid:
         return out
     nmax = max(valid)
@@ -215,7 +217,7 @@ def ssi_poles_many(
     # an upper triangular R_n is the leading part of R^(-1), so
     # A_n = S_n^(-1/2) (R^(-1))_n (Q^T U[l:])_n S_n^(1/2)
     q, r = np.linalg.qr(u[:, :-nl, :nmax])
-    r_inv = linalg.solve_triangular(r, np.broadcast_to(np.eye(nmax), r.shape))
+    r_inv = np.stack([linalg.solve_triangular(rk, np.eye(nmax)) for rk in r])
     qd = q.swapaxes(1, 2) @ u[:, nl:, :nmax]
     for n in valid:
         c = u[:, :nl, :n] * sq[:, None, :n]  # C = first block row of O_n
@@ -378,7 +380,7 @@ def _pick(
     if n_orders == 0:
         return []
     m = order_poles[0].poles.shape[0]
-    log_tol = math.log1p(cfg.rel_tol)
+    log_tol = math.log1p(cfg.rel_tol) if cfg.rel_tol > -1.0 else -math.inf  # else: no band
     kinds = np.asarray(cfg.channel_kinds)
     found_f = {k: np.full((m, n_orders), np.nan) for k in cfg.expected_hz}
     found_z = {k: np.full((m, n_orders), np.nan) for k in cfg.expected_hz}
@@ -395,6 +397,8 @@ def _pick(
         tot[tot == 0.0] = 1.0
         log_f = np.log(np.where(op.valid, f, 1.0))
         for kind, f_exp in cfg.expected_hz.items():
+            if not (f_exp > 0.0 and math.isfinite(f_exp)):
+                continue  # no frequency to look near: the kind is not found
             cand = ok & (np.abs(log_f - math.log(f_exp)) < log_tol)
             cand &= e[:, kinds == kind].sum(axis=1) / tot >= cfg.min_kind_fraction
             j = np.argmax(np.where(cand, op.strength, -np.inf), axis=1)

@@ -180,3 +180,21 @@ def test_the_order_statistics_round_as_numpy_does():
             assert idf._median_sorted(s) == np.median(x)
             assert idf._quantile_sorted(s, 0.25) == np.percentile(x, 25)
             assert idf._quantile_sorted(s, 0.75) == np.percentile(x, 75)
+
+
+def test_orders_and_settings_outside_the_model_are_left_out_not_crashed_on():
+    y = _record([0.02, 0.01], 6, duration_s=600.0)[::20]
+    base = _identify_decimated(y)
+    # (i - 1) l = 58 is the highest order the shift invariance allows at 30 block rows
+    edge = _identify_decimated(y, orders=(20, 24, 58, 59, 60))
+    assert set(edge.modes) == set(base.modes) == {"bending", "torsion"}
+    assert all(m.n_orders <= 3 for m in edge.modes.values())
+    # no positive expected frequency, or no band: that kind is not found
+    odd = idf.identify(y, 10.0, idf.SSIConfig(expected_hz={"bending": 0.0, "torsion": F_T}))
+    assert set(odd.modes) == {"torsion"} and odd.polynomial is None
+    none = _identify_decimated(y, rel_tol=-1.0)
+    assert none.modes == {}
+
+
+def _identify_decimated(y, **kw):
+    return idf.identify(y, 10.0, idf.SSIConfig(expected_hz={"bending": F_B, "torsion": F_T}, **kw))
