@@ -387,7 +387,13 @@ def test_bridge_derived_parameters_come_from_the_scenario(tmp_path: Path) -> Non
     )
     got = {n.name: n.parameters for n in load_scenario(str(sc)).nodes}
     d = derive(load_bridge("flexible"), "flexible", 100.0, 20.0)
-    assert got["plant"] == {"preset": "flexible", "rate_hz": 100.0, "duration_s": 20.0}
+    # and, one process per node, the plant waits at start for the recorder and the monitor
+    assert got["plant"] == {
+        "preset": "flexible",
+        "rate_hz": 100.0,
+        "duration_s": 20.0,
+        "startup_wait_for": "bag_recorder,monitor",
+    }
     assert got["tendon_a_left"]["omega_f_radps"] == d.omega_f_radps
     assert got["tendon_a_left"]["t0_n"] == d.dead_load_tension_n
     assert got["tendon_a_left"]["sin_phi"] == 0.5  # the node's own value wins

@@ -36,6 +36,7 @@ from bridge_bringup.scenario import (
     Scenario,
     ScenarioError,
     load_scenario,
+    without_recorder,
 )
 from bridge_graph.contract import (
     CABLES,
@@ -661,6 +662,8 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, _raise_interrupt)  # stop the graph cleanly on SIGTERM too
     faulthandler.register(signal.SIGUSR1)  # `kill -USR1 PID`: every thread's stack on stderr
+    if args.no_record:
+        without_recorder(scenario)
     runner = GraphRunner(
         scenario,
         run_dir.resolve(),

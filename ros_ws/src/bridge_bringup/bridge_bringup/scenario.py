@@ -36,8 +36,10 @@ Groupings: ``processes`` starts every node in an OS process of its own, as a dep
 ``loop_and_observers`` runs two node groups: the control loop (every node but the monitors) in
 one, the observers (the monitors, ``bridge_monitor monitor``, and the recorder) in the other,
 so that their callbacks never take the loop's thread; a lockstep plant there waits for the
-recorder (back-pressure) and, unless its ``startup_wait_for`` says otherwise, for the observers
-to subscribe before its first sample. The node groups need ``node_class`` for every node.
+recorder (back-pressure). In ``processes`` and ``loop_and_observers`` the plant, unless its
+``startup_wait_for`` says otherwise, waits for the recorder and the monitors to subscribe
+before its first sample.
+The node groups need ``node_class`` for every node.
 
 ``pkg://PACKAGE/PATH`` names a file installed under the package's share folder (or inside its
 Python package). Relative paths are taken from the scenario's folder.
@@ -107,6 +109,8 @@ class NodeSpec:
     params_files: list[str] = field(default_factory=list)
     remaps: dict[str, str] = field(default_factory=dict)
     arguments: list[str] = field(default_factory=list)
+    #: a plant whose startup_wait_for names the recorder by default (see without_recorder)
+    awaits_recorder: bool = False
 
     def ros_args(self) -> list[str]:
         """``--ros-args`` part of the command line: node name, parameter files, values, remaps."""
@@ -348,7 +352,7 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
     _share_ram_limits(nodes, given, where)
     _check_time_sources(nodes, given, where)
     record = bool(_optional(data, "record", bool, True, where))
-    if grouping == "loop_and_observers":
+    if grouping != "single_process":
         _await_observers(nodes, given, record)
     return Scenario(
         name=name,
@@ -415,14 +419,29 @@ def _share_ram_limits(nodes: list[NodeSpec], given: dict[str, dict[str, Any]], w
 
 
 def _await_observers(nodes: list[NodeSpec], given: dict[str, dict[str, Any]], record: bool) -> None:
-    """loop_and_observers: a plant that names no startup_wait_for waits at start for the
-    observers' group (the recorder, the monitors) on every sample topic, so that the bag and the
-    monitors get the run from sample 0 (the group comes up beside the loop, not inside it)."""
+    """loop_and_observers and processes: a plant that names no startup_wait_for waits at start
+    for the recorder and the monitors on every sample topic, so that the bag and the monitors
+    get the run from sample 0 (they come up beside the loop, not inside it: one process per
+    node, a bag of the main job once missed its first five samples)."""
     awaited = ([RECORDER_NODE] if record else []) + [n.name for n in nodes if is_observer(n)]
     for n in nodes:
         plant = (n.package, n.executable) == ("bridge_plant", "plant")
         if plant and awaited and "startup_wait_for" not in given[n.name]:
             n.parameters["startup_wait_for"] = ",".join(awaited)
+            n.awaits_recorder = record
+
+
+def without_recorder(scenario: Scenario) -> None:
+    """A run that records nothing (bridge-run --no-record): a plant that waits for the
+    recorder only by default (_await_observers) no longer does."""
+    for n in scenario.nodes:
+        if n.awaits_recorder:
+            rest = [w for w in n.parameters["startup_wait_for"].split(",") if w != RECORDER_NODE]
+            if rest:
+                n.parameters["startup_wait_for"] = ",".join(rest)
+            else:
+                del n.parameters["startup_wait_for"]
+            n.awaits_recorder = False
 
 
 def _check_time_sources(

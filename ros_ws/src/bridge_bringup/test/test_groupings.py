@@ -9,7 +9,12 @@ from pathlib import Path
 import pytest
 
 from bridge_bringup.runner import OBSERVER_GROUP, GraphRunner
-from bridge_bringup.scenario import ScenarioError, load_scenario, scenario_from_mapping
+from bridge_bringup.scenario import (
+    ScenarioError,
+    load_scenario,
+    scenario_from_mapping,
+    without_recorder,
+)
 
 STORM = load_scenario("storm")
 
@@ -68,3 +73,9 @@ def test_the_run_ends_with_a_node_of_the_loop(tmp_path: Path) -> None:
 def test_one_process_per_node_records_with_back_pressure(tmp_path: Path) -> None:
     cmds = commands(storm_as("processes"), tmp_path)
     assert "--progress" in cmds["recorder"] and len(cmds) == len(STORM.nodes) + 1
+    # and the plant waits at start for the recorder and the monitor on every sample topic
+    sc = scenario_from_mapping(storm_as("processes"), STORM.path)
+    plant = next(n for n in sc.nodes if n.name == "plant")
+    assert plant.parameters["startup_wait_for"] == "bag_recorder,monitor"
+    without_recorder(sc)  # bridge-run --no-record: no recorder to wait for
+    assert plant.parameters["startup_wait_for"] == "monitor"
