@@ -36,7 +36,6 @@ from bridge_bringup.scenario import (
     Scenario,
     ScenarioError,
     load_scenario,
-    without_recorder,
 )
 from bridge_graph.contract import (
     CABLES,
@@ -635,7 +634,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"bridge-run: error: {exc}", file=sys.stderr)
         return 2
     try:
-        scenario = load_scenario(args.scenario)
+        scenario = load_scenario(args.scenario, record=False if args.no_record else None)
     except ScenarioError as exc:
         print(f"bridge-run: error: {exc}", file=sys.stderr)
         return 2
@@ -662,12 +661,10 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, _raise_interrupt)  # stop the graph cleanly on SIGTERM too
     faulthandler.register(signal.SIGUSR1)  # `kill -USR1 PID`: every thread's stack on stderr
-    if args.no_record:
-        without_recorder(scenario)
     runner = GraphRunner(
         scenario,
         run_dir.resolve(),
-        record=scenario.record and not args.no_record,
+        record=scenario.record,
         report=scenario.report and not args.no_report,
         quiet=args.quiet,
         namespace=namespace,

@@ -38,8 +38,7 @@ one, the observers (the monitors, ``bridge_monitor monitor``, and the recorder) 
 so that their callbacks never take the loop's thread; a lockstep plant there waits for the
 recorder (back-pressure). In ``processes`` and ``loop_and_observers`` the plant, unless its
 ``startup_wait_for`` says otherwise, waits for the recorder and the monitors to subscribe
-before its first sample.
-The node groups need ``node_class`` for every node.
+before its first sample. The node groups need ``node_class`` for every node.
 
 ``pkg://PACKAGE/PATH`` names a file installed under the package's share folder (or inside its
 Python package). Relative paths are taken from the scenario's folder.
@@ -109,8 +108,6 @@ class NodeSpec:
     params_files: list[str] = field(default_factory=list)
     remaps: dict[str, str] = field(default_factory=dict)
     arguments: list[str] = field(default_factory=list)
-    #: a plant whose startup_wait_for names the recorder by default (see without_recorder)
-    awaits_recorder: bool = False
 
     def ros_args(self) -> list[str]:
         """``--ros-args`` part of the command line: node name, parameter files, values, remaps."""
@@ -235,8 +232,11 @@ def _resolve_parameter_paths(params: dict[str, Any], base: Path | None) -> dict[
     }
 
 
-def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
-    """Validate a parsed scenario; raise ScenarioError naming the key at fault."""
+def scenario_from_mapping(
+    data: Any, path: Path | None = None, record: bool | None = None
+) -> Scenario:
+    """Validate a parsed scenario; raise ScenarioError naming the key at fault. record: False
+    for a run that records nothing whatever the scenario says (bridge-run --no-record)."""
     where = str(path) if path else "scenario"
     if not isinstance(data, dict):
         raise ScenarioError(f"{where}: a scenario is a YAML mapping, got {type(data).__name__}")
@@ -351,7 +351,7 @@ def scenario_from_mapping(data: Any, path: Path | None = None) -> Scenario:
     given = {n.name: _check_and_derive(n, derived, f"{where}: nodes.{n.name}") for n in nodes}
     _share_ram_limits(nodes, given, where)
     _check_time_sources(nodes, given, where)
-    record = bool(_optional(data, "record", bool, True, where))
+    record = bool(_optional(data, "record", bool, True, where)) and record is not False
     if grouping != "single_process":
         _await_observers(nodes, given, record)
     return Scenario(
@@ -422,26 +422,12 @@ def _await_observers(nodes: list[NodeSpec], given: dict[str, dict[str, Any]], re
     """loop_and_observers and processes: a plant that names no startup_wait_for waits at start
     for the recorder and the monitors on every sample topic, so that the bag and the monitors
     get the run from sample 0 (they come up beside the loop, not inside it: one process per
-    node, a bag of the main job once missed its first five samples)."""
+    node, a bag of the main job once lacked five samples of the plant's topics)."""
     awaited = ([RECORDER_NODE] if record else []) + [n.name for n in nodes if is_observer(n)]
     for n in nodes:
         plant = (n.package, n.executable) == ("bridge_plant", "plant")
         if plant and awaited and "startup_wait_for" not in given[n.name]:
             n.parameters["startup_wait_for"] = ",".join(awaited)
-            n.awaits_recorder = record
-
-
-def without_recorder(scenario: Scenario) -> None:
-    """A run that records nothing (bridge-run --no-record): a plant that waits for the
-    recorder only by default (_await_observers) no longer does."""
-    for n in scenario.nodes:
-        if n.awaits_recorder:
-            rest = [w for w in n.parameters["startup_wait_for"].split(",") if w != RECORDER_NODE]
-            if rest:
-                n.parameters["startup_wait_for"] = ",".join(rest)
-            else:
-                del n.parameters["startup_wait_for"]
-            n.awaits_recorder = False
 
 
 def _check_time_sources(
@@ -514,8 +500,9 @@ def builtin_scenarios() -> dict[str, Path]:
     return {p.stem: p for p in sorted(folder.glob("*.yaml"))}
 
 
-def load_scenario(name_or_path: str) -> Scenario:
-    """Load a built-in scenario by name or a scenario file by path."""
+def load_scenario(name_or_path: str, record: bool | None = None) -> Scenario:
+    """Load a built-in scenario by name or a scenario file by path (record: as in
+    scenario_from_mapping)."""
     path = Path(name_or_path)
     if not path.is_file():
         builtin = builtin_scenarios()
@@ -530,4 +517,4 @@ def load_scenario(name_or_path: str) -> Scenario:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
         raise ScenarioError(f"{path}: not valid YAML: {exc}") from exc
-    return scenario_from_mapping(data, path.resolve())
+    return scenario_from_mapping(data, path.resolve(), record)

@@ -13,7 +13,6 @@ from bridge_bringup.scenario import (
     ScenarioError,
     load_scenario,
     scenario_from_mapping,
-    without_recorder,
 )
 
 STORM = load_scenario("storm")
@@ -77,5 +76,6 @@ def test_one_process_per_node_records_with_back_pressure(tmp_path: Path) -> None
     sc = scenario_from_mapping(storm_as("processes"), STORM.path)
     plant = next(n for n in sc.nodes if n.name == "plant")
     assert plant.parameters["startup_wait_for"] == "bag_recorder,monitor"
-    without_recorder(sc)  # bridge-run --no-record: no recorder to wait for
-    assert plant.parameters["startup_wait_for"] == "monitor"
+    quiet = scenario_from_mapping(storm_as("processes"), STORM.path, record=False)  # --no-record
+    plant = next(n for n in quiet.nodes if n.name == "plant")
+    assert not quiet.record and plant.parameters["startup_wait_for"] == "monitor"
