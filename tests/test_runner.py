@@ -223,7 +223,13 @@ def test_a_tendon_the_scenario_may_lose_is_reported_and_the_run_goes_on(tmp_path
     )
     proc, lines = start_connected_run(sc, tmp_path / "runs")
     try:
-        time.sleep(3.0)
+        # in the loop first: the plant's start-up waits for the recorder's subscriptions, so a
+        # fixed sleep after "graph connected" could kill the tendon before the first sample
+        log = only_run_dir(tmp_path / "runs") / "logs" / "tendon_a_left.log"
+        deadline = time.monotonic() + 60.0
+        while "-> ACTIVE" not in log.read_text() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        time.sleep(1.0)
         victims = [p for p in processes_mentioning("__node:=tendon_a_left") if p != proc.pid]
         assert victims, "".join(lines)
         for pid in victims:
