@@ -4,16 +4,17 @@ nothing.
 
 One graph serves the three ROS tests (module fixture): a discovery hub, the lockstep plant and
 the four tendons, three processes started with `bridge-tls` and one host bundle, on loopback.
-Once the loop runs, five intruders join at once, each a process that for INTRUDER_S seconds
-counts the plant's samples and sends a_left commands with the ram's QoS (tests/support/
-tls_peer.py). They differ only in their Fast DDS profile, all made by `intruder_profile` and
-pointed at the hub: plain TCP; TLS without a certificate; TLS with a certificate of another
-authority; TLS with an expired certificate of the graph's authority; and the positive control,
-TLS with a valid certificate of the graph's authority. None of them has the graph's
-OPENSSL_CONF, and the refused ones trust the graph's authority, so the refusal is the graph's.
-The control must get samples through and its commands to the plant, so a refusal is not a
-setup failure. (Fast DDS logs "using TCP transport without security" when a TLS setting fails;
-the test does not rely on what that means: the counts say what got through.)
+Once the loop runs, five intruders join, each a process that counts the plant's samples and
+sends a_left commands with the ram's QoS (tests/support/tls_peer.py). They differ only in their
+Fast DDS profile, all made by `intruder_profile` and pointed at the hub: the positive control,
+TLS with a valid certificate of the graph's authority; then, once the control has its first
+sample, four at once for INTRUDER_S seconds: plain TCP; TLS without a certificate; TLS with a
+certificate of another authority; TLS with an expired certificate of the graph's authority.
+None of them has the graph's OPENSSL_CONF, and the refused ones trust the graph's authority, so
+the refusal is the graph's. The control must get samples through and its commands to the plant,
+so a refusal is not a setup failure. (Fast DDS logs "using TCP transport without security" when
+a TLS setting fails; the test does not rely on what that means: the counts say what got
+through.)
 """
 
 from __future__ import annotations
@@ -39,17 +40,16 @@ REPO = Path(__file__).resolve().parents[4]
 #: The processes of the graph and the intruders: python -m support.tls_peer ROLE ...
 PEER = ["-m", "support.tls_peer"]
 BRIDGE_TLS = REPO / "ros_ws" / "bin" / "bridge-tls"
-#: How long the intruders run at least, s from their start (the control waits for its first
-#: sample); each must have tried for MIN_TRY_S, two of Fast DDS's 5 s TLS retries.
+#: How long the refused intruders run, s from their start, while the control runs on; each
+#: must have tried for MIN_TRY_S, two of Fast DDS's 5 s TLS retries.
 INTRUDER_S = 14.0
 MIN_TRY_S = 10.0
-#: How long the intruders go on after the control's first sample (its commands to arrive), s.
-AFTER_CONTROL_S = 3.0
 #: The plant's loop must run, and the control get its first sample, within this long, s.
 START_TIMEOUT_S = 60.0
 PLANT_RUNNING = "tls_peer: plant loop running"
 FIRST_SAMPLE = "tls_peer: intruder got a sample"
-INTRUDERS = ("control", "plain_tcp", "no_cert", "other_authority", "expired")
+REFUSED = ("plain_tcp", "no_cert", "other_authority", "expired")
+INTRUDERS = ("control", *REFUSED)
 
 
 def free_port() -> int:
@@ -233,14 +233,22 @@ def tls_run(tmp_path_factory: pytest.TempPathFactory) -> TlsRun:
         shm = {n: shm_files(pid) for n, pid in pids.items()}
         intruder_env = {k: v for k, v in base_env.items() if k != "OPENSSL_CONF"}
         intruder_env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SYSTEM_DEFAULT"  # no UDP, no SHM
-        for name, profile in _intruder_profiles(root, port, b).items():
+        profiles = _intruder_profiles(root, port, b)
+
+        def intrude(name: str) -> None:
             out = str(root / f"{name}.json")
             cmd = [sys.executable, *PEER, "intruder", "--name", name, "--out", out]
-            start(name, cmd, {**intruder_env, "FASTRTPS_DEFAULT_PROFILES_FILE": str(profile)})
-        started = time.monotonic()
+            env = {**intruder_env, "FASTRTPS_DEFAULT_PROFILES_FILE": str(profiles[name])}
+            start(name, cmd, env)
+
+        # the control first: refused intruders that retry can hold the hub's one TLS handshake
+        # at a time from a newcomer (README), which is not what the control is here to show
+        intrude("control")
         wait_for_line(procs["control"], FIRST_SAMPLE, START_TIMEOUT_S)  # checked by the tests
         mark("control_first_sample")
-        time.sleep(max(AFTER_CONTROL_S, started + INTRUDER_S - time.monotonic()))
+        for name in REFUSED:
+            intrude(name)
+        time.sleep(INTRUDER_S)
         for name in INTRUDERS:
             tls_cli.stop(procs[name], timeout_s=20.0)
         mark("intruders_done")
@@ -266,13 +274,25 @@ def tls_run(tmp_path_factory: pytest.TempPathFactory) -> TlsRun:
 pytestmark = pytest.mark.ros
 
 
+def _log_tails(logs: Path, names: tuple[str, ...] = ("hub", "control"), lines: int = 15) -> str:
+    """The last `lines` lines of the stderr logs of `names`, for a failure's message."""
+    tails = []
+    for name in names:
+        path = logs / f"{name}.log"
+        text = path.read_text(errors="replace").splitlines() if path.exists() else ["(no log)"]
+        tails.append(f"--- {name}.log ---\n" + "\n".join(text[-lines:]))
+    return "\n".join(tails)
+
+
 def _refused(run: TlsRun, name: str) -> None:
     """`name` got no sample of the plant's topics and none of its commands reached the plant,
     while the control, the same intruder with a valid certificate, got both."""
     control, intruder = run.intruders["control"], run.intruders[name]
     assert intruder["sent"] > 0 and control["sent"] > 0
     assert intruder["ran_s"] >= MIN_TRY_S, intruder  # time for two TLS retries
-    assert min(control["samples"].values()) > 0, control  # the positive control got through
+    # the positive control got through, and ran on while the refused intruders tried
+    assert min(control["samples"].values()) > 0, (control, _log_tails(run.logs))
+    assert control["ran_s"] >= INTRUDER_S, control
     got = run.plant["intruder_commands"]
     assert got.get("control", 0) > 0 and run.plant["guard_trips"]["a_left"] > 0, run.plant
     assert sum(intruder["samples"].values()) == 0, (name, intruder)
