@@ -19,7 +19,8 @@ plant applied its commands whatever their stamps. Now:
 - 2 s behind (b_left): the tendon controls (a lag cannot tell a late sample from a clock
   behind; its diagnostic shows the lag, stamp_lag_s about 2 s); the ram refuses its commands as
   2 s stale, and says so; neutral;
-- no offset (b_right): controlled as usual through the relay, its ram moving.
+- no offset (b_right): controlled as usual through the relay, its ram moving (at most one
+  command in a hundred refused as late, a loaded host's realtime tail).
 
 One seeded case (Bridge 2 at 40 m/s, seed 5), about 30 s.
 """
@@ -180,6 +181,11 @@ def test_a_sensor_clock_off_is_a_stated_fault_and_the_ram_stays_at_neutral(
         figures[f"stale_commands_{c}"] = int(plant[f"stale_commands_{c}"])
     # no offset: controlled through the relay as usual, its ram moving
     assert _tendon(diags, "b_right")["values"]["mode"] == "ACTIVE"
-    assert plant["stale_commands_b_right"] == "0" and plant["ram_guard_b_right"] == "follow"
+    assert plant["ram_guard_b_right"] == "follow", plant
+    # realtime on a loaded host: a command may miss ram_max_command_age_s (0.1 s) now and then
+    # and is refused like any stale one (1 of about 1200 once in CI); the clocks off, every one
+    stale = int(plant["stale_commands_b_right"])
+    assert stale <= len(steps) // 100, (stale, len(steps))
+    figures["stale_commands_b_right"] = stale
     assert max(abs(s) for s in rams["b_right"]) > 1e-4
     print(f"\nclock offsets: {json.dumps(figures)}")
