@@ -20,6 +20,7 @@ fresh monitor gives the same MonitorStatus messages as the live run.
 
 from __future__ import annotations
 
+import copy
 import heapq
 import math
 from collections import deque
@@ -43,6 +44,7 @@ from bridge_monitor.identification import (
     IdentificationResult,
     SSIConfig,
     StreamingIdentifier,
+    deck_channels,
     identify,
 )
 from bridge_monitor.offload import IDENTIFY_LAG_S, Offload, Pending, known
@@ -196,6 +198,9 @@ class MonitorCore:
         self.result: IdentificationResult | None = None
         self.prediction: FlutterPrediction = self.predictor.predict()
         self._t_ident = -math.inf
+        # lookahead: the identifier fed ahead of self.ident, and its last identification's time
+        self._ahead: StreamingIdentifier | None = None
+        self._ahead_t_ident = -math.inf
         self._t_first_deck: float | None = None
         self._tension = dict.fromkeys(CABLES, math.nan)
         self._slack_now = dict.fromkeys(CABLES, False)
@@ -246,7 +251,7 @@ class MonitorCore:
         if self._t_first_deck is None:
             self._t_first_deck = t_s
         self.ident.add(t_s, np.array([[0.5 * (z_left_m + z_right_m), z_left_m - z_right_m]]))
-        if t_s - self._t_ident >= self.cfg.identify_period_s - 1e-9:
+        if self._ident_due(t_s, self._t_ident):
             self._t_ident = t_s
             self._identify(t_s)
         while self._updates and self._updates[0].due_s <= t_s + 1e-9:
@@ -320,7 +325,7 @@ class MonitorCore:
                 due = n
             else:  # the next sample whose deck sample runs the identification or takes an
                 # update's result
-                late = t[a:] - self._t_ident >= self.cfg.identify_period_s - 1e-9
+                late = self._ident_due(t[a:], self._t_ident)
                 if self._updates:
                     late |= t[a:] >= self._updates[0].due_s - 1e-9
                 due = a + int(np.argmax(late)) if late.any() else n
@@ -378,7 +383,7 @@ class MonitorCore:
         self.deck.add_block(t, z)
         if self._t_first_deck is None:
             self._t_first_deck = float(t[0])
-        self.ident.add(float(t[0]), np.column_stack([0.5 * (z[:, 0] + z[:, 1]), z[:, 0] - z[:, 1]]))
+        self.ident.add(float(t[0]), deck_channels(z[:, 0], z[:, 1]))
         # wind
         self.wind.add_block(t, b.wind_mps.reshape(-1, 1))
         # commands: modes, then the power of each sample whose four tensions are known
@@ -388,11 +393,50 @@ class MonitorCore:
         if ok.any():
             self.power.add_block(t[ok], b.tension_n[ok], b.ram_velocity_mps[ok])
 
+    def _ident_due(self, t_s: Any, t_ident_s: float) -> Any:
+        """Whether a deck sample at t_s (s; a float or an array) runs the identification, the
+        last one having run at t_ident_s."""
+        return t_s - t_ident_s >= self.cfg.identify_period_s - 1e-9
+
+    def _filled(self, ident: StreamingIdentifier) -> bool:
+        """Whether `ident` holds enough of the window for an identification."""
+        filled = ident.n_available / max(1.0, self.cfg.window_s * ident.fs_hz)
+        return bool(filled >= self.cfg.min_fill_fraction)
+
+    def lookahead(self, t_s: np.ndarray, z_m: np.ndarray) -> None:
+        """Deck samples that the core will be given later (stamps t_s s, (n, 2) edge
+        deflections z_m m), in order, each once, and after every deck sample given here or
+        to the add calls before: the output-only identifications they will run are started now
+        (Offload.prefetch), so that their results are ready when those samples come. Nothing
+        reported changes: a submit takes a prefetched result only for the same window, bit for
+        bit. Does nothing inline, or with a closed-loop identifier set up (its dither turns the
+        output-only updates off while the tendons control)."""
+        if self.offload.kind == "inline" or self.cl_ident.spec is not None:
+            return
+        if self._ahead is None:
+            self._ahead = copy.deepcopy(self.ident)
+            self._ahead_t_ident = self._t_ident
+        ident = self._ahead
+        t = np.asarray(t_s, dtype=float)
+        y = deck_channels(z_m[:, 0], z_m[:, 1])
+        a, n = 0, t.size
+        while a < n:
+            late = self._ident_due(t[a:], self._ahead_t_ident)
+            if not late.any():
+                ident.add(float(t[a]), y[a:])
+                return
+            due = a + int(np.argmax(late))
+            ident.add(float(t[a]), y[a : due + 1])
+            self._ahead_t_ident = float(t[due])
+            args = ident.update_args() if self._filled(ident) else None
+            if args is not None:
+                self.offload.prefetch(identify, *args)
+            a = due + 1
+
     def _identify(self, t_s: float) -> None:
         """Submit the update of the window ending at t_s (its result is taken at t_s +
         identify_lag_s)."""
-        filled = self.ident.n_available / max(1.0, self.cfg.window_s * self.ident.fs_hz)
-        if filled < self.cfg.min_fill_fraction:
+        if not self._filled(self.ident):
             return
         output_only = closed_check = None
         check_reason = "control off or no dither"

@@ -1,12 +1,13 @@
 """Benchmark: cost of `bridge-sim --bag` against the same run without a bag, and of the report.
 
     python ros_ws/src/bridge_bringup/benchmarks/bench_sim_bag.py [--duration 1200] [--rate 200]
-        [--sensor none|acceleration|...] [--no-report]
+        [--sensor none|acceleration|...] [--workers 2,0] [--no-report]
 
 Prints, measured in the same run: the simulator alone (step engine, the engine `--bag` uses:
 the baseline; and the block engine `bridge-sim` picks for a passive run without a bag), the
 same run written as a bag with /bridge/monitor/status every 1 s (what `bridge-sim --bag`
-writes by default) and without it, each as x real time (simulated s per wall s, the whole
+writes by default), once per --workers entry (the identification's worker processes; 0:
+inline), and without the status, each as x real time (simulated s per wall s, the whole
 call: simulation, encoding, writing, closing) and as a ratio of its wall time to the
 baseline's, the overhead per sample and per message, the bag size, and bridge-report's time on
 the bag. The load average before and after. Not a test (no assertions); the figures depend on
@@ -33,6 +34,7 @@ def _load() -> str:
 def main() -> None:
     from bridge_bringup.sim_bag import run_to_bag
     from bridge_monitor import report_cli
+    from bridge_monitor.offload import PREFETCH_WORKERS
     from bridge_plant.bridge import load_bridge
     from bridge_plant.simulator import run_simulation
 
@@ -43,6 +45,12 @@ def main() -> None:
     p.add_argument("--wind", type=float, default=40.0, help="mean wind, m/s")
     p.add_argument("--bridge", default="flexible")
     p.add_argument("--no-report", action="store_true", help="leave out bridge-report")
+    p.add_argument(
+        "--workers",
+        type=lambda text: [int(w) for w in text.split(",")],
+        default=[PREFETCH_WORKERS, 0],
+        help="the --bag-workers to time with the status on, comma-separated (default 2,0)",
+    )
     a = p.parse_args()
     b = load_bridge(a.bridge)
     kw = {"sensor": a.sensor, "seed": 1, "rate_hz": a.rate}
@@ -64,13 +72,17 @@ def main() -> None:
     row("no bag, step engine (the baseline)", base, None)
     with tempfile.TemporaryDirectory() as tmp:
         bag = None
-        for label, period in (
-            ("--bag (monitor status every 1 s, default)", 1.0),
-            ("--bag --bag-monitor-period 0", 0.0),
-        ):
-            bag = Path(tmp) / f"bag{period:g}"
+        runs = [
+            (f"--bag --bag-workers {w}" + (" (default)" if w == PREFETCH_WORKERS else ""), 1.0, w)
+            for w in a.workers
+        ]
+        runs.append(("--bag --bag-monitor-period 0", 0.0, 0))
+        for i, (label, period, workers) in enumerate(runs):
+            bag = Path(tmp) / f"bag{i}"
             t0 = time.perf_counter()
-            _, rep = run_to_bag(b, a.wind, a.duration, bag, monitor_period_s=period, **kw)
+            _, rep = run_to_bag(
+                b, a.wind, a.duration, bag, monitor_period_s=period, identify_workers=workers, **kw
+            )
             wall = time.perf_counter() - t0
             extra = wall - base
             row(
@@ -81,7 +93,7 @@ def main() -> None:
                 f"{1e9 * extra / rep.message_count:5.0f} ns/message; {rep.message_count} "
                 f"messages, {rep.size_bytes / 1e6:.0f} MB",
             )
-        if not a.no_report:
+        if not a.no_report and bag is not None:
             t0 = time.perf_counter()
             report_cli.make_report(bag, str(Path(tmp) / "report"))
             wall = time.perf_counter() - t0

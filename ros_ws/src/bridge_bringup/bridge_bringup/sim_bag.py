@@ -34,8 +34,16 @@ messages of a sample are kept as numbers in a row buffer and encoded a block of 
 time with numpy (FixedCdr.pack_rows), their MCAP records and chunks built in bulk
 (BagWriter.write_rows); the monitor is fed the same rows (MonitorCore.add_samples). The file
 is byte for byte what one BagWriter.write per message gives (tested); chunks close by size
-only, so a run's bag does not depend on how fast it was written. Cost: BENCHMARKS.md,
-"Simulated bags".
+only, so a run's bag does not depend on how fast it was written.
+
+The monitor's identification updates (an SSI of some 20 ms once a second of sample time, from
+the window's half-fill on) are most of a long run's cost. With `identify_workers` (default
+bridge_monitor.offload.PREFETCH_WORKERS) they run on worker processes: the samples wait
+LOOKAHEAD_S of sample time in a delay line (_DelayLine) between the simulation and the
+writer, the monitor's lookahead (MonitorCore.lookahead) starts the updates of the samples on
+their way, and when the samples reach the monitor it takes those results (the same window,
+compared bit for bit). The bag is the same, byte for byte, with any number of workers (tested).
+Cost: BENCHMARKS.md, "Simulated bags".
 
 No rclpy import.
 """
@@ -78,6 +86,7 @@ from bridge_monitor import bag_types, bag_writer
 from bridge_monitor.bag_types import graph_topic_type as msgtype
 from bridge_monitor.closed_loop_id import law_from_tendon_config
 from bridge_monitor.monitor_core import MonitorConfig, MonitorCore, SampleBlock
+from bridge_monitor.offload import PREFETCH_WORKERS, Offload
 from bridge_plant.bridge import Bridge
 from bridge_plant.derived import mode_frequencies_hz
 from bridge_plant.modal import ROW_ACC, ROW_DISP, ROW_DT, ROW_VZ, ROW_Z
@@ -89,6 +98,11 @@ from bridge_plant.wind import WindSchedule
 
 #: How often the plant's diagnostics are written, s of sample time (the node: once a wall second).
 PLANT_DIAG_PERIOD_S = 1.0
+#: How far, s of sample time, the simulation runs ahead of the bag and the monitor when the
+#: updates run on workers: the updates of the samples on their way are under way meanwhile.
+LOOKAHEAD_S = 20.0
+#: Samples given to the monitor's lookahead at a time.
+LOOKAHEAD_BLOCK = 256
 
 
 class SimBagError(Exception):
@@ -236,13 +250,16 @@ class FixedCdr:
 
 @dataclass
 class BagWriteReport:
-    """What was written: bag folder, message counts per topic, size (bytes), wall time (s)."""
+    """What was written: bag folder, message counts per topic, size (bytes), wall time (s);
+    the monitor's identification updates, and how many of them its lookahead had started."""
 
     path: Path
     counts: dict[str, int] = field(default_factory=dict)
     size_bytes: int = 0
     samples: int = 0
     wall_s: float = 0.0
+    identify_updates: int = 0
+    identify_prefetched: int = 0
 
     @property
     def message_count(self) -> int:
@@ -261,6 +278,18 @@ _N_COLUMNS = 44
 _SAMPLE_COLUMNS = _CMD_S  # what write_sample fills (and _T)
 #: Rows (samples) buffered before they are encoded and written in one go.
 ROW_BLOCK = 2048
+
+
+def plant_row(plant: Plant, r: np.ndarray) -> None:
+    """Fill row r (SimBagWriter's layout) with the plant's sample: its sample columns and _T,
+    read from the plant's output vector (the numbers of Plant.outputs())."""
+    y = plant.y_measured
+    r[_DISP:_TENSION] = y[ROW_DISP.start : ROW_ACC.stop]
+    r[_TENSION:_SLACK] = plant.t0_n + y[ROW_DT]
+    r[_SLACK:_DECK] = plant.slack_flags()
+    r[_DECK:_WIND] = y[ROW_Z.start : ROW_VZ.stop]
+    r[_WIND:_CMD_S] = plant.wind_now()
+    r[_T] = plant.t_s
 
 
 class SimBagWriter:
@@ -391,18 +420,24 @@ class SimBagWriter:
     def write_plant_sample(self, plant: Plant, stamp_ns: int) -> None:
         """write_sample(plant.outputs(), stamp_ns), the same numbers read from the plant's
         output vector without building PlantOutputs (the per-sample cost of a long run)."""
+        plant_row(plant, self.rows[self._sample_slot(stamp_ns)])
+        self._sampled()
+
+    def write_sample_row(self, stamp_ns: int, row: np.ndarray) -> None:
+        """write_sample from a row of this buffer's layout (its sample columns and _T, as
+        plant_row fills them)."""
+        r = self.rows[self._sample_slot(stamp_ns)]
+        r[:_SAMPLE_COLUMNS] = row[:_SAMPLE_COLUMNS]
+        r[_T] = row[_T]
+        self._sampled()
+
+    def _sample_slot(self, stamp_ns: int) -> int:
         if self._partial:
             raise SimBagError("write_sample twice without write_commands")
-        i = self.n_rows
-        r = self.rows[i]
-        y = plant.y_measured
-        self.stamps[i] = stamp_ns
-        r[_DISP:_TENSION] = y[ROW_DISP.start : ROW_ACC.stop]
-        r[_TENSION:_SLACK] = plant.t0_n + y[ROW_DT]
-        r[_SLACK:_DECK] = plant.slack_flags()
-        r[_DECK:_WIND] = y[ROW_Z.start : ROW_VZ.stop]
-        r[_WIND:_CMD_S] = plant.wind_now()
-        r[_T] = plant.t_s
+        self.stamps[self.n_rows] = stamp_ns
+        return self.n_rows
+
+    def _sampled(self) -> None:
         self._partial = True
         self.samples += 1
         if not self.bulk:
@@ -413,11 +448,46 @@ class SimBagWriter:
     ) -> None:
         """The four tendons' answers (S m, dS/dt m/s, mode, dither m) to the sample stamped
         stamp_ns (the last one written)."""
+        i = self._answer_slot(stamp_ns)
+        s, v, mode, dither = zip(*commands, strict=True)
+        self.rows[i, _CMD_S:_T] = (*s, *v, *mode, *dither)
+        self._answered(i)
+
+    def write_commands_row(self, stamp_ns: int, row: np.ndarray) -> None:
+        """write_commands from a row of this buffer's layout (its command columns)."""
+        i = self._answer_slot(stamp_ns)
+        self.rows[i, _CMD_S:_T] = row[_CMD_S:_T]
+        self._answered(i)
+
+    def write_rows(self, stamps_ns: np.ndarray, rows: np.ndarray) -> None:
+        """Complete samples (rows of this buffer's layout, stamps in ns): what write_sample_row
+        and write_commands_row give them one by one, a block at a time."""
+        if self._partial:
+            raise SimBagError("write_rows between write_sample and write_commands")
+        if not self.bulk:
+            for stamp, row in zip(stamps_ns.tolist(), rows, strict=True):
+                self.write_sample_row(stamp, row)
+                self.write_commands_row(stamp, row)
+            return
+        a, n = 0, len(stamps_ns)
+        while a < n:
+            i = self.n_rows
+            m = min(n - a, ROW_BLOCK - i)
+            self.stamps[i : i + m] = stamps_ns[a : a + m]
+            self.rows[i : i + m] = rows[a : a + m]
+            self.n_rows += m
+            self.samples += m
+            a += m
+            if self.n_rows == ROW_BLOCK:
+                self.flush()
+
+    def _answer_slot(self, stamp_ns: int) -> int:
         i = self.n_rows
         if not self._partial or stamp_ns != self.stamps[i]:
             raise SimBagError("write_commands answers the sample written last")
-        s, v, mode, dither = zip(*commands, strict=True)
-        self.rows[i, _CMD_S:_T] = (*s, *v, *mode, *dither)
+        return i
+
+    def _answered(self, i: int) -> None:
         self._partial = False
         if self._partial_written:  # its sample is in the bag: the commands follow it now
             self._partial_written = False
@@ -580,10 +650,13 @@ def _write_laws(writer: SimBagWriter, stamp_ns: int, tendons: Sequence[Any]) -> 
 class _Monitor:
     """bridge_monitor's MonitorCore fed with the samples, as the monitor node feeds it."""
 
-    def __init__(self, bridge: Bridge, rate_hz: float, period_s: float, window_s: float) -> None:
+    def __init__(
+        self, bridge: Bridge, rate_hz: float, period_s: float, window_s: float, offload: Offload
+    ) -> None:
         expected = mode_frequencies_hz(bridge)
         self.core = MonitorCore(
-            MonitorConfig(expected_hz=expected, deck_rate_hz=rate_hz, window_s=window_s)
+            MonitorConfig(expected_hz=expected, deck_rate_hz=rate_hz, window_s=window_s),
+            offload,
         )  # node defaults
         self.period_ns = s_to_stamp_ns(period_s)
         self.next_ns = self.period_ns
@@ -627,6 +700,113 @@ class _Monitor:
         ]
 
 
+class _DelayLine:
+    """The simulated samples on their way to the bag and the monitor, `depth` samples (at
+    least LOOKAHEAD_BLOCK) behind the simulation, taken a block of LOOKAHEAD_BLOCK at a time:
+    with `look`, the monitor's lookahead is given each block, to start the identification
+    updates of those samples on the workers while the bag is written. What is written, and in
+    which order, does not depend on the depth: per sample, its sample's messages, the tendons'
+    laws with the first one, its commands, the monitor's status and diagnostics when due, the
+    plant's diagnostics when due. The samples between two of those events go to the writer
+    as one block."""
+
+    def __init__(
+        self, writer: SimBagWriter, monitor: _Monitor | None, depth: int, look: bool
+    ) -> None:
+        self.writer, self.monitor, self.look = writer, monitor, look and monitor is not None
+        self.depth = max(LOOKAHEAD_BLOCK, depth)
+        cap = self.depth + LOOKAHEAD_BLOCK + 1
+        self.stamps = np.zeros(cap, dtype=np.int64)
+        self.rows = np.zeros((cap, _N_COLUMNS))
+        self.made = self.written = 0  # samples simulated, written
+        self.taken = 0  # samples taken as blocks (given to the lookahead with look)
+        self._laws: dict[int, Sequence[Any]] = {}
+        self._diagnostics: dict[int, tuple[int, str, str, str, dict[str, str]]] = {}
+
+    def row(self, stamp_ns: int) -> np.ndarray:
+        """The row of the next sample (stamp stamp_ns) to fill: plant_row, then its commands."""
+        i = self.made % self.rows.shape[0]
+        self.stamps[i] = stamp_ns
+        row: np.ndarray = self.rows[i]
+        return row
+
+    def laws_with_this_sample(self, tendons: Sequence[Any]) -> None:
+        self._laws[self.made] = tendons
+
+    def diagnostic_after_this_sample(self, diag: tuple[int, str, str, str, dict[str, str]]) -> None:
+        self._diagnostics[self.made] = diag
+
+    def done(self) -> None:
+        """The row is filled: every LOOKAHEAD_BLOCK samples, take them (look ahead at them)
+        and write what is depth samples old."""
+        self.made += 1
+        if self.made - self.taken >= LOOKAHEAD_BLOCK:
+            self._take()
+            self._write_upto(self.made - self.depth)
+
+    def drain(self) -> None:
+        """Write every sample still on its way."""
+        self._take()
+        self._write_upto(self.made)
+
+    def _ring(self, a: int, b: int) -> np.ndarray:
+        """Ring indices of samples a .. b - 1."""
+        return np.arange(a, b) % self.rows.shape[0]
+
+    def _take(self) -> None:
+        if self.look and self.monitor is not None and self.taken < self.made:
+            rows = self.rows[self._ring(self.taken, self.made)]
+            self.monitor.core.lookahead(rows[:, _T], rows[:, _DECK : _DECK + 2])
+        self.taken = self.made
+
+    def _write_upto(self, end: int) -> None:
+        """Write samples up to end - 1: the runs without an event as blocks, the others one by
+        one."""
+        while self.written < end:
+            k = self.written
+            event = self._next_event(k, end)
+            if event > k:
+                idx = self._ring(k, event)
+                self.writer.write_rows(self.stamps[idx], self.rows[idx])
+                self.written = event
+            if event < end:
+                self._write_one(event)
+
+    def _next_event(self, k: int, end: int) -> int:
+        """The first sample from k on (end if none before it) with laws, plant diagnostics or
+        a monitor status."""
+        first = end
+        if self._laws:
+            first = min(first, min(self._laws))
+        if self._diagnostics:
+            first = min(first, min(self._diagnostics))
+        if self.monitor is not None and first > k:
+            due = self.stamps[self._ring(k, first)] >= self.monitor.next_ns
+            if due.any():
+                first = k + int(np.argmax(due))
+        return max(k, first)
+
+    def _write_one(self, k: int) -> None:
+        i = k % self.rows.shape[0]
+        row, stamp = self.rows[i], int(self.stamps[i])
+        writer, monitor = self.writer, self.monitor
+        writer.write_sample_row(stamp, row)
+        tendons = self._laws.pop(k, None)
+        if tendons is not None:
+            _write_laws(writer, stamp, tendons)
+            if monitor is not None:
+                monitor.set_laws(tendons)
+        writer.write_commands_row(stamp, row)
+        if monitor is not None and monitor.due(stamp):
+            writer.flush()  # the monitor has every sample up to this one
+            writer.write_status(stamp, monitor.core.status())
+            writer.write_diagnostics(stamp, monitor.diagnostics())
+        diag = self._diagnostics.pop(k, None)
+        if diag is not None:
+            writer.write_diagnostics(stamp, [diag])
+        self.written = k + 1
+
+
 def run_to_bag(
     bridge: Bridge,
     wind: WindSchedule | float,
@@ -644,6 +824,7 @@ def run_to_bag(
     monitor_window_s: float = 600.0,
     progress: Callable[[float, float], None] | None = None,
     sensor_noise: SensorNoiseConfig | None = None,
+    identify_workers: int = PREFETCH_WORKERS,
 ) -> tuple[SimResult, BagWriteReport]:
     """Simulate duration_s seconds (step engine) and write every sample to the bag folder `bag`.
 
@@ -651,14 +832,21 @@ def run_to_bag(
     engine="step")` with the same arguments (tested number for number).
     monitor_period_s: sample-time period of /bridge/monitor/status (s); 0 writes no status.
     monitor_window_s: the monitor's sliding window (s). sensor_noise: the plant's sensor noise
-    (None = off). Raises SimBagError when the bag cannot
-    be written (e.g. it exists), ValueError for bad run parameters.
+    (None = off). identify_workers: worker processes for the monitor's identification updates,
+    started LOOKAHEAD_S of sample time ahead of the bag (0: inline, no lookahead); the bag is
+    the same either way. The workers are forkserver processes, which import the caller's main
+    module: a script that calls this keeps its top level under `if __name__ == "__main__":`.
+    Raises SimBagError when the bag cannot be written (e.g. it exists),
+    ValueError for bad run parameters.
     """
     check_run_arguments(duration_s, warmup_s)  # before the bag is created
     if not (monitor_period_s >= 0.0 and math.isfinite(monitor_period_s)):
         raise ValueError(f"monitor period must be >= 0 s, got {monitor_period_s}")
+    if identify_workers < 0:
+        raise ValueError(f"identify workers must be >= 0, got {identify_workers}")
+    offload = Offload("process", identify_workers) if identify_workers else Offload()
     monitor = (
-        _Monitor(bridge, rate_hz, monitor_period_s, monitor_window_s)
+        _Monitor(bridge, rate_hz, monitor_period_s, monitor_window_s, offload)
         if monitor_period_s > 0
         else None
     )
@@ -669,17 +857,23 @@ def run_to_bag(
     passive: bool | None = None  # known at the first sample
     last_plant: Plant | None = None  # the plant of the last sample written
     writer = SimBagWriter(bag, bridge, on_rows=None if monitor is None else monitor.add_rows)
+    ahead = monitor is not None and offload.kind != "inline"
+    depth = round(LOOKAHEAD_S * rate_hz) if ahead else 0
+    if ahead and monitor is not None:
+        cfg = monitor.core.cfg
+        if duration_s >= cfg.min_fill_fraction * cfg.window_s - LOOKAHEAD_S:
+            offload.start(background=True)  # the run will identify: the workers are ready then
+    line = _DelayLine(writer, monitor, depth, look=ahead)
 
     def write(k: int, plant: Plant, tendons: Sequence[Any], strokes: list[float]) -> None:
         nonlocal next_diag, passive, last_plant
         stamp = sample_stamp_ns(k, rate_hz)
-        writer.write_plant_sample(plant, stamp)
+        row = line.row(stamp)
+        plant_row(plant, row)
         if passive is None:
             passive = all(getattr(t, "passive", False) for t in tendons)
             if not passive:
-                _write_laws(writer, stamp, tendons)
-                if monitor is not None:
-                    monitor.set_laws(tendons)
+                line.laws_with_this_sample(tendons)
         if passive:
             cmds = zero_cmds
         else:
@@ -699,14 +893,12 @@ def run_to_bag(
                 else:  # the ideal stand-in: held-ram mean velocity
                     cmds.append((s, (s - s_prev[c]) * rate_hz, MODE_ACTIVE, 0.0))
                 s_prev[c] = s
-        writer.write_commands(stamp, cmds)
-        if monitor is not None and monitor.due(stamp):
-            writer.flush()  # the monitor has every sample up to this one
-            writer.write_status(stamp, monitor.core.status())
-            writer.write_diagnostics(stamp, monitor.diagnostics())
+        sv, vv, mv, dv = zip(*cmds, strict=True)
+        row[_CMD_S:_T] = (*sv, *vv, *mv, *dv)
         if stamp >= next_diag:
-            writer.write_diagnostics(stamp, [_plant_diagnostic(plant)])
+            line.diagnostic_after_this_sample(_plant_diagnostic(plant))
             next_diag += diag_ns
+        line.done()
         last_plant = plant
 
     try:
@@ -728,12 +920,16 @@ def run_to_bag(
                 dither=dither,
                 sensor_noise=sensor_noise,
             )
+            line.drain()
             # the end: the plant's final diagnostics (ERROR after a divergence), as the node's
             if last_plant is not None:
                 stamp = sample_stamp_ns(res.steps, rate_hz)
                 writer.write_diagnostics(stamp, [_plant_diagnostic(last_plant)])
     except bag_types.BagError as exc:  # a write error (disk full): the bag is closed
         raise SimBagError(str(exc)) from None
+    finally:
+        offload.close()
     rep = writer.report()
     rep.wall_s = res.wall_s
+    rep.identify_updates, rep.identify_prefetched = offload.submitted, offload.prefetch_hits
     return res, rep

@@ -26,6 +26,7 @@ import sys  # noqa: E402
 from typing import NoReturn  # noqa: E402
 
 from bridge_graph.schema import SchemaError  # noqa: E402
+from bridge_monitor.offload import PREFETCH_WORKERS  # noqa: E402
 from bridge_plant.bridge import PresetError, load_bridge  # noqa: E402
 from bridge_plant.schema import PLANT  # noqa: E402
 from bridge_plant.sensors import PRESETS, SensorNoiseConfig  # noqa: E402
@@ -56,6 +57,16 @@ def _nonneg(text: str) -> float:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
     if not (v >= 0 and math.isfinite(v)):
         raise argparse.ArgumentTypeError(f"must be a number >= 0, got {text}")
+    return v
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {text}")
     return v
 
 
@@ -157,6 +168,15 @@ def build_parser() -> argparse.ArgumentParser:
         "(0 = no status topic; default 1)",
     )
     p.add_argument(
+        "--bag-workers",
+        type=_nonneg_int,
+        default=PREFETCH_WORKERS,
+        metavar="N",
+        help="with --bag: worker processes that run the monitor's identification updates "
+        "ahead of the bag (0 = inline; the bag is the same; default "
+        f"{PREFETCH_WORKERS})",
+    )
+    p.add_argument(
         "--bag-monitor-window",
         type=_positive,
         default=600.0,
@@ -221,6 +241,7 @@ def main(argv: list[str] | None = None) -> int:
                     dither=args.dither,
                     monitor_period_s=args.bag_monitor_period,
                     monitor_window_s=args.bag_monitor_window,
+                    identify_workers=args.bag_workers,
                     progress=tty_progress(sys.stderr),
                     sensor_noise=noise,
                 )

@@ -442,6 +442,35 @@ def test_bulk_writing_gives_the_file_message_by_message_writing_gives(
     assert len(_mcap_chunk_indexes(a)) >= 3
 
 
+def test_the_identification_on_workers_ahead_of_the_bag_gives_the_same_bag(
+    tmp_path, bridge, monkeypatch
+):
+    """identify_workers: the monitor's updates run on worker processes, started by its
+    lookahead while the samples wait to be written; the bag is byte for byte the inline
+    one's, and every update was one the lookahead had started. Seeded: a closed-loop run of
+    150 s at 50 Hz with a 240 s window (updates from 120 s on), the samples 250 behind the
+    simulation (a ring of 251 rows), looked ahead at 64 at a time."""
+    from bridge_bringup import sim_bag
+
+    monkeypatch.setattr(sim_bag, "ROW_BLOCK", 37)
+    monkeypatch.setattr(sim_bag, "LOOKAHEAD_S", 5.0)
+    monkeypatch.setattr(sim_bag, "LOOKAHEAD_BLOCK", 64)
+    kw = dict(sensor="acceleration", seed=SEED, rate_hz=50.0, monitor_window_s=240.0)
+    reps = {}
+    for workers in (0, 2):
+        path = tmp_path / str(workers) / "run"
+        _, reps[workers] = run_to_bag(bridge, WIND, 150.0, path, identify_workers=workers, **kw)
+    assert reps[0].identify_prefetched == 0 and reps[0].identify_updates >= 25
+    assert reps[2].identify_prefetched == reps[2].identify_updates == reps[0].identify_updates
+    (a,) = (tmp_path / "0" / "run").glob("*.mcap")
+    (b,) = (tmp_path / "2" / "run").glob("*.mcap")
+    assert a.read_bytes() == b.read_bytes()
+    meta = "metadata.yaml"
+    assert (a.parent / meta).read_text() == (b.parent / meta).read_text()
+    with pytest.raises(ValueError, match="identify workers must be >= 0"):
+        run_to_bag(bridge, WIND, 1.0, tmp_path / "x", identify_workers=-1)
+
+
 def _mcap_chunk_indexes(path):
     """The chunk index records of an MCAP file's summary (one per chunk)."""
     from mcap.reader import make_reader
