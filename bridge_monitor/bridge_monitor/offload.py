@@ -26,7 +26,10 @@ Plain module: no ROS import.
 from __future__ import annotations
 
 import multiprocessing
+import os
+import select
 import threading
+import time
 from collections.abc import Callable
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -150,8 +153,8 @@ class Offload:
         return ProcessPoolExecutor(
             max_workers=self.workers,
             mp_context=ctx,
-            initializer=_use_blas_threads,
-            initargs=(blas_threads(),),
+            initializer=_init_worker,
+            initargs=(blas_threads(), os.getpid()),
         )
 
     def worker_pids(self) -> list[int]:
@@ -222,6 +225,35 @@ def blas_threads() -> dict[str, int]:
 
 
 _limits: list[Any] = []  # the worker's BLAS limits, kept for its lifetime
+
+
+def _init_worker(threads: dict[str, int], caller_pid: int) -> None:
+    """A worker process's initializer: the caller's BLAS threads, and an end when the caller
+    ends. A forkserver worker is the child of the fork server, not of the caller, and holds
+    the server's pipes: a caller killed without closing its Offload (SIGTERM, SIGKILL) left
+    the server and its workers waiting for ever."""
+    _use_blas_threads(threads)
+    threading.Thread(
+        target=_exit_with, args=(caller_pid,), name="offload_caller_watch", daemon=True
+    ).start()
+
+
+def _exit_with(pid: int) -> None:
+    """Wait for process `pid` to end, then end this process (os._exit: no cleanup owed)."""
+    try:
+        fd = os.pidfd_open(pid)
+    except (AttributeError, OSError):  # no pidfd (a kernel before 5.3): look once a second
+        while True:
+            try:
+                os.kill(pid, 0)  # a PermissionError would say it runs, as another user's
+            except ProcessLookupError:
+                break
+            except PermissionError:
+                pass
+            time.sleep(1.0)
+    else:
+        select.select([fd], [], [])
+    os._exit(0)
 
 
 def _use_blas_threads(threads: dict[str, int]) -> None:

@@ -226,3 +226,51 @@ def test_a_worker_computes_with_each_blas_library_s_threads_of_the_caller() -> N
         off.close()
         for limit in limits:
             limit.restore_original_limits()
+
+
+def _running(pid: int) -> bool:
+    """Whether process `pid` exists and is not a zombie."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_the_workers_end_when_their_caller_is_killed() -> None:
+    """A caller killed without closing its Offload (SIGKILL) takes its workers with it: they are
+    the fork server's children, not the caller's, and would otherwise wait for ever."""
+    import subprocess
+    import sys
+
+    script = (
+        "from bridge_monitor.offload import Offload\n"
+        "import time\n"
+        "if __name__ == '__main__':\n"
+        "    off = Offload('process', workers=2)\n"
+        "    off.start()\n"
+        "    off.submit(abs, -1).result()\n"
+        "    off.submit(abs, -1).result()\n"
+        "    print(*off.worker_pids(), flush=True)\n"
+        "    time.sleep(60)\n"
+    )
+    # stderr: the killed caller's resource tracker warns of the semaphores it leaves
+    caller = subprocess.Popen(
+        [sys.executable, "-c", script],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    try:
+        assert caller.stdout is not None
+        workers = [int(p) for p in caller.stdout.readline().split()]
+        assert workers and all(_running(p) for p in workers)
+        caller.kill()
+        caller.wait()
+        deadline = time.monotonic() + 10.0
+        while any(_running(p) for p in workers) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not any(_running(p) for p in workers), workers
+    finally:
+        if caller.poll() is None:
+            caller.kill()

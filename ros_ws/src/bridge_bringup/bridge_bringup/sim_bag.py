@@ -903,28 +903,32 @@ def run_to_bag(
 
     try:
         with writer:
-            res, _ = run_simulation(
-                bridge,
-                wind,
-                duration_s,
-                sensor=sensor,
-                eps=eps,
-                tau=tau,
-                seed=seed,
-                rate_hz=rate_hz,
-                warmup_s=warmup_s,
-                engine="step",
-                tendon_kind=tendon_kind,
-                progress=progress,
-                on_sample=write,
-                dither=dither,
-                sensor_noise=sensor_noise,
-            )
-            line.drain()
-            # the end: the plant's final diagnostics (ERROR after a divergence), as the node's
-            if last_plant is not None:
-                stamp = sample_stamp_ns(res.steps, rate_hz)
-                writer.write_diagnostics(stamp, [_plant_diagnostic(last_plant)])
+            try:
+                res, _ = run_simulation(
+                    bridge,
+                    wind,
+                    duration_s,
+                    sensor=sensor,
+                    eps=eps,
+                    tau=tau,
+                    seed=seed,
+                    rate_hz=rate_hz,
+                    warmup_s=warmup_s,
+                    engine="step",
+                    tendon_kind=tendon_kind,
+                    progress=progress,
+                    on_sample=write,
+                    dither=dither,
+                    sensor_noise=sensor_noise,
+                )
+                line.drain()
+                # the end: the plant's final diagnostics (ERROR after a divergence), as the node's
+                if last_plant is not None:
+                    stamp = sample_stamp_ns(res.steps, rate_hz)
+                    writer.write_diagnostics(stamp, [_plant_diagnostic(last_plant)])
+            except BaseException:  # interrupted (Ctrl-C): the bag is closed with the samples
+                writer.on_rows = None  # written; the monitor, maybe cut mid-update, is not fed
+                raise
     except bag_types.BagError as exc:  # a write error (disk full): the bag is closed
         raise SimBagError(str(exc)) from None
     finally:

@@ -22,7 +22,9 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
+import signal  # noqa: E402
 import sys  # noqa: E402
+from types import FrameType  # noqa: E402
 from typing import NoReturn  # noqa: E402
 
 from bridge_graph.schema import SchemaError  # noqa: E402
@@ -58,6 +60,10 @@ def _nonneg(text: str) -> float:
     if not (v >= 0 and math.isfinite(v)):
         raise argparse.ArgumentTypeError(f"must be a number >= 0, got {text}")
     return v
+
+
+def _stop(signum: int, frame: FrameType | None) -> NoReturn:
+    raise KeyboardInterrupt
 
 
 def _nonneg_int(text: str) -> int:
@@ -221,6 +227,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     noise = SensorNoiseConfig.preset(args.sensor_noise)
     bag = None
+    previous = signal.signal(signal.SIGTERM, _stop)  # a clean end, the bag closed
     try:
         if args.bag is not None:
             from bridge_bringup.sim_bag import SimBagError, run_to_bag
@@ -268,6 +275,12 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         sys.stderr.write(f"{prog}: error: {exc}\n")
         return 2
+    except KeyboardInterrupt:  # Ctrl-C, or SIGTERM (_stop)
+        where = "" if args.bag is None else f"; the bag {args.bag} holds the samples written"
+        sys.stderr.write(f"\n{prog}: interrupted{where}\n")
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     if args.json:
         out = res.to_dict()
         if bag is not None:

@@ -479,3 +479,31 @@ def _mcap_chunk_indexes(path):
         summary = make_reader(stream).get_summary()
     assert summary is not None
     return summary.chunk_indexes
+
+
+def test_an_interrupted_run_closes_its_bag_with_the_samples_written(tmp_path, monkeypatch, capsys):
+    """Ctrl-C (here raised from the progress callback at 140 s of 150, the monitor updating on
+    its workers): bridge-sim says so in one line and exits 130; the bag is closed and readable,
+    its samples a gapless start of the run."""
+
+    def progress_then_interrupt(stream):
+        def progress(done_s, total_s):
+            if done_s >= 140.0:
+                raise KeyboardInterrupt
+
+        return progress
+
+    monkeypatch.setattr(sim_cli, "tty_progress", progress_then_interrupt)
+    bag = tmp_path / "cut"
+    argv = ["--duration", "150", "--rate", "50", "--bag", str(bag), "--bag-monitor-window", "240"]
+    code = sim_cli.main(argv)
+    err = capsys.readouterr().err.strip()
+    assert (
+        code == 130 and err == f"bridge-sim: interrupted; the bag {bag} holds the samples written"
+    )
+    with Reader(bag) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        stamps = [t for c, t, _ in reader.messages() if c.topic == DECK_TOPIC]
+    assert 100 * 50 < counts[DECK_TOPIC] <= 140 * 50 + 1
+    assert stamps == [sample_stamp_ns(k, 50.0) for k in range(len(stamps))]
+    assert counts["/bridge/monitor/status"] >= 100
