@@ -28,6 +28,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import select
+import signal
 import threading
 import time
 from collections.abc import Callable
@@ -186,8 +187,8 @@ class Offload:
 
 
 def same_arguments(a: tuple[Any, ...], b: tuple[Any, ...]) -> bool:
-    """Whether two calls' arguments are the same: arrays bit for bit (shape and dtype too: a
-    -0.0 is not a 0.0, a NaN is itself), anything else by ==."""
+    """Whether two calls' arguments are the same: arrays bit for bit (shape, layout and dtype
+    too: a -0.0 is not a 0.0, a NaN is itself), anything else by ==."""
     if len(a) != len(b):
         return False
     for x, y in zip(a, b, strict=True):
@@ -196,6 +197,7 @@ def same_arguments(a: tuple[Any, ...], b: tuple[Any, ...]) -> bool:
                 isinstance(x, np.ndarray)
                 and isinstance(y, np.ndarray)
                 and x.shape == y.shape
+                and x.strides == y.strides  # the memory layout, which BLAS may round by
                 and x.dtype == y.dtype
                 and x.tobytes() == y.tobytes()
             ):
@@ -228,11 +230,13 @@ _limits: list[Any] = []  # the worker's BLAS limits, kept for its lifetime
 
 
 def _init_worker(threads: dict[str, int], caller_pid: int) -> None:
-    """A worker process's initializer: the caller's BLAS threads, and an end when the caller
+    """A worker process's initializer: the caller's BLAS threads, SIGINT ignored (a Ctrl-C in
+    a terminal reaches the whole process group; the caller decides), and an end when the caller
     ends. A forkserver worker is the child of the fork server, not of the caller, and holds
     the server's pipes: a caller killed without closing its Offload (SIGTERM, SIGKILL) left
     the server and its workers waiting for ever."""
     _use_blas_threads(threads)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # a Ctrl-C is the caller's to act on
     threading.Thread(
         target=_exit_with, args=(caller_pid,), name="offload_caller_watch", daemon=True
     ).start()

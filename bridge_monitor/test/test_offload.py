@@ -184,6 +184,7 @@ def test_inline_prefetch_does_nothing_and_at_most_max_prefetched_wait() -> None:
         ((np.array([np.nan]),), (np.array([np.nan]),), True),  # NaN is itself
         ((np.array([0.0]),), (np.array([-0.0]),), False),  # == would call them equal
         ((np.zeros(3),), (np.zeros((3, 1)),), False),
+        ((np.eye(3),), (np.asfortranarray(np.eye(3)),), False),  # the same bytes, another layout
         ((np.zeros(3),), (np.zeros(3, dtype=np.float32),), False),
         ((np.zeros(3),), ([0.0, 0.0, 0.0],), False),
         ((1.0, 2.0), (1.0,), False),

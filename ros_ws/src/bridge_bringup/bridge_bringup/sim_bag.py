@@ -37,7 +37,7 @@ is byte for byte what one BagWriter.write per message gives (tested); chunks clo
 only, so a run's bag does not depend on how fast it was written.
 
 The monitor's identification updates (an SSI of some 20 ms once a second of sample time, from
-the window's half-fill on) are most of a long run's cost. With `identify_workers` (default
+the window's half-fill on) are most of a long run's cost. With `identify_workers` (bridge-sim:
 bridge_monitor.offload.PREFETCH_WORKERS) they run on worker processes: the samples wait
 LOOKAHEAD_S of sample time in a delay line (_DelayLine) between the simulation and the
 writer, the monitor's lookahead (MonitorCore.lookahead) starts the updates of the samples on
@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import math
 import struct
+import threading
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -86,7 +87,7 @@ from bridge_monitor import bag_types, bag_writer
 from bridge_monitor.bag_types import graph_topic_type as msgtype
 from bridge_monitor.closed_loop_id import law_from_tendon_config
 from bridge_monitor.monitor_core import MonitorConfig, MonitorCore, SampleBlock
-from bridge_monitor.offload import PREFETCH_WORKERS, Offload
+from bridge_monitor.offload import Offload
 from bridge_plant.bridge import Bridge
 from bridge_plant.derived import mode_frequencies_hz
 from bridge_plant.modal import ROW_ACC, ROW_DISP, ROW_DT, ROW_VZ, ROW_Z
@@ -700,6 +701,10 @@ class _Monitor:
         ]
 
 
+class _StopError(Exception):
+    """run_to_bag's stop was set: the simulation ends at this sample."""
+
+
 class _DelayLine:
     """The simulated samples on their way to the bag and the monitor, `depth` samples (at
     least LOOKAHEAD_BLOCK) behind the simulation, taken a block of LOOKAHEAD_BLOCK at a time:
@@ -824,7 +829,8 @@ def run_to_bag(
     monitor_window_s: float = 600.0,
     progress: Callable[[float, float], None] | None = None,
     sensor_noise: SensorNoiseConfig | None = None,
-    identify_workers: int = PREFETCH_WORKERS,
+    identify_workers: int = 0,
+    stop: threading.Event | None = None,
 ) -> tuple[SimResult, BagWriteReport]:
     """Simulate duration_s seconds (step engine) and write every sample to the bag folder `bag`.
 
@@ -833,11 +839,15 @@ def run_to_bag(
     monitor_period_s: sample-time period of /bridge/monitor/status (s); 0 writes no status.
     monitor_window_s: the monitor's sliding window (s). sensor_noise: the plant's sensor noise
     (None = off). identify_workers: worker processes for the monitor's identification updates,
-    started LOOKAHEAD_S of sample time ahead of the bag (0: inline, no lookahead); the bag is
-    the same either way. The workers are forkserver processes, which import the caller's main
-    module: a script that calls this keeps its top level under `if __name__ == "__main__":`.
-    Raises SimBagError when the bag cannot be written (e.g. it exists),
-    ValueError for bad run parameters.
+    started LOOKAHEAD_S of sample time ahead of the bag (0, the default: inline, no lookahead;
+    bridge-sim uses bridge_monitor.offload.PREFETCH_WORKERS); the bag is the same either way.
+    The workers are forkserver processes, which import the caller's main module: a script that
+    calls this keeps its top level under `if __name__ == "__main__":`, and gives them one BLAS
+    thread (OPENBLAS_NUM_THREADS=1, as bridge-sim does), or the workers' threads and the
+    caller's overload the cores. stop: once set, the run ends at the next sample, the samples
+    on their way are written with their statuses, the bag is closed, and KeyboardInterrupt is
+    raised (what bridge-sim's Ctrl-C and SIGTERM do). Raises SimBagError when the bag cannot
+    be written (e.g. it exists), ValueError for bad run parameters.
     """
     check_run_arguments(duration_s, warmup_s)  # before the bag is created
     if not (monitor_period_s >= 0.0 and math.isfinite(monitor_period_s)):
@@ -867,6 +877,8 @@ def run_to_bag(
 
     def write(k: int, plant: Plant, tendons: Sequence[Any], strokes: list[float]) -> None:
         nonlocal next_diag, passive, last_plant
+        if stop is not None and stop.is_set():
+            raise _StopError
         stamp = sample_stamp_ns(k, rate_hz)
         row = line.row(stamp)
         plant_row(plant, row)
@@ -901,29 +913,33 @@ def run_to_bag(
         line.done()
         last_plant = plant
 
+    stopped = False
     try:
         with writer:
             try:
-                res, _ = run_simulation(
-                    bridge,
-                    wind,
-                    duration_s,
-                    sensor=sensor,
-                    eps=eps,
-                    tau=tau,
-                    seed=seed,
-                    rate_hz=rate_hz,
-                    warmup_s=warmup_s,
-                    engine="step",
-                    tendon_kind=tendon_kind,
-                    progress=progress,
-                    on_sample=write,
-                    dither=dither,
-                    sensor_noise=sensor_noise,
-                )
+                try:
+                    res, _ = run_simulation(
+                        bridge,
+                        wind,
+                        duration_s,
+                        sensor=sensor,
+                        eps=eps,
+                        tau=tau,
+                        seed=seed,
+                        rate_hz=rate_hz,
+                        warmup_s=warmup_s,
+                        engine="step",
+                        tendon_kind=tendon_kind,
+                        progress=progress,
+                        on_sample=write,
+                        dither=dither,
+                        sensor_noise=sensor_noise,
+                    )
+                except _StopError:  # at a sample's start: nothing is cut mid-way
+                    stopped = True
                 line.drain()
                 # the end: the plant's final diagnostics (ERROR after a divergence), as the node's
-                if last_plant is not None:
+                if last_plant is not None and not stopped:
                     stamp = sample_stamp_ns(res.steps, rate_hz)
                     writer.write_diagnostics(stamp, [_plant_diagnostic(last_plant)])
             except BaseException:  # interrupted (Ctrl-C): the bag is closed with the samples
@@ -933,6 +949,8 @@ def run_to_bag(
         raise SimBagError(str(exc)) from None
     finally:
         offload.close()
+    if stopped:
+        raise KeyboardInterrupt
     rep = writer.report()
     rep.wall_s = res.wall_s
     rep.identify_updates, rep.identify_prefetched = offload.submitted, offload.prefetch_hits

@@ -24,6 +24,7 @@ import json  # noqa: E402
 import math  # noqa: E402
 import signal  # noqa: E402
 import sys  # noqa: E402
+import threading  # noqa: E402
 from types import FrameType  # noqa: E402
 from typing import NoReturn  # noqa: E402
 
@@ -232,6 +233,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.bag is not None:
             from bridge_bringup.sim_bag import SimBagError, run_to_bag
 
+            # Ctrl-C and SIGTERM end the run at the next sample, the bag written to there
+            stop = threading.Event()
+            previous_int = signal.signal(signal.SIGINT, lambda signum, frame: stop.set())
+            signal.signal(signal.SIGTERM, lambda signum, frame: stop.set())
             try:
                 res, bag = run_to_bag(
                     bridge,
@@ -251,10 +256,13 @@ def main(argv: list[str] | None = None) -> int:
                     identify_workers=args.bag_workers,
                     progress=tty_progress(sys.stderr),
                     sensor_noise=noise,
+                    stop=stop,
                 )
             except SimBagError as exc:
                 sys.stderr.write(f"{prog}: error: {exc}\n")
                 return 2
+            finally:
+                signal.signal(signal.SIGINT, previous_int)
         else:
             res, _ = run_simulation(
                 bridge,
@@ -276,7 +284,7 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"{prog}: error: {exc}\n")
         return 2
     except KeyboardInterrupt:  # Ctrl-C, or SIGTERM (_stop)
-        where = "" if args.bag is None else f"; the bag {args.bag} holds the samples written"
+        where = "" if args.bag is None else f"; the bag {args.bag} holds the samples simulated"
         sys.stderr.write(f"\n{prog}: interrupted{where}\n")
         return 130
     finally:

@@ -481,15 +481,24 @@ def _mcap_chunk_indexes(path):
     return summary.chunk_indexes
 
 
-def test_an_interrupted_run_closes_its_bag_with_the_samples_written(tmp_path, monkeypatch, capsys):
-    """Ctrl-C (here raised from the progress callback at 140 s of 150, the monitor updating on
-    its workers): bridge-sim says so in one line and exits 130; the bag is closed and readable,
-    its samples a gapless start of the run."""
+def test_ctrl_c_ends_the_run_at_a_sample_with_the_bag_written_to_there(
+    tmp_path, monkeypatch, capsys
+):
+    """Ctrl-C (a SIGINT to the process, sent from the progress callback, which runs at most
+    every 0.1 wall s, once past 130 s of 150; the monitor updating on its workers from 120 s):
+    bridge-sim ends the run at the next sample, writes the samples still on their way with
+    their statuses, closes the bag, says so in one line and exits 130. The bag is readable,
+    its samples a gapless start of the run up to the interrupt."""
+    import os
+    import signal
+
+    sent: list[float] = []
 
     def progress_then_interrupt(stream):
         def progress(done_s, total_s):
-            if done_s >= 140.0:
-                raise KeyboardInterrupt
+            if done_s >= 130.0 and not sent:
+                sent.append(done_s)
+                os.kill(os.getpid(), signal.SIGINT)
 
         return progress
 
@@ -498,12 +507,15 @@ def test_an_interrupted_run_closes_its_bag_with_the_samples_written(tmp_path, mo
     argv = ["--duration", "150", "--rate", "50", "--bag", str(bag), "--bag-monitor-window", "240"]
     code = sim_cli.main(argv)
     err = capsys.readouterr().err.strip()
-    assert (
-        code == 130 and err == f"bridge-sim: interrupted; the bag {bag} holds the samples written"
-    )
+    assert code == 130
+    assert err == f"bridge-sim: interrupted; the bag {bag} holds the samples simulated"
     with Reader(bag) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-        stamps = [t for c, t, _ in reader.messages() if c.topic == DECK_TOPIC]
-    assert 100 * 50 < counts[DECK_TOPIC] <= 140 * 50 + 1
-    assert stamps == [sample_stamp_ns(k, 50.0) for k in range(len(stamps))]
-    assert counts["/bridge/monitor/status"] >= 100
+        deck = [t for c, t, _ in reader.messages() if c.topic == DECK_TOPIC]
+        status = [t for c, t, _ in reader.messages() if c.topic == MONITOR_STATUS_TOPIC]
+    assert deck == [sample_stamp_ns(k, 50.0) for k in range(len(deck))]
+    # up to the sample before the one the signal came at (progress is called between samples)
+    assert deck[-1] == sample_stamp_ns(round(sent[0] * 50.0) - 1, 50.0), sent
+    assert all(counts[command_topic(c)] == len(deck) for c in CABLES)
+    assert status[-1] >= deck[-1] - 1_000_000_000  # the statuses to the end: 1 a second
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
