@@ -9,8 +9,9 @@ same run written as a bag with /bridge/monitor/status every 1 s (what `bridge-si
 writes by default), once per --workers entry (the identification's worker processes; 0:
 inline), and without the status, each as x real time (simulated s per wall s, the whole
 call: simulation, encoding, writing, closing) and as a ratio of its wall time to the
-baseline's, the overhead per sample and per message, the bag size, and bridge-report's time on
-the bag. The load average before and after. Not a test (no assertions); the figures depend on
+baseline's, the overhead per sample and per message, the bag size, this process's CPU time
+(the workers' is not in it) and how many updates were started ahead, and bridge-report's time
+on the bag. The load average before and after. Not a test (no assertions); the figures depend on
 the machine and its load.
 """
 
@@ -79,11 +80,11 @@ def main() -> None:
         runs.append(("--bag --bag-monitor-period 0", 0.0, 0))
         for i, (label, period, workers) in enumerate(runs):
             bag = Path(tmp) / f"bag{i}"
-            t0 = time.perf_counter()
+            t0, cpu0 = time.perf_counter(), time.process_time()
             _, rep = run_to_bag(
                 b, a.wind, a.duration, bag, monitor_period_s=period, identify_workers=workers, **kw
             )
-            wall = time.perf_counter() - t0
+            wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
             extra = wall - base
             row(
                 label,
@@ -93,6 +94,11 @@ def main() -> None:
                 f"{1e9 * extra / rep.message_count:5.0f} ns/message; {rep.message_count} "
                 f"messages, {rep.size_bytes / 1e6:.0f} MB",
             )
+            if period:
+                print(
+                    f"{'':44s} this process {cpu:6.2f} s of CPU; {rep.identify_updates} updates, "
+                    f"{rep.identify_prefetched} of them started ahead on the workers"
+                )
         if not a.no_report and bag is not None:
             t0 = time.perf_counter()
             report_cli.make_report(bag, str(Path(tmp) / "report"))
