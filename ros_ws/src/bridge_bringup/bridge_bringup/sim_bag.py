@@ -283,7 +283,8 @@ ROW_BLOCK = 2048
 
 def plant_row(plant: Plant, r: np.ndarray) -> None:
     """Fill row r (SimBagWriter's layout) with the plant's sample: its sample columns and _T,
-    read from the plant's output vector (the numbers of Plant.outputs())."""
+    read from the plant's output vector (the numbers of Plant.outputs(), without building
+    PlantOutputs: the per-sample cost of a long run)."""
     y = plant.y_measured
     r[_DISP:_TENSION] = y[ROW_DISP.start : ROW_ACC.stop]
     r[_TENSION:_SLACK] = plant.t0_n + y[ROW_DT]
@@ -297,8 +298,9 @@ class SimBagWriter:
     """The graph's messages of a plant run, written from plain numbers (see module docstring).
 
     Use as a context manager. `write_sample(out, stamp_ns)` writes the plant's outputs of one
-    sample (`write_plant_sample(plant, stamp_ns)` the same from the plant),
-    `write_commands(stamp_ns, [(S, dS/dt, mode, dither)] * 4)` the tendons' answers,
+    sample (`write_sample_row(stamp_ns, row)` the same from a row that plant_row filled),
+    `write_commands(stamp_ns, [(S, dS/dt, mode, dither)] * 4)` the tendons' answers
+    (`write_commands_row` from a row), `write_rows` complete samples a block at a time,
     `write_status(stamp_ns, fields)` a MonitorStatus (dict of fields), `write_diagnostics`.
 
     The eleven per-sample messages are buffered as numbers (`rows`) and encoded in bulk
@@ -393,11 +395,8 @@ class SimBagWriter:
 
     def write_sample(self, out: PlantOutputs, stamp_ns: int) -> None:
         """/clock, the four anchorages, the deck and the wind of one plant sample."""
-        if self._partial:
-            raise SimBagError("write_sample twice without write_commands")
-        i = self.n_rows
+        i = self._sample_slot(stamp_ns)
         an = [out.anchorage[c] for c in CABLES]
-        self.stamps[i] = stamp_ns
         self.rows[i, :_SAMPLE_COLUMNS] = (
             *(a.displacement_m for a in an),
             *(a.velocity_mps for a in an),
@@ -413,15 +412,6 @@ class SimBagWriter:
             out.wind_w_mps,
         )
         self.rows[i, _T] = out.t_s
-        self._partial = True
-        self.samples += 1
-        if not self.bulk:
-            self._write_partial()
-
-    def write_plant_sample(self, plant: Plant, stamp_ns: int) -> None:
-        """write_sample(plant.outputs(), stamp_ns), the same numbers read from the plant's
-        output vector without building PlantOutputs (the per-sample cost of a long run)."""
-        plant_row(plant, self.rows[self._sample_slot(stamp_ns)])
         self._sampled()
 
     def write_sample_row(self, stamp_ns: int, row: np.ndarray) -> None:
@@ -708,23 +698,21 @@ class _StopError(Exception):
 class _DelayLine:
     """The simulated samples on their way to the bag and the monitor, `depth` samples (at
     least LOOKAHEAD_BLOCK) behind the simulation, taken a block of LOOKAHEAD_BLOCK at a time:
-    with `look`, the monitor's lookahead is given each block, to start the identification
-    updates of those samples on the workers while the bag is written. What is written, and in
-    which order, does not depend on the depth: per sample, its sample's messages, the tendons'
-    laws with the first one, its commands, the monitor's status and diagnostics when due, the
-    plant's diagnostics when due. The samples between two of those events go to the writer
-    as one block."""
+    the monitor's lookahead is given each block, to start the identification updates of those
+    samples on the workers while the bag is written (it does nothing with inline updates).
+    What is written, and in which order, does not depend on the depth: per sample, its sample's
+    messages, the tendons' laws with the first one, its commands, the monitor's status and
+    diagnostics when due, the plant's diagnostics when due. The samples between two of those
+    events go to the writer as one block."""
 
-    def __init__(
-        self, writer: SimBagWriter, monitor: _Monitor | None, depth: int, look: bool
-    ) -> None:
-        self.writer, self.monitor, self.look = writer, monitor, look and monitor is not None
+    def __init__(self, writer: SimBagWriter, monitor: _Monitor | None, depth: int) -> None:
+        self.writer, self.monitor = writer, monitor
         self.depth = max(LOOKAHEAD_BLOCK, depth)
         cap = self.depth + LOOKAHEAD_BLOCK + 1
         self.stamps = np.zeros(cap, dtype=np.int64)
         self.rows = np.zeros((cap, _N_COLUMNS))
         self.made = self.written = 0  # samples simulated, written
-        self.taken = 0  # samples taken as blocks (given to the lookahead with look)
+        self.taken = 0  # samples taken as blocks (given to the lookahead)
         self._laws: dict[int, Sequence[Any]] = {}
         self._diagnostics: dict[int, tuple[int, str, str, str, dict[str, str]]] = {}
 
@@ -759,7 +747,7 @@ class _DelayLine:
         return np.arange(a, b) % self.rows.shape[0]
 
     def _take(self) -> None:
-        if self.look and self.monitor is not None and self.taken < self.made:
+        if self.monitor is not None and self.taken < self.made:
             rows = self.rows[self._ring(self.taken, self.made)]
             self.monitor.core.lookahead(rows[:, _T], rows[:, _DECK : _DECK + 2])
         self.taken = self.made
@@ -867,13 +855,13 @@ def run_to_bag(
     passive: bool | None = None  # known at the first sample
     last_plant: Plant | None = None  # the plant of the last sample written
     writer = SimBagWriter(bag, bridge, on_rows=None if monitor is None else monitor.add_rows)
-    ahead = monitor is not None and offload.kind != "inline"
-    depth = round(LOOKAHEAD_S * rate_hz) if ahead else 0
-    if ahead and monitor is not None:
+    depth = 0
+    if monitor is not None and offload.kind != "inline":
+        depth = round(LOOKAHEAD_S * rate_hz)
         cfg = monitor.core.cfg
         if duration_s >= cfg.min_fill_fraction * cfg.window_s - LOOKAHEAD_S:
             offload.start(background=True)  # the run will identify: the workers are ready then
-    line = _DelayLine(writer, monitor, depth, look=ahead)
+    line = _DelayLine(writer, monitor, depth)
 
     def write(k: int, plant: Plant, tendons: Sequence[Any], strokes: list[float]) -> None:
         nonlocal next_diag, passive, last_plant

@@ -25,8 +25,9 @@ import math  # noqa: E402
 import signal  # noqa: E402
 import sys  # noqa: E402
 import threading  # noqa: E402
+from collections.abc import Callable  # noqa: E402
 from types import FrameType  # noqa: E402
-from typing import NoReturn  # noqa: E402
+from typing import Any, NoReturn  # noqa: E402
 
 from bridge_graph.schema import SchemaError  # noqa: E402
 from bridge_monitor.offload import PREFETCH_WORKERS  # noqa: E402
@@ -43,48 +44,31 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
-    return v
+def _checked(convert: Callable[[str], Any], ok: Callable[[Any], bool], need: str) -> Any:
+    """An argparse type: `convert` the text (float or int), then check it with `ok`; a one-line
+    error saying what is needed otherwise."""
+    what = "whole number" if convert is int else "number"
+
+    def parse(text: str) -> Any:
+        try:
+            v = convert(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a {what}: {text!r}") from None
+        if not ok(v):
+            raise argparse.ArgumentTypeError(f"must be {need}, got {text}")
+        return v
+
+    return parse
 
 
-def _nonneg(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (v >= 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"must be a number >= 0, got {text}")
-    return v
+_positive = _checked(float, lambda v: v > 0 and math.isfinite(v), "a positive number")
+_nonneg = _checked(float, lambda v: v >= 0 and math.isfinite(v), "a number >= 0")
+_nonneg_int = _checked(int, lambda v: v >= 0, "a whole number >= 0")
+_finite = _checked(float, math.isfinite, "finite")
 
 
 def _stop(signum: int, frame: FrameType | None) -> NoReturn:
     raise KeyboardInterrupt
-
-
-def _nonneg_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {text}")
-    return v
-
-
-def _finite(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"must be finite, got {text}")
-    return v
 
 
 def build_parser() -> argparse.ArgumentParser:
