@@ -24,6 +24,7 @@ import argparse
 import json
 import signal
 import sys
+import threading
 import time
 from pathlib import Path
 from types import FrameType
@@ -61,8 +62,14 @@ FIRST_SAMPLE = "tls_peer: intruder got a sample"
 INTRUDER_HZ = 20.0
 
 
+#: Set by SIGINT or SIGTERM: the role's loop ends at its next turn. (A KeyboardInterrupt
+#: raised by the handler could land in an object's __del__, where Python ignores it: the plant
+#: then ran on until the test killed it, without writing its counts.)
+_STOPPING = threading.Event()
+
+
 def _stop(signum: int, frame: FrameType | None) -> None:
-    raise KeyboardInterrupt
+    _STOPPING.set()
 
 
 def _qos(command: bool) -> QoSProfile:
@@ -197,6 +204,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--name", default="", help="the intruder's name, in its commands")
     args = parser.parse_args(argv)
     signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, signal_handler_options=rclpy.SignalHandlerOptions.NO)
     ex = SingleThreadedExecutor(context=ctx)
@@ -207,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
         for n in nodes:
             ex.add_node(n)
         end = time.monotonic() + args.seconds
-        while time.monotonic() < end:
+        while time.monotonic() < end and not _STOPPING.is_set():
             ex.spin_once(timeout_sec=0.0 if busy() else 0.05)
             poll()
     except (KeyboardInterrupt, ExternalShutdownException):
