@@ -39,6 +39,7 @@ Plain Python + numpy: no rclpy.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -101,9 +102,9 @@ class DitherConfig:
             for p in PATTERNS
         ]
 
-    @property
+    @functools.cached_property
     def enabled(self) -> bool:
-        """True when any band has a positive amplitude."""
+        """True when any band has a positive amplitude (the config is frozen: found once)."""
         return any(rms > 0.0 for _, _, rms, _ in self.bands())
 
     def validate(self) -> None:
@@ -159,6 +160,7 @@ class Multisine:
         self._w = 2.0 * math.pi * self.freqs_hz
         self._a = cat(amps) * cat(weights)
         self._phi = cat(phases)
+        self._aw = self._a * self._w
 
     def value(self, t_s: float) -> float:
         """Dither displacement at time t_s (s since the multisine's origin), m."""
@@ -197,7 +199,23 @@ class Multisine:
         """Time derivative of the dither at t_s, m/s."""
         if self._w.size == 0:
             return 0.0
-        return float(-np.dot(self._a * self._w, np.sin(self._w * t_s + self._phi)))
+        return float(-np.dot(self._aw, np.sin(self._w * t_s + self._phi)))
+
+    def held_and_velocity(self, t_s: float, dt_s: float | None) -> tuple[float, float]:
+        """(interval_mean(t_s, dt_s), velocity(t_s)), or (value(t_s), velocity(t_s)) when
+        dt_s is None, in m and m/s: the same numbers as those calls, the sines at t_s
+        evaluated once."""
+        if self._w.size == 0:
+            return 0.0, 0.0
+        arg0 = self._w * t_s + self._phi
+        sin0 = np.sin(arg0)
+        rate = float(-np.dot(self._aw, sin0))
+        if dt_s is None:
+            return float(np.dot(self._a, np.cos(arg0))), rate
+        if dt_s <= 0.0:
+            return self.value(t_s), rate
+        arg1 = arg0 + self._w * dt_s
+        return float(np.dot(self._a, (np.sin(arg1) - sin0) / (self._w * dt_s))), rate
 
 
 def fade(t_since_s: float, fade_s: float) -> float:

@@ -712,20 +712,21 @@ class TendonController:
             return s_m, v_mps, 0.0
         g = fade(t_s - self._dither_t0, self.config.dither.fade_s)
         dt = self._dt_last
-        if self.config.ram_output == "interval_mean" and dt is not None:
-            d = g * self.dither.interval_mean(t_s, dt)
-        else:
-            d = g * self.dither.value(t_s)
+        held_dt = dt if self.config.ram_output == "interval_mean" else None
+        held, rate = self.dither.held_and_velocity(t_s, held_dt)
+        d = g * held
         total = min(max(s_m + d, lo, -self.limits.stroke_m), hi, self.limits.stroke_m)
         if self._ram.stamp_s is not None and dt is not None:
             step = self.limits.velocity_mps * dt
             total = min(max(total, self._ram.s_m - step), self._ram.s_m + step)
-        return total, self._dithered_velocity(t_s, g, v_mps), total - s_m
+        return total, self._within_velocity(v_mps + g * rate), total - s_m
 
     def _dithered_velocity(self, t_s: float, g: float, v_mps: float) -> float:
         """dS/dt (m/s) with the dither's rate (faded by g) added, within the velocity limit."""
-        v = v_mps + g * self.dither.velocity(t_s)
-        return min(max(v, -self.limits.velocity_mps), self.limits.velocity_mps)
+        return self._within_velocity(v_mps + g * self.dither.velocity(t_s))
+
+    def _within_velocity(self, v_mps: float) -> float:
+        return min(max(v_mps, -self.limits.velocity_mps), self.limits.velocity_mps)
 
     def _neutral(self, t_s: float) -> tuple[float, float]:
         if self._ramp is None:

@@ -107,6 +107,7 @@ class TendonNode(LifecycleNode):
         self.cable: str = self.get_parameter("cable").value
         self._sub: Subscription | None = None
         self._pub: Publisher | None = None
+        self._command_msg = TendonCommand()
         self._law_pub: Publisher | None = None
         self._diag_pub: Publisher | None = None
         self._tendon_timers: list = []
@@ -202,6 +203,8 @@ class TendonNode(LifecycleNode):
         out_topic = values["command_topic"] or node_topic(command_topic(self.cable))
         try:
             self._pub = self.create_publisher(TendonCommand, out_topic, qos_out)
+            self._command_msg = TendonCommand(cable_id=self.cable)
+            self._command_msg.header.frame_id = tendon_frame(self.cable)
             # the law beside the commands (a remapped command topic takes its law topic along)
             self._law_pub = self.create_publisher(TendonLaw, law_topic_beside(out_topic), LAW_QOS)
             kind = Imu if values["input_type"] == "imu" else AnchorageState
@@ -324,14 +327,12 @@ class TendonNode(LifecycleNode):
             self._publish(cmd, None)
 
     def _publish(self, cmd: Command, stamp) -> None:
-        msg = TendonCommand()
+        msg = self._command_msg  # refilled for each command (publish copies it out)
         if stamp is not None:
-            msg.header.stamp = stamp  # exactly the sample's stamp
+            msg.header.stamp.sec, msg.header.stamp.nanosec = stamp.sec, stamp.nanosec
         else:
             sec, nanosec = split_stamp(s_to_stamp_ns(cmd.stamp_s))
             msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
-        msg.header.frame_id = tendon_frame(self.cable)
-        msg.cable_id = self.cable
         msg.ram_displacement_m = float(cmd.ram_displacement_m)
         msg.ram_velocity_mps = float(cmd.ram_velocity_mps)
         msg.mode = int(cmd.mode)

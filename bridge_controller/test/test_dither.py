@@ -79,6 +79,20 @@ def test_interval_mean_and_velocity_agree_with_the_value() -> None:
     assert m.velocity(t) == pytest.approx((m.value(t + 1e-6) - m.value(t - 1e-6)) / 2e-6, rel=1e-5)
 
 
+def test_held_and_velocity_are_the_separate_calls_bit_for_bit() -> None:
+    """The tendon's one call per sample gives exactly interval_mean (or value) and velocity."""
+    m = Multisine(CFG, "b_right")
+    assert m.freqs_hz.size > 0
+    for t in (0.0, 0.37, 12.345, 1e3 + 0.005):
+        assert m.held_and_velocity(t, 0.01) == (m.interval_mean(t, 0.01), m.velocity(t))
+        assert m.held_and_velocity(t, None) == (m.value(t), m.velocity(t))
+        assert m.held_and_velocity(t, 0.0) == (m.value(t), m.velocity(t))
+    off = DitherConfig(
+        bending_rms_m=0.0, torsion_rms_m=0.0, bending_gain_rms_m=0.0, torsion_gain_rms_m=0.0
+    )
+    assert Multisine(off, "a_left").held_and_velocity(1.0, 0.01) == (0.0, 0.0)
+
+
 def test_fade_is_smooth_from_zero_to_one() -> None:
     assert fade(0.0, 10.0) == 0.0 and fade(10.0, 10.0) == 1.0
     assert fade(5.0, 10.0) == pytest.approx(0.5)

@@ -177,10 +177,9 @@ class MonitorNode(Node):
 
     def _on_deck(self, m: Any) -> None:
         self._count(DECK_TOPIC, m)
-        self.graph_clock.observe(stamp_to_s(_stamp_ns(m)), self._now())
-        self._publish(
-            self.feed.add("deck", _stamp_ns(m), (m.z_left_m, m.z_right_m), now_s=self._now())
-        )
+        now_s = self._now()
+        self.graph_clock.observe(stamp_to_s(_stamp_ns(m)), now_s)
+        self._publish(self.feed.add("deck", _stamp_ns(m), (m.z_left_m, m.z_right_m), now_s=now_s))
 
     def _on_wind(self, m: Any) -> None:
         self._count(WIND_TOPIC, m)

@@ -202,6 +202,14 @@ class PlantNode(Node):
             pub.topic_name
             for pub in (*self.pub_anchorage.values(), self.pub_deck, self.pub_wind, self.pub_clock)
         ]
+        self._clock_msg = Clock()
+        self._anchorage_msg = {c: AnchorageState(cable_id=c) for c in CABLES}
+        for c, msg in self._anchorage_msg.items():
+            msg.header.frame_id = anchorage_frame(c)
+        self._deck_msg = DeckState(station_x_m=0.5 * self.bridge.span_m)
+        self._deck_msg.header.frame_id = DECK_FRAME
+        self._wind_msg = WindState(height_m=self.bridge.deck_height_m)
+        self._wind_msg.header.frame_id = WIND_FRAME
         self.latest: dict[str, TendonCommand | None] = dict.fromkeys(CABLES)
         self.ram = dict.fromkeys(CABLES, 0.0)
         #: Each ram's own guard: what it accepts, and its safe state when it refuses.
@@ -211,6 +219,9 @@ class PlantNode(Node):
         self.alive: dict[str, bool | None] = dict.fromkeys(CABLES)
         self.lost: list[tuple[float, str]] = []  # (sim time s, cable) of every tendon lost
         self.incompatible = dict.fromkeys(CABLES, 0)  # publishers refused for their QoS
+        #: Publishers matched with each ram's command subscription (the ones whose commands
+        #: reach it), kept by the subscription's matched events: no graph query per sample.
+        self.command_publishers = dict.fromkeys(CABLES, 0)
         #: Each ram's command topic, as resolved (the graph queries name it so).
         self.command_topic: dict[str, str] = {}
         commands_in = command_qos(cfg.rate_hz, cfg.ram_limits.max_command_age_s)
@@ -224,6 +235,7 @@ class PlantNode(Node):
                 event_callbacks=SubscriptionEventCallbacks(
                     liveliness=functools.partial(self._on_liveliness, cable),
                     incompatible_qos=functools.partial(self._on_incompatible, cable),
+                    matched=functools.partial(self._on_command_matched, cable),
                 ),
             )
             self.command_topic[cable] = sub.topic_name
@@ -236,12 +248,14 @@ class PlantNode(Node):
             keepalive_s=RECORDER_KEEPALIVE_S,
         )
         self.progress_topic = ""
+        self._progress_publishers = 0  # recorders matched on the progress topic
         if self.recorder_pacing.enabled:
             sub = self.create_subscription(
                 Header,
                 node_topic(RECORDER_PROGRESS_TOPIC),
                 self._on_recorder_progress,
                 RECORDER_PROGRESS_QOS,
+                event_callbacks=SubscriptionEventCallbacks(matched=self._on_progress_matched),
             )
             self.progress_topic = sub.topic_name
         self._refusal_logged_at = dict.fromkeys(CABLES, -math.inf)  # time.monotonic(), s
@@ -377,11 +391,14 @@ class PlantNode(Node):
 
     def running_tendons(self) -> list[str]:
         """Tendons with a live publisher on their command topic (the ones to wait for)."""
-        return [
-            c
-            for c in CABLES
-            if self.alive[c] is not False and self.count_publishers(self.command_topic[c]) > 0
-        ]
+        return [c for c in CABLES if self.alive[c] is not False and self.command_publishers[c] > 0]
+
+    def _on_command_matched(self, cable: str, info: Any) -> None:
+        """A publisher was matched with (or left) a ram's command subscription."""
+        self.command_publishers[cable] = info.current_count
+
+    def _on_progress_matched(self, info: Any) -> None:
+        self._progress_publishers = info.current_count
 
     def _on_incompatible(self, cable: str, info: Any) -> None:
         """A command publisher the ram refuses for its QoS (e.g. no liveliness lease)."""
@@ -432,32 +449,25 @@ class PlantNode(Node):
         out = self.plant.outputs()
         self.stamp_ns = sample_stamp_ns(out.k, self.config.rate_hz)
         sec, nanosec = split_stamp(self.stamp_ns)
-        clock = Clock()
+        # one message object per topic, refilled for each sample (publish copies it out)
+        clock, deck, wind = self._clock_msg, self._deck_msg, self._wind_msg
         clock.clock.sec, clock.clock.nanosec = sec, nanosec
         self.pub_clock.publish(clock)
         for cable in CABLES:
             a = out.anchorage[cable]
-            msg = AnchorageState()
-            msg.header.stamp = clock.clock
-            msg.header.frame_id = anchorage_frame(cable)
-            msg.cable_id = cable
+            msg = self._anchorage_msg[cable]
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
             msg.displacement_m = a.displacement_m
             msg.velocity_mps = a.velocity_mps
             msg.acceleration_mps2 = a.acceleration_mps2
             msg.stay_tension_n = a.tension_n
             msg.slack = a.slack
             self.pub_anchorage[cable].publish(msg)
-        deck = DeckState()
-        deck.header.stamp = clock.clock
-        deck.header.frame_id = DECK_FRAME
-        deck.station_x_m = 0.5 * self.bridge.span_m
+        deck.header.stamp.sec, deck.header.stamp.nanosec = sec, nanosec
         deck.z_left_m, deck.z_right_m = out.z_left_m, out.z_right_m
         deck.z_left_velocity_mps, deck.z_right_velocity_mps = out.vz_left_mps, out.vz_right_mps
         self.pub_deck.publish(deck)
-        wind = WindState()
-        wind.header.stamp = clock.clock
-        wind.header.frame_id = WIND_FRAME
-        wind.height_m = self.bridge.deck_height_m
+        wind.header.stamp.sec, wind.header.stamp.nanosec = sec, nanosec
         wind.mean_speed_mps = out.wind_mean_mps
         wind.u_fluctuation_mps = out.wind_u_mps
         wind.w_fluctuation_mps = out.wind_w_mps
@@ -468,7 +478,7 @@ class PlantNode(Node):
         """Each ram's position for the coming interval, from its guard (publishers counted)."""
         for c in CABLES:
             guard = self.guard[c]
-            count = self.count_publishers(self.command_topic[c])
+            count = self.command_publishers[c]
             if count > 1:  # name them (a rare state: the lookup is not paid in normal running)
                 infos = self.get_publishers_info_by_topic(self.command_topic[c])
                 names = ", ".join(
@@ -562,6 +572,8 @@ class PlantNode(Node):
         topics does not stand for a tendon whose subscription is not matched yet, which
         would miss sample 0 and leave the plant waiting for its answer.)"""
         for c in CABLES:
+            if self.command_publishers[c] == 0:  # not matched yet: its commands would not come
+                return False
             infos = self.get_publishers_info_by_topic(self.command_topic[c])
             publishers = {(i.node_namespace, i.node_name) for i in infos}
             if not publishers & self._subscriber_nodes(self.pub_anchorage[c].topic_name):
@@ -585,7 +597,7 @@ class PlantNode(Node):
             if not ready and time.monotonic() < self._startup_deadline:
                 return
             self._startup_deadline = None
-            missing = [c for c in CABLES if self.count_publishers(self.command_topic[c]) == 0]
+            missing = [c for c in CABLES if self.command_publishers[c] == 0]
             if missing:
                 self.get_logger().warn(
                     f"running without tendon(s) {', '.join(missing)}: rams held at neutral"
@@ -646,7 +658,7 @@ class PlantNode(Node):
 
     def _recorder_there(self) -> bool:
         """A recorder publishes its progress (one that went away is not waited for)."""
-        return self.count_publishers(self.progress_topic) > 0
+        return self._progress_publishers > 0
 
     def _recorder_check(self) -> None:
         """While waiting for the recorder: go on once it has caught up, has gone, or has made

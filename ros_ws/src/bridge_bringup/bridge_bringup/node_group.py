@@ -174,26 +174,26 @@ class RecorderDrain:
     """Drains a node group's recorder between the graph's callbacks.
 
     Each call writes what has reached the recorder's subscriptions (taken straight from them:
-    Recorder.take_queued); at most every TIMER_PERIOD_S it also gives the recorder's executor
-    a turn for its timers (discovery, chunk flushes, diagnostics, progress reports), whose wait
-    set the executor rebuilds each turn. What is still on its way is taken at the next call,
-    and at the end by recorder_node.drain_queued.
+    Recorder.take_queued); as often as the recorder's fastest timer is due (its progress
+    report's period, recorder_node.PROGRESS_PERIOD_S, with --progress; else its discovery
+    poll's) it also gives the recorder's executor a turn for its timers (discovery, chunk
+    flushes, diagnostics, progress reports), whose wait set the executor rebuilds each turn
+    (about a millisecond). What is still on its way is taken at the next call, and at the end
+    by recorder_node.drain_queued.
     """
-
-    #: The longest time between two turns of the recorder's timers, s (its fastest timer is
-    #: the progress report's, recorder_node.PROGRESS_PERIOD_S).
-    TIMER_PERIOD_S = 0.005
 
     def __init__(self, executor: SingleThreadedExecutor, recorder: Recorder) -> None:
         self.executor = executor
         self.recorder = recorder
+        #: The longest time between two turns of the recorder's timers, s.
+        self.timer_period_s = min(t.timer_period_ns for t in recorder.timers) * 1e-9
         self._timers_at = -math.inf
 
     def __call__(self) -> None:
         while self.recorder.take_queued():
             pass
         now = time.monotonic()
-        if now - self._timers_at >= self.TIMER_PERIOD_S:
+        if now - self._timers_at >= self.timer_period_s:
             self._timers_at = now
             self.executor.spin_once(timeout_sec=0.0)
 
