@@ -248,9 +248,12 @@ def test_a_tendon_the_scenario_may_lose_is_reported_and_the_run_goes_on(tmp_path
     assert "- topics ending early: /bridge/tendon/a_left/command (last stamp" in md, md
 
 
-def test_ctrl_c_stops_the_graph_and_closes_the_bag(tmp_path: Path) -> None:
-    """Also when bridge-run was started with SIGINT ignored (`bridge-run &` in a script): it
-    hung until killed then, since Python installs no SIGINT handler of its own in that case."""
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["sigint", "sigterm"])
+def test_ctrl_c_stops_the_graph_and_closes_the_bag(tmp_path: Path, signum: int) -> None:
+    """Ctrl-C, also when bridge-run was started with SIGINT ignored (`bridge-run &` in a
+    script: it hung until killed then, since Python installs no SIGINT handler of its own in
+    that case), and SIGTERM (a service manager's stop) end the run the same way: exit 130,
+    the bag closed, no node left."""
     sc = write_scenario(
         tmp_path / "long.yaml",
         name="long",
@@ -272,7 +275,7 @@ def test_ctrl_c_stops_the_graph_and_closes_the_bag(tmp_path: Path) -> None:
             if runs and runs[0].stat().st_size > 300_000:
                 break
             time.sleep(0.5)
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signum)
         try:
             out, _ = proc.communicate(timeout=120)
         except subprocess.TimeoutExpired:  # say where the runner and the group are stuck

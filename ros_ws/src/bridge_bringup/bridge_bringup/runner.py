@@ -29,7 +29,7 @@ import time
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 from bridge_bringup.scenario import (
     NodeSpec,
@@ -48,6 +48,9 @@ from bridge_graph.contract import (
     time_s,
 )
 
+if TYPE_CHECKING:
+    from bridge_graph.spinning import StopRequest
+
 #: The process name (and log) of loop_and_observers' observer group (monitors, recorder).
 OBSERVER_GROUP = "observers"
 #: Processes stopped after the others: the recorder (and the group it runs in) after the nodes
@@ -63,10 +66,6 @@ def die_with_parent() -> None:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)
     except OSError:
         pass
-
-
-def _raise_interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
 
 
 class RunError(RuntimeError):
@@ -271,8 +270,15 @@ class GraphRunner:
         quiet: bool,
         out: IO[str] = sys.stdout,
         namespace: str = "",
+        stop: StopRequest | None = None,
     ) -> None:
+        from bridge_graph.spinning import StopRequest
+
         self.scenario = scenario
+        #: Set by SIGINT and SIGTERM (main installs its handlers): the run's loops stop at their
+        #: next turn (an exception raised from a signal handler could land in a finalizer,
+        #: such as an rclpy Future's __del__, where Python ignores it and the run would go on).
+        self.stop_request = StopRequest() if stop is None else stop
         #: ROS namespace of the whole graph ("" for the root)
         self.namespace = check_namespace(namespace)
         self.run_dir = run_dir
@@ -400,6 +406,7 @@ class GraphRunner:
             if needle in path.read_text(errors="replace"):
                 return
             self.check_children(main="")
+            self.check_stop()
             time.sleep(0.05)
         raise RunError(
             f"{path.stem} did not report {needle!r} within {timeout_s:g} s; "
@@ -410,6 +417,11 @@ class GraphRunner:
         """The last ERROR line of a node's log (e.g. the plant's flutter report), if any."""
         lines = [ln for ln in tail(self.logs / f"{name}.log", 200).splitlines() if "[ERROR]" in ln]
         return lines[-1].split("]: ", 1)[-1] if lines else ""
+
+    def check_stop(self) -> None:
+        """Raise KeyboardInterrupt (the run stops the graph) once a stop was requested."""
+        if self.stop_request.requested:
+            raise KeyboardInterrupt
 
     def check_children(self, main: str) -> int | None:
         """Return the main node's exit code once it ended; raise if another node died."""
@@ -537,6 +549,7 @@ class GraphRunner:
                     f"node(s) {sorted(missing)} did not join the graph within "
                     f"{self.scenario.startup_timeout_s:g} s; see {self.logs}"
                 )
+            self.check_stop()
             watcher.spin(0.1)
 
     def supervise(self, watcher: StatusWatcher) -> int:
@@ -547,6 +560,7 @@ class GraphRunner:
                 if not self.quiet:
                     self.print_status(watcher.line(self.scenario.duration_s), final=True)
                 return code
+            self.check_stop()
             watcher.spin(0.1)
             now = time.monotonic()
             period = 0.25 if self.tty else 10.0
@@ -656,10 +670,11 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    # Ctrl-C stops the graph even when the shell started this run in the background, which
-    # leaves SIGINT ignored (Python then installs no handler of its own)
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    signal.signal(signal.SIGTERM, _raise_interrupt)  # stop the graph cleanly on SIGTERM too
+    from bridge_graph.spinning import StopRequest
+
+    # Ctrl-C and SIGTERM stop the graph cleanly, also when the shell started this run in the
+    # background (which leaves SIGINT ignored)
+    stop = StopRequest().install()
     faulthandler.register(signal.SIGUSR1)  # `kill -USR1 PID`: every thread's stack on stderr
     runner = GraphRunner(
         scenario,
@@ -668,6 +683,7 @@ def main(argv: list[str] | None = None) -> int:
         report=scenario.report and not args.no_report,
         quiet=args.quiet,
         namespace=namespace,
+        stop=stop,
     )
     return runner.run()
 

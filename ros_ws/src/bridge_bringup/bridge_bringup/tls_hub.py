@@ -10,9 +10,7 @@ runs until SIGINT or SIGTERM.
 from __future__ import annotations
 
 import os
-import signal
 import sys
-from types import FrameType
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -26,12 +24,9 @@ def main(argv: list[str] | None = None) -> int:
     if not profile.endswith("fastdds_hub.xml"):
         sys.stderr.write("tls_hub: error: start it with `bridge-tls hub BUNDLE`\n")
         return 2
+    # rclpy's own signal handler: SIGINT and SIGTERM shut the context down, and spin() ends
+    # with ExternalShutdownException (nothing is raised from the handler)
     rclpy.init(args=argv if argv is not None else sys.argv)
-
-    def _stop(signum: int, frame: FrameType | None) -> None:
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGTERM, _stop)
     node = rclpy.create_node("bridge_tls_hub")
     print(f"{HUB_READY} ({profile})", flush=True)
     try:
