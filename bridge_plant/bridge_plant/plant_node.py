@@ -95,6 +95,9 @@ from bridge_plant.wind import WindSchedule, WindScheduleError
 GRAPH_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE
 )
+#: How often (wall s) the plant counts each ram's command publishers from the graph: a second
+#: publisher trips the ram's guard within this long of the plant learning of it.
+PUBLISHERS_RECOUNT_S = 0.05
 #: The commands: GRAPH_QOS with the tendons' liveliness lease (a dead tendon is known in time).
 COMMAND_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
@@ -219,9 +222,10 @@ class PlantNode(Node):
         self.alive: dict[str, bool | None] = dict.fromkeys(CABLES)
         self.lost: list[tuple[float, str]] = []  # (sim time s, cable) of every tendon lost
         self.incompatible = dict.fromkeys(CABLES, 0)  # publishers refused for their QoS
-        #: Publishers matched with each ram's command subscription (the ones whose commands
-        #: reach it), kept by the subscription's matched events: no graph query per sample.
+        #: Publishers on each ram's command topic, counted from the graph at most every
+        #: PUBLISHERS_RECOUNT_S (`count_command_publishers`).
         self.command_publishers = dict.fromkeys(CABLES, 0)
+        self._recount_at = -math.inf  # time.monotonic() of the next count
         #: Each ram's command topic, as resolved (the graph queries name it so).
         self.command_topic: dict[str, str] = {}
         commands_in = command_qos(cfg.rate_hz, cfg.ram_limits.max_command_age_s)
@@ -235,7 +239,6 @@ class PlantNode(Node):
                 event_callbacks=SubscriptionEventCallbacks(
                     liveliness=functools.partial(self._on_liveliness, cable),
                     incompatible_qos=functools.partial(self._on_incompatible, cable),
-                    matched=functools.partial(self._on_command_matched, cable),
                 ),
             )
             self.command_topic[cable] = sub.topic_name
@@ -248,14 +251,13 @@ class PlantNode(Node):
             keepalive_s=RECORDER_KEEPALIVE_S,
         )
         self.progress_topic = ""
-        self._progress_publishers = 0  # recorders matched on the progress topic
+        self._progress_publishers = 0  # recorders on the progress topic (counted with the rams')
         if self.recorder_pacing.enabled:
             sub = self.create_subscription(
                 Header,
                 node_topic(RECORDER_PROGRESS_TOPIC),
                 self._on_recorder_progress,
                 RECORDER_PROGRESS_QOS,
-                event_callbacks=SubscriptionEventCallbacks(matched=self._on_progress_matched),
             )
             self.progress_topic = sub.topic_name
         self._refusal_logged_at = dict.fromkeys(CABLES, -math.inf)  # time.monotonic(), s
@@ -391,14 +393,24 @@ class PlantNode(Node):
 
     def running_tendons(self) -> list[str]:
         """Tendons with a live publisher on their command topic (the ones to wait for)."""
+        self.count_command_publishers()
         return [c for c in CABLES if self.alive[c] is not False and self.command_publishers[c] > 0]
 
-    def _on_command_matched(self, cable: str, info: Any) -> None:
-        """A publisher was matched with (or left) a ram's command subscription."""
-        self.command_publishers[cable] = info.current_count
-
-    def _on_progress_matched(self, info: Any) -> None:
-        self._progress_publishers = info.current_count
+    def count_command_publishers(self, now: bool = False) -> None:
+        """Count the publishers on each ram's command topic (and the recorders reporting
+        progress) from the graph, if PUBLISHERS_RECOUNT_S has passed since the last count (or
+        now). Nine graph queries were 13 % of a lockstep step when made for every sample.
+        (Not from the subscriptions' matched events: with the EventsExecutor, taking such an
+        event can deadlock against Fast DDS's receive thread in rmw_fastrtps 8.4.3, as seen
+        in a lockstep benchmark here; ros2/rmw_fastrtps pull request 890 fixes it.)"""
+        t = time.monotonic()
+        if not now and t < self._recount_at:
+            return
+        self._recount_at = t + PUBLISHERS_RECOUNT_S
+        for c in CABLES:
+            self.command_publishers[c] = self.count_publishers(self.command_topic[c])
+        if self.progress_topic:
+            self._progress_publishers = self.count_publishers(self.progress_topic)
 
     def _on_incompatible(self, cable: str, info: Any) -> None:
         """A command publisher the ram refuses for its QoS (e.g. no liveliness lease)."""
@@ -476,6 +488,7 @@ class PlantNode(Node):
 
     def guard_rams(self) -> None:
         """Each ram's position for the coming interval, from its guard (publishers counted)."""
+        self.count_command_publishers()
         for c in CABLES:
             guard = self.guard[c]
             count = self.command_publishers[c]
@@ -572,8 +585,6 @@ class PlantNode(Node):
         topics does not stand for a tendon whose subscription is not matched yet, which
         would miss sample 0 and leave the plant waiting for its answer.)"""
         for c in CABLES:
-            if self.command_publishers[c] == 0:  # not matched yet: its commands would not come
-                return False
             infos = self.get_publishers_info_by_topic(self.command_topic[c])
             publishers = {(i.node_namespace, i.node_name) for i in infos}
             if not publishers & self._subscriber_nodes(self.pub_anchorage[c].topic_name):
@@ -597,6 +608,7 @@ class PlantNode(Node):
             if not ready and time.monotonic() < self._startup_deadline:
                 return
             self._startup_deadline = None
+            self.count_command_publishers(now=True)
             missing = [c for c in CABLES if self.command_publishers[c] == 0]
             if missing:
                 self.get_logger().warn(
@@ -658,6 +670,7 @@ class PlantNode(Node):
 
     def _recorder_there(self) -> bool:
         """A recorder publishes its progress (one that went away is not waited for)."""
+        self.count_command_publishers()
         return self._progress_publishers > 0
 
     def _recorder_check(self) -> None:

@@ -539,14 +539,11 @@ def test_lockstep_waits_for_a_recorder_that_reports_its_progress() -> None:
     assert last["recorder_timeouts"] == "1" and int(last["recorder_keepalives"]) >= 5, last
 
 
-def test_a_rams_publishers_are_counted_by_matching_not_by_graph_queries() -> None:
-    """The plant counts each ram's command publishers from its subscription's matched events
-    (no graph query a sample): a second publisher with the ram's QoS trips the ram's guard
-    (naming it); one the ram refuses for its QoS (best effort) is counted as incompatible but
-    not as a publisher, since its commands never reach the ram; once the second publisher
-    is gone the count is back to one."""
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-
+def test_a_second_publisher_on_a_rams_command_topic_trips_its_guard_by_name() -> None:
+    """The plant counts each ram's command publishers from the graph at most every
+    PUBLISHERS_RECOUNT_S (not for every sample): a second publisher is counted within that long
+    and trips the ram's guard, which names it; the other rams follow on; once it is gone the
+    count is back to one."""
     from bridge_plant.ram_guard import GuardMode
 
     with plant_in_process({"clock_mode": "lockstep", "rate_hz": 100.0}) as node:
@@ -555,34 +552,31 @@ def test_a_rams_publishers_are_counted_by_matching_not_by_graph_queries() -> Non
         executor.add_node(node)
         executor.add_node(other)
 
-        def spin_until(done, timeout_s: float = 10.0) -> bool:
+        def counted(n: int, timeout_s: float = 10.0) -> bool:
+            """Spin until the plant's count of a_left's publishers is n."""
             end = time.monotonic() + timeout_s
-            while not done() and time.monotonic() < end:
-                executor.spin_once(timeout_sec=0.05)
-            return done()
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.01)
+                node.count_command_publishers()
+                if node.command_publishers["a_left"] == n:
+                    return True
+            return False
 
         try:
             topic = node.command_topic["a_left"]
-            first = other.create_publisher(TendonCommand, topic, COMMAND_QOS)
-            assert spin_until(lambda: node.command_publishers["a_left"] == 1)
-            best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-            other.create_publisher(TendonCommand, topic, best_effort)
-            assert spin_until(lambda: node.incompatible["a_left"] > 0)
-            spin_until(lambda: False, 0.3)
-            assert node.command_publishers["a_left"] == 1
-            assert other.count_publishers(topic) == 2  # the graph sees both
+            other.create_publisher(TendonCommand, topic, COMMAND_QOS)
+            assert counted(1)
             node.guard_rams()
             assert node.guard["a_left"].mode is GuardMode.FOLLOW
             second = other.create_publisher(TendonCommand, topic, COMMAND_QOS)
-            assert spin_until(lambda: node.command_publishers["a_left"] == 2)
+            assert counted(2)
             node.guard_rams()
             guard = node.guard["a_left"]
             assert guard.mode is not GuardMode.FOLLOW
             assert "2 publishers" in guard.reason and "second_commander" in guard.reason
             assert all(node.guard[c].mode is GuardMode.FOLLOW for c in CABLES[1:])
             other.destroy_publisher(second)
-            assert spin_until(lambda: node.command_publishers["a_left"] == 1)
-            assert first.get_subscription_count() == 1
+            assert counted(1)
         finally:
             executor.shutdown()
             other.destroy_node()
