@@ -490,10 +490,12 @@ def test_a_burst_into_a_shallow_queue_is_counted_as_lost(ros: Ros) -> None:
     controller; the tendon counts them from the gaps in the stamps, and the count agrees with
     the samples its commands answered. (The watchdog is set long: on a loaded machine the
     stream can settle later than its 0.5 s default, and a FAULT status would replace the WARN
-    that reports the loss.)"""
+    that reports the loss. The input's rate is given, as a scenario derives it from the
+    plant's: with input_rate_hz 0 the period is the smallest step seen, which under-counts
+    while no one-period step has been seen; once in CI the count was 9149 against 9508 gaps.)"""
     node, tin, tout = tendon(
         ros, input_qos="best_effort", input_depth=5, diagnostics_period_s=0.1,
-        watchdog_timeout_s=60.0,
+        watchdog_timeout_s=60.0, input_rate_hz=100.0,
     )  # fmt: skip
     node.trigger_configure()
     node.trigger_activate()
