@@ -203,17 +203,15 @@ class Multisine:
 
     def held_and_velocity(self, t_s: float, dt_s: float | None) -> tuple[float, float]:
         """(interval_mean(t_s, dt_s), velocity(t_s)), or (value(t_s), velocity(t_s)) when
-        dt_s is None, in m and m/s: the same numbers as those calls, the sines at t_s
-        evaluated once."""
+        dt_s is None (or not positive, as interval_mean), in m and m/s: the same numbers as
+        those calls, the sines at t_s evaluated once."""
         if self._w.size == 0:
             return 0.0, 0.0
         arg0 = self._w * t_s + self._phi
         sin0 = np.sin(arg0)
         rate = float(-np.dot(self._aw, sin0))
-        if dt_s is None:
+        if dt_s is None or dt_s <= 0.0:
             return float(np.dot(self._a, np.cos(arg0))), rate
-        if dt_s <= 0.0:
-            return self.value(t_s), rate
         arg1 = arg0 + self._w * dt_s
         return float(np.dot(self._a, (np.sin(arg1) - sin0) / (self._w * dt_s))), rate
 

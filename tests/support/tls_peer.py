@@ -22,12 +22,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
-import threading
 import time
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 import rclpy
@@ -46,6 +43,7 @@ from bridge_graph.contract import (
     anchorage_topic,
     command_topic,
 )
+from bridge_graph.spinning import StopRequest
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
 
 PRESET, SEED, RATE_HZ, WIND_MPS = "flexible", 7, 100.0, 30.0
@@ -60,16 +58,6 @@ RUNNING_STEPS = 50
 FIRST_SAMPLE = "tls_peer: intruder got a sample"
 #: How often the intruder publishes its command, Hz.
 INTRUDER_HZ = 20.0
-
-
-#: Set by SIGINT or SIGTERM: the role's loop ends at its next turn. (A KeyboardInterrupt
-#: raised by the handler could land in an object's __del__, where Python ignores it: the plant
-#: then ran on until the test killed it, without writing its counts.)
-_STOPPING = threading.Event()
-
-
-def _stop(signum: int, frame: FrameType | None) -> None:
-    _STOPPING.set()
 
 
 def _qos(command: bool) -> QoSProfile:
@@ -203,8 +191,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=float("inf"))
     parser.add_argument("--name", default="", help="the intruder's name, in its commands")
     args = parser.parse_args(argv)
-    signal.signal(signal.SIGTERM, _stop)
-    signal.signal(signal.SIGINT, _stop)
+    # SIGINT and SIGTERM set a flag that ends the role's loop at its next turn (a
+    # KeyboardInterrupt raised by a handler could land in an object's __del__, where Python
+    # ignores it: the plant then ran on until the test killed it, without writing its counts)
+    stop = StopRequest().install()
     ctx = rclpy.Context()
     rclpy.init(context=ctx, signal_handler_options=rclpy.SignalHandlerOptions.NO)
     ex = SingleThreadedExecutor(context=ctx)
@@ -215,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
         for n in nodes:
             ex.add_node(n)
         end = time.monotonic() + args.seconds
-        while time.monotonic() < end and not _STOPPING.is_set():
+        while time.monotonic() < end and not stop.requested:
             ex.spin_once(timeout_sec=0.0 if busy() else 0.05)
             poll()
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -29,7 +29,7 @@ import time
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, Any
+from typing import IO, Any
 
 from bridge_bringup.scenario import (
     NodeSpec,
@@ -47,9 +47,6 @@ from bridge_graph.contract import (
     node_topic,
     time_s,
 )
-
-if TYPE_CHECKING:
-    from bridge_graph.spinning import StopRequest
 
 #: The process name (and log) of loop_and_observers' observer group (monitors, recorder).
 OBSERVER_GROUP = "observers"
@@ -270,7 +267,6 @@ class GraphRunner:
         quiet: bool,
         out: IO[str] = sys.stdout,
         namespace: str = "",
-        stop: StopRequest | None = None,
     ) -> None:
         from bridge_graph.spinning import StopRequest
 
@@ -278,7 +274,7 @@ class GraphRunner:
         #: Set by SIGINT and SIGTERM (main installs its handlers): the run's loops stop at their
         #: next turn (an exception raised from a signal handler could land in a finalizer,
         #: such as an rclpy Future's __del__, where Python ignores it and the run would go on).
-        self.stop_request = StopRequest() if stop is None else stop
+        self.stop_request = StopRequest()
         #: ROS namespace of the whole graph ("" for the root)
         self.namespace = check_namespace(namespace)
         self.run_dir = run_dir
@@ -670,12 +666,6 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    from bridge_graph.spinning import StopRequest
-
-    # Ctrl-C and SIGTERM stop the graph cleanly, also when the shell started this run in the
-    # background (which leaves SIGINT ignored)
-    stop = StopRequest().install()
-    faulthandler.register(signal.SIGUSR1)  # `kill -USR1 PID`: every thread's stack on stderr
     runner = GraphRunner(
         scenario,
         run_dir.resolve(),
@@ -683,8 +673,11 @@ def main(argv: list[str] | None = None) -> int:
         report=scenario.report and not args.no_report,
         quiet=args.quiet,
         namespace=namespace,
-        stop=stop,
     )
+    # Ctrl-C and SIGTERM stop the graph cleanly, also when the shell started this run in the
+    # background (which leaves SIGINT ignored)
+    runner.stop_request.install()
+    faulthandler.register(signal.SIGUSR1)  # `kill -USR1 PID`: every thread's stack on stderr
     return runner.run()
 
 
