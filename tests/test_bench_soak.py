@@ -1,5 +1,6 @@
-"""The soak benchmark's helpers (tests/benchmarks/bench_soak.py): /proc sampling, the process
-table, the scenarios it writes and its verdicts. Fast; no graph is started."""
+"""The soak benchmark's helpers (tests/benchmarks/bench_soak.py) and the /proc sampling it
+shares with other benchmarks (tests/support/procs.py): the process table, the scenarios it
+writes and its verdicts. Fast; no graph is started."""
 
 from __future__ import annotations
 
@@ -16,21 +17,35 @@ sys.path.insert(0, str(Path(__file__).resolve().parent / "benchmarks"))
 import bench_soak  # noqa: E402
 
 from bridge_bringup.scenario import scenario_from_mapping  # noqa: E402
+from support import procs  # noqa: E402
 
 
 def test_rss_and_fds_of_this_process_count_an_opened_file() -> None:
-    rss, fds = bench_soak.rss_and_fds(os.getpid()) or (0, 0)
+    rss, fds = procs.rss_and_fds(os.getpid()) or (0, 0)
     assert rss > 1000  # KiB: a Python process is several MiB
     with tempfile.TemporaryFile():
-        _, more = bench_soak.rss_and_fds(os.getpid()) or (0, 0)
+        _, more = procs.rss_and_fds(os.getpid()) or (0, 0)
     assert more == fds + 1
 
 
 def test_a_gone_process_has_no_sample() -> None:
     child = subprocess.Popen(["true"])
     child.wait()
-    assert bench_soak.rss_and_fds(child.pid) is None
-    assert bench_soak.cmdline(child.pid) == []
+    assert procs.rss_and_fds(child.pid) is None
+    assert procs.cmdline(child.pid) == []
+
+
+def test_cpu_seconds_grow_with_work_and_a_gone_process_has_none() -> None:
+    before = procs.cpu_seconds(os.getpid())
+    assert before is not None
+    deadline = time.process_time() + 0.2
+    while time.process_time() < deadline:
+        pass
+    after = procs.cpu_seconds(os.getpid())
+    assert after is not None and after - before >= 0.1
+    child = subprocess.Popen(["true"])
+    child.wait()
+    assert procs.cpu_seconds(child.pid) is None
 
 
 def test_descendants_include_grandchildren() -> None:
@@ -40,14 +55,14 @@ def test_descendants_include_grandchildren() -> None:
     assert child.stdout is not None
     grandchild = int(child.stdout.readline())
     try:
-        found = bench_soak.descendants(os.getpid())
+        found = procs.descendants(os.getpid())
         assert child.pid in found and grandchild in found
-        assert bench_soak.parent_of(grandchild) == child.pid
+        assert procs.parent_of(grandchild) == child.pid
         # the shell prints the pid as it forks: the child may not have exec'd sleep yet
         deadline = time.monotonic() + 5.0
-        while bench_soak.cmdline(grandchild) != ["sleep", "30"] and time.monotonic() < deadline:
+        while procs.cmdline(grandchild) != ["sleep", "30"] and time.monotonic() < deadline:
             time.sleep(0.01)
-        assert bench_soak.cmdline(grandchild) == ["sleep", "30"]
+        assert procs.cmdline(grandchild) == ["sleep", "30"]
     finally:
         os.kill(grandchild, 9)
         child.wait()
@@ -67,11 +82,12 @@ def test_descendants_include_grandchildren() -> None:
             "node_group (all nodes + recorder)",
         ),
         (["python3", "/x/lib/bridge_bringup/run", "s.yaml"], "bridge-run (runner)"),
+        (["python3", "/x/lib/bridge_monitor/record", "-o", "b", "--progress"], "recorder"),
         (["/usr/bin/sleep", "1"], "sleep"),
     ],
 )
 def test_process_label(argv: list[str], label: str) -> None:
-    assert bench_soak.process_label(argv) == label
+    assert procs.process_label(argv) == label
 
 
 def test_process_table_ends_before_the_run_ends() -> None:

@@ -19,7 +19,13 @@ with one line and exit code 1.
 With --progress the recorder also publishes how far it has written (std_msgs/Header on
 /bridge/recorder/progress, its stamp that of the latest deck sample in the bag, at most every
 PROGRESS_PERIOD_S): a lockstep plant then waits for it, so that the bag stays complete however
-fast the graph runs (bridge_plant.recorder_pacing). That topic is not recorded.
+fast the graph runs (bridge_plant.recorder_pacing). That topic is not recorded, nor is
+/bridge/recorder/matched (std_msgs/String, latched), on which the recorder always says which
+cables' command topics its subscriptions are matched with a publisher, for a lockstep plant
+that waits for it at startup.
+
+The command's loop does not wake for each message: every DRAIN_POLL_S it takes what the
+subscriptions hold, and gives its executor a turn only when a timer may be due (RecorderDrain).
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ import contextlib
 import functools
 import importlib
 import json
+import math
 import re
 import signal
 import sys
@@ -51,12 +58,12 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 from rclpy.signals import SignalHandlerOptions
-from std_msgs.msg import Header
+from std_msgs.msg import Header, String
 
 from bridge_graph import contract
 from bridge_graph.graph_clock import GraphClock, header_stamp_ns
 from bridge_graph.loss import SequenceGaps
-from bridge_graph.qos import RECORDER_PROGRESS_QOS
+from bridge_graph.qos import RECORDER_MATCHED_QOS, RECORDER_PROGRESS_QOS
 from bridge_monitor import bag_cli, bag_types, bag_writer
 
 #: Topics recorded when none are named: prefixes (a topic matches itself or anything under it),
@@ -73,6 +80,9 @@ DRAIN_IDLE_S, DRAIN_MAX_S = 0.5, 10.0
 #: With progress reports: at most one every this long while writing (wall s); the latest one
 #: held back goes out at the next message or within this long.
 PROGRESS_PERIOD_S = 0.005
+#: The recorder command's loop sleeps this long between two drains of its subscriptions (wall
+#: s): a message waits at most that long to be written; progress goes out as often as before.
+DRAIN_POLL_S = PROGRESS_PERIOD_S
 
 
 def message_class(msgtype: str) -> type:
@@ -172,6 +182,16 @@ class Recorder(Node):
         self.written_ns: int | None = None
         self._reported_ns: int | None = None
         self._reported_at = 0.0
+        # which tendons' command writers the subscriptions are matched with, for the plant
+        self._command_topics = {
+            c: self.resolve_topic_name(contract.node_topic(contract.command_topic(c)))
+            for c in contract.CABLES
+        }
+        self._matched: list[str] | None = None
+        self._matched_pub = self.create_publisher(
+            String, contract.node_topic(contract.RECORDER_MATCHED_TOPIC), RECORDER_MATCHED_QOS
+        )
+        self.skipped.add(self._matched_pub.topic_name)  # it steers; it is not recorded
         self._progress_pub = None
         if progress:
             self._progress_pub = self.create_publisher(
@@ -188,8 +208,12 @@ class Recorder(Node):
         self.create_timer(polling_interval_s, self.discover, clock=steady)
         self.create_timer(writer.chunk_interval_s / 2, self.flush, clock=steady)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics, clock=steady)
+        #: the held-back progress report's timer, for a recorder spun by an executor alone
+        self.progress_timer = None
         if progress:
-            self.create_timer(PROGRESS_PERIOD_S, self.report_progress, clock=steady)
+            self.progress_timer = self.create_timer(
+                PROGRESS_PERIOD_S, self.report_progress, clock=steady
+            )
 
     def subscribe_graph_topics(self) -> None:
         """Subscribe at once, reliably, to the graph's topics (bridge_graph.contract) with their
@@ -256,6 +280,21 @@ class Recorder(Node):
                 continue  # only subscribers so far: wait for a publisher to learn its QoS
             offered = [to_bag_qos(i.qos_profile) for i in self.get_publishers_info_by_topic(topic)]
             self.subscribe(topic, msgtype, qos, offered)
+        self.report_matched()
+
+    def report_matched(self) -> None:
+        """Publish the cables whose command topic the recorder's subscription is matched with
+        a publisher (contract.RECORDER_MATCHED_TOPIC), when that set has changed."""
+        matched = [
+            c
+            for c, topic in self._command_topics.items()
+            if (sub := self.subs.get(topic)) is not None and sub.get_publisher_count() > 0
+        ]
+        if matched == self._matched:
+            return
+        self._matched = matched
+        with contextlib.suppress(Exception):  # the graph may be shutting down
+            self._matched_pub.publish(String(data=",".join(matched)))
 
     def check_new_publishers(self, topic: str) -> None:
         """Warn when a best-effort publisher joins a topic recorded reliably (its data is lost,
@@ -310,8 +349,7 @@ class Recorder(Node):
             self.written_ns = (
                 sample_ns if self.written_ns is None else max(self.written_ns, sample_ns)
             )
-            if time.monotonic() - self._reported_at >= PROGRESS_PERIOD_S:
-                self.report_progress()
+            self.report_progress_if_due()
 
     def take_queued(self) -> int:
         """Write every message already queued in the subscriptions, taken straight from them
@@ -328,6 +366,11 @@ class Recorder(Node):
                 self.on_message(topic, taken[0], taken[1])
                 n += 1
         return n
+
+    def report_progress_if_due(self) -> None:
+        """Report progress if PROGRESS_PERIOD_S have passed since the last report."""
+        if time.monotonic() - self._reported_at >= PROGRESS_PERIOD_S:
+            self.report_progress()
 
     def report_progress(self) -> None:
         """Publish the deck stamp written so far, if it is newer than the last report."""
@@ -404,6 +447,42 @@ class Recorder(Node):
             recorder_uncounted_topics=json.dumps(sorted(self.uncounted)),
         )
         self.writer.close()
+
+
+class RecorderDrain:
+    """Drives a recorder without an executor turn for each message it writes.
+
+    An executor rebuilds its wait set (every subscription, timer and QoS event of the node:
+    about a millisecond here) on each turn, and a turn takes one message a subscription; in
+    realtime the messages of a sample arrive over a few milliseconds, so the recorder command
+    spent two thirds of its time, and half a core at 200 Hz, in that rebuild (py-spy,
+    BENCHMARKS.md "The recorder's executor turns"). Each call writes what has reached the
+    subscriptions (taken straight from them: Recorder.take_queued), reports progress when due,
+    and gives the executor a turn only when one of the recorder's other timers (discovery,
+    chunk flushes, diagnostics) may be due. What is still on its way is taken at the next
+    call, and at the end by drain_queued. Used by the recorder command's loop and by a node
+    group's (bridge_bringup.node_group)."""
+
+    def __init__(self, executor: SingleThreadedExecutor, recorder: Recorder) -> None:
+        self.executor = executor
+        self.recorder = recorder
+        timers = [t for t in recorder.timers if t is not recorder.progress_timer]
+        #: The longest time between two turns of the recorder's executor, s.
+        self.timer_period_s = min(t.timer_period_ns for t in timers) * 1e-9
+        self._timers_at = -math.inf
+
+    def __call__(self) -> int:
+        """Write what is queued, run the timers if due; how many messages were written."""
+        n = 0
+        while k := self.recorder.take_queued():
+            n += k
+        if self.recorder.progress_timer is not None:
+            self.recorder.report_progress_if_due()
+        now = time.monotonic()
+        if now - self._timers_at >= self.timer_period_s:
+            self._timers_at = now
+            self.executor.spin_once(timeout_sec=0.0)
+        return n
 
 
 def drain_queued(
@@ -570,9 +649,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"Recording to '{out}'...", flush=True)
         tty = sys.stderr.isatty() and not args.quiet
         last = time.monotonic()
+        drain = RecorderDrain(executor, node)
         while not stop["signal"] and context.ok() and node.failure is None:
-            executor.spin_once(timeout_sec=0.1)
-            node.take_queued()  # the rest at once: the executor's turn costs a wait-set rebuild
+            drain()
+            time.sleep(DRAIN_POLL_S)
             if tty and time.monotonic() - last > 1.0:
                 last = time.monotonic()
                 print(

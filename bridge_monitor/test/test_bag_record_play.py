@@ -260,6 +260,34 @@ def test_recorder_records_every_message_and_stops_on_sigint(tmp_path: Path, prob
         assert decoded(recorded[topic], name) == decoded(sent[topic], name), topic  # in order
 
 
+def test_recorder_reports_the_tendons_whose_commands_it_has_matched(
+    tmp_path: Path, probe: Probe
+) -> None:
+    """The recorder publishes, latched, the cables whose command topic its subscription is
+    matched with a publisher (a lockstep plant waits for it at startup); not recorded."""
+    from std_msgs.msg import String
+
+    from bridge_graph.contract import RECORDER_MATCHED_TOPIC
+    from bridge_graph.qos import RECORDER_MATCHED_QOS
+
+    out = tmp_path / "matched"
+    rec = start_recorder(out, "--graph-topics")
+    try:
+        probe.subscribe(RECORDER_MATCHED_TOPIC, String, RECORDER_MATCHED_QOS)
+
+        def reports() -> list[str]:
+            with probe.lock:
+                return [m.data for _, m in probe.received[RECORDER_MATCHED_TOPIC]]
+
+        wait_until(lambda: reports() == [""], 10, "the first report: nothing matched")
+        probe.node.create_publisher(message_class("TendonCommand"), command_topic("b_left"), 10)
+        wait_until(lambda: reports()[-1:] == ["b_left"], 10, "b_left's commands matched")
+    finally:
+        assert stop(rec, signal.SIGINT) == 0
+    counts = {t.name: t.count for t in bag_reader.summarize(out).topics}
+    assert RECORDER_MATCHED_TOPIC not in counts
+
+
 def test_recorder_counts_what_it_missed(tmp_path: Path, probe: Probe) -> None:
     """A best-effort burst into a 5-deep queue: the recorder misses most of it and says how
     many per topic, on its last line and in the bag's metadata; the count agrees with the gaps

@@ -14,7 +14,9 @@ Clock modes (bridge_plant/README.md, "The plant node"):
             The command age (wall time from a sample to its command: the loop's round trip)
             is measured as in realtime. Sample 0 waits (up to startup_wait_s) for a node per
             cable that publishes its command and subscribes to its anchorage, and for the
-            startup_wait_for nodes. A recorder that reports its progress on
+            startup_wait_for nodes; with bag_recorder among them, until the recorder
+            reports on /bridge/recorder/matched that it has matched the command topic of
+            every tendon found. A recorder that reports its progress on
             /bridge/recorder/progress (bridge_monitor record --progress) is waited for too:
             the plant runs at most recorder_max_lag_samples ahead of the bag
             (bridge_plant.recorder_pacing).
@@ -53,7 +55,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Header
+from std_msgs.msg import Header, String
 
 from bridge_graph import spinning
 from bridge_graph.contract import (
@@ -63,6 +65,8 @@ from bridge_graph.contract import (
     DECK_FRAME,
     DECK_TOPIC,
     DIAGNOSTICS_TOPIC,
+    RECORDER_MATCHED_TOPIC,
+    RECORDER_NODE,
     RECORDER_PROGRESS_TOPIC,
     WIND_FRAME,
     WIND_TOPIC,
@@ -77,7 +81,7 @@ from bridge_graph.contract import (
     time_ns,
 )
 from bridge_graph.loss import StampGaps
-from bridge_graph.qos import RECORDER_PROGRESS_QOS
+from bridge_graph.qos import RECORDER_MATCHED_QOS, RECORDER_PROGRESS_QOS
 from bridge_graph.ros_params import declare, reject_unknown
 from bridge_graph.schema import SchemaError
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
@@ -260,6 +264,16 @@ class PlantNode(Node):
                 RECORDER_PROGRESS_QOS,
             )
             self.progress_topic = sub.topic_name
+        #: the cables whose commands a recorder named in startup_wait_for has matched (None: no
+        #: report yet); the lockstep start waits for every tendon found to be among them
+        self.recorder_matched: set[str] | None = None
+        if RECORDER_NODE in cfg.startup_wait_for:
+            self.create_subscription(
+                String,
+                node_topic(RECORDER_MATCHED_TOPIC),
+                self._on_recorder_matched,
+                RECORDER_MATCHED_QOS,
+            )
         self._refusal_logged_at = dict.fromkeys(CABLES, -math.inf)  # time.monotonic(), s
         self._refused_unlogged = dict.fromkeys(CABLES, 0)
         # commands answer samples with their stamps: a gap in those is a command lost
@@ -591,6 +605,21 @@ class PlantNode(Node):
                 return False
         return True
 
+    def _on_recorder_matched(self, msg: String) -> None:
+        self.recorder_matched = {c for c in msg.data.split(",") if c}
+
+    def _unrecorded_tendons(self) -> list[str]:
+        """The cables with a tendon in the graph whose commands a recorder named in
+        startup_wait_for has not reported matched yet (contract.RECORDER_MATCHED_TOPIC)."""
+        if RECORDER_NODE not in self.config.startup_wait_for:
+            return []
+        matched = self.recorder_matched or set()
+        return [
+            c
+            for c in CABLES
+            if c not in matched and self.get_publishers_info_by_topic(self.command_topic[c])
+        ]
+
     def _awaited_missing(self) -> list[str]:
         """The nodes of startup_wait_for that do not subscribe to every sample topic yet."""
         wanted = set(self.config.startup_wait_for)
@@ -604,7 +633,11 @@ class PlantNode(Node):
         if self.finished:
             return
         if self._startup_deadline is not None:
-            ready = self._tendons_connected() and not self._awaited_missing()
+            ready = (
+                self._tendons_connected()
+                and not self._awaited_missing()
+                and not self._unrecorded_tendons()
+            )
             if not ready and time.monotonic() < self._startup_deadline:
                 return
             self._startup_deadline = None
@@ -619,6 +652,13 @@ class PlantNode(Node):
                 self.get_logger().warn(
                     f"starting without {', '.join(absent)} (startup_wait_for): not subscribed "
                     f"to every sample topic after {self.config.startup_wait_s:g} s"
+                )
+            unrecorded = self._unrecorded_tendons()
+            if unrecorded:
+                self.get_logger().warn(
+                    f"starting before {RECORDER_NODE} has matched the commands of "
+                    f"{', '.join(unrecorded)} after {self.config.startup_wait_s:g} s: their "
+                    "first commands may be missing from the bag"
                 )
             self._publish_and_wait()
             return

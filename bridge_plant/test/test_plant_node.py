@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
+from typing import Any
 
 import pytest
 import rclpy
@@ -73,6 +74,17 @@ def spin_while_running(
         executor.spin_once(timeout_sec=0.01)
     executor.shutdown()
     node.destroy_node()
+
+
+def answer_every_sample(tendons, pubs: dict[str, Any]) -> None:
+    """Make `tendons` a stand-in tendon per cable: each anchorage sample is answered at once on
+    that cable's command publisher (`pubs`) with a neutral command stamped as the sample."""
+    for c in CABLES:
+        tendons.create_subscription(
+            AnchorageState, anchorage_topic(c),
+            lambda m, c=c: pubs[c].publish(TendonCommand(header=m.header, cable_id=c)),
+            GRAPH_QOS,
+        )  # fmt: skip
 
 
 def ram_schedule(k: int) -> float:
@@ -286,12 +298,7 @@ def test_lockstep_starts_once_a_tendon_node_and_the_awaited_nodes_are_connected(
         executor.remove_node(first)
         first.destroy_node()
         spin(1.0)
-        for c in CABLES:
-            tendons.create_subscription(
-                AnchorageState, anchorage_topic(c),
-                lambda m, c=c: pubs[c].publish(TendonCommand(header=m.header, cable_id=c)),
-                GRAPH_QOS,
-            )  # fmt: skip
+        answer_every_sample(tendons, pubs)
         spin(2.0)  # the tendons are there, the awaited node is gone: no start
         assert proc.poll() is None and not early
         witness(record=True)
@@ -305,6 +312,62 @@ def test_lockstep_starts_once_a_tendon_node_and_the_awaited_nodes_are_connected(
     assert "starting without" not in err and "no command" not in err, err
     for topic, stamps in seen.items():
         assert stamps[:2] == [0, sample_stamp_ns(1, 100.0)] and len(stamps) == 21, topic
+
+
+def test_lockstep_waits_until_the_recorder_has_matched_every_tendons_commands() -> None:
+    """With the recorder in startup_wait_for, the first sample also waits until the recorder
+    reports (contract.RECORDER_MATCHED_TOPIC) that its subscriptions are matched with the
+    command writer of every tendon the plant found: commands a tendon publishes before the
+    recorder has discovered it never reach the bag."""
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import String
+
+    from bridge_graph.contract import RECORDER_MATCHED_TOPIC, RECORDER_NODE
+    from bridge_graph.qos import RECORDER_MATCHED_QOS
+    from bridge_msgs.msg import WindState
+    from bridge_plant.plant_node import CLOCK_TOPIC, WIND_TOPIC
+
+    proc = start_plant(
+        "preset:=flexible", "rate_hz:=100.0", "duration_s:=0.2", "startup_wait_s:=30.0",
+        "command_timeout_s:=5.0", f"startup_wait_for:={RECORDER_NODE}",
+    )  # fmt: skip
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    executor = SingleThreadedExecutor(context=context)
+
+    def spin(seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and proc.poll() is None:
+            executor.spin_once(timeout_sec=0.05)
+
+    try:
+        recorder = rclpy.create_node(RECORDER_NODE, context=context)
+        tendons = rclpy.create_node("fake_tendons", context=context)
+        for n in (recorder, tendons):
+            executor.add_node(n)
+        decks: list[DeckState] = []
+        kinds = {anchorage_topic(c): AnchorageState for c in CABLES}
+        kinds.update({WIND_TOPIC: WindState, CLOCK_TOPIC: Clock})
+        for topic, kind in kinds.items():
+            recorder.create_subscription(kind, topic, lambda m: None, GRAPH_QOS)
+        recorder.create_subscription(DeckState, DECK_TOPIC, decks.append, GRAPH_QOS)
+        matched = recorder.create_publisher(String, RECORDER_MATCHED_TOPIC, RECORDER_MATCHED_QOS)
+        pubs = {c: tendons.create_publisher(TendonCommand, command_topic(c), COMMAND_QOS)
+                for c in CABLES}  # fmt: skip
+        answer_every_sample(tendons, pubs)
+        matched.publish(String(data=",".join(CABLES[:-1])))
+        spin(3.0)  # every node is there, but one tendon's commands are not matched: no start
+        assert proc.poll() is None and not decks
+        matched.publish(String(data=",".join(CABLES)))
+        spin(60.0)
+        for _ in range(20):
+            executor.spin_once(timeout_sec=0.01)
+    finally:
+        rclpy.shutdown(context=context)
+        out, err = stop(proc)
+    assert proc.returncode == 0, err
+    assert "starting before" not in err and "starting without" not in err, err
+    assert len(decks) == 21 and time_ns(decks[0].header.stamp) == 0
 
 
 def test_flutter_is_detected_and_the_plant_stops_cleanly() -> None:

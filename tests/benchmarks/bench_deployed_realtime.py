@@ -15,7 +15,8 @@ with acceleration feedback, the monitor) in the `processes` grouping, with the r
 - the histogram of every command age of the run (bridge_plant.command_age: 5 bins a decade),
   hence the bin that holds the whole run's p50 and p99;
 - the largest command age of the run, and the missed ticks;
-- the p50 / p99 of the last 10 s (the plant's rolling window).
+- the p50 / p99 of the last 10 s (the plant's rolling window);
+- each process's CPU use, % of one core, over the run after a warm-up (from /proc).
 
 Baseline, in the same invocation before the runs: an EventsExecutor DDS ping-pong between two
 processes (bench_graph's), whose p99 the run's p99 is divided by.
@@ -42,6 +43,7 @@ sys.path.insert(0, str(HERE.parents[1]))
 import bench_graph  # noqa: E402
 
 from support.diagnostics import last_diagnostics  # noqa: E402
+from support.procs import cmdline, cpu_seconds, descendants, process_label  # noqa: E402
 from support.ros_domain import claim_domain  # noqa: E402
 
 FIXTURE = REPO / "tests" / "fixtures" / "realtime_hosts.yaml"
@@ -54,6 +56,40 @@ def histogram_bin(counts: np.ndarray, q: float) -> tuple[float, float]:
     edges = (0.0, *BIN_EDGES_MS, float("inf"))
     i = int(np.searchsorted(np.cumsum(counts), q * counts.sum()))
     return edges[i], edges[i + 1]
+
+
+def sample_cpu(
+    proc: subprocess.Popen[str], warmup_s: float, timeout_s: float, period_s: float = 2.0
+) -> dict[str, float]:
+    """Each process of a run (the runner and its descendants), % of one core it used, from
+    its CPU time (user + system) between the first sample after warmup_s of wall time and the
+    last sample in which every process of that first sample was still alive; waits for the
+    run to end (at most timeout_s, then TimeoutExpired)."""
+    t0 = time.monotonic()
+    first: tuple[float, dict[int, float]] | None = None
+    last: tuple[float, dict[int, float]] | None = None
+    labels: dict[int, str] = {}
+    while proc.poll() is None:
+        now = time.monotonic()
+        if now - t0 > timeout_s:
+            raise subprocess.TimeoutExpired(proc.args, timeout_s)
+        if now - t0 >= warmup_s:
+            pids = [proc.pid, *descendants(proc.pid)] if first is None else list(first[1])
+            times = {p: c for p in pids if (c := cpu_seconds(p)) is not None}
+            if first is None:
+                first = (now, times)
+                labels = {p: process_label(cmdline(p)) for p in times}
+            elif len(times) == len(first[1]):
+                last = (now, times)
+        time.sleep(period_s)
+    if first is None or last is None:
+        return {}
+    span = last[0] - first[0]
+    per: dict[str, float] = {}
+    for p, c in first[1].items():
+        name = labels[p]
+        per[name] = per.get(name, 0.0) + 100.0 * (last[1][p] - c) / span
+    return per
 
 
 def run_rate(rate_hz: float, duration_s: float, root: Path) -> dict[str, Any]:
@@ -73,13 +109,22 @@ def run_rate(rate_hz: float, duration_s: float, root: Path) -> dict[str, Any]:
     scenario = root / f"realtime_{rate_hz:g}.yaml"
     scenario.write_text(yaml.safe_dump(data, sort_keys=False))
     out = root / f"out_{rate_hz:g}"
-    proc = subprocess.run(
-        [str(REPO / "ros_ws" / "bin" / "bridge-run"), str(scenario), "--out", str(out),
-         "--quiet"],
-        capture_output=True, text=True, timeout=2 * duration_s + 300,
-    )  # fmt: skip
+    log = root / f"bridge-run_{rate_hz:g}.log"
+    with log.open("w") as sink:
+        proc = subprocess.Popen(
+            [str(REPO / "ros_ws" / "bin" / "bridge-run"), str(scenario), "--out", str(out),
+             "--quiet"],
+            stdout=sink, stderr=subprocess.STDOUT, text=True,
+        )  # fmt: skip
+        try:
+            cpu = sample_cpu(proc, warmup_s=max(20.0, 0.1 * duration_s),
+                             timeout_s=2 * duration_s + 300)  # fmt: skip
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
     if proc.returncode != 0:
-        raise RuntimeError(f"bridge-run at {rate_hz:g} Hz: {proc.stdout[-2000:]}{proc.stderr}")
+        raise RuntimeError(f"bridge-run at {rate_hz:g} Hz: {log.read_text()[-2000:]}")
     (bag,) = out.glob("*/bag")
     plant = next(v for k, v in last_diagnostics(bag).items() if k.startswith("bridge_plant"))
     counts = parse_histogram(plant)
@@ -96,6 +141,7 @@ def run_rate(rate_hz: float, duration_s: float, root: Path) -> dict[str, Any]:
         "last10_p99_ms": recent[1],
         "missed": int(plant.get("missed_steps", "0")),
         "ticks": round(rate_hz * duration_s),
+        "cpu": cpu,
     }
 
 
@@ -139,6 +185,14 @@ def main(argv: list[str] | None = None) -> int:
                 f"{r['missed']:5d}/{r['ticks']:<6d} {ratio:>12}",
                 flush=True,
             )
+            if r["cpu"]:
+                total = sum(r["cpu"].values())
+                print(
+                    f"  CPU, % of one core ({os.cpu_count()} cores): total {total:.0f}; "
+                    + ", ".join(f"{k} {v:.0f}" for k, v in sorted(r["cpu"].items(),
+                                                                 key=lambda kv: -kv[1])),
+                    flush=True,
+                )  # fmt: skip
     return 0
 
 

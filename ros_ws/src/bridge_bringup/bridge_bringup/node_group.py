@@ -32,7 +32,6 @@ import argparse
 import faulthandler
 import importlib
 import json
-import math
 import signal
 import sys
 import time
@@ -47,7 +46,7 @@ from rclpy.node import Node
 from bridge_graph import spinning
 from bridge_graph.contract import namespace_remaps
 from bridge_monitor import bag_types, bag_writer
-from bridge_monitor.recorder_node import Recorder, TopicFilter, drain_queued
+from bridge_monitor.recorder_node import Recorder, RecorderDrain, TopicFilter, drain_queued
 
 #: Graph callbacks between two drains of the recorder (events executor with --record), and the
 #: longest wall time between two drains (s): an idle group (observers waiting for a plant that
@@ -168,34 +167,6 @@ def main(argv: list[str] | None = None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return code
-
-
-class RecorderDrain:
-    """Drains a node group's recorder between the graph's callbacks.
-
-    Each call writes what has reached the recorder's subscriptions (taken straight from them:
-    Recorder.take_queued); as often as the recorder's fastest timer is due (its progress
-    report's period, recorder_node.PROGRESS_PERIOD_S, with --progress; else its discovery
-    poll's) it also gives the recorder's executor a turn for its timers (discovery, chunk
-    flushes, diagnostics, progress reports), whose wait set the executor rebuilds each turn
-    (about a millisecond). What is still on its way is taken at the next call, and at the end
-    by recorder_node.drain_queued.
-    """
-
-    def __init__(self, executor: SingleThreadedExecutor, recorder: Recorder) -> None:
-        self.executor = executor
-        self.recorder = recorder
-        #: The longest time between two turns of the recorder's timers, s.
-        self.timer_period_s = min(t.timer_period_ns for t in recorder.timers) * 1e-9
-        self._timers_at = -math.inf
-
-    def __call__(self) -> None:
-        while self.recorder.take_queued():
-            pass
-        now = time.monotonic()
-        if now - self._timers_at >= self.timer_period_s:
-            self._timers_at = now
-            self.executor.spin_once(timeout_sec=0.0)
 
 
 if __name__ == "__main__":

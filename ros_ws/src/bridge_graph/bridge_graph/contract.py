@@ -45,6 +45,12 @@ CLOCK_TOPIC = "/clock"
 #: complete at any speed (bridge_plant.recorder_pacing). It steers the recording and is not one
 #: of the graph's recorded topics (not in TOPIC_TYPES).
 RECORDER_PROGRESS_TOPIC = "/bridge/recorder/progress"
+#: std_msgs/String, latched: the cables (comma-separated ids, CABLES order) whose command topic
+#: the recorder's subscription is matched with a publisher, sent when that set changes. A
+#: lockstep plant that waits for the recorder at startup also waits until this lists every
+#: tendon it found: commands published before the recorder has matched their tendon's writer
+#: never reach the bag (DDS discovery takes its time per pair of processes). Not recorded.
+RECORDER_MATCHED_TOPIC = "/bridge/recorder/matched"
 #: The recorder node's name (`bridge_monitor record`): its /diagnostics status and hardware id,
 #: and the node a lockstep plant waits for at startup.
 RECORDER_NODE = "bag_recorder"

@@ -21,3 +21,12 @@ LAW_QOS = QoSProfile(
 RECORDER_PROGRESS_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE
 )
+
+#: What the recorder's command subscriptions are matched with (contract.RECORDER_MATCHED_TOPIC):
+#: latched, so that a plant started later still gets the latest report.
+RECORDER_MATCHED_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
