@@ -16,6 +16,9 @@ with acceleration feedback, the monitor) in the `processes` grouping, with the r
   hence the bin that holds the whole run's p50 and p99;
 - the largest command age of the run, and the missed ticks;
 - the p50 / p99 of the last 10 s (the plant's rolling window);
+- the same after the first STEADY_AFTER_S (10 s) of the run, while the other processes start
+  and discover each other: the histogram and the missed ticks of the last status minus those
+  of the status 10 s in (the bin of the largest age stands for the maximum);
 - each process's CPU use, % of one core, over the run after a warm-up (from /proc).
 
 Baseline, in the same invocation before the runs: an EventsExecutor DDS ping-pong between two
@@ -42,11 +45,14 @@ sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE.parents[1]))
 import bench_graph  # noqa: E402
 
-from support.diagnostics import last_diagnostics  # noqa: E402
+from support.diagnostics import diagnostics_series  # noqa: E402
 from support.procs import cmdline, cpu_seconds, descendants, process_label  # noqa: E402
 from support.ros_domain import claim_domain  # noqa: E402
 
 FIXTURE = REPO / "tests" / "fixtures" / "realtime_hosts.yaml"
+#: The figures "after start-up" leave out this much of the run (s of the plant's status times):
+#: the other processes still start, discover each other and take the CPU then.
+STEADY_AFTER_S = 10.0
 
 
 def histogram_bin(counts: np.ndarray, q: float) -> tuple[float, float]:
@@ -92,6 +98,37 @@ def sample_cpu(
     return per
 
 
+def after_start(
+    series: list[tuple[int, dict[str, str]]], after_s: float
+) -> tuple[np.ndarray, int] | None:
+    """The command-age histogram and the missed ticks of the run after its first after_s:
+    the last status's cumulative figures minus those of the first status at least after_s
+    (status times, ns) after the first one; None if the run is not that long or the
+    statuses have no histogram."""
+    from bridge_plant.command_age import parse_histogram
+
+    if not series:
+        return None
+    t0 = series[0][0]
+    start = next((v for t, v in series if t - t0 >= after_s * 1e9), None)
+    if start is None:
+        return None
+    first, last = parse_histogram(start), parse_histogram(series[-1][1])
+    if first is None or last is None:
+        return None
+    missed = int(series[-1][1].get("missed_steps", "0")) - int(start.get("missed_steps", "0"))
+    return last - first, missed
+
+
+def top_bin(counts: np.ndarray) -> tuple[float, float]:
+    """The bin (lower, upper edge, ms) of the largest command age of a histogram."""
+    from bridge_plant.command_age import BIN_EDGES_MS
+
+    edges = (0.0, *BIN_EDGES_MS, float("inf"))
+    i = int(np.flatnonzero(counts)[-1])
+    return edges[i], edges[i + 1]
+
+
 def run_rate(rate_hz: float, duration_s: float, root: Path) -> dict[str, Any]:
     """Run the fixture at this rate; the plant's latency figures from its last diagnostics."""
     from bridge_plant.command_age import parse_histogram, parse_percentiles
@@ -126,7 +163,9 @@ def run_rate(rate_hz: float, duration_s: float, root: Path) -> dict[str, Any]:
     if proc.returncode != 0:
         raise RuntimeError(f"bridge-run at {rate_hz:g} Hz: {log.read_text()[-2000:]}")
     (bag,) = out.glob("*/bag")
-    plant = next(v for k, v in last_diagnostics(bag).items() if k.startswith("bridge_plant"))
+    series = diagnostics_series(bag, "bridge_plant")
+    plant = series[-1][1]
+    steady = after_start(series, STEADY_AFTER_S)
     counts = parse_histogram(plant)
     recent = parse_percentiles(plant)
     if counts is None or recent is None:
@@ -142,6 +181,7 @@ def run_rate(rate_hz: float, duration_s: float, root: Path) -> dict[str, Any]:
         "missed": int(plant.get("missed_steps", "0")),
         "ticks": round(rate_hz * duration_s),
         "cpu": cpu,
+        "steady": steady,
     }
 
 
@@ -185,6 +225,17 @@ def main(argv: list[str] | None = None) -> int:
                 f"{r['missed']:5d}/{r['ticks']:<6d} {ratio:>12}",
                 flush=True,
             )
+            if r["steady"] is not None:
+                counts, missed = r["steady"]
+                s_lo, s_hi = histogram_bin(counts, 0.50)
+                q_lo, q_hi = histogram_bin(counts, 0.99)
+                t_lo, t_hi = top_bin(counts)
+                print(
+                    f"  after the first {STEADY_AFTER_S:g} s: {int(counts.sum())} commands, p50 bin"
+                    f" {s_lo:.2f}-{s_hi:.2f} ms, p99 bin {q_lo:.2f}-{q_hi:.2f} ms, largest in"
+                    f" {t_lo:.2f}-{t_hi:.2f} ms, missed {missed}",
+                    flush=True,
+                )
             if r["cpu"]:
                 total = sum(r["cpu"].values())
                 print(
