@@ -353,9 +353,9 @@ class Recorder(Node):
 
     def take_queued(self) -> int:
         """Write every message already queued in the subscriptions, taken straight from them
-        (oldest first on each topic); how many. For a loop that drains its recorder itself (a
-        node group): an executor rebuilds its wait set for every message it takes, which was
-        a third of a lockstep node group's time (py-spy, the main job)."""
+        (oldest first on each topic); how many. For a loop that drains its recorder itself
+        (RecorderDrain: the recorder command's and a node group's): an executor rebuilds its
+        wait set for every message it takes."""
         n = 0
         for topic, sub in list(self.subs.items()):
             while self.failure is None:
@@ -476,8 +476,7 @@ class RecorderDrain:
         n = 0
         while k := self.recorder.take_queued():
             n += k
-        if self.recorder.progress_timer is not None:
-            self.recorder.report_progress_if_due()
+        self.recorder.report_progress_if_due()  # nothing without --progress
         now = time.monotonic()
         if now - self._timers_at >= self.timer_period_s:
             self._timers_at = now

@@ -613,12 +613,9 @@ class PlantNode(Node):
         startup_wait_for has not reported matched yet (contract.RECORDER_MATCHED_TOPIC)."""
         if RECORDER_NODE not in self.config.startup_wait_for:
             return []
+        self.count_command_publishers()
         matched = self.recorder_matched or set()
-        return [
-            c
-            for c in CABLES
-            if c not in matched and self.get_publishers_info_by_topic(self.command_topic[c])
-        ]
+        return [c for c in CABLES if c not in matched and self.command_publishers[c] > 0]
 
     def _awaited_missing(self) -> list[str]:
         """The nodes of startup_wait_for that do not subscribe to every sample topic yet."""
