@@ -42,7 +42,7 @@ def _south_scenario(path: Path) -> Path:
     spec["name"] = "south"
     spec["grouping"] = "processes"
     spec["record"], spec["report"] = True, False
-    spec["nodes"]["plant"]["parameters"]["startup_wait_for"] = "recorder,monitor"
+    spec["nodes"]["plant"]["parameters"]["startup_wait_for"] = "recorder,monitor,supervisor"
     path.write_text(yaml.safe_dump(spec))
     return path
 

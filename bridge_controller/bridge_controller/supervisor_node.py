@@ -11,6 +11,10 @@
   ``/<tendon>/change_state``, lifecycle_msgs): configures unconfigured ones (if
   ``configure_unconfigured``), activates or deactivates them to match the wanted state, and
   re-checks every ``reconcile_period_s`` so late starters and failed calls are caught up;
+- reports, latched on ``~/tendons_reachable`` (std_msgs/String), the tendon nodes whose
+  lifecycle services it reaches, whenever that set changes: a lockstep plant that names the
+  supervisor in ``startup_wait_for`` starts once it lists every tendon, so that a storm at the
+  first sample switches the tendons at a sample that does not depend on service discovery;
 - logs every decision and every tendon transition, and reports them on ``/diagnostics``.
 """
 
@@ -25,22 +29,29 @@ from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from bridge_graph.contract import (
     DIAGNOSTICS_TOPIC,
+    SUPERVISOR_REACHABLE_TOPIC,
     s_to_stamp_ns,
     split_stamp,
     stamp_to_s,
     time_s,
 )
 from bridge_graph.graph_clock import GraphClock
+from bridge_graph.qos import READINESS_REPORT_QOS
 from bridge_graph.ros_params import declare
 from bridge_msgs.msg import WindState
 
 from .activation import ActivationPolicy, Decision
 from .node_main import spin_node
 from .schema import SUPERVISOR
+
+#: How often the supervisor looks for its tendons' lifecycle services until it reaches them all,
+#: s (wall clock); after that the reconcile check keeps its report current.
+REACH_POLL_S = 0.02
 
 STATE_NAMES = {
     LcState.PRIMARY_STATE_UNKNOWN: "unknown",
@@ -77,6 +88,12 @@ class SupervisorNode(Node):
             WindState, p("wind_topic"), self._on_wind, QoSProfile(depth=100, reliability=rel)
         )
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self._reachable_pub = self.create_publisher(
+            String, SUPERVISOR_REACHABLE_TOPIC, READINESS_REPORT_QOS
+        )
+        #: the tendon nodes (fully qualified) whose lifecycle services are reached, as reported
+        self.reachable: list[str] | None = None
+        self._reach_timer = self.create_timer(REACH_POLL_S, self.report_reachable)
         self.tendon_states: dict[str, str] = {}
         self.transitions_log: list[str] = []
         self._tendon_clients: dict[str, tuple[Any, Any]] = {}
@@ -101,6 +118,7 @@ class SupervisorNode(Node):
                 self.create_client(ChangeState, f"{name}/change_state"),
             )
             self.tendon_states.setdefault(name, "unknown")
+        self._reach_timer.reset()  # look for the new set's services until all are reached
 
     # -- parameters ---------------------------------------------------------------------------
     def _on_set_parameters(self, params: list) -> SetParametersResult:
@@ -169,8 +187,29 @@ class SupervisorNode(Node):
         self.get_logger().info(text)
 
     # -- lifecycle driving ---------------------------------------------------------------------
+    def tendon_node(self, name: str) -> str:
+        """The fully qualified node name of tendon `name` (as tendon_nodes gives it)."""
+        return self.resolve_service_name(f"{name}/get_state").removesuffix("/get_state")
+
+    def report_reachable(self) -> None:
+        """Publish the tendon nodes whose get_state and change_state services are reached
+        (contract.SUPERVISOR_REACHABLE_TOPIC) when that set has changed; stop polling once
+        every tendon is reached."""
+        reached = [
+            self.tendon_node(name)
+            for name, (get_c, change_c) in self._tendon_clients.items()
+            if get_c.service_is_ready() and change_c.service_is_ready()
+        ]
+        if len(reached) == len(self._tendon_clients):
+            self._reach_timer.cancel()
+        if reached == self.reachable:
+            return
+        self.reachable = reached
+        self._reachable_pub.publish(String(data=",".join(reached)))
+
     def reconcile(self) -> None:
         """Ask every tendon for its state and move it towards the wanted one."""
+        self.report_reachable()
         for name, (get_c, _) in self._tendon_clients.items():
             if name in self._pending or not get_c.service_is_ready():
                 continue

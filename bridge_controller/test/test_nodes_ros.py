@@ -327,6 +327,40 @@ def test_supervisor_activates_on_wind_with_hysteresis_and_on_operator_call(ros: 
     assert "wanted active" in sup.diagnostic_status().message
 
 
+def test_supervisor_reports_the_tendons_whose_lifecycle_services_it_reaches(ros: Ros) -> None:
+    """Latched, on ~/tendons_reachable (what a lockstep plant waits for at start): a tendon
+    that starts late is added when its services appear."""
+    from std_msgs.msg import String
+
+    from bridge_graph.contract import supervisor_reachable_topic
+    from bridge_graph.qos import READINESS_REPORT_QOS
+
+    first = tendon(ros)[0].get_name()
+    late = f"tendon_late_{next(_ids)}"
+    n = next(_ids)
+    ros.add(
+        SupervisorNode(
+            f"sup_{n}",
+            context=ros.context,
+            parameter_overrides=[
+                Parameter("tendon_nodes", value=[first, late]),
+                Parameter("wind_topic", value=f"/w{n}"),
+                Parameter("reconcile_period_s", value=100.0),
+            ],
+        )
+    )
+    reports: list[str] = []
+    ros.helper().create_subscription(
+        String, supervisor_reachable_topic(f"sup_{n}"), lambda m: reports.append(m.data),
+        READINESS_REPORT_QOS,
+    )  # fmt: skip
+    assert wait_for(lambda: bool(reports) and reports[-1] == f"/{first}"), reports
+    params = [Parameter(k, value=v) for k, v in {"cable": "a_right", "input_topic": f"/t{n}/a",
+              "command_topic": f"/t{n}/c", "watchdog_timeout_s": 5.0}.items()]  # fmt: skip
+    ros.add(TendonNode(late, context=ros.context, parameter_overrides=params))
+    assert wait_for(lambda: reports[-1] == f"/{first},/{late}"), reports
+
+
 def test_use_sim_time_watchdog_follows_the_simulation_clock(ros: Ros) -> None:
     """With use_sim_time, a lockstep plant that pauses (clock frozen) does not trip the
     watchdog; silence while simulated time runs does."""

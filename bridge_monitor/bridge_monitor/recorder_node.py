@@ -63,7 +63,7 @@ from std_msgs.msg import Header, String
 from bridge_graph import contract
 from bridge_graph.graph_clock import GraphClock, header_stamp_ns
 from bridge_graph.loss import SequenceGaps
-from bridge_graph.qos import RECORDER_MATCHED_QOS, RECORDER_PROGRESS_QOS
+from bridge_graph.qos import READINESS_REPORT_QOS, RECORDER_PROGRESS_QOS
 from bridge_monitor import bag_cli, bag_types, bag_writer
 
 #: Topics recorded when none are named: prefixes (a topic matches itself or anything under it),
@@ -189,7 +189,7 @@ class Recorder(Node):
         }
         self._matched: list[str] | None = None
         self._matched_pub = self.create_publisher(
-            String, contract.node_topic(contract.RECORDER_MATCHED_TOPIC), RECORDER_MATCHED_QOS
+            String, contract.node_topic(contract.RECORDER_MATCHED_TOPIC), READINESS_REPORT_QOS
         )
         self.skipped.add(self._matched_pub.topic_name)  # it steers; it is not recorded
         self._progress_pub = None

@@ -268,12 +268,12 @@ def test_recorder_reports_the_tendons_whose_commands_it_has_matched(
     from std_msgs.msg import String
 
     from bridge_graph.contract import RECORDER_MATCHED_TOPIC
-    from bridge_graph.qos import RECORDER_MATCHED_QOS
+    from bridge_graph.qos import READINESS_REPORT_QOS
 
     out = tmp_path / "matched"
     rec = start_recorder(out, "--graph-topics")
     try:
-        probe.subscribe(RECORDER_MATCHED_TOPIC, String, RECORDER_MATCHED_QOS)
+        probe.subscribe(RECORDER_MATCHED_TOPIC, String, READINESS_REPORT_QOS)
 
         def reports() -> list[str]:
             with probe.lock:

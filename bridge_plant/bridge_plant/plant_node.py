@@ -16,10 +16,11 @@ Clock modes (bridge_plant/README.md, "The plant node"):
             cable that publishes its command and subscribes to its anchorage, and for the
             startup_wait_for nodes; with bag_recorder among them, until the recorder
             reports on /bridge/recorder/matched that it has matched the command topic of
-            every tendon found. A recorder that reports its progress on
-            /bridge/recorder/progress (bridge_monitor record --progress) is waited for too:
-            the plant runs at most recorder_max_lag_samples ahead of the bag
-            (bridge_plant.recorder_pacing).
+            every tendon found; with a tendon supervisor among them, until it reports on
+            ~/tendons_reachable that it reaches every tendon's lifecycle services. A recorder
+            that reports its progress on /bridge/recorder/progress (bridge_monitor record
+            --progress) is waited for too: the plant runs at most recorder_max_lag_samples
+            ahead of the bag (bridge_plant.recorder_pacing).
   realtime  step on a wall timer at the rate, holding the latest command of each tendon
             (zero-order hold), every command queued taken first at each tick; command age
             (sensor-to-ram latency) is measured.
@@ -78,10 +79,11 @@ from bridge_graph.contract import (
     sample_stamp_ns,
     split_stamp,
     stamp_to_s,
+    supervisor_reachable_topic,
     time_ns,
 )
 from bridge_graph.loss import StampGaps
-from bridge_graph.qos import RECORDER_MATCHED_QOS, RECORDER_PROGRESS_QOS
+from bridge_graph.qos import READINESS_REPORT_QOS, RECORDER_PROGRESS_QOS
 from bridge_graph.ros_params import declare, reject_unknown
 from bridge_graph.schema import SchemaError
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
@@ -272,8 +274,21 @@ class PlantNode(Node):
                 String,
                 node_topic(RECORDER_MATCHED_TOPIC),
                 self._on_recorder_matched,
-                RECORDER_MATCHED_QOS,
+                READINESS_REPORT_QOS,
             )
+        #: per node of startup_wait_for, the tendon nodes it reports reaching, should it be a
+        #: supervisor (contract.SUPERVISOR_REACHABLE_TOPIC; no entry: no report yet)
+        self.supervisor_reached: dict[str, set[str]] = {}
+        self._reach_subs = {
+            name: self.create_subscription(
+                String,
+                supervisor_reachable_topic(name),
+                functools.partial(self._on_supervisor_reached, name),
+                READINESS_REPORT_QOS,
+            )
+            for name in cfg.startup_wait_for
+            if name != RECORDER_NODE
+        }
         self._refusal_logged_at = dict.fromkeys(CABLES, -math.inf)  # time.monotonic(), s
         self._refused_unlogged = dict.fromkeys(CABLES, 0)
         # commands answer samples with their stamps: a gap in those is a command lost
@@ -617,13 +632,41 @@ class PlantNode(Node):
         matched = self.recorder_matched or set()
         return [c for c in CABLES if c not in matched and self.command_publishers[c] > 0]
 
-    def _awaited_missing(self) -> list[str]:
-        """The nodes of startup_wait_for that do not subscribe to every sample topic yet."""
-        wanted = set(self.config.startup_wait_for)
-        ready = set(wanted)
-        for topic in self.sample_topics if wanted else ():
-            ready &= {name for _ns, name in self._subscriber_nodes(topic)}
-        return sorted(wanted - ready)
+    def _on_supervisor_reached(self, name: str, msg: String) -> None:
+        self.supervisor_reached[name] = {n for n in msg.data.split(",") if n}
+
+    def _tendon_nodes(self) -> set[str]:
+        """The fully qualified names of the nodes that publish a command topic."""
+        nodes = set()
+        for c in CABLES:
+            for i in self.get_publishers_info_by_topic(self.command_topic[c]):
+                if i.node_name != UNKNOWN_NODE:
+                    nodes.add(f"{i.node_namespace.rstrip('/')}/{i.node_name}")
+        return nodes
+
+    def _awaited_missing(self) -> dict[str, str]:
+        """The nodes of startup_wait_for that are not ready yet, each with what it lacks. A
+        supervisor (a node that publishes its SUPERVISOR_REACHABLE_TOPIC) is ready when it
+        reports reaching every tendon node found; any other node when it subscribes to every
+        sample topic."""
+        wanted = self.config.startup_wait_for
+        if not wanted:
+            return {}
+        subscribed = set(wanted)
+        for topic in self.sample_topics:
+            subscribed &= {name for _ns, name in self._subscriber_nodes(topic)}
+        missing: dict[str, str] = {}
+        for name in wanted:
+            sub = self._reach_subs.get(name)
+            if sub is not None and sub.get_publisher_count() > 0:
+                unreached = self._tendon_nodes() - self.supervisor_reached.get(name, set())
+                if unreached:
+                    missing[name] = (
+                        f"not reaching the lifecycle services of {', '.join(sorted(unreached))}"
+                    )
+            elif name not in subscribed:
+                missing[name] = "not subscribed to every sample topic"
+        return missing
 
     def _lockstep_poll(self) -> None:
         """Timer: the startup wait, then the command timeout of the current sample."""
@@ -647,8 +690,9 @@ class PlantNode(Node):
             absent = self._awaited_missing()
             if absent:
                 self.get_logger().warn(
-                    f"starting without {', '.join(absent)} (startup_wait_for): not subscribed "
-                    f"to every sample topic after {self.config.startup_wait_s:g} s"
+                    "starting without "
+                    + "; ".join(f"{name} ({why})" for name, why in absent.items())
+                    + f" (startup_wait_for) after {self.config.startup_wait_s:g} s"
                 )
             unrecorded = self._unrecorded_tendons()
             if unrecorded:

@@ -95,8 +95,9 @@ PLANT = NodeSchema(
         Param(
             "startup_wait_for",
             "",
-            "lockstep: names of nodes (comma-separated) that must subscribe to every sample "
-            "topic before the first sample, e.g. a recorder on another host",
+            "lockstep: names of nodes (comma-separated) to wait for before the first sample: "
+            "each must subscribe to every sample topic (e.g. a recorder on another host), but "
+            "a tendon supervisor must reach every tendon's lifecycle services",
             read_only=True,
         ),
         Param(

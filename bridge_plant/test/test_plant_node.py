@@ -87,6 +87,44 @@ def answer_every_sample(tendons, pubs: dict[str, Any]) -> None:
         )  # fmt: skip
 
 
+class Beside:
+    """Nodes beside a plant process: one context and executor, spun while the plant runs.
+    close() ends both and returns the plant's (stdout, stderr)."""
+
+    def __init__(self, proc: subprocess.Popen) -> None:
+        self.proc = proc
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+
+    def node(self, name: str):
+        node = rclpy.create_node(name, context=self.context)
+        self.executor.add_node(node)
+        return node
+
+    def spin(self, seconds: float, period_s: float = 0.05) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and self.proc.poll() is None:
+            self.executor.spin_once(timeout_sec=period_s)
+
+    def drain(self) -> None:
+        """What the plant sent last (20 spins of 10 ms)."""
+        for _ in range(20):
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def close(self) -> tuple[str, str]:
+        rclpy.shutdown(context=self.context)
+        return stop(self.proc)
+
+
+def stand_in_tendons(beside: Beside) -> None:
+    """A node that answers every sample on each cable's command topic (answer_every_sample)."""
+    tendons = beside.node("fake_tendons")
+    pubs = {c: tendons.create_publisher(TendonCommand, command_topic(c), COMMAND_QOS)
+            for c in CABLES}  # fmt: skip
+    answer_every_sample(tendons, pubs)
+
+
 def ram_schedule(k: int) -> float:
     """A ram displacement (m) that moves, so the command path is exercised too."""
     return 0.002 * math.sin(0.05 * k)
@@ -323,51 +361,98 @@ def test_lockstep_waits_until_the_recorder_has_matched_every_tendons_commands() 
     from std_msgs.msg import String
 
     from bridge_graph.contract import RECORDER_MATCHED_TOPIC, RECORDER_NODE
-    from bridge_graph.qos import RECORDER_MATCHED_QOS
+    from bridge_graph.qos import READINESS_REPORT_QOS
     from bridge_msgs.msg import WindState
     from bridge_plant.plant_node import CLOCK_TOPIC, WIND_TOPIC
 
-    proc = start_plant(
+    beside = Beside(start_plant(
         "preset:=flexible", "rate_hz:=100.0", "duration_s:=0.2", "startup_wait_s:=30.0",
         "command_timeout_s:=5.0", f"startup_wait_for:={RECORDER_NODE}",
-    )  # fmt: skip
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    executor = SingleThreadedExecutor(context=context)
-
-    def spin(seconds: float) -> None:
-        end = time.monotonic() + seconds
-        while time.monotonic() < end and proc.poll() is None:
-            executor.spin_once(timeout_sec=0.05)
-
+    ))  # fmt: skip
     try:
-        recorder = rclpy.create_node(RECORDER_NODE, context=context)
-        tendons = rclpy.create_node("fake_tendons", context=context)
-        for n in (recorder, tendons):
-            executor.add_node(n)
+        recorder = beside.node(RECORDER_NODE)
         decks: list[DeckState] = []
         kinds = {anchorage_topic(c): AnchorageState for c in CABLES}
         kinds.update({WIND_TOPIC: WindState, CLOCK_TOPIC: Clock})
         for topic, kind in kinds.items():
             recorder.create_subscription(kind, topic, lambda m: None, GRAPH_QOS)
         recorder.create_subscription(DeckState, DECK_TOPIC, decks.append, GRAPH_QOS)
-        matched = recorder.create_publisher(String, RECORDER_MATCHED_TOPIC, RECORDER_MATCHED_QOS)
-        pubs = {c: tendons.create_publisher(TendonCommand, command_topic(c), COMMAND_QOS)
-                for c in CABLES}  # fmt: skip
-        answer_every_sample(tendons, pubs)
+        matched = recorder.create_publisher(String, RECORDER_MATCHED_TOPIC, READINESS_REPORT_QOS)
+        stand_in_tendons(beside)
         matched.publish(String(data=",".join(CABLES[:-1])))
-        spin(3.0)  # every node is there, but one tendon's commands are not matched: no start
-        assert proc.poll() is None and not decks
+        beside.spin(3.0)  # every node is there, but one tendon's commands are not matched
+        assert beside.proc.poll() is None and not decks
         matched.publish(String(data=",".join(CABLES)))
-        spin(60.0)
-        for _ in range(20):
-            executor.spin_once(timeout_sec=0.01)
+        beside.spin(60.0)
+        beside.drain()
     finally:
-        rclpy.shutdown(context=context)
-        out, err = stop(proc)
-    assert proc.returncode == 0, err
+        out, err = beside.close()
+    assert beside.proc.returncode == 0, err
     assert "starting before" not in err and "starting without" not in err, err
     assert len(decks) == 21 and time_ns(decks[0].header.stamp) == 0
+
+
+def supervisor_beside(beside: Beside):
+    """A stand-in supervisor node (`supervisor`) and its publisher of the tendons it reaches
+    (contract.SUPERVISOR_REACHABLE_TOPIC)."""
+    from std_msgs.msg import String
+
+    from bridge_graph.contract import SUPERVISOR_REACHABLE_TOPIC
+    from bridge_graph.qos import READINESS_REPORT_QOS
+
+    supervisor = beside.node("supervisor")
+    return supervisor, supervisor.create_publisher(
+        String, SUPERVISOR_REACHABLE_TOPIC, READINESS_REPORT_QOS
+    )
+
+
+def test_lockstep_waits_until_the_supervisor_reaches_every_tendon() -> None:
+    """With a tendon supervisor in startup_wait_for, the first sample waits until it reports
+    (contract.SUPERVISOR_REACHABLE_TOPIC) that it reaches the lifecycle services of every node
+    on the command topics: a storm from the start would otherwise switch the tendons only at
+    the supervisor's next check, at a sample that depends on service discovery."""
+    from std_msgs.msg import String
+
+    beside = Beside(start_plant(
+        "preset:=flexible", "rate_hz:=100.0", "duration_s:=0.2", "startup_wait_s:=30.0",
+        "command_timeout_s:=5.0", "startup_wait_for:=supervisor",
+    ))  # fmt: skip
+    try:
+        supervisor, reached = supervisor_beside(beside)
+        decks: list[DeckState] = []
+        supervisor.create_subscription(DeckState, DECK_TOPIC, decks.append, GRAPH_QOS)
+        stand_in_tendons(beside)
+        reached.publish(String(data="/tendon_a_left,/tendon_a_right"))
+        beside.spin(3.0)  # the tendons are there, but the supervisor reaches other nodes
+        assert beside.proc.poll() is None and not decks
+        reached.publish(String(data="/fake_tendons"))
+        beside.spin(60.0)
+        beside.drain()
+    finally:
+        out, err = beside.close()
+    assert beside.proc.returncode == 0, err
+    assert "starting without" not in err, err
+    assert len(decks) == 21 and time_ns(decks[0].header.stamp) == 0
+
+
+def test_lockstep_says_which_supervisor_it_started_without() -> None:
+    """A supervisor that never reaches the tendons: the plant starts after startup_wait_s and
+    says what the supervisor lacked."""
+    from std_msgs.msg import String
+
+    beside = Beside(start_plant(
+        "preset:=flexible", "rate_hz:=100.0", "duration_s:=0.05", "startup_wait_s:=2.0",
+        "command_timeout_s:=5.0", "startup_wait_for:=supervisor",
+    ))  # fmt: skip
+    try:
+        supervisor_beside(beside)[1].publish(String(data=""))
+        stand_in_tendons(beside)
+        beside.spin(60.0)
+    finally:
+        out, err = beside.close()
+    assert beside.proc.returncode == 0, err
+    said = "starting without supervisor (not reaching the lifecycle services of /fake_tendons)"
+    assert said in err, err
 
 
 def test_flutter_is_detected_and_the_plant_stops_cleanly() -> None:

@@ -38,7 +38,9 @@ one, the observers (the monitors, ``bridge_monitor monitor``, and the recorder) 
 so that their callbacks never take the loop's thread; a lockstep plant there waits for the
 recorder (back-pressure). In ``processes`` and ``loop_and_observers`` the plant, unless its
 ``startup_wait_for`` says otherwise, waits for the recorder and the monitors to subscribe
-before its first sample. The node groups need ``node_class`` for every node.
+before its first sample; a lockstep plant, in every grouping, also waits for the tendon
+supervisor to reach the tendons' lifecycle services. The node groups need ``node_class`` for
+every node.
 
 ``pkg://PACKAGE/PATH`` names a file installed under the package's share folder (or inside its
 Python package). Relative paths are taken from the scenario's folder.
@@ -80,13 +82,15 @@ NODE_GROUPINGS = ("single_process", "loop_and_observers")
 #: The nodes loop_and_observers puts beside the recorder, away from the loop: (package,
 #: executable).
 OBSERVERS = frozenset({("bridge_monitor", "monitor")})
+#: The tendon supervisor's (package, executable): a lockstep plant waits for it at start.
+SUPERVISOR_EXECUTABLE = ("bridge_controller", "supervisor")
 
 
 #: The parameter schema of each of the graph's node executables, by (package, executable).
 NODE_SCHEMAS: dict[tuple[str, str], NodeSchema] = {
     ("bridge_plant", "plant"): PLANT,
     ("bridge_controller", "tendon"): TENDON,
-    ("bridge_controller", "supervisor"): SUPERVISOR,
+    SUPERVISOR_EXECUTABLE: SUPERVISOR,
     ("bridge_monitor", "monitor"): MONITOR,
     ("bridge_monitor", "live"): LIVE,
 }
@@ -352,8 +356,7 @@ def scenario_from_mapping(
     _share_ram_limits(nodes, given, where)
     _check_time_sources(nodes, given, where)
     record = bool(_optional(data, "record", bool, True, where)) and record is not False
-    if grouping != "single_process":
-        _await_observers(nodes, given, record)
+    _await_at_start(nodes, given, record, grouping)
     return Scenario(
         name=name,
         description=str(data.get("description", "")),
@@ -418,16 +421,29 @@ def _share_ram_limits(nodes: list[NodeSpec], given: dict[str, dict[str, Any]], w
                 plant.parameters[ram_key] = values.pop()
 
 
-def _await_observers(nodes: list[NodeSpec], given: dict[str, dict[str, Any]], record: bool) -> None:
-    """loop_and_observers and processes: a plant that names no startup_wait_for waits at start
-    for the recorder and the monitors on every sample topic, so that the bag and the monitors
-    get the run from sample 0 (they come up beside the loop, not inside it: one process per
-    node, a bag of the main job once lacked five samples of the plant's topics)."""
-    awaited = ([RECORDER_NODE] if record else []) + [n.name for n in nodes if is_observer(n)]
+def _await_at_start(
+    nodes: list[NodeSpec], given: dict[str, dict[str, Any]], record: bool, grouping: str
+) -> None:
+    """A plant that names no startup_wait_for waits at start for the nodes that must be ready
+    at its first sample. In loop_and_observers and processes: the recorder and the monitors
+    on every sample topic, so that the bag and the monitors get the run from sample 0 (they
+    come up beside the loop, not inside it: one process per node, a bag of the main job once
+    lacked five samples of the plant's topics). In lockstep, in every grouping: the tendon
+    supervisors, until each reaches every tendon's lifecycle services (else a storm at the
+    start switches the tendons at a sample that depends on service discovery: once 2 s late)."""
+    awaited: list[str] = []
+    if grouping != "single_process":
+        awaited += ([RECORDER_NODE] if record else []) + [n.name for n in nodes if is_observer(n)]
+    supervisors = [n.name for n in nodes if (n.package, n.executable) == SUPERVISOR_EXECUTABLE]
     for n in nodes:
-        plant = (n.package, n.executable) == ("bridge_plant", "plant")
-        if plant and awaited and "startup_wait_for" not in given[n.name]:
-            n.parameters["startup_wait_for"] = ",".join(awaited)
+        if (n.package, n.executable) != ("bridge_plant", "plant"):
+            continue
+        if "startup_wait_for" in given[n.name]:
+            continue
+        lockstep = given[n.name].get("clock_mode", PLANT.default("clock_mode")) == "lockstep"
+        names = awaited + (supervisors if lockstep else [])
+        if names:
+            n.parameters["startup_wait_for"] = ",".join(names)
 
 
 def _check_time_sources(

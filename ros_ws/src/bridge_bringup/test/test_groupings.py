@@ -49,9 +49,27 @@ def test_loop_and_observers_is_two_node_groups_the_recorder_beside_the_monitor(
     assert "monitor" not in group_nodes(loop) and "plant" in group_nodes(loop)
     assert "--record" in observers and "--progress" in observers and "--main" not in observers
     assert loop[loop.index("--main") + 1] == "plant" and "--record" not in loop
-    # the plant waits at start for the observers' group on every sample topic
+    # the plant waits at start for the observers' group on every sample topic, and for the
+    # supervisor to reach the tendons
     plant = next(n for n in json.loads(Path(loop[3]).read_text()) if n["name"] == "plant")
-    assert "startup_wait_for:=bag_recorder,monitor" in plant["args"]
+    assert "startup_wait_for:=bag_recorder,monitor,supervisor" in plant["args"]
+
+
+def test_a_lockstep_plant_waits_for_the_supervisor_in_every_grouping() -> None:
+    """In one process too: the supervisor's clients may discover the tendons' lifecycle
+    services after the first sample, and a storm from the start would then switch the tendons
+    at its next check, at a sample that depends on discovery. A realtime plant does not wait."""
+    sc = scenario_from_mapping(storm_as("single_process"), STORM.path)
+    plant = next(n for n in sc.nodes if n.name == "plant")
+    assert plant.parameters["startup_wait_for"] == "supervisor"
+    data = storm_as("single_process")
+    for name, node in data["nodes"].items():  # type: ignore[attr-defined]
+        if name == "plant":
+            node["parameters"]["clock_mode"] = "realtime"
+        elif name.startswith("tendon_"):
+            node["parameters"]["time_source"] = "clock"
+    plant = next(n for n in scenario_from_mapping(data, STORM.path).nodes if n.name == "plant")
+    assert "startup_wait_for" not in plant.parameters
 
 
 def test_a_plant_that_names_what_it_waits_for_keeps_it(tmp_path: Path) -> None:
@@ -75,7 +93,7 @@ def test_one_process_per_node_records_with_back_pressure(tmp_path: Path) -> None
     # and the plant waits at start for the recorder and the monitor on every sample topic
     sc = scenario_from_mapping(storm_as("processes"), STORM.path)
     plant = next(n for n in sc.nodes if n.name == "plant")
-    assert plant.parameters["startup_wait_for"] == "bag_recorder,monitor"
+    assert plant.parameters["startup_wait_for"] == "bag_recorder,monitor,supervisor"
     quiet = scenario_from_mapping(storm_as("processes"), STORM.path, record=False)  # --no-record
     plant = next(n for n in quiet.nodes if n.name == "plant")
-    assert not quiet.record and plant.parameters["startup_wait_for"] == "monitor"
+    assert not quiet.record and plant.parameters["startup_wait_for"] == "monitor,supervisor"

@@ -54,6 +54,14 @@ RECORDER_MATCHED_TOPIC = "/bridge/recorder/matched"
 #: The recorder node's name (`bridge_monitor record`): its /diagnostics status and hardware id,
 #: and the node a lockstep plant waits for at startup.
 RECORDER_NODE = "bag_recorder"
+#: std_msgs/String, latched, private to a tendon supervisor (``~/tendons_reachable``, e.g.
+#: /supervisor/tendons_reachable): the tendon nodes (fully qualified names, comma-separated)
+#: whose lifecycle services the supervisor reaches, sent when that set changes. A lockstep plant
+#: that names the supervisor in startup_wait_for waits until it lists every tendon node found
+#: on the command topics: a decision taken before the supervisor reaches a tendon reaches it only
+#: at the supervisor's next check, so the sample at which the tendons switch would depend on
+#: service discovery. Outside the graph's namespace: not recorded.
+SUPERVISOR_REACHABLE_TOPIC = "~/tendons_reachable"
 
 ANCHORAGE_PATTERN = "/bridge/anchorage/<cable>"
 COMMAND_PATTERN = "/bridge/tendon/<cable>/command"
@@ -110,6 +118,12 @@ LATCHED_PATTERNS: frozenset[str] = frozenset({LAW_PATTERN})
 #: Topics that every ROS node names absolutely (diagnostics; the simulated clock).
 ROS_WIDE_TOPICS: frozenset[str] = frozenset({DIAGNOSTICS_TOPIC, CLOCK_TOPIC})
 _NAME_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def supervisor_reachable_topic(supervisor: str) -> str:
+    """The name another node subscribes to a supervisor's SUPERVISOR_REACHABLE_TOPIC with
+    (relative to that node's namespace: the supervisor's node name and the private topic)."""
+    return f"{supervisor}/{SUPERVISOR_REACHABLE_TOPIC.removeprefix('~/')}"
 
 
 def node_topic(topic: str) -> str:

@@ -22,9 +22,10 @@ RECORDER_PROGRESS_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE
 )
 
-#: What the recorder's command subscriptions are matched with (contract.RECORDER_MATCHED_TOPIC):
-#: latched, so that a plant started later still gets the latest report.
-RECORDER_MATCHED_QOS = QoSProfile(
+#: A node's report that it is ready for the first sample, which a lockstep plant waits for
+#: (contract.RECORDER_MATCHED_TOPIC, contract.SUPERVISOR_REACHABLE_TOPIC): latched, so that a
+#: plant started later still gets the latest report.
+READINESS_REPORT_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1,
     reliability=ReliabilityPolicy.RELIABLE,
