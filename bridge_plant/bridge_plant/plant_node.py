@@ -655,10 +655,13 @@ class PlantNode(Node):
         subscribed = set(wanted)
         for topic in self.sample_topics:
             subscribed &= {name for _ns, name in self._subscriber_nodes(topic)}
+        present = {name for name, _ns in self.get_node_names_and_namespaces()}
         missing: dict[str, str] = {}
         for name in wanted:
             sub = self._reach_subs.get(name)
-            if sub is not None and sub.get_publisher_count() > 0:
+            if name not in present:
+                missing[name] = "not found in the graph"
+            elif sub is not None and sub.get_publisher_count() > 0:
                 unreached = self._tendon_nodes() - self.supervisor_reached.get(name, set())
                 if unreached:
                     missing[name] = (

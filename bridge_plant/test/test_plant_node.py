@@ -437,11 +437,12 @@ def test_lockstep_waits_until_the_supervisor_reaches_every_tendon() -> None:
 
 def test_lockstep_says_which_supervisor_it_started_without() -> None:
     """A supervisor that never reaches the tendons: the plant starts after startup_wait_s and
-    says what the supervisor lacked."""
+    says what the supervisor lacked (startup_wait_s long enough for the plant to discover this
+    process's nodes on a loaded machine: 2 s was not, once)."""
     from std_msgs.msg import String
 
     beside = Beside(start_plant(
-        "preset:=flexible", "rate_hz:=100.0", "duration_s:=0.05", "startup_wait_s:=2.0",
+        "preset:=flexible", "rate_hz:=100.0", "duration_s:=0.05", "startup_wait_s:=8.0",
         "command_timeout_s:=5.0", "startup_wait_for:=supervisor",
     ))  # fmt: skip
     try:
