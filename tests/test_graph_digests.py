@@ -40,6 +40,10 @@ def run_bag(scenario: Path, out_dir: Path) -> Path:
     )
     assert out.returncode == 0, out.stdout + out.stderr
     (bag,) = out_dir.glob("*/bag")
+    # every node the plant waits for at start was ready in time (with a supervisor whose
+    # readiness poll ran on its simulated clock, the plant once waited out startup_wait_s)
+    logs = "".join(p.read_text() for p in bag.parent.glob("logs/*.log"))
+    assert "starting without" not in logs and "starting before" not in logs, logs[-2000:]
     return bag
 
 

@@ -27,6 +27,7 @@ from lifecycle_msgs.msg import State as LcState
 from lifecycle_msgs.msg import Transition as LcTransition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
@@ -50,7 +51,8 @@ from .node_main import spin_node
 from .schema import SUPERVISOR
 
 #: How often the supervisor looks for its tendons' lifecycle services until it reaches them all,
-#: s (wall clock); after that the reconcile check keeps its report current.
+#: s of wall time (also with use_sim_time); after that the reconcile check keeps its report
+#: current.
 REACH_POLL_S = 0.02
 
 STATE_NAMES = {
@@ -93,7 +95,10 @@ class SupervisorNode(Node):
         )
         #: the tendon nodes (fully qualified) whose lifecycle services are reached, as reported
         self.reachable: list[str] | None = None
-        self._reach_timer = self.create_timer(REACH_POLL_S, self.report_reachable)
+        # on the wall clock: with use_sim_time, /clock only starts with the sample it waits for
+        self._reach_timer = self.create_timer(
+            REACH_POLL_S, self.report_reachable, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
         self.tendon_states: dict[str, str] = {}
         self.transitions_log: list[str] = []
         self._tendon_clients: dict[str, tuple[Any, Any]] = {}

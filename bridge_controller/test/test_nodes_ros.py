@@ -350,7 +350,9 @@ def test_supervisor_activates_on_wind_with_hysteresis_and_on_operator_call(ros: 
 
 def test_supervisor_reports_the_tendons_whose_lifecycle_services_it_reaches(ros: Ros) -> None:
     """Latched, on ~/tendons_reachable (what a lockstep plant waits for at start): a tendon
-    that starts late is added when its services appear."""
+    that starts late is added when its services appear. On the wall clock: with use_sim_time
+    and no /clock yet (a lockstep plant publishes its first /clock with the sample that waits
+    for this report)."""
     from std_msgs.msg import String
 
     from bridge_graph.contract import supervisor_reachable_topic
@@ -367,6 +369,7 @@ def test_supervisor_reports_the_tendons_whose_lifecycle_services_it_reaches(ros:
                 Parameter("tendon_nodes", value=[first, late]),
                 Parameter("wind_topic", value=f"/w{n}"),
                 Parameter("reconcile_period_s", value=100.0),
+                Parameter("use_sim_time", value=True),
             ],
         )
     )
