@@ -117,6 +117,11 @@ RECORDER_KEEPALIVE_S = 0.4 * TENDON_LEASE_S
 COMMAND_DEPTH_MIN = 10
 
 
+def full_node_name(namespace: str, name: str) -> str:
+    """A node's fully qualified name (`/ns/name`, `/name` at the root)."""
+    return f"{namespace.rstrip('/')}/{name}"
+
+
 def command_qos(rate_hz: float, max_command_age_s: float) -> QoSProfile:
     """COMMAND_QOS for the plant's own command subscriptions, keeping only the commands the ram
     could still apply: ceil(max_command_age_s x rate_hz) + 1, at least COMMAND_DEPTH_MIN (11 at
@@ -539,7 +544,7 @@ class PlantNode(Node):
             if count > 1:  # name them (a rare state: the lookup is not paid in normal running)
                 infos = self.get_publishers_info_by_topic(self.command_topic[c])
                 names = ", ".join(
-                    sorted(i.node_namespace.rstrip("/") + "/" + i.node_name for i in infos)
+                    sorted(full_node_name(i.node_namespace, i.node_name) for i in infos)
                 )
                 tripping = guard.mode is GuardMode.FOLLOW
                 guard.publishers(count, names)
@@ -629,11 +634,15 @@ class PlantNode(Node):
         topics does not stand for a tendon whose subscription is not matched yet, which
         would miss sample 0 and leave the plant waiting for its answer.)"""
         for c in CABLES:
-            infos = self.get_publishers_info_by_topic(self.command_topic[c])
-            publishers = {(i.node_namespace, i.node_name) for i in infos}
+            publishers = self._command_publisher_nodes(c)
             if not publishers & self._subscriber_nodes(self.pub_anchorage[c].topic_name):
                 return False
         return True
+
+    def _command_publisher_nodes(self, cable: str) -> set[tuple[str, str]]:
+        """(namespace, name) of the nodes known to publish `cable`'s command topic."""
+        infos = self.get_publishers_info_by_topic(self.command_topic[cable])
+        return {(i.node_namespace, i.node_name) for i in infos if i.node_name != UNKNOWN_NODE}
 
     def _on_recorder_matched(self, msg: String) -> None:
         self.recorder_matched = {c for c in msg.data.split(",") if c}
@@ -652,12 +661,7 @@ class PlantNode(Node):
 
     def _tendon_nodes(self) -> set[str]:
         """The fully qualified names of the nodes that publish a command topic."""
-        nodes = set()
-        for c in CABLES:
-            for i in self.get_publishers_info_by_topic(self.command_topic[c]):
-                if i.node_name != UNKNOWN_NODE:
-                    nodes.add(f"{i.node_namespace.rstrip('/')}/{i.node_name}")
-        return nodes
+        return {full_node_name(*n) for c in CABLES for n in self._command_publisher_nodes(c)}
 
     def _awaited_missing(self) -> dict[str, str]:
         """The nodes of startup_wait_for that are not ready yet, each with what it lacks. A
