@@ -17,7 +17,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from bridge_graph.contract import CABLES, TENDON_LEASE_S
+from bridge_graph.contract import CABLES, COMMAND_LEASE_S
 from bridge_plant.bridge import load_bridge
 from bridge_plant.plant_node import PlantNode
 from bridge_plant.ram_guard import GuardMode
@@ -88,7 +88,7 @@ def test_a_killed_tendon_is_known_at_once_and_its_ram_goes_to_neutral() -> None:
         assert len(lost_at) == 1
         assert plant.timeouts["a_left"] == 0  # known from its lease, not from a timeout
         gaps = [b - a for a, b in zip(wall[killed_at - 1 :], wall[killed_at:], strict=False)]
-        assert max(gaps) < 2 * TENDON_LEASE_S + 0.3, max(gaps)  # well under a second
+        assert max(gaps) < 2 * COMMAND_LEASE_S + 0.3, max(gaps)  # well under a second
         a = applied["a_left"]
         guard = plant.guard["a_left"]
         assert a[-1] == 0.0 and guard.mode is GuardMode.NEUTRAL

@@ -56,7 +56,7 @@ from rclpy.serialization import deserialize_message
 from bridge_bringup import fastdds
 from bridge_bringup.scenario import load_scenario
 from bridge_graph import contract
-from bridge_graph.contract import CABLES, TENDON_LEASE_S, command_topic
+from bridge_graph.contract import CABLES, COMMAND_LEASE_S, command_topic
 from bridge_msgs.msg import DeckState, TendonCommand
 from support.host_graph import group_spec, start_logged, stop
 from support.netns import Network, hosts_or_skip
@@ -281,7 +281,7 @@ def test_the_plant_takes_the_rams_to_neutral_and_back(partition: PartitionRun) -
         assert before[-1][c][1] == "follow" and before[-1][c][2] is True, (c, before[-1][c])
         assert any(abs(r[c][0]) > 1e-4 for r in before), c
         f = fig[c]
-        assert f["lost_s"] is not None and f["lost_s"] <= TENDON_LEASE_S + DETECT_MARGIN_S, f
+        assert f["lost_s"] is not None and f["lost_s"] <= COMMAND_LEASE_S + DETECT_MARGIN_S, f
         # hold ram_hold_s, then the raised cosine over ram_neutral_ramp_s: at 0 before the
         # link is back
         assert f["ram_neutral_s"] is not None and f["ram_neutral_s"] < PARTITION_S, f
@@ -507,7 +507,7 @@ def test_with_every_process_of_the_anchorages_killed_the_rams_go_to_neutral(
     for c in CABLES:
         after = [(t - run.down_at, k, r[c]) for t, k, r in steps if t >= run.down_at]
         lost, k_lost = next((t, k) for t, k, (_s, _m, alive, _a) in after if alive is False)
-        assert lost <= TENDON_LEASE_S + DETECT_MARGIN_S, (c, lost)
+        assert lost <= COMMAND_LEASE_S + DETECT_MARGIN_S, (c, lost)
         # the guard held from the first step without a fresh command (max_command_age_s after
         # the last), or from the loss: hold, then the ramp, counted in the plant's samples
         modes = [m for t, _k, (_s, m, *_) in after if t >= lost]

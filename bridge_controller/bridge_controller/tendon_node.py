@@ -12,10 +12,6 @@ Interfaces (names relative to the node; remap to point it at a real sensor):
   gravity in); QoS reliability from ``input_qos`` (reliable; best_effort for drivers);
 - publishes ``/bridge/tendon/<cable>/command`` (bridge_msgs/TendonCommand): one command per
   accepted sample, its header stamp = the sample's stamp, plus watchdog commands while faulted;
-- offers its liveliness on the hidden ``_alive`` beside the command topic (std_msgs/Empty,
-  never published; manual by topic, lease contract.TENDON_LEASE_S), asserted every
-  contract.TENDON_HEARTBEAT_S of wall time while configured: the ram's side knows within the
-  lease when this tendon is gone;
 - publishes ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), periodically and on every mode
   change.
 
@@ -41,22 +37,19 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
     SetParametersResult,
 )
-from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.exceptions import InvalidTopicNameException
 from rclpy.lifecycle import Node as LifecycleNode
 from rclpy.lifecycle import State, TransitionCallbackReturn
 from rclpy.publisher import Publisher
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
-from rclpy.timer import Timer
 from sensor_msgs.msg import Imu
-from std_msgs.msg import Empty
 
 from bridge_graph import ros_params
 from bridge_graph.contract import (
+    COMMAND_LEASE_S,
     DIAGNOSTICS_TOPIC,
-    TENDON_HEARTBEAT_S,
-    alive_topic_beside,
     anchorage_topic,
     command_topic,
     law_topic_beside,
@@ -68,7 +61,7 @@ from bridge_graph.contract import (
     time_s,
 )
 from bridge_graph.graph_clock import GraphClock
-from bridge_graph.qos import ALIVE_QOS, LAW_QOS
+from bridge_graph.qos import LAW_QOS
 from bridge_graph.ros_params import declare
 from bridge_msgs.msg import AnchorageState, TendonCommand, TendonLaw
 
@@ -116,9 +109,6 @@ class TendonNode(LifecycleNode):
         self._pub: Publisher | None = None
         self._command_msg = TendonCommand()
         self._law_pub: Publisher | None = None
-        #: the tendon's liveliness (contract.ALIVE_PATTERN) and its wall-clock heartbeat
-        self._alive_pub: Publisher | None = None
-        self._heartbeat: Timer | None = None
         self._diag_pub: Publisher | None = None
         self._tendon_timers: list = []
         self._stamps = False  # time_source stamps (set at configure)
@@ -205,6 +195,9 @@ class TendonNode(LifecycleNode):
             history=HistoryPolicy.KEEP_LAST,
             depth=COMMAND_DEPTH,
             reliability=ReliabilityPolicy.RELIABLE,
+            # the ram's side knows within the lease when this tendon is gone
+            liveliness=LivelinessPolicy.AUTOMATIC,
+            liveliness_lease_duration=Duration(seconds=COMMAND_LEASE_S),
         )
         in_topic = values["input_topic"] or node_topic(anchorage_topic(self.cable))
         out_topic = values["command_topic"] or node_topic(command_topic(self.cable))
@@ -214,15 +207,6 @@ class TendonNode(LifecycleNode):
             self._command_msg.header.frame_id = tendon_frame(self.cable)
             # the law beside the commands (a remapped command topic takes its law topic along)
             self._law_pub = self.create_publisher(TendonLaw, law_topic_beside(out_topic), LAW_QOS)
-            # the ram's side knows within the lease when this tendon is gone: asserted on the
-            # wall clock (also with use_sim_time), not by the commands
-            self._alive_pub = self.create_publisher(Empty, alive_topic_beside(out_topic), ALIVE_QOS)
-            self._alive_pub.assert_liveliness()
-            self._heartbeat = self.create_timer(
-                TENDON_HEARTBEAT_S,
-                self._alive_pub.assert_liveliness,
-                clock=Clock(clock_type=ClockType.STEADY_TIME),
-            )
             kind = Imu if values["input_type"] == "imu" else AnchorageState
             handler = self._on_imu if values["input_type"] == "imu" else self._on_anchorage
             self._sub = self.create_subscription(kind, in_topic, handler, qos_in)
@@ -280,17 +264,15 @@ class TendonNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def _teardown(self) -> None:
-        for timer in [*self._tendon_timers, self._heartbeat]:
-            if timer is not None:
-                self.destroy_timer(timer)
+        for timer in self._tendon_timers:
+            self.destroy_timer(timer)
         self._tendon_timers = []
-        self._heartbeat = None
         if self._sub is not None:
             self.destroy_subscription(self._sub)
-        for pub in (self._pub, self._diag_pub, self._law_pub, self._alive_pub):
+        for pub in (self._pub, self._diag_pub, self._law_pub):
             if pub is not None:
                 self.destroy_publisher(pub)
-        self._sub = self._pub = self._diag_pub = self._law_pub = self._alive_pub = None
+        self._sub = self._pub = self._diag_pub = self._law_pub = None
         self.controller = None
 
     # -- data path ------------------------------------------------------------------------------

@@ -169,27 +169,6 @@ def test_tendon_node_answers_every_stamp_like_the_plain_controller(ros: Ros) -> 
     assert any(c.ram_displacement_m != 0.0 for c in answers)
 
 
-def test_a_configured_tendon_offers_its_liveliness_beside_its_commands(ros: Ros) -> None:
-    """The lease is on the hidden `_alive` topic beside the command topic (manual by topic,
-    asserted by a wall-clock heartbeat), not on the commands: a lease there makes Fast DDS
-    re-arm a timer at every command. Gone with the publishers at cleanup."""
-    from rclpy.qos import LivelinessPolicy
-
-    from bridge_graph.contract import TENDON_LEASE_S, alive_topic_beside
-
-    node, _, out = tendon(ros)
-    assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
-    h = ros.helper()
-    assert wait_for(lambda: len(h.get_publishers_info_by_topic(alive_topic_beside(out))) == 1)
-    (alive,) = h.get_publishers_info_by_topic(alive_topic_beside(out))
-    assert alive.qos_profile.liveliness == LivelinessPolicy.MANUAL_BY_TOPIC
-    assert alive.qos_profile.liveliness_lease_duration.nanoseconds == TENDON_LEASE_S * 1e9
-    (command,) = h.get_publishers_info_by_topic(out)
-    assert command.qos_profile.liveliness_lease_duration.nanoseconds > 10**18  # infinite
-    node.trigger_cleanup()
-    assert wait_for(lambda: not h.get_publishers_info_by_topic(alive_topic_beside(out)))
-
-
 def test_inactive_node_answers_with_neutral_ram(ros: Ros) -> None:
     node, tin, tout = tendon(ros, sensor="velocity", eps=0.5, tau=1.0)
     node.trigger_configure()

@@ -53,25 +53,24 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Empty, Header, String
+from std_msgs.msg import Header, String
 
 from bridge_graph import spinning
 from bridge_graph.contract import (
     CABLES,
     CLOCK_TOPIC,
+    COMMAND_LEASE_S,
     DECK_FRAME,
     DECK_TOPIC,
     DIAGNOSTICS_TOPIC,
     RECORDER_MATCHED_TOPIC,
     RECORDER_NODE,
     RECORDER_PROGRESS_TOPIC,
-    TENDON_LEASE_S,
     WIND_FRAME,
     WIND_TOPIC,
-    alive_topic_beside,
     anchorage_frame,
     anchorage_topic,
     command_topic,
@@ -84,7 +83,7 @@ from bridge_graph.contract import (
     time_ns,
 )
 from bridge_graph.loss import StampGaps
-from bridge_graph.qos import ALIVE_QOS, READINESS_REPORT_QOS, RECORDER_PROGRESS_QOS
+from bridge_graph.qos import READINESS_REPORT_QOS, RECORDER_PROGRESS_QOS
 from bridge_graph.ros_params import declare, reject_unknown
 from bridge_graph.schema import SchemaError
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
@@ -105,14 +104,17 @@ GRAPH_QOS = QoSProfile(
 #: How often (wall s) the plant counts each ram's command publishers from the graph: a second
 #: publisher trips the ram's guard within this long of the plant learning of it.
 PUBLISHERS_RECOUNT_S = 0.05
-#: The commands: as GRAPH_QOS (a tendon's liveliness is on a topic of its own,
-#: contract.ALIVE_PATTERN with qos.ALIVE_QOS).
+#: The commands: GRAPH_QOS with the tendons' liveliness lease (a dead tendon is known in time).
 COMMAND_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    liveliness=LivelinessPolicy.AUTOMATIC,
+    liveliness_lease_duration=Duration(seconds=COMMAND_LEASE_S),
 )
-#: The longest the plant holds a sample back for a recorder (wall s), inside the tendons'
-#: liveliness lease (bridge_plant.recorder_pacing).
-RECORDER_KEEPALIVE_S = 0.4 * TENDON_LEASE_S
+#: The longest the plant holds a sample back for a recorder (wall s): well inside the tendons'
+#: liveliness lease, which lapses without a command (bridge_plant.recorder_pacing).
+RECORDER_KEEPALIVE_S = 0.4 * COMMAND_LEASE_S
 #: The fewest commands per ram the plant's command subscriptions keep (keep-last).
 COMMAND_DEPTH_MIN = 10
 
@@ -135,6 +137,8 @@ def command_qos(rate_hz: float, max_command_age_s: float) -> QoSProfile:
         history=COMMAND_QOS.history,
         depth=depth,
         reliability=COMMAND_QOS.reliability,
+        liveliness=COMMAND_QOS.liveliness,
+        liveliness_lease_duration=COMMAND_QOS.liveliness_lease_duration,
     )
 
 
@@ -224,7 +228,7 @@ class PlantNode(Node):
         self.ram = dict.fromkeys(CABLES, 0.0)
         #: Each ram's own guard: what it accepts, and its safe state when it refuses.
         self.guard = {c: RamGuard(c, cfg.ram_limits, 1.0 / cfg.rate_hz) for c in CABLES}
-        #: Tendons that are alive (their liveliness topic asserted within its lease); None: not
+        #: Tendons whose command publisher is alive (liveliness within its lease); None: not
         #: heard of yet.
         self.alive: dict[str, bool | None] = dict.fromkeys(CABLES)
         self.lost: list[tuple[float, str]] = []  # (sim time s, cable) of every tendon lost
@@ -244,20 +248,11 @@ class PlantNode(Node):
                 functools.partial(self._on_command, cable),
                 commands_in,
                 event_callbacks=SubscriptionEventCallbacks(
+                    liveliness=functools.partial(self._on_liveliness, cable),
                     incompatible_qos=functools.partial(self._on_incompatible, cable),
                 ),
             )
             self.command_topic[cable] = sub.topic_name
-            self.create_subscription(
-                Empty,
-                alive_topic_beside(sub.topic_name),
-                lambda _m: None,  # never published: only its liveliness counts
-                ALIVE_QOS,
-                event_callbacks=SubscriptionEventCallbacks(
-                    liveliness=functools.partial(self._on_liveliness, cable),
-                    incompatible_qos=functools.partial(self._on_incompatible_alive, cable),
-                ),
-            )
         self.timeouts = dict.fromkeys(CABLES, 0)
         #: back-pressure from a recorder that reports its progress (lockstep only)
         lockstep = cfg.clock_mode == "lockstep"
@@ -452,28 +447,18 @@ class PlantNode(Node):
             self._progress_publishers = self.count_publishers(self.progress_topic)
 
     def _on_incompatible(self, cable: str, info: Any) -> None:
-        """A command publisher the ram refuses for its QoS (best effort)."""
+        """A command publisher the ram refuses for its QoS (e.g. no liveliness lease)."""
         self.incompatible[cable] += 1
         self.get_logger().error(
             f"ram {cable}: a publisher on {self.command_topic[cable]} offers an incompatible QoS "
             f"(policy {info.last_policy_kind}); its commands are refused: a ram's commands need "
-            "reliable delivery",
-            throttle_duration_sec=5.0,
-        )
-
-    def _on_incompatible_alive(self, cable: str, info: Any) -> None:
-        """A tendon's liveliness writer that the ram refuses for its QoS (no lease, a longer
-        one, or automatic liveliness): that tendon is never known alive."""
-        self.incompatible[cable] += 1
-        self.get_logger().error(
-            f"ram {cable}: a publisher on {alive_topic_beside(self.command_topic[cable])} offers "
-            f"an incompatible QoS (policy {info.last_policy_kind}): a tendon's liveliness needs "
-            f"manual-by-topic liveliness with a lease of at most {TENDON_LEASE_S:g} s",
+            f"reliable delivery and automatic liveliness with a lease of at most "
+            f"{COMMAND_LEASE_S:g} s",
             throttle_duration_sec=5.0,
         )
 
     def _on_liveliness(self, cable: str, info: Any) -> None:
-        """A tendon became alive or was lost (its liveliness lease ran out)."""
+        """A tendon's command publisher became alive or was lost (its lease ran out)."""
         alive = info.alive_count > 0
         if alive == self.alive[cable] or self.finished:
             return  # no change, or the run is over and the graph is being taken down
@@ -483,10 +468,10 @@ class PlantNode(Node):
             return
         if self.plant.k > 0:  # before the first step it was only not up yet: not a loss
             self.lost.append((self.plant.t_s, cable))
-            self.guard[cable].lost(f"tendon {cable} lost (no liveliness for {TENDON_LEASE_S:g} s)")
+            self.guard[cable].lost(f"tendon {cable} lost (no liveliness for {COMMAND_LEASE_S:g} s)")
             self.get_logger().error(
                 f"tendon {cable} lost at t = {self.plant.t_s:.3f} s (liveliness lease "
-                f"{TENDON_LEASE_S:g} s): its ram holds, then returns to neutral; going on "
+                f"{COMMAND_LEASE_S:g} s): its ram holds, then returns to neutral; going on "
                 "without it"
             )
             self.publish_diagnostics(force=True)

@@ -10,13 +10,13 @@ then publishes sample k only while k minus the last sample written is at most
 (bridge_monitor.recorder_node.DEFAULT_DEPTH messages a topic) than the lag allowed, and every
 topic of a lockstep step gets one message, so none overflows.
 
-No wait lasts longer than ``keepalive_s``: the plant then publishes one sample and waits again;
-the lag grows by one sample a keepalive, far inside the recorder's queues. (The bound dates
-from when a tendon's liveliness rode on its commands and lapsed after the lease,
-contract.TENDON_LEASE_S, without one; the tendons now assert it on a heartbeat of their own.)
-A recorder that reports no progress for ``timeout_s`` while the plant waits is not waited for
-until it reports progress again (the run goes on, the bag may miss messages): counted in
-``timeouts`` and reported by the plant's /diagnostics (WARN). A plant whose graph has no
+No wait lasts longer than ``keepalive_s``: the plant then publishes one sample and waits again.
+The tendons' answers to it keep their commands' liveliness, which lapses after the command
+lease (contract.COMMAND_LEASE_S, 0.5 s) without a message and would take their rams to
+neutral; the lag grows by one sample a keepalive, far inside the recorder's queues. A recorder
+that reports no progress for ``timeout_s`` while the plant waits is not waited for until it
+reports progress again (the run goes on, the bag may miss messages): counted in ``timeouts``
+and reported by the plant's /diagnostics (WARN). A plant whose graph has no
 recorder reporting progress never waits (the node checks that a publisher is there).
 
 Plain module: no ROS import.

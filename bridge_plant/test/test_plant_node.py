@@ -256,48 +256,6 @@ def plant_in_process(params: dict[str, object]) -> Iterator[PlantNode]:
         rclpy.shutdown(context=context)
 
 
-def test_a_tendon_is_alive_while_it_asserts_its_liveliness_topic() -> None:
-    """The rams learn a tendon's liveliness from its hidden `_alive` topic (contract.
-    ALIVE_PATTERN, qos.ALIVE_QOS; never published), in one process too: alive while the
-    tendon's heartbeat asserts it, without a command; lost within the lease once it stops; a
-    writer that offers automatic liveliness is refused and never makes its tendon alive."""
-    from rclpy.duration import Duration
-    from rclpy.qos import LivelinessPolicy, QoSProfile, ReliabilityPolicy
-    from std_msgs.msg import Empty
-
-    from bridge_graph.contract import TENDON_HEARTBEAT_S, TENDON_LEASE_S, alive_topic
-    from bridge_graph.qos import ALIVE_QOS
-
-    with plant_in_process({"preset": "flexible"}) as plant:
-        executor = SingleThreadedExecutor(context=plant.context)
-        tendon = rclpy.create_node("fake_tendon", context=plant.context)
-        for n in (plant, tendon):
-            executor.add_node(n)
-
-        def spin(seconds: float) -> None:
-            end = time.monotonic() + seconds
-            while time.monotonic() < end:
-                executor.spin_once(timeout_sec=0.01)
-
-        alive = tendon.create_publisher(Empty, alive_topic("a_left"), ALIVE_QOS)
-        heartbeat = tendon.create_timer(TENDON_HEARTBEAT_S, alive.assert_liveliness)
-        automatic = QoSProfile(
-            depth=1,
-            reliability=ReliabilityPolicy.RELIABLE,
-            liveliness=LivelinessPolicy.AUTOMATIC,
-            liveliness_lease_duration=Duration(seconds=TENDON_LEASE_S),
-        )
-        tendon.create_publisher(Empty, alive_topic("b_left"), automatic)
-        spin(4 * TENDON_LEASE_S)
-        assert plant.alive["a_left"] is True and plant.alive["b_left"] is None
-        assert plant.incompatible["b_left"] >= 1 and plant.incompatible["a_left"] == 0
-        heartbeat.cancel()
-        spin(2 * TENDON_LEASE_S)
-        assert plant.alive["a_left"] is False
-        executor.shutdown()
-        tendon.destroy_node()
-
-
 def test_noise_parameters_override_the_preset() -> None:
     """sensor_noise picks the preset; noise.<channel>.<field> replace its values one by one."""
     overrides = {

@@ -28,14 +28,16 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from bridge_graph.contract import (
     CABLES,
     CLOCK_TOPIC,
+    COMMAND_LEASE_S,
     DECK_TOPIC,
     WIND_TOPIC,
     anchorage_topic,
@@ -58,15 +60,18 @@ FIRST_SAMPLE = "tls_peer: intruder got a sample"
 INTRUDER_HZ = 20.0
 
 
-def _graph_qos() -> QoSProfile:
-    """The plant's GRAPH_QOS (and COMMAND_QOS: the same values), without importing the plant
-    (two seconds of start-up that each intruder would spend)."""
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE
-    )
+def _qos(command: bool) -> QoSProfile:
+    """The plant's GRAPH_QOS, or (`command`) its COMMAND_QOS: the same values, without importing
+    the plant (two seconds of start-up that each intruder would spend)."""
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000)
+    qos.reliability = ReliabilityPolicy.RELIABLE
+    if command:
+        qos.liveliness = LivelinessPolicy.AUTOMATIC
+        qos.liveliness_lease_duration = Duration(seconds=COMMAND_LEASE_S)
+    return qos
 
 
-GRAPH = COMMAND = _graph_qos()
+GRAPH, COMMAND = _qos(command=False), _qos(command=True)
 
 
 def _plant(ctx: Any, name: str) -> tuple[list[Node], Any]:

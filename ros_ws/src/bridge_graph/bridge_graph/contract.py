@@ -66,13 +66,6 @@ SUPERVISOR_REACHABLE_TOPIC = "~/tendons_reachable"
 ANCHORAGE_PATTERN = "/bridge/anchorage/<cable>"
 COMMAND_PATTERN = "/bridge/tendon/<cable>/command"
 LAW_PATTERN = "/bridge/tendon/<cable>/law"
-#: A tendon's liveliness (std_msgs/Empty, never published; hidden: not recorded, not listed):
-#: the tendon's writer offers manual-by-topic liveliness with the lease TENDON_LEASE_S and
-#: asserts it every TENDON_HEARTBEAT_S of wall time while it is configured; the ram's side
-#: requires it. Not on the command topic: Fast DDS (2.14) re-arms a writer's liveliness timer at
-#: every write to a topic with a finite lease, which cost the one-process lockstep about a
-#: fifth of its steps (BENCHMARKS.md, "The tendons' liveliness").
-ALIVE_PATTERN = "/bridge/tendon/<cable>/_alive"
 
 
 def anchorage_topic(cable: str) -> str:
@@ -95,17 +88,6 @@ def law_topic_beside(command: str) -> str:
     return command.rsplit("/", 1)[0] + "/" + LAW_PATTERN.rsplit("/", 1)[1]
 
 
-def alive_topic(cable: str) -> str:
-    """The liveliness topic of one cable's tendon (ALIVE_PATTERN)."""
-    return ALIVE_PATTERN.replace("<cable>", cable)
-
-
-def alive_topic_beside(command: str) -> str:
-    """The liveliness topic that goes with a (possibly remapped) command topic: its sibling
-    `_alive`."""
-    return command.rsplit("/", 1)[0] + "/" + ALIVE_PATTERN.rsplit("/", 1)[1]
-
-
 #: Message type of each of the graph's topics; `<cable>` stands for each of CABLES.
 TOPIC_TYPES: dict[str, str] = {
     ANCHORAGE_PATTERN: "bridge_msgs/msg/AnchorageState",
@@ -117,13 +99,10 @@ TOPIC_TYPES: dict[str, str] = {
     DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
     CLOCK_TOPIC: "rosgraph_msgs/msg/Clock",
 }
-#: Liveliness lease of a tendon, s (on its ALIVE_PATTERN topic): the tendons offer it and the
-#: ram's side requires it, so a tendon that stops (killed, crashed, cut off, its executor stuck)
-#: is known to be gone within this time. A liveliness writer that offers no lease (or a longer
-#: one, or automatic liveliness) is refused.
-TENDON_LEASE_S = 0.5
-#: How often a tendon asserts its liveliness, s of wall time: five times a lease.
-TENDON_HEARTBEAT_S = TENDON_LEASE_S / 5
+#: Liveliness lease of the ram commands (automatic liveliness), s: the tendons offer it and the
+#: ram's side requires it, so a tendon that stops (killed, crashed, cut off) is known to be gone
+#: within this time. A command publisher that offers no lease (or a longer one) is refused.
+COMMAND_LEASE_S = 0.5
 #: Topics published latched (transient-local durability); a late subscriber still gets them.
 LATCHED_PATTERNS: frozenset[str] = frozenset({LAW_PATTERN})
 

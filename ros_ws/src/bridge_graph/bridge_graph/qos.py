@@ -6,16 +6,7 @@ COMMAND_QOS); what is here is shared by a publisher and its subscribers in other
 
 from __future__ import annotations
 
-from rclpy.duration import Duration
-from rclpy.qos import (
-    DurabilityPolicy,
-    HistoryPolicy,
-    LivelinessPolicy,
-    QoSProfile,
-    ReliabilityPolicy,
-)
-
-from bridge_graph.contract import TENDON_LEASE_S
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 #: The tendons' law topics (bridge_msgs/TendonLaw): latched, so that a late subscriber (a
 #: monitor, a recorder) still receives each tendon's current law.
@@ -39,14 +30,4 @@ READINESS_REPORT_QOS = QoSProfile(
     depth=1,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-
-#: A tendon's liveliness topic (contract.ALIVE_PATTERN): the tendon offers, and the ram's side
-#: requires, manual-by-topic liveliness within contract.TENDON_LEASE_S.
-ALIVE_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    liveliness=LivelinessPolicy.MANUAL_BY_TOPIC,
-    liveliness_lease_duration=Duration(seconds=TENDON_LEASE_S),
 )
