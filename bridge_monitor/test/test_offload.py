@@ -234,7 +234,7 @@ def _running(pid: int) -> bool:
     try:
         with open(f"/proc/{pid}/stat") as f:
             return f.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except FileNotFoundError:
+    except OSError:  # gone: before the open (FileNotFoundError) or during the read (ESRCH)
         return False
 
 
