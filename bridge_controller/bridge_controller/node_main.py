@@ -16,7 +16,9 @@ from bridge_graph import spinning
 
 def spin_node(make_node: Callable[[], Any], label: str, args: list[str] | None = None) -> None:
     """Init rclpy, build the node, start() it if it has one, spin until Ctrl-C or SIGTERM, shut
-    down (bridge_graph.spinning: the EventsExecutor unless BRIDGE_EXECUTOR says otherwise).
+    down (bridge_graph.spinning: the EventsExecutor unless BRIDGE_EXECUTOR says otherwise). A
+    node with a ``realtime_priority`` parameter gets its process under SCHED_FIFO first
+    (bridge_graph.realtime).
 
     A node refused at construction (an invalid parameter) or at start() (a ValueError, e.g.
     gains outside eq 135), or an unknown BRIDGE_EXECUTOR, prints one line ``LABEL: reason`` and
@@ -46,6 +48,7 @@ def spin_node(make_node: Callable[[], Any], label: str, args: list[str] | None =
                 print(f"{label}: {err}", file=sys.stderr)
                 code = 2
                 return
+        spinning.enter_realtime(node)
         executor.add_node(node)
         spinning.announce(node, kind)
         spinning.spin(executor, stop)

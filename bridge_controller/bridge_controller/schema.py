@@ -19,6 +19,7 @@ from bridge_graph.contract import (
     WIND_TOPIC,
     node_topic,
 )
+from bridge_graph.realtime import PRIORITY_PARAM
 from bridge_graph.schema import NodeSchema, Param
 
 from .activation import OPERATOR_MODES
@@ -65,6 +66,7 @@ TENDON = NodeSchema(
             choices=("clock", "stamps"),
             read_only=True,
         ),
+        PRIORITY_PARAM,
         Param(
             "input_rate_hz",
             0.0,

@@ -58,7 +58,7 @@ from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header, String
 
-from bridge_graph import spinning
+from bridge_graph import realtime, spinning
 from bridge_graph.contract import (
     CABLES,
     CLOCK_TOPIC,
@@ -313,6 +313,8 @@ class PlantNode(Node):
         self.finished = False
         self.exit_code = 0
         self._last_diag = 0.0
+        #: how the process is scheduled (bridge_graph.realtime), on /diagnostics; main() sets it
+        self.scheduling = "normal scheduler"
         self._waiting: list[str] = []
         self._startup_deadline: float | None = None
         self._free_running = False
@@ -341,6 +343,12 @@ class PlantNode(Node):
             }
         except (SchemaError, SensorNoiseError) as exc:
             raise ParameterError(str(exc)) from None
+        if v["clock_mode"] == "lockstep" and v[realtime.PARAMETER] > 0:
+            raise ParameterError(
+                f"{realtime.PARAMETER} {v[realtime.PARAMETER]} needs clock_mode realtime: a "
+                "lockstep plant runs flat out, and under SCHED_FIFO it would take a core from "
+                f"every other process for the whole run (set {realtime.PARAMETER} 0)"
+            )
         return PlantConfig(
             v["preset"],
             float(v["wind_mps"]),
@@ -592,7 +600,8 @@ class PlantNode(Node):
             name=st.name,
             message=st.message,
             hardware_id=st.hardware_id,
-            values=[KeyValue(key=k, value=v) for k, v in st.values.items()],
+            values=[KeyValue(key=k, value=v) for k, v in st.values.items()]
+            + [KeyValue(key="scheduling", value=self.scheduling)],
         )
         arr = DiagnosticArray(status=[status])
         # graph time: the stamp of the latest sample (bridge_graph.graph_clock)
@@ -901,6 +910,7 @@ def main(argv: list[str] | None = None) -> int:
             # rclpy refuses out-of-range or mistyped values with ParameterException
             print(f"plant: error: {exc}", file=sys.stderr)
             return EXIT_BAD_PARAMETERS
+        node.scheduling = spinning.enter_realtime(node).describe()  # before the loop starts
         executor = spinning.make_executor(kind, context=node.context)
         executor.add_node(node)
         spinning.announce(node, kind)

@@ -14,6 +14,7 @@ Plain Python: no rclpy.
 from __future__ import annotations
 
 from bridge_controller.schema import TENDON
+from bridge_graph.realtime import PRIORITY_PARAM
 from bridge_graph.schema import NodeSchema, Param
 from bridge_plant.ram_guard import MAX_COMMAND_AGE_S
 from bridge_plant.sensors import CHANNEL_UNITS, CHANNELS, FIELDS, PRESETS
@@ -69,6 +70,7 @@ PLANT = NodeSchema(
             choices=("lockstep", "realtime"),
             read_only=True,
         ),
+        PRIORITY_PARAM,
         Param(
             "duration_s",
             0.0,

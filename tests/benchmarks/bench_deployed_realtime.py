@@ -6,11 +6,15 @@ BENCHMARKS.md, "Realtime as deployed, the whole graph").
     source ros_ws/activate
     python tests/benchmarks/bench_deployed_realtime.py                 # 2 x 10 min
     python tests/benchmarks/bench_deployed_realtime.py --duration 30 --rates 200   # a trial
+    python tests/benchmarks/bench_deployed_realtime.py --duration 120 --rates 200 \
+        --priorities 0,50,50,0                       # the normal scheduler against SCHED_FIFO
 
-For each rate: `bridge-run` runs tests/fixtures/realtime_hosts.yaml (Bridge 2 at 40 m/s with
-typical sensor noise; the plant in realtime, the supervisor, four tendons on the wall clock
-with acceleration feedback, the monitor) in the `processes` grouping, with the recorder, for
-`--duration` s at the rate. The plant's last /diagnostics status in the bag gives:
+For each rate, and for each of `--priorities` (the plant's and the tendons'
+`realtime_priority`, SCHED_FIFO; default 50; 0 for the normal scheduler): `bridge-run` runs
+tests/fixtures/realtime_hosts.yaml (Bridge 2 at 40 m/s with typical sensor noise; the plant in
+realtime, the supervisor, four tendons on the wall clock with acceleration feedback, the
+monitor) in the `processes` grouping, with the recorder, for `--duration` s at the rate.
+The plant's last /diagnostics status in the bag gives:
 
 - the histogram of every command age of the run (bridge_plant.command_age: 5 bins a decade),
   hence the bin that holds the whole run's p50 and p99;
@@ -53,6 +57,8 @@ FIXTURE = REPO / "tests" / "fixtures" / "realtime_hosts.yaml"
 #: The figures "after start-up" leave out this much of the run (s of the plant's status times):
 #: the other processes still start, discover each other and take the CPU then.
 STEADY_AFTER_S = 10.0
+#: The control loop's nodes, (package, executable): they get `--priorities`.
+LOOP_EXECUTABLES = {("bridge_plant", "plant"), ("bridge_controller", "tendon")}
 
 
 def histogram_bin(counts: np.ndarray, q: float) -> tuple[float, float]:
@@ -129,11 +135,19 @@ def top_bin(counts: np.ndarray) -> tuple[float, float]:
     return edges[i], edges[i + 1]
 
 
-def run_rate(rate_hz: float, duration_s: float, root: Path) -> dict[str, Any]:
-    """Run the fixture at this rate; the plant's latency figures from its last diagnostics."""
+def run_rate(
+    rate_hz: float, duration_s: float, root: Path, priority: int = 0, run: int = 0
+) -> dict[str, Any]:
+    """Run the fixture at this rate, the plant and the tendons at this realtime_priority (0:
+    the normal scheduler; `run` numbers its files); the plant's latency figures from its last
+    diagnostics."""
     from bridge_plant.command_age import parse_histogram, parse_percentiles
 
     data = yaml.safe_load(FIXTURE.read_text())
+    for node in data["nodes"].values():
+        if (node["package"], node["executable"]) in LOOP_EXECUTABLES:
+            node["parameters"] = {**node.get("parameters", {}), "realtime_priority": priority}
+    tag = f"{rate_hz:g}_p{priority}_{run}"
     data.update(
         name=f"realtime_{rate_hz:g}hz",
         grouping="processes",
@@ -143,10 +157,10 @@ def run_rate(rate_hz: float, duration_s: float, root: Path) -> dict[str, Any]:
         report=False,
         startup_timeout_s=60,
     )
-    scenario = root / f"realtime_{rate_hz:g}.yaml"
+    scenario = root / f"realtime_{tag}.yaml"
     scenario.write_text(yaml.safe_dump(data, sort_keys=False))
-    out = root / f"out_{rate_hz:g}"
-    log = root / f"bridge-run_{rate_hz:g}.log"
+    out = root / f"out_{tag}"
+    log = root / f"bridge-run_{tag}.log"
     with log.open("w") as sink:
         proc = subprocess.Popen(
             [str(REPO / "ros_ws" / "bin" / "bridge-run"), str(scenario), "--out", str(out),
@@ -165,6 +179,9 @@ def run_rate(rate_hz: float, duration_s: float, root: Path) -> dict[str, Any]:
     (bag,) = out.glob("*/bag")
     series = diagnostics_series(bag, "bridge_plant")
     plant = series[-1][1]
+    scheduling = plant.get("scheduling", "")
+    if priority and not scheduling.startswith("SCHED_FIFO"):
+        raise RuntimeError(f"realtime_priority {priority} not in effect: {scheduling!r}")
     steady = after_start(series, STEADY_AFTER_S)
     counts = parse_histogram(plant)
     recent = parse_percentiles(plant)
@@ -190,7 +207,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--duration", type=float, default=600.0, help="s per rate (600)")
     p.add_argument("--rates", default="200,500", help="Hz, comma-separated (200,500)")
     p.add_argument("--pings", type=int, default=2000, help="ping-pong round trips (2000)")
+    p.add_argument(
+        "--priorities",
+        default="50",
+        help="the loop's realtime_priority for each run of a rate, comma-separated, in order "
+        "(50; 0 = the normal scheduler; e.g. 0,50,50,0 for alternated pairs)",
+    )
     a = p.parse_args(argv)
+    try:
+        priorities = [int(x) for x in a.priorities.split(",") if x.strip()]
+    except ValueError:
+        p.error(f"--priorities: integers 0-99, comma-separated, got {a.priorities!r}")
+    if not priorities or not all(0 <= x <= 99 for x in priorities):
+        p.error("--priorities: integers 0-99")
     try:
         rates = [float(r) for r in a.rates.split(",") if r.strip()]
     except ValueError:
@@ -202,15 +231,21 @@ def main(argv: list[str] | None = None) -> int:
     pp = bench_graph.Bench(argparse.Namespace()).pingpong("events", a.pings)
     print(f"  p50 {pp['p50_us']:.0f} us, p99 {pp['p99_us']:.0f} us, lost {pp['lost']}")
     print(
-        f"{'rate Hz':>7} {'commands':>9} {'p50 bin ms':>13} {'p99 bin ms':>13} {'max ms':>8} "
+        f"{'rate Hz':>7} {'prio':>4} {'commands':>9} {'p50 bin ms':>13} {'p99 bin ms':>13} "
+        f"{'max ms':>8} "
         f"{'last 10 s p50/p99 ms':>21} {'missed':>11} {'p99 / ping-pong p99':>20}"
     )
     with tempfile.TemporaryDirectory(prefix="bench_deployed_") as tmp:
-        for rate in rates:
-            print(f"{rate:g} Hz, {a.duration:g} s (load {os.getloadavg()[0]:.1f}) ...", flush=True)
+        runs = [(r, x) for r in rates for x in priorities]
+        for run, (rate, priority) in enumerate(runs):
+            print(
+                f"{rate:g} Hz, {a.duration:g} s, realtime_priority {priority} "
+                f"(load {os.getloadavg()[0]:.1f}) ...",
+                flush=True,
+            )
             t0 = time.monotonic()
             try:
-                r = run_rate(rate, a.duration, Path(tmp))
+                r = run_rate(rate, a.duration, Path(tmp), priority, run)
             except (RuntimeError, subprocess.TimeoutExpired) as exc:
                 print(f"  {rate:g} Hz failed after {time.monotonic() - t0:.0f} s: {exc}")
                 continue
@@ -219,7 +254,7 @@ def main(argv: list[str] | None = None) -> int:
             m_lo, m_hi = r["p50_bin_ms"]
             ratio = f"{1e3 * lo / pp['p99_us']:.1f}-{1e3 * hi / pp['p99_us']:.1f}"
             print(
-                f"{r['rate_hz']:7g} {r['commands']:9d} {m_lo:5.2f}-{m_hi:<7.2f}"
+                f"{r['rate_hz']:7g} {priority:4d} {r['commands']:9d} {m_lo:5.2f}-{m_hi:<7.2f}"
                 f" {lo:5.2f}-{hi:<7.2f} {r['max_ms']:8.1f} "
                 f"{r['last10_p50_ms']:10.2f}/{r['last10_p99_ms']:<10.2f} "
                 f"{r['missed']:5d}/{r['ticks']:<6d} {ratio:>12}",

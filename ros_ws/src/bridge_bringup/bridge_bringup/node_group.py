@@ -43,7 +43,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
-from bridge_graph import spinning
+from bridge_graph import realtime, spinning
 from bridge_graph.contract import namespace_remaps
 from bridge_monitor import bag_types, bag_writer
 from bridge_monitor.recorder_node import Recorder, RecorderDrain, TopicFilter, drain_queued
@@ -107,6 +107,17 @@ def main(argv: list[str] | None = None) -> int:
             except (ParameterException, ValueError) as exc:
                 print(f"node_group: error: node {spec['name']}: {exc}", file=sys.stderr)
                 return 2
+        for name, node in nodes.items():
+            if node.has_parameter(realtime.PARAMETER):
+                priority = node.get_parameter(realtime.PARAMETER).value
+                if priority:
+                    print(
+                        f"node_group: warning: node {name}: {realtime.PARAMETER} {priority} is "
+                        "not applied in a node group, whose process also serves the monitor "
+                        "and the recorder (run the scenario with grouping processes)",
+                        file=sys.stderr,
+                        flush=True,
+                    )
         # The recorder gets a single-threaded executor of its own (its raw subscriptions do not
         # work on the EventsExecutor), drained in the same loop, so that it always keeps up.
         rec_executor = None

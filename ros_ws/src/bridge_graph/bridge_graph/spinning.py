@@ -22,6 +22,8 @@ imports rclpy (the plain modules never import it).
   count, reception stamps for the bag), and in rclpy 7.1.5 a callback with message info on the
   EventsExecutor fails with "SystemError: null argument to internal routine". In a node group
   it gets a single-threaded executor of its own, drained between the graph's callbacks.
+- A loop node's ``realtime_priority`` parameter (plant, tendon) is applied to its own process
+  by `enter_realtime` before it spins (bridge_graph.realtime: SCHED_FIFO for every thread).
 - A node destroyed while others go on spinning (removed from the executor first, or not) is
   safe on both executors; the tests destroy one from inside another node's callback.
 """
@@ -36,6 +38,8 @@ from typing import Any
 import rclpy
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
+
+from bridge_graph import realtime
 
 #: The environment variable that selects the executor, and its values (the first the default).
 EXECUTOR_ENV = "BRIDGE_EXECUTOR"
@@ -83,6 +87,19 @@ class StopRequest:
 def announce(node: Any, kind: str) -> None:
     """Log which executor spins the node (one INFO line at start)."""
     node.get_logger().info(f"executor: {kind} ({EXECUTOR_ENV} chooses: {', '.join(EXECUTORS)})")
+
+
+def enter_realtime(node: Any) -> realtime.Outcome:
+    """Apply the node's ``realtime_priority`` parameter (if it declares one) to its process
+    (bridge_graph.realtime); log the outcome: INFO when applied, WARNING when refused."""
+    if not node.has_parameter(realtime.PARAMETER):
+        return realtime.Outcome(0, 0)
+    outcome = realtime.enter_fifo(int(node.get_parameter(realtime.PARAMETER).value))
+    if outcome.refused:
+        node.get_logger().warning(f"{realtime.PARAMETER}: {outcome.describe()}")
+    elif outcome.applied:
+        node.get_logger().info(f"scheduling: {outcome.describe()}")
+    return outcome
 
 
 def init(args: Sequence[str] | None = None, context: rclpy.Context | None = None) -> None:
