@@ -1,5 +1,6 @@
 """The control loop's nodes under SCHED_FIFO (realtime_priority), started as `ros2 run` starts
-them: every thread of a realtime plant's and of a tendon's process gets the priority, or, where
+them: every thread of a realtime plant's and of a tendon's process gets the priority (its CPU
+guard's thread one above), or, where
 the kernel refuses it, the node warns, says what to do and runs on at normal priority. A
 lockstep plant refuses the parameter in one line (it runs flat out: at FIFO priority it would
 take a core from every other process for the whole run). A node group leaves it off and says
@@ -84,7 +85,10 @@ def test_a_loop_node_runs_every_thread_under_fifo(name: str) -> None:
         time.sleep(1.0)  # spinning: the executor's and the DDS threads all started
         got = policies(proc.pid)
         assert len(got) > 3, got
-        assert all(p == (os.SCHED_FIFO, PRIORITY) for p in got.values()), got
+        assert all(p[0] == os.SCHED_FIFO for p in got.values()), got
+        # the loop's threads at the priority, its CPU guard's one above
+        priorities = sorted(p[1] for p in got.values())
+        assert priorities == [PRIORITY] * (len(got) - 1) + [PRIORITY + 1], got
         proc.send_signal(signal.SIGTERM)
         rest, _ = proc.communicate(timeout=5.0)
         assert proc.returncode == 0, out + rest

@@ -19,7 +19,7 @@ from bridge_graph.contract import (
     WIND_TOPIC,
     node_topic,
 )
-from bridge_graph.realtime import PRIORITY_PARAM
+from bridge_graph.realtime import CPU_LIMIT_PARAM, PRIORITY_PARAM
 from bridge_graph.schema import NodeSchema, Param
 
 from .activation import OPERATOR_MODES
@@ -67,6 +67,7 @@ TENDON = NodeSchema(
             read_only=True,
         ),
         PRIORITY_PARAM,
+        CPU_LIMIT_PARAM,
         Param(
             "input_rate_hz",
             0.0,

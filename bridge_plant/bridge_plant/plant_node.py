@@ -314,7 +314,7 @@ class PlantNode(Node):
         self.exit_code = 0
         self._last_diag = 0.0
         #: how the process is scheduled (bridge_graph.realtime), on /diagnostics; main() sets it
-        self.scheduling = "normal scheduler"
+        self.realtime_guard: realtime.CpuGuard | None = None
         self._waiting: list[str] = []
         self._startup_deadline: float | None = None
         self._free_running = False
@@ -494,6 +494,11 @@ class PlantNode(Node):
             return False
         return time_ns(msg.header.stamp) == self.stamp_ns
 
+    def scheduling(self) -> str:
+        """How the process is scheduled now (a /diagnostics value)."""
+        guard = self.realtime_guard
+        return "normal scheduler" if guard is None else guard.describe()
+
     # -- publishing ------------------------------------------------------------------------
     def publish_sample(self) -> None:
         """Publish the sensors of the plant's current sample (stamp t_k) and /clock."""
@@ -601,7 +606,7 @@ class PlantNode(Node):
             message=st.message,
             hardware_id=st.hardware_id,
             values=[KeyValue(key=k, value=v) for k, v in st.values.items()]
-            + [KeyValue(key="scheduling", value=self.scheduling)],
+            + [KeyValue(key="scheduling", value=self.scheduling())],
         )
         arr = DiagnosticArray(status=[status])
         # graph time: the stamp of the latest sample (bridge_graph.graph_clock)
@@ -910,7 +915,7 @@ def main(argv: list[str] | None = None) -> int:
             # rclpy refuses out-of-range or mistyped values with ParameterException
             print(f"plant: error: {exc}", file=sys.stderr)
             return EXIT_BAD_PARAMETERS
-        node.scheduling = spinning.enter_realtime(node).describe()  # before the loop starts
+        node.realtime_guard = spinning.enter_realtime(node)  # before the loop starts
         executor = spinning.make_executor(kind, context=node.context)
         executor.add_node(node)
         spinning.announce(node, kind)

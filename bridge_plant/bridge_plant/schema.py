@@ -14,7 +14,7 @@ Plain Python: no rclpy.
 from __future__ import annotations
 
 from bridge_controller.schema import TENDON
-from bridge_graph.realtime import PRIORITY_PARAM
+from bridge_graph.realtime import CPU_LIMIT_PARAM, PRIORITY_PARAM
 from bridge_graph.schema import NodeSchema, Param
 from bridge_plant.ram_guard import MAX_COMMAND_AGE_S
 from bridge_plant.sensors import CHANNEL_UNITS, CHANNELS, FIELDS, PRESETS
@@ -71,6 +71,7 @@ PLANT = NodeSchema(
             read_only=True,
         ),
         PRIORITY_PARAM,
+        CPU_LIMIT_PARAM,
         Param(
             "duration_s",
             0.0,

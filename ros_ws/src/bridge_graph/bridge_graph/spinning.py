@@ -89,17 +89,24 @@ def announce(node: Any, kind: str) -> None:
     node.get_logger().info(f"executor: {kind} ({EXECUTOR_ENV} chooses: {', '.join(EXECUTORS)})")
 
 
-def enter_realtime(node: Any) -> realtime.Outcome:
+def enter_realtime(node: Any) -> realtime.CpuGuard:
     """Apply the node's ``realtime_priority`` parameter (if it declares one) to its process
-    (bridge_graph.realtime); log the outcome: INFO when applied, WARNING when refused."""
+    (bridge_graph.realtime) and start its CPU guard (``realtime_cpu_limit``); log the outcome:
+    INFO when applied, WARNING when refused, ERROR if the guard drops it. The guard's
+    describe() is the scheduling in effect."""
     if not node.has_parameter(realtime.PARAMETER):
-        return realtime.Outcome(0, 0)
+        return realtime.CpuGuard(realtime.Outcome(0, 0))
     outcome = realtime.enter_fifo(int(node.get_parameter(realtime.PARAMETER).value))
+    limit = realtime.CPU_LIMIT_DEFAULT
+    if node.has_parameter(realtime.CPU_LIMIT_PARAMETER):
+        limit = float(node.get_parameter(realtime.CPU_LIMIT_PARAMETER).value)
+    logger = node.get_logger()
+    guard = realtime.CpuGuard(outcome, limit, on_drop=lambda why: logger.error(why))
     if outcome.refused:
-        node.get_logger().warning(f"{realtime.PARAMETER}: {outcome.describe()}")
+        logger.warning(f"{realtime.PARAMETER}: {outcome.describe()}")
     elif outcome.applied:
-        node.get_logger().info(f"scheduling: {outcome.describe()}")
-    return outcome
+        logger.info(f"scheduling: {outcome.describe()}, CPU limit {limit:g} of a core")
+    return guard.start()
 
 
 def init(args: Sequence[str] | None = None, context: rclpy.Context | None = None) -> None:

@@ -122,3 +122,98 @@ def test_the_parameter_is_checked_by_the_schema_range() -> None:
     realtime.PRIORITY_PARAM.check(99)
     with pytest.raises(SchemaError, match="realtime_priority"):
         realtime.PRIORITY_PARAM.check(100)
+
+
+class FakeClocks:
+    """Wall and CPU clocks a test advances: `run(dt, use)` passes dt s of wall time at `use`
+    cores."""
+
+    def __init__(self) -> None:
+        self.wall = self.cpu = 0.0
+
+    def run(self, dt: float, use: float) -> None:
+        self.wall += dt
+        self.cpu += dt * use
+
+
+def guard_with(clocks: FakeClocks, limit: float = 0.8) -> tuple[realtime.CpuGuard, list[str]]:
+    dropped: list[str] = []
+    guard = realtime.CpuGuard(
+        realtime.Outcome(50, 12), limit, window_s=2.0, on_drop=dropped.append,
+        cpu_s=lambda: clocks.cpu, wall_s=lambda: clocks.wall, leave=lambda: 12,
+    )  # fmt: skip
+    return guard, dropped
+
+
+def test_the_guard_keeps_fifo_for_a_loop_within_its_cpu_limit() -> None:
+    clocks = FakeClocks()
+    guard, dropped = guard_with(clocks)
+    for _ in range(100):  # 25 s at 0.75 of a core, under 0.8
+        clocks.run(0.25, 0.75)
+        assert not guard.check()
+    assert not dropped and guard.describe() == "SCHED_FIFO priority 50 (12 threads)"
+
+
+def test_the_guard_drops_fifo_once_the_window_is_over_the_limit_and_says_why() -> None:
+    clocks = FakeClocks()
+    guard, dropped = guard_with(clocks)
+    for _ in range(8):  # 2 s at 0.5
+        clocks.run(0.25, 0.5)
+        assert not guard.check()
+    checks = 0
+    while not guard.check():  # then flat out: the window's mean passes 0.8 within 2 s
+        clocks.run(0.25, 1.0)
+        checks += 1
+        assert checks <= 8
+    assert 0.25 * checks > 1.0  # not at the first busy sample: it is the window's mean
+    assert len(dropped) == 1 and guard.check()  # for good, said once
+    assert "left SCHED_FIFO priority 50" in dropped[0] and "realtime_cpu_limit" in dropped[0]
+    assert guard.describe() == "normal scheduler: " + dropped[0]
+
+
+def test_the_guard_does_nothing_without_fifo() -> None:
+    for outcome in (realtime.Outcome(0, 0), realtime.Outcome(50, 0, "refused")):
+        clocks = FakeClocks()
+        guard = realtime.CpuGuard(
+            outcome, 0.1, cpu_s=lambda c=clocks: c.cpu, wall_s=lambda c=clocks: c.wall
+        )
+        clocks.run(5.0, 1.0)
+        assert not guard.check()
+        assert guard.start()._thread is None
+
+
+#: A child under SCHED_FIFO 1 with its guard (limit 0.3 of a core) that runs flat out for at
+#: most 10 s; it prints when the guard dropped it and every thread's policy then.
+BUSY = """
+import json, os, sys, threading, time
+from bridge_graph import realtime
+
+outcome = realtime.enter_fifo(1)
+if outcome.refused:
+    print(json.dumps({"refused": outcome.refused}))
+    sys.exit(0)
+dropped = threading.Event()
+guard = realtime.CpuGuard(outcome, 0.3, on_drop=lambda why: dropped.set()).start()
+t0 = time.monotonic()
+while not dropped.is_set() and time.monotonic() - t0 < 10.0:
+    pass
+after = time.monotonic() - t0
+time.sleep(0.2)  # the guard thread puts every thread back, then ends
+tids = [int(t) for t in os.listdir("/proc/self/task")]
+print(json.dumps({"after_s": after, "why": guard.dropped, "refused": "",
+                  "policies": sorted({os.sched_getscheduler(t) for t in tids})}))
+"""
+
+
+@pytest.mark.skipif(not hasattr(os, "SCHED_FIFO"), reason="Linux scheduling policies")
+def test_a_process_running_flat_out_under_fifo_is_put_back_on_the_normal_scheduler() -> None:
+    out = subprocess.run(
+        [sys.executable, "-c", BUSY], capture_output=True, text=True, timeout=60, check=True
+    )
+    got = json.loads(out.stdout)
+    if got["refused"]:
+        pytest.skip(f"SCHED_FIFO not permitted here: {got['refused']}")
+    assert got["why"].startswith("left SCHED_FIFO priority 1"), got
+    # the window (2 s) and a check period, with margin for a loaded machine
+    assert realtime.GUARD_WINDOW_S <= got["after_s"] < realtime.GUARD_WINDOW_S + 2.0, got
+    assert got["policies"] == [os.SCHED_OTHER], got
