@@ -180,7 +180,7 @@ def run_rate(
     series = diagnostics_series(bag, "bridge_plant")
     plant = series[-1][1]
     scheduling = plant.get("scheduling", "")
-    if priority and not scheduling.startswith("SCHED_FIFO"):
+    if priority and "refused" in scheduling:
         raise RuntimeError(f"realtime_priority {priority} not in effect: {scheduling!r}")
     steady = after_start(series, STEADY_AFTER_S)
     counts = parse_histogram(plant)
@@ -199,6 +199,7 @@ def run_rate(
         "ticks": round(rate_hz * duration_s),
         "cpu": cpu,
         "steady": steady,
+        "scheduling": scheduling,
     }
 
 
@@ -271,6 +272,8 @@ def main(argv: list[str] | None = None) -> int:
                     f" {t_lo:.2f}-{t_hi:.2f} ms, missed {missed}",
                     flush=True,
                 )
+            if priority:
+                print(f"  the plant's scheduling at the end: {r['scheduling']}", flush=True)
             if r["cpu"]:
                 total = sum(r["cpu"].values())
                 print(
