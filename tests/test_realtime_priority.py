@@ -15,6 +15,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -43,23 +44,26 @@ def start(name: str, extra: list[str]) -> subprocess.Popen[str]:
 
 
 def read_until(proc: subprocess.Popen[str], needles: tuple[str, ...]) -> str:
-    """The node's output up to the first line holding one of needles (fails after START_S)."""
-    assert proc.stdout is not None
+    """The node's output up to the first line holding one of needles (fails after START_S).
+    Whole lines are read by a thread of their own, which stops at that line, so the caller
+    can read the rest afterwards."""
+    stdout = proc.stdout
+    assert stdout is not None
     lines: list[str] = []
-    deadline = time.monotonic() + START_S
-    os.set_blocking(proc.stdout.fileno(), False)
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        if line:
+    done = threading.Event()
+
+    def pump() -> None:
+        for line in stdout:
             lines.append(line)
             if any(n in line for n in needles):
-                return "".join(lines)
-        elif proc.poll() is not None:
-            break
-        else:
-            time.sleep(0.05)
+                break
+        done.set()
+
+    threading.Thread(target=pump, daemon=True).start()
+    if done.wait(START_S) and lines and any(n in lines[-1] for n in needles):
+        return "".join(lines)
     proc.kill()
-    pytest.fail("no scheduling line:\n" + "".join(lines) + (proc.stdout.read() or ""))
+    pytest.fail("no scheduling line:\n" + "".join(lines))
 
 
 def policies(pid: int) -> dict[int, tuple[int, int]]:
