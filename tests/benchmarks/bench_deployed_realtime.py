@@ -218,9 +218,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         priorities = [int(x) for x in a.priorities.split(",") if x.strip()]
     except ValueError:
-        p.error(f"--priorities: integers 0-99, comma-separated, got {a.priorities!r}")
-    if not priorities or not all(0 <= x <= 99 for x in priorities):
-        p.error("--priorities: integers 0-99")
+        p.error(f"--priorities: integers 0-98, comma-separated, got {a.priorities!r}")
+    if not priorities or not all(0 <= x <= 98 for x in priorities):
+        p.error("--priorities: integers 0-98")
     try:
         rates = [float(r) for r in a.rates.split(",") if r.strip()]
     except ValueError:

@@ -113,8 +113,9 @@ def main(argv: list[str] | None = None) -> int:
                 if priority:
                     print(
                         f"node_group: warning: node {name}: {realtime.PARAMETER} {priority} is "
-                        "not applied in a node group, whose process also serves the monitor "
-                        "and the recorder (run the scenario with grouping processes)",
+                        "not applied in a node group, whose one process serves several nodes "
+                        "(in single_process the monitor and the recorder too; run the "
+                        "scenario with grouping processes)",
                         file=sys.stderr,
                         flush=True,
                     )

@@ -11,7 +11,8 @@ deployment on a PREEMPT_RT kernel does too (`chrt -f`), applied here from the no
   exist before the node reads its parameters); threads started later inherit it, and so would
   a child process (the loop's nodes start none). SCHED_RESET_ON_FORK is not set: Linux applies
   it to new threads too, so the executor's threads started later would run at normal priority.
-- Needs root, CAP_SYS_NICE or an RLIMIT_RTPRIO (``ulimit -r``) at least the priority. Refused,
+- Needs root, CAP_SYS_NICE or an RLIMIT_RTPRIO (``ulimit -r``) of at least the priority + 1
+  (the guard's, tried first). Refused,
   the process stays on the normal scheduler and the outcome says why and what to do: a node logs
   it as a warning and runs on.
 - **Its safe state is the normal scheduler.** A loop that cannot keep its rate runs flat out,
@@ -39,15 +40,17 @@ from dataclasses import dataclass
 
 from bridge_graph.schema import Param
 
-#: The SCHED_FIFO priorities Linux accepts (1 lowest, 99 highest); 0 asks for none.
-PRIORITY_RANGE = (0, 99)
+#: The loop priorities accepted: Linux's SCHED_FIFO range is 1-99, and the CPU guard runs one
+#: above the loop, so 98 is the highest; 0 asks for none.
+PRIORITY_RANGE = (0, 98)
 #: The parameter of the loop's nodes (plant, tendon) that asks for it.
 PARAMETER = "realtime_priority"
 PARAMETER_DESCRIPTION = (
-    "SCHED_FIFO priority (1-99) for every thread of the node's own process, so that the "
+    "SCHED_FIFO priority (1-98) for every thread of the node's own process, so that the "
     "control loop preempts the monitor and the recorder; 0 = the normal scheduler. Needs root, "
-    "CAP_SYS_NICE or ulimit -r; refused, the node warns and runs at normal priority. Not "
-    "applied in a node group, whose process also serves the observers"
+    "CAP_SYS_NICE or ulimit -r of the priority + 1 (its CPU guard runs one above); refused, "
+    "the node warns and runs at normal priority. Not "
+    "applied in a node group, whose one process serves several nodes"
 )
 #: The guard's limit parameter and its default, fraction of one core.
 CPU_LIMIT_PARAMETER = "realtime_cpu_limit"
@@ -55,6 +58,10 @@ CPU_LIMIT_DEFAULT = 0.8
 #: The guard's window and check period, s of wall time.
 GUARD_WINDOW_S = 2.0
 GUARD_PERIOD_S = 0.25
+#: The host counts as saturated when its cores were idle less than this fraction of the window.
+HOST_IDLE_MIN = 0.01
+#: Passes over the threads when leaving FIFO (threads started meanwhile are caught by the next).
+LEAVE_PASSES = 3
 #: The parameters as the loop's node schemas declare them.
 CPU_LIMIT_PARAM = Param(
     CPU_LIMIT_PARAMETER,
@@ -62,7 +69,7 @@ CPU_LIMIT_PARAM = Param(
     "under realtime_priority: the CPU use (fraction of one core, over the last "
     f"{GUARD_WINDOW_S:g} s) above which the process goes back to the normal scheduler for "
     "good, so that a loop that cannot keep its rate does not take the host's cores (a loop "
-    "node used 0.13-0.40 of a core at 200 Hz here)",
+    "node used 0.12-0.40 of a core at 200 Hz here)",
     range=(0.05, 8.0),
     read_only=True,
 )
@@ -106,25 +113,22 @@ def check_priority(priority: int) -> None:
         raise ValueError(f"{PARAMETER} {priority!r}: give an integer from {lo} to {hi}")
 
 
-def _threads() -> list[int]:
-    """The thread ids of this process (/proc/self/task), the calling thread's first."""
+def _threads(me_last: bool = False) -> list[int]:
+    """The thread ids of this process (/proc/self/task), the calling thread's first (or last)."""
     try:
         tids = sorted(int(t) for t in os.listdir("/proc/self/task"))
     except OSError:
         tids = []
-    me = _own_tid()
-    return [me] + [t for t in tids if t != me]
-
-
-def _own_tid() -> int:
-    return int(getattr(os, "gettid", os.getpid)())
+    me = threading.get_native_id()
+    others = [t for t in tids if t != me]
+    return [*others, me] if me_last else [me, *others]
 
 
 def enter_fifo(
     priority: int,
     setscheduler: Callable[[int, int, os.sched_param], None] | None = None,
 ) -> Outcome:
-    """Put every thread of this process under SCHED_FIFO at `priority` (1-99); 0 does nothing.
+    """Put every thread of this process under SCHED_FIFO at `priority` (1-98); 0 does nothing.
 
     setscheduler: os.sched_setscheduler unless a test gives another. A refusal (EPERM, or a
     platform without SCHED_FIFO) is returned in the outcome, never raised; a thread that ends
@@ -139,47 +143,74 @@ def enter_fifo(
     setter = setscheduler if setscheduler is not None else os.sched_setscheduler
     policy = fifo
     param = os.sched_param(priority)
+    guard = priority + 1
+    try:  # the guard's priority, one above, must be allowed too: tried on this thread first
+        setter(threading.get_native_id(), policy, os.sched_param(guard))
+    except PermissionError:
+        return Outcome(
+            priority,
+            0,
+            f"the kernel refused SCHED_FIFO priority {guard} (the loop's {priority} and its CPU "
+            f"guard's one above; EPERM): run as root, grant CAP_SYS_NICE, or raise the "
+            f"real-time limit (ulimit -r {guard}, rtprio {guard} in /etc/security/limits.conf)",
+        )
     done = 0
     for i, tid in enumerate(_threads()):
         try:
             setter(tid, policy, param)
         except PermissionError:
-            if i == 0:  # the first is this thread: nothing was changed
-                return Outcome(
-                    priority,
-                    0,
-                    f"the kernel refused SCHED_FIFO priority {priority} (EPERM): run as root, "
-                    f"grant CAP_SYS_NICE, or raise the real-time limit (ulimit -r {priority}, "
-                    f"rtprio in /etc/security/limits.conf)",
-                )
-            raise  # allowed for one thread, refused for another of the same process: a bug
+            if i == 0:  # this thread, now at the guard's priority: back to normal
+                with contextlib.suppress(OSError):
+                    setter(tid, os.SCHED_OTHER, os.sched_param(0))
+            raise  # allowed one above, refused at the loop's own: not a user's setting
         except ProcessLookupError:
             continue  # the thread ended
         done += 1
     return Outcome(priority, done)
 
 
+def host_cpu_times() -> tuple[float, float] | None:
+    """The host's (idle, total) CPU time over all cores since boot, in clock ticks (/proc/stat's
+    first line; idle includes iowait); None where there is no /proc/stat."""
+    try:
+        with open("/proc/stat") as f:
+            fields = [float(x) for x in f.readline().split()[1:9]]
+    except (OSError, ValueError):
+        return None
+    return fields[3] + fields[4], sum(fields)
+
+
 def leave_fifo(setscheduler: Callable[[int, int, os.sched_param], None] | None = None) -> int:
     """Put every thread of this process back on the normal scheduler (always permitted); the
     number of threads changed."""
     setter = setscheduler if setscheduler is not None else os.sched_setscheduler
-    done = 0
-    for tid in _threads():
-        try:
-            setter(tid, os.SCHED_OTHER, os.sched_param(0))
-        except ProcessLookupError:
-            continue
-        done += 1
-    return done
+    done: set[int] = set()
+    for _ in range(LEAVE_PASSES):  # again: a FIFO thread may have started one meanwhile
+        new = [t for t in _threads(me_last=True) if t not in done]
+        if not new:
+            break
+        for tid in new:  # the calling thread last: it stays above the others until they are down
+            with contextlib.suppress(OSError):  # ended (ESRCH), or anything else: go on
+                setter(tid, os.SCHED_OTHER, os.sched_param(0))
+                done.add(tid)
+    return len(done)
 
 
 class CpuGuard:
-    """Drops a SCHED_FIFO process back to the normal scheduler once it uses more than
-    `limit` of one core over `window_s` of wall time (module docstring: the safe state).
+    """Drops a SCHED_FIFO process back to the normal scheduler for good (module docstring: the
+    safe state) once, over the last `window_s` of wall time, either
 
-    `check()` does one step; `start()` runs it every GUARD_PERIOD_S in a daemon thread one
-    priority above the loop's, so that a loop thread running flat out cannot keep it from
-    running. The clocks and the scheduler call are injectable for tests.
+    - the process used more than `limit` of one core (the loop does not keep its rate), or
+    - the host's cores were idle less than HOST_IDLE_MIN of the time (/proc/stat): the loop's
+      processes together may hold every core, though each is under its own limit, and then
+      nothing on the normal scheduler runs. (A host kept busy by normal work alone trips it
+      too: the loop then gives up its priority, the conservative side.)
+
+    `check()` does one step; `start()` runs check() every
+    GUARD_PERIOD_S in a daemon thread one priority above the loop's, so that a loop thread
+    running flat out cannot keep it from running. An error inside the guard also drops the
+    process (the guard does not end silently with the loop still under FIFO). The clocks and
+    the scheduler call are injectable for tests.
     """
 
     def __init__(
@@ -191,6 +222,7 @@ class CpuGuard:
         cpu_s: Callable[[], float] = time.process_time,
         wall_s: Callable[[], float] = time.monotonic,
         leave: Callable[[], int] = leave_fifo,
+        host_idle: Callable[[], tuple[float, float] | None] | None = None,
     ) -> None:
         if not limit > 0 or not window_s > 0:
             raise ValueError("CpuGuard: limit and window_s must be > 0")
@@ -198,7 +230,11 @@ class CpuGuard:
         self.limit, self.window_s = limit, window_s
         self.on_drop = on_drop
         self._cpu_s, self._wall_s, self._leave = cpu_s, wall_s, leave
-        self._samples: list[tuple[float, float]] = [(wall_s(), cpu_s())]
+        #: the host's (idle, total) CPU time counters (host_cpu_times), None where unknown
+        self._host = host_idle if host_idle is not None else host_cpu_times
+        self._samples: list[tuple[float, float, tuple[float, float] | None]] = [
+            (wall_s(), cpu_s(), self._host())
+        ]
         #: why the process left SCHED_FIFO (empty while it has not)
         self.dropped = ""
         self._stop = threading.Event()
@@ -211,30 +247,46 @@ class CpuGuard:
         return self.outcome.describe()
 
     def check(self) -> bool:
-        """Take a sample; drop to the normal scheduler if the last window's use is over the
-        limit. True once dropped."""
+        """Take a sample; drop to the normal scheduler if the last window's CPU use is over the
+        limit or the host had almost no idle time in it. True once dropped."""
         if self.dropped or not self.outcome.applied:
             return bool(self.dropped)
-        now, cpu = self._wall_s(), self._cpu_s()
-        self._samples.append((now, cpu))
+        now, cpu, host = self._wall_s(), self._cpu_s(), self._host()
+        self._samples.append((now, cpu, host))
         while len(self._samples) > 2 and now - self._samples[1][0] >= self.window_s:
             self._samples.pop(0)
-        t0, c0 = self._samples[0]
+        t0, c0, h0 = self._samples[0]
         if now - t0 < self.window_s:
             return False
+        if host is not None and h0 is not None and host[1] > h0[1]:
+            idle = (host[0] - h0[0]) / (host[1] - h0[1])
+            if idle < HOST_IDLE_MIN:
+                self._drop(
+                    f"the host's cores were idle {100 * idle:.1f} % of the last "
+                    f"{now - t0:.1f} s (under {100 * HOST_IDLE_MIN:g} %): the loop's processes "
+                    "may hold every core, and nothing on the normal scheduler runs"
+                )
+                return True
         use = (cpu - c0) / (now - t0)
         if use <= self.limit:
             return False
-        self._leave()
-        self.dropped = (
-            f"left SCHED_FIFO priority {self.outcome.priority}: the process used "
-            f"{100 * use:.0f} % of a core over the last {now - t0:.1f} s (limit "
-            f"{100 * self.limit:.0f} %, {CPU_LIMIT_PARAMETER}): the loop does not keep its "
-            "rate, and at FIFO priority it would take the host's cores from every other process"
+        self._drop(
+            f"the process used {100 * use:.0f} % of a core over the last {now - t0:.1f} s "
+            f"(limit {100 * self.limit:.0f} %, {CPU_LIMIT_PARAMETER}): the loop does not keep "
+            "its rate"
         )
-        if self.on_drop is not None:
-            self.on_drop(self.dropped)
         return True
+
+    def _drop(self, why: str) -> None:
+        try:
+            self._leave()
+        finally:
+            self.dropped = (
+                f"left SCHED_FIFO priority {self.outcome.priority}: {why}; at FIFO priority it "
+                "would take the host's cores from every other process"
+            )
+            if self.on_drop is not None:
+                self.on_drop(self.dropped)
 
     def start(self) -> CpuGuard:
         """Run check() every GUARD_PERIOD_S in a daemon thread above the loop's priority."""
@@ -245,13 +297,16 @@ class CpuGuard:
         return self
 
     def _run(self) -> None:
-        priority = min(PRIORITY_RANGE[1], self.outcome.priority + 1)
-        # refused: at the loop's own priority (inherited), it still runs when a core is free
-        with contextlib.suppress(OSError):
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-        while not self._stop.wait(GUARD_PERIOD_S):
-            if self.check():
-                return
+        try:
+            # enter_fifo checked that this priority is allowed
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.outcome.priority + 1))
+            while not self._stop.wait(GUARD_PERIOD_S):
+                if self.check():
+                    return
+        except BaseException as exc:  # the guard must not end with the loop still under FIFO
+            if not self.dropped:
+                self._drop(f"its CPU guard failed ({type(exc).__name__}: {exc})")
+            raise
 
     def stop(self) -> None:
         self._stop.set()

@@ -65,7 +65,7 @@ def test_every_thread_enters_fifo_and_later_threads_and_children_inherit_it() ->
     got = run_child(10)
     if got["refused"]:
         # not root and no rtprio limit here: nothing changed, and the outcome says what to do
-        assert "ulimit -r 10" in got["refused"]
+        assert "ulimit -r 11" in got["refused"]
         assert all(p == [os.SCHED_OTHER, 0] for p in got["threads"].values()), got
         return
     assert got["count"] == 3, got  # main + the two started before; the third came after
@@ -92,7 +92,8 @@ def test_a_refusal_is_returned_with_what_to_do_and_nothing_changed() -> None:
     outcome = realtime.enter_fifo(40, setscheduler=deny)
     assert len(calls) == 1  # the calling thread first: nothing else was tried
     assert not outcome.applied and outcome.threads == 0
-    assert "EPERM" in outcome.refused and "ulimit -r 40" in outcome.refused
+    # the guard's priority, one above the loop's, is tried first: it is what the limit must allow
+    assert "EPERM" in outcome.refused and "ulimit -r 41" in outcome.refused
     assert outcome.describe().startswith("normal scheduler: the kernel refused")
 
 
@@ -106,34 +107,39 @@ def test_a_thread_that_ends_meanwhile_is_skipped(monkeypatch: pytest.MonkeyPatch
             raise ProcessLookupError(3, "No such process")
 
     outcome = realtime.enter_fifo(5, setscheduler=flaky)
-    assert seen == [1, 2, 3]
+    assert seen[1:] == [1, 2, 3]  # after the guard's priority, tried on this thread
     assert outcome.applied and outcome.threads == 2
 
 
-@pytest.mark.parametrize("bad", [-1, 100, 1.5, True, "50"])
-def test_a_priority_outside_1_to_99_is_refused_naming_the_range(bad: object) -> None:
-    with pytest.raises(ValueError, match="realtime_priority .*: give an integer from 0 to 99"):
+@pytest.mark.parametrize("bad", [-1, 99, 1.5, True, "50"])
+def test_a_priority_outside_0_to_98_is_refused_naming_the_range(bad: object) -> None:
+    """99 too: the guard runs one above the loop, and Linux's highest is 99."""
+    with pytest.raises(ValueError, match="realtime_priority .*: give an integer from 0 to 98"):
         realtime.enter_fifo(bad)  # type: ignore[arg-type]
 
 
 def test_the_parameter_is_checked_by_the_schema_range() -> None:
     from bridge_graph.schema import SchemaError
 
-    realtime.PRIORITY_PARAM.check(99)
+    realtime.PRIORITY_PARAM.check(98)
     with pytest.raises(SchemaError, match="realtime_priority"):
-        realtime.PRIORITY_PARAM.check(100)
+        realtime.PRIORITY_PARAM.check(99)
 
 
 class FakeClocks:
-    """Wall and CPU clocks a test advances: `run(dt, use)` passes dt s of wall time at `use`
-    cores."""
+    """Wall, process CPU and host clocks a test advances: `run(dt, use, idle)` passes dt s of
+    wall time with the process at `use` cores and the host's two cores idle `idle` of it."""
 
     def __init__(self) -> None:
-        self.wall = self.cpu = 0.0
+        self.wall = self.cpu = self.idle = 0.0
 
-    def run(self, dt: float, use: float) -> None:
+    def run(self, dt: float, use: float, idle: float = 0.3) -> None:
         self.wall += dt
         self.cpu += dt * use
+        self.idle += 2 * dt * idle
+
+    def host(self) -> tuple[float, float]:
+        return self.idle, 2 * self.wall
 
 
 def guard_with(clocks: FakeClocks, limit: float = 0.8) -> tuple[realtime.CpuGuard, list[str]]:
@@ -141,6 +147,7 @@ def guard_with(clocks: FakeClocks, limit: float = 0.8) -> tuple[realtime.CpuGuar
     guard = realtime.CpuGuard(
         realtime.Outcome(50, 12), limit, window_s=2.0, on_drop=dropped.append,
         cpu_s=lambda: clocks.cpu, wall_s=lambda: clocks.wall, leave=lambda: 12,
+        host_idle=clocks.host,
     )  # fmt: skip
     return guard, dropped
 
@@ -171,6 +178,39 @@ def test_the_guard_drops_fifo_once_the_window_is_over_the_limit_and_says_why() -
     assert guard.describe() == "normal scheduler: " + dropped[0]
 
 
+def test_the_guard_drops_fifo_when_the_host_has_no_idle_time() -> None:
+    """The process under its CPU limit, but the loop's processes together hold every core."""
+    clocks = FakeClocks()
+    guard, dropped = guard_with(clocks)
+    for _ in range(8):  # 2 s with idle cores
+        clocks.run(0.25, 0.5)
+        assert not guard.check()
+    checks = 0
+    while not guard.check():  # then no idle time at all: the window's mean goes under 1 %
+        clocks.run(0.25, 0.5, idle=0.0)
+        checks += 1
+        assert checks <= 8
+    assert "the host's cores were idle" in dropped[0], dropped
+
+
+def test_an_error_inside_the_guard_still_leaves_fifo() -> None:
+    left: list[int] = []
+
+    def leave() -> int:
+        left.append(1)
+        raise OSError(22, "Invalid argument")
+
+    clocks = FakeClocks()
+    guard = realtime.CpuGuard(
+        realtime.Outcome(50, 3), 0.5, cpu_s=lambda: clocks.cpu, wall_s=lambda: clocks.wall,
+        leave=leave, host_idle=clocks.host,
+    )  # fmt: skip
+    clocks.run(3.0, 1.0)
+    with pytest.raises(OSError):
+        guard.check()
+    assert left and guard.dropped.startswith("left SCHED_FIFO priority 50")
+
+
 def test_the_guard_does_nothing_without_fifo() -> None:
     for outcome in (realtime.Outcome(0, 0), realtime.Outcome(50, 0, "refused")):
         clocks = FakeClocks()
@@ -182,18 +222,21 @@ def test_the_guard_does_nothing_without_fifo() -> None:
         assert guard.start()._thread is None
 
 
-#: A child under SCHED_FIFO 1 with its guard (limit 0.3 of a core) that runs flat out for at
-#: most 10 s; it prints when the guard dropped it and every thread's policy then.
+#: A child pinned to one core under SCHED_FIFO 1 with its guard (CPU limit argv[1] cores) that
+#: runs flat out for at most 10 s; it prints when the guard dropped it and every thread's policy
+#: then. Pinned, the guard shares the busy core: it must preempt the loop to run.
 BUSY = """
 import json, os, sys, threading, time
 from bridge_graph import realtime
 
+os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core: the guard must preempt
 outcome = realtime.enter_fifo(1)
 if outcome.refused:
     print(json.dumps({"refused": outcome.refused}))
     sys.exit(0)
 dropped = threading.Event()
-guard = realtime.CpuGuard(outcome, 0.3, on_drop=lambda why: dropped.set()).start()
+guard = realtime.CpuGuard(outcome, float(sys.argv[1]), on_drop=lambda why: dropped.set())
+guard.start()
 t0 = time.monotonic()
 while not dropped.is_set() and time.monotonic() - t0 < 10.0:
     pass
@@ -208,12 +251,14 @@ print(json.dumps({"after_s": after, "why": guard.dropped, "refused": "",
 @pytest.mark.skipif(not hasattr(os, "SCHED_FIFO"), reason="Linux scheduling policies")
 def test_a_process_running_flat_out_under_fifo_is_put_back_on_the_normal_scheduler() -> None:
     out = subprocess.run(
-        [sys.executable, "-c", BUSY], capture_output=True, text=True, timeout=60, check=True
-    )
+        [sys.executable, "-c", BUSY, "0.3"],
+        capture_output=True, text=True, timeout=60, check=True,
+    )  # fmt: skip
     got = json.loads(out.stdout)
     if got["refused"]:
         pytest.skip(f"SCHED_FIFO not permitted here: {got['refused']}")
     assert got["why"].startswith("left SCHED_FIFO priority 1"), got
+    assert "% of a core over the last" in got["why"], got
     # the window (2 s) and a check period, with margin for a loaded machine
     assert realtime.GUARD_WINDOW_S <= got["after_s"] < realtime.GUARD_WINDOW_S + 2.0, got
     assert got["policies"] == [os.SCHED_OTHER], got
