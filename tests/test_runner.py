@@ -433,6 +433,27 @@ def test_tendons_on_the_stamps_need_a_lockstep_plant(tmp_path: Path) -> None:
         load_scenario(str(alone))
 
 
+def test_realtime_priority_is_refused_where_it_would_not_apply(tmp_path: Path) -> None:
+    """realtime_priority loads on a realtime plant and its tendons one process per node; in a
+    node group, or on a lockstep plant, it is refused at load, naming the node and what to do."""
+    rt = {**TENDON_PARAMS, "use_sim_time": False, "realtime_priority": 50}
+    nodes = {"plant": plant(5.0, 30.0, clock_mode="realtime", realtime_priority=50)}
+    nodes["tendon_a_left"] = {**tendon(), "parameters": rt}
+    ok = write_scenario(tmp_path / "ok.yaml", name="ok", nodes=nodes, grouping="processes")
+    load_scenario(str(ok))
+    grouped = write_scenario(
+        tmp_path / "grouped.yaml", name="grouped", nodes=nodes, grouping="single_process"
+    )
+    with pytest.raises(ScenarioError, match="node plant: realtime_priority 50 is not applied in "
+                       "a node group .*use grouping processes"):  # fmt: skip
+        load_scenario(str(grouped))
+    lockstep = {"plant": plant(5.0, 30.0, clock_mode="lockstep", realtime_priority=20)}
+    sc = write_scenario(tmp_path / "ls.yaml", name="ls", nodes=lockstep, grouping="processes")
+    with pytest.raises(ScenarioError, match="node plant: realtime_priority 20 needs clock_mode "
+                       "realtime"):  # fmt: skip
+        load_scenario(str(sc))
+
+
 def test_the_plant_guards_its_rams_with_the_tendons_limits(tmp_path: Path) -> None:
     """A ram's stroke and velocity limits, stated once for the tendons, apply at the plant's ram
     guard too; tendons that disagree are an error that says what to do."""

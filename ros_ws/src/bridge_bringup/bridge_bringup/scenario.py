@@ -67,6 +67,7 @@ from typing import Any
 import yaml
 
 from bridge_controller.schema import SUPERVISOR, TENDON
+from bridge_graph import realtime
 from bridge_graph.contract import RECORDER_NODE
 from bridge_graph.schema import BUILTIN_PARAMETERS, NodeSchema, SchemaError
 from bridge_graph.spinning import EXECUTORS
@@ -355,6 +356,7 @@ def scenario_from_mapping(
     given = {n.name: _check_and_derive(n, derived, f"{where}: nodes.{n.name}") for n in nodes}
     _share_ram_limits(nodes, given, where)
     _check_time_sources(nodes, given, where)
+    _check_realtime_priority(nodes, given, grouping, where)
     record = bool(_optional(data, "record", bool, True, where)) and record is not False
     _await_at_start(nodes, given, record, grouping)
     return Scenario(
@@ -465,6 +467,31 @@ def _check_time_sources(
                 f"{where}: node {n.name}: time_source stamps beside {beside}: its watchdog "
                 "would not see a silent sensor; use time_source clock (stamps only with a "
                 "lockstep plant)"
+            )
+
+
+def _check_realtime_priority(
+    nodes: list[NodeSpec], given: dict[str, dict[str, Any]], grouping: str, where: str
+) -> None:
+    """realtime_priority (bridge_graph.realtime) is applied to a node's own process only, and
+    never to a lockstep plant (which runs flat out): refused at load, naming the node and what
+    to do, rather than warned about (node group) or refused (plant) once the run starts.
+    given: as in _share_ram_limits."""
+    for n in nodes:
+        priority = given[n.name].get(realtime.PARAMETER, 0)
+        if not priority:
+            continue
+        if grouping in NODE_GROUPINGS:
+            raise ScenarioError(
+                f"{where}: node {n.name}: {realtime.PARAMETER} {priority} is not applied in a "
+                f"node group (grouping {grouping}): use grouping processes, or set it to 0"
+            )
+        mode = given[n.name].get("clock_mode", PLANT.default("clock_mode"))
+        if (n.package, n.executable) == ("bridge_plant", "plant") and mode == "lockstep":
+            raise ScenarioError(
+                f"{where}: node {n.name}: {realtime.PARAMETER} {priority} needs clock_mode "
+                "realtime (a lockstep plant runs flat out, and under SCHED_FIFO it would take "
+                "a core from every other process); set it to 0"
             )
 
 
