@@ -92,7 +92,7 @@ from bridge_plant.command_age import CommandAgeHistogram
 from bridge_plant.plant_status import plant_status
 from bridge_plant.ram_guard import GuardMode, RamGuard, RamLimits
 from bridge_plant.recorder_pacing import RecorderPacing
-from bridge_plant.schema import NOISE_PARAMETERS, PLANT
+from bridge_plant.schema import NOISE_PARAMETERS, PLANT, realtime_priority_conflict
 from bridge_plant.sensors import SensorNoiseConfig, SensorNoiseError, check_value
 from bridge_plant.timedomain import Plant
 from bridge_plant.wind import WindSchedule, WindScheduleError
@@ -343,12 +343,9 @@ class PlantNode(Node):
             }
         except (SchemaError, SensorNoiseError) as exc:
             raise ParameterError(str(exc)) from None
-        if v["clock_mode"] == "lockstep" and v[realtime.PARAMETER] > 0:
-            raise ParameterError(
-                f"{realtime.PARAMETER} {v[realtime.PARAMETER]} needs clock_mode realtime: a "
-                "lockstep plant runs flat out, and under SCHED_FIFO it would take a core from "
-                f"every other process for the whole run (set {realtime.PARAMETER} 0)"
-            )
+        conflict = realtime_priority_conflict(v["clock_mode"], v[realtime.PARAMETER])
+        if conflict:
+            raise ParameterError(conflict)
         return PlantConfig(
             v["preset"],
             float(v["wind_mps"]),

@@ -25,6 +25,18 @@ def noise_parameter(channel: str, field: str) -> str:
     return f"noise.{channel}.{field}"
 
 
+def realtime_priority_conflict(clock_mode: str, priority: int) -> str:
+    """Why a plant in `clock_mode` cannot take this realtime_priority; empty when it can. The
+    plant node refuses it at start, a scenario at load."""
+    if clock_mode == "lockstep" and priority > 0:
+        return (
+            f"{PRIORITY_PARAM.name} {priority} needs clock_mode realtime: a lockstep plant runs "
+            "flat out, and under SCHED_FIFO it would take a core from every other process for "
+            f"the whole run (set {PRIORITY_PARAM.name} 0)"
+        )
+    return ""
+
+
 def _off_is_false(value: object) -> object:
     """YAML reads an unquoted `off` as false: the preset 'off'."""
     return "off" if value is False else value

@@ -141,12 +141,13 @@ def run_rate(
     """Run the fixture at this rate, the plant and the tendons at this realtime_priority (0:
     the normal scheduler; `run` numbers its files); the plant's latency figures from its last
     diagnostics."""
+    from bridge_graph import realtime
     from bridge_plant.command_age import parse_histogram, parse_percentiles
 
     data = yaml.safe_load(FIXTURE.read_text())
     for node in data["nodes"].values():
         if (node["package"], node["executable"]) in LOOP_EXECUTABLES:
-            node["parameters"] = {**node.get("parameters", {}), "realtime_priority": priority}
+            node["parameters"] = {**node.get("parameters", {}), realtime.PARAMETER: priority}
     tag = f"{rate_hz:g}_p{priority}_{run}"
     data.update(
         name=f"realtime_{rate_hz:g}hz",

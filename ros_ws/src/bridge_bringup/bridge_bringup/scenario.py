@@ -74,7 +74,7 @@ from bridge_graph.spinning import EXECUTORS
 from bridge_monitor.schema import LIVE, MONITOR
 from bridge_plant.bridge import PresetError, load_bridge
 from bridge_plant.derived import DerivedParameters, derive, node_parameters
-from bridge_plant.schema import PLANT
+from bridge_plant.schema import PLANT, realtime_priority_conflict
 
 NODE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 GROUPINGS = ("processes", "single_process", "loop_and_observers")
@@ -486,13 +486,11 @@ def _check_realtime_priority(
                 f"{where}: node {n.name}: {realtime.PARAMETER} {priority} is not applied in a "
                 f"node group (grouping {grouping}): use grouping processes, or set it to 0"
             )
-        mode = given[n.name].get("clock_mode", PLANT.default("clock_mode"))
-        if (n.package, n.executable) == ("bridge_plant", "plant") and mode == "lockstep":
-            raise ScenarioError(
-                f"{where}: node {n.name}: {realtime.PARAMETER} {priority} needs clock_mode "
-                "realtime (a lockstep plant runs flat out, and under SCHED_FIFO it would take "
-                "a core from every other process); set it to 0"
-            )
+        if (n.package, n.executable) == ("bridge_plant", "plant"):
+            mode = given[n.name].get("clock_mode", PLANT.default("clock_mode"))
+            conflict = realtime_priority_conflict(mode, priority)
+            if conflict:
+                raise ScenarioError(f"{where}: node {n.name}: {conflict}")
 
 
 def params_file_values(path: str, node_name: str) -> dict[str, Any]:

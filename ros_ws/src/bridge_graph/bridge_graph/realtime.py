@@ -12,16 +12,15 @@ deployment on a PREEMPT_RT kernel does too (`chrt -f`), applied here from the no
   a child process (the loop's nodes start none). SCHED_RESET_ON_FORK is not set: Linux applies
   it to new threads too, so the executor's threads started later would run at normal priority.
 - Needs root, CAP_SYS_NICE or an RLIMIT_RTPRIO (``ulimit -r``) of at least the priority + 1
-  (the guard's, tried first). Refused,
-  the process stays on the normal scheduler and the outcome says why and what to do: a node logs
-  it as a warning and runs on.
+  (the guard's, tried first). Refused, the process stays on the normal scheduler and the
+  outcome says why and what to do: a node logs it as a warning and runs on.
 - **Its safe state is the normal scheduler.** A loop that cannot keep its rate runs flat out,
   and under SCHED_FIFO (with the kernel's real-time throttling off, as on this project's test
   machine) it takes its cores from every other process: at 500 Hz here the plant and a tendon
-  held both cores and the recorder wrote nothing more. `CpuGuard` watches the process's CPU
-  time from a thread one priority above the loop's; once the process has used more than
-  ``realtime_cpu_limit`` of one core over `GUARD_WINDOW_S` it puts every thread back on the
-  normal scheduler for good, and says why (the node logs an ERROR; the plant's /diagnostics
+  held both cores and the recorder wrote nothing more. `CpuGuard`, a thread one priority above
+  the loop's, puts every thread back on the normal scheduler for good once, over
+  `GUARD_WINDOW_S`, the process used more than ``realtime_cpu_limit`` of one core or the host's
+  cores were almost never idle, and says why (the node logs an ERROR; the plant's /diagnostics
   value ``scheduling`` keeps the reason).
 - Memory is not locked (mlockall): with Python's allocator the loop's page faults were not what
   delayed it here.
@@ -49,8 +48,8 @@ PARAMETER_DESCRIPTION = (
     "SCHED_FIFO priority (1-98) for every thread of the node's own process, so that the "
     "control loop preempts the monitor and the recorder; 0 = the normal scheduler. Needs root, "
     "CAP_SYS_NICE or ulimit -r of the priority + 1 (its CPU guard runs one above); refused, "
-    "the node warns and runs at normal priority. Not "
-    "applied in a node group, whose one process serves several nodes"
+    "the node warns and runs at normal priority. Not applied in a node group, whose one "
+    "process serves several nodes"
 )
 #: The guard's limit parameter and its default, fraction of one core.
 CPU_LIMIT_PARAMETER = "realtime_cpu_limit"
@@ -106,6 +105,11 @@ class Outcome:
         return f"SCHED_FIFO priority {self.priority} ({self.threads} threads)"
 
 
+def guard_priority(priority: int) -> int:
+    """The CPU guard's SCHED_FIFO priority for a loop at `priority`: one above it."""
+    return priority + 1
+
+
 def check_priority(priority: int) -> None:
     """ValueError naming the range for a priority Linux does not accept."""
     lo, hi = PRIORITY_RANGE
@@ -141,11 +145,10 @@ def enter_fifo(
     if fifo is None or not hasattr(os, "sched_param"):
         return Outcome(priority, 0, "this platform has no SCHED_FIFO (Linux only)")
     setter = setscheduler if setscheduler is not None else os.sched_setscheduler
-    policy = fifo
     param = os.sched_param(priority)
-    guard = priority + 1
+    guard = guard_priority(priority)
     try:  # the guard's priority, one above, must be allowed too: tried on this thread first
-        setter(threading.get_native_id(), policy, os.sched_param(guard))
+        setter(threading.get_native_id(), fifo, os.sched_param(guard))
     except PermissionError:
         return Outcome(
             priority,
@@ -157,7 +160,7 @@ def enter_fifo(
     done = 0
     for i, tid in enumerate(_threads()):
         try:
-            setter(tid, policy, param)
+            setter(tid, fifo, param)
         except PermissionError:
             if i == 0:  # this thread, now at the guard's priority: back to normal
                 with contextlib.suppress(OSError):
@@ -206,9 +209,9 @@ class CpuGuard:
       nothing on the normal scheduler runs. (A host kept busy by normal work alone trips it
       too: the loop then gives up its priority, the conservative side.)
 
-    `check()` does one step; `start()` runs check() every
-    GUARD_PERIOD_S in a daemon thread one priority above the loop's, so that a loop thread
-    running flat out cannot keep it from running. An error inside the guard also drops the
+    `check()` does one step; `start()` runs check() every GUARD_PERIOD_S in a daemon thread
+    one priority above the loop's (it ends with the process), so that a loop thread running
+    flat out cannot keep it from running. An error inside the guard also drops the
     process (the guard does not end silently with the loop still under FIFO). The clocks and
     the scheduler call are injectable for tests.
     """
@@ -237,7 +240,6 @@ class CpuGuard:
         ]
         #: why the process left SCHED_FIFO (empty while it has not)
         self.dropped = ""
-        self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
     def describe(self) -> str:
@@ -299,16 +301,11 @@ class CpuGuard:
     def _run(self) -> None:
         try:
             # enter_fifo checked that this priority is allowed
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.outcome.priority + 1))
-            while not self._stop.wait(GUARD_PERIOD_S):
-                if self.check():
-                    return
+            priority = guard_priority(self.outcome.priority)
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            while not self.check():
+                time.sleep(GUARD_PERIOD_S)
         except BaseException as exc:  # the guard must not end with the loop still under FIFO
             if not self.dropped:
                 self._drop(f"its CPU guard failed ({type(exc).__name__}: {exc})")
             raise
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=1.0)
