@@ -239,6 +239,14 @@ def role_pong(executor_kind: str, max_s: float) -> int:
         pub.publish(out)
 
     node.create_subscription(AnchorageState, "/bench/ping", on_ping, graph_qos())
+    return spin_child(ctx, node, executor_kind, max_s)
+
+
+def spin_child(ctx: Any, node: Any, executor_kind: str, max_s: float) -> int:
+    """A child role's loop: spin `node` until SIGINT or max_s (s), then destroy it and shut
+    its context down; 0."""
+    import rclpy
+
     ex = make_executor(executor_kind, ctx)
     ex.add_node(node)
     end = time.monotonic() + max_s
