@@ -15,6 +15,7 @@ from __future__ import annotations
 from bridge_graph.contract import (
     ANCHORAGE_PATTERN,
     CABLES,
+    COMMAND_LEASE_PARAM,
     COMMAND_PATTERN,
     WIND_TOPIC,
     node_topic,
@@ -68,6 +69,7 @@ TENDON = NodeSchema(
         ),
         PRIORITY_PARAM,
         CPU_LIMIT_PARAM,
+        COMMAND_LEASE_PARAM,
         Param(
             "input_rate_hz",
             0.0,

@@ -37,18 +37,17 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
     SetParametersResult,
 )
-from rclpy.duration import Duration
 from rclpy.exceptions import InvalidTopicNameException
 from rclpy.lifecycle import Node as LifecycleNode
 from rclpy.lifecycle import State, TransitionCallbackReturn
 from rclpy.publisher import Publisher
-from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 from sensor_msgs.msg import Imu
 
 from bridge_graph import ros_params
 from bridge_graph.contract import (
-    COMMAND_LEASE_S,
+    COMMAND_LEASE_PARAMETER,
     DIAGNOSTICS_TOPIC,
     anchorage_topic,
     command_topic,
@@ -61,7 +60,7 @@ from bridge_graph.contract import (
     time_s,
 )
 from bridge_graph.graph_clock import GraphClock
-from bridge_graph.qos import LAW_QOS
+from bridge_graph.qos import LAW_QOS, command_liveliness
 from bridge_graph.ros_params import declare
 from bridge_msgs.msg import AnchorageState, TendonCommand, TendonLaw
 
@@ -196,8 +195,7 @@ class TendonNode(LifecycleNode):
             depth=COMMAND_DEPTH,
             reliability=ReliabilityPolicy.RELIABLE,
             # the ram's side knows within the lease when this tendon is gone
-            liveliness=LivelinessPolicy.AUTOMATIC,
-            liveliness_lease_duration=Duration(seconds=COMMAND_LEASE_S),
+            **command_liveliness(bool(values[COMMAND_LEASE_PARAMETER])),
         )
         in_topic = values["input_topic"] or node_topic(anchorage_topic(self.cable))
         out_topic = values["command_topic"] or node_topic(command_topic(self.cable))

@@ -15,6 +15,7 @@ pytestmark = pytest.mark.ros
 # No skipping: without the built workspace these imports fail, and so does the run.
 import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from rclpy.duration import Duration  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.lifecycle import TransitionCallbackReturn  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
@@ -577,3 +578,21 @@ def test_a_burst_into_a_shallow_queue_is_counted_as_lost(ros: Ros) -> None:
         )
 
     assert wait_for(reported, 5.0)
+
+
+def test_the_commands_offer_the_lease_unless_command_lease_is_false(ros: Ros) -> None:
+    """The commands offer automatic liveliness with the contract's lease; command_lease false
+    (a node group holding the plant and the tendons) offers none."""
+    from rclpy.duration import Infinite
+    from rclpy.qos import LivelinessPolicy
+
+    from bridge_graph.contract import COMMAND_LEASE_S
+
+    offered = {}
+    for lease in (True, False):
+        node, _, out = tendon(ros, command_lease=lease)
+        node.trigger_configure()
+        (info,) = node.get_publishers_info_by_topic(out)
+        offered[lease] = (info.qos_profile.liveliness, info.qos_profile.liveliness_lease_duration)
+    assert offered[True] == (LivelinessPolicy.AUTOMATIC, Duration(seconds=COMMAND_LEASE_S))
+    assert offered[False][1] == Infinite

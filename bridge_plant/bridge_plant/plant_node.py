@@ -53,7 +53,7 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header, String
@@ -62,6 +62,7 @@ from bridge_graph import realtime, spinning
 from bridge_graph.contract import (
     CABLES,
     CLOCK_TOPIC,
+    COMMAND_LEASE_PARAMETER,
     COMMAND_LEASE_S,
     DECK_FRAME,
     DECK_TOPIC,
@@ -83,7 +84,7 @@ from bridge_graph.contract import (
     time_ns,
 )
 from bridge_graph.loss import StampGaps
-from bridge_graph.qos import READINESS_REPORT_QOS, RECORDER_PROGRESS_QOS
+from bridge_graph.qos import READINESS_REPORT_QOS, RECORDER_PROGRESS_QOS, command_liveliness
 from bridge_graph.ros_params import declare, reject_unknown
 from bridge_graph.schema import SchemaError
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
@@ -109,8 +110,7 @@ COMMAND_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1000,
     reliability=ReliabilityPolicy.RELIABLE,
-    liveliness=LivelinessPolicy.AUTOMATIC,
-    liveliness_lease_duration=Duration(seconds=COMMAND_LEASE_S),
+    **command_liveliness(True),
 )
 #: The longest the plant holds a sample back for a recorder (wall s): well inside the tendons'
 #: liveliness lease, which lapses without a command (bridge_plant.recorder_pacing).
@@ -124,10 +124,11 @@ def full_node_name(namespace: str, name: str) -> str:
     return f"{namespace.rstrip('/')}/{name}"
 
 
-def command_qos(rate_hz: float, max_command_age_s: float) -> QoSProfile:
-    """COMMAND_QOS for the plant's own command subscriptions, keeping only the commands the ram
-    could still apply: ceil(max_command_age_s x rate_hz) + 1, at least COMMAND_DEPTH_MIN (11 at
-    100 Hz with the default 0.1 s). A deeper queue held the backlog that reliable delivery
+def command_qos(rate_hz: float, max_command_age_s: float, lease: bool = True) -> QoSProfile:
+    """COMMAND_QOS for the plant's own command subscriptions (without the liveliness lease when
+    `lease` is false: command_lease), keeping only the commands the ram could still apply:
+    ceil(max_command_age_s x rate_hz) + 1, at least COMMAND_DEPTH_MIN (11 at 100 Hz with the
+    default 0.1 s). A deeper queue held the backlog that reliable delivery
     brings after a partition (hundreds of stale commands a ram), and a plant busy at the
     limit of its machine takes one command per ram per turn of its executor, about as many as
     arrive: it never caught up, and its commands stayed 1.2 to 1.5 s old for 15 to 20 s after
@@ -137,8 +138,7 @@ def command_qos(rate_hz: float, max_command_age_s: float) -> QoSProfile:
         history=COMMAND_QOS.history,
         depth=depth,
         reliability=COMMAND_QOS.reliability,
-        liveliness=COMMAND_QOS.liveliness,
-        liveliness_lease_duration=COMMAND_QOS.liveliness_lease_duration,
+        **command_liveliness(lease),
     )
 
 
@@ -239,7 +239,9 @@ class PlantNode(Node):
         self._recount_at = -math.inf  # time.monotonic() of the next count
         #: Each ram's command topic, as resolved (the graph queries name it so).
         self.command_topic: dict[str, str] = {}
-        commands_in = command_qos(cfg.rate_hz, cfg.ram_limits.max_command_age_s)
+        #: whether the commands carry their liveliness lease (COMMAND_LEASE_PARAMETER)
+        self.command_lease = bool(self.get_parameter(COMMAND_LEASE_PARAMETER).value)
+        commands_in = command_qos(cfg.rate_hz, cfg.ram_limits.max_command_age_s, self.command_lease)
         self._command_subs: dict[str, Subscription] = {}
         for cable in CABLES:
             sub = self._command_subs[cable] = self.create_subscription(
@@ -454,11 +456,13 @@ class PlantNode(Node):
     def _on_incompatible(self, cable: str, info: Any) -> None:
         """A command publisher the ram refuses for its QoS (e.g. no liveliness lease)."""
         self.incompatible[cable] += 1
+        need = "reliable delivery"
+        if self.command_lease:
+            need += f" and automatic liveliness with a lease of at most {COMMAND_LEASE_S:g} s"
         self.get_logger().error(
             f"ram {cable}: a publisher on {self.command_topic[cable]} offers an incompatible QoS "
             f"(policy {info.last_policy_kind}); its commands are refused: a ram's commands need "
-            f"reliable delivery and automatic liveliness with a lease of at most "
-            f"{COMMAND_LEASE_S:g} s",
+            f"{need}",
             throttle_duration_sec=5.0,
         )
 

@@ -14,6 +14,7 @@ Plain Python: no rclpy.
 from __future__ import annotations
 
 from bridge_controller.schema import TENDON
+from bridge_graph.contract import COMMAND_LEASE_PARAM
 from bridge_graph.realtime import CPU_LIMIT_PARAM, PRIORITY_PARAM
 from bridge_graph.schema import NodeSchema, Param
 from bridge_plant.ram_guard import MAX_COMMAND_AGE_S
@@ -84,6 +85,7 @@ PLANT = NodeSchema(
         ),
         PRIORITY_PARAM,
         CPU_LIMIT_PARAM,
+        COMMAND_LEASE_PARAM,
         Param(
             "duration_s",
             0.0,

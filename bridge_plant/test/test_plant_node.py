@@ -457,13 +457,19 @@ def test_lockstep_says_which_supervisor_it_started_without() -> None:
 
 
 def test_flutter_is_detected_and_the_plant_stops_cleanly() -> None:
-    """Flexible bridge at 60 m/s without control is above its flutter speed (46 m/s)."""
-    proc = start_plant(
-        "preset:=flexible", "wind_mps:=60.0", "duration_s:=3000.0", "startup_wait_s:=0.0"
-    )
+    """Flexible bridge at 60 m/s without control is above its flutter speed (46 m/s). The plant
+    waits for the watcher on every sample topic (a free-running plant diverges within seconds:
+    started at once, it once diverged before the watcher had matched its deck topic) and, for
+    5 s, for tendons that never come."""
+    from rosgraph_msgs.msg import Clock
+
+    from bridge_graph.contract import CLOCK_TOPIC, WIND_TOPIC
+    from bridge_msgs.msg import WindState
+
     context = rclpy.Context()
     rclpy.init(context=context)
     values: list[float] = []
+    proc = None
     try:
         node = rclpy.create_node("watch_flutter", context=context)
         node.create_subscription(
@@ -472,12 +478,27 @@ def test_flutter_is_detected_and_the_plant_stops_cleanly() -> None:
             lambda m: values.extend([m.z_left_m, m.z_right_m, m.z_left_velocity_mps]),
             GRAPH_QOS,
         )
+        for kind, topic in (
+            *((AnchorageState, anchorage_topic(c)) for c in CABLES),
+            (WindState, WIND_TOPIC),
+            (Clock, CLOCK_TOPIC),
+        ):
+            node.create_subscription(kind, topic, lambda _m: None, GRAPH_QOS)
+        proc = start_plant(
+            "preset:=flexible",
+            "wind_mps:=60.0",
+            "duration_s:=3000.0",
+            "startup_wait_s:=5.0",  # for tendons, which never come: it then starts
+            "startup_wait_for:=watch_flutter",
+        )
         spin_while_running(node, context, proc, 240)
     finally:
         rclpy.shutdown(context=context)
-        out, err = stop(proc)
-    assert proc.returncode == 3, err
+        if proc is not None:
+            out, err = stop(proc)
+    assert proc is not None and proc.returncode == 3, err
     assert "diverged (flutter)" in err and "60.00 m/s" in err
+    assert "starting without" not in err, err
     assert values and all(math.isfinite(v) for v in values)
 
 
@@ -729,3 +750,36 @@ def test_a_second_publisher_on_a_rams_command_topic_trips_its_guard_by_name() ->
         finally:
             executor.shutdown()
             other.destroy_node()
+
+
+def test_without_the_lease_the_plant_takes_commands_that_offer_none() -> None:
+    """command_lease false (a node group's plant, beside its tendons): a command publisher
+    without a liveliness lease connects; with the lease (the default) the same publisher is
+    refused as incompatible and counted."""
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    no_lease = QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
+    )
+    seen = {}
+    for lease in (False, True):
+        with plant_in_process({"clock_mode": "lockstep", "command_lease": lease}) as node:
+            other = rclpy.create_node("no_lease_commander", context=node.context)
+            executor = SingleThreadedExecutor(context=node.context)
+            executor.add_node(node)
+            executor.add_node(other)
+            try:
+                pub = other.create_publisher(TendonCommand, node.command_topic["a_left"], no_lease)
+                end = time.monotonic() + 10.0
+                while time.monotonic() < end:
+                    executor.spin_once(timeout_sec=0.02)
+                    if pub.get_subscription_count() or node.incompatible["a_left"]:
+                        break
+                for _ in range(20):  # an incompatible event may trail the match
+                    executor.spin_once(timeout_sec=0.01)
+                seen[lease] = (pub.get_subscription_count(), node.incompatible["a_left"])
+            finally:
+                executor.shutdown()
+                other.destroy_node()
+    assert seen[False] == (1, 0)
+    assert seen[True][0] == 0 and seen[True][1] > 0

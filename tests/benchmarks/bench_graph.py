@@ -174,12 +174,14 @@ def make_executor(kind: str, context: Any) -> Any:
 
 
 def build_group(nodes: list[Any], context: Any, executor: Any, built: dict[str, Any]) -> None:
-    """Build scenario nodes in this process as bridge_bringup.node_group does (class(cli_args=
-    ...), then start() for every node but the plant), into `built` (name -> node, filled as
-    they are made, so that the caller destroys what was made if one fails)."""
+    """Build scenario nodes in this process as bridge-run's node group does (in_one_process's
+    parameters, class(cli_args=...), then start() for every node but the plant), into `built`
+    (name -> node, filled as they are made, so that the caller destroys what was made if one
+    fails)."""
     from bridge_bringup.node_group import load_class
+    from bridge_bringup.scenario import in_one_process
 
-    for n in nodes:
+    for n in in_one_process(nodes):
         built[n.name] = load_class(n.node_class)(context=context, cli_args=n.ros_args())
     for node in built.values():
         executor.add_node(node)

@@ -35,6 +35,7 @@ from bridge_bringup.scenario import (
     NodeSpec,
     Scenario,
     ScenarioError,
+    in_one_process,
     load_scenario,
 )
 from bridge_graph.contract import (
@@ -341,7 +342,7 @@ class GraphRunner:
             json.dumps(
                 [
                     {"name": n.name, "node_class": n.node_class, "args": self._ros_args(n)}
-                    for n in nodes
+                    for n in in_one_process(nodes)
                 ],
                 indent=1,
             )

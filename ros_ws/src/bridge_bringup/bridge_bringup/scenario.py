@@ -40,7 +40,10 @@ recorder (back-pressure). In ``processes`` and ``loop_and_observers`` the plant,
 ``startup_wait_for`` says otherwise, waits for the recorder and the monitors to subscribe
 before its first sample; a lockstep plant, in every grouping, also waits for the tendon
 supervisor to reach the tendons' lifecycle services. The node groups need ``node_class`` for
-every node.
+every node. In a node group that holds the plant and the tendons (both node groupings), the ram
+commands go without their liveliness lease (``command_lease`` false on the plant and the
+tendons, unless the scenario sets it: ``in_one_process``); in ``processes`` they keep it, and a
+scenario may not take it off there.
 
 ``pkg://PACKAGE/PATH`` names a file installed under the package's share folder (or inside its
 Python package). Relative paths are taken from the scenario's folder.
@@ -57,6 +60,7 @@ them itself.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
 import re
 from dataclasses import dataclass, field
@@ -68,7 +72,7 @@ import yaml
 
 from bridge_controller.schema import SUPERVISOR, TENDON
 from bridge_graph import realtime
-from bridge_graph.contract import RECORDER_NODE
+from bridge_graph.contract import COMMAND_LEASE_PARAMETER, RECORDER_NODE
 from bridge_graph.schema import BUILTIN_PARAMETERS, NodeSchema, SchemaError
 from bridge_graph.spinning import EXECUTORS
 from bridge_monitor.schema import LIVE, MONITOR
@@ -85,6 +89,8 @@ NODE_GROUPINGS = ("single_process", "loop_and_observers")
 OBSERVERS = frozenset({("bridge_monitor", "monitor")})
 #: The tendon supervisor's (package, executable): a lockstep plant waits for it at start.
 SUPERVISOR_EXECUTABLE = ("bridge_controller", "supervisor")
+PLANT_EXECUTABLE = ("bridge_plant", "plant")
+TENDON_EXECUTABLE = ("bridge_controller", "tendon")
 
 
 #: The parameter schema of each of the graph's node executables, by (package, executable).
@@ -357,6 +363,7 @@ def scenario_from_mapping(
     _share_ram_limits(nodes, given, where)
     _check_time_sources(nodes, given, where)
     _check_realtime_priority(nodes, given, grouping, where)
+    _check_command_lease(nodes, given, grouping, where)
     record = bool(_optional(data, "record", bool, True, where)) and record is not False
     _await_at_start(nodes, given, record, grouping)
     return Scenario(
@@ -491,6 +498,54 @@ def _check_realtime_priority(
             conflict = realtime_priority_conflict(mode, priority)
             if conflict:
                 raise ScenarioError(f"{where}: node {n.name}: {conflict}")
+
+
+def _check_command_lease(
+    nodes: list[NodeSpec], given: dict[str, dict[str, Any]], grouping: str, where: str
+) -> None:
+    """command_lease (bridge_graph.contract.COMMAND_LEASE_PARAMETER) false only where the plant
+    and the tendons share a process, and never on a tendon whose plant requires the lease (its
+    commands would not connect). given: as in _share_ram_limits."""
+    key = COMMAND_LEASE_PARAMETER
+    loop = [n for n in nodes if (n.package, n.executable) in (PLANT_EXECUTABLE, TENDON_EXECUTABLE)]
+    off = [n.name for n in loop if given[n.name].get(key) is False]
+    if off and grouping not in NODE_GROUPINGS:
+        raise ScenarioError(
+            f"{where}: {key} false on {off} in grouping {grouping}: in a process of its own a "
+            "tendon's lease is what tells the plant it is gone; remove it (a node group takes "
+            "the lease off by itself)"
+        )
+    plants_require = [
+        n.name
+        for n in loop
+        if (n.package, n.executable) == PLANT_EXECUTABLE and given[n.name].get(key) is True
+    ]
+    tendons_off = [n for n in off if next(m for m in loop if m.name == n).executable == "tendon"]
+    if plants_require and tendons_off:
+        raise ScenarioError(
+            f"{where}: {key} false on {tendons_off} but true on the plant {plants_require}: "
+            "the plant would refuse those tendons' commands; give them the same value"
+        )
+
+
+def in_one_process(group: list[NodeSpec]) -> list[NodeSpec]:
+    """The nodes of one node group as it runs them. Where the group holds a plant and tendons,
+    they share its process: a tendon cannot be gone while the plant runs, so the commands go
+    without their liveliness lease, which costs a timer restart on every command
+    (command_lease false on the plant and the tendons; BENCHMARKS.md, "The commands' lease in
+    one process"). A scenario that sets command_lease on any of them keeps what it says.
+    Copies where changed; the specs given are left as they are."""
+    key = COMMAND_LEASE_PARAMETER
+    loop = [n for n in group if (n.package, n.executable) in (PLANT_EXECUTABLE, TENDON_EXECUTABLE)]
+    kinds = {(n.package, n.executable) for n in loop}
+    if kinds != {PLANT_EXECUTABLE, TENDON_EXECUTABLE} or any(key in n.parameters for n in loop):
+        return list(group)
+    return [
+        dataclasses.replace(n, parameters={**n.parameters, key: False})
+        if (n.package, n.executable) in kinds
+        else n
+        for n in group
+    ]
 
 
 def params_file_values(path: str, node_name: str) -> dict[str, Any]:

@@ -97,3 +97,57 @@ def test_one_process_per_node_records_with_back_pressure(tmp_path: Path) -> None
     quiet = scenario_from_mapping(storm_as("processes"), STORM.path, record=False)  # --no-record
     plant = next(n for n in quiet.nodes if n.name == "plant")
     assert not quiet.record and plant.parameters["startup_wait_for"] == "monitor,supervisor"
+
+
+def lease_args(argv: list[str]) -> dict[str, list[str]]:
+    """The command_lease arguments each node of a node group's spec gets."""
+    spec = next(a for a in argv if a.endswith(".json"))
+    return {
+        n["name"]: [a for a in n["args"] if a.startswith("command_lease:=")]
+        for n in json.loads(Path(spec).read_text())
+    }
+
+
+def test_a_node_group_takes_the_lease_off_the_commands_of_its_plant_and_tendons(
+    tmp_path: Path,
+) -> None:
+    """Where the plant and the tendons share a node group (both node groupings), the commands go
+    without their liveliness lease; the other nodes get nothing; one process per node keeps it;
+    a scenario that sets command_lease keeps its own value."""
+    off = ["command_lease:=false"]
+
+    def mk(path: Path) -> Path:
+        path.mkdir()
+        return path
+
+    (group,) = commands(storm_as("single_process"), mk(tmp_path / "s")).values()
+    args = lease_args(group)
+    loop = {"plant", "tendon_a_left", "tendon_a_right", "tendon_b_left", "tendon_b_right"}
+    assert {n for n, a in args.items() if a == off} == loop
+    assert all(a == [] for n, a in args.items() if n not in loop)
+    laos = commands(storm_as("loop_and_observers"), mk(tmp_path / "l"))
+    assert {n for n, a in lease_args(laos["plant"]).items() if a == off} == loop
+    assert lease_args(laos[OBSERVER_GROUP]) == {"monitor": []}
+    procs = commands(storm_as("processes"), mk(tmp_path / "p"))
+    assert not any("command_lease" in a for argv in procs.values() for a in argv)
+    own = storm_as("single_process")
+    own["nodes"]["plant"]["parameters"]["command_lease"] = True  # type: ignore[index]
+    (group,) = commands(own, mk(tmp_path / "o")).values()
+    args = lease_args(group)
+    assert args["plant"] == ["command_lease:=true"] and args["tendon_a_left"] == []
+
+
+def test_the_lease_stays_on_where_a_tendon_has_a_process_of_its_own() -> None:
+    """command_lease false is refused in one process per node (the lease is what tells the
+    plant a tendon is gone), and on a tendon whose plant requires the lease."""
+    data = storm_as("processes")
+    data["nodes"]["tendon_a_left"]["parameters"] = {"command_lease": False}  # type: ignore[index]
+    with pytest.raises(ScenarioError, match=r"command_lease false on \['tendon_a_left'\] in "
+                       "grouping processes.*remove it"):  # fmt: skip
+        scenario_from_mapping(data, STORM.path)
+    data = storm_as("single_process")
+    data["nodes"]["plant"]["parameters"]["command_lease"] = True  # type: ignore[index]
+    data["nodes"]["tendon_a_left"]["parameters"] = {"command_lease": False}  # type: ignore[index]
+    with pytest.raises(ScenarioError, match=r"false on \['tendon_a_left'\] but true on the "
+                       "plant"):  # fmt: skip
+        scenario_from_mapping(data, STORM.path)

@@ -15,6 +15,8 @@ from __future__ import annotations
 import re
 from collections.abc import Iterator
 
+from bridge_graph.schema import Param
+
 # -- cables ----------------------------------------------------------------------------------
 
 #: The four stay cables, as `<station>_<side>`: stations a (x = l/3) and b (x = 2l/3).
@@ -103,6 +105,19 @@ TOPIC_TYPES: dict[str, str] = {
 #: ram's side requires it, so a tendon that stops (killed, crashed, cut off) is known to be gone
 #: within this time. A command publisher that offers no lease (or a longer one) is refused.
 COMMAND_LEASE_S = 0.5
+#: The plant's and the tendons' parameter that takes the lease off the commands, and its text.
+COMMAND_LEASE_PARAMETER = "command_lease"
+COMMAND_LEASE_DESCRIPTION = (
+    f"the ram commands' liveliness lease (automatic, {COMMAND_LEASE_S:g} s): true (the "
+    "contract) wherever the plant and a tendon may be in different processes; false only where "
+    "they share one process, as bridge-run sets it in a node group that holds the plant and "
+    "every tendon: there a tendon cannot be gone while the plant runs, and the lease costs a "
+    "timer restart on every command. A tendon without the lease does not connect to a plant "
+    "that requires it"
+)
+COMMAND_LEASE_PARAM = Param(
+    COMMAND_LEASE_PARAMETER, True, COMMAND_LEASE_DESCRIPTION, read_only=True
+)
 #: Topics published latched (transient-local durability); a late subscriber still gets them.
 LATCHED_PATTERNS: frozenset[str] = frozenset({LAW_PATTERN})
 

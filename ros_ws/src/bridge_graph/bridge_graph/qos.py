@@ -6,7 +6,18 @@ COMMAND_QOS); what is here is shared by a publisher and its subscribers in other
 
 from __future__ import annotations
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from typing import Any
+
+from rclpy.duration import Duration
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+
+from bridge_graph.contract import COMMAND_LEASE_S
 
 #: The tendons' law topics (bridge_msgs/TendonLaw): latched, so that a late subscriber (a
 #: monitor, a recorder) still receives each tendon's current law.
@@ -31,3 +42,15 @@ READINESS_REPORT_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+
+
+def command_liveliness(lease: bool) -> dict[str, Any]:
+    """QoSProfile keywords for the ram commands' liveliness, the same on the tendons' writers and
+    the plant's readers: automatic with a lease of COMMAND_LEASE_S (the contract), or the rmw's
+    default, no lease, where `lease` is false (contract.COMMAND_LEASE_PARAMETER)."""
+    if not lease:
+        return {}
+    return {
+        "liveliness": LivelinessPolicy.AUTOMATIC,
+        "liveliness_lease_duration": Duration(seconds=COMMAND_LEASE_S),
+    }
