@@ -89,14 +89,15 @@ NODE_GROUPINGS = ("single_process", "loop_and_observers")
 OBSERVERS = frozenset({("bridge_monitor", "monitor")})
 #: The tendon supervisor's (package, executable): a lockstep plant waits for it at start.
 SUPERVISOR_EXECUTABLE = ("bridge_controller", "supervisor")
+#: The plant's and the tendons' (package, executable).
 PLANT_EXECUTABLE = ("bridge_plant", "plant")
 TENDON_EXECUTABLE = ("bridge_controller", "tendon")
 
 
 #: The parameter schema of each of the graph's node executables, by (package, executable).
 NODE_SCHEMAS: dict[tuple[str, str], NodeSchema] = {
-    ("bridge_plant", "plant"): PLANT,
-    ("bridge_controller", "tendon"): TENDON,
+    PLANT_EXECUTABLE: PLANT,
+    TENDON_EXECUTABLE: TENDON,
     SUPERVISOR_EXECUTABLE: SUPERVISOR,
     ("bridge_monitor", "monitor"): MONITOR,
     ("bridge_monitor", "live"): LIVE,
@@ -413,8 +414,8 @@ def _share_ram_limits(nodes: list[NodeSpec], given: dict[str, dict[str, Any]], w
     """The plant's ram guard takes the tendons' stroke and velocity limits unless it sets its
     own: one statement of a ram's limits in a scenario applies at both ends. given: each node's
     parameters from its files and its own (_check_and_derive)."""
-    plants = [n for n in nodes if (n.package, n.executable) == ("bridge_plant", "plant")]
-    tendons = [n for n in nodes if (n.package, n.executable) == ("bridge_controller", "tendon")]
+    plants = [n for n in nodes if (n.package, n.executable) == PLANT_EXECUTABLE]
+    tendons = [n for n in nodes if (n.package, n.executable) == TENDON_EXECUTABLE]
     for plant in plants:
         for ram_key, tendon_key in RAM_LIMITS.items():
             if ram_key in plant.parameters:
@@ -445,7 +446,7 @@ def _await_at_start(
         awaited += ([RECORDER_NODE] if record else []) + [n.name for n in nodes if is_observer(n)]
     supervisors = [n.name for n in nodes if (n.package, n.executable) == SUPERVISOR_EXECUTABLE]
     for n in nodes:
-        if (n.package, n.executable) != ("bridge_plant", "plant"):
+        if (n.package, n.executable) != PLANT_EXECUTABLE:
             continue
         if "startup_wait_for" in given[n.name]:
             continue
@@ -461,12 +462,12 @@ def _check_time_sources(
     """A tendon may take its time from the sample stamps (time_source stamps) only beside a
     lockstep plant: beside a realtime plant (or a real deck) a silent sensor must fault it,
     which only its own clock can tell. given: as in _share_ram_limits."""
-    plants = [n for n in nodes if (n.package, n.executable) == ("bridge_plant", "plant")]
+    plants = [n for n in nodes if (n.package, n.executable) == PLANT_EXECUTABLE]
     modes = {given[p.name].get("clock_mode", PLANT.default("clock_mode")) for p in plants}
     if modes == {"lockstep"}:
         return
     for n in nodes:
-        if (n.package, n.executable) != ("bridge_controller", "tendon"):
+        if (n.package, n.executable) != TENDON_EXECUTABLE:
             continue
         if given[n.name].get("time_source", TENDON.default("time_source")) == "stamps":
             beside = "a realtime plant" if plants else "no plant of the scenario (a real deck)"
@@ -493,7 +494,7 @@ def _check_realtime_priority(
                 f"{where}: node {n.name}: {realtime.PARAMETER} {priority} is not applied in a "
                 f"node group (grouping {grouping}): use grouping processes, or set it to 0"
             )
-        if (n.package, n.executable) == ("bridge_plant", "plant"):
+        if (n.package, n.executable) == PLANT_EXECUTABLE:
             mode = given[n.name].get("clock_mode", PLANT.default("clock_mode"))
             conflict = realtime_priority_conflict(mode, priority)
             if conflict:
@@ -509,6 +510,11 @@ def _check_command_lease(
     key = COMMAND_LEASE_PARAMETER
     loop = [n for n in nodes if (n.package, n.executable) in (PLANT_EXECUTABLE, TENDON_EXECUTABLE)]
     off = [n.name for n in loop if given[n.name].get(key) is False]
+    tendons_off = [
+        n.name
+        for n in loop
+        if (n.package, n.executable) == TENDON_EXECUTABLE and given[n.name].get(key) is False
+    ]
     if off and grouping not in NODE_GROUPINGS:
         raise ScenarioError(
             f"{where}: {key} false on {off} in grouping {grouping}: in a process of its own a "
@@ -520,7 +526,6 @@ def _check_command_lease(
         for n in loop
         if (n.package, n.executable) == PLANT_EXECUTABLE and given[n.name].get(key) is True
     ]
-    tendons_off = [n for n in off if next(m for m in loop if m.name == n).executable == "tendon"]
     if plants_require and tendons_off:
         raise ScenarioError(
             f"{where}: {key} false on {tendons_off} but true on the plant {plants_require}: "
