@@ -13,7 +13,8 @@ topic of a lockstep step gets one message, so none overflows.
 No wait lasts longer than ``keepalive_s``: the plant then publishes one sample and waits again.
 The tendons' answers to it keep their commands' liveliness, which lapses after the command
 lease (contract.COMMAND_LEASE_S, 0.5 s) without a message and would take their rams to
-neutral; the lag grows by one sample a keepalive, far inside the recorder's queues. A recorder
+neutral (where the commands carry the lease: not in a node group that holds the tendons);
+the lag grows by one sample a keepalive, far inside the recorder's queues. A recorder
 that reports no progress for ``timeout_s`` while the plant waits is not waited for until it
 reports progress again (the run goes on, the bag may miss messages): counted in ``timeouts``
 and reported by the plant's /diagnostics (WARN). A plant whose graph has no

@@ -39,7 +39,9 @@ class OneHost:
 
 
 def group_spec(path: Path, nodes: Sequence[NodeSpec]) -> Path:
-    """A node_group spec of `nodes` (what bridge-run writes for a single_process scenario)."""
+    """A node_group spec of `nodes` (what bridge-run writes for a single_process scenario, but
+    without scenario.in_one_process: these groups are hosts apart, so the commands keep their
+    liveliness lease)."""
     path.write_text(json.dumps(
         [{"name": n.name, "node_class": n.node_class, "args": n.ros_args()} for n in nodes]
     ))  # fmt: skip

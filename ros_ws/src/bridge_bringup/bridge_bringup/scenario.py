@@ -72,7 +72,7 @@ import yaml
 
 from bridge_controller.schema import SUPERVISOR, TENDON
 from bridge_graph import realtime
-from bridge_graph.contract import COMMAND_LEASE_PARAMETER, RECORDER_NODE
+from bridge_graph.contract import CABLES, COMMAND_LEASE_PARAMETER, RECORDER_NODE
 from bridge_graph.schema import BUILTIN_PARAMETERS, NodeSchema, SchemaError
 from bridge_graph.spinning import EXECUTORS
 from bridge_monitor.schema import LIVE, MONITOR
@@ -364,7 +364,7 @@ def scenario_from_mapping(
     _share_ram_limits(nodes, given, where)
     _check_time_sources(nodes, given, where)
     _check_realtime_priority(nodes, given, grouping, where)
-    _check_command_lease(nodes, given, grouping, where)
+    _check_command_lease(nodes, grouping, where)
     record = bool(_optional(data, "record", bool, True, where)) and record is not False
     _await_at_start(nodes, given, record, grouping)
     return Scenario(
@@ -501,66 +501,82 @@ def _check_realtime_priority(
                 raise ScenarioError(f"{where}: node {n.name}: {conflict}")
 
 
-def _check_command_lease(
-    nodes: list[NodeSpec], given: dict[str, dict[str, Any]], grouping: str, where: str
-) -> None:
+def _check_command_lease(nodes: list[NodeSpec], grouping: str, where: str) -> None:
     """command_lease (bridge_graph.contract.COMMAND_LEASE_PARAMETER) false only where the plant
     and the tendons share a process, and never on a tendon whose plant requires the lease (its
-    commands would not connect). given: as in _share_ram_limits."""
+    commands would not connect): the values the nodes will run with, after in_one_process."""
     key = COMMAND_LEASE_PARAMETER
-    loop = [n for n in nodes if (n.package, n.executable) in (PLANT_EXECUTABLE, TENDON_EXECUTABLE)]
-    off = [n.name for n in loop if given[n.name].get(key) is False]
-    tendons_off = [
-        n.name
-        for n in loop
-        if (n.package, n.executable) == TENDON_EXECUTABLE and given[n.name].get(key) is False
-    ]
+    if grouping in NODE_GROUPINGS:
+        group = nodes if grouping == "single_process" else [n for n in nodes if not is_observer(n)]
+        run = {n.name: n for n in in_one_process(group)}
+    else:
+        run = {n.name: n for n in nodes}
+    lease = {
+        n.name: bool(_file_and_own_values(run[n.name]).get(key, True))
+        for n in run.values()
+        if (n.package, n.executable) in (PLANT_EXECUTABLE, TENDON_EXECUTABLE)
+    }
+    off = [name for name, on in lease.items() if not on]
     if off and grouping not in NODE_GROUPINGS:
         raise ScenarioError(
             f"{where}: {key} false on {off} in grouping {grouping}: in a process of its own a "
             "tendon's lease is what tells the plant it is gone; remove it (a node group takes "
             "the lease off by itself)"
         )
-    plants_require = [
-        n.name
-        for n in loop
-        if (n.package, n.executable) == PLANT_EXECUTABLE and given[n.name].get(key) is True
-    ]
-    if plants_require and tendons_off:
+    kind = {n.name: (n.package, n.executable) for n in nodes}
+    plants_on = [n for n, on in lease.items() if on and kind[n] == PLANT_EXECUTABLE]
+    tendons_off = [n for n in off if kind[n] == TENDON_EXECUTABLE]
+    if plants_on and tendons_off:
         raise ScenarioError(
-            f"{where}: {key} false on {tendons_off} but true on the plant {plants_require}: "
-            "the plant would refuse those tendons' commands; give them the same value"
+            f"{where}: {key} false on {tendons_off} but true on the plant {plants_on}: the "
+            "plant would refuse those tendons' commands; give them the same value"
         )
 
 
+def _file_and_own_values(node: NodeSpec) -> dict[str, Any]:
+    """What a node's parameter files, then its own parameters, give it."""
+    out: dict[str, Any] = {}
+    for f in node.params_files:
+        out.update(params_file_values(f, node.name))
+    return {**out, **node.parameters}
+
+
 def in_one_process(group: list[NodeSpec]) -> list[NodeSpec]:
-    """The nodes of one node group as it runs them. Where the group holds a plant and tendons,
-    they share its process: a tendon cannot be gone while the plant runs, so the commands go
-    without their liveliness lease, which costs a timer restart on every command
-    (command_lease false on the plant and the tendons; BENCHMARKS.md, "The commands' lease in
-    one process"). A scenario that sets command_lease on any of them keeps what it says.
+    """The nodes of one node group as it runs them. Where the group holds the plant and a
+    tendon for every cable, on the default command topics, the tendons cannot be gone while
+    the plant runs in the same process: the commands go without their liveliness lease, which
+    costs a timer restart on every command (command_lease false; BENCHMARKS.md, "The commands'
+    lease in one process"). A node that sets command_lease itself (own parameters or params
+    file) keeps its value, and a plant that sets it true keeps the lease for the whole group.
     Copies where changed; the specs given are left as they are."""
     key = COMMAND_LEASE_PARAMETER
-    loop = [n for n in group if (n.package, n.executable) in (PLANT_EXECUTABLE, TENDON_EXECUTABLE)]
-    kinds = {(n.package, n.executable) for n in loop}
-    if kinds != {PLANT_EXECUTABLE, TENDON_EXECUTABLE} or any(key in n.parameters for n in loop):
+    plants = [n for n in group if (n.package, n.executable) == PLANT_EXECUTABLE]
+    tendons = [n for n in group if (n.package, n.executable) == TENDON_EXECUTABLE]
+    values = {n.name: _file_and_own_values(n) for n in plants + tendons}
+    cables = {
+        values[t.name].get("cable", TENDON.default("cable"))
+        for t in tendons
+        if not values[t.name].get("command_topic") and not t.remaps
+    }
+    if not plants or cables != set(CABLES) or any(values[p.name].get(key) for p in plants):
         return list(group)
     return [
         dataclasses.replace(n, parameters={**n.parameters, key: False})
-        if (n.package, n.executable) in kinds
+        if n.name in values and key not in values[n.name]
         else n
         for n in group
     ]
 
 
 def params_file_values(path: str, node_name: str) -> dict[str, Any]:
-    """What a ROS 2 parameter file gives one node: its ``/**`` section, then its own."""
+    """What a ROS 2 parameter file gives one node: its ``/**`` section, then its own (as
+    ``/**/NAME``, ``NAME`` or ``/NAME``)."""
     try:
         doc = yaml.safe_load(Path(path).read_text()) or {}
     except (OSError, yaml.YAMLError) as exc:
         raise ScenarioError(f"params file {path}: {exc}") from None
     out: dict[str, Any] = {}
-    for key in ("/**", node_name, f"/{node_name}"):
+    for key in ("/**", f"/**/{node_name}", node_name, f"/{node_name}"):
         section = doc.get(key) if isinstance(doc, dict) else None
         if isinstance(section, dict):
             out.update(section.get("ros__parameters") or {})

@@ -137,17 +137,49 @@ def test_a_node_group_takes_the_lease_off_the_commands_of_its_plant_and_tendons(
     assert args["plant"] == ["command_lease:=true"] and args["tendon_a_left"] == []
 
 
-def test_the_lease_stays_on_where_a_tendon_has_a_process_of_its_own() -> None:
+def test_the_lease_stays_on_where_a_tendon_has_a_process_of_its_own(tmp_path: Path) -> None:
     """command_lease false is refused in one process per node (the lease is what tells the
-    plant a tendon is gone), and on a tendon whose plant requires the lease."""
+    plant a tendon is gone), and on a tendon whose plant requires the lease: set so, or left
+    at its default because the group does not hold a tendon for every cable (another cable's
+    tendon may run elsewhere). A params file's value counts as the scenario's own."""
+    nodes: dict[str, dict[str, object]] = STORM_NODES()
     data = storm_as("processes")
-    data["nodes"]["tendon_a_left"]["parameters"] = {"command_lease": False}  # type: ignore[index]
+    nodes["tendon_a_left"]["parameters"] = {"command_lease": False}
+    data["nodes"] = nodes
     with pytest.raises(ScenarioError, match=r"command_lease false on \['tendon_a_left'\] in "
                        "grouping processes.*remove it"):  # fmt: skip
         scenario_from_mapping(data, STORM.path)
-    data = storm_as("single_process")
-    data["nodes"]["plant"]["parameters"]["command_lease"] = True  # type: ignore[index]
-    data["nodes"]["tendon_a_left"]["parameters"] = {"command_lease": False}  # type: ignore[index]
+    data = storm_as("single_process", nodes=nodes)
+    (group,) = commands(data, tmp_path).values()  # the plant follows the tendon's false
+    assert lease_args(group)["plant"] == ["command_lease:=false"]
+    nodes = STORM_NODES()
+    nodes["plant"]["parameters"]["command_lease"] = True  # type: ignore[index]
+    nodes["tendon_a_left"]["parameters"] = {"command_lease": False}
     with pytest.raises(ScenarioError, match=r"false on \['tendon_a_left'\] but true on the "
                        "plant"):  # fmt: skip
-        scenario_from_mapping(data, STORM.path)
+        scenario_from_mapping(storm_as("single_process", nodes=nodes), STORM.path)
+    one = {
+        k: v
+        for k, v in STORM_NODES().items()
+        if not k.startswith("tendon_") or k == "tendon_a_left"
+    }
+    run = tmp_path / "one"
+    run.mkdir()
+    (group,) = commands(storm_as("single_process", nodes=one), run).values()
+    assert all(a == [] for a in lease_args(group).values())  # b_left's tendon may be elsewhere
+    one["tendon_a_left"]["parameters"] = {"command_lease": False}
+    with pytest.raises(ScenarioError, match="but true on the plant"):
+        scenario_from_mapping(storm_as("single_process", nodes=one), STORM.path)
+    params = tmp_path / "plant.yaml"
+    params.write_text("plant:\n  ros__parameters:\n    command_lease: true\n")
+    nodes = STORM_NODES()
+    nodes["plant"]["params_files"] = [str(params)]
+    run = tmp_path / "file"
+    run.mkdir()
+    (group,) = commands(storm_as("single_process", nodes=nodes), run).values()
+    assert all(a == [] for a in lease_args(group).values())
+
+
+def STORM_NODES() -> dict[str, dict[str, object]]:  # noqa: N802 - a fresh copy each call
+    """The storm scenario's nodes mapping, a fresh copy."""
+    return storm_as("single_process")["nodes"]  # type: ignore[return-value]
