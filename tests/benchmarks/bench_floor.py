@@ -26,11 +26,7 @@ EventsExecutor ping-pong (bench_graph.py's, two processes) of the same run.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
-import os
-import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -41,10 +37,10 @@ HERE = Path(__file__).resolve()
 sys.path.insert(0, str(HERE.parent))  # bench_graph beside this script
 sys.path.insert(0, str(HERE.parents[1]))  # tests/, for support
 from bench_graph import (  # noqa: E402
-    CHILD_ENV,
     Bench,
     Children,
-    dds_ping,
+    end_group,
+    isolate_graph,
     load,
     machine,
     machine_line,
@@ -55,7 +51,6 @@ from bench_graph import (  # noqa: E402
 
 from bridge_graph.realtime import enter_fifo, leave_fifo  # noqa: E402
 from support.latency import percentiles_us  # noqa: E402
-from support.ros_domain import claim_domain  # noqa: E402
 
 RATE_HZ = 200.0
 #: The main job's sample rate, Hz: a step floor F us allows at most 1e6 / (F x this) x real time.
@@ -238,22 +233,6 @@ class Floor:
     def say(self, text: str) -> None:
         print(f"[bench] {time.strftime('%H:%M:%S')} {text}", file=sys.stderr, flush=True)
 
-    def pingpong(self, n: int) -> dict[str, Any]:
-        self.say(f"ping-pong (events executor, {n} round trips)")
-        argv = [sys.executable, str(HERE.parent / "bench_graph.py"), "--role", "pong"]
-        child = self.children.start([*argv, "--executor", "events"], self.logdir / "pong.log")
-        try:
-            rtt, lost = dds_ping("events", n)
-        finally:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(child.pid, signal.SIGINT)
-            with contextlib.suppress(subprocess.TimeoutExpired):
-                child.wait(timeout=10)
-            self.children.stop()
-        res = percentiles_us(rtt)
-        res["lost"] = lost
-        return res
-
     def run(self, tendons_apart: bool, observer: bool, lease: bool) -> dict[str, Any]:
         """Steps of the echo graph: the plant in this process; the tendons in it too or in
         processes of their own; the observer beside the plant."""
@@ -269,7 +248,6 @@ class Floor:
         rclpy.init(context=ctx)
         ex = make_executor("events", ctx)
         nodes: list[Any] = []
-        started = []
         try:
             plant = EchoPlant(ctx, lease)
             nodes.append(plant.node)
@@ -277,7 +255,7 @@ class Floor:
                 for c in CABLES:
                     argv = [sys.executable, str(HERE), "--role", "tendon", "--cable", c]
                     argv += [] if lease else ["--no-lease"]
-                    started.append(self.children.start(argv, self.logdir / f"tendon_{c}.log"))
+                    self.children.start(argv, self.logdir / f"tendon_{c}.log")
             else:
                 nodes += [make_echo_tendon(ctx, c, lease) for c in CABLES]
             obs = make_observer(ctx) if observer else None
@@ -304,15 +282,8 @@ class Floor:
                 res["observer_taken_per_step"] = obs.taken[0] / max(1, plant.k)
             return res
         finally:
-            with contextlib.suppress(Exception):
-                ex.shutdown()
-            for node in nodes:
-                node.destroy_node()
-            rclpy.try_shutdown(context=ctx)
-            for p in started:
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(p.pid, signal.SIGINT)
-            self.children.stop()
+            end_group(ctx, ex, nodes)
+            self.children.stop()  # SIGINT first, then SIGTERM, then SIGKILL
 
     def run_realtime(self, seconds: float) -> dict[str, Any]:
         """The echo plant ticking at RATE_HZ on a wall timer, the four echo tendons in processes
@@ -326,7 +297,6 @@ class Floor:
         ctx = rclpy.Context()
         rclpy.init(context=ctx)
         ex = make_executor("events", ctx)
-        started = []
         plant = EchoPlant(ctx, lease=True)
         fifo = enter_fifo(self.args.priority)
         if fifo.refused:
@@ -335,7 +305,7 @@ class Floor:
             for c in CABLES:
                 argv = [sys.executable, str(HERE), "--role", "tendon", "--cable", c]
                 argv += ["--priority", str(self.args.priority)]
-                started.append(self.children.start(argv, self.logdir / f"rt_tendon_{c}.log"))
+                self.children.start(argv, self.logdir / f"rt_tendon_{c}.log")
             ex.add_node(plant.node)
             if not spin_until(
                 ex, lambda: self.children.check() or plant.connected(False), 60.0, 0.05
@@ -357,13 +327,7 @@ class Floor:
             res["ticks_due"] = round((time.perf_counter() - t0) / period)
             return res
         finally:
-            with contextlib.suppress(Exception):
-                ex.shutdown()
-            plant.node.destroy_node()
-            rclpy.try_shutdown(context=ctx)
-            for p in started:
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(p.pid, signal.SIGINT)
+            end_group(ctx, ex, [plant.node])
             self.children.stop()
             leave_fifo()
 
@@ -407,10 +371,7 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError as exc:
         print(f"bench_floor: error: {exc}; source ros_ws/activate first", file=sys.stderr)
         return 2
-    os.environ["ROS_DOMAIN_ID"] = str(claim_domain())
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    for k, v in CHILD_ENV.items():
-        os.environ.setdefault(k, v)
+    isolate_graph()
     f = Floor(args)
     start_load = load()
     rows = []
@@ -431,7 +392,7 @@ def main(argv: list[str] | None = None) -> int:
     ]
     rt: dict[str, Any] = {}
     try:
-        ping = f.pingpong(args.pings)
+        ping = real.pingpong("events", args.pings)  # bench_graph's, the same executor
         for label, fn in runs:
             try:
                 rows.append((label, fn()))

@@ -44,7 +44,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -190,16 +190,25 @@ def build_group(nodes: list[Any], context: Any, executor: Any, built: dict[str, 
             node.start()
 
 
-def end_group(context: Any, executor: Any, built: dict[str, Any]) -> None:
-    """Undo build_group: the executor shut down, every node built destroyed, the context shut
-    down."""
+def end_group(context: Any, executor: Any, nodes: Iterable[Any]) -> None:
+    """Undo build_group (or any nodes on one executor): the executor shut down, every node
+    destroyed, the context shut down."""
     import rclpy
 
     with contextlib.suppress(Exception):
         executor.shutdown()
-    for node in built.values():
+    for node in nodes:
         node.destroy_node()
     rclpy.try_shutdown(context=context)
+
+
+def isolate_graph() -> None:
+    """This script's graph on a ROS domain of its own (the test sessions' lock files) with
+    LOCALHOST discovery, and CHILD_ENV for the processes it starts (unless already set)."""
+    os.environ["ROS_DOMAIN_ID"] = str(claim_domain())
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    for k, v in CHILD_ENV.items():
+        os.environ.setdefault(k, v)
 
 
 def spin_until(
@@ -533,7 +542,7 @@ class Bench:
             build_group(nodes, ctx, ex, built)
             res = self._plant_run(built["plant"], ex, warm=50, timeout_s=600.0)
         finally:
-            end_group(ctx, ex, built)
+            end_group(ctx, ex, built.values())
         return res
 
     def simulator(self, steps: int) -> dict[str, Any]:
@@ -910,10 +919,7 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    os.environ["ROS_DOMAIN_ID"] = str(claim_domain())
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    for k, v in CHILD_ENV.items():
-        os.environ.setdefault(k, v)
+    isolate_graph()
     only = set(args.only.split(","))
     b = Bench(args)
     r: dict[str, Any] = {

@@ -32,12 +32,11 @@ import numpy as np
 HERE = Path(__file__).resolve()
 sys.path.insert(0, str(HERE.parents[1]))  # tests/, for support
 sys.path.insert(0, str(HERE.parent))
-from bench_graph import CHILD_ENV, Bench, load, machine  # noqa: E402
+from bench_graph import Bench, isolate_graph, load, machine  # noqa: E402
 
 from bridge_graph.contract import DIAGNOSTICS_TOPIC  # noqa: E402
 from bridge_monitor.live_core import default_topics  # noqa: E402
 from support.foxglove_client import start_live  # noqa: E402
-from support.ros_domain import claim_domain  # noqa: E402
 
 
 def cpu_s(pid: int) -> float:
@@ -115,10 +114,7 @@ def main(argv: list[str] | None = None) -> int:
         help="executors of plant and tendons (events, as the main job)",
     )
     args = p.parse_args(argv)
-    os.environ["ROS_DOMAIN_ID"] = str(claim_domain())
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    for k, v in CHILD_ENV.items():
-        os.environ.setdefault(k, v)
+    isolate_graph()
     bench = Bench(argparse.Namespace())
     print(f"machine: {machine()}; load at start {load()}")
     runs: list[dict[str, Any]] = []

@@ -45,7 +45,6 @@ sys.path.insert(0, str(HERE.parents[1]))
 import bench_graph  # noqa: E402
 
 from support.latency import percentiles_us  # noqa: E402
-from support.ros_domain import claim_domain  # noqa: E402
 
 #: The variants: label -> (monitor's identify_worker or None for no monitor, identify_lag_s,
 #: the monitor in a process of its own).
@@ -163,7 +162,7 @@ def one_run(label: str, args: argparse.Namespace) -> dict[str, Any]:
             **percentiles_us(lat),
         }
     finally:
-        bench_graph.end_group(ctx, ex, built)
+        bench_graph.end_group(ctx, ex, built.values())
         children.stop()
     return res
 
@@ -187,10 +186,7 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    os.environ["ROS_DOMAIN_ID"] = str(claim_domain())
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    for k, v in bench_graph.CHILD_ENV.items():
-        os.environ.setdefault(k, v)
+    bench_graph.isolate_graph()
     load0 = os.getloadavg()
     runs = []
     for label in VARIANTS:

@@ -64,12 +64,11 @@ import yaml
 HERE = Path(__file__).resolve()
 sys.path.insert(0, str(HERE.parents[1]))  # tests/, for support
 sys.path.insert(0, str(HERE.parent))
-from bench_graph import CHILD_ENV, Children, load, machine, machine_line  # noqa: E402
+from bench_graph import Children, isolate_graph, load, machine, machine_line  # noqa: E402
 
 from bridge_graph import contract  # noqa: E402
 from support.diagnostics import last_diagnostics  # noqa: E402
 from support.procs import cmdline, descendants, process_label, rss_and_fds  # noqa: E402
-from support.ros_domain import claim_domain  # noqa: E402
 
 RUN = HERE.parents[2] / "ros_ws" / "bin" / "bridge-run"
 #: Constant mean wind, m/s: below the uncontrolled flutter speed of Bridge 2 (46.02 m/s), above
@@ -569,10 +568,7 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError as exc:
         print(f"bench_soak: error: {exc}; source ros_ws/activate first", file=sys.stderr)
         return 2
-    os.environ["ROS_DOMAIN_ID"] = str(claim_domain())
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    for k, v in CHILD_ENV.items():
-        os.environ.setdefault(k, v)
+    isolate_graph()
     logdir = Path(tempfile.mkdtemp(prefix="bench_soak_"))
     children = Children()
     r: dict[str, Any] = {"machine": machine(), "domain": os.environ["ROS_DOMAIN_ID"], "runs": []}

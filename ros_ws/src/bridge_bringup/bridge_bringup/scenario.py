@@ -533,12 +533,17 @@ def _check_command_lease(nodes: list[NodeSpec], grouping: str, where: str) -> No
         )
 
 
-def _file_and_own_values(node: NodeSpec) -> dict[str, Any]:
-    """What a node's parameter files, then its own parameters, give it."""
+def _file_values(node: NodeSpec) -> dict[str, Any]:
+    """What a node's parameter files give it, in their order."""
     out: dict[str, Any] = {}
     for f in node.params_files:
         out.update(params_file_values(f, node.name))
-    return {**out, **node.parameters}
+    return out
+
+
+def _file_and_own_values(node: NodeSpec) -> dict[str, Any]:
+    """What a node's parameter files, then its own parameters, give it."""
+    return {**_file_values(node), **node.parameters}
 
 
 def in_one_process(group: list[NodeSpec]) -> list[NodeSpec]:
@@ -594,9 +599,7 @@ def _check_and_derive(
     schema = NODE_SCHEMAS.get((node.package, node.executable))
     if schema is None:
         return dict(node.parameters)
-    from_files: dict[str, Any] = {}
-    for f in node.params_files:
-        from_files.update(params_file_values(f, node.name))
+    from_files = _file_values(node)
     given = {**from_files, **node.parameters}
     for source, values in (("params file", from_files), ("parameters", node.parameters)):
         for key, value in values.items():
