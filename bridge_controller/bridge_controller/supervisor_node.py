@@ -44,6 +44,7 @@ from bridge_graph.contract import (
 from bridge_graph.graph_clock import GraphClock
 from bridge_graph.qos import READINESS_REPORT_QOS
 from bridge_graph.ros_params import declare
+from bridge_graph.subscriptions import subscribe_decoded
 from bridge_msgs.msg import WindState
 
 from .activation import ActivationPolicy, Decision
@@ -86,8 +87,12 @@ class SupervisorNode(Node):
             if p("wind_qos") == "best_effort"
             else ReliabilityPolicy.RELIABLE
         )
-        self.create_subscription(
-            WindState, p("wind_topic"), self._on_wind, QoSProfile(depth=100, reliability=rel)
+        subscribe_decoded(
+            self,
+            WindState,
+            p("wind_topic"),
+            self._on_wind,
+            QoSProfile(depth=100, reliability=rel),
         )
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self._reachable_pub = self.create_publisher(

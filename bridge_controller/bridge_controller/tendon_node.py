@@ -62,6 +62,7 @@ from bridge_graph.contract import (
 from bridge_graph.graph_clock import GraphClock
 from bridge_graph.qos import LAW_QOS, command_liveliness
 from bridge_graph.ros_params import declare
+from bridge_graph.subscriptions import subscribe_decoded
 from bridge_msgs.msg import AnchorageState, TendonCommand, TendonLaw
 
 from .node_main import spin_node
@@ -207,7 +208,7 @@ class TendonNode(LifecycleNode):
             self._law_pub = self.create_publisher(TendonLaw, law_topic_beside(out_topic), LAW_QOS)
             kind = Imu if values["input_type"] == "imu" else AnchorageState
             handler = self._on_imu if values["input_type"] == "imu" else self._on_anchorage
-            self._sub = self.create_subscription(kind, in_topic, handler, qos_in)
+            self._sub = subscribe_decoded(self, kind, in_topic, handler, qos_in)
         except InvalidTopicNameException as err:
             self._teardown()
             self.controller = None

@@ -12,18 +12,15 @@ Time stamps are nanoseconds (int) or seconds (float), as named.
 
 from __future__ import annotations
 
-import functools
-import os
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from rosbags.interfaces import Nodetype
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
-from bridge_graph import contract
+from bridge_graph import contract, wire
+from bridge_graph.wire import ensure_type as ensure_type  # the bag modules take it from here
 
 
 class BagError(Exception):
@@ -36,75 +33,13 @@ def one_line(exc: BaseException) -> str:
     return text[0] if text else type(exc).__name__
 
 
-def _bridge_msgs_dirs() -> list[Path]:
-    """Folders holding bridge_msgs/msg/*.msg: the ament index first, then the source tree."""
-    dirs = []
-    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
-        if prefix:
-            dirs.append(Path(prefix) / "share" / "bridge_msgs" / "msg")
-    dirs.append(Path(__file__).resolve().parents[2] / "bridge_msgs" / "msg")
-    return [d for d in dirs if d.is_dir() and any(d.glob("*.msg"))]
-
-
-def _find_msg_file(msgtype: str) -> Path | None:
-    """share/<pkg>/msg/<Name>.msg of an interface package on AMENT_PREFIX_PATH."""
-    pkg, _, name = msgtype.split("/")
-    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
-        if prefix and (p := Path(prefix) / "share" / pkg / "msg" / f"{name}.msg").is_file():
-            return p
-    if pkg == "bridge_msgs":
-        for d in _bridge_msgs_dirs():
-            if (p := d / f"{name}.msg").is_file():
-                return p
-    return None
-
-
-@functools.cache
 def typestore() -> Typestore:
-    """The ROS 2 Jazzy typestore plus bridge_msgs (from its .msg files), built once."""
-    store = get_typestore(Stores.ROS2_JAZZY)
-    dirs = _bridge_msgs_dirs()
-    if not dirs:
-        raise BagError(
-            "bridge_msgs message definitions not found (AMENT_PREFIX_PATH share/ "
-            "bridge_msgs/msg or the source tree's bridge_msgs/msg)"
-        )
-    types: dict[str, Any] = {}
-    for path in sorted(dirs[0].glob("*.msg")):
-        types.update(get_types_from_msg(path.read_text(), f"bridge_msgs/msg/{path.stem}"))
-    store.register(types)
-    return store
-
-
-def ensure_type(msgtype: str, store: Typestore | None = None) -> bool:
-    """Make msgtype ('pkg/msg/Name') known to the typestore, from the ament index if needed.
-
-    Returns False when no definition is found (the type cannot be recorded with its definition).
-    """
-    store = store or typestore()
-    if msgtype in store.fielddefs:
-        return True
-    path = _find_msg_file(msgtype)
-    if path is None:
-        return False
-    types = get_types_from_msg(path.read_text(), msgtype)
-    store.register(types)
-    # Dependencies of the new type (nested messages) may be missing too.
-    _, fields = store.fielddefs[msgtype]
-    for _, desc in fields:
-        for sub in _nested_types(desc):
-            if not ensure_type(sub, store):
-                return False
-    return True
-
-
-def _nested_types(desc: tuple[Any, ...]) -> list[str]:
-    nodetype, arg = desc
-    if nodetype == Nodetype.NAME:
-        return [arg]
-    if nodetype in (Nodetype.ARRAY, Nodetype.SEQUENCE):
-        return _nested_types(arg[0])
-    return []
+    """The ROS 2 Jazzy typestore plus bridge_msgs, built once (bridge_graph.wire); BagError if
+    bridge_msgs' definitions are not found."""
+    try:
+        return wire.typestore()
+    except wire.WireError as exc:
+        raise BagError(str(exc)) from exc
 
 
 _DEFAULTS = {"bool": False, "string": "", "wstring": "", "float32": 0.0, "float64": 0.0}

@@ -58,6 +58,7 @@ from bridge_graph.loss import StampGaps
 from bridge_graph.qos import LAW_QOS
 from bridge_graph.ros_params import declare
 from bridge_graph.schema import SchemaError
+from bridge_graph.subscriptions import subscribe_decoded
 from bridge_monitor.closed_loop_id import law_fields, law_from_fields
 from bridge_monitor.monitor_core import MonitorConfig, MonitorCore, StampOrderedFeed
 from bridge_monitor.offload import Offload
@@ -124,16 +125,18 @@ class MonitorNode(Node):
         )
         self.graph_clock = GraphClock()  # from the deck samples' stamps
         self.input_gaps = {t: StampGaps(float(v["deck_rate_hz"])) for t in inputs}
-        self.create_subscription(DeckState, node_topic(DECK_TOPIC), self._on_deck, qin)
-        self.create_subscription(WindState, node_topic(WIND_TOPIC), self._on_wind, qin)
+        subscribe_decoded(self, DeckState, node_topic(DECK_TOPIC), self._on_deck, qin)
+        subscribe_decoded(self, WindState, node_topic(WIND_TOPIC), self._on_wind, qin)
         for cab in CABLES:
-            self.create_subscription(
+            subscribe_decoded(
+                self,
                 AnchorageState,
                 node_topic(anchorage_topic(cab)),
                 functools.partial(self._on_anchorage, cab),
                 qin,
             )
-            self.create_subscription(
+            subscribe_decoded(
+                self,
                 TendonCommand,
                 node_topic(command_topic(cab)),
                 functools.partial(self._on_command, cab),

@@ -87,6 +87,7 @@ from bridge_graph.loss import StampGaps
 from bridge_graph.qos import READINESS_REPORT_QOS, RECORDER_PROGRESS_QOS, command_liveliness
 from bridge_graph.ros_params import declare, reject_unknown
 from bridge_graph.schema import SchemaError
+from bridge_graph.subscriptions import subscribe_decoded, take_decoded
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
 from bridge_plant.bridge import PresetError, load_bridge
 from bridge_plant.command_age import CommandAgeHistogram
@@ -244,7 +245,8 @@ class PlantNode(Node):
         commands_in = command_qos(cfg.rate_hz, cfg.ram_limits.max_command_age_s, self.command_lease)
         self._command_subs: dict[str, Subscription] = {}
         for cable in CABLES:
-            sub = self._command_subs[cable] = self.create_subscription(
+            sub = self._command_subs[cable] = subscribe_decoded(
+                self,
                 TendonCommand,
                 node_topic(command_topic(cable)),
                 functools.partial(self._on_command, cable),
@@ -868,12 +870,8 @@ class PlantNode(Node):
         100 ms old at the tick, the p99 70 ms, where the loop's own latency is a few ms)."""
         n = 0
         for cable, sub in self._command_subs.items():
-            while True:
-                with sub.handle:
-                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                if taken is None:
-                    break
-                self._on_command(cable, taken[0])
+            for msg in take_decoded(sub):
+                self._on_command(cable, msg)
                 n += 1
         return n
 
