@@ -63,6 +63,7 @@ from bridge_graph.graph_clock import GraphClock
 from bridge_graph.qos import LAW_QOS, command_liveliness
 from bridge_graph.ros_params import declare
 from bridge_graph.subscriptions import subscribe_decoded
+from bridge_graph.wire import FixedCdr, topic_packer
 from bridge_msgs.msg import AnchorageState, TendonCommand, TendonLaw
 
 from .node_main import spin_node
@@ -77,6 +78,15 @@ from .tendon import Command, Mode, TendonController, Transition
 #: room cut off for 5 s lost 260 to 415 commands a cable, tests/test_partition.py.) The ram's
 #: guard refuses the stale ones among them (the plant's ram_max_command_age_s).
 COMMAND_DEPTH = 1000
+#: The command's fields in the order _publish packs them.
+COMMAND_FIELDS = (
+    "header.stamp.sec",
+    "header.stamp.nanosec",
+    "ram_displacement_m",
+    "ram_velocity_mps",
+    "mode",
+    "dither_m",
+)
 
 LEVEL = {
     Mode.INACTIVE: DiagnosticStatus.OK,
@@ -107,7 +117,7 @@ class TendonNode(LifecycleNode):
         self.cable: str = self.get_parameter("cable").value
         self._sub: Subscription | None = None
         self._pub: Publisher | None = None
-        self._command_msg = TendonCommand()
+        self._command_cdr: FixedCdr | None = None
         self._law_pub: Publisher | None = None
         self._diag_pub: Publisher | None = None
         self._tendon_timers: list = []
@@ -202,8 +212,8 @@ class TendonNode(LifecycleNode):
         out_topic = values["command_topic"] or node_topic(command_topic(self.cable))
         try:
             self._pub = self.create_publisher(TendonCommand, out_topic, qos_out)
-            self._command_msg = TendonCommand(cable_id=self.cable)
-            self._command_msg.header.frame_id = tendon_frame(self.cable)
+            # its frame and cable id are the cable's wherever the topic is remapped to
+            self._command_cdr = topic_packer(command_topic(self.cable), COMMAND_FIELDS)
             # the law beside the commands (a remapped command topic takes its law topic along)
             self._law_pub = self.create_publisher(TendonLaw, law_topic_beside(out_topic), LAW_QOS)
             kind = Imu if values["input_type"] == "imu" else AnchorageState
@@ -326,18 +336,22 @@ class TendonNode(LifecycleNode):
             self._publish(cmd, None)
 
     def _publish(self, cmd: Command, stamp) -> None:
-        msg = self._command_msg  # refilled for each command (publish copies it out)
         if stamp is not None:
-            msg.header.stamp.sec, msg.header.stamp.nanosec = stamp.sec, stamp.nanosec
+            sec, nanosec = stamp.sec, stamp.nanosec
         else:
             sec, nanosec = split_stamp(s_to_stamp_ns(cmd.stamp_s))
-            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
-        msg.ram_displacement_m = float(cmd.ram_displacement_m)
-        msg.ram_velocity_mps = float(cmd.ram_velocity_mps)
-        msg.mode = int(cmd.mode)
-        msg.dither_m = float(cmd.dither_m)
-        assert self._pub is not None  # configured
-        self._pub.publish(msg)
+        assert self._pub is not None and self._command_cdr is not None  # configured
+        # the command as bytes (bridge_graph.wire.FixedCdr), in COMMAND_FIELDS' order
+        self._pub.publish(
+            self._command_cdr.pack(
+                sec,
+                nanosec,
+                float(cmd.ram_displacement_m),
+                float(cmd.ram_velocity_mps),
+                int(cmd.mode),
+                float(cmd.dither_m),
+            )
+        )
         self.published += 1
 
     def _publish_law(self) -> None:

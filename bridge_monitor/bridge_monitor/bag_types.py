@@ -1,11 +1,11 @@
 """Message types of the bags: the typestore, messages from dicts, CDR (de)serialization.
 
-The typestore is rosbags' ROS 2 Jazzy store plus bridge_msgs (from its .msg files: the ament
-index first, then the source tree) and any interface package found on AMENT_PREFIX_PATH, so that
-bags are written and read without rclpy. :func:`build_message` makes rosbags message objects from
-plain dicts (what the in-process simulator has); :func:`serialize` and :func:`deserialize` turn
-them into CDR bytes and back; :func:`graph_topic_type` gives a graph topic's type (from
-bridge_graph.contract). :class:`BagError` is the error of every bag module.
+The typestore is bridge_graph.wire's: rosbags' ROS 2 Jazzy store plus bridge_msgs (from its .msg
+files: the ament index first, then the source tree) and any interface package found on
+AMENT_PREFIX_PATH, so that bags are written and read without rclpy. :func:`build_message` makes
+rosbags message objects from plain dicts (what the in-process simulator has); :func:`serialize`
+and :func:`deserialize` turn them into CDR bytes and back; :func:`graph_topic_type` gives a graph
+topic's type (from bridge_graph.contract). :class:`BagError` is the error of every bag module.
 
 Time stamps are nanoseconds (int) or seconds (float), as named.
 """

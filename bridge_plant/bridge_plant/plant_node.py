@@ -64,15 +64,12 @@ from bridge_graph.contract import (
     CLOCK_TOPIC,
     COMMAND_LEASE_PARAMETER,
     COMMAND_LEASE_S,
-    DECK_FRAME,
     DECK_TOPIC,
     DIAGNOSTICS_TOPIC,
     RECORDER_MATCHED_TOPIC,
     RECORDER_NODE,
     RECORDER_PROGRESS_TOPIC,
-    WIND_FRAME,
     WIND_TOPIC,
-    anchorage_frame,
     anchorage_topic,
     command_topic,
     node_topic,
@@ -88,6 +85,7 @@ from bridge_graph.qos import READINESS_REPORT_QOS, RECORDER_PROGRESS_QOS, comman
 from bridge_graph.ros_params import declare, reject_unknown
 from bridge_graph.schema import SchemaError
 from bridge_graph.subscriptions import subscribe_decoded, take_decoded
+from bridge_graph.wire import topic_packer
 from bridge_msgs.msg import AnchorageState, DeckState, TendonCommand, WindState
 from bridge_plant.bridge import PresetError, load_bridge
 from bridge_plant.command_age import CommandAgeHistogram
@@ -98,6 +96,23 @@ from bridge_plant.schema import NOISE_PARAMETERS, PLANT, realtime_priority_confl
 from bridge_plant.sensors import SensorNoiseConfig, SensorNoiseError, check_value
 from bridge_plant.timedomain import Plant
 from bridge_plant.wind import WindSchedule, WindScheduleError
+
+#: The fields of the plant's messages after their stamp, in the order publish_sample packs them.
+ANCHORAGE_FIELDS = (
+    "displacement_m",
+    "velocity_mps",
+    "acceleration_mps2",
+    "stay_tension_n",
+    "slack",
+)
+DECK_FIELDS = (
+    "station_x_m",
+    "z_left_m",
+    "z_right_m",
+    "z_left_velocity_mps",
+    "z_right_velocity_mps",
+)
+WIND_FIELDS = ("height_m", "mean_speed_mps", "u_fluctuation_mps", "w_fluctuation_mps")
 
 #: Reliable, deep enough that no lockstep message is ever dropped.
 GRAPH_QOS = QoSProfile(
@@ -217,14 +232,17 @@ class PlantNode(Node):
             pub.topic_name
             for pub in (*self.pub_anchorage.values(), self.pub_deck, self.pub_wind, self.pub_clock)
         ]
-        self._clock_msg = Clock()
-        self._anchorage_msg = {c: AnchorageState(cable_id=c) for c in CABLES}
-        for c, msg in self._anchorage_msg.items():
-            msg.header.frame_id = anchorage_frame(c)
-        self._deck_msg = DeckState(station_x_m=0.5 * self.bridge.span_m)
-        self._deck_msg.header.frame_id = DECK_FRAME
-        self._wind_msg = WindState(height_m=self.bridge.deck_height_m)
-        self._wind_msg.header.frame_id = WIND_FRAME
+        # each sample's messages as bytes (bridge_graph.wire.FixedCdr), packed from their numbers
+        # in these fields' order; rclpy would build and convert a message object for each
+        stamp = ("header.stamp.sec", "header.stamp.nanosec")
+        self._clock_cdr = topic_packer(CLOCK_TOPIC, ("clock.sec", "clock.nanosec"))
+        self._anchorage_cdr = {
+            c: topic_packer(anchorage_topic(c), (*stamp, *ANCHORAGE_FIELDS)) for c in CABLES
+        }
+        self._deck_cdr = topic_packer(DECK_TOPIC, (*stamp, *DECK_FIELDS))
+        self._wind_cdr = topic_packer(WIND_TOPIC, (*stamp, *WIND_FIELDS))
+        self._station_x_m = 0.5 * self.bridge.span_m
+        self._height_m = self.bridge.deck_height_m
         self.latest: dict[str, TendonCommand | None] = dict.fromkeys(CABLES)
         self.ram = dict.fromkeys(CABLES, 0.0)
         #: Each ram's own guard: what it accepts, and its safe state when it refuses.
@@ -511,29 +529,36 @@ class PlantNode(Node):
         out = self.plant.outputs()
         self.stamp_ns = sample_stamp_ns(out.k, self.config.rate_hz)
         sec, nanosec = split_stamp(self.stamp_ns)
-        # one message object per topic, refilled for each sample (publish copies it out)
-        clock, deck, wind = self._clock_msg, self._deck_msg, self._wind_msg
-        clock.clock.sec, clock.clock.nanosec = sec, nanosec
-        self.pub_clock.publish(clock)
+        self.pub_clock.publish(self._clock_cdr.pack(sec, nanosec))
         for cable in CABLES:
             a = out.anchorage[cable]
-            msg = self._anchorage_msg[cable]
-            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
-            msg.displacement_m = a.displacement_m
-            msg.velocity_mps = a.velocity_mps
-            msg.acceleration_mps2 = a.acceleration_mps2
-            msg.stay_tension_n = a.tension_n
-            msg.slack = a.slack
-            self.pub_anchorage[cable].publish(msg)
-        deck.header.stamp.sec, deck.header.stamp.nanosec = sec, nanosec
-        deck.z_left_m, deck.z_right_m = out.z_left_m, out.z_right_m
-        deck.z_left_velocity_mps, deck.z_right_velocity_mps = out.vz_left_mps, out.vz_right_mps
-        self.pub_deck.publish(deck)
-        wind.header.stamp.sec, wind.header.stamp.nanosec = sec, nanosec
-        wind.mean_speed_mps = out.wind_mean_mps
-        wind.u_fluctuation_mps = out.wind_u_mps
-        wind.w_fluctuation_mps = out.wind_w_mps
-        self.pub_wind.publish(wind)
+            self.pub_anchorage[cable].publish(
+                self._anchorage_cdr[cable].pack(
+                    sec,
+                    nanosec,
+                    a.displacement_m,
+                    a.velocity_mps,
+                    a.acceleration_mps2,
+                    a.tension_n,
+                    a.slack,
+                )
+            )
+        self.pub_deck.publish(
+            self._deck_cdr.pack(
+                sec,
+                nanosec,
+                self._station_x_m,
+                out.z_left_m,
+                out.z_right_m,
+                out.vz_left_mps,
+                out.vz_right_mps,
+            )
+        )
+        self.pub_wind.publish(
+            self._wind_cdr.pack(
+                sec, nanosec, self._height_m, out.wind_mean_mps, out.wind_u_mps, out.wind_w_mps
+            )
+        )
         self.published_at.append((self.stamp_ns, sampled_at))
 
     def guard_rams(self) -> None:

@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
-"""The data path's messages as bytes: what a message costs taken as an rclpy message, taken
-raw, and taken raw and decoded by rosbags (bridge_graph.subscriptions.subscribe_decoded). A
-script, not a test (results: BENCHMARKS.md, "The data path's messages as bytes").
+"""The data path's messages as bytes: what a message costs published as an rclpy message or as
+bytes packed by bridge_graph.wire.FixedCdr (as the plant and the tendons publish), and taken as
+an rclpy message, raw, or raw and decoded by rosbags (bridge_graph.subscriptions.
+subscribe_decoded, as the nodes take). A script, not a test (results: BENCHMARKS.md, "The data
+path's messages as bytes").
 
     source ros_ws/activate
     python tests/benchmarks/bench_wire.py [--messages 3000] [--rounds 5]
@@ -11,13 +13,14 @@ bridge_msgs/AnchorageState (the tendons' input, as the plant publishes it) and o
 per variant. Each message is published and then spun for until its callback has run, so a
 figure is the cost of one publish, one take and one callback. The variants run in turn, one
 block of --messages each, for --rounds rounds (the machine's speed moves between blocks);
-figures are each variant's median over the rounds, and ratios are against "rclpy message" in
-the same round. The publish is the same in every variant, so the differences are the take's.
+figures are each variant's median over the rounds, and ratios are against the first (an rclpy
+message both ways: the data path before) in the same round.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import statistics
 import sys
 import time
@@ -29,14 +32,26 @@ HERE = Path(__file__).resolve()
 sys.path.insert(0, str(HERE.parent))
 from bench_graph import graph_qos, isolate_graph, spin_until  # noqa: E402
 
-VARIANTS = ("rclpy message", "raw bytes", "raw, decoded (subscribe_decoded)")
+#: (what is published, how it is taken)
+VARIANTS = (
+    ("message", "message"),
+    ("message", "raw"),
+    ("message", "decoded"),
+    ("FixedCdr bytes", "raw"),
+    ("FixedCdr bytes", "decoded"),
+)
+
+
+def label(variant: tuple[str, str]) -> str:
+    return f"{variant[0]} -> {variant[1]}"
 
 
 def run(messages: int, rounds: int) -> dict[str, list[float]]:
     import rclpy
 
-    from bridge_graph import spinning
+    from bridge_graph import contract, spinning
     from bridge_graph.subscriptions import subscribe_decoded
+    from bridge_graph.wire import topic_packer
     from bridge_msgs.msg import AnchorageState
 
     spinning.init([])
@@ -49,38 +64,52 @@ def run(messages: int, rounds: int) -> dict[str, list[float]]:
         heard[0] += 1
 
     makers: dict[str, Callable[[str], Any]] = {
-        VARIANTS[0]: lambda t: node.create_subscription(AnchorageState, t, count, graph_qos()),
-        VARIANTS[1]: lambda t: node.create_subscription(
-            AnchorageState, t, count, graph_qos(), raw=True
-        ),
-        VARIANTS[2]: lambda t: subscribe_decoded(node, AnchorageState, t, count, graph_qos()),
+        "message": lambda t: node.create_subscription(AnchorageState, t, count, graph_qos()),
+        "raw": lambda t: node.create_subscription(AnchorageState, t, count, graph_qos(), raw=True),
+        "decoded": lambda t: subscribe_decoded(node, AnchorageState, t, count, graph_qos()),
     }
-    msg = AnchorageState(cable_id="a_left", displacement_m=0.01, velocity_mps=0.02)
-    msg.header.frame_id = "anchorage_a_left"
-    us: dict[str, list[float]] = {v: [] for v in VARIANTS}
+    topic0 = contract.anchorage_topic("a_left")
+    msg = AnchorageState(displacement_m=0.01, velocity_mps=0.02)
+    for path, value in contract.fixed_strings(topic0).items():
+        if path == "header.frame_id":
+            msg.header.frame_id = value
+        else:
+            setattr(msg, path, value)
+    packer = topic_packer(topic0)
+    values = tuple(functools.reduce(getattr, path.split("."), msg) for path in packer.fields)
+
+    def publish_message(pub: Any) -> None:
+        pub.publish(msg)
+
+    def publish_bytes(pub: Any) -> None:
+        pub.publish(packer.pack(*values))
+
+    publishers = {"message": publish_message, "FixedCdr bytes": publish_bytes}
+    us: dict[tuple[str, str], list[float]] = {v: [] for v in VARIANTS}
     try:
         for r in range(rounds):
             for i, variant in enumerate(VARIANTS):
                 topic = f"bench_wire_{r}_{i}"
-                sub = makers[variant](topic)
+                sub = makers[variant[1]](topic)
                 pub = node.create_publisher(AnchorageState, topic, graph_qos())
+                publish = publishers[variant[0]]
                 if not spin_until(executor, lambda p=pub: p.get_subscription_count() > 0, 5.0):
-                    raise RuntimeError(f"{variant}: the subscription never matched")
+                    raise RuntimeError(f"{label(variant)}: the subscription never matched")
                 for _ in range(200):  # warm-up
                     heard[0] = 0
-                    pub.publish(msg)
+                    publish(pub)
                     spin_until(executor, lambda: heard[0] > 0, 1.0, 0.1)
                 start = time.perf_counter()
                 for _ in range(messages):
                     heard[0] = 0
-                    pub.publish(msg)
+                    publish(pub)
                     while heard[0] == 0:
                         executor.spin_once(timeout_sec=0.1)
                 us[variant].append(1e6 * (time.perf_counter() - start) / messages)
                 node.destroy_publisher(pub)
                 node.destroy_subscription(sub)
             print(
-                f"round {r + 1}: " + ", ".join(f"{v} {us[v][-1]:.1f} us" for v in VARIANTS),
+                f"round {r + 1}: " + ", ".join(f"{label(v)} {us[v][-1]:.1f} us" for v in VARIANTS),
                 flush=True,
             )
     finally:
@@ -91,17 +120,17 @@ def run(messages: int, rounds: int) -> dict[str, list[float]]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--messages", type=int, default=3000, help="messages per block (3000)")
-    ap.add_argument("--rounds", type=int, default=5, help="rounds of the three variants (5)")
+    ap.add_argument("--rounds", type=int, default=5, help="rounds of the variants (5)")
     args = ap.parse_args()
     isolate_graph()
     us = run(args.messages, args.rounds)
     base = us[VARIANTS[0]]
-    print(f"\n{'variant':34} {'us a message (median)':>22} {'/ rclpy message (median)':>25}")
+    print(f"\n{'published -> taken':34} {'us a message (median)':>22} {'/ first (median)':>18}")
     for v in VARIANTS:
         ratios = [x / b for x, b in zip(us[v], base, strict=True)]
-        print(f"{v:34} {statistics.median(us[v]):22.1f} {statistics.median(ratios):25.2f}")
-    saved = [b - x for x, b in zip(us[VARIANTS[2]], base, strict=True)]
-    print(f"\ndecoded saves {statistics.median(saved):.1f} us a message (median of the rounds)")
+        print(f"{label(v):34} {statistics.median(us[v]):22.1f} {statistics.median(ratios):18.2f}")
+    saved = [b - x for x, b in zip(us[VARIANTS[-1]], base, strict=True)]
+    print(f"\nthe data path now saves {statistics.median(saved):.1f} us a message (median)")
     return 0
 
 

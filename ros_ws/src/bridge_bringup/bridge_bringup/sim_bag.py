@@ -28,8 +28,9 @@ node does. The "ideal" stand-ins have no velocity output: their dS/dt is the hel
 velocity over the previous interval, (S_k - S_k-1) * rate, with mode ACTIVE.
 
 Bags are written with bridge_monitor.bag_writer. The five per-sample message types have
-fixed-size CDR layouts once their strings (frame ids, cable ids) are fixed per topic (FixedCdr,
-each layout checked at start against bag_types' (rosbags') serializer), so the eleven
+fixed-size CDR layouts once their strings (frame ids, cable ids) are fixed per topic
+(bridge_graph.wire.FixedCdr with contract.fixed_strings, as the plant and the tendons publish
+them; each layout checked at start against rosbags' codec), so the eleven
 messages of a sample are kept as numbers in a row buffer and encoded a block of samples at a
 time with numpy (FixedCdr.pack_rows), their MCAP records and chunks built in bulk
 (BagWriter.write_rows); the monitor is fed the same rows (MonitorCore.add_samples). The file
@@ -51,7 +52,6 @@ No rclpy import.
 from __future__ import annotations
 
 import math
-import struct
 import threading
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -59,23 +59,19 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rosbags.interfaces import Nodetype
 
 from bridge_controller.params import tendon_law_fields
 from bridge_graph.contract import (
     BRIDGE_FRAME,
     CABLES,
     CLOCK_TOPIC,
-    DECK_FRAME,
     DECK_TOPIC,
     DIAGNOSTICS_TOPIC,
     MODE_ACTIVE,
     MODE_INACTIVE,
     MONITOR_STATUS_TOPIC,
     NS_PER_S,
-    WIND_FRAME,
     WIND_TOPIC,
-    anchorage_frame,
     anchorage_topic,
     command_topic,
     law_topic,
@@ -83,6 +79,7 @@ from bridge_graph.contract import (
     sample_stamp_ns,
     tendon_frame,
 )
+from bridge_graph.wire import topic_packer
 from bridge_monitor import bag_types, bag_writer
 from bridge_monitor.bag_types import graph_topic_type as msgtype
 from bridge_monitor.closed_loop_id import law_from_tendon_config
@@ -108,141 +105,6 @@ LOOKAHEAD_BLOCK = 256
 
 class SimBagError(Exception):
     """The bag cannot be written (exists already, bad arguments, ...): one line."""
-
-
-# --------------------------------------------------------------------------------------------
-# Fixed-layout CDR packing
-
-_BASE = {
-    "bool": "?",
-    "byte": "B",
-    "char": "B",
-    "uint8": "B",
-    "int8": "b",
-    "uint16": "H",
-    "int16": "h",
-    "uint32": "I",
-    "int32": "i",
-    "uint64": "Q",
-    "int64": "q",
-    "float32": "f",
-    "float64": "d",
-}
-
-
-class FixedCdr:
-    """CDR (little endian) packer of one message type whose strings are fixed.
-
-    strings: every string field's value by dotted path (e.g. {'header.frame_id': 'wind'}); the
-    other fields (numbers and bools, by dotted path in definition order: `fields`) are given to
-    `pack` positionally. Sequences are not supported (use bag_types.serialize for those). The
-    layout is checked against bag_types.serialize on a probe message at construction.
-    """
-
-    def __init__(self, msgtype: str, strings: Mapping[str, str]) -> None:
-        self.msgtype = msgtype
-        self._store = bag_types.typestore()
-        fmt = ["<4s"]  # encapsulation header: CDR little endian
-        self._args: list[Any] = [b"\x00\x01\x00\x00"]
-        self._slots: list[int] = []
-        self.fields: list[str] = []
-        self._types: list[str] = []
-        self._offsets: list[int] = []  # each field's byte offset in the message
-        self._pos = 0  # offset from the start of the CDR payload (after the 4 bytes)
-        self._strings = dict(strings)
-        self._used: set[str] = set()
-        self._walk(msgtype, "", fmt)
-        unused = set(self._strings) - self._used
-        if unused:
-            raise ValueError(f"{msgtype} has no string field(s) {sorted(unused)}")
-        self._struct = struct.Struct("".join(fmt))
-        #: bytes of one message
-        self.size = self._struct.size
-        self._template = np.frombuffer(
-            self.pack(*(False if t == "bool" else 0 for t in self._types)), dtype=np.uint8
-        )
-        self._check(bag_types)
-
-    def _align(self, size: int, fmt: list[str]) -> None:
-        pad = -self._pos % size
-        if pad:
-            fmt.append(f"{pad}x")
-            self._pos += pad
-
-    def _walk(self, msgtype: str, prefix: str, fmt: list[str]) -> None:
-
-        _, fields = self._store.fielddefs[msgtype]
-        for name, (nodetype, arg) in fields:
-            path = f"{prefix}{name}"
-            if nodetype == Nodetype.NAME:
-                assert isinstance(arg, str)  # a NAME field's argument is the type's name
-                self._walk(arg, path + ".", fmt)
-            elif nodetype == Nodetype.BASE and arg[0] == "string":
-                if path not in self._strings:
-                    raise ValueError(f"{msgtype}: string field {path} needs a fixed value")
-                data = self._strings[path].encode() + b"\x00"
-                self._used.add(path)
-                self._align(4, fmt)
-                fmt.append(f"I{len(data)}s")
-                self._args += [len(data), data]
-                self._pos += 4 + len(data)
-            elif nodetype == Nodetype.BASE and arg[0] in _BASE:
-                code = _BASE[arg[0]]
-                size = struct.calcsize(code)
-                self._align(min(size, 8), fmt)
-                fmt.append(code)
-                self._slots.append(len(self._args))
-                self._args.append(None)
-                self._offsets.append(4 + self._pos)
-                self.fields.append(path)
-                self._types.append(arg[0])
-                self._pos += size
-            else:
-                raise ValueError(f"{msgtype}: field {path} is not fixed-size")
-
-    def pack(self, *values: Any) -> bytes:
-        """CDR bytes of the message with the non-string fields `values` (order of `fields`)."""
-        args = self._args.copy()
-        for i, v in zip(self._slots, values, strict=True):
-            args[i] = v
-        return self._struct.pack(*args)
-
-    def pack_rows(self, *columns: np.ndarray | float) -> np.ndarray:
-        """The CDR bytes of n messages at once, a uint8 array (n, size) whose row i is
-        `pack(columns[0][i], columns[1][i], ...)`: one array (or a scalar for all rows) per
-        field of `fields`, converted to the field's type as struct does (numbers of
-        integer fields must be whole)."""
-        n = max((np.size(c) for c in columns if np.ndim(c)), default=1)
-        out = np.tile(self._template, (n, 1))
-        for off, t, col in zip(self._offsets, self._types, columns, strict=True):
-            dt = np.dtype("<" + _BASE[t]) if t != "bool" else np.dtype(np.uint8)
-            values = np.broadcast_to(np.asarray(col), (n,))
-            if t == "bool":
-                values = values.astype(bool)
-            cells = np.ascontiguousarray(values, dtype=dt).view(np.uint8).reshape(n, dt.itemsize)
-            out[:, off : off + dt.itemsize] = cells
-        return out
-
-    def _check(self, bag_types: Any) -> None:
-        probe: list[float] = []
-        for i, t in enumerate(self._types):
-            if t == "bool":
-                probe.append(True)
-            elif t.startswith("float"):
-                probe.append(0.5 + i)
-            else:
-                probe.append(1 + i)
-        nested: dict[str, Any] = {}
-        for path, value in list(zip(self.fields, probe, strict=True)) + list(self._strings.items()):
-            parts = path.split(".")
-            d = nested
-            for p in parts[:-1]:
-                d = d.setdefault(p, {})
-            d[parts[-1]] = value
-        ref = bag_types.serialize(self.msgtype, nested, self._store)
-        rows = self.pack_rows(*(np.array([v]) for v in probe))
-        if not ref == self.pack(*probe) == rows.tobytes():  # pragma: no cover - a layout bug
-            raise AssertionError(f"FixedCdr layout of {self.msgtype} differs from rosbags'")
 
 
 # --------------------------------------------------------------------------------------------
@@ -331,23 +193,11 @@ class SimBagWriter:
             raise SimBagError(str(exc)) from None
         self.station_x_m = 0.5 * bridge.span_m
         self.height_m = bridge.deck_height_m
-        self._clock = FixedCdr(msgtype(CLOCK_TOPIC), {})
-        self._anch = {
-            c: FixedCdr(
-                msgtype(anchorage_topic(c)),
-                {"header.frame_id": anchorage_frame(c), "cable_id": c},
-            )
-            for c in CABLES
-        }
-        self._deck = FixedCdr(msgtype(DECK_TOPIC), {"header.frame_id": DECK_FRAME})
-        self._wind = FixedCdr(msgtype(WIND_TOPIC), {"header.frame_id": WIND_FRAME})
-        self._cmd = {
-            c: FixedCdr(
-                msgtype(command_topic(c)),
-                {"header.frame_id": tendon_frame(c), "cable_id": c},
-            )
-            for c in CABLES
-        }
+        self._clock = topic_packer(CLOCK_TOPIC)
+        self._anch = {c: topic_packer(anchorage_topic(c)) for c in CABLES}
+        self._deck = topic_packer(DECK_TOPIC)
+        self._wind = topic_packer(WIND_TOPIC)
+        self._cmd = {c: topic_packer(command_topic(c)) for c in CABLES}
         self._sample_topics = [
             CLOCK_TOPIC,
             *(anchorage_topic(c) for c in CABLES),

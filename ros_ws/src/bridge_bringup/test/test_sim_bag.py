@@ -20,7 +20,7 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
 from bridge_bringup import sim_cli
-from bridge_bringup.sim_bag import FixedCdr, SimBagError, run_to_bag
+from bridge_bringup.sim_bag import SimBagError, run_to_bag
 from bridge_graph.contract import (
     CABLES,
     CLOCK_TOPIC,
@@ -33,6 +33,7 @@ from bridge_graph.contract import (
     sample_stamp_ns,
     time_ns,
 )
+from bridge_graph.wire import FixedCdr
 from bridge_plant.bridge import load_bridge
 from bridge_plant.sensors import SensorNoiseConfig
 from bridge_plant.simulator import make_tendons, run_simulation

@@ -260,6 +260,20 @@ def frame_of(topic: str) -> str:
     )
 
 
+def fixed_strings(topic: str) -> dict[str, str]:
+    """The string fields, by dotted path, of the messages that the graph's own nodes publish on
+    one of its per-sample topics (the clock, the deck, the wind, an anchorage, a command): fixed
+    per topic, so that those messages have a fixed layout (bridge_graph.wire.FixedCdr)."""
+    if topic == CLOCK_TOPIC:
+        return {}
+    strings = {"header.frame_id": frame_of(topic)}
+    for pattern in (ANCHORAGE_PATTERN, COMMAND_PATTERN):
+        cable = cable_of(topic, pattern)
+        if cable is not None:
+            strings["cable_id"] = cable
+    return strings
+
+
 # -- tendon modes and diagnostic levels ------------------------------------------------------
 
 #: bridge_msgs/TendonCommand MODE_* values and their names.

@@ -11,6 +11,10 @@ No rclpy import: the bag modules, the in-process simulator and the nodes' data p
   (bridge_graph.subscriptions) use it: rosbags decodes an AnchorageState in about 4 us, where
   rclpy builds its message object (its Header, its Time) in 10 (BENCHMARKS.md, "The data
   path's messages as bytes").
+- :class:`FixedCdr` packs the messages of a type whose strings are fixed (a topic's frame id
+  and cable id: bridge_graph.contract.fixed_strings) from their numbers, with struct: the plant
+  and the tendons publish their messages as these bytes, and bridge_bringup.sim_bag writes a
+  simulated run's bag with them, a block of samples at a time (``pack_rows``).
 - Bytes that are not a whole message of the type in plain CDR (either byte order) raise
   :class:`WireError`; :attr:`WireError.foreign_encoding` is true when only the encapsulation
   (e.g. XCDR2) is not plain CDR, which rclpy's own deserializer may still read.
@@ -20,13 +24,18 @@ from __future__ import annotations
 
 import functools
 import os
+import struct
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from rosbags.interfaces import Nodetype
 from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
+
+from bridge_graph import contract
 
 #: The two encapsulation ids of plain CDR (big and little endian), the first two bytes.
 PLAIN_CDR = (b"\x00\x00", b"\x00\x01")
@@ -140,3 +149,152 @@ class Decoder:
                     foreign_encoding=True,
                 ) from exc
             raise WireError(f"{self.msgtype}: {len(data)} bytes do not decode: {exc}") from exc
+
+
+#: struct codes of the ROS 2 base types that are numbers or booleans.
+STRUCT_CODES = {
+    "bool": "?",
+    "byte": "B",
+    "char": "B",
+    "uint8": "B",
+    "int8": "b",
+    "uint16": "H",
+    "int16": "h",
+    "uint32": "I",
+    "int32": "i",
+    "uint64": "Q",
+    "int64": "q",
+    "float32": "f",
+    "float64": "d",
+}
+
+
+class FixedCdr:
+    """CDR (little endian) packer of one message type whose strings are fixed.
+
+    strings: every string field's value by dotted path (e.g. {'header.frame_id': 'wind'}); the
+    other fields (numbers and bools, by dotted path in definition order: `fields`) are given to
+    `pack` positionally. Sequences are not supported. At construction the layout is checked
+    against rosbags' codec: a probe packed here decodes to its own values and re-encodes to the
+    same bytes. The plant and the tendons publish their messages so (bytes, not rclpy message
+    objects), and bridge_bringup.sim_bag writes a simulated run's bag so.
+    """
+
+    def __init__(self, msgtype: str, strings: Mapping[str, str]) -> None:
+        self.msgtype = msgtype
+        self._store = typestore()
+        if not ensure_type(msgtype, self._store):
+            raise WireError(f"no definition of {msgtype} (not on AMENT_PREFIX_PATH)")
+        fmt = ["<4s"]  # encapsulation header: CDR little endian
+        self._args: list[Any] = [b"\x00\x01\x00\x00"]
+        self._slots: list[int] = []
+        self.fields: list[str] = []
+        self._types: list[str] = []
+        self._offsets: list[int] = []  # each field's byte offset in the message
+        self._pos = 0  # offset from the start of the CDR payload (after the 4 bytes)
+        self._strings = dict(strings)
+        self._used: set[str] = set()
+        self._walk(msgtype, "", fmt)
+        unused = set(self._strings) - self._used
+        if unused:
+            raise ValueError(f"{msgtype} has no string field(s) {sorted(unused)}")
+        self._struct = struct.Struct("".join(fmt))
+        #: bytes of one message
+        self.size = self._struct.size
+        self._template = np.frombuffer(
+            self.pack(*(False if t == "bool" else 0 for t in self._types)), dtype=np.uint8
+        )
+        self._check()
+
+    def _align(self, size: int, fmt: list[str]) -> None:
+        pad = -self._pos % size
+        if pad:
+            fmt.append(f"{pad}x")
+            self._pos += pad
+
+    def _walk(self, msgtype: str, prefix: str, fmt: list[str]) -> None:
+        _, fields = self._store.fielddefs[msgtype]
+        for name, (nodetype, arg) in fields:
+            path = f"{prefix}{name}"
+            if nodetype == Nodetype.NAME:
+                assert isinstance(arg, str)  # a NAME field's argument is the type's name
+                self._walk(arg, path + ".", fmt)
+            elif nodetype == Nodetype.BASE and arg[0] == "string":
+                if path not in self._strings:
+                    raise ValueError(f"{msgtype}: string field {path} needs a fixed value")
+                data = self._strings[path].encode() + b"\x00"
+                self._used.add(path)
+                self._align(4, fmt)
+                fmt.append(f"I{len(data)}s")
+                self._args += [len(data), data]
+                self._pos += 4 + len(data)
+            elif nodetype == Nodetype.BASE and arg[0] in STRUCT_CODES:
+                code = STRUCT_CODES[arg[0]]
+                size = struct.calcsize(code)
+                self._align(min(size, 8), fmt)
+                fmt.append(code)
+                self._slots.append(len(self._args))
+                self._args.append(None)
+                self._offsets.append(4 + self._pos)
+                self.fields.append(path)
+                self._types.append(arg[0])
+                self._pos += size
+            else:
+                raise ValueError(f"{msgtype}: field {path} is not fixed-size")
+
+    def expect_fields(self, fields: Sequence[str]) -> FixedCdr:
+        """self, if `fields` are the packer's fields in their order (what a caller passes to
+        pack positionally); ValueError naming both otherwise (a changed message definition)."""
+        if list(fields) != self.fields:
+            raise ValueError(f"{self.msgtype}: fields are {self.fields}, not {list(fields)}")
+        return self
+
+    def pack(self, *values: Any) -> bytes:
+        """CDR bytes of the message with the non-string fields `values` (order of `fields`)."""
+        args = self._args.copy()
+        for i, v in zip(self._slots, values, strict=True):
+            args[i] = v
+        return self._struct.pack(*args)
+
+    def pack_rows(self, *columns: np.ndarray | float) -> np.ndarray:
+        """The CDR bytes of n messages at once, a uint8 array (n, size) whose row i is
+        `pack(columns[0][i], columns[1][i], ...)`: one array (or a scalar for all rows) per
+        field of `fields`, converted to the field's type as struct does (numbers of
+        integer fields must be whole)."""
+        n = max((np.size(c) for c in columns if np.ndim(c)), default=1)
+        out = np.tile(self._template, (n, 1))
+        for off, t, col in zip(self._offsets, self._types, columns, strict=True):
+            dt = np.dtype("<" + STRUCT_CODES[t]) if t != "bool" else np.dtype(np.uint8)
+            values = np.broadcast_to(np.asarray(col), (n,))
+            if t == "bool":
+                values = values.astype(bool)
+            cells = np.ascontiguousarray(values, dtype=dt).view(np.uint8).reshape(n, dt.itemsize)
+            out[:, off : off + dt.itemsize] = cells
+        return out
+
+    def _check(self) -> None:
+        probe: list[Any] = []
+        for i, t in enumerate(self._types):
+            probe.append(True if t == "bool" else 0.5 + i if t.startswith("float") else 1 + i)
+        packed = self.pack(*probe)
+        rows = self.pack_rows(*(np.array([v]) for v in probe))
+        decoded = self._store.deserialize_cdr(packed, self.msgtype)
+        again = bytes(self._store.serialize_cdr(decoded, self.msgtype))
+        values = []
+        for path in self.fields:
+            obj = decoded
+            for part in path.split("."):
+                obj = getattr(obj, part)
+            values.append(obj)
+        if not (packed == again == rows.tobytes() and values == probe):  # pragma: no cover
+            raise AssertionError(f"FixedCdr layout of {self.msgtype} differs from rosbags'")
+
+
+def topic_packer(topic: str, fields: Sequence[str] | None = None) -> FixedCdr:
+    """The FixedCdr of one of the graph's per-sample topics (its type and its fixed strings:
+    contract.fixed_strings), checked to take `fields` in that order if given."""
+    msgtype = contract.topic_type(topic)
+    if msgtype is None:
+        raise WireError(f"{topic} is not one of the graph's topics")
+    packer = FixedCdr(msgtype, contract.fixed_strings(topic))
+    return packer if fields is None else packer.expect_fields(fields)

@@ -174,3 +174,61 @@ def test_take_decoded_takes_what_is_queued_without_an_executor_turn() -> None:
         rclpy.try_shutdown(context=context)
     assert [m.mode for m in taken] == [1, 2] and heard == []
     assert sub.undecodable.count == 1
+
+
+@pytest.mark.parametrize(
+    "topic",
+    [
+        contract.CLOCK_TOPIC,
+        contract.anchorage_topic("b_right"),
+        contract.DECK_TOPIC,
+        contract.WIND_TOPIC,
+        contract.command_topic("a_left"),
+    ],
+)
+def test_a_topic_packers_bytes_are_rclpys_serialization_of_the_message(topic: str) -> None:
+    """What the plant and the tendons publish (bytes packed by topic_packer) is what rclpy would
+    have published for the same message: the same length and the same message, byte for byte
+    but for the alignment padding, which rclpy's serializer leaves as its buffer had it (seen:
+    0x55, 0x7f) and FixedCdr writes as zeros, as rosbags' serializer does."""
+    import random
+
+    from rclpy.serialization import serialize_message
+
+    rng = random.Random(7)
+    packer = wire.topic_packer(topic)
+    cls = _message_class(packer.msgtype)
+    for _ in range(20):
+        msg = cls()
+        for path, value in contract.fixed_strings(topic).items():
+            *parents, name = path.split(".")
+            obj = msg
+            for p in parents:
+                obj = getattr(obj, p)
+            setattr(obj, name, value)
+        values: list[Any] = []
+        for path in packer.fields:
+            *parents, name = path.split(".")
+            obj = msg
+            for p in parents:
+                obj = getattr(obj, p)
+            kind = obj.get_fields_and_field_types()[name]
+            if kind == "boolean":
+                v: Any = rng.random() < 0.5
+            elif kind == "double":
+                v = rng.uniform(-1e6, 1e6)
+            elif kind == "int32":
+                v = rng.randrange(0, 2**31)
+            elif kind == "uint32":
+                v = rng.randrange(0, 10**9)
+            else:
+                v = rng.randrange(0, 4)  # uint8: a tendon mode
+            setattr(obj, name, v)
+            values.append(v)
+        ours, theirs = packer.pack(*values), serialize_message(msg)
+        decode = wire.Decoder(packer.msgtype)
+        assert len(ours) == len(theirs) and decode(ours) == decode(theirs), topic
+        store = wire.typestore()
+        assert bytes(store.serialize_cdr(decode(theirs), packer.msgtype)) == ours, topic
+    with pytest.raises(ValueError, match="fields are"):
+        packer.expect_fields(list(reversed(packer.fields)))
