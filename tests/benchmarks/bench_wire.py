@@ -71,10 +71,8 @@ def run(messages: int, rounds: int) -> dict[str, list[float]]:
     topic0 = contract.anchorage_topic("a_left")
     msg = AnchorageState(displacement_m=0.01, velocity_mps=0.02)
     for path, value in contract.fixed_strings(topic0).items():
-        if path == "header.frame_id":
-            msg.header.frame_id = value
-        else:
-            setattr(msg, path, value)
+        *parents, name = path.split(".")
+        setattr(functools.reduce(getattr, parents, msg), name, value)
     packer = topic_packer(topic0)
     values = tuple(functools.reduce(getattr, path.split("."), msg) for path in packer.fields)
 

@@ -69,36 +69,28 @@ def subscribe_decoded(
     returned subscription's ``undecodable`` (an UndecodableCount); `take_decoded` takes what is
     queued on it the same way."""
     decode = wire.Decoder(wire.msgtype_of(msg_class))
-    holder: list[UndecodableCount] = []
+    undecodable = UndecodableCount(node, node.resolve_topic_name(topic))
 
     def decode_or_drop(data: bytes) -> Any | None:
         try:
             return decode(data)
         except wire.WireError as exc:
-            return _undecoded(data, exc)
-
-    def _undecoded(data: bytes, exc: wire.WireError) -> Any | None:
-        if exc.foreign_encoding:
+            if not exc.foreign_encoding:
+                undecodable.add(str(exc))
+                return None
             try:
                 return deserialize_message(data, msg_class)
             except Exception as exc2:  # rclpy raises its own error types here
-                holder[0].add(f"{exc} ({type(exc2).__name__}: {exc2})")
+                undecodable.add(f"{exc} ({type(exc2).__name__}: {exc2})")
                 return None
-        holder[0].add(str(exc))
-        return None
 
     def on_bytes(data: bytes) -> None:
-        try:
-            msg = decode(data)
-        except wire.WireError as exc:
-            msg = _undecoded(data, exc)
-            if msg is None:
-                return
-        callback(msg)
+        msg = decode_or_drop(data)
+        if msg is not None:
+            callback(msg)
 
     sub = node.create_subscription(msg_class, topic, on_bytes, qos, raw=True, **kwargs)
-    holder.append(UndecodableCount(node, sub.topic_name))
-    sub.undecodable = holder[0]  # type: ignore[attr-defined]
+    sub.undecodable = undecodable  # type: ignore[attr-defined]
     sub.decode_or_drop = decode_or_drop  # type: ignore[attr-defined]
     return sub
 

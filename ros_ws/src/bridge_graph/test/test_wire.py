@@ -3,6 +3,7 @@ decoded raw subscriptions (bridge_graph.subscriptions) on both executors."""
 
 from __future__ import annotations
 
+import functools
 import importlib
 import math
 import time
@@ -176,6 +177,12 @@ def test_take_decoded_takes_what_is_queued_without_an_executor_turn() -> None:
     assert sub.undecodable.count == 1
 
 
+def _owner(msg: Any, path: str) -> tuple[Any, str]:
+    """The (nested) message that holds a dotted field path's last field, and its name."""
+    *parents, name = path.split(".")
+    return functools.reduce(getattr, parents, msg), name
+
+
 @pytest.mark.parametrize(
     "topic",
     [
@@ -201,17 +208,11 @@ def test_a_topic_packers_bytes_are_rclpys_serialization_of_the_message(topic: st
     for _ in range(20):
         msg = cls()
         for path, value in contract.fixed_strings(topic).items():
-            *parents, name = path.split(".")
-            obj = msg
-            for p in parents:
-                obj = getattr(obj, p)
+            obj, name = _owner(msg, path)
             setattr(obj, name, value)
         values: list[Any] = []
         for path in packer.fields:
-            *parents, name = path.split(".")
-            obj = msg
-            for p in parents:
-                obj = getattr(obj, p)
+            obj, name = _owner(msg, path)
             kind = obj.get_fields_and_field_types()[name]
             if kind == "boolean":
                 v: Any = rng.random() < 0.5
