@@ -69,7 +69,9 @@ def subscribe_decoded(
     returned subscription's ``undecodable`` (an UndecodableCount); `take_decoded` takes what is
     queued on it the same way."""
     decode = wire.Decoder(wire.msgtype_of(msg_class))
-    undecodable = UndecodableCount(node, node.resolve_topic_name(topic))
+    # named as resolved once the subscription exists (an invalid name is refused there, with
+    # rclpy's InvalidTopicNameException, which the nodes report)
+    undecodable = UndecodableCount(node, topic)
 
     def decode_or_drop(data: bytes) -> Any | None:
         try:
@@ -90,6 +92,7 @@ def subscribe_decoded(
             callback(msg)
 
     sub = node.create_subscription(msg_class, topic, on_bytes, qos, raw=True, **kwargs)
+    undecodable.topic = sub.topic_name
     sub.undecodable = undecodable  # type: ignore[attr-defined]
     sub.decode_or_drop = decode_or_drop  # type: ignore[attr-defined]
     return sub
