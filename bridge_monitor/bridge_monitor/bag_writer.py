@@ -231,12 +231,14 @@ class McapFile(McapWriter):
         chunk.message_start_time = min(timestamp, chunk.message_start_time)
         chunk.message_end_time = max(timestamp, chunk.message_end_time)
         chunk.msgs[connection.id].append((timestamp, chunk.bio.tell()))
-        rec = BytesIO()
-        rec.write(connection.id.to_bytes(2, "little"))
-        rec.write(b"\0\0\0\0")
-        rec.write(timestamp.to_bytes(8, "little") * 2)
-        rec.write(data)
-        write_record(chunk.bio, 0x05, rec)
+        # the Message record (op 0x05) write_record gives: op, length, channel id, sequence 0,
+        # log and publish time, data; in one pack
+        chunk.bio.write(
+            MESSAGE_RECORD_HEAD.pack(
+                0x05, _RECORD_HEADER - 9 + len(data), connection.id, 0, timestamp, timestamp
+            )
+        )
+        chunk.bio.write(data)
         if chunk.bio.tell() >= self.chunk_size_bytes:
             self.close_chunk()
 
@@ -687,9 +689,10 @@ class BagWriter:
             (self.path / RESERVE_NAME).unlink()
 
 
-#: Bytes of an MCAP message record before its data: opcode (1), record length (8), channel id
-#: (2), sequence (4), log time (8), publish time (8).
-_RECORD_HEADER = 31
+#: An MCAP message record before its data: opcode (1), record length (8), channel id (2),
+#: sequence (4), log time (8), publish time (8); 31 bytes.
+MESSAGE_RECORD_HEAD = struct.Struct("<BQHIQQ")
+_RECORD_HEADER = MESSAGE_RECORD_HEAD.size
 
 
 def message_record_rows(

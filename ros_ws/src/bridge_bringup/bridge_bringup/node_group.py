@@ -20,10 +20,11 @@ callback, and the nodes are destroyed before the context shuts down, so a stoppe
 no traceback.
 
 The EventsExecutor (rclpy.experimental) is about three times faster here than the
-single-threaded one for a lockstep graph; only spin_once is used with it (bridge_graph.spinning
-says why). The recorder's raw
-subscriptions need the single-threaded executor: it gets its own, drained between graph
-callbacks.
+single-threaded one for a lockstep graph. The group runs the graph's callbacks in batches of
+BATCH_PERIOD_S of wall time (bridge_graph.spinning.Batches, which says why not spin()); a
+free-running plant (no tendon to wait for) steps between short runs of spin_once instead. The
+recorder's raw subscriptions need the single-threaded executor: it gets its own, drained
+between two batches.
 """
 
 from __future__ import annotations
@@ -34,7 +35,6 @@ import importlib
 import json
 import signal
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
@@ -48,11 +48,12 @@ from bridge_graph.contract import namespace_remaps
 from bridge_monitor import bag_types, bag_writer
 from bridge_monitor.recorder_node import Recorder, RecorderDrain, TopicFilter, drain_queued
 
-#: Graph callbacks between two drains of the recorder (events executor with --record), and the
-#: longest wall time between two drains (s): an idle group (observers waiting for a plant that
+#: Wall time of one batch of graph callbacks (s, spinning.Batches): the recorder is drained and
+#: a stop request seen between two batches. An idle group (observers waiting for a plant that
 #: waits for this recorder's progress) still drains its recorder that often.
-DRAIN_EVERY = 64
-DRAIN_PERIOD_S = 0.02
+BATCH_PERIOD_S = 0.02
+#: Graph callbacks taken between two batches of a free-running plant (no tendon to wait for).
+FREE_RUN_SPINS = 64
 
 
 def load_class(path: str) -> type:
@@ -141,22 +142,24 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         # the spec's node class, duck-typed (free_run_batch); None: run until stopped
         main_node: Any = None if args.main is None else nodes[args.main]
+        graph_nodes = [n for n in nodes.values() if n is not recorder]
+        if not graph_nodes:
+            print("node_group: error: the group has no node to run", file=sys.stderr)
+            return 2
+        batches = spinning.Batches(executor, main_node or graph_nodes[0], BATCH_PERIOD_S)
         while (
             not stop.requested
             and rclpy.ok()
             and not getattr(main_node, "finished", False)
             and (recorder is None or recorder.failure is None)
         ):
-            free = getattr(main_node, "free_running", False)
-            idle_s = 0.0 if free else (DRAIN_PERIOD_S if rec_executor is not None else 0.1)
-            drain_by = time.monotonic() + DRAIN_PERIOD_S
-            for _ in range(DRAIN_EVERY):
-                executor.spin_once(timeout_sec=idle_s)
-                # an idle group would otherwise wait DRAIN_EVERY x idle_s
-                if stop.requested or (rec_executor is not None and time.monotonic() > drain_by):
-                    break
-            if free:
+            if getattr(main_node, "free_running", False):
+                # nothing waits on the graph's callbacks: take the ready ones, then step
+                for _ in range(FREE_RUN_SPINS):
+                    executor.spin_once(timeout_sec=0.0)
                 main_node.free_run_batch()
+            else:
+                batches.spin()
             if drain is not None:
                 drain()
         code = int(getattr(main_node, "exit_code", 0))

@@ -14,7 +14,8 @@ imports rclpy (the plain modules never import it).
   own signal handler shuts the context down on SIGINT and SIGTERM, so such a node hung on Ctrl-C
   and ignored SIGTERM; ``rclpy.shutdown()`` from a second thread hung the same way
   (bridge_graph/test/test_spinning.py shows both, each in a child process that is then killed).
-  Here a node is spun with ``spin_once(timeout)`` in a loop, rclpy's signal handler is off
+  Here a node is spun with ``spin_once(timeout)`` in a loop (a node group: in batches of
+  ``spin_until_future_complete``, `Batches`), rclpy's signal handler is off
   (`init`), SIGINT and SIGTERM only set a flag (`StopRequest`), and the executor, the nodes and
   then the context are shut down once no thread is inside the executor any more.
 - The recorder (bridge_monitor record) alone stays on the single-threaded executor: its raw
@@ -36,8 +37,10 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from bridge_graph import realtime
 
@@ -128,6 +131,47 @@ def spin(
     """spin_once until a stop is requested, done() is true or the context is shut down."""
     while not stop.requested and rclpy.ok(context=context) and not done():
         executor.spin_once(timeout_sec=timeout_s)
+
+
+class Batches:
+    """Spins an executor in batches of about ``period_s`` of wall time each.
+
+    ``spin()`` is ``spin_until_future_complete`` on a future that a steady-clock timer on
+    ``node`` completes every period_s: the executor runs the callbacks of a batch without a
+    return to Python between them, which spin_once makes for every callback (on the
+    EventsExecutor a callback then costs about 3 us less: BENCHMARKS.md, "The node group's
+    batches"). The context is never shut down inside a batch (the module docstring), and a stop
+    request is seen at the end of the batch, at most period_s later. On the EventsExecutor of
+    rclpy 7.1.5 spin_until_future_complete needs both: its timeout alone is looked at only when
+    no callback is ready (a busy lockstep graph never returned from it), and without a timeout
+    it ran no timer while the graph was idle (test_spinning has both cases).
+    """
+
+    def __init__(self, executor: Executor, node: Any, period_s: float) -> None:
+        if not period_s > 0.0:
+            raise ValueError(f"batch period must be > 0 s, got {period_s}")
+        self.executor = executor
+        self.node = node
+        self.period_s = float(period_s)
+        self._future: Future | None = None
+        self._timer = node.create_timer(
+            period_s, self._end_batch, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
+
+    def _end_batch(self) -> None:
+        if self._future is not None and not self._future.done():
+            self._future.set_result(None)
+
+    def spin(self) -> None:
+        """Run callbacks until the batch timer fires (wall s: period_s at most, after the
+        callback running then)."""
+        self._future = Future()
+        self.executor.spin_until_future_complete(self._future, timeout_sec=self.period_s)
+        self._future = None
+
+    def destroy(self) -> None:
+        """Remove the batch timer from its node."""
+        self.node.destroy_timer(self._timer)
 
 
 def close(executor: Executor, nodes: Sequence[Any], context: rclpy.Context | None = None) -> None:
