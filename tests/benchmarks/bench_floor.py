@@ -45,6 +45,7 @@ from bench_graph import (  # noqa: E402
     machine,
     machine_line,
     make_executor,
+    spin_batches_until,
     spin_child,
     spin_until,
 )
@@ -270,10 +271,11 @@ class Floor:
             spin_until(ex, lambda: False, 0.5, 0.05)
             warm, steps = 200, self.args.steps
             plant.publish_next()
-            if not spin_until(ex, lambda: plant.k >= warm, 60.0, 0.1):
+            # in the batches a node group spins in
+            if not spin_batches_until(ex, plant.node, lambda: plant.k >= warm, 60.0):
                 raise RuntimeError("the echo graph did not step")
             t0, k0 = time.perf_counter(), plant.k
-            if not spin_until(ex, lambda: plant.k >= warm + steps, 600.0, 0.1):
+            if not spin_batches_until(ex, plant.node, lambda: plant.k >= warm + steps, 600.0):
                 raise RuntimeError(f"the echo graph stalled at step {plant.k}")
             wall = time.perf_counter() - t0
             n = plant.k - k0

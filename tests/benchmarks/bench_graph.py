@@ -222,6 +222,25 @@ def spin_until(
     return True
 
 
+def spin_batches_until(
+    executor: Any, node: Any, done: Callable[[], bool], timeout_s: float, period_s: float = 0.02
+) -> bool:
+    """spin_until in the batches a node group spins in (bridge_graph.spinning.Batches, the
+    timer on `node`): done() is looked at between two batches of period_s."""
+    from bridge_graph.spinning import Batches
+
+    batches = Batches(executor, node, period_s)
+    end = time.monotonic() + timeout_s
+    try:
+        while not done():
+            if time.monotonic() > end:
+                return False
+            batches.spin()
+        return True
+    finally:
+        batches.destroy()
+
+
 def graph_qos() -> Any:
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -462,10 +481,13 @@ class Bench:
     def _plant_run(self, plant: Any, ex: Any, warm: int, timeout_s: float) -> dict[str, Any]:
         """Spin until the plant finishes; steps per wall second after `warm` steps."""
         plant.start()
-        if not spin_until(ex, lambda: plant.plant.k >= warm or plant.finished, 90.0, 0.1):
+        started = spin_batches_until(
+            ex, plant, lambda: plant.plant.k >= warm or plant.finished, 90.0
+        )
+        if not started:
             raise RuntimeError("the plant did not start stepping (tendons missing?)")
         t0, k0 = time.perf_counter(), plant.plant.k
-        spin_until(ex, lambda: plant.finished, timeout_s, 0.1)
+        spin_batches_until(ex, plant, lambda: plant.finished, timeout_s)
         t1, k1 = time.perf_counter(), plant.plant.k
         if not plant.finished:
             raise RuntimeError(f"the plant did not finish within {timeout_s:g} s")

@@ -12,9 +12,9 @@ run by `bridge-run` with its grouping replaced by each of single_process, loop_a
 processes, `--duration` simulated seconds (the scenario's 300 by default), no report. For each
 run: the wall time from "graph connected" to the end of the run (the graph's own work; start-up
 and the closing of the bag apart), the simulated seconds per wall second over it, the start-up
-time, and the bag's per-topic message counts against the plant's steps (complete: every sample
-topic and every command topic has one message per step). Ratios: each grouping's speed over
-single_process's of the same script run.
+time, the machine's speed just before (`reference_s`), and the bag's per-topic message counts
+against the plant's steps (complete: every sample topic and every command topic has one
+message per step). Ratios: each grouping's speed over single_process's of the same script run.
 """
 
 from __future__ import annotations
@@ -38,6 +38,20 @@ from support.graph_digests import bag_digests  # noqa: E402
 from support.ros_domain import claim_domain  # noqa: E402
 
 GROUPINGS = ("single_process", "loop_and_observers", "processes")
+
+
+def reference_s() -> float:
+    """Wall time of a fixed pure-Python loop (best of 3, s): this machine's speed just then.
+    It moved by up to a factor of two within minutes here, and the graph's work is Python, so
+    each run's speed is printed beside the reference taken before it."""
+    best = float("inf")
+    for _ in range(3):
+        start = time.perf_counter()
+        total = 0
+        for i in range(3_000_000):
+            total += i * i
+        best = min(best, time.perf_counter() - start)
+    return best
 
 
 def run_grouping(grouping: str, duration_s: float | None, root: Path) -> dict[str, Any]:
@@ -102,20 +116,22 @@ def main(argv: list[str] | None = None) -> int:
     results = []
     with tempfile.TemporaryDirectory(prefix="bench_groupings_") as tmp:
         for g in chosen:
-            print(f"running {g} (load {os.getloadavg()[0]:.1f}) ...", flush=True)
-            results.append(run_grouping(g, a.duration, Path(tmp)))
+            ref = reference_s()
+            print(f"running {g} (load {os.getloadavg()[0]:.1f}, reference {ref:.3f} s) ...")
+            results.append(run_grouping(g, a.duration, Path(tmp)) | {"reference_s": ref})
             print(f"  done (load {os.getloadavg()[0]:.1f})", flush=True)
     base = next((r for r in results if r["grouping"] == "single_process"), results[0])
     print(
         f"{'grouping':20s} {'start-up s':>10s} {'graph wall s':>12s} {'x real time':>11s} "
-        f"{'/ single_process':>16s} {'steps':>7s}  bag"
+        f"{'/ single_process':>16s} {'reference s':>11s} {'steps':>7s}  bag"
     )
     for r in results:
         ratio = r["x_real_time"] / base["x_real_time"]
         bag = "complete" if not r["incomplete_topics"] else f"short: {r['incomplete_topics']}"
         print(
             f"{r['grouping']:20s} {r['startup_s']:10.1f} {r['graph_wall_s']:12.1f} "
-            f"{r['x_real_time']:11.2f} {ratio:16.2f} {r['steps']:7d}  {bag}"
+            f"{r['x_real_time']:11.2f} {ratio:16.2f} {r['reference_s']:11.3f} {r['steps']:7d}  "
+            f"{bag}"
         )
     return 0
 
