@@ -72,8 +72,9 @@ def test_the_loop_and_its_observers_in_two_processes_give_the_same_messages(
     the recorder's progress. Every topic holds the same messages (CDR padded to 4 bytes: a
     message serialized for another process may carry its trailing padding). The monitor gets
     its commands from the other process, later than their samples: it applies a sample 2 s of
-    sample time after it (reorder_lag_s), so its statuses are those of the single process but
-    for the last few, which the run ends before."""
+    sample time after it (reorder_lag_s); stopped at the end of the run, the observers' group
+    applies what the monitor still holds, so its statuses are those of the single process, the
+    last ones included."""
     data = yaml.safe_load((FIXTURES / "digest_lockstep.yaml").read_text())
     data["grouping"] = "loop_and_observers"
     data["nodes"]["monitor"]["parameters"]["reorder_lag_s"] = 2.0
@@ -91,4 +92,4 @@ def test_the_loop_and_its_observers_in_two_processes_give_the_same_messages(
     assert not differ, f"topics that differ (single process's count, this run's): {differ}"
     recorded = topic_payloads(bag, MONITOR_STATUS_TOPIC, align=4)
     reference = topic_payloads(single_process_bag, MONITOR_STATUS_TOPIC, align=4)
-    assert len(recorded) >= len(reference) - 3 and recorded == reference[: len(recorded)]
+    assert len(recorded) == len(reference) and recorded == reference

@@ -14,10 +14,12 @@ does: recorder_node.drain_queued); with --namespace it records beneath that name
 nodes' own arguments place them; with --progress it reports how far it has written, for a
 lockstep plant in another process to wait on (bridge_plant.recorder_pacing). The process ends
 when the main node's ``finished`` attribute becomes true, with the main node's ``exit_code``;
-without --main (a group of observers) it runs until it is stopped. SIGINT and SIGTERM only
-ask the loop to stop (rclpy's own signal handler is off): no exception is raised inside a
-callback, and the nodes are destroyed before the context shuts down, so a stopped group writes
-no traceback.
+without --main (a group of observers) it runs until it is stopped, then runs what has
+already reached it and flushes its nodes (the monitor applies what it holds and publishes its
+last statuses, as the main node's group does at its end) before the recorder is drained.
+SIGINT and SIGTERM only ask the loop to stop (rclpy's own signal handler is off): no
+exception is raised inside a callback, and the nodes are destroyed before the context shuts
+down, so a stopped group writes no traceback.
 
 The EventsExecutor (rclpy.experimental) is about three times faster here than the
 single-threaded one for a lockstep graph. The group runs the graph's callbacks in batches of
@@ -35,6 +37,7 @@ import importlib
 import json
 import signal
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +57,21 @@ from bridge_monitor.recorder_node import Recorder, RecorderDrain, TopicFilter, d
 BATCH_PERIOD_S = 0.02
 #: Graph callbacks taken between two batches of a free-running plant (no tendon to wait for).
 FREE_RUN_SPINS = 64
+#: A group without a main node, once stopped, runs what has reached it until nothing comes for
+#: SETTLE_QUIET_S, at most SETTLE_MAX_S (wall s; its nodes' own timers are 1 s or slower).
+SETTLE_QUIET_S = 0.1
+SETTLE_MAX_S = 3.0
+
+
+def settle(executor: Any, quiet_s: float = SETTLE_QUIET_S, max_s: float = SETTLE_MAX_S) -> None:
+    """Run the callbacks already due: spin_once until one waits quiet_s (wall s) with nothing
+    to run, at most max_s."""
+    end = time.monotonic() + max_s
+    while time.monotonic() < end:
+        start = time.monotonic()
+        executor.spin_once(timeout_sec=quiet_s)
+        if time.monotonic() - start >= quiet_s:
+            return
 
 
 def load_class(path: str) -> type:
@@ -163,9 +181,14 @@ def main(argv: list[str] | None = None) -> int:
             if drain is not None:
                 drain()
         code = int(getattr(main_node, "exit_code", 0))
-        if getattr(main_node, "finished", False):
-            for node in nodes.values():  # e.g. the plant: its last samples acknowledged
-                if hasattr(node, "flush"):
+        batches.destroy()
+        if main_node is None:
+            # observers, stopped (by the runner at the end of a run): first what has reached
+            # them, then the end of their data (the monitor's last statuses), as in one group
+            settle(executor)
+        if main_node is None or getattr(main_node, "finished", False):
+            for node in nodes.values():  # the plant: its last samples acknowledged; the
+                if hasattr(node, "flush"):  # monitor: its buffered samples applied
                     node.flush()
         if recorder is not None and recorder.failure is not None:
             print(f"node_group: error: recorder: {recorder.failure}", file=sys.stderr)

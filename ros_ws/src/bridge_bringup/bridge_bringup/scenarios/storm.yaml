@@ -11,7 +11,10 @@ duration_s: 300
 # stay data and dither bands, and the monitor's frequencies are derived from them.
 bridge: flexible
 rate_hz: 100.0
-grouping: single_process
+# The loop (plant, supervisor, tendons) in one node group, the monitor and the recorder in
+# another: the monitor's work never takes the loop's thread, each gets a core, and the job runs
+# faster than in one group (BENCHMARKS.md, "The node group's batches").
+grouping: loop_and_observers
 executor: events
 main: plant
 clean_exit_codes: [0]
