@@ -463,6 +463,9 @@ class Bench:
         for n in nodes:
             if n.name == "plant":
                 n.parameters.pop("wind_schedule", None)
+                # wait at start only for the nodes kept (not 60 s for a supervisor left out)
+                waits = str(n.parameters.get("startup_wait_for", "")).split(",")
+                n.parameters["startup_wait_for"] = ",".join(w for w in waits if w in keep)
                 n.parameters.update(
                     wind_mps=WIND_MPS,
                     rate_hz=float(rate),
