@@ -78,10 +78,10 @@ def test_a_killed_tendon_is_known_at_once_and_its_ram_goes_to_neutral() -> None:
         deadline = time.monotonic() + 180
         while not plant.finished and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.02)
-            if plant.free_running:
-                # every tendon lost (their leases lapse while the plant waits for the dead one,
-                # if a starved machine delays its next sample): step it, as its spinner must
-                plant.free_run_batch()
+            # with every tendon lost (their leases lapse while the plant waits for the dead one,
+            # if a starved machine delays its next sample) the plant free-runs: its spinner
+            # steps it, as the plant's own main does (nothing while it waits for tendons)
+            plant.free_run_batch()
             if killed_at is None and plant.plant.t_s >= KILL_AT_S:
                 procs["a_left"].send_signal(signal.SIGKILL)
                 killed_at = len(wall)

@@ -235,7 +235,12 @@ class McapFile(McapWriter):
         # log and publish time, data; in one pack
         chunk.bio.write(
             MESSAGE_RECORD_HEAD.pack(
-                0x05, _RECORD_HEADER - 9 + len(data), connection.id, 0, timestamp, timestamp
+                0x05,
+                _RECORD_LENGTH_BEYOND_DATA + len(data),
+                connection.id,
+                0,
+                timestamp,
+                timestamp,
             )
         )
         chunk.bio.write(data)
@@ -693,6 +698,9 @@ class BagWriter:
 #: sequence (4), log time (8), publish time (8); 31 bytes.
 MESSAGE_RECORD_HEAD = struct.Struct("<BQHIQQ")
 _RECORD_HEADER = MESSAGE_RECORD_HEAD.size
+#: What a message record's length field counts besides the data: the head after the opcode
+#: and the length itself (22 bytes).
+_RECORD_LENGTH_BEYOND_DATA = _RECORD_HEADER - 9
 
 
 def message_record_rows(
@@ -708,7 +716,7 @@ def message_record_rows(
     stamps = np.ascontiguousarray(timestamps_ns, dtype="<u8").view(np.uint8).reshape(n, 8)
     at = 0
     for cid, size, data in zip(channel_ids, sizes, payloads, strict=True):
-        head = struct.pack("<BQHI", 0x05, 22 + size, cid, 0)
+        head = struct.pack("<BQHI", 0x05, _RECORD_LENGTH_BEYOND_DATA + size, cid, 0)
         row[:, at : at + 15] = np.frombuffer(head, dtype=np.uint8)
         row[:, at + 15 : at + 23] = stamps
         row[:, at + 23 : at + 31] = stamps

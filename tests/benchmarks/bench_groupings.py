@@ -117,7 +117,10 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="bench_groupings_") as tmp:
         for g in chosen:
             ref = reference_s()
-            print(f"running {g} (load {os.getloadavg()[0]:.1f}, reference {ref:.3f} s) ...")
+            print(
+                f"running {g} (load {os.getloadavg()[0]:.1f}, reference {ref:.3f} s) ...",
+                flush=True,
+            )
             results.append(run_grouping(g, a.duration, Path(tmp)) | {"reference_s": ref})
             print(f"  done (load {os.getloadavg()[0]:.1f})", flush=True)
     base = next((r for r in results if r["grouping"] == "single_process"), results[0])
