@@ -139,9 +139,10 @@ class Batches:
     ``spin()`` is ``spin_until_future_complete`` on a future that a steady-clock timer on
     ``node`` completes every period_s: the executor runs the callbacks of a batch without a
     return to Python between them, which spin_once makes for every callback (on the
-    EventsExecutor a callback then costs about 3 us less: BENCHMARKS.md, "The node group's
-    batches"). The context is never shut down inside a batch (the module docstring), and a stop
-    request is seen at the end of the batch, at most period_s later. On the EventsExecutor of
+    EventsExecutor a callback then costs about a quarter less: 4.86 against 6.66 us in
+    tests/benchmarks/bench_batches.py, BENCHMARKS.md "The node group's batches"). The context
+    is never shut down inside a batch (the module docstring), and a stop request is seen at the
+    end of the batch, at most period_s later. On the EventsExecutor of
     rclpy 7.1.5 spin_until_future_complete needs both: its timeout alone is looked at only when
     no callback is ready (a busy lockstep graph never returned from it), and without a timeout
     it ran no timer while the graph was idle (test_spinning has both cases).
