@@ -479,23 +479,28 @@ class Plant:
         The slack flag is the model's validity flag on the true tension either way; the ram
         displacement, modal coordinates and wind are the plant's own (not sensor channels).
         """
-        y = self.y_measured if measured else self.y
+        # python floats (y_list, y_measured_list): cheaper to read than numpy elements
+        yl = self.y_measured_list if measured else self.y_list
         N = self.model.n_modes
-        disp, vel, acc, dt = y[ROW_DISP], y[ROW_VEL], y[ROW_ACC], y[ROW_DT]
-        slack = self.slack_flags()
-        anch = {}
-        for c, name in enumerate(CABLES):
-            anch[name] = AnchorageSample(
-                displacement_m=float(disp[c]),
-                velocity_mps=float(vel[c]),
-                acceleration_mps2=float(acc[c]),
-                tension_n=self.t0_n + float(dt[c]),
-                ram_displacement_m=float(self._xu[self._nx + c]),
-                slack=bool(slack[c]),
+        disp, vel, acc, dt = yl[ROW_DISP], yl[ROW_VEL], yl[ROW_ACC], yl[ROW_DT]
+        t0 = self.t0_n
+        true_dt = self.y_list[ROW_DT]  # the slack flag: slack_flags(), on the true tension
+        ram = self._xu[self._nx : self._nx + 4].tolist()
+        anch = {
+            name: AnchorageSample(
+                displacement_m=disp[c],
+                velocity_mps=vel[c],
+                acceleration_mps2=acc[c],
+                tension_n=t0 + dt[c],
+                ram_displacement_m=ram[c],
+                slack=abs(true_dt[c]) >= t0,
             )
-        z_left, z_right = y[ROW_Z]
-        vz_left, vz_right = y[ROW_VZ]
+            for c, name in enumerate(CABLES)
+        }
+        z_left, z_right = yl[ROW_Z]
+        vz_left, vz_right = yl[ROW_VZ]
         mean, u, w = self.wind_now()
+        q = self._xu[: 2 * N].tolist()
         return PlantOutputs(
             k=self.k,
             t_s=self.t_s,
@@ -504,12 +509,12 @@ class Plant:
             wind_u_mps=u,
             wind_w_mps=w,
             anchorage=anch,
-            z_left_m=float(z_left),
-            z_right_m=float(z_right),
-            vz_left_mps=float(vz_left),
-            vz_right_mps=float(vz_right),
-            g_m=tuple(float(v) for v in self._xu[:N]),
-            f_rad=tuple(float(v) for v in self._xu[N : 2 * N]),
+            z_left_m=z_left,
+            z_right_m=z_right,
+            vz_left_mps=vz_left,
+            vz_right_mps=vz_right,
+            g_m=tuple(q[:N]),
+            f_rad=tuple(q[N:]),
         )
 
     # -- fast path for passive rams ----------------------------------------------------------

@@ -1,9 +1,11 @@
 #!/usr/bin/env python3
 """The data path's messages as bytes: what a message costs published as an rclpy message or as
 bytes packed by bridge_graph.wire.FixedCdr (as the plant and the tendons publish), and taken as
-an rclpy message, raw, or raw and decoded by rosbags (bridge_graph.subscriptions.
-subscribe_decoded, as the nodes take). A script, not a test (results: BENCHMARKS.md, "The data
-path's messages as bytes").
+an rclpy message, raw, raw and decoded by rosbags alone, or raw and decoded as the nodes take
+(bridge_graph.subscriptions.subscribe_decoded: rosbags for a first message, then the layout it
+learned). Then decoding alone, without rclpy, for each per-sample topic. A script, not a test
+(results: BENCHMARKS.md, "The data path's messages as bytes" and "The data path's messages
+decoded by their layout").
 
     source ros_ws/activate
     python tests/benchmarks/bench_wire.py [--messages 3000] [--rounds 5]
@@ -38,6 +40,7 @@ VARIANTS = (
     ("message", "raw"),
     ("message", "decoded"),
     ("FixedCdr bytes", "raw"),
+    ("FixedCdr bytes", "decoded by rosbags alone"),
     ("FixedCdr bytes", "decoded"),
 )
 
@@ -51,8 +54,10 @@ def run(messages: int, rounds: int) -> dict[str, list[float]]:
 
     from bridge_graph import contract, spinning
     from bridge_graph.subscriptions import subscribe_decoded
-    from bridge_graph.wire import topic_packer
+    from bridge_graph.wire import Decoder, msgtype_of, topic_packer
     from bridge_msgs.msg import AnchorageState
+
+    slow = Decoder(msgtype_of(AnchorageState), None, learn_layout=False)
 
     spinning.init([])
     node = rclpy.create_node("bench_wire")
@@ -67,6 +72,10 @@ def run(messages: int, rounds: int) -> dict[str, list[float]]:
         "message": lambda t: node.create_subscription(AnchorageState, t, count, graph_qos()),
         "raw": lambda t: node.create_subscription(AnchorageState, t, count, graph_qos(), raw=True),
         "decoded": lambda t: subscribe_decoded(node, AnchorageState, t, count, graph_qos()),
+        # as subscribe_decoded before its Decoder learned layouts (no error handling)
+        "decoded by rosbags alone": lambda t: node.create_subscription(
+            AnchorageState, t, lambda data: count(slow(data)), graph_qos(), raw=True
+        ),
     }
     topic0 = contract.anchorage_topic("a_left")
     msg = AnchorageState(displacement_m=0.01, velocity_mps=0.02)
@@ -115,6 +124,44 @@ def run(messages: int, rounds: int) -> dict[str, list[float]]:
     return us
 
 
+def decode_only(rounds: int, n: int = 20000) -> None:
+    """Decoding alone, no rclpy: each per-sample topic's bytes (as the plant and the tendons
+    publish them) by rosbags' deserializer and by the layout a Decoder learns, alternated for
+    `rounds` rounds of n messages; medians, and the ratio in each round."""
+    from bridge_graph import contract
+    from bridge_graph.wire import Decoder, topic_packer
+
+    topics = [
+        contract.CLOCK_TOPIC,
+        contract.anchorage_topic("a_left"),
+        contract.DECK_TOPIC,
+        contract.WIND_TOPIC,
+        contract.command_topic("a_left"),
+    ]
+    print(f"\n{'decoding alone (us a message)':34} {'rosbags':>9} {'layout':>9} {'ratio':>7}")
+    for topic in topics:
+        packer = topic_packer(topic)
+        data = packer.pack(
+            *(0.25 + i if t.startswith("float") else 1 for i, t in enumerate(packer._types))
+        )
+        slow, fast = Decoder(packer.msgtype, None, False), Decoder(packer.msgtype)
+        assert slow(data) == fast(data) and fast.layout is not None
+        times: dict[str, list[float]] = {"rosbags": [], "layout": []}
+        for _ in range(rounds):
+            for name, decode in (("rosbags", slow), ("layout", fast)):
+                start = time.perf_counter()
+                for _ in range(n):
+                    decode(data)
+                times[name].append(1e6 * (time.perf_counter() - start) / n)
+        ratio = statistics.median(
+            f / r for f, r in zip(times["layout"], times["rosbags"], strict=True)
+        )
+        print(
+            f"{packer.msgtype:34} {statistics.median(times['rosbags']):9.2f} "
+            f"{statistics.median(times['layout']):9.2f} {ratio:7.2f}"
+        )
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--messages", type=int, default=3000, help="messages per block (3000)")
@@ -123,12 +170,13 @@ def main() -> int:
     isolate_graph()
     us = run(args.messages, args.rounds)
     base = us[VARIANTS[0]]
-    print(f"\n{'published -> taken':34} {'us a message (median)':>22} {'/ first (median)':>18}")
+    print(f"\n{'published -> taken':44} {'us a message (median)':>22} {'/ first (median)':>18}")
     for v in VARIANTS:
         ratios = [x / b for x, b in zip(us[v], base, strict=True)]
-        print(f"{label(v):34} {statistics.median(us[v]):22.1f} {statistics.median(ratios):18.2f}")
+        print(f"{label(v):44} {statistics.median(us[v]):22.1f} {statistics.median(ratios):18.2f}")
     saved = [b - x for x, b in zip(us[VARIANTS[-1]], base, strict=True)]
     print(f"\nthe data path now saves {statistics.median(saved):.1f} us a message (median)")
+    decode_only(args.rounds)
     return 0
 
 

@@ -10,7 +10,8 @@ No rclpy import: the bag modules, the in-process simulator and the nodes' data p
   rclpy message, so code that reads fields takes either. The data path's raw subscriptions
   (bridge_graph.subscriptions) use it: rosbags decodes an AnchorageState in about 4 us, where
   rclpy builds its message object (its Header, its Time) in 10 (BENCHMARKS.md, "The data
-  path's messages as bytes").
+  path's messages as bytes"). It learns its first message's layout (its strings) and
+  unpacks the next messages of that layout with struct (FixedCdr.decoder), in about 1.5 us.
 - :class:`FixedCdr` packs the messages of a type whose strings are fixed (a topic's frame id
   and cable id: bridge_graph.contract.fixed_strings) from their numbers, with struct: the plant
   and the tendons publish their messages as these bytes, and bridge_bringup.sim_bag writes a
@@ -23,9 +24,10 @@ No rclpy import: the bag modules, the in-process simulator and the nodes' data p
 from __future__ import annotations
 
 import functools
+import operator
 import os
 import struct
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -130,17 +132,27 @@ def msgtype_of(msg_class: type) -> str:
 class Decoder:
     """CDR bytes (with their 4-byte encapsulation header) -> a rosbags message of one type."""
 
-    def __init__(self, msgtype: str, store: Typestore | None = None) -> None:
+    def __init__(
+        self, msgtype: str, store: Typestore | None = None, learn_layout: bool = True
+    ) -> None:
         store = store or typestore()
         if not ensure_type(msgtype, store):
             raise WireError(f"no definition of {msgtype} (not on AMENT_PREFIX_PATH)")
         self.msgtype = msgtype
         self._decode = store.deserialize_cdr
+        #: the first message's layout (FixedCdr.decoder), once learned; None: every message
+        #: goes through rosbags' deserializer
+        self.layout: Callable[[bytes | memoryview], Any | None] | None = None
+        self._learn = learn_layout and store is typestore()
 
     def __call__(self, data: bytes | memoryview) -> Any:
         """The message; WireError if data is not one whole message of the type."""
+        if self.layout is not None:
+            msg = self.layout(data)
+            if msg is not None:
+                return msg
         try:
-            return self._decode(data, self.msgtype)
+            msg = self._decode(data, self.msgtype)
         except SerdeError as exc:
             head = bytes(data[:2])
             if len(data) >= 4 and head not in PLAIN_CDR:
@@ -149,6 +161,33 @@ class Decoder:
                     foreign_encoding=True,
                 ) from exc
             raise WireError(f"{self.msgtype}: {len(data)} bytes do not decode: {exc}") from exc
+        if self._learn:
+            self._learn_layout(msg, len(data))
+        return msg
+
+    def _learn_layout(self, msg: Any, size: int) -> None:
+        """Take the first decoded message's strings as the layout of the ones to come (a
+        publisher's frame id and names do not change): a FixedCdr of them decodes the bytes of
+        that layout with struct (BENCHMARKS.md, "The data path's messages decoded by their
+        layout"); a type with sequences or arrays has none."""
+        self._learn = False
+        strings: dict[str, str] = {}
+
+        def collect(obj: Any, msgtype: str, prefix: str) -> None:
+            for name, (nodetype, arg) in typestore().fielddefs[msgtype][1]:
+                if nodetype == Nodetype.NAME:
+                    assert isinstance(arg, str)  # a NAME field's argument is the type's name
+                    collect(getattr(obj, name), arg, f"{prefix}{name}.")
+                elif nodetype == Nodetype.BASE and arg[0] == "string":
+                    strings[f"{prefix}{name}"] = getattr(obj, name)
+
+        try:
+            collect(msg, self.msgtype, "")
+            packer = FixedCdr(self.msgtype, strings)
+        except (ValueError, WireError, UnicodeError, AssertionError):
+            return  # not a fixed layout (sequences, arrays): rosbags decodes every message
+        if packer.size == size:
+            self.layout = packer.decoder()
 
 
 #: struct codes of the ROS 2 base types that are numbers or booleans.
@@ -191,6 +230,7 @@ class FixedCdr:
         self.fields: list[str] = []
         self._types: list[str] = []
         self._offsets: list[int] = []  # each field's byte offset in the message
+        self._string_slots: list[int] = []  # where each string's length and bytes go in _args
         self._pos = 0  # offset from the start of the CDR payload (after the 4 bytes)
         self._strings = dict(strings)
         self._used: set[str] = set()
@@ -226,6 +266,7 @@ class FixedCdr:
                 self._used.add(path)
                 self._align(4, fmt)
                 fmt.append(f"I{len(data)}s")
+                self._string_slots += [len(self._args), len(self._args) + 1]
                 self._args += [len(data), data]
                 self._pos += 4 + len(data)
             elif nodetype == Nodetype.BASE and arg[0] in STRUCT_CODES:
@@ -255,6 +296,49 @@ class FixedCdr:
         for i, v in zip(self._slots, values, strict=True):
             args[i] = v
         return self._struct.pack(*args)
+
+    def decoder(self) -> Callable[[bytes | memoryview], Any | None]:
+        """A decoder of this layout: the message (rosbags' classes, equal to what its
+        deserializer gives) of bytes that are one message packed so (this size, CDR little
+        endian, these strings), None for any other bytes (which the caller decodes in full)."""
+        size, unpack = self.size, self._struct.unpack
+        fixed = operator.itemgetter(0, *self._string_slots)  # the head and the strings
+        expected = fixed(tuple(self._args))
+        build = self._builder()
+
+        def decode(data: bytes | memoryview) -> Any | None:
+            if len(data) != size:
+                return None
+            values = unpack(data)
+            return build(values) if fixed(values) == expected else None
+
+        return decode
+
+    def _builder(self) -> Callable[[tuple[Any, ...]], Any]:
+        """values (a tuple as the struct unpacks) -> the message: one generated expression of
+        rosbags' message classes, the numbers taken from their slots, the strings fixed."""
+        classes: dict[str, type] = {}
+        numbers = iter(self._slots)
+        strings = iter(self._args[i] for i in self._string_slots[1::2])
+
+        def expression(msgtype: str) -> str:
+            name = f"C{len(classes)}"
+            classes[name] = self._store.types[msgtype]
+            parts = []
+            for _, (nodetype, arg) in self._store.fielddefs[msgtype][1]:
+                if nodetype == Nodetype.NAME:
+                    assert isinstance(arg, str)  # a NAME field's argument is the type's name
+                    parts.append(expression(arg))
+                elif arg[0] == "string":
+                    parts.append(repr(next(strings)[:-1].decode()))
+                else:
+                    parts.append(f"v[{next(numbers)}]")
+            return f"{name}({', '.join(parts)})"
+
+        build: Callable[[tuple[Any, ...]], Any] = eval(  # noqa: S307 (generated from the type)
+            f"lambda v: {expression(self.msgtype)}", classes
+        )
+        return build
 
     def pack_rows(self, *columns: np.ndarray | float) -> np.ndarray:
         """The CDR bytes of n messages at once, a uint8 array (n, size) whose row i is

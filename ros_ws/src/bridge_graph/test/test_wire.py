@@ -233,3 +233,71 @@ def test_a_topic_packers_bytes_are_rclpys_serialization_of_the_message(topic: st
         assert bytes(store.serialize_cdr(decode(theirs), packer.msgtype)) == ours, topic
     with pytest.raises(ValueError, match="fields are"):
         packer.expect_fields(list(reversed(packer.fields)))
+
+
+@pytest.mark.parametrize(
+    "topic",
+    [
+        contract.CLOCK_TOPIC,
+        contract.anchorage_topic("a_right"),
+        contract.DECK_TOPIC,
+        contract.WIND_TOPIC,
+        contract.command_topic("b_left"),
+    ],
+)
+def test_a_learned_layout_decodes_as_rosbags_does_and_leaves_other_bytes_to_it(
+    topic: str,
+) -> None:
+    """A Decoder takes its first message's strings as the layout of the next ones (struct, not
+    rosbags' deserializer): on the graph's own bytes, on rclpy's serialization of random
+    messages (padding as rclpy leaves it), on every byte of them changed, on other strings and
+    on the other byte order, it gives what rosbags alone gives, or refuses what rosbags
+    refuses."""
+    import random
+
+    from rclpy.serialization import serialize_message
+
+    rng = random.Random(11)
+    packer = wire.topic_packer(topic)
+    cls = _message_class(packer.msgtype)
+    learned, reference = wire.Decoder(packer.msgtype), wire.Decoder(packer.msgtype, None, False)
+
+    def same(data: bytes) -> bool:
+        try:
+            want = repr(reference(data))  # repr: NaN equals NaN
+        except wire.WireError:
+            with pytest.raises(wire.WireError):
+                learned(data)
+            return False
+        assert repr(learned(data)) == want
+        return True
+
+    own = packer.pack(*(0 if t != "bool" else False for t in packer._types))
+    assert same(own) and learned.layout is not None and learned.layout(own) is not None
+    store = wire.typestore()
+    for _ in range(20):
+        msg = _fill(cls(), [rng.randrange(1000)])
+        for path, value in contract.fixed_strings(topic).items():
+            obj, name = _owner(msg, path)
+            setattr(obj, name, value)
+        data = serialize_message(msg)
+        assert same(data) and learned.layout(data) is not None  # the fast path
+        for i in range(len(data)):
+            changed = bytearray(data)
+            changed[i] ^= 1 << rng.randrange(8)
+            same(bytes(changed))
+        big = bytes(store.serialize_cdr(reference(data), packer.msgtype, little_endian=False))
+        assert same(big) and learned.layout(big) is None
+    other = serialize_message(_fill(cls(), [3]))  # other strings (a remapped sensor's frame)
+    assert same(other)
+    assert (learned.layout(other) is None) == bool(contract.fixed_strings(topic))
+
+
+def test_a_type_with_arrays_is_decoded_by_rosbags_alone() -> None:
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import Imu
+
+    decode = wire.Decoder(wire.msgtype_of(Imu))
+    msg = _fill(Imu(), [0])
+    _assert_same(msg, decode(serialize_message(msg)))
+    assert decode.layout is None
