@@ -11,7 +11,7 @@ from typing import Any
 
 from rclpy.executors import ExternalShutdownException
 
-from bridge_graph import spinning
+from bridge_graph import realtime, spinning
 
 
 def spin_node(make_node: Callable[[], Any], label: str, args: list[str] | None = None) -> None:
@@ -51,6 +51,7 @@ def spin_node(make_node: Callable[[], Any], label: str, args: list[str] | None =
         spinning.enter_realtime(node)
         executor.add_node(node)
         spinning.announce(node, kind)
+        realtime.freeze_heap()
         spinning.spin(executor, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -891,8 +891,10 @@ class StampOrderedFeed:
     (stamp, INPUT_RANK, CABLES). After the last sample of a stamp that holds a deck sample in a
     new publish period (stamp_ns // period_ns grew; the first deck sample only starts the
     count), the core's status is taken, stamped with that deck sample's stamp.
-    A sample older than what was already applied ("late": the lag was too short) is applied
-    at once and counted in ``late``. ``flush()`` applies everything still buffered.
+    A sample older than what was already applied ("late": the lag was too short, or a
+    publisher sent a stale or repeated stamp) is dropped and counted in ``late``: the core's
+    windows take time forward only, and applying it would raise inside the node's callback.
+    ``flush()`` applies everything still buffered.
     """
 
     def __init__(
@@ -939,7 +941,6 @@ class StampOrderedFeed:
         out: list[tuple[int, dict[str, Any]]] = []
         if self._applied_ns is not None and stamp_ns < self._applied_ns:
             self.late += 1
-            self._apply_to_core(item)
             return out
         heapq.heappush(self._heap, item)
         if kind == "deck" and (self._newest_deck_ns is None or stamp_ns > self._newest_deck_ns):

@@ -265,6 +265,15 @@ class MonitorNode(Node):
                         f"{sum(lost.values())} input samples lost in transport on "
                         f"{len(lost)} topics"
                     )
+            if d.name == "inputs" and self.feed.late:
+                values["late_dropped"] = str(self.feed.late)
+                if d.level == DiagnosticStatus.OK:
+                    s.level = bytes([DiagnosticStatus.WARN])
+                    s.message = (
+                        f"{self.feed.late} input samples dropped: stamped before what was "
+                        "already applied (a longer reorder_lag_s, or a publisher repeating "
+                        "old stamps)"
+                    )
             if d.name == "flutter margin":  # where its updates run
                 values["identify_worker"] = self.offload.kind
                 values["identify_updates"] = str(self.offload.submitted)

@@ -60,7 +60,7 @@ from rclpy.qos import (
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Header, String
 
-from bridge_graph import contract
+from bridge_graph import contract, realtime
 from bridge_graph.graph_clock import GraphClock, header_stamp_ns
 from bridge_graph.loss import SequenceGaps
 from bridge_graph.qos import READINESS_REPORT_QOS, RECORDER_PROGRESS_QOS
@@ -649,6 +649,7 @@ def main(argv: list[str] | None = None) -> int:
         tty = sys.stderr.isatty() and not args.quiet
         last = time.monotonic()
         drain = RecorderDrain(executor, node)
+        realtime.freeze_heap()
         while not stop["signal"] and context.ok() and node.failure is None:
             drain()
             time.sleep(DRAIN_POLL_S)

@@ -112,6 +112,48 @@ def test_config_validation():
         ).validate()
 
 
+def test_a_sample_stamped_before_what_was_applied_is_dropped_and_counted():
+    """A stale or repeated stamp on any input (later than the reorder lag allows) is dropped
+    and counted in `late`, where applying it raised inside the node's callback ("time went
+    backwards" from the deck, wind or power windows); the statuses are those of the stream
+    without it."""
+    from bridge_monitor.monitor_core import StampOrderedFeed
+
+    cfg = MonitorConfig(
+        expected_hz={"bending": F_B, "torsion": F_T}, deck_rate_hz=FS, window_s=20.0
+    )
+    rng = np.random.default_rng(3)
+    t_ns = [(k + 1) * 50_000_000 for k in range(200)]  # 20 Hz, 10 s
+
+    def group(k: int) -> list[tuple[str, int, tuple[float, ...], str | None]]:
+        g: list[tuple[str, int, tuple[float, ...], str | None]] = [
+            ("wind", t_ns[k], (30.0 + rng.standard_normal(),), None),
+            ("deck", t_ns[k], (0.01 * rng.standard_normal(), 0.01 * rng.standard_normal()), None),
+        ]
+        g += [("anchorage", t_ns[k], (2.7e6, False), c) for c in CABLES]
+        g += [("command", t_ns[k], (1e-3 * rng.standard_normal(),), c) for c in CABLES]
+        return g
+
+    stream = [s for k in range(len(t_ns)) for s in group(k)]
+    stale = [s for s in stream if s[1] == t_ns[40]]  # every input again, 8 s later
+
+    def run(samples):
+        feed = StampOrderedFeed(MonitorCore(cfg), 1.0, reorder_lag_s=0.2)
+        out = []
+        for kind, stamp, values, cable in samples:
+            out += feed.add(kind, stamp, values, cable)
+        return out + feed.flush(), feed.late
+
+    reference, late0 = run(stream)
+    cut = 10 * 160
+    got, late1 = run(stream[:cut] + stale + stream[cut:])
+    assert late0 == 0 and late1 == len(stale) == 10
+    assert [s[0] for s in got] == [s[0] for s in reference] and len(got) == 10
+    for (_, a), (_, b) in zip(got, reference, strict=True):
+        assert a.keys() == b.keys()
+        assert all(a[k] == b[k] or (a[k] != a[k] and b[k] != b[k]) for k in a)  # NaN alike
+
+
 def test_stamp_ordered_feed_is_independent_of_arrival_order():
     """Samples of a stamp arriving in any order (skew < reorder lag) give the same statuses,
     equal to the core fed in stamp order and read at each new publish period."""

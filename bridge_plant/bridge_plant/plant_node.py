@@ -944,6 +944,7 @@ def main(argv: list[str] | None = None) -> int:
         executor.add_node(node)
         spinning.announce(node, kind)
         node.start()
+        realtime.freeze_heap()
         while not stop.requested and rclpy.ok(context=node.context) and not node.finished:
             executor.spin_once(timeout_sec=0.0 if node.free_running else 0.1)
             node.free_run_batch()

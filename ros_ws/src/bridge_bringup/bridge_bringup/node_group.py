@@ -165,6 +165,7 @@ def main(argv: list[str] | None = None) -> int:
             print("node_group: error: the group has no node to run", file=sys.stderr)
             return 2
         batches = spinning.Batches(executor, main_node or graph_nodes[0], BATCH_PERIOD_S)
+        realtime.freeze_heap()
         while (
             not stop.requested
             and rclpy.ok()

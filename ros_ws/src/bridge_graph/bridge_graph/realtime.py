@@ -24,6 +24,12 @@ deployment on a PREEMPT_RT kernel does too (`chrt -f`), applied here from the no
   value ``scheduling`` keeps the reason).
 - Memory is not locked (mlockall): with Python's allocator the loop's page faults were not what
   delayed it here.
+- **The heap of the start-up is frozen** (`freeze_heap`, in every node process and node group
+  before it spins, whatever its scheduling). After its imports a node's process holds some
+  85 000 objects that the cyclic garbage collector tracks (rclpy, numpy, scipy, the nodes), and
+  a full collection walks all of them: 60 ms here, twelve ticks at 200 Hz, at a moment no one
+  chooses. `gc.freeze()` moves them out of the collector's reach, so that a full collection
+  walks only what the run itself created (BENCHMARKS.md, "The collector's pauses").
 
 Plain module (no rclpy): the nodes, the node group and the tests share it.
 """
@@ -31,6 +37,7 @@ Plain module (no rclpy): the nodes, the node group and the tests share it.
 from __future__ import annotations
 
 import contextlib
+import gc
 import os
 import threading
 import time
@@ -103,6 +110,16 @@ class Outcome:
         if self.refused:
             return f"normal scheduler: {self.refused}"
         return f"SCHED_FIFO priority {self.priority} ({self.threads} threads)"
+
+
+def freeze_heap() -> int:
+    """Collect, then move every object alive to the collector's permanent generation
+    (gc.freeze): the modules, classes and nodes of the start-up are never walked again, and a
+    full collection later takes what the run created only. Call it once the process's nodes
+    are built, just before it spins. Returns how many objects are frozen."""
+    gc.collect()
+    gc.freeze()
+    return gc.get_freeze_count()
 
 
 def guard_priority(priority: int) -> int:

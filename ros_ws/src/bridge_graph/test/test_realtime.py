@@ -262,3 +262,34 @@ def test_a_process_running_flat_out_under_fifo_is_put_back_on_the_normal_schedul
     # the window (2 s) and a check period, with margin for a loaded machine
     assert realtime.GUARD_WINDOW_S <= got["after_s"] < realtime.GUARD_WINDOW_S + 2.0, got
     assert got["policies"] == [os.SCHED_OTHER], got
+
+
+#: A child that imports what a node process imports, freezes its heap, and reports what the
+#: collector still walks: whether an object of the start-up is among them, and a new one.
+FREEZE_CHILD = """
+import gc, json
+import rclpy, numpy, scipy.signal
+from bridge_graph import realtime
+class Marker: pass
+before = Marker()
+tracked = len(gc.get_objects())
+frozen = realtime.freeze_heap()
+after = Marker()
+walked = gc.get_objects()
+print(json.dumps({
+    "tracked": tracked, "frozen": frozen, "walked": len(walked),
+    "before_walked": any(o is before for o in walked),
+    "after_walked": any(o is after for o in walked),
+}))
+"""
+
+
+def test_freezing_the_heap_takes_the_start_up_out_of_every_later_collection() -> None:
+    out = subprocess.run(
+        [sys.executable, "-c", FREEZE_CHILD], capture_output=True, text=True, check=True
+    )
+    got = json.loads(out.stdout)
+    # the start-up's objects (tens of thousands) are frozen; the collector walks the new ones
+    assert got["frozen"] >= 0.5 * got["tracked"] > 10_000
+    assert got["walked"] < 0.05 * got["frozen"]
+    assert not got["before_walked"] and got["after_walked"]
