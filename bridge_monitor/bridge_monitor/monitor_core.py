@@ -939,7 +939,7 @@ class StampOrderedFeed:
         )
         self._seq += 1
         out: list[tuple[int, dict[str, Any]]] = []
-        if self._applied_ns is not None and stamp_ns < self._applied_ns:
+        if self.is_late(stamp_ns):
             self.late += 1
             return out
         heapq.heappush(self._heap, item)
@@ -948,6 +948,10 @@ class StampOrderedFeed:
         if self._newest_deck_ns is not None:
             self._release(self._newest_deck_ns - self.lag_ns, out)
         return out
+
+    def is_late(self, stamp_ns: int) -> bool:
+        """True for a stamp before what was already applied: `add` drops such a sample."""
+        return self._applied_ns is not None and stamp_ns < self._applied_ns
 
     def flush(self) -> list[tuple[int, dict[str, Any]]]:
         """Apply every buffered sample (end of data); return the statuses that became due."""

@@ -176,7 +176,9 @@ class MonitorNode(Node):
         return stamp_to_s(self.get_clock().now().nanoseconds)
 
     def _count(self, topic: str, m: Any) -> None:
-        self.input_gaps[topic].observe(_stamp_ns(m))
+        stamp_ns = _stamp_ns(m)
+        if not self.feed.is_late(stamp_ns):  # a late one is dropped and counted as such: it
+            self.input_gaps[topic].observe(stamp_ns)  # came, and it moves no stream back
 
     def _on_deck(self, m: Any) -> None:
         self._count(DECK_TOPIC, m)
@@ -259,16 +261,16 @@ class MonitorNode(Node):
             values = dict(d.values)
             if d.name == "inputs" and lost:
                 values.update({f"lost {t}": str(n) for t, n in lost.items()})
-                if d.level == DiagnosticStatus.OK:
-                    s.level = bytes([DiagnosticStatus.WARN])
+                if s.level == DiagnosticStatus.OK:
+                    s.level = DiagnosticStatus.WARN
                     s.message = (
                         f"{sum(lost.values())} input samples lost in transport on "
                         f"{len(lost)} topics"
                     )
             if d.name == "inputs" and self.feed.late:
                 values["late_dropped"] = str(self.feed.late)
-                if d.level == DiagnosticStatus.OK:
-                    s.level = bytes([DiagnosticStatus.WARN])
+                if s.level == DiagnosticStatus.OK:
+                    s.level = DiagnosticStatus.WARN
                     s.message = (
                         f"{self.feed.late} input samples dropped: stamped before what was "
                         "already applied (a longer reorder_lag_s, or a publisher repeating "

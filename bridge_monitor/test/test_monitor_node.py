@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+from typing import Any
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 
 from bridge_graph.contract import (  # noqa: E402  # noqa: E402
     CABLES,  # noqa: E402
+    DECK_TOPIC,
     DIAGNOSTICS_TOPIC,
     MONITOR_STATUS_TOPIC,
     WATTS_PER_HP,
@@ -101,4 +103,72 @@ def test_status_and_diagnostics_from_messages(ctx):
     finally:
         ex.shutdown()
         probe.destroy_node()
+        node.destroy_node()
+
+
+def _small_monitor(ctx) -> tuple[MonitorNode, list[DiagnosticArray]]:
+    """A monitor for 50 Hz samples, and the diagnostics it publishes (as it builds them)."""
+    node = MonitorNode(
+        context=ctx,
+        parameter_overrides=[
+            Parameter("window_s", value=20.0),
+            Parameter("deck_rate_hz", value=50.0),
+            Parameter("identify_period_s", value=100.0),
+        ],
+    )
+    published: list[DiagnosticArray] = []
+    node._diag.publish = published.append
+    return node, published
+
+
+def _every_input(node: MonitorNode, t: float) -> None:
+    """One sample of each of the monitor's ten inputs, stamped t (s)."""
+    node._on_deck(_stamp(DeckState(z_left_m=0.01, z_right_m=-0.01), t))
+    node._on_wind(_stamp(WindState(mean_speed_mps=30.0, u_fluctuation_mps=1.0), t))
+    for cab in CABLES:
+        node._on_anchorage(
+            cab, _stamp(AnchorageState(cable_id=cab, stay_tension_n=2e6, slack=False), t)
+        )
+        node._on_command(cab, _stamp(TendonCommand(cable_id=cab, ram_velocity_mps=0.0), t))
+
+
+def _inputs_diagnostic(node: MonitorNode, published: list[DiagnosticArray]) -> Any:
+    node.publish_diagnostics()
+    (inputs,) = [s for s in published[-1].status if s.name == "monitor: inputs"]
+    return inputs
+
+
+def test_a_stale_stamp_from_a_second_publisher_is_dropped_and_reported(ctx):
+    """Samples stamped before what the monitor has applied (a rogue or repeating publisher)
+    leave the node running: they are dropped, counted (not as lost in transport: they came),
+    and the inputs diagnostic says so."""
+    node, published = _small_monitor(ctx)
+    try:
+        for k in range(200):
+            _every_input(node, (k + 1) / 50.0)
+            if k == 150:
+                _every_input(node, 0.5)  # every input again, 2.5 s after its stamp
+        assert node.feed.late == 10
+        node.flush()
+        assert node.statuses_published == 4  # 1.0 .. 4.0 s, as without the stale stamp
+        inputs = _inputs_diagnostic(node, published)
+        values = {kv.key: kv.value for kv in inputs.values}
+        assert values["late_dropped"] == "10" and not any(k.startswith("lost") for k in values)
+        assert inputs.level == bytes([1]) and "10 input samples dropped" in inputs.message
+    finally:
+        node.destroy_node()
+
+
+def test_samples_lost_in_transport_raise_the_inputs_diagnostic_to_warn(ctx):
+    node, published = _small_monitor(ctx)
+    try:
+        for k in range(100):
+            if k not in (40, 41, 42):  # three stamps that never came, on every input
+                _every_input(node, (k + 1) / 50.0)
+        inputs = _inputs_diagnostic(node, published)
+        values = {kv.key: kv.value for kv in inputs.values}
+        assert values[f"lost {DECK_TOPIC}"] == "3"
+        assert inputs.level == bytes([1])  # all inputs fresh (OK), raised to WARN
+        assert inputs.message == "30 input samples lost in transport on 10 topics"
+    finally:
         node.destroy_node()
