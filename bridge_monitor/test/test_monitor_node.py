@@ -42,16 +42,16 @@ def _stamp(msg, t):
     return msg
 
 
-def test_status_and_diagnostics_from_messages(ctx):
-    node = MonitorNode(
-        context=ctx,
-        parameter_overrides=[
-            Parameter("window_s", value=20.0),
-            Parameter("deck_rate_hz", value=50.0),
-            Parameter("identify_period_s", value=100.0),
-            Parameter("sigma_z_warn_m", value=0.05),
-        ],
+def _monitor(ctx, **extra: float) -> MonitorNode:
+    """A monitor for 50 Hz samples, a 20 s window, no identification in the test's time."""
+    values = {"window_s": 20.0, "deck_rate_hz": 50.0, "identify_period_s": 100.0, **extra}
+    return MonitorNode(
+        context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in values.items()]
     )
+
+
+def test_status_and_diagnostics_from_messages(ctx):
+    node = _monitor(ctx, sigma_z_warn_m=0.05)
     probe = rclpy.create_node("probe", context=ctx)
     got_status, got_diag = [], []
     probe.create_subscription(MonitorStatus, MONITOR_STATUS_TOPIC, got_status.append, 10)
@@ -107,15 +107,8 @@ def test_status_and_diagnostics_from_messages(ctx):
 
 
 def _small_monitor(ctx) -> tuple[MonitorNode, list[DiagnosticArray]]:
-    """A monitor for 50 Hz samples, and the diagnostics it publishes (as it builds them)."""
-    node = MonitorNode(
-        context=ctx,
-        parameter_overrides=[
-            Parameter("window_s", value=20.0),
-            Parameter("deck_rate_hz", value=50.0),
-            Parameter("identify_period_s", value=100.0),
-        ],
-    )
+    """_monitor, and the diagnostics it publishes (as it builds them)."""
+    node = _monitor(ctx)
     published: list[DiagnosticArray] = []
     node._diag.publish = published.append
     return node, published
