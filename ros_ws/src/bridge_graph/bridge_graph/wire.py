@@ -11,7 +11,8 @@ No rclpy import: the bag modules, the in-process simulator and the nodes' data p
   (bridge_graph.subscriptions) use it: rosbags decodes an AnchorageState in about 4 us, where
   rclpy builds its message object (its Header, its Time) in 10 (BENCHMARKS.md, "The data
   path's messages as bytes"). It learns its first message's layout (its strings) and
-  unpacks the next messages of that layout with struct (FixedCdr.decoder), in about 1.5 us.
+  unpacks the next messages of that layout with struct (FixedCdr.decoder): 0.9 us against
+  3.2 for an AnchorageState (tests/benchmarks/bench_wire.py).
 - :class:`FixedCdr` packs the messages of a type whose strings are fixed (a topic's frame id
   and cable id: bridge_graph.contract.fixed_strings) from their numbers, with struct: the plant
   and the tendons publish their messages as these bytes, and bridge_bringup.sim_bag writes a
