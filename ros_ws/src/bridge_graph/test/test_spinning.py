@@ -195,8 +195,11 @@ def test_batches_end_on_time_idle_and_busy(kind: str) -> None:
         batches.destroy()
     finally:
         spinning.close(executor, [node], context=context)
-    # generous bounds: a loaded test machine delays a timer, never by seconds
-    assert all(0.02 < t < 1.0 for t in idle), idle
+    # generous bounds: a loaded test machine delays a timer, never by seconds. A batch ends at
+    # the timer or at the call's own timeout, both a period on, so one may end just after it
+    # starts (the timer firing right after the timeout ended the batch before): idle batches
+    # do not return at once, but three take about two periods or more, not each one period
+    assert all(t < 1.0 for t in idle) and sum(idle) > 1.4 * 0.05, idle
     assert all(t < 1.0 for t in busy), busy
     assert heard["n"] > 30, heard
     with pytest.raises(ValueError, match="batch period must be > 0 s"):
