@@ -469,8 +469,12 @@ class Plant:
     def slack_flags(self) -> np.ndarray:
         """Per cable (order CABLES), whether the stay is slack: the model's validity flag,
         |dT| >= T0 on the true tension (bool array of 4)."""
-        flags: np.ndarray = np.abs(self.y[ROW_DT]) >= self.t0_n
-        return flags
+        return np.array(self._slack(), dtype=bool)
+
+    def _slack(self) -> list[bool]:
+        """slack_flags() as python bools, from the true outputs' python floats."""
+        t0 = self.t0_n
+        return [abs(dt) >= t0 for dt in self.y_list[ROW_DT]]
 
     def outputs(self, measured: bool = True) -> PlantOutputs:
         """The instrumented-bridge outputs of the current sample k (REP-103 signs).
@@ -484,7 +488,7 @@ class Plant:
         N = self.model.n_modes
         disp, vel, acc, dt = yl[ROW_DISP], yl[ROW_VEL], yl[ROW_ACC], yl[ROW_DT]
         t0 = self.t0_n
-        true_dt = self.y_list[ROW_DT]  # the slack flag: slack_flags(), on the true tension
+        slack = self._slack()  # on the true tension, measured or not
         ram = self._xu[self._nx : self._nx + 4].tolist()
         anch = {
             name: AnchorageSample(
@@ -493,7 +497,7 @@ class Plant:
                 acceleration_mps2=acc[c],
                 tension_n=t0 + dt[c],
                 ram_displacement_m=ram[c],
-                slack=abs(true_dt[c]) >= t0,
+                slack=slack[c],
             )
             for c, name in enumerate(CABLES)
         }
