@@ -35,3 +35,21 @@ def test_after_start_leaves_out_the_first_seconds() -> None:
 def test_after_start_of_a_short_run_is_none() -> None:
     assert bench.after_start([(0, status([1], 0)), (int(5e9), status([2], 0))], 10.0) is None
     assert bench.after_start([], 10.0) is None
+
+
+def percentiles(p99_ms: float) -> dict[str, str]:
+    return {
+        "command_age_p50_ms": "1.0",
+        "command_age_p99_ms": str(p99_ms),
+        "command_age_max_ms": "9.0",
+    }
+
+
+def test_window_p99s_are_end_to_end_windows_after_start() -> None:
+    s = int(1e9)
+    # a status a second, p99 = its second; after 10 s, each 10 s window ends at 20, 30, 40 s
+    series = [(t * s, percentiles(float(t))) for t in range(0, 45)]
+    assert bench.window_p99s(series, 10.0) == [20.0, 30.0, 40.0]
+    assert bench.window_p99s(series[:19], 10.0) == []  # no window wholly after start-up
+    late = [(0, percentiles(1.0)), (25 * s - 500_000, percentiles(3.0))]
+    assert bench.window_p99s(late, 10.0) == [3.0]  # half a millisecond early counts

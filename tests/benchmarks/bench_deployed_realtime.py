@@ -20,6 +20,9 @@ The plant's last /diagnostics status in the bag gives:
   hence the bin that holds the whole run's p50 and p99;
 - the largest command age of the run, and the missed ticks;
 - the p50 / p99 of the last 10 s (the plant's rolling window);
+- the p99 of each 10 s after the start-up (the plant's rolling p99 read every 10 s): their
+  median, the largest, and how many are at or over the goal's 2 ms (the histogram's bins are
+  too coarse to tell 2 ms: one of them spans 1.58-2.51 ms);
 - the same after the first STEADY_AFTER_S (10 s) of the run, while the other processes start
   and discover each other: the histogram and the missed ticks of the last status minus those
   of the status 10 s in (the bin of the largest age stands for the maximum);
@@ -126,6 +129,29 @@ def after_start(
     return last - first, missed
 
 
+def window_p99s(
+    series: list[tuple[int, dict[str, str]]], after_s: float, window_s: float = 10.0
+) -> list[float]:
+    """The p99 command age (ms) of each window_s of the run after its first after_s, windows
+    end to end: from the statuses window_s apart, each giving the plant's rolling percentiles
+    of its last window_s (bridge_plant.plant_node.LATENCY_WINDOW_S), the first one's window
+    wholly after after_s."""
+    from bridge_plant.command_age import parse_percentiles
+
+    if not series:
+        return []
+    t0 = series[0][0]
+    due = t0 + (after_s + window_s) * 1e9
+    out = []
+    for t, values in series:
+        if t >= due - 1e6:  # a status a millisecond early still ends its window
+            recent = parse_percentiles(values)
+            if recent is not None:
+                out.append(recent[1])
+                due = t + window_s * 1e9
+    return out
+
+
 def top_bin(counts: np.ndarray) -> tuple[float, float]:
     """The bin (lower, upper edge, ms) of the largest command age of a histogram."""
     from bridge_plant.command_age import BIN_EDGES_MS
@@ -184,6 +210,7 @@ def run_rate(
     if priority and "refused" in scheduling:
         raise RuntimeError(f"realtime_priority {priority} not in effect: {scheduling!r}")
     steady = after_start(series, STEADY_AFTER_S)
+    windows = window_p99s(series, STEADY_AFTER_S)
     counts = parse_histogram(plant)
     recent = parse_percentiles(plant)
     if counts is None or recent is None:
@@ -200,6 +227,7 @@ def run_rate(
         "ticks": round(rate_hz * duration_s),
         "cpu": cpu,
         "steady": steady,
+        "window_p99s": windows,
         "scheduling": scheduling,
     }
 
@@ -271,6 +299,14 @@ def main(argv: list[str] | None = None) -> int:
                     f"  after the first {STEADY_AFTER_S:g} s: {int(counts.sum())} commands, p50 bin"
                     f" {s_lo:.2f}-{s_hi:.2f} ms, p99 bin {q_lo:.2f}-{q_hi:.2f} ms, largest in"
                     f" {t_lo:.2f}-{t_hi:.2f} ms, missed {missed}",
+                    flush=True,
+                )
+            w = np.asarray(r["window_p99s"])
+            if w.size:
+                print(
+                    f"  p99 of each 10 s after that ({w.size} windows): median "
+                    f"{np.median(w):.2f} ms, largest {w.max():.2f} ms, {int((w >= 2.0).sum())} "
+                    f"at or over 2 ms",
                     flush=True,
                 )
             if priority:
