@@ -41,6 +41,7 @@ def spin_node(make_node: Callable[[], Any], label: str, args: list[str] | None =
             print(f"{label}: {err}", file=sys.stderr)
             code = 2
             return
+        realtime.freeze_heap()  # before start(): its timers are due from there
         if hasattr(node, "start"):
             try:
                 node.start()
@@ -51,7 +52,6 @@ def spin_node(make_node: Callable[[], Any], label: str, args: list[str] | None =
         spinning.enter_realtime(node)
         executor.add_node(node)
         spinning.announce(node, kind)
-        realtime.freeze_heap()
         spinning.spin(executor, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -23,7 +23,8 @@ Clock modes (bridge_plant/README.md, "The plant node"):
             ahead of the bag (bridge_plant.recorder_pacing).
   realtime  step on a wall timer at the rate, holding the latest command of each tendon
             (zero-order hold), every command queued taken first at each tick; command age
-            (sensor-to-ram latency) is measured.
+            (sensor-to-ram latency) is measured. With startup_wait_for, sample 0 waits (up
+            to startup_wait_s) for those nodes as in lockstep, not for the tendons.
 
 Sensor noise (bridge_plant.sensors): `sensor_noise` off|typical picks a preset (default off);
 `noise.<channel>.density|bias|quantum` (channels: anchorage_displacement, anchorage_velocity,
@@ -55,6 +56,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
+from rclpy.timer import Timer
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header, String
 
@@ -339,6 +341,7 @@ class PlantNode(Node):
         self.realtime_guard: realtime.CpuGuard | None = None
         self._waiting: list[str] = []
         self._startup_deadline: float | None = None
+        self._startup_timer: Timer | None = None  # realtime: the wait for startup_wait_for
         self._free_running = False
         self.get_logger().info(
             f"plant: preset {bridge.name}, {cfg.clock_mode} at {cfg.rate_hz:g} Hz, seed "
@@ -717,6 +720,24 @@ class PlantNode(Node):
                 missing[name] = "not subscribed to every sample topic"
         return missing
 
+    def _warn_unready(self) -> None:
+        """At the end of the startup wait: a warning for each node of startup_wait_for that is
+        not ready, and for the tendons whose commands the recorder has not matched."""
+        absent = self._awaited_missing()
+        if absent:
+            self.get_logger().warn(
+                "starting without "
+                + "; ".join(f"{name} ({why})" for name, why in absent.items())
+                + f" (startup_wait_for) after {self.config.startup_wait_s:g} s"
+            )
+        unrecorded = self._unrecorded_tendons()
+        if unrecorded:
+            self.get_logger().warn(
+                f"starting before {RECORDER_NODE} has matched the commands of "
+                f"{', '.join(unrecorded)} after {self.config.startup_wait_s:g} s: their "
+                "first commands may be missing from the bag"
+            )
+
     def _lockstep_poll(self) -> None:
         """Timer: the startup wait, then the command timeout of the current sample."""
         if self.finished:
@@ -736,20 +757,7 @@ class PlantNode(Node):
                 self.get_logger().warn(
                     f"running without tendon(s) {', '.join(missing)}: rams held at neutral"
                 )
-            absent = self._awaited_missing()
-            if absent:
-                self.get_logger().warn(
-                    "starting without "
-                    + "; ".join(f"{name} ({why})" for name, why in absent.items())
-                    + f" (startup_wait_for) after {self.config.startup_wait_s:g} s"
-                )
-            unrecorded = self._unrecorded_tendons()
-            if unrecorded:
-                self.get_logger().warn(
-                    f"starting before {RECORDER_NODE} has matched the commands of "
-                    f"{', '.join(unrecorded)} after {self.config.startup_wait_s:g} s: their "
-                    "first commands may be missing from the bag"
-                )
+            self._warn_unready()
             self._publish_and_wait()
             return
         if self.recorder_pacing.waiting:
@@ -882,6 +890,29 @@ class PlantNode(Node):
 
     # -- realtime --------------------------------------------------------------------------
     def start_realtime(self) -> None:
+        """Start the wall timer, once the startup_wait_for nodes are ready if it names any
+        (at most startup_wait_s; the tendons are not waited for: a deck's sensors do not wait
+        for its controllers, and the rams hold neutral until their commands come)."""
+        if not self.config.startup_wait_for:
+            self._start_ticking()
+            return
+        self._startup_deadline = time.monotonic() + self.config.startup_wait_s
+        self._startup_timer = self.create_timer(0.02, self._realtime_startup_poll)
+
+    def _realtime_startup_poll(self) -> None:
+        if self._startup_deadline is None or self.finished:
+            return
+        ready = not self._awaited_missing() and not self._unrecorded_tendons()
+        if not ready and time.monotonic() < self._startup_deadline:
+            return
+        self._startup_deadline = None
+        if self._startup_timer is not None:
+            self._startup_timer.cancel()
+        self._warn_unready()
+        self._start_ticking()
+
+    def _start_ticking(self) -> None:
+        """Publish sample 0 and tick at the rate from now on."""
         period = 1.0 / self.config.rate_hz
         self._next_tick = time.monotonic() + period
         self.publish_sample()
@@ -943,8 +974,8 @@ def main(argv: list[str] | None = None) -> int:
         executor = spinning.make_executor(kind, context=node.context)
         executor.add_node(node)
         spinning.announce(node, kind)
+        realtime.freeze_heap()  # before start(): a realtime plant's ticks are due from there
         node.start()
-        realtime.freeze_heap()
         while not stop.requested and rclpy.ok(context=node.context) and not node.finished:
             executor.spin_once(timeout_sec=0.0 if node.free_running else 0.1)
             node.free_run_batch()

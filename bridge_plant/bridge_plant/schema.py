@@ -105,14 +105,16 @@ PLANT = NodeSchema(
         Param(
             "startup_wait_s",
             10.0,
-            "lockstep: how long to wait at start for the four tendons to appear, s",
+            "lockstep: how long to wait at start for the four tendons to appear; both modes: "
+            "the longest wait for the startup_wait_for nodes, s",
             range=(0.0, 600.0),
             read_only=True,
         ),
         Param(
             "startup_wait_for",
             "",
-            "lockstep: names of nodes (comma-separated) to wait for before the first sample: "
+            "names of nodes (comma-separated) to wait for before the first sample (realtime: "
+            "these only, not the tendons): "
             "each must subscribe to every sample topic (e.g. a recorder on another host), but "
             "a tendon supervisor must reach every tendon's lifecycle services",
             read_only=True,

@@ -569,10 +569,11 @@ def test_stale_commands_are_refused_at_the_ram_and_counted_on_diagnostics() -> N
 def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> None:
     """realtime at 100 Hz for 5 s with one answering tendon: the samples arrive at the wall
     clock's pace, to the end of the run, and the plant reports the sensor-to-ram latency
-    (command age) on /diagnostics. The plant does not wait for subscribers in realtime mode
-    (sensors don't), so the first samples may go before discovery ends; the run outlasts a
-    missed first announcement (Fast DDS announces a participant again about 3 s later). The
-    tendon leaves some samples unanswered: the plant counts those commands as lost."""
+    (command age) on /diagnostics. Without startup_wait_for the plant does not wait for
+    subscribers in realtime mode, so the first samples may go before discovery ends; the run
+    outlasts a missed first announcement (Fast DDS announces a participant again about 3 s
+    later). The tendon leaves some samples unanswered: the plant counts those commands as
+    lost."""
 
     proc = start_plant(
         "preset:=flexible",
@@ -627,6 +628,59 @@ def test_realtime_mode_steps_on_the_wall_clock_and_measures_command_age() -> Non
     # the plant counts the unanswered samples as commands lost (up to 4.5 s, the last skip)
     early = [k for k in answered if k < 450]
     assert int(diag["commands_lost_a_left"]) == early[-1] - early[0] + 1 - len(early) > 0
+
+
+def test_realtime_waits_for_its_startup_wait_for_nodes_then_ticks_from_sample_0() -> None:
+    """A realtime plant that names nodes in startup_wait_for publishes nothing until each of
+    them subscribes to every sample topic, then ticks from sample 0 (its start-up's
+    discovery is over before the ticks are due); the tendons are not waited for."""
+    from rosgraph_msgs.msg import Clock
+
+    from bridge_graph.contract import CLOCK_TOPIC, WIND_TOPIC
+    from bridge_msgs.msg import WindState
+
+    proc = start_plant(
+        "preset:=flexible", "clock_mode:=realtime", "rate_hz:=100.0", "duration_s:=2.0",
+        "wind_mps:=30.0", "startup_wait_for:=watcher", "startup_wait_s:=60.0",
+    )  # fmt: skip
+    beside = Beside(proc)
+    stamps: list[int] = []
+    try:
+        probe = beside.node("probe")
+        probe.create_subscription(
+            AnchorageState, anchorage_topic("a_left"),
+            lambda m: stamps.append(time_ns(m.header.stamp)), GRAPH_QOS,
+        )  # fmt: skip
+        beside.spin(4.0)  # the plant is up (its first log line comes within about 2 s)
+        assert proc.poll() is None and stamps == []  # waiting, not ticking
+        watcher = beside.node("watcher")
+        topics: list[tuple[Any, str]] = [(AnchorageState, anchorage_topic(c)) for c in CABLES]
+        topics += [(DeckState, DECK_TOPIC), (WindState, WIND_TOPIC), (Clock, CLOCK_TOPIC)]
+        for msg_type, topic in topics:
+            watcher.create_subscription(msg_type, topic, lambda m: None, GRAPH_QOS)
+        beside.spin(60.0)
+        beside.drain()
+    finally:
+        out, err = beside.close()
+    assert proc.returncode == 0, err
+    assert stamps and stamps[0] == 0, stamps[:3]  # sample 0, once the watcher was there
+    assert len(stamps) >= 150, len(stamps)  # then the whole run (201 samples)
+    assert "starting without" not in err + out
+
+
+def test_realtime_starts_without_an_awaited_node_after_startup_wait_s() -> None:
+    proc = start_plant(
+        "preset:=flexible", "clock_mode:=realtime", "rate_hz:=100.0", "duration_s:=1.0",
+        "wind_mps:=30.0", "startup_wait_for:=nobody", "startup_wait_s:=1.0",
+    )  # fmt: skip
+    try:
+        proc.wait(timeout=60)
+    finally:
+        out, err = stop(proc)
+    assert proc.returncode == 0, err
+    assert "starting without nobody (not found in the graph) (startup_wait_for) after 1 s" in (
+        out + err
+    )
 
 
 def test_lockstep_waits_for_a_recorder_that_reports_its_progress() -> None:

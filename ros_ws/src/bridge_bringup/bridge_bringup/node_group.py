@@ -152,6 +152,7 @@ def main(argv: list[str] | None = None) -> int:
         for node in nodes.values():
             if rec_executor is None or node is not recorder:
                 executor.add_node(node)
+        realtime.freeze_heap()  # before start(): a realtime plant's ticks are due from there
         for node in nodes.values():
             if hasattr(node, "start"):
                 node.start()
@@ -165,7 +166,6 @@ def main(argv: list[str] | None = None) -> int:
             print("node_group: error: the group has no node to run", file=sys.stderr)
             return 2
         batches = spinning.Batches(executor, main_node or graph_nodes[0], BATCH_PERIOD_S)
-        realtime.freeze_heap()
         while (
             not stop.requested
             and rclpy.ok()

@@ -116,7 +116,9 @@ def freeze_heap() -> int:
     """Collect, then move every object alive to the collector's permanent generation
     (gc.freeze): the modules, classes and nodes of the start-up are never walked again, and a
     full collection later takes what the run created only. Call it once the process's nodes
-    are built, just before it spins. Returns how many objects are frozen."""
+    are built, before they start: the collection takes tens of milliseconds (64 ms measured),
+    and a realtime plant's ticks are due from its start (called after it, it cost the first
+    13 ticks at 200 Hz). Returns how many objects are frozen."""
     gc.collect()
     gc.freeze()
     return gc.get_freeze_count()
