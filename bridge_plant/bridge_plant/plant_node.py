@@ -738,19 +738,28 @@ class PlantNode(Node):
                 "first commands may be missing from the bag"
             )
 
+    def _startup_wait_over(self, tendons: bool) -> bool:
+        """Whether the startup wait ends now: the startup_wait_for nodes are ready, the
+        recorder has matched the commands of the tendons found, and (with tendons) every
+        cable's tendon is connected; or startup_wait_s has passed. Ends it if so."""
+        assert self._startup_deadline is not None  # waiting
+        ready = (
+            (not tendons or self._tendons_connected())
+            and not self._awaited_missing()
+            and not self._unrecorded_tendons()
+        )
+        if not ready and time.monotonic() < self._startup_deadline:
+            return False
+        self._startup_deadline = None
+        return True
+
     def _lockstep_poll(self) -> None:
         """Timer: the startup wait, then the command timeout of the current sample."""
         if self.finished:
             return
         if self._startup_deadline is not None:
-            ready = (
-                self._tendons_connected()
-                and not self._awaited_missing()
-                and not self._unrecorded_tendons()
-            )
-            if not ready and time.monotonic() < self._startup_deadline:
+            if not self._startup_wait_over(tendons=True):
                 return
-            self._startup_deadline = None
             self.count_command_publishers(now=True)
             missing = [c for c in CABLES if self.command_publishers[c] == 0]
             if missing:
@@ -902,10 +911,8 @@ class PlantNode(Node):
     def _realtime_startup_poll(self) -> None:
         if self._startup_deadline is None or self.finished:
             return
-        ready = not self._awaited_missing() and not self._unrecorded_tendons()
-        if not ready and time.monotonic() < self._startup_deadline:
+        if not self._startup_wait_over(tendons=False):
             return
-        self._startup_deadline = None
         if self._startup_timer is not None:
             self._startup_timer.cancel()
         self._warn_unready()

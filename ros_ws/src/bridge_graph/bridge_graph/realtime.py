@@ -25,11 +25,12 @@ deployment on a PREEMPT_RT kernel does too (`chrt -f`), applied here from the no
 - Memory is not locked (mlockall): with Python's allocator the loop's page faults were not what
   delayed it here.
 - **The heap of the start-up is frozen** (`freeze_heap`, in every node process and node group
-  before it spins, whatever its scheduling). After its imports a node's process holds some
-  85 000 objects that the cyclic garbage collector tracks (rclpy, numpy, scipy, the nodes), and
-  a full collection walks all of them: 60 ms here, twelve ticks at 200 Hz, at a moment no one
-  chooses. `gc.freeze()` moves them out of the collector's reach, so that a full collection
-  walks only what the run itself created (BENCHMARKS.md, "The collector's pauses").
+  once its nodes are built and before they start, whatever its scheduling). After its imports
+  a node's process holds some 85 000 objects that the cyclic garbage collector tracks (rclpy,
+  numpy, scipy, the nodes), and a full collection walks all of them: 64 ms here, thirteen
+  ticks at 200 Hz, at a moment no one chooses. `gc.freeze()` moves them out of the
+  collector's reach, so that a full collection walks only what the run itself created
+  (BENCHMARKS.md, "The collector's pauses").
 
 Plain module (no rclpy): the nodes, the node group and the tests share it.
 """
